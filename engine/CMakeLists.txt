@@ -1,0 +1,7 @@
+# engine: the column method: volume metrics of a wheel against a heightfield
+add_library(tv_engine
+  engine_contact.c
+  engine_columns.c
+  engine_slice.c)
+target_include_directories(tv_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tv_engine PUBLIC tv_terrain tv_tire PRIVATE tv_warnings OpenMP::OpenMP_C m)

@@ -1,0 +1,336 @@
+/* engine_columns.c: one vertical line per column (or per sub-column): closed forms for the
+ * cylinder and the torus, Embree rays for meshes. */
+#include <math.h>
+#include <string.h>
+
+#include "engine_internal.h"
+
+/* intervals of one line through a shape, relative to the wheel centre */
+typedef struct Lines {
+  int n;
+  double z0[4], z1[4];
+} Lines;
+
+/* cylinder x^2 + z^2 <= R^2, |y| <= hw in wheel coordinates, along q0 + z d */
+static void cylinder_line(const double q0[3], const double d[3], double R, double hw, double zlo,
+                          double zhi, Lines* L) {
+  L->n = 0;
+  double A = d[0] * d[0] + d[2] * d[2], B = q0[0] * d[0] + q0[2] * d[2];
+  double C = q0[0] * q0[0] + q0[2] * q0[2] - R * R;
+  double a = zlo, b = zhi;
+  if (A < 1e-14) {
+    if (C > 0) return;
+  } else {
+    double disc = B * B - A * C;
+    if (disc <= 0) return;
+    double sq = sqrt(disc);
+    a = fmax(a, (-B - sq) / A);
+    b = fmin(b, (-B + sq) / A);
+  }
+  if (fabs(d[1]) < 1e-14) {
+    if (fabs(q0[1]) > hw) return;
+  } else {
+    double s0 = (-hw - q0[1]) / d[1], s1 = (hw - q0[1]) / d[1];
+    a = fmax(a, fmin(s0, s1));
+    b = fmin(b, fmax(s0, s1));
+  }
+  if (a < b) {
+    L->z0[0] = a;
+    L->z1[0] = b;
+    L->n = 1;
+  }
+}
+
+/* distribution function at t of u + v, u and v uniform on [-ex, ex] and [-ey, ey]: the share
+ * of a cell whose points lie at most t past its centre along a horizontal direction */
+static double trapezoid_cdf(double t, double ex, double ey) {
+  double A = fmax(ex, ey), B = fmin(ex, ey);
+  if (t <= -(A + B)) return 0.0;
+  if (t >= A + B) return 1.0;
+  if (B < 1e-12 * A) return 0.5 + 0.5 * t / A;
+  if (t <= B - A) return (t + A + B) * (t + A + B) / (8 * A * B);
+  if (t >= A - B) return 1.0 - (A + B - t) * (A + B - t) / (8 * A * B);
+  return (t + A) / (2 * A);
+}
+
+static void push(Lines* L, double a, double b) {
+  if (a < b && L->n < 4) {
+    L->z0[L->n] = a;
+    L->z1[L->n] = b;
+    L->n++;
+  }
+}
+
+/* torus about the y axis, core radius Rm, tube r, with the line parallel to the mid-plane */
+static void torus_line_upright(const double q0[3], const double d[3], double Rm, double r,
+                               double zhi, Lines* L) {
+  L->n = 0;
+  double qy = q0[1];
+  if (fabs(qy) >= r) return;
+  double s = sqrt(r * r - qy * qy);
+  double A = d[0] * d[0] + d[2] * d[2], B = q0[0] * d[0] + q0[2] * d[2];
+  double C0 = q0[0] * q0[0] + q0[2] * q0[2];
+  double ro = Rm + s, ri = Rm - s;
+  double disc_o = B * B - A * (C0 - ro * ro);
+  if (disc_o <= 0) return;
+  double sqo = sqrt(disc_o);
+  double o0 = (-B - sqo) / A, o1 = (-B + sqo) / A;
+  double disc_i = B * B - A * (C0 - ri * ri);
+  if (disc_i > 0) {
+    double sqi = sqrt(disc_i);
+    double i0 = (-B - sqi) / A, i1 = (-B + sqi) / A;
+    push(L, o0, fmin(i0, zhi));
+    push(L, i1, fmin(o1, zhi));
+  } else {
+    push(L, o0, fmin(o1, zhi));
+  }
+}
+
+/* f = squared distance to the core circle minus r^2, and its derivative along the line */
+static double torus_f(const double q0[3], const double d[3], double Rm, double r, double z,
+                      double* df) {
+  double qx = q0[0] + z * d[0], qy = q0[1] + z * d[1], qz = q0[2] + z * d[2];
+  double rho = sqrt(qx * qx + qz * qz);
+  double e = rho - Rm;
+  if (df) *df = rho > 0 ? 2.0 * e * (qx * d[0] + qz * d[2]) / rho + 2.0 * qy * d[1] : 2.0 * qy * d[1];
+  return e * e + qy * qy - r * r;
+}
+
+static double torus_sdf(const double q0[3], const double d[3], double Rm, double r, double z) {
+  double f = torus_f(q0, d, Rm, r, z, NULL);
+  return sqrt(fmax(0.0, f + r * r)) - r;
+}
+
+/* root of f in [a, b] with f(a) > 0 >= f(b): Newton kept inside a shrinking bracket */
+static double torus_root(const double q0[3], const double d[3], double Rm, double r, double a,
+                         double b, double guess) {
+  double x = (guess > a && guess < b) ? guess : 0.5 * (a + b);
+  for (int it = 0; it < 64; it++) {
+    double df, fx = torus_f(q0, d, Rm, r, x, &df);
+    if (fx > 0) a = x;
+    else b = x;
+    double xn = df != 0.0 ? x - fx / df : 0.5 * (a + b);
+    if (!(xn > a && xn < b)) xn = 0.5 * (a + b);
+    if (fabs(xn - x) < 1e-13 || b - a < 1e-13) return xn;
+    x = xn;
+  }
+  return x;
+}
+
+/* general case: isolate every crossing by marching with the distance bound, then bisect */
+static void torus_line_general(const double q0[3], const double d[3], double Rm, double r,
+                               double a, double b, Lines* L) {
+  L->n = 0;
+  double z = a, g = torus_sdf(q0, d, Rm, r, z), entry = a;
+  int inside = g < 0;
+  for (int it = 0; it < 20000 && z < b; it++) {
+    double zn = fmin(b, z + fmax(fabs(g), 1e-7));
+    double gn = torus_sdf(q0, d, Rm, r, zn);
+    if ((gn < 0) != inside) {
+      double lo = z, hi = zn;
+      for (int k = 0; k < 60; k++) {
+        double mid = 0.5 * (lo + hi);
+        if ((torus_sdf(q0, d, Rm, r, mid) < 0) == inside) lo = mid;
+        else hi = mid;
+      }
+      double root = 0.5 * (lo + hi);
+      if (!inside) entry = root;
+      else push(L, entry, root);
+      inside = !inside;
+    }
+    z = zn;
+    g = gn;
+  }
+  if (inside) push(L, entry, b);
+}
+
+/* hypervolume, area, normal, max depth and the column record of one penetrated line */
+static void finish_line(tvAcc* a, const tvFrame* f, const float* h, const tvGrid* g, int32_t i,
+                        int32_t j, double dx, double dy, const Lines* L, double hr,
+                        double weight) {
+  double len = 0.0, zmin = INFINITY, zm = 0.0;
+  for (int k = 0; k < L->n; k++) {
+    tv_acc_column(a, f, dx, dy, L->z0[k], L->z1[k], weight);
+    double l = L->z1[k] - L->z0[k];
+    len += l;
+    zm += 0.5 * (L->z0[k] + L->z1[k]) * l;
+    if (L->z0[k] < zmin) zmin = L->z0[k];
+  }
+  a->area += weight;
+  double gx, gy;
+  tv_terrain_gradient(h, g->nx, g->ny, g->cell, i, j, &gx, &gy);
+  a->gx += gx * weight;
+  a->gy += gy * weight;
+  if (hr - zmin > a->maxd) a->maxd = hr - zmin;
+  if (f->exponent > 0.0) {
+    double p = (f->exponent == 1.0 ? len : pow(len, f->exponent)) * weight;
+    a->hv += p;
+    a->hx += dx * p;
+    a->hy += dy * p;
+    a->hz += (zm / len) * p;
+  }
+}
+
+static void record(tvContactScratch* s, const tvFrame* f, int32_t r, int32_t i, int32_t j,
+                   double depth, double zlow) {
+  int32_t row_len = f->i1 - f->i0 + 1;
+  tvContactColumn* c = s->cols + (size_t)r * (size_t)row_len + (size_t)s->col_count[r]++;
+  c->i = i;
+  c->j = j;
+  c->depth = (float)depth;
+  c->z_low = (float)(f->c[2] + zlow);
+}
+
+void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
+                      tvContactScratch* s, int32_t r) {
+  const tvGrid* g = tv_terrain_grid(t);
+  const float* h = tv_terrain_heights_const(t);
+  int32_t j = f->j0 + r;
+  const float* row = h + (size_t)j * (size_t)g->nx;
+  tvAcc* a = &s->acc[r];
+  const double* R = f->R;
+  double dy = g->y0 + ((double)j + 0.5) * g->cell - f->c[1];
+  double cA = g->cell * g->cell;
+  tvWheelKind kind = tv_wheel_kind(w);
+  double p0, p1;
+  if (kind == TV_WHEEL_CYLINDER) tv_wheel_cylinder_params(w, &p0, &p1);
+  else tv_wheel_torus_params(w, &p0, &p1);
+  double Rm = p0 - p1; /* torus core radius */
+  int upright = fabs(f->d[1]) < 1e-12;
+  // an upright cylinder's flat ends cut cells at any yaw: weight those cells by the share of
+  // their square between the ends (exact for a cell of uniform depth), not by their centre
+  double ex = 0.5 * g->cell * fabs(R[1]), ey = 0.5 * g->cell * fabs(R[4]), hw = 0.5 * p1;
+  // below this relative height a line leaves no torus interval: one entry, no exit
+  double zsafe = -Rm * sqrt(fmax(0.0, 1.0 - f->d[1] * f->d[1]));
+  double guess = NAN;
+  a->visited += f->i1 - f->i0 + 1;
+  for (int32_t i = f->i0; i <= f->i1; i++) {
+    double hz = row[i];
+    if (hz != hz) {
+      a->nodata++;
+      continue;
+    }
+    double hr = hz - f->c[2];
+    if (hr <= f->zlow) continue;
+    double dx = g->x0 + ((double)i + 0.5) * g->cell - f->c[0];
+    double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
+    Lines L;
+    double weight = cA;
+    if (kind == TV_WHEEL_CYLINDER && upright) {
+      double cov = 1.0;
+      if (fabs(q0[1]) > hw - ex - ey) {
+        cov = trapezoid_cdf(hw - q0[1], ex, ey) - trapezoid_cdf(-hw - q0[1], ex, ey);
+        if (!(cov > 0.0)) continue;
+      }
+      double qc[3] = {q0[0], 0.0, q0[2]};
+      cylinder_line(qc, f->d, p0, hw, -INFINITY, hr, &L);
+      weight = cA * cov;
+    } else if (kind == TV_WHEEL_CYLINDER) {
+      cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
+    } else if (upright) {
+      torus_line_upright(q0, f->d, Rm, p1, hr, &L);
+    } else if (hr <= zsafe) {
+      L.n = 0;
+      if (torus_f(q0, f->d, Rm, p1, hr, NULL) <= 0.0) {
+        double z0 = torus_root(q0, f->d, Rm, p1, f->zlow - 1e-6, hr, guess);
+        guess = z0;
+        push(&L, z0, hr);
+      }
+    } else {
+      torus_line_general(q0, f->d, Rm, p1, f->zlow - 1e-6, hr, &L);
+    }
+    if (L.n == 0) continue;
+    a->contact++;
+    finish_line(a, f, h, g, i, j, dx, dy, &L, hr, weight);
+    if (f->want_columns) {
+      double len = 0, zl = INFINITY;
+      for (int k = 0; k < L.n; k++) {
+        len += (L.z1[k] - L.z0[k]) * (weight / cA);
+        if (L.z0[k] < zl) zl = L.z0[k];
+      }
+      record(s, f, r, i, j, len, zl);
+    }
+  }
+}
+
+/* mesh lines from Embree: k x k sub-columns per column, each exact along z */
+void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
+                  int32_t r, int k) {
+  const tvGrid* g = tv_terrain_grid(t);
+  const float* h = tv_terrain_heights_const(t);
+  int32_t j = f->j0 + r;
+  const float* row = h + (size_t)j * (size_t)g->nx;
+  tvAcc* a = &s->acc[r];
+  const double* R = f->R;
+  tvMeshInfo info;
+  tv_wheel_mesh_info(w, &info);
+  int solid = info.mode == TV_MESH_SOLID;
+  double weight = g->cell * g->cell / ((double)k * (double)k);
+  tvFrame fk = *f; /* a sub-column's own spread is that of its smaller square */
+  fk.cell = f->cell / k;
+  float dir[3] = {(float)f->d[0], (float)f->d[1], (float)f->d[2]};
+  // rays start just below the wheel's lowest possible point and stop at the ground
+  double zstart = f->zlow - 1e-3;
+  a->visited += f->i1 - f->i0 + 1;
+  for (int32_t i = f->i0; i <= f->i1; i++) {
+    double hz = row[i];
+    if (hz != hz) {
+      a->nodata++;
+      continue;
+    }
+    double hr = hz - f->c[2];
+    if (hr <= f->zlow) continue;
+    double vcol = 0.0, zl = INFINITY;
+    int hit_any = 0;
+    for (int sy = 0; sy < k; sy++) {
+      float org[16 * 3], tfar[16], th[16];
+      double sdx[16], sdy[16];
+      int n = 0;
+      for (int sx = 0; sx < k; sx++) {
+        double dx = g->x0 + ((double)i + ((double)sx + 0.5) / k) * g->cell - f->c[0];
+        double dy = g->y0 + ((double)j + ((double)sy + 0.5) / k) * g->cell - f->c[1];
+        double q[3];
+        for (int m = 0; m < 3; m++) q[m] = R[m] * dx + R[3 + m] * dy + zstart * f->d[m];
+        for (int m = 0; m < 3; m++) org[3 * n + m] = (float)q[m];
+        tfar[n] = (float)(hr - zstart);
+        sdx[n] = dx;
+        sdy[n] = dy;
+        n++;
+      }
+      Lines L;
+      if (!solid) tv_wheel_mesh_first_hits(w, n, org, dir, tfar, th);
+      for (int m = 0; m < n; m++) {
+        L.n = 0;
+        if (!solid) {
+          if (isfinite(th[m])) push(&L, zstart + th[m], hr);
+        } else {
+          float tt[64];
+          uint8_t en[64];
+          int nh = tv_wheel_mesh_crossings(w, org + 3 * m, dir, tfar[m], tt, en, 64);
+          double entry = 0;
+          int inside = 0;
+          for (int q = 0; q < nh; q++) {
+            if (en[q] && !inside) {
+              entry = zstart + tt[q];
+              inside = 1;
+            } else if (!en[q] && inside) {
+              push(&L, entry, zstart + tt[q]);
+              inside = 0;
+            }
+          }
+          if (inside) push(&L, entry, hr);
+        }
+        if (L.n == 0) continue;
+        hit_any = 1;
+        finish_line(a, &fk, h, g, i, j, sdx[m], sdy[m], &L, hr, weight);
+        for (int q = 0; q < L.n; q++) {
+          vcol += (L.z1[q] - L.z0[q]) / ((double)k * (double)k);
+          if (L.z0[q] < zl) zl = L.z0[q];
+        }
+      }
+    }
+    if (!hit_any) continue;
+    a->contact++;
+    if (f->want_columns) record(s, f, r, i, j, vcol, zl);
+  }
+}

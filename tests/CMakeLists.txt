@@ -1,0 +1,15 @@
+# tests: one cmocka program per source file it checks, registered with CTest
+#   tv_test(NAME SOURCES... LIBS ...): builds tests/NAME from the sources and links cmocka
+function(tv_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} ${CMOCKA_LIBRARIES} tv_warnings m)
+  target_include_directories(${name} PRIVATE ${CMOCKA_INCLUDE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    TV_DATA_DIR="${TV_DATA_DIR}" TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes"
+    TV_TOOL="$<TARGET_FILE:terravol>")
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES TIMEOUT 300)
+endfunction()
+
+tv_test(test_engine_contact SOURCES test_engine_contact.c test_quadrature.c LIBS tv_engine)

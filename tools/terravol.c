@@ -1,0 +1,40 @@
+/* terravol.c: the command-line program; each subcommand lives in its own tools_*.c file. */
+#include <stdio.h>
+#include <string.h>
+
+#include "tools_cmds.h"
+
+typedef struct Command {
+  const char* name;
+  int (*run)(int argc, char** argv);
+  const char* help;
+} Command;
+
+static const Command commands[] = {
+    {"contact", tv_cmd_contact, "volume metrics of one wheel pose against a terrain"},
+    {"bench", tv_cmd_bench, "contact-engine throughput on fixed workloads"},
+    {"version", tv_cmd_version, "versions of terravol and the libraries it links"},
+};
+
+static void usage(FILE* f) {
+  fprintf(f, "usage: terravol COMMAND [OPTIONS]   (terravol COMMAND --help for its options)\n\n");
+  for (size_t k = 0; k < sizeof commands / sizeof commands[0]; k++)
+    fprintf(f, "  %-10s %s\n", commands[k].name, commands[k].help);
+}
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    usage(stderr);
+    return 2;
+  }
+  if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "help") == 0) {
+    usage(stdout);
+    return 0;
+  }
+  if (strcmp(argv[1], "--version") == 0) return tv_cmd_version(argc - 1, argv + 1);
+  for (size_t k = 0; k < sizeof commands / sizeof commands[0]; k++)
+    if (strcmp(argv[1], commands[k].name) == 0) return commands[k].run(argc - 1, argv + 1);
+  fprintf(stderr, "terravol: unknown command '%s'\n", argv[1]);
+  usage(stderr);
+  return 2;
+}

@@ -1,0 +1,277 @@
+/* tools_bench.c: `terravol bench`: contact-engine throughput on fixed, documented workloads.
+ *
+ * Every workload presses a wheel 2 cm into seeded rough ground (RMS 5 mm, longest wavelength
+ * 0.5 m, 5 octaves, 4 m x 4 m) at 64 places spread over it, each with its own yaw jitter and
+ * spin, so no two queries see the same columns. Depth is measured from the ground under the
+ * wheel centre to the wheel's lowest point. With T threads, T streams of queries run at once,
+ * each with its own scratch; figures are the median of repeated timed runs:
+ *   queries_per_s  queries finished per second of wall time
+ *   columns_per_s  footprint columns examined per second
+ *   us_per_query   wall time per query (1e6 / queries_per_s)
+ * The batch workload is one rover step: six grousered wheels at 5 mm in one tv_contact_batch
+ * call, spread over the T threads; its "query" is the whole step. */
+#include <math.h>
+#include <omp.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tools_cmds.h"
+#include "tools_spec.h"
+
+#define NPOSES 64
+
+typedef struct Workload {
+  const char* name;
+  const char* wheel; /* spec; "@" is replaced by the meshes folder */
+  double cell;
+  double camber, yaw; /* rad */
+  int batch;          /* 1: six wheels per query through tv_contact_batch */
+} Workload;
+
+static const Workload workloads[] = {
+    {"torus_upright_1cm", "torus:outer=0.25,tube=0.1", 0.01, 0, 0, 0},
+    {"torus_upright_5mm", "torus:outer=0.25,tube=0.1", 0.005, 0, 0, 0},
+    {"cylinder_1cm", "cylinder:radius=0.25,width=0.4", 0.01, 0, 0, 0},
+    {"cylinder_5mm", "cylinder:radius=0.25,width=0.4", 0.005, 0, 0, 0},
+    {"torus_camber10_yaw30_1cm", "torus:outer=0.25,tube=0.1", 0.01, 10 * TV_PI / 180, 30 * TV_PI / 180, 0},
+    {"grouser_mesh_envelope_1cm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.01, 0, 0, 0},
+    {"grouser_mesh_envelope_5mm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 0},
+    {"rover_6_wheels_5mm_batch", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 1},
+};
+
+static void usage(FILE* f) {
+  fprintf(f,
+          "usage: terravol bench [--threads N[,M...]] [--repeat R] [--seconds S] [--only NAME]\n"
+          "                      [--meshes DIR] [--json]\n"
+          "  default threads 1,2; each figure is the median of R (default 5) timed runs of about\n"
+          "  S (default 0.2) seconds each\n");
+}
+
+static int cmp_d(const void* a, const void* b) {
+  double x = *(const double*)a, y = *(const double*)b;
+  return (x > y) - (x < y);
+}
+
+/* poses 2 cm deep at 64 places on the terrain */
+static void make_poses(const tvTerrain* t, const tvWheel* w, const Workload* wl, tvPose* poses) {
+  tvRng rng;
+  tv_rng_seed(&rng, 20261213);
+  for (int k = 0; k < NPOSES; k++) {
+    double x = -1.4 + 2.8 * tv_rng_uniform(&rng), y = -1.4 + 2.8 * tv_rng_uniform(&rng);
+    double yaw = wl->yaw + 0.2 * (tv_rng_uniform(&rng) - 0.5);
+    double spin = 2 * TV_PI * tv_rng_uniform(&rng);
+    double ground = tv_terrain_height_at(t, x, y);
+    // the wheel's lowest point below its centre in this attitude
+    tvPose p = tv_pose_from_euler(x, y, 0.0, wl->camber, spin, yaw);
+    double R = tv_wheel_radius(w);
+    double hw = tv_wheel_half_width(w);
+    double az = 0, m[9];
+    tv_quat_to_mat(p.quat, m);
+    az = m[7];
+    double low = R * sqrt(fmax(0.0, 1 - az * az)) + hw * fabs(az);
+    if (tv_wheel_kind(w) == TV_WHEEL_TORUS) {
+      double o, r;
+      tv_wheel_torus_params(w, &o, &r);
+      low = (o - r) * sqrt(fmax(0.0, 1 - az * az)) + r;
+    }
+    p.pos[2] = ground + low - 0.02;
+    poses[k] = p;
+  }
+}
+
+typedef struct Result {
+  double qps, cps, us;
+} Result;
+
+static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl, const tvPose* poses,
+                        int threads, int repeat, double seconds, Result* res, tvError* err) {
+  tvContactOptions o = tv_contact_options_default();
+  tvContactScratch* sc[16];
+  for (int k = 0; k < 16; k++) sc[k] = tv_contact_scratch_create();
+  const tvWheel* wheels[6] = {w, w, w, w, w, w};
+  // warm-up: grow every scratch and measure one pass
+  tvVolumeMetrics m[6];
+  int64_t cols_per_pass = 0;
+  for (int k = 0; k < NPOSES; k++) {
+    if (wl->batch) {
+      tvPose six[6];
+      for (int q = 0; q < 6; q++) six[q] = poses[(k + 11 * q) % NPOSES];
+      if (tv_contact_batch(t, 6, wheels, six, &o, sc, threads, m, err) != TV_OK) return -1;
+      for (int q = 0; q < 6; q++) cols_per_pass += m[q].columns_visited;
+    } else {
+      for (int th = 0; th < 16; th++)
+        if (tv_contact_query(t, w, &poses[k], &o, sc[th], m, err) != TV_OK) return -1;
+      cols_per_pass += m[0].columns_visited;
+    }
+  }
+  // passes per run so one run lasts about `seconds`
+  double t0 = tv_now();
+  int passes = 1;
+  for (;;) {
+    double a = tv_now();
+    for (int p = 0; p < passes; p++) {
+      if (wl->batch) {
+        for (int k = 0; k < NPOSES; k++) {
+          tvPose six[6];
+          for (int q = 0; q < 6; q++) six[q] = poses[(k + 11 * q) % NPOSES];
+          tv_contact_batch(t, 6, wheels, six, &o, sc, threads, m, NULL);
+        }
+      } else {
+#pragma omp parallel for schedule(static) num_threads(threads)
+        for (int k = 0; k < NPOSES; k++) {
+          tvVolumeMetrics mm;
+          tv_contact_query(t, w, &poses[k], &o, sc[omp_get_thread_num()], &mm, NULL);
+        }
+      }
+    }
+    double el = tv_now() - a;
+    if (el >= seconds || tv_now() - t0 > 10 * seconds) {
+      // one calibrated run done: now the timed runs
+      double* us = malloc(sizeof(double) * (size_t)repeat);
+      for (int r = 0; r < repeat; r++) {
+        double b = tv_now();
+        for (int p = 0; p < passes; p++) {
+          if (wl->batch) {
+            for (int k = 0; k < NPOSES; k++) {
+              tvPose six[6];
+              for (int q = 0; q < 6; q++) six[q] = poses[(k + 11 * q) % NPOSES];
+              tv_contact_batch(t, 6, wheels, six, &o, sc, threads, m, NULL);
+            }
+          } else {
+#pragma omp parallel for schedule(static) num_threads(threads)
+            for (int k = 0; k < NPOSES; k++) {
+              tvVolumeMetrics mm;
+              tv_contact_query(t, w, &poses[k], &o, sc[omp_get_thread_num()], &mm, NULL);
+            }
+          }
+        }
+        us[r] = (tv_now() - b) * 1e6 / ((double)passes * NPOSES);
+      }
+      qsort(us, (size_t)repeat, sizeof(double), cmp_d);
+      double med = repeat % 2 ? us[repeat / 2] : 0.5 * (us[repeat / 2 - 1] + us[repeat / 2]);
+      free(us);
+      res->us = med;
+      res->qps = 1e6 / med;
+      res->cps = res->qps * (double)cols_per_pass / NPOSES;
+      break;
+    }
+    passes *= 2;
+  }
+  for (int k = 0; k < 16; k++) tv_contact_scratch_destroy(sc[k]);
+  return 0;
+}
+
+int tv_cmd_bench(int argc, char** argv) {
+  int threads[8] = {1, 2}, nthreads = 2, as_json = 0;
+  long repeat = 5;
+  double seconds = 0.2;
+  const char* only = NULL;
+  const char* meshes = TV_MESH_DIR;
+  tvError err;
+  tv_error_clear(&err);
+  for (int k = 1; k < argc; k++) {
+    const char* a = argv[k];
+    const char* v = k + 1 < argc ? argv[k + 1] : NULL;
+    int rc = 0;
+    if (strcmp(a, "--help") == 0) {
+      usage(stdout);
+      return 0;
+    } else if (strcmp(a, "--json") == 0) {
+      as_json = 1;
+      continue;
+    } else if (!v) {
+      fprintf(stderr, "terravol bench: option '%s' needs a value (or is unknown)\n", a);
+      return 2;
+    } else if (strcmp(a, "--threads") == 0) {
+      double tv[8];
+      int n = tv_parse_list(v, "--threads", 0, tv, 1, 8, &err);
+      if (n < 0) return tv_fail("bench", &err);
+      for (int q = 0; q < n; q++) {
+        if (tv[q] < 1 || tv[q] > 16 || tv[q] != floor(tv[q])) {
+          tv_error_set(&err, TV_ERR_INVALID, "--threads: %g, expected whole numbers 1 to 16", tv[q]);
+          return tv_fail("bench", &err);
+        }
+        threads[q] = (int)tv[q];
+      }
+      nthreads = n;
+    } else if (strcmp(a, "--repeat") == 0) rc = tv_parse_int(v, "--repeat", 1, 101, &repeat, &err);
+    else if (strcmp(a, "--seconds") == 0) {
+      rc = tv_parse_number(v, "--seconds", 0, &seconds, &err);
+      if (!rc && !(seconds > 0 && seconds <= 60))
+        rc = tv_error_set(&err, TV_ERR_INVALID, "--seconds: %g, expected 0 < S <= 60", seconds);
+    } else if (strcmp(a, "--only") == 0) only = v;
+    else if (strcmp(a, "--meshes") == 0) meshes = v;
+    else {
+      fprintf(stderr, "terravol bench: unknown option '%s'\n", a);
+      usage(stderr);
+      return 2;
+    }
+    if (rc) return tv_fail("bench", &err);
+    k++;
+  }
+  json_t* list = json_array();
+  if (!as_json)
+    printf("%-28s %7s %12s %14s %12s\n", "workload", "threads", "queries/s", "columns/s", "us/query");
+  tvTerrain* terr[2] = {NULL, NULL}; /* 1 cm and 5 mm */
+  int found = 0;
+  for (size_t k = 0; k < sizeof workloads / sizeof workloads[0]; k++) {
+    const Workload* wl = &workloads[k];
+    if (only && !strstr(wl->name, only)) continue;
+    found = 1;
+    int ti = wl->cell < 0.0075;
+    if (!terr[ti]) {
+      char spec[256];
+      snprintf(spec, sizeof spec,
+               "rough:rms=0.005,wavelength=0.5,octaves=5,persistence=0.5,seed=7,size=4x4,cell=%g", wl->cell);
+      terr[ti] = tv_spec_terrain(spec, 0, &err);
+      if (!terr[ti]) return tv_fail("bench", &err);
+    }
+    char wspec[4096];
+    const char* at = strchr(wl->wheel, '@');
+    if (at) snprintf(wspec, sizeof wspec, "%.*s%s%s", (int)(at - wl->wheel), wl->wheel, meshes, at + 1);
+    else snprintf(wspec, sizeof wspec, "%s", wl->wheel);
+    tvWheel* w = tv_spec_wheel(wspec, &err);
+    if (!w) return tv_fail("bench", &err);
+    tvPose poses[NPOSES];
+    make_poses(terr[ti], w, wl, poses);
+    double base = 0;
+    for (int q = 0; q < nthreads; q++) {
+      Result r;
+      if (run_workload(terr[ti], w, wl, poses, threads[q], (int)repeat, seconds, &r, &err)) {
+        tv_wheel_destroy(w);
+        return tv_fail("bench", &err);
+      }
+      if (q == 0) base = r.us;
+      json_t* o = json_object();
+      json_object_set_new(o, "name", json_string(wl->name));
+      json_object_set_new(o, "threads", json_integer(threads[q]));
+      json_object_set_new(o, "queries_per_s", json_real(r.qps));
+      json_object_set_new(o, "columns_per_s", json_real(r.cps));
+      json_object_set_new(o, "us_per_query", json_real(r.us));
+      json_object_set_new(o, "speedup_vs_first", json_real(base / r.us));
+      json_array_append_new(list, o);
+      if (!as_json)
+        printf("%-28s %7d %12.0f %14.4g %12.3f\n", wl->name, threads[q], r.qps, r.cps, r.us);
+      fflush(stdout);
+    }
+    tv_wheel_destroy(w);
+  }
+  tv_terrain_destroy(terr[0]);
+  tv_terrain_destroy(terr[1]);
+  if (!found) {
+    fprintf(stderr, "terravol bench: no workload matches '%s'\n", only);
+    json_decref(list);
+    return 2;
+  }
+  if (as_json) {
+    json_t* o = json_object();
+    json_object_set_new(o, "workloads", list);
+    json_object_set_new(o, "repeat", json_integer(repeat));
+    tv_json_print(o);
+    json_decref(o);
+  } else {
+    json_decref(list);
+  }
+  return 0;
+}

@@ -1,0 +1,312 @@
+/* tools_spec.c: parsing of option values and of wheel and terrain specs. */
+#include "tools_spec.h"
+
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+int tv_parse_number(const char* text, const char* what, int angle, double* out, tvError* err) {
+  if (!text || !*text) return tv_error_set(err, TV_ERR_INVALID, "%s: empty value, expected a number", what);
+  char* end;
+  errno = 0;
+  double v = strtod(text, &end);
+  if (end == text) return tv_error_set(err, TV_ERR_INVALID, "%s: '%s' is not a number", what, text);
+  if (angle && strcmp(end, "deg") == 0) {
+    v *= TV_PI / 180.0;
+    end += 3;
+  }
+  if (*end) return tv_error_set(err, TV_ERR_INVALID, "%s: '%s' is not a number", what, text);
+  if (!isfinite(v) || errno == ERANGE)
+    return tv_error_set(err, TV_ERR_INVALID, "%s: '%s' is not a finite number", what, text);
+  *out = v;
+  return 0;
+}
+
+int tv_parse_list(const char* text, const char* what, int angle, double* out, int min, int max,
+                  tvError* err) {
+  char buf[512];
+  if (strlen(text) >= sizeof buf)
+    return tv_error_set(err, TV_ERR_INVALID, "%s: value too long", what), -1;
+  strcpy(buf, text);
+  int n = 0;
+  char* save = NULL;
+  for (char* tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+    if (n >= max) {
+      tv_error_set(err, TV_ERR_INVALID, "%s: '%s' has more than %d values", what, text, max);
+      return -1;
+    }
+    if (tv_parse_number(tok, what, angle && n >= 3, &out[n], err) != 0) return -1;
+    n++;
+  }
+  if (n < min) {
+    tv_error_set(err, TV_ERR_INVALID, "%s: '%s' has %d values, expected at least %d", what, text, n, min);
+    return -1;
+  }
+  return n;
+}
+
+int tv_parse_int(const char* text, const char* what, long lo, long hi, long* out, tvError* err) {
+  char* end;
+  errno = 0;
+  long v = strtol(text ? text : "", &end, 10);
+  if (!text || end == text || *end || errno)
+    return tv_error_set(err, TV_ERR_INVALID, "%s: '%s' is not an integer", what, text ? text : "");
+  if (v < lo || v > hi)
+    return tv_error_set(err, TV_ERR_INVALID, "%s: %ld, expected %ld to %ld", what, v, lo, hi);
+  *out = v;
+  return 0;
+}
+
+/* key=value pairs after "kind:" */
+typedef struct Spec {
+  char kind[32];
+  int n;
+  char key[16][32];
+  char val[16][512];
+} Spec;
+
+static int split_spec(const char* text, const char* what, Spec* s, tvError* err) {
+  memset(s, 0, sizeof *s);
+  const char* colon = strchr(text, ':');
+  if (!colon) {
+    snprintf(s->kind, sizeof s->kind, "%s", "");
+    return 0;
+  }
+  size_t kl = (size_t)(colon - text);
+  if (kl >= sizeof s->kind)
+    return tv_error_set(err, TV_ERR_INVALID, "%s '%s': kind too long", what, text);
+  memcpy(s->kind, text, kl);
+  const char* p = colon + 1;
+  while (*p) {
+    const char* eq = strchr(p, '=');
+    if (!eq) return tv_error_set(err, TV_ERR_INVALID, "%s '%s': '%s' is not key=value", what, text, p);
+    // a value runs to the next ",key=" (values such as origin=1,2 hold commas)
+    const char* q = eq + 1;
+    const char* end = q + strlen(q);
+    for (const char* c = q; *c; c++) {
+      if (*c != ',') continue;
+      const char* k = c + 1;
+      while (isalpha((unsigned char)*k) || *k == '_') k++;
+      if (*k == '=' && k > c + 1) {
+        end = c;
+        break;
+      }
+    }
+    if (s->n >= 16 || (size_t)(eq - p) >= sizeof s->key[0] || (size_t)(end - q) >= sizeof s->val[0])
+      return tv_error_set(err, TV_ERR_INVALID, "%s '%s': too many or too long fields", what, text);
+    memcpy(s->key[s->n], p, (size_t)(eq - p));
+    memcpy(s->val[s->n], q, (size_t)(end - q));
+    s->n++;
+    p = *end ? end + 1 : end;
+  }
+  return 0;
+}
+
+static const char* spec_get(const Spec* s, const char* key) {
+  for (int k = 0; k < s->n; k++)
+    if (strcmp(s->key[k], key) == 0) return s->val[k];
+  return NULL;
+}
+
+/* every key must be one the kind knows */
+static int spec_check(const Spec* s, const char* what, const char* const* known, tvError* err) {
+  for (int k = 0; k < s->n; k++) {
+    int ok = 0;
+    for (const char* const* q = known; *q; q++) ok |= strcmp(*q, s->key[k]) == 0;
+    if (!ok) {
+      char list[256] = "";
+      for (const char* const* q = known; *q; q++) {
+        strcat(list, list[0] ? ", " : "");
+        strcat(list, *q);
+      }
+      return tv_error_set(err, TV_ERR_INVALID, "%s %s: unknown field '%s', expected %s", what,
+                          s->kind, s->key[k], list);
+    }
+  }
+  return 0;
+}
+
+static int spec_num(const Spec* s, const char* what, const char* key, int required, double dflt,
+                    double* out, tvError* err) {
+  const char* v = spec_get(s, key);
+  if (!v) {
+    if (required) return tv_error_set(err, TV_ERR_INVALID, "%s %s: missing field '%s'", what, s->kind, key);
+    *out = dflt;
+    return 0;
+  }
+  char name[96];
+  snprintf(name, sizeof name, "%s %s: %s", what, s->kind, key);
+  return tv_parse_number(v, name, 0, out, err);
+}
+
+tvWheel* tv_spec_wheel(const char* text, tvError* err) {
+  Spec s;
+  if (split_spec(text, "wheel", &s, err)) return NULL;
+  if (strcmp(s.kind, "cylinder") == 0) {
+    static const char* const known[] = {"radius", "width", NULL};
+    double r, b;
+    if (spec_check(&s, "wheel", known, err) || spec_num(&s, "wheel", "radius", 1, 0, &r, err) ||
+        spec_num(&s, "wheel", "width", 1, 0, &b, err))
+      return NULL;
+    return tv_wheel_create_cylinder(r, b, err);
+  }
+  if (strcmp(s.kind, "torus") == 0) {
+    static const char* const known[] = {"outer", "tube", NULL};
+    double ro, rt;
+    if (spec_check(&s, "wheel", known, err) || spec_num(&s, "wheel", "outer", 1, 0, &ro, err) ||
+        spec_num(&s, "wheel", "tube", 1, 0, &rt, err))
+      return NULL;
+    return tv_wheel_create_torus(ro, rt, err);
+  }
+  if (strcmp(s.kind, "mesh") == 0) {
+    static const char* const known[] = {"file", "mode", "scale", "axle", NULL};
+    if (spec_check(&s, "wheel", known, err)) return NULL;
+    tvMeshOptions o = tv_mesh_options_default();
+    const char* file = spec_get(&s, "file");
+    if (!file) {
+      tv_error_set(err, TV_ERR_INVALID, "wheel mesh: missing field 'file'");
+      return NULL;
+    }
+    const char* mode = spec_get(&s, "mode");
+    if (mode && strcmp(mode, "solid") == 0) o.mode = TV_MESH_SOLID;
+    else if (mode && strcmp(mode, "envelope") != 0) {
+      tv_error_set(err, TV_ERR_INVALID, "wheel mesh: mode '%s', expected solid or envelope", mode);
+      return NULL;
+    }
+    if (spec_num(&s, "wheel", "scale", 0, 1.0, &o.scale, err)) return NULL;
+    const char* axle = spec_get(&s, "axle");
+    if (axle) {
+      if (strcmp(axle, "x") == 0) o.axle_axis = 0;
+      else if (strcmp(axle, "y") == 0) o.axle_axis = 1;
+      else if (strcmp(axle, "z") == 0) o.axle_axis = 2;
+      else {
+        tv_error_set(err, TV_ERR_INVALID, "wheel mesh: axle '%s', expected x, y or z", axle);
+        return NULL;
+      }
+    }
+    return tv_wheel_load_mesh(file, &o, err);
+  }
+  tv_error_set(err, TV_ERR_INVALID, "wheel '%s': unknown shape '%s', expected cylinder, torus or mesh",
+               text, s.kind);
+  return NULL;
+}
+
+/* grid from size=WxH, cell and origin */
+static int spec_grid(const Spec* s, double cell_override, tvGrid* g, tvError* err) {
+  double cell;
+  if (spec_num(s, "terrain", "cell", cell_override > 0 ? 0 : 1, cell_override, &cell, err)) return -1;
+  if (cell_override > 0) cell = cell_override;
+  const char* size = spec_get(s, "size");
+  if (!size) return tv_error_set(err, TV_ERR_INVALID, "terrain %s: missing field 'size' (e.g. size=2x2)", s->kind);
+  double w, h;
+  char* end;
+  w = strtod(size, &end);
+  if (*end != 'x') return tv_error_set(err, TV_ERR_INVALID, "terrain %s: size '%s', expected WxH in m", s->kind, size);
+  h = strtod(end + 1, &end);
+  if (*end || !(w > 0) || !(h > 0) || !isfinite(w) || !isfinite(h))
+    return tv_error_set(err, TV_ERR_INVALID, "terrain %s: size '%s', expected WxH with positive lengths in m",
+                        s->kind, size);
+  if (!(cell > 0) || !isfinite(cell))
+    return tv_error_set(err, TV_ERR_INVALID, "terrain %s: cell %g, expected a positive length in m", s->kind, cell);
+  double nx = ceil(w / cell - 1e-9), ny = ceil(h / cell - 1e-9);
+  if (nx > 2e9 || ny > 2e9)
+    return tv_error_set(err, TV_ERR_NOMEM, "terrain %s: %g x %g m at %g m is too many cells", s->kind, w, h, cell);
+  g->nx = (int32_t)nx;
+  g->ny = (int32_t)ny;
+  g->cell = cell;
+  g->x0 = -0.5 * nx * cell;
+  g->y0 = -0.5 * ny * cell;
+  const char* origin = spec_get(s, "origin");
+  if (origin) {
+    double o[2];
+    if (tv_parse_list(origin, "terrain origin", 0, o, 2, 2, err) < 0) return -1;
+    g->x0 = o[0];
+    g->y0 = o[1];
+  }
+  return 0;
+}
+
+tvTerrain* tv_spec_terrain(const char* text, double cell_override, tvError* err) {
+  Spec s;
+  if (split_spec(text, "terrain", &s, err)) return NULL;
+  tvGrid g;
+  if (strcmp(s.kind, "flat") == 0) {
+    static const char* const known[] = {"z", "size", "cell", "origin", NULL};
+    double z;
+    if (spec_check(&s, "terrain", known, err) || spec_num(&s, "terrain", "z", 0, 0.0, &z, err) ||
+        spec_grid(&s, cell_override, &g, err))
+      return NULL;
+    return tv_terrain_make_flat(&g, z, err);
+  }
+  if (strcmp(s.kind, "plane") == 0) {
+    static const char* const known[] = {"z", "sx", "sy", "size", "cell", "origin", NULL};
+    double z, sx, sy;
+    if (spec_check(&s, "terrain", known, err) || spec_num(&s, "terrain", "z", 0, 0.0, &z, err) ||
+        spec_num(&s, "terrain", "sx", 0, 0.0, &sx, err) || spec_num(&s, "terrain", "sy", 0, 0.0, &sy, err) ||
+        spec_grid(&s, cell_override, &g, err))
+      return NULL;
+    return tv_terrain_make_plane(&g, z, sx, sy, err);
+  }
+  if (strcmp(s.kind, "rough") == 0) {
+    static const char* const known[] = {"z", "rms", "wavelength", "octaves", "persistence", "seed",
+                                        "size", "cell", "origin", NULL};
+    tvRoughSpec r;
+    double oct, seed;
+    if (spec_check(&s, "terrain", known, err) || spec_num(&s, "terrain", "z", 0, 0.0, &r.z0, err) ||
+        spec_num(&s, "terrain", "rms", 0, 0.01, &r.rms, err) ||
+        spec_num(&s, "terrain", "wavelength", 0, 1.0, &r.wavelength, err) ||
+        spec_num(&s, "terrain", "octaves", 0, 6, &oct, err) ||
+        spec_num(&s, "terrain", "persistence", 0, 0.5, &r.persistence, err) ||
+        spec_num(&s, "terrain", "seed", 0, 1, &seed, err) || spec_grid(&s, cell_override, &g, err))
+      return NULL;
+    if (oct != floor(oct) || seed != floor(seed) || seed < 0) {
+      tv_error_set(err, TV_ERR_INVALID, "terrain rough: octaves=%g seed=%g, expected whole numbers", oct, seed);
+      return NULL;
+    }
+    r.octaves = (int)oct;
+    r.seed = (uint64_t)seed;
+    return tv_terrain_make_rough(&g, &r, err);
+  }
+  if (s.kind[0] == '\0' || strchr(text, '/') || strchr(text, '.')) {
+    tv_error_set(err, TV_ERR_UNSUPPORTED,
+                 "terrain '%s': not a known kind (flat, plane, rough); terrain files are not read yet",
+                 text);
+    return NULL;
+  }
+  tv_error_set(err, TV_ERR_INVALID, "terrain '%s': unknown kind '%s', expected flat, plane or rough", text,
+               s.kind);
+  return NULL;
+}
+
+int tv_spec_pose(const char* text, tvPose* pose, tvError* err) {
+  double v[6] = {0, 0, 0, 0, 0, 0};
+  int n = tv_parse_list(text, "pose", 1, v, 3, 6, err);
+  if (n < 0) return -1;
+  if (n != 3 && n != 6)
+    return tv_error_set(err, TV_ERR_INVALID, "pose: '%s' has %d values, expected x,y,z or x,y,z,roll,pitch,yaw",
+                        text, n);
+  *pose = tv_pose_from_euler(v[0], v[1], v[2], v[3], v[4], v[5]);
+  return 0;
+}
+
+json_t* tv_json_vec(const double* v, int n) {
+  json_t* a = json_array();
+  for (int k = 0; k < n; k++) json_array_append_new(a, json_real(v[k]));
+  return a;
+}
+
+int tv_json_print(json_t* obj) {
+  char* s = json_dumps(obj, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17));
+  if (!s) return -1;
+  puts(s);
+  free(s);
+  return 0;
+}
+
+int tv_fail(const char* cmd, const tvError* err) {
+  fprintf(stderr, "terravol %s: %s\n", cmd, err->msg[0] ? err->msg : tv_strerror(err->code));
+  return 1;
+}

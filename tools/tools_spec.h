@@ -1,0 +1,40 @@
+/* tools_spec.h: the command line's shared pieces: option values, wheel and terrain specs. */
+#ifndef TV_TOOLS_SPEC_H
+#define TV_TOOLS_SPEC_H
+
+#include <jansson.h>
+
+#include "tv_engine.h"
+
+/* A number from text: finite, with an optional "deg" suffix converted to radians when
+ * angle is set. Returns 0, or -1 with err naming `what`. */
+int tv_parse_number(const char* text, const char* what, int angle, double* out, tvError* err);
+
+/* Comma-separated numbers; between min and max of them. Returns the count or -1. */
+int tv_parse_list(const char* text, const char* what, int angle, double* out, int min, int max,
+                  tvError* err);
+
+/* A positive integer option. */
+int tv_parse_int(const char* text, const char* what, long lo, long hi, long* out, tvError* err);
+
+/* Wheel spec: cylinder:radius=R,width=B | torus:outer=R,tube=r |
+ * mesh:file=PATH[,mode=envelope|solid][,scale=S][,axle=x|y|z]. */
+tvWheel* tv_spec_wheel(const char* spec, tvError* err);
+
+/* Terrain spec: flat:z=Z,size=WxH,cell=C | plane:z=Z,sx=..,sy=..,size=..,cell=.. |
+ * rough:rms=..,wavelength=..,octaves=..,persistence=..,seed=..,z=..,size=..,cell=.. | a
+ * terrain file. cell_override > 0 replaces the spec's cell. The grid is centred on the
+ * origin unless the spec gives origin=X,Y (its lower-left corner). */
+tvTerrain* tv_spec_terrain(const char* spec, double cell_override, tvError* err);
+
+/* A pose from x,y,z[,roll,pitch,yaw] (angles in radians, or with a deg suffix). */
+int tv_spec_pose(const char* text, tvPose* pose, tvError* err);
+
+/* JSON helpers: arrays of doubles, dumping one object on a line. */
+json_t* tv_json_vec(const double* v, int n);
+int tv_json_print(json_t* obj);
+
+/* Report a failure of a subcommand on stderr: "terravol <cmd>: <message>". */
+int tv_fail(const char* cmd, const tvError* err);
+
+#endif
