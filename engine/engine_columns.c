@@ -144,31 +144,87 @@ static void torus_line_general(const double q0[3], const double d[3], double Rm,
   if (inside) push(L, entry, b);
 }
 
-/* hypervolume, area, normal, max depth and the column record of one penetrated line */
-static void finish_line(tvAcc* a, const tvFrame* f, const float* h, const tvGrid* g, int32_t i,
-                        int32_t j, double dx, double dy, const Lines* L, double hr,
-                        double weight) {
-  double len = 0.0, zmin = INFINITY, zm = 0.0;
-  for (int k = 0; k < L->n; k++) {
-    tv_acc_column(a, f, dx, dy, L->z0[k], L->z1[k], weight);
-    double l = L->z1[k] - L->z0[k];
-    len += l;
-    zm += 0.5 * (L->z0[k] + L->z1[k]) * l;
-    if (L->z0[k] < zmin) zmin = L->z0[k];
-  }
-  a->area += weight;
+/* running sums of one row, kept in registers while the row is walked */
+typedef struct Sums {
+  double v, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz;
+  double area, gx, gy, hv, hx, hy, hz, maxd;
+  int64_t contact, nodata;
+} Sums;
+
+static inline void sums_line(Sums* a, double dx, double dy, double z0, double z1, double w) {
+  double lw = (z1 - z0) * w;
+  double iz = 0.5 * (z1 * z1 - z0 * z0) * w;
+  double izz = (z1 * z1 * z1 - z0 * z0 * z0) * (w * (1.0 / 3.0));
+  a->v += lw;
+  a->sx += dx * lw;
+  a->sy += dy * lw;
+  a->sz += iz;
+  a->sxx += dx * dx * lw;
+  a->syy += dy * dy * lw;
+  a->szz += izz;
+  a->sxy += dx * dy * lw;
+  a->sxz += dx * iz;
+  a->syz += dy * iz;
+}
+
+/* the row's sums into its accumulator; spread is a cell's own second moment per volume */
+static void sums_store(tvAcc* a, const Sums* s, double spread) {
+  a->v += s->v;
+  a->sx += s->sx;
+  a->sy += s->sy;
+  a->sz += s->sz;
+  a->sxx += s->sxx + spread * s->v;
+  a->syy += s->syy + spread * s->v;
+  a->szz += s->szz;
+  a->sxy += s->sxy;
+  a->sxz += s->sxz;
+  a->syz += s->syz;
+  a->area += s->area;
+  a->gx += s->gx;
+  a->gy += s->gy;
+  a->hv += s->hv;
+  a->hx += s->hx;
+  a->hy += s->hy;
+  a->hz += s->hz;
+  if (s->maxd > a->maxd) a->maxd = s->maxd;
+  a->contact += s->contact;
+  a->nodata += s->nodata;
+}
+
+/* everything of a penetrated line but its volume sums: area, normal, depth, hypervolume */
+static inline void sums_extra(Sums* a, const tvFrame* f, const float* h, const tvGrid* g,
+                              int32_t i, int32_t j, double dx, double dy, double len,
+                              double zmin, double zmid, double hr, double w) {
+  a->contact++;
+  a->area += w;
   double gx, gy;
-  tv_terrain_gradient(h, g->nx, g->ny, g->cell, i, j, &gx, &gy);
-  a->gx += gx * weight;
-  a->gy += gy * weight;
+  tv_gradient_fast(h, g, i, j, &gx, &gy);
+  a->gx += gx * w;
+  a->gy += gy * w;
   if (hr - zmin > a->maxd) a->maxd = hr - zmin;
   if (f->exponent > 0.0) {
-    double p = (f->exponent == 1.0 ? len : pow(len, f->exponent)) * weight;
+    double p = (f->exponent == 1.0 ? len : pow(len, f->exponent)) * w;
     a->hv += p;
     a->hx += dx * p;
     a->hy += dy * p;
-    a->hz += (zm / len) * p;
+    a->hz += zmid * p;
   }
+}
+
+/* all intervals of a line into the sums; returns the total length and the lowest point */
+static void sums_lines(Sums* a, const Lines* L, double dx, double dy, double w, double* len,
+                       double* zmin, double* zmid) {
+  double l = 0.0, zl = INFINITY, zm = 0.0;
+  for (int k = 0; k < L->n; k++) {
+    sums_line(a, dx, dy, L->z0[k], L->z1[k], w);
+    double lk = L->z1[k] - L->z0[k];
+    l += lk;
+    zm += 0.5 * (L->z0[k] + L->z1[k]) * lk;
+    if (L->z0[k] < zl) zl = L->z0[k];
+  }
+  *len = l;
+  *zmin = zl;
+  *zmid = l > 0 ? zm / l : 0.0;
 }
 
 static void record(tvContactScratch* s, const tvFrame* f, int32_t r, int32_t i, int32_t j,
@@ -187,70 +243,103 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
   const float* h = tv_terrain_heights_const(t);
   int32_t j = f->j0 + r;
   const float* row = h + (size_t)j * (size_t)g->nx;
-  tvAcc* a = &s->acc[r];
   const double* R = f->R;
   double dy = g->y0 + ((double)j + 0.5) * g->cell - f->c[1];
-  double cA = g->cell * g->cell;
+  double xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0 */
+  double cA = g->cell * g->cell, cz = f->c[2], zlow = f->zlow;
   tvWheelKind kind = tv_wheel_kind(w);
   double p0, p1;
   if (kind == TV_WHEEL_CYLINDER) tv_wheel_cylinder_params(w, &p0, &p1);
   else tv_wheel_torus_params(w, &p0, &p1);
   double Rm = p0 - p1; /* torus core radius */
   int upright = fabs(f->d[1]) < 1e-12;
-  // an upright cylinder's flat ends cut cells at any yaw: weight those cells by the share of
-  // their square between the ends (exact for a cell of uniform depth), not by their centre
-  double ex = 0.5 * g->cell * fabs(R[1]), ey = 0.5 * g->cell * fabs(R[4]), hw = 0.5 * p1;
-  // below this relative height a line leaves no torus interval: one entry, no exit
+  // below this relative height a line meets no torus exit: one entry is the whole interval
   double zsafe = -Rm * sqrt(fmax(0.0, 1.0 - f->d[1] * f->d[1]));
+  // upright wheels: the line through (dx, dy) is at distance sqrt(dx^2 + dy^2 - qy^2) from the
+  // axle, qy = ax dx + ay dy its position along it, and its intervals are symmetric about 0
+  double ax = R[1], ay = R[4], qyb = ay * dy, hw = 0.5 * p1;
+  double ex = 0.5 * g->cell * fabs(ax), ey = 0.5 * g->cell * fabs(ay);
+  Sums a;
+  memset(&a, 0, sizeof a);
+  a.maxd = s->acc[r].maxd;
   double guess = NAN;
-  a->visited += f->i1 - f->i0 + 1;
   for (int32_t i = f->i0; i <= f->i1; i++) {
-    double hz = row[i];
+    float hz = row[i];
     if (hz != hz) {
-      a->nodata++;
+      a.nodata++;
       continue;
     }
-    double hr = hz - f->c[2];
-    if (hr <= f->zlow) continue;
-    double dx = g->x0 + ((double)i + 0.5) * g->cell - f->c[0];
-    double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
-    Lines L;
-    double weight = cA;
-    if (kind == TV_WHEEL_CYLINDER && upright) {
+    double hr = (double)hz - cz;
+    if (hr <= zlow) continue;
+    double dx = xb + (double)i * g->cell;
+    double len, zmin, zmid, wgt = cA;
+    if (upright && kind == TV_WHEEL_TORUS) {
+      double qy = ax * dx + qyb;
+      if (qy >= p1 || qy <= -p1) continue;
+      double c0 = dx * dx + dy * dy - qy * qy;
+      double so = Rm + sqrt(p1 * p1 - qy * qy);
+      double tt = so * so - c0;
+      if (tt <= 0.0) continue;
+      double z0 = -sqrt(tt);
+      if (z0 >= hr) continue;
+      if (hr <= -Rm) {
+        // below the hole: one interval up to the ground
+        sums_line(&a, dx, dy, z0, hr, wgt);
+        len = hr - z0;
+        zmin = z0;
+        zmid = 0.5 * (z0 + hr);
+      } else {
+        double q0[3] = {R[0] * dx + R[3] * dy, qy, R[2] * dx + R[5] * dy};
+        Lines L;
+        torus_line_upright(q0, f->d, Rm, p1, hr, &L);
+        if (L.n == 0) continue;
+        sums_lines(&a, &L, dx, dy, wgt, &len, &zmin, &zmid);
+      }
+    } else if (upright) {
+      // upright cylinder; its flat ends cut cells at any yaw: weight those cells by the share
+      // of their square between the ends (exact for a cell of uniform depth)
+      double qy = ax * dx + qyb;
+      if (qy >= hw + ex + ey || qy <= -hw - ex - ey) continue;
       double cov = 1.0;
-      if (fabs(q0[1]) > hw - ex - ey) {
-        cov = trapezoid_cdf(hw - q0[1], ex, ey) - trapezoid_cdf(-hw - q0[1], ex, ey);
+      if (qy > hw - ex - ey || qy < -hw + ex + ey) {
+        cov = trapezoid_cdf(hw - qy, ex, ey) - trapezoid_cdf(-hw - qy, ex, ey);
         if (!(cov > 0.0)) continue;
       }
-      double qc[3] = {q0[0], 0.0, q0[2]};
-      cylinder_line(qc, f->d, p0, hw, -INFINITY, hr, &L);
-      weight = cA * cov;
-    } else if (kind == TV_WHEEL_CYLINDER) {
-      cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
-    } else if (upright) {
-      torus_line_upright(q0, f->d, Rm, p1, hr, &L);
-    } else if (hr <= zsafe) {
-      L.n = 0;
-      if (torus_f(q0, f->d, Rm, p1, hr, NULL) <= 0.0) {
-        double z0 = torus_root(q0, f->d, Rm, p1, f->zlow - 1e-6, hr, guess);
-        guess = z0;
-        push(&L, z0, hr);
-      }
+      double c0 = dx * dx + dy * dy - qy * qy;
+      double tt = p0 * p0 - c0;
+      if (tt <= 0.0) continue;
+      double zt = sqrt(tt), z0 = -zt;
+      if (z0 >= hr) continue;
+      double z1 = hr < zt ? hr : zt;
+      wgt = cA * cov;
+      sums_line(&a, dx, dy, z0, z1, wgt);
+      len = z1 - z0;
+      zmin = z0;
+      zmid = 0.5 * (z0 + z1);
     } else {
-      torus_line_general(q0, f->d, Rm, p1, f->zlow - 1e-6, hr, &L);
-    }
-    if (L.n == 0) continue;
-    a->contact++;
-    finish_line(a, f, h, g, i, j, dx, dy, &L, hr, weight);
-    if (f->want_columns) {
-      double len = 0, zl = INFINITY;
-      for (int k = 0; k < L.n; k++) {
-        len += (L.z1[k] - L.z0[k]) * (weight / cA);
-        if (L.z0[k] < zl) zl = L.z0[k];
+      double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
+      Lines L;
+      if (kind == TV_WHEEL_CYLINDER) {
+        cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
+      } else if (hr <= zsafe) {
+        L.n = 0;
+        if (torus_f(q0, f->d, Rm, p1, hr, NULL) <= 0.0) {
+          double z0 = torus_root(q0, f->d, Rm, p1, zlow - 1e-6, hr, guess);
+          guess = z0;
+          push(&L, z0, hr);
+        }
+      } else {
+        torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
       }
-      record(s, f, r, i, j, len, zl);
+      if (L.n == 0) continue;
+      sums_lines(&a, &L, dx, dy, wgt, &len, &zmin, &zmid);
     }
+    sums_extra(&a, f, h, g, i, j, dx, dy, len, zmin, zmid, hr, wgt);
+    if (f->want_columns) record(s, f, r, i, j, len * (wgt / cA), zmin);
   }
+  tvAcc* acc = &s->acc[r];
+  acc->visited += f->i1 - f->i0 + 1;
+  sums_store(acc, &a, g->cell * g->cell / 12.0);
 }
 
 /* mesh lines from Embree: k x k sub-columns per column, each exact along z */
@@ -260,28 +349,26 @@ void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvCont
   const float* h = tv_terrain_heights_const(t);
   int32_t j = f->j0 + r;
   const float* row = h + (size_t)j * (size_t)g->nx;
-  tvAcc* a = &s->acc[r];
   const double* R = f->R;
   tvMeshInfo info;
   tv_wheel_mesh_info(w, &info);
   int solid = info.mode == TV_MESH_SOLID;
   double weight = g->cell * g->cell / ((double)k * (double)k);
-  tvFrame fk = *f; /* a sub-column's own spread is that of its smaller square */
-  fk.cell = f->cell / k;
   float dir[3] = {(float)f->d[0], (float)f->d[1], (float)f->d[2]};
   // rays start just below the wheel's lowest possible point and stop at the ground
   double zstart = f->zlow - 1e-3;
-  a->visited += f->i1 - f->i0 + 1;
+  Sums a;
+  memset(&a, 0, sizeof a);
   for (int32_t i = f->i0; i <= f->i1; i++) {
-    double hz = row[i];
+    float hz = row[i];
     if (hz != hz) {
-      a->nodata++;
+      a.nodata++;
       continue;
     }
-    double hr = hz - f->c[2];
+    double hr = (double)hz - f->c[2];
     if (hr <= f->zlow) continue;
     double vcol = 0.0, zl = INFINITY;
-    int hit_any = 0;
+    int64_t before = a.contact;
     for (int sy = 0; sy < k; sy++) {
       float org[16 * 3], tfar[16], th[16];
       double sdx[16], sdy[16];
@@ -289,17 +376,15 @@ void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvCont
       for (int sx = 0; sx < k; sx++) {
         double dx = g->x0 + ((double)i + ((double)sx + 0.5) / k) * g->cell - f->c[0];
         double dy = g->y0 + ((double)j + ((double)sy + 0.5) / k) * g->cell - f->c[1];
-        double q[3];
-        for (int m = 0; m < 3; m++) q[m] = R[m] * dx + R[3 + m] * dy + zstart * f->d[m];
-        for (int m = 0; m < 3; m++) org[3 * n + m] = (float)q[m];
+        for (int m = 0; m < 3; m++) org[3 * n + m] = (float)(R[m] * dx + R[3 + m] * dy + zstart * f->d[m]);
         tfar[n] = (float)(hr - zstart);
         sdx[n] = dx;
         sdy[n] = dy;
         n++;
       }
-      Lines L;
       if (!solid) tv_wheel_mesh_first_hits(w, n, org, dir, tfar, th);
       for (int m = 0; m < n; m++) {
+        Lines L;
         L.n = 0;
         if (!solid) {
           if (isfinite(th[m])) push(&L, zstart + th[m], hr);
@@ -321,16 +406,20 @@ void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvCont
           if (inside) push(&L, entry, hr);
         }
         if (L.n == 0) continue;
-        hit_any = 1;
-        finish_line(a, &fk, h, g, i, j, sdx[m], sdy[m], &L, hr, weight);
-        for (int q = 0; q < L.n; q++) {
-          vcol += (L.z1[q] - L.z0[q]) / ((double)k * (double)k);
-          if (L.z0[q] < zl) zl = L.z0[q];
-        }
+        double len, zmin, zmid;
+        sums_lines(&a, &L, sdx[m], sdy[m], weight, &len, &zmin, &zmid);
+        sums_extra(&a, f, h, g, i, j, sdx[m], sdy[m], len, zmin, zmid, hr, weight);
+        vcol += len / ((double)k * (double)k);
+        if (zmin < zl) zl = zmin;
       }
     }
-    if (!hit_any) continue;
-    a->contact++;
+    if (a.contact == before) continue;
+    // a column counts once however many of its sub-rays hit
+    a.contact = before + 1;
     if (f->want_columns) record(s, f, r, i, j, vcol, zl);
   }
+  tvAcc* acc = &s->acc[r];
+  acc->visited += f->i1 - f->i0 + 1;
+  double sub = g->cell / k;
+  sums_store(acc, &a, sub * sub / 12.0);
 }

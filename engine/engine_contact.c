@@ -34,10 +34,10 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->cols);
   free(s->col_count);
   free(s->out_cols);
-  free(s->vstamp);
-  free(s->vworld);
   free(s->cand);
   free(s->tri);
+  free(s->plane_start);
+  free(s->plane_w);
   free(s->seg_count);
   free(s->seg_start);
   free(s->seg);

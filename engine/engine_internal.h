@@ -3,6 +3,8 @@
 #ifndef TV_ENGINE_INTERNAL_H
 #define TV_ENGINE_INTERNAL_H
 
+#include <math.h>
+
 #include "tv_engine.h"
 
 /* Sums of one row of the footprint. Positions are offsets from the wheel centre along the
@@ -42,15 +44,16 @@ struct tvContactScratch {
   tvContactColumn* out_cols; /* compacted, in row order */
   size_t out_cap, nout;
   /* slicing of mesh wheels (engine_slice.c) */
-  uint32_t* vstamp;
-  double* vworld;
-  size_t vcap, vworld_cap;
-  uint32_t stamp;
   uint32_t* cand;
   size_t cand_cap;
   double* tri;       /* per candidate: 9 world coords, relative to c */
   size_t tri_cap;
-  int32_t* seg_count; /* per row */
+  int32_t* plane_start; /* per row: its slicing planes */
+  size_t plane_start_cap;
+  double* plane_w;      /* per plane: its position across the rows, relative to the centre */
+  size_t plane_w_cap;
+  int32_t nplanes;
+  int32_t* seg_count; /* per plane */
   int32_t* seg_start;
   size_t seg_rows_cap, seg_start_cap;
   double* seg;        /* per segment: u0, z0, u1, z1, sign */
@@ -89,6 +92,23 @@ static inline void tv_acc_column(tvAcc* a, const tvFrame* f, double dx, double d
  * to no-data, zero where nothing is known). */
 void tv_terrain_gradient(const float* h, int32_t nx, int32_t ny, double cell, int32_t i,
                          int32_t j, double* gx, double* gy);
+
+/* central differences inside the grid where all four neighbours are known, else the careful
+ * version */
+static inline void tv_gradient_fast(const float* h, const tvGrid* g, int32_t i, int32_t j, double* gx,
+                            double* gy) {
+  if (i > 0 && j > 0 && i + 1 < g->nx && j + 1 < g->ny) {
+    size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
+    float l = h[k - 1], r = h[k + 1], d = h[k - (size_t)g->nx], u = h[k + (size_t)g->nx];
+    if (isfinite(l + r + d + u)) {
+      double inv = 0.5 / g->cell;
+      *gx = ((double)r - (double)l) * inv;
+      *gy = ((double)u - (double)d) * inv;
+      return;
+    }
+  }
+  tv_terrain_gradient(h, g->nx, g->ny, g->cell, i, j, gx, gy);
+}
 
 /* Row kernels: fill acc (and the row's columns) for footprint row r. */
 void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,

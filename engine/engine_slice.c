@@ -16,13 +16,16 @@
 
 #include "engine_internal.h"
 
-/* per segment: u0, z0, u1, z1 (u0 < u1) and the sign of its contribution */
-#define SEG_STRIDE 5
-/* envelope scratch per row: up to 4 n + 8 pieces of 4 doubles, then 2 n breakpoints */
-#define ENV_PER_SEG 18
-#define ENV_PER_ROW 32
+/* per segment: u0, z0, u1, z1 (u0 < u1), the sign of its contribution, its slope dz/du */
+#define SEG_STRIDE 6
+#define SUBPLANES 8
+
+/* envelope scratch per plane: up to 4 n + 8 pieces of PIECE doubles (u0, z0, u1, z1, slope) */
+#define PIECE 5
+#define ENV_PER_SEG (4 * PIECE)
+#define ENV_PER_ROW (8 * PIECE)
 /* per cell of a row: volume per unit width, penetrated length, u moment, z moment, min z */
-#define CELL_STRIDE 5
+#define CELL_STRIDE 3
 
 static double wrap(double a) {
   while (a >= TV_PI) a -= 2 * TV_PI;
@@ -30,7 +33,8 @@ static double wrap(double a) {
   return a;
 }
 
-/* lexicographic order of two points, to cut a shared edge the same way from both sides */
+/* lexicographic order of two points (u, w, z): a shared edge is then cut the same way, to the
+ * bit, from both of its triangles */
 static int before(const double* p, const double* q) {
   for (int k = 0; k < 3; k++) {
     if (p[k] < q[k]) return 1;
@@ -39,16 +43,57 @@ static int before(const double* p, const double* q) {
   return 0;
 }
 
-/* where edge pq crosses the plane w = W (p, q as (u, w, z)) */
-static void cut(const double* p, const double* q, double W, double* u, double* z) {
+/* an edge as u(W) = u0 + (W - w0) du, z(W) = z0 + (W - w0) dz, from its first endpoint */
+typedef struct Edge {
+  double u0, w0, z0, du, dz;
+} Edge;
+
+static Edge edge_of(const double* p, const double* q) {
   if (before(q, p)) {
     const double* t = p;
     p = q;
     q = t;
   }
-  double t = (W - p[1]) / (q[1] - p[1]);
-  *u = p[0] + t * (q[0] - p[0]);
-  *z = p[2] + t * (q[2] - p[2]);
+  Edge e;
+  e.u0 = p[0];
+  e.w0 = p[1];
+  e.z0 = p[2];
+  double dw = q[1] - p[1];
+  e.du = dw != 0 ? (q[0] - p[0]) / dw : 0;
+  e.dz = dw != 0 ? (q[2] - p[2]) / dw : 0;
+  return e;
+}
+
+static int32_t ifloor(double x) {
+  int32_t k = (int32_t)x;
+  return (double)k > x ? k - 1 : k;
+}
+
+/* rows r (0-based from r0) whose plane W = wbase + (r + r0) cell satisfies lo < W <= hi */
+static void row_span(double lo, double hi, double wbase, double cell, int32_t r0, int32_t nrows,
+                     int32_t* ra, int32_t* rb) {
+  int32_t a = ifloor((lo - wbase) / cell) + 1 - r0, b = ifloor((hi - wbase) / cell) - r0;
+  while (a > 0 && wbase + (double)(a - 1 + r0) * cell > lo) a--;
+  while (wbase + (double)(a + r0) * cell <= lo) a++;
+  while (b + 1 < nrows && wbase + (double)(b + 1 + r0) * cell <= hi) b++;
+  while (b >= a && wbase + (double)(b + r0) * cell > hi) b--;
+  *ra = a < 0 ? 0 : a;
+  *rb = b > nrows - 1 ? nrows - 1 : b;
+}
+
+/* the three vertices of a triangle ordered by w (ties lexicographically) */
+static void order_by_w(const double* T, const double** v) {
+  v[0] = T;
+  v[1] = T + 3;
+  v[2] = T + 6;
+  for (int i = 0; i < 2; i++)
+    for (int j = 0; j < 2 - i; j++) {
+      const double *a = v[j], *b = v[j + 1];
+      if (a[1] > b[1] || (a[1] == b[1] && before(b, a))) {
+        v[j] = b;
+        v[j + 1] = a;
+      }
+    }
 }
 
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
@@ -76,15 +121,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   }
   // candidate triangles: the bins of that sector, and the wide ones
   size_t need = (size_t)mv.ntris;
-  if (tv_grow((void**)&s->cand, &s->cand_cap, need, sizeof(uint32_t)) ||
-      tv_grow((void**)&s->vstamp, &s->vcap, (size_t)mv.nverts, sizeof(uint32_t)))
+  if (tv_grow((void**)&s->cand, &s->cand_cap, need, sizeof(uint32_t)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
-  if (tv_grow((void**)&s->vworld, &s->vworld_cap, 3 * (size_t)mv.nverts, sizeof(double)))
-    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
-  if (++s->stamp == 0) {
-    memset(s->vstamp, 0, sizeof(uint32_t) * s->vcap);
-    s->stamp = 1;
-  }
   size_t nc = 0;
   if (window >= TV_PI) {
     for (uint32_t k = 0; k < mv.ntris; k++) s->cand[nc++] = k;
@@ -100,32 +138,25 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     }
     for (uint32_t k = 0; k < mv.nwide; k++) s->cand[nc++] = mv.wide_tris[k];
   }
-  if (tv_grow((void**)&s->tri, &s->tri_cap, 10 * (nc ? nc : 1), sizeof(double)) ||
-      tv_grow((void**)&s->seg_count, &s->seg_rows_cap, (size_t)*nrows + 1, sizeof(int32_t)) ||
-      tv_grow((void**)&s->seg_start, &s->seg_start_cap, (size_t)*nrows + 1, sizeof(int32_t)))
+  if (tv_grow((void**)&s->tri, &s->tri_cap, 10 * (nc ? nc : 1), sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
 
-  // transform the candidates (each vertex once) and keep those reaching below zcut
+  // transform the candidates and keep those reaching below zcut
   double wbase = (ax ? g->y0 - f->c[1] : g->x0 - f->c[0]) + 0.5 * g->cell;
   size_t nt = 0;
-  memset(s->seg_count, 0, sizeof(int32_t) * ((size_t)*nrows + 1));
+  double wlo = INFINITY, whi = -INFINITY;
   for (size_t k = 0; k < nc; k++) {
     const uint32_t* tri = mv.tris + 3 * (size_t)s->cand[k];
+    // each vertex is transformed by the same arithmetic wherever it appears, so triangles
+    // sharing it see the same bits
     double P[3][3];
     for (int v = 0; v < 3; v++) {
-      uint32_t id = tri[v];
-      double* wv = s->vworld + 3 * (size_t)id;
-      if (s->vstamp[id] != s->stamp) {
-        const double* p = mv.verts + 3 * (size_t)id;
-        double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
-        double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
-        double z = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
-        wv[0] = ax ? x : y; /* u: along the row */
-        wv[1] = ax ? y : x; /* w: across */
-        wv[2] = z;
-        s->vstamp[id] = s->stamp;
-      }
-      memcpy(P[v], wv, sizeof P[v]);
+      const double* p = mv.verts + 3 * (size_t)tri[v];
+      double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
+      double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
+      P[v][0] = ax ? x : y; /* u: along the row */
+      P[v][1] = ax ? y : x; /* w: across */
+      P[v][2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
     }
     double zmin = fmin(P[0][2], fmin(P[1][2], P[2][2]));
     if (zmin >= zcut) continue;
@@ -134,73 +165,108 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (!ax) nz = -nz;
     if (nz == 0.0) continue; /* vertical: no extent along any column */
     double wmin = fmin(P[0][1], fmin(P[1][1], P[2][1])), wmax = fmax(P[0][1], fmax(P[1][1], P[2][1]));
-    int32_t ra = (int32_t)ceil((wmin - wbase) / g->cell) - r0;
-    int32_t rb = (int32_t)floor((wmax - wbase) / g->cell) - r0;
-    if (ra < 0) ra = 0;
-    if (rb > *nrows - 1) rb = *nrows - 1;
-    if (ra > rb) continue;
+    if (wmin < wlo) wlo = wmin;
+    if (wmax > whi) whi = wmax;
     double* out = s->tri + 10 * nt++;
     memcpy(out, P, 9 * sizeof(double));
     out[9] = nz < 0 ? 1.0 : -1.0;
-    for (int32_t r = ra; r <= rb; r++) s->seg_count[r]++;
   }
-  // one slot per (triangle, row) pair; rows fill their own range
-  int32_t total = 0;
+  // planes: one through each row's centre, and SUBPLANES across the rows where the wheel's
+  // side ends (a flat end between two row centres would otherwise be taken at the midpoint)
+  size_t maxp = (size_t)*nrows + 2 * SUBPLANES + 1;
+  if (tv_grow((void**)&s->plane_start, &s->plane_start_cap, (size_t)*nrows + 1, sizeof(int32_t)) ||
+      tv_grow((void**)&s->plane_w, &s->plane_w_cap, maxp, sizeof(double)) ||
+      tv_grow((void**)&s->seg_count, &s->seg_rows_cap, maxp + 1, sizeof(int32_t)) ||
+      tv_grow((void**)&s->seg_start, &s->seg_start_cap, maxp + 1, sizeof(int32_t)))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
+  int32_t np = 0;
   for (int32_t r = 0; r < *nrows; r++) {
-    s->seg_start[r] = total;
-    total += s->seg_count[r];
+    double W = wbase + (double)(r + r0) * g->cell;
+    double lo = W - 0.5 * g->cell, hi = W + 0.5 * g->cell;
+    int split = (wlo > lo && wlo < hi) || (whi > lo && whi < hi);
+    s->plane_start[r] = np;
+    if (split)
+      for (int q = 0; q < SUBPLANES; q++) s->plane_w[np++] = lo + (q + 0.5) * g->cell / SUBPLANES;
+    else
+      s->plane_w[np++] = W;
   }
-  s->seg_start[*nrows] = total;
-  if (tv_grow((void**)&s->seg, &s->seg_cap, SEG_STRIDE * (size_t)(total ? total : 1), sizeof(double)))
-    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the segment buffer to %d", total);
-  memset(s->seg_count, 0, sizeof(int32_t) * (size_t)*nrows);
-  for (size_t k = 0; k < nt; k++) {
-    const double* T = s->tri + 10 * k;
-    const double* A = T;
-    const double* B = T + 3;
-    const double* C = T + 6;
-    double wmin = fmin(A[1], fmin(B[1], C[1])), wmax = fmax(A[1], fmax(B[1], C[1]));
-    int32_t ra = (int32_t)ceil((wmin - wbase) / g->cell) - r0;
-    int32_t rb = (int32_t)floor((wmax - wbase) / g->cell) - r0;
-    if (ra < 0) ra = 0;
-    if (rb > *nrows - 1) rb = *nrows - 1;
-    for (int32_t r = ra; r <= rb; r++) {
-      double W = wbase + (double)(r + r0) * g->cell;
-      int sa = A[1] >= W, sb = B[1] >= W, sc = C[1] >= W;
-      if (sa == sb && sb == sc) continue;
-      double u[2], z[2];
-      int n = 0;
-      if (sa != sb) cut(A, B, W, &u[n], &z[n]), n++;
-      if (sb != sc) cut(B, C, W, &u[n], &z[n]), n++;
-      if (sc != sa && n < 2) cut(C, A, W, &u[n], &z[n]), n++;
-      if (n != 2 || u[0] == u[1]) continue;
-      double* sg = s->seg + SEG_STRIDE * (size_t)(s->seg_start[r] + s->seg_count[r]++);
-      int lo = u[0] < u[1] ? 0 : 1;
-      sg[0] = u[lo];
-      sg[1] = z[lo];
-      sg[2] = u[1 - lo];
-      sg[3] = z[1 - lo];
-      sg[4] = T[9];
+  s->plane_start[*nrows] = np;
+  s->nplanes = np;
+  // count, then fill, one slot per (triangle, plane) pair; planes fill their own range
+  memset(s->seg_count, 0, sizeof(int32_t) * ((size_t)np + 1));
+  for (int pass = 0; pass < 2; pass++) {
+    if (pass == 1) {
+      int32_t total = 0;
+      for (int32_t q = 0; q < np; q++) {
+        s->seg_start[q] = total;
+        total += s->seg_count[q];
+        s->seg_count[q] = 0;
+      }
+      s->seg_start[np] = total;
+      if (tv_grow((void**)&s->seg, &s->seg_cap, SEG_STRIDE * (size_t)(total ? total : 1), sizeof(double)))
+        return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the segment buffer to %d", total);
+    }
+    for (size_t k = 0; k < nt; k++) {
+      const double* T = s->tri + 10 * k;
+      const double* v[3];
+      order_by_w(T, v);
+      // planes between the lowest and the middle vertex cut edges 0-1 and 0-2, the rest 1-2, 0-2
+      Edge e02 = edge_of(v[0], v[2]), e01 = edge_of(v[0], v[1]), e12 = edge_of(v[1], v[2]);
+      int32_t ra, rb;
+      row_span(v[0][1] - g->cell, v[2][1] + g->cell, wbase, g->cell, r0, *nrows, &ra, &rb);
+      for (int32_t r = ra; r <= rb; r++)
+        for (int32_t q = s->plane_start[r]; q < s->plane_start[r + 1]; q++) {
+          double W = s->plane_w[q];
+          if (!(W > v[0][1] && W <= v[2][1])) continue;
+          if (pass == 0) {
+            s->seg_count[q]++;
+            continue;
+          }
+          const Edge* es = W <= v[1][1] ? &e01 : &e12;
+          double ua = e02.u0 + (W - e02.w0) * e02.du, za = e02.z0 + (W - e02.w0) * e02.dz;
+          double ub = es->u0 + (W - es->w0) * es->du, zb = es->z0 + (W - es->w0) * es->dz;
+          if (ua == ub) continue;
+          double* sg = s->seg + SEG_STRIDE * (size_t)(s->seg_start[q] + s->seg_count[q]++);
+          if (ua < ub) {
+            sg[0] = ua;
+            sg[1] = za;
+            sg[2] = ub;
+            sg[3] = zb;
+          } else {
+            sg[0] = ub;
+            sg[1] = zb;
+            sg[2] = ua;
+            sg[3] = za;
+          }
+          sg[4] = T[9];
+          sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
+        }
     }
   }
+  int32_t total = s->seg_start[np];
   // per-cell sums and envelope pieces for every row
   int32_t row_len = ax ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
   size_t cells = (size_t)*nrows * (size_t)row_len;
   if (tv_grow((void**)&s->cellbuf, &s->cellbuf_cap, CELL_STRIDE * cells, sizeof(double)) ||
-      tv_grow((void**)&s->env, &s->env_cap, ENV_PER_SEG * (size_t)total + ENV_PER_ROW * (size_t)*nrows,
+      tv_grow((void**)&s->env, &s->env_cap, ENV_PER_SEG * (size_t)total + ENV_PER_ROW * (size_t)np,
               sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow slice scratch");
   return TV_OK;
 }
 
-/* exact integrals of one linear piece of the surface over [p, q] inside a cell of height h:
- * only where the surface is below the ground */
-static void piece(double p, double q, double zp, double zq, double h, double sign, double* cellv,
-                  double* mom) {
+/* row sums per unit width: volume, u, u^2 moments, z moment, z^2 moment, u z moment */
+enum { M_V, M_U, M_UU, M_Z, M_ZZ, M_UZ, M_N };
+
+/* per cell: volume per unit width, penetrated length, lowest surface point */
+enum { C_V, C_LEN, C_ZLOW };
+
+/* exact integrals over [p, q] of a linear surface z, from zp to zq, under a ground at h that
+ * it crosses: only the part below the ground counts */
+static void piece_clipped(double p, double q, double zp, double zq, double h, double sign,
+                          double frac, double* cellv, double* mom) {
   double dp = h - zp, dq = h - zq;
   if (dp <= 0 && dq <= 0) return;
   if (dp < 0 || dq < 0) {
-    // clip at the point where the surface crosses the ground
     double x = p + (q - p) * dp / (dp - dq);
     if (dp < 0) {
       p = x;
@@ -212,73 +278,107 @@ static void piece(double p, double q, double zp, double zq, double h, double sig
   }
   double L = q - p;
   if (!(L > 0)) return;
+  const double s6 = 1.0 / 6.0, s12 = 1.0 / 12.0, s3 = 1.0 / 3.0;
   double i0 = 0.5 * L * (dp + dq);
-  double i1 = L * (p * (2 * dp + dq) + q * (dp + 2 * dq)) / 6.0;
-  double i2 = L * (p * p * dp / 4 + (p * p * dq + 2 * p * q * dp) / 12 + (2 * p * q * dq + q * q * dp) / 12 +
-                   q * q * dq / 4);
-  double d2 = L * (dp * dp + dp * dq + dq * dq) / 3.0;
-  double d3 = L * (dp * dp * dp + dp * dp * dq + dp * dq * dq + dq * dq * dq) / 4.0;
-  double ud2 = L * (p * dp * dp / 4 + (2 * p * dp * dq + q * dp * dp) / 12 +
-                    (p * dq * dq + 2 * q * dp * dq) / 12 + q * dq * dq / 4);
-  double iz = h * i0 - 0.5 * d2;               /* integral of (h^2 - z^2) / 2 */
-  double izz = h * h * i0 - h * d2 + d3 / 3.0; /* integral of (h^3 - z^3) / 3 */
-  double iuz = h * i1 - 0.5 * ud2;
-  cellv[0] += sign * i0;
-  cellv[1] += sign > 0 ? L : 0.0;
-  cellv[2] += sign * i1;
-  cellv[3] += sign * iz;
-  if (fmin(zp, zq) < cellv[4]) cellv[4] = fmin(zp, zq);
-  mom[0] += sign * i0;
-  mom[1] += sign * i1;
-  mom[2] += sign * i2;
-  mom[3] += sign * iz;
-  mom[4] += sign * izz;
-  mom[5] += sign * iuz;
+  double i1 = L * (p * (2 * dp + dq) + q * (dp + 2 * dq)) * s6;
+  double i2 = L * (0.25 * (p * p * dp + q * q * dq) +
+                   s12 * (p * p * dq + 2 * p * q * (dp + dq) + q * q * dp));
+  double d2 = L * (dp * dp + dp * dq + dq * dq) * s3;
+  double d3 = 0.25 * L * (dp * dp * dp + dp * dp * dq + dp * dq * dq + dq * dq * dq);
+  double ud2 = L * (0.25 * (p * dp * dp + q * dq * dq) +
+                    s12 * (2 * p * dp * dq + q * dp * dp + p * dq * dq + 2 * q * dp * dq));
+  cellv[C_V] += sign * i0;
+  cellv[C_LEN] += sign > 0 ? L * frac : 0.0;
+  mom[M_V] += sign * i0;
+  mom[M_U] += sign * i1;
+  mom[M_UU] += sign * i2;
+  mom[M_Z] += sign * (h * i0 - 0.5 * d2);              /* integral of (h^2 - z^2) / 2 */
+  mom[M_ZZ] += sign * (h * h * i0 - h * d2 + d3 * s3); /* integral of (h^3 - z^3) / 3 */
+  mom[M_UZ] += sign * (h * i1 - 0.5 * ud2);
+}
+
+/* the surface part of the moments over a stretch [p, q] of a linear surface lying wholly
+ * below the ground: the integrals of z, u z, u^2 z, z^2, z^3 and u z^2, subtracted */
+static void run_moments(double p, double q, double zp, double zq, double sign, double* mom) {
+  double L = q - p;
+  if (!(L > 0)) return;
+  const double s12 = 1.0 / 12.0, s3 = 1.0 / 3.0;
+  double iz = 0.5 * L * (zp + zq);
+  double iuz = L * (p * (2 * zp + zq) + q * (zp + 2 * zq)) * (1.0 / 6.0);
+  double iuuz = L * (0.25 * (p * p * zp + q * q * zq) +
+                     s12 * (p * p * zq + 2 * p * q * (zp + zq) + q * q * zp));
+  double iz2 = L * (zp * zp + zp * zq + zq * zq) * s3;
+  double iz3 = 0.25 * L * (zp * zp * zp + zp * zp * zq + zp * zq * zq + zq * zq * zq);
+  double iuz2 = L * (0.25 * (p * zp * zp + q * zq * zq) +
+                     s12 * (2 * p * zp * zq + q * zp * zp + p * zq * zq + 2 * q * zp * zq));
+  mom[M_V] -= sign * iz;
+  mom[M_U] -= sign * iuz;
+  mom[M_UU] -= sign * iuuz;
+  mom[M_Z] -= sign * 0.5 * iz2;
+  mom[M_ZZ] -= sign * s3 * iz3;
+  mom[M_UZ] -= sign * 0.5 * iuz2;
 }
 
 typedef struct RowCtx {
-  const float* h;
-  int32_t nx;
-  int ax;
-  int32_t r;     /* footprint row */
   int32_t k0;    /* first cell index along the row (i0 or j0) */
   int32_t len;   /* cells along the row */
   double ubase;  /* u of the lower edge of the row's first cell, relative to the centre */
   double cell, cz;
+  double frac;   /* the share of the row's width of the plane being added */
   double* cells; /* CELL_STRIDE per cell */
-  double mom[6]; /* row sums per unit width: i0, i1, i2, iz, izz, iuz */
+  double mom[M_N];
 } RowCtx;
 
-/* spread a linear piece [u0, u1] over the cells it crosses */
+/* spread a linear piece from (u0, z0) with slope s up to u1 over the cells it crosses. Where it lies wholly below a
+ * cell's ground, the cell gets h - z and the row's moments split into a ground part (per cell,
+ * polynomial in the cell's bounds) and a surface part integrated once over the whole stretch */
 static void add_piece(RowCtx* c, const float* hrow, size_t hstride, double u0, double z0,
-                      double u1, double z1, double sign) {
-  double s = (z1 - z0) / (u1 - u0);
-  int32_t ka = (int32_t)floor((u0 - c->ubase) / c->cell);
-  int32_t kb = (int32_t)floor((u1 - c->ubase) / c->cell);
+                      double u1, double s, double sign) {
+  int32_t ka = ifloor((u0 - c->ubase) / c->cell);
+  int32_t kb = ifloor((u1 - c->ubase) / c->cell);
   if (ka < 0) ka = 0;
   if (kb > c->len - 1) kb = c->len - 1;
+  double rp = 0, rzp = 0, rq = 0, rzq = 0;
+  int run = 0;
+  double* mom = c->mom;
   for (int32_t k = ka; k <= kb; k++) {
     double lo = c->ubase + k * c->cell, hi = lo + c->cell;
     double p = u0 > lo ? u0 : lo, q = u1 < hi ? u1 : hi;
     if (!(q > p)) continue;
-    double hz = hrow[(size_t)(c->k0 + k) * hstride];
-    if (hz != hz) continue;
+    float hz = hrow[(size_t)(c->k0 + k) * hstride];
     double zp = z0 + s * (p - u0), zq = z0 + s * (q - u0);
-    piece(p, q, zp, zq, hz - c->cz, sign, c->cells + CELL_STRIDE * (size_t)k, c->mom);
-  }
-}
-
-/* sort a few nearly sorted values in place */
-static void sort_small(double* v, int32_t n) {
-  for (int32_t i = 1; i < n; i++) {
-    double x = v[i];
-    int32_t j = i - 1;
-    while (j >= 0 && v[j] > x) {
-      v[j + 1] = v[j];
-      j--;
+    double* cv = c->cells + CELL_STRIDE * (size_t)k;
+    double zl = zp < zq ? zp : zq;
+    double h = (double)hz - c->cz;
+    if (hz == hz && zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
+    if (hz == hz && zp <= h && zq <= h) {
+      double L = q - p, sh = sign * h;
+      cv[C_V] += sign * L * (h - 0.5 * (zp + zq));
+      cv[C_LEN] += sign > 0 ? L * c->frac : 0.0;
+      double q2 = q * q, p2 = p * p;
+      mom[M_V] += sh * L;
+      mom[M_U] += 0.5 * sh * (q2 - p2);
+      mom[M_UU] += (1.0 / 3.0) * sh * (q2 * q - p2 * p);
+      mom[M_Z] += 0.5 * sh * h * L;
+      mom[M_ZZ] += (1.0 / 3.0) * sh * h * h * L;
+      mom[M_UZ] += 0.25 * sh * h * (q2 - p2);
+      if (!run) {
+        rp = p;
+        rzp = zp;
+        run = 1;
+      }
+      rq = q;
+      rzq = zq;
+      continue;
     }
-    v[j + 1] = x;
+    if (run) {
+      run_moments(rp, rq, rzp, rzq, sign, mom);
+      run = 0;
+    }
+    if (hz != hz) continue;
+    piece_clipped(p, q, zp, zq, h, sign, c->frac, cv, mom);
   }
+  if (run) run_moments(rp, rq, rzp, rzq, sign, mom);
 }
 
 /* sort segments by their start (insertion: they arrive nearly sorted by angle) */
@@ -295,62 +395,99 @@ static void sort_segments(double* seg, int32_t n) {
   }
 }
 
-#define MAX_ACTIVE 64
+#define MAX_LOCAL 16
 
-/* lower envelope of the row's segments (sorted by start), as pieces (u0, z0, u1, z1) */
-static int32_t envelope(const double* seg, int32_t n, double* bp, double* env, int32_t max_pieces) {
+/* lower envelope of a few pieces by their breakpoints, appended to out */
+static int32_t envelope_local(const double* pc, int32_t n, double* out, int32_t nout,
+                              int32_t max_out) {
+  double bp[2 * MAX_LOCAL];
   int32_t nb = 0;
   for (int32_t k = 0; k < n; k++) {
-    bp[nb++] = seg[SEG_STRIDE * k];
-    bp[nb++] = seg[SEG_STRIDE * k + 2];
+    bp[nb++] = pc[PIECE * k];
+    bp[nb++] = pc[PIECE * k + 2];
   }
-  sort_small(bp, nb);
-  int32_t active[MAX_ACTIVE], na = 0, next = 0, ne = 0;
+  for (int32_t i = 1; i < nb; i++) {
+    double x = bp[i];
+    int32_t j = i - 1;
+    while (j >= 0 && bp[j] > x) {
+      bp[j + 1] = bp[j];
+      j--;
+    }
+    bp[j + 1] = x;
+  }
   for (int32_t e = 0; e + 1 < nb; e++) {
     double a = bp[e], b = bp[e + 1];
     if (!(b > a)) continue;
-    // active: segments with start <= a < end; each then covers all of [a, b]
-    int32_t m = 0;
-    for (int32_t q = 0; q < na; q++)
-      if (seg[SEG_STRIDE * active[q] + 2] > a) active[m++] = active[q];
-    na = m;
-    while (next < n && seg[SEG_STRIDE * next] <= a) {
-      if (seg[SEG_STRIDE * next + 2] > a && na < MAX_ACTIVE) active[na++] = next;
-      next++;
-    }
-    if (na == 0) continue;
-    // follow the lowest active segment across [a, b], switching where another dips below
+    // follow the lowest piece covering [a, b], switching where another dips below it
     double x = a;
-    for (int guard = 0; x < b && guard <= na; guard++) {
+    for (int guard = 0; x < b && guard <= n; guard++) {
       int32_t best = -1;
       double bz = INFINITY, bs = 0;
-      for (int32_t q = 0; q < na; q++) {
-        const double* sg = seg + SEG_STRIDE * active[q];
-        double sl = (sg[3] - sg[1]) / (sg[2] - sg[0]);
-        double zx = sg[1] + sl * (x - sg[0]);
-        if (zx < bz || (zx == bz && sl < bs)) {
+      for (int32_t k = 0; k < n; k++) {
+        const double* q = pc + PIECE * k;
+        if (q[0] > a || q[2] < b) continue;
+        double zx = q[1] + q[4] * (x - q[0]);
+        if (zx < bz || (zx == bz && q[4] < bs)) {
           bz = zx;
-          bs = sl;
-          best = active[q];
+          bs = q[4];
+          best = k;
         }
       }
+      if (best < 0) break;
       double xn = b;
-      for (int32_t q = 0; q < na; q++) {
-        if (active[q] == best) continue;
-        const double* sg = seg + SEG_STRIDE * active[q];
-        double sl = (sg[3] - sg[1]) / (sg[2] - sg[0]);
-        if (sl >= bs) continue;
-        double xc = x + (sg[1] + sl * (x - sg[0]) - bz) / (bs - sl);
+      for (int32_t k = 0; k < n; k++) {
+        const double* q = pc + PIECE * k;
+        if (k == best || q[0] > a || q[2] < b || q[4] >= bs) continue;
+        double xc = x + (q[1] + q[4] * (x - q[0]) - bz) / (bs - q[4]);
         if (xc > x && xc < xn) xn = xc;
       }
-      if (ne >= max_pieces) return ne;
-      double* pc = env + 4 * ne++;
-      pc[0] = x;
-      pc[1] = bz;
-      pc[2] = xn;
-      pc[3] = bz + bs * (xn - x);
+      if (nout >= max_out) return nout;
+      double* o = out + PIECE * nout++;
+      o[0] = x;
+      o[1] = bz;
+      o[2] = xn;
+      o[3] = bz + bs * (xn - x);
+      o[4] = bs;
       x = xn;
     }
+  }
+  return nout;
+}
+
+/* lower envelope of the row's segments (sorted by start), built left to right: a segment that
+ * starts past the envelope's end is appended; one that overlaps it is merged with the few
+ * envelope pieces it overlaps */
+static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_pieces) {
+  int32_t ne = 0;
+  double end = -INFINITY;
+  for (int32_t k = 0; k < n; k++) {
+    const double* sg = seg + SEG_STRIDE * k;
+    if (sg[0] >= end) {
+      if (ne >= max_pieces) return ne;
+      double* o = env + PIECE * ne++;
+      o[0] = sg[0];
+      o[1] = sg[1];
+      o[2] = sg[2];
+      o[3] = sg[3];
+      o[4] = sg[5];
+      end = sg[2];
+      continue;
+    }
+    // pop the pieces that end after this segment starts, then rebuild that stretch
+    double local[PIECE * MAX_LOCAL];
+    int32_t nl = 0;
+    while (ne > 0 && env[PIECE * (ne - 1) + 2] > sg[0] && nl < MAX_LOCAL - 1) {
+      ne--;
+      memcpy(local + PIECE * nl++, env + PIECE * ne, PIECE * sizeof(double));
+    }
+    double* o = local + PIECE * nl++;
+    o[0] = sg[0];
+    o[1] = sg[1];
+    o[2] = sg[2];
+    o[3] = sg[3];
+    o[4] = sg[5];
+    ne = envelope_local(local, nl, env, ne, max_pieces);
+    if (sg[2] > end) end = sg[2];
   }
   return ne;
 }
@@ -362,103 +499,126 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   tvAcc* a = &s->acc[r];
   RowCtx c;
   memset(&c, 0, sizeof c);
-  c.ax = along_x;
-  c.r = r;
-  c.nx = g->nx;
   c.cell = g->cell;
   c.cz = f->c[2];
   int32_t across = along_x ? f->j0 + r : f->i0 + r;
   c.k0 = along_x ? f->i0 : f->j0;
   c.len = along_x ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
   c.ubase = (along_x ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)c.k0 * g->cell;
-  double wr = (along_x ? g->y0 - f->c[1] : g->x0 - f->c[0]) + ((double)across + 0.5) * g->cell;
   // heights along the row: a base pointer and a stride
   const float* hrow = along_x ? h + (size_t)across * (size_t)g->nx : h + (size_t)across;
   size_t hstride = along_x ? 1 : (size_t)g->nx;
   c.cells = s->cellbuf + CELL_STRIDE * (size_t)r * (size_t)c.len;
   for (int32_t k = 0; k < c.len; k++) {
     double* cv = c.cells + CELL_STRIDE * (size_t)k;
-    cv[0] = cv[1] = cv[2] = cv[3] = 0.0;
-    cv[4] = INFINITY;
+    cv[C_V] = cv[C_LEN] = 0.0;
+    cv[C_ZLOW] = INFINITY;
   }
-  double* seg = s->seg + SEG_STRIDE * (size_t)s->seg_start[r];
-  int32_t n = s->seg_count[r];
   a->visited += c.len;
   for (int32_t k = 0; k < c.len; k++) {
     float hz = hrow[(size_t)(c.k0 + k) * hstride];
     if (hz != hz) a->nodata++;
   }
-  if (mode == TV_MESH_SOLID) {
-    for (int32_t k = 0; k < n; k++) {
-      const double* sg = seg + SEG_STRIDE * k;
-      add_piece(&c, hrow, hstride, sg[0], sg[1], sg[2], sg[3], sg[4]);
-    }
-  } else if (n > 0) {
-    double* env = s->env + ENV_PER_SEG * (size_t)s->seg_start[r] + ENV_PER_ROW * (size_t)r;
-    int32_t max_pieces = 4 * n + 8;
-    double* bp = env + 4 * (size_t)max_pieces;
-    sort_segments(seg, n);
-    int32_t ne = envelope(seg, n, bp, env, max_pieces);
-    for (int32_t k = 0; k < ne; k++) {
-      const double* pc = env + 4 * k;
-      add_piece(&c, hrow, hstride, pc[0], pc[1], pc[2], pc[3], 1.0);
-    }
-  }
-  // row sums (per unit width) times the row's width, mapped back onto x and y
   double wc = g->cell;
-  double V = wc * c.mom[0], U1 = wc * c.mom[1], U2 = wc * c.mom[2], Z1 = wc * c.mom[3];
-  double Z2 = wc * c.mom[4], UZ = wc * c.mom[5];
-  double W1 = wr * V, W2 = (wr * wr + wc * wc / 12.0) * V, UW = wr * U1, WZ = wr * Z1;
-  a->v += V;
-  a->sz += Z1;
-  a->szz += Z2;
-  if (along_x) {
-    a->sx += U1;
-    a->sy += W1;
-    a->sxx += U2;
-    a->syy += W2;
-    a->sxz += UZ;
-    a->syz += WZ;
-  } else {
-    a->sx += W1;
-    a->sy += U1;
-    a->sxx += W2;
-    a->syy += U2;
-    a->sxz += WZ;
-    a->syz += UZ;
+  int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
+  // each plane stands for its share of the row's width: cell sums stay per unit of row width
+  double frac = 1.0 / (double)(p1 - p0);
+  c.frac = frac;
+  for (int32_t q = p0; q < p1; q++) {
+    double* seg = s->seg + SEG_STRIDE * (size_t)s->seg_start[q];
+    int32_t n = s->seg_count[q];
+    if (n == 0) continue;
+    memset(c.mom, 0, sizeof c.mom);
+    if (mode == TV_MESH_SOLID) {
+      for (int32_t k = 0; k < n; k++) {
+        const double* sg = seg + SEG_STRIDE * k;
+        add_piece(&c, hrow, hstride, sg[0], sg[1], sg[2], sg[5], sg[4] * frac);
+      }
+    } else {
+      double* env = s->env + ENV_PER_SEG * (size_t)s->seg_start[q] + ENV_PER_ROW * (size_t)q;
+      int32_t max_pieces = 4 * n + 8;
+      sort_segments(seg, n);
+      int32_t ne = envelope(seg, n, env, max_pieces);
+      // pieces that continue one another on one line (a planar quad's two triangles) merge
+      int32_t m = 0;
+      for (int32_t k = 0; k < ne; k++) {
+        const double* pc = env + PIECE * k;
+        if (!(pc[2] > pc[0])) continue;
+        if (m > 0) {
+          double* last = env + PIECE * (m - 1);
+          if (last[2] == pc[0] && last[3] == pc[1] &&
+              fabs(last[4] - pc[4]) <= 1e-12 * (1.0 + fabs(last[4]))) {
+            last[2] = pc[2];
+            last[3] = pc[3];
+            continue;
+          }
+        }
+        if (m != k) memcpy(env + PIECE * m, pc, PIECE * sizeof(double));
+        m++;
+      }
+      for (int32_t k = 0; k < m; k++) {
+        const double* pc = env + PIECE * k;
+        add_piece(&c, hrow, hstride, pc[0], pc[1], pc[2], pc[4], frac);
+      }
+    }
+    // the plane's sums (per unit width, times its share) times the row's width, mapped back
+    // onto x and y
+    double wr = s->plane_w[q], wq = wc * frac;
+    double V = wc * c.mom[M_V], U1 = wc * c.mom[M_U], U2 = wc * c.mom[M_UU], Z1 = wc * c.mom[M_Z];
+    double Z2 = wc * c.mom[M_ZZ], UZ = wc * c.mom[M_UZ];
+    double W1 = wr * V, W2 = (wr * wr + wq * wq / 12.0) * V, UW = wr * U1, WZ = wr * Z1;
+    a->v += V;
+    a->sz += Z1;
+    a->szz += Z2;
+    if (along_x) {
+      a->sx += U1;
+      a->sy += W1;
+      a->sxx += U2;
+      a->syy += W2;
+      a->sxz += UZ;
+      a->syz += WZ;
+    } else {
+      a->sx += W1;
+      a->sy += U1;
+      a->sxx += W2;
+      a->syy += U2;
+      a->sxz += WZ;
+      a->syz += UZ;
+    }
+    a->sxy += UW;
   }
-  a->sxy += UW;
-  // per cell: contact, area, normal, depth, hypervolume and the column record
-  int32_t row_len = c.len;
+  // per cell: contact, area, normal, depth, hypervolume and the column record; the
+  // hypervolume takes each cell's mean depth at the cell's centre
+  double wmid = (along_x ? g->y0 - f->c[1] : g->x0 - f->c[0]) + ((double)across + 0.5) * g->cell;
   for (int32_t k = 0; k < c.len; k++) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
-    if (!(cv[0] > 1e-15 * g->cell)) continue;
+    if (!(cv[C_V] > 1e-15 * g->cell)) continue;
     int32_t idx = c.k0 + k;
     int32_t i = along_x ? idx : across, j = along_x ? across : idx;
     double hr = (double)hrow[(size_t)idx * hstride] - f->c[2];
     a->contact++;
-    double len = cv[1] < g->cell ? cv[1] : g->cell;
+    double len = cv[C_LEN] < g->cell ? cv[C_LEN] : g->cell;
     a->area += len * wc;
     double gx, gy;
-    tv_terrain_gradient(h, g->nx, g->ny, g->cell, i, j, &gx, &gy);
+    tv_gradient_fast(h, g, i, j, &gx, &gy);
     a->gx += gx * len * wc;
     a->gy += gy * len * wc;
-    if (hr - cv[4] > a->maxd) a->maxd = hr - cv[4];
-    double depth = cv[0] / g->cell; /* mean over the cell */
+    if (hr - cv[C_ZLOW] > a->maxd) a->maxd = hr - cv[C_ZLOW];
+    double depth = cv[C_V] / g->cell; /* mean over the cell */
     if (f->exponent > 0.0) {
       double p = (f->exponent == 1.0 ? depth : pow(depth, f->exponent)) * g->cell * wc;
-      double uc = cv[2] / cv[0], zc = cv[3] / cv[0];
+      double uc = c.ubase + ((double)k + 0.5) * g->cell;
       a->hv += p;
-      a->hx += (along_x ? uc : wr) * p;
-      a->hy += (along_x ? wr : uc) * p;
-      a->hz += zc * p;
+      a->hx += (along_x ? uc : wmid) * p;
+      a->hy += (along_x ? wmid : uc) * p;
+      a->hz += (hr - 0.5 * depth) * p;
     }
     if (f->want_columns) {
-      tvContactColumn* col = s->cols + (size_t)r * (size_t)row_len + (size_t)s->col_count[r]++;
+      tvContactColumn* col = s->cols + (size_t)r * (size_t)c.len + (size_t)s->col_count[r]++;
       col->i = i;
       col->j = j;
       col->depth = (float)depth;
-      col->z_low = (float)(f->c[2] + cv[4]);
+      col->z_low = (float)(f->c[2] + cv[C_ZLOW]);
     }
   }
 }

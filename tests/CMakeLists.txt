@@ -13,3 +13,4 @@ function(tv_test name)
 endfunction()
 
 tv_test(test_engine_contact SOURCES test_engine_contact.c test_quadrature.c LIBS tv_engine)
+tv_test(test_engine_slice SOURCES test_engine_slice.c test_quadrature.c LIBS tv_engine)

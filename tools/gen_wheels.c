@@ -55,7 +55,7 @@ static int obj_end(Obj* o, const char* path) {
 /* the tread profile in the wheel plane (x forward, z up), by increasing angle atan2(x, -z):
  * for each grouser its two base and two tip corners, then the drum arc to the next one */
 static int grouser_profile(double* px, double* pz, int max) {
-  const int ngrouser = 24, rim_segments = 8;
+  const int ngrouser = 24, rim_segments = 4;
   const double r_rim = 0.2425, r_tip = 0.25, half_w = 0.0025;
   int n = 0;
   for (int g = 0; g < ngrouser; g++) {

@@ -1,0 +1,239 @@
+/* test_engine_slice.c: mesh wheels sliced along rows (engine_slice.c), against the analytic
+ * torus, against Embree rays at 1 mm, and the grouser aliasing that slicing removes. */
+#include <string.h>
+
+#include "test_quadrature.h"
+#include "test_util.h"
+#include "tv_engine.h"
+
+static tvTerrain* flat(double cell, double size, double shift) {
+  int32_t n = (int32_t)ceil(size / cell);
+  tvGrid g = {n, n, cell, -0.5 * n * cell + shift, -0.5 * n * cell + shift};
+  tvError err;
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  assert_non_null(t);
+  return t;
+}
+
+static tvWheel* mesh(const char* path, tvMeshMode mode) {
+  tvMeshOptions o = tv_mesh_options_default();
+  o.mode = mode;
+  tvError err;
+  tvWheel* w = tv_wheel_load_mesh(path, &o, &err);
+  if (!w) print_error("%s\n", err.msg);
+  assert_non_null(w);
+  return w;
+}
+
+static tvVolumeMetrics query(const tvTerrain* t, const tvWheel* w, tvPose p, tvMeshMethod method,
+                             int rays, double n) {
+  tvContactOptions o = tv_contact_options_default();
+  o.method = method;
+  o.rays_per_cell = rays;
+  o.exponent = n;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvVolumeMetrics m;
+  tvError err;
+  assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m, &err), TV_OK);
+  tv_contact_scratch_destroy(s);
+  return m;
+}
+
+#define TORUS TV_MESH_DIR "/torus_256x64.obj"
+#define GROUSER TV_MESH_DIR "/grouser_wheel.obj"
+
+/* the 256 x 64 tessellated torus converges to the analytic one, in both modes */
+static void torus_mesh_matches_analytic(void** state) {
+  (void)state;
+  tvTerrain* t = flat(0.001, 0.4, 0.00037);
+  RefMetrics ref;
+  ref_torus(0.125, 0.05, 0.01, &ref);
+  tvMeshMode modes[2] = {TV_MESH_SOLID, TV_MESH_ENVELOPE};
+  for (int k = 0; k < 2; k++) {
+    tvWheel* w = mesh(TORUS, modes[k]);
+    tvVolumeMetrics m = query(t, w, tv_pose_from_euler(0, 0, 0.115, 0, 0.3, 0), TV_METHOD_SLICE, 1, 0);
+    assert_rel(m.volume, 2.380185e-5, 5e-3);
+    assert_abs(m.centroid[2] - 0.115, ref.centroid[2], 2e-5);
+    for (int q = 0; q < 3; q++) assert_rel(m.inertia[4 * q], ref.inertia[4 * q], 2e-2);
+    tv_wheel_destroy(w);
+  }
+  tv_terrain_destroy(t);
+}
+
+/* the cambered analytic torus (Newton, and the marching path when deep) equals the sliced
+ * tessellation of the same torus: two unrelated computations */
+static void cambered_torus_analytic_equals_mesh(void** state) {
+  (void)state;
+  tvTerrain* t = flat(0.001, 0.5, 0);
+  tvError err;
+  tvWheel* a = tv_wheel_create_torus(0.125, 0.05, &err);
+  tvWheel* m = mesh(TORUS, TV_MESH_SOLID);
+  double cambers[4] = {5, 15, 30, 60};
+  for (int k = 0; k < 4; k++) {
+    double g = cambers[k] * M_PI / 180;
+    double low = 0.075 * cos(g) + 0.05;
+    double depths[2] = {0.01, 0.06}; /* the second is deep enough for the marching path */
+    for (int d = 0; d < 2; d++) {
+      tvPose p = tv_pose_from_euler(0.003, -0.002, low - depths[d], g, 0.7, 0.4);
+      tvVolumeMetrics va = query(t, a, p, TV_METHOD_AUTO, 1, 0);
+      tvVolumeMetrics vm = query(t, m, p, TV_METHOD_SLICE, 1, 0);
+      print_message("camber %2.0f deg depth %.2f: analytic %.6e mesh %.6e\n", cambers[k], depths[d],
+                    va.volume, vm.volume);
+      assert_rel(vm.volume, va.volume, 5e-3);
+      for (int q = 0; q < 3; q++) assert_abs(vm.centroid[q], va.centroid[q], 2e-4);
+    }
+  }
+  tv_wheel_destroy(a);
+  tv_wheel_destroy(m);
+  tv_terrain_destroy(t);
+}
+
+/* the grousered wheel, 2 cm deep: sliced 1 cm cells within 2 % of 1 mm rays for every grid
+ * phase and yaw (V, centroid, hypervolume), and 1 mm rays agree with 1 mm slices (converged) */
+static void grousers_at_1cm(void** state) {
+  (void)state;
+  tvWheel* w = mesh(GROUSER, TV_MESH_ENVELOPE);
+  tvTerrain* fine = flat(0.001, 0.8, 0);
+  double yaws[4] = {0, 20, 45, 90};
+  double worst_v = 0, worst_h = 0;
+  for (int y = 0; y < 4; y++)
+    for (int ph = 0; ph < 5; ph++) {
+      double off = 0.002 * ph + 0.0003;
+      tvPose p = tv_pose_from_euler(off, 0.7 * off, 0.23, 0, 0.05 * ph, yaws[y] * M_PI / 180);
+      tvVolumeMetrics ref = query(fine, w, p, TV_METHOD_RAYS, 1, 1.1);
+      if (ph == 0) {
+        tvVolumeMetrics sl = query(fine, w, p, TV_METHOD_SLICE, 1, 1.1);
+        assert_rel(sl.volume, ref.volume, 3e-3);
+      }
+      tvTerrain* coarse = flat(0.01, 0.8, 0);
+      tvVolumeMetrics m = query(coarse, w, p, TV_METHOD_SLICE, 1, 1.1);
+      double ev = fabs(m.volume / ref.volume - 1), eh = fabs(m.hypervolume / ref.hypervolume - 1);
+      if (ev > worst_v) worst_v = ev;
+      if (eh > worst_h) worst_h = eh;
+      assert_rel(m.volume, ref.volume, 2e-2);
+      assert_rel(m.hypervolume, ref.hypervolume, 2e-2);
+      // the centroid: 2 % of its depth below the axle, and of the patch half-length
+      assert_rel(p.pos[2] - m.centroid[2], p.pos[2] - ref.centroid[2], 2e-2);
+      assert_abs(m.centroid[0], ref.centroid[0], 2e-3);
+      assert_abs(m.centroid[1], ref.centroid[1], 2e-3);
+      tv_terrain_destroy(coarse);
+    }
+  print_message("grousered wheel at 1 cm: worst volume error %.3f %%, hypervolume %.3f %%\n",
+                100 * worst_v, 100 * worst_h);
+  tv_terrain_destroy(fine);
+  tv_wheel_destroy(w);
+}
+
+/* pressed 6 mm, less than the grousers' 7.5 mm: only grousers touch. One plain ray per 1 cm
+ * column sees a share that swings with the grid phase, 2 cm columns miss the grousers at some
+ * phase; slicing stays within 2 % at every phase */
+static void plain_rays_alias_grousers(void** state) {
+  (void)state;
+  tvWheel* w = mesh(GROUSER, TV_MESH_ENVELOPE);
+  tvTerrain* fine = flat(0.001, 0.8, 0);
+  double lo = INFINITY, hi = 0;
+  int none_at_2cm = 0;
+  for (int ph = 0; ph < 10; ph++) {
+    double off = 0.001 * ph;
+    tvPose p = tv_pose_from_euler(off, 0, 0.25 - 0.006, 0, 0, 0);
+    tvVolumeMetrics ref = query(fine, w, p, TV_METHOD_RAYS, 1, 0);
+    tvTerrain* c1 = flat(0.01, 0.8, 0);
+    tvTerrain* c2 = flat(0.02, 0.8, 0);
+    double r1 = query(c1, w, p, TV_METHOD_RAYS, 1, 0).volume / ref.volume;
+    double r2 = query(c2, w, p, TV_METHOD_RAYS, 1, 0).volume / ref.volume;
+    if (r1 < lo) lo = r1;
+    if (r1 > hi) hi = r1;
+    if (r2 == 0.0) none_at_2cm = 1;
+    assert_rel(query(c1, w, p, TV_METHOD_SLICE, 1, 0).volume, ref.volume, 2e-2);
+    tv_terrain_destroy(c1);
+    tv_terrain_destroy(c2);
+  }
+  print_message("plain 1 cm rays see %.0f %% to %.0f %% of the grouser volume\n", 100 * lo, 100 * hi);
+  assert_true(hi - lo > 0.3);
+  assert_true(none_at_2cm);
+  tv_terrain_destroy(fine);
+  tv_wheel_destroy(w);
+}
+
+/* the watertight grousered wheel in solid mode: slices against solid-mode rays (parity) */
+static void solid_mode_matches_parity_rays(void** state) {
+  (void)state;
+  tvWheel* w = mesh(GROUSER, TV_MESH_SOLID);
+  tvTerrain* fine = flat(0.001, 0.8, 0);
+  tvTerrain* coarse = flat(0.01, 0.8, 0);
+  tvPose p = tv_pose_from_euler(0.0031, 0.002, 0.23, 0, 0.1, 0.3);
+  tvVolumeMetrics ref = query(fine, w, p, TV_METHOD_RAYS, 1, 0);
+  tvVolumeMetrics m = query(coarse, w, p, TV_METHOD_SLICE, 1, 0);
+  assert_rel(m.volume, ref.volume, 2e-2);
+  // solid mode leaves the pockets beside the grousers empty; envelope mode fills them
+  tvWheel* e = mesh(GROUSER, TV_MESH_ENVELOPE);
+  assert_true(query(coarse, e, p, TV_METHOD_SLICE, 1, 0).volume > m.volume);
+  tv_wheel_destroy(e);
+  tv_terrain_destroy(fine);
+  tv_terrain_destroy(coarse);
+  tv_wheel_destroy(w);
+}
+
+/* the real CAD wheel of the shared data: open, non-manifold, envelope only */
+static void viper_wheel(void** state) {
+  (void)state;
+  char buf[4096];
+  const char* path = test_data("wheels/viper_wheel.obj", buf, sizeof buf);
+  if (!path) skip();
+  tvMeshOptions o = tv_mesh_options_default();
+  o.mode = TV_MESH_SOLID;
+  tvError err;
+  assert_null(tv_wheel_load_mesh(path, &o, &err));
+  print_message("%s\n", err.msg);
+  assert_non_null(strstr(err.msg, "2 open"));
+  assert_non_null(strstr(err.msg, "1 non-manifold"));
+  tvWheel* w = mesh(path, TV_MESH_ENVELOPE);
+  assert_rel(tv_wheel_radius(w), 0.25, 2e-3);
+  tvTerrain* fine = flat(0.001, 0.8, 0);
+  tvTerrain* coarse = flat(0.01, 0.8, 0);
+  for (int ph = 0; ph < 3; ph++) {
+    tvPose p = tv_pose_from_euler(0.003 * ph, 0, 0.23, 0, 0.1 * ph, 0.2 * ph);
+    tvVolumeMetrics ref = query(fine, w, p, TV_METHOD_RAYS, 1, 0);
+    assert_rel(query(coarse, w, p, TV_METHOD_SLICE, 1, 0).volume, ref.volume, 2e-2);
+  }
+  tv_terrain_destroy(fine);
+  tv_terrain_destroy(coarse);
+  tv_wheel_destroy(w);
+}
+
+/* slicing with one and two threads: the same bits */
+static void slice_threads_bitwise(void** state) {
+  (void)state;
+  tvWheel* w = mesh(GROUSER, TV_MESH_ENVELOPE);
+  tvGrid g = {1000, 1000, 0.001, -0.5, -0.5};
+  tvRoughSpec rs = {0.0, 0.004, 0.3, 4, 0.5, 3};
+  tvError err;
+  tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+  tvPose p = tv_pose_from_euler(0.01, 0.02, 0.235, 0.05, 0.4, 0.7);
+  tvContactOptions o = tv_contact_options_default();
+  o.exponent = 0.8;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvVolumeMetrics a, b;
+  o.threads = 1;
+  assert_int_equal(tv_contact_query(t, w, &p, &o, s, &a, &err), TV_OK);
+  o.threads = 2;
+  assert_int_equal(tv_contact_query(t, w, &p, &o, s, &b, &err), TV_OK);
+  assert_true(a.volume > 0 && a.columns_visited > 20000);
+  assert_memory_equal(&a, &b, sizeof a);
+  tv_contact_scratch_destroy(s);
+  tv_terrain_destroy(t);
+  tv_wheel_destroy(w);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(torus_mesh_matches_analytic),
+      cmocka_unit_test(cambered_torus_analytic_equals_mesh),
+      cmocka_unit_test(grousers_at_1cm),
+      cmocka_unit_test(plain_rays_alias_grousers),
+      cmocka_unit_test(solid_mode_matches_parity_rays),
+      cmocka_unit_test(viper_wheel),
+      cmocka_unit_test(slice_threads_bitwise),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
