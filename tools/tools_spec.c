@@ -213,7 +213,9 @@ static int spec_grid(const Spec* s, double cell_override, tvGrid* g, tvError* er
     return tv_error_set(err, TV_ERR_INVALID, "terrain %s: cell %g, expected a positive length in m", s->kind, cell);
   double nx = ceil(w / cell - 1e-9), ny = ceil(h / cell - 1e-9);
   if (nx > 2e9 || ny > 2e9)
-    return tv_error_set(err, TV_ERR_NOMEM, "terrain %s: %g x %g m at %g m is too many cells", s->kind, w, h, cell);
+    return tv_error_set(err, TV_ERR_NOMEM,
+                        "terrain %s: %g x %g m at %g m would need %.3g GiB of heights, more than "
+                        "any machine has", s->kind, w, h, cell, nx * ny * 4.0 / 1073741824.0);
   g->nx = (int32_t)nx;
   g->ny = (int32_t)ny;
   g->cell = cell;
