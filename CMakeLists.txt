@@ -23,6 +23,7 @@ find_package(OpenMP REQUIRED COMPONENTS C CXX)
 find_package(cmocka REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
 find_package(Threads REQUIRED)
 
 # one warning set for every target of the project
@@ -42,6 +43,7 @@ set(TV_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" CACHE PATH "shared 
 add_subdirectory(terrain)
 add_subdirectory(tire)
 add_subdirectory(engine)
+add_subdirectory(vehicle)
 add_subdirectory(tools)
 
 enable_testing()

@@ -40,27 +40,8 @@ typedef struct tvContactOptions {
 
 tvContactOptions tv_contact_options_default(void);
 
-/* One penetrated column of the footprint. */
-typedef struct tvContactColumn {
-  int32_t i, j;  /* cell */
-  float depth;   /* mean penetrated length over the cell (penetration volume / cell area), m */
-  float z_low;   /* lowest point of the wheel in the column, world z, m */
-} tvContactColumn;
-
-typedef struct tvVolumeMetrics {
-  double volume;            /* penetration volume V, m^3 */
-  double centroid[3];       /* of the penetration volume, world, m */
-  double inertia[9];        /* J = integral of (|r|^2 I - r r^T) dV about the centroid, m^5 */
-  double area;              /* projected contact area, m^2 */
-  double normal[3];         /* area-weighted terrain normal under the patch, unit */
-  double max_depth;         /* deepest column: terrain height minus the wheel's lowest point, m */
-  double exponent;          /* n used for the hypervolume (0 when not asked) */
-  double hypervolume;       /* V_n = sum of depth^n * cell area, m^(n+2) */
-  double hyper_centroid[3]; /* depth^n-weighted centroid of the penetration, world, m */
-  int64_t columns_visited;  /* columns of the footprint examined */
-  int64_t columns_in_contact;
-  int64_t columns_nodata;   /* no-data cells met in the footprint and skipped */
-} tvVolumeMetrics;
+/* tvContactColumn and tvVolumeMetrics, the query's results, are declared in tv_tire.h: the
+ * force laws read them. */
 
 typedef struct tvContactScratch tvContactScratch;
 

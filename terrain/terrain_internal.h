@@ -27,6 +27,7 @@ struct tvTerrain {
   float* tile_max;
   int32_t tnx, tny;
   int tiles_valid;
+  uint32_t soil_step; /* accepted steps of soil deformation so far */
   /* a read-only mapping that some layers point into (terrain files), released on destroy */
   void* map_base;
   size_t map_len;

@@ -13,6 +13,7 @@
 #define TV_TIRE_H
 
 #include "tv_base.h"
+#include "tv_soil.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -119,6 +120,139 @@ void tv_wheel_mesh_first_hits(const tvWheel* w, int n, const float* org, const f
  * Thread-safe. */
 int tv_wheel_mesh_crossings(const tvWheel* w, const float org[3], const float dir[3], float tfar,
                             float* t, uint8_t* enter, int max);
+
+/* ---- contact quantities: what a contact query (tv_engine.h) reports ---- */
+
+/* One penetrated column of the footprint. */
+typedef struct tvContactColumn {
+  int32_t i, j;  /* cell */
+  float depth;   /* mean penetrated length over the cell (penetration volume / cell area), m */
+  float z_low;   /* lowest point of the wheel in the column, world z, m */
+} tvContactColumn;
+
+typedef struct tvVolumeMetrics {
+  double volume;            /* penetration volume V, m^3 */
+  double centroid[3];       /* of the penetration volume, world, m */
+  double inertia[9];        /* J = integral of (|r|^2 I - r r^T) dV about the centroid, m^5 */
+  double area;              /* projected contact area, m^2 */
+  double normal[3];         /* area-weighted terrain normal under the patch, unit */
+  double max_depth;         /* deepest column: terrain height minus the wheel's lowest point, m */
+  double exponent;          /* n used for the hypervolume (0 when not asked) */
+  double hypervolume;       /* V_n = sum of depth^n * cell area, m^(n+2) */
+  double hyper_centroid[3]; /* depth^n-weighted centroid of the penetration, world, m */
+  int64_t columns_visited;  /* columns of the footprint examined */
+  int64_t columns_in_contact;
+  int64_t columns_nodata;   /* no-data cells met in the footprint and skipped */
+} tvVolumeMetrics;
+
+
+/* ---- force laws: volume metrics and soil state into the wheel's wrench ---- */
+
+/* How the normal force is formed (README, "Wheel force model"):
+ *   VOLUMETRIC   F = k_v V_eff (1 + c_v v_n): Gonthier and McPhee's volumetric law, V_eff the
+ *                penetration volume after each column's loading history (V on virgin soil)
+ *   HYPERVOLUME  F = sum of column pressures = (k_c/b + k_phi) V_n on virgin soil: Bekker's law
+ *                for any n, equal to VOLUMETRIC with k_v = k_c/b + k_phi when n = 1
+ *   DISTRIBUTED  each column's pressure along the wheel's surface normal and its Janosi-Hanamoto
+ *                shear against its slip velocity, summed into the wrench
+ * VOLUMETRIC and HYPERVOLUME put the normal force at the centre of pressure, normal to the
+ * wheel surface there (so its horizontal part is the compaction resistance), and add the seed's
+ * closed-form traction (eq. 3.5) and lateral force (eq. 3.8). */
+typedef enum tvForceModel {
+  TV_FORCE_VOLUMETRIC = 0,
+  TV_FORCE_HYPERVOLUME = 1,
+  TV_FORCE_DISTRIBUTED = 2,
+} tvForceModel;
+
+const char* tv_force_model_name(tvForceModel m);
+/* "volumetric", "hypervolume" or "distributed"; -1 when unknown. */
+int tv_force_model_parse(const char* name);
+
+typedef struct tvForceParams {
+  tvForceModel model;
+  double kv;     /* volumetric stiffness, Pa/m; 0 takes k_c/b + k_phi of the soil under the patch */
+  double cv;     /* volumetric damping, s/m (the 1 + c_v v_n factor) */
+  double a_lat;  /* seed eq. 3.8 Fy = -a_lat Fz (1 - exp(-b_lat |alpha|)): a fraction of Fz */
+  double b_lat;  /* per rad */
+  double radius; /* rolling radius in the slip ratio, m; 0 takes the wheel's radius */
+  double v_eps;  /* m/s: speeds below it are smoothed in slip and slip angle */
+} tvForceParams;
+
+/* Defaults: hypervolume, c_v 0, a_lat 0.88 and b_lat 0.85 (seed appendix B), v_eps 0.01 m/s. */
+tvForceParams tv_force_params_default(void);
+
+/* Rigid-body motion of a wheel: velocity of its centre and its angular velocity (spin
+ * included), both world frame. */
+typedef struct tvWheelMotion {
+  double vel[3];   /* m/s */
+  double omega[3]; /* rad/s */
+} tvWheelMotion;
+
+/* The wrench at the wheel centre, in the ISO 8855 wheel frame: z the contact normal, x the
+ * heading in the ground plane (axle x normal), y = z x x (left). Moments about the centre:
+ * Mx overturning, My rolling resistance / drive, Mz aligning. */
+typedef struct tvWrench {
+  double force[3], moment[3];             /* ISO wheel frame, N and N m */
+  double force_world[3], moment_world[3]; /* the same in world axes */
+  double frame[9];                        /* rows: the ISO x, y, z axes in world coordinates */
+  double slip;                            /* longitudinal slip: (R w - v_x) / max(|R w|, |v_x|) */
+  double slip_angle;                      /* atan(v_y / |v_x|), rad */
+  double normal;                          /* normal force along the contact normal, N */
+  double traction;                        /* gross tractive force (shear), N */
+  double compaction;                      /* compaction resistance (resisting, >= 0), N */
+  double lateral;                         /* lateral force, N */
+  double sinkage;                         /* deepest column below the ground, m */
+  double length, width, b;                /* contact patch extents and Bekker's b, m */
+  double area;                            /* loaded area, m^2 */
+  double cop[3];                          /* centre of pressure, world */
+} tvWrench;
+
+/* Working memory of force evaluations and commits; grows to fit, then stays. */
+typedef struct tvForceScratch tvForceScratch;
+tvForceScratch* tv_force_scratch_create(void);
+void tv_force_scratch_destroy(tvForceScratch* s);
+
+/* The wrench of a wheel whose contact query gave m and cols (the penetrated columns, asked with
+ * want_columns), on terrain t whose soil ids index tab. Reads the soil state, changes nothing:
+ * safe inside an integrator's right-hand side. */
+int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w,
+                    const tvPose* pose, const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
+                    tvForceScratch* s, tvWrench* out, tvError* err);
+
+/* What one commit did to the soil. Volumes in m^3, energies in J. */
+typedef struct tvSoilBalance {
+  double removed;     /* soil taken from under the wheel: its plastic sinkage */
+  double compacted;   /* of it, densified in place */
+  double deposited;   /* put back on the rim of the rut and behind the wheel */
+  double transported; /* moved out of the rut by slip (part of removed) */
+  double plastic_work;/* pressure times plastic sinkage: energy lost to compaction */
+  double shear_work;  /* shear stress times shear displacement: energy lost to shearing */
+  int64_t columns;    /* columns deformed */
+} tvSoilBalance;
+
+/* Apply the deformation of an accepted step dt (s) of one wheel: plastic sinkage, yield
+ * pressure and shear displacement of its columns, slip transport (behind the wheel), and
+ * (bulldozing) the
+ * displaced soil on the rim. Call once per wheel per accepted step, never inside a force
+ * evaluation; call tv_soil_step_end once all wheels of the step are committed. The balance
+ * (may be NULL) is added to. */
+int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
+                    const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
+                    double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
+                    tvError* err);
+
+/* ---- reference closed forms (seed eq. 3.17, 3.18; Wong's compaction resistance) ---- */
+
+/* Sinkage of a rigid wheel of diameter D and width b rolling under load W (eq. 3.18). */
+double tv_ref_rigid_sinkage(const tvSoilParams* s, double W, double D, double b);
+/* Vertical force of a rigid wheel at sinkage z (eq. 3.17). */
+double tv_ref_rigid_force(const tvSoilParams* s, double z, double D, double b);
+/* Compaction resistance b k z^(n+1) / (n + 1) (Wong), k = k_c / b + k_phi. */
+double tv_ref_compaction_resistance(const tvSoilParams* s, double z, double b);
+/* The seed's eq. 3.5 bracket 1 - K / (S L) (1 - exp(-S L / K)), safe at S -> 0. */
+double tv_ref_janosi_factor(double slip, double L, double K);
 
 #ifdef __cplusplus
 }

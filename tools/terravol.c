@@ -12,6 +12,7 @@ typedef struct Command {
 
 static const Command commands[] = {
     {"contact", tv_cmd_contact, "volume metrics of one wheel pose against a terrain"},
+    {"wheel", tv_cmd_wheel, "single-wheel test bed: sinkage, drawbar pull and torque over slip"},
     {"bench", tv_cmd_bench, "contact-engine throughput on fixed workloads"},
     {"version", tv_cmd_version, "versions of terravol and the libraries it links"},
 };

@@ -3,6 +3,7 @@
 #define TV_TOOLS_CMDS_H
 
 int tv_cmd_contact(int argc, char** argv);
+int tv_cmd_wheel(int argc, char** argv);
 int tv_cmd_bench(int argc, char** argv);
 int tv_cmd_version(int argc, char** argv);
 

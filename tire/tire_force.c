@@ -1,0 +1,567 @@
+/* tire_force.c: the wheel's wrench from its volume metrics, its penetrated columns and the
+ * soil state; the commit of an accepted step's deformation. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tire_internal.h"
+
+/* per penetrated column, what both the wrench and the commit need */
+typedef struct Col {
+  double p[3];     /* contact point on the wheel surface (world) */
+  double n[3];     /* inward surface normal of the wheel there (world, unit) */
+  double cosn;     /* n . contact normal, clamped away from 0 */
+  double vt[3];    /* slip velocity of the wheel surface over the soil, tangential (world) */
+  double depth;    /* mean penetration, m */
+  double pressure; /* Pa */
+  double k;        /* Bekker modulus of its soil at this patch's b */
+  double shear;    /* |j| valid for this step, m */
+  const tvSoilParams* soil;
+  size_t idx;      /* terrain cell index */
+  tvColumnLoad load;
+} Col;
+
+struct tvForceScratch {
+  Col* col;
+  size_t cap;
+  uint8_t* mark;
+  size_t mark_cap;
+  int64_t* rim;
+  double* rimw;
+  size_t rim_cap, rimw_cap;
+};
+
+tvForceScratch* tv_force_scratch_create(void) { return calloc(1, sizeof(tvForceScratch)); }
+
+void tv_force_scratch_destroy(tvForceScratch* s) {
+  if (!s) return;
+  free(s->col);
+  free(s->mark);
+  free(s->rim);
+  free(s->rimw);
+  free(s);
+}
+
+static int grow(void** p, size_t* cap, size_t n, size_t sz) {
+  if (n <= *cap) return 0;
+  size_t nc = *cap ? *cap : 256;
+  while (nc < n) nc *= 2;
+  void* q = realloc(*p, nc * sz);
+  if (!q) return -1;
+  *p = q;
+  *cap = nc;
+  return 0;
+}
+
+const char* tv_force_model_name(tvForceModel m) {
+  switch (m) {
+    case TV_FORCE_VOLUMETRIC: return "volumetric";
+    case TV_FORCE_HYPERVOLUME: return "hypervolume";
+    case TV_FORCE_DISTRIBUTED: return "distributed";
+  }
+  return "unknown";
+}
+
+int tv_force_model_parse(const char* name) {
+  if (strcmp(name, "volumetric") == 0) return TV_FORCE_VOLUMETRIC;
+  if (strcmp(name, "hypervolume") == 0) return TV_FORCE_HYPERVOLUME;
+  if (strcmp(name, "distributed") == 0) return TV_FORCE_DISTRIBUTED;
+  return -1;
+}
+
+tvForceParams tv_force_params_default(void) {
+  tvForceParams p;
+  memset(&p, 0, sizeof p);
+  p.model = TV_FORCE_HYPERVOLUME;
+  p.a_lat = 0.88;
+  p.b_lat = 0.85;
+  p.v_eps = 0.01;
+  return p;
+}
+
+static double dot(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+static void cross(const double* a, const double* b, double* o) {
+  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+  o[0] = x;
+  o[1] = y;
+  o[2] = z;
+}
+
+static double normalize(double* v) {
+  double n = sqrt(dot(v, v));
+  if (n > 0)
+    for (int k = 0; k < 3; k++) v[k] /= n;
+  return n;
+}
+
+/* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
+ * plane (cylinders and meshes: their treads), towards the core circle for a torus */
+static void wheel_normal(const tvWheel* w, const double* R, const double* c, const double* p,
+                         double* n) {
+  double a[3] = {R[1], R[4], R[7]};
+  double q[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
+  double qa = dot(q, a);
+  double r[3] = {q[0] - qa * a[0], q[1] - qa * a[1], q[2] - qa * a[2]};
+  double rn = normalize(r);
+  if (w->kind == TV_WHEEL_TORUS && rn > 0) {
+    double rm = w->p0 - w->p1; /* core radius */
+    double d[3] = {q[0] - rm * r[0], q[1] - rm * r[1], q[2] - rm * r[2]};
+    if (normalize(d) > 0) {
+      for (int k = 0; k < 3; k++) n[k] = -d[k];
+      return;
+    }
+  }
+  if (rn > 0)
+    for (int k = 0; k < 3; k++) n[k] = -r[k];
+  else
+    n[0] = 0, n[1] = 0, n[2] = 1;
+}
+
+static const tvSoilParams* soil_at(const tvSoilTable* tab, const tvSoilState* st, size_t k) {
+  int id = st->soil ? st->soil[k] : 0;
+  return &tab->soil[id < tab->count ? id : 0];
+}
+
+/* The contact normal: the area-weighted normal of the undisturbed surface under the columns
+ * (the rut a wheel sits in must not tilt its own frame); the engine's normal of the current
+ * surface when the soil has no undisturbed layer. Returns 0 when there is none. */
+static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tvContactColumn* cols,
+                          size_t ncols, double* N) {
+  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+  const tvGrid* g = tv_terrain_grid(t);
+  if (h0 && ncols > 0) {
+    double gx = 0, gy = 0;
+    for (size_t q = 0; q < ncols; q++) {
+      int32_t i = cols[q].i, j = cols[q].j;
+      size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
+      int32_t il = i > 0 ? i - 1 : i, ir = i + 1 < g->nx ? i + 1 : i;
+      int32_t jd = j > 0 ? j - 1 : j, ju = j + 1 < g->ny ? j + 1 : j;
+      double l = h0[k - (size_t)(i - il)], r = h0[k + (size_t)(ir - i)];
+      double d = h0[k - (size_t)(j - jd) * (size_t)g->nx], u = h0[k + (size_t)(ju - j) * (size_t)g->nx];
+      if (isfinite(l) && isfinite(r) && ir > il) gx += (r - l) / ((ir - il) * g->cell);
+      if (isfinite(d) && isfinite(u) && ju > jd) gy += (u - d) / ((ju - jd) * g->cell);
+    }
+    N[0] = -gx / (double)ncols;
+    N[1] = -gy / (double)ncols;
+    N[2] = 1.0;
+  } else {
+    memcpy(N, m->normal, 3 * sizeof(double));
+  }
+  double n = sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]);
+  if (!(n > 0)) return 0;
+  for (int k = 0; k < 3; k++) N[k] /= n;
+  return 1;
+}
+
+/* ISO frame and slip of the wheel against the contact normal N */
+typedef struct Kin {
+  double x[3], y[3], z[3];
+  double vx, vy, wy, radius, slip, alpha;
+} Kin;
+
+static void kinematics(const tvWheel* w, const double* R, const double* N, const tvWheelMotion* mo,
+                       const tvForceParams* fp, Kin* k) {
+  double a[3] = {R[1], R[4], R[7]};
+  memcpy(k->z, N, sizeof k->z);
+  cross(a, N, k->x);
+  if (normalize(k->x) == 0) {
+    // axle along the normal (wheel lying flat): take the wheel's own x
+    k->x[0] = R[0], k->x[1] = R[3], k->x[2] = R[6];
+  }
+  cross(k->z, k->x, k->y);
+  k->vx = dot(mo->vel, k->x);
+  k->vy = dot(mo->vel, k->y);
+  k->wy = dot(mo->omega, a);
+  k->radius = fp->radius > 0 ? fp->radius : w->radius;
+  // slip (R w - v_x) / max(|R w|, |v_x|) and slip angle, both smoothed below v_eps
+  double rw = k->radius * k->wy, e = fp->v_eps;
+  double den = fmax(fabs(rw), fabs(k->vx));
+  k->slip = (rw - k->vx) / sqrt(den * den + e * e);
+  if (k->slip > 1) k->slip = 1;
+  if (k->slip < -1) k->slip = -1;
+  k->alpha = atan(k->vy / sqrt(k->vx * k->vx + e * e));
+}
+
+/* every column's point, normal, slip velocity, soil and pressure; the patch extents */
+static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
+                  const tvWheelMotion* mo, const tvContactColumn* cols,
+                  size_t ncols, const tvForceParams* fp, tvForceScratch* s, const Kin* kin,
+                  double* R, double* length, double* width, double* b, tvError* err) {
+  if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)))
+    return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
+  const tvGrid* g = tv_terrain_grid(t);
+  const float* h = tv_terrain_heights_const(t);
+  tvSoilState st;
+  tv_soil_state(t, &st);
+  uint32_t step = tv_soil_step(t);
+  tv_quat_to_mat(pose->quat, R);
+  const double* c = pose->pos;
+  double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+  for (size_t q = 0; q < ncols; q++) {
+    Col* col = &s->col[q];
+    const tvContactColumn* cc = &cols[q];
+    col->idx = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
+    col->depth = cc->depth;
+    double hz = h[col->idx];
+    col->p[0] = g->x0 + (cc->i + 0.5) * g->cell;
+    col->p[1] = g->y0 + (cc->j + 0.5) * g->cell;
+    col->p[2] = hz - 0.5 * cc->depth; /* middle of the penetrated column, on the tread */
+    wheel_normal(w, R, c, col->p, col->n);
+    col->cosn = fmax(dot(col->n, kin->z), 0.2);
+    double r[3] = {col->p[0] - c[0], col->p[1] - c[1], col->p[2] - c[2]}, wr[3];
+    cross(mo->omega, r, wr);
+    double v[3] = {mo->vel[0] + wr[0], mo->vel[1] + wr[1], mo->vel[2] + wr[2]};
+    double vn = dot(v, col->n);
+    for (int k = 0; k < 3; k++) col->vt[k] = v[k] - vn * col->n[k];
+    col->soil = soil_at(tab, &st, col->idx);
+    col->shear = 0;
+    if (st.shear_x && st.shear_step && st.shear_step[col->idx] == step && step > 0)
+      col->shear = hypot(st.shear_x[col->idx], st.shear_y[col->idx]);
+    double px = dot(col->p, kin->x), py = dot(col->p, kin->y);
+    if (px < xlo) xlo = px;
+    if (px > xhi) xhi = px;
+    if (py < ylo) ylo = py;
+    if (py > yhi) yhi = py;
+  }
+  *length = ncols ? xhi - xlo + g->cell : 0;
+  *width = ncols ? yhi - ylo + g->cell : 0;
+  // Bekker's b: the smaller dimension of the patch
+  *b = fmax(fmin(*length, *width), g->cell);
+  for (size_t q = 0; q < ncols; q++) {
+    Col* col = &s->col[q];
+    double plastic = st.plastic ? st.plastic[col->idx] : 0.0;
+    double yield = st.yield ? st.yield[col->idx] : 0.0;
+    if (fp->model == TV_FORCE_VOLUMETRIC && !col->soil->rigid) {
+      // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
+      tvSoilParams lin = *col->soil;
+      lin.n = 1.0;
+      col->k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
+      col->load = tv_soil_load(&lin, col->k, col->depth, plastic, yield);
+    } else {
+      // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor)
+      double r = tv_soil_slip_factor(col->soil, kin->slip);
+      col->k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
+      col->load = tv_soil_load(col->soil, col->k, col->depth, plastic, yield);
+    }
+    col->pressure = col->load.pressure;
+  }
+  return TV_OK;
+}
+
+int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w,
+                    const tvPose* pose, const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
+                    tvForceScratch* s, tvWrench* out, tvError* err) {
+  tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
+  memset(out, 0, sizeof *out);
+  double R[9];
+  tv_quat_to_mat(pose->quat, R);
+  double N[3];
+  if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, m, cols, ncols, N)) {
+    // no contact: an identity frame about the heading
+    Kin k0;
+    double up[3] = {0, 0, 1};
+    kinematics(w, R, up, mo, &fp, &k0);
+    memcpy(out->frame, k0.x, sizeof k0.x);
+    memcpy(out->frame + 3, k0.y, sizeof k0.y);
+    memcpy(out->frame + 6, k0.z, sizeof k0.z);
+    out->slip = k0.slip;
+    out->slip_angle = k0.alpha;
+    return TV_OK;
+  }
+  Kin kin;
+  kinematics(w, R, N, mo, &fp, &kin);
+  double length, width, b;
+  int rc = gather(t, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, err);
+  if (rc != TV_OK) return rc;
+  const tvGrid* g = tv_terrain_grid(t);
+  double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
+  double F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
+  double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tanphi = 0, Kw = 0;
+  for (size_t q = 0; q < ncols; q++) {
+    const Col* col = &s->col[q];
+    double f = col->pressure * dA;
+    if (!(f > 0)) continue;
+    fn += f;
+    for (int k = 0; k < 3; k++) cop[k] += f * col->p[k];
+    area += dA;
+    cw += col->soil->c * dA;
+    tanphi += tan(col->soil->phi) * f;
+    Kw += col->soil->K * f;
+  }
+  if (!(fn > 0)) {
+    memcpy(out->frame, kin.x, sizeof kin.x);
+    memcpy(out->frame + 3, kin.y, sizeof kin.y);
+    memcpy(out->frame + 6, kin.z, sizeof kin.z);
+    out->slip = kin.slip;
+    out->slip_angle = kin.alpha;
+    out->sinkage = m->max_depth;
+    return TV_OK;
+  }
+  for (int k = 0; k < 3; k++) cop[k] /= fn;
+  tanphi /= fn;
+  Kw /= fn;
+  double traction = 0, compaction = 0;
+  if (fp.model == TV_FORCE_DISTRIBUTED) {
+    // every column: its pressure along the tread's normal, its shear against its slip
+    for (size_t q = 0; q < ncols; q++) {
+      const Col* col = &s->col[q];
+      if (!(col->pressure > 0)) continue;
+      double dS = dA / col->cosn; /* the tread area whose plan view is the cell */
+      double tau = (col->soil->c + col->pressure * tan(col->soil->phi)) *
+                   (1.0 - exp(-col->shear / col->soil->K));
+      double vmag = sqrt(dot(col->vt, col->vt) + fp.v_eps * fp.v_eps);
+      double f[3];
+      for (int k = 0; k < 3; k++) f[k] = col->pressure * dS * col->n[k] - tau * dS * col->vt[k] / vmag;
+      double r[3] = {col->p[0] - c0[0], col->p[1] - c0[1], col->p[2] - c0[2]}, mq[3];
+      cross(r, f, mq);
+      for (int k = 0; k < 3; k++) {
+        F[k] += f[k];
+        M[k] += mq[k];
+      }
+      traction -= tau * dS * dot(col->vt, kin.x) / vmag;
+      compaction -= col->pressure * dS * dot(col->n, kin.x);
+    }
+    out->lateral = dot(F, kin.y);
+  } else {
+    // one resultant at the centre of pressure, normal to the tread there
+    double vn = -dot(mo->vel, N);
+    double fmag = fn * (fp.model == TV_FORCE_VOLUMETRIC ? fmax(0.0, 1.0 + fp.cv * vn) : 1.0);
+    double ncp[3];
+    wheel_normal(w, R, c0, cop, ncp);
+    double cosn = fmax(dot(ncp, N), 0.2);
+    double fnorm[3];
+    for (int k = 0; k < 3; k++) fnorm[k] = fmag * ncp[k] / cosn;
+    compaction = -dot(fnorm, kin.x);
+    // the seed's closed forms: traction (eq. 3.5) along x, lateral force (eq. 3.8) along y
+    double tmax = cw + fmag * tanphi;
+    traction = (kin.slip >= 0 ? 1.0 : -1.0) * tmax * tv_ref_janosi_factor(fabs(kin.slip), length, Kw);
+    double lat = -(kin.alpha >= 0 ? 1.0 : -1.0) * fp.a_lat * fmag * (1.0 - exp(-fp.b_lat * fabs(kin.alpha)));
+    out->lateral = lat;
+    for (int k = 0; k < 3; k++) F[k] = fnorm[k] + traction * kin.x[k] + lat * kin.y[k];
+    double r[3] = {cop[0] - c0[0], cop[1] - c0[1], cop[2] - c0[2]};
+    cross(r, F, M);
+  }
+  memcpy(out->force_world, F, sizeof F);
+  memcpy(out->moment_world, M, sizeof M);
+  memcpy(out->frame, kin.x, sizeof kin.x);
+  memcpy(out->frame + 3, kin.y, sizeof kin.y);
+  memcpy(out->frame + 6, kin.z, sizeof kin.z);
+  for (int r = 0; r < 3; r++) {
+    out->force[r] = dot(out->frame + 3 * r, F);
+    out->moment[r] = dot(out->frame + 3 * r, M);
+  }
+  out->slip = kin.slip;
+  out->slip_angle = kin.alpha;
+  out->normal = out->force[2];
+  out->traction = traction;
+  out->compaction = compaction;
+  out->sinkage = m->max_depth;
+  out->length = length;
+  out->width = width;
+  out->b = b;
+  out->area = area;
+  memcpy(out->cop, cop, sizeof cop);
+  return TV_OK;
+}
+
+/* cells of the box [i0, i1] x [j0, j1] in the scratch mark grid */
+static size_t box_index(const int32_t* box, int32_t i, int32_t j) {
+  return (size_t)(j - box[1]) * (size_t)(box[2] - box[0] + 1) + (size_t)(i - box[0]);
+}
+
+int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
+                    const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
+                    double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
+                    tvError* err) {
+  tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
+  if (!(dt >= 0) || !isfinite(dt))
+    return tv_error_set(err, TV_ERR_INVALID, "commit: dt=%g s, expected >= 0", dt);
+  if (ncols == 0 || !(m->volume > 0)) return TV_OK;
+  int rc = tv_soil_prepare(t, err);
+  if (rc != TV_OK) return rc;
+  double R[9];
+  tv_quat_to_mat(pose->quat, R);
+  double N[3];
+  if (!contact_normal(t, m, cols, ncols, N)) return TV_OK;
+  Kin kin;
+  kinematics(w, R, N, mo, &fp, &kin);
+  double length, width, b;
+  // pressures follow the soil's own law whatever the force model: the commit is soil physics
+  tvForceParams soilp = fp;
+  soilp.model = TV_FORCE_HYPERVOLUME;
+  rc = gather(t, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b, err);
+  if (rc != TV_OK) return rc;
+  const tvGrid* g = tv_terrain_grid(t);
+  float* h = tv_terrain_heights(t);
+  float* plastic = tv_terrain_layer(t, "plastic_sinkage", NULL);
+  float* yield = tv_terrain_layer(t, "yield_pressure", NULL);
+  float* jx = tv_terrain_layer(t, "shear_x", NULL);
+  float* jy = tv_terrain_layer(t, "shear_y", NULL);
+  uint32_t* mark = tv_terrain_layer(t, "shear_step", NULL);
+  uint32_t step = tv_soil_step(t);
+  double dA = g->cell * g->cell;
+  tvSoilBalance b0;
+  memset(&b0, 0, sizeof b0);
+  double displaced = 0, transported = 0;
+  int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
+  for (size_t q = 0; q < ncols; q++) {
+    Col* col = &s->col[q];
+    int32_t ci = (int32_t)(col->idx % (size_t)g->nx), cj = (int32_t)(col->idx / (size_t)g->nx);
+    if (ci < box[0]) box[0] = ci;
+    if (cj < box[1]) box[1] = cj;
+    if (ci > box[2]) box[2] = ci;
+    if (cj > box[3]) box[3] = cj;
+    if (col->soil->rigid || !(col->pressure > 0)) continue;
+    size_t k = col->idx;
+    // plastic sinkage: the column's surface follows the wheel down, less its elastic part
+    double old_p = plastic[k], old_y = yield[k];
+    double dp = col->load.plastic - old_p;
+    // shear displacement: accumulated while the column stays in contact
+    double vt = sqrt(dot(col->vt, col->vt));
+    double dj = vt * dt;
+    double tau0 = (col->soil->c + col->pressure * tan(col->soil->phi)) *
+                  (1.0 - exp(-col->shear / col->soil->K));
+    // (a column another wheel already moved this step keeps that step's displacement)
+    if (mark[k] != step + 1) {
+      if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
+      jx[k] += (float)(col->vt[0] * dt);
+      jy[k] += (float)(col->vt[1] * dt);
+      mark[k] = step + 1;
+    }
+    double j1 = hypot(jx[k], jy[k]);
+    double tau1 = (col->soil->c + col->pressure * tan(col->soil->phi)) *
+                  (1.0 - exp(-j1 / col->soil->K));
+    // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
+    double r = tv_soil_slip_factor(col->soil, kin.slip);
+    double moved = dp * (1.0 - 1.0 / r);
+    h[k] = (float)(h[k] - dp);
+    plastic[k] = (float)col->load.plastic;
+    yield[k] = (float)col->load.yield;
+    double pushed = bulldozing ? col->soil->bulldoze * (dp - moved) : 0.0;
+    b0.removed += dp * dA;
+    b0.compacted += (dp - moved - pushed) * dA;
+    displaced += pushed * dA;
+    transported += moved * dA;
+    b0.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
+    b0.shear_work += 0.5 * (tau0 + tau1) * (dA / col->cosn) * dj;
+    b0.columns++;
+  }
+  b0.transported = transported;
+  // the rim: cells next to the contact patch, not in it
+  if (displaced > 0 || transported > 0) {
+    for (int e = 0; e < 2; e++) box[e] = box[e] - 2 < 0 ? 0 : box[e] - 2;
+    box[2] = box[2] + 2 > g->nx - 1 ? g->nx - 1 : box[2] + 2;
+    box[3] = box[3] + 2 > g->ny - 1 ? g->ny - 1 : box[3] + 2;
+    size_t nb = (size_t)(box[2] - box[0] + 1) * (size_t)(box[3] - box[1] + 1);
+    if (grow((void**)&s->mark, &s->mark_cap, nb, 1) ||
+        grow((void**)&s->rim, &s->rim_cap, nb, sizeof(int64_t)) ||
+        grow((void**)&s->rimw, &s->rimw_cap, nb, sizeof(double)))
+      return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
+    memset(s->mark, 0, nb);
+    for (size_t q = 0; q < ncols; q++) {
+      int32_t ci = (int32_t)(s->col[q].idx % (size_t)g->nx), cj = (int32_t)(s->col[q].idx / (size_t)g->nx);
+      s->mark[box_index(box, ci, cj)] = 1;
+    }
+    for (int32_t j = box[1]; j <= box[3]; j++)
+      for (int32_t i = box[0]; i <= box[2]; i++) {
+        if (s->mark[box_index(box, i, j)]) continue;
+        int touch = 0;
+        if (i > box[0] && s->mark[box_index(box, i - 1, j)] == 1) touch = 1;
+        if (i < box[2] && s->mark[box_index(box, i + 1, j)] == 1) touch = 1;
+        if (j > box[1] && s->mark[box_index(box, i, j - 1)] == 1) touch = 1;
+        if (j < box[3] && s->mark[box_index(box, i, j + 1)] == 1) touch = 1;
+        if (touch) s->mark[box_index(box, i, j)] = 2;
+      }
+    const double* c = pose->pos;
+    double hw = w->halfw;
+    // displaced soil (bulldozing) on the rim ahead of the axle and beside the wheel, where it
+    // meets the wheel again as a bow wave or stays as the rut's lips; never behind the axle,
+    // where the patch's elastic tail would take it back in
+    if (displaced > 0) {
+      int n = 0;
+      for (int32_t j = box[1]; j <= box[3]; j++)
+        for (int32_t i = box[0]; i <= box[2]; i++) {
+          if (s->mark[box_index(box, i, j)] != 2) continue;
+          double px = g->x0 + (i + 0.5) * g->cell - c[0], py = g->y0 + (j + 0.5) * g->cell - c[1];
+          double lx = px * kin.x[0] + py * kin.x[1], ly = px * kin.y[0] + py * kin.y[1];
+          if (lx < 0 && fabs(ly) <= hw) continue;
+          s->rim[n] = (int64_t)j * g->nx + i;
+          s->rimw[n] = 1.0;
+          n++;
+        }
+      if (n > 0) {
+        int32_t dbox[4] = {box[0], box[1], box[2], box[3]};
+        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, displaced, dbox, s->mark, box);
+      }
+    }
+    // transported soil (slip) in a band across the track 0.6 R behind the axle (ahead when
+    // braking): far enough that the tread, 0.2 R above its lowest point there, clears it
+    if (transported > 0) {
+      double sgn = kin.slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * w->radius, d1 = d0 + 2.0 * g->cell;
+      double ext = d1 + hw + g->cell;
+      int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell), a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
+      int32_t b0i = (int32_t)floor((c[1] - ext - g->y0) / g->cell), b1 = (int32_t)floor((c[1] + ext - g->y0) / g->cell);
+      if (a0 < 0) a0 = 0;
+      if (b0i < 0) b0i = 0;
+      if (a1 > g->nx - 1) a1 = g->nx - 1;
+      if (b1 > g->ny - 1) b1 = g->ny - 1;
+      size_t need = (size_t)(a1 - a0 + 1) * (size_t)(b1 - b0i + 1);
+      if (grow((void**)&s->rim, &s->rim_cap, need, sizeof(int64_t)) ||
+          grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
+        return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu", need);
+      int n = 0;
+      int32_t dbox[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
+      for (int32_t j = b0i; j <= b1; j++)
+        for (int32_t i = a0; i <= a1; i++) {
+          double px = g->x0 + (i + 0.5) * g->cell - c[0], py = g->y0 + (j + 0.5) * g->cell - c[1];
+          double lx = sgn * (px * kin.x[0] + py * kin.x[1]), ly = px * kin.y[0] + py * kin.y[1];
+          if (lx < d0 || lx > d1 || fabs(ly) > hw) continue;
+          if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] && s->mark[box_index(box, i, j)] == 1)
+            continue;
+          s->rim[n] = (int64_t)j * g->nx + i;
+          s->rimw[n] = 1.0;
+          n++;
+          if (i < dbox[0]) dbox[0] = i;
+          if (j < dbox[1]) dbox[1] = j;
+          if (i > dbox[2]) dbox[2] = i;
+          if (j > dbox[3]) dbox[3] = j;
+        }
+      if (n == 0) {
+        // no room behind (the bin's edge): the rim then takes it
+        for (int32_t j = box[1]; j <= box[3]; j++)
+          for (int32_t i = box[0]; i <= box[2]; i++)
+            if (s->mark[box_index(box, i, j)] == 2 && n < (int)need) {
+              s->rim[n] = (int64_t)j * g->nx + i;
+              s->rimw[n] = 1.0;
+              n++;
+            }
+        dbox[0] = box[0];
+        dbox[1] = box[1];
+        dbox[2] = box[2];
+        dbox[3] = box[3];
+      }
+      if (n > 0) {
+        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, transported, dbox, s->mark, box);
+        if (dbox[0] < box[0]) box[0] = dbox[0];
+        if (dbox[1] < box[1]) box[1] = dbox[1];
+        if (dbox[2] > box[2]) box[2] = dbox[2];
+        if (dbox[3] > box[3]) box[3] = dbox[3];
+      }
+    }
+  }
+  int32_t i0 = box[0] - 2, j0 = box[1] - 2, i1 = box[2] + 2, j1 = box[3] + 2;
+  tv_terrain_update_region(t, i0, j0, i1, j1);
+  if (bal) {
+    bal->removed += b0.removed;
+    bal->compacted += b0.compacted;
+    bal->deposited += b0.deposited;
+    bal->transported += b0.transported;
+    bal->plastic_work += b0.plastic_work;
+    bal->shear_work += b0.shear_work;
+    bal->columns += b0.columns;
+  }
+  return TV_OK;
+}
