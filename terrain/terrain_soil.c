@@ -284,8 +284,10 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     if (j < j0) j0 = j;
     if (j > j1) j1 = j;
   }
-  // a few sweeps of slides: where the step to a neighbour is steeper than the receiving
-  // cell's angle of repose, half the excess moves down (exactly what one loses the other gains)
+  // a few sweeps of slides: where the step to a neighbour is steeper than the giving cell's
+  // angle of repose, half the excess moves down (exactly what one loses the other gains)
+  const tvSoilParams* last = NULL;
+  double limit = 0.0;
   for (int sweep = 0; sweep < 8; sweep++) {
     int moved = 0;
     int32_t a0 = i0 > 0 ? i0 - 1 : 0, a1 = i1 + 1 < g->nx ? i1 + 1 : g->nx - 1;
@@ -300,7 +302,11 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
           if (ni < 0 || nj < 0 || ni >= g->nx || nj >= g->ny) continue;
           size_t m = (size_t)nj * (size_t)g->nx + (size_t)ni;
           if (!isfinite(h[m]) || soil_of(tab, ids, m)->rigid || held_at(held, held_box, ni, nj)) continue;
-          double limit = g->cell * tan(soil_of(tab, ids, k)->repose);
+          const tvSoilParams* sk = soil_of(tab, ids, k);
+          if (sk != last) {
+            last = sk;
+            limit = g->cell * tan(sk->repose);
+          }
           double step = (double)h[k] - (double)h[m];
           if (step > limit * 1.0001) {
             float move = (float)(0.5 * (step - limit));

@@ -15,6 +15,7 @@ typedef struct Col {
   double depth;    /* mean penetration, m */
   double pressure; /* Pa */
   double k;        /* Bekker modulus of its soil at this patch's b */
+  double tanphi;   /* tan of its soil's friction angle */
   double shear;    /* |j| valid for this step, m */
   const tvSoilParams* soil;
   size_t idx;      /* terrain cell index */
@@ -215,6 +216,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     double vn = dot(v, col->n);
     for (int k = 0; k < 3; k++) col->vt[k] = v[k] - vn * col->n[k];
     col->soil = soil_at(tab, &st, col->idx);
+    if (q > 0 && col->soil == s->col[q - 1].soil) col->tanphi = s->col[q - 1].tanphi;
+    else col->tanphi = tan(col->soil->phi);
     col->shear = 0;
     if (st.shear_x && st.shear_step && st.shear_step[col->idx] == step && step > 0)
       col->shear = hypot(st.shear_x[col->idx], st.shear_y[col->idx]);
@@ -228,6 +231,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
   *b = fmax(fmin(*length, *width), g->cell);
+  const tvSoilParams* last_soil = NULL;
+  double last_k = 0.0;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     double plastic = st.plastic ? st.plastic[col->idx] : 0.0;
@@ -239,9 +244,14 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
       col->k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
       col->load = tv_soil_load(&lin, col->k, col->depth, plastic, yield);
     } else {
-      // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor)
-      double r = tv_soil_slip_factor(col->soil, kin->slip);
-      col->k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
+      // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor); the
+      // factor is the same for every column of one soil
+      if (col->soil != last_soil) {
+        last_soil = col->soil;
+        double r = tv_soil_slip_factor(col->soil, kin->slip);
+        last_k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
+      }
+      col->k = last_k;
       col->load = tv_soil_load(col->soil, col->k, col->depth, plastic, yield);
     }
     col->pressure = col->load.pressure;
@@ -287,7 +297,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     for (int k = 0; k < 3; k++) cop[k] += f * col->p[k];
     area += dA;
     cw += col->soil->c * dA;
-    tanphi += tan(col->soil->phi) * f;
+    tanphi += col->tanphi * f;
     Kw += col->soil->K * f;
   }
   if (!(fn > 0)) {
@@ -309,7 +319,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
       const Col* col = &s->col[q];
       if (!(col->pressure > 0)) continue;
       double dS = dA / col->cosn; /* the tread area whose plan view is the cell */
-      double tau = (col->soil->c + col->pressure * tan(col->soil->phi)) *
+      double tau = (col->soil->c + col->pressure * col->tanphi) *
                    (1.0 - exp(-col->shear / col->soil->K));
       double vmag = sqrt(dot(col->vt, col->vt) + fp.v_eps * fp.v_eps);
       double f[3];
@@ -405,7 +415,8 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
   double dA = g->cell * g->cell;
   tvSoilBalance b0;
   memset(&b0, 0, sizeof b0);
-  double displaced = 0, transported = 0;
+  double displaced = 0, transported = 0, slip_r = 1.0;
+  const tvSoilParams* slip_soil = NULL;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
@@ -422,7 +433,7 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
     // shear displacement: accumulated while the column stays in contact
     double vt = sqrt(dot(col->vt, col->vt));
     double dj = vt * dt;
-    double tau0 = (col->soil->c + col->pressure * tan(col->soil->phi)) *
+    double tau0 = (col->soil->c + col->pressure * col->tanphi) *
                   (1.0 - exp(-col->shear / col->soil->K));
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
@@ -432,11 +443,14 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
       mark[k] = step + 1;
     }
     double j1 = hypot(jx[k], jy[k]);
-    double tau1 = (col->soil->c + col->pressure * tan(col->soil->phi)) *
+    double tau1 = (col->soil->c + col->pressure * col->tanphi) *
                   (1.0 - exp(-j1 / col->soil->K));
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
-    double r = tv_soil_slip_factor(col->soil, kin.slip);
-    double moved = dp * (1.0 - 1.0 / r);
+    if (col->soil != slip_soil) {
+      slip_soil = col->soil;
+      slip_r = tv_soil_slip_factor(col->soil, kin.slip);
+    }
+    double moved = dp * (1.0 - 1.0 / slip_r);
     h[k] = (float)(h[k] - dp);
     plastic[k] = (float)col->load.plastic;
     yield[k] = (float)col->load.yield;

@@ -9,7 +9,11 @@
  *   columns_per_s  footprint columns examined per second
  *   us_per_query   wall time per query (1e6 / queries_per_s)
  * The batch workload is one rover step: six grousered wheels at 5 mm in one tv_contact_batch
- * call, spread over the T threads; its "query" is the whole step. */
+ * call, spread over the T threads; its "query" is the whole step.
+ * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
+ * the hypervolume wrench and the commit of the soil's deformation (each thread stream on its own
+ * copy of the terrain); the six-wheel step does the six queries and wrenches over the T threads
+ * and commits the wheels whose footprints are apart in parallel too. */
 #include <math.h>
 #include <omp.h>
 #include <stdio.h>
@@ -27,17 +31,21 @@ typedef struct Workload {
   double cell;
   double camber, yaw; /* rad */
   int batch;          /* 1: six wheels per query through tv_contact_batch */
+  int step;           /* 1: query, wrench and soil commit per wheel */
 } Workload;
 
 static const Workload workloads[] = {
-    {"torus_upright_1cm", "torus:outer=0.25,tube=0.1", 0.01, 0, 0, 0},
-    {"torus_upright_5mm", "torus:outer=0.25,tube=0.1", 0.005, 0, 0, 0},
-    {"cylinder_1cm", "cylinder:radius=0.25,width=0.4", 0.01, 0, 0, 0},
-    {"cylinder_5mm", "cylinder:radius=0.25,width=0.4", 0.005, 0, 0, 0},
-    {"torus_camber10_yaw30_1cm", "torus:outer=0.25,tube=0.1", 0.01, 10 * TV_PI / 180, 30 * TV_PI / 180, 0},
-    {"grouser_mesh_envelope_1cm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.01, 0, 0, 0},
-    {"grouser_mesh_envelope_5mm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 0},
-    {"rover_6_wheels_5mm_batch", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 1},
+    {"torus_upright_1cm", "torus:outer=0.25,tube=0.1", 0.01, 0, 0, 0, 0},
+    {"torus_upright_5mm", "torus:outer=0.25,tube=0.1", 0.005, 0, 0, 0, 0},
+    {"cylinder_1cm", "cylinder:radius=0.25,width=0.4", 0.01, 0, 0, 0, 0},
+    {"cylinder_5mm", "cylinder:radius=0.25,width=0.4", 0.005, 0, 0, 0, 0},
+    {"torus_camber10_yaw30_1cm", "torus:outer=0.25,tube=0.1", 0.01, 10 * TV_PI / 180, 30 * TV_PI / 180, 0, 0},
+    {"grouser_mesh_envelope_1cm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.01, 0, 0, 0, 0},
+    {"grouser_mesh_envelope_5mm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 0, 0},
+    {"rover_6_wheels_5mm_batch", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 1, 0},
+    {"step_grouser_1cm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.01, 0, 0, 0, 1},
+    {"step_grouser_5mm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 0, 1},
+    {"step_rover_6_wheels_5mm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 1, 1},
 };
 
 static void usage(FILE* f) {
@@ -84,82 +92,169 @@ typedef struct Result {
   double qps, cps, us;
 } Result;
 
+/* everything a pass of queries needs, per thread stream */
+typedef struct Bench {
+  const tvTerrain* t;
+  tvTerrain* tt[16];          /* step workloads: a terrain of its own per stream */
+  const tvWheel* w;
+  const Workload* wl;
+  const tvPose* poses;
+  int threads;
+  tvContactScratch* sc[16];
+  tvForceScratch* fs[16];
+  tvSoilTable tab;
+  int64_t columns;            /* of the last pass */
+} Bench;
+
+/* one wheel's contact and wrench; its columns stay in the scratch for the commit */
+typedef struct WheelEval {
+  tvVolumeMetrics m;
+  tvWrench wr;
+  const tvContactColumn* cols;
+  size_t n;
+} WheelEval;
+
+static const tvWheelMotion bench_motion = {{0.05, 0, 0}, {0, 0.05 / 0.25 / 0.8, 0}};
+
+static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
+                      tvContactScratch* sc, tvForceScratch* fs, WheelEval* e, tvError* err) {
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  if (tv_contact_query(t, w, p, &o, sc, &e->m, err) != TV_OK) return -1;
+  e->cols = tv_contact_columns(sc, &e->n);
+  tvForceParams fp = tv_force_params_default();
+  return tv_wheel_wrench(t, tab, w, p, &bench_motion, &e->m, e->cols, e->n, &fp, fs, &e->wr, err) != TV_OK;
+}
+
+static int wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
+                        tvForceScratch* fs, const WheelEval* e, tvError* err) {
+  tvForceParams fp = tv_force_params_default();
+  return tv_wheel_commit(t, tab, w, p, &bench_motion, &e->m, e->cols, e->n, &fp, 0.01, 0, fs, NULL,
+                         err) != TV_OK;
+}
+
+static int wheel_step(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
+                      tvContactScratch* sc, tvForceScratch* fs, int64_t* columns, tvError* err) {
+  WheelEval e;
+  if (wheel_eval(t, tab, w, p, sc, fs, &e, err) || wheel_commit(t, tab, w, p, fs, &e, err)) return -1;
+  *columns += e.m.columns_visited;
+  return 0;
+}
+
+/* six wheels of a rover step: queries and wrenches in parallel, then the commits in wheel order
+ * (they write the terrain) */
+static int rover_step(Bench* b, int k, tvError* err) {
+  tvPose six[6];
+  WheelEval e[6];
+  for (int q = 0; q < 6; q++) six[q] = b->poses[(k + 11 * q) % NPOSES];
+  int bad = 0;
+  tvTerrain* t = b->tt[0];
+#pragma omp parallel for schedule(static, 1) num_threads(b->threads) reduction(+ : bad)
+  for (int q = 0; q < 6; q++) {
+    tvError ee;
+    if (wheel_eval(t, &b->tab, b->w, &six[q], b->sc[q], b->fs[q], &e[q], &ee)) bad++;
+  }
+  for (int q = 0; q < 6 && !bad; q++) {
+    if (wheel_commit(t, &b->tab, b->w, &six[q], b->fs[q], &e[q], err)) bad++;
+    b->columns += e[q].m.columns_visited;
+  }
+  if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: a rover step failed");
+  tv_soil_step_end(t);
+  return 0;
+}
+
+static int one_pass(Bench* b, tvError* err) {
+  const Workload* wl = b->wl;
+  tvContactOptions o = tv_contact_options_default();
+  b->columns = 0;
+  if (wl->batch && wl->step) {
+    for (int k = 0; k < NPOSES; k++)
+      if (rover_step(b, k, err)) return -1;
+    return 0;
+  }
+  if (wl->batch) {
+    const tvWheel* wheels[6] = {b->w, b->w, b->w, b->w, b->w, b->w};
+    tvVolumeMetrics m[6];
+    for (int k = 0; k < NPOSES; k++) {
+      tvPose six[6];
+      for (int q = 0; q < 6; q++) six[q] = b->poses[(k + 11 * q) % NPOSES];
+      if (tv_contact_batch(b->t, 6, wheels, six, &o, b->sc, b->threads, m, err) != TV_OK) return -1;
+      for (int q = 0; q < 6; q++) b->columns += m[q].columns_visited;
+    }
+    return 0;
+  }
+  int64_t cols = 0;
+  int bad = 0;
+#pragma omp parallel for schedule(static) num_threads(b->threads) reduction(+ : cols, bad)
+  for (int k = 0; k < NPOSES; k++) {
+    int th = omp_get_thread_num();
+    tvError e;
+    if (wl->step) {
+      int64_t c = 0;
+      if (wheel_step(b->tt[th], &b->tab, b->w, &b->poses[k], b->sc[th], b->fs[th], &c, &e)) bad++;
+      cols += c;
+    } else {
+      tvVolumeMetrics mm;
+      if (tv_contact_query(b->t, b->w, &b->poses[k], &o, b->sc[th], &mm, &e) != TV_OK) bad++;
+      cols += mm.columns_visited;
+    }
+  }
+  if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: %d queries failed", bad);
+  b->columns = cols;
+  return 0;
+}
+
 static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl, const tvPose* poses,
                         int threads, int repeat, double seconds, Result* res, tvError* err) {
-  tvContactOptions o = tv_contact_options_default();
-  tvContactScratch* sc[16];
-  for (int k = 0; k < 16; k++) sc[k] = tv_contact_scratch_create();
-  const tvWheel* wheels[6] = {w, w, w, w, w, w};
-  // warm-up: grow every scratch and measure one pass
-  tvVolumeMetrics m[6];
-  int64_t cols_per_pass = 0;
-  for (int k = 0; k < NPOSES; k++) {
-    if (wl->batch) {
-      tvPose six[6];
-      for (int q = 0; q < 6; q++) six[q] = poses[(k + 11 * q) % NPOSES];
-      if (tv_contact_batch(t, 6, wheels, six, &o, sc, threads, m, err) != TV_OK) return -1;
-      for (int q = 0; q < 6; q++) cols_per_pass += m[q].columns_visited;
-    } else {
-      for (int th = 0; th < 16; th++)
-        if (tv_contact_query(t, w, &poses[k], &o, sc[th], m, err) != TV_OK) return -1;
-      cols_per_pass += m[0].columns_visited;
-    }
+  Bench b;
+  memset(&b, 0, sizeof b);
+  b.t = t;
+  b.w = w;
+  b.wl = wl;
+  b.poses = poses;
+  b.threads = threads;
+  b.tab.count = 1;
+  tv_soil_named("dry_sand", &b.tab.soil[0], err);
+  int rc = 0;
+  for (int k = 0; k < 16; k++) {
+    b.sc[k] = tv_contact_scratch_create();
+    b.fs[k] = tv_force_scratch_create();
   }
-  // passes per run so one run lasts about `seconds`
-  double t0 = tv_now();
+  if (wl->step)
+    for (int k = 0; k < (wl->batch ? 1 : threads); k++) {
+      b.tt[k] = tv_terrain_clone(t, err);
+      if (!b.tt[k] || tv_soil_prepare(b.tt[k], err) != TV_OK) rc = -1;
+    }
+  // warm-up: grow every scratch; then passes per run so one run lasts about `seconds`
+  if (!rc) rc = one_pass(&b, err);
+  int64_t cols_per_pass = b.columns;
   int passes = 1;
-  for (;;) {
+  while (!rc) {
     double a = tv_now();
-    for (int p = 0; p < passes; p++) {
-      if (wl->batch) {
-        for (int k = 0; k < NPOSES; k++) {
-          tvPose six[6];
-          for (int q = 0; q < 6; q++) six[q] = poses[(k + 11 * q) % NPOSES];
-          tv_contact_batch(t, 6, wheels, six, &o, sc, threads, m, NULL);
-        }
-      } else {
-#pragma omp parallel for schedule(static) num_threads(threads)
-        for (int k = 0; k < NPOSES; k++) {
-          tvVolumeMetrics mm;
-          tv_contact_query(t, w, &poses[k], &o, sc[omp_get_thread_num()], &mm, NULL);
-        }
-      }
-    }
-    double el = tv_now() - a;
-    if (el >= seconds || tv_now() - t0 > 10 * seconds) {
-      // one calibrated run done: now the timed runs
-      double* us = malloc(sizeof(double) * (size_t)repeat);
-      for (int r = 0; r < repeat; r++) {
-        double b = tv_now();
-        for (int p = 0; p < passes; p++) {
-          if (wl->batch) {
-            for (int k = 0; k < NPOSES; k++) {
-              tvPose six[6];
-              for (int q = 0; q < 6; q++) six[q] = poses[(k + 11 * q) % NPOSES];
-              tv_contact_batch(t, 6, wheels, six, &o, sc, threads, m, NULL);
-            }
-          } else {
-#pragma omp parallel for schedule(static) num_threads(threads)
-            for (int k = 0; k < NPOSES; k++) {
-              tvVolumeMetrics mm;
-              tv_contact_query(t, w, &poses[k], &o, sc[omp_get_thread_num()], &mm, NULL);
-            }
-          }
-        }
-        us[r] = (tv_now() - b) * 1e6 / ((double)passes * NPOSES);
-      }
-      qsort(us, (size_t)repeat, sizeof(double), cmp_d);
-      double med = repeat % 2 ? us[repeat / 2] : 0.5 * (us[repeat / 2 - 1] + us[repeat / 2]);
-      free(us);
-      res->us = med;
-      res->qps = 1e6 / med;
-      res->cps = res->qps * (double)cols_per_pass / NPOSES;
-      break;
-    }
+    for (int p = 0; p < passes && !rc; p++) rc = one_pass(&b, err);
+    if (tv_now() - a >= seconds || passes >= (1 << 20)) break;
     passes *= 2;
   }
-  for (int k = 0; k < 16; k++) tv_contact_scratch_destroy(sc[k]);
-  return 0;
+  double* us = malloc(sizeof(double) * (size_t)repeat);
+  for (int r = 0; r < repeat && !rc; r++) {
+    double a = tv_now();
+    for (int p = 0; p < passes && !rc; p++) rc = one_pass(&b, err);
+    us[r] = (tv_now() - a) * 1e6 / ((double)passes * NPOSES);
+  }
+  if (!rc) {
+    qsort(us, (size_t)repeat, sizeof(double), cmp_d);
+    double med = repeat % 2 ? us[repeat / 2] : 0.5 * (us[repeat / 2 - 1] + us[repeat / 2]);
+    res->us = med;
+    res->qps = 1e6 / med;
+    res->cps = res->qps * (double)cols_per_pass / NPOSES;
+  }
+  free(us);
+  for (int k = 0; k < 16; k++) {
+    tv_contact_scratch_destroy(b.sc[k]);
+    tv_force_scratch_destroy(b.fs[k]);
+    tv_terrain_destroy(b.tt[k]);
+  }
+  return rc;
 }
 
 int tv_cmd_bench(int argc, char** argv) {
@@ -237,7 +332,7 @@ int tv_cmd_bench(int argc, char** argv) {
     make_poses(terr[ti], w, wl, poses);
     double base = 0;
     for (int q = 0; q < nthreads; q++) {
-      Result r;
+      Result r = {0, 0, 0};
       if (run_workload(terr[ti], w, wl, poses, threads[q], (int)repeat, seconds, &r, &err)) {
         tv_wheel_destroy(w);
         return tv_fail("bench", &err);

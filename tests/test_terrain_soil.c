@@ -1,0 +1,144 @@
+/* test_terrain_soil.c: soil sets, their checks and JSON, the column law, deposits
+ * (terrain_soil.c). */
+#include <string.h>
+
+#include "test_util.h"
+#include "tv_soil.h"
+
+/* Wong's table in SI, and the seed's appendix B */
+static void named_sets(void** state) {
+  (void)state;
+  tvSoilParams s;
+  tvError err;
+  assert_int_equal(tv_soil_named("dry_sand", &s, &err), TV_OK);
+  assert_rel(s.n, 1.1, 1e-12);
+  assert_rel(s.kc, 990.0, 1e-12);
+  assert_rel(s.kphi, 1528430.0, 1e-12);
+  assert_rel(s.c, 1040.0, 1e-12);
+  assert_rel(s.phi, 28.0 * M_PI / 180, 1e-12);
+  assert_int_equal(tv_soil_named("seed_b", &s, &err), TV_OK);
+  assert_rel(s.kc, 5270.0, 1e-12);
+  assert_rel(s.kphi, 1515040.0, 1e-12);
+  assert_rel(s.phi, 0.722, 1e-12);
+  assert_rel(s.K, 1.49, 1e-12);
+  assert_true(s.c == 0.0);
+  for (const char* const* n = tv_soil_names(); *n; n++) {
+    assert_int_equal(tv_soil_named(*n, &s, &err), TV_OK);
+    assert_int_equal(tv_soil_check(&s, &err), TV_OK);
+  }
+  assert_int_equal(tv_soil_named("quicksand", &s, &err), TV_ERR_INVALID);
+  assert_non_null(strstr(err.msg, "quicksand"));
+  assert_non_null(strstr(err.msg, "dry_sand"));
+}
+
+static void checks_and_json(void** state) {
+  (void)state;
+  tvSoilParams s, d;
+  tvError err;
+  tv_soil_named("dry_sand", &d, &err);
+  s = d;
+  s.kphi = 0;
+  assert_int_equal(tv_soil_check(&s, &err), TV_ERR_INVALID);
+  assert_non_null(strstr(err.msg, "kphi"));
+  s = d;
+  s.kc = -1;
+  assert_int_equal(tv_soil_check(&s, &err), TV_ERR_INVALID);
+  assert_non_null(strstr(err.msg, "kc"));
+  s = d;
+  s.phi = 95 * M_PI / 180;
+  assert_int_equal(tv_soil_check(&s, &err), TV_ERR_INVALID);
+  assert_non_null(strstr(err.msg, "phi"));
+  s = d;
+  s.phi = 0;
+  assert_int_equal(tv_soil_check(&s, &err), TV_ERR_INVALID);
+  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"phi_deg\":30,\"name\":\"mine\"}", "my.json", &s, &err), TV_OK);
+  assert_string_equal(s.name, "mine");
+  assert_rel(s.phi, 30 * M_PI / 180, 1e-12);
+  assert_rel(s.kphi, d.kphi, 1e-12);
+  assert_int_equal(tv_soil_from_json_text("{\"n\":0.8,\"kc_kN\":2,\"kphi_kN\":900,\"c_kPa\":1,\"phi_deg\":25}", "a.json", &s, &err), TV_OK);
+  assert_rel(s.kphi, 9e5, 1e-12);
+  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"phi\":30}", "b.json", &s, &err), TV_ERR_INVALID);
+  assert_non_null(strstr(err.msg, "'phi'"));
+  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"kphi_kN\":\"x\"}", "c.json", &s, &err), TV_ERR_INVALID);
+  assert_non_null(strstr(err.msg, "kphi_kN"));
+  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"kphi_kN\":-3}", "d.json", &s, &err), TV_ERR_INVALID);
+  assert_int_equal(tv_soil_from_json_text("{\"base\":", "e.json", &s, &err), TV_ERR_FORMAT);
+  assert_non_null(strstr(err.msg, "e.json"));
+}
+
+/* virgin loading follows Bekker; reloading is elastic up to the yield pressure; unloading
+ * keeps the plastic part */
+static void column_law(void** state) {
+  (void)state;
+  tvSoilParams s;
+  tvError err;
+  tv_soil_named("dry_sand", &s, &err);
+  double k = tv_soil_modulus(&s, 0.16);
+  assert_rel(k, 990 / 0.16 + 1528430, 1e-12);
+  tvColumnLoad a = tv_soil_load(&s, k, 0.01, 0, 0);
+  assert_rel(a.pressure, k * pow(0.01, 1.1), 1e-12);
+  assert_rel(a.plastic, 0.01 - a.pressure / s.Ke, 1e-12);
+  assert_rel(a.yield, a.pressure, 1e-12);
+  // the column unloaded, its surface at the plastic level: pressing the elastic part back
+  double el = a.pressure / s.Ke;
+  tvColumnLoad b = tv_soil_load(&s, k, 0.5 * el, a.plastic, a.yield);
+  assert_rel(b.pressure, 0.5 * a.pressure, 1e-9);
+  assert_rel(b.plastic, a.plastic, 1e-15);
+  // past the yield: back on the virgin curve at the total sinkage
+  tvColumnLoad c = tv_soil_load(&s, k, el + 0.005, a.plastic, a.yield);
+  assert_rel(c.pressure, k * pow(0.015, 1.1), 1e-9);
+  assert_true(c.plastic > a.plastic);
+  // rock is elastic and never yields
+  tvSoilParams r;
+  tv_soil_named("rock", &r, &err);
+  tvColumnLoad d = tv_soil_load(&r, 1, 0.001, 0, 0);
+  assert_rel(d.pressure, r.Ke * 0.001, 1e-12);
+  assert_true(d.plastic == 0 && d.yield == 0);
+  // slip sinkage after Lyasko: r = (1 + i) / (1 - i/2)
+  assert_rel(tv_soil_slip_factor(&s, 0.6), 1.6 / 0.7, 1e-12);
+  assert_rel(tv_soil_slip_factor(&s, -0.2), 1.2 / 0.9, 1e-12);
+  s.slip_sinkage = 0;
+  assert_rel(tv_soil_slip_factor(&s, 0.6), 1.0, 1e-15);
+}
+
+/* deposits conserve volume, respect the angle of repose, and spare rock and held cells */
+static void deposits(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {40, 40, 0.01, 0, 0};
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  tvSoilTable tab;
+  tab.count = 2;
+  tv_soil_named("dry_sand", &tab.soil[0], &err);
+  tv_soil_named("rock", &tab.soil[1], &err);
+  uint8_t* ids = tv_terrain_layer(t, "soil", NULL);
+  ids[20 * 40 + 21] = 1; /* a rock beside the pile */
+  int64_t cells[2] = {20 * 40 + 20, 20 * 40 + 19};
+  double wts[2] = {1, 1};
+  int32_t box[4] = {19, 20, 20, 20};
+  double placed = tv_soil_deposit(t, &tab, cells, wts, 2, 2e-5, box, NULL, NULL);
+  assert_rel(placed, 2e-5, 1e-12);
+  const float* h = tv_terrain_heights_const(t);
+  double vol = 0, steepest = 0;
+  for (int k = 0; k < 1600; k++) vol += h[k] * 1e-4;
+  assert_rel(vol, 2e-5, 1e-5);
+  assert_true(h[20 * 40 + 21] == 0.0f);
+  for (int32_t j = 1; j < 39; j++)
+    for (int32_t i = 1; i < 39; i++) {
+      double d = fabs((double)h[j * 40 + i] - h[j * 40 + i + 1]);
+      if (ids[j * 40 + i] || ids[j * 40 + i + 1]) continue;
+      if (d > steepest) steepest = d;
+    }
+  // one cell's step no steeper than the repose angle allows (8 sweeps reach far enough here)
+  assert_true(steepest <= 0.01 * tan(tab.soil[0].repose) * 1.01);
+  tv_terrain_destroy(t);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(named_sets), cmocka_unit_test(checks_and_json),
+      cmocka_unit_test(column_law), cmocka_unit_test(deposits),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}

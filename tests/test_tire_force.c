@@ -1,0 +1,179 @@
+/* test_tire_force.c: the wheel's wrench from volume metrics and soil state (tire_force.c) and
+ * the reference closed forms (tire_reference.c). */
+#include <string.h>
+
+#include "test_util.h"
+#include "tv_engine.h"
+#include "tv_tire.h"
+
+typedef struct Setup {
+  tvTerrain* t;
+  tvSoilTable tab;
+  tvWheel* w;
+  tvContactScratch* cs;
+  tvForceScratch* fs;
+} Setup;
+
+static void setup(Setup* s, const char* soil, double sx) {
+  tvError err;
+  tvGrid g = {300, 300, 0.002, -0.3, -0.3};
+  s->t = tv_terrain_make_plane(&g, 0.0, sx, 0.0, &err);
+  assert_int_equal(tv_soil_prepare(s->t, &err), TV_OK);
+  s->tab.count = 1;
+  assert_int_equal(tv_soil_named(soil, &s->tab.soil[0], &err), TV_OK);
+  s->w = tv_wheel_create_cylinder(0.125, 0.16, &err);
+  s->cs = tv_contact_scratch_create();
+  s->fs = tv_force_scratch_create();
+}
+
+static void teardown_setup(Setup* s) {
+  tv_terrain_destroy(s->t);
+  tv_wheel_destroy(s->w);
+  tv_contact_scratch_destroy(s->cs);
+  tv_force_scratch_destroy(s->fs);
+}
+
+static tvWrench wrench(Setup* s, tvPose p, tvWheelMotion mo, tvForceParams fp, double n,
+                       tvVolumeMetrics* mo_out) {
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  o.exponent = n;
+  tvVolumeMetrics m;
+  tvError err;
+  assert_int_equal(tv_contact_query(s->t, s->w, &p, &o, s->cs, &m, &err), TV_OK);
+  size_t nc;
+  const tvContactColumn* c = tv_contact_columns(s->cs, &nc);
+  tvWrench wr;
+  assert_int_equal(tv_wheel_wrench(s->t, &s->tab, s->w, &p, &mo, &m, c, nc, &fp, s->fs, &wr, &err), TV_OK);
+  if (mo_out) *mo_out = m;
+  return wr;
+}
+
+/* on virgin soil the hypervolume force is (k_c / b + k_phi) V_n of the engine; for n = 1 it is
+ * the volumetric force with k_v = k_c / b + k_phi; the distributed pressure has the same
+ * vertical sum */
+static void formulations_agree(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "lunar_nominal", 0.0);
+  tvPose p = tv_pose_from_euler(0, 0, 0.11, 0, 0, 0);
+  tvWheelMotion still;
+  memset(&still, 0, sizeof still);
+  tvForceParams fp = tv_force_params_default();
+  tvVolumeMetrics m;
+  tvWrench h = wrench(&s, p, still, fp, 1.0, &m);
+  double k = tv_soil_modulus(&s.tab.soil[0], h.b);
+  // (the depth buffer is float32: 1e-6)
+  assert_rel(h.force_world[2], k * m.hypervolume, 1e-6);
+  assert_rel(m.hypervolume, m.volume, 1e-12);
+  fp.model = TV_FORCE_VOLUMETRIC;
+  fp.kv = k;
+  tvWrench v = wrench(&s, p, still, fp, 1.0, NULL);
+  assert_rel(v.force_world[2], h.force_world[2], 1e-9);
+  fp.model = TV_FORCE_DISTRIBUTED;
+  tvWrench d = wrench(&s, p, still, fp, 1.0, NULL);
+  assert_rel(d.force_world[2], h.force_world[2], 1e-9);
+  teardown_setup(&s);
+  // n = 1.1: hypervolume against the engine's V_n with the same exponent
+  setup(&s, "dry_sand", 0.0);
+  fp = tv_force_params_default();
+  h = wrench(&s, p, still, fp, 1.1, &m);
+  assert_rel(h.force_world[2], tv_soil_modulus(&s.tab.soil[0], h.b) * m.hypervolume, 1e-6);
+  // a pressed wheel, still: no traction, no compaction resistance, no lateral force
+  assert_abs(h.force[0], 0, 1e-9 * h.force[2]);
+  assert_abs(h.force[1], 0, 1e-9 * h.force[2]);
+  // the volumetric damping adds c_v v_n of the force when the wheel moves into the soil
+  fp.model = TV_FORCE_VOLUMETRIC;
+  fp.kv = 1e6;
+  fp.cv = 0.5;
+  tvWheelMotion down;
+  memset(&down, 0, sizeof down);
+  down.vel[2] = -0.2;
+  tvWrench a = wrench(&s, p, still, fp, 0, NULL), b = wrench(&s, p, down, fp, 0, NULL);
+  assert_rel(b.force_world[2], a.force_world[2] * 1.1, 1e-9);
+  teardown_setup(&s);
+}
+
+/* slip and slip angle as documented, smooth at zero speed; the ISO frame */
+static void kinematics(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.0);
+  tvForceParams fp = tv_force_params_default();
+  double yaw = 0.4;
+  tvPose p = tv_pose_from_euler(0, 0, 0.11, 0, 0, yaw);
+  double R = 0.125, v = 0.2;
+  struct {
+    double w, vx, vy, slip;
+  } cases[] = {{v / R / 0.8, v, 0, 0.2}, {v / R * 0.7, v, 0, -0.3}, {0, v, 0, -1.0}, {v / R, v, 0, 0.0}};
+  for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
+    tvWheelMotion mo;
+    memset(&mo, 0, sizeof mo);
+    mo.vel[0] = cases[k].vx * cos(yaw);
+    mo.vel[1] = cases[k].vx * sin(yaw);
+    mo.omega[0] = -sin(yaw) * cases[k].w; /* spin about the axle, which points along yaw + 90 deg */
+    mo.omega[1] = cos(yaw) * cases[k].w;
+    tvWrench w = wrench(&s, p, mo, fp, 0, NULL);
+    assert_abs(w.slip, cases[k].slip, 2e-3);
+    assert_abs(w.frame[0], cos(yaw), 1e-9);
+    assert_abs(w.frame[1], sin(yaw), 1e-9);
+    assert_abs(w.frame[8], 1.0, 1e-9);
+    // driving slip pushes forward, braking back, rolling not at all (closed-form traction)
+    if (cases[k].slip > 0) assert_true(w.traction > 0);
+    if (cases[k].slip < 0) assert_true(w.traction < 0);
+  }
+  // at rest the slip is zero, not a division by zero
+  tvWheelMotion rest;
+  memset(&rest, 0, sizeof rest);
+  tvWrench w0 = wrench(&s, p, rest, fp, 0, NULL);
+  assert_true(w0.slip == 0.0 && w0.slip_angle == 0.0);
+  // sideways motion: slip angle atan(v_y / |v_x|) and a lateral force against it
+  tvWheelMotion side;
+  memset(&side, 0, sizeof side);
+  side.vel[0] = v * cos(yaw) - 0.05 * sin(yaw);
+  side.vel[1] = v * sin(yaw) + 0.05 * cos(yaw);
+  tvWrench ws = wrench(&s, p, side, fp, 0, NULL);
+  assert_abs(ws.slip_angle, atan(0.05 / v), 1e-3);
+  assert_true(ws.force[1] < 0);
+  assert_rel(-ws.force[1], 0.88 * ws.normal * (1 - exp(-0.85 * ws.slip_angle)), 1e-6);
+  teardown_setup(&s);
+}
+
+/* on a slope the ISO z axis is the slope's normal (of the undisturbed surface) */
+static void slope_frame(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.2);
+  tvWheelMotion still;
+  memset(&still, 0, sizeof still);
+  tvWrench w = wrench(&s, tv_pose_from_euler(0, 0, 0.115, 0, 0, 0), still, tv_force_params_default(), 0, NULL);
+  double k = 1 / sqrt(1.04);
+  assert_abs(w.frame[6], -0.2 * k, 1e-6);
+  assert_abs(w.frame[8], k, 1e-6);
+  assert_abs(w.frame[0], k, 1e-6);
+  teardown_setup(&s);
+}
+
+/* the closed forms of DESIGN.md */
+static void references(void** state) {
+  (void)state;
+  tvSoilParams s;
+  tvError err;
+  tv_soil_named("dry_sand", &s, &err);
+  double z = tv_ref_rigid_sinkage(&s, 100, 0.25, 0.16);
+  assert_abs(z, 0.015606, 5e-6);
+  assert_rel(tv_ref_rigid_force(&s, z, 0.25, 0.16), 100, 1e-9);
+  assert_abs(tv_ref_compaction_resistance(&s, z, 0.16), 18.786, 5e-3);
+  assert_abs(tv_ref_janosi_factor(1e-6, 0.1, 0.02), 0.5 * 1e-6 * 5, 1e-9);
+  double a = tv_ref_janosi_factor(0.99e-4 * 0.2, 0.1, 0.02), b = tv_ref_janosi_factor(1.01e-4 * 0.2, 0.1, 0.02);
+  assert_rel(a, b, 0.03);
+  assert_rel(tv_ref_janosi_factor(0.5, 0.1, 0.02), 1 - (1 - exp(-2.5)) / 2.5, 1e-12);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(formulations_agree), cmocka_unit_test(kinematics),
+      cmocka_unit_test(slope_frame), cmocka_unit_test(references),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
