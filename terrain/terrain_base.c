@@ -2,7 +2,9 @@
 #define _POSIX_C_SOURCE 200809L
 #include "tv_base.h"
 
+#include <ctype.h>
 #include <errno.h>
+#include <stdlib.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -182,4 +184,78 @@ double tv_now(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int tv_spec_split(const char* text, const char* what, tvSpec* s, tvError* err) {
+  memset(s, 0, sizeof *s);
+  const char* colon = strchr(text, ':');
+  if (!colon) return TV_OK;
+  size_t kl = (size_t)(colon - text);
+  if (kl >= sizeof s->kind) return tv_error_set(err, TV_ERR_INVALID, "%s '%s': kind too long", what, text);
+  memcpy(s->kind, text, kl);
+  const char* p = colon + 1;
+  while (*p) {
+    const char* eq = strchr(p, '=');
+    if (!eq) return tv_error_set(err, TV_ERR_INVALID, "%s '%s': '%s' is not key=value", what, text, p);
+    // a value runs to the next ",key=" (values such as origin=1,2 hold commas)
+    const char* q = eq + 1;
+    const char* end = q + strlen(q);
+    for (const char* c = q; *c; c++) {
+      if (*c != ',') continue;
+      const char* k = c + 1;
+      while (isalpha((unsigned char)*k) || *k == '_') k++;
+      if (*k == '=' && k > c + 1) {
+        end = c;
+        break;
+      }
+    }
+    if (s->n >= TV_SPEC_MAX || (size_t)(eq - p) >= sizeof s->key[0] || (size_t)(end - q) >= sizeof s->val[0])
+      return tv_error_set(err, TV_ERR_INVALID, "%s '%s': too many or too long fields", what, text);
+    memcpy(s->key[s->n], p, (size_t)(eq - p));
+    memcpy(s->val[s->n], q, (size_t)(end - q));
+    s->n++;
+    p = *end ? end + 1 : end;
+  }
+  return TV_OK;
+}
+
+const char* tv_spec_get(const tvSpec* s, const char* key) {
+  for (int k = 0; k < s->n; k++)
+    if (strcmp(s->key[k], key) == 0) return s->val[k];
+  return NULL;
+}
+
+int tv_spec_check(const tvSpec* s, const char* what, const char* const* known, tvError* err) {
+  for (int k = 0; k < s->n; k++) {
+    int ok = 0;
+    for (const char* const* q = known; *q; q++) ok |= strcmp(*q, s->key[k]) == 0;
+    if (!ok) {
+      char list[256] = "";
+      for (const char* const* q = known; *q; q++) {
+        if (strlen(list) + strlen(*q) + 3 >= sizeof list) break;
+        strcat(list, list[0] ? ", " : "");
+        strcat(list, *q);
+      }
+      return tv_error_set(err, TV_ERR_INVALID, "%s %s: unknown field '%s', expected %s", what, s->kind,
+                          s->key[k], list);
+    }
+  }
+  return TV_OK;
+}
+
+int tv_spec_num(const tvSpec* s, const char* what, const char* key, int required, double dflt,
+                double* out, tvError* err) {
+  const char* v = tv_spec_get(s, key);
+  if (!v) {
+    if (required) return tv_error_set(err, TV_ERR_INVALID, "%s %s: missing field '%s'", what, s->kind, key);
+    *out = dflt;
+    return TV_OK;
+  }
+  char* end;
+  errno = 0;
+  double x = strtod(v, &end);
+  if (end == v || *end || !isfinite(x) || errno == ERANGE)
+    return tv_error_set(err, TV_ERR_INVALID, "%s %s: %s: '%s' is not a finite number", what, s->kind, key, v);
+  *out = x;
+  return TV_OK;
 }

@@ -94,6 +94,28 @@ double tv_rng_normal(tvRng* r);
 /* A 64-bit mix of an integer key, for hash-based noise. */
 uint64_t tv_hash64(uint64_t x);
 
+/* ---- specs: "kind:key=value,key=value" (values may hold commas: origin=1,2) ---- */
+
+#define TV_SPEC_MAX 16
+
+typedef struct tvSpec {
+  char kind[32];
+  int n;
+  char key[TV_SPEC_MAX][32];
+  char val[TV_SPEC_MAX][512];
+} tvSpec;
+
+/* Split a spec; `what` names it in messages ("wheel", "terrain"). A text without ':' has an
+ * empty kind and no fields. */
+int tv_spec_split(const char* text, const char* what, tvSpec* s, tvError* err);
+/* The value of a key, or NULL. */
+const char* tv_spec_get(const tvSpec* s, const char* key);
+/* Every key must be one of `known` (NULL-terminated). */
+int tv_spec_check(const tvSpec* s, const char* what, const char* const* known, tvError* err);
+/* A finite number field; absent: dflt, or an error when required. */
+int tv_spec_num(const tvSpec* s, const char* what, const char* key, int required, double dflt,
+                double* out, tvError* err);
+
 /* ---- files ---- */
 
 /* Open path.tmp.<pid> for writing; tv_file_commit renames it onto path (atomic on POSIX), and

@@ -4,6 +4,7 @@ add_library(tv_tire
   tire_mesh.c
   tire_embree.c
   tire_force.c
+  tire_spec.c
   tire_reference.c)
 target_include_directories(tv_tire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tv_tire PUBLIC tv_terrain PRIVATE tv_warnings embree assimp::assimp m)

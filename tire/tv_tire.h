@@ -59,6 +59,11 @@ tvWheel* tv_wheel_create_mesh(const char* name, const double* verts, uint32_t nv
                               const uint32_t* tris, uint32_t ntris, const tvMeshOptions* opt,
                               tvError* err);
 
+/* A wheel from a text spec: cylinder:radius=R,width=B | torus:outer=R,tube=r |
+ * mesh:file=PATH[,mode=envelope|solid][,scale=S][,axle=x|y|z]; a relative mesh path is taken
+ * from base_dir when given. */
+tvWheel* tv_wheel_from_spec(const char* spec, const char* base_dir, tvError* err);
+
 void tv_wheel_destroy(tvWheel* w);
 
 tvWheelKind tv_wheel_kind(const tvWheel* w);

@@ -142,57 +142,7 @@ static int spec_num(const Spec* s, const char* what, const char* key, int requir
   return tv_parse_number(v, name, 0, out, err);
 }
 
-tvWheel* tv_spec_wheel(const char* text, tvError* err) {
-  Spec s;
-  if (split_spec(text, "wheel", &s, err)) return NULL;
-  if (strcmp(s.kind, "cylinder") == 0) {
-    static const char* const known[] = {"radius", "width", NULL};
-    double r, b;
-    if (spec_check(&s, "wheel", known, err) || spec_num(&s, "wheel", "radius", 1, 0, &r, err) ||
-        spec_num(&s, "wheel", "width", 1, 0, &b, err))
-      return NULL;
-    return tv_wheel_create_cylinder(r, b, err);
-  }
-  if (strcmp(s.kind, "torus") == 0) {
-    static const char* const known[] = {"outer", "tube", NULL};
-    double ro, rt;
-    if (spec_check(&s, "wheel", known, err) || spec_num(&s, "wheel", "outer", 1, 0, &ro, err) ||
-        spec_num(&s, "wheel", "tube", 1, 0, &rt, err))
-      return NULL;
-    return tv_wheel_create_torus(ro, rt, err);
-  }
-  if (strcmp(s.kind, "mesh") == 0) {
-    static const char* const known[] = {"file", "mode", "scale", "axle", NULL};
-    if (spec_check(&s, "wheel", known, err)) return NULL;
-    tvMeshOptions o = tv_mesh_options_default();
-    const char* file = spec_get(&s, "file");
-    if (!file) {
-      tv_error_set(err, TV_ERR_INVALID, "wheel mesh: missing field 'file'");
-      return NULL;
-    }
-    const char* mode = spec_get(&s, "mode");
-    if (mode && strcmp(mode, "solid") == 0) o.mode = TV_MESH_SOLID;
-    else if (mode && strcmp(mode, "envelope") != 0) {
-      tv_error_set(err, TV_ERR_INVALID, "wheel mesh: mode '%s', expected solid or envelope", mode);
-      return NULL;
-    }
-    if (spec_num(&s, "wheel", "scale", 0, 1.0, &o.scale, err)) return NULL;
-    const char* axle = spec_get(&s, "axle");
-    if (axle) {
-      if (strcmp(axle, "x") == 0) o.axle_axis = 0;
-      else if (strcmp(axle, "y") == 0) o.axle_axis = 1;
-      else if (strcmp(axle, "z") == 0) o.axle_axis = 2;
-      else {
-        tv_error_set(err, TV_ERR_INVALID, "wheel mesh: axle '%s', expected x, y or z", axle);
-        return NULL;
-      }
-    }
-    return tv_wheel_load_mesh(file, &o, err);
-  }
-  tv_error_set(err, TV_ERR_INVALID, "wheel '%s': unknown shape '%s', expected cylinder, torus or mesh",
-               text, s.kind);
-  return NULL;
-}
+tvWheel* tv_spec_wheel(const char* text, tvError* err) { return tv_wheel_from_spec(text, NULL, err); }
 
 /* grid from size=WxH, cell and origin */
 static int spec_grid(const Spec* s, double cell_override, tvGrid* g, tvError* err) {

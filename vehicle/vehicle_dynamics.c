@@ -1,0 +1,430 @@
+/* vehicle_dynamics.c: equations of motion of a tree of rigid bodies on a floating chassis, in
+ * minimal coordinates (Featherstone's spatial algebra):
+ *   M(q) qdd + C(q, qd) = tau + J^T f_ext
+ * the mass matrix M by the composite-rigid-body algorithm, the bias C (Coriolis, centrifugal,
+ * gravity, external wrenches) by the recursive Newton-Euler algorithm with zero accelerations.
+ * Joints may share a coordinate with a ratio (a rocker differential: q_left = -q_right), and
+ * coordinates may be prescribed (motion drivers); the free block of M is then solved, the
+ * prescribed accelerations moved to the right-hand side. */
+#include <math.h>
+#include <string.h>
+
+#include "vehicle_internal.h"
+
+/* ---- 3-vectors and 3x3 matrices (row-major) ---- */
+
+static void cross3(const double* a, const double* b, double* o) {
+  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+  o[0] = x;
+  o[1] = y;
+  o[2] = z;
+}
+
+static void mat_vec(const double* M, const double* v, double* o) {
+  double x = M[0] * v[0] + M[1] * v[1] + M[2] * v[2];
+  double y = M[3] * v[0] + M[4] * v[1] + M[5] * v[2];
+  double z = M[6] * v[0] + M[7] * v[1] + M[8] * v[2];
+  o[0] = x;
+  o[1] = y;
+  o[2] = z;
+}
+
+static void mat_tvec(const double* M, const double* v, double* o) {
+  double x = M[0] * v[0] + M[3] * v[1] + M[6] * v[2];
+  double y = M[1] * v[0] + M[4] * v[1] + M[7] * v[2];
+  double z = M[2] * v[0] + M[5] * v[1] + M[8] * v[2];
+  o[0] = x;
+  o[1] = y;
+  o[2] = z;
+}
+
+static void mat_mul(const double* A, const double* B, double* o) {
+  double t[9];
+  for (int r = 0; r < 3; r++)
+    for (int c = 0; c < 3; c++) t[3 * r + c] = A[3 * r] * B[c] + A[3 * r + 1] * B[3 + c] + A[3 * r + 2] * B[6 + c];
+  memcpy(o, t, sizeof t);
+}
+
+/* rotation by angle about a unit axis (Rodrigues) */
+static void axis_rot(const double* a, double q, double* R) {
+  double c = cos(q), s = sin(q), t = 1 - c;
+  R[0] = c + a[0] * a[0] * t;
+  R[1] = a[0] * a[1] * t - a[2] * s;
+  R[2] = a[0] * a[2] * t + a[1] * s;
+  R[3] = a[1] * a[0] * t + a[2] * s;
+  R[4] = c + a[1] * a[1] * t;
+  R[5] = a[1] * a[2] * t - a[0] * s;
+  R[6] = a[2] * a[0] * t - a[1] * s;
+  R[7] = a[2] * a[1] * t + a[0] * s;
+  R[8] = c + a[2] * a[2] * t;
+}
+
+/* ---- spatial algebra: motion (w, v), force (n, f), 6x6 matrices row-major ---- */
+
+/* the transform of motion vectors from a parent frame into a child frame whose axes are E
+ * (child axes in parent coordinates) and whose origin is r (parent coordinates) */
+static void xform(const double* E, const double* r, double* X) {
+  // X = [E^T, 0; -E^T [r]x, E^T]
+  double Et[9] = {E[0], E[3], E[6], E[1], E[4], E[7], E[2], E[5], E[8]};
+  double rx[9] = {0, -r[2], r[1], r[2], 0, -r[0], -r[1], r[0], 0};
+  double B[9];
+  mat_mul(Et, rx, B);
+  memset(X, 0, 36 * sizeof(double));
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++) {
+      X[6 * i + j] = Et[3 * i + j];
+      X[6 * (i + 3) + j + 3] = Et[3 * i + j];
+      X[6 * (i + 3) + j] = -B[3 * i + j];
+    }
+}
+
+static void m6_vec(const double* X, const double* v, double* o) {
+  double t[6];
+  for (int i = 0; i < 6; i++) {
+    double s = 0;
+    for (int j = 0; j < 6; j++) s += X[6 * i + j] * v[j];
+    t[i] = s;
+  }
+  memcpy(o, t, sizeof t);
+}
+
+static void m6_tvec(const double* X, const double* v, double* o) {
+  double t[6];
+  for (int i = 0; i < 6; i++) {
+    double s = 0;
+    for (int j = 0; j < 6; j++) s += X[6 * j + i] * v[j];
+    t[i] = s;
+  }
+  memcpy(o, t, sizeof t);
+}
+
+/* motion cross motion */
+static void crm(const double* a, const double* b, double* o) {
+  double w[3], v[3], t[3];
+  cross3(a, b, w);
+  cross3(a, b + 3, v);
+  cross3(a + 3, b, t);
+  o[0] = w[0];
+  o[1] = w[1];
+  o[2] = w[2];
+  o[3] = v[0] + t[0];
+  o[4] = v[1] + t[1];
+  o[5] = v[2] + t[2];
+}
+
+/* motion cross force */
+static void crf(const double* a, const double* f, double* o) {
+  double n[3], t[3], g[3];
+  cross3(a, f, n);
+  cross3(a + 3, f + 3, t);
+  cross3(a, f + 3, g);
+  o[0] = n[0] + t[0];
+  o[1] = n[1] + t[1];
+  o[2] = n[2] + t[2];
+  o[3] = g[0];
+  o[4] = g[1];
+  o[5] = g[2];
+}
+
+/* spatial inertia at the body origin from mass, com and the inertia about the com */
+static void spatial_inertia(const tvBody* b, double* I) {
+  const double* c = b->com;
+  double m = b->mass;
+  double cx[9] = {0, -c[2], c[1], c[2], 0, -c[0], -c[1], c[0], 0};
+  double cc[9];
+  // Ic + m [c]x [c]x^T
+  double cxt[9] = {cx[0], cx[3], cx[6], cx[1], cx[4], cx[7], cx[2], cx[5], cx[8]};
+  mat_mul(cx, cxt, cc);
+  memset(I, 0, 36 * sizeof(double));
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++) {
+      I[6 * i + j] = b->inertia[3 * i + j] + m * cc[3 * i + j];
+      I[6 * i + j + 3] = m * cx[3 * i + j];
+      I[6 * (i + 3) + j] = m * cxt[3 * i + j];
+    }
+  for (int i = 0; i < 3; i++) I[6 * (i + 3) + i + 3] = m;
+}
+
+/* the body's pose in its parent and its joint's motion subspace */
+static void joint_pose(const tvBody* b, double qj, double* E, double* r, double* S) {
+  memcpy(E, b->rot, 9 * sizeof(double));
+  memcpy(r, b->pos, 3 * sizeof(double));
+  memset(S, 0, 6 * sizeof(double));
+  if (b->joint == TV_JOINT_REVOLUTE) {
+    double Rq[9];
+    axis_rot(b->axis, qj, Rq);
+    mat_mul(b->rot, Rq, E);
+    for (int k = 0; k < 3; k++) S[k] = b->axis[k];
+  } else if (b->joint == TV_JOINT_PRISMATIC) {
+    double d[3];
+    mat_vec(b->rot, b->axis, d);
+    for (int k = 0; k < 3; k++) r[k] += qj * d[k];
+    for (int k = 0; k < 3; k++) S[3 + k] = b->axis[k];
+  }
+}
+
+static double joint_value(const tvBody* b, const double* q) {
+  return b->coord >= 0 ? b->ratio * q[b->coord] : 0.0;
+}
+
+void tv_dyn_kinematics(const tvModel* m, const double* base_pos, const double* base_quat,
+                       const double* q, const double* base_vel, const double* u, tvKin* k) {
+  tv_quat_to_mat(base_quat, k->R[0]);
+  memcpy(k->p[0], base_pos, 3 * sizeof(double));
+  for (int i = 0; i < 6; i++) k->v[0][i] = m->fixed_base ? 0.0 : base_vel[i];
+  for (int i = 1; i < m->nbodies; i++) {
+    const tvBody* b = &m->body[i];
+    double E[9], r[3], S[6], X[36];
+    joint_pose(b, joint_value(b, q), E, r, S);
+    int pa = b->parent;
+    mat_mul(k->R[pa], E, k->R[i]);
+    double off[3];
+    mat_vec(k->R[pa], r, off);
+    for (int c = 0; c < 3; c++) k->p[i][c] = k->p[pa][c] + off[c];
+    xform(E, r, X);
+    m6_vec(X, k->v[pa], k->v[i]);
+    double qd = b->coord >= 0 ? b->ratio * u[b->coord] : 0.0;
+    for (int c = 0; c < 6; c++) k->v[i][c] += S[c] * qd;
+  }
+}
+
+/* solve A x = b (n x n, row-major, overwritten) by Gaussian elimination with partial pivoting */
+static int solve(double* A, double* b, int n) {
+  for (int c = 0; c < n; c++) {
+    int p = c;
+    for (int r = c + 1; r < n; r++)
+      if (fabs(A[r * n + c]) > fabs(A[p * n + c])) p = r;
+    if (!(fabs(A[p * n + c]) > 1e-300)) return -1;
+    if (p != c) {
+      for (int k = 0; k < n; k++) {
+        double t = A[c * n + k];
+        A[c * n + k] = A[p * n + k];
+        A[p * n + k] = t;
+      }
+      double t = b[c];
+      b[c] = b[p];
+      b[p] = t;
+    }
+    for (int r = c + 1; r < n; r++) {
+      double f = A[r * n + c] / A[c * n + c];
+      if (f == 0.0) continue;
+      for (int k = c; k < n; k++) A[r * n + k] -= f * A[c * n + k];
+      b[r] -= f * b[c];
+    }
+  }
+  for (int c = n - 1; c >= 0; c--) {
+    double s = b[c];
+    for (int k = c + 1; k < n; k++) s -= A[c * n + k] * b[k];
+    b[c] = s / A[c * n + c];
+  }
+  return 0;
+}
+
+int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double* base_quat,
+                         const double* q, const double* base_vel, const double* u,
+                         const double* qdd_pres, const double (*ext)[6], double* base_acc,
+                         double* qdd) {
+  int nb = m->nbodies, nc = m->ncoords;
+  double X[TV_MAX_BODIES][36], S[TV_MAX_BODIES][6], I[TV_MAX_BODIES][36];
+  double v[TV_MAX_BODIES][6], a[TV_MAX_BODIES][6], f[TV_MAX_BODIES][6];
+  double Rw[TV_MAX_BODIES][9];
+  tv_quat_to_mat(base_quat, Rw[0]);
+  (void)base_pos;
+  // forward: velocities and bias accelerations (zero generalised accelerations but the
+  // prescribed ones, whose effect is then on the right-hand side)
+  for (int i = 0; i < 6; i++) {
+    v[0][i] = m->fixed_base ? 0.0 : base_vel[i];
+    a[0][i] = 0.0;
+  }
+  spatial_inertia(&m->body[0], I[0]);
+  for (int i = 1; i < nb; i++) {
+    const tvBody* b = &m->body[i];
+    double E[9], r[3];
+    joint_pose(b, joint_value(b, q), E, r, S[i]);
+    xform(E, r, X[i]);
+    mat_mul(Rw[b->parent], E, Rw[i]);
+    spatial_inertia(b, I[i]);
+    int pa = b->parent;
+    m6_vec(X[i], v[pa], v[i]);
+    double qd = b->coord >= 0 ? b->ratio * u[b->coord] : 0.0;
+    double vj[6];
+    for (int c = 0; c < 6; c++) vj[c] = S[i][c] * qd;
+    for (int c = 0; c < 6; c++) v[i][c] += vj[c];
+    m6_vec(X[i], a[pa], a[i]);
+    double cv[6];
+    crm(v[i], vj, cv);
+    double pres = 0.0;
+    if (b->coord >= 0 && m->coord[b->coord].drive != TV_DRIVE_FREE) pres = b->ratio * qdd_pres[b->coord];
+    for (int c = 0; c < 6; c++) a[i][c] += cv[c] + S[i][c] * pres;
+  }
+  // forces: inertia, gyroscopic, gravity and external wrenches, in body coordinates
+  for (int i = 0; i < nb; i++) {
+    double Ia[6], Iv[6], g[6];
+    m6_vec(I[i], a[i], Ia);
+    m6_vec(I[i], v[i], Iv);
+    crf(v[i], Iv, g);
+    const tvBody* b = &m->body[i];
+    double gb[3], F[3], Mc[3];
+    mat_tvec(Rw[i], m->gravity, gb);
+    for (int c = 0; c < 3; c++) F[c] = b->mass * gb[c];
+    cross3(b->com, F, Mc);
+    double fe[6] = {Mc[0], Mc[1], Mc[2], F[0], F[1], F[2]};
+    if (ext) {
+      double Fw[3], Mw[3];
+      mat_tvec(Rw[i], ext[i], Fw);
+      mat_tvec(Rw[i], ext[i] + 3, Mw);
+      for (int c = 0; c < 3; c++) {
+        fe[c] += Mw[c];
+        fe[3 + c] += Fw[c];
+      }
+    }
+    for (int c = 0; c < 6; c++) f[i][c] = Ia[c] + g[c] - fe[c];
+  }
+  // backward: bias forces of every joint, and composite inertias
+  double Ic[TV_MAX_BODIES][36];
+  memcpy(Ic, I, sizeof(double) * 36 * (size_t)nb);
+  double tau_j[TV_MAX_BODIES];
+  for (int i = nb - 1; i >= 1; i--) {
+    int pa = m->body[i].parent;
+    tau_j[i] = 0;
+    for (int c = 0; c < 6; c++) tau_j[i] += S[i][c] * f[i][c];
+    double fp[6];
+    m6_tvec(X[i], f[i], fp);
+    for (int c = 0; c < 6; c++) f[pa][c] += fp[c];
+    // Ic[pa] += X^T Ic[i] X
+    double T[36];
+    for (int r = 0; r < 6; r++)
+      for (int c = 0; c < 6; c++) {
+        double s = 0;
+        for (int k = 0; k < 6; k++) s += Ic[i][6 * r + k] * X[i][6 * k + c];
+        T[6 * r + c] = s;
+      }
+    for (int r = 0; r < 6; r++)
+      for (int c = 0; c < 6; c++) {
+        double s = 0;
+        for (int k = 0; k < 6; k++) s += X[i][6 * k + r] * T[6 * k + c];
+        Ic[pa][6 * r + c] += s;
+      }
+  }
+  // the mass matrix in joint space: rows/columns 0..5 the base, 6 + i joint of body i
+  int nj = 6 + nb - 1;
+  double Mj[(6 + TV_MAX_BODIES) * (6 + TV_MAX_BODIES)];
+  memset(Mj, 0, sizeof(double) * (size_t)nj * (size_t)nj);
+  for (int r = 0; r < 6; r++)
+    for (int c = 0; c < 6; c++) Mj[r * nj + c] = Ic[0][6 * r + c];
+  for (int i = 1; i < nb; i++) {
+    double F[6];
+    m6_vec(Ic[i], S[i], F);
+    int ji = 6 + i - 1;
+    double s = 0;
+    for (int c = 0; c < 6; c++) s += S[i][c] * F[c];
+    Mj[ji * nj + ji] = s;
+    int j = i;
+    while (m->body[j].parent >= 0) {
+      double Fp[6];
+      m6_tvec(X[j], F, Fp);
+      memcpy(F, Fp, sizeof F);
+      j = m->body[j].parent;
+      if (j == 0) {
+        for (int c = 0; c < 6; c++) {
+          Mj[c * nj + ji] = F[c];
+          Mj[ji * nj + c] = F[c];
+        }
+        break;
+      }
+      int jj = 6 + j - 1;
+      double e = 0;
+      for (int c = 0; c < 6; c++) e += S[j][c] * F[c];
+      Mj[jj * nj + ji] = e;
+      Mj[ji * nj + jj] = e;
+    }
+  }
+  // joint torques: springs and dampers (on the joint's own value and rate)
+  for (int i = 1; i < nb; i++) {
+    const tvBody* b = &m->body[i];
+    if (b->coord < 0) continue;
+    double qj = joint_value(b, q), qdj = b->ratio * u[b->coord];
+    tau_j[i] -= -b->k * (qj - b->q0) - b->c * qdj;
+  }
+  // to coordinates: M = G^T Mj G, rhs = -G^T bias; the base is free unless fixed
+  int free_idx[6 + TV_MAX_COORDS], nf = 0;
+  if (!m->fixed_base)
+    for (int c = 0; c < 6; c++) free_idx[nf++] = -1 - c; /* base */
+  for (int c = 0; c < nc; c++)
+    if (m->coord[c].drive == TV_DRIVE_FREE) free_idx[nf++] = c;
+  double A[(6 + TV_MAX_COORDS) * (6 + TV_MAX_COORDS)], rhs[6 + TV_MAX_COORDS];
+  // G column of a free unknown: base dof or the joints following a coordinate
+  for (int r = 0; r < nf; r++) {
+    double gr[6 + TV_MAX_BODIES];
+    memset(gr, 0, sizeof(double) * (size_t)nj);
+    if (free_idx[r] < 0) gr[-1 - free_idx[r]] = 1.0;
+    else
+      for (int i = 1; i < nb; i++)
+        if (m->body[i].coord == free_idx[r]) gr[6 + i - 1] += m->body[i].ratio;
+    double bsum = 0;
+    for (int k = 0; k < 6; k++) bsum += gr[k] * f[0][k];
+    for (int i = 1; i < nb; i++) bsum += gr[6 + i - 1] * tau_j[i];
+    rhs[r] = -bsum;
+    for (int c = 0; c < nf; c++) {
+      double gc[6 + TV_MAX_BODIES];
+      memset(gc, 0, sizeof(double) * (size_t)nj);
+      if (free_idx[c] < 0) gc[-1 - free_idx[c]] = 1.0;
+      else
+        for (int i = 1; i < nb; i++)
+          if (m->body[i].coord == free_idx[c]) gc[6 + i - 1] += m->body[i].ratio;
+      double s = 0;
+      for (int x = 0; x < nj; x++) {
+        if (gr[x] == 0.0) continue;
+        for (int y = 0; y < nj; y++) s += gr[x] * Mj[x * nj + y] * gc[y];
+      }
+      A[r * nf + c] = s;
+    }
+  }
+  if (nf > 0 && solve(A, rhs, nf) != 0) return -1;
+  for (int c = 0; c < 6; c++) base_acc[c] = 0.0;
+  for (int c = 0; c < nc; c++) qdd[c] = m->coord[c].drive == TV_DRIVE_FREE ? 0.0 : qdd_pres[c];
+  for (int r = 0; r < nf; r++) {
+    if (free_idx[r] < 0) base_acc[-1 - free_idx[r]] = rhs[r];
+    else qdd[free_idx[r]] = rhs[r];
+  }
+  return 0;
+}
+
+double tv_dyn_kinetic_energy(const tvModel* m, const tvKin* k) {
+  double e = 0;
+  for (int i = 0; i < m->nbodies; i++) {
+    double I[36], Iv[6];
+    spatial_inertia(&m->body[i], I);
+    m6_vec(I, k->v[i], Iv);
+    for (int c = 0; c < 6; c++) e += 0.5 * k->v[i][c] * Iv[c];
+  }
+  return e;
+}
+
+double tv_dyn_potential_energy(const tvModel* m, const tvKin* k, const double* q) {
+  double e = 0;
+  for (int i = 0; i < m->nbodies; i++) {
+    double c[3];
+    mat_vec(k->R[i], m->body[i].com, c);
+    for (int d = 0; d < 3; d++) e -= m->body[i].mass * m->gravity[d] * (k->p[i][d] + c[d]);
+    const tvBody* b = &m->body[i];
+    if (i > 0 && b->coord >= 0 && b->k > 0) {
+      double dq = joint_value(b, q) - b->q0;
+      e += 0.5 * b->k * dq * dq;
+    }
+  }
+  return e;
+}
+
+double tv_dyn_mass_centre(const tvModel* m, const tvKin* k, double* com) {
+  double mt = 0;
+  com[0] = com[1] = com[2] = 0;
+  for (int i = 0; i < m->nbodies; i++) {
+    double c[3];
+    mat_vec(k->R[i], m->body[i].com, c);
+    for (int d = 0; d < 3; d++) com[d] += m->body[i].mass * (k->p[i][d] + c[d]);
+    mt += m->body[i].mass;
+  }
+  for (int d = 0; d < 3; d++) com[d] /= mt;
+  return mt;
+}
