@@ -42,6 +42,7 @@ set(TV_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" CACHE PATH "shared 
 add_subdirectory(terrain)
 add_subdirectory(tire)
 add_subdirectory(engine)
+add_subdirectory(ev)
 add_subdirectory(tools)
 
 enable_testing()
