@@ -13,3 +13,14 @@ function(tv_test name)
 endfunction()
 
 tv_test(test_engine_contact SOURCES test_engine_contact.c test_quadrature.c LIBS tv_engine)
+
+# ev: the electric drivetrain
+tv_test(test_ev_graph SOURCES test_ev_graph.c LIBS tv_ev)
+tv_test(test_ev_sundials SOURCES test_ev_sundials.c LIBS tv_ev)
+tv_test(test_ev_spline SOURCES test_ev_spline.c LIBS tv_ev)
+tv_test(test_ev_motor SOURCES test_ev_motor.c LIBS tv_ev)
+tv_test(test_ev_battery SOURCES test_ev_battery.c LIBS tv_ev)
+tv_test(test_ev_gearbox SOURCES test_ev_gearbox.c LIBS tv_ev)
+tv_test(test_ev_solar SOURCES test_ev_solar.c LIBS tv_ev)
+tv_test(test_ev_aux SOURCES test_ev_aux.c LIBS tv_ev)
+tv_test(test_ev_genset SOURCES test_ev_genset.c LIBS tv_ev)
