@@ -17,7 +17,6 @@ tvEvGensetParams tv_ev_genset_default(void) {
   static const double bsfc[] = {600, 320, 270, 260, 560, 290, 240, 235, 620, 330, 270, 255};
   tv_ev_map_init(&p.bsfc, mw, 3, mt, 4, bsfc, "genset.bsfc", NULL);
   p.generator_efficiency = 0.92;
-  p.time_constant_s = 2.0;
   p.soc_on = 0.4;
   p.soc_off = 0.8;
   p.fuel_lhv_J_kg = 42.6e6;
@@ -28,7 +27,6 @@ int tv_ev_genset_validate(const tvEvGensetParams* p, const char* where, tvError*
   if (tv_ev_check_nonneg(p->power_W, where, "power_W", err) ||
       tv_ev_check_positive(p->speed_rad_s, where, "speed_rad_s", err) ||
       tv_ev_check_range(p->generator_efficiency, 1e-3, 1, where, "generator_efficiency", err) ||
-      tv_ev_check_positive(p->time_constant_s, where, "time_constant_s", err) ||
       tv_ev_check_positive(p->fuel_lhv_J_kg, where, "fuel_lhv_J_kg", err))
     return TV_ERR_INVALID;
   if (!(p->soc_on >= 0 && p->soc_on < p->soc_off && p->soc_off <= 1))
@@ -57,6 +55,20 @@ int tv_ev_genset_logic(const tvEvGensetParams* p, int on, double soc) {
   if (!on && soc <= p->soc_on) return 1;
   if (on && soc >= p->soc_off) return 0;
   return on;
+}
+
+double tv_ev_genset_power_max(const tvEvGensetParams* p) {
+  double tmax = tv_ev_spline_eval(&p->torque_max, p->speed_rad_s, NULL);
+  return tmax * p->speed_rad_s * p->generator_efficiency;
+}
+
+double tv_ev_genset_output(const tvEvGensetParams* p, int on, double load_W) {
+  if (!on) return 0.0;
+  // a thermostat with power following: never less than the rated power (it charges), more
+  // when the load asks for more, up to the engine's full load
+  double pw = load_W > p->power_W ? load_W : p->power_W;
+  double mx = tv_ev_genset_power_max(p);
+  return pw < mx ? pw : mx;
 }
 
 double tv_ev_genset_threshold(const tvEvGensetParams* p, int on) { return on ? p->soc_off : p->soc_on; }

@@ -123,6 +123,18 @@ static json_t* parse_text(const char* text, const char* where, tvError* err) {
   return j;
 }
 
+/* messages of a file's fields read "car.json: motor.k_e_V_s_rad: ..." */
+static int file_where(tvError* err, const char* base, int rc) {
+  if (!rc || !err) return rc;
+  size_t n = strlen(base);
+  if (strncmp(err->msg, base, n) == 0 && err->msg[n] == '.' && strlen(err->msg) + 2 < sizeof err->msg) {
+    memmove(err->msg + n + 2, err->msg + n + 1, strlen(err->msg + n + 1) + 1);
+    err->msg[n] = ':';
+    err->msg[n + 1] = ' ';
+  }
+  return rc;
+}
+
 static const char* base_name(const char* path) {
   const char* b = strrchr(path, '/');
   return b ? b + 1 : path;
@@ -132,7 +144,8 @@ static json_t* load_file(const char* path, tvError* err) {
   json_error_t je;
   json_t* j = json_load_file(path, 0, &je);
   if (!j) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s:%d: %s", path, je.line, je.text);
+    if (je.line < 1) tv_error_set(err, TV_ERR_IO, "%s: %s", path, je.text);
+    else tv_error_set(err, TV_ERR_FORMAT, "%s:%d: %s", path, je.line, je.text);
     return NULL;
   }
   if (!json_is_object(j)) {
@@ -330,12 +343,11 @@ static int aux_obj(json_t* o, const char* where, tvEvAuxParams* p, tvError* err)
 
 static int genset_obj(json_t* o, const char* where, tvEvGensetParams* p, tvError* err) {
   static const char* const keys[] = {"power_W", "speed_rad_s", "torque_max", "bsfc_g_kWh",
-                                     "generator_efficiency", "time_constant_s", "soc_on",
+                                     "generator_efficiency", "soc_on",
                                      "soc_off", "fuel_lhv_J_kg", NULL};
   if (known(o, where, keys, err) || num(o, where, "power_W", &p->power_W, err) ||
       num(o, where, "speed_rad_s", &p->speed_rad_s, err) ||
       num(o, where, "generator_efficiency", &p->generator_efficiency, err) ||
-      num(o, where, "time_constant_s", &p->time_constant_s, err) ||
       num(o, where, "soc_on", &p->soc_on, err) || num(o, where, "soc_off", &p->soc_off, err) ||
       num(o, where, "fuel_lhv_J_kg", &p->fuel_lhv_J_kg, err))
     return TV_ERR_INVALID;
@@ -426,6 +438,7 @@ static int tyre_obj(json_t* o, const char* where, tvEvTyreParams* t, tvError* er
 }
 
 int tv_ev_road_load(const char* path, tvEvRoadParams* p, tvError* err) {
+  *p = tv_ev_road_default();
   json_t* j = load_file(path, err);
   if (!j) return TV_ERR_FORMAT;
   char where[WHERE_LEN], w[WHERE_LEN];
@@ -515,7 +528,8 @@ int tv_ev_road_load(const char* path, tvEvRoadParams* p, tvError* err) {
          num(o, w, "speed_deadband_m_s", &p->control.speed_deadband_m_s, err);
   }
   json_decref(j);
-  if (rc) return err && err->code ? err->code : TV_ERR_INVALID;
+  if (rc) return file_where(err, where, err && err->code ? err->code : TV_ERR_INVALID);
+  tv_ev_road_feedforward(p, 0);
   // the checks that need the whole vehicle
   rc = tv_ev_road_validate(p, err);
   if (rc) {
@@ -529,6 +543,7 @@ int tv_ev_road_load(const char* path, tvEvRoadParams* p, tvError* err) {
 /* ------------------------------------------------------------------ rover drive */
 
 int tv_ev_rover_load(const char* path, tvEvRoverParams* p, tvError* err) {
+  *p = tv_ev_rover_default();
   json_t* j = load_file(path, err);
   if (!j) return TV_ERR_FORMAT;
   char where[WHERE_LEN], w[WHERE_LEN];
@@ -571,7 +586,8 @@ int tv_ev_rover_load(const char* path, tvEvRoverParams* p, tvError* err) {
          boolean(o, w, "feedforward", &p->pi.feedforward, err);
   }
   json_decref(j);
-  return rc ? (err && err->code ? err->code : TV_ERR_INVALID) : TV_OK;
+  if (rc) return file_where(err, where, err && err->code ? err->code : TV_ERR_INVALID);
+  return file_where(err, where, tv_ev_rover_validate(p, where, err));
 }
 
 /* ------------------------------------------------------------------ drive scenario */
@@ -597,6 +613,7 @@ static void relative_to(const char* file, const char* rel, char* out, size_t n) 
 }
 
 int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* err) {
+  *s = tv_ev_drive_scenario_default();
   json_t* j = load_file(path, err);
   if (!j) return TV_ERR_FORMAT;
   char where[WHERE_LEN];
@@ -658,7 +675,7 @@ int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* e
     }
   }
   json_decref(j);
-  return rc ? (err && err->code ? err->code : TV_ERR_INVALID) : TV_OK;
+  return rc ? file_where(err, where, err && err->code ? err->code : TV_ERR_INVALID) : TV_OK;
 }
 
 /* ------------------------------------------------------------------ linear graphs */
@@ -875,6 +892,7 @@ tvEvGraph* tv_ev_graph_load(const char* path, tvError* err) {
   json_t* j = load_file(path, err);
   if (!j) return NULL;
   tvEvGraph* g = graph_from(j, base_name(path), err);
+  if (!g) file_where(err, base_name(path), TV_ERR_INVALID);
   json_decref(j);
   return g;
 }

@@ -28,7 +28,6 @@ enum {
   S_VP2,
   S_INT,    /* speed-error integral, m */
   S_FILT,   /* derivative filter, m/s */
-  S_PG,     /* genset electrical output, W */
   NS
 };
 
@@ -282,8 +281,6 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
   // battery and genset now
   tvEvBatteryState bs = {y[S_SOC], {y[S_VP1], y[S_VP2]}};
   double p_aux = tv_ev_aux_power(&p->aux, t);
-  double p_gen = p->has_genset ? y[S_PG] : 0.0;
-  if (p_gen < 0) p_gen = 0;
   double pd_max, pc_max;
   tv_ev_battery_power_limits(&p->battery, &bs, &pd_max, &pc_max);
   double e_batt = tv_ev_battery_voltage(&p->battery, &bs, 0.0);
@@ -301,7 +298,10 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
   if (ilim < 0) ilim = 0;
   double aw = fabs(wout) > 1.0 ? fabs(wout) : 1.0;
   double drive_max = tv_ev_gearbox_output_torque(&p->gearbox, gear, m->k_t * ilim - fr, 1.0, NULL);
-  double p_avail = pd_max + p_gen - p_aux;
+  // the genset follows the load when on: up to its maximum it adds to what the motor may draw
+  int gen_on = p->has_genset && r->genset_on;
+  double p_gen_max = gen_on ? tv_ev_genset_power_max(&p->genset) : 0.0;
+  double p_avail = pd_max + p_gen_max - p_aux;
   if (p_avail < 0) p_avail = 0;
   double drive_pow = p->gearbox.efficiency_forward[gear] * p_avail / aw;
   if (drive_pow < drive_max) drive_max = drive_pow;
@@ -310,7 +310,15 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
   // at low speed where little energy is left to recover
   double aw_m = fabs(wm) > 1.0 ? fabs(wm) : 1.0;
   double tg = m->regen_torque_max_N_m, tp = m->regen_power_max_W / aw_m;
-  double tb = (pc_max + p_aux - p_gen) / aw_m, ti = m->k_t * m->current_max_A;
+  // with a genset, the top of its SOC band is the top of the battery's window for
+  // regeneration too: the charge allowed fades to nothing at soc_off, so the SOC cannot pass it
+  double top = 1.0;
+  if (p->has_genset) {
+    top = (p->genset.soc_off - y[S_SOC]) / 0.005;
+    top = top < 0 ? 0 : top > 1 ? 1 : top;
+  }
+  double p_gen_min = gen_on ? p->genset.power_W : 0.0;
+  double tb = (pc_max * top + p_aux - p_gen_min) / aw_m, ti = m->k_t * m->current_max_A;
   if (tp < tg) tg = tp;
   if (tb < tg) tg = tb;
   if (ti < tg) tg = ti;
@@ -342,18 +350,16 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
   }
   // the bus: motor, auxiliaries and genset; the battery supplies the rest
   double p_m = vm * i;
+  // genset: off, or its rated power, more when the load asks for more (power follower)
+  double p_gen = p->has_genset ? tv_ev_genset_output(&p->genset, r->genset_on, p_m + p_aux) : 0.0;
   double p_bus = p_m + p_aux - p_gen, ib;
   if (tv_ev_battery_current_for_power(&p->battery, &bs, p_bus, &ib)) return 1;
   tvEvBatteryFlow bf = tv_ev_battery_flow(&p->battery, &bs, ib);
   double dsoc, dvp[2];
   tv_ev_battery_rates(&p->battery, &bs, ib, &dsoc, dvp);
   // the genset's output lags its command
-  double dpg = 0, fuel = 0, gloss = 0;
-  if (p->has_genset) {
-    double cmd = r->genset_on ? p->genset.power_W : 0.0;
-    dpg = (cmd - y[S_PG]) / p->genset.time_constant_s;
-    tv_ev_genset_operate(&p->genset, p_gen, NULL, &fuel, &gloss);
-  }
+  double fuel = 0, gloss = 0;
+  if (p->has_genset) tv_ev_genset_operate(&p->genset, p_gen, NULL, &fuel, &gloss);
   // equations of motion: translation, then pitch and the two spins with the motor inertia
   // coupling them through the output shaft (mass matrix D + J g g^T, solved exactly)
   double Fx = fx[0] + fx[1] + drag - M * g * sa;
@@ -397,7 +403,6 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
     ydot[S_VP2] = dvp[1];
     ydot[S_INT] = crate.integral;
     ydot[S_FILT] = crate.filtered;
-    ydot[S_PG] = dpg;
   }
   if (q) {
     tvEvMotorPower mp = tv_ev_motor_power(m, vm, i, wm);
@@ -575,14 +580,13 @@ int tv_ev_road_run(const tvEvRoadParams* p, const tvEvRoadScenario* sc, tvEvRoad
   y[S_SOC] = sc->soc0;
   r.gear = tv_ev_gearbox_shift(&p->gearbox, 0, v0);
   r.genset_on = p->has_genset ? tv_ev_genset_logic(&p->genset, sc->genset_on0, sc->soc0) : 0;
-  y[S_PG] = r.genset_on ? p->genset.power_W : 0.0;
   tvEvRoadParams pf = *p;
   tv_ev_road_feedforward(&pf, r.gear);
   r.ctl = pf.control;
   settle(&r, t0, y);
   // absolute tolerances per state, from the sizes each one takes
   double atol[NS] = {1e-4, 1e-7, 1e-8, 1e-6, 1e-6, 1e-6, 1e-5, 1e-5, 1e-8, 1e-8,
-                     1e-3, 1e-9, 1e-6, 1e-6, 1e-6, 1e-6, 1e-2};
+                     1e-3, 1e-9, 1e-6, 1e-6, 1e-6, 1e-6};
   tvEvOdeOptions o = {.rtol = sc->rtol, .atol = atol, .nquad = NQ, .quad = NULL, .nroots = 2,
                       .roots = root_cb, .max_step = 0.5, .max_steps = 200000};
   tvEvOde* ode = tv_ev_ode_create(NS, rhs_cb, &r, &o, t0, y, err);

@@ -253,16 +253,16 @@ double tv_ev_aux_next_change(const tvEvAuxParams* p, double t);
 /* ================================================================== genset (ev_genset.c) */
 
 /* Series-hybrid genset: an engine at a fixed operating speed driving a generator directly,
- * on below soc_on and off above soc_off; its electrical output follows the command with a
- * first-order lag. The engine's torque is limited by its full-load curve and its fuel rate
- * comes from the brake-specific fuel consumption map. */
+ * switched on at soc_on and off at soc_off (a thermostat). When on it gives its rated power,
+ * or the load when the load is larger, up to the engine's full-load torque (a power
+ * follower), so the battery does not discharge below soc_on. The fuel rate comes from the
+ * brake-specific fuel consumption map. */
 typedef struct tvEvGensetParams {
   double power_W;            /* electrical output when on */
   double speed_rad_s;        /* engine = generator speed */
   tvEvSpline torque_max;     /* engine full-load torque against speed, N m */
   tvEvMap bsfc;              /* g/kWh against (speed rad/s, torque N m) */
   double generator_efficiency;
-  double time_constant_s;    /* output lag, > 0 */
   double soc_on, soc_off;    /* thresholds, soc_on < soc_off */
   double fuel_lhv_J_kg;      /* lower heating value of the fuel */
 } tvEvGensetParams;
@@ -271,6 +271,10 @@ tvEvGensetParams tv_ev_genset_default(void);
 int tv_ev_genset_validate(const tvEvGensetParams* p, const char* where, tvError* err);
 /* The on/off logic with hysteresis: next state from the current one and the SOC. */
 int tv_ev_genset_logic(const tvEvGensetParams* p, int on, double soc);
+/* Electrical output at full load (full-load torque x speed x generator efficiency), W. */
+double tv_ev_genset_power_max(const tvEvGensetParams* p);
+/* Electrical output: 0 when off; when on, max(rated power, load) up to the maximum. */
+double tv_ev_genset_output(const tvEvGensetParams* p, int on, double load_W);
 /* The SOC at which the state `on` switches next (soc_off when on, soc_on when off). */
 double tv_ev_genset_threshold(const tvEvGensetParams* p, int on);
 /* Engine torque (N m), fuel rate (kg/s) and generator loss (W) at electrical output pw. */
@@ -722,9 +726,10 @@ int tv_ev_battery_from_json(const char* text, const char* where, tvEvBatteryPara
 int tv_ev_solar_from_json(const char* text, const char* where, tvEvSolarParams* p, tvError* err);
 int tv_ev_aux_from_json(const char* text, const char* where, tvEvAuxParams* p, tvError* err);
 int tv_ev_genset_from_json(const char* text, const char* where, tvEvGensetParams* p, tvError* err);
-/* A whole road vehicle (meshes/vehicles/series_hybrid.json). */
+/* A whole road vehicle (meshes/vehicles/series_hybrid.json), starting from
+ * tv_ev_road_default() (fields left out keep its values); the feed-forward model is filled. */
 int tv_ev_road_load(const char* path, tvEvRoadParams* p, tvError* err);
-/* A rover drivetrain (meshes/vehicles/rover_drive.json). */
+/* A rover drivetrain (meshes/vehicles/rover_drive.json), from tv_ev_rover_default(). */
 int tv_ev_rover_load(const char* path, tvEvRoverParams* p, tvError* err);
 
 /* A drive scenario file (meshes/scenarios/hwfet.json): the vehicle file, the cycle (a name
@@ -740,6 +745,7 @@ typedef struct tvEvDriveScenario {
   int genset_on0;
   double rtol, output_dt_s, extra_time_s;
 } tvEvDriveScenario;
+/* Reads path into *s, starting from tv_ev_drive_scenario_default(). */
 int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* err);
 tvEvDriveScenario tv_ev_drive_scenario_default(void);
 

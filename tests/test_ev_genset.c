@@ -19,6 +19,13 @@ static void logic_and_fuel(void** state) {
   // fuel = BSFC(speed, torque) x mechanical power; torque = power / speed
   double tq, fuel, loss, pw = 20000;
   tv_ev_genset_operate(&g, pw, &tq, &fuel, &loss);
+  // output: off, rated, following a larger load, capped at full load
+  double full = tv_ev_genset_power_max(&g);
+  assert_rel(full, 150.0 * g.speed_rad_s * g.generator_efficiency, 1e-12);
+  assert_abs(tv_ev_genset_output(&g, 0, 20000), 0, 0);
+  assert_rel(tv_ev_genset_output(&g, 1, 10000), g.power_W, 1e-15);
+  assert_rel(tv_ev_genset_output(&g, 1, 38000), 38000, 1e-15);
+  assert_rel(tv_ev_genset_output(&g, 1, 90000), full, 1e-15);
   double mech = pw / g.generator_efficiency;
   assert_rel(tq, mech / g.speed_rad_s, 1e-12);
   assert_rel(fuel, tv_ev_map_eval(&g.bsfc, g.speed_rad_s, tq) * mech / 3.6e9, 1e-12);
@@ -31,23 +38,24 @@ static void logic_and_fuel(void** state) {
   assert_non_null(strstr(err.msg, "genset.power_W"));
 }
 
-/* a pack, a genset and a load that cycles between 8 kW and 25 kW */
+/* a pack, a genset and a load that cycles between 8 kW and 45 kW (beyond the rated 30 kW:
+ * the genset follows it up to its full load, 43 kW, so the pack gives the rest) */
 typedef struct Hybrid {
   tvEvBatteryParams b;
   tvEvGensetParams g;
   int on;
 } Hybrid;
 
-static double load_W(double t) { return fmod(t, 600.0) < 300.0 ? 25000.0 : 8000.0; }
+static double load_W(double t) { return fmod(t, 600.0) < 300.0 ? 40000.0 : 8000.0; }
 
 static int hyb_rhs(double t, const double* y, double* f, void* u) {
   const Hybrid* h = u;
   tvEvBatteryState s = {y[0], {y[1], 0}};
-  double i, dvp[2];
-  if (tv_ev_battery_current_for_power(&h->b, &s, load_W(t) - y[2], &i)) return 1;
+  double i, dvp[2], load = load_W(t);
+  if (tv_ev_battery_current_for_power(&h->b, &s, load - tv_ev_genset_output(&h->g, h->on, load), &i))
+    return 1;
   tv_ev_battery_rates(&h->b, &s, i, &f[0], dvp);
   f[1] = dvp[0];
-  f[2] = ((h->on ? h->g.power_W : 0.0) - y[2]) / h->g.time_constant_s;
   return 0;
 }
 
@@ -62,16 +70,19 @@ static void soc_band(void** state) {
   (void)state;
   Hybrid h = {tv_ev_battery_default(), tv_ev_genset_default(), 0};
   h.b.n_series = 96;
-  h.b.n_parallel = 4;
-  double y[3] = {0.55, 0, 0}, t = 0;
+  h.b.n_parallel = 12;
+  double y[2] = {0.55, 0}, t = 0;
   tvError err;
   tvEvOdeOptions o = {.rtol = 1e-9, .atol_scalar = 1e-9, .nroots = 1, .roots = hyb_root};
-  tvEvOde* ode = tv_ev_ode_create(3, hyb_rhs, &h, &o, 0.0, y, &err);
+  tvEvOde* ode = tv_ev_ode_create(2, hyb_rhs, &h, &o, 0.0, y, &err);
   assert_non_null(ode);
   int switches = 0, inside = 0;
   double lo = 1, hi = 0;
   while (t < 6 * 3600.0) {
-    int rc = tv_ev_ode_advance(ode, t + 60, 0.0, &t, y, NULL, &err);
+    // the load steps every 300 s: stop there, so no step straddles a step of the load
+    double next = 300.0 * (floor(t / 300.0 + 1e-9) + 1);
+    int rc = tv_ev_ode_advance(ode, t + 60 < next ? t + 60 : next, next, &t, y, NULL, &err);
+    if (rc < 0) print_error("%s\n", err.msg);
     assert_true(rc >= 0);
     if (rc == 1) {
       // a switch: exactly at the threshold it waited for
