@@ -120,7 +120,7 @@ tvEvRoadParams tv_ev_road_default(void) {
   p.aux.base_W = 500.0;
   p.brake_torque_max_N_m = 6000.0;
   p.brake_front_share = 0.65;
-  p.brake_speed_m_s = 0.3;
+  p.brake_speed_m_s = 0.05;
   p.regen_fade_speed_m_s = 2.0;
   p.control.kp_N_s_m = 4000.0;
   p.control.ki_N_m = 2000.0;

@@ -1,14 +1,19 @@
 # tools: the terravol command-line program and the project's own generators
+# PLplot draws the drive command's figures (PNG through its cairo or Qt driver)
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
+
 add_executable(terravol
   terravol.c
   tools_spec.c
   tools_contact.c
   tools_bench.c
+  tools_drive.c
+  tools_plot.c
   tools_version.c)
 target_compile_definitions(terravol PRIVATE TV_VERSION="${PROJECT_VERSION}"
-  TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes")
-target_link_libraries(terravol PRIVATE tv_engine tv_terrain tv_tire tv_warnings PkgConfig::JANSSON
-  embree assimp::assimp SUNDIALS::generic_shared OpenMP::OpenMP_C m)
+  TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes" TV_DATA_DIR="${TV_DATA_DIR}")
+target_link_libraries(terravol PRIVATE tv_engine tv_terrain tv_tire tv_ev tv_warnings PkgConfig::JANSSON
+  PkgConfig::PLPLOT embree assimp::assimp SUNDIALS::generic_shared OpenMP::OpenMP_C m)
 
 # the generator of the wheel meshes committed in meshes/
 add_executable(tv-gen-wheels gen_wheels.c)

@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config
   libembree-dev libassimp-dev liboctomap-dev libsundials-dev libomp-dev
-  libcmocka-dev libjansson-dev)
+  libcmocka-dev libjansson-dev libplplot-dev plplot-driver-cairo)
 
 missing=()
 for p in "${packages[@]}"; do

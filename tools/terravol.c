@@ -13,6 +13,7 @@ typedef struct Command {
 static const Command commands[] = {
     {"contact", tv_cmd_contact, "volume metrics of one wheel pose against a terrain"},
     {"bench", tv_cmd_bench, "contact-engine throughput on fixed workloads"},
+    {"drive", tv_cmd_drive, "the series-hybrid road vehicle over a drive cycle (HWFET by default)"},
     {"version", tv_cmd_version, "versions of terravol and the libraries it links"},
 };
 
