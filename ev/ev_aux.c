@@ -10,13 +10,16 @@ int tv_ev_aux_validate(const tvEvAuxParams* p, const char* where, tvError* err) 
                         p->n, TV_EV_SCHEDULE_MAX);
   for (int k = 0; k < p->n; k++) {
     if (!(p->end_s[k] > p->start_s[k]) || !isfinite(p->start_s[k]))
-      return tv_error_set(err, TV_ERR_INVALID, "%s.schedule[%d]: from %g s to %g s, expected end > start",
-                          where, k, p->start_s[k], p->end_s[k]);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.schedule[%d]: from %g s to %g s, expected end > start", where, k,
+                          p->start_s[k], p->end_s[k]);
     if (!isfinite(p->power_W[k]) || !(p->period_s[k] >= 0))
-      return tv_error_set(err, TV_ERR_INVALID, "%s.schedule[%d]: power %g W period %g s, expected finite, period >= 0",
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.schedule[%d]: power %g W period %g s, expected finite, period >= 0",
                           where, k, p->power_W[k], p->period_s[k]);
     if (p->period_s[k] > 0 && p->period_s[k] < p->end_s[k] - p->start_s[k])
-      return tv_error_set(err, TV_ERR_INVALID, "%s.schedule[%d].period_s: %g, expected 0 or at least the on time %g s",
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.schedule[%d].period_s: %g, expected 0 or at least the on time %g s",
                           where, k, p->period_s[k], p->end_s[k] - p->start_s[k]);
   }
   return TV_OK;

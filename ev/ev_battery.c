@@ -10,7 +10,8 @@ tvEvBatteryParams tv_ev_battery_default(void) {
   memset(&p, 0, sizeof p);
   // a generic NMC cell, 2.5 A h
   static const double soc[] = {0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0};
-  static const double ocv[] = {3.00, 3.30, 3.45, 3.55, 3.62, 3.68, 3.74, 3.82, 3.91, 4.00, 4.08, 4.20};
+  static const double ocv[] = {3.00, 3.30, 3.45, 3.55, 3.62, 3.68,
+                               3.74, 3.82, 3.91, 4.00, 4.08, 4.20};
   tv_ev_spline_init(&p.ocv, soc, ocv, 12, "battery.ocv", NULL);
   p.capacity_Ah = 2.5;
   p.r0_ohm = 0.03;
@@ -44,15 +45,17 @@ int tv_ev_battery_validate(const tvEvBatteryParams* p, const char* where, tvErro
                           "rises with SOC",
                           where, k, s->y[k], s->x[k], s->y[k - 1], s->x[k - 1]);
   if (s->x[0] > 0.0 || s->x[s->n - 1] < 1.0)
-    return tv_error_set(err, TV_ERR_INVALID, "%s.ocv: SOC from %g to %g, expected the table to cover 0 to 1",
-                        where, s->x[0], s->x[s->n - 1]);
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "%s.ocv: SOC from %g to %g, expected the table to cover 0 to 1", where,
+                        s->x[0], s->x[s->n - 1]);
   if (!(s->y[0] > 0.0))
     return tv_error_set(err, TV_ERR_INVALID, "%s.ocv[0]: %g V, expected > 0", where, s->y[0]);
   if (tv_ev_check_positive(p->capacity_Ah, where, "capacity_Ah", err) ||
       tv_ev_check_nonneg(p->r0_ohm, where, "r0_ohm", err))
     return TV_ERR_INVALID;
   if (p->rc_pairs < 0 || p->rc_pairs > 2)
-    return tv_error_set(err, TV_ERR_INVALID, "%s.rc_pairs: %d, expected 0, 1 or 2", where, p->rc_pairs);
+    return tv_error_set(err, TV_ERR_INVALID, "%s.rc_pairs: %d, expected 0, 1 or 2", where,
+                        p->rc_pairs);
   for (int k = 0; k < p->rc_pairs; k++) {
     char f[32];
     snprintf(f, sizeof f, "rc_pairs[%d].rp_ohm", k);
@@ -61,24 +64,29 @@ int tv_ev_battery_validate(const tvEvBatteryParams* p, const char* where, tvErro
     if (tv_ev_check_positive(p->cp_F[k], where, f, err)) return TV_ERR_INVALID;
   }
   if (p->n_series < 1 || p->n_parallel < 1)
-    return tv_error_set(err, TV_ERR_INVALID, "%s.n_series x n_parallel: %d x %d, expected >= 1 each",
-                        where, p->n_series, p->n_parallel);
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "%s.n_series x n_parallel: %d x %d, expected >= 1 each", where, p->n_series,
+                        p->n_parallel);
   if (!(p->soc_min >= 0 && p->soc_min < p->soc_max && p->soc_max <= 1))
-    return tv_error_set(err, TV_ERR_INVALID, "%s.soc_min/soc_max: %g/%g, expected 0 <= min < max <= 1",
-                        where, p->soc_min, p->soc_max);
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "%s.soc_min/soc_max: %g/%g, expected 0 <= min < max <= 1", where,
+                        p->soc_min, p->soc_max);
   if (!(p->current_discharge_max_A > 0) || !(p->current_charge_max_A > 0) ||
       !(p->power_discharge_max_W > 0) || !(p->power_charge_max_W > 0))
     return tv_error_set(err, TV_ERR_INVALID, "%s: current and power limits must be > 0", where);
   if (!(p->voltage_min_V >= 0 && p->voltage_min_V < p->voltage_max_V))
-    return tv_error_set(err, TV_ERR_INVALID, "%s.voltage_min_V/voltage_max_V: %g/%g, expected 0 <= min < max",
-                        where, p->voltage_min_V, p->voltage_max_V);
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "%s.voltage_min_V/voltage_max_V: %g/%g, expected 0 <= min < max", where,
+                        p->voltage_min_V, p->voltage_max_V);
   if (tv_ev_check_range(p->efficiency_charge, 1e-3, 1, where, "efficiency_charge", err) ||
       tv_ev_check_range(p->efficiency_discharge, 1e-3, 1, where, "efficiency_discharge", err))
     return TV_ERR_INVALID;
   return TV_OK;
 }
 
-int tv_ev_battery_states(const tvEvBatteryParams* p) { return 1 + p->rc_pairs; }
+int tv_ev_battery_states(const tvEvBatteryParams* p) {
+  return 1 + p->rc_pairs;
+}
 
 double tv_ev_battery_ocv(const tvEvBatteryParams* p, double soc) {
   return p->n_series * tv_ev_spline_eval(&p->ocv, soc, NULL);
@@ -111,7 +119,8 @@ void tv_ev_battery_rates(const tvEvBatteryParams* p, const tvEvBatteryState* s, 
     dvp[k] = k < p->rc_pairs ? ic / p->cp_F[k] - s->vp[k] / (p->rp_ohm[k] * p->cp_F[k]) : 0.0;
 }
 
-tvEvBatteryFlow tv_ev_battery_flow(const tvEvBatteryParams* p, const tvEvBatteryState* s, double i) {
+tvEvBatteryFlow tv_ev_battery_flow(const tvEvBatteryParams* p, const tvEvBatteryState* s,
+                                   double i) {
   tvEvBatteryFlow f;
   double cells = (double)p->n_series * p->n_parallel;
   double ic = i / p->n_parallel;

@@ -24,7 +24,8 @@ double tv_ev_drive_control(const tvEvDriveControlParams* p, const tvEvDriveContr
   return p->wheel_radius_m * (f_ff + f_fb);
 }
 
-tvEvModeSplit tv_ev_mode_logic(double demand, double drive_max, double regen_max, double brake_max) {
+tvEvModeSplit tv_ev_mode_logic(double demand, double drive_max, double regen_max,
+                               double brake_max) {
   tvEvModeSplit m = {TV_EV_MODE_COAST, 0.0, 0.0, 0};
   if (demand >= 0.0) {
     m.wheel_drive = demand < drive_max ? demand : drive_max;

@@ -51,7 +51,8 @@ void tv_ev_cycle_set_interp(tvEvCycle* c, tvEvInterp interp) {
     if (interp == TV_EV_INTERP_PCHIP)
       ds = tv_ev_hermite_integral(c->t[k], c->t[k + 1], c->v[k], c->v[k + 1], c->m[k], c->m[k + 1],
                                   c->t[k + 1]);
-    else ds = 0.5 * (c->v[k] + c->v[k + 1]) * (c->t[k + 1] - c->t[k]);
+    else
+      ds = 0.5 * (c->v[k] + c->v[k + 1]) * (c->t[k + 1] - c->t[k]);
     c->s[k + 1] = c->s[k] + ds;
   }
 }
@@ -68,7 +69,8 @@ tvEvCycle* tv_ev_cycle_create(const char* name, const double* t, const double* v
       return NULL;
     }
     if (v[k] < 0) {
-      tv_error_set(err, TV_ERR_INVALID, "%s: sample %d: speed %g m/s, expected >= 0", name, k, v[k]);
+      tv_error_set(err, TV_ERR_INVALID, "%s: sample %d: speed %g m/s, expected >= 0", name, k,
+                   v[k]);
       return NULL;
     }
     if (k > 0 && !(t[k] > t[k - 1])) {
@@ -183,8 +185,8 @@ static tvEvCycle* load_rows(const char* path, int epa, tvError* err) {
     while (*p == ' ' || *p == '\t') p++;
     if (!epa) {
       if (*p != ',') {
-        rc = tv_error_set(err, TV_ERR_FORMAT, "%s:%d: no comma after the time, expected time_s,speed_m_s",
-                          name, line);
+        rc = tv_error_set(err, TV_ERR_FORMAT,
+                          "%s:%d: no comma after the time, expected time_s,speed_m_s", name, line);
         break;
       }
       p++;
@@ -200,14 +202,15 @@ static tvEvCycle* load_rows(const char* path, int epa, tvError* err) {
       break;
     }
     if (r.n > 0 && !(t > r.t[r.n - 1])) {
-      rc = tv_error_set(err, TV_ERR_FORMAT, "%s:%d: time %g s after %g s, expected increasing", name,
-                        line, t, r.t[r.n - 1]);
+      rc = tv_error_set(err, TV_ERR_FORMAT, "%s:%d: time %g s after %g s, expected increasing",
+                        name, line, t, r.t[r.n - 1]);
       break;
     }
     // EPA schedules are sampled every second: anything else is a gap or a foreign file
     if (epa && r.n > 0 && fabs(t - r.t[r.n - 1] - 1.0) > 1e-9) {
-      rc = tv_error_set(err, TV_ERR_FORMAT, "%s:%d: time %g s after %g s, a gap (expected %g s, 1 Hz)",
-                        name, line, t, r.t[r.n - 1], r.t[r.n - 1] + 1.0);
+      rc = tv_error_set(err, TV_ERR_FORMAT,
+                        "%s:%d: time %g s after %g s, a gap (expected %g s, 1 Hz)", name, line, t,
+                        r.t[r.n - 1], r.t[r.n - 1] + 1.0);
       break;
     }
     if (rows_push(&r, t, epa ? v * MPH : v, line)) {
@@ -266,8 +269,12 @@ static tvEvCycle* load_rows(const char* path, int epa, tvError* err) {
   return c;
 }
 
-tvEvCycle* tv_ev_cycle_load_epa(const char* path, tvError* err) { return load_rows(path, 1, err); }
-tvEvCycle* tv_ev_cycle_load_csv(const char* path, tvError* err) { return load_rows(path, 0, err); }
+tvEvCycle* tv_ev_cycle_load_epa(const char* path, tvError* err) {
+  return load_rows(path, 1, err);
+}
+tvEvCycle* tv_ev_cycle_load_csv(const char* path, tvError* err) {
+  return load_rows(path, 0, err);
+}
 
 tvEvCycle* tv_ev_cycle_load(const char* path, tvError* err) {
   size_t n = strlen(path);
@@ -325,7 +332,9 @@ double tv_ev_cycle_distance(const tvEvCycle* c, double t) {
                                           c->m[k + 1], t);
 }
 
-double tv_ev_cycle_duration(const tvEvCycle* c) { return c->t[c->n - 1] - c->t[0]; }
+double tv_ev_cycle_duration(const tvEvCycle* c) {
+  return c->t[c->n - 1] - c->t[0];
+}
 
 double tv_ev_cycle_peak_speed(const tvEvCycle* c) {
   double m = 0.0;
@@ -342,11 +351,13 @@ int tv_ev_grade_validate(const tvEvGrade* g, const char* where, tvError* err) {
                         TV_EV_TABLE_MAX);
   for (int k = 0; k < g->n; k++) {
     if (!isfinite(g->s[k]) || !isfinite(g->grade[k]) || fabs(g->grade[k]) > 1.0)
-      return tv_error_set(err, TV_ERR_INVALID, "%s.grade[%d]: %g at %g m, expected |grade| <= 1 (rise/run)",
-                          where, k, g->grade[k], g->s[k]);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.grade[%d]: %g at %g m, expected |grade| <= 1 (rise/run)", where, k,
+                          g->grade[k], g->s[k]);
     if (k > 0 && !(g->s[k] > g->s[k - 1]))
-      return tv_error_set(err, TV_ERR_INVALID, "%s.grade[%d]: distance %g m after %g m, expected increasing",
-                          where, k, g->s[k], g->s[k - 1]);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.grade[%d]: distance %g m after %g m, expected increasing", where, k,
+                          g->s[k], g->s[k - 1]);
   }
   return TV_OK;
 }

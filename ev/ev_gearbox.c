@@ -22,7 +22,8 @@ tvEvGearboxParams tv_ev_gearbox_default(void) {
 
 int tv_ev_gearbox_validate(const tvEvGearboxParams* p, const char* where, tvError* err) {
   if (p->gears != 1 && p->gears != 2)
-    return tv_error_set(err, TV_ERR_INVALID, "%s.ratios: %d gears, expected 1 or 2", where, p->gears);
+    return tv_error_set(err, TV_ERR_INVALID, "%s.ratios: %d gears, expected 1 or 2", where,
+                        p->gears);
   for (int g = 0; g < p->gears; g++) {
     char f[64];
     snprintf(f, sizeof f, "ratios[%d]", g);
@@ -89,9 +90,15 @@ int tv_ev_gearbox_shift(const tvEvGearboxParams* p, int g, double v) {
 
 void tv_ev_gearbox_split(const tvEvGearboxParams* p, double* front, double* rear) {
   switch (p->layout) {
-    case TV_EV_RWD: *front = 0.0; break;
-    case TV_EV_AWD: *front = p->front_share; break;
-    default: *front = 1.0; break;
+    case TV_EV_RWD:
+      *front = 0.0;
+      break;
+    case TV_EV_AWD:
+      *front = p->front_share;
+      break;
+    default:
+      *front = 1.0;
+      break;
   }
   *rear = 1.0 - *front;
 }

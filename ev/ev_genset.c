@@ -30,8 +30,9 @@ int tv_ev_genset_validate(const tvEvGensetParams* p, const char* where, tvError*
       tv_ev_check_positive(p->fuel_lhv_J_kg, where, "fuel_lhv_J_kg", err))
     return TV_ERR_INVALID;
   if (!(p->soc_on >= 0 && p->soc_on < p->soc_off && p->soc_off <= 1))
-    return tv_error_set(err, TV_ERR_INVALID, "%s.soc_on/soc_off: %g/%g, expected 0 <= on < off <= 1",
-                        where, p->soc_on, p->soc_off);
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "%s.soc_on/soc_off: %g/%g, expected 0 <= on < off <= 1", where, p->soc_on,
+                        p->soc_off);
   if (p->torque_max.n < 2)
     return tv_error_set(err, TV_ERR_INVALID, "%s.torque_max: missing, expected a table", where);
   if (p->bsfc.nx < 1)
@@ -71,7 +72,9 @@ double tv_ev_genset_output(const tvEvGensetParams* p, int on, double load_W) {
   return pw < mx ? pw : mx;
 }
 
-double tv_ev_genset_threshold(const tvEvGensetParams* p, int on) { return on ? p->soc_off : p->soc_on; }
+double tv_ev_genset_threshold(const tvEvGensetParams* p, int on) {
+  return on ? p->soc_off : p->soc_on;
+}
 
 void tv_ev_genset_operate(const tvEvGensetParams* p, double pw, double* torque, double* fuel,
                           double* loss) {

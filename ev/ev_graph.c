@@ -13,15 +13,15 @@ typedef struct Edge {
   char name[NAME_LEN];
   tvEvElementType type;
   tvEvDomain domain;
-  int from, to;   /* nodes */
-  int pair;       /* two-ports: the other port's edge, else -1 */
-  int port_b;     /* 1 for port b of a two-port */
+  int from, to; /* nodes */
+  int pair;     /* two-ports: the other port's edge, else -1 */
+  int port_b;   /* 1 for port b of a two-port */
   double value, initial, coulomb, coulomb_speed, capacity_Ah, eta_c, eta_d;
-  int ocv;        /* index into the graph's splines, or -1 */
+  int ocv; /* index into the graph's splines, or -1 */
   int input;
-  int law;        /* equation row, or -1 (transducer ports: their relations are eliminated) */
-  int z;          /* internal state index, or -1 */
-  int tree;       /* 1: tree branch */
+  int law;  /* equation row, or -1 (transducer ports: their relations are eliminated) */
+  int z;    /* internal state index, or -1 */
+  int tree; /* 1: tree branch */
 } Edge;
 
 struct tvEvGraph {
@@ -40,12 +40,12 @@ struct tvEvGraph {
   double* B;        /* nchord x ne: fundamental circuits, B x = 0 */
   double* Q;        /* ntree x ne: fundamental cutsets, Q y = 0 */
   int nxf, nyf, nz, nu, nlaw;
-  double* Tx;       /* ne x nxf: x = Tx xf */
-  double* Ty;       /* ne x nyf: y = Ty yf */
-  int* xf_edge;     /* the edge whose across is each free coordinate */
+  double* Tx;   /* ne x nxf: x = Tx xf */
+  double* Ty;   /* ne x nyf: y = Ty yf */
+  int* xf_edge; /* the edge whose across is each free coordinate */
   int* yf_edge;
   int* z_edge;
-  double* idv;      /* nu: 1 differential, 0 algebraic */
+  double* idv; /* nu: 1 differential, 0 algebraic */
   double* u0;
   double inputs[TV_EV_GRAPH_INPUTS];
   /* work arrays of the residual (no allocation there) */
@@ -130,15 +130,24 @@ static int node_index(tvEvGraph* g, const char* name, tvError* err) {
 
 static const char* type_name(tvEvElementType t) {
   switch (t) {
-    case TV_EV_ACROSS_SOURCE: return "across source";
-    case TV_EV_THROUGH_SOURCE: return "through source";
-    case TV_EV_RESISTOR: return "resistor";
-    case TV_EV_DAMPER: return "damper";
-    case TV_EV_CAPACITOR: return "capacitor";
-    case TV_EV_INDUCTOR: return "inductor";
-    case TV_EV_OCV: return "OCV";
-    case TV_EV_TRANSDUCER: return "transducer";
-    case TV_EV_GYRATOR: return "gyrator";
+    case TV_EV_ACROSS_SOURCE:
+      return "across source";
+    case TV_EV_THROUGH_SOURCE:
+      return "through source";
+    case TV_EV_RESISTOR:
+      return "resistor";
+    case TV_EV_DAMPER:
+      return "damper";
+    case TV_EV_CAPACITOR:
+      return "capacitor";
+    case TV_EV_INDUCTOR:
+      return "inductor";
+    case TV_EV_OCV:
+      return "OCV";
+    case TV_EV_TRANSDUCER:
+      return "transducer";
+    case TV_EV_GYRATOR:
+      return "gyrator";
   }
   return "?";
 }
@@ -152,7 +161,8 @@ static int push_edge(tvEvGraph* g, const char* name, tvEvElementType type, tvEvD
     if (strcmp(g->e[k].name, name) == 0)
       return tv_error_set(err, TV_ERR_INVALID, "%s: edge '%s' is defined twice", g->name, name);
   if (!from || !to)
-    return tv_error_set(err, TV_ERR_INVALID, "%s: edge '%s' needs both nodes (from, to)", g->name, name);
+    return tv_error_set(err, TV_ERR_INVALID, "%s: edge '%s' needs both nodes (from, to)", g->name,
+                        name);
   if (strcmp(from, to) == 0)
     return tv_error_set(err, TV_ERR_INVALID, "%s: edge '%s' joins node '%s' to itself", g->name,
                         name, from);
@@ -215,10 +225,11 @@ int tv_ev_graph_add(tvEvGraph* g, const tvEvElement* el, tvError* err) {
       break;
     case TV_EV_OCV:
       if (!el->ocv || el->ocv->n < 2 || !(el->capacity_Ah > 0))
-        return tv_error_set(err, TV_ERR_INVALID, "%s: OCV '%s' needs a table and a capacity > 0 A h",
-                            g->name, nm);
+        return tv_error_set(err, TV_ERR_INVALID,
+                            "%s: OCV '%s' needs a table and a capacity > 0 A h", g->name, nm);
       break;
-    default: break;
+    default:
+      break;
   }
   if (el->input >= TV_EV_GRAPH_INPUTS)
     return tv_error_set(err, TV_ERR_INVALID, "%s: edge '%s': input %d, expected 0 to %d", g->name,
@@ -277,9 +288,10 @@ int tv_ev_graph_add_motor(tvEvGraph* g, const char* name, const char* pos, const
   if (tv_ev_motor_validate(m, where, err)) return TV_ERR_INVALID;
   // an ideal transducer conserves power, which needs one constant for emf and torque
   if (fabs(m->k_t - m->k_e) > 1e-12 * m->k_e)
-    return tv_error_set(err, TV_ERR_INVALID,
-                        "%s.k_t_N_m_A: %g, expected k_e (%g): the graph's emf transducer conserves power",
-                        where, m->k_t, m->k_e);
+    return tv_error_set(
+        err, TV_ERR_INVALID,
+        "%s.k_t_N_m_A: %g, expected k_e (%g): the graph's emf transducer conserves power", where,
+        m->k_t, m->k_e);
   char n[8][NAME_LEN + 16];
   snprintf(n[0], sizeof n[0], "%.50s.R", name);
   snprintf(n[1], sizeof n[1], "%.50s.L", name);
@@ -291,7 +303,8 @@ int tv_ev_graph_add_motor(tvEvGraph* g, const char* name, const char* pos, const
   snprintf(n[7], sizeof n[7], "%.50s.n2", name);
   int rc;
   const char* after_r = m->inductance_H > 0 ? n[6] : n[7];
-  tvEvElement e = tv_ev_element(TV_EV_RESISTOR, n[0], TV_EV_ELECTRICAL, pos, after_r, m->resistance_ohm);
+  tvEvElement e =
+      tv_ev_element(TV_EV_RESISTOR, n[0], TV_EV_ELECTRICAL, pos, after_r, m->resistance_ohm);
   if ((rc = tv_ev_graph_add(g, &e, err)) < 0) return rc;
   if (m->inductance_H > 0) {
     e = tv_ev_element(TV_EV_INDUCTOR, n[1], TV_EV_ELECTRICAL, n[6], n[7], m->inductance_H);
@@ -383,7 +396,9 @@ static const char* across_source_word(tvEvDomain d) {
 }
 
 static const char* through_source_word(tvEvDomain d) {
-  return d == TV_EV_ELECTRICAL ? "current sources" : d == TV_EV_ROTATIONAL ? "torque sources" : "force sources";
+  return d == TV_EV_ELECTRICAL   ? "current sources"
+         : d == TV_EV_ROTATIONAL ? "torque sources"
+                                 : "force sources";
 }
 
 /* append ", name" to a message buffer */
@@ -413,7 +428,8 @@ static void forest_path(const tvEvGraph* g, const char* use, int a, int b, char*
       }
     }
   }
-  for (int u = b; u != a && prev_edge[u] >= 0; u = prev_node[u]) add_name(buf, n, g->e[prev_edge[u]].name);
+  for (int u = b; u != a && prev_edge[u] >= 0; u = prev_node[u])
+    add_name(buf, n, g->e[prev_edge[u]].name);
 }
 
 static int check_topology(tvEvGraph* g, tvError* err) {
@@ -438,7 +454,8 @@ static int check_topology(tvEvGraph* g, tvError* err) {
     for (int j = 0; j < 2 && !rc; j++) {
       int v = ends[j];
       deg[v]++;
-      if (first[v] < 0) first[v] = k;
+      if (first[v] < 0)
+        first[v] = k;
       else if (g->e[first[v]].domain != e->domain)
         rc = tv_error_set(err, TV_ERR_INVALID,
                           "%s: node '%s' joins edges of different domains: '%s' and '%s' (a "
@@ -488,7 +505,8 @@ static int check_topology(tvEvGraph* g, tvError* err) {
     char names[TV_ERROR_LEN / 2] = "";
     for (int j = 0; j < ne; j++) {
       const Edge* f = &g->e[j];
-      if (f->type == TV_EV_THROUGH_SOURCE && ((uf_find(par, f->from) == side) != (uf_find(par, f->to) == side)))
+      if (f->type == TV_EV_THROUGH_SOURCE &&
+          ((uf_find(par, f->from) == side) != (uf_find(par, f->to) == side)))
         add_name(names, sizeof names, f->name);
     }
     rc = tv_error_set(err, TV_ERR_INVALID,
@@ -512,14 +530,21 @@ done:
 static int across_priority(const Edge* e) {
   switch (e->type) {
     case TV_EV_ACROSS_SOURCE:
-    case TV_EV_OCV: return 6;
-    case TV_EV_CAPACITOR: return 5;
+    case TV_EV_OCV:
+      return 6;
+    case TV_EV_CAPACITOR:
+      return 5;
     case TV_EV_RESISTOR:
-    case TV_EV_DAMPER: return 4;
-    case TV_EV_GYRATOR: return 3;
-    case TV_EV_TRANSDUCER: return 2;
-    case TV_EV_INDUCTOR: return 1;
-    case TV_EV_THROUGH_SOURCE: return 0;
+    case TV_EV_DAMPER:
+      return 4;
+    case TV_EV_GYRATOR:
+      return 3;
+    case TV_EV_TRANSDUCER:
+      return 2;
+    case TV_EV_INDUCTOR:
+      return 1;
+    case TV_EV_THROUGH_SOURCE:
+      return 0;
   }
   return 0;
 }
@@ -527,15 +552,22 @@ static int across_priority(const Edge* e) {
 /* preference for an edge's through variable to be independent (a chord) */
 static int through_priority(const Edge* e) {
   switch (e->type) {
-    case TV_EV_THROUGH_SOURCE: return 6;
-    case TV_EV_INDUCTOR: return 5;
+    case TV_EV_THROUGH_SOURCE:
+      return 6;
+    case TV_EV_INDUCTOR:
+      return 5;
     case TV_EV_RESISTOR:
-    case TV_EV_DAMPER: return 4;
-    case TV_EV_GYRATOR: return 3;
-    case TV_EV_TRANSDUCER: return 2;
-    case TV_EV_CAPACITOR: return 1;
+    case TV_EV_DAMPER:
+      return 4;
+    case TV_EV_GYRATOR:
+      return 3;
+    case TV_EV_TRANSDUCER:
+      return 2;
+    case TV_EV_CAPACITOR:
+      return 1;
     case TV_EV_ACROSS_SOURCE:
-    case TV_EV_OCV: return 0;
+    case TV_EV_OCV:
+      return 0;
   }
   return 0;
 }
@@ -596,8 +628,10 @@ static int eliminate(double* G, int m, int n, const int* order, double* R, int* 
       for (int f = 0; f < nfree; f++) {
         int fc = free_cols[f];
         double v;
-        if (pivot_row[c] < 0) v = (c == fc) ? 1.0 : 0.0;
-        else v = -G[pivot_row[c] * n + fc];
+        if (pivot_row[c] < 0)
+          v = (c == fc) ? 1.0 : 0.0;
+        else
+          v = -G[pivot_row[c] * n + fc];
         R[c * nfree + f] = v;
       }
     rc = nfree;
@@ -655,8 +689,10 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
     if (e->tree) par[a] = b;
   }
   for (int k = 0; k < ne; k++) {
-    if (g->e[k].tree) tpos[k] = g->ntree++;
-    else tpos[k] = g->nchord++;
+    if (g->e[k].tree)
+      tpos[k] = g->ntree++;
+    else
+      tpos[k] = g->nchord++;
   }
   int nt = g->ntree, nc = g->nchord;
   g->tree_edges = malloc((size_t)(nt ? nt : 1) * sizeof(int));
@@ -670,8 +706,10 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
     goto done;
   }
   for (int k = 0; k < ne; k++) {
-    if (g->e[k].tree) g->tree_edges[tpos[k]] = k;
-    else g->chord_edges[tpos[k]] = k;
+    if (g->e[k].tree)
+      g->tree_edges[tpos[k]] = k;
+    else
+      g->chord_edges[tpos[k]] = k;
   }
   // root every tree of the forest: parent edge and depth of each node
   for (int k = 0; k < nn; k++) depth[k] = -1;
@@ -732,10 +770,12 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
   for (int k = 0; k < ne; k++) {
     if (g->e[k].tree) {
       Xt[k * nt + tpos[k]] = 1.0;
-      for (int ci = 0; ci < nc; ci++) Yc[k * nc + ci] = -g->Q[(size_t)tpos[k] * ne + g->chord_edges[ci]];
+      for (int ci = 0; ci < nc; ci++)
+        Yc[k * nc + ci] = -g->Q[(size_t)tpos[k] * ne + g->chord_edges[ci]];
     } else {
       Yc[k * nc + tpos[k]] = 1.0;
-      for (int ti = 0; ti < nt; ti++) Xt[k * nt + ti] = -g->B[(size_t)tpos[k] * ne + g->tree_edges[ti]];
+      for (int ti = 0; ti < nt; ti++)
+        Xt[k * nt + ti] = -g->B[(size_t)tpos[k] * ne + g->tree_edges[ti]];
     }
   }
   // the transducers' relations: x_a - k x_b = 0 over the tree's across variables and
@@ -785,7 +825,8 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
     int nf = eliminate(G, np, n, ord, R, freec, &bad);
     free(ord);
     free(kk);
-    if (nf == -2) rc = tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory", g->name);
+    if (nf == -2)
+      rc = tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory", g->name);
     else if (nf < 0) {
       const Edge* e = &g->e[rows_edge[bad]];
       rc = tv_error_set(err, TV_ERR_INVALID,
@@ -811,7 +852,8 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
         // exact zeros where rounding leaves dust: the structure tests below rely on them
         T[k * nf + f] = fabs(s) < 1e-13 ? 0.0 : s;
       }
-    for (int f = 0; f < nf; f++) fe[f] = side == 0 ? g->tree_edges[freec[f]] : g->chord_edges[freec[f]];
+    for (int f = 0; f < nf; f++)
+      fe[f] = side == 0 ? g->tree_edges[freec[f]] : g->chord_edges[freec[f]];
     if (side == 0) {
       g->Tx = T;
       g->xf_edge = fe;
@@ -853,7 +895,8 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
   g->wxd = calloc((size_t)ne, sizeof(double));
   g->wy = calloc((size_t)ne, sizeof(double));
   g->wyd = calloc((size_t)ne, sizeof(double));
-  if (!g->z_edge || !g->idv || !g->u0 || !g->u || !g->up || !g->wx || !g->wxd || !g->wy || !g->wyd) {
+  if (!g->z_edge || !g->idv || !g->u0 || !g->u || !g->up || !g->wx || !g->wxd || !g->wy ||
+      !g->wyd) {
     rc = tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory", g->name);
     goto done;
   }
@@ -872,7 +915,8 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
                             "%s: capacitive edge '%s' is in a loop with the across source '%s': "
                             "its across is forced, so it has no state (add a resistance)",
                             g->name, e->name, s->name);
-        else g->idv[f] = 1.0;
+        else
+          g->idv[f] = 1.0;
       }
     } else if (e->type == TV_EV_INDUCTOR) {
       for (int f = 0; f < g->nyf; f++) {
@@ -883,7 +927,8 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
                             "%s: inductive edge '%s' is in a cutset with the through source '%s': "
                             "its through is forced, so it has no state (add a conductance)",
                             g->name, e->name, s->name);
-        else g->idv[g->nxf + f] = 1.0;
+        else
+          g->idv[g->nxf + f] = 1.0;
       }
     }
   }
@@ -892,13 +937,17 @@ int tv_ev_graph_commit(tvEvGraph* g, tvError* err) {
   // initial values: states from the elements, sources at their values (a good first guess)
   for (int f = 0; f < g->nxf; f++) {
     const Edge* e = &g->e[g->xf_edge[f]];
-    if (e->type == TV_EV_CAPACITOR && isfinite(e->initial)) g->u0[f] = e->initial;
-    else if (e->type == TV_EV_ACROSS_SOURCE && e->input < 0) g->u0[f] = e->value;
+    if (e->type == TV_EV_CAPACITOR && isfinite(e->initial))
+      g->u0[f] = e->initial;
+    else if (e->type == TV_EV_ACROSS_SOURCE && e->input < 0)
+      g->u0[f] = e->value;
   }
   for (int f = 0; f < g->nyf; f++) {
     const Edge* e = &g->e[g->yf_edge[f]];
-    if (e->type == TV_EV_INDUCTOR && isfinite(e->initial)) g->u0[g->nxf + f] = e->initial;
-    else if (e->type == TV_EV_THROUGH_SOURCE && e->input < 0) g->u0[g->nxf + f] = e->value;
+    if (e->type == TV_EV_INDUCTOR && isfinite(e->initial))
+      g->u0[g->nxf + f] = e->initial;
+    else if (e->type == TV_EV_THROUGH_SOURCE && e->input < 0)
+      g->u0[g->nxf + f] = e->value;
   }
   for (int z = 0; z < g->nz; z++) {
     const Edge* e = &g->e[g->z_edge[z]];
@@ -980,12 +1029,24 @@ int tv_ev_graph_residual(tvEvGraph* g, double t, const double* u, const double* 
     if (e->law < 0) continue;
     double r = 0;
     switch (e->type) {
-      case TV_EV_ACROSS_SOURCE: r = x[k] - source_value(g, e); break;
-      case TV_EV_THROUGH_SOURCE: r = y[k] - source_value(g, e); break;
-      case TV_EV_RESISTOR: r = x[k] - e->value * y[k]; break;
-      case TV_EV_DAMPER: r = y[k] - e->value * x[k] - e->coulomb * tanh(x[k] / e->coulomb_speed); break;
-      case TV_EV_CAPACITOR: r = e->value * xd[k] - y[k]; break;
-      case TV_EV_INDUCTOR: r = e->value * yd[k] - x[k]; break;
+      case TV_EV_ACROSS_SOURCE:
+        r = x[k] - source_value(g, e);
+        break;
+      case TV_EV_THROUGH_SOURCE:
+        r = y[k] - source_value(g, e);
+        break;
+      case TV_EV_RESISTOR:
+        r = x[k] - e->value * y[k];
+        break;
+      case TV_EV_DAMPER:
+        r = y[k] - e->value * x[k] - e->coulomb * tanh(x[k] / e->coulomb_speed);
+        break;
+      case TV_EV_CAPACITOR:
+        r = e->value * xd[k] - y[k];
+        break;
+      case TV_EV_INDUCTOR:
+        r = e->value * yd[k] - x[k];
+        break;
       case TV_EV_OCV: {
         double soc = z[e->z];
         r = x[k] - tv_ev_spline_eval(&g->spl[e->ocv], soc, NULL);
@@ -995,10 +1056,13 @@ int tv_ev_graph_residual(tvEvGraph* g, double t, const double* u, const double* 
         break;
       }
       case TV_EV_GYRATOR:
-        if (!e->port_b) r = x[k] - e->value * y[e->pair];
-        else r = x[k] + e->value * y[e->pair];
+        if (!e->port_b)
+          r = x[k] - e->value * y[e->pair];
+        else
+          r = x[k] + e->value * y[e->pair];
         break;
-      case TV_EV_TRANSDUCER: break;
+      case TV_EV_TRANSDUCER:
+        break;
     }
     res[e->law] = r;
   }
@@ -1011,9 +1075,13 @@ static int graph_res(double t, const double* u, const double* up, double* res, v
   return tv_ev_graph_residual(user, t, u, up, res);
 }
 
-void tv_ev_graph_ids(const tvEvGraph* g, double* id) { memcpy(id, g->idv, (size_t)g->nu * sizeof *id); }
+void tv_ev_graph_ids(const tvEvGraph* g, double* id) {
+  memcpy(id, g->idv, (size_t)g->nu * sizeof *id);
+}
 
-void tv_ev_graph_initial(const tvEvGraph* g, double* u) { memcpy(u, g->u0, (size_t)g->nu * sizeof *u); }
+void tv_ev_graph_initial(const tvEvGraph* g, double* u) {
+  memcpy(u, g->u0, (size_t)g->nu * sizeof *u);
+}
 
 int tv_ev_graph_set_input(tvEvGraph* g, int k, double value) {
   if (k < 0 || k >= TV_EV_GRAPH_INPUTS || !isfinite(value)) return TV_ERR_INVALID;
@@ -1044,7 +1112,9 @@ int tv_ev_graph_advance(tvEvGraph* g, double tout, tvError* err) {
   return tv_ev_dae_advance(g->dae, tout, &g->t, g->u, g->up, err);
 }
 
-double tv_ev_graph_time(const tvEvGraph* g) { return g->t; }
+double tv_ev_graph_time(const tvEvGraph* g) {
+  return g->t;
+}
 
 static double edge_value(const tvEvGraph* g, int edge, int through) {
   if (edge < 0 || edge >= g->ne || !g->committed) return NAN;
@@ -1056,8 +1126,12 @@ static double edge_value(const tvEvGraph* g, int edge, int through) {
   return s;
 }
 
-double tv_ev_graph_across(const tvEvGraph* g, int edge) { return edge_value(g, edge, 0); }
-double tv_ev_graph_through(const tvEvGraph* g, int edge) { return edge_value(g, edge, 1); }
+double tv_ev_graph_across(const tvEvGraph* g, int edge) {
+  return edge_value(g, edge, 0);
+}
+double tv_ev_graph_through(const tvEvGraph* g, int edge) {
+  return edge_value(g, edge, 1);
+}
 
 double tv_ev_graph_internal(const tvEvGraph* g, int edge) {
   if (edge < 0 || edge >= g->ne || g->e[edge].z < 0 || !g->committed) return NAN;
@@ -1075,13 +1149,16 @@ double tv_ev_graph_orthogonality(const tvEvGraph* g) {
   for (int c = 0; c < g->nchord; c++)
     for (int t = 0; t < g->ntree; t++) {
       double s = 0;
-      for (int k = 0; k < g->ne; k++) s += g->B[(size_t)c * g->ne + k] * g->Q[(size_t)t * g->ne + k];
+      for (int k = 0; k < g->ne; k++)
+        s += g->B[(size_t)c * g->ne + k] * g->Q[(size_t)t * g->ne + k];
       worst = fmax(worst, fabs(s));
     }
   return worst;
 }
 
-int tv_ev_graph_edge_count(const tvEvGraph* g) { return g->ne; }
+int tv_ev_graph_edge_count(const tvEvGraph* g) {
+  return g->ne;
+}
 
 int tv_ev_graph_find(const tvEvGraph* g, const char* name) {
   for (int k = 0; k < g->ne; k++)
@@ -1093,8 +1170,12 @@ const char* tv_ev_graph_edge_name(const tvEvGraph* g, int edge) {
   return edge >= 0 && edge < g->ne ? g->e[edge].name : NULL;
 }
 
-int tv_ev_graph_unknowns(const tvEvGraph* g) { return g->nu; }
-int tv_ev_graph_tree_size(const tvEvGraph* g) { return g->ntree; }
+int tv_ev_graph_unknowns(const tvEvGraph* g) {
+  return g->nu;
+}
+int tv_ev_graph_tree_size(const tvEvGraph* g) {
+  return g->ntree;
+}
 int tv_ev_graph_in_tree(const tvEvGraph* g, int edge) {
   return edge >= 0 && edge < g->ne ? g->e[edge].tree : 0;
 }

@@ -25,7 +25,8 @@ static int known(json_t* o, const char* where, const char* const* keys, tvError*
       char list[256] = "";
       for (int i = 0; keys[i]; i++) {
         size_t l = strlen(list);
-        if (l + strlen(keys[i]) + 3 < sizeof list) snprintf(list + l, sizeof list - l, "%s%s", i ? ", " : "", keys[i]);
+        if (l + strlen(keys[i]) + 3 < sizeof list)
+          snprintf(list + l, sizeof list - l, "%s%s", i ? ", " : "", keys[i]);
       }
       return tv_error_set(err, TV_ERR_INVALID, "%s.%s: unknown field (known: %s)", where, k, list);
     }
@@ -65,13 +66,15 @@ static int boolean(json_t* o, const char* where, const char* key, int* out, tvEr
   return TV_OK;
 }
 
-static int string(json_t* o, const char* where, const char* key, char* out, size_t n, tvError* err) {
+static int string(json_t* o, const char* where, const char* key, char* out, size_t n,
+                  tvError* err) {
   json_t* v = json_object_get(o, key);
   if (!v) return TV_OK;
   if (!json_is_string(v))
     return tv_error_set(err, TV_ERR_INVALID, "%s.%s: expected a string", where, key);
   if (strlen(json_string_value(v)) >= n)
-    return tv_error_set(err, TV_ERR_INVALID, "%s.%s: longer than %zu characters", where, key, n - 1);
+    return tv_error_set(err, TV_ERR_INVALID, "%s.%s: longer than %zu characters", where, key,
+                        n - 1);
   snprintf(out, n, "%s", json_string_value(v));
   return TV_OK;
 }
@@ -83,11 +86,13 @@ static int numbers(json_t* a, const char* where, const char* key, double* out, i
     return tv_error_set(err, TV_ERR_INVALID, "%s.%s: expected an array of numbers", where, key);
   size_t len = json_array_size(a);
   if ((int)len > max)
-    return tv_error_set(err, TV_ERR_INVALID, "%s.%s: %zu values, expected at most %d", where, key, len, max);
+    return tv_error_set(err, TV_ERR_INVALID, "%s.%s: %zu values, expected at most %d", where, key,
+                        len, max);
   for (size_t i = 0; i < len; i++) {
     json_t* v = json_array_get(a, i);
     if (!json_is_number(v) || !isfinite(json_number_value(v)))
-      return tv_error_set(err, TV_ERR_INVALID, "%s.%s[%zu]: expected a finite number", where, key, i);
+      return tv_error_set(err, TV_ERR_INVALID, "%s.%s[%zu]: expected a finite number", where, key,
+                          i);
     out[i] = json_number_value(v);
   }
   *n = (int)len;
@@ -127,7 +132,8 @@ static json_t* parse_text(const char* text, const char* where, tvError* err) {
 static int file_where(tvError* err, const char* base, int rc) {
   if (!rc || !err) return rc;
   size_t n = strlen(base);
-  if (strncmp(err->msg, base, n) == 0 && err->msg[n] == '.' && strlen(err->msg) + 2 < sizeof err->msg) {
+  if (strncmp(err->msg, base, n) == 0 && err->msg[n] == '.' &&
+      strlen(err->msg) + 2 < sizeof err->msg) {
     memmove(err->msg + n + 2, err->msg + n + 1, strlen(err->msg + n + 1) + 1);
     err->msg[n] = ':';
     err->msg[n + 1] = ' ';
@@ -144,8 +150,10 @@ static json_t* load_file(const char* path, tvError* err) {
   json_error_t je;
   json_t* j = json_load_file(path, 0, &je);
   if (!j) {
-    if (je.line < 1) tv_error_set(err, TV_ERR_IO, "%s: %s", path, je.text);
-    else tv_error_set(err, TV_ERR_FORMAT, "%s:%d: %s", path, je.line, je.text);
+    if (je.line < 1)
+      tv_error_set(err, TV_ERR_IO, "%s: %s", path, je.text);
+    else
+      tv_error_set(err, TV_ERR_FORMAT, "%s:%d: %s", path, je.line, je.text);
     return NULL;
   }
   if (!json_is_object(j)) {
@@ -159,10 +167,19 @@ static json_t* load_file(const char* path, tvError* err) {
 /* ------------------------------------------------------------------ components */
 
 static int motor_obj(json_t* o, const char* where, tvEvMotorParams* p, tvError* err) {
-  static const char* const keys[] = {"resistance_ohm", "inductance_H", "k_V_s_rad", "k_e_V_s_rad",
-                                     "k_t_N_m_A", "inertia_kg_m2", "viscous_friction_N_m_s_rad",
-                                     "coulomb_friction_N_m", "coulomb_speed_rad_s", "current_max_A",
-                                     "voltage_max_V", "regen_torque_max_N_m", "regen_power_max_W",
+  static const char* const keys[] = {"resistance_ohm",
+                                     "inductance_H",
+                                     "k_V_s_rad",
+                                     "k_e_V_s_rad",
+                                     "k_t_N_m_A",
+                                     "inertia_kg_m2",
+                                     "viscous_friction_N_m_s_rad",
+                                     "coulomb_friction_N_m",
+                                     "coulomb_speed_rad_s",
+                                     "current_max_A",
+                                     "voltage_max_V",
+                                     "regen_torque_max_N_m",
+                                     "regen_power_max_W",
                                      NULL};
   double k = NAN;
   if (known(o, where, keys, err) || num(o, where, "resistance_ohm", &p->resistance_ohm, err) ||
@@ -199,9 +216,16 @@ static int per_gear(json_t* o, const char* where, const char* key, double* out, 
 }
 
 static int gearbox_obj(json_t* o, const char* where, tvEvGearboxParams* p, tvError* err) {
-  static const char* const keys[] = {"ratios", "efficiency_forward", "efficiency_reverse",
-                                     "inertia_kg_m2", "upshift_speed_m_s", "downshift_speed_m_s",
-                                     "layout", "front_share", "blend_power_W", NULL};
+  static const char* const keys[] = {"ratios",
+                                     "efficiency_forward",
+                                     "efficiency_reverse",
+                                     "inertia_kg_m2",
+                                     "upshift_speed_m_s",
+                                     "downshift_speed_m_s",
+                                     "layout",
+                                     "front_share",
+                                     "blend_power_W",
+                                     NULL};
   if (known(o, where, keys, err)) return TV_ERR_INVALID;
   json_t* r = json_object_get(o, "ratios");
   if (r) {
@@ -225,21 +249,37 @@ static int gearbox_obj(json_t* o, const char* where, tvEvGearboxParams* p, tvErr
       string(o, where, "layout", layout, sizeof layout, err))
     return TV_ERR_INVALID;
   if (layout[0]) {
-    if (strcmp(layout, "fwd") == 0) p->layout = TV_EV_FWD;
-    else if (strcmp(layout, "rwd") == 0) p->layout = TV_EV_RWD;
-    else if (strcmp(layout, "awd") == 0) p->layout = TV_EV_AWD;
+    if (strcmp(layout, "fwd") == 0)
+      p->layout = TV_EV_FWD;
+    else if (strcmp(layout, "rwd") == 0)
+      p->layout = TV_EV_RWD;
+    else if (strcmp(layout, "awd") == 0)
+      p->layout = TV_EV_AWD;
     else
-      return tv_error_set(err, TV_ERR_INVALID, "%s.layout: '%s', expected fwd, rwd or awd", where, layout);
+      return tv_error_set(err, TV_ERR_INVALID, "%s.layout: '%s', expected fwd, rwd or awd", where,
+                          layout);
   }
   return tv_ev_gearbox_validate(p, where, err);
 }
 
 static int battery_obj(json_t* o, const char* where, tvEvBatteryParams* p, tvError* err) {
-  static const char* const keys[] = {
-      "ocv", "capacity_Ah", "r0_ohm", "rc_pairs", "n_series", "n_parallel", "soc_min", "soc_max",
-      "current_discharge_max_A", "current_charge_max_A", "power_discharge_max_W",
-      "power_charge_max_W", "voltage_min_V", "voltage_max_V", "efficiency_charge",
-      "efficiency_discharge", NULL};
+  static const char* const keys[] = {"ocv",
+                                     "capacity_Ah",
+                                     "r0_ohm",
+                                     "rc_pairs",
+                                     "n_series",
+                                     "n_parallel",
+                                     "soc_min",
+                                     "soc_max",
+                                     "current_discharge_max_A",
+                                     "current_charge_max_A",
+                                     "power_discharge_max_W",
+                                     "power_charge_max_W",
+                                     "voltage_min_V",
+                                     "voltage_max_V",
+                                     "efficiency_charge",
+                                     "efficiency_discharge",
+                                     NULL};
   if (known(o, where, keys, err)) return TV_ERR_INVALID;
   char w[WHERE_LEN];
   json_t* ocv;
@@ -257,26 +297,30 @@ static int battery_obj(json_t* o, const char* where, tvEvBatteryParams* p, tvErr
         numbers(b, w, "voltage_V", y, TV_EV_TABLE_MAX, &ny, err))
       return TV_ERR_INVALID;
     if (nx != ny)
-      return tv_error_set(err, TV_ERR_INVALID, "%s: %d SOC values but %d voltages, expected as many", w, nx, ny);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s: %d SOC values but %d voltages, expected as many", w, nx, ny);
     if (tv_ev_spline_init(&p->ocv, x, y, nx, w, err)) return TV_ERR_INVALID;
   }
   json_t* rc = json_object_get(o, "rc_pairs");
   if (rc) {
     if (!json_is_array(rc) || json_array_size(rc) > 2)
-      return tv_error_set(err, TV_ERR_INVALID, "%s.rc_pairs: expected an array of 0 to 2 {rp_ohm, cp_F}", where);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.rc_pairs: expected an array of 0 to 2 {rp_ohm, cp_F}", where);
     p->rc_pairs = (int)json_array_size(rc);
     for (int k = 0; k < p->rc_pairs; k++) {
       static const char* const rkeys[] = {"rp_ohm", "cp_F", NULL};
       json_t* e = json_array_get(rc, (size_t)k);
       snprintf(w, sizeof w, "%.120s.rc_pairs[%d]", where, k);
-      if (!json_is_object(e)) return tv_error_set(err, TV_ERR_INVALID, "%s: expected {rp_ohm, cp_F}", w);
+      if (!json_is_object(e))
+        return tv_error_set(err, TV_ERR_INVALID, "%s: expected {rp_ohm, cp_F}", w);
       p->rp_ohm[k] = p->cp_F[k] = NAN;
       if (known(e, w, rkeys, err) || num(e, w, "rp_ohm", &p->rp_ohm[k], err) ||
           num(e, w, "cp_F", &p->cp_F[k], err))
         return TV_ERR_INVALID;
     }
   }
-  if (num(o, where, "capacity_Ah", &p->capacity_Ah, err) || num(o, where, "r0_ohm", &p->r0_ohm, err) ||
+  if (num(o, where, "capacity_Ah", &p->capacity_Ah, err) ||
+      num(o, where, "r0_ohm", &p->r0_ohm, err) ||
       integer(o, where, "n_series", &p->n_series, err) ||
       integer(o, where, "n_parallel", &p->n_parallel, err) ||
       num(o, where, "soc_min", &p->soc_min, err) || num(o, where, "soc_max", &p->soc_max, err) ||
@@ -293,24 +337,29 @@ static int battery_obj(json_t* o, const char* where, tvEvBatteryParams* p, tvErr
 }
 
 static int solar_obj(json_t* o, const char* where, tvEvSolarParams* p, tvError* err) {
-  static const char* const keys[] = {"area_m2", "efficiency", "profile", "irradiance_W_m2",
-                                     "incidence_rad", "sunrise_h", "sunset_h", "start_h",
-                                     "noon_elevation_rad", "tilt_rad", NULL};
+  static const char* const keys[] = {
+      "area_m2",   "efficiency", "profile", "irradiance_W_m2",    "incidence_rad",
+      "sunrise_h", "sunset_h",   "start_h", "noon_elevation_rad", "tilt_rad",
+      NULL};
   char prof[16] = "";
   if (known(o, where, keys, err) || num(o, where, "area_m2", &p->area_m2, err) ||
       num(o, where, "efficiency", &p->efficiency, err) ||
       string(o, where, "profile", prof, sizeof prof, err) ||
       num(o, where, "irradiance_W_m2", &p->irradiance_W_m2, err) ||
       num(o, where, "incidence_rad", &p->incidence_rad, err) ||
-      num(o, where, "sunrise_h", &p->sunrise_h, err) || num(o, where, "sunset_h", &p->sunset_h, err) ||
-      num(o, where, "start_h", &p->start_h, err) ||
+      num(o, where, "sunrise_h", &p->sunrise_h, err) ||
+      num(o, where, "sunset_h", &p->sunset_h, err) || num(o, where, "start_h", &p->start_h, err) ||
       num(o, where, "noon_elevation_rad", &p->noon_elevation_rad, err) ||
       num(o, where, "tilt_rad", &p->tilt_rad, err))
     return TV_ERR_INVALID;
   if (prof[0]) {
-    if (strcmp(prof, "constant") == 0) p->profile = TV_EV_SUN_CONSTANT;
-    else if (strcmp(prof, "day") == 0) p->profile = TV_EV_SUN_DAY;
-    else return tv_error_set(err, TV_ERR_INVALID, "%s.profile: '%s', expected constant or day", where, prof);
+    if (strcmp(prof, "constant") == 0)
+      p->profile = TV_EV_SUN_CONSTANT;
+    else if (strcmp(prof, "day") == 0)
+      p->profile = TV_EV_SUN_DAY;
+    else
+      return tv_error_set(err, TV_ERR_INVALID, "%s.profile: '%s', expected constant or day", where,
+                          prof);
   }
   return tv_ev_solar_validate(p, where, err);
 }
@@ -342,9 +391,9 @@ static int aux_obj(json_t* o, const char* where, tvEvAuxParams* p, tvError* err)
 }
 
 static int genset_obj(json_t* o, const char* where, tvEvGensetParams* p, tvError* err) {
-  static const char* const keys[] = {"power_W", "speed_rad_s", "torque_max", "bsfc_g_kWh",
-                                     "generator_efficiency", "soc_on",
-                                     "soc_off", "fuel_lhv_J_kg", NULL};
+  static const char* const keys[] = {"power_W",    "speed_rad_s",          "torque_max",
+                                     "bsfc_g_kWh", "generator_efficiency", "soc_on",
+                                     "soc_off",    "fuel_lhv_J_kg",        NULL};
   if (known(o, where, keys, err) || num(o, where, "power_W", &p->power_W, err) ||
       num(o, where, "speed_rad_s", &p->speed_rad_s, err) ||
       num(o, where, "generator_efficiency", &p->generator_efficiency, err) ||
@@ -362,11 +411,13 @@ static int genset_obj(json_t* o, const char* where, tvEvGensetParams* p, tvError
     json_t* a = json_object_get(t, "speed_rad_s");
     json_t* b = json_object_get(t, "torque_N_m");
     if (known(t, w, tkeys, err)) return TV_ERR_INVALID;
-    if (!a || !b) return tv_error_set(err, TV_ERR_INVALID, "%s: needs speed_rad_s and torque_N_m", w);
+    if (!a || !b)
+      return tv_error_set(err, TV_ERR_INVALID, "%s: needs speed_rad_s and torque_N_m", w);
     if (numbers(a, w, "speed_rad_s", x, TV_EV_TABLE_MAX, &nx, err) ||
         numbers(b, w, "torque_N_m", y, TV_EV_TABLE_MAX, &ny, err))
       return TV_ERR_INVALID;
-    if (nx != ny) return tv_error_set(err, TV_ERR_INVALID, "%s: %d speeds but %d torques", w, nx, ny);
+    if (nx != ny)
+      return tv_error_set(err, TV_ERR_INVALID, "%s: %d speeds but %d torques", w, nx, ny);
     if (tv_ev_spline_init(&p->torque_max, x, y, nx, w, err)) return TV_ERR_INVALID;
   }
   json_t* m;
@@ -380,12 +431,14 @@ static int genset_obj(json_t* o, const char* where, tvEvGensetParams* p, tvError
     json_t* b = json_object_get(m, "torque_N_m");
     json_t* v = json_object_get(m, "values");
     if (known(m, w, mkeys, err)) return TV_ERR_INVALID;
-    if (!a || !b || !v) return tv_error_set(err, TV_ERR_INVALID, "%s: needs speed_rad_s, torque_N_m, values", w);
+    if (!a || !b || !v)
+      return tv_error_set(err, TV_ERR_INVALID, "%s: needs speed_rad_s, torque_N_m, values", w);
     if (numbers(a, w, "speed_rad_s", x, TV_EV_MAP_MAX, &nx, err) ||
         numbers(b, w, "torque_N_m", y, TV_EV_MAP_MAX, &ny, err))
       return TV_ERR_INVALID;
     if (!json_is_array(v) || (int)json_array_size(v) != nx)
-      return tv_error_set(err, TV_ERR_INVALID, "%s.values: expected %d rows (one per speed)", w, nx);
+      return tv_error_set(err, TV_ERR_INVALID, "%s.values: expected %d rows (one per speed)", w,
+                          nx);
     for (int i = 0; i < nx; i++) {
       int n = 0;
       char key[32];
@@ -393,7 +446,8 @@ static int genset_obj(json_t* o, const char* where, tvEvGensetParams* p, tvError
       if (numbers(json_array_get(v, (size_t)i), w, key, z + i * ny, TV_EV_MAP_MAX, &n, err))
         return TV_ERR_INVALID;
       if (n != ny)
-        return tv_error_set(err, TV_ERR_INVALID, "%s.%s: %d values, expected %d (one per torque)", w, key, n, ny);
+        return tv_error_set(err, TV_ERR_INVALID, "%s.%s: %d values, expected %d (one per torque)",
+                            w, key, n, ny);
     }
     if (tv_ev_map_init(&p->bsfc, x, nx, y, ny, z, w, err)) return TV_ERR_INVALID;
   }
@@ -401,13 +455,13 @@ static int genset_obj(json_t* o, const char* where, tvEvGensetParams* p, tvError
 }
 
 /* the public text entry points: parse, check it is an object, read it */
-#define FROM_JSON(fn, T, obj)                                                     \
-  int fn(const char* text, const char* where, T* p, tvError* err) {               \
-    json_t* j = parse_text(text, where, err);                                     \
-    if (!j) return TV_ERR_FORMAT;                                                 \
-    int rc = obj(j, where, p, err);                                               \
-    json_decref(j);                                                               \
-    return rc;                                                                    \
+#define FROM_JSON(fn, T, obj)                                       \
+  int fn(const char* text, const char* where, T* p, tvError* err) { \
+    json_t* j = parse_text(text, where, err);                       \
+    if (!j) return TV_ERR_FORMAT;                                   \
+    int rc = obj(j, where, p, err);                                 \
+    json_decref(j);                                                 \
+    return rc;                                                      \
   }
 
 FROM_JSON(tv_ev_motor_from_json, tvEvMotorParams, motor_obj)
@@ -420,10 +474,16 @@ FROM_JSON(tv_ev_genset_from_json, tvEvGensetParams, genset_obj)
 /* ------------------------------------------------------------------ road vehicle */
 
 static int tyre_obj(json_t* o, const char* where, tvEvTyreParams* t, tvError* err) {
-  static const char* const keys[] = {"radius_m", "spin_inertia_kg_m2", "vertical_stiffness_N_m",
-                                     "vertical_damping_N_s_m", "slip_stiffness_N",
-                                     "friction_static", "friction_sliding", "relaxation_length_m",
-                                     "rolling_resistance", NULL};
+  static const char* const keys[] = {"radius_m",
+                                     "spin_inertia_kg_m2",
+                                     "vertical_stiffness_N_m",
+                                     "vertical_damping_N_s_m",
+                                     "slip_stiffness_N",
+                                     "friction_static",
+                                     "friction_sliding",
+                                     "relaxation_length_m",
+                                     "rolling_resistance",
+                                     NULL};
   if (known(o, where, keys, err) || num(o, where, "radius_m", &t->radius_m, err) ||
       num(o, where, "spin_inertia_kg_m2", &t->spin_inertia_kg_m2, err) ||
       num(o, where, "vertical_stiffness_N_m", &t->vertical_stiffness_N_m, err) ||
@@ -443,10 +503,23 @@ int tv_ev_road_load(const char* path, tvEvRoadParams* p, tvError* err) {
   if (!j) return TV_ERR_FORMAT;
   char where[WHERE_LEN], w[WHERE_LEN];
   snprintf(where, sizeof where, "%.150s", base_name(path));
-  static const char* const keys[] = {"name", "mass_kg", "pitch_inertia_kg_m2", "cg_to_front_axle_m",
-                                     "cg_to_rear_axle_m", "cg_height_m", "gravity_m_s2", "tyres",
-                                     "aero", "motor", "transmission", "battery", "genset", "aux",
-                                     "brakes", "controller", NULL};
+  static const char* const keys[] = {"name",
+                                     "mass_kg",
+                                     "pitch_inertia_kg_m2",
+                                     "cg_to_front_axle_m",
+                                     "cg_to_rear_axle_m",
+                                     "cg_height_m",
+                                     "gravity_m_s2",
+                                     "tyres",
+                                     "aero",
+                                     "motor",
+                                     "transmission",
+                                     "battery",
+                                     "genset",
+                                     "aux",
+                                     "brakes",
+                                     "controller",
+                                     NULL};
   int rc = known(j, where, keys, err);
   if (!rc) rc = string(j, where, "name", p->name, sizeof p->name, err);
   if (!rc)
@@ -515,8 +588,9 @@ int tv_ev_road_load(const char* path, tvEvRoadParams* p, tvError* err) {
          num(o, w, "fade_speed_m_s", &p->brake_speed_m_s, err);
   }
   if (!rc && !(rc = object(j, where, "controller", &o, err)) && o) {
-    static const char* const ckeys[] = {"kp_N_s_m", "ki_N_m", "kd_N_s2_m", "derivative_filter_s",
-                                        "current_gain_ohm", "regen_fade_speed_m_s",
+    static const char* const ckeys[] = {"kp_N_s_m",           "ki_N_m",
+                                        "kd_N_s2_m",          "derivative_filter_s",
+                                        "current_gain_ohm",   "regen_fade_speed_m_s",
                                         "speed_deadband_m_s", NULL};
     sub(w, where, "controller");
     rc = known(o, w, ckeys, err) || num(o, w, "kp_N_s_m", &p->control.kp_N_s_m, err) ||
@@ -548,7 +622,8 @@ int tv_ev_rover_load(const char* path, tvEvRoverParams* p, tvError* err) {
   if (!j) return TV_ERR_FORMAT;
   char where[WHERE_LEN], w[WHERE_LEN];
   snprintf(where, sizeof where, "%.150s", base_name(path));
-  static const char* const keys[] = {"n_wheels", "motor", "gear", "battery", "solar", "aux",
+  static const char* const keys[] = {"n_wheels",         "motor",       "gear",
+                                     "battery",          "solar",       "aux",
                                      "wheel_controller", "initial_soc", NULL};
   int rc = known(j, where, keys, err) || integer(j, where, "n_wheels", &p->n_wheels, err) ||
            num(j, where, "initial_soc", &p->soc0, err);
@@ -558,7 +633,8 @@ int tv_ev_rover_load(const char* path, tvEvRoverParams* p, tvError* err) {
     rc = motor_obj(o, w, &p->motor, err);
   }
   if (!rc && !(rc = object(j, where, "gear", &o, err)) && o) {
-    static const char* const gkeys[] = {"ratio", "efficiency", "inertia_kg_m2", "blend_power_W", NULL};
+    static const char* const gkeys[] = {"ratio", "efficiency", "inertia_kg_m2", "blend_power_W",
+                                        NULL};
     sub(w, where, "gear");
     rc = known(o, w, gkeys, err) || num(o, w, "ratio", &p->gear_ratio, err) ||
          num(o, w, "efficiency", &p->gear_efficiency, err) ||
@@ -578,7 +654,8 @@ int tv_ev_rover_load(const char* path, tvEvRoverParams* p, tvError* err) {
     rc = aux_obj(o, w, &p->aux, err);
   }
   if (!rc && !(rc = object(j, where, "wheel_controller", &o, err)) && o) {
-    static const char* const ckeys[] = {"kp_V_s_rad", "ki_V_rad", "voltage_max_V", "feedforward", NULL};
+    static const char* const ckeys[] = {"kp_V_s_rad", "ki_V_rad", "voltage_max_V", "feedforward",
+                                        NULL};
     sub(w, where, "wheel_controller");
     rc = known(o, w, ckeys, err) || num(o, w, "kp_V_s_rad", &p->pi.kp_V_s_rad, err) ||
          num(o, w, "ki_V_rad", &p->pi.ki_V_rad, err) ||
@@ -608,8 +685,10 @@ tvEvDriveScenario tv_ev_drive_scenario_default(void) {
 /* path relative to the folder of `file` (absolute paths stay) */
 static void relative_to(const char* file, const char* rel, char* out, size_t n) {
   const char* slash = strrchr(file, '/');
-  if (rel[0] == '/' || !slash) snprintf(out, n, "%s", rel);
-  else snprintf(out, n, "%.*s/%s", (int)(slash - file), file, rel);
+  if (rel[0] == '/' || !slash)
+    snprintf(out, n, "%s", rel);
+  else
+    snprintf(out, n, "%.*s/%s", (int)(slash - file), file, rel);
 }
 
 int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* err) {
@@ -618,9 +697,9 @@ int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* e
   if (!j) return TV_ERR_FORMAT;
   char where[WHERE_LEN];
   snprintf(where, sizeof where, "%.150s", base_name(path));
-  static const char* const keys[] = {"vehicle", "cycle", "repeat", "interpolation", "initial_soc",
-                                     "genset_on", "rtol", "output_rate_hz", "extra_time_s",
-                                     "grade", NULL};
+  static const char* const keys[] = {"vehicle",      "cycle",     "repeat", "interpolation",
+                                     "initial_soc",  "genset_on", "rtol",   "output_rate_hz",
+                                     "extra_time_s", "grade",     NULL};
   char veh[1024] = "", cyc[1024] = "", interp[16] = "";
   double rate = 0;
   int rc = known(j, where, keys, err) || string(j, where, "vehicle", veh, sizeof veh, err) ||
@@ -628,24 +707,32 @@ int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* e
            integer(j, where, "repeat", &s->repeat, err) ||
            string(j, where, "interpolation", interp, sizeof interp, err) ||
            num(j, where, "initial_soc", &s->soc0, err) ||
-           boolean(j, where, "genset_on", &s->genset_on0, err) || num(j, where, "rtol", &s->rtol, err) ||
-           num(j, where, "output_rate_hz", &rate, err) ||
+           boolean(j, where, "genset_on", &s->genset_on0, err) ||
+           num(j, where, "rtol", &s->rtol, err) || num(j, where, "output_rate_hz", &rate, err) ||
            num(j, where, "extra_time_s", &s->extra_time_s, err);
   if (!rc && veh[0]) relative_to(path, veh, s->vehicle_path, sizeof s->vehicle_path);
   if (!rc && cyc[0]) {
     // a bare name (no slash, no dot) is a standard cycle; anything else a file next to us
-    if (strchr(cyc, '/') || strchr(cyc, '.')) relative_to(path, cyc, s->cycle, sizeof s->cycle);
-    else snprintf(s->cycle, sizeof s->cycle, "%s", cyc);
+    if (strchr(cyc, '/') || strchr(cyc, '.'))
+      relative_to(path, cyc, s->cycle, sizeof s->cycle);
+    else
+      snprintf(s->cycle, sizeof s->cycle, "%s", cyc);
   }
   if (!rc && interp[0]) {
-    if (strcmp(interp, "pchip") == 0) s->interp = TV_EV_INTERP_PCHIP;
-    else if (strcmp(interp, "linear") == 0) s->interp = TV_EV_INTERP_LINEAR;
-    else rc = tv_error_set(err, TV_ERR_INVALID, "%s.interpolation: '%s', expected pchip or linear", where, interp);
+    if (strcmp(interp, "pchip") == 0)
+      s->interp = TV_EV_INTERP_PCHIP;
+    else if (strcmp(interp, "linear") == 0)
+      s->interp = TV_EV_INTERP_LINEAR;
+    else
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s.interpolation: '%s', expected pchip or linear",
+                        where, interp);
   }
   if (!rc && rate != 0) {
     if (!(rate > 0 && rate <= 1000))
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s.output_rate_hz: %g, expected 0 to 1000", where, rate);
-    else s->output_dt_s = 1.0 / rate;
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s.output_rate_hz: %g, expected 0 to 1000", where,
+                        rate);
+    else
+      s->output_dt_s = 1.0 / rate;
   }
   if (!rc && (s->repeat < 1 || s->repeat > 1000))
     rc = tv_error_set(err, TV_ERR_INVALID, "%s.repeat: %d, expected 1 to 1000", where, s->repeat);
@@ -654,7 +741,8 @@ int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* e
   if (!rc && !(s->rtol >= 1e-12 && s->rtol <= 1e-2))
     rc = tv_error_set(err, TV_ERR_INVALID, "%s.rtol: %g, expected 1e-12 to 1e-2", where, s->rtol);
   if (!rc && !(s->extra_time_s >= 0))
-    rc = tv_error_set(err, TV_ERR_INVALID, "%s.extra_time_s: %g, expected >= 0", where, s->extra_time_s);
+    rc = tv_error_set(err, TV_ERR_INVALID, "%s.extra_time_s: %g, expected >= 0", where,
+                      s->extra_time_s);
   json_t* g = NULL;
   if (!rc && !(rc = object(j, where, "grade", &g, err)) && g) {
     static const char* const gkeys[] = {"distance_m", "grade_percent", NULL};
@@ -664,10 +752,13 @@ int tv_ev_drive_scenario_load(const char* path, tvEvDriveScenario* s, tvError* e
     json_t* b = json_object_get(g, "grade_percent");
     int na = 0, nb = 0;
     rc = known(g, w, gkeys, err);
-    if (!rc && (!a || !b)) rc = tv_error_set(err, TV_ERR_INVALID, "%s: needs distance_m and grade_percent", w);
-    if (!rc) rc = numbers(a, w, "distance_m", s->grade.s, TV_EV_TABLE_MAX, &na, err) ||
-                  numbers(b, w, "grade_percent", s->grade.grade, TV_EV_TABLE_MAX, &nb, err);
-    if (!rc && na != nb) rc = tv_error_set(err, TV_ERR_INVALID, "%s: %d distances but %d grades", w, na, nb);
+    if (!rc && (!a || !b))
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: needs distance_m and grade_percent", w);
+    if (!rc)
+      rc = numbers(a, w, "distance_m", s->grade.s, TV_EV_TABLE_MAX, &na, err) ||
+           numbers(b, w, "grade_percent", s->grade.grade, TV_EV_TABLE_MAX, &nb, err);
+    if (!rc && na != nb)
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: %d distances but %d grades", w, na, nb);
     if (!rc) {
       s->grade.n = na;
       for (int k = 0; k < na; k++) s->grade.grade[k] *= 0.01;
@@ -715,16 +806,21 @@ static const EdgeKind kinds[] = {
     {"speed_source", TV_EV_ACROSS_SOURCE, TV_EV_ROTATIONAL, "speed_rad_s", NULL, 0, 1},
     {"mass", TV_EV_CAPACITOR, TV_EV_TRANSLATIONAL, "mass_kg", "initial_speed_m_s", 0, 0},
     {"translational_damper", TV_EV_DAMPER, TV_EV_TRANSLATIONAL, "damping_N_s_m", NULL, 0, 0},
-    {"translational_spring", TV_EV_INDUCTOR, TV_EV_TRANSLATIONAL, "stiffness_N_m", "initial_force_N", 1, 0},
+    {"translational_spring", TV_EV_INDUCTOR, TV_EV_TRANSLATIONAL, "stiffness_N_m",
+     "initial_force_N", 1, 0},
     {"force_source", TV_EV_THROUGH_SOURCE, TV_EV_TRANSLATIONAL, "force_N", NULL, 0, 1},
     {"velocity_source", TV_EV_ACROSS_SOURCE, TV_EV_TRANSLATIONAL, "speed_m_s", NULL, 0, 1},
 };
 
 static int domain_of(const char* s, tvEvDomain* d) {
-  if (strcmp(s, "electrical") == 0) *d = TV_EV_ELECTRICAL;
-  else if (strcmp(s, "rotational") == 0) *d = TV_EV_ROTATIONAL;
-  else if (strcmp(s, "translational") == 0) *d = TV_EV_TRANSLATIONAL;
-  else return -1;
+  if (strcmp(s, "electrical") == 0)
+    *d = TV_EV_ELECTRICAL;
+  else if (strcmp(s, "rotational") == 0)
+    *d = TV_EV_ROTATIONAL;
+  else if (strcmp(s, "translational") == 0)
+    *d = TV_EV_TRANSLATIONAL;
+  else
+    return -1;
   return 0;
 }
 
@@ -751,7 +847,8 @@ static int graph_edge(tvEvGraph* g, json_t* e, const char* w, tvError* err) {
     json_t* t = json_object_get(e, "to");
     if (!json_is_string(f) || !json_is_string(t))
       return tv_error_set(err, TV_ERR_INVALID, "%s: '%s' needs from and to (node names)", w, name);
-    tvEvElement el = tv_ev_element(K->el, name, K->dom, json_string_value(f), json_string_value(t), NAN);
+    tvEvElement el =
+        tv_ev_element(K->el, name, K->dom, json_string_value(f), json_string_value(t), NAN);
     if (num(e, w, K->value_key, &el.value, err)) return TV_ERR_INVALID;
     if (K->initial_key && num(e, w, K->initial_key, &el.initial, err)) return TV_ERR_INVALID;
     if (K->source && integer(e, w, "input", &el.input, err)) return TV_ERR_INVALID;
@@ -762,9 +859,12 @@ static int graph_edge(tvEvGraph* g, json_t* e, const char* w, tvError* err) {
       if (isnan(el.value)) el.value = 0.0;
     }
     if (el.input >= 0 && isnan(el.value)) el.value = 0.0;
-    if (isnan(el.value)) return tv_error_set(err, TV_ERR_INVALID, "%s.%s: missing", w, K->value_key);
+    if (isnan(el.value))
+      return tv_error_set(err, TV_ERR_INVALID, "%s.%s: missing", w, K->value_key);
     if (K->inverse) {
-      if (!(el.value > 0)) return tv_error_set(err, TV_ERR_INVALID, "%s.%s: %g, expected > 0", w, K->value_key, el.value);
+      if (!(el.value > 0))
+        return tv_error_set(err, TV_ERR_INVALID, "%s.%s: %g, expected > 0", w, K->value_key,
+                            el.value);
       el.value = 1.0 / el.value;
     }
     int rc = tv_ev_graph_add(g, &el, err);
@@ -796,17 +896,23 @@ static int graph_edge(tvEvGraph* g, json_t* e, const char* w, tvError* err) {
     if (tr) el.domain = el.domain_b = TV_EV_ELECTRICAL;
     if (wheel) {
       // omega = v / r: across x_a = (1/r) x_b, force = torque / r
-      if (!(el.value > 0)) return tv_error_set(err, TV_ERR_INVALID, "%s.radius_m: %g, expected > 0", w, el.value);
+      if (!(el.value > 0))
+        return tv_error_set(err, TV_ERR_INVALID, "%s.radius_m: %g, expected > 0", w, el.value);
       el.value = 1.0 / el.value;
       el.domain_b = TV_EV_TRANSLATIONAL;
     }
     char da[32] = "", db[32] = "";
-    if (string(e, w, "domain_a", da, sizeof da, err) || string(e, w, "domain_b", db, sizeof db, err))
+    if (string(e, w, "domain_a", da, sizeof da, err) ||
+        string(e, w, "domain_b", db, sizeof db, err))
       return TV_ERR_INVALID;
     if (da[0] && domain_of(da, &el.domain))
-      return tv_error_set(err, TV_ERR_INVALID, "%s.domain_a: '%s', expected electrical, rotational or translational", w, da);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.domain_a: '%s', expected electrical, rotational or translational", w,
+                          da);
     if (db[0] && domain_of(db, &el.domain_b))
-      return tv_error_set(err, TV_ERR_INVALID, "%s.domain_b: '%s', expected electrical, rotational or translational", w, db);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s.domain_b: '%s', expected electrical, rotational or translational", w,
+                          db);
     int rc = tv_ev_graph_add(g, &el, err);
     return rc < 0 ? rc : TV_OK;
   }

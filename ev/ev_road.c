@@ -12,30 +12,53 @@
 
 /* state vector */
 enum {
-  S_X = 0,  /* distance along the road, m */
-  S_Z,      /* mass-centre height above the road, m */
-  S_TH,     /* pitch about +y (ISO: positive nose down), rad */
-  S_VX,     /* mass-centre velocity along the road, m/s */
+  S_X = 0, /* distance along the road, m */
+  S_Z,     /* mass-centre height above the road, m */
+  S_TH,    /* pitch about +y (ISO: positive nose down), rad */
+  S_VX,    /* mass-centre velocity along the road, m/s */
   S_VZ,
-  S_Q,      /* pitch rate, rad/s */
-  S_WF,     /* front axle spin, rad/s (absolute, > 0 rolling forward) */
+  S_Q,  /* pitch rate, rad/s */
+  S_WF, /* front axle spin, rad/s (absolute, > 0 rolling forward) */
   S_WR,
-  S_KF,     /* transient longitudinal slip of the front tyre */
+  S_KF, /* transient longitudinal slip of the front tyre */
   S_KR,
-  S_I,      /* motor current, A */
+  S_I, /* motor current, A */
   S_SOC,
-  S_VP1,    /* polarisation voltages of a cell, V */
+  S_VP1, /* polarisation voltages of a cell, V */
   S_VP2,
-  S_INT,    /* speed-error integral, m */
-  S_FILT,   /* derivative filter, m/s */
+  S_INT,  /* speed-error integral, m */
+  S_FILT, /* derivative filter, m/s */
   NS
 };
 
 /* quadratures: energy terms (J) and a few integrals for the summary */
 enum {
-  Q_CHEM = 0, Q_TERM, Q_BLOSS, Q_CP, Q_CU, Q_FRIC, Q_CONV, Q_IND, Q_GEAR, Q_WTRAC, Q_WREGEN,
-  Q_BRAKE, Q_REGEN_E, Q_TRAC_E, Q_AUX, Q_GEN, Q_FUEL, Q_GLOSS, Q_AERO, Q_RR, Q_SLIP, Q_TZ,
-  Q_GRAV, Q_ERR2, Q_LIMIT, NQ
+  Q_CHEM = 0,
+  Q_TERM,
+  Q_BLOSS,
+  Q_CP,
+  Q_CU,
+  Q_FRIC,
+  Q_CONV,
+  Q_IND,
+  Q_GEAR,
+  Q_WTRAC,
+  Q_WREGEN,
+  Q_BRAKE,
+  Q_REGEN_E,
+  Q_TRAC_E,
+  Q_AUX,
+  Q_GEN,
+  Q_FUEL,
+  Q_GLOSS,
+  Q_AERO,
+  Q_RR,
+  Q_SLIP,
+  Q_TZ,
+  Q_GRAV,
+  Q_ERR2,
+  Q_LIMIT,
+  NQ
 };
 
 typedef struct Road {
@@ -170,14 +193,17 @@ int tv_ev_road_validate(const tvEvRoadParams* p, tvError* err) {
       tv_ev_check_nonneg(p->control.kp_N_s_m, "controller", "kp_N_s_m", err) ||
       tv_ev_check_nonneg(p->control.ki_N_m, "controller", "ki_N_m", err) ||
       tv_ev_check_nonneg(p->control.kd_N_s2_m, "controller", "kd_N_s2_m", err) ||
-      tv_ev_check_positive(p->control.derivative_filter_s, "controller", "derivative_filter_s", err) ||
+      tv_ev_check_positive(p->control.derivative_filter_s, "controller", "derivative_filter_s",
+                           err) ||
       tv_ev_check_positive(p->control.speed_deadband_m_s, "controller", "speed_deadband_m_s", err))
     return TV_ERR_INVALID;
   if (!(p->motor.inductance_H > 0))
-    return tv_error_set(err, TV_ERR_INVALID, "motor.inductance_H: %g, expected > 0 in the road vehicle",
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "motor.inductance_H: %g, expected > 0 in the road vehicle",
                         p->motor.inductance_H);
   if (p->cg_height_m <= p->front.radius_m * 0.5 || p->cg_height_m <= p->rear.radius_m * 0.5)
-    return tv_error_set(err, TV_ERR_INVALID, "vehicle.cg_height_m: %g, expected above half the wheel radius",
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "vehicle.cg_height_m: %g, expected above half the wheel radius",
                         p->cg_height_m);
   return TV_OK;
 }
@@ -203,7 +229,8 @@ void tv_ev_road_feedforward(tvEvRoadParams* p, int gear) {
   double k = sf / rf + sr / rr;
   p->control.mass_kg = p->mass_kg;
   p->control.equivalent_mass_kg = p->mass_kg + p->front.spin_inertia_kg_m2 / (rf * rf) +
-                                  p->rear.spin_inertia_kg_m2 / (rr * rr) + reflected(p, gear) * k * k;
+                                  p->rear.spin_inertia_kg_m2 / (rr * rr) +
+                                  reflected(p, gear) * k * k;
   p->control.wheel_radius_m = 1.0 / k;
   p->control.drag_area_m2 = p->drag_coefficient * p->frontal_area_m2;
   p->control.air_density_kg_m3 = p->air_density_kg_m3;
@@ -249,7 +276,9 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
     double vZ = vz - qr * rx[k];
     double delta = ty[k]->radius_m - Z;
     // radial spring-damper; a tyre pulls nothing
-    double f = delta > 0 ? ty[k]->vertical_stiffness_N_m * delta - ty[k]->vertical_damping_N_s_m * vZ : 0.0;
+    double f = delta > 0
+                   ? ty[k]->vertical_stiffness_N_m * delta - ty[k]->vertical_damping_N_s_m * vZ
+                   : 0.0;
     fz[k] = f > 0 ? f : 0.0;
     rl[k] = ty[k]->radius_m - (delta > 0 ? delta : 0.0);
     // transient slip with the relaxation length: sigma dk/dt + |v| k = r w - v
@@ -267,9 +296,11 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
     e.kappa[k] = kap;
   }
   // aerodynamic drag at its height above the road
-  double raz = ct * (p->drag_height_m - p->cg_height_m), rax = st * (p->drag_height_m - p->cg_height_m);
+  double raz = ct * (p->drag_height_m - p->cg_height_m),
+         rax = st * (p->drag_height_m - p->cg_height_m);
   double va = vx + qr * raz;
-  double drag = -0.5 * p->air_density_kg_m3 * p->drag_coefficient * p->frontal_area_m2 * va * fabs(va);
+  double drag =
+      -0.5 * p->air_density_kg_m3 * p->drag_coefficient * p->frontal_area_m2 * va * fabs(va);
   (void)rax;
   // drivetrain kinematics: output shaft from the wheels' spin relative to the body
   double sh[2] = {r->share_f, r->share_r};
@@ -385,7 +416,8 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
   for (int k = 0; k < 3; k++) acc[k] = (Qv[k] - c * gv[k]) / D[k];
   // conditional integration: no wind-up while the demand cannot be met
   double err_v = e.v_des - vx;
-  if (ms.saturated && ((demand > 0 && err_v > 0) || (demand < 0 && err_v < 0))) crate.integral = 0.0;
+  if (ms.saturated && ((demand > 0 && err_v > 0) || (demand < 0 && err_v < 0)))
+    crate.integral = 0.0;
   if (ydot) {
     ydot[S_X] = vx;
     ydot[S_Z] = vz;
@@ -468,9 +500,9 @@ static int root_cb(double t, const double* y, double* gout, void* user) {
   (void)t;
   const Road* r = user;
   const tvEvRoadParams* p = r->p;
-  gout[0] = p->gearbox.gears == 2
-                ? y[S_VX] - (r->gear == 0 ? p->gearbox.upshift_speed_m_s : p->gearbox.downshift_speed_m_s)
-                : 1.0;
+  gout[0] = p->gearbox.gears == 2 ? y[S_VX] - (r->gear == 0 ? p->gearbox.upshift_speed_m_s
+                                                            : p->gearbox.downshift_speed_m_s)
+                                  : 1.0;
   gout[1] = p->has_genset ? y[S_SOC] - tv_ev_genset_threshold(&p->genset, r->genset_on) : 1.0;
   return 0;
 }
@@ -482,7 +514,8 @@ static double kinetic(const Road* r, const double* y) {
   return 0.5 * p->mass_kg * (y[S_VX] * y[S_VX] + y[S_VZ] * y[S_VZ]) +
          0.5 * p->pitch_inertia_kg_m2 * y[S_Q] * y[S_Q] +
          0.5 * p->front.spin_inertia_kg_m2 * y[S_WF] * y[S_WF] +
-         0.5 * p->rear.spin_inertia_kg_m2 * y[S_WR] * y[S_WR] + 0.5 * reflected(p, r->gear) * wout * wout;
+         0.5 * p->rear.spin_inertia_kg_m2 * y[S_WR] * y[S_WR] +
+         0.5 * reflected(p, r->gear) * wout * wout;
 }
 
 /* static equilibrium on the tyres at the start: Newton on height and pitch */
@@ -585,10 +618,16 @@ int tv_ev_road_run(const tvEvRoadParams* p, const tvEvRoadScenario* sc, tvEvRoad
   r.ctl = pf.control;
   settle(&r, t0, y);
   // absolute tolerances per state, from the sizes each one takes
-  double atol[NS] = {1e-4, 1e-7, 1e-8, 1e-6, 1e-6, 1e-6, 1e-5, 1e-5, 1e-8, 1e-8,
-                     1e-3, 1e-9, 1e-6, 1e-6, 1e-6, 1e-6};
-  tvEvOdeOptions o = {.rtol = sc->rtol, .atol = atol, .nquad = NQ, .quad = NULL, .nroots = 2,
-                      .roots = root_cb, .max_step = 0.5, .max_steps = 200000};
+  double atol[NS] = {1e-4, 1e-7, 1e-8, 1e-6, 1e-6, 1e-6, 1e-5, 1e-5,
+                     1e-8, 1e-8, 1e-3, 1e-9, 1e-6, 1e-6, 1e-6, 1e-6};
+  tvEvOdeOptions o = {.rtol = sc->rtol,
+                      .atol = atol,
+                      .nquad = NQ,
+                      .quad = NULL,
+                      .nroots = 2,
+                      .roots = root_cb,
+                      .max_step = 0.5,
+                      .max_steps = 200000};
   tvEvOde* ode = tv_ev_ode_create(NS, rhs_cb, &r, &o, t0, y, err);
   if (!ode) return err ? err->code : TV_ERR_NUMERIC;
   tvEvRoadSummary S;
@@ -661,9 +700,12 @@ int tv_ev_road_run(const tvEvRoadParams* p, const tvEvRoadScenario* sc, tvEvRoad
     }
     if (smp.soc < S.soc_min) S.soc_min = smp.soc;
     if (smp.soc > S.soc_max) S.soc_max = smp.soc;
-    if (fabs(smp.motor_current_A) > S.peak_motor_current) S.peak_motor_current = fabs(smp.motor_current_A);
-    if (fabs(smp.battery_power_W) > S.peak_battery_power) S.peak_battery_power = fabs(smp.battery_power_W);
-    if (smp.battery_voltage_V < S.min_battery_voltage) S.min_battery_voltage = smp.battery_voltage_V;
+    if (fabs(smp.motor_current_A) > S.peak_motor_current)
+      S.peak_motor_current = fabs(smp.motor_current_A);
+    if (fabs(smp.battery_power_W) > S.peak_battery_power)
+      S.peak_battery_power = fabs(smp.battery_power_W);
+    if (smp.battery_voltage_V < S.min_battery_voltage)
+      S.min_battery_voltage = smp.battery_voltage_V;
     if (fn && fn(&smp, user)) {
       rc = tv_error_set(err, TV_ERR_INVALID, "drive: stopped by the caller at t = %g s", t);
       break;

@@ -9,8 +9,8 @@
 
 struct tvEvRoverDrive {
   tvEvRoverParams p;
-  int n, has_i;          /* wheels; 1 when the armature inductance gives a current state */
-  int i0, z0, soc, vp;   /* offsets of the states in the appended block */
+  int n, has_i;        /* wheels; 1 when the armature inductance gives a current state */
+  int i0, z0, soc, vp; /* offsets of the states in the appended block */
   int count;
   char names[2 * TV_EV_MAX_WHEELS + 3][32];
 };
@@ -51,8 +51,8 @@ tvEvRoverParams tv_ev_rover_default(void) {
 int tv_ev_rover_validate(const tvEvRoverParams* p, const char* where, tvError* err) {
   char w[128];
   if (p->n_wheels < 1 || p->n_wheels > TV_EV_MAX_WHEELS)
-    return tv_error_set(err, TV_ERR_INVALID, "%s.n_wheels: %d, expected 1 to %d", where, p->n_wheels,
-                        TV_EV_MAX_WHEELS);
+    return tv_error_set(err, TV_ERR_INVALID, "%s.n_wheels: %d, expected 1 to %d", where,
+                        p->n_wheels, TV_EV_MAX_WHEELS);
   snprintf(w, sizeof w, "%.100s.motor", where);
   if (tv_ev_motor_validate(&p->motor, w, err)) return TV_ERR_INVALID;
   snprintf(w, sizeof w, "%.100s.gear", where);
@@ -104,9 +104,13 @@ tvEvRoverDrive* tv_ev_rover_create(const tvEvRoverParams* p, tvError* err) {
   return d;
 }
 
-void tv_ev_rover_destroy(tvEvRoverDrive* d) { free(d); }
+void tv_ev_rover_destroy(tvEvRoverDrive* d) {
+  free(d);
+}
 
-int tv_ev_rover_state_count(const tvEvRoverDrive* d) { return d->count; }
+int tv_ev_rover_state_count(const tvEvRoverDrive* d) {
+  return d->count;
+}
 
 const char* tv_ev_rover_state_name(const tvEvRoverDrive* d, int k) {
   return k >= 0 && k < d->count ? d->names[k] : NULL;

@@ -28,8 +28,8 @@ int tv_ev_solar_validate(const tvEvSolarParams* p, const char* where, tvError* e
       tv_ev_check_range(p->tilt_rad, -TV_PI / 2, TV_PI / 2, where, "tilt_rad", err))
     return TV_ERR_INVALID;
   if (p->profile == TV_EV_SUN_DAY && !(p->sunrise_h < p->sunset_h))
-    return tv_error_set(err, TV_ERR_INVALID, "%s.sunset_h: %g, expected after sunrise_h (%g)", where,
-                        p->sunset_h, p->sunrise_h);
+    return tv_error_set(err, TV_ERR_INVALID, "%s.sunset_h: %g, expected after sunrise_h (%g)",
+                        where, p->sunset_h, p->sunrise_h);
   return TV_OK;
 }
 

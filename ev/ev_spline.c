@@ -77,8 +77,10 @@ int tv_ev_interval(const double* x, int n, double v) {
   int lo = 0, hi = n - 1;
   while (hi - lo > 1) {
     int mid = (lo + hi) / 2;
-    if (x[mid] <= v) lo = mid;
-    else hi = mid;
+    if (x[mid] <= v)
+      lo = mid;
+    else
+      hi = mid;
   }
   return lo;
 }
@@ -138,16 +140,18 @@ double tv_ev_spline_integral(const tvEvSpline* s, double x) {
 int tv_ev_map_init(tvEvMap* m, const double* x, int nx, const double* y, int ny, const double* z,
                    const char* field, tvError* err) {
   if (nx < 1 || nx > TV_EV_MAP_MAX || ny < 1 || ny > TV_EV_MAP_MAX)
-    return tv_error_set(err, TV_ERR_INVALID, "%s: %d x %d points, expected 1 to %d per axis",
-                        field, nx, ny, TV_EV_MAP_MAX);
+    return tv_error_set(err, TV_ERR_INVALID, "%s: %d x %d points, expected 1 to %d per axis", field,
+                        nx, ny, TV_EV_MAP_MAX);
   for (int i = 1; i < nx; i++)
     if (!(x[i] > x[i - 1]))
-      return tv_error_set(err, TV_ERR_INVALID, "%s: first axis [%d] = %g after %g, expected increasing",
-                          field, i, x[i], x[i - 1]);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s: first axis [%d] = %g after %g, expected increasing", field, i, x[i],
+                          x[i - 1]);
   for (int j = 1; j < ny; j++)
     if (!(y[j] > y[j - 1]))
-      return tv_error_set(err, TV_ERR_INVALID, "%s: second axis [%d] = %g after %g, expected increasing",
-                          field, j, y[j], y[j - 1]);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "%s: second axis [%d] = %g after %g, expected increasing", field, j, y[j],
+                          y[j - 1]);
   for (int k = 0; k < nx * ny; k++)
     if (!isfinite(z[k]))
       return tv_error_set(err, TV_ERR_INVALID, "%s: value [%d][%d] is not finite", field, k / ny,
@@ -205,4 +209,6 @@ int tv_ev_check_range(double v, double lo, double hi, const char* where, const c
   return tv_error_set(err, TV_ERR_INVALID, "%s.%s: %g, expected %g to %g", where, field, v, lo, hi);
 }
 
-double tv_ev_smooth_sign(double x, double eps) { return tanh(x / eps); }
+double tv_ev_smooth_sign(double x, double eps) {
+  return tanh(x / eps);
+}

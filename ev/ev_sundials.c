@@ -1,12 +1,11 @@
 /* ev_sundials.c: the one adapter between ev/ and SUNDIALS (CVODE for ODEs, IDA for the DAEs
  * of linear graphs). N_Vector, SUNContext and the solver memories never leave this file. */
-#include <math.h>
-#include <stdlib.h>
-#include <string.h>
-
 #include <cvode/cvode.h>
 #include <ida/ida.h>
+#include <math.h>
 #include <nvector/nvector_serial.h>
+#include <stdlib.h>
+#include <string.h>
 #include <sundials/sundials_context.h>
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
@@ -30,8 +29,8 @@ struct tvEvOde {
   tvEvRootFn roots;
   void* user;
   int* rootsfound;
-  double* f1; /* work column of the Jacobian (n + nquad) */
-  long evals; /* right-hand-side evaluations, the Jacobian's included */
+  double* f1;    /* work column of the Jacobian (n + nquad) */
+  long evals;    /* right-hand-side evaluations, the Jacobian's included */
   char msg[256]; /* last message from the solver */
 };
 
@@ -118,8 +117,9 @@ tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions
   o->roots = opt->roots;
   int nt = n + o->nquad;
   int ok = SUNContext_Create(NULL, &o->ctx) == 0;
-  if (ok) ok = (o->y = N_VNew_Serial(nt, o->ctx)) && (o->ewt = N_VNew_Serial(nt, o->ctx)) &&
-               (o->f1 = malloc((size_t)nt * sizeof(double)));
+  if (ok)
+    ok = (o->y = N_VNew_Serial(nt, o->ctx)) && (o->ewt = N_VNew_Serial(nt, o->ctx)) &&
+         (o->f1 = malloc((size_t)nt * sizeof(double)));
   if (ok) {
     double* yy = N_VGetArrayPointer(o->y);
     memcpy(yy, y0, (size_t)n * sizeof *y0);
@@ -145,7 +145,8 @@ tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions
   if (ok) ok = (o->LS = SUNLinSol_Dense(o->y, o->A, o->ctx)) != NULL;
   if (ok) ok = CVodeSetLinearSolver(o->mem, o->LS, o->A) == CV_SUCCESS;
   if (ok) ok = CVodeSetJacFn(o->mem, ode_jac) == CV_SUCCESS;
-  if (ok) ok = CVodeSetMaxNumSteps(o->mem, opt->max_steps > 0 ? opt->max_steps : 50000) == CV_SUCCESS;
+  if (ok)
+    ok = CVodeSetMaxNumSteps(o->mem, opt->max_steps > 0 ? opt->max_steps : 50000) == CV_SUCCESS;
   if (ok && opt->max_step > 0) ok = CVodeSetMaxStep(o->mem, opt->max_step) == CV_SUCCESS;
   if (ok && o->nroots) {
     ok = CVodeRootInit(o->mem, o->nroots, ode_root) == CV_SUCCESS;
@@ -202,7 +203,9 @@ long tv_ev_ode_steps(const tvEvOde* o) {
   return n;
 }
 
-long tv_ev_ode_rhs_evals(const tvEvOde* o) { return o->evals; }
+long tv_ev_ode_rhs_evals(const tvEvOde* o) {
+  return o->evals;
+}
 
 /* ------------------------------------------------------------------------------ IDA */
 
@@ -254,8 +257,9 @@ tvEvDae* tv_ev_dae_create(int n, tvEvResFn res, void* user, double rtol, double 
   d->res = res;
   d->user = user;
   int ok = SUNContext_Create(NULL, &d->ctx) == 0;
-  if (ok) ok = (d->y = N_VNew_Serial(n, d->ctx)) && (d->yp = N_VNew_Serial(n, d->ctx)) &&
-               (d->id = N_VNew_Serial(n, d->ctx));
+  if (ok)
+    ok = (d->y = N_VNew_Serial(n, d->ctx)) && (d->yp = N_VNew_Serial(n, d->ctx)) &&
+         (d->id = N_VNew_Serial(n, d->ctx));
   if (ok) {
     memcpy(N_VGetArrayPointer(d->y), y0, (size_t)n * sizeof(double));
     memcpy(N_VGetArrayPointer(d->yp), yp0, (size_t)n * sizeof(double));

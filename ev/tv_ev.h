@@ -75,18 +75,18 @@ double tv_ev_map_eval(const tvEvMap* m, double x, double y);
 /* Brushed DC motor: L di/dt = V - R i - k_e w, torque k_t i minus friction b w + T_c tanh(w/w_c).
  * A generator when the shaft is driven backwards against the current (regenerative braking). */
 typedef struct tvEvMotorParams {
-  double resistance_ohm;         /* armature R, > 0 */
-  double inductance_H;           /* armature L, >= 0 (0: the current follows the voltage) */
-  double k_e;                    /* back-emf constant, V s/rad */
-  double k_t;                    /* torque constant, N m/A (= k_e for a lossless conversion) */
-  double inertia_kg_m2;          /* rotor J */
-  double viscous_N_m_s;          /* viscous friction b, N m s/rad */
-  double coulomb_N_m;            /* Coulomb friction T_c, N m */
-  double coulomb_speed_rad_s;    /* w_c: speed over which T_c is reached (tanh), > 0 */
-  double current_max_A;          /* |i| limit */
-  double voltage_max_V;          /* |V| limit */
-  double regen_torque_max_N_m;   /* |torque| limit in generator mode */
-  double regen_power_max_W;      /* electrical power limit in generator mode */
+  double resistance_ohm;       /* armature R, > 0 */
+  double inductance_H;         /* armature L, >= 0 (0: the current follows the voltage) */
+  double k_e;                  /* back-emf constant, V s/rad */
+  double k_t;                  /* torque constant, N m/A (= k_e for a lossless conversion) */
+  double inertia_kg_m2;        /* rotor J */
+  double viscous_N_m_s;        /* viscous friction b, N m s/rad */
+  double coulomb_N_m;          /* Coulomb friction T_c, N m */
+  double coulomb_speed_rad_s;  /* w_c: speed over which T_c is reached (tanh), > 0 */
+  double current_max_A;        /* |i| limit */
+  double voltage_max_V;        /* |V| limit */
+  double regen_torque_max_N_m; /* |torque| limit in generator mode */
+  double regen_power_max_W;    /* electrical power limit in generator mode */
 } tvEvMotorParams;
 
 tvEvMotorParams tv_ev_motor_default(void);
@@ -100,11 +100,11 @@ double tv_ev_motor_shaft_torque(const tvEvMotorParams* p, double i, double w);
 
 /* Losses of the motor at one instant, W. */
 typedef struct tvEvMotorPower {
-  double electrical;  /* v i, into the terminals */
-  double copper;      /* R i^2 */
-  double friction;    /* friction(w) w */
-  double conversion;  /* (k_e - k_t) i w: zero when k_e = k_t */
-  double mechanical;  /* shaft torque times w, out of the shaft */
+  double electrical; /* v i, into the terminals */
+  double copper;     /* R i^2 */
+  double friction;   /* friction(w) w */
+  double conversion; /* (k_e - k_t) i w: zero when k_e = k_t */
+  double mechanical; /* shaft torque times w, out of the shaft */
 } tvEvMotorPower;
 tvEvMotorPower tv_ev_motor_power(const tvEvMotorParams* p, double v, double i, double w);
 
@@ -121,16 +121,16 @@ typedef enum tvEvDriveLayout { TV_EV_FWD = 0, TV_EV_RWD = 1, TV_EV_AWD = 2 } tvE
  * of power flow, inertia reflected to the output, shift schedule on vehicle speed with
  * hysteresis, and the front/rear split of its output torque. */
 typedef struct tvEvGearboxParams {
-  int gears;                  /* 1 or 2 */
-  double ratio[2];            /* input speed / output speed of each gear (final drive included) */
+  int gears;                    /* 1 or 2 */
+  double ratio[2];              /* input speed / output speed of each gear (final drive included) */
   double efficiency_forward[2]; /* power flowing input -> output (motor drives) */
   double efficiency_reverse[2]; /* power flowing output -> input (regenerative braking) */
-  double inertia_kg_m2;       /* transmission inertia on the input shaft */
-  double upshift_speed_m_s;   /* 1 -> 2 above this vehicle speed */
-  double downshift_speed_m_s; /* 2 -> 1 below this one (< upshift: hysteresis) */
+  double inertia_kg_m2;         /* transmission inertia on the input shaft */
+  double upshift_speed_m_s;     /* 1 -> 2 above this vehicle speed */
+  double downshift_speed_m_s;   /* 2 -> 1 below this one (< upshift: hysteresis) */
   tvEvDriveLayout layout;
-  double front_share;         /* AWD: share of the output torque to the front axle */
-  double blend_power_W;       /* the efficiency switches direction smoothly over this power */
+  double front_share;   /* AWD: share of the output torque to the front axle */
+  double blend_power_W; /* the efficiency switches direction smoothly over this power */
 } tvEvGearboxParams;
 
 tvEvGearboxParams tv_ev_gearbox_default(void);
@@ -159,18 +159,19 @@ void tv_ev_gearbox_split(const tvEvGearboxParams* p, double* front, double* rear
  * and one or two Rp||Cp pairs; the stored charge (capacity times SOC against OCV(SOC)) plays
  * the role of C0. A pack of n_series x n_parallel equal cells. */
 typedef struct tvEvBatteryParams {
-  tvEvSpline ocv;               /* cell open-circuit voltage against SOC, V (monotone) */
-  double capacity_Ah;           /* cell capacity Q, > 0 */
-  double r0_ohm;                /* cell series resistance */
-  int rc_pairs;                 /* 0, 1 or 2 */
-  double rp_ohm[2], cp_F[2];    /* polarisation pairs of a cell */
+  tvEvSpline ocv;            /* cell open-circuit voltage against SOC, V (monotone) */
+  double capacity_Ah;        /* cell capacity Q, > 0 */
+  double r0_ohm;             /* cell series resistance */
+  int rc_pairs;              /* 0, 1 or 2 */
+  double rp_ohm[2], cp_F[2]; /* polarisation pairs of a cell */
   int n_series, n_parallel;
-  double soc_min, soc_max;      /* usable window: the controllers stay inside it */
+  double soc_min, soc_max; /* usable window: the controllers stay inside it */
   double current_discharge_max_A, current_charge_max_A; /* pack limits (magnitudes) */
   double power_discharge_max_W, power_charge_max_W;     /* pack limits (magnitudes) */
   double voltage_min_V, voltage_max_V;                  /* pack terminal voltage limits */
-  double efficiency_charge;     /* coulombic: share of the charge current that is stored */
-  double efficiency_discharge;  /* coulombic: share of the removed charge that reaches the terminal */
+  double efficiency_charge; /* coulombic: share of the charge current that is stored */
+  double
+      efficiency_discharge; /* coulombic: share of the removed charge that reaches the terminal */
 } tvEvBatteryParams;
 
 /* The pack's states: SOC and the polarisation voltage of each pair (cell volts). */
@@ -181,12 +182,12 @@ typedef struct tvEvBatteryState {
 
 /* Electrical quantities of the pack at one instant. */
 typedef struct tvEvBatteryFlow {
-  double current;       /* pack current, A, > 0 discharging */
-  double voltage;       /* terminal voltage, V */
-  double ocv;           /* pack open-circuit voltage, V */
-  double power_chem;    /* power drawn from the stored charge, W (coulombic losses included) */
-  double power_loss;    /* R0, Rp and coulombic losses, W */
-  double power_cp;      /* rate of energy stored in the Cp capacitors, W */
+  double current;    /* pack current, A, > 0 discharging */
+  double voltage;    /* terminal voltage, V */
+  double ocv;        /* pack open-circuit voltage, V */
+  double power_chem; /* power drawn from the stored charge, W (coulombic losses included) */
+  double power_loss; /* R0, Rp and coulombic losses, W */
+  double power_cp;   /* rate of energy stored in the Cp capacitors, W */
 } tvEvBatteryFlow;
 
 tvEvBatteryParams tv_ev_battery_default(void);
@@ -219,7 +220,7 @@ typedef enum tvEvIrradiance { TV_EV_SUN_CONSTANT = 0, TV_EV_SUN_DAY = 1 } tvEvIr
  * (half-sine between sunrise and sunset, sun elevation following the same half-sine). */
 typedef struct tvEvSolarParams {
   double area_m2;
-  double efficiency;          /* cells and power electronics together */
+  double efficiency; /* cells and power electronics together */
   tvEvIrradiance profile;
   double irradiance_W_m2;     /* constant G, or the noon peak of the day profile */
   double incidence_rad;       /* constant profile: angle between the sun and the panel normal */
@@ -258,13 +259,13 @@ double tv_ev_aux_next_change(const tvEvAuxParams* p, double t);
  * follower), so the battery does not discharge below soc_on. The fuel rate comes from the
  * brake-specific fuel consumption map. */
 typedef struct tvEvGensetParams {
-  double power_W;            /* electrical output when on */
-  double speed_rad_s;        /* engine = generator speed */
-  tvEvSpline torque_max;     /* engine full-load torque against speed, N m */
-  tvEvMap bsfc;              /* g/kWh against (speed rad/s, torque N m) */
+  double power_W;        /* electrical output when on */
+  double speed_rad_s;    /* engine = generator speed */
+  tvEvSpline torque_max; /* engine full-load torque against speed, N m */
+  tvEvMap bsfc;          /* g/kWh against (speed rad/s, torque N m) */
   double generator_efficiency;
-  double soc_on, soc_off;    /* thresholds, soc_on < soc_off */
-  double fuel_lhv_J_kg;      /* lower heating value of the fuel */
+  double soc_on, soc_off; /* thresholds, soc_on < soc_off */
+  double fuel_lhv_J_kg;   /* lower heating value of the fuel */
 } tvEvGensetParams;
 
 tvEvGensetParams tv_ev_genset_default(void);
@@ -287,15 +288,15 @@ void tv_ev_genset_operate(const tvEvGensetParams* p, double pw, double* torque, 
  * acceleration and grade, plus PID on the speed error with a filtered derivative and
  * conditional integration (no wind-up while the actuators saturate). */
 typedef struct tvEvDriveControlParams {
-  double kp_N_s_m;        /* force per speed error, N/(m/s) */
-  double ki_N_m;          /* force per integrated error, N/m */
-  double kd_N_s2_m;       /* force per error rate, N/(m/s^2) */
+  double kp_N_s_m;  /* force per speed error, N/(m/s) */
+  double ki_N_m;    /* force per integrated error, N/m */
+  double kd_N_s2_m; /* force per error rate, N/(m/s^2) */
   double derivative_filter_s;
   /* feed-forward model of the vehicle */
-  double mass_kg;         /* translating mass */
+  double mass_kg;            /* translating mass */
   double equivalent_mass_kg; /* mass plus rotating inertias seen at the wheel radius */
   double wheel_radius_m;
-  double drag_area_m2;    /* C_d A */
+  double drag_area_m2; /* C_d A */
   double air_density_kg_m3;
   double rolling_resistance;
   double gravity_m_s2;
@@ -320,9 +321,9 @@ double tv_ev_drive_control(const tvEvDriveControlParams* p, const tvEvDriveContr
 typedef enum tvEvMode { TV_EV_MODE_COAST = 0, TV_EV_MODE_MOTOR = 1, TV_EV_MODE_REGEN = 2 } tvEvMode;
 typedef struct tvEvModeSplit {
   tvEvMode mode;
-  double wheel_drive;  /* part of the demand given to the motor through the gearbox, N m */
-  double wheel_brake;  /* part given to the friction brakes (<= 0), N m */
-  int saturated;       /* the demand exceeded what motor and brakes give */
+  double wheel_drive; /* part of the demand given to the motor through the gearbox, N m */
+  double wheel_brake; /* part given to the friction brakes (<= 0), N m */
+  int saturated;      /* the demand exceeded what motor and brakes give */
 } tvEvModeSplit;
 /* demand: wheel torque demand; drive_max: largest wheel torque the motor gives now (>= 0);
  * regen_max: largest braking wheel torque the generator gives now (>= 0, faded at low speed);
@@ -332,10 +333,10 @@ tvEvModeSplit tv_ev_mode_logic(double demand, double drive_max, double regen_max
 /* Per-wheel PI speed controller of a rover, voltage limited; the integral stops while the
  * voltage sits at its limit in the error's direction (no wind-up). */
 typedef struct tvEvWheelPiParams {
-  double kp_V_s_rad;   /* volts per rad/s of speed error */
-  double ki_V_rad;     /* volts per rad of integrated error */
+  double kp_V_s_rad; /* volts per rad/s of speed error */
+  double ki_V_rad;   /* volts per rad of integrated error */
   double voltage_max_V;
-  int feedforward;     /* 1: add k_e * commanded motor speed to the voltage */
+  int feedforward; /* 1: add k_e * commanded motor speed to the voltage */
 } tvEvWheelPiParams;
 /* Voltage command for speed error e (rad/s at the wheel) with integral state z and
  * feed-forward voltage v_ff (used when p->feedforward is 1); *dz gets dz/dt. */
@@ -379,9 +380,9 @@ double tv_ev_cycle_peak_speed(const tvEvCycle* c);
 
 /* Road grade (rise/run) as a function of distance, linear between points, constant beyond. */
 typedef struct tvEvGrade {
-  int n;                          /* 0: flat */
-  double s[TV_EV_TABLE_MAX];      /* distance, m, strictly increasing */
-  double grade[TV_EV_TABLE_MAX];  /* rise/run */
+  int n;                         /* 0: flat */
+  double s[TV_EV_TABLE_MAX];     /* distance, m, strictly increasing */
+  double grade[TV_EV_TABLE_MAX]; /* rise/run */
 } tvEvGrade;
 int tv_ev_grade_validate(const tvEvGrade* g, const char* where, tvError* err);
 double tv_ev_grade_eval(const tvEvGrade* g, double s);
@@ -396,15 +397,15 @@ typedef struct tvEvOde tvEvOde;
 
 typedef struct tvEvOdeOptions {
   double rtol;
-  const double* atol;  /* per state (n values), or NULL to use atol_scalar */
+  const double* atol; /* per state (n values), or NULL to use atol_scalar */
   double atol_scalar;
-  double max_step;     /* 0: unlimited */
-  int nquad;           /* quadratures: integrated with the states, excluded from the error test */
-  tvEvRhsFn quad;      /* quadrature rates q' = quad(t, y); NULL: rhs writes them after the
-                          n state rates (one pass for both) */
+  double max_step; /* 0: unlimited */
+  int nquad;       /* quadratures: integrated with the states, excluded from the error test */
+  tvEvRhsFn quad;  /* quadrature rates q' = quad(t, y); NULL: rhs writes them after the
+                      n state rates (one pass for both) */
   int nroots;
   tvEvRootFn roots;
-  int max_steps;       /* per advance; 0: 50000 */
+  int max_steps; /* per advance; 0: 50000 */
 } tvEvOdeOptions;
 
 tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions* opt, double t0,
@@ -432,41 +433,42 @@ long tv_ev_ode_rhs_evals(const tvEvOde* o);
  * element's internal states. The result is an implicit DAE F(t, u, u') = 0 of index one,
  * solved by IDA; nobody writes its equations and no element's causality is fixed. */
 typedef enum tvEvDomain {
-  TV_EV_ELECTRICAL = 0, /* across: voltage V, through: current A */
-  TV_EV_ROTATIONAL = 1, /* across: angular speed rad/s, through: torque N m */
+  TV_EV_ELECTRICAL = 0,    /* across: voltage V, through: current A */
+  TV_EV_ROTATIONAL = 1,    /* across: angular speed rad/s, through: torque N m */
   TV_EV_TRANSLATIONAL = 2, /* across: speed m/s, through: force N */
 } tvEvDomain;
 
 typedef enum tvEvElementType {
-  TV_EV_ACROSS_SOURCE = 0,  /* x = value (voltage or speed source) */
-  TV_EV_THROUGH_SOURCE,     /* y = value (current or torque source) */
-  TV_EV_RESISTOR,           /* x = value * y */
-  TV_EV_DAMPER,             /* y = value * x + coulomb * tanh(x / coulomb_speed) */
-  TV_EV_CAPACITOR,          /* value * dx/dt = y (capacitor, inertia, mass); initial: x */
-  TV_EV_INDUCTOR,           /* value * dy/dt = x (inductor; a spring of stiffness k has value 1/k); initial: y */
-  TV_EV_OCV,                /* x = OCV(soc), dsoc/dt = y / (3600 capacity_Ah); initial: soc */
-  TV_EV_TRANSDUCER,         /* two-port: x_a = value * x_b, y_b = -value * y_a (gear, DC motor emf) */
-  TV_EV_GYRATOR,            /* two-port: x_a = value * y_b, x_b = -value * y_a */
+  TV_EV_ACROSS_SOURCE = 0, /* x = value (voltage or speed source) */
+  TV_EV_THROUGH_SOURCE,    /* y = value (current or torque source) */
+  TV_EV_RESISTOR,          /* x = value * y */
+  TV_EV_DAMPER,            /* y = value * x + coulomb * tanh(x / coulomb_speed) */
+  TV_EV_CAPACITOR,         /* value * dx/dt = y (capacitor, inertia, mass); initial: x */
+  TV_EV_INDUCTOR, /* value * dy/dt = x (inductor; a spring of stiffness k has value 1/k); initial: y
+                   */
+  TV_EV_OCV,      /* x = OCV(soc), dsoc/dt = y / (3600 capacity_Ah); initial: soc */
+  TV_EV_TRANSDUCER, /* two-port: x_a = value * x_b, y_b = -value * y_a (gear, DC motor emf) */
+  TV_EV_GYRATOR,    /* two-port: x_a = value * y_b, x_b = -value * y_a */
 } tvEvElementType;
 
 /* One element as the user describes it. Two-ports use from/to for port a and from_b/to_b for
  * port b. Strings are copied. */
 typedef struct tvEvElement {
   tvEvElementType type;
-  const char* name;               /* two-ports: port a's edge (NAME.a when name_b is NULL) */
-  const char* name_b;             /* two-ports: port b's edge */
+  const char* name;   /* two-ports: port a's edge (NAME.a when name_b is NULL) */
+  const char* name_b; /* two-ports: port b's edge */
   tvEvDomain domain, domain_b;
   const char* from;
   const char* to;
   const char* from_b;
   const char* to_b;
   double value;
-  double initial;                 /* NAN: not given (a state then starts at 0, unchecked) */
-  double coulomb, coulomb_speed;  /* damper */
-  double capacity_Ah;             /* OCV */
-  const tvEvSpline* ocv;          /* OCV (copied) */
+  double initial;                /* NAN: not given (a state then starts at 0, unchecked) */
+  double coulomb, coulomb_speed; /* damper */
+  double capacity_Ah;            /* OCV */
+  const tvEvSpline* ocv;         /* OCV (copied) */
   double efficiency_charge, efficiency_discharge; /* OCV: coulombic (0 means 1) */
-  int input;                      /* sources: >= 0 takes the value from tv_ev_graph_set_input */
+  int input; /* sources: >= 0 takes the value from tv_ev_graph_set_input */
 } tvEvElement;
 
 #define TV_EV_GRAPH_INPUTS 16
@@ -543,9 +545,9 @@ typedef struct tvEvWheelIO {
   int n;
   double wheel_speed[TV_EV_MAX_WHEELS];   /* in: wheel spin relative to its mount, rad/s */
   double speed_command[TV_EV_MAX_WHEELS]; /* in: commanded wheel spin, rad/s */
-  double wheel_torque[TV_EV_MAX_WHEELS];  /* out: torque on the wheel, N m (reaction on the mount) */
-  double motor_current[TV_EV_MAX_WHEELS]; /* out, A */
-  double motor_voltage[TV_EV_MAX_WHEELS]; /* out, V */
+  double wheel_torque[TV_EV_MAX_WHEELS]; /* out: torque on the wheel, N m (reaction on the mount) */
+  double motor_current[TV_EV_MAX_WHEELS];                               /* out, A */
+  double motor_voltage[TV_EV_MAX_WHEELS];                               /* out, V */
   double battery_voltage, battery_current, solar_power, aux_power, soc; /* out */
 } tvEvWheelIO;
 
@@ -554,10 +556,10 @@ typedef struct tvEvWheelIO {
 typedef struct tvEvRoverParams {
   int n_wheels;
   tvEvMotorParams motor;
-  double gear_ratio;           /* motor speed / wheel speed */
-  double gear_efficiency;      /* both directions */
-  double gear_inertia_kg_m2;   /* on the motor shaft */
-  double gear_blend_power_W;   /* see tv_ev_efficiency_factor */
+  double gear_ratio;         /* motor speed / wheel speed */
+  double gear_efficiency;    /* both directions */
+  double gear_inertia_kg_m2; /* on the motor shaft */
+  double gear_blend_power_W; /* see tv_ev_efficiency_factor */
   tvEvBatteryParams battery;
   tvEvSolarParams solar;
   tvEvAuxParams aux;
@@ -567,17 +569,17 @@ typedef struct tvEvRoverParams {
 
 /* Energy accumulators of the rover drivetrain (J), in the order of tv_ev_rover_rhs's edot. */
 enum {
-  TV_EV_RE_CHEM = 0,      /* drawn from the stored charge */
-  TV_EV_RE_BATT_LOSS,     /* R0, Rp, coulombic */
-  TV_EV_RE_CP,            /* into the Cp capacitors */
-  TV_EV_RE_COPPER,        /* motors' R i^2 (the temperature proxy) */
-  TV_EV_RE_FRICTION,      /* motors' friction */
-  TV_EV_RE_CONVERSION,    /* motors' (k_e - k_t) i w */
-  TV_EV_RE_INDUCTANCE,    /* into the armature inductances */
-  TV_EV_RE_GEAR,          /* gearbox losses */
-  TV_EV_RE_WHEEL,         /* net work on the wheels */
-  TV_EV_RE_WHEEL_REGEN,   /* work taken in at the wheels (braking, downhill) */
-  TV_EV_RE_REGEN,         /* electrical energy the motors returned */
+  TV_EV_RE_CHEM = 0,    /* drawn from the stored charge */
+  TV_EV_RE_BATT_LOSS,   /* R0, Rp, coulombic */
+  TV_EV_RE_CP,          /* into the Cp capacitors */
+  TV_EV_RE_COPPER,      /* motors' R i^2 (the temperature proxy) */
+  TV_EV_RE_FRICTION,    /* motors' friction */
+  TV_EV_RE_CONVERSION,  /* motors' (k_e - k_t) i w */
+  TV_EV_RE_INDUCTANCE,  /* into the armature inductances */
+  TV_EV_RE_GEAR,        /* gearbox losses */
+  TV_EV_RE_WHEEL,       /* net work on the wheels */
+  TV_EV_RE_WHEEL_REGEN, /* work taken in at the wheels (braking, downhill) */
+  TV_EV_RE_REGEN,       /* electrical energy the motors returned */
   TV_EV_RE_AUX,
   TV_EV_RE_SOLAR,
   TV_EV_RE_COUNT
@@ -608,47 +610,47 @@ int tv_ev_rover_rhs(const tvEvRoverDrive* d, double t, const double* y, tvEvWhee
  * Fiala longitudinal force with a relaxation length, rolling resistance moment. */
 typedef struct tvEvTyreParams {
   double radius_m;
-  double spin_inertia_kg_m2;     /* both wheels of the axle */
+  double spin_inertia_kg_m2; /* both wheels of the axle */
   double vertical_stiffness_N_m;
   double vertical_damping_N_s_m;
-  double slip_stiffness_N;       /* dFx/dslip at zero slip */
-  double friction_static;        /* mu at zero slip */
-  double friction_sliding;       /* mu at full slide (linear in |slip| between) */
+  double slip_stiffness_N; /* dFx/dslip at zero slip */
+  double friction_static;  /* mu at zero slip */
+  double friction_sliding; /* mu at full slide (linear in |slip| between) */
   double relaxation_length_m;
-  double rolling_resistance;     /* moment = coefficient * radius * Fz */
+  double rolling_resistance; /* moment = coefficient * radius * Fz */
 } tvEvTyreParams;
 
 typedef struct tvEvRoadParams {
   char name[64];
-  double mass_kg;                /* whole vehicle, wheels included */
-  double pitch_inertia_kg_m2;    /* about the mass centre */
+  double mass_kg;                                  /* whole vehicle, wheels included */
+  double pitch_inertia_kg_m2;                      /* about the mass centre */
   double cg_to_front_m, cg_to_rear_m, cg_height_m; /* b, a, h of the proposal's figure 3.2 */
   tvEvTyreParams front, rear;
   double drag_coefficient, frontal_area_m2, air_density_kg_m3, drag_height_m;
   double gravity_m_s2;
   tvEvMotorParams motor;
-  double current_gain_ohm;       /* current loop: volts per amp of current error */
+  double current_gain_ohm; /* current loop: volts per amp of current error */
   tvEvGearboxParams gearbox;
   tvEvBatteryParams battery;
   int has_genset;
   tvEvGensetParams genset;
   tvEvAuxParams aux;
-  double brake_torque_max_N_m;   /* friction brakes, all wheels */
+  double brake_torque_max_N_m; /* friction brakes, all wheels */
   double brake_front_share;
-  double brake_speed_m_s;        /* brakes fade out below this speed (no torque at rest) */
-  double regen_fade_speed_m_s;   /* regeneration fades out below this speed */
+  double brake_speed_m_s;         /* brakes fade out below this speed (no torque at rest) */
+  double regen_fade_speed_m_s;    /* regeneration fades out below this speed */
   tvEvDriveControlParams control; /* gains; the feed-forward model is filled from the vehicle */
 } tvEvRoadParams;
 
 /* A run: cycle, grade, initial state, tolerances, output rate. */
 typedef struct tvEvRoadScenario {
-  const tvEvCycle* cycle;        /* borrowed */
+  const tvEvCycle* cycle; /* borrowed */
   tvEvGrade grade;
   double soc0;
   int genset_on0;
   double rtol;
   double output_dt_s;
-  double extra_time_s;           /* run on after the cycle ends */
+  double extra_time_s; /* run on after the cycle ends */
 } tvEvRoadScenario;
 
 /* One output sample. */
@@ -667,39 +669,39 @@ typedef struct tvEvRoadSample {
 
 /* Energy terms of a run, J. */
 typedef struct tvEvRoadEnergy {
-  double battery_chem;      /* drawn from the stored charge (net) */
-  double battery_terminal;  /* at the terminals (net) */
-  double battery_loss;      /* R0, Rp, coulombic */
-  double battery_cp;        /* change of the energy in the Cp capacitors */
+  double battery_chem;     /* drawn from the stored charge (net) */
+  double battery_terminal; /* at the terminals (net) */
+  double battery_loss;     /* R0, Rp, coulombic */
+  double battery_cp;       /* change of the energy in the Cp capacitors */
   double motor_copper, motor_friction, motor_conversion, motor_inductance;
   double gear_loss, shift_loss;
-  double wheel_traction;    /* drive work delivered at the wheels */
-  double wheel_regen;       /* work taken in at the wheels by the generator */
-  double brake;             /* friction brakes */
-  double braking_total;     /* energy removed at the wheels while braking: regen + brakes */
-  double regen_electrical;  /* electrical energy the generator returned */
+  double wheel_traction;   /* drive work delivered at the wheels */
+  double wheel_regen;      /* work taken in at the wheels by the generator */
+  double brake;            /* friction brakes */
+  double braking_total;    /* energy removed at the wheels while braking: regen + brakes */
+  double regen_electrical; /* electrical energy the generator returned */
   double traction_electrical;
   double aux, genset_electrical, genset_fuel_kg, genset_fuel_J, genset_loss;
   double aero, rolling, tyre_slip, tyre_vertical, gravity;
-  double kinetic_change;    /* of the vehicle, wheels and reflected inertias */
-  double drivetrain_closure;   /* relative: battery - (wheel work + losses + aux - genset) */
-  double vehicle_closure;      /* relative: battery + genset - (kinetic + road + brake + losses + aux) */
+  double kinetic_change;     /* of the vehicle, wheels and reflected inertias */
+  double drivetrain_closure; /* relative: battery - (wheel work + losses + aux - genset) */
+  double vehicle_closure; /* relative: battery + genset - (kinetic + road + brake + losses + aux) */
 } tvEvRoadEnergy;
 
 #define TV_EV_EVENTS_MAX 256
 typedef struct tvEvRoadSummary {
   double sim_time, wall_time;
   long steps, rhs_evals;
-  double distance, distance_des, distance_error;   /* relative error of the distance */
+  double distance, distance_des, distance_error; /* relative error of the distance */
   double peak_speed_error, peak_speed_error_time, rms_speed_error;
   double peak_cycle_speed;
   double soc_start, soc_end, soc_min, soc_max;
   int shifts, genset_switches;
-  int n_events;                  /* genset switches recorded below */
+  int n_events; /* genset switches recorded below */
   double event_t[TV_EV_EVENTS_MAX], event_soc[TV_EV_EVENTS_MAX];
   int event_on[TV_EV_EVENTS_MAX];
   double peak_motor_current, peak_battery_power, min_battery_voltage;
-  double limit_time;             /* time the demand could not be met, s */
+  double limit_time; /* time the demand could not be met, s */
   tvEvRoadEnergy energy;
 } tvEvRoadSummary;
 
@@ -721,8 +723,10 @@ int tv_ev_road_run(const tvEvRoadParams* p, const tvEvRoadScenario* sc, tvEvRoad
 /* Parameters of one component from a JSON object's text; `where` prefixes messages
  * ("series_hybrid.json: motor"). Fields missing from the object keep the values p holds. */
 int tv_ev_motor_from_json(const char* text, const char* where, tvEvMotorParams* p, tvError* err);
-int tv_ev_gearbox_from_json(const char* text, const char* where, tvEvGearboxParams* p, tvError* err);
-int tv_ev_battery_from_json(const char* text, const char* where, tvEvBatteryParams* p, tvError* err);
+int tv_ev_gearbox_from_json(const char* text, const char* where, tvEvGearboxParams* p,
+                            tvError* err);
+int tv_ev_battery_from_json(const char* text, const char* where, tvEvBatteryParams* p,
+                            tvError* err);
 int tv_ev_solar_from_json(const char* text, const char* where, tvEvSolarParams* p, tvError* err);
 int tv_ev_aux_from_json(const char* text, const char* where, tvEvAuxParams* p, tvError* err);
 int tv_ev_genset_from_json(const char* text, const char* where, tvEvGensetParams* p, tvError* err);
@@ -737,7 +741,7 @@ int tv_ev_rover_load(const char* path, tvEvRoverParams* p, tvError* err);
  * Paths are relative to the scenario file. */
 typedef struct tvEvDriveScenario {
   char vehicle_path[1024];
-  char cycle[1024];          /* as written */
+  char cycle[1024]; /* as written */
   int repeat;
   tvEvInterp interp;
   tvEvGrade grade;

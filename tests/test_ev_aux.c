@@ -11,10 +11,10 @@ static void schedule(void** state) {
   assert_int_equal(tv_ev_aux_validate(&a, "aux", &err), TV_OK);
   assert_abs(tv_ev_aux_power(&a, 0), 300, 0);
   assert_abs(tv_ev_aux_power(&a, 5.5), 350, 0);
-  assert_abs(tv_ev_aux_power(&a, 9.5), 350, 0);   /* second period: 9..10 */
+  assert_abs(tv_ev_aux_power(&a, 9.5), 350, 0); /* second period: 9..10 */
   assert_abs(tv_ev_aux_power(&a, 10.5), 1300, 0);
   assert_abs(tv_ev_aux_power(&a, 13.2), 1350, 0); /* 13..14 */
-  assert_abs(tv_ev_aux_power(&a, 27), 300, 0); /* 27: (27 - 5) mod 4 = 2, off */
+  assert_abs(tv_ev_aux_power(&a, 27), 300, 0);    /* 27: (27 - 5) mod 4 = 2, off */
   assert_abs(tv_ev_aux_next_change(&a, 0), 5, 1e-12);
   assert_abs(tv_ev_aux_next_change(&a, 5.5), 6, 1e-12);
   assert_abs(tv_ev_aux_next_change(&a, 6.5), 9, 1e-12);

@@ -53,7 +53,8 @@ static void constant_current(void** state) {
   Rig r = {tv_ev_battery_default(), 5.0};
   double ws, wv;
   discharge(&r, 0.95, 1200, 1.0, &ws, &wv);
-  printf("  one pair, 5 A for 1200 s: max |SOC error| %.2e, max relative voltage error %.2e\n", ws, wv);
+  printf("  one pair, 5 A for 1200 s: max |SOC error| %.2e, max relative voltage error %.2e\n", ws,
+         wv);
   assert_true(ws < 1e-13);
   assert_true(wv < 1e-6);
   // two pairs with different time constants
@@ -124,7 +125,8 @@ static void ocv_table(void** state) {
   tvEvBatteryParams b = tv_ev_battery_default();
   // the pack OCV passes through every table point
   b.n_series = 3;
-  for (int k = 0; k < b.ocv.n; k++) assert_rel(tv_ev_battery_ocv(&b, b.ocv.x[k]), 3 * b.ocv.y[k], 1e-15);
+  for (int k = 0; k < b.ocv.n; k++)
+    assert_rel(tv_ev_battery_ocv(&b, b.ocv.x[k]), 3 * b.ocv.y[k], 1e-15);
   tvError err;
   // a falling OCV is refused, naming the point
   b.ocv.y[4] = b.ocv.y[3] - 0.01;
@@ -139,8 +141,10 @@ static void ocv_table(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(constant_current), cmocka_unit_test(power_root_and_energy),
-      cmocka_unit_test(limits), cmocka_unit_test(ocv_table),
+      cmocka_unit_test(constant_current),
+      cmocka_unit_test(power_root_and_energy),
+      cmocka_unit_test(limits),
+      cmocka_unit_test(ocv_table),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

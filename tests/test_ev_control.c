@@ -5,11 +5,18 @@
 #include "tv_ev.h"
 
 static tvEvDriveControlParams params(void) {
-  tvEvDriveControlParams p = {
-      .kp_N_s_m = 4000, .ki_N_m = 2000, .kd_N_s2_m = 300, .derivative_filter_s = 0.05,
-      .mass_kg = 1600, .equivalent_mass_kg = 1690, .wheel_radius_m = 0.3, .drag_area_m2 = 0.66,
-      .air_density_kg_m3 = 1.2, .rolling_resistance = 0.009, .gravity_m_s2 = 9.81,
-      .speed_deadband_m_s = 0.1};
+  tvEvDriveControlParams p = {.kp_N_s_m = 4000,
+                              .ki_N_m = 2000,
+                              .kd_N_s2_m = 300,
+                              .derivative_filter_s = 0.05,
+                              .mass_kg = 1600,
+                              .equivalent_mass_kg = 1690,
+                              .wheel_radius_m = 0.3,
+                              .drag_area_m2 = 0.66,
+                              .air_density_kg_m3 = 1.2,
+                              .rolling_resistance = 0.009,
+                              .gravity_m_s2 = 9.81,
+                              .speed_deadband_m_s = 0.1};
   return p;
 }
 
@@ -83,8 +90,10 @@ static void wheel_pi(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(feedforward_is_the_road_load), cmocka_unit_test(pid_action),
-      cmocka_unit_test(mode_logic), cmocka_unit_test(wheel_pi),
+      cmocka_unit_test(feedforward_is_the_road_load),
+      cmocka_unit_test(pid_action),
+      cmocka_unit_test(mode_logic),
+      cmocka_unit_test(wheel_pi),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -128,7 +128,8 @@ static void bad_files(void** state) {
   refuse("blank.txt", text, "blank.txt:5: empty line");
   snprintf(text, sizeof text, "%s0\t0\n1\tfast\n", head);
   refuse("word.txt", text, "word.txt:4: time 1 has no speed");
-  refuse("gap.csv", "time_s,speed_m_s\n0,0\n0.5,0.1\n1.0,0.1\n2.5,0.1\n3.0,0\n", "gap.csv:5: time 2.5 s after 1 s, a gap");
+  refuse("gap.csv", "time_s,speed_m_s\n0,0\n0.5,0.1\n1.0,0.1\n2.5,0.1\n3.0,0\n",
+         "gap.csv:5: time 2.5 s after 1 s, a gap");
   refuse("neg.csv", "time_s,speed_m_s\n0,0\n1,-0.1\n", "neg.csv:3: speed -0.1 m/s");
   refuse("back.csv", "time_s,speed_m_s\n0,0\n2,1\n1,1\n", "back.csv:4: time 1 s after 2 s");
   tvError err;
@@ -151,8 +152,10 @@ static void grade(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(epa_schedules), cmocka_unit_test(rover_traverse_csv),
-      cmocka_unit_test(bad_files), cmocka_unit_test(grade),
+      cmocka_unit_test(epa_schedules),
+      cmocka_unit_test(rover_traverse_csv),
+      cmocka_unit_test(bad_files),
+      cmocka_unit_test(grade),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -46,13 +46,16 @@ typedef struct Hybrid {
   int on;
 } Hybrid;
 
-static double load_W(double t) { return fmod(t, 600.0) < 300.0 ? 40000.0 : 8000.0; }
+static double load_W(double t) {
+  return fmod(t, 600.0) < 300.0 ? 40000.0 : 8000.0;
+}
 
 static int hyb_rhs(double t, const double* y, double* f, void* u) {
   const Hybrid* h = u;
   tvEvBatteryState s = {y[0], {y[1], 0}};
   double i, dvp[2], load = load_W(t);
-  if (tv_ev_battery_current_for_power(&h->b, &s, load - tv_ev_genset_output(&h->g, h->on, load), &i))
+  if (tv_ev_battery_current_for_power(&h->b, &s, load - tv_ev_genset_output(&h->g, h->on, load),
+                                      &i))
     return 1;
   tv_ev_battery_rates(&h->b, &s, i, &f[0], dvp);
   f[1] = dvp[0];

@@ -63,9 +63,10 @@ static void series_rlc(void** state) {
     assert_abs(tv_ev_graph_across(g, eR), R * tv_ev_graph_through(g, eL), 1e-9);
     worst_p = fmax(worst_p, fabs(tv_ev_graph_power_sum(g)));
   }
-  printf("  series RLC: max |i - closed form| %.2e A (peak %.3f A), max |vC - closed form| %.2e V, "
-         "max |sum x y| %.2e W\n",
-         worst_i, V / (L * wd), worst_v, worst_p);
+  printf(
+      "  series RLC: max |i - closed form| %.2e A (peak %.3f A), max |vC - closed form| %.2e V, "
+      "max |sum x y| %.2e W\n",
+      worst_i, V / (L * wd), worst_v, worst_p);
   assert_true(worst_i < 1e-6 * V / (L * wd));
   assert_true(worst_v < 1e-6 * V);
   assert_true(worst_p < 1e-9);
@@ -99,9 +100,10 @@ static void motor_gear_inertia(void** state) {
     // the gear ties the load to the motor: one state for both inertias
     assert_abs(tv_ev_graph_across(g, ew) * n, tv_ev_graph_across(g, es), 1e-9 * winf);
   }
-  printf("  motor-gear-inertia: roots %.3f, %.3f /s; max |w_m - closed form| %.2e rad/s of %.0f, "
-         "max |i - closed form| %.2e A\n",
-         s1, s2, worst_w, winf, worst_i);
+  printf(
+      "  motor-gear-inertia: roots %.3f, %.3f /s; max |w_m - closed form| %.2e rad/s of %.0f, "
+      "max |i - closed form| %.2e A\n",
+      s1, s2, worst_w, winf, worst_i);
   assert_true(worst_w < 1e-6 * winf);
   assert_true(worst_i < 1e-6 * V / R);
   assert_true(fabs(tv_ev_graph_power_sum(g)) < 1e-8);
@@ -117,10 +119,14 @@ static void motor_current_refused_or_run(void** state) {
   // inductor holds no state of its own, which the commit names
   const char* with_l =
       "{\"edges\": ["
-      " {\"name\": \"I1\", \"type\": \"current_source\", \"from\": \"gnd\", \"to\": \"p\", \"current_A\": 2.0},"
-      " {\"name\": \"M1\", \"type\": \"dc_motor\", \"terminals\": [\"p\", \"gnd\"], \"shaft\": [\"s\", \"ref\"],"
-      "  \"motor\": {\"resistance_ohm\": 1.0, \"inductance_H\": 0.01, \"k_V_s_rad\": 0.05, \"inertia_kg_m2\": 1e-5}},"
-      " {\"name\": \"JL\", \"type\": \"inertia\", \"from\": \"s\", \"to\": \"ref\", \"inertia_kg_m2\": 1e-4}]}";
+      " {\"name\": \"I1\", \"type\": \"current_source\", \"from\": \"gnd\", \"to\": \"p\", "
+      "\"current_A\": 2.0},"
+      " {\"name\": \"M1\", \"type\": \"dc_motor\", \"terminals\": [\"p\", \"gnd\"], \"shaft\": "
+      "[\"s\", \"ref\"],"
+      "  \"motor\": {\"resistance_ohm\": 1.0, \"inductance_H\": 0.01, \"k_V_s_rad\": 0.05, "
+      "\"inertia_kg_m2\": 1e-5}},"
+      " {\"name\": \"JL\", \"type\": \"inertia\", \"from\": \"s\", \"to\": \"ref\", "
+      "\"inertia_kg_m2\": 1e-4}]}";
   tvError err;
   parse_fail(with_l, &err);
   assert_non_null(strstr(err.msg, "M1.L"));
@@ -128,11 +134,16 @@ static void motor_current_refused_or_run(void** state) {
   // without the inductance the same motor runs from the current source: w = k I t / J
   const char* no_l =
       "{\"edges\": ["
-      " {\"name\": \"I1\", \"type\": \"current_source\", \"from\": \"gnd\", \"to\": \"p\", \"current_A\": 2.0},"
-      " {\"name\": \"M1\", \"type\": \"dc_motor\", \"terminals\": [\"p\", \"gnd\"], \"shaft\": [\"s\", \"ref\"],"
-      "  \"motor\": {\"resistance_ohm\": 1.0, \"inductance_H\": 0.0, \"k_V_s_rad\": 0.05, \"inertia_kg_m2\": 1e-5}},"
-      " {\"name\": \"G1\", \"type\": \"gear\", \"input\": [\"s\", \"ref\"], \"output\": [\"w\", \"ref\"], \"ratio\": 10.0},"
-      " {\"name\": \"JL\", \"type\": \"inertia\", \"from\": \"w\", \"to\": \"ref\", \"inertia_kg_m2\": 0.01}]}";
+      " {\"name\": \"I1\", \"type\": \"current_source\", \"from\": \"gnd\", \"to\": \"p\", "
+      "\"current_A\": 2.0},"
+      " {\"name\": \"M1\", \"type\": \"dc_motor\", \"terminals\": [\"p\", \"gnd\"], \"shaft\": "
+      "[\"s\", \"ref\"],"
+      "  \"motor\": {\"resistance_ohm\": 1.0, \"inductance_H\": 0.0, \"k_V_s_rad\": 0.05, "
+      "\"inertia_kg_m2\": 1e-5}},"
+      " {\"name\": \"G1\", \"type\": \"gear\", \"input\": [\"s\", \"ref\"], \"output\": [\"w\", "
+      "\"ref\"], \"ratio\": 10.0},"
+      " {\"name\": \"JL\", \"type\": \"inertia\", \"from\": \"w\", \"to\": \"ref\", "
+      "\"inertia_kg_m2\": 0.01}]}";
   tv_error_clear(&err);
   tvEvGraph* g = tv_ev_graph_parse(no_l, "current-driven", &err);
   if (!g) print_error("%s\n", err.msg);
@@ -177,55 +188,79 @@ static void refused_topologies(void** state) {
   (void)state;
   tvError err;
   // two voltage sources and a third closing a loop with them
-  parse_fail("{\"edges\": ["
-             "{\"name\": \"Va\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", \"voltage_V\": 1},"
-             "{\"name\": \"Vb\", \"type\": \"voltage_source\", \"from\": \"b\", \"to\": \"a\", \"voltage_V\": 1},"
-             "{\"name\": \"R\", \"type\": \"resistor\", \"from\": \"b\", \"to\": \"g\", \"resistance_ohm\": 1},"
-             "{\"name\": \"Vc\", \"type\": \"voltage_source\", \"from\": \"b\", \"to\": \"g\", \"voltage_V\": 2}]}",
-             &err);
+  parse_fail(
+      "{\"edges\": ["
+      "{\"name\": \"Va\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", "
+      "\"voltage_V\": 1},"
+      "{\"name\": \"Vb\", \"type\": \"voltage_source\", \"from\": \"b\", \"to\": \"a\", "
+      "\"voltage_V\": 1},"
+      "{\"name\": \"R\", \"type\": \"resistor\", \"from\": \"b\", \"to\": \"g\", "
+      "\"resistance_ohm\": 1},"
+      "{\"name\": \"Vc\", \"type\": \"voltage_source\", \"from\": \"b\", \"to\": \"g\", "
+      "\"voltage_V\": 2}]}",
+      &err);
   assert_non_null(strstr(err.msg, "loop of voltage sources"));
   assert_non_null(strstr(err.msg, "Va"));
   assert_non_null(strstr(err.msg, "Vb"));
   assert_non_null(strstr(err.msg, "Vc"));
   assert_null(strstr(err.msg, "R,"));
   // a dangling node: the resistor's far end reaches nothing else
-  parse_fail("{\"edges\": ["
-             "{\"name\": \"V1\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", \"voltage_V\": 1},"
-             "{\"name\": \"R1\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"g\", \"resistance_ohm\": 1},"
-             "{\"name\": \"R2\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"x\", \"resistance_ohm\": 1}]}",
-             &err);
+  parse_fail(
+      "{\"edges\": ["
+      "{\"name\": \"V1\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", "
+      "\"voltage_V\": 1},"
+      "{\"name\": \"R1\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"g\", "
+      "\"resistance_ohm\": 1},"
+      "{\"name\": \"R2\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"x\", "
+      "\"resistance_ohm\": 1}]}",
+      &err);
   assert_non_null(strstr(err.msg, "dangling"));
   assert_non_null(strstr(err.msg, "'x'"));
   assert_non_null(strstr(err.msg, "R2"));
   // a cutset of torque sources: two sources alone on a shaft
-  parse_fail("{\"edges\": ["
-             "{\"name\": \"T1\", \"type\": \"torque_source\", \"from\": \"ref\", \"to\": \"s\", \"torque_N_m\": 1},"
-             "{\"name\": \"T2\", \"type\": \"torque_source\", \"from\": \"s\", \"to\": \"ref\", \"torque_N_m\": 1}]}",
-             &err);
+  parse_fail(
+      "{\"edges\": ["
+      "{\"name\": \"T1\", \"type\": \"torque_source\", \"from\": \"ref\", \"to\": \"s\", "
+      "\"torque_N_m\": 1},"
+      "{\"name\": \"T2\", \"type\": \"torque_source\", \"from\": \"s\", \"to\": \"ref\", "
+      "\"torque_N_m\": 1}]}",
+      &err);
   assert_non_null(strstr(err.msg, "cutset of torque sources"));
   assert_non_null(strstr(err.msg, "T1"));
   assert_non_null(strstr(err.msg, "T2"));
   // a capacitor straight across a voltage source has no state
-  parse_fail("{\"edges\": ["
-             "{\"name\": \"V1\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", \"voltage_V\": 1},"
-             "{\"name\": \"C1\", \"type\": \"capacitor\", \"from\": \"a\", \"to\": \"g\", \"capacitance_F\": 1}]}",
-             &err);
+  parse_fail(
+      "{\"edges\": ["
+      "{\"name\": \"V1\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", "
+      "\"voltage_V\": 1},"
+      "{\"name\": \"C1\", \"type\": \"capacitor\", \"from\": \"a\", \"to\": \"g\", "
+      "\"capacitance_F\": 1}]}",
+      &err);
   assert_non_null(strstr(err.msg, "C1"));
   assert_non_null(strstr(err.msg, "V1"));
   // an edge joining two domains
-  parse_fail("{\"edges\": ["
-             "{\"name\": \"V1\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", \"voltage_V\": 1},"
-             "{\"name\": \"J1\", \"type\": \"inertia\", \"from\": \"a\", \"to\": \"g\", \"inertia_kg_m2\": 1}]}",
-             &err);
+  parse_fail(
+      "{\"edges\": ["
+      "{\"name\": \"V1\", \"type\": \"voltage_source\", \"from\": \"a\", \"to\": \"g\", "
+      "\"voltage_V\": 1},"
+      "{\"name\": \"J1\", \"type\": \"inertia\", \"from\": \"a\", \"to\": \"g\", "
+      "\"inertia_kg_m2\": 1}]}",
+      &err);
   assert_non_null(strstr(err.msg, "different domains"));
   // an unknown element type and a missing value
-  parse_fail("{\"edges\": [{\"name\": \"X\", \"type\": \"flux_capacitor\", \"from\": \"a\", \"to\": \"g\"}]}", &err);
+  parse_fail(
+      "{\"edges\": [{\"name\": \"X\", \"type\": \"flux_capacitor\", \"from\": \"a\", \"to\": "
+      "\"g\"}]}",
+      &err);
   assert_non_null(strstr(err.msg, "flux_capacitor"));
-  parse_fail("{\"edges\": [{\"name\": \"R\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"g\"}]}", &err);
+  parse_fail(
+      "{\"edges\": [{\"name\": \"R\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"g\"}]}",
+      &err);
   assert_non_null(strstr(err.msg, "resistance_ohm"));
-  parse_fail("{\"edges\": [{\"name\": \"R\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"g\", "
-             "\"resistance_ohm\": 1, \"colour\": \"red\"}]}",
-             &err);
+  parse_fail(
+      "{\"edges\": [{\"name\": \"R\", \"type\": \"resistor\", \"from\": \"a\", \"to\": \"g\", "
+      "\"resistance_ohm\": 1, \"colour\": \"red\"}]}",
+      &err);
   assert_non_null(strstr(err.msg, "colour"));
 }
 
@@ -235,8 +270,10 @@ static void inputs_and_host_residual(void** state) {
   (void)state;
   const char* json =
       "{\"edges\": ["
-      " {\"name\": \"W\", \"type\": \"speed_source\", \"from\": \"w\", \"to\": \"ref\", \"input\": 0},"
-      " {\"name\": \"B\", \"type\": \"damper\", \"from\": \"w\", \"to\": \"ref\", \"damping_N_m_s_rad\": 0.5}]}";
+      " {\"name\": \"W\", \"type\": \"speed_source\", \"from\": \"w\", \"to\": \"ref\", \"input\": "
+      "0},"
+      " {\"name\": \"B\", \"type\": \"damper\", \"from\": \"w\", \"to\": \"ref\", "
+      "\"damping_N_m_s_rad\": 0.5}]}";
   tvError err;
   tv_error_clear(&err);
   tvEvGraph* g = tv_ev_graph_parse(json, "port", &err);
@@ -253,8 +290,8 @@ static void inputs_and_host_residual(void** state) {
   tv_ev_graph_initial(g, u);
   tv_ev_graph_ids(g, id);
   assert_true(id[0] == 0.0 && id[1] == 0.0);
-  u[0] = 4.0;  /* x(W) */
-  u[1] = 2.0;  /* y(B) */
+  u[0] = 4.0; /* x(W) */
+  u[1] = 2.0; /* y(B) */
   assert_int_equal(tv_ev_graph_residual(g, 0.0, u, up, res), 0);
   assert_abs(res[0], 0.0, 1e-12);
   assert_abs(res[1], 0.0, 1e-12);

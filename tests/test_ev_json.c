@@ -22,10 +22,12 @@ static void presets(void** state) {
   assert_rel(p.gearbox.ratio[1], 5.5, 0);
   assert_int_equal(p.battery.n_series * p.battery.n_parallel, 96 * 12);
   assert_rel(p.battery.voltage_max_V, d.battery.voltage_max_V, 1e-15);
-  for (int k = 0; k < d.battery.ocv.n; k++) assert_rel(p.battery.ocv.m[k], d.battery.ocv.m[k], 1e-15);
+  for (int k = 0; k < d.battery.ocv.n; k++)
+    assert_rel(p.battery.ocv.m[k], d.battery.ocv.m[k], 1e-15);
   assert_true(p.has_genset);
   assert_rel(p.genset.soc_on, 0.4, 0);
-  assert_rel(tv_ev_map_eval(&p.genset.bsfc, 300, 100), tv_ev_map_eval(&d.genset.bsfc, 300, 100), 1e-15);
+  assert_rel(tv_ev_map_eval(&p.genset.bsfc, 300, 100), tv_ev_map_eval(&d.genset.bsfc, 300, 100),
+             1e-15);
   assert_rel(p.control.equivalent_mass_kg, d.control.equivalent_mass_kg, 1e-15);
   tvEvRoverParams r;
   rc = tv_ev_rover_load(TV_MESH_DIR "/vehicles/rover_drive.json", &r, &err);
@@ -56,8 +58,9 @@ static void bad_components(void** state) {
   tvError err;
   tvEvBatteryParams b = tv_ev_battery_default();
   // a non-monotone OCV table: the point that falls is named
-  expect(tv_ev_battery_from_json("{\"ocv\": {\"soc\": [0, 0.5, 0.8, 1], \"voltage_V\": [3.0, 3.7, 3.6, 4.2]}}",
-                                 "battery", &b, &err),
+  expect(tv_ev_battery_from_json(
+             "{\"ocv\": {\"soc\": [0, 0.5, 0.8, 1], \"voltage_V\": [3.0, 3.7, 3.6, 4.2]}}",
+             "battery", &b, &err),
          &err, "battery.ocv[2]: 3.6 V at SOC 0.8 after 3.7 V");
   b = tv_ev_battery_default();
   expect(tv_ev_battery_from_json("{\"capacity_Ah\": -2.5}", "battery", &b, &err), &err,
@@ -69,12 +72,15 @@ static void bad_components(void** state) {
   expect(tv_ev_battery_from_json("{\"capacity_ah\": 2}", "battery", &b, &err), &err,
          "battery.capacity_ah: unknown field");
   b = tv_ev_battery_default();
-  expect(tv_ev_battery_from_json("{\"ocv\": {\"soc\": [0, 1], \"voltage_V\": [3.0]}}", "battery", &b, &err),
+  expect(tv_ev_battery_from_json("{\"ocv\": {\"soc\": [0, 1], \"voltage_V\": [3.0]}}", "battery",
+                                 &b, &err),
          &err, "battery.ocv: 2 SOC values but 1 voltages");
   b = tv_ev_battery_default();
-  expect(tv_ev_battery_from_json("{\"rc_pairs\": [{\"rp_ohm\": 0.01, \"cp_F\": -5}]}", "battery", &b, &err),
+  expect(tv_ev_battery_from_json("{\"rc_pairs\": [{\"rp_ohm\": 0.01, \"cp_F\": -5}]}", "battery",
+                                 &b, &err),
          &err, "battery.rc_pairs[0].cp_F: -5");
-  expect(tv_ev_battery_from_json("{\"capacity_Ah\": 2,", "battery", &b, &err), &err, "battery: line 1");
+  expect(tv_ev_battery_from_json("{\"capacity_Ah\": 2,", "battery", &b, &err), &err,
+         "battery: line 1");
   tvEvMotorParams m = tv_ev_motor_default();
   expect(tv_ev_motor_from_json("{\"resistance_ohm\": 0}", "motor", &m, &err), &err,
          "motor.resistance_ohm: 0, expected > 0");
@@ -85,10 +91,12 @@ static void bad_components(void** state) {
   expect(tv_ev_gearbox_from_json("{\"layout\": \"6wd\"}", "transmission", &x, &err), &err,
          "transmission.layout: '6wd'");
   tvEvAuxParams a = {0};
-  expect(tv_ev_aux_from_json("{\"schedule\": [{\"start_s\": 5, \"end_s\": 2, \"power_W\": 1}]}", "aux", &a, &err),
+  expect(tv_ev_aux_from_json("{\"schedule\": [{\"start_s\": 5, \"end_s\": 2, \"power_W\": 1}]}",
+                             "aux", &a, &err),
          &err, "aux.schedule[0]");
   tvEvSolarParams s = tv_ev_solar_default();
-  expect(tv_ev_solar_from_json("{\"profile\": \"lunar\"}", "solar", &s, &err), &err, "solar.profile: 'lunar'");
+  expect(tv_ev_solar_from_json("{\"profile\": \"lunar\"}", "solar", &s, &err), &err,
+         "solar.profile: 'lunar'");
 }
 
 static void bad_vehicle_file(void** state) {

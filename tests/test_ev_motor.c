@@ -110,7 +110,8 @@ static void power_balance(void** state) {
   double didt = tv_ev_motor_current_rate(&m, v, i, w);
   // v i = R i^2 + L i di/dt + (k_e - k_t) i w + friction w + mechanical
   assert_rel(p.electrical,
-             p.copper + m.inductance_H * i * didt + p.conversion + p.friction + p.mechanical, 1e-13);
+             p.copper + m.inductance_H * i * didt + p.conversion + p.friction + p.mechanical,
+             1e-13);
   // generator mode: driven backwards against its current, the motor returns power
   assert_true(p.electrical < 0 && p.mechanical < 0);
 }
@@ -131,8 +132,10 @@ static void validation(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(no_load_speed),      cmocka_unit_test(stall_torque),
-      cmocka_unit_test(mechanical_time_constant), cmocka_unit_test(power_balance),
+      cmocka_unit_test(no_load_speed),
+      cmocka_unit_test(stall_torque),
+      cmocka_unit_test(mechanical_time_constant),
+      cmocka_unit_test(power_balance),
       cmocka_unit_test(validation),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

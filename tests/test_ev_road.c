@@ -27,17 +27,19 @@ static tvEvCycle* hwfet(void) {
 }
 
 static void print_energy(const tvEvRoadEnergy* E) {
-  printf("  battery out %.1f kJ = wheels %.1f - %.1f (regen) + motor %.1f + gear %.1f + battery %.1f"
-         " + aux %.1f - genset %.1f   [closure %.2e]\n",
-         E->battery_chem / 1e3, E->wheel_traction / 1e3, E->wheel_regen / 1e3,
-         (E->motor_copper + E->motor_friction + E->motor_conversion + E->motor_inductance) / 1e3,
-         E->gear_loss / 1e3, (E->battery_loss + E->battery_cp) / 1e3, E->aux / 1e3,
-         E->genset_electrical / 1e3, E->drivetrain_closure);
-  printf("  vehicle: kinetic %+.3f kJ, aero %.1f, rolling %.1f, tyre slip %.1f, tyre radial %.3f,"
-         " gravity %.1f, brakes %.1f, shifts %.3f kJ   [closure %.2e]\n",
-         E->kinetic_change / 1e3, E->aero / 1e3, E->rolling / 1e3, E->tyre_slip / 1e3,
-         E->tyre_vertical / 1e3, E->gravity / 1e3, E->brake / 1e3, E->shift_loss / 1e3,
-         E->vehicle_closure);
+  printf(
+      "  battery out %.1f kJ = wheels %.1f - %.1f (regen) + motor %.1f + gear %.1f + battery %.1f"
+      " + aux %.1f - genset %.1f   [closure %.2e]\n",
+      E->battery_chem / 1e3, E->wheel_traction / 1e3, E->wheel_regen / 1e3,
+      (E->motor_copper + E->motor_friction + E->motor_conversion + E->motor_inductance) / 1e3,
+      E->gear_loss / 1e3, (E->battery_loss + E->battery_cp) / 1e3, E->aux / 1e3,
+      E->genset_electrical / 1e3, E->drivetrain_closure);
+  printf(
+      "  vehicle: kinetic %+.3f kJ, aero %.1f, rolling %.1f, tyre slip %.1f, tyre radial %.3f,"
+      " gravity %.1f, brakes %.1f, shifts %.3f kJ   [closure %.2e]\n",
+      E->kinetic_change / 1e3, E->aero / 1e3, E->rolling / 1e3, E->tyre_slip / 1e3,
+      E->tyre_vertical / 1e3, E->gravity / 1e3, E->brake / 1e3, E->shift_loss / 1e3,
+      E->vehicle_closure);
 }
 
 static void hwfet_tracking_and_energy(void** state) {
@@ -55,10 +57,11 @@ static void hwfet_tracking_and_energy(void** state) {
   printf("  HWFET: peak speed error %.4f m/s at %.1f s = %.3f %% of %.3f m/s; rms %.4f m/s\n",
          s.peak_speed_error, s.peak_speed_error_time, 100 * s.peak_speed_error / peak, peak,
          s.rms_speed_error);
-  printf("  distance %.2f m for %.2f m desired: %+.5f %%; SOC %.4f -> %.4f; %d shifts; %.2f s wall, "
-         "%ld steps\n",
-         s.distance, s.distance_des, 100 * s.distance_error, s.soc_start, s.soc_end, s.shifts,
-         s.wall_time, s.steps);
+  printf(
+      "  distance %.2f m for %.2f m desired: %+.5f %%; SOC %.4f -> %.4f; %d shifts; %.2f s wall, "
+      "%ld steps\n",
+      s.distance, s.distance_des, 100 * s.distance_error, s.soc_start, s.soc_end, s.shifts,
+      s.wall_time, s.steps);
   print_energy(&s.energy);
   // the proposal's claim for its figure 3.4, and the distance bound
   assert_true(s.peak_speed_error < 0.005 * 26.778);
@@ -72,7 +75,8 @@ static void hwfet_tracking_and_energy(void** state) {
   assert_true(E->regen_electrical <= E->braking_total);
   assert_true(E->regen_electrical <= E->wheel_regen);
   // every loss is a loss
-  assert_true(E->motor_copper > 0 && E->motor_friction > 0 && E->gear_loss > 0 && E->battery_loss > 0);
+  assert_true(E->motor_copper > 0 && E->motor_friction > 0 && E->gear_loss > 0 &&
+              E->battery_loss > 0);
   assert_true(E->aero > 0 && E->rolling > 0 && E->tyre_slip > 0);
   // back at rest on the level: no kinetic energy left, none gained from gravity
   assert_abs(E->kinetic_change, 0, 1.0);
@@ -103,8 +107,10 @@ static void grade_work_closed_form(void** state) {
   assert_int_equal(rc, TV_OK);
   double a = atan(0.03);
   double w = p.mass_kg * p.gravity_m_s2 * sin(a) * s.distance;
-  printf("  3 %% grade: gravity work %.3f kJ, M g sin(a) x = %.3f kJ; peak error %.4f m/s; distance %+.5f %%\n",
-         s.energy.gravity / 1e3, w / 1e3, s.peak_speed_error, 100 * s.distance_error);
+  printf(
+      "  3 %% grade: gravity work %.3f kJ, M g sin(a) x = %.3f kJ; peak error %.4f m/s; distance "
+      "%+.5f %%\n",
+      s.energy.gravity / 1e3, w / 1e3, s.peak_speed_error, 100 * s.distance_error);
   print_energy(&s.energy);
   // the small residue is M g cos(a) dz: the tyres settle a little deeper on the slope
   assert_rel(s.energy.gravity, w, 1e-4);
@@ -133,9 +139,13 @@ static void genset_band(void** state) {
   int rc = tv_ev_road_run(&p, &sc, NULL, NULL, &s, &err);
   if (rc) print_error("%s\n", err.msg);
   assert_int_equal(rc, TV_OK);
-  printf("  4 x HWFET from SOC 0.45: %d genset switches; SOC min %.5f max %.5f, end %.4f; fuel %.3f kg\n",
-         s.genset_switches, s.soc_min, s.soc_max, s.soc_end, s.energy.genset_fuel_kg);
-  for (int k = 0; k < s.n_events; k++) printf("    t %7.1f s  SOC %.7f  -> %s\n", s.event_t[k], s.event_soc[k], s.event_on[k] ? "on" : "off");
+  printf(
+      "  4 x HWFET from SOC 0.45: %d genset switches; SOC min %.5f max %.5f, end %.4f; fuel %.3f "
+      "kg\n",
+      s.genset_switches, s.soc_min, s.soc_max, s.soc_end, s.energy.genset_fuel_kg);
+  for (int k = 0; k < s.n_events; k++)
+    printf("    t %7.1f s  SOC %.7f  -> %s\n", s.event_t[k], s.event_soc[k],
+           s.event_on[k] ? "on" : "off");
   assert_true(s.genset_switches >= 3);
   assert_int_equal(s.n_events, s.genset_switches);
   for (int k = 0; k < s.n_events; k++) {

@@ -19,7 +19,9 @@ typedef struct Host {
 
 /* the load a wheel feels: a constant resistance torque (rolling in soil) faded in at rest, and
  * a little viscous drag */
-static double load(const Host* h, double w) { return h->resist * tanh(w / 0.01) + 2.0 * w; }
+static double load(const Host* h, double w) {
+  return h->resist * tanh(w / 0.01) + 2.0 * w;
+}
 
 static int host_rhs(double t, const double* y, double* f, void* u) {
   const Host* h = u;
@@ -60,7 +62,10 @@ static Run traverse(const tvEvRoverParams* p, double resist, const tvEvCycle* c)
   double y[64];
   memset(y, 0, sizeof y);
   tv_ev_rover_initial(h.d, y + NW);
-  tvEvOdeOptions o = {.rtol = 1e-8, .atol_scalar = 1e-9, .nquad = TV_EV_RE_COUNT + 1, .quad = NULL,
+  tvEvOdeOptions o = {.rtol = 1e-8,
+                      .atol_scalar = 1e-9,
+                      .nquad = TV_EV_RE_COUNT + 1,
+                      .quad = NULL,
                       .max_step = 0.5};
   tvEvOde* ode = tv_ev_ode_create(n, host_rhs, &h, &o, 0.0, y, &err);
   assert_non_null(ode);
@@ -73,7 +78,8 @@ static Run traverse(const tvEvRoverParams* p, double resist, const tvEvCycle* c)
     tv_ev_cycle_eval(c, t, &v, &a);
     // tracking in the cruise stretches, once the ramps are over
     if ((t > 30 && t < 118) || (t > 175 && t < 258) || (t > 280 && t < 328))
-      for (int w = 0; w < NW; w++) r.worst_track = fmax(r.worst_track, fabs(y[w] - v / 0.25) / (v / 0.25));
+      for (int w = 0; w < NW; w++)
+        r.worst_track = fmax(r.worst_track, fabs(y[w] - v / 0.25) / (v / 0.25));
     tvEvWheelIO io = {.n = NW};
     for (int w = 0; w < NW; w++) {
       io.wheel_speed[w] = y[w];
@@ -130,24 +136,29 @@ static void traverse_energy(void** state) {
   double dist = tv_ev_cycle_distance(c, 360);
   Run easy = traverse(&p, 6.0, c), hard = traverse(&p, 14.0, c);
   const double* e = hard.e;
-  double losses = e[TV_EV_RE_BATT_LOSS] + e[TV_EV_RE_CP] + e[TV_EV_RE_COPPER] + e[TV_EV_RE_FRICTION] +
-                  e[TV_EV_RE_CONVERSION] + e[TV_EV_RE_INDUCTANCE] + e[TV_EV_RE_GEAR];
+  double losses = e[TV_EV_RE_BATT_LOSS] + e[TV_EV_RE_CP] + e[TV_EV_RE_COPPER] +
+                  e[TV_EV_RE_FRICTION] + e[TV_EV_RE_CONVERSION] + e[TV_EV_RE_INDUCTANCE] +
+                  e[TV_EV_RE_GEAR];
   // battery and sun pay for the wheels' work, the losses and the avionics
   double in = e[TV_EV_RE_CHEM] + e[TV_EV_RE_SOLAR];
   double out = e[TV_EV_RE_WHEEL] + losses + e[TV_EV_RE_AUX];
   // and the wheels' work went into the loads and the spin (the host's side)
   double host = e[TV_EV_RE_COUNT] + hard.ke;
-  printf("  traverse %.2f m: battery %.1f J + sun %.1f J = wheels %.1f J + losses %.1f J (copper %.1f) "
-         "+ aux %.1f J  [closure %.2e]\n",
-         dist, e[TV_EV_RE_CHEM], e[TV_EV_RE_SOLAR], e[TV_EV_RE_WHEEL], losses, e[TV_EV_RE_COPPER],
-         e[TV_EV_RE_AUX], (in - out) / in);
-  printf("  wheel work %.2f J, load work + spin energy %.2f J; worst cruise tracking %.2e; peak "
-         "current %.2f A\n",
-         e[TV_EV_RE_WHEEL], host, hard.worst_track, hard.peak_current);
-  printf("  drive energy per metre (wheels + motor and gear losses): %.1f J/m at 6 N m per wheel, "
-         "%.1f J/m at 14 N m\n",
-         (easy.e[TV_EV_RE_WHEEL] + easy.e[TV_EV_RE_COPPER] + easy.e[TV_EV_RE_GEAR]) / dist,
-         (e[TV_EV_RE_WHEEL] + e[TV_EV_RE_COPPER] + e[TV_EV_RE_GEAR]) / dist);
+  printf(
+      "  traverse %.2f m: battery %.1f J + sun %.1f J = wheels %.1f J + losses %.1f J (copper "
+      "%.1f) "
+      "+ aux %.1f J  [closure %.2e]\n",
+      dist, e[TV_EV_RE_CHEM], e[TV_EV_RE_SOLAR], e[TV_EV_RE_WHEEL], losses, e[TV_EV_RE_COPPER],
+      e[TV_EV_RE_AUX], (in - out) / in);
+  printf(
+      "  wheel work %.2f J, load work + spin energy %.2f J; worst cruise tracking %.2e; peak "
+      "current %.2f A\n",
+      e[TV_EV_RE_WHEEL], host, hard.worst_track, hard.peak_current);
+  printf(
+      "  drive energy per metre (wheels + motor and gear losses): %.1f J/m at 6 N m per wheel, "
+      "%.1f J/m at 14 N m\n",
+      (easy.e[TV_EV_RE_WHEEL] + easy.e[TV_EV_RE_COPPER] + easy.e[TV_EV_RE_GEAR]) / dist,
+      (e[TV_EV_RE_WHEEL] + e[TV_EV_RE_COPPER] + e[TV_EV_RE_GEAR]) / dist);
   assert_rel(in, out, 1e-9);
   assert_rel(e[TV_EV_RE_WHEEL], host, 1e-6);
   assert_true(hard.worst_track < 0.01);

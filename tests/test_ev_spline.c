@@ -55,8 +55,9 @@ static void integral_exact(void** state) {
   double sum = 0;
   for (int k = 0; k < 11; k++) {
     double a = X[k], b = X[k + 1], m = 0.5 * (a + b);
-    sum += (b - a) / 6 * (tv_ev_spline_eval(&s, a, NULL) + 4 * tv_ev_spline_eval(&s, m, NULL) +
-                          tv_ev_spline_eval(&s, b, NULL));
+    sum += (b - a) / 6 *
+           (tv_ev_spline_eval(&s, a, NULL) + 4 * tv_ev_spline_eval(&s, m, NULL) +
+            tv_ev_spline_eval(&s, b, NULL));
   }
   assert_rel(tv_ev_spline_integral(&s, 1.0), sum, 1e-13);
 }
@@ -86,8 +87,10 @@ static void bilinear_map(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(through_points_and_monotone), cmocka_unit_test(no_overshoot_at_extrema),
-      cmocka_unit_test(integral_exact), cmocka_unit_test(bad_tables),
+      cmocka_unit_test(through_points_and_monotone),
+      cmocka_unit_test(no_overshoot_at_extrema),
+      cmocka_unit_test(integral_exact),
+      cmocka_unit_test(bad_tables),
       cmocka_unit_test(bilinear_map),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

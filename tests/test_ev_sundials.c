@@ -29,8 +29,8 @@ static void decay_quadrature_root(void** state) {
   (void)state;
   tvError err;
   double y[1] = {1.0}, t;
-  tvEvOdeOptions o = {.rtol = 1e-10, .atol_scalar = 1e-12, .nquad = 1, .quad = decay_q,
-                      .nroots = 1, .roots = half};
+  tvEvOdeOptions o = {
+      .rtol = 1e-10, .atol_scalar = 1e-12, .nquad = 1, .quad = decay_q, .nroots = 1, .roots = half};
   tvEvOde* ode = tv_ev_ode_create(1, decay, NULL, &o, 0.0, y, &err);
   assert_non_null(ode);
   int which = 0;

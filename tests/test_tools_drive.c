@@ -43,7 +43,8 @@ static void hwfet_outputs(void** state) {
   assert_non_null(strstr(out, "\"peak_speed_error_relative\""));
   assert_non_null(strstr(out, "\"energy_closure\""));
   assert_non_null(strstr(out, "\"plots\":true"));
-  const char* files[] = {"timeseries.csv", "summary.json", "speed.png", "speed_error.png", "battery.png"};
+  const char* files[] = {"timeseries.csv", "summary.json", "speed.png", "speed_error.png",
+                         "battery.png"};
   for (int k = 0; k < 5; k++) {
     snprintf(path, sizeof path, "%s/%s", dir1, files[k]);
     assert_true(file_size(path) > 1000);

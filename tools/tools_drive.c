@@ -17,16 +17,17 @@
 #define EPA_URL "https://www.epa.gov/vehicle-and-fuel-emissions-testing/dynamometer-drive-schedules"
 
 static void usage(FILE* f) {
-  fprintf(f,
-          "usage: terravol drive [SCENARIO.json] [--cycle hwfet|nycc|udds|us06|FILE] [--vehicle FILE]\n"
-          "                      [--repeat N] [--soc S] [--out DIR] [--no-plots] [--json]\n"
-          "  the series-hybrid road vehicle of the proposal (section 3.1) follows a drive cycle;\n"
-          "  default scenario %s/scenarios/hwfet.json. Cycle names are looked up in\n"
-          "  $TERRAVOL_DATA/drive_cycles or %s/drive_cycles (EPA schedules: %s);\n"
-          "  FILE is an EPA text schedule or a CSV of time_s,speed_m_s.\n"
-          "  Writes DIR/timeseries.csv, DIR/summary.json and DIR/speed.png, speed_error.png,\n"
-          "  battery.png (default DIR: drive_<cycle>).\n",
-          TV_MESH_DIR, TV_DATA_DIR, EPA_URL);
+  fprintf(
+      f,
+      "usage: terravol drive [SCENARIO.json] [--cycle hwfet|nycc|udds|us06|FILE] [--vehicle FILE]\n"
+      "                      [--repeat N] [--soc S] [--out DIR] [--no-plots] [--json]\n"
+      "  the series-hybrid road vehicle of the proposal (section 3.1) follows a drive cycle;\n"
+      "  default scenario %s/scenarios/hwfet.json. Cycle names are looked up in\n"
+      "  $TERRAVOL_DATA/drive_cycles or %s/drive_cycles (EPA schedules: %s);\n"
+      "  FILE is an EPA text schedule or a CSV of time_s,speed_m_s.\n"
+      "  Writes DIR/timeseries.csv, DIR/summary.json and DIR/speed.png, speed_error.png,\n"
+      "  battery.png (default DIR: drive_<cycle>).\n",
+      TV_MESH_DIR, TV_DATA_DIR, EPA_URL);
 }
 
 /* ---- samples kept for the plots, written to the CSV as they come ---- */
@@ -36,7 +37,7 @@ typedef struct Collect {
   double *t, *vd, *v, *e, *pb, *eo, *et, *er, *soc;
   long n, cap;
   double t_end;
-  int progress;  /* 1: draw a bar on stderr */
+  int progress; /* 1: draw a bar on stderr */
   int last_pct;
   int oom;
 } Collect;
@@ -160,7 +161,8 @@ static json_t* summary_json(const tvEvRoadSummary* s, const char* cycle, const c
   json_object_set_new(j, "sim_time", json_real(s->sim_time));
   if (with_wall) {
     json_object_set_new(j, "wall_time", json_real(s->wall_time));
-    json_object_set_new(j, "real_time_factor", json_real(s->wall_time > 0 ? s->sim_time / s->wall_time : 0));
+    json_object_set_new(j, "real_time_factor",
+                        json_real(s->wall_time > 0 ? s->sim_time / s->wall_time : 0));
   }
   json_object_set_new(j, "steps", json_integer(s->steps));
   json_object_set_new(j, "rhs_evals", json_integer(s->rhs_evals));
@@ -169,8 +171,9 @@ static json_t* summary_json(const tvEvRoadSummary* s, const char* cycle, const c
   json_object_set_new(j, "distance_error", json_real(s->distance_error));
   json_object_set_new(j, "peak_cycle_speed", json_real(s->peak_cycle_speed));
   json_object_set_new(j, "peak_speed_error", json_real(s->peak_speed_error));
-  json_object_set_new(j, "peak_speed_error_relative",
-                      json_real(s->peak_cycle_speed > 0 ? s->peak_speed_error / s->peak_cycle_speed : 0));
+  json_object_set_new(
+      j, "peak_speed_error_relative",
+      json_real(s->peak_cycle_speed > 0 ? s->peak_speed_error / s->peak_cycle_speed : 0));
   json_object_set_new(j, "peak_speed_error_time", json_real(s->peak_speed_error_time));
   json_object_set_new(j, "rms_speed_error", json_real(s->rms_speed_error));
   json_object_set_new(j, "soc_start", json_real(s->soc_start));
@@ -193,7 +196,8 @@ static json_t* summary_json(const tvEvRoadSummary* s, const char* cycle, const c
   json_object_set_new(j, "min_battery_voltage", json_real(s->min_battery_voltage));
   json_object_set_new(j, "limit_time", json_real(s->limit_time));
   double km = s->distance / 1000.0;
-  json_object_set_new(j, "battery_Wh_per_km", json_real(km > 0 ? E->battery_chem / 3600.0 / km : 0));
+  json_object_set_new(j, "battery_Wh_per_km",
+                      json_real(km > 0 ? E->battery_chem / 3600.0 / km : 0));
   json_t* en = json_object();
 #define EJ(name) json_object_set_new(en, #name, json_real(E->name))
   EJ(battery_chem);
@@ -251,21 +255,23 @@ static int plots(const char* dir, const Collect* c, tvError* err) {
   char path[2300];
   int n = (int)c->n;
   tvPlotSeries sp[2] = {{c->t, c->vd, n, "Desired Speed", 3}, {c->t, c->v, n, "Actual Speed", 2}};
-  tvPlotPanel p1 = {"Drive cycle and actual speed (fig. 3.3)", "Time t [s]", "Velocity [m/s]", sp, 2};
+  tvPlotPanel p1 = {"Drive cycle and actual speed (fig. 3.3)", "Time t [s]", "Velocity [m/s]", sp,
+                    2};
   snprintf(path, sizeof path, "%s/speed.png", dir);
   int rc = tv_plot_png(path, 1000, 560, &p1, 1, err);
   if (rc) return rc;
   tvPlotSeries se = {c->t, c->e, n, NULL, 2};
-  tvPlotPanel p2 = {"Desired minus actual speed (fig. 3.4)", "Time t [s]", "Velocity difference [m/s]", &se, 1};
+  tvPlotPanel p2 = {"Desired minus actual speed (fig. 3.4)", "Time t [s]",
+                    "Velocity difference [m/s]", &se, 1};
   snprintf(path, sizeof path, "%s/speed_error.png", dir);
   if ((rc = tv_plot_png(path, 1000, 560, &p2, 1, err))) return rc;
   tvPlotSeries pb = {c->t, c->pb, n, NULL, 2};
   tvPlotSeries en[3] = {{c->t, c->et, n, "Motor Traction Mode", 3},
                         {c->t, c->er, n, "Regen Braking Mode", 4},
                         {c->t, c->eo, n, "Net from the battery", 1}};
-  tvPlotPanel p3[2] = {
-      {"Motor/Generator activity: > 0 feeds the battery (fig. 3.5)", "Time [s]", "Power [kW]", &pb, 1},
-      {"Energy", "Time [s]", "Energy [kWh]", en, 3}};
+  tvPlotPanel p3[2] = {{"Motor/Generator activity: > 0 feeds the battery (fig. 3.5)", "Time [s]",
+                        "Power [kW]", &pb, 1},
+                       {"Energy", "Time [s]", "Energy [kWh]", en, 3}};
   snprintf(path, sizeof path, "%s/battery.png", dir);
   return tv_plot_png(path, 1000, 800, p3, 2, err);
 }
@@ -301,13 +307,18 @@ int tv_cmd_drive(int argc, char** argv) {
       fprintf(stderr, "terravol drive: option '%s' needs a value (or is unknown)\n", a);
       usage(stderr);
       return 2;
-    } else if (strcmp(a, "--cycle") == 0) cycle_opt = v;
-    else if (strcmp(a, "--vehicle") == 0) vehicle_opt = v;
-    else if (strcmp(a, "--out") == 0) out_opt = v;
-    else if (strcmp(a, "--repeat") == 0) rc = tv_parse_int(v, "--repeat", 1, 1000, &repeat, &err);
+    } else if (strcmp(a, "--cycle") == 0)
+      cycle_opt = v;
+    else if (strcmp(a, "--vehicle") == 0)
+      vehicle_opt = v;
+    else if (strcmp(a, "--out") == 0)
+      out_opt = v;
+    else if (strcmp(a, "--repeat") == 0)
+      rc = tv_parse_int(v, "--repeat", 1, 1000, &repeat, &err);
     else if (strcmp(a, "--soc") == 0) {
       rc = tv_parse_number(v, "--soc", 0, &soc, &err);
-      if (!rc && !(soc >= 0 && soc <= 1)) rc = tv_error_set(&err, TV_ERR_INVALID, "--soc: %g, expected 0 to 1", soc);
+      if (!rc && !(soc >= 0 && soc <= 1))
+        rc = tv_error_set(&err, TV_ERR_INVALID, "--soc: %g, expected 0 to 1", soc);
     } else {
       fprintf(stderr, "terravol drive: unknown option '%s'\n", a);
       usage(stderr);
@@ -327,7 +338,8 @@ int tv_cmd_drive(int argc, char** argv) {
   if (repeat > 0) sc.repeat = (int)repeat;
   if (soc >= 0) sc.soc0 = soc;
   if (!sc.vehicle_path[0])
-    snprintf(sc.vehicle_path, sizeof sc.vehicle_path, "%s/vehicles/series_hybrid.json", TV_MESH_DIR);
+    snprintf(sc.vehicle_path, sizeof sc.vehicle_path, "%s/vehicles/series_hybrid.json",
+             TV_MESH_DIR);
   tvEvRoadParams veh;
   if (tv_ev_road_load(sc.vehicle_path, &veh, &err)) return tv_fail("drive", &err);
   tvEvCycle* one = find_cycle(sc.cycle, &err);
@@ -341,8 +353,10 @@ int tv_cmd_drive(int argc, char** argv) {
   tv_ev_cycle_set_interp(cycle, sc.interp);
   // outputs
   char dir[1024], path[2048];
-  if (out_opt) snprintf(dir, sizeof dir, "%s", out_opt);
-  else snprintf(dir, sizeof dir, "drive_%s", cycle->name[0] ? cycle->name : "cycle");
+  if (out_opt)
+    snprintf(dir, sizeof dir, "%s", out_opt);
+  else
+    snprintf(dir, sizeof dir, "drive_%s", cycle->name[0] ? cycle->name : "cycle");
   for (char* p = dir; *p; p++)
     if (*p == ' ') *p = '_';
   int rc = mkdir_p(dir, &err);
@@ -360,8 +374,13 @@ int tv_cmd_drive(int argc, char** argv) {
   tvEvRoadSummary sum;
   if (!rc) {
     csv_header(col.csv);
-    tvEvRoadScenario rs = {.cycle = cycle, .grade = sc.grade, .soc0 = sc.soc0, .genset_on0 = sc.genset_on0,
-                           .rtol = sc.rtol, .output_dt_s = sc.output_dt_s, .extra_time_s = sc.extra_time_s};
+    tvEvRoadScenario rs = {.cycle = cycle,
+                           .grade = sc.grade,
+                           .soc0 = sc.soc0,
+                           .genset_on0 = sc.genset_on0,
+                           .rtol = sc.rtol,
+                           .output_dt_s = sc.output_dt_s,
+                           .extra_time_s = sc.extra_time_s};
     rc = tv_ev_road_run(&veh, &rs, on_sample, &col, &sum, &err);
     if (col.progress) fprintf(stderr, "\r%*s\r", 80, "");
     if (rc) {
@@ -381,8 +400,10 @@ int tv_cmd_drive(int argc, char** argv) {
   int plotted = 0;
   if (!rc && !no_plots) {
     tvError perr;
-    if (plots(dir, &col, &perr)) fprintf(stderr, "terravol drive: plots skipped: %s\n", perr.msg);
-    else plotted = 1;
+    if (plots(dir, &col, &perr))
+      fprintf(stderr, "terravol drive: plots skipped: %s\n", perr.msg);
+    else
+      plotted = 1;
   }
   if (rc) {
     collect_free(&col);
@@ -401,24 +422,26 @@ int tv_cmd_drive(int argc, char** argv) {
     printf("  speed error      peak %.4f m/s (%.3f %% of %.3f m/s) at %.1f s, rms %.4f m/s\n",
            sum.peak_speed_error, 100 * sum.peak_speed_error / sum.peak_cycle_speed,
            sum.peak_cycle_speed, sum.peak_speed_error_time, sum.rms_speed_error);
-    printf("  distance         %.1f m of %.1f m desired (%+.4f %%)\n", sum.distance, sum.distance_des,
-           100 * sum.distance_error);
-    printf("  battery          %.3f kWh out (%.1f Wh/km), SOC %.3f -> %.3f, regen %.3f kWh of %.3f "
-           "kWh braking\n",
-           E->battery_chem / 3.6e6, E->battery_chem / 3.6 / sum.distance, sum.soc_start, sum.soc_end,
-           E->regen_electrical / 3.6e6, E->braking_total / 3.6e6);
-    printf("  losses (kWh)     motor %.3f, gearbox %.3f, battery %.3f, aero %.3f, rolling %.3f, "
-           "tyres %.3f, brakes %.3f, aux %.3f\n",
-           (E->motor_copper + E->motor_friction + E->motor_conversion) / 3.6e6, E->gear_loss / 3.6e6,
-           E->battery_loss / 3.6e6, E->aero / 3.6e6, E->rolling / 3.6e6, E->tyre_slip / 3.6e6,
-           E->brake / 3.6e6, E->aux / 3.6e6);
+    printf("  distance         %.1f m of %.1f m desired (%+.4f %%)\n", sum.distance,
+           sum.distance_des, 100 * sum.distance_error);
+    printf(
+        "  battery          %.3f kWh out (%.1f Wh/km), SOC %.3f -> %.3f, regen %.3f kWh of %.3f "
+        "kWh braking\n",
+        E->battery_chem / 3.6e6, E->battery_chem / 3.6 / sum.distance, sum.soc_start, sum.soc_end,
+        E->regen_electrical / 3.6e6, E->braking_total / 3.6e6);
+    printf(
+        "  losses (kWh)     motor %.3f, gearbox %.3f, battery %.3f, aero %.3f, rolling %.3f, "
+        "tyres %.3f, brakes %.3f, aux %.3f\n",
+        (E->motor_copper + E->motor_friction + E->motor_conversion) / 3.6e6, E->gear_loss / 3.6e6,
+        E->battery_loss / 3.6e6, E->aero / 3.6e6, E->rolling / 3.6e6, E->tyre_slip / 3.6e6,
+        E->brake / 3.6e6, E->aux / 3.6e6);
     if (veh.has_genset)
       printf("  genset           %d switches, %.3f kWh, %.3f kg fuel\n", sum.genset_switches,
              E->genset_electrical / 3.6e6, E->genset_fuel_kg);
     printf("  energy closure   drivetrain %.1e, vehicle %.1e (relative)\n", E->drivetrain_closure,
            E->vehicle_closure);
-    printf("  run              %ld steps, %.2f s wall (%.0fx real time)\n", sum.steps, sum.wall_time,
-           sum.wall_time > 0 ? sum.sim_time / sum.wall_time : 0);
+    printf("  run              %ld steps, %.2f s wall (%.0fx real time)\n", sum.steps,
+           sum.wall_time, sum.wall_time > 0 ? sum.sim_time / sum.wall_time : 0);
     printf("  outputs          %s/timeseries.csv, summary.json%s\n", dir,
            plotted ? ", speed.png, speed_error.png, battery.png" : "");
   }
