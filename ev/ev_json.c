@@ -482,6 +482,7 @@ static int tyre_obj(json_t* o, const char* where, tvEvTyreParams* t, tvError* er
                                      "friction_static",
                                      "friction_sliding",
                                      "relaxation_length_m",
+                                     "longitudinal_damping_N_s_m",
                                      "rolling_resistance",
                                      NULL};
   if (known(o, where, keys, err) || num(o, where, "radius_m", &t->radius_m, err) ||
@@ -492,6 +493,7 @@ static int tyre_obj(json_t* o, const char* where, tvEvTyreParams* t, tvError* er
       num(o, where, "friction_static", &t->friction_static, err) ||
       num(o, where, "friction_sliding", &t->friction_sliding, err) ||
       num(o, where, "relaxation_length_m", &t->relaxation_length_m, err) ||
+      num(o, where, "longitudinal_damping_N_s_m", &t->longitudinal_damping_N_s_m, err) ||
       num(o, where, "rolling_resistance", &t->rolling_resistance, err))
     return TV_ERR_INVALID;
   return TV_OK;

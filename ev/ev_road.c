@@ -93,6 +93,7 @@ tvEvRoadParams tv_ev_road_default(void) {
       .friction_static = 0.9,
       .friction_sliding = 0.8,
       .relaxation_length_m = 0.3,
+      .longitudinal_damping_N_s_m = 3000.0,
       .rolling_resistance = 0.009,
   };
   p.front = p.rear = t;
@@ -163,6 +164,7 @@ static int check_tyre(const tvEvTyreParams* t, const char* where, tvError* err) 
       tv_ev_check_range(t->friction_static, 0.01, 3, where, "friction_static", err) ||
       tv_ev_check_range(t->friction_sliding, 0.01, 3, where, "friction_sliding", err) ||
       tv_ev_check_positive(t->relaxation_length_m, where, "relaxation_length_m", err) ||
+      tv_ev_check_nonneg(t->longitudinal_damping_N_s_m, where, "longitudinal_damping_N_s_m", err) ||
       tv_ev_check_range(t->rolling_resistance, 0, 0.5, where, "rolling_resistance", err))
     return TV_ERR_INVALID;
   return TV_OK;
@@ -281,11 +283,17 @@ static int road_eval(const Road* r, double t, const double* y, double* ydot, dou
                    : 0.0;
     fz[k] = f > 0 ? f : 0.0;
     rl[k] = ty[k]->radius_m - (delta > 0 ? delta : 0.0);
-    // transient slip with the relaxation length: sigma dk/dt + |v| k = r w - v
+    // transient slip with the relaxation length: sigma dk/dt + |v| k = r w - v; below walking
+    // pace |v| is kept from vanishing (sqrt(v^2 + 0.5^2)), else the tyre's longitudinal spring
+    // would ring undamped against the wheel while the vehicle stands
     double vs = vX[k] - rl[k] * w[k];
     double kap = y[S_KF + k];
-    kd[k] = (-vs - fabs(vX[k]) * kap) / ty[k]->relaxation_length_m;
-    fx[k] = fiala(ty[k], kap, fz[k]);
+    kd[k] = (-vs - sqrt(vX[k] * vX[k] + 0.25) * kap) / ty[k]->relaxation_length_m;
+    // the carcass's longitudinal damping acts on its deflection rate sigma dk/dt: no effect in
+    // steady rolling, but it damps the wheel's spin against the tyre's longitudinal spring,
+    // a mode the relaxation-length model alone leaves ringing at town speeds
+    fx[k] = fiala(ty[k], kap, fz[k]) +
+            ty[k]->longitudinal_damping_N_s_m * ty[k]->relaxation_length_m * kd[k];
     // rolling resistance: a moment against the spin, faded in at walking pace
     mrr[k] = ty[k]->rolling_resistance * rl[k] * fz[k] * tanh(w[k] * rl[k] / 0.1);
     p_slip += -fx[k] * vs;

@@ -31,6 +31,7 @@ struct tvEvOde {
   int* rootsfound;
   double* f1;    /* work column of the Jacobian (n + nquad) */
   long evals;    /* right-hand-side evaluations, the Jacobian's included */
+  long steps;    /* steps before the last restart (a restart zeroes CVODE's count) */
   char msg[256]; /* last message from the solver */
 };
 
@@ -187,6 +188,9 @@ int tv_ev_ode_advance(tvEvOde* o, double tout, double tstop, double* t, double* 
 
 int tv_ev_ode_restart(tvEvOde* o, double t, const double* y, tvError* err) {
   // the quadratures keep their sums: only the states are replaced
+  long n = 0;
+  CVodeGetNumSteps(o->mem, &n);
+  o->steps += n;
   memcpy(N_VGetArrayPointer(o->y), y, (size_t)o->n * sizeof *y);
   if (CVodeReInit(o->mem, t, o->y) != CV_SUCCESS)
     return tv_error_set(err, TV_ERR_NUMERIC, "CVODE restart at t = %.9g s failed: %s", t, o->msg);
@@ -200,7 +204,7 @@ void tv_ev_ode_quad(const tvEvOde* o, double* q) {
 long tv_ev_ode_steps(const tvEvOde* o) {
   long n = 0;
   CVodeGetNumSteps(o->mem, &n);
-  return n;
+  return o->steps + n;
 }
 
 long tv_ev_ode_rhs_evals(const tvEvOde* o) {

@@ -607,7 +607,8 @@ int tv_ev_rover_rhs(const tvEvRoverDrive* d, double t, const double* y, tvEvWhee
 /* ================================================= the road vehicle of section 3.1 (ev_road.c) */
 
 /* One axle's tyre (both tyres of the axle lumped, as in the proposal): radial spring-damper,
- * Fiala longitudinal force with a relaxation length, rolling resistance moment. */
+ * Fiala longitudinal force with a relaxation length (transient slip: sigma dk/dt + |v| k =
+ * r w - v) and carcass damping, rolling resistance moment. */
 typedef struct tvEvTyreParams {
   double radius_m;
   double spin_inertia_kg_m2; /* both wheels of the axle */
@@ -617,7 +618,8 @@ typedef struct tvEvTyreParams {
   double friction_static;  /* mu at zero slip */
   double friction_sliding; /* mu at full slide (linear in |slip| between) */
   double relaxation_length_m;
-  double rolling_resistance; /* moment = coefficient * radius * Fz */
+  double longitudinal_damping_N_s_m; /* carcass damping on the deflection rate */
+  double rolling_resistance;         /* moment = coefficient * loaded radius * Fz */
 } tvEvTyreParams;
 
 typedef struct tvEvRoadParams {
