@@ -1,28 +1,29 @@
-/* tools_plot.h: line plots written as PNG through PLplot (cairo), to a temporary file that is
- * renamed when complete. */
+/* tools_plot.h: line plots written as PNG files (PLplot stays inside tools_plot.c). */
 #ifndef TV_TOOLS_PLOT_H
 #define TV_TOOLS_PLOT_H
 
 #include "tv_base.h"
 
-typedef struct tvSeries {
-  const char* label;
+typedef struct tvPlotSeries {
   const double* x;
   const double* y;
   int n;
-  int points; /* 1: markers as well as the line */
-} tvSeries;
+  const char* label; /* legend entry, or NULL */
+  int color;         /* 1 black, 2 blue, 3 red, 4 green, 5 orange */
+} tvPlotSeries;
 
-typedef struct tvPanel {
+typedef struct tvPlotPanel {
   const char* title;
   const char* xlabel;
   const char* ylabel;
-  const tvSeries* series;
+  const tvPlotSeries* series;
   int nseries;
-} tvPanel;
+} tvPlotPanel;
 
-/* Panels stacked top to bottom in one PNG of width x height pixels. */
-int tv_plot_png(const char* path, const tvPanel* panels, int npanels, int width, int height,
+/* Panels stacked top to bottom in one PNG of width x height pixels, written to a temporary
+ * file and renamed onto path. Returns 0, or a negative code when no PNG driver is available
+ * or the file cannot be written. */
+int tv_plot_png(const char* path, int width, int height, const tvPlotPanel* panels, int npanels,
                 tvError* err);
 
 #endif

@@ -271,12 +271,12 @@ int tv_cmd_wheel(int argc, char** argv) {
         m++;
       }
     if (m > 0) {
-      tvSeries s1 = {"drawbar pull", xs, dp, m, 1}, s2 = {"sinkage", xs, zk, m, 1};
+      tvPlotSeries s1 = {xs, dp, m, "drawbar pull", 2}, s2 = {xs, zk, m, "sinkage", 3};
       char t1[256];
       snprintf(t1, sizeof t1, "%s on %s, %.0f N", tv_force_model_name(spec.force.model), spec.soil.name, spec.load);
-      tvPanel pn[2] = {{t1, "slip ratio", "drawbar pull (N)", &s1, 1}, {"", "slip ratio", "sinkage (mm)", &s2, 1}};
+      tvPlotPanel pn[2] = {{t1, "slip ratio", "drawbar pull (N)", &s1, 1}, {"", "slip ratio", "sinkage (mm)", &s2, 1}};
       snprintf(path, sizeof path, "%s/wheel.png", outdir);
-      rc = tv_plot_png(path, pn, 2, 900, 900, &err);
+      rc = tv_plot_png(path, 900, 900, pn, 2, &err);
     }
   }
   tv_terrain_destroy(last);
