@@ -125,7 +125,7 @@ tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions
     double* yy = N_VGetArrayPointer(o->y);
     memcpy(yy, y0, (size_t)n * sizeof *y0);
     for (int k = n; k < nt; k++) yy[k] = 0.0;
-    ok = (o->mem = CVodeCreate(CV_BDF, o->ctx)) != NULL;
+    ok = (o->mem = CVodeCreate(opt->adams ? CV_ADAMS : CV_BDF, o->ctx)) != NULL;
   }
   if (ok) ok = CVodeSetErrHandlerFn(o->mem, ode_errh, o) == CV_SUCCESS;
   if (ok) ok = CVodeInit(o->mem, ode_rhs, t0, o->y) == CV_SUCCESS;

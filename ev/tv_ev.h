@@ -406,6 +406,7 @@ typedef struct tvEvOdeOptions {
   int nroots;
   tvEvRootFn roots;
   int max_steps; /* per advance; 0: 50000 */
+  int adams;     /* 1: Adams-Moulton (non-stiff) instead of BDF; both with the dense Newton */
 } tvEvOdeOptions;
 
 tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions* opt, double t0,

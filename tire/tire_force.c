@@ -161,6 +161,25 @@ typedef struct Kin {
   double vx, vy, wy, radius, slip, alpha;
 } Kin;
 
+void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],
+                  double radius, double v_eps, double* slip, double* alpha, double x[3],
+                  double y[3]) {
+  double xx[3], yy[3];
+  cross(axle, N, xx);
+  if (normalize(xx) == 0) {
+    xx[0] = 1;
+    xx[1] = xx[2] = 0;
+  }
+  cross(N, xx, yy);
+  double vx = dot(v, xx), vy = dot(v, yy), rw = radius * dot(w, axle);
+  double den = fmax(fabs(rw), fabs(vx));
+  double s = (rw - vx) / sqrt(den * den + v_eps * v_eps);
+  *slip = s > 1 ? 1 : s < -1 ? -1 : s;
+  *alpha = atan(vy / sqrt(vx * vx + v_eps * v_eps));
+  if (x) memcpy(x, xx, sizeof xx);
+  if (y) memcpy(y, yy, sizeof yy);
+}
+
 static void kinematics(const tvWheel* w, const double* R, const double* N, const tvWheelMotion* mo,
                        const tvForceParams* fp, Kin* k) {
   double a[3] = {R[1], R[4], R[7]};
@@ -288,11 +307,21 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   const tvGrid* g = tv_terrain_grid(t);
   double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
   double F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
-  double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tanphi = 0, Kw = 0;
+  double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tanphi = 0, Kw = 0, kload = 0, kunload = 0;
   for (size_t q = 0; q < ncols; q++) {
     const Col* col = &s->col[q];
     double f = col->pressure * dA;
     if (!(f > 0)) continue;
+    // sinking further: the virgin curve's slope where the column yields, elastic elsewhere;
+    // rising: elastic
+    double kel = col->soil->Ke * dA;
+    kunload += kel;
+    if (!col->soil->rigid && col->load.yield == col->pressure && col->soil->n > 0) {
+      double sk = col->k * col->soil->n * pow(col->load.plastic + col->pressure / col->soil->Ke, col->soil->n - 1.0) * dA;
+      kload += sk < kel ? sk : kel;
+    } else {
+      kload += kel;
+    }
     fn += f;
     for (int k = 0; k < 3; k++) cop[k] += f * col->p[k];
     area += dA;
@@ -340,6 +369,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     double fmag = fn * (fp.model == TV_FORCE_VOLUMETRIC ? fmax(0.0, 1.0 + fp.cv * vn) : 1.0);
     double ncp[3];
     wheel_normal(w, R, c0, cop, ncp);
+    memcpy(out->cop_normal, ncp, sizeof ncp);
     double cosn = fmax(dot(ncp, N), 0.2);
     double fnorm[3];
     for (int k = 0; k < 3; k++) fnorm[k] = fmag * ncp[k] / cosn;
@@ -373,6 +403,12 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   out->b = b;
   out->area = area;
   memcpy(out->cop, cop, sizeof cop);
+  if (fp.model == TV_FORCE_DISTRIBUTED) wheel_normal(w, R, c0, cop, out->cop_normal);
+  out->stiffness = kload;
+  out->unload_stiffness = kunload;
+  out->cohesion_force = cw;
+  out->tan_phi = tanphi;
+  out->shear_modulus = Kw;
   return TV_OK;
 }
 

@@ -210,7 +210,20 @@ typedef struct tvWrench {
   double length, width, b;                /* contact patch extents and Bekker's b, m */
   double area;                            /* loaded area, m^2 */
   double cop[3];                          /* centre of pressure, world */
+  double cop_normal[3];                   /* inward tread normal at the centre of pressure */
+  /* for integrators that keep the soil frozen over a step (tv_vehicle.h): the growth of the
+   * normal force as the wheel sinks further (N/m) and as it rises (N/m: elastic unloading),
+   * and the closed-form traction's parameters (A c in N, tan phi, K in m) */
+  double stiffness, unload_stiffness;
+  double cohesion_force, tan_phi, shear_modulus;
 } tvWrench;
+
+/* Slip ratio and slip angle of a wheel moving with centre velocity v and angular velocity w
+ * (world) on ground of normal N, its axle along `axle`: as documented for tvWrench, smoothed
+ * below v_eps. x and y (may be NULL) receive the ISO heading and lateral axes. */
+void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],
+                  double radius, double v_eps, double* slip, double* alpha, double x[3],
+                  double y[3]);
 
 /* Working memory of force evaluations and commits; grows to fit, then stays. */
 typedef struct tvForceScratch tvForceScratch;

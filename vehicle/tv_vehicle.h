@@ -11,6 +11,8 @@
 #define TV_VEHICLE_H
 
 #include "tv_engine.h"
+
+#define TV_MAX_COORD_VALUES 40
 #include "tv_soil.h"
 #include "tv_tire.h"
 
@@ -70,6 +72,102 @@ typedef struct tvRigResult {
 /* Run the rig; on success *bin (may be NULL) receives the deformed soil bin (caller destroys).
  * Fails with a clear message when the load cannot be carried before the rim is buried. */
 int tv_rig_run(const tvRigSpec* spec, tvRigResult* out, tvTerrain** bin, tvError* err);
+
+/* ---- multibody vehicles (vehicle_model.c, vehicle_dynamics.c) ---- */
+
+/* A vehicle: a chassis (floating, or fixed for tests) carrying a tree of bodies on revolute,
+ * prismatic and fixed joints; each moving joint follows a generalised coordinate (several may
+ * share one with ratios: a rocker differential); coordinates are free or driven (motion
+ * drivers); some bodies are wheels. JSON format: README, "Vehicles". */
+typedef struct tvModel tvModel;
+
+/* A vehicle from JSON text; `where` (a file name) prefixes messages, which name the field.
+ * Wheel shapes are resolved later (tv_model_resolve_wheels). */
+tvModel* tv_model_from_json(const char* text, const char* where, tvError* err);
+/* Load every wheel's shape; relative mesh paths are taken from base_dir. */
+int tv_model_resolve_wheels(tvModel* m, const char* base_dir, tvError* err);
+void tv_model_destroy(tvModel* m);
+int tv_model_find_coord(const tvModel* m, const char* name);
+/* Drive a coordinate: type free|angle|rate, func constant|ramp|seed_spin|seed_steer|external
+ * with parameters a, b (README). */
+int tv_model_set_drive(tvModel* m, const char* coord, const char* type, const char* func,
+                       double a, double b, const char* where, tvError* err);
+/* Multiply every tyre's stiffness and damping (the seed's 2x, 10x stiffer tyres). */
+void tv_model_scale_tyres(tvModel* m, double k_scale, double c_scale);
+/* Replace the vehicle's gravity (world, m/s^2). */
+void tv_model_set_gravity(tvModel* m, const double g[3]);
+int tv_model_wheel_count(const tvModel* m);
+const char* tv_model_wheel_name(const tvModel* m, int k);
+double tv_model_mass(const tvModel* m);
+
+/* ---- simulation (vehicle_sim.c, vehicle_scenario.c) ---- */
+
+#define TV_SIM_WHEELS 8
+#define TV_SIM_PATH 256
+
+/* what the path follower drives at a wheel */
+typedef struct tvSimWheelCtl {
+  int spin_coord;  /* the wheel's spin coordinate, or -1 */
+  int steer_coord; /* its steering coordinate, or -1 */
+  double x, y;     /* position in the chassis frame, m */
+  double radius;   /* m */
+} tvSimWheelCtl;
+
+/* one output sample */
+typedef struct tvSimRecord {
+  double t;
+  double pos[3], rpy[3], vel[3], omega[3], com[3]; /* chassis, world */
+  struct {
+    double force[3], moment[3]; /* ISO wheel frame at the wheel centre */
+    double sinkage, slip, slip_angle, deflection, torque;
+  } wheel[TV_SIM_WHEELS];
+} tvSimRecord;
+
+/* return non-zero to stop the run (an output failed) */
+typedef int (*tvSimCallback)(void* user, const tvSimRecord* r);
+typedef void (*tvSimProgress)(void* user, double t, double duration, double wall);
+
+typedef struct tvSimSpec {
+  tvSoilTable soils;       /* by soil id: 0 the soil, 1 rock, ... */
+  tvForceParams force;
+  double duration;         /* s */
+  double rtol, atol;       /* CVODE tolerances */
+  double max_step;         /* CVODE's largest internal step, s */
+  double macro_step;       /* soil frozen over this, s */
+  int adams;               /* 1: Adams instead of BDF */
+  double every;            /* output interval, s */
+  int threads;             /* contact queries in parallel */
+  int bulldozing;
+  double start_pos[3];     /* chassis origin, world */
+  double start_yaw;        /* rad */
+  double start_speed;      /* forward, m/s */
+  double start_q[TV_MAX_COORD_VALUES];
+  /* path following: waypoints (x, y), cruise speed, lookahead, speed ramp, steering rate */
+  int npath;
+  double path[TV_SIM_PATH][2];
+  double speed, lookahead, ramp, steer_rate;
+  tvSimWheelCtl ctl[TV_SIM_WHEELS];
+  tvSimProgress progress;
+} tvSimSpec;
+
+tvSimSpec tv_sim_spec_default(void);
+
+typedef struct tvSimSummary {
+  double sim_time, wall_time, real_time_factor;
+  double final_position[3];
+  double distance;         /* travelled by the chassis, m */
+  double peak_sinkage;     /* m */
+  double mean_slip;
+  double wheel_energy;     /* work of the wheel drives, J */
+  long steps, solver_steps, rhs_evals;
+  tvSoilBalance soil;
+  int failed;
+} tvSimSummary;
+
+/* Run a vehicle on a terrain (deformed in place). Every output sample goes to cb. On failure
+ * the samples sent so far stand and err names the time and the state. */
+int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb, void* user,
+               tvSimSummary* sum, tvError* err);
 
 #ifdef __cplusplus
 }

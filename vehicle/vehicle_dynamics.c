@@ -223,7 +223,7 @@ static int solve(double* A, double* b, int n) {
 int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double* base_quat,
                          const double* q, const double* base_vel, const double* u,
                          const double* qdd_pres, const double (*ext)[6], double* base_acc,
-                         double* qdd) {
+                         double* qdd, double* tau_pres) {
   int nb = m->nbodies, nc = m->ncoords;
   double X[TV_MAX_BODIES][36], S[TV_MAX_BODIES][6], I[TV_MAX_BODIES][36];
   double v[TV_MAX_BODIES][6], a[TV_MAX_BODIES][6], f[TV_MAX_BODIES][6];
@@ -346,47 +346,74 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
     double qj = joint_value(b, q), qdj = b->ratio * u[b->coord];
     tau_j[i] -= -b->k * (qj - b->q0) - b->c * qdj;
   }
-  // to coordinates: M = G^T Mj G, rhs = -G^T bias; the base is free unless fixed
-  int free_idx[6 + TV_MAX_COORDS], nf = 0;
+  // to coordinates: unknowns are the base (unless fixed) and every coordinate; each has a
+  // column of G over the joint space (a coordinate moves every joint that follows it)
+  int idx[6 + TV_MAX_COORDS], nu = 0;
   if (!m->fixed_base)
-    for (int c = 0; c < 6; c++) free_idx[nf++] = -1 - c; /* base */
-  for (int c = 0; c < nc; c++)
-    if (m->coord[c].drive == TV_DRIVE_FREE) free_idx[nf++] = c;
-  double A[(6 + TV_MAX_COORDS) * (6 + TV_MAX_COORDS)], rhs[6 + TV_MAX_COORDS];
-  // G column of a free unknown: base dof or the joints following a coordinate
-  for (int r = 0; r < nf; r++) {
-    double gr[6 + TV_MAX_BODIES];
-    memset(gr, 0, sizeof(double) * (size_t)nj);
-    if (free_idx[r] < 0) gr[-1 - free_idx[r]] = 1.0;
+    for (int c = 0; c < 6; c++) idx[nu++] = -1 - c;
+  for (int c = 0; c < nc; c++) idx[nu++] = c;
+  static const double zero_g[6 + TV_MAX_BODIES];
+  double G[6 + TV_MAX_COORDS][6 + TV_MAX_BODIES];
+  for (int r = 0; r < nu; r++) {
+    memcpy(G[r], zero_g, sizeof(double) * (size_t)nj);
+    if (idx[r] < 0) G[r][-1 - idx[r]] = 1.0;
     else
       for (int i = 1; i < nb; i++)
-        if (m->body[i].coord == free_idx[r]) gr[6 + i - 1] += m->body[i].ratio;
+        if (m->body[i].coord == idx[r]) G[r][6 + i - 1] += m->body[i].ratio;
+  }
+  double Mc[(6 + TV_MAX_COORDS) * (6 + TV_MAX_COORDS)], bias[6 + TV_MAX_COORDS];
+  for (int r = 0; r < nu; r++) {
     double bsum = 0;
-    for (int k = 0; k < 6; k++) bsum += gr[k] * f[0][k];
-    for (int i = 1; i < nb; i++) bsum += gr[6 + i - 1] * tau_j[i];
-    rhs[r] = -bsum;
-    for (int c = 0; c < nf; c++) {
-      double gc[6 + TV_MAX_BODIES];
-      memset(gc, 0, sizeof(double) * (size_t)nj);
-      if (free_idx[c] < 0) gc[-1 - free_idx[c]] = 1.0;
-      else
-        for (int i = 1; i < nb; i++)
-          if (m->body[i].coord == free_idx[c]) gc[6 + i - 1] += m->body[i].ratio;
+    for (int k = 0; k < 6; k++) bsum += G[r][k] * f[0][k];
+    for (int i = 1; i < nb; i++) bsum += G[r][6 + i - 1] * tau_j[i];
+    bias[r] = bsum;
+    for (int c = 0; c <= r; c++) {
       double s = 0;
       for (int x = 0; x < nj; x++) {
-        if (gr[x] == 0.0) continue;
-        for (int y = 0; y < nj; y++) s += gr[x] * Mj[x * nj + y] * gc[y];
+        if (G[r][x] == 0.0) continue;
+        double row = 0;
+        for (int y = 0; y < nj; y++) row += Mj[x * nj + y] * G[c][y];
+        s += G[r][x] * row;
       }
-      A[r * nf + c] = s;
+      Mc[r * nu + c] = Mc[c * nu + r] = s;
     }
   }
-  if (nf > 0 && solve(A, rhs, nf) != 0) return -1;
-  for (int c = 0; c < 6; c++) base_acc[c] = 0.0;
-  for (int c = 0; c < nc; c++) qdd[c] = m->coord[c].drive == TV_DRIVE_FREE ? 0.0 : qdd_pres[c];
-  for (int r = 0; r < nf; r++) {
-    if (free_idx[r] < 0) base_acc[-1 - free_idx[r]] = rhs[r];
-    else qdd[free_idx[r]] = rhs[r];
+  // the free block: M_ff a_f = -bias_f - M_fp a_p
+  int fr[6 + TV_MAX_COORDS], nf = 0;
+  double ap[6 + TV_MAX_COORDS];
+  for (int r = 0; r < nu; r++) {
+    int free = idx[r] < 0 || m->coord[idx[r]].drive == TV_DRIVE_FREE;
+    ap[r] = free ? 0.0 : qdd_pres[idx[r]];
+    if (free) fr[nf++] = r;
   }
+  double A[(6 + TV_MAX_COORDS) * (6 + TV_MAX_COORDS)], rhs[6 + TV_MAX_COORDS];
+  for (int e = 0; e < nf; e++) {
+    int r = fr[e];
+    double s = -bias[r];
+    for (int c = 0; c < nu; c++) s -= Mc[r * nu + c] * ap[c];
+    rhs[e] = s;
+    for (int g = 0; g < nf; g++) A[e * nf + g] = Mc[r * nu + fr[g]];
+  }
+  if (nf > 0 && solve(A, rhs, nf) != 0) return -1;
+  double acc[6 + TV_MAX_COORDS];
+  memcpy(acc, ap, sizeof(double) * (size_t)nu);
+  for (int e = 0; e < nf; e++) acc[fr[e]] = rhs[e];
+  for (int c = 0; c < 6; c++) base_acc[c] = 0.0;
+  for (int r = 0; r < nu; r++) {
+    if (idx[r] < 0) base_acc[-1 - idx[r]] = acc[r];
+    else qdd[idx[r]] = acc[r];
+  }
+  // what the drivers must push: M_p a + bias_p
+  if (tau_pres)
+    for (int r = 0; r < nu; r++) {
+      if (idx[r] < 0) continue;
+      double s = 0;
+      if (m->coord[idx[r]].drive != TV_DRIVE_FREE) {
+        s = bias[r];
+        for (int c = 0; c < nu; c++) s += Mc[r * nu + c] * acc[c];
+      }
+      tau_pres[idx[r]] = s;
+    }
   return 0;
 }
 

@@ -94,7 +94,9 @@ void tv_dyn_kinematics(const tvModel* m, const double* base_pos, const double* b
 int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double* base_quat,
                          const double* q, const double* base_vel, const double* u,
                          const double* qdd_pres, const double (*ext)[6], double* base_acc,
-                         double* qdd);
+                         double* qdd, double* tau_pres);
+/* tau_pres (may be NULL): per coordinate, the generalised force its motion driver must apply
+ * (0 for free coordinates): the drive torque of a prescribed wheel spin. */
 
 /* Kinetic energy of the whole tree. */
 double tv_dyn_kinetic_energy(const tvModel* m, const tvKin* k);

@@ -240,7 +240,7 @@ static int parse_body(tvModel* m, json_t* o, int idx, const char* where, tvError
     }
     tvWheelDef* wd = &m->wheel[m->nwheels];
     memset(wd, 0, sizeof *wd);
-    snprintf(wd->name, sizeof wd->name, "%s", b->name);
+    memcpy(wd->name, b->name, sizeof wd->name); /* both 32 chars, nul-terminated */
     snprintf(wd->spec, sizeof wd->spec, "%s", json_string_value(shape));
     wd->body = m->nbodies;
     json_t* ty = json_object_get(wh, "tyre");
@@ -273,7 +273,10 @@ tvModel* tv_model_from_json(const char* text, const char* where, tvError* err) {
   if (!rc) rc = check_keys(root, known, where, "vehicle", err);
   if (!rc) {
     json_t* nm = json_object_get(root, "name");
-    snprintf(m->name, sizeof m->name, "%s", json_is_string(nm) ? json_string_value(nm) : "vehicle");
+    const char* name = json_is_string(nm) ? json_string_value(nm) : "vehicle";
+    size_t ln = strlen(name) < sizeof m->name - 1 ? strlen(name) : sizeof m->name - 1;
+    memcpy(m->name, name, ln);
+    m->name[ln] = '\0';
     m->gravity[2] = -9.81;
     if (get_vec(root, "gravity", m->gravity, 3, 3, where, "vehicle", err) < 0) rc = TV_ERR_INVALID;
     json_t* base = json_object_get(root, "base");
@@ -317,4 +320,32 @@ void tv_model_destroy(tvModel* m) {
   if (!m) return;
   for (int k = 0; k < m->nwheels; k++) tv_wheel_destroy(m->wheel[k].shape);
   free(m);
+}
+
+int tv_model_resolve_wheels(tvModel* m, const char* base_dir, tvError* err) {
+  for (int k = 0; k < m->nwheels; k++) {
+    if (m->wheel[k].shape) continue;
+    tvError e;
+    m->wheel[k].shape = tv_wheel_from_spec(m->wheel[k].spec, base_dir, &e);
+    if (!m->wheel[k].shape)
+      return tv_error_set(err, e.code, "%s: wheel %s: %s", m->name, m->wheel[k].name, e.msg);
+  }
+  return TV_OK;
+}
+
+void tv_model_scale_tyres(tvModel* m, double k_scale, double c_scale) {
+  for (int k = 0; k < m->nwheels; k++) {
+    m->wheel[k].kT *= k_scale;
+    m->wheel[k].cT *= c_scale;
+  }
+}
+
+void tv_model_set_gravity(tvModel* m, const double g[3]) { memcpy(m->gravity, g, 3 * sizeof(double)); }
+int tv_model_wheel_count(const tvModel* m) { return m->nwheels; }
+const char* tv_model_wheel_name(const tvModel* m, int k) { return m->wheel[k].name; }
+
+double tv_model_mass(const tvModel* m) {
+  double s = 0;
+  for (int i = 0; i < m->nbodies; i++) s += m->body[i].mass;
+  return s;
 }

@@ -1,0 +1,619 @@
+/* vehicle_sim.c: a vehicle on deformable terrain, integrated by SUNDIALS CVODE.
+ *
+ * The run advances in macro steps. At the start of each, every wheel's contact is queried and
+ * its wrench formed on the soil as it is (queries and wrenches in parallel, one scratch per
+ * wheel); the previous step's deformation is then committed, wheel by wheel. Over the macro
+ * step the soil is frozen: each right-hand side evaluation takes the wheel's normal force from
+ * the step's value and its slopes (sinking: the virgin curve, rising: elastic unloading), and
+ * its traction and lateral force from the seed's closed forms at the wheel's current slip. The
+ * multibody equations (vehicle_dynamics.c) then give the accelerations. */
+#define _POSIX_C_SOURCE 200809L
+#include <errno.h>
+#include <jansson.h>
+#include <math.h>
+#include <omp.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tv_ev.h"
+#include "vehicle_internal.h"
+
+/* the frozen contact of one wheel over a macro step */
+typedef struct Snap {
+  int contact;
+  double N[3], c0[3];  /* contact normal; carcass centre at the snapshot */
+  double fn0;          /* normal force along N */
+  double kload, kunload;
+  double ncp[3];       /* tread normal at the centre of pressure */
+  double rcop[3];      /* centre of pressure from the carcass centre, world */
+  double cohesion, tanphi, K, L;
+  tvWrench w;
+  double sinkage;
+} Snap;
+
+typedef struct Sim {
+  tvModel* m;
+  const tvSimSpec* spec;
+  tvTerrain* t;
+  tvSoilTable tab;
+  tvForceParams fp;
+  int n;                 /* states */
+  int nc, nw;
+  int tyre_state[TV_MAX_WHEELS]; /* index of a wheel's tyre deflection state, or -1 */
+  Snap snap[TV_MAX_WHEELS];
+  tvContactScratch* cs[TV_MAX_WHEELS];
+  tvForceScratch* fs[TV_MAX_WHEELS];
+  double* work;          /* scratch state */
+  /* controller targets for external drives */
+  double ext_value[TV_MAX_COORDS];
+  /* the last right-hand side's drive torques and wheel forces, for the outputs */
+  double tau[TV_MAX_COORDS];
+  int rhs_fail;
+  char fail_msg[256];
+} Sim;
+
+/* layout of the state vector */
+enum { S_POS = 0, S_QUAT = 3, S_VEL = 7, S_Q = 13 };
+
+static int s_u(const Sim* s) { return S_Q + s->nc; }
+
+/* prescribed value, rate and acceleration of coordinate c at time t */
+static void prescribed(const Sim* s, int c, double t, double qstate, double* q, double* qd,
+                       double* qdd) {
+  const tvCoord* k = &s->m->coord[c];
+  *q = qstate;
+  *qd = 0;
+  *qdd = 0;
+  switch (k->func) {
+    case TV_FUNC_CONST:
+      if (k->drive == TV_DRIVE_ANGLE) *q = k->a;
+      else *qd = k->a;
+      break;
+    case TV_FUNC_SEED_SPIN: {
+      // the seed's eq. B.1: an angle; its rate 4 pi, then 4 pi (t - 2) + 4 pi, then 16 pi
+      double ang, rate, acc;
+      if (t < 2) ang = 4 * TV_PI * t, rate = 4 * TV_PI, acc = 0;
+      else if (t < 5) ang = 2 * TV_PI * (t - 2) * (t - 2) + 4 * TV_PI * t, rate = 4 * TV_PI * (t - 2) + 4 * TV_PI, acc = 4 * TV_PI;
+      else ang = 16 * TV_PI * (t - 5) + 38 * TV_PI, rate = 16 * TV_PI, acc = 0;
+      // a scale a (default 1) and a start b shift it in time
+      double sc = k->a != 0 ? k->a : 1.0;
+      if (k->drive == TV_DRIVE_ANGLE) *q = sc * ang;
+      *qd = sc * rate;
+      *qdd = sc * acc;
+      break;
+    }
+    case TV_FUNC_SEED_STEER: {
+      // eq. B.2: amplitude a (rad, the seed's 2 deg), a sine of period 10 s from 3 s to 13 s
+      double A = k->a;
+      if (t >= 3 && t < 13) {
+        double w = TV_PI / 5;
+        *q = A * sin(w * (t - 3));
+        *qd = A * w * cos(w * (t - 3));
+        *qdd = -A * w * w * sin(w * (t - 3));
+      } else {
+        *q = 0;
+      }
+      break;
+    }
+    case TV_FUNC_RAMP: {
+      double T = k->b > 0 ? k->b : 1.0;
+      double r = t < T ? k->a * t / T : k->a, a = t < T ? k->a / T : 0;
+      if (k->drive == TV_DRIVE_ANGLE) *q = t < T ? 0.5 * k->a * t * t / T : k->a * (t - 0.5 * T), *qd = r, *qdd = a;
+      else *qd = r, *qdd = a;
+      break;
+    }
+    case TV_FUNC_EXTERNAL:
+      if (k->drive == TV_DRIVE_ANGLE) *q = s->ext_value[c];
+      else *qd = s->ext_value[c];
+      break;
+  }
+}
+
+/* generalised positions and rates the dynamics sees at (t, y) */
+static void coords(const Sim* s, double t, const double* y, double* q, double* u, double* qdd_pres) {
+  for (int c = 0; c < s->nc; c++) {
+    q[c] = y[S_Q + c];
+    u[c] = y[s_u(s) + c];
+    qdd_pres[c] = 0;
+    if (s->m->coord[c].drive == TV_DRIVE_FREE) continue;
+    double qq, qd, qa;
+    prescribed(s, c, t, y[S_Q + c], &qq, &qd, &qa);
+    if (s->m->coord[c].drive == TV_DRIVE_ANGLE) q[c] = qq;
+    u[c] = qd;
+    qdd_pres[c] = qa;
+  }
+}
+
+static void unit_quat(const double* y, double* q) {
+  memcpy(q, y + S_QUAT, 4 * sizeof(double));
+  if (tv_quat_normalize(q) != TV_OK) q[0] = 1, q[1] = q[2] = q[3] = 0;
+}
+
+static double dot3(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+static void cross3(const double* a, const double* b, double* o) {
+  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+  o[0] = x;
+  o[1] = y;
+  o[2] = z;
+}
+
+/* a wheel body's world velocity and angular velocity */
+static void body_motion(const tvKin* k, int b, double* v, double* w) {
+  const double* R = k->R[b];
+  const double* sv = k->v[b];
+  for (int r = 0; r < 3; r++) {
+    w[r] = R[3 * r] * sv[0] + R[3 * r + 1] * sv[1] + R[3 * r + 2] * sv[2];
+    v[r] = R[3 * r] * sv[3] + R[3 * r + 1] * sv[4] + R[3 * r + 2] * sv[5];
+  }
+}
+
+/* the frozen contact's wrench on a wheel whose carcass centre is at c with velocity v, w */
+static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const double* R,
+                          const double* c, const double* v, const double* w, double* F, double* M,
+                          double* fn_out) {
+  memset(F, 0, 3 * sizeof(double));
+  memset(M, 0, 3 * sizeof(double));
+  *fn_out = 0;
+  if (!sn->contact) return;
+  double d[3] = {c[0] - sn->c0[0], c[1] - sn->c0[1], c[2] - sn->c0[2]};
+  double rise = dot3(d, sn->N);
+  double fn = sn->fn0 - (rise > 0 ? sn->kunload : sn->kload) * rise;
+  if (fn < 0) fn = 0;
+  // the volumetric law's damping: 1 + c_v v_n, v_n the approach speed
+  if (s->fp.model == TV_FORCE_VOLUMETRIC && s->fp.cv > 0) {
+    double vn = -dot3(v, sn->N);
+    double f = 1.0 + s->fp.cv * vn;
+    fn *= f > 0 ? f : 0;
+  }
+  *fn_out = fn;
+  double cosn = dot3(sn->ncp, sn->N);
+  if (cosn < 0.2) cosn = 0.2;
+  double axle[3] = {R[1], R[4], R[7]}, x[3], y[3], slip, alpha;
+  tv_tire_slip(axle, sn->N, v, w, radius, s->fp.v_eps, &slip, &alpha, x, y);
+  double tmax = sn->cohesion + fn * sn->tanphi;
+  double trac = (slip >= 0 ? 1.0 : -1.0) * tmax * tv_ref_janosi_factor(fabs(slip), sn->L, sn->K);
+  double lat = -(alpha >= 0 ? 1.0 : -1.0) * s->fp.a_lat * fn * (1.0 - exp(-s->fp.b_lat * fabs(alpha)));
+  for (int k = 0; k < 3; k++) F[k] = fn * sn->ncp[k] / cosn + trac * x[k] + lat * y[k];
+  cross3(sn->rcop, F, M);
+}
+
+static int rhs(double t, const double* y, double* ydot, void* user) {
+  Sim* s = user;
+  const tvModel* m = s->m;
+  double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+  unit_quat(y, quat);
+  coords(s, t, y, q, u, qp);
+  tvKin k;
+  tv_dyn_kinematics(m, y + S_POS, quat, q, y + S_VEL, u, &k);
+  double ext[TV_MAX_BODIES][6];
+  memset(ext, 0, sizeof(double) * 6 * (size_t)m->nbodies);
+  for (int wi = 0; wi < s->nw; wi++) {
+    int b = m->wheel[wi].body;
+    double v[3], w[3], c[3];
+    body_motion(&k, b, v, w);
+    memcpy(c, k.p[b], sizeof c);
+    const Snap* sn = &s->snap[wi];
+    int ts = s->tyre_state[wi];
+    double ft = ts >= 0 ? y[ts] : 0.0;
+    // a tyre's carcass sits its deflection below the hub, along the contact normal
+    if (ts >= 0)
+      for (int d = 0; d < 3; d++) c[d] -= ft * sn->N[d];
+    double F[3], M[3], fn;
+    double radius = s->fp.radius > 0 ? s->fp.radius : tv_wheel_radius(m->wheel[wi].shape);
+    frozen_wrench(s, sn, radius, k.R[b], c, v, w, F, M, &fn);
+    if (ts >= 0) {
+      // massless carcass: c_T f' = F_soil - k_T f; the hub carries F_soil
+      const tvWheelDef* wd = &m->wheel[wi];
+      ydot[ts] = (fn - wd->kT * ft) / wd->cT;
+      // the moment arm grows by the deflection
+      double off[3] = {-ft * sn->N[0], -ft * sn->N[1], -ft * sn->N[2]}, Mo[3];
+      cross3(off, F, Mo);
+      for (int d = 0; d < 3; d++) M[d] += Mo[d];
+    }
+    for (int d = 0; d < 3; d++) {
+      ext[b][d] += F[d];
+      ext[b][3 + d] += M[d];
+    }
+  }
+  double base_acc[6], qdd[TV_MAX_COORDS];
+  if (tv_dyn_accelerations(m, y + S_POS, quat, q, y + S_VEL, u, qp, (const double(*)[6])ext, base_acc, qdd,
+                           s->tau) != 0) {
+    snprintf(s->fail_msg, sizeof s->fail_msg, "singular mass matrix at t = %.6g s", t);
+    s->rhs_fail = 1;
+    return -1;
+  }
+  // base: position in the world, quaternion rate 1/2 q (0, w), body-frame accelerations
+  double R0[9];
+  tv_quat_to_mat(quat, R0);
+  const double* vb = y + S_VEL;
+  for (int r = 0; r < 3; r++) ydot[S_POS + r] = m->fixed_base ? 0.0 : R0[3 * r] * vb[3] + R0[3 * r + 1] * vb[4] + R0[3 * r + 2] * vb[5];
+  double wq[4] = {0, vb[0], vb[1], vb[2]}, dq[4];
+  tv_quat_mul(y + S_QUAT, wq, dq);
+  for (int r = 0; r < 4; r++) ydot[S_QUAT + r] = m->fixed_base ? 0.0 : 0.5 * dq[r];
+  for (int r = 0; r < 6; r++) ydot[S_VEL + r] = m->fixed_base ? 0.0 : base_acc[r];
+  for (int c = 0; c < s->nc; c++) {
+    ydot[S_Q + c] = u[c];
+    ydot[s_u(s) + c] = qdd[c];
+  }
+  for (int r = 0; r < s->n; r++)
+    if (!isfinite(ydot[r])) {
+      snprintf(s->fail_msg, sizeof s->fail_msg, "non-finite rate of state %d at t = %.6g s", r, t);
+      return 1; /* recoverable: CVODE retries with a smaller step */
+    }
+  return 0;
+}
+
+static void free_sim(Sim* s) {
+  for (int k = 0; k < TV_MAX_WHEELS; k++) {
+    tv_contact_scratch_destroy(s->cs[k]);
+    tv_force_scratch_destroy(s->fs[k]);
+  }
+  free(s->work);
+}
+
+/* contact queries and wrenches of every wheel at (t, y), in parallel; the columns stay in the
+ * wheel's scratch for the commit */
+typedef struct Query {
+  tvPose pose;
+  tvWheelMotion mo;
+  tvVolumeMetrics m;
+  const tvContactColumn* cols;
+  size_t ncols;
+  int rc;
+  tvError err;
+} Query;
+
+static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_out, tvError* err) {
+  const tvModel* m = s->m;
+  double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+  unit_quat(y, quat);
+  coords(s, t, y, q, u, qp);
+  tvKin k;
+  tv_dyn_kinematics(m, y + S_POS, quat, q, y + S_VEL, u, &k);
+  if (kin_out) *kin_out = k;
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  o.exponent = s->fp.model == TV_FORCE_HYPERVOLUME ? s->tab.soil[0].n : 0.0;
+  int threads = s->spec->threads > 1 ? s->spec->threads : 1;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
+  for (int wi = 0; wi < s->nw; wi++) {
+    Query* Q = &qr[wi];
+    int b = m->wheel[wi].body;
+    body_motion(&k, b, Q->mo.vel, Q->mo.omega);
+    int ts = s->tyre_state[wi];
+    double c[3] = {k.p[b][0], k.p[b][1], k.p[b][2]};
+    // the carcass of a tyre: its deflection below the hub along the last contact normal (or
+    // straight down before any contact)
+    if (ts >= 0) {
+      const double* N = s->snap[wi].contact ? s->snap[wi].N : (const double[3]){0, 0, 1};
+      for (int d = 0; d < 3; d++) c[d] -= y[ts] * N[d];
+    }
+    Q->pose.pos[0] = c[0];
+    Q->pose.pos[1] = c[1];
+    Q->pose.pos[2] = c[2];
+    // the body's rotation as a quaternion (the wheel frame is the body frame)
+    const double* R = k.R[b];
+    double tr = R[0] + R[4] + R[8], qw, qx, qy, qz;
+    if (tr > 0) {
+      double S = sqrt(tr + 1.0) * 2;
+      qw = 0.25 * S, qx = (R[7] - R[5]) / S, qy = (R[2] - R[6]) / S, qz = (R[3] - R[1]) / S;
+    } else if (R[0] > R[4] && R[0] > R[8]) {
+      double S = sqrt(1.0 + R[0] - R[4] - R[8]) * 2;
+      qw = (R[7] - R[5]) / S, qx = 0.25 * S, qy = (R[1] + R[3]) / S, qz = (R[2] + R[6]) / S;
+    } else if (R[4] > R[8]) {
+      double S = sqrt(1.0 + R[4] - R[0] - R[8]) * 2;
+      qw = (R[2] - R[6]) / S, qx = (R[1] + R[3]) / S, qy = 0.25 * S, qz = (R[5] + R[7]) / S;
+    } else {
+      double S = sqrt(1.0 + R[8] - R[0] - R[4]) * 2;
+      qw = (R[3] - R[1]) / S, qx = (R[2] + R[6]) / S, qy = (R[5] + R[7]) / S, qz = 0.25 * S;
+    }
+    Q->pose.quat[0] = qw;
+    Q->pose.quat[1] = qx;
+    Q->pose.quat[2] = qy;
+    Q->pose.quat[3] = qz;
+    tv_error_clear(&Q->err);
+    Q->rc = tv_contact_query(s->t, m->wheel[wi].shape, &Q->pose, &o, s->cs[wi], &Q->m, &Q->err);
+    if (Q->rc == TV_OK) {
+      Q->cols = tv_contact_columns(s->cs[wi], &Q->ncols);
+      Snap* sn = &s->snap[wi];
+      Q->rc = tv_wheel_wrench(s->t, &s->tab, m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols, Q->ncols,
+                              &s->fp, s->fs[wi], &sn->w, &Q->err);
+      sn->contact = Q->rc == TV_OK && Q->ncols > 0 && sn->w.normal > 0;
+      memcpy(sn->c0, c, sizeof c);
+      memcpy(sn->N, sn->w.frame + 6, 3 * sizeof(double));
+      sn->fn0 = sn->w.normal;
+      sn->kload = sn->w.stiffness;
+      sn->kunload = sn->w.unload_stiffness;
+      memcpy(sn->ncp, sn->w.cop_normal, sizeof sn->ncp);
+      for (int d = 0; d < 3; d++) sn->rcop[d] = sn->w.cop[d] - c[d];
+      sn->cohesion = sn->w.cohesion_force;
+      sn->tanphi = sn->w.tan_phi;
+      sn->K = sn->w.shear_modulus;
+      sn->L = sn->w.length;
+      sn->sinkage = Q->m.max_depth;
+      if (!sn->contact) sn->fn0 = 0;
+    }
+  }
+  for (int wi = 0; wi < s->nw; wi++)
+    if (qr[wi].rc != TV_OK) {
+      if (err) *err = qr[wi].err;
+      return qr[wi].rc;
+    }
+  return TV_OK;
+}
+
+/* the soil deformation of the step that ends at these queries, wheel by wheel */
+static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError* err) {
+  for (int wi = 0; wi < s->nw; wi++) {
+    Query* Q = &qr[wi];
+    if (Q->ncols == 0) continue;
+    int rc = tv_wheel_commit(s->t, &s->tab, s->m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols,
+                             Q->ncols, &s->fp, dt, s->spec->bulldozing, s->fs[wi], bal, err);
+    if (rc != TV_OK) return rc;
+  }
+  tv_soil_step_end(s->t);
+  return TV_OK;
+}
+
+/* ---- path following: pure pursuit on the chassis, Ackermann angles for steered wheels ---- */
+
+static void controller(Sim* s, const tvKin* k, double t, double* speed_target) {
+  const tvSimSpec* sp = s->spec;
+  if (sp->npath < 2) return;
+  const double* p = k->p[0];
+  const double* R = k->R[0];
+  double yaw = atan2(R[3], R[0]);
+  // the nearest path point ahead, then the point a lookahead further along
+  double best = INFINITY;
+  int seg = 0;
+  double segt = 0;
+  for (int i = 0; i + 1 < sp->npath; i++) {
+    double ax = sp->path[i][0], ay = sp->path[i][1], bx = sp->path[i + 1][0], by = sp->path[i + 1][1];
+    double dx = bx - ax, dy = by - ay, l2 = dx * dx + dy * dy;
+    double u = l2 > 0 ? ((p[0] - ax) * dx + (p[1] - ay) * dy) / l2 : 0;
+    if (u < 0) u = 0;
+    if (u > 1) u = 1;
+    double ex = ax + u * dx - p[0], ey = ay + u * dy - p[1], d = ex * ex + ey * ey;
+    if (d < best) best = d, seg = i, segt = u;
+  }
+  double la = sp->lookahead, rest = la;
+  double gx = sp->path[sp->npath - 1][0], gy = sp->path[sp->npath - 1][1];
+  for (int i = seg; i + 1 < sp->npath; i++) {
+    double ax = sp->path[i][0], ay = sp->path[i][1], bx = sp->path[i + 1][0], by = sp->path[i + 1][1];
+    double len = hypot(bx - ax, by - ay), from = i == seg ? segt * len : 0;
+    if (len - from >= rest) {
+      double u = (from + rest) / len;
+      gx = ax + u * (bx - ax);
+      gy = ay + u * (by - ay);
+      break;
+    }
+    rest -= len - from;
+  }
+  double dxw = gx - p[0], dyw = gy - p[1];
+  double lx = cos(yaw) * dxw + sin(yaw) * dyw, ly = -sin(yaw) * dxw + cos(yaw) * dyw;
+  double dist = hypot(lx, ly);
+  double kappa = dist > 1e-6 ? 2.0 * ly / (dist * dist) : 0.0;
+  double end = hypot(sp->path[sp->npath - 1][0] - p[0], sp->path[sp->npath - 1][1] - p[1]);
+  double v = sp->speed * (t < sp->ramp ? t / sp->ramp : 1.0);
+  if (end < 0.5 && seg == sp->npath - 2) v *= end / 0.5; /* slow into the goal */
+  *speed_target = v;
+  for (int wi = 0; wi < s->nw; wi++) {
+    const tvSimWheelCtl* wc = &sp->ctl[wi];
+    double x = wc->x, y = wc->y;
+    double steer = 0, ratio = 1;
+    if (wc->steer_coord >= 0 && fabs(kappa) > 1e-9) {
+      steer = atan2(kappa * x, 1 - kappa * y);
+      ratio = hypot(1 - kappa * y, kappa * x);
+    } else {
+      ratio = 1 - kappa * y;
+    }
+    if (wc->steer_coord >= 0) {
+      // steering rate limited, so the angles move smoothly from step to step
+      double prev = s->ext_value[wc->steer_coord], lim = sp->steer_rate * sp->macro_step;
+      double d = steer - prev;
+      if (d > lim) d = lim;
+      if (d < -lim) d = -lim;
+      s->ext_value[wc->steer_coord] = prev + d;
+    }
+    if (wc->spin_coord >= 0) s->ext_value[wc->spin_coord] = v * ratio / wc->radius;
+  }
+}
+
+tvSimSpec tv_sim_spec_default(void) {
+  tvSimSpec s;
+  memset(&s, 0, sizeof s);
+  s.force = tv_force_params_default();
+  s.duration = 5.0;
+  s.rtol = 1e-5;
+  s.atol = 1e-7;
+  s.max_step = 0.01;
+  s.macro_step = 0.01;
+  s.every = 0.05;
+  s.threads = 1;
+  s.lookahead = 1.0;
+  s.ramp = 2.0;
+  s.steer_rate = 0.5;
+  for (int k = 0; k < TV_MAX_WHEELS; k++) s.ctl[k].steer_coord = s.ctl[k].spin_coord = -1;
+  return s;
+}
+
+static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSimRecord* r) {
+  memset(r, 0, sizeof *r);
+  r->t = t;
+  memcpy(r->pos, k->p[0], sizeof r->pos);
+  const double* R = k->R[0];
+  r->rpy[2] = atan2(R[3], R[0]);
+  r->rpy[1] = asin(fmax(-1.0, fmin(1.0, -R[6])));
+  r->rpy[0] = atan2(R[7], R[8]);
+  double v[3], w[3];
+  body_motion(k, 0, v, w);
+  memcpy(r->vel, v, sizeof v);
+  memcpy(r->omega, w, sizeof w);
+  tv_dyn_mass_centre(s->m, k, r->com);
+  for (int wi = 0; wi < s->nw && wi < TV_MAX_WHEELS; wi++) {
+    const Snap* sn = &s->snap[wi];
+    memcpy(r->wheel[wi].force, sn->w.force, sizeof r->wheel[wi].force);
+    memcpy(r->wheel[wi].moment, sn->w.moment, sizeof r->wheel[wi].moment);
+    r->wheel[wi].sinkage = sn->sinkage;
+    r->wheel[wi].slip = sn->w.slip;
+    r->wheel[wi].slip_angle = sn->w.slip_angle;
+    int ts = s->tyre_state[wi];
+    r->wheel[wi].deflection = ts >= 0 ? y[ts] : 0.0;
+    const tvSimWheelCtl* wc = &s->spec->ctl[wi];
+    r->wheel[wi].torque = wc->spin_coord >= 0 ? s->tau[wc->spin_coord] : 0.0;
+  }
+}
+
+int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb, void* user,
+               tvSimSummary* sum, tvError* err) {
+  memset(sum, 0, sizeof *sum);
+  Sim s;
+  memset(&s, 0, sizeof s);
+  s.m = m;
+  s.spec = spec;
+  s.t = t;
+  s.tab = spec->soils;
+  s.fp = spec->force;
+  s.nc = m->ncoords;
+  s.nw = m->nwheels;
+  if (s.nw < 1) return tv_error_set(err, TV_ERR_INVALID, "sim: the vehicle has no wheels");
+  for (int k = 0; k < s.tab.count; k++)
+    if (tv_soil_check(&s.tab.soil[k], err) != TV_OK) return err ? err->code : TV_ERR_INVALID;
+  if (!(spec->macro_step > 0) || !(spec->duration > 0) || !(spec->rtol > 0) || !(spec->atol > 0))
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "sim: duration %g s, macro step %g s, rtol %g, atol %g: all must be positive",
+                        spec->duration, spec->macro_step, spec->rtol, spec->atol);
+  if (s.fp.model == TV_FORCE_DISTRIBUTED)
+    return tv_error_set(err, TV_ERR_UNSUPPORTED,
+                        "sim: force model distributed is for the wheel rig; the simulation takes "
+                        "volumetric or hypervolume");
+  int rc = tv_soil_prepare(t, err);
+  if (rc != TV_OK) return rc;
+  s.n = S_Q + 2 * s.nc;
+  for (int wi = 0; wi < s.nw; wi++) {
+    s.tyre_state[wi] = m->wheel[wi].kT > 0 ? s.n++ : -1;
+    s.cs[wi] = tv_contact_scratch_create();
+    s.fs[wi] = tv_force_scratch_create();
+  }
+  double* y = calloc((size_t)s.n, sizeof(double));
+  double* atol = calloc((size_t)s.n, sizeof(double));
+  if (!y || !atol) {
+    free(y);
+    free(atol);
+    free_sim(&s);
+    return tv_error_set(err, TV_ERR_NOMEM, "sim: out of memory");
+  }
+  // initial state: the base pose and speed, coordinates at rest
+  memcpy(y + S_POS, spec->start_pos, 3 * sizeof(double));
+  tvPose p0 = tv_pose_from_euler(0, 0, 0, 0, 0, spec->start_yaw);
+  memcpy(y + S_QUAT, p0.quat, 4 * sizeof(double));
+  y[S_VEL + 3] = spec->start_speed;
+  for (int c = 0; c < s.nc; c++) y[S_Q + c] = spec->start_q[c];
+  for (int r = 0; r < s.n; r++) atol[r] = spec->atol;
+  tvEvOdeOptions oo;
+  memset(&oo, 0, sizeof oo);
+  oo.rtol = spec->rtol;
+  oo.atol = atol;
+  oo.max_step = spec->max_step;
+  oo.adams = spec->adams;
+  oo.max_steps = 200000;
+  tvEvOde* ode = tv_ev_ode_create(s.n, rhs, &s, &oo, 0.0, y, err);
+  free(atol);
+  if (!ode) {
+    free(y);
+    free_sim(&s);
+    return err ? err->code : TV_ERR_NUMERIC;
+  }
+  Query qr[TV_MAX_WHEELS];
+  memset(qr, 0, sizeof qr);
+  double tcur = 0.0, next_out = 0.0, dt_prev = 0.0, t0 = tv_now(), speed = 0.0;
+  double last_xy[2] = {y[0], y[1]}, slip_sum = 0.0, slip_time = 0.0;
+  tvKin kin;
+  long macro = 0;
+  rc = TV_OK;
+  for (;;) {
+    // contacts at the step's start, on the soil as it is
+    rc = query_all(&s, tcur, y, qr, &kin, err);
+    if (rc != TV_OK) break;
+    for (int wi = 0; wi < s.nw; wi++)
+      if (s.snap[wi].sinkage > sum->peak_sinkage) sum->peak_sinkage = s.snap[wi].sinkage;
+    // then the previous step's deformation
+    if (dt_prev > 0) {
+      rc = commit_all(&s, qr, dt_prev, &sum->soil, err);
+      if (rc != TV_OK) break;
+    }
+    // a right-hand side at the start fills the drive torques for the record
+    if (rhs(tcur, y, s.work ? s.work : (s.work = calloc((size_t)s.n, sizeof(double))), &s) < 0) {
+      rc = tv_error_set(err, TV_ERR_NUMERIC, "sim: %s", s.fail_msg);
+      break;
+    }
+    if (tcur >= next_out - 1e-12 || tcur >= spec->duration - 1e-12) {
+      tvSimRecord rec;
+      record(&s, &kin, tcur, y, &rec);
+      if (cb && cb(user, &rec) != 0) {
+        rc = tv_error_set(err, TV_ERR_IO, "sim: stopped by the output at t = %.4f s", tcur);
+        break;
+      }
+      next_out += spec->every;
+    }
+    // energy at the wheels: the drives' power over the step just done
+    for (int wi = 0; wi < s.nw; wi++) {
+      int c = spec->ctl[wi].spin_coord;
+      if (c < 0) continue;
+      double qq, qd, qa;
+      prescribed(&s, c, tcur, y[S_Q + c], &qq, &qd, &qa);
+      double rate = m->coord[c].drive == TV_DRIVE_FREE ? y[s_u(&s) + c] : qd;
+      sum->wheel_energy += s.tau[c] * rate * dt_prev;
+    }
+    // distance and the mean slip of the wheels in contact
+    sum->distance += hypot(y[0] - last_xy[0], y[1] - last_xy[1]);
+    last_xy[0] = y[0];
+    last_xy[1] = y[1];
+    for (int wi = 0; wi < s.nw; wi++)
+      if (s.snap[wi].contact) {
+        slip_sum += fabs(s.snap[wi].w.slip) * dt_prev;
+        slip_time += dt_prev;
+      }
+    if (tcur >= spec->duration - 1e-12) break;
+    controller(&s, &kin, tcur, &speed);
+    double dt = spec->macro_step;
+    if (tcur + dt > spec->duration) dt = spec->duration - tcur;
+    if (tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) {
+      rc = TV_ERR_NUMERIC;
+      break;
+    }
+    double treached;
+    rc = tv_ev_ode_advance(ode, tcur + dt, tcur + dt, &treached, y, NULL, err);
+    if (rc < 0) {
+      // say where and in what state
+      char why[300];
+      snprintf(why, sizeof why, "%.299s", err ? err->msg : "");
+      tv_error_set(err, TV_ERR_NUMERIC,
+                   "sim: integration failed: %s; chassis at (%.4f, %.4f, %.4f) m moving (%.4f, %.4f, "
+                   "%.4f) m/s",
+                   why, y[0], y[1], y[2], y[S_VEL + 3], y[S_VEL + 4], y[S_VEL + 5]);
+      break;
+    }
+    rc = TV_OK;
+    // keep the quaternion on the unit sphere between steps
+    tv_quat_normalize(y + S_QUAT);
+    dt_prev = treached - tcur;
+    tcur = treached;
+    macro++;
+    if (spec->progress) spec->progress(user, tcur, spec->duration, tv_now() - t0);
+  }
+  sum->sim_time = tcur;
+  sum->mean_slip = slip_time > 0 ? slip_sum / slip_time : 0.0;
+  sum->wall_time = tv_now() - t0;
+  sum->real_time_factor = sum->wall_time > 0 ? tcur / sum->wall_time : 0;
+  sum->steps = macro;
+  sum->solver_steps = tv_ev_ode_steps(ode);
+  sum->rhs_evals = tv_ev_ode_rhs_evals(ode);
+  memcpy(sum->final_position, y + S_POS, sizeof sum->final_position);
+  sum->failed = rc != TV_OK;
+  tv_ev_ode_destroy(ode);
+  free(y);
+  free_sim(&s);
+  return rc;
+}
