@@ -8,6 +8,7 @@ add_executable(terravol
   tools_bench.c
   tools_wheel.c
   tools_drive.c
+  tools_sim.c
   tools_plot.c
   tools_version.c)
 target_compile_definitions(terravol PRIVATE TV_VERSION="${PROJECT_VERSION}"

@@ -14,6 +14,7 @@ static const Command commands[] = {
     {"contact", tv_cmd_contact, "volume metrics of one wheel pose against a terrain"},
     {"wheel", tv_cmd_wheel, "single-wheel test bed: sinkage, drawbar pull and torque over slip"},
     {"bench", tv_cmd_bench, "contact-engine throughput on fixed workloads"},
+    {"sim", tv_cmd_sim, "a vehicle scenario on deformable soil: trajectories, sinkage, forces, ruts"},
     {"drive", tv_cmd_drive, "the series-hybrid road vehicle over a drive cycle (HWFET by default)"},
     {"version", tv_cmd_version, "versions of terravol and the libraries it links"},
 };

@@ -133,7 +133,9 @@ typedef struct tvSimSpec {
   double duration;         /* s */
   double rtol, atol;       /* CVODE tolerances */
   double max_step;         /* CVODE's largest internal step, s */
-  double macro_step;       /* soil frozen over this, s */
+  double macro_step;       /* soil frozen over this, s, at most */
+  double max_travel;       /* and at most this many cells of wheel travel (0.2: the rig's
+                              convergence study; 0 = no limit) */
   int adams;               /* 1: Adams instead of BDF */
   double every;            /* output interval, s */
   int threads;             /* contact queries in parallel */
@@ -163,6 +165,15 @@ typedef struct tvSimSummary {
   tvSoilBalance soil;
   int failed;
 } tvSimSummary;
+
+/* Number of variants a scenario runs (its "variants" list, or 1). */
+int tv_sim_count_variants(const char* scenario_text);
+
+/* Load variant `variant` of the scenario at path: the spec, the vehicle (wheels loaded), the
+ * variant's label, and the scenario's terrain section as compact JSON (relative files made
+ * absolute) for the caller to build. Messages name the file and the field. */
+int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model, char* label,
+                size_t label_len, char* terrain, size_t terrain_len, tvError* err);
 
 /* Run a vehicle on a terrain (deformed in place). Every output sample goes to cb. On failure
  * the samples sent so far stand and err names the time and the state. */

@@ -91,10 +91,32 @@ static int add_coord(tvModel* m, const char* name) {
   return c;
 }
 
+static int set_drive_one(tvModel* m, int c, const char* coord, const char* type, const char* func, double a,
+                         double b, const char* where, tvError* err);
+
+/* A name ending in '*' drives every coordinate it prefixes (spin_* for all wheels). */
 int tv_model_set_drive(tvModel* m, const char* coord, const char* type, const char* func,
                        double a, double b, const char* where, tvError* err) {
+  size_t len = strlen(coord);
+  if (len > 0 && coord[len - 1] == '*') {
+    int matched = 0;
+    for (int c = 0; c < m->ncoords; c++) {
+      if (strncmp(m->coord[c].name, coord, len - 1) != 0) continue;
+      matched++;
+      int rc = set_drive_one(m, c, m->coord[c].name, type, func, a, b, where, err);
+      if (rc) return rc;
+    }
+    if (!matched)
+      return tv_error_set(err, TV_ERR_INVALID, "%s: drive '%s': no coordinate of %s matches", where, coord, m->name);
+    return 0;
+  }
   int c = tv_model_find_coord(m, coord);
   if (c < 0) return tv_error_set(err, TV_ERR_INVALID, "%s: drive '%s': no such coordinate", where, coord);
+  return set_drive_one(m, c, coord, type, func, a, b, where, err);
+}
+
+static int set_drive_one(tvModel* m, int c, const char* coord, const char* type, const char* func, double a,
+                         double b, const char* where, tvError* err) {
   tvCoord* k = &m->coord[c];
   if (strcmp(type, "free") == 0) k->drive = TV_DRIVE_FREE;
   else if (strcmp(type, "angle") == 0) k->drive = TV_DRIVE_ANGLE;

@@ -44,6 +44,10 @@ typedef struct Sim {
   tvContactScratch* cs[TV_MAX_WHEELS];
   tvForceScratch* fs[TV_MAX_WHEELS];
   double* work;          /* scratch state */
+  int nq;                /* quadratures after the states: each wheel's force and moment */
+  double mean_w[TV_MAX_WHEELS][6]; /* each wheel's mean force and moment over the last step */
+  int have_mean;
+  const float* h0; /* the undisturbed surface */
   /* controller targets for external drives */
   double ext_value[TV_MAX_COORDS];
   /* the last right-hand side's drive torques and wheel forces, for the outputs */
@@ -196,9 +200,11 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
     const Snap* sn = &s->snap[wi];
     int ts = s->tyre_state[wi];
     double ft = ts >= 0 ? y[ts] : 0.0;
-    // a tyre's carcass sits its deflection below the hub, along the contact normal
+    // a tyre deflected by f flattens its bottom by f: the equivalent rigid carcass is centred f
+    // above the hub along the contact normal (seed eq. 3.2, the tyre spring in series with the
+    // soil), so a deeper deflection unloads the soil and the carcass state is stable
     if (ts >= 0)
-      for (int d = 0; d < 3; d++) c[d] -= ft * sn->N[d];
+      for (int d = 0; d < 3; d++) c[d] += ft * sn->N[d];
     double F[3], M[3], fn;
     double radius = s->fp.radius > 0 ? s->fp.radius : tv_wheel_radius(m->wheel[wi].shape);
     frozen_wrench(s, sn, radius, k.R[b], c, v, w, F, M, &fn);
@@ -207,7 +213,7 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
       const tvWheelDef* wd = &m->wheel[wi];
       ydot[ts] = (fn - wd->kT * ft) / wd->cT;
       // the moment arm grows by the deflection
-      double off[3] = {-ft * sn->N[0], -ft * sn->N[1], -ft * sn->N[2]}, Mo[3];
+      double off[3] = {ft * sn->N[0], ft * sn->N[1], ft * sn->N[2]}, Mo[3];
       cross3(off, F, Mo);
       for (int d = 0; d < 3; d++) M[d] += Mo[d];
     }
@@ -215,6 +221,13 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
       ext[b][d] += F[d];
       ext[b][3 + d] += M[d];
     }
+    // their integrals give the mean wrench of a step: the contact is stiff, and a value taken
+    // at one instant would show its chatter rather than the load it carries
+    if (s->nq)
+      for (int d = 0; d < 3; d++) {
+        ydot[s->n + 6 * wi + d] = F[d];
+        ydot[s->n + 6 * wi + 3 + d] = M[d];
+      }
   }
   double base_acc[6], qdd[TV_MAX_COORDS];
   if (tv_dyn_accelerations(m, y + S_POS, quat, q, y + S_VEL, u, qp, (const double(*)[6])ext, base_acc, qdd,
@@ -283,11 +296,11 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
     body_motion(&k, b, Q->mo.vel, Q->mo.omega);
     int ts = s->tyre_state[wi];
     double c[3] = {k.p[b][0], k.p[b][1], k.p[b][2]};
-    // the carcass of a tyre: its deflection below the hub along the last contact normal (or
-    // straight down before any contact)
+    // the carcass of a tyre: its deflection above the hub along the last contact normal (or
+    // straight up before any contact)
     if (ts >= 0) {
       const double* N = s->snap[wi].contact ? s->snap[wi].N : (const double[3]){0, 0, 1};
-      for (int d = 0; d < 3; d++) c[d] -= y[ts] * N[d];
+      for (int d = 0; d < 3; d++) c[d] += y[ts] * N[d];
     }
     Q->pose.pos[0] = c[0];
     Q->pose.pos[1] = c[1];
@@ -331,7 +344,16 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
       sn->tanphi = sn->w.tan_phi;
       sn->K = sn->w.shear_modulus;
       sn->L = sn->w.length;
-      sn->sinkage = Q->m.max_depth;
+      // sinkage as terramechanics measures it: the carcass bottom below the undisturbed
+      // surface (height0) under the hub, so a wheel in its own rut still reports the rut
+      sn->sinkage = 0;
+      int32_t ci, cj;
+      if (sn->contact && s->h0 && tv_terrain_cell_of(s->t, c[0], c[1], &ci, &cj) == 0) {
+        const tvGrid* g = tv_terrain_grid(s->t);
+        double z0 = s->h0[(size_t)cj * (size_t)g->nx + (size_t)ci];
+        double bottom = c[2] - tv_wheel_radius(m->wheel[wi].shape);
+        sn->sinkage = z0 > bottom ? z0 - bottom : 0.0;
+      }
       if (!sn->contact) sn->fn0 = 0;
     }
   }
@@ -429,6 +451,7 @@ tvSimSpec tv_sim_spec_default(void) {
   s.atol = 1e-7;
   s.max_step = 0.01;
   s.macro_step = 0.01;
+  s.max_travel = 0.2;
   s.every = 0.05;
   s.threads = 1;
   s.lookahead = 1.0;
@@ -453,8 +476,14 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
   tv_dyn_mass_centre(s->m, k, r->com);
   for (int wi = 0; wi < s->nw && wi < TV_MAX_WHEELS; wi++) {
     const Snap* sn = &s->snap[wi];
-    memcpy(r->wheel[wi].force, sn->w.force, sizeof r->wheel[wi].force);
-    memcpy(r->wheel[wi].moment, sn->w.moment, sizeof r->wheel[wi].moment);
+    // the mean over the step just done (the snapshot's own at the start)
+    if (s->have_mean) {
+      memcpy(r->wheel[wi].force, s->mean_w[wi], sizeof r->wheel[wi].force);
+      memcpy(r->wheel[wi].moment, s->mean_w[wi] + 3, sizeof r->wheel[wi].moment);
+    } else {
+      memcpy(r->wheel[wi].force, sn->w.force, sizeof r->wheel[wi].force);
+      memcpy(r->wheel[wi].moment, sn->w.moment, sizeof r->wheel[wi].moment);
+    }
     r->wheel[wi].sinkage = sn->sinkage;
     r->wheel[wi].slip = sn->w.slip;
     r->wheel[wi].slip_angle = sn->w.slip_angle;
@@ -490,6 +519,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
                         "volumetric or hypervolume");
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
+  s.h0 = tv_terrain_layer_const(t, "height0", NULL);
   s.n = S_Q + 2 * s.nc;
   for (int wi = 0; wi < s.nw; wi++) {
     s.tyre_state[wi] = m->wheel[wi].kT > 0 ? s.n++ : -1;
@@ -518,6 +548,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   oo.max_step = spec->max_step;
   oo.adams = spec->adams;
   oo.max_steps = 200000;
+  s.nq = 6 * s.nw;
+  oo.nquad = s.nq;
   tvEvOde* ode = tv_ev_ode_create(s.n, rhs, &s, &oo, 0.0, y, err);
   free(atol);
   if (!ode) {
@@ -527,6 +559,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   }
   Query qr[TV_MAX_WHEELS];
   memset(qr, 0, sizeof qr);
+  double qsum[6 * TV_MAX_WHEELS] = {0};
   double tcur = 0.0, next_out = 0.0, dt_prev = 0.0, t0 = tv_now(), speed = 0.0;
   double last_xy[2] = {y[0], y[1]}, slip_sum = 0.0, slip_time = 0.0;
   tvKin kin;
@@ -544,7 +577,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       if (rc != TV_OK) break;
     }
     // a right-hand side at the start fills the drive torques for the record
-    if (rhs(tcur, y, s.work ? s.work : (s.work = calloc((size_t)s.n, sizeof(double))), &s) < 0) {
+    if (rhs(tcur, y, s.work ? s.work : (s.work = calloc((size_t)(s.n + s.nq), sizeof(double))), &s) < 0) {
       rc = tv_error_set(err, TV_ERR_NUMERIC, "sim: %s", s.fail_msg);
       break;
     }
@@ -578,6 +611,22 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     if (tcur >= spec->duration - 1e-12) break;
     controller(&s, &kin, tcur, &speed);
     double dt = spec->macro_step;
+    // the soil is frozen over a step: a wheel should not cross more than max_travel cells of it
+    // (the contact's slip velocity counts, a spinning wheel digs as it turns)
+    if (spec->max_travel > 0) {
+      double vmax = 0;
+      for (int wi = 0; wi < s.nw; wi++) {
+        if (!s.snap[wi].contact) continue;
+        double v[3], w[3];
+        body_motion(&kin, m->wheel[wi].body, v, w);
+        double vr = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) * tv_wheel_radius(m->wheel[wi].shape);
+        vmax = fmax(vmax, fmax(hypot(v[0], v[1]), vr));
+      }
+      double lim = spec->max_travel * tv_terrain_grid(t)->cell / fmax(vmax, 1e-9);
+      if (dt > lim) dt = fmax(lim, 1e-5);
+    }
+    // and land on the output times
+    if (tcur + dt > next_out - 1e-12 && next_out > tcur + 1e-9) dt = next_out - tcur;
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
     if (tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) {
       rc = TV_ERR_NUMERIC;
@@ -596,6 +645,14 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       break;
     }
     rc = TV_OK;
+    if (treached > tcur) {
+      double qn[6 * TV_MAX_WHEELS];
+      tv_ev_ode_quad(ode, qn);
+      for (int wi = 0; wi < s.nw; wi++)
+        for (int d = 0; d < 6; d++) s.mean_w[wi][d] = (qn[6 * wi + d] - qsum[6 * wi + d]) / (treached - tcur);
+      memcpy(qsum, qn, sizeof qn);
+      s.have_mean = 1;
+    }
     // keep the quaternion on the unit sphere between steps
     tv_quat_normalize(y + S_QUAT);
     dt_prev = treached - tcur;

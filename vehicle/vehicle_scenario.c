@@ -1,0 +1,367 @@
+/* vehicle_scenario.c: simulation scenarios in JSON: the vehicle (a file), its variants, the
+ * soil, the force model, the integrator, drives and the path to follow. The terrain section is
+ * handed back as text for the caller to build (terrain files and importers live in tools). */
+#define _POSIX_C_SOURCE 200809L
+#include <errno.h>
+#include <jansson.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vehicle_internal.h"
+
+static char* read_text(const char* path, tvError* err) {
+  FILE* f = fopen(path, "rb");
+  if (!f) {
+    tv_error_set(err, TV_ERR_IO, "%s: cannot open: %s", path, strerror(errno));
+    return NULL;
+  }
+  fseek(f, 0, SEEK_END);
+  long n = ftell(f);
+  fseek(f, 0, SEEK_SET);
+  if (n < 0 || n > (64 << 20)) {
+    fclose(f);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: %ld bytes, expected a JSON file under 64 MiB", path, n);
+    return NULL;
+  }
+  char* buf = malloc((size_t)n + 1);
+  if (!buf || fread(buf, 1, (size_t)n, f) != (size_t)n) {
+    free(buf);
+    fclose(f);
+    tv_error_set(err, TV_ERR_IO, "%s: read failed", path);
+    return NULL;
+  }
+  buf[n] = 0;
+  fclose(f);
+  return buf;
+}
+
+static void dir_of(const char* path, char* out, size_t n) {
+  const char* s = strrchr(path, '/');
+  if (!s) snprintf(out, n, ".");
+  else snprintf(out, n, "%.*s", (int)(s - path), path);
+}
+
+static int num(json_t* o, const char* key, double* out, const char* where, const char* sect, tvError* err) {
+  json_t* v = json_object_get(o, key);
+  if (!v) return 0;
+  if (!json_is_number(v) || !isfinite(json_number_value(v)))
+    return tv_error_set(err, TV_ERR_INVALID, "%s: %s.%s: expected a finite number", where, sect, key);
+  *out = json_number_value(v);
+  return 0;
+}
+
+static int keys(json_t* o, const char* const* known, const char* where, const char* sect, tvError* err) {
+  if (!json_is_object(o)) return tv_error_set(err, TV_ERR_INVALID, "%s: %s: expected an object", where, sect);
+  const char* key;
+  json_t* val;
+  json_object_foreach(o, key, val) {
+    int ok = 0;
+    for (int k = 0; known[k]; k++) ok |= strcmp(key, known[k]) == 0;
+    if (!ok) return tv_error_set(err, TV_ERR_INVALID, "%s: %s.%s: unknown field", where, sect, key);
+  }
+  return 0;
+}
+
+static int soil_of(json_t* v, const char* where, const char* field, tvSoilParams* out, tvError* err) {
+  if (json_is_string(v)) {
+    tvError e;
+    if (tv_soil_named(json_string_value(v), out, &e) != TV_OK)
+      return tv_error_set(err, TV_ERR_INVALID, "%s: %s: %s", where, field, e.msg);
+    return 0;
+  }
+  if (json_is_object(v)) {
+    char* text = json_dumps(v, JSON_COMPACT);
+    char w[256];
+    snprintf(w, sizeof w, "%s: %s", where, field);
+    int rc = tv_soil_from_json_text(text, w, out, err);
+    free(text);
+    return rc;
+  }
+  return tv_error_set(err, TV_ERR_INVALID, "%s: %s: expected a soil name or object", where, field);
+}
+
+int tv_sim_count_variants(const char* text) {
+  json_t* root = json_loads(text, 0, NULL);
+  int n = 1;
+  json_t* v = root ? json_object_get(root, "variants") : NULL;
+  if (json_is_array(v) && json_array_size(v) > 0) n = (int)json_array_size(v);
+  json_decref(root);
+  return n;
+}
+
+int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model, char* label,
+                size_t label_len, char* terrain, size_t terrain_len, tvError* err) {
+  *model = NULL;
+  char* text = read_text(path, err);
+  if (!text) return err ? err->code : TV_ERR_IO;
+  json_error_t je;
+  json_t* root = json_loads(text, 0, &je);
+  free(text);
+  if (!root) return tv_error_set(err, TV_ERR_FORMAT, "%s: line %d: %s", path, je.line, je.text);
+  char base[4096];
+  dir_of(path, base, sizeof base);
+  const char* where = path;
+  int rc = 0;
+  *spec = tv_sim_spec_default();
+  static const char* const known[] = {"name", "notes", "vehicle", "variants", "terrain", "soil", "rock",
+                                      "force", "gravity", "start", "duration", "integrator", "drives",
+                                      "path", "output", "bulldozing", NULL};
+  if ((rc = keys(root, known, where, "scenario", err))) goto done;
+  // the variant's overrides: its own vehicle, tyre stiffness scale, force model
+  json_t* var = NULL;
+  json_t* vars = json_object_get(root, "variants");
+  if (vars) {
+    if (!json_is_array(vars) || variant < 0 || variant >= (int)json_array_size(vars)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: variants: expected an array with variant %d", where, variant);
+      goto done;
+    }
+    var = json_array_get(vars, (size_t)variant);
+    static const char* const vk[] = {"label", "vehicle", "tyre_scale", "force", "soil", NULL};
+    char sect[32];
+    snprintf(sect, sizeof sect, "variants[%d]", variant);
+    if ((rc = keys(var, vk, where, sect, err))) goto done;
+  }
+  json_t* lab = var ? json_object_get(var, "label") : json_object_get(root, "name");
+  snprintf(label, label_len, "%s", json_is_string(lab) ? json_string_value(lab) : "run");
+  json_t* veh = var && json_object_get(var, "vehicle") ? json_object_get(var, "vehicle") : json_object_get(root, "vehicle");
+  if (!json_is_string(veh)) {
+    rc = tv_error_set(err, TV_ERR_INVALID, "%s: vehicle: expected the path of a vehicle JSON file", where);
+    goto done;
+  }
+  char vpath[8192];
+  const char* vs = json_string_value(veh);
+  if (vs[0] == '/') snprintf(vpath, sizeof vpath, "%s", vs);
+  else snprintf(vpath, sizeof vpath, "%s/%s", base, vs);
+  char* vtext = read_text(vpath, err);
+  if (!vtext) {
+    rc = err ? err->code : TV_ERR_IO;
+    goto done;
+  }
+  *model = tv_model_from_json(vtext, vpath, err);
+  free(vtext);
+  if (!*model) {
+    rc = err ? err->code : TV_ERR_INVALID;
+    goto done;
+  }
+  char vbase[8192];
+  dir_of(vpath, vbase, sizeof vbase);
+  if ((rc = tv_model_resolve_wheels(*model, vbase, err))) goto done;
+  double scale = 1.0;
+  if (var && (rc = num(var, "tyre_scale", &scale, where, "variant", err))) goto done;
+  if (!(scale > 0)) {
+    rc = tv_error_set(err, TV_ERR_INVALID, "%s: variant.tyre_scale: %g, expected > 0", where, scale);
+    goto done;
+  }
+  tv_model_scale_tyres(*model, scale, scale);
+  // soils: id 0 the soil, id 1 rock
+  spec->soils.count = 2;
+  json_t* so = var && json_object_get(var, "soil") ? json_object_get(var, "soil") : json_object_get(root, "soil");
+  if (so) {
+    if ((rc = soil_of(so, where, "soil", &spec->soils.soil[0], err))) goto done;
+  } else {
+    tv_soil_named("dry_sand", &spec->soils.soil[0], NULL);
+  }
+  json_t* rk = json_object_get(root, "rock");
+  if (rk) {
+    if ((rc = soil_of(rk, where, "rock", &spec->soils.soil[1], err))) goto done;
+  } else {
+    tv_soil_named("rock", &spec->soils.soil[1], NULL);
+  }
+  // force model
+  json_t* fo = var && json_object_get(var, "force") ? json_object_get(var, "force") : json_object_get(root, "force");
+  if (fo) {
+    static const char* const fk[] = {"model", "kv", "cv", "a_lat", "b_lat", "radius", "v_eps", NULL};
+    if ((rc = keys(fo, fk, where, "force", err))) goto done;
+    json_t* md = json_object_get(fo, "model");
+    if (md) {
+      int mm = json_is_string(md) ? tv_force_model_parse(json_string_value(md)) : -1;
+      if (mm < 0) {
+        rc = tv_error_set(err, TV_ERR_INVALID, "%s: force.model: expected volumetric or hypervolume", where);
+        goto done;
+      }
+      spec->force.model = (tvForceModel)mm;
+    }
+    if ((rc = num(fo, "kv", &spec->force.kv, where, "force", err)) || (rc = num(fo, "cv", &spec->force.cv, where, "force", err)) ||
+        (rc = num(fo, "a_lat", &spec->force.a_lat, where, "force", err)) ||
+        (rc = num(fo, "b_lat", &spec->force.b_lat, where, "force", err)) ||
+        (rc = num(fo, "radius", &spec->force.radius, where, "force", err)) ||
+        (rc = num(fo, "v_eps", &spec->force.v_eps, where, "force", err)))
+      goto done;
+  }
+  // gravity: a magnitude (down) or a vector
+  json_t* gv = json_object_get(root, "gravity");
+  if (gv) {
+    double g[3] = {0, 0, 0};
+    if (json_is_number(gv)) g[2] = -json_number_value(gv);
+    else if (json_is_array(gv) && json_array_size(gv) == 3)
+      for (int k = 0; k < 3; k++) g[k] = json_number_value(json_array_get(gv, (size_t)k));
+    else {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: gravity: expected m/s^2 (down) or [gx, gy, gz]", where);
+      goto done;
+    }
+    tv_model_set_gravity(*model, g);
+  }
+  if ((rc = num(root, "duration", &spec->duration, where, "scenario", err))) goto done;
+  json_t* bz = json_object_get(root, "bulldozing");
+  spec->bulldozing = bz && json_is_true(bz);
+  json_t* st = json_object_get(root, "start");
+  if (st) {
+    static const char* const sk[] = {"position", "z", "yaw_deg", "speed", NULL};
+    if ((rc = keys(st, sk, where, "start", err))) goto done;
+    json_t* p = json_object_get(st, "position");
+    if (p) {
+      if (!json_is_array(p) || json_array_size(p) < 2 || json_array_size(p) > 3) {
+        rc = tv_error_set(err, TV_ERR_INVALID, "%s: start.position: expected [x, y] or [x, y, z] in m", where);
+        goto done;
+      }
+      for (size_t k = 0; k < json_array_size(p); k++) spec->start_pos[k] = json_number_value(json_array_get(p, k));
+    }
+    double yaw = 0;
+    if ((rc = num(st, "z", &spec->start_pos[2], where, "start", err)) || (rc = num(st, "yaw_deg", &yaw, where, "start", err)) ||
+        (rc = num(st, "speed", &spec->start_speed, where, "start", err)))
+      goto done;
+    spec->start_yaw = yaw * TV_PI / 180.0;
+  }
+  json_t* in = json_object_get(root, "integrator");
+  if (in) {
+    static const char* const ik[] = {"method", "rtol", "atol", "max_step", "macro_step", "max_travel_cells", NULL};
+    if ((rc = keys(in, ik, where, "integrator", err))) goto done;
+    json_t* me = json_object_get(in, "method");
+    if (me) {
+      if (!json_is_string(me) || (strcmp(json_string_value(me), "bdf") && strcmp(json_string_value(me), "adams"))) {
+        rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.method: expected bdf or adams", where);
+        goto done;
+      }
+      spec->adams = strcmp(json_string_value(me), "adams") == 0;
+    }
+    if ((rc = num(in, "rtol", &spec->rtol, where, "integrator", err)) || (rc = num(in, "atol", &spec->atol, where, "integrator", err)) ||
+        (rc = num(in, "max_step", &spec->max_step, where, "integrator", err)) ||
+        (rc = num(in, "macro_step", &spec->macro_step, where, "integrator", err)) ||
+        (rc = num(in, "max_travel_cells", &spec->max_travel, where, "integrator", err)))
+      goto done;
+    if (spec->max_travel < 0) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.max_travel_cells: %g, expected >= 0", where,
+                        spec->max_travel);
+      goto done;
+    }
+    if (!(spec->rtol > 0) || !(spec->atol > 0) || !(spec->max_step > 0) || !(spec->macro_step > 0)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator: rtol, atol, max_step and macro_step must be > 0", where);
+      goto done;
+    }
+  }
+  json_t* dr = json_object_get(root, "drives");
+  if (dr) {
+    if (!json_is_object(dr)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: drives: expected an object of coordinates", where);
+      goto done;
+    }
+    const char* key;
+    json_t* d;
+    json_object_foreach(dr, key, d) {
+      static const char* const dk[] = {"type", "func", "a", "b", NULL};
+      char sect[96];
+      snprintf(sect, sizeof sect, "drives.%s", key);
+      if ((rc = keys(d, dk, where, sect, err))) goto done;
+      double a = 0, b = 0;
+      if ((rc = num(d, "a", &a, where, sect, err)) || (rc = num(d, "b", &b, where, sect, err))) goto done;
+      json_t* ty = json_object_get(d, "type");
+      json_t* fn = json_object_get(d, "func");
+      if ((rc = tv_model_set_drive(*model, key, json_is_string(ty) ? json_string_value(ty) : "?",
+                                   json_is_string(fn) ? json_string_value(fn) : NULL, a, b, where, err)))
+        goto done;
+    }
+  }
+  json_t* pa = json_object_get(root, "path");
+  if (pa) {
+    static const char* const pk[] = {"waypoints", "speed", "lookahead", "ramp", "steer_rate", NULL};
+    if ((rc = keys(pa, pk, where, "path", err))) goto done;
+    json_t* wp = json_object_get(pa, "waypoints");
+    if (!json_is_array(wp) || json_array_size(wp) < 2 || json_array_size(wp) > TV_SIM_PATH) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: path.waypoints: expected 2 to %d points [x, y]", where, TV_SIM_PATH);
+      goto done;
+    }
+    for (size_t k = 0; k < json_array_size(wp); k++) {
+      json_t* p = json_array_get(wp, k);
+      if (!json_is_array(p) || json_array_size(p) != 2) {
+        rc = tv_error_set(err, TV_ERR_INVALID, "%s: path.waypoints[%zu]: expected [x, y]", where, k);
+        goto done;
+      }
+      spec->path[k][0] = json_number_value(json_array_get(p, 0));
+      spec->path[k][1] = json_number_value(json_array_get(p, 1));
+    }
+    spec->npath = (int)json_array_size(wp);
+    if ((rc = num(pa, "speed", &spec->speed, where, "path", err)) || (rc = num(pa, "lookahead", &spec->lookahead, where, "path", err)) ||
+        (rc = num(pa, "ramp", &spec->ramp, where, "path", err)) ||
+        (rc = num(pa, "steer_rate", &spec->steer_rate, where, "path", err)))
+      goto done;
+    if (!(spec->speed > 0) || !(spec->lookahead > 0) || !(spec->ramp > 0) || !(spec->steer_rate > 0)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: path: speed, lookahead, ramp and steer_rate must be > 0", where);
+      goto done;
+    }
+  }
+  json_t* ou = json_object_get(root, "output");
+  if (ou) {
+    static const char* const ok[] = {"every", NULL};
+    if ((rc = keys(ou, ok, where, "output", err)) || (rc = num(ou, "every", &spec->every, where, "output", err))) goto done;
+    if (!(spec->every > 0)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: output.every: expected > 0 s", where);
+      goto done;
+    }
+  }
+  json_t* te = json_object_get(root, "terrain");
+  if (!te) {
+    rc = tv_error_set(err, TV_ERR_INVALID, "%s: terrain: missing (a spec, a file or a mesh)", where);
+    goto done;
+  }
+  // the terrain section as compact JSON, with relative files made absolute against the scenario
+  json_t* tcopy = json_deep_copy(te);
+  const char* fkeys[2] = {"file", "mesh"};
+  for (int q = 0; q < 2; q++) {
+    json_t* f = json_object_get(tcopy, fkeys[q]);
+    if (json_is_string(f) && json_string_value(f)[0] != '/') {
+      char abs[8192];
+      snprintf(abs, sizeof abs, "%s/%s", base, json_string_value(f));
+      json_object_set_new(tcopy, fkeys[q], json_string(abs));
+    }
+  }
+  char* tt = json_dumps(tcopy, JSON_COMPACT);
+  json_decref(tcopy);
+  if (!tt || strlen(tt) >= terrain_len) {
+    free(tt);
+    rc = tv_error_set(err, TV_ERR_INVALID, "%s: terrain: too long", where);
+    goto done;
+  }
+  strcpy(terrain, tt);
+  free(tt);
+  // the path follower's wheels: spin coordinates driven externally, steering ones above them
+  tvModel* m = *model;
+  double q4[4] = {1, 0, 0, 0}, zero[3] = {0, 0, 0}, v0[6] = {0};
+  double q[TV_MAX_COORDS] = {0}, u[TV_MAX_COORDS] = {0};
+  tvKin k;
+  tv_dyn_kinematics(m, zero, q4, q, v0, u, &k);
+  for (int wi = 0; wi < m->nwheels && wi < TV_SIM_WHEELS; wi++) {
+    tvSimWheelCtl* c = &spec->ctl[wi];
+    int b = m->wheel[wi].body;
+    c->x = k.p[b][0];
+    c->y = k.p[b][1];
+    c->radius = tv_wheel_radius(m->wheel[wi].shape);
+    int sc = m->body[b].coord;
+    c->spin_coord = sc >= 0 && m->coord[sc].func == TV_FUNC_EXTERNAL ? sc : -1;
+    int pb = m->body[b].parent;
+    int pc = pb > 0 ? m->body[pb].coord : -1;
+    c->steer_coord = pc >= 0 && m->coord[pc].func == TV_FUNC_EXTERNAL && m->coord[pc].drive == TV_DRIVE_ANGLE &&
+                             fabs(m->body[pb].axis[2]) > 0.9
+                         ? pc
+                         : -1;
+    // wheel torques are reported for any driven spin
+    if (c->spin_coord < 0 && sc >= 0 && m->coord[sc].drive != TV_DRIVE_FREE) c->spin_coord = sc;
+  }
+done:
+  json_decref(root);
+  if (rc) {
+    tv_model_destroy(*model);
+    *model = NULL;
+  }
+  return rc;
+}
