@@ -39,4 +39,13 @@ int tv_terrain_attach_layer(tvTerrain* t, const char* name, tvLayerType type, vo
 /* An empty terrain (no layers at all), for loaders that attach their own. */
 tvTerrain* tv_terrain_alloc(const tvGrid* g, tvError* err);
 
+/* CRC-32C (Castagnoli) of n bytes, continuing from crc (0 to start): terrain_crc.c. The _sw
+ * variant is the portable table path that the hardware path must match. */
+uint32_t tv_crc32c(uint32_t crc, const void* data, size_t n);
+uint32_t tv_crc32c_sw(uint32_t crc, const void* data, size_t n);
+
+/* Grey levels of the heights, north up (row 0 is j = ny - 1): 0 no-data, 1 the lowest height,
+ * 255 the highest; malloc'd nx * ny bytes (terrain_export.c, used by the PNG writer too). */
+uint8_t* tv_terrain_grey_image(const tvTerrain* t, tvError* err);
+
 #endif

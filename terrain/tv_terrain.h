@@ -139,6 +139,68 @@ typedef struct tvRoughSpec {
 
 tvTerrain* tv_terrain_make_rough(const tvGrid* g, const tvRoughSpec* spec, tvError* err);
 
+
+/* ---- standard layers ---- */
+
+/* Names of the layers the importers write (besides "height"):
+ *   soil_id  uint8    soil set of the cell: 0 the terrain's default soil, TV_SOIL_ROCK rigid rock
+ *   count    uint32   points that went into the cell (after rejection)
+ *   spread   float32  standard deviation of those points' heights, m (NaN without data)
+ *   filled   uint8    1 where hole filling made the height up, else 0 */
+#define TV_LAYER_SOIL "soil_id"
+#define TV_LAYER_COUNT "count"
+#define TV_LAYER_SPREAD "spread"
+#define TV_LAYER_FILLED "filled"
+#define TV_SOIL_DEFAULT 0
+#define TV_SOIL_ROCK 255
+
+/* ---- terrain files (.tvt) ----
+ * A little-endian binary file laid out so that it can be memory-mapped: a 128-byte header
+ * (magic, version, grid, origin, offsets, CRC-32C of header, layer table and metadata), a
+ * table of 64-byte layer entries (name, type, offset, size, CRC-32C of the data), the
+ * metadata as key NUL value NUL pairs, then each layer's raw values at a 64-byte aligned
+ * offset. README.md ("The terrain file") documents every field. */
+
+#define TV_TERRAIN_FILE_VERSION 1
+
+/* Load flags. */
+#define TV_LOAD_NO_VERIFY 1 /* skip the CRC of the layer data (header and table are checked) */
+
+/* Write a terrain to path through a temporary file renamed into place. The bytes depend only
+ * on the terrain's grid, origin, layers and metadata. */
+int tv_terrain_save(const tvTerrain* t, const char* path, tvError* err);
+
+/* Map a terrain file (private, copy-on-write: writes to the layers never reach the file) and
+ * check it: magic, version, sizes against the file's length, checksums. The layers point into
+ * the mapping, which tv_terrain_destroy releases. The terrain comes back committed. */
+tvTerrain* tv_terrain_load(const char* path, int flags, tvError* err);
+
+/* The same checks on a file held in memory (copied; `name` labels messages). */
+tvTerrain* tv_terrain_load_memory(const void* data, size_t size, const char* name, tvError* err);
+
+/* ---- export ---- */
+
+/* Write the heightfield as a mesh (one vertex per cell centre with data, local coordinates,
+ * two triangles per square of four such cells): binary little-endian PLY or OBJ text. */
+int tv_terrain_export_ply(const tvTerrain* t, const char* path, tvError* err);
+int tv_terrain_export_obj(const tvTerrain* t, const char* path, tvError* err);
+
+/* Write the heights as a one-band float32 GeoTIFF (no-data NaN, north up, the geotransform in
+ * the geo-origin frame): terrain_gdal.c. */
+int tv_terrain_export_geotiff(const tvTerrain* t, const char* path, tvError* err);
+
+/* Write a grey image of the heights for a quick look: 8-bit, lowest height 1, highest 255,
+ * no-data 0, north up; PNG (terrain_png.c) or binary PGM. */
+int tv_terrain_export_png(const tvTerrain* t, const char* path, tvError* err);
+int tv_terrain_export_pgm(const tvTerrain* t, const char* path, tvError* err);
+
+/* By the extension of path: .ply, .obj, .tif/.tiff, .png, .pgm. */
+int tv_terrain_export(const tvTerrain* t, const char* path, tvError* err);
+
+/* Minimum, maximum and mean of layer k over its finite values (float layers) or all cells
+ * (integer layers); NaN when there is none. Returns the number of values counted. */
+int64_t tv_terrain_layer_stats(const tvTerrain* t, int k, double* min, double* max, double* mean);
+
 #ifdef __cplusplus
 }
 #endif

@@ -4,6 +4,10 @@ add_executable(terravol
   tools_spec.c
   tools_contact.c
   tools_bench.c
+  tools_import.c
+  tools_info.c
+  tools_export.c
+  tools_bench_import.c
   tools_version.c)
 target_compile_definitions(terravol PRIVATE TV_VERSION="${PROJECT_VERSION}"
   TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes")
@@ -13,3 +17,7 @@ target_link_libraries(terravol PRIVATE tv_engine tv_terrain tv_tire tv_warnings 
 # the generator of the wheel meshes committed in meshes/
 add_executable(tv-gen-wheels gen_wheels.c)
 target_link_libraries(tv-gen-wheels PRIVATE tv_terrain tv_warnings m)
+
+# the generator of the default Mars-yard ground committed in meshes/marsyard.obj
+add_executable(tv-gen-marsyard gen_marsyard.c)
+target_link_libraries(tv-gen-marsyard PRIVATE tv_terrain tv_warnings m)

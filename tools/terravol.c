@@ -13,13 +13,17 @@ typedef struct Command {
 static const Command commands[] = {
     {"contact", tv_cmd_contact, "volume metrics of one wheel pose against a terrain"},
     {"bench", tv_cmd_bench, "contact-engine throughput on fixed workloads"},
+    {"import", tv_cmd_import, "terrain from laser scans, meshes and DEMs into a .tvt file"},
+    {"info", tv_cmd_info, "grid, layers and metadata of a terrain file"},
+    {"export", tv_cmd_export, "terrain file to a mesh (PLY, OBJ), GeoTIFF or image"},
+    {"bench-import", tv_cmd_bench_import, "gridding throughput from binary LAS and PLY"},
     {"version", tv_cmd_version, "versions of terravol and the libraries it links"},
 };
 
 static void usage(FILE* f) {
   fprintf(f, "usage: terravol COMMAND [OPTIONS]   (terravol COMMAND --help for its options)\n\n");
   for (size_t k = 0; k < sizeof commands / sizeof commands[0]; k++)
-    fprintf(f, "  %-10s %s\n", commands[k].name, commands[k].help);
+    fprintf(f, "  %-12s %s\n", commands[k].name, commands[k].help);
 }
 
 int main(int argc, char** argv) {

@@ -5,5 +5,9 @@
 int tv_cmd_contact(int argc, char** argv);
 int tv_cmd_bench(int argc, char** argv);
 int tv_cmd_version(int argc, char** argv);
+int tv_cmd_import(int argc, char** argv);
+int tv_cmd_info(int argc, char** argv);
+int tv_cmd_export(int argc, char** argv);
+int tv_cmd_bench_import(int argc, char** argv);
 
 #endif
