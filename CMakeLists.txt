@@ -13,6 +13,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(TV_WERROR "Treat warnings as errors" ON)
 option(TV_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(TV_FUZZ "Build the libFuzzer targets of the readers (clang; see tools/fuzz.sh)" OFF)
 
 # third-party libraries, all from Debian packages (see README)
 find_package(embree 3 REQUIRED)
@@ -24,6 +25,8 @@ find_package(cmocka REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
 find_package(Threads REQUIRED)
+find_package(GDAL REQUIRED)
+find_package(PNG REQUIRED)
 
 # one warning set for every target of the project
 add_library(tv_warnings INTERFACE)

@@ -2,9 +2,6 @@
 # gridding, clean-up) and the adapters of the libraries it reads through: OctoMap
 # (terrain_octomap.cpp), assimp and Embree (terrain_mesh.c), GDAL (terrain_gdal.c), libpng
 # (terrain_png.c)
-find_package(GDAL REQUIRED)
-find_package(PNG REQUIRED)
-
 add_library(tv_terrain
   terrain_base.c
   terrain_grid.c

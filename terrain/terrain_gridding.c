@@ -72,6 +72,28 @@ typedef struct BandResult {
   int64_t used, outliers;
 } BandResult;
 
+/* the reference height at local (x, y): bilinear between the cell centres around it, over
+ * those with a reference */
+static double clip_ref_at(const tvAccum* a, int64_t c, double x, double y) {
+  const tvGrid* g = &a->grid;
+  double u = (x - g->x0) / g->cell - 0.5, v = (y - g->y0) / g->cell - 0.5;
+  double fi = floor(u), fj = floor(v);
+  double fu = u - fi, fv = v - fj;
+  int32_t i0 = (int32_t)fi, j0 = (int32_t)fj;
+  double s = 0, w = 0;
+  for (int dj = 0; dj < 2; dj++)
+    for (int di = 0; di < 2; di++) {
+      int32_t i = i0 + di, j = j0 + dj;
+      if (i < 0 || j < 0 || i >= g->nx || j >= g->ny) continue;
+      float r = a->clip_ref[(int64_t)j * g->nx + i];
+      if (isnan(r)) continue;
+      double wt = (di ? fu : 1 - fu) * (dj ? fv : 1 - fv);
+      s += wt * r;
+      w += wt;
+    }
+  return w > 0 ? s / w : a->clip_ref[c];
+}
+
 /* points of cells [c0, c1) of the batch, in order */
 static void add_band(tvAccum* a, const tvBatch* b, tvAccumMode mode, int64_t c0, int64_t c1, BandResult* r) {
   for (int k = 0; k < 3; k++) {
@@ -85,9 +107,12 @@ static void add_band(tvAccum* a, const tvBatch* b, tvAccumMode mode, int64_t c0,
     if (c < c0 || c >= c1) continue;
     double z = b->z[k];
     float zf = (float)z;
-    if (a->clip_lo && (zf < a->clip_lo[c] || zf > a->clip_hi[c])) {
-      r->outliers++;
-      continue;
+    if (a->clip_ref && isfinite(a->clip_band[c]) && b->x) {
+      double ref = clip_ref_at(a, c, b->x[k], b->y[k]);
+      if (!(fabs(z - ref) <= a->clip_band[c])) {
+        r->outliers++;
+        continue;
+      }
     }
     r->used++;
     if (b->x) {
@@ -171,8 +196,12 @@ int tv_accum_begin_scatter(tvAccum* a, tvError* err) {
   return TV_OK;
 }
 
-double tv_lowest_cluster(const float* v, int m, double gap, int min_points) {
+double tv_lowest_cluster(const float* v, int m, int64_t count, double gap, int min_points) {
   if (m <= 0) return NAN;
+  // sparse cells (airborne scans: a handful of points, most of them canopy) cannot hold a
+  // cluster of min_points ground returns: a quarter of the cell's points is enough there
+  int64_t quarter = count / 4 > 1 ? count / 4 : 1;
+  if (quarter < min_points) min_points = (int)quarter;
   int best_i = 0, best_n = 0;
   for (int i = 0; i < m;) {
     int j = i;
@@ -255,7 +284,7 @@ void tv_accum_finish(const tvAccum* a, double cluster_gap, int cluster_min, floa
       case TV_STAT_MIN:
       case TV_STAT_MAX: h = a->ext[c]; break;
       case TV_STAT_LOWEST_CLUSTER:
-        h = tv_lowest_cluster(a->low + (size_t)c * TV_LOW_K, n < TV_LOW_K ? (int)n : TV_LOW_K, cluster_gap,
+        h = tv_lowest_cluster(a->low + (size_t)c * TV_LOW_K, n < TV_LOW_K ? (int)n : TV_LOW_K, n, cluster_gap,
                               cluster_min);
         break;
       case TV_STAT_MEDIAN:

@@ -7,7 +7,7 @@
  *   F fuse      (--fuse octomap) the scans go into an OcTree from their sensor origins; the
  *               occupied voxels replace them
  *   1 stats     every input's points into per-cell statistics (terrain_gridding.c)
- *   2 outliers  (outlier_k > 0) again, rejecting points far from their neighbourhood
+ *   2 outliers  (outlier_k > 0) twice more, rejecting points far from their neighbourhood
  *   3 median    (median statistic) again, storing each cell's heights
  * OctoMap voxels give one sample at the top of the voxel under every cell centre it covers (a
  * pruned leaf covers many cells), or at its centre when it covers none; meshes and DEMs give
@@ -492,10 +492,10 @@ static int make_grid(Ctx* c, double cell, double ax, double ay) {
     double xa = (s->bounds[0] - c->origin[0] - ax) / cell, xb = (s->bounds[3] - c->origin[0] - ax) / cell;
     double ya = (s->bounds[1] - c->origin[1] - ay) / cell, yb = (s->bounds[4] - c->origin[1] - ay) / cell;
     double i0, i1, j0, j1;
-    if (s->surface) {
-      // cells whose centres lie on the surface's footprint
-      i0 = floor(xa + 1e-9), i1 = fmax(i0, ceil(xb - 1e-9) - 1);
-      j0 = floor(ya + 1e-9), j1 = fmax(j0, ceil(yb - 1e-9) - 1);
+    if (s->surface || s->kind == SRC_OCTOMAP) {
+      // cells whose centres lie on the footprint of the surface or of the voxels
+      i0 = floor(xa + 1e-6), i1 = fmax(i0, ceil(xb - 1e-6) - 1);
+      j0 = floor(ya + 1e-6), j1 = fmax(j0, ceil(yb - 1e-6) - 1);
     } else {
       i0 = floor(xa), i1 = floor(xb), j0 = floor(ya), j1 = floor(yb);
     }
@@ -541,10 +541,10 @@ static int sample_surface(Ctx* c, Source* s) {
   const tvImportOptions* o = c->o;
   double x0 = (s->bounds[0] - c->origin[0] - g->x0) / g->cell, x1 = (s->bounds[3] - c->origin[0] - g->x0) / g->cell;
   double y0 = (s->bounds[1] - c->origin[1] - g->y0) / g->cell, y1 = (s->bounds[4] - c->origin[1] - g->y0) / g->cell;
-  s->ri0 = (int32_t)fmax(0, floor(x0 + 1e-9));
-  s->ri1 = (int32_t)fmin(g->nx, ceil(x1 - 1e-9));
-  s->rj0 = (int32_t)fmax(0, floor(y0 + 1e-9));
-  s->rj1 = (int32_t)fmin(g->ny, ceil(y1 - 1e-9));
+  s->ri0 = (int32_t)fmax(0, floor(x0 + 1e-6));
+  s->ri1 = (int32_t)fmin(g->nx, ceil(x1 - 1e-6));
+  s->rj0 = (int32_t)fmax(0, floor(y0 + 1e-6));
+  s->rj1 = (int32_t)fmin(g->ny, ceil(y1 - 1e-6));
   if (s->ri1 <= s->ri0 || s->rj1 <= s->rj0) {
     s->ri1 = s->ri0;
     s->rj1 = s->rj0;
@@ -603,15 +603,16 @@ static int grid_pass(Ctx* c, tvAccum* a, tvAccumMode mode, int first, const char
   return TV_OK;
 }
 
-/* the band a point must fall in, from the first pass's statistics of each cell's neighbours */
-static int clip_bands(Ctx* c, const tvAccum* a, float** lo_out, float** hi_out) {
+/* the reference surface and band of the outlier pass, from the first pass's statistics of
+ * each cell's 3 x 3 neighbourhood */
+static int clip_bands(Ctx* c, const tvAccum* a, float** ref_out, float** band_out) {
   const tvGrid* g = &c->g;
   size_t n = (size_t)a->ncell;
-  float* lo = malloc(sizeof(float) * n);
-  float* hi = malloc(sizeof(float) * n);
-  if (!lo || !hi) {
-    free(lo);
-    free(hi);
+  float* ref = malloc(sizeof(float) * n);
+  float* band = malloc(sizeof(float) * n);
+  if (!ref || !band) {
+    free(ref);
+    free(band);
     return tv_error_set(c->err, TV_ERR_NOMEM, "outliers: out of memory");
   }
   const double k = c->o->outlier_k, floor_m = c->o->outlier_floor;
@@ -631,12 +632,14 @@ static int clip_bands(Ctx* c, const tvAccum* a, float** lo_out, float** hi_out) 
           if (a->count[q] >= 2) sd[ns++] = sqrt(a->m2[q] / a->count[q]);
         }
       if (nm < 3) {
-        lo[cc] = -INFINITY;
-        hi[cc] = INFINITY;
+        ref[cc] = NAN;
+        band[cc] = INFINITY;
         continue;
       }
-      // medians of the neighbourhood's means and spreads: robust to a minority of cells
-      // spoilt by outliers, which a cell's own mean and spread are not
+      // the median of the neighbourhood's means and the lower quartile of its spreads: robust
+      // to cells spoilt by outliers (a third of them at 2 % outliers and 20 points a cell),
+      // which a cell's own mean and spread are not; the spreads hold the slope across a cell
+      // too, which keeps the band wide enough on steep ground
       for (int p = 1; p < nm; p++)
         for (int q = p; q > 0 && m[q - 1] > m[q]; q--) {
           double t = m[q];
@@ -649,14 +652,24 @@ static int clip_bands(Ctx* c, const tvAccum* a, float** lo_out, float** hi_out) 
           sd[q] = sd[q - 1];
           sd[q - 1] = t;
         }
-      double ref = nm % 2 ? m[nm / 2] : 0.5 * (m[nm / 2 - 1] + m[nm / 2]);
-      double spread = ns ? (ns % 2 ? sd[ns / 2] : 0.5 * (sd[ns / 2 - 1] + sd[ns / 2])) : 0.0;
-      double band = fmax(k * spread, floor_m);
-      lo[cc] = (float)(ref - band);
-      hi[cc] = (float)(ref + band);
+      double spread = ns ? sd[(ns - 1) / 4] : 0.0;
+      double med = nm % 2 ? m[nm / 2] : 0.5 * (m[nm / 2 - 1] + m[nm / 2]);
+      // where most neighbours are spoilt the median mean itself is off: their disagreement
+      // (1.4826 MAD of the means) widens the band so that good points are not lost
+      double dev[9];
+      for (int p = 0; p < nm; p++) dev[p] = fabs(m[p] - med);
+      for (int p = 1; p < nm; p++)
+        for (int q = p; q > 0 && dev[q - 1] > dev[q]; q--) {
+          double t = dev[q];
+          dev[q] = dev[q - 1];
+          dev[q - 1] = t;
+        }
+      double mad = 1.4826 * (nm % 2 ? dev[nm / 2] : 0.5 * (dev[nm / 2 - 1] + dev[nm / 2]));
+      ref[cc] = (float)med;
+      band[cc] = (float)fmax(k * fmax(spread, mad), floor_m);
     }
-  *lo_out = lo;
-  *hi_out = hi;
+  *ref_out = ref;
+  *band_out = band;
   return TV_OK;
 }
 
@@ -694,8 +707,9 @@ static void write_meta(Ctx* c, tvTerrain* t, tvStat stat, const char* cell_from)
          o->cluster_min, TV_LOW_K);
   meta(t, "import.min_points", "%d", o->min_points);
   if (o->outlier_k > 0)
-    meta(t, "import.outliers", "k %.17g, floor %.17g m: points beyond k x the neighbourhood's median spread of "
-         "the 3 x 3 median of cell means, then cells beyond k x 1.4826 MAD of their 8 neighbours", o->outlier_k,
+    meta(t, "import.outliers", "k %.17g, floor %.17g m: two rounds rejecting points beyond k x max(lower quartile "
+         "of the 3 x 3 neighbourhood's spreads, 1.4826 MAD of its means) from the surface through the "
+         "neighbourhoods' median means, then cells beyond k x 1.4826 MAD of their 8 neighbours", o->outlier_k,
          o->outlier_floor);
   else
     meta(t, "import.outliers", "off");
@@ -800,7 +814,7 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
   tvTerrain* t = NULL;
   tvAccum acc;
   memset(&acc, 0, sizeof acc);
-  float *clip_lo = NULL, *clip_hi = NULL;
+  float *clip_ref = NULL, *clip_band = NULL;
   int rc = TV_OK;
   if (!c.src || !c.xyz || !c.cls || !c.cell || !c.lx || !c.ly || !c.lz) {
     rc = tv_error_set(err, TV_ERR_NOMEM, "import: out of memory for the point buffers");
@@ -824,7 +838,7 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
   tvStat stat = o->stat;
   if (stat == TV_STAT_AUTO) stat = (o->fuse_octomap || (noct && !npoint)) ? TV_STAT_MAX : TV_STAT_MEAN;
   int direct = npaths == 1 && nsurface == 1;
-  c.npasses = (npoint ? 1 : 0) + (o->fuse_octomap ? 1 : 0) + (direct ? 1 : 1 + (o->outlier_k > 0) + (stat == TV_STAT_MEDIAN));
+  c.npasses = (npoint ? 1 : 0) + (o->fuse_octomap ? 1 : 0) + (direct ? 1 : 1 + 2 * (o->outlier_k > 0) + (stat == TV_STAT_MEDIAN));
   if (o->fuse_octomap) {
     if (npoint == 0) {
       rc = tv_error_set(err, TV_ERR_INVALID, "import: --fuse octomap needs point-cloud scans among the inputs");
@@ -897,8 +911,8 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
   if (o->fuse_octomap) {
     double res = o->fuse_resolution > 0 ? o->fuse_resolution : cell;
     Source* f = &c.src[npaths];
-    c.nsrc = npaths + 1;
     rc = fuse_pass(&c, f, res);
+    c.nsrc = npaths + 1;
     c.pass++;
     if (rc != TV_OK) goto done;
     other_bounds(&c, f);
@@ -908,8 +922,9 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
   if (first_dem) {
     const tvDemInfo* d = tv_terrain_dem_info(first_dem->dem);
     if (fabs(cell - d->pixel_x) <= 1e-9 * cell) {
-      ax = d->left - c.origin[0] - floor((d->left - c.origin[0]) / cell) * cell;
-      ay = d->bottom - c.origin[1] - floor((d->bottom - c.origin[1]) / cell) * cell;
+      // the pixel edge nearest the local origin (rounding, not floor: never a cell off)
+      ax = d->left - c.origin[0] - round((d->left - c.origin[0]) / cell) * cell;
+      ay = d->bottom - c.origin[1] - round((d->bottom - c.origin[1]) / cell) * cell;
     }
   }
   rc = make_grid(&c, cell, ax, ay);
@@ -969,12 +984,18 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
     if (rc != TV_OK) goto done;
     rc = grid_pass(&c, &acc, TV_ACCUM_STATS, 1, "gridding");
     c.pass++;
-    if (rc == TV_OK && o->outlier_k > 0) {
-      rc = clip_bands(&c, &acc, &clip_lo, &clip_hi);
+    // two rounds: the first, from statistics that the outliers spoil, removes the gross ones;
+    // the second, from the cleaned statistics, is sharp
+    for (int round = 0; rc == TV_OK && o->outlier_k > 0 && round < 2; round++) {
+      free(clip_ref);
+      free(clip_band);
+      clip_ref = clip_band = NULL;
+      acc.clip_ref = acc.clip_band = NULL;
+      rc = clip_bands(&c, &acc, &clip_ref, &clip_band);
       if (rc == TV_OK) {
         tv_accum_reset(&acc);
-        acc.clip_lo = clip_lo;
-        acc.clip_hi = clip_hi;
+        acc.clip_ref = clip_ref;
+        acc.clip_band = clip_band;
         rc = grid_pass(&c, &acc, TV_ACCUM_STATS, 0, "outliers");
         sm->rejected_outlier = acc.outliers;
         c.pass++;
@@ -1040,8 +1061,8 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
 
 done:
   tv_accum_free(&acc);
-  free(clip_lo);
-  free(clip_hi);
+  free(clip_ref);
+  free(clip_band);
   if (c.src) {
     c.nsrc = npaths; /* free_sources visits the spare one for the fused map too */
     free_sources(&c);

@@ -36,8 +36,11 @@ typedef struct tvAccum {
   float* ext;      /* min (TV_STAT_MIN) or max (TV_STAT_MAX), else NULL */
   float* low;      /* TV_LOW_K lowest per cell, ascending (lowest-cluster), else NULL */
   uint8_t* cls;    /* highest soil id of the cell's points */
-  const float* clip_lo; /* when set, points outside [clip_lo, clip_hi] are outliers */
-  const float* clip_hi;
+  /* when set, a point farther than clip_band[c] from the reference surface (clip_ref at the
+   * cell centres, interpolated bilinearly to the point) is an outlier; NaN references and
+   * infinite bands accept everything */
+  const float* clip_ref;
+  const float* clip_band;
   /* median: slots per cell */
   int64_t* start;
   uint32_t* fill;
@@ -62,8 +65,11 @@ void tv_accum_add(tvAccum* a, const tvBatch* b, tvAccumMode mode);
 int tv_accum_begin_scatter(tvAccum* a, tvError* err);
 /* The chosen statistic, the spread and the count into the layers (NaN where no data). */
 void tv_accum_finish(const tvAccum* a, double cluster_gap, int cluster_min, float* height, float* spread);
-/* The ground estimate of one cell's lowest values (ascending), exposed for tests. */
-double tv_lowest_cluster(const float* v, int m, double gap, int min_points);
+/* The ground estimate of a cell from its m lowest heights v (ascending) out of count: the
+ * mean of the lowest run of heights with gaps <= gap holding at least min(min_points,
+ * max(1, count / 4)) of them; when no run is that large, the largest run (the lowest of equals).
+ * A run reaching the end of the window stops there: the estimate then leans low. */
+double tv_lowest_cluster(const float* v, int m, int64_t count, double gap, int min_points);
 /* Median of n values (reorders them). */
 double tv_median_inplace(float* v, int64_t n);
 

@@ -267,7 +267,7 @@ int tv_terrain_mesh_raster(const tvTerrainMesh* m, const tvGrid* g, const double
       struct RTCIntersectContext ctx;
       rtcInitIntersectContext(&ctx);
       struct RTCRayHit16 rh;
-      int valid[16];
+      _Alignas(64) int valid[16]; /* Embree reads the mask of a 16-ray packet with 64-byte loads */
       for (int k = 0; k < 16; k++) {
         int on = k < n;
         valid[k] = on ? -1 : 0;
@@ -286,6 +286,29 @@ int tv_terrain_mesh_raster(const tvTerrainMesh* m, const tvGrid* g, const double
         rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       }
       rtcIntersect16(valid, m->scene, &ctx, &rh);
+      // a ray exactly through a vertex or edge on the mesh's rim can miss by the tie rule of
+      // the hit test; four rays a ten-thousandth of a cell around it settle it
+      for (int k = 0; k < n; k++) {
+        if (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) continue;
+        for (int q = 0; q < 4 && rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID; q++) {
+          struct RTCRayHit one;
+          float e = (float)(1e-4 * g->cell);
+          one.ray.org_x = rh.ray.org_x[k] + (q & 1 ? e : -e);
+          one.ray.org_y = rh.ray.org_y[k] + (q & 2 ? e : -e);
+          one.ray.org_z = oz;
+          one.ray.dir_x = 0.f, one.ray.dir_y = 0.f, one.ray.dir_z = -1.f;
+          one.ray.tnear = 0.f, one.ray.tfar = len, one.ray.time = 0.f;
+          one.ray.mask = 0xFFFFFFFFu, one.ray.id = 0, one.ray.flags = 0;
+          one.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+          rtcInitIntersectContext(&ctx);
+          rtcIntersect1(m->scene, &ctx, &one);
+          if (one.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+            rh.hit.geomID[k] = one.hit.geomID;
+            rh.hit.primID[k] = one.hit.primID;
+            rh.ray.tfar[k] = one.ray.tfar;
+          }
+        }
+      }
       size_t row = (size_t)(j - j0) * (size_t)w + (size_t)(i - i0);
       for (int k = 0; k < n; k++) {
         int hit = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;

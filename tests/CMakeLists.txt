@@ -13,3 +13,17 @@ function(tv_test name)
 endfunction()
 
 tv_test(test_engine_contact SOURCES test_engine_contact.c test_quadrature.c LIBS tv_engine)
+
+# the terrain import pipeline, its readers and its files
+tv_test(test_terrain_file SOURCES test_terrain_file.c LIBS tv_terrain)
+tv_test(test_terrain_las SOURCES test_terrain_las.c LIBS tv_terrain)
+tv_test(test_terrain_pcd SOURCES test_terrain_pcd.c LIBS tv_terrain)
+tv_test(test_terrain_ply SOURCES test_terrain_ply.c LIBS tv_terrain)
+tv_test(test_terrain_xyz SOURCES test_terrain_xyz.c LIBS tv_terrain)
+tv_test(test_terrain_gridding SOURCES test_terrain_gridding.c LIBS tv_terrain)
+tv_test(test_terrain_octomap SOURCES test_terrain_octomap.c LIBS tv_terrain)
+tv_test(test_terrain_mesh SOURCES test_terrain_mesh.c LIBS tv_terrain)
+tv_test(test_terrain_dem SOURCES test_terrain_dem.c LIBS tv_terrain GDAL::GDAL)
+tv_test(test_terrain_export SOURCES test_terrain_export.c LIBS tv_terrain PNG::PNG)
+tv_test(test_terrain_import SOURCES test_terrain_import.c LIBS tv_terrain PkgConfig::JANSSON)
+add_dependencies(test_terrain_import terravol)

@@ -15,7 +15,8 @@ static void usage(FILE* f) {
           "  wheel:   cylinder:radius=R,width=B | torus:outer=R,tube=r |\n"
           "           mesh:file=PATH[,mode=envelope|solid][,scale=S][,axle=x|y|z]\n"
           "  terrain: flat:z=Z,size=WxH,cell=C | plane:z=Z,sx=DZDX,sy=DZDY,size=..,cell=.. |\n"
-          "           rough:rms=..,wavelength=..,octaves=..,persistence=..,seed=..,size=..,cell=..\n"
+          "           rough:rms=..,wavelength=..,octaves=..,persistence=..,seed=..,size=..,cell=.. |\n"
+          "           FILE.tvt (a terrain file from terravol import)\n"
           "  angles in radians, or with a deg suffix (5deg); lengths in m\n");
 }
 

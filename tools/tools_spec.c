@@ -271,10 +271,15 @@ tvTerrain* tv_spec_terrain(const char* text, double cell_override, tvError* err)
     return tv_terrain_make_rough(&g, &r, err);
   }
   if (s.kind[0] == '\0' || strchr(text, '/') || strchr(text, '.')) {
-    tv_error_set(err, TV_ERR_UNSUPPORTED,
-                 "terrain '%s': not a known kind (flat, plane, rough); terrain files are not read yet",
-                 text);
-    return NULL;
+    // a terrain file (terravol import writes them): mapped, checked, with its own cell
+    tvTerrain* t = tv_terrain_load(text, 0, err);
+    if (t && cell_override > 0 && fabs(cell_override - tv_terrain_grid(t)->cell) > 1e-12 * cell_override) {
+      tv_error_set(err, TV_ERR_INVALID, "terrain '%s': the file's cell is %g m; --cell %g applies to generated "
+                   "terrains only", text, tv_terrain_grid(t)->cell, cell_override);
+      tv_terrain_destroy(t);
+      return NULL;
+    }
+    return t;
   }
   tv_error_set(err, TV_ERR_INVALID, "terrain '%s': unknown kind '%s', expected flat, plane or rough", text,
                s.kind);

@@ -23,7 +23,8 @@ tvWheel* tv_spec_wheel(const char* spec, tvError* err);
 
 /* Terrain spec: flat:z=Z,size=WxH,cell=C | plane:z=Z,sx=..,sy=..,size=..,cell=.. |
  * rough:rms=..,wavelength=..,octaves=..,persistence=..,seed=..,z=..,size=..,cell=.. | a
- * terrain file. cell_override > 0 replaces the spec's cell. The grid is centred on the
+ * terrain file (.tvt, memory-mapped; it keeps its own cell, so a different cell_override is
+ * an error). cell_override > 0 replaces the spec's cell. The grid is centred on the
  * origin unless the spec gives origin=X,Y (its lower-left corner). */
 tvTerrain* tv_spec_terrain(const char* spec, double cell_override, tvError* err);
 
