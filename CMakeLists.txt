@@ -34,6 +34,15 @@ target_compile_options(tv_warnings INTERFACE
   $<$<COMPILE_LANGUAGE:C>:-Wall -Wextra -Wpedantic -Wvla -Wshadow -Wstrict-prototypes>
   $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>
   $<$<BOOL:${TV_WERROR}>:-Werror>)
+if(TV_FUZZ)
+  if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TV_FUZZ needs clang: configure with CC=clang CXX=clang++ (tools/fuzz.sh does)")
+  endif()
+  # coverage for libFuzzer in every library, with the sanitizers that turn bugs into crashes
+  target_compile_options(tv_warnings INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+    -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(tv_warnings INTERFACE -fsanitize=address,undefined)
+endif()
 if(TV_SANITIZE)
   target_compile_options(tv_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(tv_warnings INTERFACE -fsanitize=address,undefined)

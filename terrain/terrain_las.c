@@ -13,10 +13,10 @@
 
 #include "terrain_reader.h"
 
-#define LAS_BLOCK 65536 /* records decoded per read */
+#define LAS_BLOCK_BYTES (4u << 20) /* records read per block: about 4 MiB of them */
 
 typedef struct Las {
-  uint64_t data_off, count, next;
+  uint64_t data_off, count, next, block;
   uint32_t rec_len;
   double scale[3], offset[3];
   unsigned char* buf;
@@ -46,7 +46,7 @@ static int64_t las_read(tvPointReader* r, double* xyz, int64_t max, tvError* err
   Las* L = r->impl;
   uint64_t n = L->count - L->next;
   if (n > (uint64_t)max) n = (uint64_t)max;
-  if (n > LAS_BLOCK) n = LAS_BLOCK;
+  if (n > L->block) n = L->block;
   if (n == 0) return 0;
   int rc = tv_bytes_read_at(&r->src, L->data_off + L->next * L->rec_len, L->buf,
                             (size_t)(n * L->rec_len), "point records", err);
@@ -156,7 +156,8 @@ int tv_points_open_las(tvPointReader* r, tvError* err) {
   L->data_off = data_off;
   L->count = count;
   L->rec_len = rec_len;
-  L->buf = malloc((size_t)LAS_BLOCK * rec_len);
+  L->block = LAS_BLOCK_BYTES / rec_len;
+  L->buf = malloc((size_t)L->block * rec_len);
   if (!L->buf) return tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory for a read block", name);
   r->info.declared = (int64_t)count;
   r->info.has_bounds = 1;

@@ -16,7 +16,9 @@
 #include "terrain_reader.h"
 
 #define PCD_MAX_FIELDS 64
-#define PCD_BLOCK 65536
+#define PCD_BLOCK 65536                /* points decoded per read at most */
+#define PCD_BLOCK_BYTES (4u << 20)     /* and about 4 MiB of binary records */
+#define PCD_MAX_POINT_BYTES (1u << 20) /* a point of more is not a point cloud */
 
 typedef enum { PCD_ASCII, PCD_BINARY, PCD_COMPRESSED } PcdMode;
 
@@ -72,6 +74,7 @@ static int64_t pcd_read(tvPointReader* r, double* xyz, int64_t max, tvError* err
   uint64_t n = P->points - P->next;
   if (n > (uint64_t)max) n = (uint64_t)max;
   if (n > PCD_BLOCK) n = PCD_BLOCK;
+  if (P->mode == PCD_BINARY && n > PCD_BLOCK_BYTES / P->point_size + 1) n = PCD_BLOCK_BYTES / P->point_size + 1;
   if (n == 0) return 0;
   if (P->mode == PCD_BINARY) {
     int rc = tv_bytes_read_at(&r->src, P->data_off + P->next * P->point_size, P->buf,
@@ -339,6 +342,9 @@ int tv_points_open_pcd(tvPointReader* r, tvError* err) {
   }
   P->point_size = off;
   P->ntokens = token;
+  if (off > PCD_MAX_POINT_BYTES)
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: points of %zu bytes (SIZE x COUNT), at most %u", name, off,
+                        PCD_MAX_POINT_BYTES);
   for (int a = 0; a < 3; a++) {
     int f = P->xyz_field[a];
     if (f < 0) return tv_error_set(err, TV_ERR_FORMAT, "%s: FIELDS has no '%s'", name, axis[a]);
@@ -355,7 +361,7 @@ int tv_points_open_pcd(tvPointReader* r, tvError* err) {
                           "%llu), the file has only %llu bytes there",
                           name, (unsigned long long)points, P->point_size, (double)points * (double)P->point_size,
                           (unsigned long long)P->data_off, (unsigned long long)avail);
-    P->buf = malloc((size_t)PCD_BLOCK * P->point_size);
+    P->buf = malloc((PCD_BLOCK_BYTES / P->point_size + 1) * P->point_size);
     if (!P->buf) return tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory for a read block", name);
   } else if (P->mode == PCD_COMPRESSED) {
     unsigned char sz[8];

@@ -15,7 +15,7 @@
 
 #define PLY_MAX_ELEMENTS 16
 #define PLY_MAX_PROPS 64
-#define PLY_BLOCK 65536
+#define PLY_BLOCK_BYTES (4u << 20) /* vertices read per block: about 4 MiB of them */
 
 typedef enum { T_NONE, T_I8, T_U8, T_I16, T_U16, T_I32, T_U32, T_F32, T_F64 } PlyType;
 
@@ -35,7 +35,7 @@ typedef enum { PLY_ASCII, PLY_LE, PLY_BE } PlyMode;
 
 typedef struct Ply {
   PlyMode mode;
-  uint64_t vertex_off, count, next;
+  uint64_t vertex_off, count, next, block;
   int xyz_prop[3];
   size_t xyz_off[3];
   PlyType xyz_type[3];
@@ -90,7 +90,7 @@ static int64_t ply_read(tvPointReader* r, double* xyz, int64_t max, tvError* err
   Ply* P = r->impl;
   uint64_t n = P->count - P->next;
   if (n > (uint64_t)max) n = (uint64_t)max;
-  if (n > PLY_BLOCK) n = PLY_BLOCK;
+  if (n > P->block) n = P->block;
   if (n == 0) return 0;
   if (P->mode != PLY_ASCII) {
     int rc = tv_bytes_read_at(&r->src, P->vertex_off + P->next * P->rec_size, P->buf,
@@ -354,6 +354,7 @@ int tv_points_open_ply(tvPointReader* r, tvError* err) {
   P->rec_size = off;
   P->nprops = v->nprops;
   P->count = v->count;
+  P->block = PLY_BLOCK_BYTES / (P->rec_size ? P->rec_size : 1) + 1;
   for (int a = 0; a < 3; a++)
     if (P->xyz_prop[a] < 0) {
       free(el);
@@ -403,7 +404,8 @@ int tv_points_open_ply(tvPointReader* r, tvError* err) {
                           "%llu), the file has only %llu bytes there",
                           name, (unsigned long long)P->count, P->rec_size, (double)P->count * (double)P->rec_size,
                           (unsigned long long)at, (unsigned long long)avail);
-    P->buf = malloc((size_t)PLY_BLOCK * P->rec_size);
+    P->block = PLY_BLOCK_BYTES / P->rec_size + 1;
+    P->buf = malloc((size_t)P->block * P->rec_size);
     if (!P->buf) return tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory for a read block", name);
   }
   snprintf(r->info.detail, sizeof r->info.detail, "PLY %s, %llu vertices, %d faces",

@@ -27,3 +27,8 @@ tv_test(test_terrain_dem SOURCES test_terrain_dem.c LIBS tv_terrain GDAL::GDAL)
 tv_test(test_terrain_export SOURCES test_terrain_export.c LIBS tv_terrain PNG::PNG)
 tv_test(test_terrain_import SOURCES test_terrain_import.c LIBS tv_terrain PkgConfig::JANSSON)
 add_dependencies(test_terrain_import terravol)
+
+# fuzz targets of the readers: not tests, built only on request (tools/fuzz.sh)
+if(TV_FUZZ)
+  add_subdirectory(fuzz)
+endif()

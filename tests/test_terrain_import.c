@@ -221,6 +221,12 @@ static void commands(void** state) {
   assert_non_null(json_object_get(json_object_get(j, "metadata"), "import.stat"));
   json_decref(j);
 
+  // the contact engine takes the file as its terrain
+  snprintf(cmd, sizeof cmd, "%s contact --wheel cylinder:radius=0.125,width=0.16 --terrain %s --pose -10,20,%g --json",
+           TV_TOOL, out, 430.0);
+  assert_int_equal(run_capture(cmd, buf, sizeof buf), 0);
+  assert_non_null(strstr(buf, "\"volume\""));
+
   snprintf(cmd, sizeof cmd, "%s export %s -o %s", TV_TOOL, out, scratch_path(dir, "autzen.png", png, sizeof png));
   assert_int_equal(run_capture(cmd, buf, sizeof buf), 0);
   size_t n;

@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config
   libembree-dev libassimp-dev liboctomap-dev libsundials-dev libomp-dev
-  libcmocka-dev libjansson-dev)
+  libcmocka-dev libjansson-dev libgdal-dev libpng-dev)
 
 missing=()
 for p in "${packages[@]}"; do
