@@ -7,6 +7,7 @@
  * a u32 compressed size and a u32 uncompressed size, then one LZF block whose content is field
  * major: all points' values of the first field, then of the second, and so on. Fields named
  * "_" are padding. */
+#define _POSIX_C_SOURCE 200809L /* strtok_r */
 #include <ctype.h>
 #include <math.h>
 #include <stdlib.h>
@@ -216,7 +217,7 @@ int tv_points_open_pcd(tvPointReader* r, tvError* err) {
     char* rest = line;
     while (*rest && !isspace((unsigned char)*rest)) rest++;
     if (*rest) *rest++ = '\0';
-    int n = split(rest, tok, PCD_MAX_FIELDS + 1);
+    int n = split(rest, tok, PCD_MAX_FIELDS);
     long long ln = (long long)L.line;
     if (n < 0) {
       rc = tv_error_set(err, TV_ERR_FORMAT, "%s: line %lld: more than %d values", name, ln, PCD_MAX_FIELDS);

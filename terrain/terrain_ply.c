@@ -6,6 +6,7 @@
  * have old and sized names: char/int8, uchar/uint8, short/int16, ushort/uint16, int/int32,
  * uint/uint32, float/float32, double/float64. Elements follow in header order, each record its
  * properties in order; ascii puts one record per line. */
+#define _POSIX_C_SOURCE 200809L /* strtok_r */
 #include <ctype.h>
 #include <math.h>
 #include <stdlib.h>
