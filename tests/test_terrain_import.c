@@ -151,6 +151,35 @@ static void utm_millimetres(void** state) {
   scratch_remove(dir);
 }
 
+/* a mesh and a cloud side by side in one grid: the mesh's samples and the points share it */
+static void mixed_inputs(void** state) {
+  (void)state;
+  char dir[256], m[512], c[512];
+  assert_non_null(scratch_dir(dir, sizeof dir));
+  write_text(scratch_path(dir, "plane.obj", m, sizeof m), "o ground\nv 0 0 0\nv 4 0 0\nv 4 2 0\nv 0 2 0\nf 1 2 3 4\n");
+  FILE* f = fopen(scratch_path(dir, "cloud.xyz", c, sizeof c), "w");
+  for (int j = 0; j < 20; j++)
+    for (int i = 0; i < 20; i++) fprintf(f, "%.17g %.17g 1\n", 4.05 + 0.1 * i, 0.05 + 0.1 * j);
+  fclose(f);
+  const char* inputs[2] = {m, c};
+  tvImportOptions o = tv_import_options_default();
+  o.cell = 0.1;
+  tvImportSummary s;
+  tvError err;
+  tvTerrain* t = tv_import(inputs, 2, &o, &s, &err);
+  if (!t) print_error("%s\n", err.msg);
+  assert_non_null(t);
+  const tvGrid* g = tv_terrain_grid(t);
+  assert_int_equal(g->nx, 60);
+  assert_int_equal(g->ny, 20);
+  assert_int_equal(tv_terrain_nodata_count(t), 0);
+  assert_abs(tv_terrain_height_at(t, 1.05, 1.05), 0.0, 1e-6);
+  assert_abs(tv_terrain_height_at(t, 5.05, 1.05), 1.0, 1e-6);
+  assert_int_equal(s.points_read, 800 + 400);
+  tv_terrain_destroy(t);
+  scratch_remove(dir);
+}
+
 typedef struct Seen {
   double last;
   int calls, monotone;
@@ -255,6 +284,7 @@ int main(void) {
       cmocka_unit_test(isprs_ground),
       cmocka_unit_test(poses_merge_scans),
       cmocka_unit_test(utm_millimetres),
+      cmocka_unit_test(mixed_inputs),
       cmocka_unit_test(progress_reported),
       cmocka_unit_test(commands),
   };

@@ -212,6 +212,19 @@ static void marsyard(void** state) {
   tv_terrain_height_range(t, &lo, &hi);
   assert_true(lo > -1.0 && hi < 1.0);
   tv_terrain_destroy(t);
+  // the same bytes for 1 and 2 threads (heights and soil)
+  char dir[256], a[512], b[512];
+  assert_non_null(scratch_dir(dir, sizeof dir));
+  tvError err;
+  o.cell = 0.1;
+  for (int th = 1; th <= 2; th++) {
+    o.threads = th;
+    t = import1(path, &o, &s);
+    assert_int_equal(tv_terrain_save(t, scratch_path(dir, th == 1 ? "1.tvt" : "2.tvt", th == 1 ? a : b, 512), &err), TV_OK);
+    tv_terrain_destroy(t);
+  }
+  assert_true(same_bytes(a, b));
+  scratch_remove(dir);
 }
 
 static void bad_meshes(void** state) {
