@@ -94,13 +94,11 @@ static double clip_ref_at(const tvAccum* a, int64_t c, double x, double y) {
   return w > 0 ? s / w : a->clip_ref[c];
 }
 
-/* points of cells [c0, c1) of the batch, in order */
+/* points of cells [c0, c1) of the batch, in order; the tallies stay in locals until the end,
+ * since the threads' results sit side by side in memory and would share cache lines */
 static void add_band(tvAccum* a, const tvBatch* b, tvAccumMode mode, int64_t c0, int64_t c1, BandResult* r) {
-  for (int k = 0; k < 3; k++) {
-    r->lo[k] = INFINITY;
-    r->hi[k] = -INFINITY;
-  }
-  r->used = r->outliers = 0;
+  double lo0 = INFINITY, lo1 = INFINITY, lo2 = INFINITY, hi0 = -INFINITY, hi1 = -INFINITY, hi2 = -INFINITY;
+  int64_t used = 0, outliers = 0;
   const int64_t* cell = b->cell;
   for (int64_t k = 0; k < b->n; k++) {
     int64_t c = cell[k];
@@ -110,17 +108,15 @@ static void add_band(tvAccum* a, const tvBatch* b, tvAccumMode mode, int64_t c0,
     if (a->clip_ref && isfinite(a->clip_band[c]) && b->x) {
       double ref = clip_ref_at(a, c, b->x[k], b->y[k]);
       if (!(fabs(z - ref) <= a->clip_band[c])) {
-        r->outliers++;
+        outliers++;
         continue;
       }
     }
-    r->used++;
+    used++;
     if (b->x) {
-      double p[3] = {b->x[k], b->y[k], z};
-      for (int q = 0; q < 3; q++) {
-        if (p[q] < r->lo[q]) r->lo[q] = p[q];
-        if (p[q] > r->hi[q]) r->hi[q] = p[q];
-      }
+      double x = b->x[k], y = b->y[k]; /* finite: rejected points never get here */
+      lo0 = x < lo0 ? x : lo0, lo1 = y < lo1 ? y : lo1, lo2 = z < lo2 ? z : lo2;
+      hi0 = x > hi0 ? x : hi0, hi1 = y > hi1 ? y : hi1, hi2 = z > hi2 ? z : hi2;
     }
     if (mode == TV_ACCUM_SCATTER) {
       a->vals[a->start[c] + a->fill[c]++] = zf;
@@ -150,6 +146,10 @@ static void add_band(tvAccum* a, const tvBatch* b, tvAccumMode mode, int64_t c0,
       v[m] = zf;
     }
   }
+  r->lo[0] = lo0, r->lo[1] = lo1, r->lo[2] = lo2;
+  r->hi[0] = hi0, r->hi[1] = hi1, r->hi[2] = hi2;
+  r->used = used;
+  r->outliers = outliers;
 }
 
 void tv_accum_add(tvAccum* a, const tvBatch* b, tvAccumMode mode) {
