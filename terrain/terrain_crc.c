@@ -26,11 +26,14 @@ uint32_t tv_crc32c_sw(uint32_t crc, const void* data, size_t n) {
   uint32_t c = ~crc;
   // bytes one at a time until 8 remain in whole words, then eight per step
   while (n >= 8) {
-    uint32_t lo = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
-    uint32_t hi = (uint32_t)p[4] | (uint32_t)p[5] << 8 | (uint32_t)p[6] << 16 | (uint32_t)p[7] << 24;
+    uint32_t lo =
+        (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+    uint32_t hi =
+        (uint32_t)p[4] | (uint32_t)p[5] << 8 | (uint32_t)p[6] << 16 | (uint32_t)p[7] << 24;
     lo ^= c;
-    c = tab[7][lo & 0xFF] ^ tab[6][(lo >> 8) & 0xFF] ^ tab[5][(lo >> 16) & 0xFF] ^ tab[4][lo >> 24] ^
-        tab[3][hi & 0xFF] ^ tab[2][(hi >> 8) & 0xFF] ^ tab[1][(hi >> 16) & 0xFF] ^ tab[0][hi >> 24];
+    c = tab[7][lo & 0xFF] ^ tab[6][(lo >> 8) & 0xFF] ^ tab[5][(lo >> 16) & 0xFF] ^
+        tab[4][lo >> 24] ^ tab[3][hi & 0xFF] ^ tab[2][(hi >> 8) & 0xFF] ^
+        tab[1][(hi >> 16) & 0xFF] ^ tab[0][hi >> 24];
     p += 8;
     n -= 8;
   }
@@ -40,7 +43,7 @@ uint32_t tv_crc32c_sw(uint32_t crc, const void* data, size_t n) {
 
 #if defined(__x86_64__) && defined(__GNUC__)
 __attribute__((target("sse4.2"))) static uint32_t crc32c_hw(uint32_t crc, const void* data,
-                                                             size_t n) {
+                                                            size_t n) {
   const unsigned char* p = data;
   uint64_t c = ~crc;
   while (n >= 8) {

@@ -23,9 +23,12 @@ uint8_t* tv_terrain_grey_image(const tvTerrain* t, tvError* err) {
     const float* src = h + (size_t)(g->ny - 1 - r) * (size_t)g->nx;
     uint8_t* dst = img + (size_t)r * (size_t)g->nx;
     for (int32_t i = 0; i < g->nx; i++) {
-      if (!isfinite(src[i])) dst[i] = 0;
-      else if (!(span > 0)) dst[i] = 128;
-      else dst[i] = (uint8_t)(1 + lround(254.0 * (src[i] - lo) / span));
+      if (!isfinite(src[i]))
+        dst[i] = 0;
+      else if (!(span > 0))
+        dst[i] = 128;
+      else
+        dst[i] = (uint8_t)(1 + lround(254.0 * (src[i] - lo) / span));
     }
   }
   return img;
@@ -51,7 +54,8 @@ static int64_t number_vertices(const tvTerrain* t, uint32_t* id, int64_t* faces)
   const tvGrid* g = &t->grid;
   const float* h = tv_terrain_heights_const(t);
   int64_t nv = 0, nf = 0;
-  for (size_t c = 0; c < (size_t)g->nx * (size_t)g->ny; c++) id[c] = isfinite(h[c]) ? (uint32_t)nv++ : UINT32_MAX;
+  for (size_t c = 0; c < (size_t)g->nx * (size_t)g->ny; c++)
+    id[c] = isfinite(h[c]) ? (uint32_t)nv++ : UINT32_MAX;
   for (int32_t j = 0; j + 1 < g->ny; j++)
     for (int32_t i = 0; i + 1 < g->nx; i++) {
       size_t a = (size_t)j * g->nx + i;
@@ -64,7 +68,8 @@ static int64_t number_vertices(const tvTerrain* t, uint32_t* id, int64_t* faces)
 }
 
 /* the triangles of square (i, j), counter-clockwise seen from above; returns how many */
-static int square_faces(const tvGrid* g, const uint32_t* id, int32_t i, int32_t j, uint32_t f[2][3]) {
+static int square_faces(const tvGrid* g, const uint32_t* id, int32_t i, int32_t j,
+                        uint32_t f[2][3]) {
   size_t a = (size_t)j * g->nx + i;
   uint32_t q[4] = {id[a], id[a + 1], id[a + g->nx + 1], id[a + g->nx]}; /* ccw: sw, se, ne, nw */
   int missing = -1, n = 0;
@@ -97,7 +102,9 @@ static int export_mesh(const tvTerrain* t, const char* path, int ply, tvError* e
   const tvGrid* g = &t->grid;
   const float* h = tv_terrain_heights_const(t);
   size_t n = (size_t)g->nx * (size_t)g->ny;
-  if (n >= UINT32_MAX) return tv_error_set(err, TV_ERR_INVALID, "%s: %zu cells, a mesh holds at most 2^32 - 1", path, n);
+  if (n >= UINT32_MAX)
+    return tv_error_set(err, TV_ERR_INVALID, "%s: %zu cells, a mesh holds at most 2^32 - 1", path,
+                        n);
   uint32_t* id = malloc(sizeof(uint32_t) * (n ? n : 1));
   if (!id) return tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory", path);
   int64_t nf;
@@ -111,13 +118,19 @@ static int export_mesh(const tvTerrain* t, const char* path, int ply, tvError* e
   double geo[3];
   tv_terrain_geo_origin(t, geo);
   if (ply)
-    fprintf(f, "ply\nformat binary_little_endian 1.0\ncomment terravol terrain: local coordinates (m), geo origin "
-               "%.17g %.17g %.17g\nelement vertex %lld\nproperty float x\nproperty float y\nproperty float z\n"
-               "element face %lld\nproperty list uchar int vertex_indices\nend_header\n",
+    fprintf(f,
+            "ply\nformat binary_little_endian 1.0\ncomment terravol terrain: local coordinates "
+            "(m), geo origin "
+            "%.17g %.17g %.17g\nelement vertex %lld\nproperty float x\nproperty float y\nproperty "
+            "float z\n"
+            "element face %lld\nproperty list uchar int vertex_indices\nend_header\n",
             geo[0], geo[1], geo[2], (long long)nv, (long long)nf);
   else
-    fprintf(f, "# terravol terrain: local coordinates (m), geo origin %.17g %.17g %.17g\n# %lld vertices, %lld "
-               "triangles\no terrain\n", geo[0], geo[1], geo[2], (long long)nv, (long long)nf);
+    fprintf(f,
+            "# terravol terrain: local coordinates (m), geo origin %.17g %.17g %.17g\n# %lld "
+            "vertices, %lld "
+            "triangles\no terrain\n",
+            geo[0], geo[1], geo[2], (long long)nv, (long long)nf);
   for (int32_t j = 0; j < g->ny; j++)
     for (int32_t i = 0; i < g->nx; i++) {
       size_t c = (size_t)j * g->nx + i;
@@ -152,8 +165,12 @@ static int export_mesh(const tvTerrain* t, const char* path, int ply, tvError* e
   return tv_file_commit(f, tmp, path, err);
 }
 
-int tv_terrain_export_ply(const tvTerrain* t, const char* path, tvError* err) { return export_mesh(t, path, 1, err); }
-int tv_terrain_export_obj(const tvTerrain* t, const char* path, tvError* err) { return export_mesh(t, path, 0, err); }
+int tv_terrain_export_ply(const tvTerrain* t, const char* path, tvError* err) {
+  return export_mesh(t, path, 1, err);
+}
+int tv_terrain_export_obj(const tvTerrain* t, const char* path, tvError* err) {
+  return export_mesh(t, path, 0, err);
+}
 
 int tv_terrain_export(const tvTerrain* t, const char* path, tvError* err) {
   const char* slash = strrchr(path, '/');
@@ -161,8 +178,10 @@ int tv_terrain_export(const tvTerrain* t, const char* path, tvError* err) {
   const char* ext = dot ? dot + 1 : "";
   if (strcasecmp(ext, "ply") == 0) return tv_terrain_export_ply(t, path, err);
   if (strcasecmp(ext, "obj") == 0) return tv_terrain_export_obj(t, path, err);
-  if (strcasecmp(ext, "tif") == 0 || strcasecmp(ext, "tiff") == 0) return tv_terrain_export_geotiff(t, path, err);
+  if (strcasecmp(ext, "tif") == 0 || strcasecmp(ext, "tiff") == 0)
+    return tv_terrain_export_geotiff(t, path, err);
   if (strcasecmp(ext, "png") == 0) return tv_terrain_export_png(t, path, err);
   if (strcasecmp(ext, "pgm") == 0) return tv_terrain_export_pgm(t, path, err);
-  return tv_error_set(err, TV_ERR_INVALID, "%s: extension '%s', expected .ply, .obj, .tif, .png or .pgm", path, ext);
+  return tv_error_set(err, TV_ERR_INVALID,
+                      "%s: extension '%s', expected .ply, .obj, .tif, .png or .pgm", path, ext);
 }

@@ -57,7 +57,9 @@ static double get_f64(const unsigned char* p) {
   return v;
 }
 
-static uint64_t align_up(uint64_t v) { return (v + ALIGN - 1) / ALIGN * ALIGN; }
+static uint64_t align_up(uint64_t v) {
+  return (v + ALIGN - 1) / ALIGN * ALIGN;
+}
 
 static int host_little_endian(void) {
   const uint16_t one = 1;
@@ -74,17 +76,20 @@ static int zero_gap(const unsigned char* base, uint64_t a, uint64_t b) {
   return 1;
 }
 
-static size_t cells_of(const tvGrid* g) { return (size_t)g->nx * (size_t)g->ny; }
+static size_t cells_of(const tvGrid* g) {
+  return (size_t)g->nx * (size_t)g->ny;
+}
 
 int tv_terrain_save(const tvTerrain* t, const char* path, tvError* err) {
   if (!host_little_endian())
-    return tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: terrain files are little-endian; this host is not",
-                        path);
+    return tv_error_set(err, TV_ERR_UNSUPPORTED,
+                        "%s: terrain files are little-endian; this host is not", path);
   const tvGrid* g = &t->grid;
   size_t ncell = cells_of(g);
   // metadata block: key NUL value NUL ...
   uint64_t meta_bytes = 0;
-  for (int k = 0; k < t->nmeta; k++) meta_bytes += strlen(t->meta_key[k]) + strlen(t->meta_val[k]) + 2;
+  for (int k = 0; k < t->nmeta; k++)
+    meta_bytes += strlen(t->meta_key[k]) + strlen(t->meta_val[k]) + 2;
   if (meta_bytes > UINT32_MAX)
     return tv_error_set(err, TV_ERR_INVALID, "%s: metadata of %llu bytes, at most 4 GiB", path,
                         (unsigned long long)meta_bytes);
@@ -166,23 +171,26 @@ static tvTerrain* parse(unsigned char* base, uint64_t size, const char* name, in
     return NULL;
   }
   if (size < 8 || memcmp(base, magic, 8) != 0) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: byte 0: wrong magic, expected \\x89TVT\\r\\n\\x1a\\n (not a terravol terrain file)",
-                 name);
+    tv_error_set(
+        err, TV_ERR_FORMAT,
+        "%s: byte 0: wrong magic, expected \\x89TVT\\r\\n\\x1a\\n (not a terravol terrain file)",
+        name);
     return NULL;
   }
   if (size < HEADER_BYTES) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: %llu bytes, shorter than the %d-byte header (cut file)", name,
-                 (unsigned long long)size, HEADER_BYTES);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: %llu bytes, shorter than the %d-byte header (cut file)",
+                 name, (unsigned long long)size, HEADER_BYTES);
     return NULL;
   }
   uint32_t version = get_u32(base + 8), hbytes = get_u32(base + 12);
   if (version != TV_TERRAIN_FILE_VERSION) {
-    tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: byte 8: version %u, this build reads version %d", name,
-                 version, TV_TERRAIN_FILE_VERSION);
+    tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: byte 8: version %u, this build reads version %d",
+                 name, version, TV_TERRAIN_FILE_VERSION);
     return NULL;
   }
   if (hbytes != HEADER_BYTES) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: byte 12: header size %u, expected %d", name, hbytes, HEADER_BYTES);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: byte 12: header size %u, expected %d", name, hbytes,
+                 HEADER_BYTES);
     return NULL;
   }
   uint64_t file_bytes = get_u64(base + 104);
@@ -206,8 +214,8 @@ static tvTerrain* parse(unsigned char* base, uint64_t size, const char* name, in
   uint32_t crc = tv_crc32c(0, base, 124);
   crc = tv_crc32c(crc, base + table_off, (size_t)(meta_off + meta_bytes - table_off));
   if (crc != get_u32(base + 124)) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: header checksum 0x%08x, computed 0x%08x (corrupted file)", name,
-                 get_u32(base + 124), crc);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: header checksum 0x%08x, computed 0x%08x (corrupted file)",
+                 name, get_u32(base + 124), crc);
     return NULL;
   }
   tvGrid g;
@@ -236,8 +244,8 @@ static tvTerrain* parse(unsigned char* base, uint64_t size, const char* name, in
     return NULL;
   }
   if (!zero_gap(base, meta_off + meta_bytes, prev_end)) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: bytes %llu to %llu: padding is not zero (corrupted file)", name,
-                 (unsigned long long)(meta_off + meta_bytes), (unsigned long long)prev_end);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: bytes %llu to %llu: padding is not zero (corrupted file)",
+                 name, (unsigned long long)(meta_off + meta_bytes), (unsigned long long)prev_end);
     tv_terrain_destroy(t);
     return NULL;
   }
@@ -269,7 +277,8 @@ static tvTerrain* parse(unsigned char* base, uint64_t size, const char* name, in
     if (!(flags & TV_LOAD_NO_VERIFY)) {
       uint32_t c = tv_crc32c(0, base + off, (size_t)bytes);
       if (c != get_u32(e + 56)) {
-        tv_error_set(err, TV_ERR_FORMAT, "%s: layer '%s' (bytes %llu to %llu): checksum 0x%08x, computed "
+        tv_error_set(err, TV_ERR_FORMAT,
+                     "%s: layer '%s' (bytes %llu to %llu): checksum 0x%08x, computed "
                      "0x%08x (corrupted file)",
                      name, lname, (unsigned long long)off, (unsigned long long)(off + bytes),
                      get_u32(e + 56), c);
@@ -283,8 +292,8 @@ static tvTerrain* parse(unsigned char* base, uint64_t size, const char* name, in
     }
     prev_end = align_up(off + bytes);
     if (prev_end > size || !zero_gap(base, off + bytes, prev_end)) {
-      tv_error_set(err, TV_ERR_FORMAT, "%s: bytes %llu to %llu after layer '%s': padding is %s", name,
-                   (unsigned long long)(off + bytes), (unsigned long long)prev_end, lname,
+      tv_error_set(err, TV_ERR_FORMAT, "%s: bytes %llu to %llu after layer '%s': padding is %s",
+                   name, (unsigned long long)(off + bytes), (unsigned long long)prev_end, lname,
                    prev_end > size ? "missing (cut file)" : "not zero (corrupted file)");
       tv_terrain_destroy(t);
       return NULL;
@@ -305,7 +314,8 @@ static tvTerrain* parse(unsigned char* base, uint64_t size, const char* name, in
     const char* v = kz ? kz + 1 : NULL;
     const char* vz = v && v < mend ? memchr(v, 0, (size_t)(mend - v)) : NULL;
     if (!vz || kz == k) {
-      tv_error_set(err, TV_ERR_FORMAT, "%s: byte %llu: metadata entry is not key NUL value NUL", name,
+      tv_error_set(err, TV_ERR_FORMAT, "%s: byte %llu: metadata entry is not key NUL value NUL",
+                   name,
                    (unsigned long long)(meta_off + (uint64_t)(k - ((const char*)base + meta_off))));
       tv_terrain_destroy(t);
       return NULL;
@@ -326,7 +336,8 @@ static tvTerrain* parse(unsigned char* base, uint64_t size, const char* name, in
 
 tvTerrain* tv_terrain_load(const char* path, int flags, tvError* err) {
   if (!host_little_endian()) {
-    tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: terrain files are little-endian; this host is not", path);
+    tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: terrain files are little-endian; this host is not",
+                 path);
     return NULL;
   }
   int fd = open(path, O_RDONLY);
@@ -369,7 +380,8 @@ tvTerrain* tv_terrain_load(const char* path, int flags, tvError* err) {
 
 tvTerrain* tv_terrain_load_memory(const void* data, size_t size, const char* name, tvError* err) {
   if (!host_little_endian()) {
-    tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: terrain files are little-endian; this host is not", name);
+    tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: terrain files are little-endian; this host is not",
+                 name);
     return NULL;
   }
   // an anonymous private mapping: aligned like a file mapping and released the same way
@@ -400,11 +412,20 @@ int64_t tv_terrain_layer_stats(const tvTerrain* t, int k, double* min, double* m
   for (size_t c = 0; c < n; c++) {
     double v;
     switch (l->type) {
-      case TV_LAYER_F32: v = ((const float*)l->data)[c]; break;
-      case TV_LAYER_U8: v = ((const uint8_t*)l->data)[c]; break;
-      case TV_LAYER_U16: v = ((const uint16_t*)l->data)[c]; break;
-      case TV_LAYER_U32: v = ((const uint32_t*)l->data)[c]; break;
-      default: v = NAN;
+      case TV_LAYER_F32:
+        v = ((const float*)l->data)[c];
+        break;
+      case TV_LAYER_U8:
+        v = ((const uint8_t*)l->data)[c];
+        break;
+      case TV_LAYER_U16:
+        v = ((const uint16_t*)l->data)[c];
+        break;
+      case TV_LAYER_U32:
+        v = ((const uint32_t*)l->data)[c];
+        break;
+      default:
+        v = NAN;
     }
     if (!isfinite(v)) continue;
     lo = v < lo ? v : lo;

@@ -24,7 +24,9 @@ static int mark_border_holes(const tvGrid* g, const float* h, uint8_t* state, tv
   int64_t n = (int64_t)nx * ny;
   for (int64_t c = 0; c < n; c++) state[c] = isnan(h[c]) ? HOLE : DATA;
   int64_t* queue = malloc(sizeof(int64_t) * (size_t)n);
-  if (!queue) return tv_error_set(err, TV_ERR_NOMEM, "fill: cannot allocate a queue of %lld cells", (long long)n);
+  if (!queue)
+    return tv_error_set(err, TV_ERR_NOMEM, "fill: cannot allocate a queue of %lld cells",
+                        (long long)n);
   int64_t qn = 0;
   for (int32_t i = 0; i < nx; i++) {
     int64_t a = i, b = (int64_t)(ny - 1) * nx + i;
@@ -39,7 +41,8 @@ static int mark_border_holes(const tvGrid* g, const float* h, uint8_t* state, tv
   for (int64_t q = 0; q < qn; q++) {
     int64_t c = queue[q];
     int32_t i = (int32_t)(c % nx), j = (int32_t)(c / nx);
-    int64_t nb[4] = {i > 0 ? c - 1 : -1, i + 1 < nx ? c + 1 : -1, j > 0 ? c - nx : -1, j + 1 < ny ? c + nx : -1};
+    int64_t nb[4] = {i > 0 ? c - 1 : -1, i + 1 < nx ? c + 1 : -1, j > 0 ? c - nx : -1,
+                     j + 1 < ny ? c + nx : -1};
     for (int k = 0; k < 4; k++)
       if (nb[k] >= 0 && state[nb[k]] == HOLE) {
         state[nb[k]] = BORDER;
@@ -51,12 +54,13 @@ static int mark_border_holes(const tvGrid* g, const float* h, uint8_t* state, tv
 }
 
 /* squared distance (in cells) to the nearest data cell and that cell, for every cell */
-static int distance_transform(const tvGrid* g, const uint8_t* state, float* d2, int64_t* nearest, int threads,
-                              tvError* err) {
+static int distance_transform(const tvGrid* g, const uint8_t* state, float* d2, int64_t* nearest,
+                              int threads, tvError* err) {
   int32_t nx = g->nx, ny = g->ny;
   int32_t* near_row = malloc(sizeof(int32_t) * (size_t)nx * (size_t)ny);
-  if (!near_row) return tv_error_set(err, TV_ERR_NOMEM, "fill: cannot allocate the distance transform");
-  // columns: nearest data row above or below, by two sweeps
+  if (!near_row)
+    return tv_error_set(err, TV_ERR_NOMEM, "fill: cannot allocate the distance transform");
+    // columns: nearest data row above or below, by two sweeps
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (int32_t i = 0; i < nx; i++) {
     int32_t last = -1;
@@ -81,62 +85,66 @@ static int distance_transform(const tvGrid* g, const uint8_t* state, float* d2, 
     double* f = malloc(sizeof(double) * (size_t)nx);
     // every thread must meet the loop, so one that lacks memory skips its rows and says so
 #pragma omp for schedule(static)
-      for (int32_t j = 0; j < ny; j++) {
-        if (!v || !z || !f) {
+    for (int32_t j = 0; j < ny; j++) {
+      if (!v || !z || !f) {
 #pragma omp atomic write
-          ok = 0;
+        ok = 0;
+        continue;
+      }
+      int64_t row = (int64_t)j * nx;
+      int kcount = 0;
+      for (int32_t q = 0; q < nx; q++) {
+        int32_t r = near_row[row + q];
+        f[q] = r < 0 ? INFINITY : (double)(r - j) * (r - j);
+      }
+      // parabolas of finite f only
+      int k = -1;
+      for (int32_t q = 0; q < nx; q++) {
+        if (!isfinite(f[q])) continue;
+        double s = -INFINITY;
+        while (k >= 0) {
+          s = ((f[q] + (double)q * q) - (f[v[k]] + (double)v[k] * v[k])) / (2.0 * q - 2.0 * v[k]);
+          if (s <= z[k])
+            k--;
+          else
+            break;
+        }
+        k++;
+        v[k] = q;
+        z[k] = k == 0 ? -INFINITY : s;
+        z[k + 1] = INFINITY;
+      }
+      kcount = k + 1;
+      int kk = 0;
+      for (int32_t q = 0; q < nx; q++) {
+        int64_t c = row + q;
+        if (kcount == 0) {
+          d2[c] = INFINITY;
+          nearest[c] = -1;
           continue;
         }
-        int64_t row = (int64_t)j * nx;
-        int kcount = 0;
-        for (int32_t q = 0; q < nx; q++) {
-          int32_t r = near_row[row + q];
-          f[q] = r < 0 ? INFINITY : (double)(r - j) * (r - j);
-        }
-        // parabolas of finite f only
-        int k = -1;
-        for (int32_t q = 0; q < nx; q++) {
-          if (!isfinite(f[q])) continue;
-          double s = -INFINITY;
-          while (k >= 0) {
-            s = ((f[q] + (double)q * q) - (f[v[k]] + (double)v[k] * v[k])) / (2.0 * q - 2.0 * v[k]);
-            if (s <= z[k]) k--;
-            else break;
-          }
-          k++;
-          v[k] = q;
-          z[k] = k == 0 ? -INFINITY : s;
-          z[k + 1] = INFINITY;
-        }
-        kcount = k + 1;
-        int kk = 0;
-        for (int32_t q = 0; q < nx; q++) {
-          int64_t c = row + q;
-          if (kcount == 0) {
-            d2[c] = INFINITY;
-            nearest[c] = -1;
-            continue;
-          }
-          while (z[kk + 1] < q) kk++;
-          int32_t p = v[kk];
-          d2[c] = (float)((double)(q - p) * (q - p) + f[p]);
-          nearest[c] = (int64_t)near_row[row + p] * nx + p;
-        }
+        while (z[kk + 1] < q) kk++;
+        int32_t p = v[kk];
+        d2[c] = (float)((double)(q - p) * (q - p) + f[p]);
+        nearest[c] = (int64_t)near_row[row + p] * nx + p;
       }
+    }
     free(v);
     free(z);
     free(f);
   }
   free(near_row);
-  if (!ok) return tv_error_set(err, TV_ERR_NOMEM, "fill: cannot allocate the distance transform rows");
+  if (!ok)
+    return tv_error_set(err, TV_ERR_NOMEM, "fill: cannot allocate the distance transform rows");
   return TV_OK;
 }
 
-static const int dirs[8][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}};
+static const int dirs[8][2] = {{1, 0}, {-1, 0},  {0, 1},  {0, -1},
+                               {1, 1}, {-1, -1}, {1, -1}, {-1, 1}};
 
 /* value of hole cell (i, j) from the original heights h0 */
-static float interpolate(const tvGrid* g, const float* h0, const uint8_t* state, int32_t i, int32_t j, int32_t reach,
-                         int64_t nearest) {
+static float interpolate(const tvGrid* g, const float* h0, const uint8_t* state, int32_t i,
+                         int32_t j, int32_t reach, int64_t nearest) {
   double val[8], dist[8];
   for (int d = 0; d < 8; d++) {
     val[d] = NAN;
@@ -174,7 +182,8 @@ static float interpolate(const tvGrid* g, const float* h0, const uint8_t* state,
   return nearest >= 0 ? h0[nearest] : NAN;
 }
 
-int64_t tv_fill_holes(const tvGrid* g, float* h, uint8_t* filled, double max_dist, int threads, tvError* err) {
+int64_t tv_fill_holes(const tvGrid* g, float* h, uint8_t* filled, double max_dist, int threads,
+                      tvError* err) {
   int64_t n = (int64_t)g->nx * g->ny;
   if (threads < 1) threads = 1;
   uint8_t* state = malloc((size_t)n);
@@ -182,7 +191,8 @@ int64_t tv_fill_holes(const tvGrid* g, float* h, uint8_t* filled, double max_dis
   int64_t* nearest = malloc(sizeof(int64_t) * (size_t)n);
   float* h0 = malloc(sizeof(float) * (size_t)n);
   int64_t count = 0;
-  int rc = (state && d2 && nearest && h0) ? TV_OK : tv_error_set(err, TV_ERR_NOMEM, "fill: out of memory");
+  int rc = (state && d2 && nearest && h0) ? TV_OK
+                                          : tv_error_set(err, TV_ERR_NOMEM, "fill: out of memory");
   if (rc == TV_OK) rc = mark_border_holes(g, h, state, err);
   if (rc == TV_OK) rc = distance_transform(g, state, d2, nearest, threads, err);
   if (rc == TV_OK) {

@@ -24,7 +24,8 @@ static double median_small(double* v, int n) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-int64_t tv_filter_outlier_cells(const tvGrid* g, float* h, double k, double floor, int threads, tvError* err) {
+int64_t tv_filter_outlier_cells(const tvGrid* g, float* h, double k, double floor, int threads,
+                                tvError* err) {
   int32_t nx = g->nx, ny = g->ny;
   size_t n = (size_t)nx * (size_t)ny;
   float* h0 = malloc(sizeof(float) * (n ? n : 1));

@@ -31,18 +31,22 @@ static const char* gdal_message(void) {
 static tvDem* read_dataset(GDALDatasetH ds, const char* name, tvError* err) {
   int nx = GDALGetRasterXSize(ds), ny = GDALGetRasterYSize(ds);
   if (nx < 1 || ny < 1 || GDALGetRasterCount(ds) < 1) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: %d x %d pixels in %d bands, expected a raster with one height band", name, nx,
+    tv_error_set(err, TV_ERR_FORMAT,
+                 "%s: %d x %d pixels in %d bands, expected a raster with one height band", name, nx,
                  ny, GDALGetRasterCount(ds));
     return NULL;
   }
   double gt[6];
   if (GDALGetGeoTransform(ds, gt) != CE_None) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: no geotransform: the pixel size and position are unknown", name);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: no geotransform: the pixel size and position are unknown",
+                 name);
     return NULL;
   }
   if (gt[2] != 0.0 || gt[4] != 0.0 || !(gt[1] > 0) || !(gt[5] != 0) || !tv_all_finite(gt, 6)) {
-    tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: geotransform %g %g %g %g %g %g, expected north-up or south-up pixels "
-                 "(no rotation)", name, gt[0], gt[1], gt[2], gt[3], gt[4], gt[5]);
+    tv_error_set(err, TV_ERR_UNSUPPORTED,
+                 "%s: geotransform %g %g %g %g %g %g, expected north-up or south-up pixels "
+                 "(no rotation)",
+                 name, gt[0], gt[1], gt[2], gt[3], gt[4], gt[5]);
     return NULL;
   }
   tvGrid probe = {nx, ny, 1.0, 0, 0};
@@ -90,8 +94,9 @@ static tvDem* read_dataset(GDALDatasetH ds, const char* name, tvError* err) {
   in->zmin = lo <= hi ? lo : NAN;
   in->zmax = lo <= hi ? hi : NAN;
   in->nodata_pixels = nodata;
-  snprintf(in->detail, sizeof in->detail, "%s %d x %d %s, pixel %.9g x %.9g m", GDALGetDriverShortName(GDALGetDatasetDriver(ds)),
-           nx, ny, GDALGetDataTypeName(GDALGetRasterDataType(band)), in->pixel_x, in->pixel_y);
+  snprintf(in->detail, sizeof in->detail, "%s %d x %d %s, pixel %.9g x %.9g m",
+           GDALGetDriverShortName(GDALGetDatasetDriver(ds)), nx, ny,
+           GDALGetDataTypeName(GDALGetRasterDataType(band)), in->pixel_x, in->pixel_y);
   return d;
 }
 
@@ -102,7 +107,9 @@ static tvDem* open_path(const char* path, const char* name, tvError* err) {
   CPLErrorReset();
   GDALDatasetH ds = GDALOpenEx(path, GDAL_OF_RASTER | GDAL_OF_READONLY, NULL, NULL, NULL);
   tvDem* d = NULL;
-  if (!ds) tv_error_set(err, TV_ERR_FORMAT, "%s: GDAL cannot read it as a raster: %s", name, gdal_message());
+  if (!ds)
+    tv_error_set(err, TV_ERR_FORMAT, "%s: GDAL cannot read it as a raster: %s", name,
+                 gdal_message());
   else {
     d = read_dataset(ds, name, err);
     GDALClose(ds);
@@ -145,12 +152,16 @@ tvDem* tv_terrain_dem_load_memory(const void* data, size_t size, const char* nam
   return d;
 }
 
-const tvDemInfo* tv_terrain_dem_info(const tvDem* d) { return &d->info; }
+const tvDemInfo* tv_terrain_dem_info(const tvDem* d) {
+  return &d->info;
+}
 
-static float pixel(const tvDem* d, int32_t c, int32_t r) { return d->z[(size_t)r * d->info.nx + c]; }
+static float pixel(const tvDem* d, int32_t c, int32_t r) {
+  return d->z[(size_t)r * d->info.nx + c];
+}
 
-int tv_terrain_dem_sample(const tvDem* d, const tvGrid* g, const double origin[3], int32_t i0, int32_t j0, int32_t i1,
-                          int32_t j1, float* h, int threads, tvError* err) {
+int tv_terrain_dem_sample(const tvDem* d, const tvGrid* g, const double origin[3], int32_t i0,
+                          int32_t j0, int32_t i1, int32_t j1, float* h, int threads, tvError* err) {
   (void)err;
   const int32_t nx = d->info.nx, ny = d->info.ny;
   int32_t w = i1 - i0;
@@ -190,8 +201,10 @@ int tv_terrain_dem_sample(const tvDem* d, const tvGrid* g, const double origin[3
         ws += wgt[k];
       }
       double z;
-      if (!bad) z = s / ws;
-      else z = pixel(d, fu < 0.5 ? c0 : c1, fv < 0.5 ? r0 : r1); /* next to no-data: nearest pixel */
+      if (!bad)
+        z = s / ws;
+      else
+        z = pixel(d, fu < 0.5 ? c0 : c1, fv < 0.5 ? r0 : r1); /* next to no-data: nearest pixel */
       *out = (float)(z - origin[2]);
     }
   }
@@ -220,12 +233,14 @@ int tv_terrain_export_geotiff(const tvTerrain* t, const char* path, tvError* err
   CPLErrorReset();
   int rc = TV_OK;
   GDALDatasetH ds = GDALCreate(drv, mem, g->nx, g->ny, 1, GDT_Float32, NULL);
-  if (!ds) rc = tv_error_set(err, TV_ERR_IO, "%s: GDAL cannot create a GeoTIFF: %s", path, gdal_message());
+  if (!ds)
+    rc = tv_error_set(err, TV_ERR_IO, "%s: GDAL cannot create a GeoTIFF: %s", path, gdal_message());
   if (rc == TV_OK) {
     // north up: the first row is the top one, j = ny - 1
     double gt[6] = {geo[0] + g->x0, g->cell, 0, geo[1] + g->y0 + g->ny * g->cell, 0, -g->cell};
     GDALSetGeoTransform(ds, gt);
-    GDALSetMetadataItem(ds, "TERRAVOL_HEIGHTS", "world z in m: local height plus the geo origin z", NULL);
+    GDALSetMetadataItem(ds, "TERRAVOL_HEIGHTS", "world z in m: local height plus the geo origin z",
+                        NULL);
     GDALRasterBandH band = GDALGetRasterBand(ds, 1);
     GDALSetRasterNoDataValue(band, NAN);
     for (int32_t r = 0; r < g->ny && rc == TV_OK; r++) {

@@ -13,10 +13,12 @@
 
 #include "terrain_import_internal.h"
 
-static void* alloc_cells(int64_t n, size_t size) { return calloc((size_t)(n ? n : 1), size); }
+static void* alloc_cells(int64_t n, size_t size) {
+  return calloc((size_t)(n ? n : 1), size);
+}
 
-int tv_accum_init(tvAccum* a, const tvGrid* g, tvStat stat, uint32_t* count, uint8_t* cls, int threads,
-                  tvError* err) {
+int tv_accum_init(tvAccum* a, const tvGrid* g, tvStat stat, uint32_t* count, uint8_t* cls,
+                  int threads, tvError* err) {
   memset(a, 0, sizeof *a);
   a->grid = *g;
   a->ncell = (int64_t)g->nx * g->ny;
@@ -27,7 +29,8 @@ int tv_accum_init(tvAccum* a, const tvGrid* g, tvStat stat, uint32_t* count, uin
   a->mean = alloc_cells(a->ncell, sizeof(double));
   a->m2 = alloc_cells(a->ncell, sizeof(double));
   int ok = a->mean && a->m2;
-  if (ok && (stat == TV_STAT_MIN || stat == TV_STAT_MAX)) ok = (a->ext = alloc_cells(a->ncell, sizeof(float))) != NULL;
+  if (ok && (stat == TV_STAT_MIN || stat == TV_STAT_MAX))
+    ok = (a->ext = alloc_cells(a->ncell, sizeof(float))) != NULL;
   if (ok && stat == TV_STAT_LOWEST_CLUSTER)
     ok = (a->low = alloc_cells(a->ncell * TV_LOW_K, sizeof(float))) != NULL;
   if (!ok) {
@@ -96,8 +99,10 @@ static double clip_ref_at(const tvAccum* a, int64_t c, double x, double y) {
 
 /* points of cells [c0, c1) of the batch, in order; the tallies stay in locals until the end,
  * since the threads' results sit side by side in memory and would share cache lines */
-static void add_band(tvAccum* a, const tvBatch* b, tvAccumMode mode, int64_t c0, int64_t c1, BandResult* r) {
-  double lo0 = INFINITY, lo1 = INFINITY, lo2 = INFINITY, hi0 = -INFINITY, hi1 = -INFINITY, hi2 = -INFINITY;
+static void add_band(tvAccum* a, const tvBatch* b, tvAccumMode mode, int64_t c0, int64_t c1,
+                     BandResult* r) {
+  double lo0 = INFINITY, lo1 = INFINITY, lo2 = INFINITY, hi0 = -INFINITY, hi1 = -INFINITY,
+         hi2 = -INFINITY;
   int64_t used = 0, outliers = 0;
   const int64_t* cell = b->cell;
   for (int64_t k = 0; k < b->n; k++) {
@@ -178,15 +183,16 @@ int tv_accum_begin_scatter(tvAccum* a, tvError* err) {
   a->start = malloc(sizeof(int64_t) * (size_t)(a->ncell ? a->ncell : 1));
   a->fill = calloc((size_t)(a->ncell ? a->ncell : 1), sizeof(uint32_t));
   if (!a->start || !a->fill)
-    return tv_error_set(err, TV_ERR_NOMEM, "median: cannot allocate the slots of %lld cells", (long long)a->ncell);
+    return tv_error_set(err, TV_ERR_NOMEM, "median: cannot allocate the slots of %lld cells",
+                        (long long)a->ncell);
   for (int64_t c = 0; c < a->ncell; c++) {
     a->start[c] = total;
     total += a->count[c];
   }
   a->vals = malloc(sizeof(float) * (size_t)(total ? total : 1));
   if (!a->vals)
-    return tv_error_set(err, TV_ERR_NOMEM, "median: cannot hold %lld heights (%.1f MiB)", (long long)total,
-                        (double)total * 4 / 1048576.0);
+    return tv_error_set(err, TV_ERR_NOMEM, "median: cannot hold %lld heights (%.1f MiB)",
+                        (long long)total, (double)total * 4 / 1048576.0);
   // a scatter pass counts again through fill[], and the stats it would redo stay as they are
   for (int q = 0; q < 3; q++) {
     a->lo[q] = INFINITY;
@@ -249,9 +255,12 @@ static float select_k(float* v, int64_t n, int64_t k) {
         j--;
       }
     }
-    if (k <= j) hi = j;
-    else if (k >= i) lo = i;
-    else return v[k];
+    if (k <= j)
+      hi = j;
+    else if (k >= i)
+      lo = i;
+    else
+      return v[k];
   }
   return v[k];
 }
@@ -268,7 +277,8 @@ double tv_median_inplace(float* v, int64_t n) {
   return 0.5 * ((double)lower + upper);
 }
 
-void tv_accum_finish(const tvAccum* a, double cluster_gap, int cluster_min, float* height, float* spread) {
+void tv_accum_finish(const tvAccum* a, double cluster_gap, int cluster_min, float* height,
+                     float* spread) {
   int64_t nc = a->ncell;
 #pragma omp parallel for num_threads(a->threads) schedule(static)
   for (int64_t c = 0; c < nc; c++) {
@@ -282,15 +292,18 @@ void tv_accum_finish(const tvAccum* a, double cluster_gap, int cluster_min, floa
     double h;
     switch (a->stat) {
       case TV_STAT_MIN:
-      case TV_STAT_MAX: h = a->ext[c]; break;
+      case TV_STAT_MAX:
+        h = a->ext[c];
+        break;
       case TV_STAT_LOWEST_CLUSTER:
-        h = tv_lowest_cluster(a->low + (size_t)c * TV_LOW_K, n < TV_LOW_K ? (int)n : TV_LOW_K, n, cluster_gap,
-                              cluster_min);
+        h = tv_lowest_cluster(a->low + (size_t)c * TV_LOW_K, n < TV_LOW_K ? (int)n : TV_LOW_K, n,
+                              cluster_gap, cluster_min);
         break;
       case TV_STAT_MEDIAN:
         h = a->vals ? tv_median_inplace(a->vals + a->start[c], a->fill[c]) : a->mean[c];
         break;
-      default: h = a->mean[c];
+      default:
+        h = a->mean[c];
     }
     height[c] = (float)h;
   }

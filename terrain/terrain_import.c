@@ -32,12 +32,18 @@
 
 const char* tv_stat_name(tvStat s) {
   switch (s) {
-    case TV_STAT_MIN: return "min";
-    case TV_STAT_MAX: return "max";
-    case TV_STAT_MEAN: return "mean";
-    case TV_STAT_MEDIAN: return "median";
-    case TV_STAT_LOWEST_CLUSTER: return "lowest-cluster";
-    case TV_STAT_AUTO: break;
+    case TV_STAT_MIN:
+      return "min";
+    case TV_STAT_MAX:
+      return "max";
+    case TV_STAT_MEAN:
+      return "mean";
+    case TV_STAT_MEDIAN:
+      return "median";
+    case TV_STAT_LOWEST_CLUSTER:
+      return "lowest-cluster";
+    case TV_STAT_AUTO:
+      break;
   }
   return "auto";
 }
@@ -72,18 +78,18 @@ typedef struct Source {
   tvOctoMap* oct;
   tvVoxel* vox;
   int64_t nvox;
-  int vox_local;          /* voxels in the local frame (fused), else the file's (world) frame */
+  int vox_local; /* voxels in the local frame (fused), else the file's (world) frame */
   tvTerrainMesh* mesh;
   tvDem* dem;
   int has_pose;
   double pose[16];
   int has_sensor;
-  double sensor[3];       /* world */
+  double sensor[3]; /* world */
   const char* sensor_from;
   int has_bounds;
-  double bounds[6];       /* world */
-  int fused;              /* went into the fused map: not gridded itself */
-  int surface;            /* mesh or DEM: one sample per cell */
+  double bounds[6]; /* world */
+  int fused;        /* went into the fused map: not gridded itself */
+  int surface;      /* mesh or DEM: one sample per cell */
   /* samples of a surface over cells [ri0, ri1) x [rj0, rj1) */
   int32_t ri0, rj0, ri1, rj1;
   float* rh;
@@ -129,7 +135,10 @@ static void progress(Ctx* c, double within, const char* stage) {
   double now = tv_now();
   if (within < 1.0 && now - c->t_report < 0.1) return;
   c->t_report = now;
-  double f = ((double)c->pass + (within < 0 ? 0 : within > 1 ? 1 : within)) / (c->npasses > 0 ? c->npasses : 1);
+  double f = ((double)c->pass + (within < 0   ? 0
+                                 : within > 1 ? 1
+                                              : within)) /
+             (c->npasses > 0 ? c->npasses : 1);
   c->o->progress(f > 1 ? 1 : f, stage, c->o->progress_user);
 }
 
@@ -149,8 +158,9 @@ static int open_source(Ctx* c, Source* s, const char* path) {
     if (!s->oct) return err ? err->code : TV_ERR_FORMAT;
     s->nvox = tv_octomap_occupied(s->oct, &s->vox, err);
     if (s->nvox < 0) return (int)s->nvox;
-    snprintf(s->detail, sizeof s->detail, "OcTree %.4g m, %lld nodes, %lld occupied leaves", tv_octomap_resolution(s->oct),
-             (long long)tv_octomap_nodes(s->oct), (long long)s->nvox);
+    snprintf(s->detail, sizeof s->detail, "OcTree %.4g m, %lld nodes, %lld occupied leaves",
+             tv_octomap_resolution(s->oct), (long long)tv_octomap_nodes(s->oct),
+             (long long)s->nvox);
     return TV_OK;
   }
   if (ext_in(ext, dem)) {
@@ -181,8 +191,8 @@ static int open_source(Ctx* c, Source* s, const char* path) {
     s->mesh = tv_terrain_mesh_load(path, o->mesh_up_y, err);
     if (!s->mesh) return err ? err->code : TV_ERR_FORMAT;
     const tvTerrainMeshInfo* mi = tv_terrain_mesh_info(s->mesh);
-    snprintf(s->detail, sizeof s->detail, "mesh, %lld triangles in %d objects (%d rock)", (long long)mi->triangles,
-             mi->objects, mi->rock_objects);
+    snprintf(s->detail, sizeof s->detail, "mesh, %lld triangles in %d objects (%d rock)",
+             (long long)mi->triangles, mi->objects, mi->rock_objects);
     return TV_OK;
   }
   // the sensor of a scan: its pose file, else --sensor-origin, else a PCD viewpoint
@@ -220,14 +230,16 @@ static int64_t classify(Ctx* c, const Source* s, int64_t n, Rejects* rj, double*
   const tvGrid g = c->g;
   const double ox = c->origin[0], oy = c->origin[1], oz = c->origin[2];
   int64_t nf = 0, zr = 0, cr = 0, out = 0, ok = 0;
-  double x0 = INFINITY, y0 = INFINITY, z0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY, z1 = -INFINITY;
+  double x0 = INFINITY, y0 = INFINITY, z0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY,
+         z1 = -INFINITY;
 #pragma omp parallel for num_threads(c->threads) schedule(static) reduction(+ : nf, zr, cr, out, ok) \
     reduction(min : x0, y0, z0) reduction(max : x1, y1, z1)
   for (int64_t k = 0; k < n; k++) {
     double* p = c->xyz + 3 * k;
     if (has_pose) {
       double q[3];
-      for (int r = 0; r < 3; r++) q[r] = P[4 * r] * p[0] + P[4 * r + 1] * p[1] + P[4 * r + 2] * p[2] + P[4 * r + 3];
+      for (int r = 0; r < 3; r++)
+        q[r] = P[4 * r] * p[0] + P[4 * r + 1] * p[1] + P[4 * r + 2] * p[2] + P[4 * r + 3];
       p[0] = q[0], p[1] = q[1], p[2] = q[2];
     }
     c->cell[k] = -1;
@@ -239,7 +251,8 @@ static int64_t classify(Ctx* c, const Source* s, int64_t n, Rejects* rj, double*
       zr++;
       continue;
     }
-    if (o->has_crop && !(p[0] >= o->crop[0] && p[1] >= o->crop[1] && p[0] <= o->crop[2] && p[1] <= o->crop[3])) {
+    if (o->has_crop &&
+        !(p[0] >= o->crop[0] && p[1] >= o->crop[1] && p[0] <= o->crop[2] && p[1] <= o->crop[3])) {
       cr++;
       continue;
     }
@@ -266,8 +279,10 @@ static int64_t classify(Ctx* c, const Source* s, int64_t n, Rejects* rj, double*
   rj->crop += cr;
   rj->outside += out;
   if (bounds && ok) {
-    bounds[0] = fmin(bounds[0], x0), bounds[1] = fmin(bounds[1], y0), bounds[2] = fmin(bounds[2], z0);
-    bounds[3] = fmax(bounds[3], x1), bounds[4] = fmax(bounds[4], y1), bounds[5] = fmax(bounds[5], z1);
+    bounds[0] = fmin(bounds[0], x0), bounds[1] = fmin(bounds[1], y0),
+    bounds[2] = fmin(bounds[2], z0);
+    bounds[3] = fmax(bounds[3], x1), bounds[4] = fmax(bounds[4], y1),
+    bounds[5] = fmax(bounds[5], z1);
   }
   return ok;
 }
@@ -401,7 +416,8 @@ static int fuse_pass(Ctx* c, Source* fused, double resolution) {
   for (int k = 0; k < c->nsrc && rc == TV_OK; k++) {
     Source* s = &c->src[k];
     if (s->kind != SRC_POINTS) continue;
-    double so[3] = {s->sensor[0] - c->origin[0], s->sensor[1] - c->origin[1], s->sensor[2] - c->origin[2]};
+    double so[3] = {s->sensor[0] - c->origin[0], s->sensor[1] - c->origin[1],
+                    s->sensor[2] - c->origin[2]};
     rc = rewind_source(c, s);
     int64_t n = 0;
     Rejects rj = {0, 0, 0, 0};
@@ -432,8 +448,8 @@ static int fuse_pass(Ctx* c, Source* fused, double resolution) {
     fused->vox_local = 1;
     fused->nvox = tv_octomap_occupied(m, &fused->vox, err);
     if (fused->nvox < 0) rc = (int)fused->nvox;
-    snprintf(fused->detail, sizeof fused->detail, "fused OcTree %.4g m, %lld occupied leaves", resolution,
-             (long long)fused->nvox);
+    snprintf(fused->detail, sizeof fused->detail, "fused OcTree %.4g m, %lld occupied leaves",
+             resolution, (long long)fused->nvox);
   } else {
     tv_octomap_destroy(m);
   }
@@ -489,8 +505,10 @@ static int make_grid(Ctx* c, double cell, double ax, double ay) {
   for (int k = 0; k < c->nsrc; k++) {
     const Source* s = &c->src[k];
     if (!s->has_bounds || s->fused) continue;
-    double xa = (s->bounds[0] - c->origin[0] - ax) / cell, xb = (s->bounds[3] - c->origin[0] - ax) / cell;
-    double ya = (s->bounds[1] - c->origin[1] - ay) / cell, yb = (s->bounds[4] - c->origin[1] - ay) / cell;
+    double xa = (s->bounds[0] - c->origin[0] - ax) / cell,
+           xb = (s->bounds[3] - c->origin[0] - ax) / cell;
+    double ya = (s->bounds[1] - c->origin[1] - ay) / cell,
+           yb = (s->bounds[4] - c->origin[1] - ay) / cell;
     double i0, i1, j0, j1;
     if (s->surface || s->kind == SRC_OCTOMAP) {
       // cells whose centres lie on the footprint of the surface or of the voxels
@@ -508,7 +526,8 @@ static int make_grid(Ctx* c, double cell, double ax, double ay) {
     jhi = fmin(jhi, floor((o->crop[3] - c->origin[1] - ay) / cell));
   }
   if (!(ilo <= ihi && jlo <= jhi))
-    return tv_error_set(c->err, TV_ERR_INVALID, "import: no data left to grid (every point rejected or cropped)");
+    return tv_error_set(c->err, TV_ERR_INVALID,
+                        "grid: no data left (every point rejected or cropped)");
   double nx = ihi - ilo + 1, ny = jhi - jlo + 1;
   // bytes per cell: the five layers, the statistics, and the temporaries of the steps chosen
   double bpc = 14 + 16;
@@ -520,9 +539,10 @@ static int make_grid(Ctx* c, double cell, double ax, double ay) {
   if (o->fill_max > 0) bpc += 17;
   for (int k = 0; k < c->nsrc; k++) bpc += c->src[k].surface ? 5 : 0;
   if (nx > INT32_MAX || ny > INT32_MAX || nx * ny > (double)TV_GRID_MAX_CELLS)
-    return tv_error_set(c->err, TV_ERR_NOMEM,
-                        "import: %.0f x %.0f cells at %g m would need %.3g GiB, more than this machine has", nx, ny,
-                        cell, nx * ny * bpc / 1073741824.0);
+    return tv_error_set(
+        c->err, TV_ERR_NOMEM,
+        "grid: %.0f x %.0f cells at %g m would need %.3g GiB, more than this machine has", nx, ny,
+        cell, nx * ny * bpc / 1073741824.0);
   c->g.nx = (int32_t)nx;
   c->g.ny = (int32_t)ny;
   c->g.cell = cell;
@@ -539,8 +559,10 @@ static int make_grid(Ctx* c, double cell, double ax, double ay) {
 static int sample_surface(Ctx* c, Source* s) {
   const tvGrid* g = &c->g;
   const tvImportOptions* o = c->o;
-  double x0 = (s->bounds[0] - c->origin[0] - g->x0) / g->cell, x1 = (s->bounds[3] - c->origin[0] - g->x0) / g->cell;
-  double y0 = (s->bounds[1] - c->origin[1] - g->y0) / g->cell, y1 = (s->bounds[4] - c->origin[1] - g->y0) / g->cell;
+  double x0 = (s->bounds[0] - c->origin[0] - g->x0) / g->cell,
+         x1 = (s->bounds[3] - c->origin[0] - g->x0) / g->cell;
+  double y0 = (s->bounds[1] - c->origin[1] - g->y0) / g->cell,
+         y1 = (s->bounds[4] - c->origin[1] - g->y0) / g->cell;
   s->ri0 = (int32_t)fmax(0, floor(x0 + 1e-6));
   s->ri1 = (int32_t)fmin(g->nx, ceil(x1 - 1e-6));
   s->rj0 = (int32_t)fmax(0, floor(y0 + 1e-6));
@@ -553,7 +575,8 @@ static int sample_surface(Ctx* c, Source* s) {
   size_t n = (size_t)(s->ri1 - s->ri0) * (size_t)(s->rj1 - s->rj0);
   s->rh = malloc(sizeof(float) * n);
   s->rsoil = calloc(n, 1);
-  if (!s->rh || !s->rsoil) return tv_error_set(c->err, TV_ERR_NOMEM, "%s: out of memory for %zu samples", s->path, n);
+  if (!s->rh || !s->rsoil)
+    return tv_error_set(c->err, TV_ERR_NOMEM, "%s: out of memory for %zu samples", s->path, n);
   progress(c, 0, s->kind == SRC_MESH ? "rasterising" : "sampling");
   if (s->kind == SRC_MESH) {
     const double* b = tv_terrain_mesh_info(s->mesh)->bounds;
@@ -563,10 +586,11 @@ static int sample_surface(Ctx* c, Source* s) {
       for (size_t k = 0; k < n; k++) s->rh[k] = NAN;
       return TV_OK;
     }
-    return tv_terrain_mesh_raster(s->mesh, g, c->origin, s->ri0, s->rj0, s->ri1, s->rj1, top, bottom, s->rh, s->rsoil,
-                                  c->threads, c->err);
+    return tv_terrain_mesh_raster(s->mesh, g, c->origin, s->ri0, s->rj0, s->ri1, s->rj1, top,
+                                  bottom, s->rh, s->rsoil, c->threads, c->err);
   }
-  return tv_terrain_dem_sample(s->dem, g, c->origin, s->ri0, s->rj0, s->ri1, s->rj1, s->rh, c->threads, c->err);
+  return tv_terrain_dem_sample(s->dem, g, c->origin, s->ri0, s->rj0, s->ri1, s->rj1, s->rh,
+                               c->threads, c->err);
 }
 
 /* ---- gridding passes ---- */
@@ -678,7 +702,8 @@ static int clip_bands(Ctx* c, const tvAccum* a, float** ref_out, float** band_ou
 #if defined(__GNUC__)
 __attribute__((format(printf, 3, 4)))
 #endif
-static void meta(tvTerrain* t, const char* key, const char* fmt, ...) {
+static void
+meta(tvTerrain* t, const char* key, const char* fmt, ...) {
   char buf[2048];
   va_list ap;
   va_start(ap, fmt);
@@ -703,50 +728,71 @@ static void write_meta(Ctx* c, tvTerrain* t, tvStat stat, const char* cell_from)
   meta(t, "import.cell", "%.17g m (%s)", c->g.cell, cell_from);
   meta(t, "import.stat", "%s", tv_stat_name(stat));
   if (stat == TV_STAT_LOWEST_CLUSTER)
-    meta(t, "import.lowest_cluster", "gap %.17g m, at least %d points, among the %d lowest of a cell", o->cluster_gap,
+    meta(t, "import.lowest_cluster",
+         "gap %.17g m, at least %d points, among the %d lowest of a cell", o->cluster_gap,
          o->cluster_min, TV_LOW_K);
   meta(t, "import.min_points", "%d", o->min_points);
   if (o->outlier_k > 0)
-    meta(t, "import.outliers", "k %.17g, floor %.17g m: two rounds rejecting points beyond k x max(lower quartile "
-         "of the 3 x 3 neighbourhood's spreads, 1.4826 MAD of its means) from the surface through the "
-         "neighbourhoods' median means, then cells beyond k x 1.4826 MAD of their 8 neighbours", o->outlier_k,
-         o->outlier_floor);
+    meta(t, "import.outliers",
+         "k %.17g, floor %.17g m: two rounds rejecting points beyond k x max(lower quartile "
+         "of the 3 x 3 neighbourhood's spreads, 1.4826 MAD of its means) from the surface through "
+         "the "
+         "neighbourhoods' median means, then cells beyond k x 1.4826 MAD of their 8 neighbours",
+         o->outlier_k, o->outlier_floor);
   else
     meta(t, "import.outliers", "off");
-  if (o->fill_max > 0) meta(t, "import.fill", "interior holes up to %.17g m from data", o->fill_max);
-  else meta(t, "import.fill", "off");
+  if (o->fill_max > 0)
+    meta(t, "import.fill", "interior holes up to %.17g m from data", o->fill_max);
+  else
+    meta(t, "import.fill", "off");
   meta(t, "import.smooth", "%d passes of the 3 x 3 binomial filter", o->smooth);
-  if (o->has_zrange) meta(t, "import.zrange", "%.17g:%.17g m", o->zmin, o->zmax);
-  else meta(t, "import.zrange", "off");
-  if (o->has_crop) meta(t, "import.crop", "%.17g,%.17g,%.17g,%.17g", o->crop[0], o->crop[1], o->crop[2], o->crop[3]);
+  if (o->has_zrange)
+    meta(t, "import.zrange", "%.17g:%.17g m", o->zmin, o->zmax);
+  else
+    meta(t, "import.zrange", "off");
+  if (o->has_crop)
+    meta(t, "import.crop", "%.17g,%.17g,%.17g,%.17g", o->crop[0], o->crop[1], o->crop[2],
+         o->crop[3]);
   meta(t, "import.origin", "%s: %.17g %.17g %.17g",
-       o->origin_mode == TV_ORIGIN_GIVEN ? "given" : o->origin_mode == TV_ORIGIN_ZERO ? "zero" : "auto",
+       o->origin_mode == TV_ORIGIN_GIVEN  ? "given"
+       : o->origin_mode == TV_ORIGIN_ZERO ? "zero"
+                                          : "auto",
        c->origin[0], c->origin[1], c->origin[2]);
-  if (o->fuse_octomap) meta(t, "import.fuse", "octomap, %.17g m leaves", o->fuse_resolution > 0 ? o->fuse_resolution : c->g.cell);
-  else meta(t, "import.fuse", "off");
+  if (o->fuse_octomap)
+    meta(t, "import.fuse", "octomap, %.17g m leaves",
+         o->fuse_resolution > 0 ? o->fuse_resolution : c->g.cell);
+  else
+    meta(t, "import.fuse", "off");
   at = 0;
   buf[0] = '\0';
   for (int k = 0; k < c->nsrc; k++) {
     const Source* q = &c->src[k];
     if (q->kind != SRC_POINTS) continue;
-    int w = q->has_sensor ? snprintf(buf + at, sizeof buf - at, "%s%s: %s %.17g %.17g %.17g", at ? "; " : "", q->path,
-                                     q->sensor_from, q->sensor[0], q->sensor[1], q->sensor[2])
-                          : snprintf(buf + at, sizeof buf - at, "%s%s: none", at ? "; " : "", q->path);
+    int w = q->has_sensor
+                ? snprintf(buf + at, sizeof buf - at, "%s%s: %s %.17g %.17g %.17g", at ? "; " : "",
+                           q->path, q->sensor_from, q->sensor[0], q->sensor[1], q->sensor[2])
+                : snprintf(buf + at, sizeof buf - at, "%s%s: none", at ? "; " : "", q->path);
     if (w < 0 || (size_t)w >= sizeof buf - at) break;
     at += (size_t)w;
   }
   if (at) meta(t, "import.sensors", "%s", buf);
   meta(t, "import.points_read", "%lld", (long long)s->points_read);
   meta(t, "import.points_used", "%lld", (long long)s->points_used);
-  meta(t, "import.rejected", "non_finite %lld, zrange %lld, crop %lld, outlier %lld", (long long)s->rejected_nonfinite,
-       (long long)s->rejected_zrange, (long long)s->rejected_crop, (long long)s->rejected_outlier);
-  meta(t, "import.cells", "%lld with data, %lld sparse dropped, %lld outlier dropped, %lld filled, %lld no-data",
-       (long long)s->cells_with_data, (long long)s->cells_sparse, (long long)s->cells_outlier, (long long)s->cells_filled,
-       (long long)s->cells_nodata);
-  meta(t, "layer.height", "float32, m above the geo origin's z; NaN = no data; the cell's %s", tv_stat_name(stat));
-  meta(t, "layer.soil_id", "uint8: 0 default soil, 255 rock (rigid): mesh objects or materials named *rock*");
-  meta(t, "layer.count", "uint32: points behind the cell's height (0 for no-data and filled cells)");
-  meta(t, "layer.spread", "float32, m: standard deviation of those points' heights (NaN without points)");
+  meta(t, "import.rejected", "non_finite %lld, zrange %lld, crop %lld, outlier %lld",
+       (long long)s->rejected_nonfinite, (long long)s->rejected_zrange, (long long)s->rejected_crop,
+       (long long)s->rejected_outlier);
+  meta(t, "import.cells",
+       "%lld with data, %lld sparse dropped, %lld outlier dropped, %lld filled, %lld no-data",
+       (long long)s->cells_with_data, (long long)s->cells_sparse, (long long)s->cells_outlier,
+       (long long)s->cells_filled, (long long)s->cells_nodata);
+  meta(t, "layer.height", "float32, m above the geo origin's z; NaN = no data; the cell's %s",
+       tv_stat_name(stat));
+  meta(t, "layer.soil_id",
+       "uint8: 0 default soil, 255 rock (rigid): mesh objects or materials named *rock*");
+  meta(t, "layer.count",
+       "uint32: points behind the cell's height (0 for no-data and filled cells)");
+  meta(t, "layer.spread",
+       "float32, m: standard deviation of those points' heights (NaN without points)");
   meta(t, "layer.filled", "uint8: 1 where hole filling made the height up");
 }
 
@@ -767,29 +813,38 @@ static void free_sources(Ctx* c) {
 }
 
 static int check_options(const tvImportOptions* o, int npaths, tvError* err) {
-  if (npaths < 1) return tv_error_set(err, TV_ERR_INVALID, "import: no inputs");
+  if (npaths < 1) return tv_error_set(err, TV_ERR_INVALID, "inputs: none given");
   if (!(o->cell >= 0) || !isfinite(o->cell))
-    return tv_error_set(err, TV_ERR_INVALID, "import: cell %g m, expected a positive length", o->cell);
-  if (o->min_points < 1) return tv_error_set(err, TV_ERR_INVALID, "import: min points %d, expected >= 1", o->min_points);
+    return tv_error_set(err, TV_ERR_INVALID, "options: cell %g m, expected a positive length",
+                        o->cell);
+  if (o->min_points < 1)
+    return tv_error_set(err, TV_ERR_INVALID, "options: min points %d, expected >= 1",
+                        o->min_points);
   if (!(o->cluster_gap > 0) || o->cluster_min < 1)
-    return tv_error_set(err, TV_ERR_INVALID, "import: cluster gap %g m and size %d, expected > 0 and >= 1", o->cluster_gap,
-                        o->cluster_min);
-  if (!(o->outlier_k >= 0) || !(o->outlier_floor >= 0) || !(o->fill_max >= 0) || o->smooth < 0 || o->smooth > 1000)
-    return tv_error_set(err, TV_ERR_INVALID, "import: outlier k %g, floor %g, fill %g, smooth %d: expected >= 0",
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "options: cluster gap %g m and size %d, expected > 0 and >= 1",
+                        o->cluster_gap, o->cluster_min);
+  if (!(o->outlier_k >= 0) || !(o->outlier_floor >= 0) || !(o->fill_max >= 0) || o->smooth < 0 ||
+      o->smooth > 1000)
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "options: outlier k %g, floor %g, fill %g, smooth %d: expected >= 0",
                         o->outlier_k, o->outlier_floor, o->fill_max, o->smooth);
   if (o->has_zrange && !(o->zmin <= o->zmax))
-    return tv_error_set(err, TV_ERR_INVALID, "import: z range %g:%g, expected A <= B", o->zmin, o->zmax);
+    return tv_error_set(err, TV_ERR_INVALID, "options: z range %g:%g, expected A <= B", o->zmin,
+                        o->zmax);
   if (o->has_crop && !(o->crop[0] < o->crop[2] && o->crop[1] < o->crop[3]))
-    return tv_error_set(err, TV_ERR_INVALID, "import: crop %g,%g,%g,%g, expected xmin < xmax and ymin < ymax",
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "options: crop %g,%g,%g,%g, expected xmin < xmax and ymin < ymax",
                         o->crop[0], o->crop[1], o->crop[2], o->crop[3]);
   if (o->origin_mode == TV_ORIGIN_GIVEN && !tv_all_finite(o->origin, 3))
-    return tv_error_set(err, TV_ERR_INVALID, "import: origin is not finite");
-  if (!(o->fuse_resolution >= 0)) return tv_error_set(err, TV_ERR_INVALID, "import: fuse resolution must be >= 0");
+    return tv_error_set(err, TV_ERR_INVALID, "options: origin is not finite");
+  if (!(o->fuse_resolution >= 0))
+    return tv_error_set(err, TV_ERR_INVALID, "options: fuse resolution must be >= 0");
   return TV_OK;
 }
 
-tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions* o, tvImportSummary* summary,
-                     tvError* err) {
+tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions* o,
+                     tvImportSummary* summary, tvError* err) {
   tvImportSummary local_summary;
   tvImportSummary* sm = summary ? summary : &local_summary;
   memset(sm, 0, sizeof *sm);
@@ -817,7 +872,7 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
   float *clip_ref = NULL, *clip_band = NULL;
   int rc = TV_OK;
   if (!c.src || !c.xyz || !c.cls || !c.cell || !c.lx || !c.ly || !c.lz) {
-    rc = tv_error_set(err, TV_ERR_NOMEM, "import: out of memory for the point buffers");
+    rc = tv_error_set(err, TV_ERR_NOMEM, "inputs: out of memory for the point buffers");
     c.nsrc = -1;
     goto done;
   }
@@ -836,18 +891,23 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
     if (c.src[k].kind == SRC_DEM && !first_dem) first_dem = &c.src[k];
   }
   tvStat stat = o->stat;
-  if (stat == TV_STAT_AUTO) stat = (o->fuse_octomap || (noct && !npoint)) ? TV_STAT_MAX : TV_STAT_MEAN;
+  if (stat == TV_STAT_AUTO)
+    stat = (o->fuse_octomap || (noct && !npoint)) ? TV_STAT_MAX : TV_STAT_MEAN;
   int direct = npaths == 1 && nsurface == 1;
-  c.npasses = (npoint ? 1 : 0) + (o->fuse_octomap ? 1 : 0) + (direct ? 1 : 1 + 2 * (o->outlier_k > 0) + (stat == TV_STAT_MEDIAN));
+  c.npasses = (npoint ? 1 : 0) + (o->fuse_octomap ? 1 : 0) +
+              (direct ? 1 : 1 + 2 * (o->outlier_k > 0) + (stat == TV_STAT_MEDIAN));
   if (o->fuse_octomap) {
     if (npoint == 0) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "import: --fuse octomap needs point-cloud scans among the inputs");
+      rc = tv_error_set(err, TV_ERR_INVALID,
+                        "inputs: --fuse octomap needs point-cloud scans among the inputs");
       goto done;
     }
     for (int k = 0; k < npaths; k++)
       if (c.src[k].kind == SRC_POINTS && !c.src[k].has_sensor) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: --fuse octomap needs the scan's sensor origin: a pose file beside "
-                          "it (%s.pose) or --sensor-origin X,Y,Z", c.src[k].path, c.src[k].path);
+        rc = tv_error_set(err, TV_ERR_INVALID,
+                          "%s: --fuse octomap needs the scan's sensor origin: a pose file beside "
+                          "it (%s.pose) or --sensor-origin X,Y,Z",
+                          c.src[k].path, c.src[k].path);
         goto done;
       }
   }
@@ -865,15 +925,20 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
   double ub[6] = {INFINITY, INFINITY, INFINITY, -INFINITY, -INFINITY, -INFINITY};
   for (int k = 0; k < npaths; k++)
     if (c.src[k].has_bounds)
-      for (int q = 0; q < 3; q++) ub[q] = fmin(ub[q], c.src[k].bounds[q]), ub[q + 3] = fmax(ub[q + 3], c.src[k].bounds[q + 3]);
+      for (int q = 0; q < 3; q++)
+        ub[q] = fmin(ub[q], c.src[k].bounds[q]),
+        ub[q + 3] = fmax(ub[q + 3], c.src[k].bounds[q + 3]);
   if (!(ub[0] <= ub[3])) {
     rc = tv_error_set(err, TV_ERR_INVALID,
-                      "import: no data to grid: %lld points read, %lld non-finite, %lld outside the z range, %lld "
-                      "cropped", (long long)sm->points_read, (long long)sm->rejected_nonfinite,
+                      "inputs: no data to grid: %lld points read, %lld non-finite, %lld outside "
+                      "the z range, %lld "
+                      "cropped",
+                      (long long)sm->points_read, (long long)sm->rejected_nonfinite,
                       (long long)sm->rejected_zrange, (long long)sm->rejected_crop);
     goto done;
   }
-  if (o->origin_mode == TV_ORIGIN_GIVEN) memcpy(c.origin, o->origin, sizeof c.origin);
+  if (o->origin_mode == TV_ORIGIN_GIVEN)
+    memcpy(c.origin, o->origin, sizeof c.origin);
   else if (o->origin_mode == TV_ORIGIN_AUTO) {
     // local data (meshes, indoor and rover scans) keep their frame; data far out (UTM) move to
     // their centre in whole metres, so that floats downstream keep millimetres; z stays absolute
@@ -891,8 +956,9 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
     if (first_dem) {
       const tvDemInfo* d = tv_terrain_dem_info(first_dem->dem);
       if (fabs(d->pixel_x - d->pixel_y) > 1e-9 * d->pixel_x) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: pixels of %g x %g m are not square: give --cell", first_dem->path,
-                          d->pixel_x, d->pixel_y);
+        rc =
+            tv_error_set(err, TV_ERR_INVALID, "%s: pixels of %g x %g m are not square: give --cell",
+                         first_dem->path, d->pixel_x, d->pixel_y);
         goto done;
       }
       cell = d->pixel_x, cell_from = "the DEM's pixel";
@@ -904,7 +970,8 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
         count += c.src[k].kind == SRC_MESH ? (double)tv_terrain_mesh_info(c.src[k].mesh)->triangles
                                            : (double)sm->points_read;
       // about four points (or one triangle) per cell
-      double raw = c.src[0].kind == SRC_MESH ? sqrt(area / fmax(count, 1)) : 2.0 * sqrt(area / fmax(count, 1));
+      double raw = c.src[0].kind == SRC_MESH ? sqrt(area / fmax(count, 1))
+                                             : 2.0 * sqrt(area / fmax(count, 1));
       cell = nice_step(raw > 0 ? raw : 1.0), cell_from = "from the data's density";
     }
   }
@@ -977,7 +1044,8 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
         for (int a = 0; a < 3; a++) lo[a] = fmin(lo[a], p[a]), hi[a] = fmax(hi[a], p[a]);
         sm->points_used++;
       }
-    for (int a = 0; a < 3; a++) sm->bounds[a] = lo[a] + c.origin[a], sm->bounds[a + 3] = hi[a] + c.origin[a];
+    for (int a = 0; a < 3; a++)
+      sm->bounds[a] = lo[a] + c.origin[a], sm->bounds[a + 3] = hi[a] + c.origin[a];
     c.pass++;
   } else {
     rc = tv_accum_init(&acc, &c.g, stat, count, soil, c.threads, err);
@@ -1013,7 +1081,8 @@ tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions
       if (rc != TV_OK) goto done;
     }
     if (lo[0] <= hi[0])
-      for (int a = 0; a < 3; a++) sm->bounds[a] = lo[a] + c.origin[a], sm->bounds[a + 3] = hi[a] + c.origin[a];
+      for (int a = 0; a < 3; a++)
+        sm->bounds[a] = lo[a] + c.origin[a], sm->bounds[a + 3] = hi[a] + c.origin[a];
     tv_accum_finish(&acc, o->cluster_gap, o->cluster_min, h, spread);
   }
 

@@ -14,9 +14,9 @@
 typedef struct tvBatch {
   int64_t n;
   const int64_t* cell;
-  const double* z;     /* local height, m */
-  const uint8_t* cls;  /* soil id of each point (NULL: all default soil) */
-  const double* x;     /* local x, y of each point for the bounds (may be NULL) */
+  const double* z;    /* local height, m */
+  const uint8_t* cls; /* soil id of each point (NULL: all default soil) */
+  const double* x;    /* local x, y of each point for the bounds (may be NULL) */
   const double* y;
 } tvBatch;
 
@@ -32,10 +32,10 @@ typedef struct tvAccum {
   int threads;
   uint32_t* count; /* points per cell */
   double* mean;
-  double* m2;      /* sum of squared deviations from the mean (Welford) */
-  float* ext;      /* min (TV_STAT_MIN) or max (TV_STAT_MAX), else NULL */
-  float* low;      /* TV_LOW_K lowest per cell, ascending (lowest-cluster), else NULL */
-  uint8_t* cls;    /* highest soil id of the cell's points */
+  double* m2;   /* sum of squared deviations from the mean (Welford) */
+  float* ext;   /* min (TV_STAT_MIN) or max (TV_STAT_MAX), else NULL */
+  float* low;   /* TV_LOW_K lowest per cell, ascending (lowest-cluster), else NULL */
+  uint8_t* cls; /* highest soil id of the cell's points */
   /* when set, a point farther than clip_band[c] from the reference surface (clip_ref at the
    * cell centres, interpolated bilinearly to the point) is an outlier; NaN references and
    * infinite bands accept everything */
@@ -52,8 +52,8 @@ typedef struct tvAccum {
 
 /* Allocate the arrays a statistic needs (count and cls are allocated by the caller, usually as
  * the terrain's own layers, and passed in). */
-int tv_accum_init(tvAccum* a, const tvGrid* g, tvStat stat, uint32_t* count, uint8_t* cls, int threads,
-                  tvError* err);
+int tv_accum_init(tvAccum* a, const tvGrid* g, tvStat stat, uint32_t* count, uint8_t* cls,
+                  int threads, tvError* err);
 void tv_accum_free(tvAccum* a);
 /* Zero the statistics for another pass (the clip band stays). */
 void tv_accum_reset(tvAccum* a);
@@ -64,7 +64,8 @@ void tv_accum_add(tvAccum* a, const tvBatch* b, tvAccumMode mode);
 /* Prepare the median slots from the counts (after a stats pass); memory grows with points. */
 int tv_accum_begin_scatter(tvAccum* a, tvError* err);
 /* The chosen statistic, the spread and the count into the layers (NaN where no data). */
-void tv_accum_finish(const tvAccum* a, double cluster_gap, int cluster_min, float* height, float* spread);
+void tv_accum_finish(const tvAccum* a, double cluster_gap, int cluster_min, float* height,
+                     float* spread);
 /* The ground estimate of a cell from its m lowest heights v (ascending) out of count: the
  * mean of the lowest run of heights with gaps <= gap holding at least min(min_points,
  * max(1, count / 4)) of them; when no run is that large, the largest run (the lowest of equals).
@@ -77,11 +78,13 @@ double tv_median_inplace(float* v, int64_t n);
 
 /* Fill interior holes (no-data regions not touching the border) whose cells lie within
  * max_dist (m) of data; marks filled[] and returns the number filled (< 0 on no memory). */
-int64_t tv_fill_holes(const tvGrid* g, float* h, uint8_t* filled, double max_dist, int threads, tvError* err);
+int64_t tv_fill_holes(const tvGrid* g, float* h, uint8_t* filled, double max_dist, int threads,
+                      tvError* err);
 
 /* Drop cells farther than k robust sigma (and floor m) from the median of their 3 x 3
  * neighbours; returns how many became no-data. */
-int64_t tv_filter_outlier_cells(const tvGrid* g, float* h, double k, double floor, int threads, tvError* err);
+int64_t tv_filter_outlier_cells(const tvGrid* g, float* h, double k, double floor, int threads,
+                                tvError* err);
 
 /* Passes of a 3 x 3 binomial filter over cells with data (no-data stays). */
 int tv_filter_smooth(const tvGrid* g, float* h, int passes, int threads, tvError* err);
@@ -104,9 +107,9 @@ const tvTerrainMeshInfo* tv_terrain_mesh_info(const tvTerrainMesh* m);
  * grid g (local frame, origin = world position of local 0), from z_top down to z_bottom
  * (world): h (local heights, NaN where no hit) and soil (TV_SOIL_ROCK where the hit triangle
  * belongs to a rock object), both (j1 - j0) x (i1 - i0) row by row. */
-int tv_terrain_mesh_raster(const tvTerrainMesh* m, const tvGrid* g, const double origin[3], int32_t i0,
-                           int32_t j0, int32_t i1, int32_t j1, double z_top, double z_bottom, float* h,
-                           uint8_t* soil, int threads, tvError* err);
+int tv_terrain_mesh_raster(const tvTerrainMesh* m, const tvGrid* g, const double origin[3],
+                           int32_t i0, int32_t j0, int32_t i1, int32_t j1, double z_top,
+                           double z_bottom, float* h, uint8_t* soil, int threads, tvError* err);
 void tv_terrain_mesh_destroy(tvTerrainMesh* m);
 
 /* ---- DEM rasters (terrain_gdal.c) ---- */
@@ -127,8 +130,8 @@ tvDem* tv_terrain_dem_load_memory(const void* data, size_t size, const char* nam
 const tvDemInfo* tv_terrain_dem_info(const tvDem* d);
 /* Heights at the centres of cells [i0, i1) x [j0, j1) of g: bilinear between pixel centres,
  * exact where the centres coincide, NaN outside or next to no-data. Local heights. */
-int tv_terrain_dem_sample(const tvDem* d, const tvGrid* g, const double origin[3], int32_t i0, int32_t j0,
-                          int32_t i1, int32_t j1, float* h, int threads, tvError* err);
+int tv_terrain_dem_sample(const tvDem* d, const tvGrid* g, const double origin[3], int32_t i0,
+                          int32_t j0, int32_t i1, int32_t j1, float* h, int threads, tvError* err);
 void tv_terrain_dem_destroy(tvDem* d);
 
 #endif

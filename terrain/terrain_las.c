@@ -24,11 +24,15 @@ typedef struct Las {
 
 static const uint16_t min_record[11] = {20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67};
 
-static uint16_t u16le(const unsigned char* p) { return (uint16_t)(p[0] | p[1] << 8); }
+static uint16_t u16le(const unsigned char* p) {
+  return (uint16_t)(p[0] | p[1] << 8);
+}
 static uint32_t u32le(const unsigned char* p) {
   return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
 }
-static uint64_t u64le(const unsigned char* p) { return (uint64_t)u32le(p) | (uint64_t)u32le(p + 4) << 32; }
+static uint64_t u64le(const unsigned char* p) {
+  return (uint64_t)u32le(p) | (uint64_t)u32le(p + 4) << 32;
+}
 static double f64le(const unsigned char* p) {
   uint64_t u = u64le(p);
   double v;
@@ -86,22 +90,26 @@ static const tvReaderOps las_ops = {las_read, las_rewind, las_progress, las_clos
 int tv_points_open_las(tvPointReader* r, tvError* err) {
   const tvBytes* b = &r->src;
   const char* name = b->name;
-  if (b->size == 0) return tv_error_set(err, TV_ERR_FORMAT, "%s: empty file (0 bytes), expected a LAS header", name);
+  if (b->size == 0)
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: empty file (0 bytes), expected a LAS header",
+                        name);
   unsigned char h[375];
   memset(h, 0, sizeof h);
   size_t have = b->size < sizeof h ? (size_t)b->size : sizeof h;
   int rc = tv_bytes_read_at(b, 0, h, have, "LAS header", err);
   if (rc != TV_OK) return rc;
   if (have < 4 || memcmp(h, "LASF", 4) != 0)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: byte 0: magic '%.4s', expected 'LASF' (not a LAS file)", name,
+    return tv_error_set(err, TV_ERR_FORMAT,
+                        "%s: byte 0: magic '%.4s', expected 'LASF' (not a LAS file)", name,
                         have >= 4 ? (const char*)h : "");
   if (have < 227)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: %zu bytes, shorter than the 227-byte LAS header (cut file)",
-                        name, have);
+    return tv_error_set(err, TV_ERR_FORMAT,
+                        "%s: %zu bytes, shorter than the 227-byte LAS header (cut file)", name,
+                        have);
   int vmaj = h[24], vmin = h[25];
   if (vmaj != 1 || vmin > 4)
-    return tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: byte 24: LAS version %d.%d, expected 1.0 to 1.4", name,
-                        vmaj, vmin);
+    return tv_error_set(err, TV_ERR_UNSUPPORTED,
+                        "%s: byte 24: LAS version %d.%d, expected 1.0 to 1.4", name, vmaj, vmin);
   uint16_t hsize = u16le(h + 94);
   uint32_t data_off = u32le(h + 96);
   uint8_t fmt_byte = h[104];
@@ -115,20 +123,22 @@ int tv_points_open_las(tvPointReader* r, tvError* err) {
   int fmt = fmt_byte & 0x3F;
   unsigned need_h = vmin >= 4 ? 375 : vmin == 3 ? 235 : 227;
   if (hsize < need_h)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: byte 94: header size %u < %u required by LAS 1.%d", name,
-                        hsize, need_h, vmin);
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: byte 94: header size %u < %u required by LAS 1.%d",
+                        name, hsize, need_h, vmin);
   if (b->size < hsize)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: header size %u, the file has only %llu bytes (cut file)",
-                        name, hsize, (unsigned long long)b->size);
+    return tv_error_set(err, TV_ERR_FORMAT,
+                        "%s: header size %u, the file has only %llu bytes (cut file)", name, hsize,
+                        (unsigned long long)b->size);
   if (fmt > 10 || (fmt_byte & 0x40))
-    return tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: byte 104: point format %d, expected 0 to 10", name,
-                        fmt_byte);
+    return tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: byte 104: point format %d, expected 0 to 10",
+                        name, fmt_byte);
   if (rec_len < min_record[fmt])
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: byte 105: point record length %u < %u required by format %d",
-                        name, rec_len, min_record[fmt], fmt);
+    return tv_error_set(err, TV_ERR_FORMAT,
+                        "%s: byte 105: point record length %u < %u required by format %d", name,
+                        rec_len, min_record[fmt], fmt);
   if (data_off < hsize)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: byte 96: offset to point data %u < header size %u", name,
-                        data_off, hsize);
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: byte 96: offset to point data %u < header size %u",
+                        name, data_off, hsize);
   uint64_t count = legacy;
   if (vmin >= 4) {
     uint64_t c64 = u64le(h + 247);
@@ -143,16 +153,19 @@ int tv_points_open_las(tvPointReader* r, tvError* err) {
     L->scale[k] = f64le(h + 131 + 8 * k);
     L->offset[k] = f64le(h + 155 + 8 * k);
     if (!(L->scale[k] != 0.0) || !isfinite(L->scale[k]) || !isfinite(L->offset[k]))
-      return tv_error_set(err, TV_ERR_FORMAT, "%s: byte %d: %c scale %g and offset %g, expected a finite "
+      return tv_error_set(err, TV_ERR_FORMAT,
+                          "%s: byte %d: %c scale %g and offset %g, expected a finite "
                           "non-zero scale and a finite offset",
-                          name, 131 + 8 * k, "xyz"[k], L->scale[k], L->offset[k]);
+                          name, 131 + 8 * k, "xyz"[k], L -> scale[k], L -> offset[k]);
   }
   uint64_t avail = b->size > data_off ? b->size - data_off : 0;
   if (count > avail / rec_len)
-    return tv_error_set(err, TV_ERR_FORMAT,
-                        "%s: header says %llu points of %u bytes (%.0f bytes from byte %u), the file "
-                        "has only %llu bytes there (room for %llu points)",
-                        name, (unsigned long long)count, rec_len, (double)count * rec_len, data_off, (unsigned long long)avail, (unsigned long long)(avail / rec_len));
+    return tv_error_set(
+        err, TV_ERR_FORMAT,
+        "%s: header says %llu points of %u bytes (%.0f bytes from byte %u), the file "
+        "has only %llu bytes there (room for %llu points)",
+        name, (unsigned long long)count, rec_len, (double)count * rec_len, data_off,
+        (unsigned long long)avail, (unsigned long long)(avail / rec_len));
   L->data_off = data_off;
   L->count = count;
   L->rec_len = rec_len;
@@ -168,7 +181,7 @@ int tv_points_open_las(tvPointReader* r, tvError* err) {
   r->info.bounds[4] = f64le(h + 195);
   r->info.bounds[2] = f64le(h + 219);
   r->info.bounds[5] = f64le(h + 211);
-  snprintf(r->info.detail, sizeof r->info.detail, "LAS %d.%d point format %d (%u-byte records)", vmaj, vmin,
-           fmt, rec_len);
+  snprintf(r->info.detail, sizeof r->info.detail, "LAS %d.%d point format %d (%u-byte records)",
+           vmaj, vmin, fmt, rec_len);
   return TV_OK;
 }

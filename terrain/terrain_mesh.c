@@ -35,7 +35,9 @@ static int contains_rock(const char* s, size_t n) {
   return 0;
 }
 
-static int name_rock(const struct aiString* s) { return contains_rock(s->data, s->length < 1024 ? s->length : 1024); }
+static int name_rock(const struct aiString* s) {
+  return contains_rock(s->data, s->length < 1024 ? s->length : 1024);
+}
 
 typedef struct Collect {
   const struct aiScene* scene;
@@ -70,7 +72,8 @@ static int grow(void** p, size_t* cap, size_t need, size_t elem) {
   return 1;
 }
 
-static void collect_node(Collect* c, const struct aiNode* node, const double parent[16], int rock_above) {
+static void collect_node(Collect* c, const struct aiNode* node, const double parent[16],
+                         int rock_above) {
   double m[16];
   mat_mul(parent, &node->mTransformation, m);
   int rock_node = rock_above || name_rock(&node->mName);
@@ -79,7 +82,8 @@ static void collect_node(Collect* c, const struct aiNode* node, const double par
     int rock = rock_node || name_rock(&mesh->mName);
     if (!rock && mesh->mMaterialIndex < c->scene->mNumMaterials) {
       struct aiString mname;
-      if (aiGetMaterialString(c->scene->mMaterials[mesh->mMaterialIndex], AI_MATKEY_NAME, &mname) == aiReturn_SUCCESS)
+      if (aiGetMaterialString(c->scene->mMaterials[mesh->mMaterialIndex], AI_MATKEY_NAME, &mname) ==
+          aiReturn_SUCCESS)
         rock = name_rock(&mname);
     }
     size_t base = c->nv;
@@ -90,7 +94,8 @@ static void collect_node(Collect* c, const struct aiNode* node, const double par
     for (unsigned q = 0; q < mesh->mNumVertices; q++) {
       const struct aiVector3D* p = &mesh->mVertices[q];
       double w[3];
-      for (int r = 0; r < 3; r++) w[r] = m[4 * r] * p->x + m[4 * r + 1] * p->y + m[4 * r + 2] * p->z + m[4 * r + 3];
+      for (int r = 0; r < 3; r++)
+        w[r] = m[4 * r] * p->x + m[4 * r + 1] * p->y + m[4 * r + 2] * p->z + m[4 * r + 3];
       double* o = c->v + 3 * c->nv++;
       // y-up files (glTF) turn z-up: (x, y, z) -> (x, -z, y), a proper rotation
       o[0] = w[0];
@@ -118,7 +123,8 @@ static void collect_node(Collect* c, const struct aiNode* node, const double par
       c->rock_objects += rock;
     }
   }
-  for (unsigned k = 0; k < node->mNumChildren && !c->failed; k++) collect_node(c, node->mChildren[k], m, rock_node);
+  for (unsigned k = 0; k < node->mNumChildren && !c->failed; k++)
+    collect_node(c, node->mChildren[k], m, rock_node);
 }
 
 static void device_error(void* user, enum RTCError code, const char* str) {
@@ -143,7 +149,8 @@ static tvTerrainMesh* build(const struct aiScene* scene, const char* name, int u
     goto done;
   }
   if (c.nt == 0 || c.nv > UINT32_MAX) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: %s", name, c.nt == 0 ? "no triangles (a mesh needs faces)" : "more than 2^32 vertices");
+    tv_error_set(err, TV_ERR_FORMAT, "%s: %s", name,
+                 c.nt == 0 ? "no triangles (a mesh needs faces)" : "more than 2^32 vertices");
     goto done;
   }
   m = calloc(1, sizeof *m);
@@ -189,8 +196,10 @@ static tvTerrainMesh* build(const struct aiScene* scene, const char* name, int u
   m->scene = rtcNewScene(m->device);
   rtcSetSceneFlags(m->scene, RTC_SCENE_FLAG_ROBUST);
   RTCGeometry g = rtcNewGeometry(m->device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  float* vb = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), c.nv);
-  unsigned* ib = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), c.nt);
+  float* vb = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                      3 * sizeof(float), c.nv);
+  unsigned* ib = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                         3 * sizeof(unsigned), c.nt);
   if (vb && ib) {
     for (size_t k = 0; k < c.nv; k++)
       for (int q = 0; q < 3; q++) vb[3 * k + q] = (float)(c.v[3 * k + q] - m->shift[q]);
@@ -202,7 +211,8 @@ static tvTerrainMesh* build(const struct aiScene* scene, const char* name, int u
   rtcCommitScene(m->scene);
   rtcSetDeviceErrorFunction(m->device, NULL, NULL);
   if (!vb || !ib || local.code != TV_OK) {
-    tv_error_set(err, TV_ERR_NOMEM, "%s: BVH build failed: %s", name, local.code != TV_OK ? local.msg : "out of memory");
+    tv_error_set(err, TV_ERR_NOMEM, "%s: BVH build failed: %s", name,
+                 local.code != TV_OK ? local.msg : "out of memory");
     tv_terrain_mesh_destroy(m);
     m = NULL;
     goto done;
@@ -230,8 +240,8 @@ tvTerrainMesh* tv_terrain_mesh_load(const char* path, int up_y, tvError* err) {
   return m;
 }
 
-tvTerrainMesh* tv_terrain_mesh_load_memory(const void* data, size_t size, const char* ext_hint, const char* name,
-                                           int up_y, tvError* err) {
+tvTerrainMesh* tv_terrain_mesh_load_memory(const void* data, size_t size, const char* ext_hint,
+                                           const char* name, int up_y, tvError* err) {
   if (size == 0 || size > UINT32_MAX) {
     tv_error_set(err, TV_ERR_FORMAT, "%s: %zu bytes, expected a mesh", name, size);
     return NULL;
@@ -246,14 +256,17 @@ tvTerrainMesh* tv_terrain_mesh_load_memory(const void* data, size_t size, const 
   return m;
 }
 
-const tvTerrainMeshInfo* tv_terrain_mesh_info(const tvTerrainMesh* m) { return &m->info; }
+const tvTerrainMeshInfo* tv_terrain_mesh_info(const tvTerrainMesh* m) {
+  return &m->info;
+}
 
-int tv_terrain_mesh_raster(const tvTerrainMesh* m, const tvGrid* g, const double origin[3], int32_t i0, int32_t j0,
-                           int32_t i1, int32_t j1, double z_top, double z_bottom, float* h, uint8_t* soil,
-                           int threads, tvError* err) {
+int tv_terrain_mesh_raster(const tvTerrainMesh* m, const tvGrid* g, const double origin[3],
+                           int32_t i0, int32_t j0, int32_t i1, int32_t j1, double z_top,
+                           double z_bottom, float* h, uint8_t* soil, int threads, tvError* err) {
   if (i1 <= i0 || j1 <= j0) return TV_OK;
   if (!(z_top > z_bottom))
-    return tv_error_set(err, TV_ERR_INVALID, "mesh raster: empty z range [%g, %g]", z_bottom, z_top);
+    return tv_error_set(err, TV_ERR_INVALID, "mesh raster: empty z range [%g, %g]", z_bottom,
+                        z_top);
   int32_t w = i1 - i0;
   // origins and heights relative to the mesh's own shift, in float as Embree wants them
   const float oz = (float)(z_top - m->shift[2]);
@@ -271,7 +284,8 @@ int tv_terrain_mesh_raster(const tvTerrainMesh* m, const tvGrid* g, const double
       for (int k = 0; k < 16; k++) {
         int on = k < n;
         valid[k] = on ? -1 : 0;
-        rh.ray.org_x[k] = on ? (float)(origin[0] + g->x0 + (i + k + 0.5) * g->cell - m->shift[0]) : 0.f;
+        rh.ray.org_x[k] =
+            on ? (float)(origin[0] + g->x0 + (i + k + 0.5) * g->cell - m->shift[0]) : 0.f;
         rh.ray.org_y[k] = (float)y;
         rh.ray.org_z[k] = oz;
         rh.ray.dir_x[k] = 0.f;

@@ -60,42 +60,58 @@ void chomp(std::string& s) {
 int read_header(std::istream& s, const char* name, Header& h, tvError* err) {
   std::string line;
   if (!std::getline(s, line))
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: empty file (0 bytes), expected an OctoMap header", name);
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: empty file (0 bytes), expected an OctoMap header",
+                        name);
   chomp(line);
-  if (line.compare(0, sizeof kBinaryFirst - 1, kBinaryFirst) == 0) h.binary = true;
-  else if (line.compare(0, sizeof kFullFirst - 1, kFullFirst) == 0) h.binary = false;
+  if (line.compare(0, sizeof kBinaryFirst - 1, kBinaryFirst) == 0)
+    h.binary = true;
+  else if (line.compare(0, sizeof kFullFirst - 1, kFullFirst) == 0)
+    h.binary = false;
   else
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: line 1: '%.40s', expected '%s' or '%s' (not an OctoMap file)", name,
+    return tv_error_set(err, TV_ERR_FORMAT,
+                        "%s: line 1: '%.40s', expected '%s' or '%s' (not an OctoMap file)", name,
                         line.c_str(), kBinaryFirst, kFullFirst);
   for (int ln = 2;; ln++) {
     if (ln > 1000 || !std::getline(s, line))
-      return tv_error_set(err, TV_ERR_FORMAT, "%s: line %d: header ends without a 'data' line", name, ln);
+      return tv_error_set(err, TV_ERR_FORMAT, "%s: line %d: header ends without a 'data' line",
+                          name, ln);
     chomp(line);
     std::istringstream ls(line);
     std::string key;
     if (!(ls >> key) || key[0] == '#') continue;
     if (key == "data") break;
     bool ok = true;
-    if (key == "id") ok = static_cast<bool>(ls >> h.id), h.have_id = true;
-    else if (key == "size") ok = static_cast<bool>(ls >> h.size), h.have_size = true;
-    else if (key == "res") ok = static_cast<bool>(ls >> h.res), h.have_res = true;
+    if (key == "id")
+      ok = static_cast<bool>(ls >> h.id), h.have_id = true;
+    else if (key == "size")
+      ok = static_cast<bool>(ls >> h.size), h.have_size = true;
+    else if (key == "res")
+      ok = static_cast<bool>(ls >> h.res), h.have_res = true;
     else
-      return tv_error_set(err, TV_ERR_FORMAT, "%s: line %d: unknown header keyword '%.32s'", name, ln, key.c_str());
-    if (!ok) return tv_error_set(err, TV_ERR_FORMAT, "%s: line %d: '%s' without a valid value", name, ln, key.c_str());
+      return tv_error_set(err, TV_ERR_FORMAT, "%s: line %d: unknown header keyword '%.32s'", name,
+                          ln, key.c_str());
+    if (!ok)
+      return tv_error_set(err, TV_ERR_FORMAT, "%s: line %d: '%s' without a valid value", name, ln,
+                          key.c_str());
   }
   if (!h.have_id || !h.have_size || !h.have_res)
     return tv_error_set(err, TV_ERR_FORMAT, "%s: header lacks '%s'", name,
-                        !h.have_id ? "id" : !h.have_size ? "size" : "res");
+                        !h.have_id     ? "id"
+                        : !h.have_size ? "size"
+                                       : "res");
   if (h.id != "OcTree")
-    return tv_error_set(err, TV_ERR_UNSUPPORTED, "%s: tree type '%.32s', this reader takes 'OcTree' (occupancy) maps only",
+    return tv_error_set(err, TV_ERR_UNSUPPORTED,
+                        "%s: tree type '%.32s', this reader takes 'OcTree' (occupancy) maps only",
                         name, h.id.c_str());
   if (!std::isfinite(h.res) || h.res < 1e-4 || h.res > 1e3)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: resolution %g m, expected 1e-4 to 1e3", name, h.res);
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: resolution %g m, expected 1e-4 to 1e3", name,
+                        h.res);
   return TV_OK;
 }
 
 // walk the tree data without building it: node count, depth, the stream's end
-int walk(std::istream& s, const char* name, const Header& h, unsigned long long start, tvError* err) {
+int walk(std::istream& s, const char* name, const Header& h, unsigned long long start,
+         tvError* err) {
   struct Frame {
     int depth, left;
   };
@@ -103,8 +119,10 @@ int walk(std::istream& s, const char* name, const Header& h, unsigned long long 
   stack.reserve(kTreeDepth + 1);
   unsigned long long nodes = 1;
   auto cut = [&]() {
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: tree data ends after %llu of the %llu nodes the header declares "
-                        "(cut file)", name, nodes, h.size);
+    return tv_error_set(err, TV_ERR_FORMAT,
+                        "%s: tree data ends after %llu of the %llu nodes the header declares "
+                        "(cut file)",
+                        name, nodes, h.size);
   };
   auto node = [&](int depth, int* inner) -> int {
     unsigned char b[5];
@@ -119,8 +137,10 @@ int walk(std::istream& s, const char* name, const Header& h, unsigned long long 
         if (bits == 3) ++*inner;
       }
       if (*inner && depth + 1 >= kTreeDepth)
-        return tv_error_set(err, TV_ERR_FORMAT, "%s: byte %llu: a node at depth %d has inner children; the tree is %d "
-                            "levels deep", name, start + (unsigned long long)s.tellg() - 2, depth, kTreeDepth);
+        return tv_error_set(err, TV_ERR_FORMAT,
+                            "%s: byte %llu: a node at depth %d has inner children; the tree is %d "
+                            "levels deep",
+                            name, start + (unsigned long long)s.tellg() - 2, depth, kTreeDepth);
     } else {
       s.read(reinterpret_cast<char*>(b), 5);
       if (s.gcount() != 5) return cut();
@@ -128,12 +148,16 @@ int walk(std::istream& s, const char* name, const Header& h, unsigned long long 
         if (b[4] >> i & 1) children++;
       *inner = children;
       if (children && depth >= kTreeDepth)
-        return tv_error_set(err, TV_ERR_FORMAT, "%s: byte %llu: a node at depth %d has children; the tree is %d levels "
-                            "deep", name, start + (unsigned long long)s.tellg() - 5, depth, kTreeDepth);
+        return tv_error_set(err, TV_ERR_FORMAT,
+                            "%s: byte %llu: a node at depth %d has children; the tree is %d levels "
+                            "deep",
+                            name, start + (unsigned long long)s.tellg() - 5, depth, kTreeDepth);
     }
     nodes += (unsigned long long)children;
     if (nodes > h.size)
-      return tv_error_set(err, TV_ERR_FORMAT, "%s: tree holds more than the %llu nodes the header declares", name, h.size);
+      return tv_error_set(err, TV_ERR_FORMAT,
+                          "%s: tree holds more than the %llu nodes the header declares", name,
+                          h.size);
     return TV_OK;
   };
   if (h.size == 0) return TV_OK;
@@ -154,7 +178,8 @@ int walk(std::istream& s, const char* name, const Header& h, unsigned long long 
     stack.push_back({d, inner});
   }
   if (nodes != h.size)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: tree holds %llu nodes, the header declares %llu", name, nodes, h.size);
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: tree holds %llu nodes, the header declares %llu",
+                        name, nodes, h.size);
   return TV_OK;
 }
 
@@ -168,11 +193,14 @@ tvOctoMap* load_stream(std::istream& s, const char* name, tvError* err) {
   tvOctoMap* m = new tvOctoMap;
   m->tree = new octomap::OcTree(h.res);
   if (h.size > 0) {
-    if (h.binary) m->tree->readBinaryData(s);
-    else m->tree->readData(s);
+    if (h.binary)
+      m->tree->readBinaryData(s);
+    else
+      m->tree->readData(s);
   }
   if (m->tree->size() != h.size) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: OctoMap read %zu nodes, the header declares %llu", name, m->tree->size(), h.size);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: OctoMap read %zu nodes, the header declares %llu", name,
+                 m->tree->size(), h.size);
     delete m->tree;
     delete m;
     return nullptr;
@@ -198,7 +226,8 @@ extern "C" tvOctoMap* tv_octomap_load(const char* path, tvError* err) {
   return nullptr;
 }
 
-extern "C" tvOctoMap* tv_octomap_load_memory(const void* data, size_t size, const char* name, tvError* err) {
+extern "C" tvOctoMap* tv_octomap_load_memory(const void* data, size_t size, const char* name,
+                                             tvError* err) {
   try {
     std::string bytes(static_cast<const char*>(data), size);
     std::istringstream s(bytes, std::ios::in | std::ios::binary);
@@ -226,8 +255,8 @@ extern "C" tvOctoMap* tv_octomap_create(double resolution, tvError* err) {
   return nullptr;
 }
 
-extern "C" int tv_octomap_insert(tvOctoMap* m, const double* xyz, int64_t n, const double origin[3], double max_range,
-                                 tvError* err) {
+extern "C" int tv_octomap_insert(tvOctoMap* m, const double* xyz, int64_t n, const double origin[3],
+                                 double max_range, tvError* err) {
   try {
     octomap::Pointcloud pc;
     pc.reserve((size_t)n);
@@ -250,8 +279,10 @@ extern "C" int tv_octomap_mark(tvOctoMap* m, const double p[3], int occupied, tv
     octomap::OcTree* t = m->tree;
     octomap::OcTreeKey key;
     if (!t->coordToKeyChecked(octomap::point3d((float)p[0], (float)p[1], (float)p[2]), key))
-      return tv_error_set(err, TV_ERR_INVALID, "octomap: point (%g, %g, %g) outside the map's range", p[0], p[1], p[2]);
-    t->setNodeValue(key, occupied ? t->getClampingThresMaxLog() : t->getClampingThresMinLog(), true);
+      return tv_error_set(err, TV_ERR_INVALID,
+                          "octomap: point (%g, %g, %g) outside the map's range", p[0], p[1], p[2]);
+    t->setNodeValue(key, occupied ? t->getClampingThresMaxLog() : t->getClampingThresMinLog(),
+                    true);
     return TV_OK;
   } catch (...) {
     return tv_error_set(err, TV_ERR_NOMEM, "octomap: out of memory");
@@ -268,9 +299,13 @@ extern "C" int tv_octomap_finish(tvOctoMap* m, tvError* err) {
   }
 }
 
-extern "C" double tv_octomap_resolution(const tvOctoMap* m) { return m->tree->getResolution(); }
+extern "C" double tv_octomap_resolution(const tvOctoMap* m) {
+  return m->tree->getResolution();
+}
 
-extern "C" int64_t tv_octomap_nodes(const tvOctoMap* m) { return (int64_t)m->tree->size(); }
+extern "C" int64_t tv_octomap_nodes(const tvOctoMap* m) {
+  return (int64_t)m->tree->size();
+}
 
 extern "C" int64_t tv_octomap_occupied(const tvOctoMap* m, tvVoxel** out, tvError* err) {
   *out = nullptr;
@@ -280,7 +315,8 @@ extern "C" int64_t tv_octomap_occupied(const tvOctoMap* m, tvVoxel** out, tvErro
     for (auto it = t->begin_leafs(), end = t->end_leafs(); it != end; ++it)
       if (t->isNodeOccupied(*it)) v.push_back({it.getX(), it.getY(), it.getZ(), it.getSize()});
     *out = static_cast<tvVoxel*>(std::malloc(sizeof(tvVoxel) * (v.empty() ? 1 : v.size())));
-    if (!*out) return tv_error_set(err, TV_ERR_NOMEM, "octomap: out of memory for %zu leaves", v.size());
+    if (!*out)
+      return tv_error_set(err, TV_ERR_NOMEM, "octomap: out of memory for %zu leaves", v.size());
     if (!v.empty()) std::memcpy(*out, v.data(), sizeof(tvVoxel) * v.size());
     return (int64_t)v.size();
   } catch (...) {
@@ -291,8 +327,10 @@ extern "C" int64_t tv_octomap_occupied(const tvOctoMap* m, tvVoxel** out, tvErro
 extern "C" int tv_octomap_save(const tvOctoMap* m, const char* path, int binary, tvError* err) {
   try {
     std::ostringstream os(std::ios::out | std::ios::binary);
-    if (binary) m->tree->writeBinaryConst(os);
-    else m->tree->write(os);
+    if (binary)
+      m->tree->writeBinaryConst(os);
+    else
+      m->tree->write(os);
     std::string bytes = os.str();
     char tmp[4096 + 64];
     FILE* f = tv_file_begin(path, tmp, sizeof tmp, err);

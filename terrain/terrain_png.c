@@ -32,8 +32,8 @@ int tv_terrain_export_png(const tvTerrain* t, const char* path, tvError* err) {
     return tv_error_set(err, TV_ERR_IO, "%s: libpng failed writing the image", path);
   }
   png_init_io(png, f);
-  png_set_IHDR(png, info, (png_uint_32)g->nx, (png_uint_32)g->ny, 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
-               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_IHDR(png, info, (png_uint_32)g->nx, (png_uint_32)g->ny, 8, PNG_COLOR_TYPE_GRAY,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
   for (int32_t r = 0; r < g->ny; r++) png_write_row(png, img + (size_t)r * (size_t)g->nx);
   png_write_end(png, NULL);

@@ -45,8 +45,9 @@ void tv_bytes_close(tvBytes* b) {
 int tv_bytes_read_at(const tvBytes* b, uint64_t off, void* buf, size_t n, const char* what,
                      tvError* err) {
   if (off > b->size || n > b->size - off)
-    return tv_error_set(err, TV_ERR_FORMAT, "%s: byte %llu: %s needs %zu bytes, the file ends at %llu",
-                        b->name, (unsigned long long)off, what, n, (unsigned long long)b->size);
+    return tv_error_set(err, TV_ERR_FORMAT,
+                        "%s: byte %llu: %s needs %zu bytes, the file ends at %llu", b->name,
+                        (unsigned long long)off, what, n, (unsigned long long)b->size);
   if (b->fd < 0) {
     memcpy(buf, b->mem + off, n);
     return TV_OK;
@@ -71,7 +72,8 @@ int tv_lines_init(tvLines* l, const tvBytes* src, uint64_t offset, size_t cap, t
   l->pos = offset;
   l->cap = cap;
   l->buf = malloc(cap + 1);
-  if (!l->buf) return tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory for a line buffer", src->name);
+  if (!l->buf)
+    return tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory for a line buffer", src->name);
   return TV_OK;
 }
 
@@ -125,7 +127,9 @@ int tv_lines_next(tvLines* l, char** line, tvError* err) {
   }
 }
 
-uint64_t tv_lines_offset(const tvLines* l) { return l->pos + l->start; }
+uint64_t tv_lines_offset(const tvLines* l) {
+  return l->pos + l->start;
+}
 
 int tv_parse_double(const char* s, double* v) {
   if (!*s) return -1;
@@ -136,11 +140,16 @@ int tv_parse_double(const char* s, double* v) {
 
 const char* tv_points_format_name(tvPointFormat f) {
   switch (f) {
-    case TV_POINTS_LAS: return "las";
-    case TV_POINTS_PCD: return "pcd";
-    case TV_POINTS_PLY: return "ply";
-    case TV_POINTS_XYZ: return "xyz";
-    case TV_POINTS_AUTO: break;
+    case TV_POINTS_LAS:
+      return "las";
+    case TV_POINTS_PCD:
+      return "pcd";
+    case TV_POINTS_PLY:
+      return "ply";
+    case TV_POINTS_XYZ:
+      return "xyz";
+    case TV_POINTS_AUTO:
+      break;
   }
   return "auto";
 }
@@ -157,7 +166,8 @@ static tvPointFormat sniff(const tvBytes* b) {
   size_t n = b->size < sizeof head ? (size_t)b->size : sizeof head;
   if (n > 0 && tv_bytes_read_at(b, 0, head, n, "magic", NULL) != TV_OK) n = 0;
   if (n >= 4 && memcmp(head, "LASF", 4) == 0) return TV_POINTS_LAS;
-  if (n >= 4 && memcmp(head, "ply", 3) == 0 && (head[3] == '\n' || head[3] == '\r')) return TV_POINTS_PLY;
+  if (n >= 4 && memcmp(head, "ply", 3) == 0 && (head[3] == '\n' || head[3] == '\r'))
+    return TV_POINTS_PLY;
   const char* ext = extension(b->name);
   if (strcasecmp(ext, "las") == 0 || strcasecmp(ext, "laz") == 0) return TV_POINTS_LAS;
   if (strcasecmp(ext, "pcd") == 0) return TV_POINTS_PCD;
@@ -180,11 +190,20 @@ static tvPointReader* open_on(tvBytes* b, tvPointFormat f, tvError* err) {
   r->info.format = f;
   int rc;
   switch (f) {
-    case TV_POINTS_LAS: rc = tv_points_open_las(r, err); break;
-    case TV_POINTS_PCD: rc = tv_points_open_pcd(r, err); break;
-    case TV_POINTS_PLY: rc = tv_points_open_ply(r, err); break;
-    case TV_POINTS_XYZ: rc = tv_points_open_xyz(r, err); break;
-    default: rc = tv_error_set(err, TV_ERR_INVALID, "%s: unknown point format %d", b->name, (int)f);
+    case TV_POINTS_LAS:
+      rc = tv_points_open_las(r, err);
+      break;
+    case TV_POINTS_PCD:
+      rc = tv_points_open_pcd(r, err);
+      break;
+    case TV_POINTS_PLY:
+      rc = tv_points_open_ply(r, err);
+      break;
+    case TV_POINTS_XYZ:
+      rc = tv_points_open_xyz(r, err);
+      break;
+    default:
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: unknown point format %d", b->name, (int)f);
   }
   if (rc != TV_OK) {
     if (r->ops && r->ops->close) r->ops->close(r);
@@ -208,14 +227,18 @@ tvPointReader* tv_points_open_memory(const void* data, size_t size, tvPointForma
   return open_on(&b, format, err);
 }
 
-const tvPointInfo* tv_points_info(const tvPointReader* r) { return &r->info; }
+const tvPointInfo* tv_points_info(const tvPointReader* r) {
+  return &r->info;
+}
 
 int64_t tv_points_read(tvPointReader* r, double* xyz, int64_t max, tvError* err) {
   if (max <= 0) return 0;
   return r->ops->read(r, xyz, max, err);
 }
 
-int tv_points_rewind(tvPointReader* r, tvError* err) { return r->ops->rewind(r, err); }
+int tv_points_rewind(tvPointReader* r, tvError* err) {
+  return r->ops->rewind(r, err);
+}
 
 double tv_points_progress(const tvPointReader* r) {
   double f = r->ops->progress(r);

@@ -24,10 +24,10 @@ int tv_bytes_read_at(const tvBytes* b, uint64_t off, void* buf, size_t n, const 
  * NUL-terminated without their line ending; a NUL byte inside a line ends it early. */
 typedef struct tvLines {
   const tvBytes* src;
-  uint64_t pos;   /* file offset of buf[0] */
+  uint64_t pos; /* file offset of buf[0] */
   char* buf;
   size_t cap, len, start;
-  int64_t line;   /* number of the last line handed out */
+  int64_t line; /* number of the last line handed out */
   int eof;
 } tvLines;
 

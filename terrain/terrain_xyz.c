@@ -21,7 +21,9 @@ typedef struct Xyz {
   uint64_t read;
 } Xyz;
 
-static int is_sep(char c) { return c == ' ' || c == '\t' || c == ',' || c == ';'; }
+static int is_sep(char c) {
+  return c == ' ' || c == '\t' || c == ',' || c == ';';
+}
 
 /* split a line in place into at most max fields; returns the count */
 static int fields(char* s, char** f, int max) {
@@ -67,12 +69,13 @@ static int64_t xyz_read(tvPointReader* r, double* xyz, int64_t max, tvError* err
     int n = fields(line, f, XYZ_MAX_COLS);
     if (n == 0) continue; /* only a comment after blanks */
     if (n < X->need)
-      return tv_error_set(err, TV_ERR_FORMAT, "%s: line %lld: %d values, expected at least %d (x y z)", r->src.name,
+      return tv_error_set(err, TV_ERR_FORMAT,
+                          "%s: line %lld: %d values, expected at least %d (x y z)", r->src.name,
                           (long long)X->lines.line, n, X->need);
     for (int a = 0; a < 3; a++)
       if (tv_parse_double(f[X->col[a]], &xyz[3 * k + a]) != 0)
-        return tv_error_set(err, TV_ERR_FORMAT, "%s: line %lld: column %d '%.32s' is not a number", r->src.name,
-                            (long long)X->lines.line, X->col[a] + 1, f[X->col[a]]);
+        return tv_error_set(err, TV_ERR_FORMAT, "%s: line %lld: column %d '%.32s' is not a number",
+                            r->src.name, (long long)X->lines.line, X->col[a] + 1, f[X->col[a]]);
     k++;
   }
   X->read += (uint64_t)k;
@@ -107,7 +110,8 @@ static const tvReaderOps xyz_ops = {xyz_read, xyz_rewind, xyz_progress, xyz_clos
 
 int tv_points_open_xyz(tvPointReader* r, tvError* err) {
   const char* name = r->src.name;
-  if (r->src.size == 0) return tv_error_set(err, TV_ERR_FORMAT, "%s: empty file (0 bytes), expected x y z lines", name);
+  if (r->src.size == 0)
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: empty file (0 bytes), expected x y z lines", name);
   Xyz* X = calloc(1, sizeof *X);
   if (!X) return tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory", name);
   r->impl = X;
@@ -121,11 +125,13 @@ int tv_points_open_xyz(tvPointReader* r, tvError* err) {
   char* line;
   rc = next_data_line(X, &line, err);
   if (rc < 0) return rc;
-  if (rc == 0) return tv_error_set(err, TV_ERR_FORMAT, "%s: no data lines (only blanks and comments)", name);
+  if (rc == 0)
+    return tv_error_set(err, TV_ERR_FORMAT, "%s: no data lines (only blanks and comments)", name);
   // binary content is not text: refuse it early rather than at some line
   for (const char* c = line; *c; c++)
     if ((unsigned char)*c < 32 && *c != '\t')
-      return tv_error_set(err, TV_ERR_FORMAT, "%s: line %lld: control byte 0x%02x: not an x y z text file", name,
+      return tv_error_set(err, TV_ERR_FORMAT,
+                          "%s: line %lld: control byte 0x%02x: not an x y z text file", name,
                           (long long)X->lines.line, (unsigned char)*c);
   char copy[1024];
   snprintf(copy, sizeof copy, "%s", line);
@@ -152,8 +158,10 @@ int tv_points_open_xyz(tvPointReader* r, tvError* err) {
         }
       }
       if (X->col[a] < 0)
-        return tv_error_set(err, TV_ERR_FORMAT, "%s: line %lld: '%.40s' is neither numbers nor column names with "
-                            "an '%s'", name, (long long)X->lines.line, line, axis[a]);
+        return tv_error_set(err, TV_ERR_FORMAT,
+                            "%s: line %lld: '%.40s' is neither numbers nor column names with "
+                            "an '%s'",
+                            name, (long long)X->lines.line, line, axis[a]);
       if (X->col[a] + 1 > X->need) X->need = X->col[a] + 1;
     }
     X->data_off = tv_lines_offset(&X->lines);
@@ -161,7 +169,7 @@ int tv_points_open_xyz(tvPointReader* r, tvError* err) {
   }
   rc = xyz_rewind(r, err);
   if (rc != TV_OK) return rc;
-  snprintf(r->info.detail, sizeof r->info.detail, "text, x y z in columns %d %d %d", X->col[0] + 1, X->col[1] + 1,
-           X->col[2] + 1);
+  snprintf(r->info.detail, sizeof r->info.detail, "text, x y z in columns %d %d %d", X->col[0] + 1,
+           X->col[1] + 1, X->col[2] + 1);
   return TV_OK;
 }

@@ -37,13 +37,13 @@ typedef struct tvPointReader tvPointReader;
 /* What a reader learnt from its header. */
 typedef struct tvPointInfo {
   tvPointFormat format;
-  int64_t declared;     /* points the header declares (checked against the file), -1 unknown */
-  int has_bounds;       /* LAS: the header's bounds (world, m) */
-  double bounds[6];     /* xmin, ymin, zmin, xmax, ymax, zmax */
-  int has_viewpoint;    /* PCD: a VIEWPOINT other than the identity */
-  double viewpoint[7];  /* tx ty tz qw qx qy qz */
-  int mesh_faces;       /* PLY: faces in a face element (0 for a point cloud) */
-  char detail[96];      /* e.g. "LAS 1.4 point format 6 (30-byte records)" */
+  int64_t declared;    /* points the header declares (checked against the file), -1 unknown */
+  int has_bounds;      /* LAS: the header's bounds (world, m) */
+  double bounds[6];    /* xmin, ymin, zmin, xmax, ymax, zmax */
+  int has_viewpoint;   /* PCD: a VIEWPOINT other than the identity */
+  double viewpoint[7]; /* tx ty tz qw qx qy qz */
+  int mesh_faces;      /* PLY: faces in a face element (0 for a point cloud) */
+  char detail[96];     /* e.g. "LAS 1.4 point format 6 (30-byte records)" */
 } tvPointInfo;
 
 /* Open a point file (LAS 1.0-1.4 formats 0-10, PCD v0.7, PLY, XYZ/CSV text). NULL and err on
@@ -111,22 +111,22 @@ typedef enum tvOriginMode {
 typedef void (*tvProgressFn)(double fraction, const char* stage, void* user);
 
 typedef struct tvImportOptions {
-  double cell;             /* m; 0: the DEM's own pixel, else required */
+  double cell; /* m; 0: the DEM's own pixel, else required */
   tvStat stat;
-  int min_points;          /* cells with fewer points become no-data (>= 1) */
-  double cluster_gap;      /* lowest-cluster: largest height gap inside a cluster, m */
-  int cluster_min;         /* lowest-cluster: fewest points a ground cluster has */
-  double outlier_k;        /* > 0: reject points beyond k sigma of their cell (one re-pass)
-                              and cells beyond k robust sigma of their 3 x 3 neighbours */
-  double outlier_floor;    /* m: a cell's deviation below this is never an outlier */
-  double fill_max;         /* m; > 0: fill interior holes up to this distance from data */
-  int smooth;              /* passes of a 3 x 3 binomial filter over the heights */
+  int min_points;       /* cells with fewer points become no-data (>= 1) */
+  double cluster_gap;   /* lowest-cluster: largest height gap inside a cluster, m */
+  int cluster_min;      /* lowest-cluster: fewest points a ground cluster has */
+  double outlier_k;     /* > 0: reject points beyond k sigma of their cell (one re-pass)
+                           and cells beyond k robust sigma of their 3 x 3 neighbours */
+  double outlier_floor; /* m: a cell's deviation below this is never an outlier */
+  double fill_max;      /* m; > 0: fill interior holes up to this distance from data */
+  int smooth;           /* passes of a 3 x 3 binomial filter over the heights */
   int has_zrange;
-  double zmin, zmax;       /* world z range kept, m: drops ceilings and overhangs */
+  double zmin, zmax; /* world z range kept, m: drops ceilings and overhangs */
   int has_crop;
-  double crop[4];          /* world xmin, ymin, xmax, ymax kept */
+  double crop[4]; /* world xmin, ymin, xmax, ymax kept */
   tvOriginMode origin_mode;
-  double origin[3];        /* world position of the local origin for TV_ORIGIN_GIVEN */
+  double origin[3]; /* world position of the local origin for TV_ORIGIN_GIVEN */
   int has_sensor_origin;
   double sensor_origin[3]; /* world position of the sensor of scans without a pose file */
   int use_pose_files;      /* look for "<scan>.pose" beside each scan (default 1) */
@@ -151,15 +151,15 @@ typedef struct tvImportSummary {
   int64_t rejected_outlier;   /* beyond k sigma of their cell */
   int64_t points_used;
   int64_t cells;
-  int64_t cells_with_data;    /* before filling */
-  int64_t cells_sparse;       /* dropped for fewer than min_points */
-  int64_t cells_outlier;      /* dropped by the neighbour test */
+  int64_t cells_with_data; /* before filling */
+  int64_t cells_sparse;    /* dropped for fewer than min_points */
+  int64_t cells_outlier;   /* dropped by the neighbour test */
   int64_t cells_filled;
-  int64_t cells_nodata;       /* at the end */
+  int64_t cells_nodata; /* at the end */
   int64_t cells_rock;
-  double bounds[6];           /* world xmin, ymin, zmin, xmax, ymax, zmax of the points used */
+  double bounds[6]; /* world xmin, ymin, zmin, xmax, ymax, zmax of the points used */
   double seconds;
-  int passes;                 /* reads of the inputs */
+  int passes; /* reads of the inputs */
 } tvImportSummary;
 
 /* Grid the inputs (point files, OctoMap .bt/.ot, meshes, GeoTIFF DEMs; the kind is chosen by

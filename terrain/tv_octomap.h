@@ -41,8 +41,8 @@ tvOctoMap* tv_octomap_create(double resolution, tvError* err);
 /* Insert one scan's points (n x 3 doubles, finite) seen from sensor origin `origin`: the rays
  * from the origin to each point mark free space, the end points occupied. max_range <= 0:
  * unlimited. Call tv_octomap_finish after the last scan. */
-int tv_octomap_insert(tvOctoMap* m, const double* xyz, int64_t n, const double origin[3], double max_range,
-                      tvError* err);
+int tv_octomap_insert(tvOctoMap* m, const double* xyz, int64_t n, const double origin[3],
+                      double max_range, tvError* err);
 /* Set the leaf holding point p (finest resolution) to occupied or free, fully sure (clamped
  * log-odds): builds exact maps for tests and tools. */
 int tv_octomap_mark(tvOctoMap* m, const double p[3], int occupied, tvError* err);

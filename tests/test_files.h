@@ -46,7 +46,9 @@ static inline int write_bytes(const char* path, const void* data, size_t n) {
   return w == n ? 0 : -1;
 }
 
-static inline int write_text(const char* path, const char* text) { return write_bytes(path, text, strlen(text)); }
+static inline int write_text(const char* path, const char* text) {
+  return write_bytes(path, text, strlen(text));
+}
 
 /* the whole file, malloc'd (NULL if unreadable); *n its size */
 static inline unsigned char* read_bytes(const char* path, size_t* n) {
@@ -77,7 +79,9 @@ static inline int same_bytes(const char* a, const char* b) {
   return same;
 }
 
-static inline void le16(unsigned char* p, uint16_t v) { p[0] = (unsigned char)v, p[1] = (unsigned char)(v >> 8); }
+static inline void le16(unsigned char* p, uint16_t v) {
+  p[0] = (unsigned char)v, p[1] = (unsigned char)(v >> 8);
+}
 static inline void le32(unsigned char* p, uint32_t v) {
   for (int k = 0; k < 4; k++) p[k] = (unsigned char)(v >> (8 * k));
 }

@@ -23,7 +23,9 @@ static float* raw_pixels(const char* path, int* nx, int* ny, double gt[6]) {
   *nx = GDALGetRasterXSize(d), *ny = GDALGetRasterYSize(d);
   assert_int_equal(GDALGetGeoTransform(d, gt), CE_None);
   float* z = malloc(sizeof(float) * (size_t)*nx * (size_t)*ny);
-  assert_int_equal(GDALRasterIO(GDALGetRasterBand(d, 1), GF_Read, 0, 0, *nx, *ny, z, *nx, *ny, GDT_Float32, 0, 0), CE_None);
+  assert_int_equal(GDALRasterIO(GDALGetRasterBand(d, 1), GF_Read, 0, 0, *nx, *ny, z, *nx, *ny,
+                                GDT_Float32, 0, 0),
+                   CE_None);
   GDALClose(d);
   return z;
 }
@@ -95,7 +97,8 @@ static void geotiff_round_trip(void** state) {
   for (int k = 0; k < 31 * 17; k++) h[k] = k % 10 == 3 ? NAN : (float)(0.001 * k * k - 1.0);
   const double geo[3] = {400000.0, 5000000.0, 0.0};
   tv_terrain_set_geo_origin(t, geo);
-  assert_int_equal(tv_terrain_export_geotiff(t, scratch_path(dir, "t.tif", tif, sizeof tif), &err), TV_OK);
+  assert_int_equal(tv_terrain_export_geotiff(t, scratch_path(dir, "t.tif", tif, sizeof tif), &err),
+                   TV_OK);
   tvImportOptions o = tv_import_options_default();
   o.origin_mode = TV_ORIGIN_GIVEN;
   memcpy(o.origin, geo, sizeof geo);

@@ -46,8 +46,10 @@ static void mesh_round_trip(void** state) {
     assert_abs(gr->y0, g->y0, 1e-9);
     const float *a = tv_terrain_heights_const(t), *b = tv_terrain_heights_const(r);
     for (int k = 0; k < 24 * 16; k++) {
-      if (isnan(a[k])) assert_true(isnan(b[k]));
-      else assert_abs(b[k], a[k], 3e-5); /* rim cells are sampled 1e-4 cell aside (terrain_mesh.c) */
+      if (isnan(a[k]))
+        assert_true(isnan(b[k]));
+      else
+        assert_abs(b[k], a[k], 3e-5); /* rim cells are sampled 1e-4 cell aside (terrain_mesh.c) */
     }
     tv_terrain_destroy(r);
   }
@@ -93,8 +95,10 @@ static void images(void** state) {
     for (int i = 0; i < 24; i++) {
       unsigned char g = img[(15 - j) * 24 + i];
       float v = h[j * 24 + i];
-      if (isnan(v)) assert_int_equal(g, 0);
-      else assert_int_equal(g, 1 + (int)lround(254.0 * (v - lo) / (hi - lo)));
+      if (isnan(v))
+        assert_int_equal(g, 0);
+      else
+        assert_int_equal(g, 1 + (int)lround(254.0 * (v - lo) / (hi - lo)));
       saw_lo |= g == 1, saw_hi |= g == 255;
     }
   assert_true(saw_lo && saw_hi);

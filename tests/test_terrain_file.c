@@ -21,7 +21,9 @@ static tvTerrain* sample_terrain(void) {
   assert_non_null(s);
   assert_non_null(u16);
   assert_non_null(c);
-  for (int k = 0; k < 13 * 7; k++) s[k] = k % 5 == 0 ? TV_SOIL_ROCK : 0, u16[k] = (uint16_t)(k * 700), c[k] = (uint32_t)k * 100000u;
+  for (int k = 0; k < 13 * 7; k++)
+    s[k] = k % 5 == 0 ? TV_SOIL_ROCK : 0, u16[k] = (uint16_t)(k * 700),
+    c[k] = (uint32_t)k * 100000u;
   const double geo[3] = {512768.0, 5403699.0, 12.5};
   tv_terrain_set_geo_origin(t, geo);
   tv_terrain_set_meta(t, "import.stat", "mean");
@@ -132,7 +134,8 @@ static void bad_files(void** state) {
   write_bytes(scratch_path(dir, "empty.tvt", p, sizeof p), "", 0);
   assert_null(tv_terrain_load(p, 0, &err));
   assert_non_null(strstr(err.msg, "empty file"));
-  write_text(scratch_path(dir, "text.tvt", p, sizeof p), "this is not a terrain, but it is long enough to hold a header of "
+  write_text(scratch_path(dir, "text.tvt", p, sizeof p),
+             "this is not a terrain, but it is long enough to hold a header of "
              "one hundred and twenty-eight bytes, which it must not be mistaken for.....");
   assert_null(tv_terrain_load(p, 0, &err));
   assert_non_null(strstr(err.msg, "wrong magic"));
@@ -208,10 +211,8 @@ static void checksum(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(round_trip),
-      cmocka_unit_test(corruption_refused),
-      cmocka_unit_test(bad_files),
-      cmocka_unit_test(copy_on_write_and_no_verify),
+      cmocka_unit_test(round_trip), cmocka_unit_test(corruption_refused),
+      cmocka_unit_test(bad_files),  cmocka_unit_test(copy_on_write_and_no_verify),
       cmocka_unit_test(checksum),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

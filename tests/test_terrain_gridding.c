@@ -14,8 +14,11 @@
 static void write_cloud(const char* path, const double* xyz, int64_t n) {
   FILE* f = fopen(path, "wb");
   assert_non_null(f);
-  fprintf(f, "ply\nformat binary_little_endian 1.0\nelement vertex %lld\nproperty double x\nproperty double y\n"
-             "property double z\nend_header\n", (long long)n);
+  fprintf(f,
+          "ply\nformat binary_little_endian 1.0\nelement vertex %lld\nproperty double x\nproperty "
+          "double y\n"
+          "property double z\nend_header\n",
+          (long long)n);
   for (int64_t k = 0; k < 3 * n; k++) {
     unsigned char b[8];
     lef64(b, xyz[k]);
@@ -24,14 +27,17 @@ static void write_cloud(const char* path, const double* xyz, int64_t n) {
   fclose(f);
 }
 
-static double surface(double x, double y) { return 0.3 * sin(x / 2.0) * cos(y / 3.0) + 0.05 * x; }
+static double surface(double x, double y) {
+  return 0.3 * sin(x / 2.0) * cos(y / 3.0) + 0.05 * x;
+}
 
 /* the mean of the surface over cell (i, j) by a 16 x 16 midpoint rule: what a cell's mean
  * of uniformly placed points estimates */
 static double cell_mean(const tvGrid* g, int i, int j) {
   double s = 0;
   for (int a = 0; a < 16; a++)
-    for (int b = 0; b < 16; b++) s += surface(g->x0 + (i + (a + 0.5) / 16) * g->cell, g->y0 + (j + (b + 0.5) / 16) * g->cell);
+    for (int b = 0; b < 16; b++)
+      s += surface(g->x0 + (i + (a + 0.5) / 16) * g->cell, g->y0 + (j + (b + 0.5) / 16) * g->cell);
   return s / 256;
 }
 
@@ -50,7 +56,9 @@ static Errs compare(const tvTerrain* t) {
       float v = h[j * g->nx + i];
       if (isnan(v)) continue;
       double d = fabs(v - cell_mean(g, i, j));
-      if (getenv("TV_TEST_VERBOSE") && d > 0.02) printf("cell %d %d: %.4f off, %u points\n", i, j, d, ((const uint32_t*)tv_terrain_layer_const(t, TV_LAYER_COUNT, NULL))[j * g->nx + i]);
+      if (getenv("TV_TEST_VERBOSE") && d > 0.02)
+        printf("cell %d %d: %.4f off, %u points\n", i, j, d,
+               ((const uint32_t*)tv_terrain_layer_const(t, TV_LAYER_COUNT, NULL))[j * g->nx + i]);
       e.rms += d * d;
       e.max = fmax(e.max, d);
       e.cells++;
@@ -114,9 +122,12 @@ static void known_surface(void** state) {
   o.outlier_k = 3;
   t = import1(p, &o, &s);
   Errs clean = compare(t);
-  printf("mean: plain rms %.4f max %.3f; with --outliers 3: rms %.4f max %.4f over %lld cells; %lld of %lld outliers "
-         "rejected\n", plain.rms, plain.max, clean.rms, clean.max, (long long)clean.cells, (long long)s.rejected_outlier,
-         (long long)outliers);
+  printf(
+      "mean: plain rms %.4f max %.3f; with --outliers 3: rms %.4f max %.4f over %lld cells; %lld "
+      "of %lld outliers "
+      "rejected\n",
+      plain.rms, plain.max, clean.rms, clean.max, (long long)clean.cells,
+      (long long)s.rejected_outlier, (long long)outliers);
   assert_true(clean.rms < 0.004);
   assert_true(clean.max < 0.02);
   assert_true(clean.cells > 6300);
@@ -148,7 +159,8 @@ static void statistics_direct(void** state) {
   tvRng r;
   tv_rng_seed(&r, 3);
   for (int64_t k = 0; k < n; k++)
-    xyz[3 * k] = 10 * tv_rng_uniform(&r), xyz[3 * k + 1] = 5 * tv_rng_uniform(&r), xyz[3 * k + 2] = tv_rng_normal(&r);
+    xyz[3 * k] = 10 * tv_rng_uniform(&r), xyz[3 * k + 1] = 5 * tv_rng_uniform(&r),
+            xyz[3 * k + 2] = tv_rng_normal(&r);
   // corners pin the grid to [0, 10] x [0, 5] at 0.5 m: 20 x 10 cells
   xyz[0] = 0, xyz[1] = 0, xyz[3] = 9.999, xyz[4] = 4.999;
   write_cloud(scratch_path(dir, "c.ply", p, sizeof p), xyz, n);
@@ -348,7 +360,8 @@ static void hole_filling(void** state) {
   float* want = malloc(sizeof(float) * n);
   uint8_t* filled = calloc((size_t)n, 1);
   for (int j = 0; j < 40; j++)
-    for (int i = 0; i < 60; i++) want[j * 60 + i] = h[j * 60 + i] = (float)(1.0 + 0.3 * i * 0.1 - 0.2 * j * 0.1);
+    for (int i = 0; i < 60; i++)
+      want[j * 60 + i] = h[j * 60 + i] = (float)(1.0 + 0.3 * i * 0.1 - 0.2 * j * 0.1);
   int64_t interior = 0;
   for (int j = 0; j < 40; j++)
     for (int i = 0; i < 60; i++) {
@@ -416,14 +429,10 @@ static void cell_filters(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(known_surface),
-      cmocka_unit_test(statistics_direct),
-      cmocka_unit_test(lowest_cluster_ground),
-      cmocka_unit_test(thread_count_invariance),
-      cmocka_unit_test(rejections_counted),
-      cmocka_unit_test(impossible_grid),
-      cmocka_unit_test(hole_filling),
-      cmocka_unit_test(cell_filters),
+      cmocka_unit_test(known_surface),         cmocka_unit_test(statistics_direct),
+      cmocka_unit_test(lowest_cluster_ground), cmocka_unit_test(thread_count_invariance),
+      cmocka_unit_test(rejections_counted),    cmocka_unit_test(impossible_grid),
+      cmocka_unit_test(hole_filling),          cmocka_unit_test(cell_filters),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

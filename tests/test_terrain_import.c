@@ -91,7 +91,8 @@ static void poses_merge_scans(void** state) {
       double x = 0.1 * i + 0.05, y = 0.1 * j + 0.05, z = 0.1 * x + 0.05 * y;
       if (x < 5) fprintf(fa, "%.17g %.17g %.17g\n", x - ta[0], y - ta[1], z - ta[2]);
       // B's frame: world = R_z(90) p + tb, so p = R_z(-90) (world - tb) = (wy, -wx)
-      else fprintf(fb, "%.17g %.17g %.17g\n", y - tb[1], -(x - tb[0]), z - tb[2]);
+      else
+        fprintf(fb, "%.17g %.17g %.17g\n", y - tb[1], -(x - tb[0]), z - tb[2]);
     }
   fclose(fa);
   fclose(fb);
@@ -132,7 +133,8 @@ static void utm_millimetres(void** state) {
   assert_non_null(scratch_dir(dir, sizeof dir));
   FILE* f = fopen(scratch_path(dir, "utm.xyz", p, sizeof p), "w");
   // points in the middle of 1 cm cells, so that no rounding puts two in one cell
-  for (int k = 0; k < 100; k++) fprintf(f, "%.3f %.3f %.3f\n", 636000.005 + 0.01 * k, 4848000.005, 400.0 + 0.001 * k);
+  for (int k = 0; k < 100; k++)
+    fprintf(f, "%.3f %.3f %.3f\n", 636000.005 + 0.01 * k, 4848000.005, 400.0 + 0.001 * k);
   fclose(f);
   tvImportOptions o = tv_import_options_default();
   o.cell = 0.01;
@@ -145,8 +147,7 @@ static void utm_millimetres(void** state) {
   assert_abs(geo[0], 636000.0, 1.0);
   // every point in a cell of its own, its height to float precision at 400 m
   assert_int_equal(tv_terrain_grid(t)->nx, 100);
-  for (int k = 0; k < 100; k++)
-    assert_abs(tv_terrain_heights_const(t)[k], 400.0 + 0.001 * k, 4e-5);
+  for (int k = 0; k < 100; k++) assert_abs(tv_terrain_heights_const(t)[k], 400.0 + 0.001 * k, 4e-5);
   tv_terrain_destroy(t);
   scratch_remove(dir);
 }
@@ -156,7 +157,8 @@ static void mixed_inputs(void** state) {
   (void)state;
   char dir[256], m[512], c[512];
   assert_non_null(scratch_dir(dir, sizeof dir));
-  write_text(scratch_path(dir, "plane.obj", m, sizeof m), "o ground\nv 0 0 0\nv 4 0 0\nv 4 2 0\nv 0 2 0\nf 1 2 3 4\n");
+  write_text(scratch_path(dir, "plane.obj", m, sizeof m),
+             "o ground\nv 0 0 0\nv 4 0 0\nv 4 2 0\nv 0 2 0\nf 1 2 3 4\n");
   FILE* f = fopen(scratch_path(dir, "cloud.xyz", c, sizeof c), "w");
   for (int j = 0; j < 20; j++)
     for (int i = 0; i < 20; i++) fprintf(f, "%.17g %.17g 1\n", 4.05 + 0.1 * i, 0.05 + 0.1 * j);
@@ -226,8 +228,10 @@ static void commands(void** state) {
   json_error_t je;
   json_t* j = json_loads(buf, 0, &je);
   assert_non_null(j);
-  const char* keys[] = {"points_read", "points_rejected", "cells", "cells_filled", "bounds", "seconds"};
-  for (size_t k = 0; k < sizeof keys / sizeof keys[0]; k++) assert_non_null(json_object_get(j, keys[k]));
+  const char* keys[] = {"points_read",  "points_rejected", "cells",
+                        "cells_filled", "bounds",          "seconds"};
+  for (size_t k = 0; k < sizeof keys / sizeof keys[0]; k++)
+    assert_non_null(json_object_get(j, keys[k]));
   assert_int_equal(json_integer_value(json_object_get(j, "points_read")), 110000);
   assert_int_equal(json_integer_value(json_object_get(j, "points_rejected")), 0);
   assert_true(json_integer_value(json_object_get(j, "cells_filled")) > 0);
@@ -251,12 +255,15 @@ static void commands(void** state) {
   json_decref(j);
 
   // the contact engine takes the file as its terrain
-  snprintf(cmd, sizeof cmd, "%s contact --wheel cylinder:radius=0.125,width=0.16 --terrain %s --pose -10,20,%g --json",
-           TV_TOOL, out, 430.0);
+  snprintf(
+      cmd, sizeof cmd,
+      "%s contact --wheel cylinder:radius=0.125,width=0.16 --terrain %s --pose -10,20,%g --json",
+      TV_TOOL, out, 430.0);
   assert_int_equal(run_capture(cmd, buf, sizeof buf), 0);
   assert_non_null(strstr(buf, "\"volume\""));
 
-  snprintf(cmd, sizeof cmd, "%s export %s -o %s", TV_TOOL, out, scratch_path(dir, "autzen.png", png, sizeof png));
+  snprintf(cmd, sizeof cmd, "%s export %s -o %s", TV_TOOL, out,
+           scratch_path(dir, "autzen.png", png, sizeof png));
   assert_int_equal(run_capture(cmd, buf, sizeof buf), 0);
   size_t n;
   unsigned char* b = read_bytes(png, &n);
@@ -281,12 +288,9 @@ static void commands(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(isprs_ground),
-      cmocka_unit_test(poses_merge_scans),
-      cmocka_unit_test(utm_millimetres),
-      cmocka_unit_test(mixed_inputs),
-      cmocka_unit_test(progress_reported),
-      cmocka_unit_test(commands),
+      cmocka_unit_test(isprs_ground),      cmocka_unit_test(poses_merge_scans),
+      cmocka_unit_test(utm_millimetres),   cmocka_unit_test(mixed_inputs),
+      cmocka_unit_test(progress_reported), cmocka_unit_test(commands),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

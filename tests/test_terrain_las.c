@@ -88,7 +88,8 @@ static void bad_headers(void** state) {
   // a record shorter than its format needs
   le16(buf + 105, 20);
   assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "autzen.las", &err));
-  assert_string_equal(err.msg, "autzen.las: byte 105: point record length 20 < 34 required by format 3");
+  assert_string_equal(err.msg,
+                      "autzen.las: byte 105: point record length 20 < 34 required by format 3");
   le16(buf + 105, 34);
   // LAZ: the compression bit
   buf[104] = 0x83;
@@ -136,7 +137,8 @@ static void autzen(void** state) {
   assert_int_equal(read_all(r, xyz, 110000), 110000);
   double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   for (int k = 0; k < 110000; k++)
-    for (int a = 0; a < 3; a++) lo[a] = fmin(lo[a], xyz[3 * k + a]), hi[a] = fmax(hi[a], xyz[3 * k + a]);
+    for (int a = 0; a < 3; a++)
+      lo[a] = fmin(lo[a], xyz[3 * k + a]), hi[a] = fmax(hi[a], xyz[3 * k + a]);
   // SOURCES.md: x 636001.76-637179.22, y 848935.20-849497.90, z 406.26-520.51 (scale 0.01)
   const double want[6] = {636001.76, 848935.20, 406.26, 637179.22, 849497.90, 520.51};
   for (int a = 0; a < 3; a++) {

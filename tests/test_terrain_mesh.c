@@ -54,14 +54,17 @@ static void plane_exact(void** state) {
 }
 
 /* a box [x0, x1] x [y0, y1] x [0, top] as an OBJ object */
-static void box(FILE* f, const char* name, const char* mtl, double x0, double y0, double x1, double y1, double top,
-                int* base) {
+static void box(FILE* f, const char* name, const char* mtl, double x0, double y0, double x1,
+                double y1, double top, int* base) {
   fprintf(f, "o %s\n", name);
   if (mtl) fprintf(f, "usemtl %s\n", mtl);
-  for (int k = 0; k < 8; k++) fprintf(f, "v %g %g %g\n", k & 1 ? x1 : x0, k & 2 ? y1 : y0, k & 4 ? top : -0.1);
-  static const int q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (int k = 0; k < 8; k++)
+    fprintf(f, "v %g %g %g\n", k & 1 ? x1 : x0, k & 2 ? y1 : y0, k & 4 ? top : -0.1);
+  static const int q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                              {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
   for (int k = 0; k < 6; k++)
-    fprintf(f, "f %d %d %d %d\n", *base + q[k][0] + 1, *base + q[k][1] + 1, *base + q[k][2] + 1, *base + q[k][3] + 1);
+    fprintf(f, "f %d %d %d %d\n", *base + q[k][0] + 1, *base + q[k][1] + 1, *base + q[k][2] + 1,
+            *base + q[k][3] + 1);
   *base += 8;
 }
 
@@ -69,9 +72,11 @@ static void rocks_and_roof(void** state) {
   (void)state;
   char dir[256], p[512], m[512];
   assert_non_null(scratch_dir(dir, sizeof dir));
-  write_text(scratch_path(dir, "site.mtl", m, sizeof m), "newmtl RockMaterial\nKd 0.5 0.4 0.3\nnewmtl sand\nKd 0.8 0.7 0.5\n");
+  write_text(scratch_path(dir, "site.mtl", m, sizeof m),
+             "newmtl RockMaterial\nKd 0.5 0.4 0.3\nnewmtl sand\nKd 0.8 0.7 0.5\n");
   FILE* f = fopen(scratch_path(dir, "site.obj", p, sizeof p), "w");
-  fprintf(f, "mtllib site.mtl\no ground\nusemtl sand\nv 0 0 0\nv 4 0 0\nv 4 4 0\nv 0 4 0\nf 1 2 3 4\n");
+  fprintf(
+      f, "mtllib site.mtl\no ground\nusemtl sand\nv 0 0 0\nv 4 0 0\nv 4 4 0\nv 0 4 0\nf 1 2 3 4\n");
   int base = 4;
   box(f, "rock_001", NULL, 1, 1, 2, 2, 0.5, &base);
   box(f, "boulder", "RockMaterial", 2.5, 0.5, 3.5, 1.5, 0.3, &base);
@@ -87,11 +92,16 @@ static void rocks_and_roof(void** state) {
   struct {
     double x, y, h;
     int rock;
-  } probe[] = {{1.5, 1.5, 0.5, 1}, {3.05, 1.05, 0.3, 1}, {3.25, 3.25, 0.2, 0}, {0.55, 0.55, 0, 0}, {1.05, 3.05, 2.0, 0}};
+  } probe[] = {{1.5, 1.5, 0.5, 1},
+               {3.05, 1.05, 0.3, 1},
+               {3.25, 3.25, 0.2, 0},
+               {0.55, 0.55, 0, 0},
+               {1.05, 3.05, 2.0, 0}};
   for (size_t k = 0; k < sizeof probe / sizeof probe[0]; k++) {
     assert_int_equal(tv_terrain_cell_of(t, probe[k].x, probe[k].y, &i, &j), 0);
     assert_abs(tv_terrain_height_at(t, probe[k].x, probe[k].y), probe[k].h, 1e-6);
-    assert_int_equal(soil[j * tv_terrain_grid(t)->nx + i], probe[k].rock ? TV_SOIL_ROCK : TV_SOIL_DEFAULT);
+    assert_int_equal(soil[j * tv_terrain_grid(t)->nx + i],
+                     probe[k].rock ? TV_SOIL_ROCK : TV_SOIL_DEFAULT);
   }
   // rock cells: the two 1 m x 1 m tops, 100 cells each
   assert_int_equal(s.cells_rock, 200);
@@ -105,7 +115,9 @@ static void rocks_and_roof(void** state) {
   scratch_remove(dir);
 }
 
-static double bump(double x, double y) { return 0.3 * sin(x) * cos(0.7 * y); }
+static double bump(double x, double y) {
+  return 0.3 * sin(x) * cos(0.7 * y);
+}
 
 /* a smooth heightfield mesh, rasterised, against points sampled uniformly on its triangles
  * and gridded by their mean: the cell mean differs from the centre value by about
@@ -132,7 +144,8 @@ static void mesh_against_cloud(void** state) {
       int t1[3] = {a, a + 1, a + N + 1}, t2[3] = {a, a + N + 1, a + N};
       memcpy(tris[nt++], t1, sizeof t1);
       memcpy(tris[nt++], t2, sizeof t2);
-      fprintf(f, "f %d %d %d\nf %d %d %d\n", t1[0] + 1, t1[1] + 1, t1[2] + 1, t2[0] + 1, t2[1] + 1, t2[2] + 1);
+      fprintf(f, "f %d %d %d\nf %d %d %d\n", t1[0] + 1, t1[1] + 1, t1[2] + 1, t2[0] + 1, t2[1] + 1,
+              t2[2] + 1);
     }
   fclose(f);
   // sample: triangles by area (all equal in plan, so by their 3D area), points uniform inside
@@ -141,8 +154,10 @@ static void mesh_against_cloud(void** state) {
   double total = 0;
   for (int k = 0; k < nt; k++) {
     const double *a = v[tris[k][0]], *b = v[tris[k][1]], *c = v[tris[k][2]];
-    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    double cr[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]},
+           w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double cr[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                    u[0] * w[1] - u[1] * w[0]};
     total += 0.5 * sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
     area[k] = total;
   }
@@ -154,8 +169,10 @@ static void mesh_against_cloud(void** state) {
     int lo = 0, hi = nt - 1;
     while (lo < hi) {
       int mid = (lo + hi) / 2;
-      if (area[mid] < pick) lo = mid + 1;
-      else hi = mid;
+      if (area[mid] < pick)
+        lo = mid + 1;
+      else
+        hi = mid;
     }
     double r1 = sqrt(tv_rng_uniform(&r)), r2 = tv_rng_uniform(&r);
     const double *a = v[tris[lo][0]], *b = v[tris[lo][1]], *c = v[tris[lo][2]];
@@ -201,7 +218,8 @@ static void marsyard(void** state) {
   tvImportSummary s;
   tvTerrain* t = import1(path, &o, &s);
   const tvGrid* g = tv_terrain_grid(t);
-  printf("marsyard at 5 cm: %d x %d cells, %lld rock, %.2f s\n", g->nx, g->ny, (long long)s.cells_rock, s.seconds);
+  printf("marsyard at 5 cm: %d x %d cells, %lld rock, %.2f s\n", g->nx, g->ny,
+         (long long)s.cells_rock, s.seconds);
   assert_int_equal(g->nx, 800);
   assert_int_equal(g->ny, 800);
   assert_abs(g->x0, -20, 1e-9);
@@ -220,7 +238,10 @@ static void marsyard(void** state) {
   for (int th = 1; th <= 2; th++) {
     o.threads = th;
     t = import1(path, &o, &s);
-    assert_int_equal(tv_terrain_save(t, scratch_path(dir, th == 1 ? "1.tvt" : "2.tvt", th == 1 ? a : b, 512), &err), TV_OK);
+    assert_int_equal(
+        tv_terrain_save(t, scratch_path(dir, th == 1 ? "1.tvt" : "2.tvt", th == 1 ? a : b, 512),
+                        &err),
+        TV_OK);
     tv_terrain_destroy(t);
   }
   assert_true(same_bytes(a, b));
@@ -250,10 +271,8 @@ static void bad_meshes(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(plane_exact),
-      cmocka_unit_test(rocks_and_roof),
-      cmocka_unit_test(mesh_against_cloud),
-      cmocka_unit_test(marsyard),
+      cmocka_unit_test(plane_exact),        cmocka_unit_test(rocks_and_roof),
+      cmocka_unit_test(mesh_against_cloud), cmocka_unit_test(marsyard),
       cmocka_unit_test(bad_meshes),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

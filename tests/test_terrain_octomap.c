@@ -108,7 +108,8 @@ static void bad_maps(void** state) {
   assert_non_null(strstr(err.msg, "size.bt"));
   free(b);
   // another tree type
-  const char color[] = "# Octomap OcTree file\nid ColorOcTree\nsize 1\nres 0.1\ndata\n\0\0\0\0\0\0\0\0";
+  const char color[] =
+      "# Octomap OcTree file\nid ColorOcTree\nsize 1\nres 0.1\ndata\n\0\0\0\0\0\0\0\0";
   assert_null(tv_octomap_load_memory(color, sizeof color - 1, "color.ot", &err));
   assert_non_null(strstr(err.msg, "tree type 'ColorOcTree'"));
   // a forged chain of inner nodes deeper than the tree's 16 levels
@@ -155,8 +156,9 @@ static void geb079(void** state) {
       high += h[k] > 2.0;
       floor_cells += h[k] < 0.3;
     }
-    printf("geb079 %s: %lld cells, %lld above 2 m, %lld below 0.3 m\n", z ? "z range -1:1.5" : "no z range",
-           (long long)cells, (long long)high, (long long)floor_cells);
+    printf("geb079 %s: %lld cells, %lld above 2 m, %lld below 0.3 m\n",
+           z ? "z range -1:1.5" : "no z range", (long long)cells, (long long)high,
+           (long long)floor_cells);
     if (!z) {
       // the ceiling covers most of the map from above
       assert_true(high > cells / 2);
@@ -173,11 +175,14 @@ static void geb079(void** state) {
 }
 
 /* write a scan in its sensor's frame with a pose file (identity rotation, translation s) */
-static void write_scan(const char* dir, const char* name, const double* pts, int n, const double s[3]) {
+static void write_scan(const char* dir, const char* name, const double* pts, int n,
+                       const double s[3]) {
   char p[512], q[600];
   scratch_path(dir, name, p, sizeof p);
   FILE* f = fopen(p, "w");
-  for (int k = 0; k < n; k++) fprintf(f, "%.17g %.17g %.17g\n", pts[3 * k] - s[0], pts[3 * k + 1] - s[1], pts[3 * k + 2] - s[2]);
+  for (int k = 0; k < n; k++)
+    fprintf(f, "%.17g %.17g %.17g\n", pts[3 * k] - s[0], pts[3 * k + 1] - s[1],
+            pts[3 * k + 2] - s[2]);
   fclose(f);
   snprintf(q, sizeof q, "%s.pose", p);
   f = fopen(q, "w");
@@ -198,7 +203,8 @@ static void fuse_carves_free_space(void** state) {
   int ng = 0;
   for (int i = 0; i < 40; i++)
     for (int j = 0; j < 10; j++) {
-      ground[3 * ng] = -2.95 + 0.1 * i, ground[3 * ng + 1] = -0.45 + 0.1 * j, ground[3 * ng + 2] = -0.05;
+      ground[3 * ng] = -2.95 + 0.1 * i, ground[3 * ng + 1] = -0.45 + 0.1 * j,
+                 ground[3 * ng + 2] = -0.05;
       ng++;
     }
   double a[3 * 401];
@@ -214,8 +220,9 @@ static void fuse_carves_free_space(void** state) {
     write_scan(dir, names[k], targets[k], 1, s);
   }
   char pa[512], pb[3][512];
-  const char* inputs[4] = {scratch_path(dir, "a.xyz", pa, sizeof pa), scratch_path(dir, names[0], pb[0], 512),
-                           scratch_path(dir, names[1], pb[1], 512), scratch_path(dir, names[2], pb[2], 512)};
+  const char* inputs[4] = {
+      scratch_path(dir, "a.xyz", pa, sizeof pa), scratch_path(dir, names[0], pb[0], 512),
+      scratch_path(dir, names[1], pb[1], 512), scratch_path(dir, names[2], pb[2], 512)};
   tvError err;
   tvImportOptions o = tv_import_options_default();
   o.cell = 0.1;

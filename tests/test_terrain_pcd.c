@@ -29,8 +29,10 @@ static size_t lzf_encode(const unsigned char* in, size_t n, unsigned char* out) 
         op += run, lit_start += run;
       }
       size_t len = best - 2, d = dist - 1;
-      if (len < 7) out[op++] = (unsigned char)((len << 5) | (d >> 8));
-      else out[op++] = (unsigned char)((7 << 5) | (d >> 8)), out[op++] = (unsigned char)(len - 7);
+      if (len < 7)
+        out[op++] = (unsigned char)((len << 5) | (d >> 8));
+      else
+        out[op++] = (unsigned char)((7 << 5) | (d >> 8)), out[op++] = (unsigned char)(len - 7);
       out[op++] = (unsigned char)(d & 0xFF);
       ip += best;
       lit_start = ip;
@@ -53,7 +55,8 @@ static void lzf(void** state) {
   // random bytes, then runs and repeats of them: literals, short and long references
   tvRng r;
   tv_rng_seed(&r, 1);
-  for (int k = 0; k < 5000; k++) in[k] = k < 1500 ? (unsigned char)tv_rng_next(&r) : k < 2000 ? 7 : in[k - 1400 - k % 3];
+  for (int k = 0; k < 5000; k++)
+    in[k] = k < 1500 ? (unsigned char)tv_rng_next(&r) : k < 2000 ? 7 : in[k - 1400 - k % 3];
   size_t c = lzf_encode(in, sizeof in, comp);
   assert_true(c < sizeof in * 6 / 10); /* the data repeats: matches were found */
   const char* why = NULL;
@@ -76,13 +79,17 @@ typedef struct Pt {
   double x, y, z;
 } Pt;
 
-static Pt point(int k) { return (Pt){10.0 + 0.5 * k, -3.0 + 0.25 * (k % 13), 0.125 * (k % 5)}; }
+static Pt point(int k) {
+  return (Pt){10.0 + 0.5 * k, -3.0 + 0.25 * (k % 13), 0.125 * (k % 5)};
+}
 
 /* a PCD with fields "rgb z _ x y" (z double, a 3-byte padding field, x y float) in a mode */
 static size_t make_pcd(unsigned char* b, const char* mode, int n, int declared) {
   int len = sprintf((char*)b,
-                    "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS rgb z _ x y\nSIZE 4 8 1 4 4\n"
-                    "TYPE U F U F F\nCOUNT 1 1 3 1 1\nWIDTH %d\nHEIGHT 1\nVIEWPOINT 1 2 3 1 0 0 0\nPOINTS %d\nDATA %s\n",
+                    "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS rgb z _ x "
+                    "y\nSIZE 4 8 1 4 4\n"
+                    "TYPE U F U F F\nCOUNT 1 1 3 1 1\nWIDTH %d\nHEIGHT 1\nVIEWPOINT 1 2 3 1 0 0 "
+                    "0\nPOINTS %d\nDATA %s\n",
                     declared, declared, mode);
   unsigned char* p = b + len;
   const int rec = 4 + 8 + 3 + 4 + 4;
@@ -113,7 +120,8 @@ static size_t make_pcd(unsigned char* b, const char* mode, int n, int declared) 
   size_t at = 0;
   const int off[5] = {0, 4, 12, 15, 19}, sz[5] = {4, 8, 3, 4, 4};
   for (int f = 0; f < 5; f++)
-    for (int k = 0; k < n; k++, at += (size_t)sz[f]) memcpy(soa + at, recs + (size_t)rec * k + off[f], (size_t)sz[f]);
+    for (int k = 0; k < n; k++, at += (size_t)sz[f])
+      memcpy(soa + at, recs + (size_t)rec * k + off[f], (size_t)sz[f]);
   size_t c = lzf_encode(soa, (size_t)rec * n, p + 8);
   le32(p, (uint32_t)c);
   le32(p + 4, (uint32_t)(rec * n));
@@ -185,10 +193,15 @@ static void bad_files(void** state) {
   assert_null(tv_points_open_memory(buf, n, TV_POINTS_PCD, "usize.pcd", &err));
   assert_non_null(strstr(err.msg, "uncompressed size"));
   // header faults
-  const char* bad[] = {"VERSION 0.6\nFIELDS x y z\n", "FIELDS a b c\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nPOINTS 1\nDATA ascii\n1 2 3\n",
-                       "FIELDS x y z\nSIZE 4 4\n", "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 2\nPOINTS 3\nDATA ascii\n",
-                       "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA zip\n", "VERSION 0.7\n"};
-  const char* want[] = {"VERSION 0.6", "no 'x'", "SIZE has 2 values", "WIDTH x HEIGHT", "DATA 'zip'", "without a DATA line"};
+  const char* bad[] = {
+      "VERSION 0.6\nFIELDS x y z\n",
+      "FIELDS a b c\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nPOINTS 1\nDATA ascii\n1 2 3\n",
+      "FIELDS x y z\nSIZE 4 4\n",
+      "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 2\nPOINTS 3\nDATA ascii\n",
+      "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA zip\n",
+      "VERSION 0.7\n"};
+  const char* want[] = {"VERSION 0.6",    "no 'x'",     "SIZE has 2 values",
+                        "WIDTH x HEIGHT", "DATA 'zip'", "without a DATA line"};
   for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
     assert_null(tv_points_open_memory(bad[k], strlen(bad[k]), TV_POINTS_PCD, "bad.pcd", &err));
     if (!strstr(err.msg, want[k])) print_error("case %zu: '%s'\n", k, err.msg);

@@ -13,25 +13,34 @@ static int64_t read_all(tvPointReader* r, double* xyz, int64_t max, tvError* err
   return got < 0 ? got : n;
 }
 
-static double px(int k) { return 1.5 * k - 7.0; }
-static double py(int k) { return 0.25 * (k % 9); }
-static double pz(int k) { return -0.5 + 0.0625 * k; }
+static double px(int k) {
+  return 1.5 * k - 7.0;
+}
+static double py(int k) {
+  return 0.25 * (k % 9);
+}
+static double pz(int k) {
+  return -0.5 + 0.0625 * k;
+}
 
 /* a PLY: a 2-record "camera" element with a list before the vertices; vertices with
  * "uchar red, type x, type y, double z, float nx"; a face element */
-static size_t make_ply(unsigned char* b, const char* fmt, const char* ftype, int n, int declared, int faces) {
-  int len = sprintf((char*)b,
-                    "ply\nformat %s 1.0\ncomment made by test_terrain_ply\nobj_info nothing\nelement camera 2\n"
-                    "property list uchar int ids\nproperty float focal\nelement vertex %d\nproperty uchar red\n"
-                    "property %s x\nproperty %s y\nproperty double z\nproperty float nx\nelement face %d\n"
-                    "property list uchar int vertex_indices\nend_header\n",
-                    fmt, declared, ftype, ftype, faces);
+static size_t make_ply(unsigned char* b, const char* fmt, const char* ftype, int n, int declared,
+                       int faces) {
+  int len = sprintf(
+      (char*)b,
+      "ply\nformat %s 1.0\ncomment made by test_terrain_ply\nobj_info nothing\nelement camera 2\n"
+      "property list uchar int ids\nproperty float focal\nelement vertex %d\nproperty uchar red\n"
+      "property %s x\nproperty %s y\nproperty double z\nproperty float nx\nelement face %d\n"
+      "property list uchar int vertex_indices\nend_header\n",
+      fmt, declared, ftype, ftype, faces);
   unsigned char* p = b + len;
   int big = strcmp(fmt, "binary_big_endian") == 0, ascii = strcmp(fmt, "ascii") == 0;
   int dbl = strcmp(ftype, "double") == 0 || strcmp(ftype, "float64") == 0;
   if (ascii) {
     p += sprintf((char*)p, "3 1 2 3 0.5\n0 0.75\n");
-    for (int k = 0; k < n; k++) p += sprintf((char*)p, "200 %.17g %.17g %.17g 0.5\n", px(k), py(k), pz(k));
+    for (int k = 0; k < n; k++)
+      p += sprintf((char*)p, "200 %.17g %.17g %.17g 0.5\n", px(k), py(k), pz(k));
     for (int k = 0; k < faces; k++) p += sprintf((char*)p, "3 0 1 2\n");
     return (size_t)(p - b);
   }
@@ -40,8 +49,9 @@ static size_t make_ply(unsigned char* b, const char* fmt, const char* ftype, int
   memset(cam, 0, sizeof cam);
   size_t c = 0;
   cam[c++] = 3;
-  for (int k = 0; k < 3; k++, c += 4) cam[big ? c + 3 : c] = (unsigned char)k; /* small ints either way */
-  c += 4; /* focal: any bytes */
+  for (int k = 0; k < 3; k++, c += 4)
+    cam[big ? c + 3 : c] = (unsigned char)k; /* small ints either way */
+  c += 4;                                    /* focal: any bytes */
   cam[c++] = 0;
   c += 4;
   memcpy(p, cam, c);
@@ -59,8 +69,10 @@ static size_t make_ply(unsigned char* b, const char* fmt, const char* ftype, int
         memcpy(p, tmp, 8);
         p += 8;
       } else {
-        if (big) bef32(p, (float)v[a]);
-        else lef32(p, (float)v[a]);
+        if (big)
+          bef32(p, (float)v[a]);
+        else
+          lef32(p, (float)v[a]);
         p += 4;
       }
     }
@@ -115,11 +127,15 @@ static void bad_files(void** state) {
   assert_true(read_all(r, xyz, 200, &err) < 0);
   assert_non_null(strstr(err.msg, "file ends after 100 of the 101 vertices"));
   tv_points_close(r);
-  const char* bad[] = {"plx\nformat ascii 1.0\nend_header\n", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
-                       "property float y\nend_header\n1 2\n", "ply\nformat binary 1.0\nend_header\n",
+  const char* bad[] = {"plx\nformat ascii 1.0\nend_header\n",
+                       "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                       "property float y\nend_header\n1 2\n",
+                       "ply\nformat binary 1.0\nend_header\n",
                        "ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n",
-                       "ply\nformat ascii 1.0\nelement face 1\nend_header\n", "ply\nformat ascii 1.0\nelement vertex 3\n"};
-  const char* want[] = {"expected 'ply'", "no property 'z'", "format 'binary'", "unknown property type 'quad'",
+                       "ply\nformat ascii 1.0\nelement face 1\nend_header\n",
+                       "ply\nformat ascii 1.0\nelement vertex 3\n"};
+  const char* want[] = {"expected 'ply'",    "no property 'z'",
+                        "format 'binary'",   "unknown property type 'quad'",
                         "no vertex element", "without end_header"};
   for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
     assert_null(tv_points_open_memory(bad[k], strlen(bad[k]), TV_POINTS_PLY, "bad.ply", &err));

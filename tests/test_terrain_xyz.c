@@ -20,7 +20,8 @@ static void separators_comments_columns(void** state) {
   };
   for (int t = 0; t < 2; t++) {
     tvError err;
-    tvPointReader* r = tv_points_open_memory(texts[t], strlen(texts[t]), TV_POINTS_XYZ, "a.xyz", &err);
+    tvPointReader* r =
+        tv_points_open_memory(texts[t], strlen(texts[t]), TV_POINTS_XYZ, "a.xyz", &err);
     if (!r) print_error("%s\n", err.msg);
     assert_non_null(r);
     double xyz[3 * 10];

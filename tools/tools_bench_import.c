@@ -19,9 +19,12 @@
 #include "tv_import.h"
 
 static void usage(FILE* f) {
-  fprintf(f, "usage: terravol bench-import [--points N] [--threads 1,2] [--repeat R] [--cell H] [--stat S]\n"
-             "                             [--formats las,ply] [--dir DIR] [--json]\n"
-             "  defaults: 10000000 points, threads 1,2, 5 runs, cell 0.25 m, mean, both formats, $TMPDIR\n");
+  fprintf(f,
+          "usage: terravol bench-import [--points N] [--threads 1,2] [--repeat R] [--cell H] "
+          "[--stat S]\n"
+          "                             [--formats las,ply] [--dir DIR] [--json]\n"
+          "  defaults: 10000000 points, threads 1,2, 5 runs, cell 0.25 m, mean, both formats, "
+          "$TMPDIR\n");
 }
 
 static void put32(unsigned char* p, uint32_t v) {
@@ -89,9 +92,12 @@ static int write_ply(const char* path, int64_t n, tvError* err) {
   char tmp[4096 + 64];
   FILE* f = tv_file_begin(path, tmp, sizeof tmp, err);
   if (!f) return TV_ERR_IO;
-  fprintf(f, "ply\nformat binary_little_endian 1.0\ncomment terravol bench-import, x y shifted by 500000 "
-             "4000000\nelement vertex %lld\nproperty float x\nproperty float y\nproperty float z\nend_header\n",
-          (long long)n);
+  fprintf(
+      f,
+      "ply\nformat binary_little_endian 1.0\ncomment terravol bench-import, x y shifted by 500000 "
+      "4000000\nelement vertex %lld\nproperty float x\nproperty float y\nproperty float "
+      "z\nend_header\n",
+      (long long)n);
   tvRng r;
   tv_rng_seed(&r, 42);
   unsigned char rec[12];
@@ -120,7 +126,8 @@ static uint64_t terrain_hash(const tvTerrain* t) {
   const float* h = tv_terrain_heights_const(t);
   uint64_t x = 1469598103934665603ull;
   const unsigned char* p = (const unsigned char*)h;
-  for (size_t k = 0; k < (size_t)g->nx * (size_t)g->ny * sizeof(float); k++) x = (x ^ p[k]) * 1099511628211ull;
+  for (size_t k = 0; k < (size_t)g->nx * (size_t)g->ny * sizeof(float); k++)
+    x = (x ^ p[k]) * 1099511628211ull;
   return x;
 }
 
@@ -150,14 +157,22 @@ int tv_cmd_bench_import(int argc, char** argv) {
       return 2;
     }
     k++;
-    if (strcmp(a, "--points") == 0) bad = tv_parse_int(v, "--points", 1000, 400000000, &npoints, &err);
-    else if (strcmp(a, "--repeat") == 0) bad = tv_parse_int(v, "--repeat", 1, 100, &repeat, &err);
-    else if (strcmp(a, "--cell") == 0) bad = tv_parse_number(v, "--cell", 0, &cell, &err) || !(cell > 0);
-    else if (strcmp(a, "--threads") == 0) bad = (nthreads = tv_parse_list(v, "--threads", 0, threads, 1, 16, &err)) < 0;
-    else if (strcmp(a, "--stat") == 0) bad = tv_stat_parse(v, &stat);
-    else if (strcmp(a, "--dir") == 0) dir = v;
-    else if (strcmp(a, "--formats") == 0) do_las = strstr(v, "las") != NULL, do_ply = strstr(v, "ply") != NULL;
-    else bad = 1;
+    if (strcmp(a, "--points") == 0)
+      bad = tv_parse_int(v, "--points", 1000, 400000000, &npoints, &err);
+    else if (strcmp(a, "--repeat") == 0)
+      bad = tv_parse_int(v, "--repeat", 1, 100, &repeat, &err);
+    else if (strcmp(a, "--cell") == 0)
+      bad = tv_parse_number(v, "--cell", 0, &cell, &err) || !(cell > 0);
+    else if (strcmp(a, "--threads") == 0)
+      bad = (nthreads = tv_parse_list(v, "--threads", 0, threads, 1, 16, &err)) < 0;
+    else if (strcmp(a, "--stat") == 0)
+      bad = tv_stat_parse(v, &stat);
+    else if (strcmp(a, "--dir") == 0)
+      dir = v;
+    else if (strcmp(a, "--formats") == 0)
+      do_las = strstr(v, "las") != NULL, do_ply = strstr(v, "ply") != NULL;
+    else
+      bad = 1;
     if (bad) {
       if (!err.msg[0]) tv_error_set(&err, TV_ERR_INVALID, "bad option '%s %s'", a, v);
       return tv_fail("bench-import", &err), 2;
@@ -166,7 +181,8 @@ int tv_cmd_bench_import(int argc, char** argv) {
   char las[4096], ply[4096];
   snprintf(las, sizeof las, "%s/tv-bench-%ld.las", dir, (long)getpid());
   snprintf(ply, sizeof ply, "%s/tv-bench-%ld.ply", dir, (long)getpid());
-  if ((do_las && write_las(las, npoints, &err) != TV_OK) || (do_ply && write_ply(ply, npoints, &err) != TV_OK)) {
+  if ((do_las && write_las(las, npoints, &err) != TV_OK) ||
+      (do_ply && write_ply(ply, npoints, &err) != TV_OK)) {
     remove(las);
     remove(ply);
     return tv_fail("bench-import", &err);
@@ -218,10 +234,14 @@ int tv_cmd_bench_import(int argc, char** argv) {
       json_object_set_new(j, "identical_to_first", json_boolean(identical));
       json_array_append_new(results, j);
       if (!as_json)
-        printf("%-4s %2d threads: %8.3f s median of %ld (%.3f..%.3f), %6.2f M points/s, %lld cells, %s\n", fmts[f],
-               (int)threads[ti], med, repeat, secs[0], secs[repeat - 1], (double)npoints / med / 1e6,
-               (long long)cells, identical ? "same bytes as 1 thread" : "DIFFERENT BYTES");
-      if (!identical) ok = 0, tv_error_set(&err, TV_ERR_NUMERIC, "terrain differs between thread counts");
+        printf(
+            "%-4s %2d threads: %8.3f s median of %ld (%.3f..%.3f), %6.2f M points/s, %lld cells, "
+            "%s\n",
+            fmts[f], (int)threads[ti], med, repeat, secs[0], secs[repeat - 1],
+            (double)npoints / med / 1e6, (long long)cells,
+            identical ? "same bytes as 1 thread" : "DIFFERENT BYTES");
+      if (!identical)
+        ok = 0, tv_error_set(&err, TV_ERR_NUMERIC, "terrain differs between thread counts");
       free(secs);
     }
   }

@@ -7,18 +7,23 @@
 #include "tools_cmds.h"
 #include "tools_spec.h"
 
-static void usage(FILE* f) { fprintf(f, "usage: terravol info FILE.tvt [--json] [--no-verify]\n"); }
+static void usage(FILE* f) {
+  fprintf(f, "usage: terravol info FILE.tvt [--json] [--no-verify]\n");
+}
 
 int tv_cmd_info(int argc, char** argv) {
   const char* path = NULL;
   int as_json = 0, flags = 0;
   for (int k = 1; k < argc; k++) {
-    if (strcmp(argv[k], "--json") == 0) as_json = 1;
-    else if (strcmp(argv[k], "--no-verify") == 0) flags |= TV_LOAD_NO_VERIFY;
+    if (strcmp(argv[k], "--json") == 0)
+      as_json = 1;
+    else if (strcmp(argv[k], "--no-verify") == 0)
+      flags |= TV_LOAD_NO_VERIFY;
     else if (strcmp(argv[k], "--help") == 0 || strcmp(argv[k], "-h") == 0) {
       usage(stdout);
       return 0;
-    } else if (argv[k][0] != '-' && !path) path = argv[k];
+    } else if (argv[k][0] != '-' && !path)
+      path = argv[k];
     else {
       fprintf(stderr, "terravol info: unknown argument '%s'\n", argv[k]);
       usage(stderr);
@@ -80,9 +85,12 @@ int tv_cmd_info(int argc, char** argv) {
     tv_json_print(j);
     json_decref(j);
   } else {
-    printf("%s: terravol terrain v%d, %lld bytes, %s in %.3f s\n", path, TV_TERRAIN_FILE_VERSION, bytes,
-           flags & TV_LOAD_NO_VERIFY ? "mapped (checksums not verified)" : "mapped and verified", load_s);
-    printf("  grid %d x %d cells of %g m, lower-left corner (%.17g, %.17g) local\n", g->nx, g->ny, g->cell, g->x0, g->y0);
+    printf("%s: terravol terrain v%d, %lld bytes, %s in %.3f s\n", path, TV_TERRAIN_FILE_VERSION,
+           bytes,
+           flags & TV_LOAD_NO_VERIFY ? "mapped (checksums not verified)" : "mapped and verified",
+           load_s);
+    printf("  grid %d x %d cells of %g m, lower-left corner (%.17g, %.17g) local\n", g->nx, g->ny,
+           g->cell, g->x0, g->y0);
     printf("  geo origin %.17g %.17g %.17g; %lld no-data cells\n", geo[0], geo[1], geo[2],
            (long long)tv_terrain_nodata_count(t));
     printf("  %-16s %-8s %12s %14s %14s %14s\n", "layer", "type", "values", "min", "max", "mean");
@@ -91,7 +99,8 @@ int tv_cmd_info(int argc, char** argv) {
       const char* name = tv_terrain_layer_info(t, k, &ty);
       double lo, hi, mean;
       int64_t n = tv_terrain_layer_stats(t, k, &lo, &hi, &mean);
-      printf("  %-16s %-8s %12lld %14.6g %14.6g %14.6g\n", name, tv_layer_type_name(ty), (long long)n, lo, hi, mean);
+      printf("  %-16s %-8s %12lld %14.6g %14.6g %14.6g\n", name, tv_layer_type_name(ty),
+             (long long)n, lo, hi, mean);
     }
     for (int k = 0; k < tv_terrain_meta_count(t); k++) {
       const char *key, *val;

@@ -13,7 +13,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 2) return 0;
   static const char* const hints[4] = {"obj", "stl", "ply", "off"};
   tvError err;
-  tvTerrainMesh* m = tv_terrain_mesh_load_memory(data + 1, size - 1, hints[data[0] & 3], "fuzz.mesh", data[0] >> 7, &err);
+  tvTerrainMesh* m = tv_terrain_mesh_load_memory(data + 1, size - 1, hints[data[0] & 3],
+                                                 "fuzz.mesh", data[0] >> 7, &err);
   if (!m) return 0;
   const double* b = tv_terrain_mesh_info(m)->bounds;
   double w = b[3] - b[0], h = b[4] - b[1];
