@@ -30,7 +30,7 @@
 
 #define BATCH ((int64_t)1 << 18)
 
-const char* tv_stat_name(tvStat s) {
+const char* tv_terrain_stat_name(tvStat s) {
   switch (s) {
     case TV_STAT_MIN:
       return "min";
@@ -48,16 +48,16 @@ const char* tv_stat_name(tvStat s) {
   return "auto";
 }
 
-int tv_stat_parse(const char* name, tvStat* s) {
+int tv_terrain_stat_parse(const char* name, tvStat* s) {
   for (int k = TV_STAT_AUTO; k <= TV_STAT_LOWEST_CLUSTER; k++)
-    if (strcmp(name, tv_stat_name((tvStat)k)) == 0) {
+    if (strcmp(name, tv_terrain_stat_name((tvStat)k)) == 0) {
       *s = (tvStat)k;
       return 0;
     }
   return -1;
 }
 
-tvImportOptions tv_import_options_default(void) {
+tvImportOptions tv_terrain_import_options_default(void) {
   tvImportOptions o;
   memset(&o, 0, sizeof o);
   o.stat = TV_STAT_AUTO;
@@ -174,11 +174,11 @@ static int open_source(Ctx* c, Source* s, const char* path) {
   int as_mesh = ext_in(ext, mesh);
   if (!as_mesh) {
     s->kind = SRC_POINTS;
-    s->pts = tv_points_open(path, TV_POINTS_AUTO, err);
+    s->pts = tv_terrain_points_open(path, TV_POINTS_AUTO, err);
     if (!s->pts) return err ? err->code : TV_ERR_FORMAT;
-    const tvPointInfo* in = tv_points_info(s->pts);
+    const tvPointInfo* in = tv_terrain_points_info(s->pts);
     if (in->format == TV_POINTS_PLY && in->mesh_faces > 0 && !o->points_only) {
-      tv_points_close(s->pts);
+      tv_terrain_points_close(s->pts);
       s->pts = NULL;
       as_mesh = 1;
     } else {
@@ -197,8 +197,8 @@ static int open_source(Ctx* c, Source* s, const char* path) {
   }
   // the sensor of a scan: its pose file, else --sensor-origin, else a PCD viewpoint
   char pose_path[4096];
-  if (o->use_pose_files && tv_pose_find(path, pose_path, sizeof pose_path)) {
-    int rc = tv_pose_read(pose_path, s->pose, err);
+  if (o->use_pose_files && tv_terrain_pose_find(path, pose_path, sizeof pose_path)) {
+    int rc = tv_terrain_pose_read(pose_path, s->pose, err);
     if (rc != TV_OK) return rc;
     s->has_pose = s->has_sensor = 1;
     for (int k = 0; k < 3; k++) s->sensor[k] = s->pose[4 * k + 3];
@@ -207,9 +207,9 @@ static int open_source(Ctx* c, Source* s, const char* path) {
     s->has_sensor = 1;
     memcpy(s->sensor, o->sensor_origin, sizeof s->sensor);
     s->sensor_from = "--sensor-origin";
-  } else if (tv_points_info(s->pts)->has_viewpoint) {
+  } else if (tv_terrain_points_info(s->pts)->has_viewpoint) {
     s->has_sensor = 1;
-    memcpy(s->sensor, tv_points_info(s->pts)->viewpoint, sizeof s->sensor);
+    memcpy(s->sensor, tv_terrain_points_info(s->pts)->viewpoint, sizeof s->sensor);
     s->sensor_from = "PCD viewpoint";
   }
   return TV_OK;
@@ -291,7 +291,7 @@ static int64_t classify(Ctx* c, const Source* s, int64_t n, Rejects* rj, double*
 static int64_t emit(Ctx* c, Source* s) {
   int64_t n = 0;
   if (s->kind == SRC_POINTS) {
-    n = tv_points_read(s->pts, c->xyz, BATCH, c->err);
+    n = tv_terrain_points_read(s->pts, c->xyz, BATCH, c->err);
     if (n > 0) memset(c->cls, 0, (size_t)n);
     return n;
   }
@@ -355,11 +355,11 @@ static int64_t emit(Ctx* c, Source* s) {
 static int rewind_source(Ctx* c, Source* s) {
   s->cur = 0;
   s->ci = s->cj = 0;
-  return s->kind == SRC_POINTS ? tv_points_rewind(s->pts, c->err) : TV_OK;
+  return s->kind == SRC_POINTS ? tv_terrain_points_rewind(s->pts, c->err) : TV_OK;
 }
 
 static double source_progress(const Source* s) {
-  if (s->kind == SRC_POINTS) return tv_points_progress(s->pts);
+  if (s->kind == SRC_POINTS) return tv_terrain_points_progress(s->pts);
   if (s->kind == SRC_OCTOMAP) return s->nvox ? (double)s->cur / (double)s->nvox : 1.0;
   int64_t total = (int64_t)(s->ri1 - s->ri0) * (s->rj1 - s->rj0);
   return total ? (double)s->cur / (double)total : 1.0;
@@ -726,7 +726,7 @@ static void write_meta(Ctx* c, tvTerrain* t, tvStat stat, const char* cell_from)
   meta(t, "import.inputs", "%s", buf);
   meta(t, "import.software", "terravol %s", TV_VERSION);
   meta(t, "import.cell", "%.17g m (%s)", c->g.cell, cell_from);
-  meta(t, "import.stat", "%s", tv_stat_name(stat));
+  meta(t, "import.stat", "%s", tv_terrain_stat_name(stat));
   if (stat == TV_STAT_LOWEST_CLUSTER)
     meta(t, "import.lowest_cluster",
          "gap %.17g m, at least %d points, among the %d lowest of a cell", o->cluster_gap,
@@ -786,7 +786,7 @@ static void write_meta(Ctx* c, tvTerrain* t, tvStat stat, const char* cell_from)
        (long long)s->cells_with_data, (long long)s->cells_sparse, (long long)s->cells_outlier,
        (long long)s->cells_filled, (long long)s->cells_nodata);
   meta(t, "layer.height", "float32, m above the geo origin's z; NaN = no data; the cell's %s",
-       tv_stat_name(stat));
+       tv_terrain_stat_name(stat));
   meta(t, "layer.soil_id",
        "uint8: 0 default soil, 255 rock (rigid): mesh objects or materials named *rock*");
   meta(t, "layer.count",
@@ -801,7 +801,7 @@ static void write_meta(Ctx* c, tvTerrain* t, tvStat stat, const char* cell_from)
 static void free_sources(Ctx* c) {
   for (int k = 0; k <= c->nsrc; k++) {
     Source* s = &c->src[k];
-    tv_points_close(s->pts);
+    tv_terrain_points_close(s->pts);
     tv_octomap_destroy(s->oct);
     free(s->vox);
     tv_terrain_mesh_destroy(s->mesh);
@@ -843,8 +843,8 @@ static int check_options(const tvImportOptions* o, int npaths, tvError* err) {
   return TV_OK;
 }
 
-tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions* o,
-                     tvImportSummary* summary, tvError* err) {
+tvTerrain* tv_terrain_import(const char* const* paths, int npaths, const tvImportOptions* o,
+                             tvImportSummary* summary, tvError* err) {
   tvImportSummary local_summary;
   tvImportSummary* sm = summary ? summary : &local_summary;
   memset(sm, 0, sizeof *sm);

@@ -87,7 +87,7 @@ static void las_close(tvPointReader* r) {
 
 static const tvReaderOps las_ops = {las_read, las_rewind, las_progress, las_close};
 
-int tv_points_open_las(tvPointReader* r, tvError* err) {
+int tv_terrain_points_open_las(tvPointReader* r, tvError* err) {
   const tvBytes* b = &r->src;
   const char* name = b->name;
   if (b->size == 0)

@@ -213,7 +213,7 @@ static int parse_u64(const char* s, uint64_t* v) {
   return 0;
 }
 
-int tv_points_open_pcd(tvPointReader* r, tvError* err) {
+int tv_terrain_points_open_pcd(tvPointReader* r, tvError* err) {
   const tvBytes* b = &r->src;
   const char* name = b->name;
   if (b->size == 0)

@@ -255,7 +255,7 @@ static int skip_binary_element(const tvBytes* b, uint64_t* off, const PlyElement
   return TV_OK;
 }
 
-int tv_points_open_ply(tvPointReader* r, tvError* err) {
+int tv_terrain_points_open_ply(tvPointReader* r, tvError* err) {
   const tvBytes* b = &r->src;
   const char* name = b->name;
   if (b->size == 0)

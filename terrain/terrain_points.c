@@ -138,7 +138,7 @@ int tv_parse_double(const char* s, double* v) {
   return (end == s || *end) ? -1 : 0;
 }
 
-const char* tv_points_format_name(tvPointFormat f) {
+const char* tv_terrain_points_format_name(tvPointFormat f) {
   switch (f) {
     case TV_POINTS_LAS:
       return "las";
@@ -191,16 +191,16 @@ static tvPointReader* open_on(tvBytes* b, tvPointFormat f, tvError* err) {
   int rc;
   switch (f) {
     case TV_POINTS_LAS:
-      rc = tv_points_open_las(r, err);
+      rc = tv_terrain_points_open_las(r, err);
       break;
     case TV_POINTS_PCD:
-      rc = tv_points_open_pcd(r, err);
+      rc = tv_terrain_points_open_pcd(r, err);
       break;
     case TV_POINTS_PLY:
-      rc = tv_points_open_ply(r, err);
+      rc = tv_terrain_points_open_ply(r, err);
       break;
     case TV_POINTS_XYZ:
-      rc = tv_points_open_xyz(r, err);
+      rc = tv_terrain_points_open_xyz(r, err);
       break;
     default:
       rc = tv_error_set(err, TV_ERR_INVALID, "%s: unknown point format %d", b->name, (int)f);
@@ -214,38 +214,38 @@ static tvPointReader* open_on(tvBytes* b, tvPointFormat f, tvError* err) {
   return r;
 }
 
-tvPointReader* tv_points_open(const char* path, tvPointFormat format, tvError* err) {
+tvPointReader* tv_terrain_points_open(const char* path, tvPointFormat format, tvError* err) {
   tvBytes b;
   if (tv_bytes_open_file(&b, path, err) != TV_OK) return NULL;
   return open_on(&b, format, err);
 }
 
-tvPointReader* tv_points_open_memory(const void* data, size_t size, tvPointFormat format,
-                                     const char* name, tvError* err) {
+tvPointReader* tv_terrain_points_open_memory(const void* data, size_t size, tvPointFormat format,
+                                             const char* name, tvError* err) {
   tvBytes b;
   tv_bytes_open_memory(&b, data, size, name);
   return open_on(&b, format, err);
 }
 
-const tvPointInfo* tv_points_info(const tvPointReader* r) {
+const tvPointInfo* tv_terrain_points_info(const tvPointReader* r) {
   return &r->info;
 }
 
-int64_t tv_points_read(tvPointReader* r, double* xyz, int64_t max, tvError* err) {
+int64_t tv_terrain_points_read(tvPointReader* r, double* xyz, int64_t max, tvError* err) {
   if (max <= 0) return 0;
   return r->ops->read(r, xyz, max, err);
 }
 
-int tv_points_rewind(tvPointReader* r, tvError* err) {
+int tv_terrain_points_rewind(tvPointReader* r, tvError* err) {
   return r->ops->rewind(r, err);
 }
 
-double tv_points_progress(const tvPointReader* r) {
+double tv_terrain_points_progress(const tvPointReader* r) {
   double f = r->ops->progress(r);
   return f < 0 ? 0 : f > 1 ? 1 : f;
 }
 
-void tv_points_close(tvPointReader* r) {
+void tv_terrain_points_close(tvPointReader* r) {
   if (!r) return;
   if (r->ops && r->ops->close) r->ops->close(r);
   tv_bytes_close(&r->src);

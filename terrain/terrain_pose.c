@@ -8,7 +8,8 @@
 
 #include "terrain_reader.h"
 
-int tv_pose_parse(const char* text, size_t len, const char* name, double m[16], tvError* err) {
+int tv_terrain_pose_parse(const char* text, size_t len, const char* name, double m[16],
+                          tvError* err) {
   int n = 0;
   size_t k = 0;
   int line = 1;
@@ -64,7 +65,7 @@ int tv_pose_parse(const char* text, size_t len, const char* name, double m[16], 
   return TV_OK;
 }
 
-int tv_pose_read(const char* path, double m[16], tvError* err) {
+int tv_terrain_pose_read(const char* path, double m[16], tvError* err) {
   tvBytes b;
   int rc = tv_bytes_open_file(&b, path, err);
   if (rc != TV_OK) return rc;
@@ -77,10 +78,10 @@ int tv_pose_read(const char* path, double m[16], tvError* err) {
   rc = tv_bytes_read_at(&b, 0, buf, (size_t)b.size, "pose", err);
   tv_bytes_close(&b);
   if (rc != TV_OK) return rc;
-  return tv_pose_parse(buf, (size_t)b.size, path, m, err);
+  return tv_terrain_pose_parse(buf, (size_t)b.size, path, m, err);
 }
 
-int tv_pose_find(const char* scan, char* path_out, size_t n) {
+int tv_terrain_pose_find(const char* scan, char* path_out, size_t n) {
   struct stat st;
   if ((size_t)snprintf(path_out, n, "%s.pose", scan) < n && stat(path_out, &st) == 0) return 1;
   const char* slash = strrchr(scan, '/');

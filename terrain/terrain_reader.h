@@ -54,10 +54,10 @@ struct tvPointReader {
 };
 
 /* Format openers: parse and check the header of r->src, set r->ops, r->impl and r->info. */
-int tv_points_open_las(tvPointReader* r, tvError* err);
-int tv_points_open_pcd(tvPointReader* r, tvError* err);
-int tv_points_open_ply(tvPointReader* r, tvError* err);
-int tv_points_open_xyz(tvPointReader* r, tvError* err);
+int tv_terrain_points_open_las(tvPointReader* r, tvError* err);
+int tv_terrain_points_open_pcd(tvPointReader* r, tvError* err);
+int tv_terrain_points_open_ply(tvPointReader* r, tvError* err);
+int tv_terrain_points_open_xyz(tvPointReader* r, tvError* err);
 
 /* LZF decompression (terrain_lzf.c): in bytes to exactly out_len bytes of out. Returns 0, or
  * -1 with a reason in *why when the stream is corrupt or does not fill out exactly. */

@@ -108,7 +108,7 @@ static void xyz_close(tvPointReader* r) {
 
 static const tvReaderOps xyz_ops = {xyz_read, xyz_rewind, xyz_progress, xyz_close};
 
-int tv_points_open_xyz(tvPointReader* r, tvError* err) {
+int tv_terrain_points_open_xyz(tvPointReader* r, tvError* err) {
   const char* name = r->src.name;
   if (r->src.size == 0)
     return tv_error_set(err, TV_ERR_FORMAT, "%s: empty file (0 bytes), expected x y z lines", name);

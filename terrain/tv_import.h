@@ -48,38 +48,39 @@ typedef struct tvPointInfo {
 
 /* Open a point file (LAS 1.0-1.4 formats 0-10, PCD v0.7, PLY, XYZ/CSV text). NULL and err on
  * failure (a LAZ file is refused: it must be decompressed first). */
-tvPointReader* tv_points_open(const char* path, tvPointFormat format, tvError* err);
+tvPointReader* tv_terrain_points_open(const char* path, tvPointFormat format, tvError* err);
 
 /* The same over bytes in memory (not copied: they must outlive the reader); `name` labels
  * messages. Used by the fuzz targets. */
-tvPointReader* tv_points_open_memory(const void* data, size_t size, tvPointFormat format,
-                                     const char* name, tvError* err);
+tvPointReader* tv_terrain_points_open_memory(const void* data, size_t size, tvPointFormat format,
+                                             const char* name, tvError* err);
 
-const tvPointInfo* tv_points_info(const tvPointReader* r);
+const tvPointInfo* tv_terrain_points_info(const tvPointReader* r);
 
 /* Read up to max points into xyz (3 doubles each, x y z). Returns how many (0 at the end) or a
  * negative tvStatus with err set. Non-finite coordinates are passed on for the caller to count. */
-int64_t tv_points_read(tvPointReader* r, double* xyz, int64_t max, tvError* err);
+int64_t tv_terrain_points_read(tvPointReader* r, double* xyz, int64_t max, tvError* err);
 
 /* Start again from the first point. */
-int tv_points_rewind(tvPointReader* r, tvError* err);
+int tv_terrain_points_rewind(tvPointReader* r, tvError* err);
 
 /* Fraction of the input consumed, 0..1, for progress bars. */
-double tv_points_progress(const tvPointReader* r);
+double tv_terrain_points_progress(const tvPointReader* r);
 
-void tv_points_close(tvPointReader* r);
+void tv_terrain_points_close(tvPointReader* r);
 
 /* Name of a format ("las", "pcd", "ply", "xyz"). */
-const char* tv_points_format_name(tvPointFormat f);
+const char* tv_terrain_points_format_name(tvPointFormat f);
 
 /* A sensor pose: 16 numbers, a row-major 4 x 4 matrix taking scan coordinates to the world
  * (last row 0 0 0 1, rotation orthonormal within 1e-6). Blank, comma and '#' comments allowed. */
-int tv_pose_read(const char* path, double m[16], tvError* err);
-int tv_pose_parse(const char* text, size_t len, const char* name, double m[16], tvError* err);
+int tv_terrain_pose_read(const char* path, double m[16], tvError* err);
+int tv_terrain_pose_parse(const char* text, size_t len, const char* name, double m[16],
+                          tvError* err);
 
 /* The pose file beside a scan: "<scan>.pose" or, failing that, the scan's name with its
  * extension replaced by ".pose". Returns 1 and fills path_out when one exists, else 0. */
-int tv_pose_find(const char* scan, char* path_out, size_t n);
+int tv_terrain_pose_find(const char* scan, char* path_out, size_t n);
 
 /* ---- gridding ---- */
 
@@ -92,9 +93,9 @@ typedef enum tvStat {
   TV_STAT_LOWEST_CLUSTER, /* ground under vegetation or dust: see tvImportOptions */
 } tvStat;
 
-const char* tv_stat_name(tvStat s);
+const char* tv_terrain_stat_name(tvStat s);
 /* "min", "max", "mean", "median", "lowest-cluster" (or "auto"); -1 when unknown. */
-int tv_stat_parse(const char* name, tvStat* s);
+int tv_terrain_stat_parse(const char* name, tvStat* s);
 
 /* Data whose centre lies farther than this from the input frame's origin (m) get a local
  * origin of their own under TV_ORIGIN_AUTO. */
@@ -140,7 +141,7 @@ typedef struct tvImportOptions {
   void* progress_user;
 } tvImportOptions;
 
-tvImportOptions tv_import_options_default(void);
+tvImportOptions tv_terrain_import_options_default(void);
 
 typedef struct tvImportSummary {
   int inputs;
@@ -166,8 +167,8 @@ typedef struct tvImportSummary {
  * extension) into one terrain with layers height, soil_id, count, spread and filled and
  * metadata recording every choice. NULL and err on failure; summary (may be NULL) is filled
  * either way as far as the import got. */
-tvTerrain* tv_import(const char* const* paths, int npaths, const tvImportOptions* o,
-                     tvImportSummary* summary, tvError* err);
+tvTerrain* tv_terrain_import(const char* const* paths, int npaths, const tvImportOptions* o,
+                             tvImportSummary* summary, tvError* err);
 
 #ifdef __cplusplus
 }

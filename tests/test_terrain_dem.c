@@ -40,11 +40,11 @@ static void marsyard_native(void** state) {
   assert_int_equal(nx, 257);
   assert_int_equal(ny, 257);
   assert_abs(gt[1] * 257, 50.0, 1e-9);
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   tvImportSummary s;
   tvError err;
   const char* path = p;
-  tvTerrain* t = tv_import(&path, 1, &o, &s, &err);
+  tvTerrain* t = tv_terrain_import(&path, 1, &o, &s, &err);
   assert_non_null(t);
   const tvGrid* g = tv_terrain_grid(t);
   assert_int_equal(g->nx, 257);
@@ -66,7 +66,7 @@ static void marsyard_native(void** state) {
 
   // resampled at 0.5 m: bilinear between pixel centres
   o.cell = 0.5;
-  t = tv_import(&path, 1, &o, &s, &err);
+  t = tv_terrain_import(&path, 1, &o, &s, &err);
   assert_non_null(t);
   g = tv_terrain_grid(t);
   h = tv_terrain_heights_const(t);
@@ -99,11 +99,11 @@ static void geotiff_round_trip(void** state) {
   tv_terrain_set_geo_origin(t, geo);
   assert_int_equal(tv_terrain_export_geotiff(t, scratch_path(dir, "t.tif", tif, sizeof tif), &err),
                    TV_OK);
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.origin_mode = TV_ORIGIN_GIVEN;
   memcpy(o.origin, geo, sizeof geo);
   const char* path = tif;
-  tvTerrain* r = tv_import(&path, 1, &o, NULL, &err);
+  tvTerrain* r = tv_terrain_import(&path, 1, &o, NULL, &err);
   if (!r) print_error("%s\n", err.msg);
   assert_non_null(r);
   const tvGrid* gr = tv_terrain_grid(r);
@@ -123,12 +123,12 @@ static void bad_rasters(void** state) {
   assert_non_null(scratch_dir(dir, sizeof dir));
   tvError err;
   const char* path = p;
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   write_bytes(scratch_path(dir, "empty.tif", p, sizeof p), "", 0);
-  assert_null(tv_import(&path, 1, &o, NULL, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, NULL, &err));
   assert_non_null(strstr(err.msg, "empty.tif: empty file"));
   write_text(scratch_path(dir, "junk.tif", p, sizeof p), "II*\0 not really a tiff");
-  assert_null(tv_import(&path, 1, &o, NULL, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, NULL, &err));
   assert_non_null(strstr(err.msg, "junk.tif"));
   assert_null(strchr(err.msg, '\n'));
   scratch_remove(dir);

@@ -33,10 +33,10 @@ static void mesh_round_trip(void** state) {
   for (int f = 0; f < 2; f++) {
     tvError err;
     assert_int_equal(tv_terrain_export(t, scratch_path(dir, names[f], p, sizeof p), &err), TV_OK);
-    tvImportOptions o = tv_import_options_default();
+    tvImportOptions o = tv_terrain_import_options_default();
     o.cell = 0.25;
     const char* path = p;
-    tvTerrain* r = tv_import(&path, 1, &o, NULL, &err);
+    tvTerrain* r = tv_terrain_import(&path, 1, &o, NULL, &err);
     if (!r) print_error("%s: %s\n", names[f], err.msg);
     assert_non_null(r);
     const tvGrid *g = tv_terrain_grid(t), *gr = tv_terrain_grid(r);

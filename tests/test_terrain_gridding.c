@@ -90,7 +90,7 @@ static int64_t make_noisy(double** out, int64_t* n_out, int64_t* outliers) {
 
 static tvTerrain* import1(const char* path, tvImportOptions* o, tvImportSummary* s) {
   tvError err;
-  tvTerrain* t = tv_import(&path, 1, o, s, &err);
+  tvTerrain* t = tv_terrain_import(&path, 1, o, s, &err);
   if (!t) print_error("import: %s\n", err.msg);
   assert_non_null(t);
   return t;
@@ -108,7 +108,7 @@ static void known_surface(void** state) {
   int64_t n, outliers;
   make_noisy(&xyz, &n, &outliers);
   write_cloud(scratch_path(dir, "noisy.ply", p, sizeof p), xyz, n);
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.25;
   o.origin_mode = TV_ORIGIN_ZERO;
   o.crop[0] = 0, o.crop[1] = 0, o.crop[2] = 20, o.crop[3] = 20;
@@ -166,7 +166,7 @@ static void statistics_direct(void** state) {
   write_cloud(scratch_path(dir, "c.ply", p, sizeof p), xyz, n);
   const tvStat stats[3] = {TV_STAT_MIN, TV_STAT_MAX, TV_STAT_MEAN};
   for (int s = 0; s < 3; s++) {
-    tvImportOptions o = tv_import_options_default();
+    tvImportOptions o = tv_terrain_import_options_default();
     o.cell = 0.5;
     o.stat = stats[s];
     o.origin_mode = TV_ORIGIN_ZERO;
@@ -196,13 +196,13 @@ static void statistics_direct(void** state) {
     tv_terrain_destroy(t);
   }
   // min_points: every cell holds about 100 points; 150 leaves none
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.5;
   o.min_points = 150;
   tvImportSummary sm;
   const char* path = p;
   tvError err;
-  tvTerrain* t = tv_import(&path, 1, &o, &sm, &err);
+  tvTerrain* t = tv_terrain_import(&path, 1, &o, &sm, &err);
   assert_non_null(t);
   assert_int_equal(sm.cells_sparse, 200);
   assert_int_equal(tv_terrain_nodata_count(t), 200);
@@ -238,7 +238,7 @@ static void lowest_cluster_ground(void** state) {
     xyz[3 * k] = x, xyz[3 * k + 1] = y, xyz[3 * k + 2] = z;
   }
   write_cloud(scratch_path(dir, "veg.ply", p, sizeof p), xyz, n);
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.5;
   o.stat = TV_STAT_LOWEST_CLUSTER;
   o.origin_mode = TV_ORIGIN_ZERO;
@@ -276,7 +276,7 @@ static void thread_count_invariance(void** state) {
   write_cloud(scratch_path(dir, "t.ply", p, sizeof p), xyz, n);
   const tvStat stats[2] = {TV_STAT_MEAN, TV_STAT_MEDIAN};
   for (int s = 0; s < 2; s++) {
-    tvImportOptions o = tv_import_options_default();
+    tvImportOptions o = tv_terrain_import_options_default();
     o.cell = 0.25;
     o.stat = stats[s];
     o.outlier_k = 3;
@@ -307,7 +307,7 @@ static void rejections_counted(void** state) {
   assert_non_null(scratch_dir(dir, sizeof dir));
   write_text(scratch_path(dir, "n.xyz", p, sizeof p),
              "0 0 0\n1 1 1\nnan 0 0\n0 inf 0\n0 0 -inf\n2 2 5\n3 3 0.5\n-50 3 0.5\n");
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 1;
   o.has_zrange = 1, o.zmin = -1, o.zmax = 2;
   o.has_crop = 1, o.crop[0] = -10, o.crop[1] = -10, o.crop[2] = 10, o.crop[3] = 10;
@@ -325,7 +325,7 @@ static void rejections_counted(void** state) {
   write_text(p, "nan nan nan\n");
   const char* path = p;
   tvError err;
-  assert_null(tv_import(&path, 1, &o, &s, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, &s, &err));
   assert_non_null(strstr(err.msg, "no data to grid"));
   scratch_remove(dir);
 }
@@ -336,17 +336,17 @@ static void impossible_grid(void** state) {
   char dir[256], p[512];
   assert_non_null(scratch_dir(dir, sizeof dir));
   write_text(scratch_path(dir, "wide.xyz", p, sizeof p), "0 0 0\n1000 1000 0\n");
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 1e-4; /* 1e7 x 1e7 cells */
   const char* path = p;
   tvError err;
-  assert_null(tv_import(&path, 1, &o, NULL, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, NULL, &err));
   printf("refused: %s\n", err.msg);
   assert_int_equal(err.code, TV_ERR_NOMEM);
   assert_non_null(strstr(err.msg, "would need"));
   assert_non_null(strstr(err.msg, "GiB"));
   o.cell = 2e-3; /* 5e5 x 5e5 = 2.5e11 cells: fits int32 per side, not the memory */
-  assert_null(tv_import(&path, 1, &o, NULL, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, NULL, &err));
   assert_non_null(strstr(err.msg, "GiB"));
   scratch_remove(dir);
 }

@@ -30,17 +30,17 @@ static void isprs_ground(void** state) {
   tvError err;
   double p90[2];
   for (int pass = 0; pass < 2; pass++) {
-    tvImportOptions o = tv_import_options_default();
+    tvImportOptions o = tv_terrain_import_options_default();
     o.cell = 2.0;
     o.stat = pass == 0 ? TV_STAT_LOWEST_CLUSTER : TV_STAT_MEAN;
     tvImportSummary s;
     const char* a = full;
-    tvTerrain* t = tv_import(&a, 1, &o, &s, &err);
+    tvTerrain* t = tv_terrain_import(&a, 1, &o, &s, &err);
     assert_non_null(t);
     assert_int_equal(s.points_read, 38010);
     o.stat = TV_STAT_MEAN;
     const char* b = ground;
-    tvTerrain* r = tv_import(&b, 1, &o, &s, &err);
+    tvTerrain* r = tv_terrain_import(&b, 1, &o, &s, &err);
     assert_non_null(r);
     assert_int_equal(s.points_read, 21786);
     const tvGrid *g = tv_terrain_grid(t), *gr = tv_terrain_grid(r);
@@ -105,11 +105,11 @@ static void poses_merge_scans(void** state) {
   fprintf(f, "0 -1 0 %g\n1 0 0 %g\n0 0 1 %g\n0 0 0 1\n", tb[0], tb[1], tb[2]);
   fclose(f);
   const char* inputs[2] = {a, b};
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.1;
   tvImportSummary s;
   tvError err;
-  tvTerrain* t = tv_import(inputs, 2, &o, &s, &err);
+  tvTerrain* t = tv_terrain_import(inputs, 2, &o, &s, &err);
   if (!t) print_error("%s\n", err.msg);
   assert_non_null(t);
   const tvGrid* g = tv_terrain_grid(t);
@@ -136,11 +136,11 @@ static void utm_millimetres(void** state) {
   for (int k = 0; k < 100; k++)
     fprintf(f, "%.3f %.3f %.3f\n", 636000.005 + 0.01 * k, 4848000.005, 400.0 + 0.001 * k);
   fclose(f);
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.01;
   const char* path = p;
   tvError err;
-  tvTerrain* t = tv_import(&path, 1, &o, NULL, &err);
+  tvTerrain* t = tv_terrain_import(&path, 1, &o, NULL, &err);
   assert_non_null(t);
   double geo[3];
   tv_terrain_geo_origin(t, geo);
@@ -164,11 +164,11 @@ static void mixed_inputs(void** state) {
     for (int i = 0; i < 20; i++) fprintf(f, "%.17g %.17g 1\n", 4.05 + 0.1 * i, 0.05 + 0.1 * j);
   fclose(f);
   const char* inputs[2] = {m, c};
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.1;
   tvImportSummary s;
   tvError err;
-  tvTerrain* t = tv_import(inputs, 2, &o, &s, &err);
+  tvTerrain* t = tv_terrain_import(inputs, 2, &o, &s, &err);
   if (!t) print_error("%s\n", err.msg);
   assert_non_null(t);
   const tvGrid* g = tv_terrain_grid(t);
@@ -200,13 +200,13 @@ static void progress_reported(void** state) {
   char p[512];
   if (!test_data("scans/autzen_trim.las", p, sizeof p)) skip();
   Seen seen = {0, 0, 1};
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 2;
   o.progress = watch;
   o.progress_user = &seen;
   const char* path = p;
   tvError err;
-  tvTerrain* t = tv_import(&path, 1, &o, NULL, &err);
+  tvTerrain* t = tv_terrain_import(&path, 1, &o, NULL, &err);
   assert_non_null(t);
   assert_true(seen.calls >= 1);
   assert_true(seen.monotone);

@@ -40,7 +40,7 @@ static size_t make_las(unsigned char* b, int minor, int fmt, int extra, uint32_t
 static int64_t read_all(tvPointReader* r, double* xyz, int64_t max) {
   tvError err;
   int64_t n = 0, got;
-  while ((got = tv_points_read(r, xyz + 3 * n, max - n, &err)) > 0) n += got;
+  while ((got = tv_terrain_points_read(r, xyz + 3 * n, max - n, &err)) > 0) n += got;
   assert_true(got == 0);
   return n;
 }
@@ -56,10 +56,10 @@ static void every_version_and_format(void** state) {
         uint32_t legacy = minor == 4 && fmt >= 6 ? 0 : 100;
         size_t n = make_las(buf, minor, fmt, extra, legacy, 100);
         tvError err;
-        tvPointReader* r = tv_points_open_memory(buf, n, TV_POINTS_AUTO, "gen.las", &err);
+        tvPointReader* r = tv_terrain_points_open_memory(buf, n, TV_POINTS_AUTO, "gen.las", &err);
         if (!r) print_error("LAS 1.%d format %d extra %d: %s\n", minor, fmt, extra, err.msg);
         assert_non_null(r);
-        assert_int_equal(tv_points_info(r)->declared, 100);
+        assert_int_equal(tv_terrain_points_info(r)->declared, 100);
         assert_int_equal(read_all(r, xyz, 100), 100);
         for (int k = 0; k < 100; k += 33) {
           assert_abs(xyz[3 * k], 636000.0 + 0.125 * k, 1e-9);
@@ -67,10 +67,10 @@ static void every_version_and_format(void** state) {
           assert_abs(xyz[3 * k + 2], 400.0 + 0.001 * k, 1e-9);
         }
         // a second pass reads the same
-        assert_int_equal(tv_points_rewind(r, &err), TV_OK);
+        assert_int_equal(tv_terrain_points_rewind(r, &err), TV_OK);
         assert_int_equal(read_all(r, xyz, 100), 100);
         assert_abs(xyz[3 * 99], 636000.0 + 0.125 * 99, 1e-9);
-        tv_points_close(r);
+        tv_terrain_points_close(r);
       }
 }
 
@@ -81,46 +81,46 @@ static void bad_headers(void** state) {
   size_t n = make_las(buf, 2, 3, 0, 10, 10);
   // header counts larger than the file
   le32(buf + 107, 11);
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "count.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "count.las", &err));
   assert_non_null(strstr(err.msg, "count.las"));
   assert_non_null(strstr(err.msg, "header says 11 points"));
   le32(buf + 107, 10);
   // a record shorter than its format needs
   le16(buf + 105, 20);
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "autzen.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "autzen.las", &err));
   assert_string_equal(err.msg,
                       "autzen.las: byte 105: point record length 20 < 34 required by format 3");
   le16(buf + 105, 34);
   // LAZ: the compression bit
   buf[104] = 0x83;
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "scan.laz", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "scan.laz", &err));
   assert_non_null(strstr(err.msg, "LAZ"));
   assert_non_null(strstr(err.msg, "decompress"));
   buf[104] = 3;
   // wrong magic, empty, cut header, unknown version, zero scale
   buf[0] = 'X';
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "magic.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "magic.las", &err));
   assert_non_null(strstr(err.msg, "expected 'LASF'"));
   buf[0] = 'L';
-  assert_null(tv_points_open_memory(buf, 0, TV_POINTS_LAS, "empty.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, 0, TV_POINTS_LAS, "empty.las", &err));
   assert_non_null(strstr(err.msg, "empty file"));
-  assert_null(tv_points_open_memory(buf, 100, TV_POINTS_LAS, "short.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, 100, TV_POINTS_LAS, "short.las", &err));
   assert_non_null(strstr(err.msg, "cut file"));
   buf[25] = 7;
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "v17.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "v17.las", &err));
   assert_non_null(strstr(err.msg, "version 1.7"));
   buf[25] = 2;
   lef64(buf + 139, 0.0);
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "scale.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "scale.las", &err));
   assert_non_null(strstr(err.msg, "scale"));
   lef64(buf + 139, 0.001);
   // a point offset past the end
   le32(buf + 96, (uint32_t)n + 10);
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_LAS, "offset.las", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "offset.las", &err));
   le32(buf + 96, 227 + 54);
-  tvPointReader* r = tv_points_open_memory(buf, n, TV_POINTS_LAS, "fine.las", &err);
+  tvPointReader* r = tv_terrain_points_open_memory(buf, n, TV_POINTS_LAS, "fine.las", &err);
   assert_non_null(r);
-  tv_points_close(r);
+  tv_terrain_points_close(r);
 }
 
 /* autzen_trim.las: 110,000 points whose extent is the header's (SOURCES.md) */
@@ -129,9 +129,9 @@ static void autzen(void** state) {
   char p[512];
   if (!test_data("scans/autzen_trim.las", p, sizeof p)) skip();
   tvError err;
-  tvPointReader* r = tv_points_open(p, TV_POINTS_AUTO, &err);
+  tvPointReader* r = tv_terrain_points_open(p, TV_POINTS_AUTO, &err);
   assert_non_null(r);
-  const tvPointInfo* in = tv_points_info(r);
+  const tvPointInfo* in = tv_terrain_points_info(r);
   assert_int_equal(in->declared, 110000);
   double* xyz = malloc(sizeof(double) * 3 * 110000);
   assert_int_equal(read_all(r, xyz, 110000), 110000);
@@ -148,7 +148,7 @@ static void autzen(void** state) {
     assert_abs(in->bounds[a + 3], want[a + 3], 0.005);
   }
   free(xyz);
-  tv_points_close(r);
+  tv_terrain_points_close(r);
 }
 
 /* test1_4.las: LAS 1.4, format 6, 1,000 points (legacy and 64-bit counts) */
@@ -157,17 +157,18 @@ static void las14(void** state) {
   char p[512];
   if (!test_data("scans/test1_4.las", p, sizeof p)) skip();
   tvError err;
-  tvPointReader* r = tv_points_open(p, TV_POINTS_AUTO, &err);
+  tvPointReader* r = tv_terrain_points_open(p, TV_POINTS_AUTO, &err);
   assert_non_null(r);
-  assert_non_null(strstr(tv_points_info(r)->detail, "LAS 1.4 point format 6 (30-byte records)"));
+  assert_non_null(
+      strstr(tv_terrain_points_info(r)->detail, "LAS 1.4 point format 6 (30-byte records)"));
   double xyz[3 * 1000];
   assert_int_equal(read_all(r, xyz, 1000), 1000);
   for (int k = 0; k < 1000; k++)
     for (int a = 0; a < 3; a++) {
-      assert_true(xyz[3 * k + a] >= tv_points_info(r)->bounds[a] - 1e-6);
-      assert_true(xyz[3 * k + a] <= tv_points_info(r)->bounds[a + 3] + 1e-6);
+      assert_true(xyz[3 * k + a] >= tv_terrain_points_info(r)->bounds[a] - 1e-6);
+      assert_true(xyz[3 * k + a] <= tv_terrain_points_info(r)->bounds[a + 3] + 1e-6);
     }
-  tv_points_close(r);
+  tv_terrain_points_close(r);
 }
 
 int main(void) {

@@ -11,7 +11,7 @@
 
 static tvTerrain* import1(const char* path, tvImportOptions* o, tvImportSummary* s) {
   tvError err;
-  tvTerrain* t = tv_import(&path, 1, o, s, &err);
+  tvTerrain* t = tv_terrain_import(&path, 1, o, s, &err);
   if (!t) print_error("import %s: %s\n", path, err.msg);
   assert_non_null(t);
   return t;
@@ -24,7 +24,7 @@ static void plane_exact(void** state) {
   // z = 0.1 + 0.2 x - 0.1 y over [0, 4] x [0, 2], two triangles
   write_text(scratch_path(dir, "plane.obj", p, sizeof p),
              "o ground\nv 0 0 0.1\nv 4 0 0.9\nv 4 2 0.7\nv 0 2 -0.1\nf 1 2 3\nf 1 3 4\n");
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.1;
   tvImportSummary s;
   tvTerrain* t = import1(p, &o, &s);
@@ -83,7 +83,7 @@ static void rocks_and_roof(void** state) {
   box(f, "pebble", "sand", 3, 3, 3.5, 3.5, 0.2, &base);
   box(f, "roof", "sand", 0, 2.5, 2, 4, 2.0, &base);
   fclose(f);
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.1;
   tvImportSummary s;
   tvTerrain* t = import1(p, &o, &s);
@@ -182,7 +182,7 @@ static void mesh_against_cloud(void** state) {
   }
   fclose(f);
   free(area);
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.2;
   o.has_crop = 1, o.crop[0] = 0, o.crop[1] = 0, o.crop[2] = 7.9999, o.crop[3] = 7.9999;
   tvImportSummary s;
@@ -213,7 +213,7 @@ static void mesh_against_cloud(void** state) {
 static void marsyard(void** state) {
   (void)state;
   const char* path = TV_MESH_DIR "/marsyard.obj";
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.05;
   tvImportSummary s;
   tvTerrain* t = import1(path, &o, &s);
@@ -254,17 +254,17 @@ static void bad_meshes(void** state) {
   assert_non_null(scratch_dir(dir, sizeof dir));
   tvError err;
   const char* path = p;
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.1;
   write_bytes(scratch_path(dir, "empty.obj", p, sizeof p), "", 0);
-  assert_null(tv_import(&path, 1, &o, NULL, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, NULL, &err));
   assert_non_null(strstr(err.msg, "empty.obj"));
   assert_null(strchr(err.msg, '\n'));
   write_text(scratch_path(dir, "points.obj", p, sizeof p), "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
-  assert_null(tv_import(&path, 1, &o, NULL, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, NULL, &err));
   assert_non_null(strstr(err.msg, "points.obj"));
   write_text(scratch_path(dir, "junk.stl", p, sizeof p), "solid junk\n facet normal nonsense\n");
-  assert_null(tv_import(&path, 1, &o, NULL, &err));
+  assert_null(tv_terrain_import(&path, 1, &o, NULL, &err));
   assert_non_null(strstr(err.msg, "junk.stl"));
   scratch_remove(dir);
 }

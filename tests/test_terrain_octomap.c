@@ -50,11 +50,11 @@ static void built_map(void** state) {
   tv_octomap_destroy(m);
   const char* files[2] = {bt, ot};
   for (int f = 0; f < 2; f++) {
-    tvImportOptions o = tv_import_options_default();
+    tvImportOptions o = tv_terrain_import_options_default();
     o.cell = 0.05;
     tvImportSummary s;
     // no z range: the ceiling's tops are the heights
-    tvTerrain* t = tv_import(&files[f], 1, &o, &s, &err);
+    tvTerrain* t = tv_terrain_import(&files[f], 1, &o, &s, &err);
     if (!t) print_error("%s\n", err.msg);
     assert_non_null(t);
     double lo, hi;
@@ -64,7 +64,7 @@ static void built_map(void** state) {
     tv_terrain_destroy(t);
     // z range below the ceiling: the floor, and the block's top over all 4 x 4 cells under it
     o.has_zrange = 1, o.zmin = -1, o.zmax = 1.5;
-    t = tv_import(&files[f], 1, &o, &s, &err);
+    t = tv_terrain_import(&files[f], 1, &o, &s, &err);
     assert_non_null(t);
     const tvGrid* g = tv_terrain_grid(t);
     assert_int_equal(g->nx, 40);
@@ -141,10 +141,10 @@ static void geb079(void** state) {
   tv_octomap_destroy(m);
   const char* path = p;
   for (int z = 0; z < 2; z++) {
-    tvImportOptions o = tv_import_options_default();
+    tvImportOptions o = tv_terrain_import_options_default();
     o.has_zrange = z, o.zmin = -1, o.zmax = 1.5;
     tvImportSummary s;
-    tvTerrain* t = tv_import(&path, 1, &o, &s, &err);
+    tvTerrain* t = tv_terrain_import(&path, 1, &o, &s, &err);
     assert_non_null(t);
     const tvGrid* g = tv_terrain_grid(t);
     assert_abs(g->cell, 0.08, 1e-12);
@@ -224,16 +224,16 @@ static void fuse_carves_free_space(void** state) {
       scratch_path(dir, "a.xyz", pa, sizeof pa), scratch_path(dir, names[0], pb[0], 512),
       scratch_path(dir, names[1], pb[1], 512), scratch_path(dir, names[2], pb[2], 512)};
   tvError err;
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   o.cell = 0.1;
   o.stat = TV_STAT_MAX;
-  tvTerrain* plain = tv_import(inputs, 4, &o, NULL, &err);
+  tvTerrain* plain = tv_terrain_import(inputs, 4, &o, NULL, &err);
   if (!plain) print_error("%s\n", err.msg);
   assert_non_null(plain);
   assert_abs(tv_terrain_height_at(plain, m[0], m[1]), 0.95, 1e-6);
   o.fuse_octomap = 1;
   tvImportSummary s;
-  tvTerrain* fused = tv_import(inputs, 4, &o, &s, &err);
+  tvTerrain* fused = tv_terrain_import(inputs, 4, &o, &s, &err);
   if (!fused) print_error("%s\n", err.msg);
   assert_non_null(fused);
   // the fused column: the ground voxel's top
@@ -244,7 +244,7 @@ static void fuse_carves_free_space(void** state) {
   tv_terrain_destroy(fused);
   // without sensor origins fusion is refused
   o.use_pose_files = 0;
-  assert_null(tv_import(inputs, 4, &o, NULL, &err));
+  assert_null(tv_terrain_import(inputs, 4, &o, NULL, &err));
   assert_non_null(strstr(err.msg, "sensor origin"));
   scratch_remove(dir);
 }

@@ -138,15 +138,15 @@ static void modes_and_fields(void** state) {
   for (int m = 0; m < 3; m++) {
     size_t n = make_pcd(buf, modes[m], 500, 500);
     tvError err;
-    tvPointReader* r = tv_points_open_memory(buf, n, TV_POINTS_AUTO, "gen.pcd", &err);
+    tvPointReader* r = tv_terrain_points_open_memory(buf, n, TV_POINTS_AUTO, "gen.pcd", &err);
     if (!r) print_error("%s: %s\n", modes[m], err.msg);
     assert_non_null(r);
-    assert_int_equal(tv_points_info(r)->format, TV_POINTS_PCD);
-    assert_true(tv_points_info(r)->has_viewpoint);
-    assert_abs(tv_points_info(r)->viewpoint[2], 3.0, 0);
+    assert_int_equal(tv_terrain_points_info(r)->format, TV_POINTS_PCD);
+    assert_true(tv_terrain_points_info(r)->has_viewpoint);
+    assert_abs(tv_terrain_points_info(r)->viewpoint[2], 3.0, 0);
     for (int pass = 0; pass < 2; pass++) {
       int64_t got = 0, g;
-      while ((g = tv_points_read(r, xyz + 3 * got, 500 - got, &err)) > 0) got += g;
+      while ((g = tv_terrain_points_read(r, xyz + 3 * got, 500 - got, &err)) > 0) got += g;
       assert_int_equal(g, 0);
       assert_int_equal(got, 500);
       for (int k = 0; k < 500; k++) {
@@ -155,9 +155,9 @@ static void modes_and_fields(void** state) {
         assert_abs(xyz[3 * k + 1], q.y, 1e-6);
         assert_abs(xyz[3 * k + 2], q.z, 0);
       }
-      assert_int_equal(tv_points_rewind(r, &err), TV_OK);
+      assert_int_equal(tv_terrain_points_rewind(r, &err), TV_OK);
     }
-    tv_points_close(r);
+    tv_terrain_points_close(r);
   }
 }
 
@@ -167,30 +167,30 @@ static void bad_files(void** state) {
   tvError err;
   // header counts larger than the file, in each mode
   size_t n = make_pcd(buf, "binary", 100, 101);
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_PCD, "count.pcd", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_PCD, "count.pcd", &err));
   assert_non_null(strstr(err.msg, "header says 101 points"));
   n = make_pcd(buf, "ascii", 100, 101);
-  tvPointReader* r = tv_points_open_memory(buf, n, TV_POINTS_PCD, "count.pcd", &err);
+  tvPointReader* r = tv_terrain_points_open_memory(buf, n, TV_POINTS_PCD, "count.pcd", &err);
   assert_non_null(r);
   double xyz[3 * 200];
   int64_t got = 0, g;
-  while ((g = tv_points_read(r, xyz, 200, &err)) > 0) got += g;
+  while ((g = tv_terrain_points_read(r, xyz, 200, &err)) > 0) got += g;
   assert_true(g < 0);
   assert_non_null(strstr(err.msg, "file ends after 100 of the 101 points"));
-  tv_points_close(r);
+  tv_terrain_points_close(r);
   n = make_pcd(buf, "binary_compressed", 100, 100);
-  assert_null(tv_points_open_memory(buf, n - 5, TV_POINTS_PCD, "cut.pcd", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n - 5, TV_POINTS_PCD, "cut.pcd", &err));
   assert_non_null(strstr(err.msg, "cut file"));
   // a corrupt LZF stream: a back reference before the start
   unsigned char* data = (unsigned char*)strstr((char*)buf, "DATA binary_compressed\n") + 23;
   data[8] = 0xE0;
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_PCD, "lzf.pcd", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_PCD, "lzf.pcd", &err));
   assert_non_null(strstr(err.msg, "LZF data corrupt"));
   // an uncompressed size that does not match the points
   n = make_pcd(buf, "binary_compressed", 100, 100);
   data = (unsigned char*)strstr((char*)buf, "DATA binary_compressed\n") + 23;
   le32(data + 4, 2300 + 1);
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_PCD, "usize.pcd", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_PCD, "usize.pcd", &err));
   assert_non_null(strstr(err.msg, "uncompressed size"));
   // header faults
   const char* bad[] = {
@@ -203,11 +203,12 @@ static void bad_files(void** state) {
   const char* want[] = {"VERSION 0.6",    "no 'x'",     "SIZE has 2 values",
                         "WIDTH x HEIGHT", "DATA 'zip'", "without a DATA line"};
   for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
-    assert_null(tv_points_open_memory(bad[k], strlen(bad[k]), TV_POINTS_PCD, "bad.pcd", &err));
+    assert_null(
+        tv_terrain_points_open_memory(bad[k], strlen(bad[k]), TV_POINTS_PCD, "bad.pcd", &err));
     if (!strstr(err.msg, want[k])) print_error("case %zu: '%s'\n", k, err.msg);
     assert_non_null(strstr(err.msg, want[k]));
   }
-  assert_null(tv_points_open_memory("", 0, TV_POINTS_PCD, "empty.pcd", &err));
+  assert_null(tv_terrain_points_open_memory("", 0, TV_POINTS_PCD, "empty.pcd", &err));
   assert_non_null(strstr(err.msg, "empty file"));
 }
 
@@ -217,12 +218,12 @@ static void isprs_scan(void** state) {
   char p[512];
   if (!test_data("scans/samp11-utm.pcd", p, sizeof p)) skip();
   tvError err;
-  tvPointReader* r = tv_points_open(p, TV_POINTS_AUTO, &err);
+  tvPointReader* r = tv_terrain_points_open(p, TV_POINTS_AUTO, &err);
   assert_non_null(r);
-  assert_int_equal(tv_points_info(r)->declared, 38010);
+  assert_int_equal(tv_terrain_points_info(r)->declared, 38010);
   double* xyz = malloc(sizeof(double) * 3 * 40000);
   int64_t got = 0, g;
-  while ((g = tv_points_read(r, xyz + 3 * got, 40000 - got, &err)) > 0) got += g;
+  while ((g = tv_terrain_points_read(r, xyz + 3 * got, 40000 - got, &err)) > 0) got += g;
   assert_int_equal(got, 38010);
   // UTM zone 32 coordinates of Stuttgart (ISPRS filter test sample 11), heights 295-405 m
   for (int64_t k = 0; k < got; k++) {
@@ -231,7 +232,7 @@ static void isprs_scan(void** state) {
     assert_true(xyz[3 * k + 2] > 290 && xyz[3 * k + 2] < 410);
   }
   free(xyz);
-  tv_points_close(r);
+  tv_terrain_points_close(r);
 }
 
 int main(void) {

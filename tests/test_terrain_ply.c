@@ -9,7 +9,7 @@
 
 static int64_t read_all(tvPointReader* r, double* xyz, int64_t max, tvError* err) {
   int64_t n = 0, got;
-  while ((got = tv_points_read(r, xyz + 3 * n, max - n, err)) > 0) n += got;
+  while ((got = tv_terrain_points_read(r, xyz + 3 * n, max - n, err)) > 0) n += got;
   return got < 0 ? got : n;
 }
 
@@ -96,10 +96,10 @@ static void formats_and_types(void** state) {
     for (int t = 0; t < 4; t++) {
       size_t n = make_ply(buf, fmts[f], types[t], 300, 300, 2);
       tvError err;
-      tvPointReader* r = tv_points_open_memory(buf, n, TV_POINTS_AUTO, "gen.ply", &err);
+      tvPointReader* r = tv_terrain_points_open_memory(buf, n, TV_POINTS_AUTO, "gen.ply", &err);
       if (!r) print_error("%s %s: %s\n", fmts[f], types[t], err.msg);
       assert_non_null(r);
-      assert_int_equal(tv_points_info(r)->mesh_faces, 2);
+      assert_int_equal(tv_terrain_points_info(r)->mesh_faces, 2);
       for (int pass = 0; pass < 2; pass++) {
         assert_int_equal(read_all(r, xyz, 300, &err), 300);
         for (int k = 0; k < 300; k++) {
@@ -107,9 +107,9 @@ static void formats_and_types(void** state) {
           assert_abs(xyz[3 * k + 1], py(k), 0);
           assert_abs(xyz[3 * k + 2], pz(k), 0);
         }
-        assert_int_equal(tv_points_rewind(r, &err), TV_OK);
+        assert_int_equal(tv_terrain_points_rewind(r, &err), TV_OK);
       }
-      tv_points_close(r);
+      tv_terrain_points_close(r);
     }
 }
 
@@ -118,15 +118,15 @@ static void bad_files(void** state) {
   static unsigned char buf[100000];
   tvError err;
   size_t n = make_ply(buf, "binary_little_endian", "float", 100, 101, 0);
-  assert_null(tv_points_open_memory(buf, n, TV_POINTS_PLY, "count.ply", &err));
+  assert_null(tv_terrain_points_open_memory(buf, n, TV_POINTS_PLY, "count.ply", &err));
   assert_non_null(strstr(err.msg, "header says 101 vertices"));
   n = make_ply(buf, "ascii", "float", 100, 101, 0);
-  tvPointReader* r = tv_points_open_memory(buf, n, TV_POINTS_PLY, "count.ply", &err);
+  tvPointReader* r = tv_terrain_points_open_memory(buf, n, TV_POINTS_PLY, "count.ply", &err);
   assert_non_null(r);
   double xyz[3 * 200];
   assert_true(read_all(r, xyz, 200, &err) < 0);
   assert_non_null(strstr(err.msg, "file ends after 100 of the 101 vertices"));
-  tv_points_close(r);
+  tv_terrain_points_close(r);
   const char* bad[] = {"plx\nformat ascii 1.0\nend_header\n",
                        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
                        "property float y\nend_header\n1 2\n",
@@ -138,11 +138,12 @@ static void bad_files(void** state) {
                         "format 'binary'",   "unknown property type 'quad'",
                         "no vertex element", "without end_header"};
   for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
-    assert_null(tv_points_open_memory(bad[k], strlen(bad[k]), TV_POINTS_PLY, "bad.ply", &err));
+    assert_null(
+        tv_terrain_points_open_memory(bad[k], strlen(bad[k]), TV_POINTS_PLY, "bad.ply", &err));
     if (!strstr(err.msg, want[k])) print_error("case %zu: '%s'\n", k, err.msg);
     assert_non_null(strstr(err.msg, want[k]));
   }
-  assert_null(tv_points_open_memory("", 0, TV_POINTS_PLY, "empty.ply", &err));
+  assert_null(tv_terrain_points_open_memory("", 0, TV_POINTS_PLY, "empty.ply", &err));
   assert_non_null(strstr(err.msg, "empty file"));
 }
 
@@ -152,14 +153,14 @@ static void shared_file(void** state) {
   char p[512];
   if (!test_data("scans/simple_binary.ply", p, sizeof p)) skip();
   tvError err;
-  tvPointReader* r = tv_points_open(p, TV_POINTS_AUTO, &err);
+  tvPointReader* r = tv_terrain_points_open(p, TV_POINTS_AUTO, &err);
   assert_non_null(r);
   double xyz[9];
   assert_int_equal(read_all(r, xyz, 3, &err), 3);
   const double want[9] = {-1, 0, 0, 0, 1, 0, 1, 0, 0};
   for (int k = 0; k < 9; k++) assert_abs(xyz[k], want[k], 0);
-  assert_int_equal(tv_points_info(r)->mesh_faces, 0);
-  tv_points_close(r);
+  assert_int_equal(tv_terrain_points_info(r)->mesh_faces, 0);
+  tv_terrain_points_close(r);
 }
 
 int main(void) {

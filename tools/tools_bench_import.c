@@ -166,7 +166,7 @@ int tv_cmd_bench_import(int argc, char** argv) {
     else if (strcmp(a, "--threads") == 0)
       bad = (nthreads = tv_parse_list(v, "--threads", 0, threads, 1, 16, &err)) < 0;
     else if (strcmp(a, "--stat") == 0)
-      bad = tv_stat_parse(v, &stat);
+      bad = tv_terrain_stat_parse(v, &stat);
     else if (strcmp(a, "--dir") == 0)
       dir = v;
     else if (strcmp(a, "--formats") == 0)
@@ -196,7 +196,7 @@ int tv_cmd_bench_import(int argc, char** argv) {
     uint64_t first_hash = 0;
     for (int ti = 0; ti < nthreads && ok; ti++) {
       double* secs = malloc(sizeof(double) * (size_t)repeat);
-      tvImportOptions o = tv_import_options_default();
+      tvImportOptions o = tv_terrain_import_options_default();
       o.cell = cell;
       o.stat = stat;
       o.threads = (int)threads[ti];
@@ -204,7 +204,7 @@ int tv_cmd_bench_import(int argc, char** argv) {
       int64_t cells = 0;
       for (long r = 0; r < repeat && ok; r++) {
         tvImportSummary s;
-        tvTerrain* t = tv_import(&files[f], 1, &o, &s, &err);
+        tvTerrain* t = tv_terrain_import(&files[f], 1, &o, &s, &err);
         if (!t) {
           ok = 0;
           break;
@@ -254,7 +254,7 @@ int tv_cmd_bench_import(int argc, char** argv) {
   if (as_json) {
     json_t* j = json_object();
     json_object_set_new(j, "benchmark", json_string("import gridding"));
-    json_object_set_new(j, "stat", json_string(tv_stat_name(stat)));
+    json_object_set_new(j, "stat", json_string(tv_terrain_stat_name(stat)));
     json_object_set_new(j, "cell", json_real(cell));
     json_object_set_new(j, "results", results);
     tv_json_print(j);

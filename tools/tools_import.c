@@ -77,7 +77,7 @@ static int parse_range(const char* text, double* a, double* b, tvError* err) {
 }
 
 int tv_cmd_import(int argc, char** argv) {
-  tvImportOptions o = tv_import_options_default();
+  tvImportOptions o = tv_terrain_import_options_default();
   const char* out = NULL;
   int as_json = 0;
   const char** inputs = calloc((size_t)argc, sizeof *inputs);
@@ -116,7 +116,7 @@ int tv_cmd_import(int argc, char** argv) {
     else if (strcmp(a, "--cell") == 0)
       bad = tv_parse_number(v, "--cell", 0, &o.cell, &err) || !(o.cell > 0);
     else if (strcmp(a, "--stat") == 0) {
-      if (tv_stat_parse(v, &o.stat) != 0)
+      if (tv_terrain_stat_parse(v, &o.stat) != 0)
         bad = 1, tv_error_set(&err, TV_ERR_INVALID,
                               "--stat '%s': expected min, max, mean, median or lowest-cluster", v);
     } else if (strcmp(a, "--min-points") == 0)
@@ -189,7 +189,7 @@ int tv_cmd_import(int argc, char** argv) {
     o.progress_user = &bar;
   }
   tvImportSummary s;
-  tvTerrain* t = tv_import(inputs, nin, &o, &s, &err);
+  tvTerrain* t = tv_terrain_import(inputs, nin, &o, &s, &err);
   if (bar.on) fprintf(stderr, "\r%70s\r", "");
   if (!t) {
     free(inputs);

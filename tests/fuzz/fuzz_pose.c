@@ -8,6 +8,6 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   double m[16];
   tvError err;
-  tv_pose_parse((const char*)data, size, "fuzz.pose", m, &err);
+  tv_terrain_pose_parse((const char*)data, size, "fuzz.pose", m, &err);
   return 0;
 }
