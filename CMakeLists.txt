@@ -13,6 +13,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(TV_WERROR "Treat warnings as errors" ON)
 option(TV_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(TV_FUZZ "Build the libFuzzer targets of the readers (clang; see tools/fuzz.sh)" OFF)
 
 # third-party libraries, all from Debian packages (see README)
 find_package(embree 3 REQUIRED)
@@ -25,6 +26,8 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
 find_package(Threads REQUIRED)
+find_package(GDAL REQUIRED)
+find_package(PNG REQUIRED)
 
 # one warning set for every target of the project
 add_library(tv_warnings INTERFACE)
@@ -32,6 +35,15 @@ target_compile_options(tv_warnings INTERFACE
   $<$<COMPILE_LANGUAGE:C>:-Wall -Wextra -Wpedantic -Wvla -Wshadow -Wstrict-prototypes>
   $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>
   $<$<BOOL:${TV_WERROR}>:-Werror>)
+if(TV_FUZZ)
+  if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TV_FUZZ needs clang: configure with CC=clang CXX=clang++ (tools/fuzz.sh does)")
+  endif()
+  # coverage for libFuzzer in every library, with the sanitizers that turn bugs into crashes
+  target_compile_options(tv_warnings INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+    -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(tv_warnings INTERFACE -fsanitize=address,undefined)
+endif()
 if(TV_SANITIZE)
   target_compile_options(tv_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(tv_warnings INTERFACE -fsanitize=address,undefined)

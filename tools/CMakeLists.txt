@@ -10,6 +10,10 @@ add_executable(terravol
   tools_drive.c
   tools_sim.c
   tools_plot.c
+  tools_import.c
+  tools_info.c
+  tools_export.c
+  tools_bench_import.c
   tools_version.c)
 target_compile_definitions(terravol PRIVATE TV_VERSION="${PROJECT_VERSION}"
   TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes" TV_DATA_DIR="${TV_DATA_DIR}")
@@ -20,3 +24,7 @@ target_link_libraries(terravol PRIVATE tv_vehicle tv_engine tv_terrain tv_tire t
 # the generator of the wheel meshes committed in meshes/
 add_executable(tv-gen-wheels gen_wheels.c)
 target_link_libraries(tv-gen-wheels PRIVATE tv_terrain tv_warnings m)
+
+# the generator of the default Mars-yard ground committed in meshes/marsyard.obj
+add_executable(tv-gen-marsyard gen_marsyard.c)
+target_link_libraries(tv-gen-marsyard PRIVATE tv_terrain tv_warnings m)
