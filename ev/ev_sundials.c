@@ -186,6 +186,28 @@ int tv_ev_ode_advance(tvEvOde* o, double tout, double tstop, double* t, double* 
                       rc, o->msg[0] ? o->msg : "no message");
 }
 
+int tv_ev_ode_step(tvEvOde* o, double tstop, double* t, double* y, tvError* err) {
+  realtype tcur = 0.0;
+  CVodeGetCurrentTime(o->mem, &tcur);
+  CVodeSetStopTime(o->mem, tstop > tcur ? tstop : 1e300);
+  realtype tret = tcur;
+  int rc = CVode(o->mem, tstop, o->y, &tret, CV_ONE_STEP);
+  *t = tret;
+  memcpy(y, N_VGetArrayPointer(o->y), (size_t)o->n * sizeof *y);
+  if (rc == CV_SUCCESS || rc == CV_TSTOP_RETURN) return 0;
+  if (rc == CV_ROOT_RETURN) return 1;
+  return tv_error_set(err, TV_ERR_NUMERIC, "CVODE failed at t = %.9g s (code %d): %s", (double)tret,
+                      rc, o->msg[0] ? o->msg : "no message");
+}
+
+int tv_ev_ode_restart_warm(tvEvOde* o, double t, const double* y, tvError* err) {
+  realtype h = 0.0;
+  CVodeGetLastStep(o->mem, &h);
+  int rc = tv_ev_ode_restart(o, t, y, err);
+  if (rc == TV_OK && h > 0) CVodeSetInitStep(o->mem, h);
+  return rc;
+}
+
 int tv_ev_ode_restart(tvEvOde* o, double t, const double* y, tvError* err) {
   // the quadratures keep their sums: only the states are replaced
   long n = 0;

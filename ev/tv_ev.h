@@ -419,6 +419,11 @@ int tv_ev_ode_advance(tvEvOde* o, double tout, double tstop, double* t, double* 
                       tvError* err);
 /* Restart from (t, y) after a discontinuity (a mode switch), keeping the quadratures. */
 int tv_ev_ode_restart(tvEvOde* o, double t, const double* y, tvError* err);
+/* The same, starting with the step size the solver last used (for a right-hand side that
+ * changed a little, not for one that jumped). */
+int tv_ev_ode_restart_warm(tvEvOde* o, double t, const double* y, tvError* err);
+/* One internal step, never past tstop: 0 (t, y the step's end), 1 at a root, or < 0 and err. */
+int tv_ev_ode_step(tvEvOde* o, double tstop, double* t, double* y, tvError* err);
 void tv_ev_ode_quad(const tvEvOde* o, double* q);
 long tv_ev_ode_steps(const tvEvOde* o);
 long tv_ev_ode_rhs_evals(const tvEvOde* o);

@@ -218,7 +218,7 @@ tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth, double 
 }
 
 int tv_soil_prepare(tvTerrain* t, tvError* err) {
-  if (!tv_terrain_add_layer(t, "soil", TV_LAYER_U8, err) ||
+  if (!tv_terrain_add_layer(t, "soil_id", TV_LAYER_U8, err) ||
       !tv_terrain_add_layer(t, "plastic_sinkage", TV_LAYER_F32, err) ||
       !tv_terrain_add_layer(t, "yield_pressure", TV_LAYER_F32, err) ||
       !tv_terrain_add_layer(t, "shear_x", TV_LAYER_F32, err) ||
@@ -234,7 +234,7 @@ int tv_soil_prepare(tvTerrain* t, tvError* err) {
 }
 
 void tv_soil_state(const tvTerrain* t, tvSoilState* st) {
-  st->soil = tv_terrain_layer_const(t, "soil", NULL);
+  st->soil = tv_terrain_layer_const(t, "soil_id", NULL);
   st->plastic = tv_terrain_layer_const(t, "plastic_sinkage", NULL);
   st->yield = tv_terrain_layer_const(t, "yield_pressure", NULL);
   st->shear_x = tv_terrain_layer_const(t, "shear_x", NULL);
@@ -246,9 +246,22 @@ void tv_soil_state(const tvTerrain* t, tvSoilState* st) {
 uint32_t tv_soil_step(const tvTerrain* t) { return t->soil_step; }
 void tv_soil_step_end(tvTerrain* t) { t->soil_step++; }
 
-static const tvSoilParams* soil_of(const tvSoilTable* tab, const uint8_t* ids, size_t k) {
-  int id = ids ? ids[k] : 0;
+const tvSoilParams* tv_soil_lookup(const tvSoilTable* tab, int id) {
+  static tvSoilParams rock;
+  static int have_rock;
+  if (id == TV_SOIL_ROCK) {
+    if (tab->has_rock) return &tab->rock;
+    if (!have_rock) {
+      tv_soil_named("rock", &rock, NULL);
+      have_rock = 1;
+    }
+    return &rock;
+  }
   return &tab->soil[id < tab->count ? id : 0];
+}
+
+static const tvSoilParams* soil_of(const tvSoilTable* tab, const uint8_t* ids, size_t k) {
+  return tv_soil_lookup(tab, ids ? ids[k] : 0);
 }
 
 static int held_at(const uint8_t* held, const int32_t* hb, int32_t i, int32_t j) {
@@ -262,7 +275,7 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   if (n <= 0 || !(volume > 0)) return 0.0;
   const tvGrid* g = tv_terrain_grid(t);
   float* h = (float*)t->layers[0].data;
-  const uint8_t* ids = tv_terrain_layer_const(t, "soil", NULL);
+  const uint8_t* ids = tv_terrain_layer_const(t, "soil_id", NULL);
   double area = g->cell * g->cell, placed = 0.0;
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];
   // place the soil where asked, on cells that are not rock and have data

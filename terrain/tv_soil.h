@@ -5,8 +5,9 @@
  *   - SI units: k_c in N/m^(n+1), k_phi in N/m^(n+2), c and pressures in Pa, angles in rad,
  *     lengths in m. (Wong's tables give kN/m^(n+1), kN/m^(n+2), kPa and degrees; the named sets
  *     below are converted.)
- *   - Each terrain cell has a soil id (layer "soil", uint8) choosing its set in a tvSoilTable;
- *     a set marked rigid (rock) never deforms.
+ *   - Each terrain cell has a soil id (layer "soil_id", uint8) choosing its set in a
+ *     tvSoilTable; id TV_SOIL_ROCK (255, what the importers write for rocks) is the table's rock,
+ *     and a set marked rigid never deforms.
  *   - Column state layers (float32): "plastic_sinkage" (m, permanent compaction so far),
  *     "yield_pressure" (Pa, the largest pressure the column has carried), "shear_x",
  *     "shear_y" (m, accumulated shear displacement, world axes, reset when contact ends),
@@ -45,7 +46,12 @@ typedef struct tvSoilParams {
 typedef struct tvSoilTable {
   int count;
   tvSoilParams soil[TV_SOIL_MAX];
+  int has_rock;      /* 0: id TV_SOIL_ROCK is the built-in "rock" set */
+  tvSoilParams rock; /* the set of id TV_SOIL_ROCK when has_rock */
 } tvSoilTable;
+
+/* The set of soil id `id`: TV_SOIL_ROCK the rock, ids beyond the table the default (0). */
+const tvSoilParams* tv_soil_lookup(const tvSoilTable* tab, int id);
 
 /* Named sets: "dry_sand", "sandy_loam_15", "sandy_loam_22", "clayey_soil", "heavy_clay",
  * "lete_sand", "snow", "lunar_nominal" (Wong, Theory of Ground Vehicles, table 2.3), "seed_b"

@@ -20,6 +20,8 @@ tv_test(test_engine_contact SOURCES test_engine_contact.c test_quadrature.c LIBS
 tv_test(test_engine_slice SOURCES test_engine_slice.c test_quadrature.c LIBS tv_engine)
 tv_test(test_vehicle_dynamics SOURCES test_vehicle_dynamics.c LIBS tv_vehicle tv_ev)
 tv_test(test_vehicle_rig SOURCES test_vehicle_rig.c LIBS tv_vehicle)
+tv_test(test_vehicle_sim SOURCES test_vehicle_sim.c LIBS tv_vehicle)
+target_compile_definitions(test_vehicle_sim PRIVATE TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes")
 tv_test(test_tools_contact SOURCES test_tools_contact.c LIBS tv_terrain)
 add_dependencies(test_tools_contact terravol)
 

@@ -109,10 +109,11 @@ static void deposits(void** state) {
   tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
   assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
   tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
   tab.count = 2;
   tv_soil_named("dry_sand", &tab.soil[0], &err);
   tv_soil_named("rock", &tab.soil[1], &err);
-  uint8_t* ids = tv_terrain_layer(t, "soil", NULL);
+  uint8_t* ids = tv_terrain_layer(t, "soil_id", NULL);
   ids[20 * 40 + 21] = 1; /* a rock beside the pile */
   int64_t cells[2] = {20 * 40 + 20, 20 * 40 + 19};
   double wts[2] = {1, 1};

@@ -19,6 +19,7 @@ static void setup(Setup* s, const char* soil, double sx) {
   tvGrid g = {300, 300, 0.002, -0.3, -0.3};
   s->t = tv_terrain_make_plane(&g, 0.0, sx, 0.0, &err);
   assert_int_equal(tv_soil_prepare(s->t, &err), TV_OK);
+  memset(&s->tab, 0, sizeof s->tab);
   s->tab.count = 1;
   assert_int_equal(tv_soil_named(soil, &s->tab.soil[0], &err), TV_OK);
   s->w = tv_wheel_create_cylinder(0.125, 0.16, &err);

@@ -86,7 +86,7 @@ void tv_wheel_mesh_first_hits(const tvWheel* w, int n, const float* org, const f
   struct RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   struct RTCRayHit16 rh;
-  int valid[16];
+  _Alignas(64) int valid[16];
   if (n > 16) n = 16;
   for (int k = 0; k < 16; k++) {
     int on = k < n;

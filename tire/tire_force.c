@@ -120,8 +120,7 @@ static void wheel_normal(const tvWheel* w, const double* R, const double* c, con
 }
 
 static const tvSoilParams* soil_at(const tvSoilTable* tab, const tvSoilState* st, size_t k) {
-  int id = st->soil ? st->soil[k] : 0;
-  return &tab->soil[id < tab->count ? id : 0];
+  return tv_soil_lookup(tab, st->soil ? st->soil[k] : 0);
 }
 
 /* The contact normal: the area-weighted normal of the undisturbed surface under the columns

@@ -12,6 +12,7 @@
 #include "tools_cmds.h"
 #include "tools_plot.h"
 #include "tools_spec.h"
+#include "tv_import.h"
 #include "tv_vehicle.h"
 
 #define MAX_VARIANTS 8
@@ -84,19 +85,129 @@ static void progress(void* user, double t, double T, double wall) {
   if (t >= T) fputc('\n', stderr);
 }
 
-/* the terrain of a scenario: {"spec": "..."} (made in code) */
-static tvTerrain* build_terrain(const char* json_text, tvError* err) {
+/* the terrain of a scenario: {"spec": "flat:..."} (made in code, or a .tvt path),
+ * {"file": "x.tvt"}, or {"mesh": "yard.obj", "cell": 0.01, "crop": [x0, y0, x1, y1]} (a mesh,
+ * a point cloud or a DEM, gridded as `terravol import` does) */
+static tvTerrain* build_terrain(const char* json_text, int threads, tvError* err) {
   json_t* o = json_loads(json_text, 0, NULL);
-  if (!o) {
-    tv_error_set(err, TV_ERR_FORMAT, "terrain: not JSON");
+  if (!json_is_object(o)) {
+    json_decref(o);
+    tv_error_set(err, TV_ERR_FORMAT, "terrain: expected an object");
     return NULL;
   }
   tvTerrain* t = NULL;
   json_t* spec = json_object_get(o, "spec");
-  if (json_is_string(spec)) t = tv_spec_terrain(json_string_value(spec), 0, err);
-  else tv_error_set(err, TV_ERR_INVALID, "terrain: expected {\"spec\": \"flat:...\"}");
+  json_t* file = json_object_get(o, "file");
+  json_t* mesh = json_object_get(o, "mesh");
+  const char* key;
+  json_t* val;
+  json_object_foreach(o, key, val) {
+    static const char* const known[] = {"spec", "file", "mesh", "cell", "crop", "fill", NULL};
+    int ok = 0;
+    for (int k = 0; known[k]; k++) ok |= strcmp(key, known[k]) == 0;
+    if (!ok) {
+      tv_error_set(err, TV_ERR_INVALID, "terrain.%s: unknown field (spec, file, mesh, cell, crop, fill)", key);
+      json_decref(o);
+      return NULL;
+    }
+  }
+  if (json_is_string(spec)) {
+    t = tv_spec_terrain(json_string_value(spec), 0, err);
+  } else if (json_is_string(file)) {
+    t = tv_terrain_load(json_string_value(file), 0, err);
+  } else if (json_is_string(mesh)) {
+    tvImportOptions io = tv_terrain_import_options_default();
+    json_t* cell = json_object_get(o, "cell");
+    if (!json_is_number(cell) || !(json_number_value(cell) > 0)) {
+      tv_error_set(err, TV_ERR_INVALID, "terrain.cell: expected a cell size > 0 in m for mesh %s",
+                   json_string_value(mesh));
+      json_decref(o);
+      return NULL;
+    }
+    io.cell = json_number_value(cell);
+    json_t* crop = json_object_get(o, "crop");
+    if (crop) {
+      if (!json_is_array(crop) || json_array_size(crop) != 4) {
+        tv_error_set(err, TV_ERR_INVALID, "terrain.crop: expected [xmin, ymin, xmax, ymax] in m");
+        json_decref(o);
+        return NULL;
+      }
+      for (int k = 0; k < 4; k++) io.crop[k] = json_number_value(json_array_get(crop, (size_t)k));
+      io.has_crop = 1;
+    }
+    json_t* fill = json_object_get(o, "fill");
+    io.fill_max = json_is_number(fill) ? json_number_value(fill) : 4 * io.cell;
+    io.origin_mode = TV_ORIGIN_ZERO;
+    io.threads = threads;
+    const char* paths[1] = {json_string_value(mesh)};
+    t = tv_terrain_import(paths, 1, &io, NULL, err);
+  } else {
+    tv_error_set(err, TV_ERR_INVALID, "terrain: expected \"spec\", \"file\" or \"mesh\"");
+  }
   json_decref(o);
   return t;
+}
+
+/* the ruts: how far each cell now lies below (or above) its undisturbed height, and whether
+ * any rock moved */
+typedef struct Ruts {
+  double deepest, highest;  /* m, below and above height0 */
+  long cells_cut, cells_raised, rock_cells, rock_moved;
+  double box[4];            /* cells that changed by more than 1 mm: xmin, ymin, xmax, ymax */
+} Ruts;
+
+static void rut_stats(const tvTerrain* t, Ruts* r) {
+  memset(r, 0, sizeof *r);
+  const tvGrid* g = tv_terrain_grid(t);
+  const float* h = tv_terrain_heights_const(t);
+  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+  const uint8_t* id = tv_terrain_layer_const(t, TV_LAYER_SOIL, NULL);
+  r->box[0] = r->box[1] = INFINITY;
+  r->box[2] = r->box[3] = -INFINITY;
+  if (!h0) return;
+  for (int32_t j = 0; j < g->ny; j++)
+    for (int32_t i = 0; i < g->nx; i++) {
+      size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
+      if (!isfinite(h[k]) || !isfinite(h0[k])) continue;
+      double d = (double)h[k] - (double)h0[k];
+      int rock = id && id[k] == TV_SOIL_ROCK;
+      r->rock_cells += rock;
+      if (rock && d != 0) r->rock_moved++;
+      if (d < -1e-3) r->cells_cut++;
+      if (d > 1e-3) r->cells_raised++;
+      if (-d > r->deepest) r->deepest = -d;
+      if (d > r->highest) r->highest = d;
+      if (fabs(d) > 1e-3) {
+        double x = g->x0 + (i + 0.5) * g->cell, y = g->y0 + (j + 0.5) * g->cell;
+        r->box[0] = fmin(r->box[0], x), r->box[1] = fmin(r->box[1], y);
+        r->box[2] = fmax(r->box[2], x), r->box[3] = fmax(r->box[3], y);
+      }
+    }
+}
+
+/* the part of the terrain around the ruts (a margin around box), heights only: for the mesh a
+ * viewer opens, and the rut-depth image */
+static tvTerrain* crop_terrain(const tvTerrain* t, const double* box, double margin, int depth, tvError* err) {
+  const tvGrid* g = tv_terrain_grid(t);
+  int32_t i0 = (int32_t)floor((box[0] - margin - g->x0) / g->cell), j0 = (int32_t)floor((box[1] - margin - g->y0) / g->cell);
+  int32_t i1 = (int32_t)ceil((box[2] + margin - g->x0) / g->cell), j1 = (int32_t)ceil((box[3] + margin - g->y0) / g->cell);
+  if (!(box[2] >= box[0])) i0 = 0, j0 = 0, i1 = g->nx - 1, j1 = g->ny - 1;
+  if (i0 < 0) i0 = 0;
+  if (j0 < 0) j0 = 0;
+  if (i1 > g->nx - 1) i1 = g->nx - 1;
+  if (j1 > g->ny - 1) j1 = g->ny - 1;
+  tvGrid c = {i1 - i0 + 1, j1 - j0 + 1, g->cell, g->x0 + i0 * g->cell, g->y0 + j0 * g->cell};
+  tvTerrain* out = tv_terrain_create(&c, err);
+  if (!out) return NULL;
+  const float* h = tv_terrain_heights_const(t);
+  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+  float* o = tv_terrain_heights(out);
+  for (int32_t j = 0; j < c.ny; j++)
+    for (int32_t i = 0; i < c.nx; i++) {
+      size_t k = (size_t)(j + j0) * (size_t)g->nx + (size_t)(i + i0);
+      o[(size_t)j * (size_t)c.nx + (size_t)i] = depth ? (h0 ? h[k] - h0[k] : 0.0f) : h[k];
+    }
+  return out;
 }
 
 static int write_text(const char* path, const char* text, tvError* err) {
@@ -198,6 +309,7 @@ int tv_cmd_sim(int argc, char** argv) {
   tvError run_err;
   tv_error_clear(&run_err);
   tvSimSummary sums[MAX_VARIANTS];
+  Ruts ruts[MAX_VARIANTS];
   memset(sums, 0, sizeof sums);
   for (int vi = 0; vi < nvar; vi++) {
     tvSimSpec spec;
@@ -213,15 +325,35 @@ int tv_cmd_sim(int argc, char** argv) {
     spec.atol *= tol_scale;
     if (duration > 0) spec.duration = duration;
     spec.progress = progress;
-    tvTerrain* t = build_terrain(terrain_json, &err);
+    tvTerrain* t = build_terrain(terrain_json, (int)threads, &err);
     if (!t) {
       tv_model_destroy(model);
       json_decref(variants);
       return tv_fail("sim", &err);
     }
+    // a start given above the ground: over the highest ground within reach of the start
+    if (spec.start_above > 0) {
+      const tvGrid* g = tv_terrain_grid(t);
+      double r = spec.start_reach > 0 ? spec.start_reach : 1.5;
+      int32_t i0 = (int32_t)floor((spec.start_pos[0] - r - g->x0) / g->cell);
+      int32_t j0 = (int32_t)floor((spec.start_pos[1] - r - g->y0) / g->cell);
+      int32_t i1 = (int32_t)floor((spec.start_pos[0] + r - g->x0) / g->cell);
+      int32_t j1 = (int32_t)floor((spec.start_pos[1] + r - g->y0) / g->cell);
+      double top = tv_terrain_max_over(t, i0, j0, i1, j1);
+      if (!isfinite(top)) {
+        tv_error_set(&err, TV_ERR_INVALID, "%s: start (%g, %g): no ground within %g m", scenario, spec.start_pos[0],
+                     spec.start_pos[1], r);
+        tv_terrain_destroy(t);
+        tv_model_destroy(model);
+        json_decref(variants);
+        return tv_fail("sim", &err);
+      }
+      spec.start_pos[2] = top + spec.start_above;
+    }
     // the variant's folder and its time series, written as it goes and renamed at the end (so a
     // failed run leaves every complete row it reached)
     char dir[2048];
+    Ruts ru;
     snprintf(dir, sizeof dir, "%.1900s/%.60s", outdir, labels[vi]);
     mkdir(dir, 0777);
     Out* o = &outs[vi];
@@ -253,8 +385,32 @@ int tv_cmd_sim(int argc, char** argv) {
       run_err = e;
     }
     sums[vi] = sum;
-    json_array_append_new(variants, summary_json(labels[vi], &sum, tv_model_mass(model), rc ? "failed" : "ok",
-                                                 rc ? e.msg : NULL));
+    // the deformed terrain: the whole file, a mesh of the part the vehicle touched, and an
+    // image of the rut depth
+    rut_stats(t, &ru);
+    ruts[vi] = ru;
+    char tp[2300];
+    tvError te;
+    snprintf(tp, sizeof tp, "%s/terrain.tvt", dir);
+    if (tv_terrain_save(t, tp, &te) != TV_OK) fprintf(stderr, "terravol sim: %s\n", te.msg);
+    tvTerrain* cut = crop_terrain(t, ru.box, 0.5, 0, &te);
+    snprintf(tp, sizeof tp, "%s/ruts.ply", dir);
+    if (!cut || tv_terrain_export_ply(cut, tp, &te) != TV_OK) fprintf(stderr, "terravol sim: %s\n", te.msg);
+    tv_terrain_destroy(cut);
+    cut = crop_terrain(t, ru.box, 0.5, 1, &te);
+    snprintf(tp, sizeof tp, "%s/rut_depth.png", dir);
+    if (!cut || tv_terrain_export_png(cut, tp, &te) != TV_OK) fprintf(stderr, "terravol sim: %s\n", te.msg);
+    tv_terrain_destroy(cut);
+    json_t* sj = summary_json(labels[vi], &sum, tv_model_mass(model), rc ? "failed" : "ok", rc ? e.msg : NULL);
+    json_t* rj = json_object();
+    json_object_set_new(rj, "deepest", json_real(ru.deepest));
+    json_object_set_new(rj, "highest", json_real(ru.highest));
+    json_object_set_new(rj, "cells_cut", json_integer(ru.cells_cut));
+    json_object_set_new(rj, "cells_raised", json_integer(ru.cells_raised));
+    json_object_set_new(rj, "rock_cells", json_integer(ru.rock_cells));
+    json_object_set_new(rj, "rock_cells_moved", json_integer(ru.rock_moved));
+    json_object_set_new(sj, "ruts", rj);
+    json_array_append_new(variants, sj);
     tv_terrain_destroy(t);
     tv_model_destroy(model);
     if (rc != TV_OK) break;
@@ -300,10 +456,11 @@ int tv_cmd_sim(int argc, char** argv) {
     for (int vi = 0; vi < nv; vi++) {
       const tvSimSummary* s = &sums[vi];
       printf("%s: %.2f s simulated in %.2f s (%.1fx real time), %.3f m travelled, final position (%.3f, %.3f, "
-             "%.3f) m, peak sinkage %.1f mm, mean slip %.3f, wheel energy %.1f J, %ld steps\n",
+             "%.3f) m, peak sinkage %.1f mm, mean slip %.3f, wheel energy %.1f J, %ld steps; ruts to %.1f mm over "
+             "%ld cells, %ld of %ld rock cells moved\n",
              labels[vi], s->sim_time, s->wall_time, s->real_time_factor, s->distance, s->final_position[0],
              s->final_position[1], s->final_position[2], 1000 * s->peak_sinkage, s->mean_slip, s->wheel_energy,
-             s->steps);
+             s->steps, 1000 * ruts[vi].deepest, ruts[vi].cells_cut, ruts[vi].rock_moved, ruts[vi].rock_cells);
     }
   if (!as_json) printf("outputs in %s/\n", outdir);
   json_decref(top);

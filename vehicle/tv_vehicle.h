@@ -137,12 +137,16 @@ typedef struct tvSimSpec {
   double max_travel;       /* and at most this many cells of wheel travel (0.2: the rig's
                               convergence study; 0 = no limit) */
   int adams;               /* 1: Adams instead of BDF */
+  long max_solver_steps;   /* CVODE steps allowed in one macro step (CVODE's mxstep) */
   double every;            /* output interval, s */
   int threads;             /* contact queries in parallel */
   int bulldozing;
   double start_pos[3];     /* chassis origin, world */
   double start_yaw;        /* rad */
   double start_speed;      /* forward, m/s */
+  double start_above;      /* > 0: start_pos[2] is set this far above the highest ground within
+                              start_reach of the start (the caller does it, it has the terrain) */
+  double start_reach;
   double start_q[TV_MAX_COORD_VALUES];
   /* path following: waypoints (x, y), cruise speed, lookahead, speed ramp, steering rate */
   int npath;

@@ -74,8 +74,12 @@ static int soil_of(json_t* v, const char* where, const char* field, tvSoilParams
     char* text = json_dumps(v, JSON_COMPACT);
     char w[256];
     snprintf(w, sizeof w, "%s: %s", where, field);
-    int rc = tv_soil_from_json_text(text, w, out, err);
+    tvError e;
+    tv_error_clear(&e);
+    int rc = tv_soil_from_json_text(text, w, out, &e);
     free(text);
+    // name the file and the field whatever the soil check said
+    if (rc) return tv_error_set(err, rc, "%s%s%s", strstr(e.msg, w) ? "" : w, strstr(e.msg, w) ? "" : ": ", e.msg);
     return rc;
   }
   return tv_error_set(err, TV_ERR_INVALID, "%s: %s: expected a soil name or object", where, field);
@@ -154,8 +158,8 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     goto done;
   }
   tv_model_scale_tyres(*model, scale, scale);
-  // soils: id 0 the soil, id 1 rock
-  spec->soils.count = 2;
+  // soils: id 0 the soil, id TV_SOIL_ROCK (255) the rock
+  spec->soils.count = 1;
   json_t* so = var && json_object_get(var, "soil") ? json_object_get(var, "soil") : json_object_get(root, "soil");
   if (so) {
     if ((rc = soil_of(so, where, "soil", &spec->soils.soil[0], err))) goto done;
@@ -164,9 +168,8 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   }
   json_t* rk = json_object_get(root, "rock");
   if (rk) {
-    if ((rc = soil_of(rk, where, "rock", &spec->soils.soil[1], err))) goto done;
-  } else {
-    tv_soil_named("rock", &spec->soils.soil[1], NULL);
+    if ((rc = soil_of(rk, where, "rock", &spec->soils.rock, err))) goto done;
+    spec->soils.has_rock = 1;
   }
   // force model
   json_t* fo = var && json_object_get(var, "force") ? json_object_get(var, "force") : json_object_get(root, "force");
@@ -207,7 +210,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   spec->bulldozing = bz && json_is_true(bz);
   json_t* st = json_object_get(root, "start");
   if (st) {
-    static const char* const sk[] = {"position", "z", "yaw_deg", "speed", NULL};
+    static const char* const sk[] = {"position", "z", "above_ground", "reach", "yaw_deg", "speed", NULL};
     if ((rc = keys(st, sk, where, "start", err))) goto done;
     json_t* p = json_object_get(st, "position");
     if (p) {
@@ -219,13 +222,21 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     }
     double yaw = 0;
     if ((rc = num(st, "z", &spec->start_pos[2], where, "start", err)) || (rc = num(st, "yaw_deg", &yaw, where, "start", err)) ||
-        (rc = num(st, "speed", &spec->start_speed, where, "start", err)))
+        (rc = num(st, "speed", &spec->start_speed, where, "start", err)) ||
+        (rc = num(st, "above_ground", &spec->start_above, where, "start", err)) ||
+        (rc = num(st, "reach", &spec->start_reach, where, "start", err)))
       goto done;
+    if (spec->start_above < 0 || spec->start_reach < 0) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: start.above_ground %g m, start.reach %g m: expected >= 0", where,
+                        spec->start_above, spec->start_reach);
+      goto done;
+    }
     spec->start_yaw = yaw * TV_PI / 180.0;
   }
   json_t* in = json_object_get(root, "integrator");
   if (in) {
-    static const char* const ik[] = {"method", "rtol", "atol", "max_step", "macro_step", "max_travel_cells", NULL};
+    static const char* const ik[] = {"method", "rtol", "atol", "max_step", "macro_step", "max_travel_cells",
+                                     "max_solver_steps", NULL};
     if ((rc = keys(in, ik, where, "integrator", err))) goto done;
     json_t* me = json_object_get(in, "method");
     if (me) {
@@ -240,6 +251,14 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
         (rc = num(in, "macro_step", &spec->macro_step, where, "integrator", err)) ||
         (rc = num(in, "max_travel_cells", &spec->max_travel, where, "integrator", err)))
       goto done;
+    double mss = (double)spec->max_solver_steps;
+    if ((rc = num(in, "max_solver_steps", &mss, where, "integrator", err))) goto done;
+    if (!(mss >= 1 && mss <= 1e9) || mss != floor(mss)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.max_solver_steps: %g, expected a whole number >= 1",
+                        where, mss);
+      goto done;
+    }
+    spec->max_solver_steps = (long)mss;
     if (spec->max_travel < 0) {
       rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.max_travel_cells: %g, expected >= 0", where,
                         spec->max_travel);

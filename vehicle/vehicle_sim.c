@@ -44,7 +44,6 @@ typedef struct Sim {
   tvContactScratch* cs[TV_MAX_WHEELS];
   tvForceScratch* fs[TV_MAX_WHEELS];
   double* work;          /* scratch state */
-  int nq;                /* quadratures after the states: each wheel's force and moment */
   double mean_w[TV_MAX_WHEELS][6]; /* each wheel's mean force and moment over the last step */
   int have_mean;
   const float* h0; /* the undisturbed surface */
@@ -165,7 +164,7 @@ static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const dou
   double fn = sn->fn0 - (rise > 0 ? sn->kunload : sn->kload) * rise;
   if (fn < 0) fn = 0;
   // the volumetric law's damping: 1 + c_v v_n, v_n the approach speed
-  if (s->fp.model == TV_FORCE_VOLUMETRIC && s->fp.cv > 0) {
+  if (s->fp.cv > 0) {
     double vn = -dot3(v, sn->N);
     double f = 1.0 + s->fp.cv * vn;
     fn *= f > 0 ? f : 0;
@@ -182,21 +181,17 @@ static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const dou
   cross3(sn->rcop, F, M);
 }
 
-static int rhs(double t, const double* y, double* ydot, void* user) {
-  Sim* s = user;
+/* Every wheel's frozen contact wrench at the kinematic state k: added to the wheel bodies'
+ * external loads (ext, may be NULL), the tyre carcass rates written to ydot (may be NULL), the
+ * wrenches themselves to W (may be NULL). */
+static void contact_wrenches(const Sim* s, const tvKin* k, const double* y, double (*ext)[6], double* ydot,
+                             double (*W)[6]) {
   const tvModel* m = s->m;
-  double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
-  unit_quat(y, quat);
-  coords(s, t, y, q, u, qp);
-  tvKin k;
-  tv_dyn_kinematics(m, y + S_POS, quat, q, y + S_VEL, u, &k);
-  double ext[TV_MAX_BODIES][6];
-  memset(ext, 0, sizeof(double) * 6 * (size_t)m->nbodies);
   for (int wi = 0; wi < s->nw; wi++) {
     int b = m->wheel[wi].body;
     double v[3], w[3], c[3];
-    body_motion(&k, b, v, w);
-    memcpy(c, k.p[b], sizeof c);
+    body_motion(k, b, v, w);
+    memcpy(c, k->p[b], sizeof c);
     const Snap* sn = &s->snap[wi];
     int ts = s->tyre_state[wi];
     double ft = ts >= 0 ? y[ts] : 0.0;
@@ -207,28 +202,46 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
       for (int d = 0; d < 3; d++) c[d] += ft * sn->N[d];
     double F[3], M[3], fn;
     double radius = s->fp.radius > 0 ? s->fp.radius : tv_wheel_radius(m->wheel[wi].shape);
-    frozen_wrench(s, sn, radius, k.R[b], c, v, w, F, M, &fn);
+    frozen_wrench(s, sn, radius, k->R[b], c, v, w, F, M, &fn);
     if (ts >= 0) {
       // massless carcass: c_T f' = F_soil - k_T f; the hub carries F_soil
       const tvWheelDef* wd = &m->wheel[wi];
-      ydot[ts] = (fn - wd->kT * ft) / wd->cT;
+      if (ydot) ydot[ts] = (fn - wd->kT * ft) / wd->cT;
       // the moment arm grows by the deflection
       double off[3] = {ft * sn->N[0], ft * sn->N[1], ft * sn->N[2]}, Mo[3];
       cross3(off, F, Mo);
       for (int d = 0; d < 3; d++) M[d] += Mo[d];
     }
     for (int d = 0; d < 3; d++) {
-      ext[b][d] += F[d];
-      ext[b][3 + d] += M[d];
-    }
-    // their integrals give the mean wrench of a step: the contact is stiff, and a value taken
-    // at one instant would show its chatter rather than the load it carries
-    if (s->nq)
-      for (int d = 0; d < 3; d++) {
-        ydot[s->n + 6 * wi + d] = F[d];
-        ydot[s->n + 6 * wi + 3 + d] = M[d];
+      if (ext) {
+        ext[b][d] += F[d];
+        ext[b][3 + d] += M[d];
       }
+      if (W) {
+        W[wi][d] = F[d];
+        W[wi][3 + d] = M[d];
+      }
+    }
   }
+}
+
+/* the kinematics at (t, y) */
+static void state_kin(const Sim* s, double t, const double* y, double* quat, double* q, double* u, double* qp,
+                      tvKin* k) {
+  unit_quat(y, quat);
+  coords(s, t, y, q, u, qp);
+  tv_dyn_kinematics(s->m, y + S_POS, quat, q, y + S_VEL, u, k);
+}
+
+static int rhs(double t, const double* y, double* ydot, void* user) {
+  Sim* s = user;
+  const tvModel* m = s->m;
+  double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+  tvKin k;
+  state_kin(s, t, y, quat, q, u, qp, &k);
+  double ext[TV_MAX_BODIES][6];
+  memset(ext, 0, sizeof(double) * 6 * (size_t)m->nbodies);
+  contact_wrenches(s, &k, y, ext, ydot, NULL);
   double base_acc[6], qdd[TV_MAX_COORDS];
   if (tv_dyn_accelerations(m, y + S_POS, quat, q, y + S_VEL, u, qp, (const double(*)[6])ext, base_acc, qdd,
                            s->tau) != 0) {
@@ -446,12 +459,19 @@ tvSimSpec tv_sim_spec_default(void) {
   tvSimSpec s;
   memset(&s, 0, sizeof s);
   s.force = tv_force_params_default();
+  // Hunt-Crossley damping of the hub's motion along the contact normal, both force models: the
+  // elastic branch of the soil (Ke) is stiff and would otherwise ring at a few hundred hertz and
+  // ratchet the plastic sinkage (the rover's steady sinkage came out 1.7x the rig's
+  // quasi-static value without it, within 10 % of it with 50 s/m; steady rolling, where the hub
+  // does not move along the normal, is unaffected)
+  s.force.cv = 50.0;
   s.duration = 5.0;
   s.rtol = 1e-5;
   s.atol = 1e-7;
   s.max_step = 0.01;
   s.macro_step = 0.01;
   s.max_travel = 0.2;
+  s.max_solver_steps = 100000;
   s.every = 0.05;
   s.threads = 1;
   s.lookahead = 1.0;
@@ -548,8 +568,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   oo.max_step = spec->max_step;
   oo.adams = spec->adams;
   oo.max_steps = 200000;
-  s.nq = 6 * s.nw;
-  oo.nquad = s.nq;
+
   tvEvOde* ode = tv_ev_ode_create(s.n, rhs, &s, &oo, 0.0, y, err);
   free(atol);
   if (!ode) {
@@ -559,7 +578,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   }
   Query qr[TV_MAX_WHEELS];
   memset(qr, 0, sizeof qr);
-  double qsum[6 * TV_MAX_WHEELS] = {0};
+  double qsum[6 * TV_MAX_WHEELS] = {0}, t_out = 0.0;
   double tcur = 0.0, next_out = 0.0, dt_prev = 0.0, t0 = tv_now(), speed = 0.0;
   double last_xy[2] = {y[0], y[1]}, slip_sum = 0.0, slip_time = 0.0;
   tvKin kin;
@@ -577,7 +596,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       if (rc != TV_OK) break;
     }
     // a right-hand side at the start fills the drive torques for the record
-    if (rhs(tcur, y, s.work ? s.work : (s.work = calloc((size_t)(s.n + s.nq), sizeof(double))), &s) < 0) {
+    if (rhs(tcur, y, s.work ? s.work : (s.work = calloc((size_t)s.n, sizeof(double))), &s) < 0) {
       rc = tv_error_set(err, TV_ERR_NUMERIC, "sim: %s", s.fail_msg);
       break;
     }
@@ -628,12 +647,40 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     // and land on the output times
     if (tcur + dt > next_out - 1e-12 && next_out > tcur + 1e-9) dt = next_out - tcur;
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
-    if (tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) {
+    if ((macro ? tv_ev_ode_restart_warm(ode, tcur, y, err) : tv_ev_ode_restart(ode, tcur, y, err)) != TV_OK) {
       rc = TV_ERR_NUMERIC;
       break;
     }
-    double treached;
-    rc = tv_ev_ode_advance(ode, tcur + dt, tcur + dt, &treached, y, NULL, err);
+    // step by step to the macro step's end, integrating the wheels' wrenches (trapezoids over
+    // the solver's own steps) for their means over the output interval
+    double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
+    {
+      double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+      tvKin k0;
+      state_kin(&s, tcur, y, quat, q, u, qp, &k0);
+      contact_wrenches(&s, &k0, y, NULL, NULL, W0);
+    }
+    rc = 0;
+    long nsteps = 0;
+    while (treached < tcur + dt - 1e-12 * fmax(1.0, tcur)) {
+      double tprev = treached;
+      if (++nsteps > spec->max_solver_steps) {
+        rc = tv_error_set(err, TV_ERR_NUMERIC,
+                          "CVODE took more than %ld steps between t = %.6g s and %.6g s, stopped at t = %.9g s",
+                          spec->max_solver_steps, tcur, tcur + dt, treached);
+        break;
+      }
+      rc = tv_ev_ode_step(ode, tcur + dt, &treached, y, err);
+      if (rc < 0) break;
+      double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+      tvKin k1;
+      state_kin(&s, treached, y, quat, q, u, qp, &k1);
+      contact_wrenches(&s, &k1, y, NULL, NULL, W1);
+      double h = treached - tprev;
+      for (int wi = 0; wi < s.nw; wi++)
+        for (int d = 0; d < 6; d++) qsum[6 * wi + d] += 0.5 * h * (W0[wi][d] + W1[wi][d]);
+      memcpy(W0, W1, sizeof W0);
+    }
     if (rc < 0) {
       // say where and in what state
       char why[300];
@@ -645,12 +692,13 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       break;
     }
     rc = TV_OK;
-    if (treached > tcur) {
-      double qn[6 * TV_MAX_WHEELS];
-      tv_ev_ode_quad(ode, qn);
+    // the mean wrenches since the last output: over a whole output interval, since a step cut
+    // short to land on an output time would see only the stiff start of its frozen contact
+    if (treached >= next_out - 1e-12 && treached > t_out) {
       for (int wi = 0; wi < s.nw; wi++)
-        for (int d = 0; d < 6; d++) s.mean_w[wi][d] = (qn[6 * wi + d] - qsum[6 * wi + d]) / (treached - tcur);
-      memcpy(qsum, qn, sizeof qn);
+        for (int d = 0; d < 6; d++) s.mean_w[wi][d] = qsum[6 * wi + d] / (treached - t_out);
+      memset(qsum, 0, sizeof qsum);
+      t_out = treached;
       s.have_mean = 1;
     }
     // keep the quaternion on the unit sphere between steps
