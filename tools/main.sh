@@ -3,4 +3,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
-build/tools/terravol bench "$@"
+build/tools/terravol sim "$@"

@@ -163,7 +163,8 @@ static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const dou
   double rise = dot3(d, sn->N);
   double fn = sn->fn0 - (rise > 0 ? sn->kunload : sn->kload) * rise;
   if (fn < 0) fn = 0;
-  // the volumetric law's damping: 1 + c_v v_n, v_n the approach speed
+  // Hunt-Crossley damping, the volumetric model's factor 1 + c_v v_n (v_n the hub's approach
+  // speed along the normal), for both force models
   if (s->fp.cv > 0) {
     double vn = -dot3(v, sn->N);
     double f = 1.0 + s->fp.cv * vn;
@@ -459,11 +460,11 @@ tvSimSpec tv_sim_spec_default(void) {
   tvSimSpec s;
   memset(&s, 0, sizeof s);
   s.force = tv_force_params_default();
-  // Hunt-Crossley damping of the hub's motion along the contact normal, both force models: the
-  // elastic branch of the soil (Ke) is stiff and would otherwise ring at a few hundred hertz and
-  // ratchet the plastic sinkage (the rover's steady sinkage came out 1.7x the rig's
-  // quasi-static value without it, within 10 % of it with 50 s/m; steady rolling, where the hub
-  // does not move along the normal, is unaffected)
+  // Hunt-Crossley damping of the hub along the contact normal (frozen_wrench). The soil's
+  // elastic branch (Ke) is stiff; undamped, a rover's wheels ring on it and CVODE follows the
+  // ringing with 0.3 ms steps (3x slower). 50 s/m damps it; it also resists sinking at 2 % per
+  // cm/s of sinking speed, which slows the proposal vehicle's drop from 0.6 m, so those
+  // scenarios set 0 (the seed's tyre has its own damper).
   s.force.cv = 50.0;
   s.duration = 5.0;
   s.rtol = 1e-5;
