@@ -1,0 +1,178 @@
+/* test_tools_sim.c: `terravol sim` end to end (tools_sim.c, vehicle_scenario.c, vehicle_sim.c):
+ * the seed's settling manoeuvre, shortened, on the proposal presets: its files, its JSON, the
+ * shape of figure 3.11 (rigid above deformable by about the tyre's deflection), the same bytes
+ * for 1 and 2 threads, and one-line errors for a wrong field and a failed integration. */
+#define _POSIX_C_SOURCE 200809L
+#include <string.h>
+#include <unistd.h>
+
+#include "test_util.h"
+
+static int run(const char* args, char* out, size_t n) {
+  char cmd[4096];
+  snprintf(cmd, sizeof cmd, "%s sim %s 2>&1", TV_TOOL, args);
+  FILE* p = popen(cmd, "r");
+  assert_non_null(p);
+  size_t len = fread(out, 1, n - 1, p);
+  out[len] = '\0';
+  return pclose(p);
+}
+
+static long file_size(const char* path) {
+  struct stat st;
+  return stat(path, &st) == 0 ? (long)st.st_size : -1;
+}
+
+static void write_file(const char* path, const char* text) {
+  FILE* f = fopen(path, "w");
+  assert_non_null(f);
+  fputs(text, f);
+  fclose(f);
+}
+
+/* the scenario: settling for `duration` s, rigid and deformable, 5 cm cells */
+static void scenario(const char* path, double duration, const char* extra) {
+  char text[4096];
+  snprintf(text, sizeof text,
+           "{\"name\": \"settling_short\", \"vehicle\": \"%s/vehicles/proposal-4w-deformable.json\","
+           " \"variants\": [{\"label\": \"rigid\", \"vehicle\": \"%s/vehicles/proposal-4w-rigid.json\"},"
+           " {\"label\": \"deformable\"}],"
+           " \"terrain\": {\"spec\": \"flat:size=20x4,cell=0.05,origin=-12,-2\"},"
+           " \"soil\": {\"base\": \"seed_b\", \"K_m\": 0.0149}, \"force\": {\"cv\": 0}, \"gravity\": 9.81,"
+           " \"start\": {\"position\": [-8, 0], \"z\": 0.6, \"speed\": 7.414}, \"duration\": %g,"
+           " \"drives\": {\"spin_*\": {\"type\": \"rate\", \"func\": \"constant\", \"a\": 12.566}},"
+           " \"integrator\": {\"rtol\": 1e-5, \"atol\": 1e-7, \"max_step\": 0.005, \"macro_step\": 0.005},"
+           " \"output\": {\"every\": 0.05}%s}",
+           TV_MESH_DIR, TV_MESH_DIR, duration, extra);
+  write_file(path, text);
+}
+
+/* the last row's column `col` (0-based) of a CSV */
+static double last_value(const char* path, int col, int* rows) {
+  FILE* f = fopen(path, "r");
+  assert_non_null(f);
+  static char line[1 << 16], last[1 << 16];
+  *rows = 0;
+  last[0] = 0;
+  while (fgets(line, sizeof line, f)) {
+    (*rows)++;
+    strcpy(last, line);
+  }
+  fclose(f);
+  char* p = last;
+  for (int k = 0; k < col && p; k++) {
+    p = strchr(p, ',');
+    if (p) p++;
+  }
+  assert_non_null(p);
+  return strtod(p, NULL);
+}
+
+static void settling_outputs_and_shape(void** state) {
+  (void)state;
+  char dir[128], sc[160], args[512], path[256], path2[256];
+  static char out[65536];
+  snprintf(dir, sizeof dir, "/tmp/tv_sim_%d", (int)getpid());
+  snprintf(sc, sizeof sc, "/tmp/tv_sim_%d.json", (int)getpid());
+  scenario(sc, 1.5, "");
+  snprintf(args, sizeof args, "%s --out %s --threads 2 --json", sc, dir);
+  int rc = run(args, out, sizeof out);
+  if (rc) print_error("%s\n", out);
+  assert_int_equal(rc, 0);
+  assert_true(out[0] == '{');
+  const char* keys[] = {"\"sim_time\"", "\"wall_time\"", "\"real_time_factor\"", "\"distance\"",
+                        "\"final_position\"", "\"peak_sinkage\"", "\"steps\"", "\"mean_slip\"",
+                        "\"wheel_energy\"", "\"variants\"", "\"ruts\""};
+  for (size_t k = 0; k < sizeof keys / sizeof keys[0]; k++) assert_non_null(strstr(out, keys[k]));
+  const char* files[] = {"summary.json", "height.png", "speed.png", "trajectory.png", "sinkage.png",
+                         "rigid/timeseries.csv", "rigid/terrain.tvt", "rigid/ruts.ply", "rigid/rut_depth.png",
+                         "deformable/timeseries.csv"};
+  for (size_t k = 0; k < sizeof files / sizeof files[0]; k++) {
+    snprintf(path, sizeof path, "%s/%s", dir, files[k]);
+    if (file_size(path) <= 100) print_error("%s missing or empty\n", path);
+    assert_true(file_size(path) > 100);
+  }
+  // the time series: a header and a row every 0.05 s from 0 to 1.5; column 13 the mass-centre
+  // height, columns 14 + 11 w the wheels (fl first), 14 + 9 its tyre deflection
+  int rows;
+  snprintf(path, sizeof path, "%s/rigid/timeseries.csv", dir);
+  double z_rigid = last_value(path, 13, &rows);
+  assert_int_equal(rows, 1 + 31);
+  snprintf(path, sizeof path, "%s/deformable/timeseries.csv", dir);
+  double z_def = last_value(path, 13, &rows), defl = last_value(path, 14 + 9, &rows);
+  // figure 3.11: the rigid vehicle settles near 0.53 m, the deformable one lower by about the
+  // tyre's static deflection W / kT = 11.25 kN / 375 kN/m = 3.0 cm (plus a little more sinkage)
+  print_message("settled: rigid %.4f m, deformable %.4f m, tyre deflection %.4f m\n", z_rigid, z_def, defl);
+  assert_true(z_rigid > 0.50 && z_rigid < 0.56);
+  assert_abs(defl, 4587 * 9.81 / 4 / 375000, 0.15 * 0.030);
+  assert_true(z_rigid - z_def > 0.8 * defl && z_rigid - z_def < 2.0 * defl);
+  // the same bytes with one thread
+  char dir1[128];
+  snprintf(dir1, sizeof dir1, "/tmp/tv_sim_%d_1", (int)getpid());
+  snprintf(args, sizeof args, "%s --out %s --threads 1", sc, dir1);
+  assert_int_equal(run(args, out, sizeof out), 0);
+  char cmd[1024];
+  snprintf(path, sizeof path, "%s/rigid/timeseries.csv", dir);
+  snprintf(path2, sizeof path2, "%s/rigid/timeseries.csv", dir1);
+  snprintf(cmd, sizeof cmd, "cmp -s '%s' '%s'", path, path2);
+  assert_int_equal(system(cmd), 0);
+  snprintf(path, sizeof path, "%s/rigid/terrain.tvt", dir);
+  snprintf(path2, sizeof path2, "%s/rigid/terrain.tvt", dir1);
+  snprintf(cmd, sizeof cmd, "cmp -s '%s' '%s'", path, path2);
+  assert_int_equal(system(cmd), 0);
+  snprintf(cmd, sizeof cmd, "rm -rf '%s' '%s' '%s'", dir, dir1, sc);
+  assert_int_equal(system(cmd), 0);
+}
+
+static void errors_are_one_line(void** state) {
+  (void)state;
+  char sc[160], args[512], dir[128];
+  static char out[16384];
+  snprintf(sc, sizeof sc, "/tmp/tv_sim_bad_%d.json", (int)getpid());
+  snprintf(dir, sizeof dir, "/tmp/tv_sim_bad_%d", (int)getpid());
+  // a misspelt field
+  scenario(sc, 1.0, ", \"ouptut\": {}");
+  snprintf(args, sizeof args, "%s --out %s", sc, dir);
+  assert_int_not_equal(run(args, out, sizeof out), 0);
+  assert_non_null(strstr(out, "ouptut"));
+  assert_non_null(strstr(out, sc));
+  assert_true(strchr(out, '\n') == out + strlen(out) - 1); /* one line */
+  // a solver budget the landing cannot keep: fails at the landing with the time and state;
+  // the rows written up to then stay in the time series
+  scenario(sc, 1.0, ", \"variants\": [{\"label\": \"rigid\", \"vehicle\": \"" TV_MESH_DIR
+                    "/vehicles/proposal-4w-rigid.json\"}]");
+  char text[4096];
+  FILE* f = fopen(sc, "r");
+  size_t n = fread(text, 1, sizeof text - 1, f);
+  fclose(f);
+  text[n] = 0;
+  // keep one variant (the second "variants" key wins in jansson: replace the first instead)
+  char* a = strstr(text, "\"variants\"");
+  char* b = strstr(a, "],");
+  memmove(a, b + 2, strlen(b + 2) + 1);
+  char* in = strstr(text, "\"macro_step\": 0.005");
+  assert_non_null(in);
+  char fixed[4096];
+  snprintf(fixed, sizeof fixed, "%.*s\"macro_step\": 0.005, \"max_solver_steps\": 8%s", (int)(in - text), text,
+           in + strlen("\"macro_step\": 0.005"));
+  write_file(sc, fixed);
+  assert_int_not_equal(run(args, out, sizeof out), 0);
+  print_message("%s", out);
+  assert_non_null(strstr(out, "t = "));
+  assert_non_null(strstr(out, "chassis at"));
+  char path[256];
+  snprintf(path, sizeof path, "%s/rigid/timeseries.csv", dir);
+  int rows;
+  double t_last = last_value(path, 0, &rows);
+  assert_true(rows >= 2);
+  assert_true(t_last >= 0.0 && t_last < 1.0);
+  char cmd[512];
+  snprintf(cmd, sizeof cmd, "rm -rf '%s' '%s'", dir, sc);
+  assert_int_equal(system(cmd), 0);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {cmocka_unit_test(settling_outputs_and_shape),
+                                     cmocka_unit_test(errors_are_one_line)};
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
