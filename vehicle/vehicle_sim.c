@@ -584,6 +584,9 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   double last_xy[2] = {y[0], y[1]}, slip_sum = 0.0, slip_time = 0.0;
   tvKin kin;
   long macro = 0;
+  // times closer than this are the same time (sums of steps drift by rounding: a run must not
+  // end in a sliver of a step that no solver can take)
+  const double teps = 1e-9 * fmax(1.0, spec->duration);
   rc = TV_OK;
   for (;;) {
     // contacts at the step's start, on the soil as it is
@@ -601,7 +604,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       rc = tv_error_set(err, TV_ERR_NUMERIC, "sim: %s", s.fail_msg);
       break;
     }
-    if (tcur >= next_out - 1e-12 || tcur >= spec->duration - 1e-12) {
+    if (tcur >= next_out - teps || tcur >= spec->duration - teps) {
       tvSimRecord rec;
       record(&s, &kin, tcur, y, &rec);
       if (cb && cb(user, &rec) != 0) {
@@ -628,7 +631,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
         slip_sum += fabs(s.snap[wi].w.slip) * dt_prev;
         slip_time += dt_prev;
       }
-    if (tcur >= spec->duration - 1e-12) break;
+    if (tcur >= spec->duration - teps) break;
     controller(&s, &kin, tcur, &speed);
     double dt = spec->macro_step;
     // the soil is frozen over a step: a wheel should not cross more than max_travel cells of it
@@ -646,7 +649,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       if (dt > lim) dt = fmax(lim, 1e-5);
     }
     // and land on the output times
-    if (tcur + dt > next_out - 1e-12 && next_out > tcur + 1e-9) dt = next_out - tcur;
+    if (tcur + dt > next_out - teps && next_out > tcur + teps) dt = next_out - tcur;
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
     if ((macro ? tv_ev_ode_restart_warm(ode, tcur, y, err) : tv_ev_ode_restart(ode, tcur, y, err)) != TV_OK) {
       rc = TV_ERR_NUMERIC;
@@ -663,7 +666,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     }
     rc = 0;
     long nsteps = 0;
-    while (treached < tcur + dt - 1e-12 * fmax(1.0, tcur)) {
+    while (treached < tcur + dt - 0.5 * teps) {
       double tprev = treached;
       if (++nsteps > spec->max_solver_steps) {
         rc = tv_error_set(err, TV_ERR_NUMERIC,
@@ -695,7 +698,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     rc = TV_OK;
     // the mean wrenches since the last output: over a whole output interval, since a step cut
     // short to land on an output time would see only the stiff start of its frozen contact
-    if (treached >= next_out - 1e-12 && treached > t_out) {
+    if (treached >= next_out - teps && treached > t_out) {
       for (int wi = 0; wi < s.nw; wi++)
         for (int d = 0; d < 6; d++) s.mean_w[wi][d] = qsum[6 * wi + d] / (treached - t_out);
       memset(qsum, 0, sizeof qsum);
