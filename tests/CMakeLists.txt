@@ -42,7 +42,7 @@ tv_test(test_ev_road SOURCES test_ev_road.c LIBS tv_ev)
 tv_test(test_ev_rover SOURCES test_ev_rover.c LIBS tv_ev)
 tv_test(test_tools_drive SOURCES test_tools_drive.c LIBS m)
 add_dependencies(test_tools_drive terravol)
-tv_test(test_tools_sim SOURCES test_tools_sim.c LIBS m)
+tv_test(test_tools_sim SOURCES test_tools_sim.c LIBS PkgConfig::JANSSON m)
 target_compile_definitions(test_tools_sim PRIVATE TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes")
 add_dependencies(test_tools_sim terravol)
 

@@ -1,10 +1,13 @@
 /* test_tools_sim.c: `terravol sim` end to end (tools_sim.c, vehicle_scenario.c, vehicle_sim.c):
  * the seed's settling manoeuvre, shortened, on the proposal presets: its files, its JSON, the
  * shape of figure 3.11 (rigid above deformable by about the tyre's deflection), the same bytes
- * for 1 and 2 threads, and one-line errors for a wrong field and a failed integration. */
+ * for 1 and 2 threads, and one-line errors for a wrong field and a failed integration; the rover
+ * with its electric drivetrain: energy closes, and soft soil and more slip cost more per metre. */
 #define _POSIX_C_SOURCE 200809L
 #include <string.h>
 #include <unistd.h>
+
+#include <jansson.h>
 
 #include "test_util.h"
 
@@ -171,8 +174,65 @@ static void errors_are_one_line(void** state) {
   assert_int_equal(system(cmd), 0);
 }
 
+static double num(json_t* o, const char* path) {
+  char buf[256];
+  snprintf(buf, sizeof buf, "%s", path);
+  json_t* v = o;
+  for (char* tok = strtok(buf, "."); tok && v; tok = strtok(NULL, ".")) v = json_object_get(v, tok);
+  if (!json_is_number(v)) print_error("%s: missing\n", path);
+  assert_true(json_is_number(v));
+  return json_number_value(v);
+}
+
+/* rover_energy.json shortened to 8 s: the drivetrain's energy flows close, its wheel work is
+ * the vehicle's, and the motors spend more per metre on sand than on rock, more on looser sand
+ * (higher slip) than on dry sand */
+static void rover_drivetrain_energy(void** state) {
+  (void)state;
+  char dir[128], args[512], path[256];
+  static char out[65536];
+  snprintf(dir, sizeof dir, "/tmp/tv_sim_energy_%d", (int)getpid());
+  snprintf(args, sizeof args, "%s/scenarios/rover_energy.json --out %s --duration 8 --json", TV_MESH_DIR, dir);
+  int rc = run(args, out, sizeof out);
+  if (rc) print_error("%s\n", out);
+  assert_int_equal(rc, 0);
+  snprintf(path, sizeof path, "%s/summary.json", dir);
+  json_error_t je;
+  json_t* root = json_load_file(path, 0, &je);
+  assert_non_null(root);
+  json_t* vars = json_object_get(root, "variants");
+  assert_int_equal(json_array_size(vars), 3);
+  double per_m[3], slip[3];
+  for (int k = 0; k < 3; k++) {
+    json_t* v = json_array_get(vars, (size_t)k);
+    double in = num(v, "drivetrain.energies.chemical") + num(v, "drivetrain.energies.solar");
+    double losses = num(v, "drivetrain.energies.battery_loss") + num(v, "drivetrain.energies.into_cp") +
+                    num(v, "drivetrain.energies.copper") + num(v, "drivetrain.energies.motor_friction") +
+                    num(v, "drivetrain.energies.conversion") + num(v, "drivetrain.energies.inductance") +
+                    num(v, "drivetrain.energies.gear_loss");
+    double outE = num(v, "drivetrain.energies.wheel_work") + losses + num(v, "drivetrain.energies.aux");
+    print_message("%s: in %.2f J, out %.2f J, closure %.2e; wheel work %.2f J (vehicle %.2f J); %.1f J/m at slip "
+                  "%.3f\n",
+                  json_string_value(json_object_get(v, "label")), in, outE, (in - outE) / in,
+                  num(v, "drivetrain.energies.wheel_work"), num(v, "wheel_energy"),
+                  num(v, "drivetrain.motor_energy_per_metre"), num(v, "mean_slip"));
+    assert_rel(outE, in, 1e-6);
+    per_m[k] = num(v, "drivetrain.motor_energy_per_metre");
+    slip[k] = num(v, "mean_slip");
+    if (k > 0) assert_rel(num(v, "drivetrain.energies.wheel_work"), num(v, "wheel_energy"), 0.02);
+    assert_true(num(v, "drivetrain.soc_end") < num(v, "drivetrain.soc_start") + 1e-3);
+  }
+  assert_true(per_m[1] > 1.5 * per_m[0]);
+  assert_true(slip[2] > slip[1] && per_m[2] > per_m[1]);
+  json_decref(root);
+  char cmd[512];
+  snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+  assert_int_equal(system(cmd), 0);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {cmocka_unit_test(settling_outputs_and_shape),
-                                     cmocka_unit_test(errors_are_one_line)};
+                                     cmocka_unit_test(errors_are_one_line),
+                                     cmocka_unit_test(rover_drivetrain_energy)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

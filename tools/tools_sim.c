@@ -32,6 +32,7 @@ typedef struct Out {
   FILE* csv;
   char tmp[4096], path[4096];
   int nw;
+  int drive; /* a drivetrain: its columns follow the wheels' */
   double* t;
   double* z;
   double* speed;
@@ -71,6 +72,10 @@ static int on_record(void* user, const tvSimRecord* r) {
     fprintf(f, ",%.5g,%.5g,%.5g,%.5g,%.5g,%.5g,%.6g,%.5g,%.5g,%.6g,%.5g", r->wheel[w].force[0], r->wheel[w].force[1],
             r->wheel[w].force[2], r->wheel[w].moment[0], r->wheel[w].moment[1], r->wheel[w].moment[2],
             r->wheel[w].sinkage, r->wheel[w].slip, r->wheel[w].slip_angle, r->wheel[w].deflection, r->wheel[w].torque);
+  if (o->drive) {
+    fprintf(f, ",%.6f,%.5g,%.5g,%.6g", r->soc, r->battery_voltage, r->battery_current, r->battery_energy);
+    for (int w = 0; w < o->nw; w++) fprintf(f, ",%.5g", r->wheel[w].motor_current);
+  }
   fputc('\n', f);
   return ferror(f) ? -1 : 0;
 }
@@ -328,6 +333,7 @@ int tv_cmd_sim(int argc, char** argv) {
     tvTerrain* t = build_terrain(terrain_json, (int)threads, &err);
     if (!t) {
       tv_model_destroy(model);
+      tv_sim_spec_release(&spec);
       json_decref(variants);
       return tv_fail("sim", &err);
     }
@@ -345,6 +351,7 @@ int tv_cmd_sim(int argc, char** argv) {
                      spec.start_pos[1], r);
         tv_terrain_destroy(t);
         tv_model_destroy(model);
+        tv_sim_spec_release(&spec);
         json_decref(variants);
         return tv_fail("sim", &err);
       }
@@ -363,6 +370,7 @@ int tv_cmd_sim(int argc, char** argv) {
     if (!o->csv) {
       tv_terrain_destroy(t);
       tv_model_destroy(model);
+      tv_sim_spec_release(&spec);
       json_decref(variants);
       return tv_fail("sim", &err);
     }
@@ -372,6 +380,11 @@ int tv_cmd_sim(int argc, char** argv) {
       fprintf(o->csv, ",%s_Fx_N,%s_Fy_N,%s_Fz_N,%s_Mx_Nm,%s_My_Nm,%s_Mz_Nm,%s_sinkage_m,%s_slip,%s_slip_angle_rad,"
                       "%s_tyre_deflection_m,%s_drive_torque_Nm",
               nm, nm, nm, nm, nm, nm, nm, nm, nm, nm, nm);
+    }
+    o->drive = spec.drivetrain != NULL;
+    if (o->drive) {
+      fprintf(o->csv, ",soc,battery_V,battery_A,battery_energy_J");
+      for (int w = 0; w < o->nw; w++) fprintf(o->csv, ",%s_motor_current_A", tv_model_wheel_name(model, w));
     }
     fputc('\n', o->csv);
     tvSimSummary sum;
@@ -410,9 +423,26 @@ int tv_cmd_sim(int argc, char** argv) {
     json_object_set_new(rj, "rock_cells", json_integer(ru.rock_cells));
     json_object_set_new(rj, "rock_cells_moved", json_integer(ru.rock_moved));
     json_object_set_new(sj, "ruts", rj);
+    if (sum.has_drivetrain) {
+      static const char* const names[TV_EV_RE_COUNT] = {
+          "chemical", "battery_loss", "into_cp", "copper", "motor_friction", "conversion", "inductance",
+          "gear_loss", "wheel_work", "wheel_regen", "regen", "aux", "solar"};
+      json_t* dj = json_object();
+      json_object_set_new(dj, "battery_energy", json_real(sum.battery_energy));
+      json_object_set_new(dj, "battery_energy_per_metre", json_real(sum.battery_per_metre));
+      json_object_set_new(dj, "motor_energy", json_real(sum.motor_energy));
+      json_object_set_new(dj, "motor_energy_per_metre", json_real(sum.motor_per_metre));
+      json_object_set_new(dj, "soc_start", json_real(sum.soc_start));
+      json_object_set_new(dj, "soc_end", json_real(sum.soc_end));
+      json_t* ej = json_object();
+      for (int q = 0; q < TV_EV_RE_COUNT; q++) json_object_set_new(ej, names[q], json_real(sum.drive_energy[q]));
+      json_object_set_new(dj, "energies", ej);
+      json_object_set_new(sj, "drivetrain", dj);
+    }
     json_array_append_new(variants, sj);
     tv_terrain_destroy(t);
     tv_model_destroy(model);
+    tv_sim_spec_release(&spec);
     if (rc != TV_OK) break;
   }
   int nv = (int)json_array_size(variants);
@@ -461,6 +491,12 @@ int tv_cmd_sim(int argc, char** argv) {
              labels[vi], s->sim_time, s->wall_time, s->real_time_factor, s->distance, s->final_position[0],
              s->final_position[1], s->final_position[2], 1000 * s->peak_sinkage, s->mean_slip, s->wheel_energy,
              s->steps, 1000 * ruts[vi].deepest, ruts[vi].cells_cut, ruts[vi].rock_moved, ruts[vi].rock_cells);
+      if (s->has_drivetrain)
+        printf("%s: motors %.1f J (%.1f J/m), battery %.1f J net of %.1f J solar (%.1f J/m), copper losses %.1f J, "
+               "wheel work %.1f J, SOC %.4f -> %.4f\n",
+               labels[vi], s->motor_energy, s->motor_per_metre, s->battery_energy, s->drive_energy[TV_EV_RE_SOLAR],
+               s->battery_per_metre, s->drive_energy[TV_EV_RE_COPPER],
+               s->drive_energy[TV_EV_RE_WHEEL], s->soc_start, s->soc_end);
     }
   if (!as_json) printf("outputs in %s/\n", outdir);
   json_decref(top);

@@ -13,6 +13,7 @@
 #include "tv_engine.h"
 
 #define TV_MAX_COORD_VALUES 40
+#include "tv_ev.h"
 #include "tv_soil.h"
 #include "tv_tire.h"
 
@@ -120,7 +121,11 @@ typedef struct tvSimRecord {
   struct {
     double force[3], moment[3]; /* ISO wheel frame at the wheel centre */
     double sinkage, slip, slip_angle, deflection, torque;
+    double motor_current; /* A, with a drivetrain */
   } wheel[TV_SIM_WHEELS];
+  int has_drivetrain;
+  double soc, battery_voltage, battery_current; /* -, V, A */
+  double battery_energy;                        /* J out of the pack's terminals so far */
 } tvSimRecord;
 
 /* return non-zero to stop the run (an output failed) */
@@ -154,7 +159,13 @@ typedef struct tvSimSpec {
   double speed, lookahead, ramp, steer_rate;
   tvSimWheelCtl ctl[TV_SIM_WHEELS];
   tvSimProgress progress;
+  /* an electric drivetrain turning the wheels (ctl[].spin_coord, free coordinates) at the
+   * commanded rates through its PI controllers; NULL: the wheel rates are prescribed. Owned by
+   * the caller (tv_sim_spec_release frees one tv_sim_load made). */
+  tvEvRoverDrive* drivetrain;
 } tvSimSpec;
+
+void tv_sim_spec_release(tvSimSpec* spec);
 
 tvSimSpec tv_sim_spec_default(void);
 
@@ -168,6 +179,14 @@ typedef struct tvSimSummary {
   long steps, solver_steps, rhs_evals;
   tvSoilBalance soil;
   int failed;
+  /* with a drivetrain: energies over the run (J, TV_EV_RE_* order) and the battery's */
+  int has_drivetrain;
+  double drive_energy[TV_EV_RE_COUNT];
+  double battery_energy;      /* out of the terminals: chemical - internal losses - into Cp */
+  double battery_per_metre;   /* J/m */
+  double motor_energy;        /* into the motors: battery + solar - auxiliary loads, J */
+  double motor_per_metre;     /* J/m */
+  double soc_start, soc_end;
 } tvSimSummary;
 
 /* Number of variants a scenario runs (its "variants" list, or 1). */

@@ -110,7 +110,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   *spec = tv_sim_spec_default();
   static const char* const known[] = {"name", "notes", "vehicle", "variants", "terrain", "soil", "rock",
                                       "force", "gravity", "start", "duration", "integrator", "drives",
-                                      "path", "output", "bulldozing", NULL};
+                                      "path", "output", "bulldozing", "drivetrain", NULL};
   if ((rc = keys(root, known, where, "scenario", err))) goto done;
   // the variant's overrides: its own vehicle, tyre stiffness scale, force model
   json_t* var = NULL;
@@ -121,7 +121,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
       goto done;
     }
     var = json_array_get(vars, (size_t)variant);
-    static const char* const vk[] = {"label", "vehicle", "tyre_scale", "force", "soil", NULL};
+    static const char* const vk[] = {"label", "vehicle", "tyre_scale", "force", "soil", "terrain", "drivetrain", NULL};
     char sect[32];
     snprintf(sect, sizeof sect, "variants[%d]", variant);
     if ((rc = keys(var, vk, where, sect, err))) goto done;
@@ -328,7 +328,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
       goto done;
     }
   }
-  json_t* te = json_object_get(root, "terrain");
+  json_t* te = var && json_object_get(var, "terrain") ? json_object_get(var, "terrain") : json_object_get(root, "terrain");
   if (!te) {
     rc = tv_error_set(err, TV_ERR_INVALID, "%s: terrain: missing (a spec, a file or a mesh)", where);
     goto done;
@@ -353,8 +353,48 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   }
   strcpy(terrain, tt);
   free(tt);
-  // the path follower's wheels: spin coordinates driven externally, steering ones above them
   tvModel* m = *model;
+  // an electric drivetrain: the wheels' spins become free coordinates turned by its motors
+  json_t* dt = var && json_object_get(var, "drivetrain") ? json_object_get(var, "drivetrain")
+                                                          : json_object_get(root, "drivetrain");
+  if (dt && !json_is_null(dt)) {
+    if (!json_is_string(dt)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: drivetrain: expected the path of a drivetrain JSON file", where);
+      goto done;
+    }
+    char dpath[8192];
+    const char* ds = json_string_value(dt);
+    if (ds[0] == '/') snprintf(dpath, sizeof dpath, "%s", ds);
+    else snprintf(dpath, sizeof dpath, "%s/%s", base, ds);
+    tvEvRoverParams rp;
+    if ((rc = tv_ev_rover_load(dpath, &rp, err))) goto done;
+    if (rp.n_wheels != m->nwheels) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: n_wheels %d, but the vehicle %s has %d wheels", dpath, rp.n_wheels,
+                        m->name, m->nwheels);
+      goto done;
+    }
+    spec->drivetrain = tv_ev_rover_create(&rp, err);
+    if (!spec->drivetrain) {
+      rc = err ? err->code : TV_ERR_INVALID;
+      goto done;
+    }
+    double J = tv_ev_rover_reflected_inertia(spec->drivetrain);
+    for (int wi = 0; wi < m->nwheels; wi++) {
+      tvBody* b = &m->body[m->wheel[wi].body];
+      if (b->coord < 0 || b->joint != TV_JOINT_REVOLUTE) {
+        rc = tv_error_set(err, TV_ERR_INVALID, "%s: drivetrain: wheel %s has no spin joint to drive", where,
+                          m->wheel[wi].name);
+        goto done;
+      }
+      // the rotor and gear turn with the wheel: their inertia about its axle
+      for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++) b->inertia[3 * r + c] += J * b->axis[r] * b->axis[c];
+      m->coord[b->coord].drive = TV_DRIVE_FREE;
+      m->coord[b->coord].func = TV_FUNC_CONST;
+    }
+  }
+  // the path follower's wheels: spin coordinates driven externally (or by the drivetrain),
+  // steering ones above them
   double q4[4] = {1, 0, 0, 0}, zero[3] = {0, 0, 0}, v0[6] = {0};
   double q[TV_MAX_COORDS] = {0}, u[TV_MAX_COORDS] = {0};
   tvKin k;
@@ -366,7 +406,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     c->y = k.p[b][1];
     c->radius = tv_wheel_radius(m->wheel[wi].shape);
     int sc = m->body[b].coord;
-    c->spin_coord = sc >= 0 && m->coord[sc].func == TV_FUNC_EXTERNAL ? sc : -1;
+    c->spin_coord = sc >= 0 && (m->coord[sc].func == TV_FUNC_EXTERNAL || spec->drivetrain) ? sc : -1;
     int pb = m->body[b].parent;
     int pc = pb > 0 ? m->body[pb].coord : -1;
     c->steer_coord = pc >= 0 && m->coord[pc].func == TV_FUNC_EXTERNAL && m->coord[pc].drive == TV_DRIVE_ANGLE &&
@@ -381,6 +421,12 @@ done:
   if (rc) {
     tv_model_destroy(*model);
     *model = NULL;
+    tv_sim_spec_release(spec);
   }
   return rc;
+}
+
+void tv_sim_spec_release(tvSimSpec* spec) {
+  tv_ev_rover_destroy(spec->drivetrain);
+  spec->drivetrain = NULL;
 }

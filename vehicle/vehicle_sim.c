@@ -46,6 +46,9 @@ typedef struct Sim {
   double* work;          /* scratch state */
   double mean_w[TV_MAX_WHEELS][6]; /* each wheel's mean force and moment over the last step */
   int have_mean;
+  int ev0, nev;               /* the drivetrain's states y[ev0 .. ev0 + nev) */
+  double energy[TV_EV_RE_COUNT]; /* its energies so far, J */
+  tvEvWheelIO io;             /* its last exchange */
   const float* h0; /* the undisturbed surface */
   /* controller targets for external drives */
   double ext_value[TV_MAX_COORDS];
@@ -234,6 +237,41 @@ static void state_kin(const Sim* s, double t, const double* y, double* quat, dou
   tv_dyn_kinematics(s->m, y + S_POS, quat, q, y + S_VEL, u, k);
 }
 
+/* The drivetrain's exchange at (t, y): wheel spins (relative to their mounts) and the path
+ * follower's commanded rates in, motor torques out, applied as equal and opposite moments on
+ * each wheel and its mount (ext, may be NULL); its state rates to ydot (may be NULL) and its
+ * energy rates to edot (may be NULL). Returns tv_ev_rover_rhs's code. */
+static int drivetrain(Sim* s, double t, const double* y, const tvKin* k, double (*ext)[6], double* ydot,
+                      double* edot) {
+  const tvModel* m = s->m;
+  tvEvWheelIO* io = &s->io;
+  io->n = s->nw;
+  for (int wi = 0; wi < s->nw; wi++) {
+    int c = s->spec->ctl[wi].spin_coord;
+    io->wheel_speed[wi] = c >= 0 ? y[s_u(s) + c] : 0.0;
+    io->speed_command[wi] = c >= 0 ? s->ext_value[c] : 0.0;
+  }
+  double dummy[64];
+  int rc = tv_ev_rover_rhs(s->spec->drivetrain, t, y + s->ev0, io, ydot ? ydot : dummy, edot);
+  for (int wi = 0; wi < s->nw; wi++) {
+    int c = s->spec->ctl[wi].spin_coord;
+    if (c < 0) continue;
+    s->tau[c] = io->wheel_torque[wi];
+    if (!ext) continue;
+    int b = m->wheel[wi].body, pb = m->body[b].parent;
+    const double* R = k->R[b];
+    const double* a = m->body[b].axis;
+    double aw[3] = {R[0] * a[0] + R[1] * a[1] + R[2] * a[2], R[3] * a[0] + R[4] * a[1] + R[5] * a[2],
+                    R[6] * a[0] + R[7] * a[1] + R[8] * a[2]};
+    double ratio = m->body[b].ratio != 0 ? m->body[b].ratio : 1.0;
+    for (int d = 0; d < 3; d++) {
+      ext[b][3 + d] += ratio * io->wheel_torque[wi] * aw[d];
+      if (pb >= 0) ext[pb][3 + d] -= ratio * io->wheel_torque[wi] * aw[d];
+    }
+  }
+  return rc;
+}
+
 static int rhs(double t, const double* y, double* ydot, void* user) {
   Sim* s = user;
   const tvModel* m = s->m;
@@ -243,6 +281,10 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
   double ext[TV_MAX_BODIES][6];
   memset(ext, 0, sizeof(double) * 6 * (size_t)m->nbodies);
   contact_wrenches(s, &k, y, ext, ydot, NULL);
+  if (s->spec->drivetrain && drivetrain(s, t, y, &k, ext, ydot + s->ev0, NULL) != 0) {
+    snprintf(s->fail_msg, sizeof s->fail_msg, "the battery cannot give the power asked at t = %.6g s", t);
+    return 1; /* recoverable: CVODE retries with a smaller step */
+  }
   double base_acc[6], qdd[TV_MAX_COORDS];
   if (tv_dyn_accelerations(m, y + S_POS, quat, q, y + S_VEL, u, qp, (const double(*)[6])ext, base_acc, qdd,
                            s->tau) != 0) {
@@ -250,6 +292,10 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
     s->rhs_fail = 1;
     return -1;
   }
+  // the drive torques of free, motor-driven wheels (the dynamics reports prescribed ones)
+  if (s->spec->drivetrain)
+    for (int wi = 0; wi < s->nw; wi++)
+      if (s->spec->ctl[wi].spin_coord >= 0) s->tau[s->spec->ctl[wi].spin_coord] = s->io.wheel_torque[wi];
   // base: position in the world, quaternion rate 1/2 q (0, w), body-frame accelerations
   double R0[9];
   tv_quat_to_mat(quat, R0);
@@ -394,7 +440,7 @@ static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError*
 
 /* ---- path following: pure pursuit on the chassis, Ackermann angles for steered wheels ---- */
 
-static void controller(Sim* s, const tvKin* k, double t, double* speed_target) {
+static void controller(Sim* s, const tvKin* k, double t, double dt, double* speed_target) {
   const tvSimSpec* sp = s->spec;
   if (sp->npath < 2) return;
   const double* p = k->p[0];
@@ -446,7 +492,7 @@ static void controller(Sim* s, const tvKin* k, double t, double* speed_target) {
     }
     if (wc->steer_coord >= 0) {
       // steering rate limited, so the angles move smoothly from step to step
-      double prev = s->ext_value[wc->steer_coord], lim = sp->steer_rate * sp->macro_step;
+      double prev = s->ext_value[wc->steer_coord], lim = sp->steer_rate * dt;
       double d = steer - prev;
       if (d > lim) d = lim;
       if (d < -lim) d = -lim;
@@ -512,6 +558,14 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
     r->wheel[wi].deflection = ts >= 0 ? y[ts] : 0.0;
     const tvSimWheelCtl* wc = &s->spec->ctl[wi];
     r->wheel[wi].torque = wc->spin_coord >= 0 ? s->tau[wc->spin_coord] : 0.0;
+    r->wheel[wi].motor_current = s->spec->drivetrain ? s->io.motor_current[wi] : 0.0;
+  }
+  if (s->spec->drivetrain) {
+    r->has_drivetrain = 1;
+    r->soc = s->io.soc;
+    r->battery_voltage = s->io.battery_voltage;
+    r->battery_current = s->io.battery_current;
+    r->battery_energy = s->energy[TV_EV_RE_CHEM] - s->energy[TV_EV_RE_BATT_LOSS] - s->energy[TV_EV_RE_CP];
   }
 }
 
@@ -542,6 +596,14 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   if (rc != TV_OK) return rc;
   s.h0 = tv_terrain_layer_const(t, "height0", NULL);
   s.n = S_Q + 2 * s.nc;
+  if (spec->drivetrain) {
+    s.ev0 = s.n;
+    s.nev = tv_ev_rover_state_count(spec->drivetrain);
+    s.n += s.nev;
+    if (s.nev > 64 || s.nw > TV_EV_MAX_WHEELS)
+      return tv_error_set(err, TV_ERR_INVALID, "sim: a drivetrain of %d states for %d wheels, expected at most 64 and %d",
+                          s.nev, s.nw, TV_EV_MAX_WHEELS);
+  }
   for (int wi = 0; wi < s.nw; wi++) {
     s.tyre_state[wi] = m->wheel[wi].kT > 0 ? s.n++ : -1;
     s.cs[wi] = tv_contact_scratch_create();
@@ -561,6 +623,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   memcpy(y + S_QUAT, p0.quat, 4 * sizeof(double));
   y[S_VEL + 3] = spec->start_speed;
   for (int c = 0; c < s.nc; c++) y[S_Q + c] = spec->start_q[c];
+  if (spec->drivetrain) tv_ev_rover_initial(spec->drivetrain, y + s.ev0);
   for (int r = 0; r < s.n; r++) atol[r] = spec->atol;
   tvEvOdeOptions oo;
   memset(&oo, 0, sizeof oo);
@@ -613,6 +676,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       }
       next_out += spec->every;
     }
+    if (macro == 0 && spec->drivetrain) sum->soc_start = s.io.soc;
     // energy at the wheels: the drives' power over the step just done
     for (int wi = 0; wi < s.nw; wi++) {
       int c = spec->ctl[wi].spin_coord;
@@ -632,7 +696,6 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
         slip_time += dt_prev;
       }
     if (tcur >= spec->duration - teps) break;
-    controller(&s, &kin, tcur, &speed);
     double dt = spec->macro_step;
     // the soil is frozen over a step: a wheel should not cross more than max_travel cells of it
     // (the contact's slip velocity counts, a spinning wheel digs as it turns)
@@ -651,6 +714,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     // and land on the output times
     if (tcur + dt > next_out - teps && next_out > tcur + teps) dt = next_out - tcur;
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
+    controller(&s, &kin, tcur, dt, &speed);
     if ((macro ? tv_ev_ode_restart_warm(ode, tcur, y, err) : tv_ev_ode_restart(ode, tcur, y, err)) != TV_OK) {
       rc = TV_ERR_NUMERIC;
       break;
@@ -658,11 +722,13 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     // step by step to the macro step's end, integrating the wheels' wrenches (trapezoids over
     // the solver's own steps) for their means over the output interval
     double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
+    double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
     {
       double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
       tvKin k0;
       state_kin(&s, tcur, y, quat, q, u, qp, &k0);
       contact_wrenches(&s, &k0, y, NULL, NULL, W0);
+      if (spec->drivetrain) drivetrain(&s, tcur, y, &k0, NULL, NULL, E0);
     }
     rc = 0;
     long nsteps = 0;
@@ -681,6 +747,11 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       state_kin(&s, treached, y, quat, q, u, qp, &k1);
       contact_wrenches(&s, &k1, y, NULL, NULL, W1);
       double h = treached - tprev;
+      if (spec->drivetrain) {
+        drivetrain(&s, treached, y, &k1, NULL, NULL, E1);
+        for (int e = 0; e < TV_EV_RE_COUNT; e++) s.energy[e] += 0.5 * h * (E0[e] + E1[e]);
+        memcpy(E0, E1, sizeof E0);
+      }
       for (int wi = 0; wi < s.nw; wi++)
         for (int d = 0; d < 6; d++) qsum[6 * wi + d] += 0.5 * h * (W0[wi][d] + W1[wi][d]);
       memcpy(W0, W1, sizeof W0);
@@ -721,6 +792,15 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   sum->rhs_evals = tv_ev_ode_rhs_evals(ode);
   memcpy(sum->final_position, y + S_POS, sizeof sum->final_position);
   sum->failed = rc != TV_OK;
+  if (spec->drivetrain) {
+    sum->has_drivetrain = 1;
+    memcpy(sum->drive_energy, s.energy, sizeof s.energy);
+    sum->battery_energy = s.energy[TV_EV_RE_CHEM] - s.energy[TV_EV_RE_BATT_LOSS] - s.energy[TV_EV_RE_CP];
+    sum->battery_per_metre = sum->distance > 0 ? sum->battery_energy / sum->distance : 0.0;
+    sum->motor_energy = sum->battery_energy + s.energy[TV_EV_RE_SOLAR] - s.energy[TV_EV_RE_AUX];
+    sum->motor_per_metre = sum->distance > 0 ? sum->motor_energy / sum->distance : 0.0;
+    sum->soc_end = s.io.soc;
+  }
   tv_ev_ode_destroy(ode);
   free(y);
   free_sim(&s);
