@@ -162,14 +162,15 @@ tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions
   return o;
 }
 
-int tv_ev_ode_advance(tvEvOde* o, double tout, double tstop, double* t, double* y, int* which,
-                      tvError* err) {
+/* CVODE to tout in `task` mode, never past tstop when tstop lies ahead (a far one stands for
+ * "none"): 0, 1 at a root (which: the roots that fired), or < 0 and err naming the time */
+static int ode_run(tvEvOde* o, double tout, double tstop, int task, double* t, double* y, int* which,
+                   tvError* err) {
   realtype tcur = 0.0;
   CVodeGetCurrentTime(o->mem, &tcur);
-  // a stop time must lie ahead of the solver; a far one stands for "none"
   CVodeSetStopTime(o->mem, tstop > tcur ? tstop : 1e300);
   realtype tret = tcur;
-  int rc = CVode(o->mem, tout, o->y, &tret, CV_NORMAL);
+  int rc = CVode(o->mem, tout, o->y, &tret, task);
   *t = tret;
   memcpy(y, N_VGetArrayPointer(o->y), (size_t)o->n * sizeof *y);
   if (rc == CV_ROOT_RETURN) {
@@ -186,18 +187,13 @@ int tv_ev_ode_advance(tvEvOde* o, double tout, double tstop, double* t, double* 
                       rc, o->msg[0] ? o->msg : "no message");
 }
 
+int tv_ev_ode_advance(tvEvOde* o, double tout, double tstop, double* t, double* y, int* which,
+                      tvError* err) {
+  return ode_run(o, tout, tstop, CV_NORMAL, t, y, which, err);
+}
+
 int tv_ev_ode_step(tvEvOde* o, double tstop, double* t, double* y, tvError* err) {
-  realtype tcur = 0.0;
-  CVodeGetCurrentTime(o->mem, &tcur);
-  CVodeSetStopTime(o->mem, tstop > tcur ? tstop : 1e300);
-  realtype tret = tcur;
-  int rc = CVode(o->mem, tstop, o->y, &tret, CV_ONE_STEP);
-  *t = tret;
-  memcpy(y, N_VGetArrayPointer(o->y), (size_t)o->n * sizeof *y);
-  if (rc == CV_SUCCESS || rc == CV_TSTOP_RETURN) return 0;
-  if (rc == CV_ROOT_RETURN) return 1;
-  return tv_error_set(err, TV_ERR_NUMERIC, "CVODE failed at t = %.9g s (code %d): %s", (double)tret,
-                      rc, o->msg[0] ? o->msg : "no message");
+  return ode_run(o, tstop, tstop, CV_ONE_STEP, t, y, NULL, err);
 }
 
 int tv_ev_ode_restart_warm(tvEvOde* o, double t, const double* y, tvError* err) {

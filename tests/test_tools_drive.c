@@ -8,20 +8,7 @@
 
 #include "test_util.h"
 
-static int run(const char* args, char* out, size_t n) {
-  char cmd[2048];
-  snprintf(cmd, sizeof cmd, "%s drive %s 2>&1", TV_TOOL, args);
-  FILE* p = popen(cmd, "r");
-  assert_non_null(p);
-  size_t len = fread(out, 1, n - 1, p);
-  out[len] = '\0';
-  return pclose(p);
-}
-
-static long file_size(const char* path) {
-  struct stat st;
-  return stat(path, &st) == 0 ? (long)st.st_size : -1;
-}
+static int run(const char* args, char* out, size_t n) { return run_tool("drive", args, out, n); }
 
 static int same_bytes(const char* a, const char* b) {
   char cmd[1024];

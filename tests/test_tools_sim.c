@@ -11,20 +11,7 @@
 
 #include "test_util.h"
 
-static int run(const char* args, char* out, size_t n) {
-  char cmd[4096];
-  snprintf(cmd, sizeof cmd, "%s sim %s 2>&1", TV_TOOL, args);
-  FILE* p = popen(cmd, "r");
-  assert_non_null(p);
-  size_t len = fread(out, 1, n - 1, p);
-  out[len] = '\0';
-  return pclose(p);
-}
-
-static long file_size(const char* path) {
-  struct stat st;
-  return stat(path, &st) == 0 ? (long)st.st_size : -1;
-}
+static int run(const char* args, char* out, size_t n) { return run_tool("sim", args, out, n); }
 
 static void write_file(const char* path, const char* text) {
   FILE* f = fopen(path, "w");

@@ -48,4 +48,23 @@ static inline const char* test_data(const char* rel, char* buf, size_t n) {
   return buf;
 }
 
+#if defined(TV_TOOL) && defined(_POSIX_C_SOURCE) /* popen is POSIX */
+/* run `terravol SUB ARGS`, stdout and stderr into out; returns pclose's status */
+static inline int run_tool(const char* sub, const char* args, char* out, size_t n) {
+  char cmd[4096];
+  snprintf(cmd, sizeof cmd, "%s %s %s 2>&1", TV_TOOL, sub, args);
+  FILE* p = popen(cmd, "r");
+  if (!p) return -1;
+  size_t len = fread(out, 1, n - 1, p);
+  out[len] = '\0';
+  return pclose(p);
+}
+#endif
+
+/* a file's size in bytes, or -1 */
+static inline long file_size(const char* path) {
+  struct stat st;
+  return stat(path, &st) == 0 ? (long)st.st_size : -1;
+}
+
 #endif

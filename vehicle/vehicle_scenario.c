@@ -36,6 +36,12 @@ static char* read_text(const char* path, tvError* err) {
   return buf;
 }
 
+/* a path given in a scenario: absolute, or relative to the scenario's folder */
+static void resolve(const char* base, const char* given, char* out, size_t n) {
+  if (given[0] == '/') snprintf(out, n, "%s", given);
+  else snprintf(out, n, "%s/%s", base, given);
+}
+
 static void dir_of(const char* path, char* out, size_t n) {
   const char* s = strrchr(path, '/');
   if (!s) snprintf(out, n, ".");
@@ -134,9 +140,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     goto done;
   }
   char vpath[8192];
-  const char* vs = json_string_value(veh);
-  if (vs[0] == '/') snprintf(vpath, sizeof vpath, "%s", vs);
-  else snprintf(vpath, sizeof vpath, "%s/%s", base, vs);
+  resolve(base, json_string_value(veh), vpath, sizeof vpath);
   char* vtext = read_text(vpath, err);
   if (!vtext) {
     rc = err ? err->code : TV_ERR_IO;
@@ -363,9 +367,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
       goto done;
     }
     char dpath[8192];
-    const char* ds = json_string_value(dt);
-    if (ds[0] == '/') snprintf(dpath, sizeof dpath, "%s", ds);
-    else snprintf(dpath, sizeof dpath, "%s/%s", base, ds);
+    resolve(base, json_string_value(dt), dpath, sizeof dpath);
     tvEvRoverParams rp;
     if ((rc = tv_ev_rover_load(dpath, &rp, err))) goto done;
     if (rp.n_wheels != m->nwheels) {
