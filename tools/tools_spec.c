@@ -1,7 +1,6 @@
 /* tools_spec.c: parsing of option values and of wheel and terrain specs. */
 #include "tools_spec.h"
 
-#include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -60,96 +59,14 @@ int tv_parse_int(const char* text, const char* what, long lo, long hi, long* out
   return 0;
 }
 
-/* key=value pairs after "kind:" */
-typedef struct Spec {
-  char kind[32];
-  int n;
-  char key[16][32];
-  char val[16][512];
-} Spec;
-
-static int split_spec(const char* text, const char* what, Spec* s, tvError* err) {
-  memset(s, 0, sizeof *s);
-  const char* colon = strchr(text, ':');
-  if (!colon) {
-    snprintf(s->kind, sizeof s->kind, "%s", "");
-    return 0;
-  }
-  size_t kl = (size_t)(colon - text);
-  if (kl >= sizeof s->kind)
-    return tv_error_set(err, TV_ERR_INVALID, "%s '%s': kind too long", what, text);
-  memcpy(s->kind, text, kl);
-  const char* p = colon + 1;
-  while (*p) {
-    const char* eq = strchr(p, '=');
-    if (!eq) return tv_error_set(err, TV_ERR_INVALID, "%s '%s': '%s' is not key=value", what, text, p);
-    // a value runs to the next ",key=" (values such as origin=1,2 hold commas)
-    const char* q = eq + 1;
-    const char* end = q + strlen(q);
-    for (const char* c = q; *c; c++) {
-      if (*c != ',') continue;
-      const char* k = c + 1;
-      while (isalpha((unsigned char)*k) || *k == '_') k++;
-      if (*k == '=' && k > c + 1) {
-        end = c;
-        break;
-      }
-    }
-    if (s->n >= 16 || (size_t)(eq - p) >= sizeof s->key[0] || (size_t)(end - q) >= sizeof s->val[0])
-      return tv_error_set(err, TV_ERR_INVALID, "%s '%s': too many or too long fields", what, text);
-    memcpy(s->key[s->n], p, (size_t)(eq - p));
-    memcpy(s->val[s->n], q, (size_t)(end - q));
-    s->n++;
-    p = *end ? end + 1 : end;
-  }
-  return 0;
-}
-
-static const char* spec_get(const Spec* s, const char* key) {
-  for (int k = 0; k < s->n; k++)
-    if (strcmp(s->key[k], key) == 0) return s->val[k];
-  return NULL;
-}
-
-/* every key must be one the kind knows */
-static int spec_check(const Spec* s, const char* what, const char* const* known, tvError* err) {
-  for (int k = 0; k < s->n; k++) {
-    int ok = 0;
-    for (const char* const* q = known; *q; q++) ok |= strcmp(*q, s->key[k]) == 0;
-    if (!ok) {
-      char list[256] = "";
-      for (const char* const* q = known; *q; q++) {
-        strcat(list, list[0] ? ", " : "");
-        strcat(list, *q);
-      }
-      return tv_error_set(err, TV_ERR_INVALID, "%s %s: unknown field '%s', expected %s", what,
-                          s->kind, s->key[k], list);
-    }
-  }
-  return 0;
-}
-
-static int spec_num(const Spec* s, const char* what, const char* key, int required, double dflt,
-                    double* out, tvError* err) {
-  const char* v = spec_get(s, key);
-  if (!v) {
-    if (required) return tv_error_set(err, TV_ERR_INVALID, "%s %s: missing field '%s'", what, s->kind, key);
-    *out = dflt;
-    return 0;
-  }
-  char name[96];
-  snprintf(name, sizeof name, "%s %s: %s", what, s->kind, key);
-  return tv_parse_number(v, name, 0, out, err);
-}
-
 tvWheel* tv_spec_wheel(const char* text, tvError* err) { return tv_wheel_from_spec(text, NULL, err); }
 
 /* grid from size=WxH, cell and origin */
-static int spec_grid(const Spec* s, double cell_override, tvGrid* g, tvError* err) {
+static int spec_grid(const tvSpec* s, double cell_override, tvGrid* g, tvError* err) {
   double cell;
-  if (spec_num(s, "terrain", "cell", cell_override > 0 ? 0 : 1, cell_override, &cell, err)) return -1;
+  if (tv_spec_num(s, "terrain", "cell", cell_override > 0 ? 0 : 1, cell_override, &cell, err)) return -1;
   if (cell_override > 0) cell = cell_override;
-  const char* size = spec_get(s, "size");
+  const char* size = tv_spec_get(s, "size");
   if (!size) return tv_error_set(err, TV_ERR_INVALID, "terrain %s: missing field 'size' (e.g. size=2x2)", s->kind);
   double w, h;
   char* end;
@@ -171,7 +88,7 @@ static int spec_grid(const Spec* s, double cell_override, tvGrid* g, tvError* er
   g->cell = cell;
   g->x0 = -0.5 * nx * cell;
   g->y0 = -0.5 * ny * cell;
-  const char* origin = spec_get(s, "origin");
+  const char* origin = tv_spec_get(s, "origin");
   if (origin) {
     double o[2];
     if (tv_parse_list(origin, "terrain origin", 0, o, 2, 2, err) < 0) return -1;
@@ -182,13 +99,13 @@ static int spec_grid(const Spec* s, double cell_override, tvGrid* g, tvError* er
 }
 
 tvTerrain* tv_spec_terrain(const char* text, double cell_override, tvError* err) {
-  Spec s;
-  if (split_spec(text, "terrain", &s, err)) return NULL;
+  tvSpec s;
+  if (tv_spec_split(text, "terrain", &s, err)) return NULL;
   tvGrid g;
   if (strcmp(s.kind, "flat") == 0) {
     static const char* const known[] = {"z", "size", "cell", "origin", NULL};
     double z;
-    if (spec_check(&s, "terrain", known, err) || spec_num(&s, "terrain", "z", 0, 0.0, &z, err) ||
+    if (tv_spec_check(&s, "terrain", known, err) || tv_spec_num(&s, "terrain", "z", 0, 0.0, &z, err) ||
         spec_grid(&s, cell_override, &g, err))
       return NULL;
     return tv_terrain_make_flat(&g, z, err);
@@ -196,8 +113,8 @@ tvTerrain* tv_spec_terrain(const char* text, double cell_override, tvError* err)
   if (strcmp(s.kind, "plane") == 0) {
     static const char* const known[] = {"z", "sx", "sy", "size", "cell", "origin", NULL};
     double z, sx, sy;
-    if (spec_check(&s, "terrain", known, err) || spec_num(&s, "terrain", "z", 0, 0.0, &z, err) ||
-        spec_num(&s, "terrain", "sx", 0, 0.0, &sx, err) || spec_num(&s, "terrain", "sy", 0, 0.0, &sy, err) ||
+    if (tv_spec_check(&s, "terrain", known, err) || tv_spec_num(&s, "terrain", "z", 0, 0.0, &z, err) ||
+        tv_spec_num(&s, "terrain", "sx", 0, 0.0, &sx, err) || tv_spec_num(&s, "terrain", "sy", 0, 0.0, &sy, err) ||
         spec_grid(&s, cell_override, &g, err))
       return NULL;
     return tv_terrain_make_plane(&g, z, sx, sy, err);
@@ -207,12 +124,12 @@ tvTerrain* tv_spec_terrain(const char* text, double cell_override, tvError* err)
                                         "size", "cell", "origin", NULL};
     tvRoughSpec r;
     double oct, seed;
-    if (spec_check(&s, "terrain", known, err) || spec_num(&s, "terrain", "z", 0, 0.0, &r.z0, err) ||
-        spec_num(&s, "terrain", "rms", 0, 0.01, &r.rms, err) ||
-        spec_num(&s, "terrain", "wavelength", 0, 1.0, &r.wavelength, err) ||
-        spec_num(&s, "terrain", "octaves", 0, 6, &oct, err) ||
-        spec_num(&s, "terrain", "persistence", 0, 0.5, &r.persistence, err) ||
-        spec_num(&s, "terrain", "seed", 0, 1, &seed, err) || spec_grid(&s, cell_override, &g, err))
+    if (tv_spec_check(&s, "terrain", known, err) || tv_spec_num(&s, "terrain", "z", 0, 0.0, &r.z0, err) ||
+        tv_spec_num(&s, "terrain", "rms", 0, 0.01, &r.rms, err) ||
+        tv_spec_num(&s, "terrain", "wavelength", 0, 1.0, &r.wavelength, err) ||
+        tv_spec_num(&s, "terrain", "octaves", 0, 6, &oct, err) ||
+        tv_spec_num(&s, "terrain", "persistence", 0, 0.5, &r.persistence, err) ||
+        tv_spec_num(&s, "terrain", "seed", 0, 1, &seed, err) || spec_grid(&s, cell_override, &g, err))
       return NULL;
     if (oct != floor(oct) || seed != floor(seed) || seed < 0) {
       tv_error_set(err, TV_ERR_INVALID, "terrain rough: octaves=%g seed=%g, expected whole numbers", oct, seed);
