@@ -352,29 +352,36 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
   if (!m->fixed_base)
     for (int c = 0; c < 6; c++) idx[nu++] = -1 - c;
   for (int c = 0; c < nc; c++) idx[nu++] = c;
-  static const double zero_g[6 + TV_MAX_BODIES];
-  double G[6 + TV_MAX_COORDS][6 + TV_MAX_BODIES];
+  // G is sparse (a coordinate moves one joint, or two through a differential): keep each
+  // column's non-zeros, so M_c = G^T M_j G costs a few products per entry
+  int gn[6 + TV_MAX_COORDS], gx[6 + TV_MAX_COORDS][TV_MAX_BODIES];
+  double gw[6 + TV_MAX_COORDS][TV_MAX_BODIES];
   for (int r = 0; r < nu; r++) {
-    memcpy(G[r], zero_g, sizeof(double) * (size_t)nj);
-    if (idx[r] < 0) G[r][-1 - idx[r]] = 1.0;
-    else
+    gn[r] = 0;
+    if (idx[r] < 0) {
+      gx[r][0] = -1 - idx[r];
+      gw[r][0] = 1.0;
+      gn[r] = 1;
+    } else {
       for (int i = 1; i < nb; i++)
-        if (m->body[i].coord == idx[r]) G[r][6 + i - 1] += m->body[i].ratio;
+        if (m->body[i].coord == idx[r]) {
+          gx[r][gn[r]] = 6 + i - 1;
+          gw[r][gn[r]++] = m->body[i].ratio;
+        }
+    }
   }
   double Mc[(6 + TV_MAX_COORDS) * (6 + TV_MAX_COORDS)], bias[6 + TV_MAX_COORDS];
   for (int r = 0; r < nu; r++) {
     double bsum = 0;
-    for (int k = 0; k < 6; k++) bsum += G[r][k] * f[0][k];
-    for (int i = 1; i < nb; i++) bsum += G[r][6 + i - 1] * tau_j[i];
+    for (int e = 0; e < gn[r]; e++) {
+      int x = gx[r][e];
+      bsum += gw[r][e] * (x < 6 ? f[0][x] : tau_j[x - 6 + 1]);
+    }
     bias[r] = bsum;
     for (int c = 0; c <= r; c++) {
       double s = 0;
-      for (int x = 0; x < nj; x++) {
-        if (G[r][x] == 0.0) continue;
-        double row = 0;
-        for (int y = 0; y < nj; y++) row += Mj[x * nj + y] * G[c][y];
-        s += G[r][x] * row;
-      }
+      for (int e = 0; e < gn[r]; e++)
+        for (int h = 0; h < gn[c]; h++) s += gw[r][e] * gw[c][h] * Mj[gx[r][e] * nj + gx[c][h]];
       Mc[r * nu + c] = Mc[c * nu + r] = s;
     }
   }
