@@ -13,6 +13,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(TV_WERROR "Treat warnings as errors" ON)
 option(TV_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(TV_FUZZ "Build the libFuzzer targets (clang; see tools/fuzz_serve.sh)" OFF)
 
 # third-party libraries, all from Debian packages (see README)
 find_package(embree 3 REQUIRED)
@@ -44,6 +45,8 @@ add_subdirectory(terrain)
 add_subdirectory(tire)
 add_subdirectory(engine)
 add_subdirectory(vehicle)
+add_subdirectory(serve)
+add_subdirectory(client)
 add_subdirectory(tools)
 
 enable_testing()

@@ -6,10 +6,12 @@ add_executable(terravol
   tools_bench.c
   tools_wheel.c
   tools_plot.c
-  tools_version.c)
+  tools_version.c
+  tools_serve.c
+  tools_bench_serve.c)
 target_compile_definitions(terravol PRIVATE TV_VERSION="${PROJECT_VERSION}"
   TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes")
-target_link_libraries(terravol PRIVATE tv_vehicle tv_engine tv_terrain tv_tire tv_warnings PkgConfig::JANSSON PkgConfig::PLPLOT
+target_link_libraries(terravol PRIVATE tv_serve_http tv_client tv_vehicle tv_engine tv_terrain tv_tire tv_warnings PkgConfig::JANSSON PkgConfig::PLPLOT
   embree assimp::assimp SUNDIALS::generic_shared OpenMP::OpenMP_C m)
 
 # the generator of the wheel meshes committed in meshes/

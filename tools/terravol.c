@@ -14,13 +14,15 @@ static const Command commands[] = {
     {"contact", tv_cmd_contact, "volume metrics of one wheel pose against a terrain"},
     {"wheel", tv_cmd_wheel, "single-wheel test bed: sinkage, drawbar pull and torque over slip"},
     {"bench", tv_cmd_bench, "contact-engine throughput on fixed workloads"},
+    {"serve", tv_cmd_serve, "the contact engine as an HTTP/JSON service (co-simulation)"},
+    {"bench-serve", tv_cmd_bench_serve, "round trip and requests/s of serve against the library"},
     {"version", tv_cmd_version, "versions of terravol and the libraries it links"},
 };
 
 static void usage(FILE* f) {
   fprintf(f, "usage: terravol COMMAND [OPTIONS]   (terravol COMMAND --help for its options)\n\n");
   for (size_t k = 0; k < sizeof commands / sizeof commands[0]; k++)
-    fprintf(f, "  %-10s %s\n", commands[k].name, commands[k].help);
+    fprintf(f, "  %-12s %s\n", commands[k].name, commands[k].help);
 }
 
 int main(int argc, char** argv) {

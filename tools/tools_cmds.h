@@ -6,5 +6,7 @@ int tv_cmd_contact(int argc, char** argv);
 int tv_cmd_wheel(int argc, char** argv);
 int tv_cmd_bench(int argc, char** argv);
 int tv_cmd_version(int argc, char** argv);
+int tv_cmd_serve(int argc, char** argv);
+int tv_cmd_bench_serve(int argc, char** argv);
 
 #endif
