@@ -180,6 +180,16 @@ static json_t* reals(const double* v, int n) {
   return a;
 }
 
+/* the server's names of the force models (tv_force_model_name), kept here so that the client
+ * needs the library's headers but not its code */
+static const char* model_name(tvForceModel m) {
+  switch (m) {
+    case TV_FORCE_VOLUMETRIC: return "volumetric";
+    case TV_FORCE_DISTRIBUTED: return "distributed";
+    default: return "hypervolume";
+  }
+}
+
 static char* batch_body(const tvClientBatch* b, int commit, double dt, int bulldozing,
                         tvError* err) {
   json_t* o = json_object();
@@ -202,7 +212,7 @@ static char* batch_body(const tvClientBatch* b, int commit, double dt, int bulld
   }
   if (b->force) {
     json_t* f = json_object();
-    json_object_set_new(f, "model", json_string(tv_force_model_name(b->force->model)));
+    json_object_set_new(f, "model", json_string(model_name(b->force->model)));
     json_object_set_new(f, "kv", json_real(b->force->kv));
     json_object_set_new(f, "cv", json_real(b->force->cv));
     json_object_set_new(f, "a_lat", json_real(b->force->a_lat));
@@ -215,6 +225,15 @@ static char* batch_body(const tvClientBatch* b, int commit, double dt, int bulld
   json_t* st = json_array();
   for (int k = 0; k < b->n; k++) {
     const tvClientState* s = &b->states[k];
+    // JSON has no NaN: say which state, rather than send an array the server cannot read
+    if (!s->wheel || !tv_all_finite(s->pose.pos, 3) || !tv_all_finite(s->pose.quat, 4) ||
+        !tv_all_finite(s->motion.vel, 3) || !tv_all_finite(s->motion.omega, 3)) {
+      json_decref(st);
+      json_decref(o);
+      tv_error_set(err, TV_ERR_INVALID, "client: states[%d]: %s", k,
+                   s->wheel ? "a pose or motion value is not finite" : "no wheel id");
+      return NULL;
+    }
     json_t* e = json_object();
     json_object_set_new(e, "wheel", json_string(s->wheel));
     json_t* p = json_object();
@@ -304,6 +323,21 @@ static int run_batch(tvClient* c, const char* path, const char* body, int n, tvC
   else
     for (int k = 0; k < n; k++) read_result(json_array_get(res, (size_t)k), &out[k]);
   if (step) *step = (long)json_integer_value(json_object_get(j, "soil_step"));
+  json_decref(j);
+  return rc;
+}
+
+int tv_client_parse_results(const char* answer, int n, tvClientResult* out, tvError* err) {
+  json_error_t je;
+  json_t* j = json_loads(answer ? answer : "", 0, &je);
+  if (!j) return tv_error_set(err, TV_ERR_FORMAT, "client: answer is not JSON: %s", je.text);
+  const json_t* res = json_object_get(j, "results");
+  int rc = TV_OK;
+  if (!json_is_array(res) || json_array_size(res) != (size_t)n)
+    rc = tv_error_set(err, TV_ERR_FORMAT, "client: %zu results, expected %d",
+                      json_is_array(res) ? json_array_size(res) : 0, n);
+  else
+    for (int k = 0; k < n; k++) read_result(json_array_get(res, (size_t)k), &out[k]);
   json_decref(j);
   return rc;
 }

@@ -81,6 +81,10 @@ int tv_client_contact(tvClient* c, const tvClientBatch* b, tvClientResult* out, 
 int tv_client_commit(tvClient* c, const tvClientBatch* b, double dt, int bulldozing,
                      tvClientResult* out, long* step, tvError* err);
 
+/* Read the "results" of a contact or commit answer (JSON text, e.g. from tv_client_request)
+ * into out (n of them); for requests written by hand, with euler poses or spin. */
+int tv_client_parse_results(const char* answer, int n, tvClientResult* out, tvError* err);
+
 #ifdef __cplusplus
 }
 #endif

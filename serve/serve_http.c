@@ -329,13 +329,14 @@ tvServeHttp* tv_serve_http_start(tvServer* s, const tvServeHttpConfig* cfg, int*
                    MHD_ALLOW_SUSPEND_RESUME | MHD_USE_ERROR_LOG;
   if (ss.ss_family == AF_INET6) flags |= MHD_USE_IPv6;
   unsigned pool = cfg->io_threads > 1 ? (unsigned)cfg->io_threads : 0;
+  // the logger first, so that even option errors come through it
   h->d = MHD_start_daemon(flags, 0, NULL, NULL, on_request, h,
+                          MHD_OPTION_EXTERNAL_LOGGER, on_log, NULL,
                           MHD_OPTION_SOCK_ADDR, (struct sockaddr*)&ss,
                           MHD_OPTION_CONNECTION_TIMEOUT, cfg->timeout,
                           MHD_OPTION_CONNECTION_LIMIT, cfg->max_connections,
                           MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)64 << 10,
                           MHD_OPTION_NOTIFY_COMPLETED, on_completed, h,
-                          MHD_OPTION_EXTERNAL_LOGGER, on_log, NULL,
                           MHD_OPTION_LISTENING_ADDRESS_REUSE, 1u,
                           pool ? MHD_OPTION_THREAD_POOL_SIZE : MHD_OPTION_END, pool,
                           MHD_OPTION_END);

@@ -26,7 +26,9 @@ int tv_serve_resolve(const char* root, const char* name, const char* field, char
       return tv_serve_fail(e, 400, field, "%s: control character or backslash at byte %zu, expected "
                            "a plain relative name", field, k);
   }
-  // every part between slashes must be a plain name
+  // every part between slashes must be a plain name (a trailing slash makes an empty one)
+  if (name[len - 1] == '/')
+    return tv_serve_fail(e, 400, field, "%s: '%s' ends in '/', expected a file name", field, name);
   const char* p = name;
   while (*p) {
     const char* q = strchr(p, '/');

@@ -21,3 +21,18 @@ tv_test(test_engine_slice SOURCES test_engine_slice.c test_quadrature.c LIBS tv_
 tv_test(test_vehicle_rig SOURCES test_vehicle_rig.c LIBS tv_vehicle)
 tv_test(test_tools_contact SOURCES test_tools_contact.c LIBS tv_terrain)
 add_dependencies(test_tools_contact terravol)
+
+# terravol serve: the real server over HTTP (C client, Python example, raw sockets), its request
+# parser, and the load test (a program: 64 clients x 200 batches, prints latency p50/p99)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+tv_test(test_serve_api SOURCES test_serve_api.c LIBS tv_client tv_serve PkgConfig::JANSSON Threads::Threads)
+target_compile_definitions(test_serve_api PRIVATE TV_PYTHON="${Python3_EXECUTABLE}"
+  TV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_serve_api terravol)
+tv_test(test_serve_json SOURCES test_serve_json.c LIBS tv_serve_http)
+add_executable(test_serve_load test_serve_load.c)
+target_link_libraries(test_serve_load PRIVATE tv_client tv_engine Threads::Threads tv_warnings m)
+target_compile_definitions(test_serve_load PRIVATE TV_TOOL="$<TARGET_FILE:terravol>")
+add_test(NAME test_serve_load COMMAND test_serve_load --clients 64 --batches 200 --threads 2)
+set_tests_properties(test_serve_load PROPERTIES TIMEOUT 120)
+add_dependencies(test_serve_load terravol)
