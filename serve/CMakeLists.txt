@@ -3,7 +3,7 @@
 # target drive directly; tv_serve_http adds the libmicrohttpd transport, its only user.
 pkg_check_modules(MHD REQUIRED IMPORTED_TARGET libmicrohttpd)
 
-add_library(tv_serve
+set(core
   serve_api.c
   serve_json.c
   serve_paths.c
@@ -15,6 +15,10 @@ add_library(tv_serve
   serve_jobs.c
   serve_job_wheel.c
   serve_pool.c)
+add_library(tv_serve ${core})
+# the fuzz target compiles the core itself, instrumented (tests/CMakeLists.txt)
+list(TRANSFORM core PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+set(TV_SERVE_CORE_SOURCES ${core} PARENT_SCOPE)
 target_include_directories(tv_serve PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(tv_serve PRIVATE TV_VERSION="${PROJECT_VERSION}" _XOPEN_SOURCE=700)
 target_link_libraries(tv_serve PUBLIC tv_vehicle tv_engine tv_tire tv_terrain PkgConfig::JANSSON

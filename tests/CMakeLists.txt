@@ -36,3 +36,19 @@ target_compile_definitions(test_serve_load PRIVATE TV_TOOL="$<TARGET_FILE:terrav
 add_test(NAME test_serve_load COMMAND test_serve_load --clients 64 --batches 200 --threads 2)
 set_tests_properties(test_serve_load PROPERTIES TIMEOUT 120)
 add_dependencies(test_serve_load terravol)
+
+# the libFuzzer target of the server's request handling: not a test, built only on request
+# (-DTV_FUZZ=ON with clang; tools/fuzz_serve.sh builds and runs it)
+if(TV_FUZZ)
+  if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TV_FUZZ needs clang: configure with CC=clang CXX=clang++ (tools/fuzz_serve.sh does)")
+  endif()
+  add_executable(fuzz_serve_request fuzz/fuzz_serve_request.c ${TV_SERVE_CORE_SOURCES})
+  target_include_directories(fuzz_serve_request PRIVATE ${PROJECT_SOURCE_DIR}/serve)
+  target_compile_definitions(fuzz_serve_request PRIVATE _XOPEN_SOURCE=700 TV_VERSION="fuzz")
+  target_compile_options(fuzz_serve_request PRIVATE -fsanitize=fuzzer,address,undefined
+    -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(fuzz_serve_request PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(fuzz_serve_request PRIVATE tv_vehicle tv_engine tv_tire tv_terrain
+    PkgConfig::JANSSON Threads::Threads tv_warnings m)
+endif()
