@@ -6,7 +6,8 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config
   libembree-dev libassimp-dev liboctomap-dev libsundials-dev libomp-dev
-  libcmocka-dev libjansson-dev libplplot-dev plplot-driver-cairo)
+  libcmocka-dev libjansson-dev libplplot-dev plplot-driver-cairo
+  libmicrohttpd-dev libcurl4-openssl-dev python3)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -94,13 +94,19 @@ int tv_cmd_serve(int argc, char** argv) {
     else if (strcmp(a, "--data") == 0) cfg.data_dir = v;
     else if (strcmp(a, "--jobs") == 0) cfg.jobs_dir = v;
     else if (strcmp(a, "--token-file") == 0) token_file = v;
-    else if (strcmp(a, "--threads") == 0) rc = tv_parse_int(v, "--threads", 1, 256, &n, &err), hc.workers = (int)n;
-    else if (strcmp(a, "--io-threads") == 0) rc = tv_parse_int(v, "--io-threads", 1, 64, &n, &err), hc.io_threads = (int)n;
-    else if (strcmp(a, "--max-body") == 0) rc = tv_parse_int(v, "--max-body", 1024, 1L << 31, &n, &err), cfg.max_body = (size_t)n;
-    else if (strcmp(a, "--max-batch") == 0) rc = tv_parse_int(v, "--max-batch", 1, 1000000, &n, &err), cfg.max_batch = (int)n;
-    else if (strcmp(a, "--max-cells") == 0) rc = tv_parse_int(v, "--max-cells", 1, 1L << 34, &n, &err), cfg.max_cells = n;
-    else if (strcmp(a, "--timeout") == 0) rc = tv_parse_int(v, "--timeout", 1, 3600, &n, &err), hc.timeout = (unsigned)n;
-    else if (strcmp(a, "--session-idle") == 0) {
+    else if (strcmp(a, "--threads") == 0) {
+      if (!(rc = tv_parse_int(v, "--threads", 1, 256, &n, &err))) hc.workers = (int)n;
+    } else if (strcmp(a, "--io-threads") == 0) {
+      if (!(rc = tv_parse_int(v, "--io-threads", 1, 64, &n, &err))) hc.io_threads = (int)n;
+    } else if (strcmp(a, "--max-body") == 0) {
+      if (!(rc = tv_parse_int(v, "--max-body", 1024, 1L << 31, &n, &err))) cfg.max_body = (size_t)n;
+    } else if (strcmp(a, "--max-batch") == 0) {
+      if (!(rc = tv_parse_int(v, "--max-batch", 1, 1000000, &n, &err))) cfg.max_batch = (int)n;
+    } else if (strcmp(a, "--max-cells") == 0) {
+      if (!(rc = tv_parse_int(v, "--max-cells", 1, 1L << 34, &n, &err))) cfg.max_cells = n;
+    } else if (strcmp(a, "--timeout") == 0) {
+      if (!(rc = tv_parse_int(v, "--timeout", 1, 3600, &n, &err))) hc.timeout = (unsigned)n;
+    } else if (strcmp(a, "--session-idle") == 0) {
       rc = tv_parse_number(v, "--session-idle", 0, &x, &err);
       if (!rc && !(x > 0)) rc = tv_error_set(&err, TV_ERR_INVALID, "--session-idle: %g s, expected > 0", x);
       cfg.session_idle = x;
