@@ -3,6 +3,7 @@
  * calls an in-process user makes — tv_contact_query with its columns, then tv_wheel_wrench —
  * so the numbers are the library's, bit for bit. A session holds its own copy of a terrain;
  * its queries share a read lock and its commits take the write lock, one at a time. */
+#define _GNU_SOURCE /* pthread_rwlockattr_setkind_np: commits must not starve behind queries */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -347,7 +348,13 @@ int tv_serve_h_session_open(tvServeCall* c, json_t** out, tvServeError* e) {
     free(ss);
     return tv_serve_fail_lib(e, "terrain", &err);
   }
-  pthread_rwlock_init(&ss->lock, NULL);
+  // glibc's rwlocks favour readers by default: a steady stream of queries would hold a commit
+  // (the co-simulation's step) off for ever, so writers go first
+  pthread_rwlockattr_t ra;
+  pthread_rwlockattr_init(&ra);
+  pthread_rwlockattr_setkind_np(&ra, PTHREAD_RWLOCK_PREFER_WRITER_NONRECURSIVE_NP);
+  pthread_rwlock_init(&ss->lock, &ra);
+  pthread_rwlockattr_destroy(&ra);
   atomic_init(&ss->commits, 0);
   snprintf(ss->terrain_id, sizeof ss->terrain_id, "%s", tid);
   const json_t* soil = json_object_get(body, "soil");

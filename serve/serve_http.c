@@ -4,7 +4,8 @@
  * requests and write answers. Light requests are answered on them; heavy ones (tv_server_route)
  * suspend their connection and go to the worker pool (serve_pool.c), which resumes it with the
  * answer ready. So a slow client costs only a socket (it is cut after the idle timeout, even
- * mid-request), and a long batch never stalls other connections. Shutdown: stop accepting
+ * mid-request, and a body still arriving 4 timeouts after its headers is cut too), and a long
+ * batch never stalls other connections. Shutdown: stop accepting
  * (quiesce), let every request in flight finish and be sent, then stop. */
 #include <arpa/inet.h>
 #include <errno.h>
@@ -213,10 +214,15 @@ static enum MHD_Result on_request(void* cls, struct MHD_Connection* conn, const 
     return MHD_YES;
   }
   if (r->state == READY) return send_answer(r);
-  if (r->state != RECEIVING) return MHD_YES;
+  if (r->state != RECEIVING) {
+    *upload_size = 0;
+    return MHD_YES;
+  }
   if (*upload_size) {
     size_t n = *upload_size, max = tv_server_config(h->s)->max_body;
     *upload_size = 0;
+    // the idle timeout cuts a silent client; this cuts one that trickles a byte at a time
+    if (tv_now() - r->t0 > 4.0 * h->cfg.timeout) return MHD_NO;
     if (!r->too_big && r->len + n > max) {
       r->too_big = 1;
       free(r->body);
