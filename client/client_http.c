@@ -298,6 +298,12 @@ static void read_result(const json_t* r, tvClientResult* out) {
   x->b = num(w, "b");
   x->area = num(w, "area");
   nums(w, "cop", x->cop, 3);
+  nums(w, "cop_normal", x->cop_normal, 3);
+  x->stiffness = num(w, "stiffness");
+  x->unload_stiffness = num(w, "unload_stiffness");
+  x->cohesion_force = num(w, "cohesion_force");
+  x->tan_phi = num(w, "tan_phi");
+  x->shear_modulus = num(w, "shear_modulus");
   const json_t* b = json_object_get(r, "balance");
   if (b) {
     tvSoilBalance* s = &out->balance;

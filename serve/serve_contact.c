@@ -207,6 +207,13 @@ static json_t* wrench_json(const tvWrench* w) {
   json_object_set_new(o, "b", tv_serve_real(w->b));
   json_object_set_new(o, "area", tv_serve_real(w->area));
   json_object_set_new(o, "cop", tv_serve_reals(w->cop, 3));
+  json_object_set_new(o, "cop_normal", tv_serve_reals(w->cop_normal, 3));
+  // what an integrator that freezes the soil over a step needs (tv_vehicle.h)
+  json_object_set_new(o, "stiffness", tv_serve_real(w->stiffness));
+  json_object_set_new(o, "unload_stiffness", tv_serve_real(w->unload_stiffness));
+  json_object_set_new(o, "cohesion_force", tv_serve_real(w->cohesion_force));
+  json_object_set_new(o, "tan_phi", tv_serve_real(w->tan_phi));
+  json_object_set_new(o, "shear_modulus", tv_serve_real(w->shear_modulus));
   return o;
 }
 

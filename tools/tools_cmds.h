@@ -5,7 +5,13 @@
 int tv_cmd_contact(int argc, char** argv);
 int tv_cmd_wheel(int argc, char** argv);
 int tv_cmd_bench(int argc, char** argv);
+int tv_cmd_drive(int argc, char** argv);
+int tv_cmd_sim(int argc, char** argv);
 int tv_cmd_version(int argc, char** argv);
+int tv_cmd_import(int argc, char** argv);
+int tv_cmd_info(int argc, char** argv);
+int tv_cmd_export(int argc, char** argv);
+int tv_cmd_bench_import(int argc, char** argv);
 int tv_cmd_serve(int argc, char** argv);
 int tv_cmd_bench_serve(int argc, char** argv);
 
