@@ -14,6 +14,7 @@ set(core
   serve_contact.c
   serve_jobs.c
   serve_job_wheel.c
+  serve_job_sim.c
   serve_pool.c)
 add_library(tv_serve ${core})
 # the fuzz target compiles the core itself, instrumented (tests/CMakeLists.txt)

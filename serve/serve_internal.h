@@ -185,16 +185,24 @@ typedef struct tvServeJobKind {
   void (*release)(tvServer* s, void* spec);
 } tvServeJobKind;
 
-/* The job kinds this build has (serve_job_wheel.c and any added later), NULL-terminated. */
+/* The job kinds this build has, NULL-terminated (serve_jobs.c): "sim" (serve_job_sim.c) and
+ * "wheel" (serve_job_wheel.c). */
 extern const tvServeJobKind* const tv_serve_job_kinds[];
+extern const tvServeJobKind tv_serve_job_sim, tv_serve_job_wheel;
 
 /* For job runs: report progress (done of total units, a short note); returns 1 when the job
  * has been cancelled (stop soon; files already committed stay). */
 int tv_serve_job_progress(tvServeJob* job, double done, double total, const char* note);
+/* 1 once the job has been cancelled. */
+int tv_serve_job_cancelled(tvServeJob* job);
 /* Open an output file of the job (a plain name: [A-Za-z0-9_.-]); written to a temporary file
  * and renamed into place by tv_serve_job_file_commit, so no reader sees it half-written. */
 FILE* tv_serve_job_file_begin(tvServeJob* job, const char* name, tvError* err);
 int tv_serve_job_file_commit(tvServeJob* job, FILE* f, tvError* err);
+/* For writers that rename into place themselves (tv_terrain_save): the path of output `name`,
+ * and, once it is whole, its listing among the job's files. */
+int tv_serve_job_file_path(tvServeJob* job, const char* name, char* path, size_t n, tvError* err);
+void tv_serve_job_file_add(tvServeJob* job, const char* name);
 /* Set the summary the job's status shows (the job takes the reference). */
 void tv_serve_job_summary(tvServeJob* job, json_t* summary);
 tvServer* tv_serve_job_server(tvServeJob* job);

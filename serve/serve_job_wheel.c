@@ -1,8 +1,6 @@
-/* serve_job_wheel.c: the job kinds of this build. "wheel" runs the single-wheel test rig
- * (tv_rig_run, as `terravol wheel` does) over a list of slip ratios, one slip per unit of
- * progress, and leaves wheel.csv and summary.json. The rover simulation (`terravol sim`)
- * plugs in here as one more tvServeJobKind when it lands: prepare parses its scenario, run
- * steps it, reporting progress and writing its outputs through tv_serve_job_file_*. */
+/* serve_job_wheel.c: the job kind "wheel": the single-wheel test rig (tv_rig_run, as
+ * `terravol wheel` does) over a list of slip ratios, one slip per unit of progress, leaving
+ * wheel.csv and summary.json. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -179,8 +177,6 @@ static int wheel_run(tvServeJob* job, void* p, tvError* err) {
   return rc;
 }
 
-static const tvServeJobKind wheel_kind = {
+const tvServeJobKind tv_serve_job_wheel = {
     "wheel", "single-wheel test rig over slip ratios (terravol wheel): wheel.csv, summary.json",
     wheel_prepare, wheel_run, wheel_release};
-
-const tvServeJobKind* const tv_serve_job_kinds[] = {&wheel_kind, NULL};

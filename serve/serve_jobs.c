@@ -49,6 +49,9 @@ struct tvServeJobs {
 
 tvServer* tv_serve_job_server(tvServeJob* job) { return job->owner->s; }
 
+/* the kinds of this build; a new kind is one more entry (and one file like serve_job_sim.c) */
+const tvServeJobKind* const tv_serve_job_kinds[] = {&tv_serve_job_sim, &tv_serve_job_wheel, NULL};
+
 static void job_free(tvServeJobs* js, tvServeJob* j) {
   if (j->open) tv_file_abort(j->open, j->tmp);
   if (j->kind && j->kind->release) j->kind->release(js->s, j->spec);
@@ -179,6 +182,8 @@ int tv_serve_job_progress(tvServeJob* job, double done, double total, const char
   return atomic_load(&job->cancel) != 0;
 }
 
+int tv_serve_job_cancelled(tvServeJob* job) { return atomic_load(&job->cancel) != 0; }
+
 static int plain_name(const char* n) {
   size_t l = strlen(n);
   if (l == 0 || l >= 64 || n[0] == '.') return 0;
@@ -218,6 +223,21 @@ int tv_serve_job_file_commit(tvServeJob* job, FILE* f, tvError* err) {
   json_array_append_new(job->files, json_string(job->fname));
   pthread_mutex_unlock(&js->mu);
   return TV_OK;
+}
+
+int tv_serve_job_file_path(tvServeJob* job, const char* name, char* path, size_t n, tvError* err) {
+  if (!plain_name(name))
+    return tv_error_set(err, TV_ERR_INVALID, "job output '%s': expected a plain file name", name);
+  if ((size_t)snprintf(path, n, "%s/%s", job->dir, name) >= n)
+    return tv_error_set(err, TV_ERR_INVALID, "job output '%s': path too long", name);
+  return TV_OK;
+}
+
+void tv_serve_job_file_add(tvServeJob* job, const char* name) {
+  tvServeJobs* js = job->owner;
+  pthread_mutex_lock(&js->mu);
+  json_array_append_new(job->files, json_string(name));
+  pthread_mutex_unlock(&js->mu);
 }
 
 void tv_serve_job_summary(tvServeJob* job, json_t* summary) {
@@ -305,13 +325,7 @@ int tv_serve_h_job_submit(tvServeCall* c, json_t** out, tvServeError* e) {
     size_t l = strlen(names);
     snprintf(names + l, sizeof names - l, "%s%s", l ? ", " : "", tv_serve_job_kinds[q]->name);
   }
-  if (!k) {
-    // the rover simulation is the kind clients will ask for first: say plainly it is not here
-    if (strcmp(kind, "sim") == 0)
-      return tv_serve_fail(e, 501, "kind", "kind: 'sim': the rover simulation (terravol sim) is not "
-                           "in this build yet; kinds here: %s", names);
-    return tv_serve_fail(e, 400, "kind", "kind: '%.32s', expected one of: %s", kind, names);
-  }
+  if (!k) return tv_serve_fail(e, 400, "kind", "kind: '%.32s', expected one of: %s", kind, names);
   const json_t* params = json_object_get(c->body, "params");
   json_t* empty = NULL;
   if (!params) params = empty = json_object();

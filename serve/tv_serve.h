@@ -19,7 +19,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "tv_base.h"
+#include "tv_terrain.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -37,6 +37,10 @@ typedef struct tvServeConfig {
   int max_terrains, max_wheels, max_sessions, max_jobs;
   double session_idle;     /* s: a session unused this long is closed (default, and the cap) */
   int job_threads;         /* threads running jobs, >= 1 */
+  /* How a simulation scenario's terrain spec ("flat:size=60x5,cell=0.05") becomes a terrain:
+   * the command line's parser lives in tools, so `terravol serve` passes it here. NULL: such
+   * scenarios are refused (501). */
+  tvTerrain* (*terrain_spec)(const char* spec, tvError* err);
 } tvServeConfig;
 
 /* Defaults: no data dir, no token, 8 MiB bodies, 1024 states, depth 32, 2^24 cells,

@@ -71,6 +71,23 @@ static int group_setup(void** state) {
   if (symlink(TV_MESH_DIR "/grouser_wheel.obj", q) != 0) return -1;
   snprintf(q, sizeof q, "%s/sub", f->data);
   if (mkdir(q, 0777) != 0) return -1;
+  // a simulation scenario and its vehicles, and one that names a file outside
+  const char* sim_files[3] = {"scenarios/settling.json", "vehicles/proposal-4w-rigid.json",
+                              "vehicles/proposal-4w-deformable.json"};
+  for (int k = 0; k < 3; k++) {
+    char from[512];
+    snprintf(q, sizeof q, "%s/%.*s", f->data, (int)(strchr(sim_files[k], '/') - sim_files[k]), sim_files[k]);
+    mkdir(q, 0777);
+    snprintf(from, sizeof from, "%s/%s", TV_MESH_DIR, sim_files[k]);
+    snprintf(q, sizeof q, "%s/%s", f->data, sim_files[k]);
+    if (copy_file(from, q) != 0) return -1;
+  }
+  snprintf(q, sizeof q, "%s/scenarios/escape.json", f->data);
+  FILE* ef = fopen(q, "w");
+  if (!ef) return -1;
+  fprintf(ef, "{\"vehicle\": \"%s/vehicles/proposal-4w-rigid.json\", \"terrain\": {\"spec\": \"flat:size=9x9,cell=0.1\"}}\n",
+          TV_MESH_DIR);
+  fclose(ef);
   char args[1024];
   snprintf(args, sizeof args, "--data %s --threads 2 --io-threads 1 --max-body 262144 --max-batch 64 "
            "--timeout 2 --session-idle 30", f->data);
@@ -505,7 +522,10 @@ static void bad_requests(void** state) {
       {"PUT", "/v1/terrains", "{}", 405, NULL},
       {"POST", "/v1/sessions/nope/commit", "{\"dt\":0.01,\"states\":[]}", 404, "id"},
       {"POST", "/v1/sessions/nope/commit", "{\"states\":[]}", 400, "dt"},
-      {"POST", "/v1/jobs", "{\"kind\":\"sim\"}", 501, "kind"},
+      {"POST", "/v1/jobs", "{\"kind\":\"sim\"}", 400, "params.scenario"},
+      {"POST", "/v1/jobs", "{\"kind\":\"sim\",\"params\":{\"scenario\":\"scenarios/settling.json\",\"variant\":9}}", 400, "params.variant"},
+      {"POST", "/v1/jobs", "{\"kind\":\"sim\",\"params\":{\"scenario\":\"scenarios/escape.json\"}}", 403, "params.scenario"},
+      {"POST", "/v1/jobs", "{\"kind\":\"sim\",\"params\":{\"scenario\":\"../settling.json\"}}", 400, "params.scenario"},
       {"POST", "/v1/jobs", "{\"kind\":\"bake\"}", 400, "kind"},
       {"POST", "/v1/jobs", "{\"kind\":\"wheel\",\"params\":{\"wheel\":\"cyl\",\"slips\":[2]}}", 400, "params.slips[0]"},
       {"POST", "/v1/jobs", "{\"kind\":\"wheel\",\"params\":{\"wheel\":\"nope\",\"slips\":[0]}}", 404, "params.wheel"},
@@ -687,6 +707,106 @@ static void jobs(void** state) {
   assert_int_equal(tv_client_delete(f->c, path, &err), TV_OK);
   assert_int_not_equal(stat(dir, &sb), 0);
   must(f, "GET", path, NULL, 404);
+}
+
+typedef struct SimTally {
+  long rows;
+  tvSimRecord last;
+} SimTally;
+
+static int tally(void* user, const tvSimRecord* r) {
+  SimTally* t = user;
+  t->rows++;
+  t->last = *r;
+  return 0;
+}
+
+/* a terravol sim scenario as a job: followed to the end, its summary the library's own run */
+static void sim_job(void** state) {
+  Fx* f = *state;
+  tvError err;
+  char id[64], path[160];
+  assert_int_equal(tv_client_create_object(f->c, "/v1/jobs", "{\"kind\":\"sim\",\"params\":{\"scenario\":"
+                   "\"scenarios/settling.json\",\"variant\":\"rigid\",\"duration\":0.1}}", id, sizeof id, &err),
+                   TV_OK);
+  snprintf(path, sizeof path, "/v1/jobs/%s", id);
+  json_t* j = wait_job(f, path, 120);
+  assert_non_null(j);
+  if (strcmp(json_string_value(json_object_get(j, "state")), "done") != 0)
+    print_error("%s\n", json_string_value(json_object_get(j, "message"))), fail();
+  json_t* files = json_object_get(j, "files");
+  assert_int_equal(json_array_size(files), 3);
+  assert_string_equal(json_string_value(json_array_get(files, 2)), "terrain.tvt");
+  json_t* sum = json_object_get(j, "summary");
+  assert_string_equal(json_string_value(json_object_get(sum, "status")), "ok");
+  // the library: the same scenario, variant and duration, on the spec's flat ground
+  char scen[512];
+  snprintf(scen, sizeof scen, "%s/scenarios/settling.json", f->data);
+  tvSimSpec spec;
+  tvModel* model = NULL;
+  char label[64], terrain[4096];
+  assert_int_equal(tv_sim_load(scen, 0, &spec, &model, label, sizeof label, terrain, sizeof terrain, &err), TV_OK);
+  assert_string_equal(label, "rigid");
+  assert_non_null(strstr(terrain, "flat:size=60x5,cell=0.05,origin=-15,-2.5"));
+  tvGrid g = grid_rule(60, 5, 0.05);
+  g.x0 = -15;
+  g.y0 = -2.5;
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  spec.duration = 0.1;
+  spec.threads = 1;
+  SimTally tl;
+  memset(&tl, 0, sizeof tl);
+  tvSimSummary ref;
+  assert_int_equal(tv_sim_run(&spec, model, t, tally, &tl, &ref, &err), TV_OK);
+  for (int k = 0; k < 3; k++) {
+    double got = json_real_value(json_array_get(json_object_get(sum, "final_position"), (size_t)k));
+    assert_memory_equal(&got, &ref.final_position[k], sizeof got);
+  }
+  double dist = json_real_value(json_object_get(sum, "distance"));
+  assert_memory_equal(&dist, &ref.distance, sizeof dist);
+  assert_true(ref.distance > 0.5); /* it rolled at 7.4 m/s */
+  assert_int_equal(json_integer_value(json_object_get(sum, "rows")), tl.rows);
+  json_decref(j);
+  // the time series: a header and one row per sample, the last one the library's last sample
+  char* text = NULL;
+  long st;
+  snprintf(path, sizeof path, "/v1/jobs/%s/files/timeseries.csv", id);
+  assert_int_equal(tv_client_request(f->c, "GET", path, NULL, &st, &text, &err), TV_OK);
+  assert_int_equal(st, 200);
+  long lines = 0;
+  for (char* p = text; *p; p++) lines += *p == '\n';
+  assert_int_equal(lines, tl.rows + 1);
+  char* last = text + strlen(text) - 1;
+  while (last > text && last[-1] != '\n') last--;
+  double t_last = strtod(last, &last), x_last = strtod(last + 1, NULL);
+  assert_memory_equal(&t_last, &tl.last.t, sizeof t_last);
+  assert_memory_equal(&x_last, &tl.last.pos[0], sizeof x_last);
+  free(text);
+  tv_terrain_destroy(t);
+  tv_model_destroy(model);
+  // a long run, cancelled: its folder goes once the run has stopped
+  assert_int_equal(tv_client_create_object(f->c, "/v1/jobs", "{\"kind\":\"sim\",\"params\":{\"scenario\":"
+                   "\"scenarios/settling.json\",\"duration\":30}}", id, sizeof id, &err), TV_OK);
+  snprintf(path, sizeof path, "/v1/jobs/%s", id);
+  for (int k = 0; k < 200; k++) {
+    j = call(f, "GET", path, NULL, &st);
+    int running = json_real_value(json_object_get(j, "done")) > 0;
+    json_decref(j);
+    if (running) break;
+    struct timespec ts = {0, 50 * 1000000L};
+    nanosleep(&ts, NULL);
+  }
+  assert_int_equal(tv_client_delete(f->c, path, &err), TV_OK);
+  char dir[512];
+  snprintf(dir, sizeof dir, "%s/jobs/%s", f->data, id);
+  struct stat sb;
+  int gone = 0;
+  for (int k = 0; k < 200 && !gone; k++) {
+    gone = stat(dir, &sb) != 0;
+    struct timespec ts = {0, 50 * 1000000L};
+    nanosleep(&ts, NULL);
+  }
+  assert_true(gone);
 }
 
 /* the Python example (standard library only) against this server, checked bit for bit */
@@ -911,6 +1031,7 @@ int main(void) {
       cmocka_unit_test(sessions),             cmocka_unit_test(session_expiry),
       cmocka_unit_test(bad_requests),         cmocka_unit_test(data_folder_confinement),
       cmocka_unit_test(slow_client),          cmocka_unit_test(jobs),
+      cmocka_unit_test(sim_job),
       cmocka_unit_test(python_example),       cmocka_unit_test(token_required),
       cmocka_unit_test(sigterm_in_flight),    cmocka_unit_test(stops_cleanly),
   };

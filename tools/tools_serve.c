@@ -65,8 +65,14 @@ static int read_token(const char* path, char* out, size_t n, tvError* err) {
   return TV_OK;
 }
 
+/* scenario terrains given as command-line specs, for sim jobs */
+static tvTerrain* terrain_from_spec(const char* spec, tvError* err) {
+  return tv_spec_terrain(spec, 0, err);
+}
+
 int tv_cmd_serve(int argc, char** argv) {
   tvServeConfig cfg = tv_serve_config_default();
+  cfg.terrain_spec = terrain_from_spec;
   tvServeHttpConfig hc = tv_serve_http_config_default();
   long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
   hc.workers = ncpu > 0 ? (int)ncpu : 2;
