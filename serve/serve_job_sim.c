@@ -174,7 +174,7 @@ static tvTerrain* build_terrain(const SimJob* sj, const char* text, tvError* err
 typedef struct Run {
   tvServeJob* job;
   FILE* csv;
-  int nw;
+  int nw, drive;
   long rows;
   int cancelled;
 } Run;
@@ -195,6 +195,10 @@ static int on_record(void* user, const tvSimRecord* r) {
             r->wheel[w].force[1], r->wheel[w].force[2], r->wheel[w].moment[0], r->wheel[w].moment[1],
             r->wheel[w].moment[2], r->wheel[w].sinkage, r->wheel[w].slip, r->wheel[w].slip_angle,
             r->wheel[w].deflection, r->wheel[w].torque);
+  if (run->drive) {
+    fprintf(f, ",%.17g,%.17g,%.17g,%.17g", r->soc, r->battery_voltage, r->battery_current, r->battery_energy);
+    for (int w = 0; w < run->nw; w++) fprintf(f, ",%.17g", r->wheel[w].motor_current);
+  }
   fputc('\n', f);
   run->rows++;
   return ferror(f) ? -1 : 0;
@@ -233,6 +237,23 @@ static json_t* summary_json(const char* label, const tvSimSummary* s, double mas
   json_object_set_new(b, "plastic_work", tv_serve_real(s->soil.plastic_work));
   json_object_set_new(b, "shear_work", tv_serve_real(s->soil.shear_work));
   json_object_set_new(o, "soil", b);
+  if (s->has_drivetrain) {
+    // the energy flows of the electric drivetrain, in tv_ev.h's order
+    static const char* const names[TV_EV_RE_COUNT] = {
+        "chemical", "battery_loss", "into_cp", "copper", "motor_friction", "conversion", "inductance",
+        "gear_loss", "wheel_work", "wheel_regen", "regen", "aux", "solar"};
+    json_t* d = json_object();
+    json_object_set_new(d, "battery_energy", tv_serve_real(s->battery_energy));
+    json_object_set_new(d, "battery_energy_per_metre", tv_serve_real(s->battery_per_metre));
+    json_object_set_new(d, "motor_energy", tv_serve_real(s->motor_energy));
+    json_object_set_new(d, "motor_energy_per_metre", tv_serve_real(s->motor_per_metre));
+    json_object_set_new(d, "soc_start", tv_serve_real(s->soc_start));
+    json_object_set_new(d, "soc_end", tv_serve_real(s->soc_end));
+    json_t* en = json_object();
+    for (int q = 0; q < TV_EV_RE_COUNT; q++) json_object_set_new(en, names[q], tv_serve_real(s->drive_energy[q]));
+    json_object_set_new(d, "energies", en);
+    json_object_set_new(o, "drivetrain", d);
+  }
   return o;
 }
 
@@ -249,6 +270,7 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
   free(terrain_json);
   if (!t) {
     tv_model_destroy(model);
+    if (rc == TV_OK) tv_sim_spec_release(&spec);
     return rc != TV_OK ? rc : err->code;
   }
   spec.threads = sj->threads;
@@ -265,16 +287,18 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
     if (!isfinite(top)) {
       tv_terrain_destroy(t);
       tv_model_destroy(model);
+      tv_sim_spec_release(&spec);
       return tv_error_set(err, TV_ERR_INVALID, "start (%g, %g): no ground within %g m", spec.start_pos[0],
                           spec.start_pos[1], r);
     }
     spec.start_pos[2] = top + spec.start_above;
   }
-  Run run = {job, NULL, tv_model_wheel_count(model), 0, 0};
+  Run run = {job, NULL, tv_model_wheel_count(model), spec.drivetrain != NULL, 0, 0};
   run.csv = tv_serve_job_file_begin(job, "timeseries.csv", err);
   if (!run.csv) {
     tv_terrain_destroy(t);
     tv_model_destroy(model);
+    tv_sim_spec_release(&spec);
     return err->code;
   }
   fprintf(run.csv, "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,wx_rps,wy_rps,wz_rps,com_z_m");
@@ -284,6 +308,10 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
                      "%s_slip_angle_rad,%s_tyre_deflection_m,%s_drive_torque_Nm",
             nm, nm, nm, nm, nm, nm, nm, nm, nm, nm, nm);
   }
+  if (run.drive) {
+    fprintf(run.csv, ",soc,battery_V,battery_A,battery_energy_J");
+    for (int w = 0; w < run.nw; w++) fprintf(run.csv, ",%s_motor_current_A", tv_model_wheel_name(model, w));
+  }
   fputc('\n', run.csv);
   tvSimSummary sum;
   memset(&sum, 0, sizeof sum);
@@ -292,6 +320,8 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
   rc = tv_sim_run(&spec, model, t, on_record, &run, &sum, &e);
   double mass = tv_model_mass(model);
   tv_model_destroy(model);
+  // the drivetrain tv_sim_load made
+  tv_sim_spec_release(&spec);
   if (run.cancelled) {
     // nothing of a cancelled run is kept half-done: its files go
     tv_terrain_destroy(t);

@@ -784,6 +784,7 @@ static void sim_job(void** state) {
   free(text);
   tv_terrain_destroy(t);
   tv_model_destroy(model);
+  tv_sim_spec_release(&spec);
   // a long run, cancelled: its folder goes once the run has stopped
   assert_int_equal(tv_client_create_object(f->c, "/v1/jobs", "{\"kind\":\"sim\",\"params\":{\"scenario\":"
                    "\"scenarios/settling.json\",\"duration\":30}}", id, sizeof id, &err), TV_OK);

@@ -46,6 +46,9 @@ typedef struct Sim {
   double* work;          /* scratch state */
   double mean_w[TV_MAX_WHEELS][6]; /* each wheel's mean force and moment over the last step */
   int have_mean;
+  int ev0, nev;               /* the drivetrain's states y[ev0 .. ev0 + nev) */
+  double energy[TV_EV_RE_COUNT]; /* its energies so far, J */
+  tvEvWheelIO io;             /* its last exchange */
   const float* h0; /* the undisturbed surface */
   /* controller targets for external drives */
   double ext_value[TV_MAX_COORDS];
@@ -163,7 +166,8 @@ static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const dou
   double rise = dot3(d, sn->N);
   double fn = sn->fn0 - (rise > 0 ? sn->kunload : sn->kload) * rise;
   if (fn < 0) fn = 0;
-  // the volumetric law's damping: 1 + c_v v_n, v_n the approach speed
+  // Hunt-Crossley damping, the volumetric model's factor 1 + c_v v_n (v_n the hub's approach
+  // speed along the normal), for both force models
   if (s->fp.cv > 0) {
     double vn = -dot3(v, sn->N);
     double f = 1.0 + s->fp.cv * vn;
@@ -233,6 +237,41 @@ static void state_kin(const Sim* s, double t, const double* y, double* quat, dou
   tv_dyn_kinematics(s->m, y + S_POS, quat, q, y + S_VEL, u, k);
 }
 
+/* The drivetrain's exchange at (t, y): wheel spins (relative to their mounts) and the path
+ * follower's commanded rates in, motor torques out, applied as equal and opposite moments on
+ * each wheel and its mount (ext, may be NULL); its state rates to ydot (may be NULL) and its
+ * energy rates to edot (may be NULL). Returns tv_ev_rover_rhs's code. */
+static int drivetrain(Sim* s, double t, const double* y, const tvKin* k, double (*ext)[6], double* ydot,
+                      double* edot) {
+  const tvModel* m = s->m;
+  tvEvWheelIO* io = &s->io;
+  io->n = s->nw;
+  for (int wi = 0; wi < s->nw; wi++) {
+    int c = s->spec->ctl[wi].spin_coord;
+    io->wheel_speed[wi] = c >= 0 ? y[s_u(s) + c] : 0.0;
+    io->speed_command[wi] = c >= 0 ? s->ext_value[c] : 0.0;
+  }
+  double dummy[64];
+  int rc = tv_ev_rover_rhs(s->spec->drivetrain, t, y + s->ev0, io, ydot ? ydot : dummy, edot);
+  for (int wi = 0; wi < s->nw; wi++) {
+    int c = s->spec->ctl[wi].spin_coord;
+    if (c < 0) continue;
+    s->tau[c] = io->wheel_torque[wi];
+    if (!ext) continue;
+    int b = m->wheel[wi].body, pb = m->body[b].parent;
+    const double* R = k->R[b];
+    const double* a = m->body[b].axis;
+    double aw[3] = {R[0] * a[0] + R[1] * a[1] + R[2] * a[2], R[3] * a[0] + R[4] * a[1] + R[5] * a[2],
+                    R[6] * a[0] + R[7] * a[1] + R[8] * a[2]};
+    double ratio = m->body[b].ratio != 0 ? m->body[b].ratio : 1.0;
+    for (int d = 0; d < 3; d++) {
+      ext[b][3 + d] += ratio * io->wheel_torque[wi] * aw[d];
+      if (pb >= 0) ext[pb][3 + d] -= ratio * io->wheel_torque[wi] * aw[d];
+    }
+  }
+  return rc;
+}
+
 static int rhs(double t, const double* y, double* ydot, void* user) {
   Sim* s = user;
   const tvModel* m = s->m;
@@ -242,6 +281,10 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
   double ext[TV_MAX_BODIES][6];
   memset(ext, 0, sizeof(double) * 6 * (size_t)m->nbodies);
   contact_wrenches(s, &k, y, ext, ydot, NULL);
+  if (s->spec->drivetrain && drivetrain(s, t, y, &k, ext, ydot + s->ev0, NULL) != 0) {
+    snprintf(s->fail_msg, sizeof s->fail_msg, "the battery cannot give the power asked at t = %.6g s", t);
+    return 1; /* recoverable: CVODE retries with a smaller step */
+  }
   double base_acc[6], qdd[TV_MAX_COORDS];
   if (tv_dyn_accelerations(m, y + S_POS, quat, q, y + S_VEL, u, qp, (const double(*)[6])ext, base_acc, qdd,
                            s->tau) != 0) {
@@ -249,6 +292,10 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
     s->rhs_fail = 1;
     return -1;
   }
+  // the drive torques of free, motor-driven wheels (the dynamics reports prescribed ones)
+  if (s->spec->drivetrain)
+    for (int wi = 0; wi < s->nw; wi++)
+      if (s->spec->ctl[wi].spin_coord >= 0) s->tau[s->spec->ctl[wi].spin_coord] = s->io.wheel_torque[wi];
   // base: position in the world, quaternion rate 1/2 q (0, w), body-frame accelerations
   double R0[9];
   tv_quat_to_mat(quat, R0);
@@ -393,7 +440,7 @@ static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError*
 
 /* ---- path following: pure pursuit on the chassis, Ackermann angles for steered wheels ---- */
 
-static void controller(Sim* s, const tvKin* k, double t, double* speed_target) {
+static void controller(Sim* s, const tvKin* k, double t, double dt, double* speed_target) {
   const tvSimSpec* sp = s->spec;
   if (sp->npath < 2) return;
   const double* p = k->p[0];
@@ -445,7 +492,7 @@ static void controller(Sim* s, const tvKin* k, double t, double* speed_target) {
     }
     if (wc->steer_coord >= 0) {
       // steering rate limited, so the angles move smoothly from step to step
-      double prev = s->ext_value[wc->steer_coord], lim = sp->steer_rate * sp->macro_step;
+      double prev = s->ext_value[wc->steer_coord], lim = sp->steer_rate * dt;
       double d = steer - prev;
       if (d > lim) d = lim;
       if (d < -lim) d = -lim;
@@ -459,11 +506,11 @@ tvSimSpec tv_sim_spec_default(void) {
   tvSimSpec s;
   memset(&s, 0, sizeof s);
   s.force = tv_force_params_default();
-  // Hunt-Crossley damping of the hub's motion along the contact normal, both force models: the
-  // elastic branch of the soil (Ke) is stiff and would otherwise ring at a few hundred hertz and
-  // ratchet the plastic sinkage (the rover's steady sinkage came out 1.7x the rig's
-  // quasi-static value without it, within 10 % of it with 50 s/m; steady rolling, where the hub
-  // does not move along the normal, is unaffected)
+  // Hunt-Crossley damping of the hub along the contact normal (frozen_wrench). The soil's
+  // elastic branch (Ke) is stiff; undamped, a rover's wheels ring on it and CVODE follows the
+  // ringing with 0.3 ms steps (3x slower). 50 s/m damps it; it also resists sinking at 2 % per
+  // cm/s of sinking speed, which slows the proposal vehicle's drop from 0.6 m, so those
+  // scenarios set 0 (the seed's tyre has its own damper).
   s.force.cv = 50.0;
   s.duration = 5.0;
   s.rtol = 1e-5;
@@ -511,6 +558,14 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
     r->wheel[wi].deflection = ts >= 0 ? y[ts] : 0.0;
     const tvSimWheelCtl* wc = &s->spec->ctl[wi];
     r->wheel[wi].torque = wc->spin_coord >= 0 ? s->tau[wc->spin_coord] : 0.0;
+    r->wheel[wi].motor_current = s->spec->drivetrain ? s->io.motor_current[wi] : 0.0;
+  }
+  if (s->spec->drivetrain) {
+    r->has_drivetrain = 1;
+    r->soc = s->io.soc;
+    r->battery_voltage = s->io.battery_voltage;
+    r->battery_current = s->io.battery_current;
+    r->battery_energy = s->energy[TV_EV_RE_CHEM] - s->energy[TV_EV_RE_BATT_LOSS] - s->energy[TV_EV_RE_CP];
   }
 }
 
@@ -541,6 +596,14 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   if (rc != TV_OK) return rc;
   s.h0 = tv_terrain_layer_const(t, "height0", NULL);
   s.n = S_Q + 2 * s.nc;
+  if (spec->drivetrain) {
+    s.ev0 = s.n;
+    s.nev = tv_ev_rover_state_count(spec->drivetrain);
+    s.n += s.nev;
+    if (s.nev > 64 || s.nw > TV_EV_MAX_WHEELS)
+      return tv_error_set(err, TV_ERR_INVALID, "sim: a drivetrain of %d states for %d wheels, expected at most 64 and %d",
+                          s.nev, s.nw, TV_EV_MAX_WHEELS);
+  }
   for (int wi = 0; wi < s.nw; wi++) {
     s.tyre_state[wi] = m->wheel[wi].kT > 0 ? s.n++ : -1;
     s.cs[wi] = tv_contact_scratch_create();
@@ -560,6 +623,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   memcpy(y + S_QUAT, p0.quat, 4 * sizeof(double));
   y[S_VEL + 3] = spec->start_speed;
   for (int c = 0; c < s.nc; c++) y[S_Q + c] = spec->start_q[c];
+  if (spec->drivetrain) tv_ev_rover_initial(spec->drivetrain, y + s.ev0);
   for (int r = 0; r < s.n; r++) atol[r] = spec->atol;
   tvEvOdeOptions oo;
   memset(&oo, 0, sizeof oo);
@@ -583,6 +647,9 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   double last_xy[2] = {y[0], y[1]}, slip_sum = 0.0, slip_time = 0.0;
   tvKin kin;
   long macro = 0;
+  // times closer than this are the same time (sums of steps drift by rounding: a run must not
+  // end in a sliver of a step that no solver can take)
+  const double teps = 1e-9 * fmax(1.0, spec->duration);
   rc = TV_OK;
   for (;;) {
     // contacts at the step's start, on the soil as it is
@@ -600,7 +667,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       rc = tv_error_set(err, TV_ERR_NUMERIC, "sim: %s", s.fail_msg);
       break;
     }
-    if (tcur >= next_out - 1e-12 || tcur >= spec->duration - 1e-12) {
+    if (tcur >= next_out - teps || tcur >= spec->duration - teps) {
       tvSimRecord rec;
       record(&s, &kin, tcur, y, &rec);
       if (cb && cb(user, &rec) != 0) {
@@ -609,6 +676,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       }
       next_out += spec->every;
     }
+    if (macro == 0 && spec->drivetrain) sum->soc_start = s.io.soc;
     // energy at the wheels: the drives' power over the step just done
     for (int wi = 0; wi < s.nw; wi++) {
       int c = spec->ctl[wi].spin_coord;
@@ -627,8 +695,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
         slip_sum += fabs(s.snap[wi].w.slip) * dt_prev;
         slip_time += dt_prev;
       }
-    if (tcur >= spec->duration - 1e-12) break;
-    controller(&s, &kin, tcur, &speed);
+    if (tcur >= spec->duration - teps) break;
     double dt = spec->macro_step;
     // the soil is frozen over a step: a wheel should not cross more than max_travel cells of it
     // (the contact's slip velocity counts, a spinning wheel digs as it turns)
@@ -645,8 +712,9 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       if (dt > lim) dt = fmax(lim, 1e-5);
     }
     // and land on the output times
-    if (tcur + dt > next_out - 1e-12 && next_out > tcur + 1e-9) dt = next_out - tcur;
+    if (tcur + dt > next_out - teps && next_out > tcur + teps) dt = next_out - tcur;
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
+    controller(&s, &kin, tcur, dt, &speed);
     if ((macro ? tv_ev_ode_restart_warm(ode, tcur, y, err) : tv_ev_ode_restart(ode, tcur, y, err)) != TV_OK) {
       rc = TV_ERR_NUMERIC;
       break;
@@ -654,15 +722,17 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     // step by step to the macro step's end, integrating the wheels' wrenches (trapezoids over
     // the solver's own steps) for their means over the output interval
     double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
+    double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
     {
       double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
       tvKin k0;
       state_kin(&s, tcur, y, quat, q, u, qp, &k0);
       contact_wrenches(&s, &k0, y, NULL, NULL, W0);
+      if (spec->drivetrain) drivetrain(&s, tcur, y, &k0, NULL, NULL, E0);
     }
     rc = 0;
     long nsteps = 0;
-    while (treached < tcur + dt - 1e-12 * fmax(1.0, tcur)) {
+    while (treached < tcur + dt - 0.5 * teps) {
       double tprev = treached;
       if (++nsteps > spec->max_solver_steps) {
         rc = tv_error_set(err, TV_ERR_NUMERIC,
@@ -677,6 +747,11 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       state_kin(&s, treached, y, quat, q, u, qp, &k1);
       contact_wrenches(&s, &k1, y, NULL, NULL, W1);
       double h = treached - tprev;
+      if (spec->drivetrain) {
+        drivetrain(&s, treached, y, &k1, NULL, NULL, E1);
+        for (int e = 0; e < TV_EV_RE_COUNT; e++) s.energy[e] += 0.5 * h * (E0[e] + E1[e]);
+        memcpy(E0, E1, sizeof E0);
+      }
       for (int wi = 0; wi < s.nw; wi++)
         for (int d = 0; d < 6; d++) qsum[6 * wi + d] += 0.5 * h * (W0[wi][d] + W1[wi][d]);
       memcpy(W0, W1, sizeof W0);
@@ -694,7 +769,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     rc = TV_OK;
     // the mean wrenches since the last output: over a whole output interval, since a step cut
     // short to land on an output time would see only the stiff start of its frozen contact
-    if (treached >= next_out - 1e-12 && treached > t_out) {
+    if (treached >= next_out - teps && treached > t_out) {
       for (int wi = 0; wi < s.nw; wi++)
         for (int d = 0; d < 6; d++) s.mean_w[wi][d] = qsum[6 * wi + d] / (treached - t_out);
       memset(qsum, 0, sizeof qsum);
@@ -717,6 +792,15 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   sum->rhs_evals = tv_ev_ode_rhs_evals(ode);
   memcpy(sum->final_position, y + S_POS, sizeof sum->final_position);
   sum->failed = rc != TV_OK;
+  if (spec->drivetrain) {
+    sum->has_drivetrain = 1;
+    memcpy(sum->drive_energy, s.energy, sizeof s.energy);
+    sum->battery_energy = s.energy[TV_EV_RE_CHEM] - s.energy[TV_EV_RE_BATT_LOSS] - s.energy[TV_EV_RE_CP];
+    sum->battery_per_metre = sum->distance > 0 ? sum->battery_energy / sum->distance : 0.0;
+    sum->motor_energy = sum->battery_energy + s.energy[TV_EV_RE_SOLAR] - s.energy[TV_EV_RE_AUX];
+    sum->motor_per_metre = sum->distance > 0 ? sum->motor_energy / sum->distance : 0.0;
+    sum->soc_end = s.io.soc;
+  }
   tv_ev_ode_destroy(ode);
   free(y);
   free_sim(&s);
