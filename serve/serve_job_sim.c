@@ -93,12 +93,15 @@ static int sim_prepare(tvServer* s, const json_t* p, void** out, tvServeError* e
     rc = tv_serve_fail(e, 400, "params.variant", "params.variant: expected 0 to %d or a variant's label",
                        nvar - 1);
   }
-  // what the scenario names: the vehicles and the terrain's files
-  const json_t* veh = json_object_get(sc, "vehicle");
-  if (!rc && json_is_string(veh)) rc = inside(sj->root, base, json_string_value(veh), "params.scenario", e);
-  for (size_t k = 0; !rc && json_is_array(vars) && k < json_array_size(vars); k++) {
-    const json_t* vv = json_object_get(json_array_get(vars, k), "vehicle");
-    if (json_is_string(vv)) rc = inside(sj->root, base, json_string_value(vv), "params.scenario", e);
+  // what the scenario names: vehicles and drivetrains (also per variant), the terrain's files
+  const char* refs[2] = {"vehicle", "drivetrain"};
+  for (int q = 0; q < 2; q++) {
+    const json_t* r = json_object_get(sc, refs[q]);
+    if (!rc && json_is_string(r)) rc = inside(sj->root, base, json_string_value(r), "params.scenario", e);
+    for (size_t k = 0; !rc && json_is_array(vars) && k < json_array_size(vars); k++) {
+      const json_t* vv = json_object_get(json_array_get(vars, k), refs[q]);
+      if (json_is_string(vv)) rc = inside(sj->root, base, json_string_value(vv), "params.scenario", e);
+    }
   }
   const json_t* te = json_object_get(sc, "terrain");
   const char* fkeys[2] = {"file", "mesh"};
