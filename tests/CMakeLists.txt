@@ -60,7 +60,32 @@ tv_test(test_terrain_export SOURCES test_terrain_export.c LIBS tv_terrain PNG::P
 tv_test(test_terrain_import SOURCES test_terrain_import.c LIBS tv_terrain PkgConfig::JANSSON)
 add_dependencies(test_terrain_import terravol)
 
-# fuzz targets of the readers: not tests, built only on request (tools/fuzz.sh)
+# terravol serve: the real server over HTTP (C client, Python example, raw sockets), its request
+# parser, and the load test (a program: 64 clients x 200 batches, prints latency p50/p99)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+tv_test(test_serve_api SOURCES test_serve_api.c LIBS tv_client tv_serve PkgConfig::JANSSON Threads::Threads)
+target_compile_definitions(test_serve_api PRIVATE TV_PYTHON="${Python3_EXECUTABLE}"
+  TV_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_serve_api terravol)
+tv_test(test_serve_json SOURCES test_serve_json.c LIBS tv_serve_http)
+add_executable(test_serve_load test_serve_load.c)
+target_link_libraries(test_serve_load PRIVATE tv_client tv_engine Threads::Threads tv_warnings m)
+target_compile_definitions(test_serve_load PRIVATE TV_TOOL="$<TARGET_FILE:terravol>")
+add_test(NAME test_serve_load COMMAND test_serve_load --clients 64 --batches 200 --threads 2)
+set_tests_properties(test_serve_load PROPERTIES TIMEOUT 120)
+add_dependencies(test_serve_load terravol)
+
+# fuzz targets of the readers and the server: not tests, built only on request (tools/fuzz.sh,
+# tools/fuzz_serve.sh)
 if(TV_FUZZ)
   add_subdirectory(fuzz)
+  # the libFuzzer target of the server's request handling (tools/fuzz_serve.sh)
+  add_executable(fuzz_serve_request fuzz/fuzz_serve_request.c ${TV_SERVE_CORE_SOURCES})
+  target_include_directories(fuzz_serve_request PRIVATE ${PROJECT_SOURCE_DIR}/serve)
+  target_compile_definitions(fuzz_serve_request PRIVATE _XOPEN_SOURCE=700 TV_VERSION="fuzz")
+  target_compile_options(fuzz_serve_request PRIVATE -fsanitize=fuzzer,address,undefined
+    -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(fuzz_serve_request PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(fuzz_serve_request PRIVATE tv_vehicle tv_engine tv_tire tv_terrain
+    PkgConfig::JANSSON Threads::Threads tv_warnings m)
 endif()

@@ -14,10 +14,12 @@ add_executable(terravol
   tools_info.c
   tools_export.c
   tools_bench_import.c
-  tools_version.c)
+  tools_version.c
+  tools_serve.c
+  tools_bench_serve.c)
 target_compile_definitions(terravol PRIVATE TV_VERSION="${PROJECT_VERSION}"
   TV_MESH_DIR="${PROJECT_SOURCE_DIR}/meshes" TV_DATA_DIR="${TV_DATA_DIR}")
-target_link_libraries(terravol PRIVATE tv_vehicle tv_engine tv_terrain tv_tire tv_ev tv_warnings
+target_link_libraries(terravol PRIVATE tv_serve_http tv_client tv_vehicle tv_engine tv_terrain tv_tire tv_ev tv_warnings
   PkgConfig::JANSSON PkgConfig::PLPLOT embree assimp::assimp SUNDIALS::generic_shared
   OpenMP::OpenMP_C m)
 

@@ -20,6 +20,8 @@ static const Command commands[] = {
     {"info", tv_cmd_info, "grid, layers and metadata of a terrain file"},
     {"export", tv_cmd_export, "terrain file to a mesh (PLY, OBJ), GeoTIFF or image"},
     {"bench-import", tv_cmd_bench_import, "gridding throughput from binary LAS and PLY"},
+    {"serve", tv_cmd_serve, "the contact engine as an HTTP/JSON service (co-simulation)"},
+    {"bench-serve", tv_cmd_bench_serve, "round trip and requests/s of serve against the library"},
     {"version", tv_cmd_version, "versions of terravol and the libraries it links"},
 };
 

@@ -12,5 +12,7 @@ int tv_cmd_import(int argc, char** argv);
 int tv_cmd_info(int argc, char** argv);
 int tv_cmd_export(int argc, char** argv);
 int tv_cmd_bench_import(int argc, char** argv);
+int tv_cmd_serve(int argc, char** argv);
+int tv_cmd_bench_serve(int argc, char** argv);
 
 #endif
