@@ -241,6 +241,28 @@ static void integrator_failure_is_reported(void** state) {
   tv_model_destroy(m);
 }
 
+/* driving off the edge of the terrain stops the run there, with the wheel, time and place */
+static void leaving_the_terrain_is_reported(void** state) {
+  (void)state;
+  tvModel* m = cart(1.0 / 0.3);
+  tvTerrain* t = ground(3.0, 0.02, 1);
+  tvSimSpec s = spec_for(3.0);
+  s.start_pos[2] = 0.3;
+  s.start_speed = 1.0;
+  Trace tr = {0, 0, 0, 0, 0, 1};
+  tvSimSummary sum;
+  tvError err;
+  int rc = tv_sim_run(&s, m, t, on_sample, &tr, &sum, &err);
+  print_message("%s\n", err.msg);
+  assert_int_not_equal(rc, TV_OK);
+  assert_non_null(strstr(err.msg, "left the terrain"));
+  assert_non_null(strstr(err.msg, "w_f"));
+  // the front hubs start 0.8 m from the edge at 1.5 m and roll at 1 m/s on rock
+  assert_abs(sum.sim_time, 0.7, 0.05);
+  tv_terrain_destroy(t);
+  tv_model_destroy(m);
+}
+
 static int load_text(const char* text, char* msg, size_t n) {
   char path[] = "/tmp/tv_scenario_XXXXXX";
   int fd = mkstemp(path);
@@ -289,6 +311,6 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(drop_on_rock_comes_to_rest), cmocka_unit_test(ruts_on_soil_rock_unchanged),
       cmocka_unit_test(tolerance_changes_end_under_1cm), cmocka_unit_test(integrator_failure_is_reported),
-      cmocka_unit_test(scenario_fields_are_checked)};
+      cmocka_unit_test(scenario_fields_are_checked), cmocka_unit_test(leaving_the_terrain_is_reported)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

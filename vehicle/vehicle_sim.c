@@ -655,6 +655,20 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     // contacts at the step's start, on the soil as it is
     rc = query_all(&s, tcur, y, qr, &kin, err);
     if (rc != TV_OK) break;
+    // a wheel off the terrain has nothing under it: stop rather than fall
+    for (int wi = 0; wi < s.nw && rc == TV_OK; wi++) {
+      const double* p = kin.p[m->wheel[wi].body];
+      int32_t ci, cj;
+      if (tv_terrain_cell_of(t, p[0], p[1], &ci, &cj) != 0) {
+        const tvGrid* g = tv_terrain_grid(t);
+        rc = tv_error_set(err, TV_ERR_INVALID,
+                          "sim: wheel %s left the terrain at t = %.4f s at (%.3f, %.3f) m (the terrain covers x %.3f "
+                          "to %.3f, y %.3f to %.3f m)",
+                          m->wheel[wi].name, tcur, p[0], p[1], g->x0, g->x0 + g->nx * g->cell, g->y0,
+                          g->y0 + g->ny * g->cell);
+      }
+    }
+    if (rc != TV_OK) break;
     for (int wi = 0; wi < s.nw; wi++)
       if (s.snap[wi].sinkage > sum->peak_sinkage) sum->peak_sinkage = s.snap[wi].sinkage;
     // then the previous step's deformation
