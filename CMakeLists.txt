@@ -19,7 +19,8 @@ option(TV_FUZZ "Build the libFuzzer targets of the readers and the server (clang
 find_package(embree 3 REQUIRED)
 find_package(assimp REQUIRED)
 find_package(octomap REQUIRED)
-find_package(SUNDIALS REQUIRED COMPONENTS cvode ida nvecserial sunmatrixdense sunlinsoldense)
+find_package(SUNDIALS REQUIRED COMPONENTS cvode ida nvecserial sunmatrixdense sunlinsoldense
+  sunnonlinsolfixedpoint)
 find_package(OpenMP REQUIRED COMPONENTS C CXX)
 find_package(cmocka REQUIRED)
 find_package(PkgConfig REQUIRED)

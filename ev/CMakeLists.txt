@@ -19,4 +19,5 @@ target_include_directories(tv_ev PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # only the base header of tv_terrain (errors, atomic files, clock) is used
 target_link_libraries(tv_ev PUBLIC tv_terrain m
   PRIVATE tv_warnings PkgConfig::JANSSON SUNDIALS::cvode_shared SUNDIALS::ida_shared
-  SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)
+  SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
+  SUNDIALS::sunnonlinsolfixedpoint_shared)

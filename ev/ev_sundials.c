@@ -9,6 +9,7 @@
 #include <sundials/sundials_context.h>
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
+#include <sunnonlinsol/sunnonlinsol_fixedpoint.h>
 
 #include "ev_internal.h"
 
@@ -24,6 +25,7 @@ struct tvEvOde {
   N_Vector y, ewt;
   SUNMatrix A;
   SUNLinearSolver LS;
+  SUNNonlinearSolver NLS; /* fixed-point iteration, or NULL for CVODE's Newton */
   int n, nquad, nroots;
   tvEvRhsFn rhs, quad;
   tvEvRootFn roots;
@@ -90,6 +92,7 @@ void tv_ev_ode_destroy(tvEvOde* o) {
   if (o->mem) CVodeFree(&o->mem);
   if (o->LS) SUNLinSolFree(o->LS);
   if (o->A) SUNMatDestroy(o->A);
+  if (o->NLS) SUNNonlinSolFree(o->NLS);
   if (o->y) N_VDestroy(o->y);
   if (o->ewt) N_VDestroy(o->ewt);
   if (o->ctx) SUNContext_Free(&o->ctx);
@@ -142,10 +145,15 @@ tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions
       N_VDestroy(a);
     }
   }
-  if (ok) ok = (o->A = SUNDenseMatrix(nt, nt, o->ctx)) != NULL;
-  if (ok) ok = (o->LS = SUNLinSol_Dense(o->y, o->A, o->ctx)) != NULL;
-  if (ok) ok = CVodeSetLinearSolver(o->mem, o->LS, o->A) == CV_SUCCESS;
-  if (ok) ok = CVodeSetJacFn(o->mem, ode_jac) == CV_SUCCESS;
+  if (opt->adams && opt->fixed_point) {
+    if (ok) ok = (o->NLS = SUNNonlinSol_FixedPoint(o->y, 0, o->ctx)) != NULL;
+    if (ok) ok = CVodeSetNonlinearSolver(o->mem, o->NLS) == CV_SUCCESS;
+  } else {
+    if (ok) ok = (o->A = SUNDenseMatrix(nt, nt, o->ctx)) != NULL;
+    if (ok) ok = (o->LS = SUNLinSol_Dense(o->y, o->A, o->ctx)) != NULL;
+    if (ok) ok = CVodeSetLinearSolver(o->mem, o->LS, o->A) == CV_SUCCESS;
+    if (ok) ok = CVodeSetJacFn(o->mem, ode_jac) == CV_SUCCESS;
+  }
   if (ok)
     ok = CVodeSetMaxNumSteps(o->mem, opt->max_steps > 0 ? opt->max_steps : 50000) == CV_SUCCESS;
   if (ok && opt->max_step > 0) ok = CVodeSetMaxStep(o->mem, opt->max_step) == CV_SUCCESS;
@@ -237,6 +245,7 @@ struct tvEvDae {
   N_Vector y, yp, id;
   SUNMatrix A;
   SUNLinearSolver LS;
+  SUNNonlinearSolver NLS; /* fixed-point iteration, or NULL for CVODE's Newton */
   int n;
   tvEvResFn res;
   void* user;

@@ -407,6 +407,8 @@ typedef struct tvEvOdeOptions {
   tvEvRootFn roots;
   int max_steps; /* per advance; 0: 50000 */
   int adams;     /* 1: Adams-Moulton (non-stiff) instead of BDF; both with the dense Newton */
+  int fixed_point; /* with adams: fixed-point (functional) iteration, no Jacobian, no linear
+                      solves (for non-stiff problems) */
 } tvEvOdeOptions;
 
 tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions* opt, double t0,

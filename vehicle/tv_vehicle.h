@@ -142,6 +142,7 @@ typedef struct tvSimSpec {
   double max_travel;       /* and at most this many cells of wheel travel (0.2: the rig's
                               convergence study; 0 = no limit) */
   int adams;               /* 1: Adams instead of BDF */
+  int fixed_point;         /* with adams: functional iteration instead of Newton */
   long max_solver_steps;   /* CVODE steps allowed in one macro step (CVODE's mxstep) */
   double every;            /* output interval, s */
   int threads;             /* contact queries in parallel */

@@ -244,11 +244,13 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     if ((rc = keys(in, ik, where, "integrator", err))) goto done;
     json_t* me = json_object_get(in, "method");
     if (me) {
-      if (!json_is_string(me) || (strcmp(json_string_value(me), "bdf") && strcmp(json_string_value(me), "adams"))) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.method: expected bdf or adams", where);
+      const char* mn = json_is_string(me) ? json_string_value(me) : "";
+      if (strcmp(mn, "bdf") && strcmp(mn, "adams") && strcmp(mn, "adams-functional")) {
+        rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.method: expected bdf, adams or adams-functional", where);
         goto done;
       }
-      spec->adams = strcmp(json_string_value(me), "adams") == 0;
+      spec->adams = strncmp(mn, "adams", 5) == 0;
+      spec->fixed_point = strcmp(mn, "adams-functional") == 0;
     }
     if ((rc = num(in, "rtol", &spec->rtol, where, "integrator", err)) || (rc = num(in, "atol", &spec->atol, where, "integrator", err)) ||
         (rc = num(in, "max_step", &spec->max_step, where, "integrator", err)) ||

@@ -631,6 +631,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   oo.atol = atol;
   oo.max_step = spec->max_step;
   oo.adams = spec->adams;
+  oo.fixed_point = spec->fixed_point;
   oo.max_steps = 200000;
 
   tvEvOde* ode = tv_ev_ode_create(s.n, rhs, &s, &oo, 0.0, y, err);
