@@ -1,5 +1,6 @@
 /* engine_contact.c: the contact query: frame, footprint, row dispatch and the fixed-order sum. */
 #include <math.h>
+#include <omp.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -38,8 +39,6 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->tri);
   free(s->plane_start);
   free(s->plane_w);
-  free(s->seg_count);
-  free(s->seg_start);
   free(s->seg);
   free(s->cellbuf);
   free(s->env);
@@ -261,10 +260,10 @@ typedef struct RowJob {
   tvMeshMode mode;
 } RowJob;
 
-static void run_row(const RowJob* j, int32_t r) {
+static void run_row(const RowJob* j, int32_t r, int worker) {
   if (j->kind == 0) tv_rows_analytic(j->t, j->w, j->f, j->s, r);
   else if (j->kind == 1) tv_rows_rays(j->t, j->w, j->f, j->s, r, j->rays);
-  else tv_slice_row(j->t, j->f, j->s, j->along_x, r, j->mode);
+  else tv_slice_row(j->t, j->f, j->s, j->along_x, r, j->mode, worker);
 }
 
 /* columns below this many stay on one thread: a team costs more than it saves */
@@ -284,6 +283,7 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
     finish(&f, &total, out);
     return TV_OK;
   }
+  int threads = o.threads > 1 ? o.threads : 1;
   RowJob job = {t, w, &f, s, 0, o.rays_per_cell, 1, TV_MESH_ENVELOPE};
   int32_t nrows = f.j1 - f.j0 + 1, row_len = f.i1 - f.i0 + 1;
   if (tv_wheel_kind(w) == TV_WHEEL_MESH) {
@@ -294,7 +294,7 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
       job.kind = 1;
     } else {
       job.kind = 2;
-      rc = tv_slice_prepare(t, w, &f, s, &job.along_x, &nrows, err);
+      rc = tv_slice_prepare(t, w, &f, s, &job.along_x, &nrows, threads, err);
       if (rc != TV_OK) return rc;
       row_len = job.along_x ? f.i1 - f.i0 + 1 : f.j1 - f.j0 + 1;
     }
@@ -311,12 +311,11 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow scratch to %zu columns", ncols);
   memset(s->acc, 0, sizeof(tvAcc) * (size_t)nrows);
   memset(s->col_count, 0, sizeof(int32_t) * (size_t)nrows);
-  int threads = o.threads > 1 ? o.threads : 1;
   if (threads > 1 && ncols >= TV_PARALLEL_MIN_COLUMNS) {
 #pragma omp parallel for schedule(dynamic, 4) num_threads(threads)
-    for (int32_t r = 0; r < nrows; r++) run_row(&job, r);
+    for (int32_t r = 0; r < nrows; r++) run_row(&job, r, omp_get_thread_num());
   } else {
-    for (int32_t r = 0; r < nrows; r++) run_row(&job, r);
+    for (int32_t r = 0; r < nrows; r++) run_row(&job, r, 0);
   }
   // combine in row order: the same bits for any thread count
   for (int32_t r = 0; r < nrows; r++) add_acc(&total, &s->acc[r]);

@@ -46,22 +46,19 @@ struct tvContactScratch {
   /* slicing of mesh wheels (engine_slice.c) */
   uint32_t* cand;
   size_t cand_cap;
-  double* tri;       /* per candidate: 9 world coords, relative to c */
-  size_t tri_cap;
+  struct tvSliceTri* tri; /* the candidates reaching below the ground, prepared */
+  size_t tri_cap, ntri;
   int32_t* plane_start; /* per row: its slicing planes */
   size_t plane_start_cap;
   double* plane_w;      /* per plane: its position across the rows, relative to the centre */
   size_t plane_w_cap;
   int32_t nplanes;
-  int32_t* seg_count; /* per plane */
-  int32_t* seg_start;
-  size_t seg_rows_cap, seg_start_cap;
-  double* seg;        /* per segment: u0, z0, u1, z1, sign */
-  size_t seg_cap;
+  double* seg;        /* per worker: the segments of one plane (u0, z0, u1, z1, sign, slope) */
+  size_t seg_cap, seg_stride;
   double* cellbuf;    /* per cell of the footprint: slice sums */
   size_t cellbuf_cap;
-  double* env;        /* per row: lower-envelope pieces, 4 per piece */
-  size_t env_cap;
+  double* env;        /* per worker: the lower-envelope pieces of one plane */
+  size_t env_cap, env_stride;
 };
 
 /* Grow a buffer to hold n elements of size sz; 0 on success. */
@@ -116,11 +113,12 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
 void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
                   int32_t r, int k);
 
-/* Mesh slicing: prepare (serial: candidate triangles, segments per row), then rows. Returns
+/* Mesh slicing: prepare (serial: candidate triangles, planes), then rows, each on one of
+ * `workers` workers (worker is the calling thread's number: it owns one plane's buffers). Returns
  * the number of rows along the slicing direction and sets *along_x. */
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
-                     int* along_x, int32_t* nrows, tvError* err);
+                     int* along_x, int32_t* nrows, int workers, tvError* err);
 void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int along_x,
-                  int32_t r, tvMeshMode mode);
+                  int32_t r, tvMeshMode mode, int worker);
 
 #endif

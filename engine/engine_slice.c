@@ -48,6 +48,14 @@ typedef struct Edge {
   double u0, w0, z0, du, dz;
 } Edge;
 
+/* a triangle ready for slicing: its vertices' w in ascending order and its three edges */
+typedef struct tvSliceTri {
+  double w0, w1, w2;
+  double zmin;
+  double sign; /* +1 facing down (an entry), -1 facing up */
+  Edge e02, e01, e12;
+} tvSliceTri;
+
 static Edge edge_of(const double* p, const double* q) {
   if (before(q, p)) {
     const double* t = p;
@@ -69,18 +77,6 @@ static int32_t ifloor(double x) {
   return (double)k > x ? k - 1 : k;
 }
 
-/* rows r (0-based from r0) whose plane W = wbase + (r + r0) cell satisfies lo < W <= hi */
-static void row_span(double lo, double hi, double wbase, double cell, int32_t r0, int32_t nrows,
-                     int32_t* ra, int32_t* rb) {
-  int32_t a = ifloor((lo - wbase) / cell) + 1 - r0, b = ifloor((hi - wbase) / cell) - r0;
-  while (a > 0 && wbase + (double)(a - 1 + r0) * cell > lo) a--;
-  while (wbase + (double)(a + r0) * cell <= lo) a++;
-  while (b + 1 < nrows && wbase + (double)(b + 1 + r0) * cell <= hi) b++;
-  while (b >= a && wbase + (double)(b + r0) * cell > hi) b--;
-  *ra = a < 0 ? 0 : a;
-  *rb = b > nrows - 1 ? nrows - 1 : b;
-}
-
 /* the three vertices of a triangle ordered by w (ties lexicographically) */
 static void order_by_w(const double* T, const double** v) {
   v[0] = T;
@@ -97,7 +93,7 @@ static void order_by_w(const double* T, const double** v) {
 }
 
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
-                     int* along_x, int32_t* nrows, tvError* err) {
+                     int* along_x, int32_t* nrows, int workers, tvError* err) {
   tvMeshView mv;
   tv_wheel_mesh_view(w, &mv);
   const tvGrid* g = tv_terrain_grid(t);
@@ -138,7 +134,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     }
     for (uint32_t k = 0; k < mv.nwide; k++) s->cand[nc++] = mv.wide_tris[k];
   }
-  if (tv_grow((void**)&s->tri, &s->tri_cap, 10 * (nc ? nc : 1), sizeof(double)))
+  if (tv_grow((void**)&s->tri, &s->tri_cap, nc ? nc : 1, sizeof(tvSliceTri)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
 
   // transform the candidates and keep those reaching below zcut
@@ -167,17 +163,25 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     double wmin = fmin(P[0][1], fmin(P[1][1], P[2][1])), wmax = fmax(P[0][1], fmax(P[1][1], P[2][1]));
     if (wmin < wlo) wlo = wmin;
     if (wmax > whi) whi = wmax;
-    double* out = s->tri + 10 * nt++;
-    memcpy(out, P, 9 * sizeof(double));
-    out[9] = nz < 0 ? 1.0 : -1.0;
+    // planes between the lowest and the middle vertex cut edges 0-1 and 0-2, the rest 1-2, 0-2
+    const double* v[3];
+    order_by_w(&P[0][0], v);
+    tvSliceTri* T = &s->tri[nt++];
+    T->w0 = v[0][1];
+    T->w1 = v[1][1];
+    T->w2 = v[2][1];
+    T->zmin = zmin;
+    T->sign = nz < 0 ? 1.0 : -1.0;
+    T->e02 = edge_of(v[0], v[2]);
+    T->e01 = edge_of(v[0], v[1]);
+    T->e12 = edge_of(v[1], v[2]);
   }
+  s->ntri = nt;
   // planes: one through each row's centre, and SUBPLANES across the rows where the wheel's
   // side ends (a flat end between two row centres would otherwise be taken at the midpoint)
   size_t maxp = (size_t)*nrows + 2 * SUBPLANES + 1;
   if (tv_grow((void**)&s->plane_start, &s->plane_start_cap, (size_t)*nrows + 1, sizeof(int32_t)) ||
-      tv_grow((void**)&s->plane_w, &s->plane_w_cap, maxp, sizeof(double)) ||
-      tv_grow((void**)&s->seg_count, &s->seg_rows_cap, maxp + 1, sizeof(int32_t)) ||
-      tv_grow((void**)&s->seg_start, &s->seg_start_cap, maxp + 1, sizeof(int32_t)))
+      tv_grow((void**)&s->plane_w, &s->plane_w_cap, maxp, sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
   int32_t np = 0;
   for (int32_t r = 0; r < *nrows; r++) {
@@ -192,66 +196,47 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   }
   s->plane_start[*nrows] = np;
   s->nplanes = np;
-  // count, then fill, one slot per (triangle, plane) pair; planes fill their own range
-  memset(s->seg_count, 0, sizeof(int32_t) * ((size_t)np + 1));
-  for (int pass = 0; pass < 2; pass++) {
-    if (pass == 1) {
-      int32_t total = 0;
-      for (int32_t q = 0; q < np; q++) {
-        s->seg_start[q] = total;
-        total += s->seg_count[q];
-        s->seg_count[q] = 0;
-      }
-      s->seg_start[np] = total;
-      if (tv_grow((void**)&s->seg, &s->seg_cap, SEG_STRIDE * (size_t)(total ? total : 1), sizeof(double)))
-        return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the segment buffer to %d", total);
-    }
-    for (size_t k = 0; k < nt; k++) {
-      const double* T = s->tri + 10 * k;
-      const double* v[3];
-      order_by_w(T, v);
-      // planes between the lowest and the middle vertex cut edges 0-1 and 0-2, the rest 1-2, 0-2
-      Edge e02 = edge_of(v[0], v[2]), e01 = edge_of(v[0], v[1]), e12 = edge_of(v[1], v[2]);
-      int32_t ra, rb;
-      row_span(v[0][1] - g->cell, v[2][1] + g->cell, wbase, g->cell, r0, *nrows, &ra, &rb);
-      for (int32_t r = ra; r <= rb; r++)
-        for (int32_t q = s->plane_start[r]; q < s->plane_start[r + 1]; q++) {
-          double W = s->plane_w[q];
-          if (!(W > v[0][1] && W <= v[2][1])) continue;
-          if (pass == 0) {
-            s->seg_count[q]++;
-            continue;
-          }
-          const Edge* es = W <= v[1][1] ? &e01 : &e12;
-          double ua = e02.u0 + (W - e02.w0) * e02.du, za = e02.z0 + (W - e02.w0) * e02.dz;
-          double ub = es->u0 + (W - es->w0) * es->du, zb = es->z0 + (W - es->w0) * es->dz;
-          if (ua == ub) continue;
-          double* sg = s->seg + SEG_STRIDE * (size_t)(s->seg_start[q] + s->seg_count[q]++);
-          if (ua < ub) {
-            sg[0] = ua;
-            sg[1] = za;
-            sg[2] = ub;
-            sg[3] = zb;
-          } else {
-            sg[0] = ub;
-            sg[1] = zb;
-            sg[2] = ua;
-            sg[3] = za;
-          }
-          sg[4] = T[9];
-          sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
-        }
-    }
-  }
-  int32_t total = s->seg_start[np];
-  // per-cell sums and envelope pieces for every row
+  // per-cell sums for every row; segments and envelope pieces of one plane per worker
   int32_t row_len = ax ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
   size_t cells = (size_t)*nrows * (size_t)row_len;
+  size_t per_worker = SEG_STRIDE * (nt ? nt : 1);
+  size_t env_per_worker = ENV_PER_SEG * nt + ENV_PER_ROW;
+  s->seg_stride = per_worker;
+  s->env_stride = env_per_worker;
   if (tv_grow((void**)&s->cellbuf, &s->cellbuf_cap, CELL_STRIDE * cells, sizeof(double)) ||
-      tv_grow((void**)&s->env, &s->env_cap, ENV_PER_SEG * (size_t)total + ENV_PER_ROW * (size_t)np,
-              sizeof(double)))
+      tv_grow((void**)&s->seg, &s->seg_cap, per_worker * (size_t)workers, sizeof(double)) ||
+      tv_grow((void**)&s->env, &s->env_cap, env_per_worker * (size_t)workers, sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow slice scratch");
   return TV_OK;
+}
+
+/* the segments in which plane W cuts the prepared triangles, in their order */
+static int32_t cut_plane(const tvContactScratch* s, double W, double* seg) {
+  int32_t n = 0;
+  for (size_t k = 0; k < s->ntri; k++) {
+    const tvSliceTri* T = &s->tri[k];
+    if (!(W > T->w0 && W <= T->w2)) continue;
+    const Edge* es = W <= T->w1 ? &T->e01 : &T->e12;
+    const Edge* e02 = &T->e02;
+    double ua = e02->u0 + (W - e02->w0) * e02->du, za = e02->z0 + (W - e02->w0) * e02->dz;
+    double ub = es->u0 + (W - es->w0) * es->du, zb = es->z0 + (W - es->w0) * es->dz;
+    if (ua == ub) continue;
+    double* sg = seg + SEG_STRIDE * (size_t)n++;
+    if (ua < ub) {
+      sg[0] = ua;
+      sg[1] = za;
+      sg[2] = ub;
+      sg[3] = zb;
+    } else {
+      sg[0] = ub;
+      sg[1] = zb;
+      sg[2] = ua;
+      sg[3] = za;
+    }
+    sg[4] = T->sign;
+    sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
+  }
+  return n;
 }
 
 /* row sums per unit width: volume, u, u^2 moments, z moment, z^2 moment, u z moment */
@@ -493,7 +478,7 @@ static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_p
 }
 
 void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int along_x,
-                  int32_t r, tvMeshMode mode) {
+                  int32_t r, tvMeshMode mode, int worker) {
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
   tvAcc* a = &s->acc[r];
@@ -524,9 +509,9 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // each plane stands for its share of the row's width: cell sums stay per unit of row width
   double frac = 1.0 / (double)(p1 - p0);
   c.frac = frac;
+  double* seg = s->seg + s->seg_stride * (size_t)worker;
   for (int32_t q = p0; q < p1; q++) {
-    double* seg = s->seg + SEG_STRIDE * (size_t)s->seg_start[q];
-    int32_t n = s->seg_count[q];
+    int32_t n = cut_plane(s, s->plane_w[q], seg);
     if (n == 0) continue;
     memset(c.mom, 0, sizeof c.mom);
     if (mode == TV_MESH_SOLID) {
@@ -535,7 +520,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         add_piece(&c, hrow, hstride, sg[0], sg[1], sg[2], sg[5], sg[4] * frac);
       }
     } else {
-      double* env = s->env + ENV_PER_SEG * (size_t)s->seg_start[q] + ENV_PER_ROW * (size_t)q;
+      double* env = s->env + s->env_stride * (size_t)worker;
       int32_t max_pieces = 4 * n + 8;
       sort_segments(seg, n);
       int32_t ne = envelope(seg, n, env, max_pieces);

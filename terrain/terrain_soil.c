@@ -308,29 +308,30 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     for (int32_t j = b0; j <= b1; j++)
       for (int32_t i = a0; i <= a1; i++) {
         size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
-        if (!isfinite(h[k]) || soil_of(tab, ids, k)->rigid || held_at(held, held_box, i, j)) continue;
+        if (!isfinite(h[k])) continue;
+        const tvSoilParams* sk = soil_of(tab, ids, k);
+        if (sk->rigid || held_at(held, held_box, i, j)) continue;
+        if (sk != last) {
+          last = sk;
+          limit = g->cell * tan(sk->repose);
+        }
         const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
         for (int e = 0; e < 4; e++) {
           int32_t ni = i + di[e], nj = j + dj[e];
           if (ni < 0 || nj < 0 || ni >= g->nx || nj >= g->ny) continue;
           size_t m = (size_t)nj * (size_t)g->nx + (size_t)ni;
-          if (!isfinite(h[m]) || soil_of(tab, ids, m)->rigid || held_at(held, held_box, ni, nj)) continue;
-          const tvSoilParams* sk = soil_of(tab, ids, k);
-          if (sk != last) {
-            last = sk;
-            limit = g->cell * tan(sk->repose);
-          }
+          // the step first (no-data gives NaN and fails it): most neighbours are not too steep
           double step = (double)h[k] - (double)h[m];
-          if (step > limit * 1.0001) {
-            float move = (float)(0.5 * (step - limit));
-            h[k] -= move;
-            h[m] += move;
-            moved = 1;
-            if (ni < i0) i0 = ni;
-            if (ni > i1) i1 = ni;
-            if (nj < j0) j0 = nj;
-            if (nj > j1) j1 = nj;
-          }
+          if (!(step > limit * 1.0001)) continue;
+          if (soil_of(tab, ids, m)->rigid || held_at(held, held_box, ni, nj)) continue;
+          float move = (float)(0.5 * (step - limit));
+          h[k] -= move;
+          h[m] += move;
+          moved = 1;
+          if (ni < i0) i0 = ni;
+          if (ni > i1) i1 = ni;
+          if (nj < j0) j0 = nj;
+          if (nj > j1) j1 = nj;
         }
       }
     if (!moved) break;

@@ -20,11 +20,38 @@ typedef struct Col {
   const tvSoilParams* soil;
   size_t idx;      /* terrain cell index */
   tvColumnLoad load;
+  /* the soil state the column was gathered from: a later gather of the same column over the
+   * same state may reuse it */
+  float was_h, was_plastic, was_yield, was_jx, was_jy;
+  uint32_t was_jstep;
+  uint8_t was_soil;
 } Col;
+
+/* ISO frame and slip of the wheel against the contact normal N */
+typedef struct Kin {
+  double x[3], y[3], z[3];
+  double vx, vy, wy, radius, slip, alpha;
+} Kin;
+
+/* what the last gather of a scratch was made from and what it found besides its columns */
+typedef struct Gathered {
+  int valid;
+  const tvTerrain* t;
+  const tvSoilTable* tab;
+  const tvWheel* w;
+  tvPose pose;
+  tvWheelMotion mo;
+  Kin kin;
+  tvSoilState st;
+  uint32_t step;
+  size_t ncols;
+  double length, width, b;
+} Gathered;
 
 struct tvForceScratch {
   Col* col;
   size_t cap;
+  Gathered last;
   uint8_t* mark;
   size_t mark_cap;
   int64_t* rim;
@@ -154,12 +181,6 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
   return 1;
 }
 
-/* ISO frame and slip of the wheel against the contact normal N */
-typedef struct Kin {
-  double x[3], y[3], z[3];
-  double vx, vy, wy, radius, slip, alpha;
-} Kin;
-
 void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],
                   double radius, double v_eps, double* slip, double* alpha, double x[3],
                   double y[3]) {
@@ -239,6 +260,13 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     col->shear = 0;
     if (st.shear_x && st.shear_step && st.shear_step[col->idx] == step && step > 0)
       col->shear = hypot(st.shear_x[col->idx], st.shear_y[col->idx]);
+    col->was_h = h[col->idx];
+    col->was_soil = st.soil ? st.soil[col->idx] : 0;
+    col->was_plastic = st.plastic ? st.plastic[col->idx] : 0.0f;
+    col->was_yield = st.yield ? st.yield[col->idx] : 0.0f;
+    col->was_jx = st.shear_x ? st.shear_x[col->idx] : 0.0f;
+    col->was_jy = st.shear_y ? st.shear_y[col->idx] : 0.0f;
+    col->was_jstep = st.shear_step ? st.shear_step[col->idx] : 0u;
     double px = dot(col->p, kin->x), py = dot(col->p, kin->y);
     if (px < xlo) xlo = px;
     if (px > xhi) xhi = px;
@@ -274,7 +302,53 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     }
     col->pressure = col->load.pressure;
   }
+  // the volumetric law's loads are not the soil's own: a commit cannot reuse them
+  Gathered* last = &s->last;
+  last->valid = fp->model != TV_FORCE_VOLUMETRIC;
+  last->t = t;
+  last->tab = tab;
+  last->w = w;
+  last->pose = *pose;
+  last->mo = *mo;
+  last->kin = *kin;
+  last->st = st;
+  last->step = step;
+  last->ncols = ncols;
+  last->length = *length;
+  last->width = *width;
+  last->b = *b;
   return TV_OK;
+}
+
+/* whether the scratch's last gather (a wrench's, as a rule) was made from these inputs and the
+ * same soil state in every column, so that a commit may take its columns as they are; another
+ * wheel's commit in between changes the state of the columns it shares */
+static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvSoilTable* tab,
+                          const tvWheel* w, const tvPose* pose, const tvWheelMotion* mo,
+                          const Kin* kin, const tvContactColumn* cols, size_t ncols) {
+  const Gathered* last = &s->last;
+  if (!last->valid || last->t != t || last->tab != tab || last->w != w || last->ncols != ncols ||
+      last->step != tv_soil_step(t) || memcmp(&last->pose, pose, sizeof *pose) != 0 ||
+      memcmp(&last->mo, mo, sizeof *mo) != 0 || memcmp(&last->kin, kin, sizeof *kin) != 0)
+    return 0;
+  tvSoilState st;
+  tv_soil_state(t, &st);
+  if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
+  const tvGrid* g = tv_terrain_grid(t);
+  const float* h = tv_terrain_heights_const(t);
+  for (size_t q = 0; q < ncols; q++) {
+    const Col* col = &s->col[q];
+    const tvContactColumn* cc = &cols[q];
+    size_t k = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
+    if (col->idx != k || col->depth != (double)cc->depth || col->was_h != h[k]) return 0;
+    if (st.soil && col->was_soil != st.soil[k]) return 0;
+    if (st.plastic && col->was_plastic != st.plastic[k]) return 0;
+    if (st.yield && col->was_yield != st.yield[k]) return 0;
+    if (st.shear_x && col->was_jx != st.shear_x[k]) return 0;
+    if (st.shear_y && col->was_jy != st.shear_y[k]) return 0;
+    if (st.shear_step && col->was_jstep != st.shear_step[k]) return 0;
+  }
+  return 1;
 }
 
 int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w,
@@ -283,6 +357,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
                     tvForceScratch* s, tvWrench* out, tvError* err) {
   tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
   memset(out, 0, sizeof *out);
+  s->last.valid = 0;
   double R[9];
   tv_quat_to_mat(pose->quat, R);
   double N[3];
@@ -434,11 +509,19 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
   Kin kin;
   kinematics(w, R, N, mo, &fp, &kin);
   double length, width, b;
-  // pressures follow the soil's own law whatever the force model: the commit is soil physics
-  tvForceParams soilp = fp;
-  soilp.model = TV_FORCE_HYPERVOLUME;
-  rc = gather(t, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b, err);
-  if (rc != TV_OK) return rc;
+  // pressures follow the soil's own law whatever the force model: the commit is soil physics;
+  // the wrench of this step has mostly gathered them already
+  if (gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols)) {
+    length = s->last.length;
+    width = s->last.width;
+    b = s->last.b;
+  } else {
+    tvForceParams soilp = fp;
+    soilp.model = TV_FORCE_HYPERVOLUME;
+    rc = gather(t, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b, err);
+    if (rc != TV_OK) return rc;
+  }
+  s->last.valid = 0; /* the commit changes the state it was gathered from */
   const tvGrid* g = tv_terrain_grid(t);
   float* h = tv_terrain_heights(t);
   float* plastic = tv_terrain_layer(t, "plastic_sinkage", NULL);
@@ -553,11 +636,34 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell), a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
       int32_t b0i = (int32_t)floor((c[1] - ext - g->y0) / g->cell), b1 = (int32_t)floor((c[1] + ext - g->y0) / g->cell);
+      // (the rim below takes at most this many cells when the band has none)
+      int64_t na = (int64_t)(a1 < g->nx - 1 ? a1 : g->nx - 1) - (a0 > 0 ? a0 : 0) + 1;
+      int64_t nb_ = (int64_t)(b1 < g->ny - 1 ? b1 : g->ny - 1) - (b0i > 0 ? b0i : 0) + 1;
+      size_t rim_max = na > 0 && nb_ > 0 ? (size_t)na * (size_t)nb_ : 0;
+      // the band is a parallelogram: only the cells of its bounding box can qualify (the box
+      // is walked in the same order, so the cells come in the same order)
+      double det = kin.x[0] * kin.y[1] - kin.x[1] * kin.y[0];
+      if (fabs(det) > 0.1) {
+        double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+        for (int e = 0; e < 4; e++) {
+          double l = sgn * (e & 1 ? d1 : d0), q = e & 2 ? hw : -hw;
+          double px = (l * kin.y[1] - q * kin.x[1]) / det, py = (q * kin.x[0] - l * kin.y[0]) / det;
+          xlo = fmin(xlo, px), xhi = fmax(xhi, px), ylo = fmin(ylo, py), yhi = fmax(yhi, py);
+        }
+        int32_t e0 = (int32_t)floor((c[0] + xlo - g->x0) / g->cell - 0.5) - 1;
+        int32_t e1 = (int32_t)ceil((c[0] + xhi - g->x0) / g->cell - 0.5) + 1;
+        int32_t f0 = (int32_t)floor((c[1] + ylo - g->y0) / g->cell - 0.5) - 1;
+        int32_t f1 = (int32_t)ceil((c[1] + yhi - g->y0) / g->cell - 0.5) + 1;
+        if (e0 > a0) a0 = e0;
+        if (e1 < a1) a1 = e1;
+        if (f0 > b0i) b0i = f0;
+        if (f1 < b1) b1 = f1;
+      }
       if (a0 < 0) a0 = 0;
       if (b0i < 0) b0i = 0;
       if (a1 > g->nx - 1) a1 = g->nx - 1;
       if (b1 > g->ny - 1) b1 = g->ny - 1;
-      size_t need = (size_t)(a1 - a0 + 1) * (size_t)(b1 - b0i + 1);
+      size_t need = a1 >= a0 && b1 >= b0i ? (size_t)(a1 - a0 + 1) * (size_t)(b1 - b0i + 1) : 0;
       if (grow((void**)&s->rim, &s->rim_cap, need, sizeof(int64_t)) ||
           grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
         return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu", need);
@@ -582,7 +688,7 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
         // no room behind (the bin's edge): the rim then takes it
         for (int32_t j = box[1]; j <= box[3]; j++)
           for (int32_t i = box[0]; i <= box[2]; i++)
-            if (s->mark[box_index(box, i, j)] == 2 && n < (int)need) {
+            if (s->mark[box_index(box, i, j)] == 2 && (size_t)n < rim_max) {
               s->rim[n] = (int64_t)j * g->nx + i;
               s->rimw[n] = 1.0;
               n++;
