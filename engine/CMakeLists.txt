@@ -5,3 +5,5 @@ add_library(tv_engine
   engine_slice.c)
 target_include_directories(tv_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tv_engine PUBLIC tv_terrain tv_tire PRIVATE tv_warnings OpenMP::OpenMP_C m)
+# sqrt and friends as single instructions: nothing here reads errno
+target_compile_options(tv_engine PRIVATE -fno-math-errno)

@@ -101,7 +101,10 @@ static double torus_sdf(const double q0[3], const double d[3], double Rm, double
   return sqrt(fmax(0.0, f + r * r)) - r;
 }
 
-/* root of f in [a, b] with f(a) > 0 >= f(b): Newton kept inside a shrinking bracket */
+/* root of f in [a, b] with f(a) > 0 >= f(b): Newton kept inside a shrinking bracket. Newton
+ * converges quadratically from the neighbouring column's guess: once a step is below 1e-10 m
+ * the next one would be far below 1e-13 m, so that iterate is the root (where the root is
+ * double, at a tube's silhouette, it is within 1e-10 m, which weighs nothing in the sums) */
 static double torus_root(const double q0[3], const double d[3], double Rm, double r, double a,
                          double b, double guess) {
   double x = (guess > a && guess < b) ? guess : 0.5 * (a + b);
@@ -111,7 +114,7 @@ static double torus_root(const double q0[3], const double d[3], double Rm, doubl
     else b = x;
     double xn = df != 0.0 ? x - fx / df : 0.5 * (a + b);
     if (!(xn > a && xn < b)) xn = 0.5 * (a + b);
-    if (fabs(xn - x) < 1e-13 || b - a < 1e-13) return xn;
+    if (fabs(xn - x) < 1e-10 || b - a < 1e-13) return xn;
     x = xn;
   }
   return x;
@@ -262,7 +265,9 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
   Sums a;
   memset(&a, 0, sizeof a);
   a.maxd = s->acc[r].maxd;
-  double guess = NAN;
+  // the entry depths of the last two columns solved along the row
+  int32_t prev_i = INT32_MIN + 2, prev2_i = INT32_MIN + 2;
+  double prev_z = NAN, prev2_z = NAN;
   for (int32_t i = f->i0; i <= f->i1; i++) {
     float hz = row[i];
     if (hz != hz) {
@@ -324,8 +329,14 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
       } else if (hr <= zsafe) {
         L.n = 0;
         if (torus_f(q0, f->d, Rm, p1, hr, NULL) <= 0.0) {
-          double z0 = torus_root(q0, f->d, Rm, p1, zlow - 1e-6, hr, guess);
-          guess = z0;
+          // the roots of the last two columns, extrapolated: within a fraction of a
+          // millimetre, where Newton needs two or three steps
+          double g0 = i == prev_i + 1 && i == prev2_i + 2 ? 2.0 * prev_z - prev2_z
+                      : i == prev_i + 1                  ? prev_z
+                                                         : NAN;
+          double z0 = torus_root(q0, f->d, Rm, p1, zlow - 1e-6, hr, g0);
+          prev2_i = prev_i, prev2_z = prev_z;
+          prev_i = i, prev_z = z0;
           push(&L, z0, hr);
         }
       } else {
