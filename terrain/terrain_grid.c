@@ -338,16 +338,21 @@ int tv_terrain_commit(tvTerrain* t, tvError* err) {
 
 static int32_t clampi(int32_t v, int32_t lo, int32_t hi) { return v < lo ? lo : v > hi ? hi : v; }
 
-void tv_terrain_update_region(tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1) {
-  if (!t->tile_max) {
-    tv_terrain_commit(t, NULL);
-    return;
-  }
+void tv_terrain_refresh_tiles(tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1) {
+  if (!t->tile_max) return;
   i0 = clampi(i0, 0, t->grid.nx - 1);
   i1 = clampi(i1, 0, t->grid.nx - 1);
   j0 = clampi(j0, 0, t->grid.ny - 1);
   j1 = clampi(j1, 0, t->grid.ny - 1);
   if (i0 <= i1 && j0 <= j1) refresh_tiles(t, i0 / TV_TILE, j0 / TV_TILE, i1 / TV_TILE, j1 / TV_TILE);
+}
+
+void tv_terrain_update_region(tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1) {
+  if (!t->tile_max) {
+    tv_terrain_commit(t, NULL);
+    return;
+  }
+  tv_terrain_refresh_tiles(t, i0, j0, i1, j1);
   t->tiles_valid = 1;
 }
 

@@ -111,6 +111,11 @@ int tv_terrain_commit(tvTerrain* t, tvError* err);
  * the tiles valid again. */
 void tv_terrain_update_region(tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1);
 
+/* Refresh the tiles over cells [i0, i1] x [j0, j1] and leave whether they count as valid as it
+ * is: for writers of disjoint regions at once (tv_wheel_commit_batch), whose caller marks them
+ * valid after with tv_terrain_update_region. */
+void tv_terrain_refresh_tiles(tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1);
+
 /* Highest finite height over cells [i0, i1] x [j0, j1] (clamped to the grid), from the tiles
  * when they are valid (then possibly a little higher than the cells, never lower), else by
  * scanning; -INFINITY when the region is empty or all no-data. */

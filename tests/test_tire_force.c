@@ -171,10 +171,89 @@ static void references(void** state) {
   assert_rel(tv_ref_janosi_factor(0.5, 0.1, 0.02), 1 - (1 - exp(-2.5)) / 2.5, 1e-12);
 }
 
+/* a step of six wheels, two of them close enough to share soil: the batch commit on one and
+ * two threads leaves the bytes the commits one after another leave */
+static void batch_commit_equals_serial(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {300, 300, 0.01, -1.5, -1.5};
+  tvRoughSpec rs = {0.0, 0.004, 0.4, 4, 0.5, 11};
+  tvTerrain* base = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(base);
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
+  const double xy[6][2] = {{-1, -1}, {-0.9, -0.95}, {0, 0}, {1, 1}, {-1, 1}, {1, -1}};
+  tvTerrain* t[3];
+  tvSoilBalance bal[3];
+  memset(bal, 0, sizeof bal);
+  for (int run = 0; run < 3; run++) {
+    t[run] = tv_terrain_clone(base, &err);
+    tvContactScratch* cs[6];
+    tvForceScratch* fs[6];
+    for (int k = 0; k < 6; k++) {
+      cs[k] = tv_contact_scratch_create();
+      fs[k] = tv_force_scratch_create();
+    }
+    for (int step = 0; step < 3; step++) {
+      tvPose poses[6];
+      tvWheelMotion mo[6];
+      tvVolumeMetrics m[6];
+      const tvContactColumn* cols[6];
+      size_t nc[6];
+      const tvWheel* ws[6];
+      tvForceParams fp = tv_force_params_default();
+      for (int k = 0; k < 6; k++) {
+        double x = xy[k][0] + 0.01 * step;
+        poses[k] = tv_pose_from_euler(x, xy[k][1], tv_terrain_height_at(base, x, xy[k][1]) + 0.11, 0, 0, 0.2 * k);
+        memset(&mo[k], 0, sizeof mo[k]);
+        mo[k].vel[0] = 0.1 * cos(0.2 * k);
+        mo[k].vel[1] = 0.1 * sin(0.2 * k);
+        mo[k].omega[0] = -0.1 / 0.125 * 1.3 * sin(0.2 * k);
+        mo[k].omega[1] = 0.1 / 0.125 * 1.3 * cos(0.2 * k);
+        tvContactOptions o = tv_contact_options_default();
+        o.want_columns = 1;
+        assert_int_equal(tv_contact_query(t[run], w, &poses[k], &o, cs[k], &m[k], &err), TV_OK);
+        cols[k] = tv_contact_columns(cs[k], &nc[k]);
+        ws[k] = w;
+        tvWrench wr;
+        assert_int_equal(tv_wheel_wrench(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k], nc[k], &fp, fs[k], &wr, &err), TV_OK);
+        assert_true(nc[k] > 0);
+      }
+      if (run == 0) {
+        for (int k = 0; k < 6; k++)
+          assert_int_equal(tv_wheel_commit(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k], nc[k], &fp, 0.05, 1, fs[k], &bal[run], &err), TV_OK);
+      } else {
+        assert_int_equal(tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp, 0.05, 1, fs, &bal[run], run, &err), TV_OK);
+      }
+      tv_soil_step_end(t[run]);
+    }
+    for (int k = 0; k < 6; k++) {
+      tv_contact_scratch_destroy(cs[k]);
+      tv_force_scratch_destroy(fs[k]);
+    }
+  }
+  assert_true(bal[0].transported > 0 && bal[0].deposited > 0);
+  size_t cells = (size_t)g.nx * (size_t)g.ny;
+  const char* layers[] = {"height", "plastic_sinkage", "yield_pressure", "shear_x", "shear_y", "shear_step"};
+  for (int run = 1; run < 3; run++) {
+    for (int l = 0; l < 6; l++)
+      assert_memory_equal(tv_terrain_layer_const(t[0], layers[l], NULL), tv_terrain_layer_const(t[run], layers[l], NULL), cells * 4);
+    assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
+    assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) == tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
+  }
+  for (int run = 0; run < 3; run++) tv_terrain_destroy(t[run]);
+  tv_terrain_destroy(base);
+  tv_wheel_destroy(w);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(formulations_agree), cmocka_unit_test(kinematics),
       cmocka_unit_test(slope_frame), cmocka_unit_test(references),
+      cmocka_unit_test(batch_commit_equals_serial),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -7,4 +7,4 @@ add_library(tv_tire
   tire_spec.c
   tire_reference.c)
 target_include_directories(tv_tire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tv_tire PUBLIC tv_terrain PRIVATE tv_warnings embree assimp::assimp m)
+target_link_libraries(tv_tire PUBLIC tv_terrain PRIVATE tv_warnings embree assimp::assimp OpenMP::OpenMP_C m)

@@ -6,6 +6,31 @@
 
 #include "tire_internal.h"
 
+/* what a gather reads of a column's soil (0 for a layer the terrain does not have) */
+typedef struct ColState {
+  float h, plastic, yield, jx, jy;
+  uint32_t jstep;
+  uint32_t soil;
+} ColState;
+
+static ColState col_state(const tvSoilState* st, const float* h, size_t k) {
+  ColState c;
+  c.h = h[k];
+  c.plastic = st->plastic ? st->plastic[k] : 0.0f;
+  c.yield = st->yield ? st->yield[k] : 0.0f;
+  c.jx = st->shear_x ? st->shear_x[k] : 0.0f;
+  c.jy = st->shear_y ? st->shear_y[k] : 0.0f;
+  c.jstep = st->shear_step ? st->shear_step[k] : 0u;
+  c.soil = st->soil ? st->soil[k] : 0u;
+  return c;
+}
+
+/* (== on the floats: a NaN never matches, so such a column is gathered again) */
+static int same_state(const ColState* a, const ColState* b) {
+  return a->h == b->h && a->plastic == b->plastic && a->yield == b->yield && a->jx == b->jx &&
+         a->jy == b->jy && a->jstep == b->jstep && a->soil == b->soil;
+}
+
 /* per penetrated column, what both the wrench and the commit need */
 typedef struct Col {
   double p[3];     /* contact point on the wheel surface (world) */
@@ -20,11 +45,7 @@ typedef struct Col {
   const tvSoilParams* soil;
   size_t idx;      /* terrain cell index */
   tvColumnLoad load;
-  /* the soil state the column was gathered from: a later gather of the same column over the
-   * same state may reuse it */
-  float was_h, was_plastic, was_yield, was_jx, was_jy;
-  uint32_t was_jstep;
-  uint8_t was_soil;
+  ColState was;    /* the state it was gathered from: the same state may reuse it */
 } Col;
 
 /* ISO frame and slip of the wheel against the contact normal N */
@@ -260,13 +281,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     col->shear = 0;
     if (st.shear_x && st.shear_step && st.shear_step[col->idx] == step && step > 0)
       col->shear = hypot(st.shear_x[col->idx], st.shear_y[col->idx]);
-    col->was_h = h[col->idx];
-    col->was_soil = st.soil ? st.soil[col->idx] : 0;
-    col->was_plastic = st.plastic ? st.plastic[col->idx] : 0.0f;
-    col->was_yield = st.yield ? st.yield[col->idx] : 0.0f;
-    col->was_jx = st.shear_x ? st.shear_x[col->idx] : 0.0f;
-    col->was_jy = st.shear_y ? st.shear_y[col->idx] : 0.0f;
-    col->was_jstep = st.shear_step ? st.shear_step[col->idx] : 0u;
+    col->was = col_state(&st, h, col->idx);
     double px = dot(col->p, kin->x), py = dot(col->p, kin->y);
     if (px < xlo) xlo = px;
     if (px > xhi) xhi = px;
@@ -303,20 +318,9 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     col->pressure = col->load.pressure;
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
-  Gathered* last = &s->last;
-  last->valid = fp->model != TV_FORCE_VOLUMETRIC;
-  last->t = t;
-  last->tab = tab;
-  last->w = w;
-  last->pose = *pose;
-  last->mo = *mo;
-  last->kin = *kin;
-  last->st = st;
-  last->step = step;
-  last->ncols = ncols;
-  last->length = *length;
-  last->width = *width;
-  last->b = *b;
+  s->last = (Gathered){.valid = fp->model != TV_FORCE_VOLUMETRIC, .t = t, .tab = tab, .w = w,
+                       .pose = *pose, .mo = *mo, .kin = *kin, .st = st, .step = step,
+                       .ncols = ncols, .length = *length, .width = *width, .b = *b};
   return TV_OK;
 }
 
@@ -340,13 +344,9 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
     const Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
     size_t k = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
-    if (col->idx != k || col->depth != (double)cc->depth || col->was_h != h[k]) return 0;
-    if (st.soil && col->was_soil != st.soil[k]) return 0;
-    if (st.plastic && col->was_plastic != st.plastic[k]) return 0;
-    if (st.yield && col->was_yield != st.yield[k]) return 0;
-    if (st.shear_x && col->was_jx != st.shear_x[k]) return 0;
-    if (st.shear_y && col->was_jy != st.shear_y[k]) return 0;
-    if (st.shear_step && col->was_jstep != st.shear_step[k]) return 0;
+    if (col->idx != k || col->depth != (double)cc->depth) return 0;
+    ColState now = col_state(&st, h, k);
+    if (!same_state(&col->was, &now)) return 0;
   }
   return 1;
 }
@@ -491,12 +491,16 @@ static size_t box_index(const int32_t* box, int32_t i, int32_t j) {
   return (size_t)(j - box[1]) * (size_t)(box[2] - box[0] + 1) + (size_t)(i - box[0]);
 }
 
-int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
-                    const tvWheelMotion* mo, const tvVolumeMetrics* m,
-                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
-                    double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
-                    tvError* err) {
+/* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
+ * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
+ * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
+static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
+                      const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                      const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
+                      double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
+                      int shared, int* touched, tvError* err) {
   tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
+  *touched = 0;
   if (!(dt >= 0) || !isfinite(dt))
     return tv_error_set(err, TV_ERR_INVALID, "commit: dt=%g s, expected >= 0", dt);
   if (ncols == 0 || !(m->volume > 0)) return TV_OK;
@@ -523,7 +527,8 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
   }
   s->last.valid = 0; /* the commit changes the state it was gathered from */
   const tvGrid* g = tv_terrain_grid(t);
-  float* h = tv_terrain_heights(t);
+  float* h = shared ? tv_terrain_layer(t, "height", NULL) : tv_terrain_heights(t);
+  *touched = 1;
   float* plastic = tv_terrain_layer(t, "plastic_sinkage", NULL);
   float* yield = tv_terrain_layer(t, "yield_pressure", NULL);
   float* jx = tv_terrain_layer(t, "shear_x", NULL);
@@ -551,8 +556,10 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
     // shear displacement: accumulated while the column stays in contact
     double vt = sqrt(dot(col->vt, col->vt));
     double dj = vt * dt;
-    double tau0 = (col->soil->c + col->pressure * col->tanphi) *
-                  (1.0 - exp(-col->shear / col->soil->K));
+    // (no shear yet: 1 - e^0 is exactly 0)
+    double tau0 = col->shear > 0 ? (col->soil->c + col->pressure * col->tanphi) *
+                                       (1.0 - exp(-col->shear / col->soil->K))
+                                 : 0.0;
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
       if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
@@ -708,7 +715,8 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
     }
   }
   int32_t i0 = box[0] - 2, j0 = box[1] - 2, i1 = box[2] + 2, j1 = box[3] + 2;
-  tv_terrain_update_region(t, i0, j0, i1, j1);
+  if (shared) tv_terrain_refresh_tiles(t, i0, j0, i1, j1);
+  else tv_terrain_update_region(t, i0, j0, i1, j1);
   if (bal) {
     bal->removed += b0.removed;
     bal->compacted += b0.compacted;
@@ -718,5 +726,110 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
     bal->shear_work += b0.shear_work;
     bal->columns += b0.columns;
   }
+  return TV_OK;
+}
+
+int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
+                    const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
+                    double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
+                    tvError* err) {
+  int touched;
+  return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, &touched,
+                    err);
+}
+
+/* The tiles a commit can read or write: its columns, their rim, the band behind (or ahead of)
+ * the wheel that takes slip transport, and how far slides carry soil from those (two cells a
+ * sweep, eight sweeps), with the tile refresh around them. tb: first and last tile in x, y. */
+static void commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
+                         const tvContactColumn* cols, size_t ncols, int32_t* tb) {
+  const tvGrid* g = tv_terrain_grid(t);
+  int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
+  for (size_t q = 0; q < ncols; q++) {
+    if (cols[q].i < box[0]) box[0] = cols[q].i;
+    if (cols[q].j < box[1]) box[1] = cols[q].j;
+    if (cols[q].i > box[2]) box[2] = cols[q].i;
+    if (cols[q].j > box[3]) box[3] = cols[q].j;
+  }
+  // the band lies within this distance of the centre whatever the heading
+  double ext = 0.6 * w->radius + 3.0 * g->cell + w->halfw;
+  const double* c = pose->pos;
+  double e[4] = {floor((c[0] - ext - g->x0) / g->cell), floor((c[1] - ext - g->y0) / g->cell),
+                 floor((c[0] + ext - g->x0) / g->cell), floor((c[1] + ext - g->y0) / g->cell)};
+  const int32_t margin = 2 + 2 * 8 + 2 + 2 + 1; /* rim, slides, their neighbours, tile refresh */
+  for (int k = 0; k < 4; k++) {
+    double v = k < 2 ? fmin(box[k], e[k]) - margin : fmax(box[k], e[k]) + margin;
+    double lim = k % 2 ? g->ny - 1 : g->nx - 1;
+    v = v < 0 ? 0 : v > lim ? lim : v;
+    tb[k] = (int32_t)v / TV_TILE;
+  }
+}
+
+int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvWheel* const* w,
+                          const tvPose* poses, const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                          const tvContactColumn* const* cols, const size_t* ncols,
+                          const tvForceParams* fp, double dt, int bulldozing,
+                          tvForceScratch* const* s, tvSoilBalance* bal, int threads, tvError* err) {
+  if (n > TV_COMMIT_BATCH_MAX)
+    return tv_error_set(err, TV_ERR_INVALID, "commit: %d wheels, at most %d in one batch", n,
+                        TV_COMMIT_BATCH_MAX);
+  if (!(dt >= 0) || !isfinite(dt))
+    return tv_error_set(err, TV_ERR_INVALID, "commit: dt=%g s, expected >= 0", dt);
+  // the layers first (what the first committing wheel would do), so that commits only read
+  // the terrain's layer table
+  int any = 0;
+  for (int k = 0; k < n; k++) any |= ncols[k] > 0 && m[k].volume > 0;
+  if (!any) return TV_OK;
+  int rc = tv_soil_prepare(t, err);
+  if (rc != TV_OK) return rc;
+  // waves: a wheel goes one wave after the last earlier wheel whose reach meets its own, so
+  // every pair that could interact keeps its order and the result is the serial one
+  int32_t tb[TV_COMMIT_BATCH_MAX][4];
+  int wave[TV_COMMIT_BATCH_MAX], nwaves = 0;
+  for (int k = 0; k < n; k++) {
+    commit_reach(t, w[k], &poses[k], cols[k], ncols[k], tb[k]);
+    wave[k] = 0;
+    for (int j = 0; j < k; j++)
+      if (tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] && tb[k][1] <= tb[j][3] &&
+          wave[j] + 1 > wave[k])
+        wave[k] = wave[j] + 1;
+    if (wave[k] + 1 > nwaves) nwaves = wave[k] + 1;
+  }
+  tvSoilBalance part[TV_COMMIT_BATCH_MAX];
+  int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX];
+  tvError errs[TV_COMMIT_BATCH_MAX];
+  memset(part, 0, sizeof part);
+  if (threads < 1) threads = 1;
+  for (int v = 0; v < nwaves; v++) {
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
+    for (int k = 0; k < n; k++) {
+      if (wave[k] != v) continue;
+      tv_error_clear(&errs[k]);
+      rcs[k] = commit_one(t, tab, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, dt,
+                          bulldozing, s[k], &part[k], 1, &touched[k], &errs[k]);
+    }
+  }
+  // what the serial commits would leave: balances added in wheel order, the first error, the
+  // tiles valid once any wheel wrote
+  int wrote = 0;
+  for (int k = 0; k < n; k++) {
+    if (rcs[k] != TV_OK) {
+      if (err) *err = errs[k];
+      return rcs[k];
+    }
+    wrote |= touched[k];
+    if (bal) {
+      bal->removed += part[k].removed;
+      bal->compacted += part[k].compacted;
+      bal->deposited += part[k].deposited;
+      bal->transported += part[k].transported;
+      bal->plastic_work += part[k].plastic_work;
+      bal->shear_work += part[k].shear_work;
+      bal->columns += part[k].columns;
+    }
+  }
+  // (every wheel refreshed its own tiles: one more tile marks them all valid)
+  if (wrote) tv_terrain_update_region(t, 0, 0, 0, 0);
   return TV_OK;
 }

@@ -261,6 +261,20 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
                     double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
                     tvError* err);
 
+/* The wheels of one step committed as tv_wheel_commit would commit them one after another, in
+ * order, with the same bits: wheels whose reach on the terrain (columns, rim, slip deposit and
+ * the slides from them, in whole tiles) lies apart commit at once on up to `threads` OpenMP
+ * threads. Per wheel k: w[k], poses[k], mo[k], m[k], cols[k] with ncols[k] and its own scratch
+ * s[k] (the one of its wrench); fp, dt and bulldozing apply to all. At most
+ * TV_COMMIT_BATCH_MAX wheels. On an error (the first wheel's in order) other wheels may have
+ * been committed already. */
+#define TV_COMMIT_BATCH_MAX 16
+int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvWheel* const* w,
+                          const tvPose* poses, const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                          const tvContactColumn* const* cols, const size_t* ncols,
+                          const tvForceParams* fp, double dt, int bulldozing,
+                          tvForceScratch* const* s, tvSoilBalance* bal, int threads, tvError* err);
+
 /* ---- reference closed forms (seed eq. 3.17, 3.18; Wong's compaction resistance) ---- */
 
 /* Sinkage of a rigid wheel of diameter D and width b rolling under load W (eq. 3.18). */

@@ -13,7 +13,7 @@
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
  * the hypervolume wrench and the commit of the soil's deformation (each thread stream on its own
  * copy of the terrain); the six-wheel step does the six queries and wrenches over the T threads
- * and commits the wheels whose footprints are apart in parallel too. */
+ * and commits the wheels whose footprints are apart in parallel too (tv_wheel_commit_batch). */
 #include <math.h>
 #include <omp.h>
 #include <stdio.h>
@@ -141,8 +141,8 @@ static int wheel_step(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   return 0;
 }
 
-/* six wheels of a rover step: queries and wrenches in parallel, then the commits in wheel order
- * (they write the terrain) */
+/* six wheels of a rover step: queries and wrenches in parallel, then the commits as in wheel
+ * order (they write the terrain), those of wheels far apart at once */
 static int rover_step(Bench* b, int k, tvError* err) {
   tvPose six[6];
   WheelEval e[6];
@@ -154,11 +154,24 @@ static int rover_step(Bench* b, int k, tvError* err) {
     tvError ee;
     if (wheel_eval(t, &b->tab, b->w, &six[q], b->sc[q], b->fs[q], &e[q], &ee)) bad++;
   }
-  for (int q = 0; q < 6 && !bad; q++) {
-    if (wheel_commit(t, &b->tab, b->w, &six[q], b->fs[q], &e[q], err)) bad++;
+  if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: a rover step failed");
+  const tvWheel* ws[6];
+  tvWheelMotion mo[6];
+  tvVolumeMetrics m[6];
+  const tvContactColumn* cols[6];
+  size_t ncols[6];
+  for (int q = 0; q < 6; q++) {
+    ws[q] = b->w;
+    mo[q] = bench_motion;
+    m[q] = e[q].m;
+    cols[q] = e[q].cols;
+    ncols[q] = e[q].n;
     b->columns += e[q].m.columns_visited;
   }
-  if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: a rover step failed");
+  tvForceParams fp = tv_force_params_default();
+  if (tv_wheel_commit_batch(t, &b->tab, 6, ws, six, mo, m, cols, ncols, &fp, 0.01, 0, b->fs, NULL,
+                            b->threads, err) != TV_OK)
+    return -1;
   tv_soil_step_end(t);
   return 0;
 }

@@ -381,13 +381,26 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
 
 /* the soil deformation of the step that ends at these queries, wheel by wheel */
 static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError* err) {
+  // as one after another in wheel order, those far apart at once
+  const tvWheel* ws[TV_MAX_WHEELS];
+  tvPose poses[TV_MAX_WHEELS];
+  tvWheelMotion mo[TV_MAX_WHEELS];
+  tvVolumeMetrics m[TV_MAX_WHEELS];
+  const tvContactColumn* cols[TV_MAX_WHEELS];
+  size_t ncols[TV_MAX_WHEELS];
   for (int wi = 0; wi < s->nw; wi++) {
-    Query* Q = &qr[wi];
-    if (Q->ncols == 0) continue;
-    int rc = tv_wheel_commit(s->t, &s->tab, s->m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols,
-                             Q->ncols, &s->fp, dt, s->spec->bulldozing, s->fs[wi], bal, err);
-    if (rc != TV_OK) return rc;
+    const Query* Q = &qr[wi];
+    ws[wi] = s->m->wheel[wi].shape;
+    poses[wi] = Q->pose;
+    mo[wi] = Q->mo;
+    m[wi] = Q->m;
+    cols[wi] = Q->cols;
+    ncols[wi] = Q->ncols;
   }
+  int threads = s->spec->threads > 1 ? s->spec->threads : 1;
+  int rc = tv_wheel_commit_batch(s->t, &s->tab, s->nw, ws, poses, mo, m, cols, ncols, &s->fp, dt,
+                                 s->spec->bulldozing, s->fs, bal, threads, err);
+  if (rc != TV_OK) return rc;
   tv_soil_step_end(s->t);
   return TV_OK;
 }
