@@ -86,35 +86,55 @@ static void torus_line_upright(const double q0[3], const double d[3], double Rm,
   }
 }
 
-/* f = squared distance to the core circle minus r^2, and its derivative along the line */
-static double torus_f(const double q0[3], const double d[3], double Rm, double r, double z,
-                      double* df) {
-  double qx = q0[0] + z * d[0], qy = q0[1] + z * d[1], qz = q0[2] + z * d[2];
-  double rho = sqrt(qx * qx + qz * qz);
-  double e = rho - Rm;
-  if (df) *df = rho > 0 ? 2.0 * e * (qx * d[0] + qz * d[2]) / rho + 2.0 * qy * d[1] : 2.0 * qy * d[1];
-  return e * e + qy * qy - r * r;
-}
-
+/* distance to the torus surface (negative inside) at z along the line q0 + z d */
 static double torus_sdf(const double q0[3], const double d[3], double Rm, double r, double z) {
-  double f = torus_f(q0, d, Rm, r, z, NULL);
-  return sqrt(fmax(0.0, f + r * r)) - r;
+  double qx = q0[0] + z * d[0], qy = q0[1] + z * d[1], qz = q0[2] + z * d[2];
+  double e = sqrt(qx * qx + qz * qz) - Rm;
+  return sqrt(e * e + qy * qy) - r;
 }
 
-/* root of f in [a, b] with f(a) > 0 >= f(b): Newton kept inside a shrinking bracket. Newton
- * converges quadratically from the neighbouring column's guess: once a step is below 1e-10 m
- * the next one would be far below 1e-13 m, so that iterate is the root (where the root is
- * double, at a tube's silhouette, it is within 1e-10 m, which weighs nothing in the sums) */
-static double torus_root(const double q0[3], const double d[3], double Rm, double r, double a,
-                         double b, double guess) {
+/* the torus along one line q0 + z d without a square root: with P = |q|^2 + Rm^2 - r^2 and
+ * Q = qx^2 + qz^2 (the squared distance from the axle), F = P^2 - 4 Rm^2 Q equals f times
+ * (rho + Rm)^2 + qy^2 - r^2, which is positive for a ring torus: F has f's sign and roots */
+typedef struct TorusLine {
+  double dd, b, c;   /* P(z) = dd z^2 + 2 b z + c */
+  double e, g, h;    /* Q(z) = e z^2 + 2 g z + h */
+  double k;          /* 4 Rm^2 */
+} TorusLine;
+
+static TorusLine torus_line(const double q0[3], const double d[3], double Rm, double r) {
+  TorusLine L;
+  L.dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+  L.b = q0[0] * d[0] + q0[1] * d[1] + q0[2] * d[2];
+  L.c = q0[0] * q0[0] + q0[1] * q0[1] + q0[2] * q0[2] + Rm * Rm - r * r;
+  L.e = d[0] * d[0] + d[2] * d[2];
+  L.g = q0[0] * d[0] + q0[2] * d[2];
+  L.h = q0[0] * q0[0] + q0[2] * q0[2];
+  L.k = 4.0 * Rm * Rm;
+  return L;
+}
+
+static inline double torus_F(const TorusLine* L, double z, double* dF) {
+  double P = (L->dd * z + 2.0 * L->b) * z + L->c;
+  double Q = (L->e * z + 2.0 * L->g) * z + L->h;
+  if (dF) *dF = 4.0 * P * (L->dd * z + L->b) - 2.0 * L->k * (L->e * z + L->g);
+  return P * P - L->k * Q;
+}
+
+/* root of F in [a, b] with F(a) > 0 >= F(b): Newton kept inside a shrinking bracket. Newton
+ * converges quadratically from the neighbouring columns' guess: once a step is below 1e-6 m
+ * the iterate it gives is within |F''/2F'| 1e-12 m of the root, about 1e-11 m on a 0.1 m
+ * tube (where the root is double, at a tube's silhouette, the column's depth is nil and the
+ * error weighs nothing in the sums) */
+static double torus_root(const TorusLine* L, double a, double b, double guess) {
   double x = (guess > a && guess < b) ? guess : 0.5 * (a + b);
   for (int it = 0; it < 64; it++) {
-    double df, fx = torus_f(q0, d, Rm, r, x, &df);
+    double df, fx = torus_F(L, x, &df);
     if (fx > 0) a = x;
     else b = x;
     double xn = df != 0.0 ? x - fx / df : 0.5 * (a + b);
     if (!(xn > a && xn < b)) xn = 0.5 * (a + b);
-    if (fabs(xn - x) < 1e-10 || b - a < 1e-13) return xn;
+    if (fabs(xn - x) < 1e-6 || b - a < 1e-13) return xn;
     x = xn;
   }
   return x;
@@ -261,13 +281,17 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
   // upright wheels: the line through (dx, dy) is at distance sqrt(dx^2 + dy^2 - qy^2) from the
   // axle, qy = ax dx + ay dy its position along it, and its intervals are symmetric about 0
   double ax = R[1], ay = R[4], qyb = ay * dy, hw = 0.5 * p1;
+  // torus columns below the hole: the ground point's inside test without square roots
+  // (torus_F at the ground: |q|^2 is the world offset's, qy its component along the axle)
+  double az = R[7], dy2 = dy * dy, pc = Rm * Rm - p1 * p1, k4 = 4.0 * Rm * Rm;
   double ex = 0.5 * g->cell * fabs(ax), ey = 0.5 * g->cell * fabs(ay);
   Sums a;
   memset(&a, 0, sizeof a);
   a.maxd = s->acc[r].maxd;
-  // the entry depths of the last two columns solved along the row
-  int32_t prev_i = INT32_MIN + 2, prev2_i = INT32_MIN + 2;
-  double prev_z = NAN, prev2_z = NAN;
+  // the entry depths of the last three columns solved along the row, newest first, and how
+  // many of them are the columns just before this one
+  int32_t last_i = INT32_MIN + 1, run = 0;
+  double r1 = 0.0, r2 = 0.0, r3 = 0.0;
   for (int32_t i = f->i0; i <= f->i1; i++) {
     float hz = row[i];
     if (hz != hz) {
@@ -278,6 +302,12 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
     if (hr <= zlow) continue;
     double dx = xb + (double)i * g->cell;
     double len, zmin, zmid, wgt = cA;
+    // below the hole a line meets no torus exit, so a column is penetrated exactly when its
+    // ground point is inside
+    if (!upright && kind == TV_WHEEL_TORUS && hr <= zsafe) {
+      double s2 = dx * dx + dy2 + hr * hr, qg = ax * dx + qyb + az * hr, P = s2 + pc;
+      if (P * P > k4 * (s2 - qg * qg)) continue;
+    }
     if (upright && kind == TV_WHEEL_TORUS) {
       double qy = ax * dx + qyb;
       if (qy >= p1 || qy <= -p1) continue;
@@ -327,18 +357,19 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
       if (kind == TV_WHEEL_CYLINDER) {
         cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
       } else if (hr <= zsafe) {
+        // inside at the ground (the test above): one entry below it, by Newton from the roots
+        // of the last columns extrapolated (a parabola through three is within a few
+        // micrometres), or from just below the ground where a run of penetrated columns
+        // starts (its edge is shallow)
         L.n = 0;
-        if (torus_f(q0, f->d, Rm, p1, hr, NULL) <= 0.0) {
-          // the roots of the last two columns, extrapolated: within a fraction of a
-          // millimetre, where Newton needs two or three steps
-          double g0 = i == prev_i + 1 && i == prev2_i + 2 ? 2.0 * prev_z - prev2_z
-                      : i == prev_i + 1                  ? prev_z
-                                                         : NAN;
-          double z0 = torus_root(q0, f->d, Rm, p1, zlow - 1e-6, hr, g0);
-          prev2_i = prev_i, prev2_z = prev_z;
-          prev_i = i, prev_z = z0;
-          push(&L, z0, hr);
-        }
+        TorusLine tl = torus_line(q0, f->d, Rm, p1);
+        if (i != last_i + 1) run = 0;
+        double g0 = run >= 3 ? 3.0 * (r1 - r2) + r3 : run == 2 ? 2.0 * r1 - r2 : run == 1 ? r1 : hr - 1e-6;
+        double z0 = torus_root(&tl, zlow - 1e-6, hr, g0);
+        r3 = r2, r2 = r1, r1 = z0;
+        last_i = i;
+        run++;
+        push(&L, z0, hr);
       } else {
         torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
       }
