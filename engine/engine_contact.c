@@ -39,6 +39,7 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->tri);
   free(s->plane_start);
   free(s->plane_w);
+  free(s->row_share);
   free(s->seg);
   free(s->cellbuf);
   free(s->env);

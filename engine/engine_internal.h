@@ -52,6 +52,8 @@ struct tvContactScratch {
   size_t plane_start_cap;
   double* plane_w;      /* per plane: its position across the rows, relative to the centre */
   size_t plane_w_cap;
+  double* row_share;    /* per row: the share of the row's width each of its planes stands for */
+  size_t row_share_cap;
   int32_t nplanes;
   double* seg;        /* per worker: the segments of one plane (u0, z0, u1, z1, sign, slope) */
   size_t seg_cap, seg_stride;

@@ -18,7 +18,7 @@
 
 /* per segment: u0, z0, u1, z1 (u0 < u1), the sign of its contribution, its slope dz/du */
 #define SEG_STRIDE 6
-#define SUBPLANES 8
+#define SUBPLANES 2
 
 /* envelope scratch per plane: up to 4 n + 8 pieces of PIECE doubles (u0, z0, u1, z1, slope) */
 #define PIECE 5
@@ -177,11 +177,13 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     T->e12 = edge_of(v[1], v[2]);
   }
   s->ntri = nt;
-  // planes: one through each row's centre, and SUBPLANES across the rows where the wheel's
-  // side ends (a flat end between two row centres would otherwise be taken at the midpoint)
+  // planes: one through each row's centre, and SUBPLANES across the part of a row the wheel
+  // covers where its side ends inside the row (a flat end between two row centres would
+  // otherwise be taken at the midpoint; beyond it there is nothing to integrate)
   size_t maxp = (size_t)*nrows + 2 * SUBPLANES + 1;
   if (tv_grow((void**)&s->plane_start, &s->plane_start_cap, (size_t)*nrows + 1, sizeof(int32_t)) ||
-      tv_grow((void**)&s->plane_w, &s->plane_w_cap, maxp, sizeof(double)))
+      tv_grow((void**)&s->plane_w, &s->plane_w_cap, maxp, sizeof(double)) ||
+      tv_grow((void**)&s->row_share, &s->row_share_cap, (size_t)*nrows, sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
   int32_t np = 0;
   for (int32_t r = 0; r < *nrows; r++) {
@@ -189,10 +191,14 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     double lo = W - 0.5 * g->cell, hi = W + 0.5 * g->cell;
     int split = (wlo > lo && wlo < hi) || (whi > lo && whi < hi);
     s->plane_start[r] = np;
-    if (split)
-      for (int q = 0; q < SUBPLANES; q++) s->plane_w[np++] = lo + (q + 0.5) * g->cell / SUBPLANES;
-    else
+    if (split) {
+      double a = wlo > lo ? wlo : lo, b = whi < hi ? whi : hi;
+      for (int q = 0; q < SUBPLANES; q++) s->plane_w[np++] = a + (q + 0.5) * (b - a) / SUBPLANES;
+      s->row_share[r] = (b - a) / (SUBPLANES * g->cell);
+    } else {
       s->plane_w[np++] = W;
+      s->row_share[r] = 1.0;
+    }
   }
   s->plane_start[*nrows] = np;
   s->nplanes = np;
@@ -439,6 +445,55 @@ static int32_t envelope_local(const double* pc, int32_t n, double* out, int32_t 
   return nout;
 }
 
+/* a line z(u) = z0 + s (u - u0) of the envelope: (u0, z0, s) */
+static double line_at(const double* L, double u) { return L[1] + L[2] * (u - L[0]); }
+
+/* append the piece of line L over [a, b] to the envelope, continuing the last piece when that
+ * one is the same line */
+static int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
+                    double b) {
+  if (!(b > a)) return ne;
+  if (ne > 0 && *last_line == L && env[PIECE * (ne - 1) + 2] == a) {
+    double* o = env + PIECE * (ne - 1);
+    o[2] = b;
+    o[3] = line_at(L, b);
+    return ne;
+  }
+  double* o = env + PIECE * ne;
+  o[0] = a;
+  o[1] = line_at(L, a);
+  o[2] = b;
+  o[3] = line_at(L, b);
+  o[4] = L[2];
+  *last_line = L;
+  return ne + 1;
+}
+
+/* the common merge: a segment overlapping only the envelope's last piece, which starts no later
+ * than it. Two lines cross at most once, so the stretch is the piece, the segment, or one then
+ * the other; before the segment the piece, after the shorter one the longer. */
+static int32_t merge_last(double* env, int32_t ne, const double* sg) {
+  const double* pc = env + PIECE * (ne - 1);
+  double P[3] = {pc[0], pc[1], pc[4]}, S[3] = {sg[0], sg[1], sg[5]};
+  double p1 = pc[2], a = sg[0], b = sg[2], x1 = p1 < b ? p1 : b;
+  const double* last = NULL;
+  ne--;
+  ne = emit(env, ne, P, &last, P[0], a);
+  double d0 = line_at(S, a) - line_at(P, a), d1 = line_at(S, x1) - line_at(P, x1);
+  if (d0 >= 0 && d1 >= 0) {
+    ne = emit(env, ne, P, &last, a, x1);
+  } else if (d0 <= 0 && d1 <= 0) {
+    ne = emit(env, ne, S, &last, a, x1);
+  } else {
+    double xc = a + (x1 - a) * (d0 / (d0 - d1));
+    ne = emit(env, ne, d0 < 0 ? S : P, &last, a, xc);
+    ne = emit(env, ne, d0 < 0 ? P : S, &last, xc, x1);
+  }
+  if (p1 > b) ne = emit(env, ne, P, &last, b, p1);
+  else ne = emit(env, ne, S, &last, p1, b);
+  return ne;
+}
+
 /* lower envelope of the row's segments (sorted by start), built left to right: a segment that
  * starts past the envelope's end is appended; one that overlaps it is merged with the few
  * envelope pieces it overlaps */
@@ -458,7 +513,15 @@ static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_p
       end = sg[2];
       continue;
     }
-    // pop the pieces that end after this segment starts, then rebuild that stretch
+    // one piece overlapped (the rule): its two lines directly
+    const double* lastp = env + PIECE * (ne - 1);
+    if ((ne == 1 || env[PIECE * (ne - 2) + 2] <= sg[0]) && lastp[0] <= sg[0]) {
+      if (ne + 3 > max_pieces) return ne;
+      ne = merge_last(env, ne, sg);
+      if (sg[2] > end) end = sg[2];
+      continue;
+    }
+    // else pop the pieces that end after this segment starts, then rebuild that stretch
     double local[PIECE * MAX_LOCAL];
     int32_t nl = 0;
     while (ne > 0 && env[PIECE * (ne - 1) + 2] > sg[0] && nl < MAX_LOCAL - 1) {
@@ -507,7 +570,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
   // each plane stands for its share of the row's width: cell sums stay per unit of row width
-  double frac = 1.0 / (double)(p1 - p0);
+  double frac = s->row_share[r];
   c.frac = frac;
   double* seg = s->seg + s->seg_stride * (size_t)worker;
   for (int32_t q = p0; q < p1; q++) {
