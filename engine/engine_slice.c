@@ -216,17 +216,19 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   return TV_OK;
 }
 
-/* the segments in which plane W cuts the prepared triangles, in their order */
-static int32_t cut_plane(const tvContactScratch* s, double W, double* seg) {
+/* the segments in which plane W cuts the prepared triangles, in their order; those wholly at or
+ * above the row's highest ground zcut are left out (nothing of them is below any cell's ground,
+ * and in envelope mode what lies above them is higher still) */
+static int32_t cut_plane(const tvContactScratch* s, double W, double zcut, double* seg) {
   int32_t n = 0;
   for (size_t k = 0; k < s->ntri; k++) {
     const tvSliceTri* T = &s->tri[k];
-    if (!(W > T->w0 && W <= T->w2)) continue;
+    if (!(W > T->w0 && W <= T->w2) || T->zmin >= zcut) continue;
     const Edge* es = W <= T->w1 ? &T->e01 : &T->e12;
     const Edge* e02 = &T->e02;
     double ua = e02->u0 + (W - e02->w0) * e02->du, za = e02->z0 + (W - e02->w0) * e02->dz;
     double ub = es->u0 + (W - es->w0) * es->du, zb = es->z0 + (W - es->w0) * es->dz;
-    if (ua == ub) continue;
+    if (ua == ub || (za >= zcut && zb >= zcut)) continue;
     double* sg = seg + SEG_STRIDE * (size_t)n++;
     if (ua < ub) {
       sg[0] = ua;
@@ -563,9 +565,11 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     cv[C_ZLOW] = INFINITY;
   }
   a->visited += c.len;
+  double zcut = -INFINITY; /* the row's highest ground, relative to the centre */
   for (int32_t k = 0; k < c.len; k++) {
     float hz = hrow[(size_t)(c.k0 + k) * hstride];
     if (hz != hz) a->nodata++;
+    else if ((double)hz - c.cz > zcut) zcut = (double)hz - c.cz;
   }
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
@@ -574,7 +578,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   c.frac = frac;
   double* seg = s->seg + s->seg_stride * (size_t)worker;
   for (int32_t q = p0; q < p1; q++) {
-    int32_t n = cut_plane(s, s->plane_w[q], seg);
+    int32_t n = cut_plane(s, s->plane_w[q], zcut, seg);
     if (n == 0) continue;
     memset(c.mom, 0, sizeof c.mom);
     if (mode == TV_MESH_SOLID) {
