@@ -269,15 +269,64 @@ static int held_at(const uint8_t* held, const int32_t* hb, int32_t i, int32_t j)
   return held[(size_t)(j - hb[1]) * (size_t)(hb[2] - hb[0] + 1) + (size_t)(i - hb[0])] == 1;
 }
 
+/* slides reach at most two cells a sweep past the deposit's box, eight sweeps: the work mask
+ * covers that much around it (and one more ring, the neighbours of what can change) */
+#define SLIDE_SWEEPS 8
+#define SLIDE_REACH (2 * SLIDE_SWEEPS + 2)
+
+static void slide_region(const tvGrid* g, const int32_t* box, int32_t* rg) {
+  rg[0] = box[0] - SLIDE_REACH > 0 ? box[0] - SLIDE_REACH : 0;
+  rg[1] = box[1] - SLIDE_REACH > 0 ? box[1] - SLIDE_REACH : 0;
+  rg[2] = box[2] + SLIDE_REACH < g->nx - 1 ? box[2] + SLIDE_REACH : g->nx - 1;
+  rg[3] = box[3] + SLIDE_REACH < g->ny - 1 ? box[3] + SLIDE_REACH : g->ny - 1;
+}
+
+size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box) {
+  int32_t rg[4];
+  slide_region(&t->grid, box, rg);
+  if (rg[0] > rg[2] || rg[1] > rg[3]) return 1;
+  return (size_t)(rg[2] - rg[0] + 1) * (size_t)(rg[3] - rg[1] + 1);
+}
+
+/* per soil id, what the slides need: rigid, and the largest step a cell keeps */
+typedef struct SlideSoil {
+  uint8_t known[256], rigid[256];
+  double limit[256];
+} SlideSoil;
+
+static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, uint8_t id) {
+  const tvSoilParams* sp = tv_soil_lookup(tab, id);
+  ss->rigid[id] = (uint8_t)(sp->rigid != 0);
+  ss->limit[id] = cell * tan(sp->repose);
+  ss->known[id] = 1;
+}
+
+/* the work mask: 1 where a cell is known to give nothing to any neighbour (it gave nothing at
+ * its last visit, and no step from it has grown since); a cell that gives clears itself and
+ * its neighbours */
+static void unsettle(uint8_t* settled, const int32_t* rg, int32_t i, int32_t j) {
+  const int di[5] = {0, 1, -1, 0, 0}, dj[5] = {0, 0, 0, 1, -1};
+  size_t w = (size_t)(rg[2] - rg[0] + 1);
+  for (int e = 0; e < 5; e++) {
+    int32_t a = i + di[e], b = j + dj[e];
+    if (a >= rg[0] && a <= rg[2] && b >= rg[1] && b <= rg[3])
+      settled[(size_t)(b - rg[1]) * w + (size_t)(a - rg[0])] = 0;
+  }
+}
+
 double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cells,
                        const double* weights, int n, double volume, int32_t* box,
-                       const uint8_t* held, const int32_t* held_box) {
+                       const uint8_t* held, const int32_t* held_box, uint8_t* work) {
   if (n <= 0 || !(volume > 0)) return 0.0;
   const tvGrid* g = tv_terrain_grid(t);
   float* h = (float*)t->layers[0].data;
   const uint8_t* ids = tv_terrain_layer_const(t, "soil_id", NULL);
   double area = g->cell * g->cell, placed = 0.0;
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];
+  int32_t rg[4];
+  slide_region(g, box, rg);
+  SlideSoil ss;
+  memset(ss.known, 0, sizeof ss.known);
   // place the soil where asked, on cells that are not rock and have data
   double wsum = 0.0;
   for (int q = 0; q < n; q++) {
@@ -297,24 +346,30 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     if (j < j0) j0 = j;
     if (j > j1) j1 = j;
   }
+  // the deposit's cells may lie outside the box given: the mask then is not used
+  uint8_t* settled = work;
+  if (i0 < box[0] || j0 < box[1] || i1 > box[2] || j1 > box[3]) settled = NULL;
+  size_t rw = (size_t)(rg[2] - rg[0] + 1);
+  if (settled) memset(settled, 0, tv_soil_deposit_work(t, box));
   // a few sweeps of slides: where the step to a neighbour is steeper than the giving cell's
-  // angle of repose, half the excess moves down (exactly what one loses the other gains)
-  const tvSoilParams* last = NULL;
-  double limit = 0.0;
-  for (int sweep = 0; sweep < 8; sweep++) {
+  // angle of repose, half the excess moves down (exactly what one loses the other gains).
+  // A cell that gave nothing at its last visit, with it and its neighbours unchanged since,
+  // would give nothing again: it is passed over
+  for (int sweep = 0; sweep < SLIDE_SWEEPS; sweep++) {
     int moved = 0;
     int32_t a0 = i0 > 0 ? i0 - 1 : 0, a1 = i1 + 1 < g->nx ? i1 + 1 : g->nx - 1;
     int32_t b0 = j0 > 0 ? j0 - 1 : 0, b1 = j1 + 1 < g->ny ? j1 + 1 : g->ny - 1;
     for (int32_t j = b0; j <= b1; j++)
       for (int32_t i = a0; i <= a1; i++) {
+        uint8_t* st = settled ? settled + (size_t)(j - rg[1]) * rw + (size_t)(i - rg[0]) : NULL;
+        if (st && *st) continue;
         size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
         if (!isfinite(h[k])) continue;
-        const tvSoilParams* sk = soil_of(tab, ids, k);
-        if (sk->rigid || held_at(held, held_box, i, j)) continue;
-        if (sk != last) {
-          last = sk;
-          limit = g->cell * tan(sk->repose);
-        }
+        uint8_t id = ids ? ids[k] : 0;
+        if (!ss.known[id]) slide_soil(&ss, tab, g->cell, id);
+        if (ss.rigid[id] || held_at(held, held_box, i, j)) continue;
+        double limit = ss.limit[id];
+        int gave = 0;
         const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
         for (int e = 0; e < 4; e++) {
           int32_t ni = i + di[e], nj = j + dj[e];
@@ -323,16 +378,22 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
           // the step first (no-data gives NaN and fails it): most neighbours are not too steep
           double step = (double)h[k] - (double)h[m];
           if (!(step > limit * 1.0001)) continue;
-          if (soil_of(tab, ids, m)->rigid || held_at(held, held_box, ni, nj)) continue;
+          uint8_t idm = ids ? ids[m] : 0;
+          if (!ss.known[idm]) slide_soil(&ss, tab, g->cell, idm);
+          if (ss.rigid[idm] || held_at(held, held_box, ni, nj)) continue;
           float move = (float)(0.5 * (step - limit));
           h[k] -= move;
           h[m] += move;
-          moved = 1;
+          moved = gave = 1;
+          // the giver's neighbours now see a deeper step to it, the taker a deeper step to
+          // its own neighbours (it is one of the giver's); the rest only shallower ones
+          if (settled) unsettle(settled, rg, i, j);
           if (ni < i0) i0 = ni;
           if (ni > i1) i1 = ni;
           if (nj < j0) j0 = nj;
           if (nj > j1) j1 = nj;
         }
+        if (st && !gave) *st = 1;
       }
     if (!moved) break;
   }

@@ -124,9 +124,13 @@ void tv_soil_step_end(tvTerrain* t);
  * rounding; rigid cells take none). Returns the volume deposited. */
 double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cells,
                        const double* weights, int n, double volume, int32_t* box,
-                       const uint8_t* held, const int32_t* held_box);
+                       const uint8_t* held, const int32_t* held_box, uint8_t* work);
 /* held (may be NULL): a mask over held_box = {i0, j0, i1, j1}, row by row; cells where it is 1
- * (under a wheel) neither give nor take soil in the slides. */
+ * (under a wheel) neither give nor take soil in the slides. box: the cells' box on entry, what
+ * the deposit and its slides changed on return. work (may be NULL: every cell is checked in
+ * every sweep): tv_soil_deposit_work(t, box) bytes of the caller's, where the slides keep which
+ * cells are settled; the result is the same either way. */
+size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box);
 
 #ifdef __cplusplus
 }

@@ -118,7 +118,7 @@ static void deposits(void** state) {
   int64_t cells[2] = {20 * 40 + 20, 20 * 40 + 19};
   double wts[2] = {1, 1};
   int32_t box[4] = {19, 20, 20, 20};
-  double placed = tv_soil_deposit(t, &tab, cells, wts, 2, 2e-5, box, NULL, NULL);
+  double placed = tv_soil_deposit(t, &tab, cells, wts, 2, 2e-5, box, NULL, NULL, NULL);
   assert_rel(placed, 2e-5, 1e-12);
   const float* h = tv_terrain_heights_const(t);
   double vol = 0, steepest = 0;
@@ -136,10 +136,61 @@ static void deposits(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* the slides' work mask only passes over settled cells: the same heights, bit for bit, as
+ * checking every cell in every sweep, on rough ground with rock, held cells and a pile that
+ * keeps sliding through all the sweeps */
+static void deposit_work_mask_same_bits(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {120, 100, 0.005, -0.3, -0.25};
+  tvRoughSpec rs = {0.0, 0.004, 0.2, 4, 0.5, 11};
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 2;
+  tv_soil_named("dry_sand", &tab.soil[0], &err);
+  tv_soil_named("rock", &tab.soil[1], &err);
+  tvTerrain* t[2];
+  for (int q = 0; q < 2; q++) {
+    t[q] = tv_terrain_make_rough(&g, &rs, &err);
+    assert_non_null(t[q]);
+    assert_int_equal(tv_soil_prepare(t[q], &err), TV_OK);
+    uint8_t* ids = tv_terrain_layer(t[q], "soil_id", NULL);
+    for (int i = 50; i < 56; i++) ids[44 * 120 + i] = 1; /* a rock ledge */
+  }
+  // a band of cells 2 deep, the rim deposit of a wheel, and a held patch beside it
+  int64_t cells[160];
+  double wts[160];
+  int n = 0;
+  for (int j = 40; j < 42; j++)
+    for (int i = 20; i < 100; i++) {
+      cells[n] = (int64_t)j * 120 + i;
+      wts[n++] = 1.0 + 0.01 * (i % 7);
+    }
+  uint8_t held[20 * 10];
+  memset(held, 0, sizeof held);
+  for (int k = 0; k < 60; k++) held[k] = 1;
+  int32_t hb[4] = {30, 30, 49, 39};
+  size_t need = 0;
+  for (int q = 0; q < 2; q++) {
+    int32_t box[4] = {20, 40, 99, 41};
+    need = tv_soil_deposit_work(t[q], box);
+    uint8_t* work = q ? malloc(need) : NULL;
+    double placed = tv_soil_deposit(t[q], &tab, cells, wts, n, 2e-4, box, held, hb, work);
+    assert_rel(placed, 2e-4, 1e-12);
+    free(work);
+  }
+  assert_true(need > 0);
+  assert_memory_equal(tv_terrain_heights_const(t[0]), tv_terrain_heights_const(t[1]),
+                      sizeof(float) * 120 * 100);
+  tv_terrain_destroy(t[0]);
+  tv_terrain_destroy(t[1]);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(named_sets), cmocka_unit_test(checks_and_json),
       cmocka_unit_test(column_law), cmocka_unit_test(deposits),
+      cmocka_unit_test(deposit_work_mask_same_bits),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -78,6 +78,8 @@ struct tvForceScratch {
   int64_t* rim;
   double* rimw;
   size_t rim_cap, rimw_cap;
+  uint8_t* slide; /* the deposit's work mask (tv_soil_deposit) */
+  size_t slide_cap;
 };
 
 tvForceScratch* tv_force_scratch_create(void) { return calloc(1, sizeof(tvForceScratch)); }
@@ -88,6 +90,7 @@ void tv_force_scratch_destroy(tvForceScratch* s) {
   free(s->mark);
   free(s->rim);
   free(s->rimw);
+  free(s->slide);
   free(s);
 }
 
@@ -491,6 +494,40 @@ static size_t box_index(const int32_t* box, int32_t i, int32_t j) {
   return (size_t)(j - box[1]) * (size_t)(box[2] - box[0] + 1) + (size_t)(i - box[0]);
 }
 
+/* The cells that can take a wheel's slip transport: the band across the track 0.6 R behind the
+ * axle (ahead when braking), two cells deep and as wide as the wheel, a parallelogram whose
+ * bounding box (in cells, clamped to the grid) is bb = {i0, j0, i1, j1} */
+static void band_box(const tvGrid* g, const double* c, const Kin* kin, double radius, double hw,
+                     int32_t* bb) {
+  double sgn = kin->slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * radius, d1 = d0 + 2.0 * g->cell;
+  double ext = d1 + hw + g->cell;
+  int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell), a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
+  int32_t b0 = (int32_t)floor((c[1] - ext - g->y0) / g->cell), b1 = (int32_t)floor((c[1] + ext - g->y0) / g->cell);
+  // the band is a parallelogram: only the cells of its bounding box can qualify (the box
+  // is walked in the same order, so the cells come in the same order)
+  double det = kin->x[0] * kin->y[1] - kin->x[1] * kin->y[0];
+  if (fabs(det) > 0.1) {
+    double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+    for (int e = 0; e < 4; e++) {
+      double l = sgn * (e & 1 ? d1 : d0), q = e & 2 ? hw : -hw;
+      double px = (l * kin->y[1] - q * kin->x[1]) / det, py = (q * kin->x[0] - l * kin->y[0]) / det;
+      xlo = fmin(xlo, px), xhi = fmax(xhi, px), ylo = fmin(ylo, py), yhi = fmax(yhi, py);
+    }
+    int32_t e0 = (int32_t)floor((c[0] + xlo - g->x0) / g->cell - 0.5) - 1;
+    int32_t e1 = (int32_t)ceil((c[0] + xhi - g->x0) / g->cell - 0.5) + 1;
+    int32_t f0 = (int32_t)floor((c[1] + ylo - g->y0) / g->cell - 0.5) - 1;
+    int32_t f1 = (int32_t)ceil((c[1] + yhi - g->y0) / g->cell - 0.5) + 1;
+    if (e0 > a0) a0 = e0;
+    if (e1 < a1) a1 = e1;
+    if (f0 > b0) b0 = f0;
+    if (f1 < b1) b1 = f1;
+  }
+  bb[0] = a0 < 0 ? 0 : a0;
+  bb[1] = b0 < 0 ? 0 : b0;
+  bb[2] = a1 > g->nx - 1 ? g->nx - 1 : a1;
+  bb[3] = b1 > g->ny - 1 ? g->ny - 1 : b1;
+}
+
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
@@ -633,7 +670,9 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         }
       if (n > 0) {
         int32_t dbox[4] = {box[0], box[1], box[2], box[3]};
-        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, displaced, dbox, s->mark, box);
+        if (grow((void**)&s->slide, &s->slide_cap, tv_soil_deposit_work(t, dbox), 1))
+          return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the slide scratch");
+        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, displaced, dbox, s->mark, box, s->slide);
       }
     }
     // transported soil (slip) in a band across the track 0.6 R behind the axle (ahead when
@@ -647,29 +686,9 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       int64_t na = (int64_t)(a1 < g->nx - 1 ? a1 : g->nx - 1) - (a0 > 0 ? a0 : 0) + 1;
       int64_t nb_ = (int64_t)(b1 < g->ny - 1 ? b1 : g->ny - 1) - (b0i > 0 ? b0i : 0) + 1;
       size_t rim_max = na > 0 && nb_ > 0 ? (size_t)na * (size_t)nb_ : 0;
-      // the band is a parallelogram: only the cells of its bounding box can qualify (the box
-      // is walked in the same order, so the cells come in the same order)
-      double det = kin.x[0] * kin.y[1] - kin.x[1] * kin.y[0];
-      if (fabs(det) > 0.1) {
-        double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
-        for (int e = 0; e < 4; e++) {
-          double l = sgn * (e & 1 ? d1 : d0), q = e & 2 ? hw : -hw;
-          double px = (l * kin.y[1] - q * kin.x[1]) / det, py = (q * kin.x[0] - l * kin.y[0]) / det;
-          xlo = fmin(xlo, px), xhi = fmax(xhi, px), ylo = fmin(ylo, py), yhi = fmax(yhi, py);
-        }
-        int32_t e0 = (int32_t)floor((c[0] + xlo - g->x0) / g->cell - 0.5) - 1;
-        int32_t e1 = (int32_t)ceil((c[0] + xhi - g->x0) / g->cell - 0.5) + 1;
-        int32_t f0 = (int32_t)floor((c[1] + ylo - g->y0) / g->cell - 0.5) - 1;
-        int32_t f1 = (int32_t)ceil((c[1] + yhi - g->y0) / g->cell - 0.5) + 1;
-        if (e0 > a0) a0 = e0;
-        if (e1 < a1) a1 = e1;
-        if (f0 > b0i) b0i = f0;
-        if (f1 < b1) b1 = f1;
-      }
-      if (a0 < 0) a0 = 0;
-      if (b0i < 0) b0i = 0;
-      if (a1 > g->nx - 1) a1 = g->nx - 1;
-      if (b1 > g->ny - 1) b1 = g->ny - 1;
+      int32_t bb[4];
+      band_box(g, c, &kin, w->radius, hw, bb);
+      a0 = bb[0], b0i = bb[1], a1 = bb[2], b1 = bb[3];
       size_t need = a1 >= a0 && b1 >= b0i ? (size_t)(a1 - a0 + 1) * (size_t)(b1 - b0i + 1) : 0;
       if (grow((void**)&s->rim, &s->rim_cap, need, sizeof(int64_t)) ||
           grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
@@ -706,7 +725,9 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         dbox[3] = box[3];
       }
       if (n > 0) {
-        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, transported, dbox, s->mark, box);
+        if (grow((void**)&s->slide, &s->slide_cap, tv_soil_deposit_work(t, dbox), 1))
+          return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the slide scratch");
+        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, transported, dbox, s->mark, box, s->slide);
         if (dbox[0] < box[0]) box[0] = dbox[0];
         if (dbox[1] < box[1]) box[1] = dbox[1];
         if (dbox[2] > box[2]) box[2] = dbox[2];
@@ -740,30 +761,37 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
 }
 
 /* The tiles a commit can read or write: its columns, their rim, the band behind (or ahead of)
- * the wheel that takes slip transport, and how far slides carry soil from those (two cells a
- * sweep, eight sweeps), with the tile refresh around them. tb: first and last tile in x, y. */
-static void commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
-                         const tvContactColumn* cols, size_t ncols, int32_t* tb) {
+ * the wheel that takes slip transport (from the contact frame the commit itself will find),
+ * and how far slides carry soil from those (two cells a sweep, eight sweeps), with the tile
+ * refresh around them. tb: first and last tile in x, y; 0 when the commit writes nothing. */
+static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
+                        const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                        const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
+                        int32_t* tb) {
   const tvGrid* g = tv_terrain_grid(t);
-  int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
+  double R[9], N[3];
+  if (ncols == 0 || !(m->volume > 0)) return 0;
+  tv_quat_to_mat(pose->quat, R);
+  if (!contact_normal(t, m, cols, ncols, N)) return 0;
+  tvForceParams p = fp ? *fp : tv_force_params_default();
+  Kin kin;
+  kinematics(w, R, N, mo, &p, &kin);
+  int32_t box[4];
+  band_box(g, pose->pos, &kin, w->radius, w->halfw, box);
   for (size_t q = 0; q < ncols; q++) {
     if (cols[q].i < box[0]) box[0] = cols[q].i;
     if (cols[q].j < box[1]) box[1] = cols[q].j;
     if (cols[q].i > box[2]) box[2] = cols[q].i;
     if (cols[q].j > box[3]) box[3] = cols[q].j;
   }
-  // the band lies within this distance of the centre whatever the heading
-  double ext = 0.6 * w->radius + 3.0 * g->cell + w->halfw;
-  const double* c = pose->pos;
-  double e[4] = {floor((c[0] - ext - g->x0) / g->cell), floor((c[1] - ext - g->y0) / g->cell),
-                 floor((c[0] + ext - g->x0) / g->cell), floor((c[1] + ext - g->y0) / g->cell)};
   const int32_t margin = 2 + 2 * 8 + 2 + 2 + 1; /* rim, slides, their neighbours, tile refresh */
   for (int k = 0; k < 4; k++) {
-    double v = k < 2 ? fmin(box[k], e[k]) - margin : fmax(box[k], e[k]) + margin;
-    double lim = k % 2 ? g->ny - 1 : g->nx - 1;
+    int64_t v = k < 2 ? (int64_t)box[k] - margin : (int64_t)box[k] + margin;
+    int64_t lim = k % 2 ? g->ny - 1 : g->nx - 1;
     v = v < 0 ? 0 : v > lim ? lim : v;
     tb[k] = (int32_t)v / TV_TILE;
   }
+  return 1;
 }
 
 int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvWheel* const* w,
@@ -787,11 +815,12 @@ int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvW
   // every pair that could interact keeps its order and the result is the serial one
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
   int wave[TV_COMMIT_BATCH_MAX], nwaves = 0;
+  int reach[TV_COMMIT_BATCH_MAX];
   for (int k = 0; k < n; k++) {
-    commit_reach(t, w[k], &poses[k], cols[k], ncols[k], tb[k]);
+    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, tb[k]);
     wave[k] = 0;
-    for (int j = 0; j < k; j++)
-      if (tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] && tb[k][1] <= tb[j][3] &&
+    for (int j = 0; j < k && reach[k]; j++)
+      if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] && tb[k][1] <= tb[j][3] &&
           wave[j] + 1 > wave[k])
         wave[k] = wave[j] + 1;
     if (wave[k] + 1 > nwaves) nwaves = wave[k] + 1;
