@@ -36,7 +36,7 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->col_count);
   free(s->out_cols);
   free(s->cand);
-  free(s->tri);
+  free(s->face);
   free(s->plane_start);
   free(s->plane_w);
   free(s->row_share);

@@ -46,8 +46,8 @@ struct tvContactScratch {
   /* slicing of mesh wheels (engine_slice.c) */
   uint32_t* cand;
   size_t cand_cap;
-  struct tvSliceTri* tri; /* the candidates reaching below the ground, prepared */
-  size_t tri_cap, ntri;
+  struct tvSliceFace* face; /* the candidate faces reaching below the ground, prepared */
+  size_t face_cap, nface;
   int32_t* plane_start; /* per row: its slicing planes */
   size_t plane_start_cap;
   double* plane_w;      /* per plane: its position across the rows, relative to the centre */

@@ -48,13 +48,16 @@ typedef struct Edge {
   double u0, w0, z0, du, dz;
 } Edge;
 
-/* a triangle ready for slicing: its vertices' w in ascending order and its three edges */
-typedef struct tvSliceTri {
-  double w0, w1, w2;
+/* a face (triangle or flat convex quad) ready for slicing: its vertices' w in ascending order;
+ * a plane between two consecutive ones (slab q) cuts the edges edge[cut[q][0]], edge[cut[q][1]] */
+typedef struct tvSliceFace {
+  double w[4];
+  int32_t nslab; /* vertices - 1 */
+  uint8_t cut[3][2];
   double zmin;
   double sign; /* +1 facing down (an entry), -1 facing up */
-  Edge e02, e01, e12;
-} tvSliceTri;
+  Edge edge[4];
+} tvSliceFace;
 
 static Edge edge_of(const double* p, const double* q) {
   if (before(q, p)) {
@@ -77,19 +80,36 @@ static int32_t ifloor(double x) {
   return (double)k > x ? k - 1 : k;
 }
 
-/* the three vertices of a triangle ordered by w (ties lexicographically) */
-static void order_by_w(const double* T, const double** v) {
-  v[0] = T;
-  v[1] = T + 3;
-  v[2] = T + 6;
-  for (int i = 0; i < 2; i++)
-    for (int j = 0; j < 2 - i; j++) {
-      const double *a = v[j], *b = v[j + 1];
-      if (a[1] > b[1] || (a[1] == b[1] && before(b, a))) {
-        v[j] = b;
-        v[j + 1] = a;
-      }
+/* the vertices of a face ordered by w (ties lexicographically) */
+static void order_by_w(const double (*P)[3], int n, int* ord) {
+  for (int i = 0; i < n; i++) ord[i] = i;
+  for (int i = 1; i < n; i++)
+    for (int j = i; j > 0; j--) {
+      const double *a = P[ord[j - 1]], *b = P[ord[j]];
+      if (!(a[1] > b[1] || (a[1] == b[1] && before(b, a)))) break;
+      int t = ord[j - 1];
+      ord[j - 1] = ord[j];
+      ord[j] = t;
     }
+}
+
+/* a face's slabs: between consecutive vertex w the two edges (around the face) that span it;
+ * a convex face has exactly two (an empty slab is never cut) */
+static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
+  int ord[4];
+  order_by_w(P, n, ord);
+  for (int v = 0; v < n; v++) F->w[v] = P[ord[v]][1];
+  F->nslab = n - 1;
+  for (int e = 0; e < n; e++) F->edge[e] = edge_of(P[e], P[(e + 1) % n]);
+  for (int q = 0; q < n - 1; q++) {
+    int found = 0;
+    F->cut[q][0] = F->cut[q][1] = 0;
+    for (int e = 0; e < n && found < 2; e++) {
+      double a = P[e][1], b = P[(e + 1) % n][1];
+      double lo = a < b ? a : b, hi = a < b ? b : a;
+      if (hi > lo && lo <= F->w[q] && hi >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
+    }
+  }
 }
 
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
@@ -116,12 +136,12 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     else if (kappa > -1.0) window = acos(kappa) + mv.bin_halfspan + 2 * TV_PI / mv.nbins;
   }
   // candidate triangles: the bins of that sector, and the wide ones
-  size_t need = (size_t)mv.ntris;
+  size_t need = (size_t)mv.nfaces;
   if (tv_grow((void**)&s->cand, &s->cand_cap, need, sizeof(uint32_t)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
   size_t nc = 0;
   if (window >= TV_PI) {
-    for (uint32_t k = 0; k < mv.ntris; k++) s->cand[nc++] = k;
+    for (uint32_t k = 0; k < mv.nfaces; k++) s->cand[nc++] = k;
   } else if (window > 0) {
     int32_t nb = (int32_t)mv.nbins;
     double bw = 2 * TV_PI / nb;
@@ -130,11 +150,11 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (span > nb) span = nb;
     for (int32_t q = 0; q < span; q++) {
       int32_t b = ((b0 + q) % nb + nb) % nb;
-      for (uint32_t k = mv.bin_start[b]; k < mv.bin_start[b + 1]; k++) s->cand[nc++] = mv.bin_tris[k];
+      for (uint32_t k = mv.bin_start[b]; k < mv.bin_start[b + 1]; k++) s->cand[nc++] = mv.bin_faces[k];
     }
-    for (uint32_t k = 0; k < mv.nwide; k++) s->cand[nc++] = mv.wide_tris[k];
+    for (uint32_t k = 0; k < mv.nwide; k++) s->cand[nc++] = mv.wide_faces[k];
   }
-  if (tv_grow((void**)&s->tri, &s->tri_cap, nc ? nc : 1, sizeof(tvSliceTri)))
+  if (tv_grow((void**)&s->face, &s->face_cap, nc ? nc : 1, sizeof(tvSliceFace)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
 
   // transform the candidates and keep those reaching below zcut
@@ -142,41 +162,40 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   size_t nt = 0;
   double wlo = INFINITY, whi = -INFINITY;
   for (size_t k = 0; k < nc; k++) {
-    const uint32_t* tri = mv.tris + 3 * (size_t)s->cand[k];
-    // each vertex is transformed by the same arithmetic wherever it appears, so triangles
-    // sharing it see the same bits
-    double P[3][3];
-    for (int v = 0; v < 3; v++) {
-      const double* p = mv.verts + 3 * (size_t)tri[v];
+    const uint32_t* fv = mv.faces + 4 * (size_t)s->cand[k];
+    int n = fv[3] == TV_MESH_NO_VERTEX ? 3 : 4;
+    // each vertex is transformed by the same arithmetic wherever it appears, so faces sharing
+    // it see the same bits
+    double P[4][3];
+    for (int v = 0; v < n; v++) {
+      const double* p = mv.verts + 3 * (size_t)fv[v];
       double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
       double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
       P[v][0] = ax ? x : y; /* u: along the row */
       P[v][1] = ax ? y : x; /* w: across */
       P[v][2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
     }
-    double zmin = fmin(P[0][2], fmin(P[1][2], P[2][2]));
+    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1];
+    for (int v = 1; v < n; v++) {
+      zmin = fmin(zmin, P[v][2]);
+      wmin = fmin(wmin, P[v][1]);
+      wmax = fmax(wmax, P[v][1]);
+    }
     if (zmin >= zcut) continue;
     // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
-    double nz = (P[1][0] - P[0][0]) * (P[2][1] - P[0][1]) - (P[1][1] - P[0][1]) * (P[2][0] - P[0][0]);
+    double nz = 0.0;
+    for (int v = 1; v + 1 < n; v++)
+      nz += (P[v][0] - P[0][0]) * (P[v + 1][1] - P[0][1]) - (P[v][1] - P[0][1]) * (P[v + 1][0] - P[0][0]);
     if (!ax) nz = -nz;
     if (nz == 0.0) continue; /* vertical: no extent along any column */
-    double wmin = fmin(P[0][1], fmin(P[1][1], P[2][1])), wmax = fmax(P[0][1], fmax(P[1][1], P[2][1]));
     if (wmin < wlo) wlo = wmin;
     if (wmax > whi) whi = wmax;
-    // planes between the lowest and the middle vertex cut edges 0-1 and 0-2, the rest 1-2, 0-2
-    const double* v[3];
-    order_by_w(&P[0][0], v);
-    tvSliceTri* T = &s->tri[nt++];
-    T->w0 = v[0][1];
-    T->w1 = v[1][1];
-    T->w2 = v[2][1];
-    T->zmin = zmin;
-    T->sign = nz < 0 ? 1.0 : -1.0;
-    T->e02 = edge_of(v[0], v[2]);
-    T->e01 = edge_of(v[0], v[1]);
-    T->e12 = edge_of(v[1], v[2]);
+    tvSliceFace* F = &s->face[nt++];
+    face_slabs((const double(*)[3])P, n, F);
+    F->zmin = zmin;
+    F->sign = nz < 0 ? 1.0 : -1.0;
   }
-  s->ntri = nt;
+  s->nface = nt;
   // planes: one through each row's centre, and SUBPLANES across the part of a row the wheel
   // covers where its side ends inside the row (a flat end between two row centres would
   // otherwise be taken at the midpoint; beyond it there is nothing to integrate)
@@ -221,13 +240,15 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
  * and in envelope mode what lies above them is higher still) */
 static int32_t cut_plane(const tvContactScratch* s, double W, double zcut, double* seg) {
   int32_t n = 0;
-  for (size_t k = 0; k < s->ntri; k++) {
-    const tvSliceTri* T = &s->tri[k];
-    if (!(W > T->w0 && W <= T->w2) || T->zmin >= zcut) continue;
-    const Edge* es = W <= T->w1 ? &T->e01 : &T->e12;
-    const Edge* e02 = &T->e02;
-    double ua = e02->u0 + (W - e02->w0) * e02->du, za = e02->z0 + (W - e02->w0) * e02->dz;
-    double ub = es->u0 + (W - es->w0) * es->du, zb = es->z0 + (W - es->w0) * es->dz;
+  for (size_t k = 0; k < s->nface; k++) {
+    const tvSliceFace* F = &s->face[k];
+    if (!(W > F->w[0] && W <= F->w[F->nslab]) || F->zmin >= zcut) continue;
+    int32_t q = 0;
+    while (q + 1 < F->nslab && W > F->w[q + 1]) q++;
+    const Edge* ea = &F->edge[F->cut[q][0]];
+    const Edge* eb = &F->edge[F->cut[q][1]];
+    double ua = ea->u0 + (W - ea->w0) * ea->du, za = ea->z0 + (W - ea->w0) * ea->dz;
+    double ub = eb->u0 + (W - eb->w0) * eb->du, zb = eb->z0 + (W - eb->w0) * eb->dz;
     if (ua == ub || (za >= zcut && zb >= zcut)) continue;
     double* sg = seg + SEG_STRIDE * (size_t)n++;
     if (ua < ub) {
@@ -241,7 +262,7 @@ static int32_t cut_plane(const tvContactScratch* s, double W, double zcut, doubl
       sg[2] = ua;
       sg[3] = za;
     }
-    sg[4] = T->sign;
+    sg[4] = F->sign;
     sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
   }
   return n;

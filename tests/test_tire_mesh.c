@@ -56,6 +56,53 @@ static void write_ascii_ply(const char* path, const struct aiMesh* m) {
   fclose(f);
 }
 
+/* slicing faces: the grousered wheel's tread is extruded, so each of its quads (two triangles
+ * across a diagonal) is one flat convex face; every face is flat, and each triangle is in
+ * exactly one face (its area counted once) */
+static void faces_join_flat_quads(void** state) {
+  (void)state;
+  tvWheel* w = load(GROUSER, TV_MESH_ENVELOPE);
+  tvMeshView mv;
+  assert_int_equal(tv_wheel_mesh_view(w, &mv), TV_OK);
+  print_message("grousered wheel: %u triangles, %u faces\n", mv.ntris, mv.nfaces);
+  assert_true(mv.nfaces < mv.ntris);
+  uint32_t quads = 0;
+  double area_f = 0, area_t = 0;
+  for (uint32_t f = 0; f < mv.nfaces; f++) {
+    const uint32_t* q = mv.faces + 4 * (size_t)f;
+    int n = q[3] == TV_MESH_NO_VERTEX ? 3 : 4;
+    quads += n == 4;
+    // the face's vector area (Newell), and its fourth vertex on the plane of the first three
+    double a[3] = {0, 0, 0};
+    for (int k = 0; k < n; k++) {
+      const double *p = mv.verts + 3 * (size_t)q[k], *r = mv.verts + 3 * (size_t)q[(k + 1) % n];
+      a[0] += 0.5 * (p[1] * r[2] - p[2] * r[1]);
+      a[1] += 0.5 * (p[2] * r[0] - p[0] * r[2]);
+      a[2] += 0.5 * (p[0] * r[1] - p[1] * r[0]);
+    }
+    area_f += sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    if (n == 4) {
+      const double* p0 = mv.verts + 3 * (size_t)q[0];
+      const double* p3 = mv.verts + 3 * (size_t)q[3];
+      double d = (a[0] * (p3[0] - p0[0]) + a[1] * (p3[1] - p0[1]) + a[2] * (p3[2] - p0[2]));
+      assert_true(fabs(d) <= 1e-12 * sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]));
+    }
+  }
+  for (uint32_t t = 0; t < mv.ntris; t++) {
+    const double* p = mv.verts + 3 * (size_t)mv.tris[3 * t];
+    const double* r = mv.verts + 3 * (size_t)mv.tris[3 * t + 1];
+    const double* u = mv.verts + 3 * (size_t)mv.tris[3 * t + 2];
+    double e1[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]}, e2[3] = {u[0] - p[0], u[1] - p[1], u[2] - p[2]};
+    double x = e1[1] * e2[2] - e1[2] * e2[1], y = e1[2] * e2[0] - e1[0] * e2[2], z = e1[0] * e2[1] - e1[1] * e2[0];
+    area_t += 0.5 * sqrt(x * x + y * y + z * z);
+  }
+  assert_int_equal(mv.ntris, mv.nfaces + quads);
+  // the tread: one quad per profile edge, 24 grousers of 7 edges
+  assert_true(quads >= 24 * 7);
+  assert_rel(area_f, area_t, 1e-12);
+  tv_wheel_destroy(w);
+}
+
 /* the same mesh as STL and glTF (written by assimp) and PLY loads to the same solid */
 static void formats(void** state) {
   (void)state;
@@ -230,7 +277,8 @@ static void rays_hit_the_surface(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(torus_topology_and_volume), cmocka_unit_test(formats),
+      cmocka_unit_test(torus_topology_and_volume), cmocka_unit_test(faces_join_flat_quads),
+      cmocka_unit_test(formats),
       cmocka_unit_test(options_and_welding), cmocka_unit_test(bad_meshes),
       cmocka_unit_test(viper_counts), cmocka_unit_test(rays_hit_the_surface),
   };

@@ -15,14 +15,16 @@ struct tvWheel {
   tvMeshInfo info;
   double* verts;
   uint32_t* tris;
+  uint32_t nfaces;
+  uint32_t* faces; /* slicing faces: 4 vertices each (tv_wheel_mesh_view) */
   double* vert_phi;
   double* vert_rho;
   uint32_t nbins;
   uint32_t* bin_start;
-  uint32_t* bin_tris;
+  uint32_t* bin_tris; /* faces */
   double bin_halfspan;
   uint32_t nwide;
-  uint32_t* wide_tris;
+  uint32_t* wide_tris; /* faces */
   tvEmbree* bvh;
 };
 

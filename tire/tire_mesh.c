@@ -55,9 +55,13 @@ static uint32_t weld(double* v, uint32_t nv, uint32_t* remap) {
   return n;
 }
 
+/* an edge of triangle t (its k-th, from vertex k to k + 1): the edges sorted by their ends
+ * give each edge's uses (topology) and each triangle's neighbours (faces) */
 typedef struct Edge {
   uint32_t a, b; /* a < b */
-  int8_t dir;    /* +1 when the triangle runs a -> b */
+  uint32_t t;
+  uint8_t k;
+  int8_t dir; /* +1 when the triangle runs a -> b */
 } Edge;
 
 static int cmp_edge(const void* x, const void* y) {
@@ -65,23 +69,33 @@ static int cmp_edge(const void* x, const void* y) {
   const Edge* q = y;
   if (p->a != q->a) return p->a < q->a ? -1 : 1;
   if (p->b != q->b) return p->b < q->b ? -1 : 1;
-  return (p->dir > q->dir) - (p->dir < q->dir);
+  return (p->t > q->t) - (p->t < q->t);
 }
 
-/* open, non-manifold and misoriented edge counts */
-static int topology(const uint32_t* tris, uint32_t nt, tvMeshInfo* info) {
+/* the 3 nt edges of the triangles, sorted; NULL when memory is short */
+static Edge* sorted_edges(const uint32_t* tris, uint32_t nt) {
   size_t ne = 3 * (size_t)nt;
   Edge* e = malloc(sizeof(Edge) * (ne ? ne : 1));
-  if (!e) return TV_ERR_NOMEM;
+  if (!e) return NULL;
   for (uint32_t t = 0; t < nt; t++)
     for (int k = 0; k < 3; k++) {
       uint32_t a = tris[3 * t + k], b = tris[3 * t + (k + 1) % 3];
       Edge* x = &e[3 * (size_t)t + k];
       x->a = a < b ? a : b;
       x->b = a < b ? b : a;
+      x->t = t;
+      x->k = (uint8_t)k;
       x->dir = a < b ? 1 : -1;
     }
   qsort(e, ne, sizeof *e, cmp_edge);
+  return e;
+}
+
+/* open, non-manifold and misoriented edge counts */
+static int topology(const uint32_t* tris, uint32_t nt, tvMeshInfo* info) {
+  size_t ne = 3 * (size_t)nt;
+  Edge* e = sorted_edges(tris, nt);
+  if (!e) return TV_ERR_NOMEM;
   info->open_edges = info->nonmanifold_edges = info->misoriented_edges = 0;
   for (size_t i = 0; i < ne;) {
     size_t j = i;
@@ -115,9 +129,97 @@ static double wrap_angle(double a) {
   return a;
 }
 
-/* group triangles by the angle of their centroid about the axle (y) */
+/* whether the polygon through vertices q[0..3] (in order around it) is flat and strictly
+ * convex */
+static int flat_convex_quad(const double* v, const uint32_t* q) {
+  const double* p[4] = {v + 3 * (size_t)q[0], v + 3 * (size_t)q[1], v + 3 * (size_t)q[2],
+                        v + 3 * (size_t)q[3]};
+  double n[3] = {0, 0, 0}, len = 0;
+  // the polygon's normal (Newell's sums) and its size
+  for (int i = 0; i < 4; i++) {
+    const double *a = p[i], *b = p[(i + 1) % 4];
+    n[0] += (a[1] - b[1]) * (a[2] + b[2]);
+    n[1] += (a[2] - b[2]) * (a[0] + b[0]);
+    n[2] += (a[0] - b[0]) * (a[1] + b[1]);
+    double d = fabs(b[0] - a[0]) + fabs(b[1] - a[1]) + fabs(b[2] - a[2]);
+    if (d > len) len = d;
+  }
+  double nn = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  if (!(nn > 0)) return 0;
+  for (int i = 0; i < 4; i++) {
+    const double *a = p[i], *b = p[(i + 1) % 4], *c = p[(i + 2) % 4];
+    // every vertex on the plane through the first, to the rounding of the coordinates
+    double off = (n[0] * (a[0] - p[0][0]) + n[1] * (a[1] - p[0][1]) + n[2] * (a[2] - p[0][2])) / nn;
+    if (fabs(off) > 1e-12 * len) return 0;
+    // every turn the same way as the normal
+    double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double e2[3] = {c[0] - b[0], c[1] - b[1], c[2] - b[2]};
+    double x[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                   e1[0] * e2[1] - e1[1] * e2[0]};
+    if (!(x[0] * n[0] + x[1] * n[1] + x[2] * n[2] > 0)) return 0;
+  }
+  return 1;
+}
+
+/* Faces for slicing: two triangles that share an edge (running opposite ways along it) and
+ * form a flat convex quad are one face, so that a plane cuts one segment where it cut two (an
+ * extruded tread is all such quads). A face lists its vertices around it in the triangles'
+ * winding; a lone triangle has TV_MESH_NO_VERTEX as its fourth. Pairs are taken greedily in
+ * triangle order: the same mesh gives the same faces. */
+static int build_faces(tvWheel* w) {
+  uint32_t nt = w->info.ntris;
+  size_t ne = 3 * (size_t)nt;
+  Edge* e = sorted_edges(w->tris, nt);
+  uint32_t* nb = malloc(sizeof(uint32_t) * (ne ? ne : 1));
+  uint8_t* used = calloc(nt ? nt : 1, 1);
+  w->faces = malloc(4 * sizeof(uint32_t) * (nt ? nt : 1));
+  if (!e || !nb || !used || !w->faces) {
+    free(e);
+    free(nb);
+    free(used);
+    return TV_ERR_NOMEM;
+  }
+  for (size_t i = 0; i < ne; i++) nb[i] = UINT32_MAX;
+  // the neighbour across an edge that exactly two triangles share, in opposite directions
+  for (size_t i = 0; i + 1 < ne; i++) {
+    const Edge *x = &e[i], *y = &e[i + 1];
+    if (x->a != y->a || x->b != y->b) continue;
+    if (i + 2 < ne && e[i + 2].a == x->a && e[i + 2].b == x->b) continue;
+    if (i > 0 && e[i - 1].a == x->a && e[i - 1].b == x->b) continue;
+    if (x->dir == y->dir) continue;
+    nb[3 * (size_t)x->t + x->k] = y->t;
+    nb[3 * (size_t)y->t + y->k] = x->t;
+  }
+  uint32_t nf = 0;
+  for (uint32_t t = 0; t < nt; t++) {
+    if (used[t]) continue;
+    const uint32_t* v = w->tris + 3 * (size_t)t;
+    uint32_t* f = w->faces + 4 * (size_t)nf++;
+    f[0] = v[0], f[1] = v[1], f[2] = v[2], f[3] = TV_MESH_NO_VERTEX;
+    used[t] = 1;
+    for (int k = 0; k < 3; k++) {
+      uint32_t u = nb[3 * (size_t)t + k];
+      if (u == UINT32_MAX || used[u]) continue;
+      // u runs v[k+1] -> v[k] -> o: the quad is v[k], o, v[k+1], v[k+2]
+      const uint32_t* uv = w->tris + 3 * (size_t)u;
+      uint32_t o = uv[0] + uv[1] + uv[2] - v[k] - v[(k + 1) % 3];
+      uint32_t q[4] = {v[k], o, v[(k + 1) % 3], v[(k + 2) % 3]};
+      if (!flat_convex_quad(w->verts, q)) continue;
+      memcpy(f, q, sizeof q);
+      used[u] = 1;
+      break;
+    }
+  }
+  w->nfaces = nf;
+  free(e);
+  free(nb);
+  free(used);
+  return TV_OK;
+}
+
+/* group the slicing faces by the angle of their centroid about the axle (y) */
 static int build_bins(tvWheel* w) {
-  uint32_t nv = w->info.nverts, nt = w->info.ntris;
+  uint32_t nv = w->info.nverts, nt = w->nfaces;
   w->vert_phi = malloc(sizeof(double) * (nv ? nv : 1));
   w->vert_rho = malloc(sizeof(double) * (nv ? nv : 1));
   if (!w->vert_phi || !w->vert_rho) return TV_ERR_NOMEM;
@@ -139,15 +241,16 @@ static int build_bins(tvWheel* w) {
   double halfspan = 0.0;
   w->nwide = 0;
   for (uint32_t t = 0; t < nt; t++) {
-    const uint32_t* f = w->tris + 3 * (size_t)t;
+    const uint32_t* f = w->faces + 4 * (size_t)t;
+    int fv = f[3] == TV_MESH_NO_VERTEX ? 3 : 4;
     double cx = 0, cz = 0;
-    for (int k = 0; k < 3; k++) {
+    for (int k = 0; k < fv; k++) {
       cx += w->verts[3 * (size_t)f[k]];
       cz += w->verts[3 * (size_t)f[k] + 2];
     }
     double phic = atan2(cx, -cz), span = 0.0;
     int near_axle = 0;
-    for (int k = 0; k < 3; k++) {
+    for (int k = 0; k < fv; k++) {
       double d = fabs(wrap_angle(w->vert_phi[f[k]] - phic));
       // a vertex on the axle has no angle: it lies within any sector the triangle touches
       if (w->vert_rho[f[k]] < 1e-9 * (w->radius > 0 ? w->radius : 1.0)) continue;
@@ -310,7 +413,7 @@ tvWheel* tv_wheel_create_mesh(const char* name, const double* verts_in, uint32_t
   w->radius = rmax;
   w->width = yhi - ylo;
   w->halfw = fabs(ylo) > fabs(yhi) ? fabs(ylo) : fabs(yhi);
-  if (build_bins(w) != TV_OK) goto nomem;
+  if (build_faces(w) != TV_OK || build_bins(w) != TV_OK) goto nomem;
   w->bvh = tv_embree_build(w->verts, nv, w->tris, nt, name, err);
   if (!w->bvh) goto fail;
   return w;
@@ -414,10 +517,12 @@ int tv_wheel_mesh_view(const tvWheel* w, tvMeshView* view) {
   view->vert_rho = w->vert_rho;
   view->nbins = w->nbins;
   view->bin_start = w->bin_start;
-  view->bin_tris = w->bin_tris;
+  view->nfaces = w->nfaces;
+  view->faces = w->faces;
+  view->bin_faces = w->bin_tris;
   view->bin_halfspan = w->bin_halfspan;
   view->nwide = w->nwide;
-  view->wide_tris = w->wide_tris;
+  view->wide_faces = w->wide_tris;
   view->mode = w->info.mode;
   return TV_OK;
 }

@@ -58,6 +58,7 @@ void tv_wheel_destroy(tvWheel* w) {
   tv_embree_release(w->bvh);
   free(w->verts);
   free(w->tris);
+  free(w->faces);
   free(w->vert_phi);
   free(w->vert_rho);
   free(w->bin_start);

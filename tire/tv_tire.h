@@ -93,21 +93,26 @@ typedef struct tvMeshInfo {
 
 int tv_wheel_mesh_info(const tvWheel* w, tvMeshInfo* info);
 
-/* Read-only view of a mesh wheel's triangles in the wheel frame, with the triangles grouped
- * by the angle about the axle (phi = atan2(x, -z): 0 at the bottom, positive forward) of
- * their centroid, so that a query can visit only the sector that can touch the ground. */
+/* Read-only view of a mesh wheel's triangles in the wheel frame, and of its faces for slicing:
+ * the triangles, with pairs that form a flat convex quad joined (an extruded tread is all
+ * quads). Faces are grouped by the angle about the axle (phi = atan2(x, -z): 0 at the bottom,
+ * positive forward) of their centroid, so that a query can visit only the sector that can
+ * touch the ground. */
+#define TV_MESH_NO_VERTEX UINT32_MAX /* the fourth vertex of a triangular face */
 typedef struct tvMeshView {
   uint32_t nverts, ntris;
-  const double* verts;       /* 3 per vertex, wheel frame, m */
-  const uint32_t* tris;      /* 3 per triangle */
-  const double* vert_phi;    /* angle of each vertex about the axle, rad */
-  const double* vert_rho;    /* distance of each vertex from the axle, m */
-  uint32_t nbins;            /* angular bins over [-pi, pi) */
-  const uint32_t* bin_start; /* nbins + 1 offsets into bin_tris */
-  const uint32_t* bin_tris;  /* triangles whose centroid angle falls in the bin */
-  double bin_halfspan;       /* largest angle a binned triangle reaches from its centroid */
-  uint32_t nwide;            /* triangles near the axle or spanning a large angle */
-  const uint32_t* wide_tris; /* they are candidates in every query */
+  const double* verts;        /* 3 per vertex, wheel frame, m */
+  const uint32_t* tris;       /* 3 per triangle */
+  uint32_t nfaces;
+  const uint32_t* faces;      /* 4 vertices per face, around it in the triangles' winding */
+  const double* vert_phi;     /* angle of each vertex about the axle, rad */
+  const double* vert_rho;     /* distance of each vertex from the axle, m */
+  uint32_t nbins;             /* angular bins over [-pi, pi) */
+  const uint32_t* bin_start;  /* nbins + 1 offsets into bin_faces */
+  const uint32_t* bin_faces;  /* faces whose centroid angle falls in the bin */
+  double bin_halfspan;        /* largest angle a binned face reaches from its centroid */
+  uint32_t nwide;             /* faces near the axle or spanning a large angle */
+  const uint32_t* wide_faces; /* they are candidates in every query */
   tvMeshMode mode;
 } tvMeshView;
 
