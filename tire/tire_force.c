@@ -1,6 +1,7 @@
 /* tire_force.c: the wheel's wrench from its volume metrics, its penetrated columns and the
  * soil state; the commit of an accepted step's deformation. */
 #include <math.h>
+#include <sched.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -811,33 +812,43 @@ int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvW
   if (!any) return TV_OK;
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
-  // waves: a wheel goes one wave after the last earlier wheel whose reach meets its own, so
-  // every pair that could interact keeps its order and the result is the serial one
+  // a wheel waits for the earlier wheels whose reach meets its own: every pair that could
+  // interact keeps its order and the result is the serial one; the others commit at once
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
-  int wave[TV_COMMIT_BATCH_MAX], nwaves = 0;
   int reach[TV_COMMIT_BATCH_MAX];
+  uint32_t after[TV_COMMIT_BATCH_MAX]; /* bit j: wheel j goes first */
   for (int k = 0; k < n; k++) {
     reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, tb[k]);
-    wave[k] = 0;
+    after[k] = 0;
     for (int j = 0; j < k && reach[k]; j++)
-      if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] && tb[k][1] <= tb[j][3] &&
-          wave[j] + 1 > wave[k])
-        wave[k] = wave[j] + 1;
-    if (wave[k] + 1 > nwaves) nwaves = wave[k] + 1;
+      if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] && tb[k][1] <= tb[j][3])
+        after[k] |= 1u << j;
   }
   tvSoilBalance part[TV_COMMIT_BATCH_MAX];
-  int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX];
+  int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX], done[TV_COMMIT_BATCH_MAX];
   tvError errs[TV_COMMIT_BATCH_MAX];
   memset(part, 0, sizeof part);
+  memset(done, 0, sizeof done);
   if (threads < 1) threads = 1;
-  for (int v = 0; v < nwaves; v++) {
+  // wheels are handed out in order, so a wheel waited for is already someone's and never
+  // waits for a later one
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
-    for (int k = 0; k < n; k++) {
-      if (wave[k] != v) continue;
-      tv_error_clear(&errs[k]);
-      rcs[k] = commit_one(t, tab, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, dt,
-                          bulldozing, s[k], &part[k], 1, &touched[k], &errs[k]);
+  for (int k = 0; k < n; k++) {
+    for (int j = 0; j < k; j++) {
+      if (!(after[k] >> j & 1u)) continue;
+      for (;;) {
+        int d;
+#pragma omp atomic read seq_cst
+        d = done[j];
+        if (d) break;
+        sched_yield();
+      }
     }
+    tv_error_clear(&errs[k]);
+    rcs[k] = commit_one(t, tab, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, dt,
+                        bulldozing, s[k], &part[k], 1, &touched[k], &errs[k]);
+#pragma omp atomic write seq_cst
+    done[k] = 1;
   }
   // what the serial commits would leave: balances added in wheel order, the first error, the
   // tiles valid once any wheel wrote
