@@ -2,6 +2,7 @@
  * the deposit of displaced soil with its angle of repose. */
 #include <jansson.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -305,13 +306,13 @@ static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, uint8
  * its last visit, and no step from it has grown since); a cell that gives clears itself and
  * its neighbours */
 static void unsettle(uint8_t* settled, const int32_t* rg, int32_t i, int32_t j) {
-  const int di[5] = {0, 1, -1, 0, 0}, dj[5] = {0, 0, 0, 1, -1};
   size_t w = (size_t)(rg[2] - rg[0] + 1);
-  for (int e = 0; e < 5; e++) {
-    int32_t a = i + di[e], b = j + dj[e];
-    if (a >= rg[0] && a <= rg[2] && b >= rg[1] && b <= rg[3])
-      settled[(size_t)(b - rg[1]) * w + (size_t)(a - rg[0])] = 0;
-  }
+  uint8_t* c = settled + (size_t)(j - rg[1]) * w + (size_t)(i - rg[0]);
+  c[0] = 0;
+  if (i > rg[0]) c[-1] = 0;
+  if (i < rg[2]) c[1] = 0;
+  if (j > rg[1]) c[-(ptrdiff_t)w] = 0;
+  if (j < rg[3]) c[w] = 0;
 }
 
 double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cells,
