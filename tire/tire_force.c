@@ -143,8 +143,10 @@ static void cross(const double* a, const double* b, double* o) {
 
 static double normalize(double* v) {
   double n = sqrt(dot(v, v));
-  if (n > 0)
-    for (int k = 0; k < 3; k++) v[k] /= n;
+  if (n > 0) {
+    double inv = 1.0 / n;
+    for (int k = 0; k < 3; k++) v[k] *= inv;
+  }
   return n;
 }
 
@@ -395,7 +397,13 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     double kel = col->soil->Ke * dA;
     kunload += kel;
     if (!col->soil->rigid && col->load.yield == col->pressure && col->soil->n > 0) {
-      double sk = col->k * col->soil->n * pow(col->load.plastic + col->pressure / col->soil->Ke, col->soil->n - 1.0) * dA;
+      // on the soil's virgin curve p = k s^n the slope is k n s^(n-1) = n p / s; where the
+      // elastic line capped the pressure (or the volumetric law's line gave it), the curve's
+      double sn = col->load.plastic + col->pressure / col->soil->Ke;
+      int virgin = fp.model != TV_FORCE_VOLUMETRIC && col->pressure < col->soil->Ke * col->depth;
+      double slope = virgin ? col->soil->n * col->pressure / sn
+                            : col->k * col->soil->n * pow(sn, col->soil->n - 1.0);
+      double sk = slope * dA;
       kload += sk < kel ? sk : kel;
     } else {
       kload += kel;
