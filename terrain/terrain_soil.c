@@ -369,7 +369,7 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
         uint8_t id = ids ? ids[k] : 0;
         if (!ss.known[id]) slide_soil(&ss, tab, g->cell, id);
         if (ss.rigid[id] || held_at(held, held_box, i, j)) continue;
-        double limit = ss.limit[id];
+        double limit = ss.limit[id], over = limit * 1.0001;
         int gave = 0;
         const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
         for (int e = 0; e < 4; e++) {
@@ -378,7 +378,7 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
           size_t m = (size_t)nj * (size_t)g->nx + (size_t)ni;
           // the step first (no-data gives NaN and fails it): most neighbours are not too steep
           double step = (double)h[k] - (double)h[m];
-          if (!(step > limit * 1.0001)) continue;
+          if (!(step > over)) continue;
           uint8_t idm = ids ? ids[m] : 0;
           if (!ss.known[idm]) slide_soil(&ss, tab, g->cell, idm);
           if (ss.rigid[idm] || held_at(held, held_box, ni, nj)) continue;
@@ -386,15 +386,17 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
           h[k] -= move;
           h[m] += move;
           moved = gave = 1;
-          // the giver's neighbours now see a deeper step to it, the taker a deeper step to
-          // its own neighbours (it is one of the giver's); the rest only shallower ones
-          if (settled) unsettle(settled, rg, i, j);
           if (ni < i0) i0 = ni;
           if (ni > i1) i1 = ni;
           if (nj < j0) j0 = nj;
           if (nj > j1) j1 = nj;
         }
-        if (st && !gave) *st = 1;
+        // the giver's neighbours now see a deeper step to it, the takers a deeper step to
+        // their own neighbours (they are the giver's); the rest only shallower ones
+        if (settled) {
+          if (gave) unsettle(settled, rg, i, j);
+          else *st = 1;
+        }
       }
     if (!moved) break;
   }
