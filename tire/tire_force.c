@@ -503,6 +503,20 @@ static size_t box_index(const int32_t* box, int32_t i, int32_t j) {
   return (size_t)(j - box[1]) * (size_t)(box[2] - box[0] + 1) + (size_t)(i - box[0]);
 }
 
+/* the rim of the contact patch in the mark grid over box: 2 on cells next to a column (1) */
+static void mark_rim(uint8_t* mark, const int32_t* box) {
+  for (int32_t j = box[1]; j <= box[3]; j++)
+    for (int32_t i = box[0]; i <= box[2]; i++) {
+      if (mark[box_index(box, i, j)]) continue;
+      int touch = 0;
+      if (i > box[0] && mark[box_index(box, i - 1, j)] == 1) touch = 1;
+      if (i < box[2] && mark[box_index(box, i + 1, j)] == 1) touch = 1;
+      if (j > box[1] && mark[box_index(box, i, j - 1)] == 1) touch = 1;
+      if (j < box[3] && mark[box_index(box, i, j + 1)] == 1) touch = 1;
+      if (touch) mark[box_index(box, i, j)] = 2;
+    }
+}
+
 /* The cells that can take a wheel's slip transport: the band across the track 0.6 R behind the
  * axle (ahead when braking), two cells deep and as wide as the wheel, a parallelogram whose
  * bounding box (in cells, clamped to the grid) is bb = {i0, j0, i1, j1} */
@@ -650,22 +664,16 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       int32_t ci = (int32_t)(s->col[q].idx % (size_t)g->nx), cj = (int32_t)(s->col[q].idx / (size_t)g->nx);
       s->mark[box_index(box, ci, cj)] = 1;
     }
-    for (int32_t j = box[1]; j <= box[3]; j++)
-      for (int32_t i = box[0]; i <= box[2]; i++) {
-        if (s->mark[box_index(box, i, j)]) continue;
-        int touch = 0;
-        if (i > box[0] && s->mark[box_index(box, i - 1, j)] == 1) touch = 1;
-        if (i < box[2] && s->mark[box_index(box, i + 1, j)] == 1) touch = 1;
-        if (j > box[1] && s->mark[box_index(box, i, j - 1)] == 1) touch = 1;
-        if (j < box[3] && s->mark[box_index(box, i, j + 1)] == 1) touch = 1;
-        if (touch) s->mark[box_index(box, i, j)] = 2;
-      }
+    // (the rim, 2, only where a deposit goes there)
+    int rim_marked = 0;
     const double* c = pose->pos;
     double hw = w->halfw;
     // displaced soil (bulldozing) on the rim ahead of the axle and beside the wheel, where it
     // meets the wheel again as a bow wave or stays as the rut's lips; never behind the axle,
     // where the patch's elastic tail would take it back in
     if (displaced > 0) {
+      mark_rim(s->mark, box);
+      rim_marked = 1;
       int n = 0;
       for (int32_t j = box[1]; j <= box[3]; j++)
         for (int32_t i = box[0]; i <= box[2]; i++) {
@@ -721,6 +729,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         }
       if (n == 0) {
         // no room behind (the bin's edge): the rim then takes it
+        if (!rim_marked) mark_rim(s->mark, box);
         for (int32_t j = box[1]; j <= box[3]; j++)
           for (int32_t i = box[0]; i <= box[2]; i++)
             if (s->mark[box_index(box, i, j)] == 2 && (size_t)n < rim_max) {
