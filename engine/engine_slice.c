@@ -274,8 +274,30 @@ enum { M_V, M_U, M_UU, M_Z, M_ZZ, M_UZ, M_N };
 /* per cell: volume per unit width, penetrated length, lowest surface point */
 enum { C_V, C_LEN, C_ZLOW };
 
+/* integrals over [p, q] of a linear f (fp at p, fq at q) times 1, u and u^2, and of f^2, f^3
+ * and u f^2: the two-point Gauss rule, exact for these cubics */
+typedef struct LinMoments {
+  double f, uf, uuf, ff, fff, uff;
+} LinMoments;
+
+static LinMoments linear_moments(double p, double q, double fp, double fq) {
+  const double g = 0.28867513459481287; /* half of 1 / sqrt(3): the nodes from the middle */
+  double hw = 0.5 * (q - p), um = 0.5 * (p + q), fm = 0.5 * (fp + fq);
+  double du = (q - p) * g, df = (fq - fp) * g;
+  double u1 = um - du, u2 = um + du, f1 = fm - df, f2 = fm + df;
+  double ff1 = f1 * f1, ff2 = f2 * f2;
+  LinMoments m;
+  m.f = (q - p) * fm;
+  m.uf = hw * (u1 * f1 + u2 * f2);
+  m.uuf = hw * (u1 * u1 * f1 + u2 * u2 * f2);
+  m.ff = hw * (ff1 + ff2);
+  m.fff = hw * (ff1 * f1 + ff2 * f2);
+  m.uff = hw * (u1 * ff1 + u2 * ff2);
+  return m;
+}
+
 /* exact integrals over [p, q] of a linear surface z, from zp to zq, under a ground at h that
- * it crosses: only the part below the ground counts */
+ * it crosses: only the part below the ground counts (the depth d = h - z is linear too) */
 static void piece_clipped(double p, double q, double zp, double zq, double h, double sign,
                           double frac, double* cellv, double* mom) {
   double dp = h - zp, dq = h - zq;
@@ -292,45 +314,28 @@ static void piece_clipped(double p, double q, double zp, double zq, double h, do
   }
   double L = q - p;
   if (!(L > 0)) return;
-  const double s6 = 1.0 / 6.0, s12 = 1.0 / 12.0, s3 = 1.0 / 3.0;
-  double i0 = 0.5 * L * (dp + dq);
-  double i1 = L * (p * (2 * dp + dq) + q * (dp + 2 * dq)) * s6;
-  double i2 = L * (0.25 * (p * p * dp + q * q * dq) +
-                   s12 * (p * p * dq + 2 * p * q * (dp + dq) + q * q * dp));
-  double d2 = L * (dp * dp + dp * dq + dq * dq) * s3;
-  double d3 = 0.25 * L * (dp * dp * dp + dp * dp * dq + dp * dq * dq + dq * dq * dq);
-  double ud2 = L * (0.25 * (p * dp * dp + q * dq * dq) +
-                    s12 * (2 * p * dp * dq + q * dp * dp + p * dq * dq + 2 * q * dp * dq));
-  cellv[C_V] += sign * i0;
+  LinMoments d = linear_moments(p, q, dp, dq);
+  cellv[C_V] += sign * d.f;
   cellv[C_LEN] += sign > 0 ? L * frac : 0.0;
-  mom[M_V] += sign * i0;
-  mom[M_U] += sign * i1;
-  mom[M_UU] += sign * i2;
-  mom[M_Z] += sign * (h * i0 - 0.5 * d2);              /* integral of (h^2 - z^2) / 2 */
-  mom[M_ZZ] += sign * (h * h * i0 - h * d2 + d3 * s3); /* integral of (h^3 - z^3) / 3 */
-  mom[M_UZ] += sign * (h * i1 - 0.5 * ud2);
+  mom[M_V] += sign * d.f;
+  mom[M_U] += sign * d.uf;
+  mom[M_UU] += sign * d.uuf;
+  mom[M_Z] += sign * (h * d.f - 0.5 * d.ff);                      /* integral of (h^2 - z^2) / 2 */
+  mom[M_ZZ] += sign * (h * h * d.f - h * d.ff + d.fff * (1.0 / 3.0)); /* of (h^3 - z^3) / 3 */
+  mom[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
 }
 
 /* the surface part of the moments over a stretch [p, q] of a linear surface lying wholly
  * below the ground: the integrals of z, u z, u^2 z, z^2, z^3 and u z^2, subtracted */
 static void run_moments(double p, double q, double zp, double zq, double sign, double* mom) {
-  double L = q - p;
-  if (!(L > 0)) return;
-  const double s12 = 1.0 / 12.0, s3 = 1.0 / 3.0;
-  double iz = 0.5 * L * (zp + zq);
-  double iuz = L * (p * (2 * zp + zq) + q * (zp + 2 * zq)) * (1.0 / 6.0);
-  double iuuz = L * (0.25 * (p * p * zp + q * q * zq) +
-                     s12 * (p * p * zq + 2 * p * q * (zp + zq) + q * q * zp));
-  double iz2 = L * (zp * zp + zp * zq + zq * zq) * s3;
-  double iz3 = 0.25 * L * (zp * zp * zp + zp * zp * zq + zp * zq * zq + zq * zq * zq);
-  double iuz2 = L * (0.25 * (p * zp * zp + q * zq * zq) +
-                     s12 * (2 * p * zp * zq + q * zp * zp + p * zq * zq + 2 * q * zp * zq));
-  mom[M_V] -= sign * iz;
-  mom[M_U] -= sign * iuz;
-  mom[M_UU] -= sign * iuuz;
-  mom[M_Z] -= sign * 0.5 * iz2;
-  mom[M_ZZ] -= sign * s3 * iz3;
-  mom[M_UZ] -= sign * 0.5 * iuz2;
+  if (!(q > p)) return;
+  LinMoments z = linear_moments(p, q, zp, zq);
+  mom[M_V] -= sign * z.f;
+  mom[M_U] -= sign * z.uf;
+  mom[M_UU] -= sign * z.uuf;
+  mom[M_Z] -= sign * 0.5 * z.ff;
+  mom[M_ZZ] -= sign * (1.0 / 3.0) * z.fff;
+  mom[M_UZ] -= sign * 0.5 * z.uff;
 }
 
 typedef struct RowCtx {
