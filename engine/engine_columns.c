@@ -351,28 +351,29 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
       len = z1 - z0;
       zmin = z0;
       zmid = 0.5 * (z0 + z1);
+    } else if (kind == TV_WHEEL_TORUS && hr <= zsafe) {
+      // a cambered torus, inside at the ground (the test above): one interval, from the entry
+      // below found by Newton from the roots of the last columns extrapolated (a parabola
+      // through three is within a few micrometres), or from just below the ground where a run
+      // of penetrated columns starts (its edge is shallow)
+      double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
+      TorusLine tl = torus_line(q0, f->d, Rm, p1);
+      if (i != last_i + 1) run = 0;
+      double g0 = run >= 3 ? 3.0 * (r1 - r2) + r3 : run == 2 ? 2.0 * r1 - r2 : run == 1 ? r1 : hr - 1e-6;
+      double z0 = torus_root(&tl, zlow - 1e-6, hr, g0);
+      r3 = r2, r2 = r1, r1 = z0;
+      last_i = i;
+      run++;
+      if (!(z0 < hr)) continue;
+      sums_line(&a, dx, dy, z0, hr, wgt);
+      len = hr - z0;
+      zmin = z0;
+      zmid = 0.5 * (z0 + hr);
     } else {
       double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
       Lines L;
-      if (kind == TV_WHEEL_CYLINDER) {
-        cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
-      } else if (hr <= zsafe) {
-        // inside at the ground (the test above): one entry below it, by Newton from the roots
-        // of the last columns extrapolated (a parabola through three is within a few
-        // micrometres), or from just below the ground where a run of penetrated columns
-        // starts (its edge is shallow)
-        L.n = 0;
-        TorusLine tl = torus_line(q0, f->d, Rm, p1);
-        if (i != last_i + 1) run = 0;
-        double g0 = run >= 3 ? 3.0 * (r1 - r2) + r3 : run == 2 ? 2.0 * r1 - r2 : run == 1 ? r1 : hr - 1e-6;
-        double z0 = torus_root(&tl, zlow - 1e-6, hr, g0);
-        r3 = r2, r2 = r1, r1 = z0;
-        last_i = i;
-        run++;
-        push(&L, z0, hr);
-      } else {
-        torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
-      }
+      if (kind == TV_WHEEL_CYLINDER) cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
+      else torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
       if (L.n == 0) continue;
       sums_lines(&a, &L, dx, dy, wgt, &len, &zmin, &zmid);
     }
