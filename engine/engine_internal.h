@@ -46,12 +46,14 @@ struct tvContactScratch {
   /* slicing of mesh wheels (engine_slice.c) */
   uint32_t* cand;
   size_t cand_cap;
-  struct tvSliceTri* tri; /* the candidates reaching below the ground, prepared */
-  size_t tri_cap, ntri;
+  struct tvSliceFace* face; /* the candidate faces reaching below the ground, prepared */
+  size_t face_cap, nface;
   int32_t* plane_start; /* per row: its slicing planes */
   size_t plane_start_cap;
   double* plane_w;      /* per plane: its position across the rows, relative to the centre */
   size_t plane_w_cap;
+  double* row_share;    /* per row: the share of the row's width each of its planes stands for */
+  size_t row_share_cap;
   int32_t nplanes;
   double* seg;        /* per worker: the segments of one plane (u0, z0, u1, z1, sign, slope) */
   size_t seg_cap, seg_stride;

@@ -18,7 +18,7 @@
 
 /* per segment: u0, z0, u1, z1 (u0 < u1), the sign of its contribution, its slope dz/du */
 #define SEG_STRIDE 6
-#define SUBPLANES 8
+#define SUBPLANES 2
 
 /* envelope scratch per plane: up to 4 n + 8 pieces of PIECE doubles (u0, z0, u1, z1, slope) */
 #define PIECE 5
@@ -48,13 +48,16 @@ typedef struct Edge {
   double u0, w0, z0, du, dz;
 } Edge;
 
-/* a triangle ready for slicing: its vertices' w in ascending order and its three edges */
-typedef struct tvSliceTri {
-  double w0, w1, w2;
+/* a face (triangle or flat convex quad) ready for slicing: its vertices' w in ascending order;
+ * a plane between two consecutive ones (slab q) cuts the edges edge[cut[q][0]], edge[cut[q][1]] */
+typedef struct tvSliceFace {
+  double w[4];
+  int32_t nslab; /* vertices - 1 */
+  uint8_t cut[3][2];
   double zmin;
   double sign; /* +1 facing down (an entry), -1 facing up */
-  Edge e02, e01, e12;
-} tvSliceTri;
+  Edge edge[4];
+} tvSliceFace;
 
 static Edge edge_of(const double* p, const double* q) {
   if (before(q, p)) {
@@ -77,19 +80,36 @@ static int32_t ifloor(double x) {
   return (double)k > x ? k - 1 : k;
 }
 
-/* the three vertices of a triangle ordered by w (ties lexicographically) */
-static void order_by_w(const double* T, const double** v) {
-  v[0] = T;
-  v[1] = T + 3;
-  v[2] = T + 6;
-  for (int i = 0; i < 2; i++)
-    for (int j = 0; j < 2 - i; j++) {
-      const double *a = v[j], *b = v[j + 1];
-      if (a[1] > b[1] || (a[1] == b[1] && before(b, a))) {
-        v[j] = b;
-        v[j + 1] = a;
-      }
+/* the vertices of a face ordered by w (ties lexicographically) */
+static void order_by_w(const double (*P)[3], int n, int* ord) {
+  for (int i = 0; i < n; i++) ord[i] = i;
+  for (int i = 1; i < n; i++)
+    for (int j = i; j > 0; j--) {
+      const double *a = P[ord[j - 1]], *b = P[ord[j]];
+      if (!(a[1] > b[1] || (a[1] == b[1] && before(b, a)))) break;
+      int t = ord[j - 1];
+      ord[j - 1] = ord[j];
+      ord[j] = t;
     }
+}
+
+/* a face's slabs: between consecutive vertex w the two edges (around the face) that span it;
+ * a convex face has exactly two (an empty slab is never cut) */
+static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
+  int ord[4];
+  order_by_w(P, n, ord);
+  for (int v = 0; v < n; v++) F->w[v] = P[ord[v]][1];
+  F->nslab = n - 1;
+  for (int e = 0; e < n; e++) F->edge[e] = edge_of(P[e], P[(e + 1) % n]);
+  for (int q = 0; q < n - 1; q++) {
+    int found = 0;
+    F->cut[q][0] = F->cut[q][1] = 0;
+    for (int e = 0; e < n && found < 2; e++) {
+      double a = P[e][1], b = P[(e + 1) % n][1];
+      double lo = a < b ? a : b, hi = a < b ? b : a;
+      if (hi > lo && lo <= F->w[q] && hi >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
+    }
+  }
 }
 
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
@@ -116,12 +136,12 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     else if (kappa > -1.0) window = acos(kappa) + mv.bin_halfspan + 2 * TV_PI / mv.nbins;
   }
   // candidate triangles: the bins of that sector, and the wide ones
-  size_t need = (size_t)mv.ntris;
+  size_t need = (size_t)mv.nfaces;
   if (tv_grow((void**)&s->cand, &s->cand_cap, need, sizeof(uint32_t)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
   size_t nc = 0;
   if (window >= TV_PI) {
-    for (uint32_t k = 0; k < mv.ntris; k++) s->cand[nc++] = k;
+    for (uint32_t k = 0; k < mv.nfaces; k++) s->cand[nc++] = k;
   } else if (window > 0) {
     int32_t nb = (int32_t)mv.nbins;
     double bw = 2 * TV_PI / nb;
@@ -130,11 +150,11 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (span > nb) span = nb;
     for (int32_t q = 0; q < span; q++) {
       int32_t b = ((b0 + q) % nb + nb) % nb;
-      for (uint32_t k = mv.bin_start[b]; k < mv.bin_start[b + 1]; k++) s->cand[nc++] = mv.bin_tris[k];
+      for (uint32_t k = mv.bin_start[b]; k < mv.bin_start[b + 1]; k++) s->cand[nc++] = mv.bin_faces[k];
     }
-    for (uint32_t k = 0; k < mv.nwide; k++) s->cand[nc++] = mv.wide_tris[k];
+    for (uint32_t k = 0; k < mv.nwide; k++) s->cand[nc++] = mv.wide_faces[k];
   }
-  if (tv_grow((void**)&s->tri, &s->tri_cap, nc ? nc : 1, sizeof(tvSliceTri)))
+  if (tv_grow((void**)&s->face, &s->face_cap, nc ? nc : 1, sizeof(tvSliceFace)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
 
   // transform the candidates and keep those reaching below zcut
@@ -142,46 +162,47 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   size_t nt = 0;
   double wlo = INFINITY, whi = -INFINITY;
   for (size_t k = 0; k < nc; k++) {
-    const uint32_t* tri = mv.tris + 3 * (size_t)s->cand[k];
-    // each vertex is transformed by the same arithmetic wherever it appears, so triangles
-    // sharing it see the same bits
-    double P[3][3];
-    for (int v = 0; v < 3; v++) {
-      const double* p = mv.verts + 3 * (size_t)tri[v];
+    const uint32_t* fv = mv.faces + 4 * (size_t)s->cand[k];
+    int n = fv[3] == TV_MESH_NO_VERTEX ? 3 : 4;
+    // each vertex is transformed by the same arithmetic wherever it appears, so faces sharing
+    // it see the same bits
+    double P[4][3];
+    for (int v = 0; v < n; v++) {
+      const double* p = mv.verts + 3 * (size_t)fv[v];
       double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
       double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
       P[v][0] = ax ? x : y; /* u: along the row */
       P[v][1] = ax ? y : x; /* w: across */
       P[v][2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
     }
-    double zmin = fmin(P[0][2], fmin(P[1][2], P[2][2]));
+    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1];
+    for (int v = 1; v < n; v++) {
+      zmin = fmin(zmin, P[v][2]);
+      wmin = fmin(wmin, P[v][1]);
+      wmax = fmax(wmax, P[v][1]);
+    }
     if (zmin >= zcut) continue;
     // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
-    double nz = (P[1][0] - P[0][0]) * (P[2][1] - P[0][1]) - (P[1][1] - P[0][1]) * (P[2][0] - P[0][0]);
+    double nz = 0.0;
+    for (int v = 1; v + 1 < n; v++)
+      nz += (P[v][0] - P[0][0]) * (P[v + 1][1] - P[0][1]) - (P[v][1] - P[0][1]) * (P[v + 1][0] - P[0][0]);
     if (!ax) nz = -nz;
     if (nz == 0.0) continue; /* vertical: no extent along any column */
-    double wmin = fmin(P[0][1], fmin(P[1][1], P[2][1])), wmax = fmax(P[0][1], fmax(P[1][1], P[2][1]));
     if (wmin < wlo) wlo = wmin;
     if (wmax > whi) whi = wmax;
-    // planes between the lowest and the middle vertex cut edges 0-1 and 0-2, the rest 1-2, 0-2
-    const double* v[3];
-    order_by_w(&P[0][0], v);
-    tvSliceTri* T = &s->tri[nt++];
-    T->w0 = v[0][1];
-    T->w1 = v[1][1];
-    T->w2 = v[2][1];
-    T->zmin = zmin;
-    T->sign = nz < 0 ? 1.0 : -1.0;
-    T->e02 = edge_of(v[0], v[2]);
-    T->e01 = edge_of(v[0], v[1]);
-    T->e12 = edge_of(v[1], v[2]);
+    tvSliceFace* F = &s->face[nt++];
+    face_slabs((const double(*)[3])P, n, F);
+    F->zmin = zmin;
+    F->sign = nz < 0 ? 1.0 : -1.0;
   }
-  s->ntri = nt;
-  // planes: one through each row's centre, and SUBPLANES across the rows where the wheel's
-  // side ends (a flat end between two row centres would otherwise be taken at the midpoint)
+  s->nface = nt;
+  // planes: one through each row's centre, and SUBPLANES across the part of a row the wheel
+  // covers where its side ends inside the row (a flat end between two row centres would
+  // otherwise be taken at the midpoint; beyond it there is nothing to integrate)
   size_t maxp = (size_t)*nrows + 2 * SUBPLANES + 1;
   if (tv_grow((void**)&s->plane_start, &s->plane_start_cap, (size_t)*nrows + 1, sizeof(int32_t)) ||
-      tv_grow((void**)&s->plane_w, &s->plane_w_cap, maxp, sizeof(double)))
+      tv_grow((void**)&s->plane_w, &s->plane_w_cap, maxp, sizeof(double)) ||
+      tv_grow((void**)&s->row_share, &s->row_share_cap, (size_t)*nrows, sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
   int32_t np = 0;
   for (int32_t r = 0; r < *nrows; r++) {
@@ -189,10 +210,14 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     double lo = W - 0.5 * g->cell, hi = W + 0.5 * g->cell;
     int split = (wlo > lo && wlo < hi) || (whi > lo && whi < hi);
     s->plane_start[r] = np;
-    if (split)
-      for (int q = 0; q < SUBPLANES; q++) s->plane_w[np++] = lo + (q + 0.5) * g->cell / SUBPLANES;
-    else
+    if (split) {
+      double a = wlo > lo ? wlo : lo, b = whi < hi ? whi : hi;
+      for (int q = 0; q < SUBPLANES; q++) s->plane_w[np++] = a + (q + 0.5) * (b - a) / SUBPLANES;
+      s->row_share[r] = (b - a) / (SUBPLANES * g->cell);
+    } else {
       s->plane_w[np++] = W;
+      s->row_share[r] = 1.0;
+    }
   }
   s->plane_start[*nrows] = np;
   s->nplanes = np;
@@ -210,17 +235,21 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   return TV_OK;
 }
 
-/* the segments in which plane W cuts the prepared triangles, in their order */
-static int32_t cut_plane(const tvContactScratch* s, double W, double* seg) {
+/* the segments in which plane W cuts the prepared triangles, in their order; those wholly at or
+ * above the row's highest ground zcut are left out (nothing of them is below any cell's ground,
+ * and in envelope mode what lies above them is higher still) */
+static int32_t cut_plane(const tvContactScratch* s, double W, double zcut, double* seg) {
   int32_t n = 0;
-  for (size_t k = 0; k < s->ntri; k++) {
-    const tvSliceTri* T = &s->tri[k];
-    if (!(W > T->w0 && W <= T->w2)) continue;
-    const Edge* es = W <= T->w1 ? &T->e01 : &T->e12;
-    const Edge* e02 = &T->e02;
-    double ua = e02->u0 + (W - e02->w0) * e02->du, za = e02->z0 + (W - e02->w0) * e02->dz;
-    double ub = es->u0 + (W - es->w0) * es->du, zb = es->z0 + (W - es->w0) * es->dz;
-    if (ua == ub) continue;
+  for (size_t k = 0; k < s->nface; k++) {
+    const tvSliceFace* F = &s->face[k];
+    if (!(W > F->w[0] && W <= F->w[F->nslab]) || F->zmin >= zcut) continue;
+    int32_t q = 0;
+    while (q + 1 < F->nslab && W > F->w[q + 1]) q++;
+    const Edge* ea = &F->edge[F->cut[q][0]];
+    const Edge* eb = &F->edge[F->cut[q][1]];
+    double ua = ea->u0 + (W - ea->w0) * ea->du, za = ea->z0 + (W - ea->w0) * ea->dz;
+    double ub = eb->u0 + (W - eb->w0) * eb->du, zb = eb->z0 + (W - eb->w0) * eb->dz;
+    if (ua == ub || (za >= zcut && zb >= zcut)) continue;
     double* sg = seg + SEG_STRIDE * (size_t)n++;
     if (ua < ub) {
       sg[0] = ua;
@@ -233,7 +262,7 @@ static int32_t cut_plane(const tvContactScratch* s, double W, double* seg) {
       sg[2] = ua;
       sg[3] = za;
     }
-    sg[4] = T->sign;
+    sg[4] = F->sign;
     sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
   }
   return n;
@@ -245,8 +274,30 @@ enum { M_V, M_U, M_UU, M_Z, M_ZZ, M_UZ, M_N };
 /* per cell: volume per unit width, penetrated length, lowest surface point */
 enum { C_V, C_LEN, C_ZLOW };
 
+/* integrals over [p, q] of a linear f (fp at p, fq at q) times 1, u and u^2, and of f^2, f^3
+ * and u f^2: the two-point Gauss rule, exact for these cubics */
+typedef struct LinMoments {
+  double f, uf, uuf, ff, fff, uff;
+} LinMoments;
+
+static LinMoments linear_moments(double p, double q, double fp, double fq) {
+  const double g = 0.28867513459481287; /* half of 1 / sqrt(3): the nodes from the middle */
+  double hw = 0.5 * (q - p), um = 0.5 * (p + q), fm = 0.5 * (fp + fq);
+  double du = (q - p) * g, df = (fq - fp) * g;
+  double u1 = um - du, u2 = um + du, f1 = fm - df, f2 = fm + df;
+  double ff1 = f1 * f1, ff2 = f2 * f2;
+  LinMoments m;
+  m.f = (q - p) * fm;
+  m.uf = hw * (u1 * f1 + u2 * f2);
+  m.uuf = hw * (u1 * u1 * f1 + u2 * u2 * f2);
+  m.ff = hw * (ff1 + ff2);
+  m.fff = hw * (ff1 * f1 + ff2 * f2);
+  m.uff = hw * (u1 * ff1 + u2 * ff2);
+  return m;
+}
+
 /* exact integrals over [p, q] of a linear surface z, from zp to zq, under a ground at h that
- * it crosses: only the part below the ground counts */
+ * it crosses: only the part below the ground counts (the depth d = h - z is linear too) */
 static void piece_clipped(double p, double q, double zp, double zq, double h, double sign,
                           double frac, double* cellv, double* mom) {
   double dp = h - zp, dq = h - zq;
@@ -263,45 +314,28 @@ static void piece_clipped(double p, double q, double zp, double zq, double h, do
   }
   double L = q - p;
   if (!(L > 0)) return;
-  const double s6 = 1.0 / 6.0, s12 = 1.0 / 12.0, s3 = 1.0 / 3.0;
-  double i0 = 0.5 * L * (dp + dq);
-  double i1 = L * (p * (2 * dp + dq) + q * (dp + 2 * dq)) * s6;
-  double i2 = L * (0.25 * (p * p * dp + q * q * dq) +
-                   s12 * (p * p * dq + 2 * p * q * (dp + dq) + q * q * dp));
-  double d2 = L * (dp * dp + dp * dq + dq * dq) * s3;
-  double d3 = 0.25 * L * (dp * dp * dp + dp * dp * dq + dp * dq * dq + dq * dq * dq);
-  double ud2 = L * (0.25 * (p * dp * dp + q * dq * dq) +
-                    s12 * (2 * p * dp * dq + q * dp * dp + p * dq * dq + 2 * q * dp * dq));
-  cellv[C_V] += sign * i0;
+  LinMoments d = linear_moments(p, q, dp, dq);
+  cellv[C_V] += sign * d.f;
   cellv[C_LEN] += sign > 0 ? L * frac : 0.0;
-  mom[M_V] += sign * i0;
-  mom[M_U] += sign * i1;
-  mom[M_UU] += sign * i2;
-  mom[M_Z] += sign * (h * i0 - 0.5 * d2);              /* integral of (h^2 - z^2) / 2 */
-  mom[M_ZZ] += sign * (h * h * i0 - h * d2 + d3 * s3); /* integral of (h^3 - z^3) / 3 */
-  mom[M_UZ] += sign * (h * i1 - 0.5 * ud2);
+  mom[M_V] += sign * d.f;
+  mom[M_U] += sign * d.uf;
+  mom[M_UU] += sign * d.uuf;
+  mom[M_Z] += sign * (h * d.f - 0.5 * d.ff);                      /* integral of (h^2 - z^2) / 2 */
+  mom[M_ZZ] += sign * (h * h * d.f - h * d.ff + d.fff * (1.0 / 3.0)); /* of (h^3 - z^3) / 3 */
+  mom[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
 }
 
 /* the surface part of the moments over a stretch [p, q] of a linear surface lying wholly
  * below the ground: the integrals of z, u z, u^2 z, z^2, z^3 and u z^2, subtracted */
 static void run_moments(double p, double q, double zp, double zq, double sign, double* mom) {
-  double L = q - p;
-  if (!(L > 0)) return;
-  const double s12 = 1.0 / 12.0, s3 = 1.0 / 3.0;
-  double iz = 0.5 * L * (zp + zq);
-  double iuz = L * (p * (2 * zp + zq) + q * (zp + 2 * zq)) * (1.0 / 6.0);
-  double iuuz = L * (0.25 * (p * p * zp + q * q * zq) +
-                     s12 * (p * p * zq + 2 * p * q * (zp + zq) + q * q * zp));
-  double iz2 = L * (zp * zp + zp * zq + zq * zq) * s3;
-  double iz3 = 0.25 * L * (zp * zp * zp + zp * zp * zq + zp * zq * zq + zq * zq * zq);
-  double iuz2 = L * (0.25 * (p * zp * zp + q * zq * zq) +
-                     s12 * (2 * p * zp * zq + q * zp * zp + p * zq * zq + 2 * q * zp * zq));
-  mom[M_V] -= sign * iz;
-  mom[M_U] -= sign * iuz;
-  mom[M_UU] -= sign * iuuz;
-  mom[M_Z] -= sign * 0.5 * iz2;
-  mom[M_ZZ] -= sign * s3 * iz3;
-  mom[M_UZ] -= sign * 0.5 * iuz2;
+  if (!(q > p)) return;
+  LinMoments z = linear_moments(p, q, zp, zq);
+  mom[M_V] -= sign * z.f;
+  mom[M_U] -= sign * z.uf;
+  mom[M_UU] -= sign * z.uuf;
+  mom[M_Z] -= sign * 0.5 * z.ff;
+  mom[M_ZZ] -= sign * (1.0 / 3.0) * z.fff;
+  mom[M_UZ] -= sign * 0.5 * z.uff;
 }
 
 typedef struct RowCtx {
@@ -439,6 +473,55 @@ static int32_t envelope_local(const double* pc, int32_t n, double* out, int32_t 
   return nout;
 }
 
+/* a line z(u) = z0 + s (u - u0) of the envelope: (u0, z0, s) */
+static double line_at(const double* L, double u) { return L[1] + L[2] * (u - L[0]); }
+
+/* append the piece of line L over [a, b] to the envelope, continuing the last piece when that
+ * one is the same line */
+static int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
+                    double b) {
+  if (!(b > a)) return ne;
+  if (ne > 0 && *last_line == L && env[PIECE * (ne - 1) + 2] == a) {
+    double* o = env + PIECE * (ne - 1);
+    o[2] = b;
+    o[3] = line_at(L, b);
+    return ne;
+  }
+  double* o = env + PIECE * ne;
+  o[0] = a;
+  o[1] = line_at(L, a);
+  o[2] = b;
+  o[3] = line_at(L, b);
+  o[4] = L[2];
+  *last_line = L;
+  return ne + 1;
+}
+
+/* the common merge: a segment overlapping only the envelope's last piece, which starts no later
+ * than it. Two lines cross at most once, so the stretch is the piece, the segment, or one then
+ * the other; before the segment the piece, after the shorter one the longer. */
+static int32_t merge_last(double* env, int32_t ne, const double* sg) {
+  const double* pc = env + PIECE * (ne - 1);
+  double P[3] = {pc[0], pc[1], pc[4]}, S[3] = {sg[0], sg[1], sg[5]};
+  double p1 = pc[2], a = sg[0], b = sg[2], x1 = p1 < b ? p1 : b;
+  const double* last = NULL;
+  ne--;
+  ne = emit(env, ne, P, &last, P[0], a);
+  double d0 = line_at(S, a) - line_at(P, a), d1 = line_at(S, x1) - line_at(P, x1);
+  if (d0 >= 0 && d1 >= 0) {
+    ne = emit(env, ne, P, &last, a, x1);
+  } else if (d0 <= 0 && d1 <= 0) {
+    ne = emit(env, ne, S, &last, a, x1);
+  } else {
+    double xc = a + (x1 - a) * (d0 / (d0 - d1));
+    ne = emit(env, ne, d0 < 0 ? S : P, &last, a, xc);
+    ne = emit(env, ne, d0 < 0 ? P : S, &last, xc, x1);
+  }
+  if (p1 > b) ne = emit(env, ne, P, &last, b, p1);
+  else ne = emit(env, ne, S, &last, p1, b);
+  return ne;
+}
+
 /* lower envelope of the row's segments (sorted by start), built left to right: a segment that
  * starts past the envelope's end is appended; one that overlaps it is merged with the few
  * envelope pieces it overlaps */
@@ -458,7 +541,15 @@ static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_p
       end = sg[2];
       continue;
     }
-    // pop the pieces that end after this segment starts, then rebuild that stretch
+    // one piece overlapped (the rule): its two lines directly
+    const double* lastp = env + PIECE * (ne - 1);
+    if ((ne == 1 || env[PIECE * (ne - 2) + 2] <= sg[0]) && lastp[0] <= sg[0]) {
+      if (ne + 3 > max_pieces) return ne;
+      ne = merge_last(env, ne, sg);
+      if (sg[2] > end) end = sg[2];
+      continue;
+    }
+    // else pop the pieces that end after this segment starts, then rebuild that stretch
     double local[PIECE * MAX_LOCAL];
     int32_t nl = 0;
     while (ne > 0 && env[PIECE * (ne - 1) + 2] > sg[0] && nl < MAX_LOCAL - 1) {
@@ -500,18 +591,20 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     cv[C_ZLOW] = INFINITY;
   }
   a->visited += c.len;
+  double zcut = -INFINITY; /* the row's highest ground, relative to the centre */
   for (int32_t k = 0; k < c.len; k++) {
     float hz = hrow[(size_t)(c.k0 + k) * hstride];
     if (hz != hz) a->nodata++;
+    else if ((double)hz - c.cz > zcut) zcut = (double)hz - c.cz;
   }
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
   // each plane stands for its share of the row's width: cell sums stay per unit of row width
-  double frac = 1.0 / (double)(p1 - p0);
+  double frac = s->row_share[r];
   c.frac = frac;
   double* seg = s->seg + s->seg_stride * (size_t)worker;
   for (int32_t q = p0; q < p1; q++) {
-    int32_t n = cut_plane(s, s->plane_w[q], seg);
+    int32_t n = cut_plane(s, s->plane_w[q], zcut, seg);
     if (n == 0) continue;
     memset(c.mom, 0, sizeof c.mom);
     if (mode == TV_MESH_SOLID) {
