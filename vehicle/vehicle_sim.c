@@ -39,6 +39,10 @@ typedef struct Sim {
   tvForceParams fp;
   int n;                 /* states */
   int nc, nw;
+  int nf;                /* free coordinates (states) */
+  int fidx[TV_MAX_COORDS];   /* a coordinate's index among the free ones, or -1 */
+  double t_macro;            /* the macro step's start */
+  double q_macro[TV_MAX_COORDS]; /* rate drives: the coordinate's value at t_macro */
   int tyre_state[TV_MAX_WHEELS]; /* index of a wheel's tyre deflection state, or -1 */
   Snap snap[TV_MAX_WHEELS];
   tvContactScratch* cs[TV_MAX_WHEELS];
@@ -58,22 +62,23 @@ typedef struct Sim {
   char fail_msg[256];
 } Sim;
 
-/* layout of the state vector */
+/* Layout of the state vector: the base, then the free coordinates' values and rates. A
+ * prescribed coordinate is no state: its value and rate are functions of time (an angle drive's
+ * angle, a rate drive's value at the macro step's start plus its rate's integral since). */
 enum { S_POS = 0, S_QUAT = 3, S_VEL = 7, S_Q = 13 };
 
-static int s_u(const Sim* s) { return S_Q + s->nc; }
+static int s_u(const Sim* s) { return S_Q + s->nf; }
 
-/* prescribed value, rate and acceleration of coordinate c at time t */
-static void prescribed(const Sim* s, int c, double t, double qstate, double* q, double* qd,
-                       double* qdd) {
+/* a drive function at t: an angle drive's angle, a rate drive's rate's integral from 0 (its
+ * position function), and the function's first and second derivatives */
+static void drive_function(const Sim* s, int c, double t, double* f, double* fd, double* fdd) {
   const tvCoord* k = &s->m->coord[c];
-  *q = qstate;
-  *qd = 0;
-  *qdd = 0;
+  int angle = k->drive == TV_DRIVE_ANGLE;
+  *f = *fd = *fdd = 0;
   switch (k->func) {
     case TV_FUNC_CONST:
-      if (k->drive == TV_DRIVE_ANGLE) *q = k->a;
-      else *qd = k->a;
+      if (angle) *f = k->a;
+      else *f = k->a * t, *fd = k->a;
       break;
     case TV_FUNC_SEED_SPIN: {
       // the seed's eq. B.1: an angle; its rate 4 pi, then 4 pi (t - 2) + 4 pi, then 16 pi
@@ -81,11 +86,11 @@ static void prescribed(const Sim* s, int c, double t, double qstate, double* q, 
       if (t < 2) ang = 4 * TV_PI * t, rate = 4 * TV_PI, acc = 0;
       else if (t < 5) ang = 2 * TV_PI * (t - 2) * (t - 2) + 4 * TV_PI * t, rate = 4 * TV_PI * (t - 2) + 4 * TV_PI, acc = 4 * TV_PI;
       else ang = 16 * TV_PI * (t - 5) + 38 * TV_PI, rate = 16 * TV_PI, acc = 0;
-      // a scale a (default 1) and a start b shift it in time
+      // a scale a (default 1)
       double sc = k->a != 0 ? k->a : 1.0;
-      if (k->drive == TV_DRIVE_ANGLE) *q = sc * ang;
-      *qd = sc * rate;
-      *qdd = sc * acc;
+      *f = sc * ang;
+      *fd = sc * rate;
+      *fdd = sc * acc;
       break;
     }
     case TV_FUNC_SEED_STEER: {
@@ -93,41 +98,74 @@ static void prescribed(const Sim* s, int c, double t, double qstate, double* q, 
       double A = k->a;
       if (t >= 3 && t < 13) {
         double w = TV_PI / 5;
-        *q = A * sin(w * (t - 3));
-        *qd = A * w * cos(w * (t - 3));
-        *qdd = -A * w * w * sin(w * (t - 3));
-      } else {
-        *q = 0;
+        *f = A * sin(w * (t - 3));
+        *fd = A * w * cos(w * (t - 3));
+        *fdd = -A * w * w * sin(w * (t - 3));
       }
       break;
     }
     case TV_FUNC_RAMP: {
       double T = k->b > 0 ? k->b : 1.0;
-      double r = t < T ? k->a * t / T : k->a, a = t < T ? k->a / T : 0;
-      if (k->drive == TV_DRIVE_ANGLE) *q = t < T ? 0.5 * k->a * t * t / T : k->a * (t - 0.5 * T), *qd = r, *qdd = a;
-      else *qd = r, *qdd = a;
+      *f = t < T ? 0.5 * k->a * t * t / T : k->a * (t - 0.5 * T);
+      *fd = t < T ? k->a * t / T : k->a;
+      *fdd = t < T ? k->a / T : 0;
       break;
     }
     case TV_FUNC_EXTERNAL:
-      if (k->drive == TV_DRIVE_ANGLE) *q = s->ext_value[c];
-      else *qd = s->ext_value[c];
+      // the controller's target, constant over a macro step
+      if (angle) *f = s->ext_value[c];
+      else *f = s->ext_value[c] * t, *fd = s->ext_value[c];
       break;
   }
+}
+
+/* prescribed value, rate and acceleration of coordinate c at time t (inside the macro step that
+ * began at s->t_macro) */
+static void prescribed(const Sim* s, int c, double t, double* q, double* qd, double* qdd) {
+  double f, fd, fdd;
+  drive_function(s, c, t, &f, &fd, &fdd);
+  if (s->m->coord[c].drive == TV_DRIVE_ANGLE) {
+    *q = f;
+  } else {
+    double f0, fd0, fdd0;
+    drive_function(s, c, s->t_macro, &f0, &fd0, &fdd0);
+    *q = s->q_macro[c] + (f - f0);
+  }
+  *qd = fd;
+  *qdd = fdd;
 }
 
 /* generalised positions and rates the dynamics sees at (t, y) */
 static void coords(const Sim* s, double t, const double* y, double* q, double* u, double* qdd_pres) {
   for (int c = 0; c < s->nc; c++) {
-    q[c] = y[S_Q + c];
-    u[c] = y[s_u(s) + c];
-    qdd_pres[c] = 0;
-    if (s->m->coord[c].drive == TV_DRIVE_FREE) continue;
-    double qq, qd, qa;
-    prescribed(s, c, t, y[S_Q + c], &qq, &qd, &qa);
-    if (s->m->coord[c].drive == TV_DRIVE_ANGLE) q[c] = qq;
-    u[c] = qd;
-    qdd_pres[c] = qa;
+    int f = s->fidx[c];
+    if (f >= 0) {
+      q[c] = y[S_Q + f];
+      u[c] = y[s_u(s) + f];
+      qdd_pres[c] = 0;
+    } else {
+      prescribed(s, c, t, &q[c], &u[c], &qdd_pres[c]);
+    }
   }
+}
+
+/* coordinate c's rate at (t, y) */
+static double coord_rate(const Sim* s, double t, const double* y, int c) {
+  if (s->fidx[c] >= 0) return y[s_u(s) + s->fidx[c]];
+  double q, qd, qdd;
+  prescribed(s, c, t, &q, &qd, &qdd);
+  return qd;
+}
+
+/* the prescribed coordinates' values at t become the next macro step's start values */
+static void macro_start(Sim* s, double t) {
+  for (int c = 0; c < s->nc; c++) {
+    if (s->fidx[c] >= 0 || s->m->coord[c].drive == TV_DRIVE_ANGLE) continue;
+    double q, qd, qdd;
+    prescribed(s, c, t, &q, &qd, &qdd);
+    s->q_macro[c] = q;
+  }
+  s->t_macro = t;
 }
 
 static void unit_quat(const double* y, double* q) {
@@ -248,7 +286,7 @@ static int drivetrain(Sim* s, double t, const double* y, const tvKin* k, double 
   io->n = s->nw;
   for (int wi = 0; wi < s->nw; wi++) {
     int c = s->spec->ctl[wi].spin_coord;
-    io->wheel_speed[wi] = c >= 0 ? y[s_u(s) + c] : 0.0;
+    io->wheel_speed[wi] = c >= 0 ? coord_rate(s, t, y, c) : 0.0;
     io->speed_command[wi] = c >= 0 ? s->ext_value[c] : 0.0;
   }
   double dummy[64];
@@ -306,8 +344,10 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
   for (int r = 0; r < 4; r++) ydot[S_QUAT + r] = m->fixed_base ? 0.0 : 0.5 * dq[r];
   for (int r = 0; r < 6; r++) ydot[S_VEL + r] = m->fixed_base ? 0.0 : base_acc[r];
   for (int c = 0; c < s->nc; c++) {
-    ydot[S_Q + c] = u[c];
-    ydot[s_u(s) + c] = qdd[c];
+    int f = s->fidx[c];
+    if (f < 0) continue;
+    ydot[S_Q + f] = u[c];
+    ydot[s_u(s) + f] = qdd[c];
   }
   for (int r = 0; r < s->n; r++)
     if (!isfinite(ydot[r])) {
@@ -608,7 +648,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
   s.h0 = tv_terrain_layer_const(t, "height0", NULL);
-  s.n = S_Q + 2 * s.nc;
+  for (int c = 0; c < s.nc; c++) s.fidx[c] = m->coord[c].drive == TV_DRIVE_FREE ? s.nf++ : -1;
+  s.n = S_Q + 2 * s.nf;
   if (spec->drivetrain) {
     s.ev0 = s.n;
     s.nev = tv_ev_rover_state_count(spec->drivetrain);
@@ -635,7 +676,10 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   tvPose p0 = tv_pose_from_euler(0, 0, 0, 0, 0, spec->start_yaw);
   memcpy(y + S_QUAT, p0.quat, 4 * sizeof(double));
   y[S_VEL + 3] = spec->start_speed;
-  for (int c = 0; c < s.nc; c++) y[S_Q + c] = spec->start_q[c];
+  for (int c = 0; c < s.nc; c++) {
+    if (s.fidx[c] >= 0) y[S_Q + s.fidx[c]] = spec->start_q[c];
+    s.q_macro[c] = spec->start_q[c];
+  }
   if (spec->drivetrain) tv_ev_rover_initial(spec->drivetrain, y + s.ev0);
   for (int r = 0; r < s.n; r++) atol[r] = spec->atol;
   tvEvOdeOptions oo;
@@ -709,10 +753,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     for (int wi = 0; wi < s.nw; wi++) {
       int c = spec->ctl[wi].spin_coord;
       if (c < 0) continue;
-      double qq, qd, qa;
-      prescribed(&s, c, tcur, y[S_Q + c], &qq, &qd, &qa);
-      double rate = m->coord[c].drive == TV_DRIVE_FREE ? y[s_u(&s) + c] : qd;
-      sum->wheel_energy += s.tau[c] * rate * dt_prev;
+      sum->wheel_energy += s.tau[c] * coord_rate(&s, tcur, y, c) * dt_prev;
     }
     // distance and the mean slip of the wheels in contact
     sum->distance += hypot(y[0] - last_xy[0], y[1] - last_xy[1]);
@@ -808,6 +849,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     tv_quat_normalize(y + S_QUAT);
     dt_prev = treached - tcur;
     tcur = treached;
+    macro_start(&s, tcur);
     macro++;
     if (spec->progress) spec->progress(user, tcur, spec->duration, tv_now() - t0);
   }
