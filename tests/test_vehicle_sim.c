@@ -189,6 +189,7 @@ static void end_point(double tol_scale, double* pos) {
   s.start_speed = 1.0;
   s.rtol *= tol_scale;
   s.atol *= tol_scale;
+  s.atol_rate *= tol_scale;
   tvSimSummary sum;
   tvError err;
   int rc = tv_sim_run(&s, m, t, NULL, NULL, &sum, &err);
@@ -199,7 +200,7 @@ static void end_point(double tol_scale, double* pos) {
   tv_model_destroy(m);
 }
 
-/* tightening rtol and atol 10x moves the end of a 2 s run on soil by less than 1 cm */
+/* tightening rtol, atol and atol_rate 10x moves the end of a 2 s run on soil by less than 1 cm */
 static void tolerance_changes_end_under_1cm(void** state) {
   (void)state;
   double a[3], b[3];

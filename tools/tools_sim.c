@@ -328,6 +328,7 @@ int tv_cmd_sim(int argc, char** argv) {
     spec.threads = (int)threads;
     spec.rtol *= tol_scale;
     spec.atol *= tol_scale;
+    spec.atol_rate *= tol_scale;
     if (duration > 0) spec.duration = duration;
     spec.progress = progress;
     tvTerrain* t = build_terrain(terrain_json, (int)threads, &err);

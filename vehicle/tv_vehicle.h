@@ -136,7 +136,9 @@ typedef struct tvSimSpec {
   tvSoilTable soils;       /* by soil id: 0 the soil, 1 rock, ... */
   tvForceParams force;
   double duration;         /* s */
-  double rtol, atol;       /* CVODE tolerances */
+  double rtol, atol;       /* CVODE tolerances (atol: positions m, angles rad, other states) */
+  double atol_rate;        /* CVODE's absolute tolerance on the rates: the chassis twist and the
+                              free coordinates' rates, m/s and rad/s */
   double max_step;         /* CVODE's largest internal step, s */
   double macro_step;       /* soil frozen over this, s, at most */
   double max_travel;       /* and at most this many cells of wheel travel (0.2: the rig's

@@ -239,8 +239,8 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   }
   json_t* in = json_object_get(root, "integrator");
   if (in) {
-    static const char* const ik[] = {"method", "rtol", "atol", "max_step", "macro_step", "max_travel_cells",
-                                     "max_solver_steps", NULL};
+    static const char* const ik[] = {"method", "rtol", "atol", "atol_rate", "max_step", "macro_step",
+                                     "max_travel_cells", "max_solver_steps", NULL};
     if ((rc = keys(in, ik, where, "integrator", err))) goto done;
     json_t* me = json_object_get(in, "method");
     if (me) {
@@ -253,6 +253,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
       spec->fixed_point = strcmp(mn, "adams-functional") == 0;
     }
     if ((rc = num(in, "rtol", &spec->rtol, where, "integrator", err)) || (rc = num(in, "atol", &spec->atol, where, "integrator", err)) ||
+        (rc = num(in, "atol_rate", &spec->atol_rate, where, "integrator", err)) ||
         (rc = num(in, "max_step", &spec->max_step, where, "integrator", err)) ||
         (rc = num(in, "macro_step", &spec->macro_step, where, "integrator", err)) ||
         (rc = num(in, "max_travel_cells", &spec->max_travel, where, "integrator", err)))
@@ -270,8 +271,10 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
                         spec->max_travel);
       goto done;
     }
-    if (!(spec->rtol > 0) || !(spec->atol > 0) || !(spec->max_step > 0) || !(spec->macro_step > 0)) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator: rtol, atol, max_step and macro_step must be > 0", where);
+    if (!(spec->rtol > 0) || !(spec->atol > 0) || !(spec->atol_rate > 0) || !(spec->max_step > 0) ||
+        !(spec->macro_step > 0)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator: rtol, atol, atol_rate, max_step and macro_step must be > 0",
+                        where);
       goto done;
     }
   }

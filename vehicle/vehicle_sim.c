@@ -466,7 +466,7 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
 }
 
 /* the soil deformation of the step that ends at these queries, wheel by wheel */
-static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError* err) {
+static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, int threads, tvError* err) {
   // as one after another in wheel order, those far apart at once
   const tvWheel* ws[TV_MAX_WHEELS];
   tvPose poses[TV_MAX_WHEELS];
@@ -483,7 +483,6 @@ static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError*
     cols[wi] = Q->cols;
     ncols[wi] = Q->ncols;
   }
-  int threads = s->spec->threads > 1 ? s->spec->threads : 1;
   int rc = tv_wheel_commit_batch(s->t, &s->tab, s->nw, ws, poses, mo, m, cols, ncols, &s->fp, dt,
                                  s->spec->bulldozing, s->fs, bal, threads, err);
   if (rc != TV_OK) return rc;
@@ -568,6 +567,12 @@ tvSimSpec tv_sim_spec_default(void) {
   s.duration = 5.0;
   s.rtol = 1e-5;
   s.atol = 1e-7;
+  // The rates' absolute tolerance, looser than the positions': an error in a position costs the
+  // contact's elastic stiffness (Ke x patch, about 1e8 N/m for a rover wheel on dry sand) times
+  // it, an error in a rate only the damping (force.cv x load, about 3e4 N s/m) times it, so
+  // 1e-5 m/s (0.3 N) still holds the forces 30x tighter than atol 1e-7 m (10 N) does. With 1e-7
+  // on the rates CVODE followed every rate's ringing to 0.1 um/s.
+  s.atol_rate = 1e-5;
   s.max_step = 0.01;
   s.macro_step = 0.01;
   s.max_travel = 0.2;
@@ -620,6 +625,61 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
     r->battery_current = s->io.battery_current;
     r->battery_energy = s->energy[TV_EV_RE_CHEM] - s->energy[TV_EV_RE_BATT_LOSS] - s->energy[TV_EV_RE_CP];
   }
+}
+
+/* CVODE over one macro step from (tcur, y) to tcur + dt (*treached), integrating the wheels'
+ * wrenches (trapezoids over the solver's own steps) into qsum and the drivetrain's energies */
+static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
+                          double* treached_out, tvError* err) {
+  const tvSimSpec* spec = s->spec;
+  // a cold restart: the frozen contacts jumped, and CVODE's own first step fits the jump
+  if (tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) return TV_ERR_NUMERIC;
+  double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
+  double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
+  {
+    double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+    tvKin k0;
+    state_kin(s, tcur, y, quat, q, u, qp, &k0);
+    contact_wrenches(s, &k0, y, NULL, NULL, W0);
+    if (spec->drivetrain) drivetrain(s, tcur, y, &k0, NULL, NULL, E0);
+  }
+  int rc = 0;
+  long nsteps = 0;
+  while (treached < tcur + dt - 0.5 * teps) {
+    double tprev = treached;
+    if (++nsteps > spec->max_solver_steps) {
+      rc = tv_error_set(err, TV_ERR_NUMERIC,
+                        "CVODE took more than %ld steps between t = %.6g s and %.6g s, stopped at t = %.9g s",
+                        spec->max_solver_steps, tcur, tcur + dt, treached);
+      break;
+    }
+    rc = tv_ev_ode_step(ode, tcur + dt, &treached, y, err);
+    if (rc < 0) break;
+    double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+    tvKin k1;
+    state_kin(s, treached, y, quat, q, u, qp, &k1);
+    contact_wrenches(s, &k1, y, NULL, NULL, W1);
+    double h = treached - tprev;
+    if (spec->drivetrain) {
+      drivetrain(s, treached, y, &k1, NULL, NULL, E1);
+      for (int e = 0; e < TV_EV_RE_COUNT; e++) s->energy[e] += 0.5 * h * (E0[e] + E1[e]);
+      memcpy(E0, E1, sizeof E0);
+    }
+    for (int wi = 0; wi < s->nw; wi++)
+      for (int d = 0; d < 6; d++) qsum[6 * wi + d] += 0.5 * h * (W0[wi][d] + W1[wi][d]);
+    memcpy(W0, W1, sizeof W0);
+  }
+  *treached_out = treached;
+  if (rc < 0) {
+    // say where and in what state
+    char why[300];
+    snprintf(why, sizeof why, "%.299s", err ? err->msg : "");
+    return tv_error_set(err, TV_ERR_NUMERIC,
+                        "sim: integration failed: %s; chassis at (%.4f, %.4f, %.4f) m moving (%.4f, %.4f, "
+                        "%.4f) m/s",
+                        why, y[0], y[1], y[2], y[S_VEL + 3], y[S_VEL + 4], y[S_VEL + 5]);
+  }
+  return TV_OK;
 }
 
 int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb, void* user,
@@ -682,6 +742,9 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   }
   if (spec->drivetrain) tv_ev_rover_initial(spec->drivetrain, y + s.ev0);
   for (int r = 0; r < s.n; r++) atol[r] = spec->atol;
+  double atol_rate = spec->atol_rate > 0 ? spec->atol_rate : spec->atol;
+  for (int r = S_VEL; r < S_VEL + 6; r++) atol[r] = atol_rate;
+  for (int r = s_u(&s); r < s_u(&s) + s.nf; r++) atol[r] = atol_rate;
   tvEvOdeOptions oo;
   memset(&oo, 0, sizeof oo);
   oo.rtol = spec->rtol;
@@ -729,11 +792,6 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     if (rc != TV_OK) break;
     for (int wi = 0; wi < s.nw; wi++)
       if (s.snap[wi].sinkage > sum->peak_sinkage) sum->peak_sinkage = s.snap[wi].sinkage;
-    // then the previous step's deformation
-    if (dt_prev > 0) {
-      rc = commit_all(&s, qr, dt_prev, &sum->soil, err);
-      if (rc != TV_OK) break;
-    }
     // a right-hand side at the start fills the drive torques for the record
     if (rhs(tcur, y, s.work ? s.work : (s.work = calloc((size_t)s.n, sizeof(double))), &s) < 0) {
       rc = tv_error_set(err, TV_ERR_NUMERIC, "sim: %s", s.fail_msg);
@@ -743,6 +801,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       tvSimRecord rec;
       record(&s, &kin, tcur, y, &rec);
       if (cb && cb(user, &rec) != 0) {
+        // the soil as it was when the output stopped the run
+        if (dt_prev > 0) commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, NULL);
         rc = tv_error_set(err, TV_ERR_IO, "sim: stopped by the output at t = %.4f s", tcur);
         break;
       }
@@ -764,7 +824,11 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
         slip_sum += fabs(s.snap[wi].w.slip) * dt_prev;
         slip_time += dt_prev;
       }
-    if (tcur >= spec->duration - teps) break;
+    if (tcur >= spec->duration - teps) {
+      // the last step's deformation
+      if (dt_prev > 0) rc = commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, err);
+      break;
+    }
     double dt = spec->macro_step;
     // the soil is frozen over a step: a wheel should not cross more than max_travel cells of it
     // (the contact's slip velocity counts, a spinning wheel digs as it turns)
@@ -783,58 +847,31 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     // and land on the output times
     if (tcur + dt > next_out - teps && next_out > tcur + teps) dt = next_out - tcur;
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
-    controller(&s, &kin, tcur, dt, &speed);
-    if ((macro ? tv_ev_ode_restart_warm(ode, tcur, y, err) : tv_ev_ode_restart(ode, tcur, y, err)) != TV_OK) {
-      rc = TV_ERR_NUMERIC;
-      break;
-    }
-    // step by step to the macro step's end, integrating the wheels' wrenches (trapezoids over
-    // the solver's own steps) for their means over the output interval
-    double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
-    double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
+    // the previous step's deformation and this step's integration at once: the integration
+    // reads only the frozen contacts, never the soil (with one thread, one after the other)
+    int crc = TV_OK;
+    tvError cerr;
+    tv_error_clear(&cerr);
+    double treached = tcur;
+    int threads = spec->threads > 1 ? spec->threads : 1;
+#pragma omp parallel sections num_threads(2) if (threads > 1 && dt_prev > 0)
     {
-      double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
-      tvKin k0;
-      state_kin(&s, tcur, y, quat, q, u, qp, &k0);
-      contact_wrenches(&s, &k0, y, NULL, NULL, W0);
-      if (spec->drivetrain) drivetrain(&s, tcur, y, &k0, NULL, NULL, E0);
-    }
-    rc = 0;
-    long nsteps = 0;
-    while (treached < tcur + dt - 0.5 * teps) {
-      double tprev = treached;
-      if (++nsteps > spec->max_solver_steps) {
-        rc = tv_error_set(err, TV_ERR_NUMERIC,
-                          "CVODE took more than %ld steps between t = %.6g s and %.6g s, stopped at t = %.9g s",
-                          spec->max_solver_steps, tcur, tcur + dt, treached);
-        break;
+#pragma omp section
+      {
+        if (dt_prev > 0) crc = commit_all(&s, qr, dt_prev, &sum->soil, threads > 1 ? 1 : threads, &cerr);
       }
-      rc = tv_ev_ode_step(ode, tcur + dt, &treached, y, err);
-      if (rc < 0) break;
-      double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
-      tvKin k1;
-      state_kin(&s, treached, y, quat, q, u, qp, &k1);
-      contact_wrenches(&s, &k1, y, NULL, NULL, W1);
-      double h = treached - tprev;
-      if (spec->drivetrain) {
-        drivetrain(&s, treached, y, &k1, NULL, NULL, E1);
-        for (int e = 0; e < TV_EV_RE_COUNT; e++) s.energy[e] += 0.5 * h * (E0[e] + E1[e]);
-        memcpy(E0, E1, sizeof E0);
+#pragma omp section
+      {
+        controller(&s, &kin, tcur, dt, &speed);
+        rc = integrate_step(&s, ode, tcur, dt, teps, y, qsum, &treached, err);
       }
-      for (int wi = 0; wi < s.nw; wi++)
-        for (int d = 0; d < 6; d++) qsum[6 * wi + d] += 0.5 * h * (W0[wi][d] + W1[wi][d]);
-      memcpy(W0, W1, sizeof W0);
     }
-    if (rc < 0) {
-      // say where and in what state
-      char why[300];
-      snprintf(why, sizeof why, "%.299s", err ? err->msg : "");
-      tv_error_set(err, TV_ERR_NUMERIC,
-                   "sim: integration failed: %s; chassis at (%.4f, %.4f, %.4f) m moving (%.4f, %.4f, "
-                   "%.4f) m/s",
-                   why, y[0], y[1], y[2], y[S_VEL + 3], y[S_VEL + 4], y[S_VEL + 5]);
+    if (crc != TV_OK) {
+      if (err) *err = cerr;
+      rc = crc;
       break;
     }
+    if (rc < 0) break;
     rc = TV_OK;
     // the mean wrenches since the last output: over a whole output interval, since a step cut
     // short to land on an output time would see only the stiff start of its frozen contact
