@@ -844,8 +844,13 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       double lim = spec->max_travel * tv_terrain_grid(t)->cell / fmax(vmax, 1e-9);
       if (dt > lim) dt = fmax(lim, 1e-5);
     }
-    // and land on the output times
-    if (tcur + dt > next_out - teps && next_out > tcur + teps) dt = next_out - tcur;
+    // and land on the output times in equal steps, each within 2 % of the limit (a sliver of a
+    // step before each output would cost a query, a commit and a restart for nothing)
+    if (next_out > tcur + teps) {
+      double rem = next_out - tcur;
+      double n = ceil(rem / (1.02 * dt) - 1e-9);
+      dt = rem / (n > 1 ? n : 1);
+    }
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
     // the previous step's deformation and this step's integration at once: the integration
     // reads only the frozen contacts, never the soil (with one thread, one after the other)
