@@ -61,38 +61,11 @@ static void axis_rot(const double* a, double q, double* R) {
 
 /* ---- spatial algebra: motion (w, v), force (n, f), 6x6 matrices row-major ---- */
 
-/* the transform of motion vectors from a parent frame into a child frame whose axes are E
- * (child axes in parent coordinates) and whose origin is r (parent coordinates) */
-static void xform(const double* E, const double* r, double* X) {
-  // X = [E^T, 0; -E^T [r]x, E^T]
-  double Et[9] = {E[0], E[3], E[6], E[1], E[4], E[7], E[2], E[5], E[8]};
-  double rx[9] = {0, -r[2], r[1], r[2], 0, -r[0], -r[1], r[0], 0};
-  double B[9];
-  mat_mul(Et, rx, B);
-  memset(X, 0, 36 * sizeof(double));
-  for (int i = 0; i < 3; i++)
-    for (int j = 0; j < 3; j++) {
-      X[6 * i + j] = Et[3 * i + j];
-      X[6 * (i + 3) + j + 3] = Et[3 * i + j];
-      X[6 * (i + 3) + j] = -B[3 * i + j];
-    }
-}
-
 static void m6_vec(const double* X, const double* v, double* o) {
   double t[6];
   for (int i = 0; i < 6; i++) {
     double s = 0;
     for (int j = 0; j < 6; j++) s += X[6 * i + j] * v[j];
-    t[i] = s;
-  }
-  memcpy(o, t, sizeof t);
-}
-
-static void m6_tvec(const double* X, const double* v, double* o) {
-  double t[6];
-  for (int i = 0; i < 6; i++) {
-    double s = 0;
-    for (int j = 0; j < 6; j++) s += X[6 * j + i] * v[j];
     t[i] = s;
   }
   memcpy(o, t, sizeof t);
@@ -167,6 +140,78 @@ static double joint_value(const tvBody* b, const double* q) {
   return b->coord >= 0 ? b->ratio * q[b->coord] : 0.0;
 }
 
+/* ---- the same algebra without 6x6 matrices: a joint transform is its rotation E and offset r,
+ * a rigid-body inertia its mass, first moment h = m c and rotational inertia about the origin ---- */
+
+typedef struct RbI {
+  double m, h[3], I[9];
+} RbI;
+
+/* motion vector from the parent into the child: (E^T w, E^T (v - r x w)) */
+static void x_motion(const double* E, const double* r, const double* a, double* o) {
+  double rw[3], d[3];
+  cross3(r, a, rw);
+  for (int k = 0; k < 3; k++) d[k] = a[3 + k] - rw[k];
+  double w[3];
+  mat_tvec(E, a, w);
+  mat_tvec(E, d, o + 3);
+  o[0] = w[0];
+  o[1] = w[1];
+  o[2] = w[2];
+}
+
+/* force vector from the child into the parent: (E n + r x E f, E f) */
+static void x_force(const double* E, const double* r, const double* f, double* o) {
+  double n[3], g[3], rg[3];
+  mat_vec(E, f, n);
+  mat_vec(E, f + 3, g);
+  cross3(r, g, rg);
+  for (int k = 0; k < 3; k++) {
+    o[k] = n[k] + rg[k];
+    o[3 + k] = g[k];
+  }
+}
+
+static void rbi_of_body(const tvBody* b, RbI* o) {
+  const double* c = b->com;
+  double m = b->mass;
+  o->m = m;
+  for (int k = 0; k < 3; k++) o->h[k] = m * c[k];
+  // Ic + m ([c]x [c]x^T) = Ic + m (|c|^2 1 - c c^T)
+  double cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++) o->I[3 * i + j] = b->inertia[3 * i + j] + m * ((i == j ? cc : 0.0) - c[i] * c[j]);
+}
+
+/* I a for a rigid-body inertia: (I w + h x v, m v - h x w) */
+static void rbi_mul(const RbI* I, const double* a, double* o) {
+  double hv[3], hw[3], Iw[3];
+  cross3(I->h, a + 3, hv);
+  cross3(I->h, a, hw);
+  mat_vec(I->I, a, Iw);
+  for (int k = 0; k < 3; k++) {
+    o[k] = Iw[k] + hv[k];
+    o[3 + k] = I->m * a[3 + k] - hw[k];
+  }
+}
+
+/* the child's inertia I seen in its parent (X^T I X) added to P */
+static void rbi_add_to_parent(const double* E, const double* r, const RbI* I, RbI* P) {
+  // rotated: E I E^T, E h
+  double h[3], T[9], Ir[9];
+  mat_vec(E, I->h, h);
+  mat_mul(E, I->I, T);
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++) Ir[3 * i + j] = T[3 * i] * E[3 * j] + T[3 * i + 1] * E[3 * j + 1] + T[3 * i + 2] * E[3 * j + 2];
+  // shifted by r: I + 2 (h.r) 1 - r h^T - h r^T + m (|r|^2 1 - r r^T), h + m r
+  double m = I->m, hr = h[0] * r[0] + h[1] * r[1] + h[2] * r[2], rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++)
+      P->I[3 * i + j] += Ir[3 * i + j] + (i == j ? 2.0 * hr + m * rr : 0.0) - r[i] * h[j] - h[i] * r[j] - m * r[i] * r[j];
+  for (int k = 0; k < 3; k++) P->h[k] += h[k] + m * r[k];
+  P->m += m;
+}
+
 void tv_dyn_kinematics(const tvModel* m, const double* base_pos, const double* base_quat,
                        const double* q, const double* base_vel, const double* u, tvKin* k) {
   tv_quat_to_mat(base_quat, k->R[0]);
@@ -174,15 +219,14 @@ void tv_dyn_kinematics(const tvModel* m, const double* base_pos, const double* b
   for (int i = 0; i < 6; i++) k->v[0][i] = m->fixed_base ? 0.0 : base_vel[i];
   for (int i = 1; i < m->nbodies; i++) {
     const tvBody* b = &m->body[i];
-    double E[9], r[3], S[6], X[36];
+    double E[9], r[3], S[6];
     joint_pose(b, joint_value(b, q), E, r, S);
     int pa = b->parent;
     mat_mul(k->R[pa], E, k->R[i]);
     double off[3];
     mat_vec(k->R[pa], r, off);
     for (int c = 0; c < 3; c++) k->p[i][c] = k->p[pa][c] + off[c];
-    xform(E, r, X);
-    m6_vec(X, k->v[pa], k->v[i]);
+    x_motion(E, r, k->v[pa], k->v[i]);
     double qd = b->coord >= 0 ? b->ratio * u[b->coord] : 0.0;
     for (int c = 0; c < 6; c++) k->v[i][c] += S[c] * qd;
   }
@@ -225,9 +269,10 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
                          const double* qdd_pres, const double (*ext)[6], double* base_acc,
                          double* qdd, double* tau_pres) {
   int nb = m->nbodies, nc = m->ncoords;
-  double X[TV_MAX_BODIES][36], S[TV_MAX_BODIES][6], I[TV_MAX_BODIES][36];
+  double E[TV_MAX_BODIES][9], ro[TV_MAX_BODIES][3], S[TV_MAX_BODIES][6];
   double v[TV_MAX_BODIES][6], a[TV_MAX_BODIES][6], f[TV_MAX_BODIES][6];
   double Rw[TV_MAX_BODIES][9];
+  RbI I[TV_MAX_BODIES];
   tv_quat_to_mat(base_quat, Rw[0]);
   (void)base_pos;
   // forward: velocities and bias accelerations (zero generalised accelerations but the
@@ -236,21 +281,19 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
     v[0][i] = m->fixed_base ? 0.0 : base_vel[i];
     a[0][i] = 0.0;
   }
-  spatial_inertia(&m->body[0], I[0]);
+  rbi_of_body(&m->body[0], &I[0]);
   for (int i = 1; i < nb; i++) {
     const tvBody* b = &m->body[i];
-    double E[9], r[3];
-    joint_pose(b, joint_value(b, q), E, r, S[i]);
-    xform(E, r, X[i]);
-    mat_mul(Rw[b->parent], E, Rw[i]);
-    spatial_inertia(b, I[i]);
+    joint_pose(b, joint_value(b, q), E[i], ro[i], S[i]);
+    mat_mul(Rw[b->parent], E[i], Rw[i]);
+    rbi_of_body(b, &I[i]);
     int pa = b->parent;
-    m6_vec(X[i], v[pa], v[i]);
+    x_motion(E[i], ro[i], v[pa], v[i]);
     double qd = b->coord >= 0 ? b->ratio * u[b->coord] : 0.0;
     double vj[6];
     for (int c = 0; c < 6; c++) vj[c] = S[i][c] * qd;
     for (int c = 0; c < 6; c++) v[i][c] += vj[c];
-    m6_vec(X[i], a[pa], a[i]);
+    x_motion(E[i], ro[i], a[pa], a[i]);
     double cv[6];
     crm(v[i], vj, cv);
     double pres = 0.0;
@@ -260,8 +303,8 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
   // forces: inertia, gyroscopic, gravity and external wrenches, in body coordinates
   for (int i = 0; i < nb; i++) {
     double Ia[6], Iv[6], g[6];
-    m6_vec(I[i], a[i], Ia);
-    m6_vec(I[i], v[i], Iv);
+    rbi_mul(&I[i], a[i], Ia);
+    rbi_mul(&I[i], v[i], Iv);
     crf(v[i], Iv, g);
     const tvBody* b = &m->body[i];
     double gb[3], F[3], Mc[3];
@@ -281,40 +324,37 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
     for (int c = 0; c < 6; c++) f[i][c] = Ia[c] + g[c] - fe[c];
   }
   // backward: bias forces of every joint, and composite inertias
-  double Ic[TV_MAX_BODIES][36];
-  memcpy(Ic, I, sizeof(double) * 36 * (size_t)nb);
+  RbI Ic[TV_MAX_BODIES];
+  memcpy(Ic, I, sizeof(RbI) * (size_t)nb);
   double tau_j[TV_MAX_BODIES];
   for (int i = nb - 1; i >= 1; i--) {
     int pa = m->body[i].parent;
     tau_j[i] = 0;
     for (int c = 0; c < 6; c++) tau_j[i] += S[i][c] * f[i][c];
     double fp[6];
-    m6_tvec(X[i], f[i], fp);
+    x_force(E[i], ro[i], f[i], fp);
     for (int c = 0; c < 6; c++) f[pa][c] += fp[c];
-    // Ic[pa] += X^T Ic[i] X
-    double T[36];
-    for (int r = 0; r < 6; r++)
-      for (int c = 0; c < 6; c++) {
-        double s = 0;
-        for (int k = 0; k < 6; k++) s += Ic[i][6 * r + k] * X[i][6 * k + c];
-        T[6 * r + c] = s;
-      }
-    for (int r = 0; r < 6; r++)
-      for (int c = 0; c < 6; c++) {
-        double s = 0;
-        for (int k = 0; k < 6; k++) s += X[i][6 * k + r] * T[6 * k + c];
-        Ic[pa][6 * r + c] += s;
-      }
+    rbi_add_to_parent(E[i], ro[i], &Ic[i], &Ic[pa]);
   }
   // the mass matrix in joint space: rows/columns 0..5 the base, 6 + i joint of body i
   int nj = 6 + nb - 1;
   double Mj[(6 + TV_MAX_BODIES) * (6 + TV_MAX_BODIES)];
   memset(Mj, 0, sizeof(double) * (size_t)nj * (size_t)nj);
-  for (int r = 0; r < 6; r++)
-    for (int c = 0; c < 6; c++) Mj[r * nj + c] = Ic[0][6 * r + c];
+  {
+    const RbI* B = &Ic[0];
+    const double* h = B->h;
+    double hx[9] = {0, -h[2], h[1], h[2], 0, -h[0], -h[1], h[0], 0};
+    for (int i = 0; i < 3; i++)
+      for (int j = 0; j < 3; j++) {
+        Mj[i * nj + j] = B->I[3 * i + j];
+        Mj[i * nj + 3 + j] = hx[3 * i + j];
+        Mj[(3 + i) * nj + j] = hx[3 * j + i];
+      }
+    for (int i = 0; i < 3; i++) Mj[(3 + i) * nj + 3 + i] = B->m;
+  }
   for (int i = 1; i < nb; i++) {
     double F[6];
-    m6_vec(Ic[i], S[i], F);
+    rbi_mul(&Ic[i], S[i], F);
     int ji = 6 + i - 1;
     double s = 0;
     for (int c = 0; c < 6; c++) s += S[i][c] * F[c];
@@ -322,7 +362,7 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
     int j = i;
     while (m->body[j].parent >= 0) {
       double Fp[6];
-      m6_tvec(X[j], F, Fp);
+      x_force(E[j], ro[j], F, Fp);
       memcpy(F, Fp, sizeof F);
       j = m->body[j].parent;
       if (j == 0) {
