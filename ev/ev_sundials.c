@@ -32,8 +32,6 @@ struct tvEvOde {
   void* user;
   int* rootsfound;
   double* f1;    /* work column of the Jacobian (n + nquad) */
-  double* jkeep; /* with reuse_jacobian: the last Jacobian, column by column (n columns of n + nquad) */
-  int reuse_jacobian, have_jkeep, restarted;
   long evals;    /* right-hand-side evaluations, the Jacobian's included */
   long steps;    /* steps before the last restart (a restart zeroes CVODE's count) */
   char msg[256]; /* last message from the solver */
@@ -71,16 +69,6 @@ static int ode_jac(realtype t, N_Vector y, N_Vector fy, SUNMatrix J, void* data,
   double* w = N_VGetArrayPointer(o->ewt);
   const double srur = 1.4901161193847656e-08; /* sqrt of the unit roundoff */
   SUNMatZero(J);
-  // right after a restart, the last Jacobian (CVODE asks for a new one at every restart; Newton
-  // converges with the old one when the right-hand side changed a little, and CVODE asks again
-  // when it does not)
-  if (o->reuse_jacobian && o->restarted && o->have_jkeep) {
-    o->restarted = 0;
-    for (int j = 0; j < o->n; j++) memcpy(SUNDenseMatrix_Column(J, j), o->jkeep + (size_t)j * (size_t)nt, (size_t)nt * sizeof(double));
-    return 0;
-  }
-  o->restarted = 0;
-  o->have_jkeep = 0;
   for (int j = 0; j < o->n; j++) {
     double keep = yy[j];
     double inc = srur * fmax(fabs(keep), 1.0 / w[j]);
@@ -90,9 +78,7 @@ static int ode_jac(realtype t, N_Vector y, N_Vector fy, SUNMatrix J, void* data,
     if (rc) return rc;
     double* col = SUNDenseMatrix_Column(J, j);
     for (int i = 0; i < nt; i++) col[i] = (o->f1[i] - f0[i]) / inc;
-    if (o->jkeep) memcpy(o->jkeep + (size_t)j * (size_t)nt, col, (size_t)nt * sizeof(double));
   }
-  o->have_jkeep = o->jkeep != NULL;
   return 0;
 }
 
@@ -112,7 +98,6 @@ void tv_ev_ode_destroy(tvEvOde* o) {
   if (o->ctx) SUNContext_Free(&o->ctx);
   free(o->rootsfound);
   free(o->f1);
-  free(o->jkeep);
   free(o);
 }
 
@@ -134,13 +119,11 @@ tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions
   o->quad = opt->quad;
   o->nroots = opt->nroots > 0 && opt->roots ? opt->nroots : 0;
   o->roots = opt->roots;
-  o->reuse_jacobian = opt->reuse_jacobian && !(opt->adams && opt->fixed_point);
   int nt = n + o->nquad;
   int ok = SUNContext_Create(NULL, &o->ctx) == 0;
   if (ok)
     ok = (o->y = N_VNew_Serial(nt, o->ctx)) && (o->ewt = N_VNew_Serial(nt, o->ctx)) &&
-         (o->f1 = malloc((size_t)nt * sizeof(double))) &&
-         (!o->reuse_jacobian || (o->jkeep = malloc((size_t)n * (size_t)nt * sizeof(double))));
+         (o->f1 = malloc((size_t)nt * sizeof(double)));
   if (ok) {
     double* yy = N_VGetArrayPointer(o->y);
     memcpy(yy, y0, (size_t)n * sizeof *y0);
@@ -235,7 +218,6 @@ int tv_ev_ode_restart(tvEvOde* o, double t, const double* y, tvError* err) {
   CVodeGetNumSteps(o->mem, &n);
   o->steps += n;
   memcpy(N_VGetArrayPointer(o->y), y, (size_t)o->n * sizeof *y);
-  o->restarted = 1;
   if (CVodeReInit(o->mem, t, o->y) != CV_SUCCESS)
     return tv_error_set(err, TV_ERR_NUMERIC, "CVODE restart at t = %.9g s failed: %s", t, o->msg);
   return TV_OK;

@@ -409,9 +409,6 @@ typedef struct tvEvOdeOptions {
   int adams;     /* 1: Adams-Moulton (non-stiff) instead of BDF; both with the dense Newton */
   int fixed_point; /* with adams: fixed-point (functional) iteration, no Jacobian, no linear
                       solves (for non-stiff problems) */
-  int reuse_jacobian; /* 1: the first Newton iteration after a restart takes the last Jacobian
-                         (difference quotients) instead of forming a new one; for restarts whose
-                         right-hand side changed a little */
 } tvEvOdeOptions;
 
 tvEvOde* tv_ev_ode_create(int n, tvEvRhsFn rhs, void* user, const tvEvOdeOptions* opt, double t0,

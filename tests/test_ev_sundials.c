@@ -1,6 +1,5 @@
 /* test_ev_sundials.c: the CVODE adapter (ev_sundials.c): accuracy on a closed form,
- * quadratures, root finding, restarts that keep the quadratures' sums, and restarts that keep
- * the last Jacobian. */
+ * quadratures, root finding and restarts that keep the quadratures' sums. */
 #include <string.h>
 
 #include "test_util.h"
@@ -77,47 +76,10 @@ static void failure_names_time(void** state) {
   tv_ev_ode_destroy(ode);
 }
 
-/* stiff tracking, y' = -1000 (y - cos t), y(0) = 1: y = (1e6 cos t + 1e3 sin t) / (1e6 + 1) plus a
- * transient (1 - 1e6 / (1e6 + 1)) e^(-1000 t) */
-static int track(double t, const double* y, double* f, void* u) {
-  (void)u;
-  f[0] = -1000.0 * (y[0] - cos(t));
-  return 0;
-}
-
-/* restarts every 10 ms, BDF with the Newton iteration, with and without the last Jacobian
- * after each restart: the same closed form, fewer right-hand sides with it */
-static double restarts(int reuse, long* evals) {
-  tvError err;
-  double y[1] = {1.0}, t = 0.0;
-  tvEvOdeOptions o = {.rtol = 1e-8, .atol_scalar = 1e-10, .reuse_jacobian = reuse};
-  tvEvOde* ode = tv_ev_ode_create(1, track, NULL, &o, 0.0, y, &err);
-  assert_non_null(ode);
-  for (int k = 1; k <= 100; k++) {
-    assert_int_equal(tv_ev_ode_restart(ode, t, y, &err), TV_OK);
-    assert_int_equal(tv_ev_ode_advance(ode, 0.01 * k, 0.01 * k, &t, y, NULL, &err), 0);
-  }
-  double exact = (1e6 * cos(t) + 1e3 * sin(t)) / (1e6 + 1) + (1 - 1e6 / (1e6 + 1)) * exp(-1000 * t);
-  *evals = tv_ev_ode_rhs_evals(ode);
-  tv_ev_ode_destroy(ode);
-  return y[0] - exact;
-}
-
-static void restart_reuses_jacobian(void** state) {
-  (void)state;
-  long fresh = 0, reused = 0;
-  double e0 = restarts(0, &fresh), e1 = restarts(1, &reused);
-  print_message("error %.3g (new Jacobians, %ld evaluations), %.3g (kept, %ld)\n", e0, fresh, e1, reused);
-  assert_abs(e0, 0.0, 1e-7);
-  assert_abs(e1, 0.0, 1e-7);
-  assert_true(reused < fresh);
-}
-
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(decay_quadrature_root),
       cmocka_unit_test(failure_names_time),
-      cmocka_unit_test(restart_reuses_jacobian),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

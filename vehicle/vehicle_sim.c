@@ -752,8 +752,6 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   oo.max_step = spec->max_step;
   oo.adams = spec->adams;
   oo.fixed_point = spec->fixed_point;
-  // a macro step's restart changes the frozen contacts a little: the last Jacobian serves
-  oo.reuse_jacobian = 1;
   oo.max_steps = 200000;
 
   tvEvOde* ode = tv_ev_ode_create(s.n, rhs, &s, &oo, 0.0, y, err);
