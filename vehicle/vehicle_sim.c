@@ -2,11 +2,13 @@
  *
  * The run advances in macro steps. At the start of each, every wheel's contact is queried and
  * its wrench formed on the soil as it is (queries and wrenches in parallel, one scratch per
- * wheel); the previous step's deformation is then committed, wheel by wheel. Over the macro
- * step the soil is frozen: each right-hand side evaluation takes the wheel's normal force from
- * the step's value and its slopes (sinking: the virgin curve, rising: elastic unloading), and
- * its traction and lateral force from the seed's closed forms at the wheel's current slip. The
- * multibody equations (vehicle_dynamics.c) then give the accelerations. */
+ * wheel); the previous step's deformation is then committed, wheel by wheel, while CVODE
+ * integrates the step (the integration reads only the frozen contacts). Over the macro step the
+ * soil is frozen: each right-hand side evaluation takes the wheel's normal force from the step's
+ * value and its slopes (sinking: the virgin curve, rising: elastic unloading), and its traction
+ * and lateral force from the seed's closed forms at the wheel's current slip. The multibody
+ * equations (vehicle_dynamics.c) then give the accelerations. CVODE's state holds the base and
+ * the free coordinates only: prescribed coordinates are functions of time. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <jansson.h>
