@@ -2,11 +2,13 @@
  *
  * The run advances in macro steps. At the start of each, every wheel's contact is queried and
  * its wrench formed on the soil as it is (queries and wrenches in parallel, one scratch per
- * wheel); the previous step's deformation is then committed, wheel by wheel. Over the macro
- * step the soil is frozen: each right-hand side evaluation takes the wheel's normal force from
- * the step's value and its slopes (sinking: the virgin curve, rising: elastic unloading), and
- * its traction and lateral force from the seed's closed forms at the wheel's current slip. The
- * multibody equations (vehicle_dynamics.c) then give the accelerations. */
+ * wheel); the previous step's deformation is then committed, wheel by wheel, while CVODE
+ * integrates the step (the integration reads only the frozen contacts). Over the macro step the
+ * soil is frozen: each right-hand side evaluation takes the wheel's normal force from the step's
+ * value and its slopes (sinking: the virgin curve, rising: elastic unloading), and its traction
+ * and lateral force from the seed's closed forms at the wheel's current slip. The multibody
+ * equations (vehicle_dynamics.c) then give the accelerations. CVODE's state holds the base and
+ * the free coordinates only: prescribed coordinates are functions of time. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <jansson.h>
@@ -39,6 +41,10 @@ typedef struct Sim {
   tvForceParams fp;
   int n;                 /* states */
   int nc, nw;
+  int nf;                /* free coordinates (states) */
+  int fidx[TV_MAX_COORDS];   /* a coordinate's index among the free ones, or -1 */
+  double t_macro;            /* the macro step's start */
+  double q_macro[TV_MAX_COORDS]; /* rate drives: the coordinate's value at t_macro */
   int tyre_state[TV_MAX_WHEELS]; /* index of a wheel's tyre deflection state, or -1 */
   Snap snap[TV_MAX_WHEELS];
   tvContactScratch* cs[TV_MAX_WHEELS];
@@ -58,22 +64,23 @@ typedef struct Sim {
   char fail_msg[256];
 } Sim;
 
-/* layout of the state vector */
+/* Layout of the state vector: the base, then the free coordinates' values and rates. A
+ * prescribed coordinate is no state: its value and rate are functions of time (an angle drive's
+ * angle, a rate drive's value at the macro step's start plus its rate's integral since). */
 enum { S_POS = 0, S_QUAT = 3, S_VEL = 7, S_Q = 13 };
 
-static int s_u(const Sim* s) { return S_Q + s->nc; }
+static int s_u(const Sim* s) { return S_Q + s->nf; }
 
-/* prescribed value, rate and acceleration of coordinate c at time t */
-static void prescribed(const Sim* s, int c, double t, double qstate, double* q, double* qd,
-                       double* qdd) {
+/* a drive function at t: an angle drive's angle, a rate drive's rate's integral from 0 (its
+ * position function), and the function's first and second derivatives */
+static void drive_function(const Sim* s, int c, double t, double* f, double* fd, double* fdd) {
   const tvCoord* k = &s->m->coord[c];
-  *q = qstate;
-  *qd = 0;
-  *qdd = 0;
+  int angle = k->drive == TV_DRIVE_ANGLE;
+  *f = *fd = *fdd = 0;
   switch (k->func) {
     case TV_FUNC_CONST:
-      if (k->drive == TV_DRIVE_ANGLE) *q = k->a;
-      else *qd = k->a;
+      if (angle) *f = k->a;
+      else *f = k->a * t, *fd = k->a;
       break;
     case TV_FUNC_SEED_SPIN: {
       // the seed's eq. B.1: an angle; its rate 4 pi, then 4 pi (t - 2) + 4 pi, then 16 pi
@@ -81,11 +88,11 @@ static void prescribed(const Sim* s, int c, double t, double qstate, double* q, 
       if (t < 2) ang = 4 * TV_PI * t, rate = 4 * TV_PI, acc = 0;
       else if (t < 5) ang = 2 * TV_PI * (t - 2) * (t - 2) + 4 * TV_PI * t, rate = 4 * TV_PI * (t - 2) + 4 * TV_PI, acc = 4 * TV_PI;
       else ang = 16 * TV_PI * (t - 5) + 38 * TV_PI, rate = 16 * TV_PI, acc = 0;
-      // a scale a (default 1) and a start b shift it in time
+      // a scale a (default 1)
       double sc = k->a != 0 ? k->a : 1.0;
-      if (k->drive == TV_DRIVE_ANGLE) *q = sc * ang;
-      *qd = sc * rate;
-      *qdd = sc * acc;
+      *f = sc * ang;
+      *fd = sc * rate;
+      *fdd = sc * acc;
       break;
     }
     case TV_FUNC_SEED_STEER: {
@@ -93,41 +100,74 @@ static void prescribed(const Sim* s, int c, double t, double qstate, double* q, 
       double A = k->a;
       if (t >= 3 && t < 13) {
         double w = TV_PI / 5;
-        *q = A * sin(w * (t - 3));
-        *qd = A * w * cos(w * (t - 3));
-        *qdd = -A * w * w * sin(w * (t - 3));
-      } else {
-        *q = 0;
+        *f = A * sin(w * (t - 3));
+        *fd = A * w * cos(w * (t - 3));
+        *fdd = -A * w * w * sin(w * (t - 3));
       }
       break;
     }
     case TV_FUNC_RAMP: {
       double T = k->b > 0 ? k->b : 1.0;
-      double r = t < T ? k->a * t / T : k->a, a = t < T ? k->a / T : 0;
-      if (k->drive == TV_DRIVE_ANGLE) *q = t < T ? 0.5 * k->a * t * t / T : k->a * (t - 0.5 * T), *qd = r, *qdd = a;
-      else *qd = r, *qdd = a;
+      *f = t < T ? 0.5 * k->a * t * t / T : k->a * (t - 0.5 * T);
+      *fd = t < T ? k->a * t / T : k->a;
+      *fdd = t < T ? k->a / T : 0;
       break;
     }
     case TV_FUNC_EXTERNAL:
-      if (k->drive == TV_DRIVE_ANGLE) *q = s->ext_value[c];
-      else *qd = s->ext_value[c];
+      // the controller's target, constant over a macro step
+      if (angle) *f = s->ext_value[c];
+      else *f = s->ext_value[c] * t, *fd = s->ext_value[c];
       break;
   }
+}
+
+/* prescribed value, rate and acceleration of coordinate c at time t (inside the macro step that
+ * began at s->t_macro) */
+static void prescribed(const Sim* s, int c, double t, double* q, double* qd, double* qdd) {
+  double f, fd, fdd;
+  drive_function(s, c, t, &f, &fd, &fdd);
+  if (s->m->coord[c].drive == TV_DRIVE_ANGLE) {
+    *q = f;
+  } else {
+    double f0, fd0, fdd0;
+    drive_function(s, c, s->t_macro, &f0, &fd0, &fdd0);
+    *q = s->q_macro[c] + (f - f0);
+  }
+  *qd = fd;
+  *qdd = fdd;
 }
 
 /* generalised positions and rates the dynamics sees at (t, y) */
 static void coords(const Sim* s, double t, const double* y, double* q, double* u, double* qdd_pres) {
   for (int c = 0; c < s->nc; c++) {
-    q[c] = y[S_Q + c];
-    u[c] = y[s_u(s) + c];
-    qdd_pres[c] = 0;
-    if (s->m->coord[c].drive == TV_DRIVE_FREE) continue;
-    double qq, qd, qa;
-    prescribed(s, c, t, y[S_Q + c], &qq, &qd, &qa);
-    if (s->m->coord[c].drive == TV_DRIVE_ANGLE) q[c] = qq;
-    u[c] = qd;
-    qdd_pres[c] = qa;
+    int f = s->fidx[c];
+    if (f >= 0) {
+      q[c] = y[S_Q + f];
+      u[c] = y[s_u(s) + f];
+      qdd_pres[c] = 0;
+    } else {
+      prescribed(s, c, t, &q[c], &u[c], &qdd_pres[c]);
+    }
   }
+}
+
+/* coordinate c's rate at (t, y) */
+static double coord_rate(const Sim* s, double t, const double* y, int c) {
+  if (s->fidx[c] >= 0) return y[s_u(s) + s->fidx[c]];
+  double q, qd, qdd;
+  prescribed(s, c, t, &q, &qd, &qdd);
+  return qd;
+}
+
+/* the prescribed coordinates' values at t become the next macro step's start values */
+static void macro_start(Sim* s, double t) {
+  for (int c = 0; c < s->nc; c++) {
+    if (s->fidx[c] >= 0 || s->m->coord[c].drive == TV_DRIVE_ANGLE) continue;
+    double q, qd, qdd;
+    prescribed(s, c, t, &q, &qd, &qdd);
+    s->q_macro[c] = q;
+  }
+  s->t_macro = t;
 }
 
 static void unit_quat(const double* y, double* q) {
@@ -248,7 +288,7 @@ static int drivetrain(Sim* s, double t, const double* y, const tvKin* k, double 
   io->n = s->nw;
   for (int wi = 0; wi < s->nw; wi++) {
     int c = s->spec->ctl[wi].spin_coord;
-    io->wheel_speed[wi] = c >= 0 ? y[s_u(s) + c] : 0.0;
+    io->wheel_speed[wi] = c >= 0 ? coord_rate(s, t, y, c) : 0.0;
     io->speed_command[wi] = c >= 0 ? s->ext_value[c] : 0.0;
   }
   double dummy[64];
@@ -306,8 +346,10 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
   for (int r = 0; r < 4; r++) ydot[S_QUAT + r] = m->fixed_base ? 0.0 : 0.5 * dq[r];
   for (int r = 0; r < 6; r++) ydot[S_VEL + r] = m->fixed_base ? 0.0 : base_acc[r];
   for (int c = 0; c < s->nc; c++) {
-    ydot[S_Q + c] = u[c];
-    ydot[s_u(s) + c] = qdd[c];
+    int f = s->fidx[c];
+    if (f < 0) continue;
+    ydot[S_Q + f] = u[c];
+    ydot[s_u(s) + f] = qdd[c];
   }
   for (int r = 0; r < s->n; r++)
     if (!isfinite(ydot[r])) {
@@ -426,7 +468,7 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
 }
 
 /* the soil deformation of the step that ends at these queries, wheel by wheel */
-static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError* err) {
+static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, int threads, tvError* err) {
   // as one after another in wheel order, those far apart at once
   const tvWheel* ws[TV_MAX_WHEELS];
   tvPose poses[TV_MAX_WHEELS];
@@ -443,7 +485,6 @@ static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, tvError*
     cols[wi] = Q->cols;
     ncols[wi] = Q->ncols;
   }
-  int threads = s->spec->threads > 1 ? s->spec->threads : 1;
   int rc = tv_wheel_commit_batch(s->t, &s->tab, s->nw, ws, poses, mo, m, cols, ncols, &s->fp, dt,
                                  s->spec->bulldozing, s->fs, bal, threads, err);
   if (rc != TV_OK) return rc;
@@ -528,6 +569,12 @@ tvSimSpec tv_sim_spec_default(void) {
   s.duration = 5.0;
   s.rtol = 1e-5;
   s.atol = 1e-7;
+  // The rates' absolute tolerance, looser than the positions': an error in a position costs the
+  // contact's elastic stiffness (Ke x patch, about 1e8 N/m for a rover wheel on dry sand) times
+  // it, an error in a rate only the damping (force.cv x load, about 3e4 N s/m) times it, so
+  // 1e-5 m/s (0.3 N) still holds the forces 30x tighter than atol 1e-7 m (10 N) does. With 1e-7
+  // on the rates CVODE followed every rate's ringing to 0.1 um/s.
+  s.atol_rate = 1e-5;
   s.max_step = 0.01;
   s.macro_step = 0.01;
   s.max_travel = 0.2;
@@ -582,6 +629,61 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
   }
 }
 
+/* CVODE over one macro step from (tcur, y) to tcur + dt (*treached), integrating the wheels'
+ * wrenches (trapezoids over the solver's own steps) into qsum and the drivetrain's energies */
+static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
+                          double* treached_out, tvError* err) {
+  const tvSimSpec* spec = s->spec;
+  // a cold restart: the frozen contacts jumped, and CVODE's own first step fits the jump
+  if (tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) return TV_ERR_NUMERIC;
+  double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
+  double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
+  {
+    double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+    tvKin k0;
+    state_kin(s, tcur, y, quat, q, u, qp, &k0);
+    contact_wrenches(s, &k0, y, NULL, NULL, W0);
+    if (spec->drivetrain) drivetrain(s, tcur, y, &k0, NULL, NULL, E0);
+  }
+  int rc = 0;
+  long nsteps = 0;
+  while (treached < tcur + dt - 0.5 * teps) {
+    double tprev = treached;
+    if (++nsteps > spec->max_solver_steps) {
+      rc = tv_error_set(err, TV_ERR_NUMERIC,
+                        "CVODE took more than %ld steps between t = %.6g s and %.6g s, stopped at t = %.9g s",
+                        spec->max_solver_steps, tcur, tcur + dt, treached);
+      break;
+    }
+    rc = tv_ev_ode_step(ode, tcur + dt, &treached, y, err);
+    if (rc < 0) break;
+    double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
+    tvKin k1;
+    state_kin(s, treached, y, quat, q, u, qp, &k1);
+    contact_wrenches(s, &k1, y, NULL, NULL, W1);
+    double h = treached - tprev;
+    if (spec->drivetrain) {
+      drivetrain(s, treached, y, &k1, NULL, NULL, E1);
+      for (int e = 0; e < TV_EV_RE_COUNT; e++) s->energy[e] += 0.5 * h * (E0[e] + E1[e]);
+      memcpy(E0, E1, sizeof E0);
+    }
+    for (int wi = 0; wi < s->nw; wi++)
+      for (int d = 0; d < 6; d++) qsum[6 * wi + d] += 0.5 * h * (W0[wi][d] + W1[wi][d]);
+    memcpy(W0, W1, sizeof W0);
+  }
+  *treached_out = treached;
+  if (rc < 0) {
+    // say where and in what state
+    char why[300];
+    snprintf(why, sizeof why, "%.299s", err ? err->msg : "");
+    return tv_error_set(err, TV_ERR_NUMERIC,
+                        "sim: integration failed: %s; chassis at (%.4f, %.4f, %.4f) m moving (%.4f, %.4f, "
+                        "%.4f) m/s",
+                        why, y[0], y[1], y[2], y[S_VEL + 3], y[S_VEL + 4], y[S_VEL + 5]);
+  }
+  return TV_OK;
+}
+
 int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb, void* user,
                tvSimSummary* sum, tvError* err) {
   memset(sum, 0, sizeof *sum);
@@ -608,7 +710,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
   s.h0 = tv_terrain_layer_const(t, "height0", NULL);
-  s.n = S_Q + 2 * s.nc;
+  for (int c = 0; c < s.nc; c++) s.fidx[c] = m->coord[c].drive == TV_DRIVE_FREE ? s.nf++ : -1;
+  s.n = S_Q + 2 * s.nf;
   if (spec->drivetrain) {
     s.ev0 = s.n;
     s.nev = tv_ev_rover_state_count(spec->drivetrain);
@@ -635,9 +738,15 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   tvPose p0 = tv_pose_from_euler(0, 0, 0, 0, 0, spec->start_yaw);
   memcpy(y + S_QUAT, p0.quat, 4 * sizeof(double));
   y[S_VEL + 3] = spec->start_speed;
-  for (int c = 0; c < s.nc; c++) y[S_Q + c] = spec->start_q[c];
+  for (int c = 0; c < s.nc; c++) {
+    if (s.fidx[c] >= 0) y[S_Q + s.fidx[c]] = spec->start_q[c];
+    s.q_macro[c] = spec->start_q[c];
+  }
   if (spec->drivetrain) tv_ev_rover_initial(spec->drivetrain, y + s.ev0);
   for (int r = 0; r < s.n; r++) atol[r] = spec->atol;
+  double atol_rate = spec->atol_rate > 0 ? spec->atol_rate : spec->atol;
+  for (int r = S_VEL; r < S_VEL + 6; r++) atol[r] = atol_rate;
+  for (int r = s_u(&s); r < s_u(&s) + s.nf; r++) atol[r] = atol_rate;
   tvEvOdeOptions oo;
   memset(&oo, 0, sizeof oo);
   oo.rtol = spec->rtol;
@@ -685,11 +794,6 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     if (rc != TV_OK) break;
     for (int wi = 0; wi < s.nw; wi++)
       if (s.snap[wi].sinkage > sum->peak_sinkage) sum->peak_sinkage = s.snap[wi].sinkage;
-    // then the previous step's deformation
-    if (dt_prev > 0) {
-      rc = commit_all(&s, qr, dt_prev, &sum->soil, err);
-      if (rc != TV_OK) break;
-    }
     // a right-hand side at the start fills the drive torques for the record
     if (rhs(tcur, y, s.work ? s.work : (s.work = calloc((size_t)s.n, sizeof(double))), &s) < 0) {
       rc = tv_error_set(err, TV_ERR_NUMERIC, "sim: %s", s.fail_msg);
@@ -699,6 +803,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       tvSimRecord rec;
       record(&s, &kin, tcur, y, &rec);
       if (cb && cb(user, &rec) != 0) {
+        // the soil as it was when the output stopped the run
+        if (dt_prev > 0) commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, NULL);
         rc = tv_error_set(err, TV_ERR_IO, "sim: stopped by the output at t = %.4f s", tcur);
         break;
       }
@@ -709,10 +815,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     for (int wi = 0; wi < s.nw; wi++) {
       int c = spec->ctl[wi].spin_coord;
       if (c < 0) continue;
-      double qq, qd, qa;
-      prescribed(&s, c, tcur, y[S_Q + c], &qq, &qd, &qa);
-      double rate = m->coord[c].drive == TV_DRIVE_FREE ? y[s_u(&s) + c] : qd;
-      sum->wheel_energy += s.tau[c] * rate * dt_prev;
+      sum->wheel_energy += s.tau[c] * coord_rate(&s, tcur, y, c) * dt_prev;
     }
     // distance and the mean slip of the wheels in contact
     sum->distance += hypot(y[0] - last_xy[0], y[1] - last_xy[1]);
@@ -723,7 +826,11 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
         slip_sum += fabs(s.snap[wi].w.slip) * dt_prev;
         slip_time += dt_prev;
       }
-    if (tcur >= spec->duration - teps) break;
+    if (tcur >= spec->duration - teps) {
+      // the last step's deformation
+      if (dt_prev > 0) rc = commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, err);
+      break;
+    }
     double dt = spec->macro_step;
     // the soil is frozen over a step: a wheel should not cross more than max_travel cells of it
     // (the contact's slip velocity counts, a spinning wheel digs as it turns)
@@ -739,61 +846,39 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       double lim = spec->max_travel * tv_terrain_grid(t)->cell / fmax(vmax, 1e-9);
       if (dt > lim) dt = fmax(lim, 1e-5);
     }
-    // and land on the output times
-    if (tcur + dt > next_out - teps && next_out > tcur + teps) dt = next_out - tcur;
+    // and land on the output times in equal steps, each within 2 % of the limit (a sliver of a
+    // step before each output would cost a query, a commit and a restart for nothing)
+    if (next_out > tcur + teps) {
+      double rem = next_out - tcur;
+      double n = ceil(rem / (1.02 * dt) - 1e-9);
+      dt = rem / (n > 1 ? n : 1);
+    }
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
-    controller(&s, &kin, tcur, dt, &speed);
-    if ((macro ? tv_ev_ode_restart_warm(ode, tcur, y, err) : tv_ev_ode_restart(ode, tcur, y, err)) != TV_OK) {
-      rc = TV_ERR_NUMERIC;
-      break;
-    }
-    // step by step to the macro step's end, integrating the wheels' wrenches (trapezoids over
-    // the solver's own steps) for their means over the output interval
-    double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
-    double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
+    // the previous step's deformation and this step's integration at once: the integration
+    // reads only the frozen contacts, never the soil (with one thread, one after the other)
+    int crc = TV_OK;
+    tvError cerr;
+    tv_error_clear(&cerr);
+    double treached = tcur;
+    int threads = spec->threads > 1 ? spec->threads : 1;
+#pragma omp parallel sections num_threads(2) if (threads > 1 && dt_prev > 0)
     {
-      double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
-      tvKin k0;
-      state_kin(&s, tcur, y, quat, q, u, qp, &k0);
-      contact_wrenches(&s, &k0, y, NULL, NULL, W0);
-      if (spec->drivetrain) drivetrain(&s, tcur, y, &k0, NULL, NULL, E0);
-    }
-    rc = 0;
-    long nsteps = 0;
-    while (treached < tcur + dt - 0.5 * teps) {
-      double tprev = treached;
-      if (++nsteps > spec->max_solver_steps) {
-        rc = tv_error_set(err, TV_ERR_NUMERIC,
-                          "CVODE took more than %ld steps between t = %.6g s and %.6g s, stopped at t = %.9g s",
-                          spec->max_solver_steps, tcur, tcur + dt, treached);
-        break;
+#pragma omp section
+      {
+        if (dt_prev > 0) crc = commit_all(&s, qr, dt_prev, &sum->soil, threads > 1 ? 1 : threads, &cerr);
       }
-      rc = tv_ev_ode_step(ode, tcur + dt, &treached, y, err);
-      if (rc < 0) break;
-      double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
-      tvKin k1;
-      state_kin(&s, treached, y, quat, q, u, qp, &k1);
-      contact_wrenches(&s, &k1, y, NULL, NULL, W1);
-      double h = treached - tprev;
-      if (spec->drivetrain) {
-        drivetrain(&s, treached, y, &k1, NULL, NULL, E1);
-        for (int e = 0; e < TV_EV_RE_COUNT; e++) s.energy[e] += 0.5 * h * (E0[e] + E1[e]);
-        memcpy(E0, E1, sizeof E0);
+#pragma omp section
+      {
+        controller(&s, &kin, tcur, dt, &speed);
+        rc = integrate_step(&s, ode, tcur, dt, teps, y, qsum, &treached, err);
       }
-      for (int wi = 0; wi < s.nw; wi++)
-        for (int d = 0; d < 6; d++) qsum[6 * wi + d] += 0.5 * h * (W0[wi][d] + W1[wi][d]);
-      memcpy(W0, W1, sizeof W0);
     }
-    if (rc < 0) {
-      // say where and in what state
-      char why[300];
-      snprintf(why, sizeof why, "%.299s", err ? err->msg : "");
-      tv_error_set(err, TV_ERR_NUMERIC,
-                   "sim: integration failed: %s; chassis at (%.4f, %.4f, %.4f) m moving (%.4f, %.4f, "
-                   "%.4f) m/s",
-                   why, y[0], y[1], y[2], y[S_VEL + 3], y[S_VEL + 4], y[S_VEL + 5]);
+    if (crc != TV_OK) {
+      if (err) *err = cerr;
+      rc = crc;
       break;
     }
+    if (rc < 0) break;
     rc = TV_OK;
     // the mean wrenches since the last output: over a whole output interval, since a step cut
     // short to land on an output time would see only the stiff start of its frozen contact
@@ -808,6 +893,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     tv_quat_normalize(y + S_QUAT);
     dt_prev = treached - tcur;
     tcur = treached;
+    macro_start(&s, tcur);
     macro++;
     if (spec->progress) spec->progress(user, tcur, spec->duration, tv_now() - t0);
   }
