@@ -1,7 +1,8 @@
 /* test_vehicle_sim.c: the simulation loop (vehicle_sim.c) and scenarios (vehicle_scenario.c)
  * on real terrains and real contact queries: a cart dropped on rock comes to rest at its wheel
  * radius; driving on soil leaves ruts while rock cells keep their heights to the bit; a 10x
- * tighter tolerance moves the end point by less than 1 cm; an integrator failure names the
+ * tighter tolerance moves the end point by less than 1 cm; blending the contact's jump at a
+ * macro step converges with the step as holding it does; an integrator failure names the
  * time and the state and keeps the samples sent before it; scenario fields are checked. */
 #define _POSIX_C_SOURCE 200809L
 #include <string.h>
@@ -212,6 +213,49 @@ static void tolerance_changes_end_under_1cm(void** state) {
   assert_true(d < 0.01);
 }
 
+/* the cart rolling 2 s on dry sand at macro step dt, the contact's jump at each step blended
+ * over the step or not: distance travelled, CVODE steps */
+static void rolling_run(double dt, int blend, double* distance, long* steps) {
+  tvModel* m = cart(1.0 / 0.3);
+  tvTerrain* t = ground(5.0, 0.02, 0);
+  tvSimSpec s = spec_for(2.0);
+  s.start_pos[0] = -0.5;
+  s.start_pos[2] = 0.31;
+  s.start_speed = 1.0;
+  s.macro_step = s.max_step = dt;
+  s.max_travel = 0;
+  s.blend = blend;
+  tvSimSummary sum;
+  tvError err;
+  int rc = tv_sim_run(&s, m, t, NULL, NULL, &sum, &err);
+  if (rc) print_error("%s\n", err.msg);
+  assert_int_equal(rc, TV_OK);
+  *distance = sum.distance;
+  *steps = sum.solver_steps;
+  tv_terrain_destroy(t);
+  tv_model_destroy(m);
+}
+
+/* Blending the wrench's jump at a macro step over the step (integrator.blend) is a splitting
+ * error of the same first order as holding the jump, and no larger: against 0.625 ms steps
+ * (held), 10 ms steps blended are no further off than held ones, and 2.5 ms steps blended are
+ * at least 2x closer than 10 ms ones (first order: 4x less step, 4x less error, less the
+ * reference's own) */
+static void blend_converges_with_the_macro_step(void** state) {
+  (void)state;
+  double ref, b10, h10, b25;
+  long sref, sb10, sh10, sb25;
+  rolling_run(0.000625, 0, &ref, &sref);
+  rolling_run(0.01, 1, &b10, &sb10);
+  rolling_run(0.01, 0, &h10, &sh10);
+  rolling_run(0.0025, 1, &b25, &sb25);
+  print_message("distance over 2 s: reference %.5f m; 10 ms blended %.5f m (%ld CVODE steps), held %.5f m (%ld); "
+                "2.5 ms blended %.5f m\n", ref, b10, sb10, h10, sh10, b25);
+  assert_true(fabs(b10 - ref) <= 1.05 * fabs(h10 - ref));
+  assert_true(fabs(b25 - ref) < 0.5 * fabs(b10 - ref));
+  assert_true(sb10 <= sh10);
+}
+
 /* a budget of CVODE steps per macro step that the free fall keeps and the landing on soil does
  * not: the run fails at the landing, the message gives the time and the chassis state, and the
  * samples before it were delivered */
@@ -304,6 +348,12 @@ static void scenario_fields_are_checked(void** state) {
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   print_message("%s\n", msg);
   assert_non_null(strstr(msg, "soil"));
+  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"integrator\": {\"blend\": \"yes\"}}", veh);
+  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
+  assert_non_null(strstr(msg, "integrator.blend"));
+  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"bulldozing\": 1}", veh);
+  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
+  assert_non_null(strstr(msg, "bulldozing"));
   snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}}", veh);
   assert_int_equal(load_text(text, msg, sizeof msg), TV_OK);
 }
@@ -312,6 +362,6 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(drop_on_rock_comes_to_rest), cmocka_unit_test(ruts_on_soil_rock_unchanged),
       cmocka_unit_test(tolerance_changes_end_under_1cm), cmocka_unit_test(integrator_failure_is_reported),
-      cmocka_unit_test(scenario_fields_are_checked), cmocka_unit_test(leaving_the_terrain_is_reported)};
+      cmocka_unit_test(scenario_fields_are_checked), cmocka_unit_test(blend_converges_with_the_macro_step), cmocka_unit_test(leaving_the_terrain_is_reported)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -143,6 +143,8 @@ typedef struct tvSimSpec {
   double macro_step;       /* soil frozen over this, s, at most */
   double max_travel;       /* and at most this many cells of wheel travel (0.2: the rig's
                               convergence study; 0 = no limit) */
+  int blend;               /* 1: a wheel's wrench is continuous in time: its jump at a macro
+                              step's fresh contact fades out linearly over the step */
   int adams;               /* 1: Adams instead of BDF */
   int fixed_point;         /* with adams: functional iteration instead of Newton */
   long max_solver_steps;   /* CVODE steps allowed in one macro step (CVODE's mxstep) */
@@ -180,6 +182,9 @@ typedef struct tvSimSummary {
   double mean_slip;
   double wheel_energy;     /* work of the wheel drives, J */
   long steps, solver_steps, rhs_evals;
+  double wall_contacts;    /* s of wall time in the contact queries and wrenches */
+  double wall_commit;      /* s in the soil commits (beside the integration with 2 threads) */
+  double wall_integration; /* s in CVODE */
   tvSoilBalance soil;
   int failed;
   /* with a drivetrain: energies over the run (J, TV_EV_RE_* order) and the battery's */

@@ -211,6 +211,10 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   }
   if ((rc = num(root, "duration", &spec->duration, where, "scenario", err))) goto done;
   json_t* bz = json_object_get(root, "bulldozing");
+  if (bz && !json_is_boolean(bz)) {
+    rc = tv_error_set(err, TV_ERR_INVALID, "%s: bulldozing: expected true or false", where);
+    goto done;
+  }
   spec->bulldozing = bz && json_is_true(bz);
   json_t* st = json_object_get(root, "start");
   if (st) {
@@ -240,7 +244,7 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   json_t* in = json_object_get(root, "integrator");
   if (in) {
     static const char* const ik[] = {"method", "rtol", "atol", "atol_rate", "max_step", "macro_step",
-                                     "max_travel_cells", "max_solver_steps", NULL};
+                                     "max_travel_cells", "max_solver_steps", "blend", NULL};
     if ((rc = keys(in, ik, where, "integrator", err))) goto done;
     json_t* me = json_object_get(in, "method");
     if (me) {
@@ -258,6 +262,12 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
         (rc = num(in, "macro_step", &spec->macro_step, where, "integrator", err)) ||
         (rc = num(in, "max_travel_cells", &spec->max_travel, where, "integrator", err)))
       goto done;
+    json_t* bl = json_object_get(in, "blend");
+    if (bl && !json_is_boolean(bl)) {
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.blend: expected true or false", where);
+      goto done;
+    }
+    if (bl) spec->blend = json_is_true(bl);
     double mss = (double)spec->max_solver_steps;
     if ((rc = num(in, "max_solver_steps", &mss, where, "integrator", err))) goto done;
     if (!(mss >= 1 && mss <= 1e9) || mss != floor(mss)) {

@@ -47,6 +47,10 @@ typedef struct Sim {
   double q_macro[TV_MAX_COORDS]; /* rate drives: the coordinate's value at t_macro */
   int tyre_state[TV_MAX_WHEELS]; /* index of a wheel's tyre deflection state, or -1 */
   Snap snap[TV_MAX_WHEELS];
+  Snap snap_prev[TV_MAX_WHEELS]; /* the last macro step's contacts */
+  int blend;                     /* carry the wrench's jump at a macro step over the step */
+  double dW[TV_MAX_WHEELS][7];   /* old minus new wrench at the step's start, and normal force */
+  double dt_macro;               /* the step's length */
   tvContactScratch* cs[TV_MAX_WHEELS];
   tvForceScratch* fs[TV_MAX_WHEELS];
   double* work;          /* scratch state */
@@ -228,9 +232,14 @@ static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const dou
 /* Every wheel's frozen contact wrench at the kinematic state k: added to the wheel bodies'
  * external loads (ext, may be NULL), the tyre carcass rates written to ydot (may be NULL), the
  * wrenches themselves to W (may be NULL). */
-static void contact_wrenches(const Sim* s, const tvKin* k, const double* y, double (*ext)[6], double* ydot,
-                             double (*W)[6]) {
+static void contact_wrenches(const Sim* s, double t, const tvKin* k, const double* y, double (*ext)[6], double* ydot,
+                             double (*W)[6], double* FN) {
   const tvModel* m = s->m;
+  double fac = 0.0;
+  if (s->blend && s->dt_macro > 0) {
+    fac = 1.0 - (t - s->t_macro) / s->dt_macro;
+    fac = fac < 0 ? 0 : fac > 1 ? 1 : fac;
+  }
   for (int wi = 0; wi < s->nw; wi++) {
     int b = m->wheel[wi].body;
     double v[3], w[3], c[3];
@@ -247,6 +256,14 @@ static void contact_wrenches(const Sim* s, const tvKin* k, const double* y, doub
     double F[3], M[3], fn;
     double radius = s->fp.radius > 0 ? s->fp.radius : tv_wheel_radius(m->wheel[wi].shape);
     frozen_wrench(s, sn, radius, k->R[b], c, v, w, F, M, &fn);
+    if (fac > 0) {
+      for (int d = 0; d < 3; d++) {
+        F[d] += fac * s->dW[wi][d];
+        M[d] += fac * s->dW[wi][3 + d];
+      }
+      fn += fac * s->dW[wi][6];
+    }
+    if (FN) FN[wi] = fn;
     if (ts >= 0) {
       // massless carcass: c_T f' = F_soil - k_T f; the hub carries F_soil
       const tvWheelDef* wd = &m->wheel[wi];
@@ -320,7 +337,7 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
   state_kin(s, t, y, quat, q, u, qp, &k);
   double ext[TV_MAX_BODIES][6];
   memset(ext, 0, sizeof(double) * 6 * (size_t)m->nbodies);
-  contact_wrenches(s, &k, y, ext, ydot, NULL);
+  contact_wrenches(s, t, &k, y, ext, ydot, NULL, NULL);
   if (s->spec->drivetrain && drivetrain(s, t, y, &k, ext, ydot + s->ev0, NULL) != 0) {
     snprintf(s->fail_msg, sizeof s->fail_msg, "the battery cannot give the power asked at t = %.6g s", t);
     return 1; /* recoverable: CVODE retries with a smaller step */
@@ -578,6 +595,7 @@ tvSimSpec tv_sim_spec_default(void) {
   s.max_step = 0.01;
   s.macro_step = 0.01;
   s.max_travel = 0.2;
+  s.blend = 1;
   s.max_solver_steps = 100000;
   s.every = 0.05;
   s.threads = 1;
@@ -642,7 +660,7 @@ static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double t
     double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
     tvKin k0;
     state_kin(s, tcur, y, quat, q, u, qp, &k0);
-    contact_wrenches(s, &k0, y, NULL, NULL, W0);
+    contact_wrenches(s, tcur, &k0, y, NULL, NULL, W0, NULL);
     if (spec->drivetrain) drivetrain(s, tcur, y, &k0, NULL, NULL, E0);
   }
   int rc = 0;
@@ -660,7 +678,7 @@ static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double t
     double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
     tvKin k1;
     state_kin(s, treached, y, quat, q, u, qp, &k1);
-    contact_wrenches(s, &k1, y, NULL, NULL, W1);
+    contact_wrenches(s, treached, &k1, y, NULL, NULL, W1, NULL);
     double h = treached - tprev;
     if (spec->drivetrain) {
       drivetrain(s, treached, y, &k1, NULL, NULL, E1);
@@ -694,6 +712,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   s.t = t;
   s.tab = spec->soils;
   s.fp = spec->force;
+  s.blend = spec->blend;
   s.nc = m->ncoords;
   s.nw = m->nwheels;
   if (s.nw < 1) return tv_error_set(err, TV_ERR_INVALID, "sim: the vehicle has no wheels");
@@ -776,8 +795,28 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   rc = TV_OK;
   for (;;) {
     // contacts at the step's start, on the soil as it is
+    double tq0 = tv_now();
+    if (s.blend) memcpy(s.snap_prev, s.snap, sizeof s.snap);
     rc = query_all(&s, tcur, y, qr, &kin, err);
+    sum->wall_contacts += tv_now() - tq0;
     if (rc != TV_OK) break;
+    if (s.blend) {
+      // the wrench the last step's contacts give here, against the new ones: the difference
+      // fades out over the step, so the force is continuous in time
+      double Wn[TV_MAX_WHEELS][6], Wo[TV_MAX_WHEELS][6], fnn[TV_MAX_WHEELS], fno[TV_MAX_WHEELS];
+      s.blend = 0;
+      contact_wrenches(&s, tcur, &kin, y, NULL, NULL, Wn, fnn);
+      Snap keep[TV_MAX_WHEELS];
+      memcpy(keep, s.snap, sizeof keep);
+      memcpy(s.snap, s.snap_prev, sizeof keep);
+      if (macro > 0) contact_wrenches(&s, tcur, &kin, y, NULL, NULL, Wo, fno);
+      memcpy(s.snap, keep, sizeof keep);
+      s.blend = 1;
+      for (int wi = 0; wi < s.nw; wi++) {
+        for (int d = 0; d < 6; d++) s.dW[wi][d] = macro > 0 ? Wo[wi][d] - Wn[wi][d] : 0.0;
+        s.dW[wi][6] = macro > 0 ? fno[wi] - fnn[wi] : 0.0;
+      }
+    }
     // a wheel off the terrain has nothing under it: stop rather than fall
     for (int wi = 0; wi < s.nw && rc == TV_OK; wi++) {
       const double* p = kin.p[m->wheel[wi].body];
@@ -865,12 +904,17 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     {
 #pragma omp section
       {
+        double tc0 = tv_now();
         if (dt_prev > 0) crc = commit_all(&s, qr, dt_prev, &sum->soil, threads > 1 ? 1 : threads, &cerr);
+        sum->wall_commit += tv_now() - tc0;
       }
 #pragma omp section
       {
         controller(&s, &kin, tcur, dt, &speed);
+        s.dt_macro = dt;
+        double ti0 = tv_now();
         rc = integrate_step(&s, ode, tcur, dt, teps, y, qsum, &treached, err);
+        sum->wall_integration += tv_now() - ti0;
       }
     }
     if (crc != TV_OK) {
