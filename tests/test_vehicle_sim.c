@@ -2,7 +2,7 @@
  * on real terrains and real contact queries: a cart dropped on rock comes to rest at its wheel
  * radius; driving on soil leaves ruts while rock cells keep their heights to the bit; a 10x
  * tighter tolerance moves the end point by less than 1 cm; blending the contact's jump at a
- * macro step converges with the step as holding it does; an integrator failure names the
+ * macro step agrees with holding it, in fewer CVODE steps; an integrator failure names the
  * time and the state and keeps the samples sent before it; scenario fields are checked. */
 #define _POSIX_C_SOURCE 200809L
 #include <string.h>
@@ -213,9 +213,9 @@ static void tolerance_changes_end_under_1cm(void** state) {
   assert_true(d < 0.01);
 }
 
-/* the cart rolling 2 s on dry sand at macro step dt, the contact's jump at each step blended
- * over the step or not: distance travelled, CVODE steps */
-static void rolling_run(double dt, int blend, double* distance, long* steps) {
+/* the cart rolling 2 s on dry sand, macro steps of at most dt and `travel` cells, the contact's
+ * jump at each step blended over the step or held: where it ends (x), CVODE steps */
+static void rolling_run(double dt, int blend, double travel, double* x_end, long* steps) {
   tvModel* m = cart(1.0 / 0.3);
   tvTerrain* t = ground(5.0, 0.02, 0);
   tvSimSpec s = spec_for(2.0);
@@ -223,37 +223,37 @@ static void rolling_run(double dt, int blend, double* distance, long* steps) {
   s.start_pos[2] = 0.31;
   s.start_speed = 1.0;
   s.macro_step = s.max_step = dt;
-  s.max_travel = 0;
+  s.max_travel = travel;
   s.blend = blend;
   tvSimSummary sum;
   tvError err;
   int rc = tv_sim_run(&s, m, t, NULL, NULL, &sum, &err);
   if (rc) print_error("%s\n", err.msg);
   assert_int_equal(rc, TV_OK);
-  *distance = sum.distance;
+  *x_end = sum.final_position[0];
   *steps = sum.solver_steps;
   tv_terrain_destroy(t);
   tv_model_destroy(m);
 }
 
-/* Blending the wrench's jump at a macro step over the step (integrator.blend) is a splitting
- * error of the same first order as holding the jump, and no larger: against 0.625 ms steps
- * (held), 10 ms steps blended are no further off than held ones, and 2.5 ms steps blended are
- * at least 2x closer than 10 ms ones (first order: 4x less step, 4x less error, less the
- * reference's own) */
-static void blend_converges_with_the_macro_step(void** state) {
+/* Blending the wrench's jump at a macro step over the step (integrator.blend, CVODE going on
+ * across steps) against holding it (a cold restart at each step): at the default 0.2 cells of
+ * travel both end within 2 cm of a run at 0.025 cells (held) and within 1 cm of each other, and
+ * blending takes fewer CVODE steps. (On 2 cm cells the cart's end point moves by a few mm with
+ * the tolerance at fine macro steps, so the bounds leave room for that.) */
+static void blend_agrees_with_held_in_fewer_steps(void** state) {
   (void)state;
-  double ref, b10, h10, b25;
-  long sref, sb10, sh10, sb25;
-  rolling_run(0.000625, 0, &ref, &sref);
-  rolling_run(0.01, 1, &b10, &sb10);
-  rolling_run(0.01, 0, &h10, &sh10);
-  rolling_run(0.0025, 1, &b25, &sb25);
-  print_message("distance over 2 s: reference %.5f m; 10 ms blended %.5f m (%ld CVODE steps), held %.5f m (%ld); "
-                "2.5 ms blended %.5f m\n", ref, b10, sb10, h10, sh10, b25);
-  assert_true(fabs(b10 - ref) <= 1.05 * fabs(h10 - ref));
-  assert_true(fabs(b25 - ref) < 0.5 * fabs(b10 - ref));
-  assert_true(sb10 <= sh10);
+  double ref, xb, xh;
+  long sref, sb, sh;
+  rolling_run(0.01, 0, 0.025, &ref, &sref);
+  rolling_run(0.01, 1, 0.2, &xb, &sb);
+  rolling_run(0.01, 0, 0.2, &xh, &sh);
+  print_message("end x after 2 s: 0.025 cells held %.5f m (%ld CVODE steps); 0.2 cells blended %.5f m (%ld), "
+                "held %.5f m (%ld)\n", ref, sref, xb, sb, xh, sh);
+  assert_true(fabs(xb - ref) < 0.02);
+  assert_true(fabs(xh - ref) < 0.02);
+  assert_true(fabs(xb - xh) < 0.01);
+  assert_true(sb < sh);
 }
 
 /* a budget of CVODE steps per macro step that the free fall keeps and the landing on soil does
@@ -362,6 +362,6 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(drop_on_rock_comes_to_rest), cmocka_unit_test(ruts_on_soil_rock_unchanged),
       cmocka_unit_test(tolerance_changes_end_under_1cm), cmocka_unit_test(integrator_failure_is_reported),
-      cmocka_unit_test(scenario_fields_are_checked), cmocka_unit_test(blend_converges_with_the_macro_step), cmocka_unit_test(leaving_the_terrain_is_reported)};
+      cmocka_unit_test(scenario_fields_are_checked), cmocka_unit_test(blend_agrees_with_held_in_fewer_steps), cmocka_unit_test(leaving_the_terrain_is_reported)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

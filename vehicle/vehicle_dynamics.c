@@ -219,7 +219,7 @@ void tv_dyn_kinematics(const tvModel* m, const double* base_pos, const double* b
   for (int i = 0; i < 6; i++) k->v[0][i] = m->fixed_base ? 0.0 : base_vel[i];
   for (int i = 1; i < m->nbodies; i++) {
     const tvBody* b = &m->body[i];
-    double E[9], r[3], S[6];
+    double *E = k->E[i], *r = k->r[i], *S = k->S[i];
     joint_pose(b, joint_value(b, q), E, r, S);
     int pa = b->parent;
     mat_mul(k->R[pa], E, k->R[i]);
@@ -228,6 +228,7 @@ void tv_dyn_kinematics(const tvModel* m, const double* base_pos, const double* b
     for (int c = 0; c < 3; c++) k->p[i][c] = k->p[pa][c] + off[c];
     x_motion(E, r, k->v[pa], k->v[i]);
     double qd = b->coord >= 0 ? b->ratio * u[b->coord] : 0.0;
+    k->qd[i] = qd;
     for (int c = 0; c < 6; c++) k->v[i][c] += S[c] * qd;
   }
 }
@@ -268,31 +269,28 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
                          const double* q, const double* base_vel, const double* u,
                          const double* qdd_pres, const double (*ext)[6], double* base_acc,
                          double* qdd, double* tau_pres) {
+  tvKin k;
+  tv_dyn_kinematics(m, base_pos, base_quat, q, base_vel, u, &k);
+  return tv_dyn_accelerations_kin(m, &k, q, u, qdd_pres, ext, base_acc, qdd, tau_pres);
+}
+
+int tv_dyn_accelerations_kin(const tvModel* m, const tvKin* k, const double* q, const double* u,
+                             const double* qdd_pres, const double (*ext)[6], double* base_acc,
+                             double* qdd, double* tau_pres) {
   int nb = m->nbodies, nc = m->ncoords;
-  double E[TV_MAX_BODIES][9], ro[TV_MAX_BODIES][3], S[TV_MAX_BODIES][6];
-  double v[TV_MAX_BODIES][6], a[TV_MAX_BODIES][6], f[TV_MAX_BODIES][6];
-  double Rw[TV_MAX_BODIES][9];
+  const double(*E)[9] = k->E, (*ro)[3] = k->r, (*S)[6] = k->S, (*v)[6] = k->v, (*Rw)[9] = k->R;
+  double a[TV_MAX_BODIES][6], f[TV_MAX_BODIES][6];
   RbI I[TV_MAX_BODIES];
-  tv_quat_to_mat(base_quat, Rw[0]);
-  (void)base_pos;
-  // forward: velocities and bias accelerations (zero generalised accelerations but the
-  // prescribed ones, whose effect is then on the right-hand side)
-  for (int i = 0; i < 6; i++) {
-    v[0][i] = m->fixed_base ? 0.0 : base_vel[i];
-    a[0][i] = 0.0;
-  }
+  // forward: bias accelerations (zero generalised accelerations but the prescribed ones, whose
+  // effect is then on the right-hand side); the velocities are the kinematics'
+  for (int i = 0; i < 6; i++) a[0][i] = 0.0;
   rbi_of_body(&m->body[0], &I[0]);
   for (int i = 1; i < nb; i++) {
     const tvBody* b = &m->body[i];
-    joint_pose(b, joint_value(b, q), E[i], ro[i], S[i]);
-    mat_mul(Rw[b->parent], E[i], Rw[i]);
     rbi_of_body(b, &I[i]);
     int pa = b->parent;
-    x_motion(E[i], ro[i], v[pa], v[i]);
-    double qd = b->coord >= 0 ? b->ratio * u[b->coord] : 0.0;
     double vj[6];
-    for (int c = 0; c < 6; c++) vj[c] = S[i][c] * qd;
-    for (int c = 0; c < 6; c++) v[i][c] += vj[c];
+    for (int c = 0; c < 6; c++) vj[c] = S[i][c] * k->qd[i];
     x_motion(E[i], ro[i], a[pa], a[i]);
     double cv[6];
     crm(v[i], vj, cv);
@@ -396,6 +394,7 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
   // column's non-zeros, so M_c = G^T M_j G costs a few products per entry
   int gn[6 + TV_MAX_COORDS], gx[6 + TV_MAX_COORDS][TV_MAX_BODIES];
   double gw[6 + TV_MAX_COORDS][TV_MAX_BODIES];
+  int row_of[TV_MAX_COORDS];
   for (int r = 0; r < nu; r++) {
     gn[r] = 0;
     if (idx[r] < 0) {
@@ -403,12 +402,15 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
       gw[r][0] = 1.0;
       gn[r] = 1;
     } else {
-      for (int i = 1; i < nb; i++)
-        if (m->body[i].coord == idx[r]) {
-          gx[r][gn[r]] = 6 + i - 1;
-          gw[r][gn[r]++] = m->body[i].ratio;
-        }
+      row_of[idx[r]] = r;
     }
+  }
+  for (int i = 1; i < nb; i++) {
+    int c = m->body[i].coord;
+    if (c < 0) continue;
+    int r = row_of[c];
+    gx[r][gn[r]] = 6 + i - 1;
+    gw[r][gn[r]++] = m->body[i].ratio;
   }
   double Mc[(6 + TV_MAX_COORDS) * (6 + TV_MAX_COORDS)], bias[6 + TV_MAX_COORDS];
   for (int r = 0; r < nu; r++) {

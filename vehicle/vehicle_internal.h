@@ -82,6 +82,9 @@ typedef struct tvKin {
   double R[TV_MAX_BODIES][9];  /* body axes in the world */
   double p[TV_MAX_BODIES][3];  /* body origins in the world */
   double v[TV_MAX_BODIES][6];  /* spatial velocity (angular, linear) in body coordinates */
+  /* each joint: the body's axes E and origin r in its parent, its motion subspace S and rate
+   * (what tv_dyn_accelerations_kin takes instead of forming them again) */
+  double E[TV_MAX_BODIES][9], r[TV_MAX_BODIES][3], S[TV_MAX_BODIES][6], qd[TV_MAX_BODIES];
 } tvKin;
 
 void tv_dyn_kinematics(const tvModel* m, const double* base_pos, const double* base_quat,
@@ -97,6 +100,12 @@ int tv_dyn_accelerations(const tvModel* m, const double* base_pos, const double*
                          double* qdd, double* tau_pres);
 /* tau_pres (may be NULL): per coordinate, the generalised force its motion driver must apply
  * (0 for free coordinates): the drive torque of a prescribed wheel spin. */
+
+/* The same from kinematics k that tv_dyn_kinematics formed at these coordinates and rates
+ * (the simulation has them already for its contacts): the same bits. */
+int tv_dyn_accelerations_kin(const tvModel* m, const tvKin* k, const double* q, const double* u,
+                             const double* qdd_pres, const double (*ext)[6], double* base_acc,
+                             double* qdd, double* tau_pres);
 
 /* Kinetic energy of the whole tree. */
 double tv_dyn_kinetic_energy(const tvModel* m, const tvKin* k);

@@ -51,6 +51,7 @@ typedef struct Sim {
   int blend;                     /* carry the wrench's jump at a macro step over the step */
   double dW[TV_MAX_WHEELS][7];   /* old minus new wrench at the step's start, and normal force */
   double dt_macro;               /* the step's length */
+  int started;                   /* CVODE has integrated a step (blended steps go on from it) */
   tvContactScratch* cs[TV_MAX_WHEELS];
   tvForceScratch* fs[TV_MAX_WHEELS];
   double* work;          /* scratch state */
@@ -343,8 +344,7 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
     return 1; /* recoverable: CVODE retries with a smaller step */
   }
   double base_acc[6], qdd[TV_MAX_COORDS];
-  if (tv_dyn_accelerations(m, y + S_POS, quat, q, y + S_VEL, u, qp, (const double(*)[6])ext, base_acc, qdd,
-                           s->tau) != 0) {
+  if (tv_dyn_accelerations_kin(m, &k, q, u, qp, (const double(*)[6])ext, base_acc, qdd, s->tau) != 0) {
     snprintf(s->fail_msg, sizeof s->fail_msg, "singular mass matrix at t = %.6g s", t);
     s->rhs_fail = 1;
     return -1;
@@ -406,7 +406,9 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
   if (kin_out) *kin_out = k;
   tvContactOptions o = tv_contact_options_default();
   o.want_columns = 1;
-  o.exponent = s->fp.model == TV_FORCE_HYPERVOLUME ? s->tab.soil[0].n : 0.0;
+  // the hypervolume wrench sums each column's own pressure (its soil, its state): the engine's
+  // V_n (a pow per column) is not needed
+  o.exponent = 0.0;
   int threads = s->spec->threads > 1 ? s->spec->threads : 1;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
   for (int wi = 0; wi < s->nw; wi++) {
@@ -652,8 +654,11 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
 static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
                           double* treached_out, tvError* err) {
   const tvSimSpec* spec = s->spec;
-  // a cold restart: the frozen contacts jumped, and CVODE's own first step fits the jump
-  if (tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) return TV_ERR_NUMERIC;
+  // Held, the frozen contacts jump: a cold restart, whose own first step fits the jump.
+  // Blended, the right-hand side is continuous across the step (only its slopes change): CVODE
+  // goes on with its order, step and Jacobian, and forms a new Jacobian when Newton asks.
+  if ((!s->blend || !s->started) && tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) return TV_ERR_NUMERIC;
+  s->started = 1;
   double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
   double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
   {
@@ -933,8 +938,10 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       t_out = treached;
       s.have_mean = 1;
     }
-    // keep the quaternion on the unit sphere between steps
-    tv_quat_normalize(y + S_QUAT);
+    // keep the quaternion on the unit sphere between held steps (CVODE restarts from y); a
+    // blended run goes on from CVODE's own state, whose quaternion keeps its norm to the
+    // tolerance (its rate q (0, w) / 2 is tangent to the sphere), and every reader normalises
+    if (!s.blend) tv_quat_normalize(y + S_QUAT);
     dt_prev = treached - tcur;
     tcur = treached;
     macro_start(&s, tcur);
