@@ -812,81 +812,102 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   return 1;
 }
 
-int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvWheel* const* w,
-                          const tvPose* poses, const tvWheelMotion* mo, const tvVolumeMetrics* m,
-                          const tvContactColumn* const* cols, const size_t* ncols,
-                          const tvForceParams* fp, double dt, int bulldozing,
-                          tvForceScratch* const* s, tvSoilBalance* bal, int threads, tvError* err) {
+int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
+                          const tvWheel* const* w, const tvPose* poses, const tvWheelMotion* mo,
+                          const tvVolumeMetrics* m, const tvContactColumn* const* cols,
+                          const size_t* ncols, const tvForceParams* fp, double dt, int bulldozing,
+                          tvForceScratch* const* s, tvError* err) {
+  memset(b, 0, sizeof *b);
   if (n > TV_COMMIT_BATCH_MAX)
     return tv_error_set(err, TV_ERR_INVALID, "commit: %d wheels, at most %d in one batch", n,
                         TV_COMMIT_BATCH_MAX);
   if (!(dt >= 0) || !isfinite(dt))
     return tv_error_set(err, TV_ERR_INVALID, "commit: dt=%g s, expected >= 0", dt);
   // the layers first (what the first committing wheel would do), so that commits only read
-  // the terrain's layer table
+  // the terrain's layer table; nothing to hand out when no wheel has anything to commit
   int any = 0;
   for (int k = 0; k < n; k++) any |= ncols[k] > 0 && m[k].volume > 0;
   if (!any) return TV_OK;
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
+  *b = (tvCommitBatch){.t = t, .tab = tab, .n = n, .w = w, .poses = poses, .mo = mo, .m = m,
+                       .cols = cols, .ncols = ncols, .fp = fp, .dt = dt, .bulldozing = bulldozing,
+                       .s = s};
   // a wheel waits for the earlier wheels whose reach meets its own: every pair that could
   // interact keeps its order and the result is the serial one; the others commit at once
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
   int reach[TV_COMMIT_BATCH_MAX];
-  uint32_t after[TV_COMMIT_BATCH_MAX]; /* bit j: wheel j goes first */
   for (int k = 0; k < n; k++) {
     reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, tb[k]);
-    after[k] = 0;
     for (int j = 0; j < k && reach[k]; j++)
       if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] && tb[k][1] <= tb[j][3])
-        after[k] |= 1u << j;
+        b->after[k] |= 1u << j;
   }
-  tvSoilBalance part[TV_COMMIT_BATCH_MAX];
-  int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX], done[TV_COMMIT_BATCH_MAX];
-  tvError errs[TV_COMMIT_BATCH_MAX];
-  memset(part, 0, sizeof part);
-  memset(done, 0, sizeof done);
-  if (threads < 1) threads = 1;
-  // wheels are handed out in order, so a wheel waited for is already someone's and never
-  // waits for a later one
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
-  for (int k = 0; k < n; k++) {
+  return TV_OK;
+}
+
+void tv_commit_batch_work(tvCommitBatch* b) {
+  // wheels are handed out in order, so a wheel waited for is already a working thread's and
+  // never waits for a later one
+  for (;;) {
+    int k;
+#pragma omp atomic capture seq_cst
+    k = b->next++;
+    if (k >= b->n) return;
     for (int j = 0; j < k; j++) {
-      if (!(after[k] >> j & 1u)) continue;
+      if (!(b->after[k] >> j & 1u)) continue;
       for (;;) {
         int d;
 #pragma omp atomic read seq_cst
-        d = done[j];
+        d = b->done[j];
         if (d) break;
         sched_yield();
       }
     }
-    tv_error_clear(&errs[k]);
-    rcs[k] = commit_one(t, tab, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, dt,
-                        bulldozing, s[k], &part[k], 1, &touched[k], &errs[k]);
+    tv_error_clear(&b->errs[k]);
+    b->rcs[k] = commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],
+                           b->ncols[k], b->fp, b->dt, b->bulldozing, b->s[k], &b->part[k], 1,
+                           &b->touched[k], &b->errs[k]);
 #pragma omp atomic write seq_cst
-    done[k] = 1;
+    b->done[k] = 1;
   }
+}
+
+int tv_commit_batch_end(tvCommitBatch* b, tvSoilBalance* bal, tvError* err) {
   // what the serial commits would leave: balances added in wheel order, the first error, the
   // tiles valid once any wheel wrote
   int wrote = 0;
-  for (int k = 0; k < n; k++) {
-    if (rcs[k] != TV_OK) {
-      if (err) *err = errs[k];
-      return rcs[k];
+  for (int k = 0; k < b->n; k++) {
+    if (b->rcs[k] != TV_OK) {
+      if (err) *err = b->errs[k];
+      return b->rcs[k];
     }
-    wrote |= touched[k];
+    wrote |= b->touched[k];
     if (bal) {
-      bal->removed += part[k].removed;
-      bal->compacted += part[k].compacted;
-      bal->deposited += part[k].deposited;
-      bal->transported += part[k].transported;
-      bal->plastic_work += part[k].plastic_work;
-      bal->shear_work += part[k].shear_work;
-      bal->columns += part[k].columns;
+      bal->removed += b->part[k].removed;
+      bal->compacted += b->part[k].compacted;
+      bal->deposited += b->part[k].deposited;
+      bal->transported += b->part[k].transported;
+      bal->plastic_work += b->part[k].plastic_work;
+      bal->shear_work += b->part[k].shear_work;
+      bal->columns += b->part[k].columns;
     }
   }
   // (every wheel refreshed its own tiles: one more tile marks them all valid)
-  if (wrote) tv_terrain_update_region(t, 0, 0, 0, 0);
+  if (wrote) tv_terrain_update_region(b->t, 0, 0, 0, 0);
   return TV_OK;
+}
+
+int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvWheel* const* w,
+                          const tvPose* poses, const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                          const tvContactColumn* const* cols, const size_t* ncols,
+                          const tvForceParams* fp, double dt, int bulldozing,
+                          tvForceScratch* const* s, tvSoilBalance* bal, int threads, tvError* err) {
+  tvCommitBatch b;
+  int rc = tv_commit_batch_begin(&b, t, tab, n, w, poses, mo, m, cols, ncols, fp, dt, bulldozing, s, err);
+  if (rc != TV_OK) return rc;
+  if (threads < 1) threads = 1;
+#pragma omp parallel num_threads(threads) if (threads > 1 && b.n > 1)
+  tv_commit_batch_work(&b);
+  return tv_commit_batch_end(&b, bal, err);
 }

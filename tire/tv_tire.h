@@ -280,6 +280,41 @@ int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvW
                           const tvForceParams* fp, double dt, int bulldozing,
                           tvForceScratch* const* s, tvSoilBalance* bal, int threads, tvError* err);
 
+/* The same batch for threads that join it one by one (one may have other work first, as the
+ * simulation's integration): tv_commit_batch_begin plans it (reaches, which wheel waits for
+ * which), tv_commit_batch_work takes the wheels in order until none are left (call it from any
+ * number of threads, each when it is free; the bits are those of the serial commits), and
+ * tv_commit_batch_end, once every worker has returned, adds the balances in wheel order and
+ * gives the first error. The inputs must stay valid until the end. */
+typedef struct tvCommitBatch {
+  tvTerrain* t;
+  const tvSoilTable* tab;
+  int n;
+  const tvWheel* const* w;
+  const tvPose* poses;
+  const tvWheelMotion* mo;
+  const tvVolumeMetrics* m;
+  const tvContactColumn* const* cols;
+  const size_t* ncols;
+  const tvForceParams* fp;
+  double dt;
+  int bulldozing;
+  tvForceScratch* const* s;
+  int next;                                /* the next wheel to hand out */
+  uint32_t after[TV_COMMIT_BATCH_MAX];     /* bit j: wheel j goes first */
+  int done[TV_COMMIT_BATCH_MAX];
+  int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX];
+  tvSoilBalance part[TV_COMMIT_BATCH_MAX];
+  tvError errs[TV_COMMIT_BATCH_MAX];
+} tvCommitBatch;
+int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
+                          const tvWheel* const* w, const tvPose* poses, const tvWheelMotion* mo,
+                          const tvVolumeMetrics* m, const tvContactColumn* const* cols,
+                          const size_t* ncols, const tvForceParams* fp, double dt, int bulldozing,
+                          tvForceScratch* const* s, tvError* err);
+void tv_commit_batch_work(tvCommitBatch* b);
+int tv_commit_batch_end(tvCommitBatch* b, tvSoilBalance* bal, tvError* err);
+
 /* ---- reference closed forms (seed eq. 3.17, 3.18; Wong's compaction resistance) ---- */
 
 /* Sinkage of a rigid wheel of diameter D and width b rolling under load W (eq. 3.18). */

@@ -41,6 +41,7 @@ static const Workload workloads[] = {
     {"cylinder_5mm", "cylinder:radius=0.25,width=0.4", 0.005, 0, 0, 0, 0},
     {"torus_camber10_yaw30_1cm", "torus:outer=0.25,tube=0.1", 0.01, 10 * TV_PI / 180, 30 * TV_PI / 180, 0, 0},
     {"grouser_mesh_envelope_1cm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.01, 0, 0, 0, 0},
+    {"grouser_mesh_solid_1cm", "mesh:file=@/grouser_wheel.obj,mode=solid", 0.01, 0, 0, 0, 0},
     {"grouser_mesh_envelope_5mm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 0, 0},
     {"rover_6_wheels_5mm_batch", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 1, 0},
     {"step_grouser_1cm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.01, 0, 0, 0, 1},

@@ -487,25 +487,34 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
 }
 
 /* the soil deformation of the step that ends at these queries, wheel by wheel */
-static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, int threads, tvError* err) {
-  // as one after another in wheel order, those far apart at once
+/* one step's commits as tv_wheel_commit_batch takes them */
+typedef struct CommitIn {
   const tvWheel* ws[TV_MAX_WHEELS];
   tvPose poses[TV_MAX_WHEELS];
   tvWheelMotion mo[TV_MAX_WHEELS];
   tvVolumeMetrics m[TV_MAX_WHEELS];
   const tvContactColumn* cols[TV_MAX_WHEELS];
   size_t ncols[TV_MAX_WHEELS];
+} CommitIn;
+
+static void commit_inputs(const Sim* s, const Query* qr, CommitIn* ci) {
   for (int wi = 0; wi < s->nw; wi++) {
     const Query* Q = &qr[wi];
-    ws[wi] = s->m->wheel[wi].shape;
-    poses[wi] = Q->pose;
-    mo[wi] = Q->mo;
-    m[wi] = Q->m;
-    cols[wi] = Q->cols;
-    ncols[wi] = Q->ncols;
+    ci->ws[wi] = s->m->wheel[wi].shape;
+    ci->poses[wi] = Q->pose;
+    ci->mo[wi] = Q->mo;
+    ci->m[wi] = Q->m;
+    ci->cols[wi] = Q->cols;
+    ci->ncols[wi] = Q->ncols;
   }
-  int rc = tv_wheel_commit_batch(s->t, &s->tab, s->nw, ws, poses, mo, m, cols, ncols, &s->fp, dt,
-                                 s->spec->bulldozing, s->fs, bal, threads, err);
+}
+
+static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, int threads, tvError* err) {
+  // as one after another in wheel order, those far apart at once
+  CommitIn ci;
+  commit_inputs(s, qr, &ci);
+  int rc = tv_wheel_commit_batch(s->t, &s->tab, s->nw, ci.ws, ci.poses, ci.mo, ci.m, ci.cols, ci.ncols, &s->fp,
+                                 dt, s->spec->bulldozing, s->fs, bal, threads, err);
   if (rc != TV_OK) return rc;
   tv_soil_step_end(s->t);
   return TV_OK;
@@ -899,28 +908,47 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     }
     if (tcur + dt > spec->duration) dt = spec->duration - tcur;
     // the previous step's deformation and this step's integration at once: the integration
-    // reads only the frozen contacts, never the soil (with one thread, one after the other)
+    // reads only the frozen contacts, never the soil. The commits are handed out wheel by
+    // wheel (tv_commit_batch_work, the bits of the serial order) to the second thread, and
+    // to the first once its integration is done; with one thread, one after the other
     int crc = TV_OK;
     tvError cerr;
     tv_error_clear(&cerr);
     double treached = tcur;
     int threads = spec->threads > 1 ? spec->threads : 1;
-#pragma omp parallel sections num_threads(2) if (threads > 1 && dt_prev > 0)
+    CommitIn ci;
+    tvCommitBatch batch;
+    memset(&batch, 0, sizeof batch);
+    if (dt_prev > 0) {
+      commit_inputs(&s, qr, &ci);
+      crc = tv_commit_batch_begin(&batch, s.t, &s.tab, s.nw, ci.ws, ci.poses, ci.mo, ci.m, ci.cols, ci.ncols, &s.fp,
+                                  dt_prev, spec->bulldozing, s.fs, &cerr);
+    }
+    if (crc != TV_OK) {
+      if (err) *err = cerr;
+      rc = crc;
+      break;
+    }
+    double commit_time = 0.0;
+#pragma omp parallel num_threads(2) if (threads > 1 && batch.n > 0)
     {
-#pragma omp section
-      {
-        double tc0 = tv_now();
-        if (dt_prev > 0) crc = commit_all(&s, qr, dt_prev, &sum->soil, threads > 1 ? 1 : threads, &cerr);
-        sum->wall_commit += tv_now() - tc0;
-      }
-#pragma omp section
-      {
+      if (omp_get_thread_num() == 0) {
         controller(&s, &kin, tcur, dt, &speed);
         s.dt_macro = dt;
         double ti0 = tv_now();
         rc = integrate_step(&s, ode, tcur, dt, teps, y, qsum, &treached, err);
         sum->wall_integration += tv_now() - ti0;
       }
+      double tc0 = tv_now();
+      tv_commit_batch_work(&batch);
+      double tc = tv_now() - tc0;
+#pragma omp atomic
+      commit_time += tc;
+    }
+    sum->wall_commit += commit_time;
+    if (batch.n > 0) {
+      crc = tv_commit_batch_end(&batch, &sum->soil, &cerr);
+      if (crc == TV_OK) tv_soil_step_end(s.t);
     }
     if (crc != TV_OK) {
       if (err) *err = cerr;
