@@ -410,8 +410,20 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
   // V_n (a pow per column) is not needed
   o.exponent = 0.0;
   int threads = s->spec->threads > 1 ? s->spec->threads : 1;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
+  // the costliest wheels first (by the columns each visited last step): the threads then end
+  // together; each wheel's result is its own whatever the order
+  int order[TV_MAX_WHEELS];
   for (int wi = 0; wi < s->nw; wi++) {
+    int j = wi;
+    while (j > 0 && qr[order[j - 1]].m.columns_visited < qr[wi].m.columns_visited) {
+      order[j] = order[j - 1];
+      j--;
+    }
+    order[j] = wi;
+  }
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
+  for (int oi = 0; oi < s->nw; oi++) {
+    int wi = order[oi];
     Query* Q = &qr[wi];
     int b = m->wheel[wi].body;
     body_motion(&k, b, Q->mo.vel, Q->mo.omega);
