@@ -208,7 +208,10 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   for (int32_t r = 0; r < *nrows; r++) {
     double W = wbase + (double)(r + r0) * g->cell;
     double lo = W - 0.5 * g->cell, hi = W + 0.5 * g->cell;
-    int split = (wlo > lo && wlo < hi) || (whi > lo && whi < hi);
+    // (a side within rounding of a row's edge, as a wheel side on a row boundary, is on it: a
+    // sliver of it would give columns of nanometres that count as contact)
+    double eps = 1e-6 * g->cell;
+    int split = (wlo > lo + eps && wlo < hi - eps) || (whi > lo + eps && whi < hi - eps);
     s->plane_start[r] = np;
     if (split) {
       double a = wlo > lo ? wlo : lo, b = whi < hi ? whi : hi;

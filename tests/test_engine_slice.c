@@ -1,5 +1,6 @@
 /* test_engine_slice.c: mesh wheels sliced along rows (engine_slice.c), against the analytic
- * torus, against Embree rays at 1 mm, and the grouser aliasing that slicing removes. */
+ * torus, against Embree rays at 1 mm, the grouser aliasing that slicing removes, and no
+ * contact beyond a wheel's sides. */
 #include <string.h>
 
 #include "test_quadrature.h"
@@ -225,6 +226,40 @@ static void slice_threads_bitwise(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* A wheel whose sides lie on row boundaries (the grousered wheel, 0.40 m wide, centred on a 1 cm
+ * grid, heading along x, pitched and rolled by rounding's worth) has contact columns in the rows
+ * it covers only: none in the rows beyond its sides, where a sliver of the side within
+ * rounding of the boundary once gave columns of nanometres that the force model counted as
+ * contact area (and cohesion) */
+static void no_columns_beyond_the_sides(void** state) {
+  (void)state;
+  tvWheel* w = mesh(GROUSER, TV_MESH_ENVELOPE);
+  tvTerrain* t = flat(0.01, 1.0, 0.0);
+  double pitch[] = {0.0, 0.1, 0.3, 1.3}, roll[] = {0.0, 1e-12, -1e-12};
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvError err;
+  for (int a = 0; a < 4; a++)
+    for (int b = 0; b < 3; b++) {
+      tvPose p = tv_pose_from_euler(0.0, 0.0, 0.23, roll[b], pitch[a], 0.0);
+      tvVolumeMetrics m;
+      assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m, &err), TV_OK);
+      size_t n = 0;
+      const tvContactColumn* c = tv_contact_columns(s, &n);
+      assert_true(n > 100);
+      const tvGrid* g = tv_terrain_grid(t);
+      for (size_t k = 0; k < n; k++) {
+        double y = g->y0 + (c[k].j + 0.5) * g->cell;
+        if (fabs(y) > 0.2) print_error("pitch %g roll %g: column at y %.4f m, depth %.3g m\n", pitch[a], roll[b], y, (double)c[k].depth);
+        assert_true(fabs(y) < 0.2);
+      }
+    }
+  tv_contact_scratch_destroy(s);
+  tv_terrain_destroy(t);
+  tv_wheel_destroy(w);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -234,6 +269,7 @@ int main(void) {
       cmocka_unit_test(solid_mode_matches_parity_rays),
       cmocka_unit_test(viper_wheel),
       cmocka_unit_test(slice_threads_bitwise),
+      cmocka_unit_test(no_columns_beyond_the_sides),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
