@@ -2,7 +2,8 @@
  * the seed's settling manoeuvre, shortened, on the proposal presets: its files, its JSON, the
  * shape of figure 3.11 (rigid above deformable by about the tyre's deflection), the same bytes
  * for 1 and 2 threads, and one-line errors for a wrong field and a failed integration; the rover
- * with its electric drivetrain: energy closes, and soft soil and more slip cost more per metre. */
+ * with its electric drivetrain: energy closes, and soft soil and more slip cost more per metre;
+ * a blended step that CVODE cannot go on from is done again cold. */
 #define _POSIX_C_SOURCE 200809L
 #include <string.h>
 #include <unistd.h>
@@ -143,7 +144,8 @@ static void errors_are_one_line(void** state) {
   char* in = strstr(text, "\"macro_step\": 0.005");
   assert_non_null(in);
   char fixed[4096];
-  snprintf(fixed, sizeof fixed, "%.*s\"macro_step\": 0.005, \"max_solver_steps\": 8%s", (int)(in - text), text,
+  // (held steps: each starts cold, so the free fall's steps are few and the landing's many)
+  snprintf(fixed, sizeof fixed, "%.*s\"macro_step\": 0.005, \"max_solver_steps\": 8, \"blend\": false%s", (int)(in - text), text,
            in + strlen("\"macro_step\": 0.005"));
   write_file(sc, fixed);
   assert_int_not_equal(run(args, out, sizeof out), 0);
@@ -217,9 +219,66 @@ static void rover_drivetrain_energy(void** state) {
   assert_int_equal(system(cmd), 0);
 }
 
+/* The rover with its drivetrain dropped onto sand under 10x tighter tolerances: at the first
+ * touch CVODE cannot go on from the blended history (the motors' commands jump with the
+ * contact) and that step is done again from a cold restart; the run completes, and every
+ * variant lands where the held (always cold) run lands, to 1 mm */
+static void blended_step_retried_cold(void** state) {
+  (void)state;
+  char dir[128], args[512], path[256], sc[128];
+  static char out[65536];
+  double z[2][3];
+  long retries = 0;
+  for (int held = 0; held < 2; held++) {
+    snprintf(dir, sizeof dir, "/tmp/tv_sim_retry_%d_%d", (int)getpid(), held);
+    const char* scen = TV_MESH_DIR "/scenarios/rover_energy.json";
+    if (held) {
+      // the same scenario, held: its integrator block with blend off
+      FILE* f = fopen(scen, "r");
+      assert_non_null(f);
+      static char text[65536];
+      size_t n = fread(text, 1, sizeof text - 1, f);
+      fclose(f);
+      text[n] = 0;
+      char* in = strstr(text, "\"integrator\": {");
+      assert_non_null(in);
+      static char fixed[65536];
+      snprintf(fixed, sizeof fixed, "%.*s\"integrator\": {\"blend\": false, %s", (int)(in - text), text,
+               in + strlen("\"integrator\": {"));
+      // relative paths stay valid beside the original
+      snprintf(sc, sizeof sc, "%s/scenarios/held_%d.json", TV_MESH_DIR, (int)getpid());
+      write_file(sc, fixed);
+      scen = sc;
+    }
+    snprintf(args, sizeof args, "%s --out %s --duration 0.2 --tolerance-scale 0.1 --json", scen, dir);
+    int rc = run(args, out, sizeof out);
+    if (held) unlink(sc);
+    if (rc) print_error("%s\n", out);
+    assert_int_equal(rc, 0);
+    snprintf(path, sizeof path, "%s/summary.json", dir);
+    json_error_t je;
+    json_t* root = json_load_file(path, 0, &je);
+    assert_non_null(root);
+    json_t* vars = json_object_get(root, "variants");
+    assert_int_equal(json_array_size(vars), 3);
+    for (int k = 0; k < 3; k++) {
+      json_t* v = json_array_get(vars, (size_t)k);
+      assert_string_equal(json_string_value(json_object_get(v, "status")), "ok");
+      z[held][k] = json_real_value(json_array_get(json_object_get(v, "final_position"), 2));
+      if (!held) retries += (long)num(v, "cold_retries");
+    }
+    json_decref(root);
+  }
+  print_message("cold retries %ld; chassis z blended %.5f %.5f %.5f m, held %.5f %.5f %.5f m\n", retries, z[0][0],
+                z[0][1], z[0][2], z[1][0], z[1][1], z[1][2]);
+  assert_true(retries >= 1);
+  for (int k = 0; k < 3; k++) assert_abs(z[0][k], z[1][k], 1e-3);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {cmocka_unit_test(settling_outputs_and_shape),
                                      cmocka_unit_test(errors_are_one_line),
-                                     cmocka_unit_test(rover_drivetrain_energy)};
+                                     cmocka_unit_test(rover_drivetrain_energy),
+                                     cmocka_unit_test(blended_step_retried_cold)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

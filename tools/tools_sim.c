@@ -240,6 +240,7 @@ static json_t* summary_json(const char* label, const tvSimSummary* s, double mas
   json_object_set_new(o, "steps", json_integer(s->steps));
   json_object_set_new(o, "solver_steps", json_integer(s->solver_steps));
   json_object_set_new(o, "rhs_evals", json_integer(s->rhs_evals));
+  json_object_set_new(o, "cold_retries", json_integer(s->cold_retries));
   json_object_set_new(o, "wall_contacts", json_real(s->wall_contacts));
   json_object_set_new(o, "wall_commit", json_real(s->wall_commit));
   json_object_set_new(o, "wall_integration", json_real(s->wall_integration));

@@ -182,6 +182,7 @@ typedef struct tvSimSummary {
   double mean_slip;
   double wheel_energy;     /* work of the wheel drives, J */
   long steps, solver_steps, rhs_evals;
+  long cold_retries;       /* blended macro steps CVODE did again from a cold restart */
   double wall_contacts;    /* s of wall time in the contact queries and wrenches */
   double wall_commit;      /* s in the soil commits (beside the integration with 2 threads) */
   double wall_integration; /* s in CVODE */

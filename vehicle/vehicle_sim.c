@@ -52,6 +52,8 @@ typedef struct Sim {
   double dW[TV_MAX_WHEELS][7];   /* old minus new wrench at the step's start, and normal force */
   double dt_macro;               /* the step's length */
   int started;                   /* CVODE has integrated a step (blended steps go on from it) */
+  double* ysave;                 /* a blended step's start, for its cold retry */
+  long cold_retries;             /* blended steps done again from a cold restart */
   tvContactScratch* cs[TV_MAX_WHEELS];
   tvForceScratch* fs[TV_MAX_WHEELS];
   double* work;          /* scratch state */
@@ -382,6 +384,7 @@ static void free_sim(Sim* s) {
     tv_force_scratch_destroy(s->fs[k]);
   }
   free(s->work);
+  free(s->ysave);
 }
 
 /* contact queries and wrenches of every wheel at (t, y), in parallel; the columns stay in the
@@ -672,13 +675,10 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
 
 /* CVODE over one macro step from (tcur, y) to tcur + dt (*treached), integrating the wheels'
  * wrenches (trapezoids over the solver's own steps) into qsum and the drivetrain's energies */
-static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
-                          double* treached_out, tvError* err) {
+static int integrate_once(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
+                          double* treached_out, int cold, tvError* err) {
   const tvSimSpec* spec = s->spec;
-  // Held, the frozen contacts jump: a cold restart, whose own first step fits the jump.
-  // Blended, the right-hand side is continuous across the step (only its slopes change): CVODE
-  // goes on with its order, step and Jacobian, and forms a new Jacobian when Newton asks.
-  if ((!s->blend || !s->started) && tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) return TV_ERR_NUMERIC;
+  if (cold && tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) return TV_ERR_NUMERIC;
   s->started = 1;
   double treached = tcur, W0[TV_MAX_WHEELS][6], W1[TV_MAX_WHEELS][6];
   double E0[TV_EV_RE_COUNT] = {0}, E1[TV_EV_RE_COUNT] = {0};
@@ -728,6 +728,28 @@ static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double t
   return TV_OK;
 }
 
+/* Held, the frozen contacts jump at each step: a cold restart, whose own first step fits the
+ * jump. Blended, the contacts' wrenches are continuous across the step (only their slopes
+ * change): CVODE goes on with its order, step and Jacobian. What the blend does not smooth (a
+ * controller's new command to a drivetrain, a first touch under tight tolerances) can still
+ * defeat the carried-over history: then the step again from where it began, cold. */
+static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
+                          double* treached_out, tvError* err) {
+  if (!s->blend || !s->started) return integrate_once(s, ode, tcur, dt, teps, y, qsum, treached_out, 1, err);
+  double q0[6 * TV_MAX_WHEELS], e0[TV_EV_RE_COUNT];
+  memcpy(s->ysave, y, (size_t)s->n * sizeof *y);
+  memcpy(q0, qsum, sizeof q0);
+  memcpy(e0, s->energy, sizeof e0);
+  int rc = integrate_once(s, ode, tcur, dt, teps, y, qsum, treached_out, 0, err);
+  if (rc >= 0) return rc;
+  memcpy(y, s->ysave, (size_t)s->n * sizeof *y);
+  memcpy(qsum, q0, sizeof q0);
+  memcpy(s->energy, e0, sizeof e0);
+  s->cold_retries++;
+  if (err) tv_error_clear(err);
+  return integrate_once(s, ode, tcur, dt, teps, y, qsum, treached_out, 1, err);
+}
+
 int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb, void* user,
                tvSimSummary* sum, tvError* err) {
   memset(sum, 0, sizeof *sum);
@@ -772,7 +794,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   }
   double* y = calloc((size_t)s.n, sizeof(double));
   double* atol = calloc((size_t)s.n, sizeof(double));
-  if (!y || !atol) {
+  s.ysave = calloc((size_t)s.n, sizeof(double));
+  if (!y || !atol || !s.ysave) {
     free(y);
     free(atol);
     free_sim(&s);
@@ -994,6 +1017,7 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   sum->real_time_factor = sum->wall_time > 0 ? tcur / sum->wall_time : 0;
   sum->steps = macro;
   sum->solver_steps = tv_ev_ode_steps(ode);
+  sum->cold_retries = s.cold_retries;
   sum->rhs_evals = tv_ev_ode_rhs_evals(ode);
   memcpy(sum->final_position, y + S_POS, sizeof sum->final_position);
   sum->failed = rc != TV_OK;
