@@ -97,9 +97,9 @@ static double torus_sdf(const double q0[3], const double d[3], double Rm, double
  * Q = qx^2 + qz^2 (the squared distance from the axle), F = P^2 - 4 Rm^2 Q equals f times
  * (rho + Rm)^2 + qy^2 - r^2, which is positive for a ring torus: F has f's sign and roots */
 typedef struct TorusLine {
-  double dd, b, c;   /* P(z) = dd z^2 + 2 b z + c */
-  double e, g, h;    /* Q(z) = e z^2 + 2 g z + h */
-  double k;          /* 4 Rm^2 */
+  double dd, b, c; /* P(z) = dd z^2 + 2 b z + c */
+  double e, g, h;  /* Q(z) = e z^2 + 2 g z + h */
+  double k;        /* 4 Rm^2 */
 } TorusLine;
 
 static TorusLine torus_line(const double q0[3], const double d[3], double Rm, double r) {
@@ -130,8 +130,10 @@ static double torus_root(const TorusLine* L, double a, double b, double guess) {
   double x = (guess > a && guess < b) ? guess : 0.5 * (a + b);
   for (int it = 0; it < 64; it++) {
     double df, fx = torus_F(L, x, &df);
-    if (fx > 0) a = x;
-    else b = x;
+    if (fx > 0)
+      a = x;
+    else
+      b = x;
     double xn = df != 0.0 ? x - fx / df : 0.5 * (a + b);
     if (!(xn > a && xn < b)) xn = 0.5 * (a + b);
     if (fabs(xn - x) < 1e-6 || b - a < 1e-13) return xn;
@@ -141,8 +143,8 @@ static double torus_root(const TorusLine* L, double a, double b, double guess) {
 }
 
 /* general case: isolate every crossing by marching with the distance bound, then bisect */
-static void torus_line_general(const double q0[3], const double d[3], double Rm, double r,
-                               double a, double b, Lines* L) {
+static void torus_line_general(const double q0[3], const double d[3], double Rm, double r, double a,
+                               double b, Lines* L) {
   L->n = 0;
   double z = a, g = torus_sdf(q0, d, Rm, r, z), entry = a;
   int inside = g < 0;
@@ -153,12 +155,16 @@ static void torus_line_general(const double q0[3], const double d[3], double Rm,
       double lo = z, hi = zn;
       for (int k = 0; k < 60; k++) {
         double mid = 0.5 * (lo + hi);
-        if ((torus_sdf(q0, d, Rm, r, mid) < 0) == inside) lo = mid;
-        else hi = mid;
+        if ((torus_sdf(q0, d, Rm, r, mid) < 0) == inside)
+          lo = mid;
+        else
+          hi = mid;
       }
       double root = 0.5 * (lo + hi);
-      if (!inside) entry = root;
-      else push(L, entry, root);
+      if (!inside)
+        entry = root;
+      else
+        push(L, entry, root);
       inside = !inside;
     }
     z = zn;
@@ -215,9 +221,9 @@ static void sums_store(tvAcc* a, const Sums* s, double spread) {
 }
 
 /* everything of a penetrated line but its volume sums: area, normal, depth, hypervolume */
-static inline void sums_extra(Sums* a, const tvFrame* f, const float* h, const tvGrid* g,
-                              int32_t i, int32_t j, double dx, double dy, double len,
-                              double zmin, double zmid, double hr, double w) {
+static inline void sums_extra(Sums* a, const tvFrame* f, const float* h, const tvGrid* g, int32_t i,
+                              int32_t j, double dx, double dy, double len, double zmin, double zmid,
+                              double hr, double w) {
   a->contact++;
   a->area += w;
   double gx, gy;
@@ -260,8 +266,8 @@ static void record(tvContactScratch* s, const tvFrame* f, int32_t r, int32_t i, 
   c->z_low = (float)(f->c[2] + zlow);
 }
 
-void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
-                      tvContactScratch* s, int32_t r) {
+void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
+                      int32_t r) {
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
   int32_t j = f->j0 + r;
@@ -272,8 +278,10 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
   double cA = g->cell * g->cell, cz = f->c[2], zlow = f->zlow;
   tvWheelKind kind = tv_wheel_kind(w);
   double p0, p1;
-  if (kind == TV_WHEEL_CYLINDER) tv_wheel_cylinder_params(w, &p0, &p1);
-  else tv_wheel_torus_params(w, &p0, &p1);
+  if (kind == TV_WHEEL_CYLINDER)
+    tv_wheel_cylinder_params(w, &p0, &p1);
+  else
+    tv_wheel_torus_params(w, &p0, &p1);
   double Rm = p0 - p1; /* torus core radius */
   int upright = fabs(f->d[1]) < 1e-12;
   // below this relative height a line meets no torus exit: one entry is the whole interval
@@ -359,7 +367,10 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
       double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
       TorusLine tl = torus_line(q0, f->d, Rm, p1);
       if (i != last_i + 1) run = 0;
-      double g0 = run >= 3 ? 3.0 * (r1 - r2) + r3 : run == 2 ? 2.0 * r1 - r2 : run == 1 ? r1 : hr - 1e-6;
+      double g0 = run >= 3   ? 3.0 * (r1 - r2) + r3
+                  : run == 2 ? 2.0 * r1 - r2
+                  : run == 1 ? r1
+                             : hr - 1e-6;
       double z0 = torus_root(&tl, zlow - 1e-6, hr, g0);
       r3 = r2, r2 = r1, r1 = z0;
       last_i = i;
@@ -372,8 +383,10 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
     } else {
       double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
       Lines L;
-      if (kind == TV_WHEEL_CYLINDER) cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
-      else torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
+      if (kind == TV_WHEEL_CYLINDER)
+        cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
+      else
+        torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
       if (L.n == 0) continue;
       sums_lines(&a, &L, dx, dy, wgt, &len, &zmin, &zmid);
     }
@@ -419,7 +432,8 @@ void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvCont
       for (int sx = 0; sx < k; sx++) {
         double dx = g->x0 + ((double)i + ((double)sx + 0.5) / k) * g->cell - f->c[0];
         double dy = g->y0 + ((double)j + ((double)sy + 0.5) / k) * g->cell - f->c[1];
-        for (int m = 0; m < 3; m++) org[3 * n + m] = (float)(R[m] * dx + R[3 + m] * dy + zstart * f->d[m]);
+        for (int m = 0; m < 3; m++)
+          org[3 * n + m] = (float)(R[m] * dx + R[3 + m] * dy + zstart * f->d[m]);
         tfar[n] = (float)(hr - zstart);
         sdx[n] = dx;
         sdy[n] = dy;

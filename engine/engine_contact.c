@@ -27,7 +27,9 @@ int tv_grow(void** p, size_t* cap, size_t n, size_t sz) {
   return 0;
 }
 
-tvContactScratch* tv_contact_scratch_create(void) { return calloc(1, sizeof(tvContactScratch)); }
+tvContactScratch* tv_contact_scratch_create(void) {
+  return calloc(1, sizeof(tvContactScratch));
+}
 
 void tv_contact_scratch_destroy(tvContactScratch* s) {
   if (!s) return;
@@ -51,21 +53,29 @@ const tvContactColumn* tv_contact_columns(const tvContactScratch* s, size_t* n) 
   return s->out_cols;
 }
 
-void tv_terrain_gradient(const float* h, int32_t nx, int32_t ny, double cell, int32_t i,
-                         int32_t j, double* gx, double* gy) {
+void tv_terrain_gradient(const float* h, int32_t nx, int32_t ny, double cell, int32_t i, int32_t j,
+                         double* gx, double* gy) {
   size_t k = (size_t)j * (size_t)nx + (size_t)i;
   double h0 = h[k];
   double hl = i > 0 ? h[k - 1] : NAN, hr = i + 1 < nx ? h[k + 1] : NAN;
   double hd = j > 0 ? h[k - (size_t)nx] : NAN, hu = j + 1 < ny ? h[k + (size_t)nx] : NAN;
   // central where both neighbours are known, one-sided next to the border or no-data
-  if (isfinite(hl) && isfinite(hr)) *gx = (hr - hl) / (2 * cell);
-  else if (isfinite(hr)) *gx = (hr - h0) / cell;
-  else if (isfinite(hl)) *gx = (h0 - hl) / cell;
-  else *gx = 0.0;
-  if (isfinite(hd) && isfinite(hu)) *gy = (hu - hd) / (2 * cell);
-  else if (isfinite(hu)) *gy = (hu - h0) / cell;
-  else if (isfinite(hd)) *gy = (h0 - hd) / cell;
-  else *gy = 0.0;
+  if (isfinite(hl) && isfinite(hr))
+    *gx = (hr - hl) / (2 * cell);
+  else if (isfinite(hr))
+    *gx = (hr - h0) / cell;
+  else if (isfinite(hl))
+    *gx = (h0 - hl) / cell;
+  else
+    *gx = 0.0;
+  if (isfinite(hd) && isfinite(hu))
+    *gy = (hu - hd) / (2 * cell);
+  else if (isfinite(hu))
+    *gy = (hu - h0) / cell;
+  else if (isfinite(hd))
+    *gy = (h0 - hd) / cell;
+  else
+    *gy = 0.0;
 }
 
 /* rotation, centre and the bounding cylinder of the wheel in this pose */
@@ -262,9 +272,12 @@ typedef struct RowJob {
 } RowJob;
 
 static void run_row(const RowJob* j, int32_t r, int worker) {
-  if (j->kind == 0) tv_rows_analytic(j->t, j->w, j->f, j->s, r);
-  else if (j->kind == 1) tv_rows_rays(j->t, j->w, j->f, j->s, r, j->rays);
-  else tv_slice_row(j->t, j->f, j->s, j->along_x, r, j->mode, worker);
+  if (j->kind == 0)
+    tv_rows_analytic(j->t, j->w, j->f, j->s, r);
+  else if (j->kind == 1)
+    tv_rows_rays(j->t, j->w, j->f, j->s, r, j->rays);
+  else
+    tv_slice_row(j->t, j->f, j->s, j->along_x, r, j->mode, worker);
 }
 
 /* columns below this many stay on one thread: a team costs more than it saves */
@@ -307,8 +320,7 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   size_t ncols = (size_t)nrows * (size_t)row_len;
   if (tv_grow((void**)&s->acc, &s->acc_cap, (size_t)nrows, sizeof(tvAcc)) ||
       tv_grow((void**)&s->col_count, &s->count_cap, (size_t)nrows, sizeof(int32_t)) ||
-      (o.want_columns &&
-       tv_grow((void**)&s->cols, &s->cols_cap, ncols, sizeof(tvContactColumn))))
+      (o.want_columns && tv_grow((void**)&s->cols, &s->cols_cap, ncols, sizeof(tvContactColumn))))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow scratch to %zu columns", ncols);
   memset(s->acc, 0, sizeof(tvAcc) * (size_t)nrows);
   memset(s->col_count, 0, sizeof(int32_t) * (size_t)nrows);
@@ -337,10 +349,9 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   return TV_OK;
 }
 
-int tv_contact_batch(const tvTerrain* t, int n, const tvWheel* const* wheels,
-                     const tvPose* poses, const tvContactOptions* opt,
-                     tvContactScratch* const* scratch, int threads, tvVolumeMetrics* out,
-                     tvError* err) {
+int tv_contact_batch(const tvTerrain* t, int n, const tvWheel* const* wheels, const tvPose* poses,
+                     const tvContactOptions* opt, tvContactScratch* const* scratch, int threads,
+                     tvVolumeMetrics* out, tvError* err) {
   tvContactOptions o = opt ? *opt : tv_contact_options_default();
   o.threads = 1; /* each query serial: the wheels are the parallel work */
   int rc_all = TV_OK, first_k = n;

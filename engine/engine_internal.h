@@ -10,26 +10,26 @@
 /* Sums of one row of the footprint. Positions are offsets from the wheel centre along the
  * world axes, so the sums keep their precision far from the terrain origin. */
 typedef struct tvAcc {
-  double v;                     /* volume */
-  double sx, sy, sz;            /* first moments */
+  double v;                            /* volume */
+  double sx, sy, sz;                   /* first moments */
   double sxx, syy, szz, sxy, sxz, syz; /* second moments */
   double area;
-  double gx, gy;                /* area-weighted height gradient, for the normal */
-  double hv, hx, hy, hz;        /* hypervolume and its first moments */
+  double gx, gy;         /* area-weighted height gradient, for the normal */
+  double hv, hx, hy, hz; /* hypervolume and its first moments */
   double maxd;
   int64_t visited, contact, nodata;
 } tvAcc;
 
 /* Geometry of one query, computed once. */
 typedef struct tvFrame {
-  double R[9];     /* wheel -> world rotation, row-major */
-  double c[3];     /* wheel centre, world */
-  double d[3];     /* world up (0,0,1) in wheel coordinates: the column direction */
-  double rout;     /* bounding radius about the axle */
-  double halfw;    /* bounding half width along the axle */
-  double zlow;     /* lower bound of the wheel's z, relative to c */
-  double cell;     /* terrain cell */
-  double exponent; /* hypervolume exponent, 0 when off */
+  double R[9];            /* wheel -> world rotation, row-major */
+  double c[3];            /* wheel centre, world */
+  double d[3];            /* world up (0,0,1) in wheel coordinates: the column direction */
+  double rout;            /* bounding radius about the axle */
+  double halfw;           /* bounding half width along the axle */
+  double zlow;            /* lower bound of the wheel's z, relative to c */
+  double cell;            /* terrain cell */
+  double exponent;        /* hypervolume exponent, 0 when off */
   int32_t i0, i1, j0, j1; /* footprint box, cells (inclusive) */
   int want_columns;
 } tvFrame;
@@ -38,8 +38,8 @@ struct tvContactScratch {
   /* per-row sums and columns */
   tvAcc* acc;
   size_t acc_cap;
-  tvContactColumn* cols;   /* row r owns slots [r * row_len, (r + 1) * row_len) */
-  int32_t* col_count;      /* per row */
+  tvContactColumn* cols; /* row r owns slots [r * row_len, (r + 1) * row_len) */
+  int32_t* col_count;    /* per row */
   size_t cols_cap, count_cap;
   tvContactColumn* out_cols; /* compacted, in row order */
   size_t out_cap, nout;
@@ -50,16 +50,16 @@ struct tvContactScratch {
   size_t face_cap, nface;
   int32_t* plane_start; /* per row: its slicing planes */
   size_t plane_start_cap;
-  double* plane_w;      /* per plane: its position across the rows, relative to the centre */
+  double* plane_w; /* per plane: its position across the rows, relative to the centre */
   size_t plane_w_cap;
-  double* row_share;    /* per row: the share of the row's width each of its planes stands for */
+  double* row_share; /* per row: the share of the row's width each of its planes stands for */
   size_t row_share_cap;
   int32_t nplanes;
-  double* seg;        /* per worker: the segments of one plane (u0, z0, u1, z1, sign, slope) */
+  double* seg; /* per worker: the segments of one plane (u0, z0, u1, z1, sign, slope) */
   size_t seg_cap, seg_stride;
-  double* cellbuf;    /* per cell of the footprint: slice sums */
+  double* cellbuf; /* per cell of the footprint: slice sums */
   size_t cellbuf_cap;
-  double* env;        /* per worker: the lower-envelope pieces of one plane */
+  double* env; /* per worker: the lower-envelope pieces of one plane */
   size_t env_cap, env_stride;
 };
 
@@ -89,13 +89,13 @@ static inline void tv_acc_column(tvAcc* a, const tvFrame* f, double dx, double d
 
 /* Gradient of the terrain at cell (i, j) by central differences (one-sided at borders and next
  * to no-data, zero where nothing is known). */
-void tv_terrain_gradient(const float* h, int32_t nx, int32_t ny, double cell, int32_t i,
-                         int32_t j, double* gx, double* gy);
+void tv_terrain_gradient(const float* h, int32_t nx, int32_t ny, double cell, int32_t i, int32_t j,
+                         double* gx, double* gy);
 
 /* central differences inside the grid where all four neighbours are known, else the careful
  * version */
-static inline void tv_gradient_fast(const float* h, const tvGrid* g, int32_t i, int32_t j, double* gx,
-                            double* gy) {
+static inline void tv_gradient_fast(const float* h, const tvGrid* g, int32_t i, int32_t j,
+                                    double* gx, double* gy) {
   if (i > 0 && j > 0 && i + 1 < g->nx && j + 1 < g->ny) {
     size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
     float l = h[k - 1], r = h[k + 1], d = h[k - (size_t)g->nx], u = h[k + (size_t)g->nx];
@@ -110,8 +110,8 @@ static inline void tv_gradient_fast(const float* h, const tvGrid* g, int32_t i, 
 }
 
 /* Row kernels: fill acc (and the row's columns) for footprint row r. */
-void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f,
-                      tvContactScratch* s, int32_t r);
+void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
+                      int32_t r);
 void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
                   int32_t r, int k);
 
@@ -120,7 +120,7 @@ void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvCont
  * the number of rows along the slicing direction and sets *along_x. */
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
                      int* along_x, int32_t* nrows, int workers, tvError* err);
-void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int along_x,
-                  int32_t r, tvMeshMode mode, int worker);
+void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int along_x, int32_t r,
+                  tvMeshMode mode, int worker);
 
 #endif

@@ -132,8 +132,10 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   double window = 2 * TV_PI;
   if (m > 1e-9) {
     double kappa = (-zcut - f->halfw * fabs(d[1])) / (f->rout * m);
-    if (kappa >= 1.0) window = -1.0;
-    else if (kappa > -1.0) window = acos(kappa) + mv.bin_halfspan + 2 * TV_PI / mv.nbins;
+    if (kappa >= 1.0)
+      window = -1.0;
+    else if (kappa > -1.0)
+      window = acos(kappa) + mv.bin_halfspan + 2 * TV_PI / mv.nbins;
   }
   // candidate triangles: the bins of that sector, and the wide ones
   size_t need = (size_t)mv.nfaces;
@@ -150,7 +152,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (span > nb) span = nb;
     for (int32_t q = 0; q < span; q++) {
       int32_t b = ((b0 + q) % nb + nb) % nb;
-      for (uint32_t k = mv.bin_start[b]; k < mv.bin_start[b + 1]; k++) s->cand[nc++] = mv.bin_faces[k];
+      for (uint32_t k = mv.bin_start[b]; k < mv.bin_start[b + 1]; k++)
+        s->cand[nc++] = mv.bin_faces[k];
     }
     for (uint32_t k = 0; k < mv.nwide; k++) s->cand[nc++] = mv.wide_faces[k];
   }
@@ -185,7 +188,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
     double nz = 0.0;
     for (int v = 1; v + 1 < n; v++)
-      nz += (P[v][0] - P[0][0]) * (P[v + 1][1] - P[0][1]) - (P[v][1] - P[0][1]) * (P[v + 1][0] - P[0][0]);
+      nz += (P[v][0] - P[0][0]) * (P[v + 1][1] - P[0][1]) -
+            (P[v][1] - P[0][1]) * (P[v + 1][0] - P[0][0]);
     if (!ax) nz = -nz;
     if (nz == 0.0) continue; /* vertical: no extent along any column */
     if (wmin < wlo) wlo = wmin;
@@ -323,7 +327,7 @@ static void piece_clipped(double p, double q, double zp, double zq, double h, do
   mom[M_V] += sign * d.f;
   mom[M_U] += sign * d.uf;
   mom[M_UU] += sign * d.uuf;
-  mom[M_Z] += sign * (h * d.f - 0.5 * d.ff);                      /* integral of (h^2 - z^2) / 2 */
+  mom[M_Z] += sign * (h * d.f - 0.5 * d.ff); /* integral of (h^2 - z^2) / 2 */
   mom[M_ZZ] += sign * (h * h * d.f - h * d.ff + d.fff * (1.0 / 3.0)); /* of (h^3 - z^3) / 3 */
   mom[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
 }
@@ -342,20 +346,21 @@ static void run_moments(double p, double q, double zp, double zq, double sign, d
 }
 
 typedef struct RowCtx {
-  int32_t k0;    /* first cell index along the row (i0 or j0) */
-  int32_t len;   /* cells along the row */
-  double ubase;  /* u of the lower edge of the row's first cell, relative to the centre */
+  int32_t k0;   /* first cell index along the row (i0 or j0) */
+  int32_t len;  /* cells along the row */
+  double ubase; /* u of the lower edge of the row's first cell, relative to the centre */
   double cell, cz;
   double frac;   /* the share of the row's width of the plane being added */
   double* cells; /* CELL_STRIDE per cell */
   double mom[M_N];
 } RowCtx;
 
-/* spread a linear piece from (u0, z0) with slope s up to u1 over the cells it crosses. Where it lies wholly below a
- * cell's ground, the cell gets h - z and the row's moments split into a ground part (per cell,
- * polynomial in the cell's bounds) and a surface part integrated once over the whole stretch */
-static void add_piece(RowCtx* c, const float* hrow, size_t hstride, double u0, double z0,
-                      double u1, double s, double sign) {
+/* spread a linear piece from (u0, z0) with slope s up to u1 over the cells it crosses. Where it
+ * lies wholly below a cell's ground, the cell gets h - z and the row's moments split into a ground
+ * part (per cell, polynomial in the cell's bounds) and a surface part integrated once over the
+ * whole stretch */
+static void add_piece(RowCtx* c, const float* hrow, size_t hstride, double u0, double z0, double u1,
+                      double s, double sign) {
   int32_t ka = ifloor((u0 - c->ubase) / c->cell);
   int32_t kb = ifloor((u1 - c->ubase) / c->cell);
   if (ka < 0) ka = 0;
@@ -477,7 +482,9 @@ static int32_t envelope_local(const double* pc, int32_t n, double* out, int32_t 
 }
 
 /* a line z(u) = z0 + s (u - u0) of the envelope: (u0, z0, s) */
-static double line_at(const double* L, double u) { return L[1] + L[2] * (u - L[0]); }
+static double line_at(const double* L, double u) {
+  return L[1] + L[2] * (u - L[0]);
+}
 
 /* append the piece of line L over [a, b] to the envelope, continuing the last piece when that
  * one is the same line */
@@ -520,8 +527,10 @@ static int32_t merge_last(double* env, int32_t ne, const double* sg) {
     ne = emit(env, ne, d0 < 0 ? S : P, &last, a, xc);
     ne = emit(env, ne, d0 < 0 ? P : S, &last, xc, x1);
   }
-  if (p1 > b) ne = emit(env, ne, P, &last, b, p1);
-  else ne = emit(env, ne, S, &last, p1, b);
+  if (p1 > b)
+    ne = emit(env, ne, P, &last, b, p1);
+  else
+    ne = emit(env, ne, S, &last, p1, b);
   return ne;
 }
 
@@ -571,8 +580,8 @@ static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_p
   return ne;
 }
 
-void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int along_x,
-                  int32_t r, tvMeshMode mode, int worker) {
+void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int along_x, int32_t r,
+                  tvMeshMode mode, int worker) {
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
   tvAcc* a = &s->acc[r];
@@ -597,8 +606,10 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   double zcut = -INFINITY; /* the row's highest ground, relative to the centre */
   for (int32_t k = 0; k < c.len; k++) {
     float hz = hrow[(size_t)(c.k0 + k) * hstride];
-    if (hz != hz) a->nodata++;
-    else if ((double)hz - c.cz > zcut) zcut = (double)hz - c.cz;
+    if (hz != hz)
+      a->nodata++;
+    else if ((double)hz - c.cz > zcut)
+      zcut = (double)hz - c.cz;
   }
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];

@@ -15,10 +15,10 @@
 #include "tv_vehicle.h"
 
 typedef struct SimJob {
-  char path[PATH_MAX];  /* the scenario, resolved */
-  char root[PATH_MAX];  /* the data folder */
+  char path[PATH_MAX]; /* the scenario, resolved */
+  char root[PATH_MAX]; /* the data folder */
   int variant;
-  double duration;      /* s; 0: the scenario's */
+  double duration; /* s; 0: the scenario's */
   int threads;
   tvTerrain* (*terrain_spec)(const char* spec, tvError* err);
 } SimJob;
@@ -27,13 +27,16 @@ typedef struct SimJob {
 static int inside(const char* root, const char* base, const char* ref, const char* field,
                   tvServeError* e) {
   char joined[2 * PATH_MAX], real[PATH_MAX];
-  if (ref[0] == '/') snprintf(joined, sizeof joined, "%s", ref);
-  else snprintf(joined, sizeof joined, "%s/%s", base, ref);
+  if (ref[0] == '/')
+    snprintf(joined, sizeof joined, "%s", ref);
+  else
+    snprintf(joined, sizeof joined, "%s/%s", base, ref);
   if (!realpath(joined, real))
     return tv_serve_fail(e, 404, field, "%s: '%.200s' not found (%s)", field, ref, strerror(errno));
   size_t rl = strlen(root);
   if (strncmp(real, root, rl) != 0 || real[rl] != '/')
-    return tv_serve_fail(e, 403, field, "%s: '%.200s' lies outside the data folder, refused", field, ref);
+    return tv_serve_fail(e, 403, field, "%s: '%.200s' lies outside the data folder, refused", field,
+                         ref);
   return 0;
 }
 
@@ -66,8 +69,8 @@ static int sim_prepare(tvServer* s, const json_t* p, void** out, tvServeError* e
   if (!json_is_object(sc)) {
     json_decref(sc);
     free(sj);
-    return tv_serve_fail(e, 422, "params.scenario", "params.scenario: %s: line %d: %s", name, je.line,
-                         sc ? "expected an object" : je.text);
+    return tv_serve_fail(e, 422, "params.scenario", "params.scenario: %s: line %d: %s", name,
+                         je.line, sc ? "expected an object" : je.text);
   }
   char dir[PATH_MAX];
   snprintf(dir, sizeof dir, "%s", sj->path);
@@ -77,7 +80,8 @@ static int sim_prepare(tvServer* s, const json_t* p, void** out, tvServeError* e
   int nvar = json_is_array(vars) && json_array_size(vars) > 0 ? (int)json_array_size(vars) : 1;
   // the variant: an index or a label
   const json_t* v = json_object_get(p, "variant");
-  if (!v) sj->variant = 0;
+  if (!v)
+    sj->variant = 0;
   else if (json_is_integer(v) && json_integer_value(v) >= 0 && json_integer_value(v) < nvar)
     sj->variant = (int)json_integer_value(v);
   else if (json_is_string(v)) {
@@ -87,20 +91,23 @@ static int sim_prepare(tvServer* s, const json_t* p, void** out, tvServeError* e
       if (l && strcmp(l, json_string_value(v)) == 0) sj->variant = k;
     }
     if (sj->variant < 0)
-      rc = tv_serve_fail(e, 400, "params.variant", "params.variant: no variant labelled '%.64s' in %s",
-                         json_string_value(v), name);
+      rc = tv_serve_fail(e, 400, "params.variant",
+                         "params.variant: no variant labelled '%.64s' in %s", json_string_value(v),
+                         name);
   } else {
-    rc = tv_serve_fail(e, 400, "params.variant", "params.variant: expected 0 to %d or a variant's label",
-                       nvar - 1);
+    rc = tv_serve_fail(e, 400, "params.variant",
+                       "params.variant: expected 0 to %d or a variant's label", nvar - 1);
   }
   // what the scenario names: vehicles and drivetrains (also per variant), the terrain's files
   const char* refs[2] = {"vehicle", "drivetrain"};
   for (int q = 0; q < 2; q++) {
     const json_t* r = json_object_get(sc, refs[q]);
-    if (!rc && json_is_string(r)) rc = inside(sj->root, base, json_string_value(r), "params.scenario", e);
+    if (!rc && json_is_string(r))
+      rc = inside(sj->root, base, json_string_value(r), "params.scenario", e);
     for (size_t k = 0; !rc && json_is_array(vars) && k < json_array_size(vars); k++) {
       const json_t* vv = json_object_get(json_array_get(vars, k), refs[q]);
-      if (json_is_string(vv)) rc = inside(sj->root, base, json_string_value(vv), "params.scenario", e);
+      if (json_is_string(vv))
+        rc = inside(sj->root, base, json_string_value(vv), "params.scenario", e);
     }
   }
   const json_t* te = json_object_get(sc, "terrain");
@@ -113,11 +120,15 @@ static int sim_prepare(tvServer* s, const json_t* p, void** out, tvServeError* e
   if (!rc && json_is_string(spec)) {
     // a spec without a kind is a file's path, relative to the working folder: not served
     if (!strchr(json_string_value(spec), ':'))
-      rc = tv_serve_fail(e, 400, "params.scenario", "params.scenario: terrain spec '%.64s' names a file; "
-                         "give it as terrain.file (relative to the scenario)", json_string_value(spec));
+      rc = tv_serve_fail(e, 400, "params.scenario",
+                         "params.scenario: terrain spec '%.64s' names a file; "
+                         "give it as terrain.file (relative to the scenario)",
+                         json_string_value(spec));
     else if (!sj->terrain_spec)
-      rc = tv_serve_fail(e, 501, "params.scenario", "params.scenario: terrain spec '%.64s': this server "
-                         "makes no terrains from specs (run it as terravol serve)", json_string_value(spec));
+      rc = tv_serve_fail(e, 501, "params.scenario",
+                         "params.scenario: terrain spec '%.64s': this server "
+                         "makes no terrains from specs (run it as terravol serve)",
+                         json_string_value(spec));
   }
   json_decref(sc);
   if (rc) {
@@ -190,16 +201,17 @@ static int on_record(void* user, const tvSimRecord* r) {
     return -1;
   }
   FILE* f = run->csv;
-  fprintf(f, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", r->t,
-          r->pos[0], r->pos[1], r->pos[2], r->rpy[0], r->rpy[1], r->rpy[2], r->vel[0], r->vel[1], r->vel[2],
-          r->omega[0], r->omega[1], r->omega[2], r->com[2]);
+  fprintf(f, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g",
+          r->t, r->pos[0], r->pos[1], r->pos[2], r->rpy[0], r->rpy[1], r->rpy[2], r->vel[0],
+          r->vel[1], r->vel[2], r->omega[0], r->omega[1], r->omega[2], r->com[2]);
   for (int w = 0; w < run->nw; w++)
-    fprintf(f, ",%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", r->wheel[w].force[0],
-            r->wheel[w].force[1], r->wheel[w].force[2], r->wheel[w].moment[0], r->wheel[w].moment[1],
-            r->wheel[w].moment[2], r->wheel[w].sinkage, r->wheel[w].slip, r->wheel[w].slip_angle,
-            r->wheel[w].deflection, r->wheel[w].torque);
+    fprintf(f, ",%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g",
+            r->wheel[w].force[0], r->wheel[w].force[1], r->wheel[w].force[2], r->wheel[w].moment[0],
+            r->wheel[w].moment[1], r->wheel[w].moment[2], r->wheel[w].sinkage, r->wheel[w].slip,
+            r->wheel[w].slip_angle, r->wheel[w].deflection, r->wheel[w].torque);
   if (run->drive) {
-    fprintf(f, ",%.17g,%.17g,%.17g,%.17g", r->soc, r->battery_voltage, r->battery_current, r->battery_energy);
+    fprintf(f, ",%.17g,%.17g,%.17g,%.17g", r->soc, r->battery_voltage, r->battery_current,
+            r->battery_energy);
     for (int w = 0; w < run->nw; w++) fprintf(f, ",%.17g", r->wheel[w].motor_current);
   }
   fputc('\n', f);
@@ -214,8 +226,8 @@ static void on_progress(void* user, double t, double duration, double wall) {
   tv_serve_job_progress(run->job, t, duration, note);
 }
 
-static json_t* summary_json(const char* label, const tvSimSummary* s, double mass, const char* status,
-                            const char* message, long rows) {
+static json_t* summary_json(const char* label, const tvSimSummary* s, double mass,
+                            const char* status, const char* message, long rows) {
   json_t* o = json_object();
   json_object_set_new(o, "label", tv_serve_string(label));
   json_object_set_new(o, "status", json_string(status));
@@ -247,8 +259,9 @@ static json_t* summary_json(const char* label, const tvSimSummary* s, double mas
   if (s->has_drivetrain) {
     // the energy flows of the electric drivetrain, in tv_ev.h's order
     static const char* const names[TV_EV_RE_COUNT] = {
-        "chemical", "battery_loss", "into_cp", "copper", "motor_friction", "conversion", "inductance",
-        "gear_loss", "wheel_work", "wheel_regen", "regen", "aux", "solar"};
+        "chemical",   "battery_loss", "into_cp",   "copper",     "motor_friction",
+        "conversion", "inductance",   "gear_loss", "wheel_work", "wheel_regen",
+        "regen",      "aux",          "solar"};
     json_t* d = json_object();
     json_object_set_new(d, "battery_energy", tv_serve_real(s->battery_energy));
     json_object_set_new(d, "battery_energy_per_metre", tv_serve_real(s->battery_per_metre));
@@ -257,7 +270,8 @@ static json_t* summary_json(const char* label, const tvSimSummary* s, double mas
     json_object_set_new(d, "soc_start", tv_serve_real(s->soc_start));
     json_object_set_new(d, "soc_end", tv_serve_real(s->soc_end));
     json_t* en = json_object();
-    for (int q = 0; q < TV_EV_RE_COUNT; q++) json_object_set_new(en, names[q], tv_serve_real(s->drive_energy[q]));
+    for (int q = 0; q < TV_EV_RE_COUNT; q++)
+      json_object_set_new(en, names[q], tv_serve_real(s->drive_energy[q]));
     json_object_set_new(d, "energies", en);
     json_object_set_new(o, "drivetrain", d);
   }
@@ -272,7 +286,8 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
   char* terrain_json = malloc(65536);
   if (!terrain_json) return tv_error_set(err, TV_ERR_NOMEM, "sim: out of memory");
   tv_serve_job_progress(job, 0, 1, "loading the scenario");
-  int rc = tv_sim_load(sj->path, sj->variant, &spec, &model, label, sizeof label, terrain_json, 65536, err);
+  int rc = tv_sim_load(sj->path, sj->variant, &spec, &model, label, sizeof label, terrain_json,
+                       65536, err);
   tvTerrain* t = rc == TV_OK ? build_terrain(sj, terrain_json, err) : NULL;
   free(terrain_json);
   if (!t) {
@@ -295,8 +310,8 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
       tv_terrain_destroy(t);
       tv_model_destroy(model);
       tv_sim_spec_release(&spec);
-      return tv_error_set(err, TV_ERR_INVALID, "start (%g, %g): no ground within %g m", spec.start_pos[0],
-                          spec.start_pos[1], r);
+      return tv_error_set(err, TV_ERR_INVALID, "start (%g, %g): no ground within %g m",
+                          spec.start_pos[0], spec.start_pos[1], r);
     }
     spec.start_pos[2] = top + spec.start_above;
   }
@@ -308,16 +323,20 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
     tv_sim_spec_release(&spec);
     return err->code;
   }
-  fprintf(run.csv, "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,wx_rps,wy_rps,wz_rps,com_z_m");
+  fprintf(run.csv,
+          "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,wx_rps,wy_rps,wz_rps,"
+          "com_z_m");
   for (int w = 0; w < run.nw; w++) {
     const char* nm = tv_model_wheel_name(model, w);
-    fprintf(run.csv, ",%s_Fx_N,%s_Fy_N,%s_Fz_N,%s_Mx_Nm,%s_My_Nm,%s_Mz_Nm,%s_sinkage_m,%s_slip,"
-                     "%s_slip_angle_rad,%s_tyre_deflection_m,%s_drive_torque_Nm",
+    fprintf(run.csv,
+            ",%s_Fx_N,%s_Fy_N,%s_Fz_N,%s_Mx_Nm,%s_My_Nm,%s_Mz_Nm,%s_sinkage_m,%s_slip,"
+            "%s_slip_angle_rad,%s_tyre_deflection_m,%s_drive_torque_Nm",
             nm, nm, nm, nm, nm, nm, nm, nm, nm, nm, nm);
   }
   if (run.drive) {
     fprintf(run.csv, ",soc,battery_V,battery_A,battery_energy_J");
-    for (int w = 0; w < run.nw; w++) fprintf(run.csv, ",%s_motor_current_A", tv_model_wheel_name(model, w));
+    for (int w = 0; w < run.nw; w++)
+      fprintf(run.csv, ",%s_motor_current_A", tv_model_wheel_name(model, w));
   }
   fputc('\n', run.csv);
   tvSimSummary sum;
@@ -336,8 +355,8 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
   }
   // a failed run keeps the rows it reached: a whole file of whole rows, and says so
   int frc = tv_serve_job_file_commit(job, run.csv, err);
-  json_t* s = summary_json(label, &sum, mass, rc == TV_OK ? "ok" : "failed", rc == TV_OK ? NULL : e.msg,
-                           run.rows);
+  json_t* s = summary_json(label, &sum, mass, rc == TV_OK ? "ok" : "failed",
+                           rc == TV_OK ? NULL : e.msg, run.rows);
   if (frc == TV_OK) {
     FILE* f = tv_serve_job_file_begin(job, "summary.json", err);
     char* text = json_dumps(s, JSON_INDENT(1) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17));
@@ -350,7 +369,8 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
   }
   // the deformed terrain; tv_terrain_save writes a temporary file and renames it
   char path[PATH_MAX + 128];
-  if (frc == TV_OK && (frc = tv_serve_job_file_path(job, "terrain.tvt", path, sizeof path, err)) == TV_OK &&
+  if (frc == TV_OK &&
+      (frc = tv_serve_job_file_path(job, "terrain.tvt", path, sizeof path, err)) == TV_OK &&
       (frc = tv_terrain_save(t, path, err)) == TV_OK)
     tv_serve_job_file_add(job, "terrain.tvt");
   tv_terrain_destroy(t);
@@ -364,5 +384,6 @@ static int sim_run(tvServeJob* job, void* p, tvError* err) {
 }
 
 const tvServeJobKind tv_serve_job_sim = {
-    "sim", "a terravol sim scenario from the data folder: timeseries.csv, summary.json, terrain.tvt",
+    "sim",
+    "a terravol sim scenario from the data folder: timeseries.csv, summary.json, terrain.tvt",
     sim_prepare, sim_run, sim_release};

@@ -33,18 +33,20 @@ static const Named named[] = {
     {"seed_b", 0.7, 5.27, 1515.04, 0.0, 0.722 / DEG, 1.49, 1700, 35},
 };
 
-static const char* const names[] = {"dry_sand", "sandy_loam_15", "sandy_loam_22", "clayey_soil",
-                                    "heavy_clay", "lete_sand", "snow", "lunar_nominal", "seed_b",
-                                    "rock", NULL};
+static const char* const names[] = {
+    "dry_sand", "sandy_loam_15", "sandy_loam_22", "clayey_soil", "heavy_clay", "lete_sand",
+    "snow",     "lunar_nominal", "seed_b",        "rock",        NULL};
 
-const char* const* tv_soil_names(void) { return names; }
+const char* const* tv_soil_names(void) {
+  return names;
+}
 
 /* defaults shared by every set */
 static void defaults(tvSoilParams* s) {
   memset(s, 0, sizeof *s);
-  s->Ke = 2e9;        /* Pa/m: near the rigid-plastic limit of Bekker's closed forms (README) */
+  s->Ke = 2e9;           /* Pa/m: near the rigid-plastic limit of Bekker's closed forms (README) */
   s->slip_sinkage = 1.0; /* Lyasko's slip sinkage in full (tv_soil_slip_factor) */
-  s->bulldoze = 0.3; /* used only when bulldozing is on */
+  s->bulldoze = 0.3;     /* used only when bulldozing is on */
 }
 
 int tv_soil_named(const char* name, tvSoilParams* out, tvError* err) {
@@ -111,7 +113,8 @@ int tv_soil_check(const tvSoilParams* s, tvError* err) {
     return tv_error_set(err, TV_ERR_INVALID, "%s: repose=%g rad, expected between 0 and 90 deg", nm,
                         s->repose);
   if (!(s->slip_sinkage >= 0 && s->slip_sinkage <= 1))
-    return tv_error_set(err, TV_ERR_INVALID, "%s: slip_sinkage=%g, expected 0 to 1", nm, s->slip_sinkage);
+    return tv_error_set(err, TV_ERR_INVALID, "%s: slip_sinkage=%g, expected 0 to 1", nm,
+                        s->slip_sinkage);
   if (!(s->bulldoze >= 0 && s->bulldoze <= 1))
     return tv_error_set(err, TV_ERR_INVALID, "%s: bulldoze=%g, expected 0 to 1", nm, s->bulldoze);
   return TV_OK;
@@ -140,9 +143,10 @@ int tv_soil_from_json_text(const char* text, const char* where, tvSoilParams* ou
     rc = tv_error_set(err, TV_ERR_FORMAT, "%s: expected a JSON object", where);
     goto done;
   }
-  static const char* const known[] = {"name", "base", "n", "kc_kN", "kphi_kN", "c_kPa", "phi_deg",
-                                      "K_m", "Ke_MPa_per_m", "density", "repose_deg", "slip_sinkage",
-                                      "bulldoze", "rigid", NULL};
+  static const char* const known[] = {"name",         "base",    "n",          "kc_kN",
+                                      "kphi_kN",      "c_kPa",   "phi_deg",    "K_m",
+                                      "Ke_MPa_per_m", "density", "repose_deg", "slip_sinkage",
+                                      "bulldoze",     "rigid",   NULL};
   const char* key;
   json_t* val;
   json_object_foreach(o, key, val) {
@@ -167,8 +171,10 @@ int tv_soil_from_json_text(const char* text, const char* where, tvSoilParams* ou
     out->K = 0.02;
   }
   json_t* name = json_object_get(o, "name");
-  if (name && json_is_string(name)) snprintf(out->name, sizeof out->name, "%s", json_string_value(name));
-  if ((rc = num_field(o, "n", 1.0, &out->n, where, err)) || (rc = num_field(o, "kc_kN", 1e3, &out->kc, where, err)) ||
+  if (name && json_is_string(name))
+    snprintf(out->name, sizeof out->name, "%s", json_string_value(name));
+  if ((rc = num_field(o, "n", 1.0, &out->n, where, err)) ||
+      (rc = num_field(o, "kc_kN", 1e3, &out->kc, where, err)) ||
       (rc = num_field(o, "kphi_kN", 1e3, &out->kphi, where, err)) ||
       (rc = num_field(o, "c_kPa", 1e3, &out->c, where, err)) ||
       (rc = num_field(o, "phi_deg", DEG, &out->phi, where, err)) ||
@@ -187,7 +193,9 @@ done:
   return rc;
 }
 
-double tv_soil_modulus(const tvSoilParams* s, double b) { return s->kc / b + s->kphi; }
+double tv_soil_modulus(const tvSoilParams* s, double b) {
+  return s->kc / b + s->kphi;
+}
 
 double tv_soil_slip_factor(const tvSoilParams* s, double slip) {
   double i = fabs(slip);
@@ -229,7 +237,8 @@ int tv_soil_prepare(tvTerrain* t, tvError* err) {
   if (!tv_terrain_layer(t, "height0", NULL)) {
     float* h0 = tv_terrain_add_layer(t, "height0", TV_LAYER_F32, err);
     if (!h0) return err ? err->code : TV_ERR_NOMEM;
-    memcpy(h0, tv_terrain_heights_const(t), sizeof(float) * (size_t)t->grid.nx * (size_t)t->grid.ny);
+    memcpy(h0, tv_terrain_heights_const(t),
+           sizeof(float) * (size_t)t->grid.nx * (size_t)t->grid.ny);
   }
   return TV_OK;
 }
@@ -244,8 +253,12 @@ void tv_soil_state(const tvTerrain* t, tvSoilState* st) {
   st->height0 = tv_terrain_layer_const(t, "height0", NULL);
 }
 
-uint32_t tv_soil_step(const tvTerrain* t) { return t->soil_step; }
-void tv_soil_step_end(tvTerrain* t) { t->soil_step++; }
+uint32_t tv_soil_step(const tvTerrain* t) {
+  return t->soil_step;
+}
+void tv_soil_step_end(tvTerrain* t) {
+  t->soil_step++;
+}
 
 const tvSoilParams* tv_soil_lookup(const tvSoilTable* tab, int id) {
   static tvSoilParams rock;
@@ -394,8 +407,10 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
         // the giver's neighbours now see a deeper step to it, the takers a deeper step to
         // their own neighbours (they are the giver's); the rest only shallower ones
         if (settled) {
-          if (gave) unsettle(settled, rg, i, j);
-          else *st = 1;
+          if (gave)
+            unsettle(settled, rg, i, j);
+          else
+            *st = 1;
         }
       }
     if (!moved) break;

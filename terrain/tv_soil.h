@@ -28,18 +28,19 @@ extern "C" {
 
 typedef struct tvSoilParams {
   char name[TV_SOIL_NAME_MAX + 1];
-  double n;          /* sinkage exponent */
-  double kc;         /* cohesive modulus, N/m^(n+1) */
-  double kphi;       /* frictional modulus, N/m^(n+2) */
-  double c;          /* cohesion, Pa */
-  double phi;        /* internal friction angle, rad, in (0, pi/2) */
-  double K;          /* shear deformation modulus (Janosi-Hanamoto), m */
-  double Ke;         /* elastic stiffness of unloading and reloading, Pa/m */
-  double density;    /* bulk density, kg/m^3 */
-  double repose;     /* angle of repose of loose soil, rad */
-  double slip_sinkage; /* share of Lyasko's slip sinkage the soil shows, [0, 1] (tv_soil_slip_factor) */
-  double bulldoze;   /* share of plastic flow pushed aside rather than compacted, [0, 1] */
-  int rigid;         /* 1: rock, never deforms; its contact is a stiff penalty */
+  double n;            /* sinkage exponent */
+  double kc;           /* cohesive modulus, N/m^(n+1) */
+  double kphi;         /* frictional modulus, N/m^(n+2) */
+  double c;            /* cohesion, Pa */
+  double phi;          /* internal friction angle, rad, in (0, pi/2) */
+  double K;            /* shear deformation modulus (Janosi-Hanamoto), m */
+  double Ke;           /* elastic stiffness of unloading and reloading, Pa/m */
+  double density;      /* bulk density, kg/m^3 */
+  double repose;       /* angle of repose of loose soil, rad */
+  double slip_sinkage; /* share of Lyasko's slip sinkage the soil shows, [0, 1]
+                          (tv_soil_slip_factor) */
+  double bulldoze;     /* share of plastic flow pushed aside rather than compacted, [0, 1] */
+  int rigid;           /* 1: rock, never deforms; its contact is a stiff penalty */
 } tvSoilParams;
 
 /* A table of soil sets indexed by soil id. */
@@ -88,9 +89,9 @@ double tv_soil_slip_factor(const tvSoilParams* s, double slip);
  * yield pressure; past it, Bekker's virgin curve k (sinkage + depth)^n on the total sinkage.
  * For a rigid set: K_e depth, no change. */
 typedef struct tvColumnLoad {
-  double pressure;       /* Pa */
-  double plastic;        /* new plastic sinkage, m */
-  double yield;          /* new yield pressure, Pa */
+  double pressure; /* Pa */
+  double plastic;  /* new plastic sinkage, m */
+  double yield;    /* new yield pressure, Pa */
 } tvColumnLoad;
 
 tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth, double plastic,

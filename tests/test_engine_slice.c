@@ -52,7 +52,8 @@ static void torus_mesh_matches_analytic(void** state) {
   tvMeshMode modes[2] = {TV_MESH_SOLID, TV_MESH_ENVELOPE};
   for (int k = 0; k < 2; k++) {
     tvWheel* w = mesh(TORUS, modes[k]);
-    tvVolumeMetrics m = query(t, w, tv_pose_from_euler(0, 0, 0.115, 0, 0.3, 0), TV_METHOD_SLICE, 1, 0);
+    tvVolumeMetrics m =
+        query(t, w, tv_pose_from_euler(0, 0, 0.115, 0, 0.3, 0), TV_METHOD_SLICE, 1, 0);
     assert_rel(m.volume, 2.380185e-5, 5e-3);
     assert_abs(m.centroid[2] - 0.115, ref.centroid[2], 2e-5);
     for (int q = 0; q < 3; q++) assert_rel(m.inertia[4 * q], ref.inertia[4 * q], 2e-2);
@@ -149,7 +150,8 @@ static void plain_rays_alias_grousers(void** state) {
     tv_terrain_destroy(c1);
     tv_terrain_destroy(c2);
   }
-  print_message("plain 1 cm rays see %.0f %% to %.0f %% of the grouser volume\n", 100 * lo, 100 * hi);
+  print_message("plain 1 cm rays see %.0f %% to %.0f %% of the grouser volume\n", 100 * lo,
+                100 * hi);
   assert_true(hi - lo > 0.3);
   assert_true(none_at_2cm);
   tv_terrain_destroy(fine);
@@ -251,7 +253,9 @@ static void no_columns_beyond_the_sides(void** state) {
       const tvGrid* g = tv_terrain_grid(t);
       for (size_t k = 0; k < n; k++) {
         double y = g->y0 + (c[k].j + 0.5) * g->cell;
-        if (fabs(y) > 0.2) print_error("pitch %g roll %g: column at y %.4f m, depth %.3g m\n", pitch[a], roll[b], y, (double)c[k].depth);
+        if (fabs(y) > 0.2)
+          print_error("pitch %g roll %g: column at y %.4f m, depth %.3g m\n", pitch[a], roll[b], y,
+                      (double)c[k].depth);
         assert_true(fabs(y) < 0.2);
       }
     }

@@ -51,17 +51,28 @@ static void checks_and_json(void** state) {
   s = d;
   s.phi = 0;
   assert_int_equal(tv_soil_check(&s, &err), TV_ERR_INVALID);
-  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"phi_deg\":30,\"name\":\"mine\"}", "my.json", &s, &err), TV_OK);
+  assert_int_equal(
+      tv_soil_from_json_text("{\"base\":\"dry_sand\",\"phi_deg\":30,\"name\":\"mine\"}", "my.json",
+                             &s, &err),
+      TV_OK);
   assert_string_equal(s.name, "mine");
   assert_rel(s.phi, 30 * M_PI / 180, 1e-12);
   assert_rel(s.kphi, d.kphi, 1e-12);
-  assert_int_equal(tv_soil_from_json_text("{\"n\":0.8,\"kc_kN\":2,\"kphi_kN\":900,\"c_kPa\":1,\"phi_deg\":25}", "a.json", &s, &err), TV_OK);
+  assert_int_equal(
+      tv_soil_from_json_text("{\"n\":0.8,\"kc_kN\":2,\"kphi_kN\":900,\"c_kPa\":1,\"phi_deg\":25}",
+                             "a.json", &s, &err),
+      TV_OK);
   assert_rel(s.kphi, 9e5, 1e-12);
-  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"phi\":30}", "b.json", &s, &err), TV_ERR_INVALID);
+  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"phi\":30}", "b.json", &s, &err),
+                   TV_ERR_INVALID);
   assert_non_null(strstr(err.msg, "'phi'"));
-  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"kphi_kN\":\"x\"}", "c.json", &s, &err), TV_ERR_INVALID);
+  assert_int_equal(
+      tv_soil_from_json_text("{\"base\":\"dry_sand\",\"kphi_kN\":\"x\"}", "c.json", &s, &err),
+      TV_ERR_INVALID);
   assert_non_null(strstr(err.msg, "kphi_kN"));
-  assert_int_equal(tv_soil_from_json_text("{\"base\":\"dry_sand\",\"kphi_kN\":-3}", "d.json", &s, &err), TV_ERR_INVALID);
+  assert_int_equal(
+      tv_soil_from_json_text("{\"base\":\"dry_sand\",\"kphi_kN\":-3}", "d.json", &s, &err),
+      TV_ERR_INVALID);
   assert_int_equal(tv_soil_from_json_text("{\"base\":", "e.json", &s, &err), TV_ERR_FORMAT);
   assert_non_null(strstr(err.msg, "e.json"));
 }
@@ -188,8 +199,10 @@ static void deposit_work_mask_same_bits(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(named_sets), cmocka_unit_test(checks_and_json),
-      cmocka_unit_test(column_law), cmocka_unit_test(deposits),
+      cmocka_unit_test(named_sets),
+      cmocka_unit_test(checks_and_json),
+      cmocka_unit_test(column_law),
+      cmocka_unit_test(deposits),
       cmocka_unit_test(deposit_work_mask_same_bits),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -45,9 +45,11 @@ static void torus_topology_and_volume(void** state) {
 static void write_ascii_ply(const char* path, const struct aiMesh* m) {
   FILE* f = fopen(path, "w");
   assert_non_null(f);
-  fprintf(f, "ply\nformat ascii 1.0\nelement vertex %u\nproperty float x\nproperty float y\n"
+  fprintf(f,
+          "ply\nformat ascii 1.0\nelement vertex %u\nproperty float x\nproperty float y\n"
           "property float z\nelement face %u\nproperty list uchar int vertex_indices\n"
-          "end_header\n", m->mNumVertices, m->mNumFaces);
+          "end_header\n",
+          m->mNumVertices, m->mNumFaces);
   for (unsigned k = 0; k < m->mNumVertices; k++)
     fprintf(f, "%.9g %.9g %.9g\n", m->mVertices[k].x, m->mVertices[k].y, m->mVertices[k].z);
   for (unsigned k = 0; k < m->mNumFaces; k++)
@@ -92,8 +94,10 @@ static void faces_join_flat_quads(void** state) {
     const double* p = mv.verts + 3 * (size_t)mv.tris[3 * t];
     const double* r = mv.verts + 3 * (size_t)mv.tris[3 * t + 1];
     const double* u = mv.verts + 3 * (size_t)mv.tris[3 * t + 2];
-    double e1[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]}, e2[3] = {u[0] - p[0], u[1] - p[1], u[2] - p[2]};
-    double x = e1[1] * e2[2] - e1[2] * e2[1], y = e1[2] * e2[0] - e1[0] * e2[2], z = e1[0] * e2[1] - e1[1] * e2[0];
+    double e1[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]},
+           e2[3] = {u[0] - p[0], u[1] - p[1], u[2] - p[2]};
+    double x = e1[1] * e2[2] - e1[2] * e2[1], y = e1[2] * e2[0] - e1[0] * e2[2],
+           z = e1[0] * e2[1] - e1[1] * e2[0];
     area_t += 0.5 * sqrt(x * x + y * y + z * z);
   }
   assert_int_equal(mv.ntris, mv.nfaces + quads);
@@ -106,7 +110,8 @@ static void faces_join_flat_quads(void** state) {
 /* the same mesh as STL and glTF (written by assimp) and PLY loads to the same solid */
 static void formats(void** state) {
   (void)state;
-  const struct aiScene* sc = aiImportFile(GROUSER, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
+  const struct aiScene* sc =
+      aiImportFile(GROUSER, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
   assert_non_null(sc);
   const char* fmt[4][2] = {{"stl", "stl"}, {"ply", "ply"}, {"gltf2", "gltf"}, {"glb2", "glb"}};
   tvWheel* ref = load(GROUSER, TV_MESH_SOLID);
@@ -115,8 +120,10 @@ static void formats(void** state) {
   for (int k = 0; k < 4; k++) {
     char path[256];
     snprintf(path, sizeof path, "/tmp/tv_test_mesh_%d.%s", (int)getpid(), fmt[k][1]);
-    if (k == 1) write_ascii_ply(path, sc->mMeshes[0]);
-    else assert_int_equal(aiExportScene(sc, fmt[k][0], path, 0), aiReturn_SUCCESS);
+    if (k == 1)
+      write_ascii_ply(path, sc->mMeshes[0]);
+    else
+      assert_int_equal(aiExportScene(sc, fmt[k][0], path, 0), aiReturn_SUCCESS);
     tvWheel* w = load(path, TV_MESH_SOLID);
     tvMeshInfo info;
     tv_wheel_mesh_info(w, &info);
@@ -146,7 +153,8 @@ static void options_and_welding(void** state) {
     c[k][1] = (k & 2) ? 2 : -2;
     c[k][2] = (k & 4) ? 3 : -3;
   }
-  const int q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  const int q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                       {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
   double v[36 * 3];
   uint32_t t[36];
   int n = 0;
@@ -237,7 +245,8 @@ static void viper_counts(void** state) {
   tvMeshInfo info;
   tv_wheel_mesh_info(w, &info);
   print_message("viper: %u vertices, %u triangles, %u open, %u non-manifold, %u degenerate\n",
-                info.nverts, info.ntris, info.open_edges, info.nonmanifold_edges, info.degenerate_tris);
+                info.nverts, info.ntris, info.open_edges, info.nonmanifold_edges,
+                info.degenerate_tris);
   assert_int_equal(info.ntris + info.degenerate_tris, 2499);
   assert_int_equal(info.open_edges, 2);
   assert_int_equal(info.nonmanifold_edges, 1);
@@ -277,10 +286,13 @@ static void rays_hit_the_surface(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(torus_topology_and_volume), cmocka_unit_test(faces_join_flat_quads),
+      cmocka_unit_test(torus_topology_and_volume),
+      cmocka_unit_test(faces_join_flat_quads),
       cmocka_unit_test(formats),
-      cmocka_unit_test(options_and_welding), cmocka_unit_test(bad_meshes),
-      cmocka_unit_test(viper_counts), cmocka_unit_test(rays_hit_the_surface),
+      cmocka_unit_test(options_and_welding),
+      cmocka_unit_test(bad_meshes),
+      cmocka_unit_test(viper_counts),
+      cmocka_unit_test(rays_hit_the_surface),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -5,14 +5,15 @@
  * with its electric drivetrain: energy closes, and soft soil and more slip cost more per metre;
  * a blended step that CVODE cannot go on from is done again cold. */
 #define _POSIX_C_SOURCE 200809L
+#include <jansson.h>
 #include <string.h>
 #include <unistd.h>
 
-#include <jansson.h>
-
 #include "test_util.h"
 
-static int run(const char* args, char* out, size_t n) { return run_tool("sim", args, out, n); }
+static int run(const char* args, char* out, size_t n) {
+  return run_tool("sim", args, out, n);
+}
 
 static void write_file(const char* path, const char* text) {
   FILE* f = fopen(path, "w");
@@ -24,17 +25,20 @@ static void write_file(const char* path, const char* text) {
 /* the scenario: settling for `duration` s, rigid and deformable, 5 cm cells */
 static void scenario(const char* path, double duration, const char* extra) {
   char text[4096];
-  snprintf(text, sizeof text,
-           "{\"name\": \"settling_short\", \"vehicle\": \"%s/vehicles/proposal-4w-deformable.json\","
-           " \"variants\": [{\"label\": \"rigid\", \"vehicle\": \"%s/vehicles/proposal-4w-rigid.json\"},"
-           " {\"label\": \"deformable\"}],"
-           " \"terrain\": {\"spec\": \"flat:size=20x4,cell=0.05,origin=-12,-2\"},"
-           " \"soil\": {\"base\": \"seed_b\", \"K_m\": 0.0149}, \"force\": {\"cv\": 0}, \"gravity\": 9.81,"
-           " \"start\": {\"position\": [-8, 0], \"z\": 0.6, \"speed\": 7.414}, \"duration\": %g,"
-           " \"drives\": {\"spin_*\": {\"type\": \"rate\", \"func\": \"constant\", \"a\": 12.566}},"
-           " \"integrator\": {\"rtol\": 1e-5, \"atol\": 1e-7, \"max_step\": 0.005, \"macro_step\": 0.005},"
-           " \"output\": {\"every\": 0.05}%s}",
-           TV_MESH_DIR, TV_MESH_DIR, duration, extra);
+  snprintf(
+      text, sizeof text,
+      "{\"name\": \"settling_short\", \"vehicle\": \"%s/vehicles/proposal-4w-deformable.json\","
+      " \"variants\": [{\"label\": \"rigid\", \"vehicle\": \"%s/vehicles/proposal-4w-rigid.json\"},"
+      " {\"label\": \"deformable\"}],"
+      " \"terrain\": {\"spec\": \"flat:size=20x4,cell=0.05,origin=-12,-2\"},"
+      " \"soil\": {\"base\": \"seed_b\", \"K_m\": 0.0149}, \"force\": {\"cv\": 0}, \"gravity\": "
+      "9.81,"
+      " \"start\": {\"position\": [-8, 0], \"z\": 0.6, \"speed\": 7.414}, \"duration\": %g,"
+      " \"drives\": {\"spin_*\": {\"type\": \"rate\", \"func\": \"constant\", \"a\": 12.566}},"
+      " \"integrator\": {\"rtol\": 1e-5, \"atol\": 1e-7, \"max_step\": 0.005, \"macro_step\": "
+      "0.005},"
+      " \"output\": {\"every\": 0.05}%s}",
+      TV_MESH_DIR, TV_MESH_DIR, duration, extra);
   write_file(path, text);
 }
 
@@ -71,13 +75,23 @@ static void settling_outputs_and_shape(void** state) {
   if (rc) print_error("%s\n", out);
   assert_int_equal(rc, 0);
   assert_true(out[0] == '{');
-  const char* keys[] = {"\"sim_time\"", "\"wall_time\"", "\"real_time_factor\"", "\"distance\"",
-                        "\"final_position\"", "\"peak_sinkage\"", "\"steps\"", "\"mean_slip\"",
-                        "\"wheel_energy\"", "\"variants\"", "\"ruts\""};
+  const char* keys[] = {"\"sim_time\"",
+                        "\"wall_time\"",
+                        "\"real_time_factor\"",
+                        "\"distance\"",
+                        "\"final_position\"",
+                        "\"peak_sinkage\"",
+                        "\"steps\"",
+                        "\"mean_slip\"",
+                        "\"wheel_energy\"",
+                        "\"variants\"",
+                        "\"ruts\""};
   for (size_t k = 0; k < sizeof keys / sizeof keys[0]; k++) assert_non_null(strstr(out, keys[k]));
-  const char* files[] = {"summary.json", "height.png", "speed.png", "trajectory.png", "sinkage.png",
-                         "rigid/timeseries.csv", "rigid/terrain.tvt", "rigid/ruts.ply", "rigid/rut_depth.png",
-                         "deformable/timeseries.csv"};
+  const char* files[] = {"summary.json",        "height.png",
+                         "speed.png",           "trajectory.png",
+                         "sinkage.png",         "rigid/timeseries.csv",
+                         "rigid/terrain.tvt",   "rigid/ruts.ply",
+                         "rigid/rut_depth.png", "deformable/timeseries.csv"};
   for (size_t k = 0; k < sizeof files / sizeof files[0]; k++) {
     snprintf(path, sizeof path, "%s/%s", dir, files[k]);
     if (file_size(path) <= 100) print_error("%s missing or empty\n", path);
@@ -93,7 +107,8 @@ static void settling_outputs_and_shape(void** state) {
   double z_def = last_value(path, 13, &rows), defl = last_value(path, 14 + 9, &rows);
   // figure 3.11: the rigid vehicle settles near 0.53 m, the deformable one lower by about the
   // tyre's static deflection W / kT = 11.25 kN / 375 kN/m = 3.0 cm (plus a little more sinkage)
-  print_message("settled: rigid %.4f m, deformable %.4f m, tyre deflection %.4f m\n", z_rigid, z_def, defl);
+  print_message("settled: rigid %.4f m, deformable %.4f m, tyre deflection %.4f m\n", z_rigid,
+                z_def, defl);
   assert_true(z_rigid > 0.50 && z_rigid < 0.56);
   assert_abs(defl, 4587 * 9.81 / 4 / 375000, 0.15 * 0.030);
   assert_true(z_rigid - z_def > 0.8 * defl && z_rigid - z_def < 2.0 * defl);
@@ -130,8 +145,9 @@ static void errors_are_one_line(void** state) {
   assert_true(strchr(out, '\n') == out + strlen(out) - 1); /* one line */
   // a solver budget the landing cannot keep: fails at the landing with the time and state;
   // the rows written up to then stay in the time series
-  scenario(sc, 1.0, ", \"variants\": [{\"label\": \"rigid\", \"vehicle\": \"" TV_MESH_DIR
-                    "/vehicles/proposal-4w-rigid.json\"}]");
+  scenario(sc, 1.0,
+           ", \"variants\": [{\"label\": \"rigid\", \"vehicle\": \"" TV_MESH_DIR
+           "/vehicles/proposal-4w-rigid.json\"}]");
   char text[4096];
   FILE* f = fopen(sc, "r");
   size_t n = fread(text, 1, sizeof text - 1, f);
@@ -145,8 +161,9 @@ static void errors_are_one_line(void** state) {
   assert_non_null(in);
   char fixed[4096];
   // (held steps: each starts cold, so the free fall's steps are few and the landing's many)
-  snprintf(fixed, sizeof fixed, "%.*s\"macro_step\": 0.005, \"max_solver_steps\": 8, \"blend\": false%s", (int)(in - text), text,
-           in + strlen("\"macro_step\": 0.005"));
+  snprintf(fixed, sizeof fixed,
+           "%.*s\"macro_step\": 0.005, \"max_solver_steps\": 8, \"blend\": false%s",
+           (int)(in - text), text, in + strlen("\"macro_step\": 0.005"));
   write_file(sc, fixed);
   assert_int_not_equal(run(args, out, sizeof out), 0);
   print_message("%s", out);
@@ -181,7 +198,8 @@ static void rover_drivetrain_energy(void** state) {
   char dir[128], args[512], path[256];
   static char out[65536];
   snprintf(dir, sizeof dir, "/tmp/tv_sim_energy_%d", (int)getpid());
-  snprintf(args, sizeof args, "%s/scenarios/rover_energy.json --out %s --duration 8 --json", TV_MESH_DIR, dir);
+  snprintf(args, sizeof args, "%s/scenarios/rover_energy.json --out %s --duration 8 --json",
+           TV_MESH_DIR, dir);
   int rc = run(args, out, sizeof out);
   if (rc) print_error("%s\n", out);
   assert_int_equal(rc, 0);
@@ -195,16 +213,20 @@ static void rover_drivetrain_energy(void** state) {
   for (int k = 0; k < 3; k++) {
     json_t* v = json_array_get(vars, (size_t)k);
     double in = num(v, "drivetrain.energies.chemical") + num(v, "drivetrain.energies.solar");
-    double losses = num(v, "drivetrain.energies.battery_loss") + num(v, "drivetrain.energies.into_cp") +
-                    num(v, "drivetrain.energies.copper") + num(v, "drivetrain.energies.motor_friction") +
-                    num(v, "drivetrain.energies.conversion") + num(v, "drivetrain.energies.inductance") +
-                    num(v, "drivetrain.energies.gear_loss");
-    double outE = num(v, "drivetrain.energies.wheel_work") + losses + num(v, "drivetrain.energies.aux");
-    print_message("%s: in %.2f J, out %.2f J, closure %.2e; wheel work %.2f J (vehicle %.2f J); %.1f J/m at slip "
-                  "%.3f\n",
-                  json_string_value(json_object_get(v, "label")), in, outE, (in - outE) / in,
-                  num(v, "drivetrain.energies.wheel_work"), num(v, "wheel_energy"),
-                  num(v, "drivetrain.motor_energy_per_metre"), num(v, "mean_slip"));
+    double losses =
+        num(v, "drivetrain.energies.battery_loss") + num(v, "drivetrain.energies.into_cp") +
+        num(v, "drivetrain.energies.copper") + num(v, "drivetrain.energies.motor_friction") +
+        num(v, "drivetrain.energies.conversion") + num(v, "drivetrain.energies.inductance") +
+        num(v, "drivetrain.energies.gear_loss");
+    double outE =
+        num(v, "drivetrain.energies.wheel_work") + losses + num(v, "drivetrain.energies.aux");
+    print_message(
+        "%s: in %.2f J, out %.2f J, closure %.2e; wheel work %.2f J (vehicle %.2f J); %.1f J/m at "
+        "slip "
+        "%.3f\n",
+        json_string_value(json_object_get(v, "label")), in, outE, (in - outE) / in,
+        num(v, "drivetrain.energies.wheel_work"), num(v, "wheel_energy"),
+        num(v, "drivetrain.motor_energy_per_metre"), num(v, "mean_slip"));
     assert_rel(outE, in, 1e-6);
     per_m[k] = num(v, "drivetrain.motor_energy_per_metre");
     slip[k] = num(v, "mean_slip");
@@ -243,14 +265,15 @@ static void blended_step_retried_cold(void** state) {
       char* in = strstr(text, "\"integrator\": {");
       assert_non_null(in);
       static char fixed[65536];
-      snprintf(fixed, sizeof fixed, "%.*s\"integrator\": {\"blend\": false, %s", (int)(in - text), text,
-               in + strlen("\"integrator\": {"));
+      snprintf(fixed, sizeof fixed, "%.*s\"integrator\": {\"blend\": false, %s", (int)(in - text),
+               text, in + strlen("\"integrator\": {"));
       // relative paths stay valid beside the original
       snprintf(sc, sizeof sc, "%s/scenarios/held_%d.json", TV_MESH_DIR, (int)getpid());
       write_file(sc, fixed);
       scen = sc;
     }
-    snprintf(args, sizeof args, "%s --out %s --duration 0.2 --tolerance-scale 0.1 --json", scen, dir);
+    snprintf(args, sizeof args, "%s --out %s --duration 0.2 --tolerance-scale 0.1 --json", scen,
+             dir);
     int rc = run(args, out, sizeof out);
     if (held) unlink(sc);
     if (rc) print_error("%s\n", out);
@@ -269,16 +292,15 @@ static void blended_step_retried_cold(void** state) {
     }
     json_decref(root);
   }
-  print_message("cold retries %ld; chassis z blended %.5f %.5f %.5f m, held %.5f %.5f %.5f m\n", retries, z[0][0],
-                z[0][1], z[0][2], z[1][0], z[1][1], z[1][2]);
+  print_message("cold retries %ld; chassis z blended %.5f %.5f %.5f m, held %.5f %.5f %.5f m\n",
+                retries, z[0][0], z[0][1], z[0][2], z[1][0], z[1][1], z[1][2]);
   assert_true(retries >= 1);
   for (int k = 0; k < 3; k++) assert_abs(z[0][k], z[1][k], 1e-3);
 }
 
 int main(void) {
-  const struct CMUnitTest tests[] = {cmocka_unit_test(settling_outputs_and_shape),
-                                     cmocka_unit_test(errors_are_one_line),
-                                     cmocka_unit_test(rover_drivetrain_energy),
-                                     cmocka_unit_test(blended_step_retried_cold)};
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(settling_outputs_and_shape), cmocka_unit_test(errors_are_one_line),
+      cmocka_unit_test(rover_drivetrain_energy), cmocka_unit_test(blended_step_retried_cold)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

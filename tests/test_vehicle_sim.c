@@ -18,13 +18,16 @@ static const char* CART =
     "{\"name\": \"w_fl\", \"parent\": \"chassis\", \"joint\": \"revolute\", \"pos\": [0.8, 0.6, 0],"
     " \"axis\": [0, 1, 0], \"coord\": \"spin_fl\", \"mass\": 20, \"inertia\": [0.5, 0.9, 0.5],"
     " \"wheel\": {\"shape\": \"cylinder:radius=0.3,width=0.2\"}},"
-    "{\"name\": \"w_fr\", \"parent\": \"chassis\", \"joint\": \"revolute\", \"pos\": [0.8, -0.6, 0],"
+    "{\"name\": \"w_fr\", \"parent\": \"chassis\", \"joint\": \"revolute\", \"pos\": [0.8, -0.6, "
+    "0],"
     " \"axis\": [0, 1, 0], \"coord\": \"spin_fr\", \"mass\": 20, \"inertia\": [0.5, 0.9, 0.5],"
     " \"wheel\": {\"shape\": \"cylinder:radius=0.3,width=0.2\"}},"
-    "{\"name\": \"w_rl\", \"parent\": \"chassis\", \"joint\": \"revolute\", \"pos\": [-0.8, 0.6, 0],"
+    "{\"name\": \"w_rl\", \"parent\": \"chassis\", \"joint\": \"revolute\", \"pos\": [-0.8, 0.6, "
+    "0],"
     " \"axis\": [0, 1, 0], \"coord\": \"spin_rl\", \"mass\": 20, \"inertia\": [0.5, 0.9, 0.5],"
     " \"wheel\": {\"shape\": \"cylinder:radius=0.3,width=0.2\"}},"
-    "{\"name\": \"w_rr\", \"parent\": \"chassis\", \"joint\": \"revolute\", \"pos\": [-0.8, -0.6, 0],"
+    "{\"name\": \"w_rr\", \"parent\": \"chassis\", \"joint\": \"revolute\", \"pos\": [-0.8, -0.6, "
+    "0],"
     " \"axis\": [0, 1, 0], \"coord\": \"spin_rr\", \"mass\": 20, \"inertia\": [0.5, 0.9, 0.5],"
     " \"wheel\": {\"shape\": \"cylinder:radius=0.3,width=0.2\"}}],"
     " \"drives\": {\"spin_*\": {\"type\": \"rate\", \"func\": \"constant\", \"a\": %g}}}";
@@ -46,7 +49,8 @@ static tvTerrain* ground(double length, double cell, int rock) {
   tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
   assert_non_null(t);
   assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
-  if (rock) memset(tv_terrain_layer(t, TV_LAYER_SOIL, NULL), TV_SOIL_ROCK, (size_t)g.nx * (size_t)g.ny);
+  if (rock)
+    memset(tv_terrain_layer(t, TV_LAYER_SOIL, NULL), TV_SOIL_ROCK, (size_t)g.nx * (size_t)g.ny);
   return t;
 }
 
@@ -100,8 +104,8 @@ static void drop_on_rock_comes_to_rest(void** state) {
   assert_abs(tr.vx_last, 0.0, 1e-3);
   // rock: p = k z (n = 1, k = 1e9 Pa/m), so a cylinder carries W = (4/3) k b sqrt(2 R) z^(3/2)
   double W = 440 * 9.81 / 4, give = pow(3 * W / (4 * 1e9 * 0.2 * sqrt(0.6)), 2.0 / 3.0);
-  print_message("at rest %.6f m above the rock, elastic give %.3f mm (closed form %.3f mm)\n", tr.z_last,
-                1000 * (0.3 - tr.z_last), 1000 * give);
+  print_message("at rest %.6f m above the rock, elastic give %.3f mm (closed form %.3f mm)\n",
+                tr.z_last, 1000 * (0.3 - tr.z_last), 1000 * give);
   assert_abs(0.3 - tr.z_last, give, 0.1 * give);
   assert_memory_equal(tv_terrain_heights_const(t), before, bytes);
   free(before);
@@ -149,12 +153,14 @@ static void ruts_on_soil_rock_unchanged(void** state) {
       double y = g->y0 + (j + 0.5) * g->cell, d = (double)before[k] - (double)h[k];
       if (id[k] == TV_SOIL_ROCK && h[k] != before[k] && rock_moved < 5)
         print_message("rock cell (%.3f, %.3f) moved %.3g m\n", x, y, (double)h[k] - before[k]);
-      if (id[k] == TV_SOIL_ROCK) rock_moved += h[k] != before[k];
+      if (id[k] == TV_SOIL_ROCK)
+        rock_moved += h[k] != before[k];
       else if (fabs(fabs(y) - 0.6) > 0.3) {
-        if (fabs(d) > 1e-6 && far_moved < 5) print_message("far cell (%.3f, %.3f) moved %.3g m\n", x, y, -d);
+        if (fabs(d) > 1e-6 && far_moved < 5)
+          print_message("far cell (%.3f, %.3f) moved %.3g m\n", x, y, -d);
         far_moved += fabs(d) > 1e-6;
-      }
-      else if (x > -1.2 && x < 0.2 + sum.distance && d > 5e-3) rut_cells++, in_rut = 1;
+      } else if (x > -1.2 && x < 0.2 + sum.distance && d > 5e-3)
+        rut_cells++, in_rut = 1;
       if (id[k] != TV_SOIL_ROCK && d > deepest) deepest = d;
     }
     rut_rows += in_rut;
@@ -164,8 +170,8 @@ static void ruts_on_soil_rock_unchanged(void** state) {
   // the ruts run along the whole path the wheels rolled over, off the rock: the rear wheels
   // from x -1.3 m, the front ones to 0.3 m plus the distance
   long soil_rows = (long)((0.2 + sum.distance + 1.2) / g->cell) - 25;
-  print_message("%.3f m travelled, rut rows %ld of %ld, %ld rut cells, deepest %.1f mm\n", sum.distance, rut_rows,
-                soil_rows, rut_cells, 1000 * deepest);
+  print_message("%.3f m travelled, rut rows %ld of %ld, %ld rut cells, deepest %.1f mm\n",
+                sum.distance, rut_rows, soil_rows, rut_cells, 1000 * deepest);
   assert_true(rut_rows > soil_rows - 5);
   assert_true(rut_cells > rut_rows * 10);
   // a 110 kg wheel load on dry sand: Bekker's rolling sinkage of a rigid wheel
@@ -174,7 +180,8 @@ static void ruts_on_soil_rock_unchanged(void** state) {
   const tvSoilParams* sp = &s.soils.soil[0];
   double W = 440 * 9.81 / 4, k = sp->kc / 0.2 + sp->kphi;
   double z = pow(3 * W / ((3 - sp->n) * 0.2 * k * sqrt(0.6)), 2 / (2 * sp->n + 1));
-  print_message("deepest rut %.1f mm, rolling sinkage (closed form) %.1f mm\n", 1000 * deepest, 1000 * z);
+  print_message("deepest rut %.1f mm, rolling sinkage (closed form) %.1f mm\n", 1000 * deepest,
+                1000 * z);
   assert_true(deepest > 0.9 * z && deepest < 1.5 * z);
   free(before);
   tv_terrain_destroy(t);
@@ -207,8 +214,10 @@ static void tolerance_changes_end_under_1cm(void** state) {
   double a[3], b[3];
   end_point(1.0, a);
   end_point(0.1, b);
-  double d = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
-  print_message("end point (%.5f, %.5f, %.5f) m; 10x tighter moves it %.3g m\n", a[0], a[1], a[2], d);
+  double d = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                  (a[2] - b[2]) * (a[2] - b[2]));
+  print_message("end point (%.5f, %.5f, %.5f) m; 10x tighter moves it %.3g m\n", a[0], a[1], a[2],
+                d);
   assert_true(a[0] > 1.0);
   assert_true(d < 0.01);
 }
@@ -248,8 +257,10 @@ static void blend_agrees_with_held_in_fewer_steps(void** state) {
   rolling_run(0.01, 0, 0.025, &ref, &sref);
   rolling_run(0.01, 1, 0.2, &xb, &sb);
   rolling_run(0.01, 0, 0.2, &xh, &sh);
-  print_message("end x after 2 s: 0.025 cells held %.5f m (%ld CVODE steps); 0.2 cells blended %.5f m (%ld), "
-                "held %.5f m (%ld)\n", ref, sref, xb, sb, xh, sh);
+  print_message(
+      "end x after 2 s: 0.025 cells held %.5f m (%ld CVODE steps); 0.2 cells blended %.5f m (%ld), "
+      "held %.5f m (%ld)\n",
+      ref, sref, xb, sb, xh, sh);
   assert_true(fabs(xb - ref) < 0.02);
   assert_true(fabs(xh - ref) < 0.02);
   assert_true(fabs(xb - xh) < 0.01);
@@ -332,36 +343,61 @@ static void scenario_fields_are_checked(void** state) {
   (void)state;
   char veh[256], msg[512], text[2048];
   snprintf(veh, sizeof veh, "%s/vehicles/proposal-4w-rigid.json", TV_MESH_DIR);
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"duraton\": 3}", veh);
+  snprintf(
+      text, sizeof text,
+      "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"duraton\": 3}",
+      veh);
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   assert_non_null(strstr(msg, "duraton"));
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"integrator\": {\"rtol\": \"tight\"}}", veh);
+  snprintf(text, sizeof text,
+           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
+           "\"integrator\": {\"rtol\": \"tight\"}}",
+           veh);
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   assert_non_null(strstr(msg, "integrator.rtol"));
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"path\": {\"waypoints\": [[0, 0], [1, 0]], \"speed\": -1}}", veh);
+  snprintf(text, sizeof text,
+           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"path\": "
+           "{\"waypoints\": [[0, 0], [1, 0]], \"speed\": -1}}",
+           veh);
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   assert_non_null(strstr(msg, "path"));
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"drives\": {\"spin_zz\": {\"type\": \"rate\"}}}", veh);
+  snprintf(text, sizeof text,
+           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
+           "\"drives\": {\"spin_zz\": {\"type\": \"rate\"}}}",
+           veh);
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   assert_non_null(strstr(msg, "spin_zz"));
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"soil\": {\"base\": \"dry_sand\", \"n\": -2}}", veh);
+  snprintf(text, sizeof text,
+           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"soil\": "
+           "{\"base\": \"dry_sand\", \"n\": -2}}",
+           veh);
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   print_message("%s\n", msg);
   assert_non_null(strstr(msg, "soil"));
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"integrator\": {\"blend\": \"yes\"}}", veh);
+  snprintf(text, sizeof text,
+           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
+           "\"integrator\": {\"blend\": \"yes\"}}",
+           veh);
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   assert_non_null(strstr(msg, "integrator.blend"));
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"bulldozing\": 1}", veh);
+  snprintf(text, sizeof text,
+           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
+           "\"bulldozing\": 1}",
+           veh);
   assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
   assert_non_null(strstr(msg, "bulldozing"));
-  snprintf(text, sizeof text, "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}}", veh);
+  snprintf(text, sizeof text,
+           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}}", veh);
   assert_int_equal(load_text(text, msg, sizeof msg), TV_OK);
 }
 
 int main(void) {
-  const struct CMUnitTest tests[] = {
-      cmocka_unit_test(drop_on_rock_comes_to_rest), cmocka_unit_test(ruts_on_soil_rock_unchanged),
-      cmocka_unit_test(tolerance_changes_end_under_1cm), cmocka_unit_test(integrator_failure_is_reported),
-      cmocka_unit_test(scenario_fields_are_checked), cmocka_unit_test(blend_agrees_with_held_in_fewer_steps), cmocka_unit_test(leaving_the_terrain_is_reported)};
+  const struct CMUnitTest tests[] = {cmocka_unit_test(drop_on_rock_comes_to_rest),
+                                     cmocka_unit_test(ruts_on_soil_rock_unchanged),
+                                     cmocka_unit_test(tolerance_changes_end_under_1cm),
+                                     cmocka_unit_test(integrator_failure_is_reported),
+                                     cmocka_unit_test(scenario_fields_are_checked),
+                                     cmocka_unit_test(blend_agrees_with_held_in_fewer_steps),
+                                     cmocka_unit_test(leaving_the_terrain_is_reported)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

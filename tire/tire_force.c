@@ -44,9 +44,9 @@ typedef struct Col {
   double tanphi;   /* tan of its soil's friction angle */
   double shear;    /* |j| valid for this step, m */
   const tvSoilParams* soil;
-  size_t idx;      /* terrain cell index */
+  size_t idx; /* terrain cell index */
   tvColumnLoad load;
-  ColState was;    /* the state it was gathered from: the same state may reuse it */
+  ColState was; /* the state it was gathered from: the same state may reuse it */
 } Col;
 
 /* ISO frame and slip of the wheel against the contact normal N */
@@ -83,7 +83,9 @@ struct tvForceScratch {
   size_t slide_cap;
 };
 
-tvForceScratch* tv_force_scratch_create(void) { return calloc(1, sizeof(tvForceScratch)); }
+tvForceScratch* tv_force_scratch_create(void) {
+  return calloc(1, sizeof(tvForceScratch));
+}
 
 void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
@@ -108,9 +110,12 @@ static int grow(void** p, size_t* cap, size_t n, size_t sz) {
 
 const char* tv_force_model_name(tvForceModel m) {
   switch (m) {
-    case TV_FORCE_VOLUMETRIC: return "volumetric";
-    case TV_FORCE_HYPERVOLUME: return "hypervolume";
-    case TV_FORCE_DISTRIBUTED: return "distributed";
+    case TV_FORCE_VOLUMETRIC:
+      return "volumetric";
+    case TV_FORCE_HYPERVOLUME:
+      return "hypervolume";
+    case TV_FORCE_DISTRIBUTED:
+      return "distributed";
   }
   return "unknown";
 }
@@ -132,10 +137,13 @@ tvForceParams tv_force_params_default(void) {
   return p;
 }
 
-static double dot(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static double dot(const double* a, const double* b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 
 static void cross(const double* a, const double* b, double* o) {
-  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2],
+         z = a[0] * b[1] - a[1] * b[0];
   o[0] = x;
   o[1] = y;
   o[2] = z;
@@ -192,7 +200,8 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
       int32_t il = i > 0 ? i - 1 : i, ir = i + 1 < g->nx ? i + 1 : i;
       int32_t jd = j > 0 ? j - 1 : j, ju = j + 1 < g->ny ? j + 1 : j;
       double l = h0[k - (size_t)(i - il)], r = h0[k + (size_t)(ir - i)];
-      double d = h0[k - (size_t)(j - jd) * (size_t)g->nx], u = h0[k + (size_t)(ju - j) * (size_t)g->nx];
+      double d = h0[k - (size_t)(j - jd) * (size_t)g->nx],
+             u = h0[k + (size_t)(ju - j) * (size_t)g->nx];
       if (isfinite(l) && isfinite(r) && ir > il) gx += (r - l) / ((ir - il) * g->cell);
       if (isfinite(d) && isfinite(u) && ju > jd) gy += (u - d) / ((ju - jd) * g->cell);
     }
@@ -252,9 +261,9 @@ static void kinematics(const tvWheel* w, const double* R, const double* N, const
 
 /* every column's point, normal, slip velocity, soil and pressure; the patch extents */
 static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
-                  const tvWheelMotion* mo, const tvContactColumn* cols,
-                  size_t ncols, const tvForceParams* fp, tvForceScratch* s, const Kin* kin,
-                  double* R, double* length, double* width, double* b, tvError* err) {
+                  const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
+                  const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
+                  double* length, double* width, double* b, tvError* err) {
   if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
@@ -282,8 +291,10 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     double vn = dot(v, col->n);
     for (int k = 0; k < 3; k++) col->vt[k] = v[k] - vn * col->n[k];
     col->soil = soil_at(tab, &st, col->idx);
-    if (q > 0 && col->soil == s->col[q - 1].soil) col->tanphi = s->col[q - 1].tanphi;
-    else col->tanphi = tan(col->soil->phi);
+    if (q > 0 && col->soil == s->col[q - 1].soil)
+      col->tanphi = s->col[q - 1].tanphi;
+    else
+      col->tanphi = tan(col->soil->phi);
     col->shear = 0;
     if (st.shear_x && st.shear_step && st.shear_step[col->idx] == step && step > 0)
       col->shear = hypot(st.shear_x[col->idx], st.shear_y[col->idx]);
@@ -324,9 +335,19 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     col->pressure = col->load.pressure;
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
-  s->last = (Gathered){.valid = fp->model != TV_FORCE_VOLUMETRIC, .t = t, .tab = tab, .w = w,
-                       .pose = *pose, .mo = *mo, .kin = *kin, .st = st, .step = step,
-                       .ncols = ncols, .length = *length, .width = *width, .b = *b};
+  s->last = (Gathered){.valid = fp->model != TV_FORCE_VOLUMETRIC,
+                       .t = t,
+                       .tab = tab,
+                       .w = w,
+                       .pose = *pose,
+                       .mo = *mo,
+                       .kin = *kin,
+                       .st = st,
+                       .step = step,
+                       .ncols = ncols,
+                       .length = *length,
+                       .width = *width,
+                       .b = *b};
   return TV_OK;
 }
 
@@ -434,11 +455,12 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
       const Col* col = &s->col[q];
       if (!(col->pressure > 0)) continue;
       double dS = dA / col->cosn; /* the tread area whose plan view is the cell */
-      double tau = (col->soil->c + col->pressure * col->tanphi) *
-                   (1.0 - exp(-col->shear / col->soil->K));
+      double tau =
+          (col->soil->c + col->pressure * col->tanphi) * (1.0 - exp(-col->shear / col->soil->K));
       double vmag = sqrt(dot(col->vt, col->vt) + fp.v_eps * fp.v_eps);
       double f[3];
-      for (int k = 0; k < 3; k++) f[k] = col->pressure * dS * col->n[k] - tau * dS * col->vt[k] / vmag;
+      for (int k = 0; k < 3; k++)
+        f[k] = col->pressure * dS * col->n[k] - tau * dS * col->vt[k] / vmag;
       double r[3] = {col->p[0] - c0[0], col->p[1] - c0[1], col->p[2] - c0[2]}, mq[3];
       cross(r, f, mq);
       for (int k = 0; k < 3; k++) {
@@ -462,8 +484,10 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     compaction = -dot(fnorm, kin.x);
     // the seed's closed forms: traction (eq. 3.5) along x, lateral force (eq. 3.8) along y
     double tmax = cw + fmag * tanphi;
-    traction = (kin.slip >= 0 ? 1.0 : -1.0) * tmax * tv_ref_janosi_factor(fabs(kin.slip), length, Kw);
-    double lat = -(kin.alpha >= 0 ? 1.0 : -1.0) * fp.a_lat * fmag * (1.0 - exp(-fp.b_lat * fabs(kin.alpha)));
+    traction =
+        (kin.slip >= 0 ? 1.0 : -1.0) * tmax * tv_ref_janosi_factor(fabs(kin.slip), length, Kw);
+    double lat =
+        -(kin.alpha >= 0 ? 1.0 : -1.0) * fp.a_lat * fmag * (1.0 - exp(-fp.b_lat * fabs(kin.alpha)));
     out->lateral = lat;
     for (int k = 0; k < 3; k++) F[k] = fnorm[k] + traction * kin.x[k] + lat * kin.y[k];
     double r[3] = {cop[0] - c0[0], cop[1] - c0[1], cop[2] - c0[2]};
@@ -524,8 +548,10 @@ static void band_box(const tvGrid* g, const double* c, const Kin* kin, double ra
                      int32_t* bb) {
   double sgn = kin->slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * radius, d1 = d0 + 2.0 * g->cell;
   double ext = d1 + hw + g->cell;
-  int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell), a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
-  int32_t b0 = (int32_t)floor((c[1] - ext - g->y0) / g->cell), b1 = (int32_t)floor((c[1] + ext - g->y0) / g->cell);
+  int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
+          a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
+  int32_t b0 = (int32_t)floor((c[1] - ext - g->y0) / g->cell),
+          b1 = (int32_t)floor((c[1] + ext - g->y0) / g->cell);
   // the band is a parallelogram: only the cells of its bounding box can qualify (the box
   // is walked in the same order, so the cells come in the same order)
   double det = kin->x[0] * kin->y[1] - kin->x[1] * kin->y[0];
@@ -557,8 +583,8 @@ static void band_box(const tvGrid* g, const double* c, const Kin* kin, double ra
 static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
                       const tvWheelMotion* mo, const tvVolumeMetrics* m,
                       const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
-                      double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
-                      int shared, int* touched, tvError* err) {
+                      double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal, int shared,
+                      int* touched, tvError* err) {
   tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
   *touched = 0;
   if (!(dt >= 0) || !isfinite(dt))
@@ -628,8 +654,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       mark[k] = step + 1;
     }
     double j1 = hypot(jx[k], jy[k]);
-    double tau1 = (col->soil->c + col->pressure * col->tanphi) *
-                  (1.0 - exp(-j1 / col->soil->K));
+    double tau1 = (col->soil->c + col->pressure * col->tanphi) * (1.0 - exp(-j1 / col->soil->K));
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     if (col->soil != slip_soil) {
       slip_soil = col->soil;
@@ -661,7 +686,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
     memset(s->mark, 0, nb);
     for (size_t q = 0; q < ncols; q++) {
-      int32_t ci = (int32_t)(s->col[q].idx % (size_t)g->nx), cj = (int32_t)(s->col[q].idx / (size_t)g->nx);
+      int32_t ci = (int32_t)(s->col[q].idx % (size_t)g->nx),
+              cj = (int32_t)(s->col[q].idx / (size_t)g->nx);
       s->mark[box_index(box, ci, cj)] = 1;
     }
     // (the rim, 2, only where a deposit goes there)
@@ -689,7 +715,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         int32_t dbox[4] = {box[0], box[1], box[2], box[3]};
         if (grow((void**)&s->slide, &s->slide_cap, tv_soil_deposit_work(t, dbox), 1))
           return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the slide scratch");
-        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, displaced, dbox, s->mark, box, s->slide);
+        b0.deposited +=
+            tv_soil_deposit(t, tab, s->rim, s->rimw, n, displaced, dbox, s->mark, box, s->slide);
       }
     }
     // transported soil (slip) in a band across the track 0.6 R behind the axle (ahead when
@@ -697,8 +724,10 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     if (transported > 0) {
       double sgn = kin.slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * w->radius, d1 = d0 + 2.0 * g->cell;
       double ext = d1 + hw + g->cell;
-      int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell), a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
-      int32_t b0i = (int32_t)floor((c[1] - ext - g->y0) / g->cell), b1 = (int32_t)floor((c[1] + ext - g->y0) / g->cell);
+      int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
+              a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
+      int32_t b0i = (int32_t)floor((c[1] - ext - g->y0) / g->cell),
+              b1 = (int32_t)floor((c[1] + ext - g->y0) / g->cell);
       // (the rim below takes at most this many cells when the band has none)
       int64_t na = (int64_t)(a1 < g->nx - 1 ? a1 : g->nx - 1) - (a0 > 0 ? a0 : 0) + 1;
       int64_t nb_ = (int64_t)(b1 < g->ny - 1 ? b1 : g->ny - 1) - (b0i > 0 ? b0i : 0) + 1;
@@ -709,7 +738,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       size_t need = a1 >= a0 && b1 >= b0i ? (size_t)(a1 - a0 + 1) * (size_t)(b1 - b0i + 1) : 0;
       if (grow((void**)&s->rim, &s->rim_cap, need, sizeof(int64_t)) ||
           grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
-        return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu", need);
+        return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu",
+                            need);
       int n = 0;
       int32_t dbox[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
       for (int32_t j = b0i; j <= b1; j++)
@@ -717,7 +747,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
           double px = g->x0 + (i + 0.5) * g->cell - c[0], py = g->y0 + (j + 0.5) * g->cell - c[1];
           double lx = sgn * (px * kin.x[0] + py * kin.x[1]), ly = px * kin.y[0] + py * kin.y[1];
           if (lx < d0 || lx > d1 || fabs(ly) > hw) continue;
-          if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] && s->mark[box_index(box, i, j)] == 1)
+          if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
+              s->mark[box_index(box, i, j)] == 1)
             continue;
           s->rim[n] = (int64_t)j * g->nx + i;
           s->rimw[n] = 1.0;
@@ -745,7 +776,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       if (n > 0) {
         if (grow((void**)&s->slide, &s->slide_cap, tv_soil_deposit_work(t, dbox), 1))
           return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the slide scratch");
-        b0.deposited += tv_soil_deposit(t, tab, s->rim, s->rimw, n, transported, dbox, s->mark, box, s->slide);
+        b0.deposited +=
+            tv_soil_deposit(t, tab, s->rim, s->rimw, n, transported, dbox, s->mark, box, s->slide);
         if (dbox[0] < box[0]) box[0] = dbox[0];
         if (dbox[1] < box[1]) box[1] = dbox[1];
         if (dbox[2] > box[2]) box[2] = dbox[2];
@@ -754,8 +786,10 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     }
   }
   int32_t i0 = box[0] - 2, j0 = box[1] - 2, i1 = box[2] + 2, j1 = box[3] + 2;
-  if (shared) tv_terrain_refresh_tiles(t, i0, j0, i1, j1);
-  else tv_terrain_update_region(t, i0, j0, i1, j1);
+  if (shared)
+    tv_terrain_refresh_tiles(t, i0, j0, i1, j1);
+  else
+    tv_terrain_update_region(t, i0, j0, i1, j1);
   if (bal) {
     bal->removed += b0.removed;
     bal->compacted += b0.compacted;
@@ -769,10 +803,9 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
 }
 
 int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
-                    const tvWheelMotion* mo, const tvVolumeMetrics* m,
-                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
-                    double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
-                    tvError* err) {
+                    const tvWheelMotion* mo, const tvVolumeMetrics* m, const tvContactColumn* cols,
+                    size_t ncols, const tvForceParams* fp, double dt, int bulldozing,
+                    tvForceScratch* s, tvSoilBalance* bal, tvError* err) {
   int touched;
   return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, &touched,
                     err);
@@ -830,8 +863,18 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   if (!any) return TV_OK;
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
-  *b = (tvCommitBatch){.t = t, .tab = tab, .n = n, .w = w, .poses = poses, .mo = mo, .m = m,
-                       .cols = cols, .ncols = ncols, .fp = fp, .dt = dt, .bulldozing = bulldozing,
+  *b = (tvCommitBatch){.t = t,
+                       .tab = tab,
+                       .n = n,
+                       .w = w,
+                       .poses = poses,
+                       .mo = mo,
+                       .m = m,
+                       .cols = cols,
+                       .ncols = ncols,
+                       .fp = fp,
+                       .dt = dt,
+                       .bulldozing = bulldozing,
                        .s = s};
   // a wheel waits for the earlier wheels whose reach meets its own: every pair that could
   // interact keeps its order and the result is the serial one; the others commit at once
@@ -840,7 +883,8 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   for (int k = 0; k < n; k++) {
     reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, tb[k]);
     for (int j = 0; j < k && reach[k]; j++)
-      if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] && tb[k][1] <= tb[j][3])
+      if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] &&
+          tb[k][1] <= tb[j][3])
         b->after[k] |= 1u << j;
   }
   return TV_OK;
@@ -904,7 +948,8 @@ int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvW
                           const tvForceParams* fp, double dt, int bulldozing,
                           tvForceScratch* const* s, tvSoilBalance* bal, int threads, tvError* err) {
   tvCommitBatch b;
-  int rc = tv_commit_batch_begin(&b, t, tab, n, w, poses, mo, m, cols, ncols, fp, dt, bulldozing, s, err);
+  int rc = tv_commit_batch_begin(&b, t, tab, n, w, poses, mo, m, cols, ncols, fp, dt, bulldozing, s,
+                                 err);
   if (rc != TV_OK) return rc;
   if (threads < 1) threads = 1;
 #pragma omp parallel num_threads(threads) if (threads > 1 && b.n > 1)

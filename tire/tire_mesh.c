@@ -102,9 +102,12 @@ static int topology(const uint32_t* tris, uint32_t nt, tvMeshInfo* info) {
     int sum = 0;
     while (j < ne && e[j].a == e[i].a && e[j].b == e[i].b) sum += e[j++].dir;
     size_t uses = j - i;
-    if (uses == 1) info->open_edges++;
-    else if (uses > 2) info->nonmanifold_edges++;
-    else if (sum != 0) info->misoriented_edges++;
+    if (uses == 1)
+      info->open_edges++;
+    else if (uses > 2)
+      info->nonmanifold_edges++;
+    else if (sum != 0)
+      info->misoriented_edges++;
     i = j;
   }
   free(e);
@@ -118,7 +121,8 @@ static double signed_volume(const double* v, const uint32_t* tris, uint32_t nt) 
     const double* b = v + 3 * (size_t)tris[3 * t + 1];
     const double* c = v + 3 * (size_t)tris[3 * t + 2];
     vol += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
-            a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0;
+            a[2] * (b[0] * c[1] - b[1] * c[0])) /
+           6.0;
   }
   return vol;
 }
@@ -301,8 +305,10 @@ tvWheel* tv_wheel_create_mesh(const char* name, const double* verts_in, uint32_t
     return NULL;
   }
   if (ntris == 0 || nverts < 3) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: %u triangles and %u vertices, expected a mesh with "
-                 "at least one triangle", name, ntris, nverts);
+    tv_error_set(err, TV_ERR_FORMAT,
+                 "%s: %u triangles and %u vertices, expected a mesh with "
+                 "at least one triangle",
+                 name, ntris, nverts);
     return NULL;
   }
   for (uint32_t k = 0; k < 3 * nverts; k++)
@@ -350,7 +356,8 @@ tvWheel* tv_wheel_create_mesh(const char* name, const double* verts_in, uint32_t
   // drop triangles that collapse after welding or have no area
   uint32_t nt = 0, degenerate = 0;
   for (uint32_t t = 0; t < ntris; t++) {
-    uint32_t a = remap[tris_in[3 * t]], b = remap[tris_in[3 * t + 1]], c = remap[tris_in[3 * t + 2]];
+    uint32_t a = remap[tris_in[3 * t]], b = remap[tris_in[3 * t + 1]],
+             c = remap[tris_in[3 * t + 2]];
     const double* pa = v + 3 * (size_t)a;
     const double* pb = v + 3 * (size_t)b;
     const double* pc = v + 3 * (size_t)c;
@@ -370,8 +377,8 @@ tvWheel* tv_wheel_create_mesh(const char* name, const double* verts_in, uint32_t
   free(remap);
   remap = NULL;
   if (nt == 0) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: all %u triangles are degenerate, expected a mesh with area",
-                 name, ntris);
+    tv_error_set(err, TV_ERR_FORMAT,
+                 "%s: all %u triangles are degenerate, expected a mesh with area", name, ntris);
     goto fail;
   }
   w->verts = v;
@@ -418,8 +425,8 @@ tvWheel* tv_wheel_create_mesh(const char* name, const double* verts_in, uint32_t
   if (!w->bvh) goto fail;
   return w;
 nomem:
-  tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory for %u vertices and %u triangles", name, nverts,
-               ntris);
+  tv_error_set(err, TV_ERR_NOMEM, "%s: out of memory for %u vertices and %u triangles", name,
+               nverts, ntris);
 fail:
   free(v);
   free(remap);
@@ -459,8 +466,8 @@ tvWheel* tv_wheel_load_mesh(const char* path, const tvMeshOptions* opt, tvError*
     for (unsigned f = 0; f < me->mNumFaces; f++) nt += me->mFaces[f].mNumIndices == 3;
   }
   if (nt == 0) {
-    tv_error_set(err, TV_ERR_FORMAT, "%s: no triangles in %u meshes, expected a surface mesh",
-                 path, sc->mNumMeshes);
+    tv_error_set(err, TV_ERR_FORMAT, "%s: no triangles in %u meshes, expected a surface mesh", path,
+                 sc->mNumMeshes);
     aiReleaseImport(sc);
     return NULL;
   }

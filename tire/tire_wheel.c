@@ -7,8 +7,10 @@
 
 static tvWheel* wheel_new(tvWheelKind kind, tvError* err) {
   tvWheel* w = calloc(1, sizeof *w);
-  if (!w) tv_error_set(err, TV_ERR_NOMEM, "wheel: out of memory");
-  else w->kind = kind;
+  if (!w)
+    tv_error_set(err, TV_ERR_NOMEM, "wheel: out of memory");
+  else
+    w->kind = kind;
   return w;
 }
 
@@ -34,7 +36,8 @@ tvWheel* tv_wheel_create_cylinder(double radius, double width, tvError* err) {
 
 tvWheel* tv_wheel_create_torus(double outer, double tube, tvError* err) {
   if (!(outer > 0.0) || !isfinite(outer)) {
-    tv_error_set(err, TV_ERR_INVALID, "torus: outer=%g, expected a positive finite length (m)", outer);
+    tv_error_set(err, TV_ERR_INVALID, "torus: outer=%g, expected a positive finite length (m)",
+                 outer);
     return NULL;
   }
   if (!(tube > 0.0) || !isfinite(tube) || tube > 0.5 * outer) {
@@ -67,20 +70,31 @@ void tv_wheel_destroy(tvWheel* w) {
   free(w);
 }
 
-tvWheelKind tv_wheel_kind(const tvWheel* w) { return w->kind; }
+tvWheelKind tv_wheel_kind(const tvWheel* w) {
+  return w->kind;
+}
 
 const char* tv_wheel_kind_name(tvWheelKind k) {
   switch (k) {
-    case TV_WHEEL_CYLINDER: return "cylinder";
-    case TV_WHEEL_TORUS: return "torus";
-    case TV_WHEEL_MESH: return "mesh";
+    case TV_WHEEL_CYLINDER:
+      return "cylinder";
+    case TV_WHEEL_TORUS:
+      return "torus";
+    case TV_WHEEL_MESH:
+      return "mesh";
   }
   return "unknown";
 }
 
-double tv_wheel_radius(const tvWheel* w) { return w->radius; }
-double tv_wheel_width(const tvWheel* w) { return w->width; }
-double tv_wheel_half_width(const tvWheel* w) { return w->halfw; }
+double tv_wheel_radius(const tvWheel* w) {
+  return w->radius;
+}
+double tv_wheel_width(const tvWheel* w) {
+  return w->width;
+}
+double tv_wheel_half_width(const tvWheel* w) {
+  return w->halfw;
+}
 
 void tv_wheel_cylinder_params(const tvWheel* w, double* radius, double* width) {
   *radius = w->kind == TV_WHEEL_CYLINDER ? w->p0 : NAN;

@@ -34,10 +34,10 @@ typedef enum tvMeshMode {
 } tvMeshMode;
 
 typedef struct tvMeshOptions {
-  double scale;       /* multiplies file coordinates (e.g. 0.001 for mm); default 1 */
-  int axle_axis;      /* file axis along the axle: 0 = x, 1 = y, 2 = z; default 1 */
-  tvMeshMode mode;    /* default envelope */
-  int keep_origin;    /* 1: keep the file's origin as the wheel centre; default 0 (bbox centre) */
+  double scale;    /* multiplies file coordinates (e.g. 0.001 for mm); default 1 */
+  int axle_axis;   /* file axis along the axle: 0 = x, 1 = y, 2 = z; default 1 */
+  tvMeshMode mode; /* default envelope */
+  int keep_origin; /* 1: keep the file's origin as the wheel centre; default 0 (bbox centre) */
 } tvMeshOptions;
 
 /* Options with their defaults. */
@@ -101,8 +101,8 @@ int tv_wheel_mesh_info(const tvWheel* w, tvMeshInfo* info);
 #define TV_MESH_NO_VERTEX UINT32_MAX /* the fourth vertex of a triangular face */
 typedef struct tvMeshView {
   uint32_t nverts, ntris;
-  const double* verts;        /* 3 per vertex, wheel frame, m */
-  const uint32_t* tris;       /* 3 per triangle */
+  const double* verts;  /* 3 per vertex, wheel frame, m */
+  const uint32_t* tris; /* 3 per triangle */
   uint32_t nfaces;
   const uint32_t* faces;      /* 4 vertices per face, around it in the triangles' winding */
   const double* vert_phi;     /* angle of each vertex about the axle, rad */
@@ -135,9 +135,9 @@ int tv_wheel_mesh_crossings(const tvWheel* w, const float org[3], const float di
 
 /* One penetrated column of the footprint. */
 typedef struct tvContactColumn {
-  int32_t i, j;  /* cell */
-  float depth;   /* mean penetrated length over the cell (penetration volume / cell area), m */
-  float z_low;   /* lowest point of the wheel in the column, world z, m */
+  int32_t i, j; /* cell */
+  float depth;  /* mean penetrated length over the cell (penetration volume / cell area), m */
+  float z_low;  /* lowest point of the wheel in the column, world z, m */
 } tvContactColumn;
 
 typedef struct tvVolumeMetrics {
@@ -152,9 +152,8 @@ typedef struct tvVolumeMetrics {
   double hyper_centroid[3]; /* depth^n-weighted centroid of the penetration, world, m */
   int64_t columns_visited;  /* columns of the footprint examined */
   int64_t columns_in_contact;
-  int64_t columns_nodata;   /* no-data cells met in the footprint and skipped */
+  int64_t columns_nodata; /* no-data cells met in the footprint and skipped */
 } tvVolumeMetrics;
-
 
 /* ---- force laws: volume metrics and soil state into the wheel's wrench ---- */
 
@@ -245,13 +244,13 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
 
 /* What one commit did to the soil. Volumes in m^3, energies in J. */
 typedef struct tvSoilBalance {
-  double removed;     /* soil taken from under the wheel: its plastic sinkage */
-  double compacted;   /* of it, densified in place */
-  double deposited;   /* put back on the rim of the rut and behind the wheel */
-  double transported; /* moved out of the rut by slip (part of removed) */
-  double plastic_work;/* pressure times plastic sinkage: energy lost to compaction */
-  double shear_work;  /* shear stress times shear displacement: energy lost to shearing */
-  int64_t columns;    /* columns deformed */
+  double removed;      /* soil taken from under the wheel: its plastic sinkage */
+  double compacted;    /* of it, densified in place */
+  double deposited;    /* put back on the rim of the rut and behind the wheel */
+  double transported;  /* moved out of the rut by slip (part of removed) */
+  double plastic_work; /* pressure times plastic sinkage: energy lost to compaction */
+  double shear_work;   /* shear stress times shear displacement: energy lost to shearing */
+  int64_t columns;     /* columns deformed */
 } tvSoilBalance;
 
 /* Apply the deformation of an accepted step dt (s) of one wheel: plastic sinkage, yield
@@ -261,10 +260,9 @@ typedef struct tvSoilBalance {
  * evaluation; call tv_soil_step_end once all wheels of the step are committed. The balance
  * (may be NULL) is added to. */
 int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
-                    const tvWheelMotion* mo, const tvVolumeMetrics* m,
-                    const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
-                    double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal,
-                    tvError* err);
+                    const tvWheelMotion* mo, const tvVolumeMetrics* m, const tvContactColumn* cols,
+                    size_t ncols, const tvForceParams* fp, double dt, int bulldozing,
+                    tvForceScratch* s, tvSoilBalance* bal, tvError* err);
 
 /* The wheels of one step committed as tv_wheel_commit would commit them one after another, in
  * order, with the same bits: wheels whose reach on the terrain (columns, rim, slip deposit and
@@ -300,8 +298,8 @@ typedef struct tvCommitBatch {
   double dt;
   int bulldozing;
   tvForceScratch* const* s;
-  int next;                                /* the next wheel to hand out */
-  uint32_t after[TV_COMMIT_BATCH_MAX];     /* bit j: wheel j goes first */
+  int next;                            /* the next wheel to hand out */
+  uint32_t after[TV_COMMIT_BATCH_MAX]; /* bit j: wheel j goes first */
   int done[TV_COMMIT_BATCH_MAX];
   int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX];
   tvSoilBalance part[TV_COMMIT_BATCH_MAX];

@@ -39,7 +39,8 @@ static const Workload workloads[] = {
     {"torus_upright_5mm", "torus:outer=0.25,tube=0.1", 0.005, 0, 0, 0, 0},
     {"cylinder_1cm", "cylinder:radius=0.25,width=0.4", 0.01, 0, 0, 0, 0},
     {"cylinder_5mm", "cylinder:radius=0.25,width=0.4", 0.005, 0, 0, 0, 0},
-    {"torus_camber10_yaw30_1cm", "torus:outer=0.25,tube=0.1", 0.01, 10 * TV_PI / 180, 30 * TV_PI / 180, 0, 0},
+    {"torus_camber10_yaw30_1cm", "torus:outer=0.25,tube=0.1", 0.01, 10 * TV_PI / 180,
+     30 * TV_PI / 180, 0, 0},
     {"grouser_mesh_envelope_1cm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.01, 0, 0, 0, 0},
     {"grouser_mesh_solid_1cm", "mesh:file=@/grouser_wheel.obj,mode=solid", 0.01, 0, 0, 0, 0},
     {"grouser_mesh_envelope_5mm", "mesh:file=@/grouser_wheel.obj,mode=envelope", 0.005, 0, 0, 0, 0},
@@ -96,7 +97,7 @@ typedef struct Result {
 /* everything a pass of queries needs, per thread stream */
 typedef struct Bench {
   const tvTerrain* t;
-  tvTerrain* tt[16];          /* step workloads: a terrain of its own per stream */
+  tvTerrain* tt[16]; /* step workloads: a terrain of its own per stream */
   const tvWheel* w;
   const Workload* wl;
   const tvPose* poses;
@@ -104,7 +105,7 @@ typedef struct Bench {
   tvContactScratch* sc[16];
   tvForceScratch* fs[16];
   tvSoilTable tab;
-  int64_t columns;            /* of the last pass */
+  int64_t columns; /* of the last pass */
 } Bench;
 
 /* one wheel's contact and wrench; its columns stay in the scratch for the commit */
@@ -124,7 +125,8 @@ static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel*
   if (tv_contact_query(t, w, p, &o, sc, &e->m, err) != TV_OK) return -1;
   e->cols = tv_contact_columns(sc, &e->n);
   tvForceParams fp = tv_force_params_default();
-  return tv_wheel_wrench(t, tab, w, p, &bench_motion, &e->m, e->cols, e->n, &fp, fs, &e->wr, err) != TV_OK;
+  return tv_wheel_wrench(t, tab, w, p, &bench_motion, &e->m, e->cols, e->n, &fp, fs, &e->wr, err) !=
+         TV_OK;
 }
 
 static int wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
@@ -137,7 +139,8 @@ static int wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
 static int wheel_step(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
                       tvContactScratch* sc, tvForceScratch* fs, int64_t* columns, tvError* err) {
   WheelEval e;
-  if (wheel_eval(t, tab, w, p, sc, fs, &e, err) || wheel_commit(t, tab, w, p, fs, &e, err)) return -1;
+  if (wheel_eval(t, tab, w, p, sc, fs, &e, err) || wheel_commit(t, tab, w, p, fs, &e, err))
+    return -1;
   *columns += e.m.columns_visited;
   return 0;
 }
@@ -218,8 +221,9 @@ static int one_pass(Bench* b, tvError* err) {
   return 0;
 }
 
-static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl, const tvPose* poses,
-                        int threads, int repeat, double seconds, Result* res, tvError* err) {
+static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl,
+                        const tvPose* poses, int threads, int repeat, double seconds, Result* res,
+                        tvError* err) {
   Bench b;
   memset(&b, 0, sizeof b);
   b.t = t;
@@ -298,19 +302,23 @@ int tv_cmd_bench(int argc, char** argv) {
       if (n < 0) return tv_fail("bench", &err);
       for (int q = 0; q < n; q++) {
         if (tv[q] < 1 || tv[q] > 16 || tv[q] != floor(tv[q])) {
-          tv_error_set(&err, TV_ERR_INVALID, "--threads: %g, expected whole numbers 1 to 16", tv[q]);
+          tv_error_set(&err, TV_ERR_INVALID, "--threads: %g, expected whole numbers 1 to 16",
+                       tv[q]);
           return tv_fail("bench", &err);
         }
         threads[q] = (int)tv[q];
       }
       nthreads = n;
-    } else if (strcmp(a, "--repeat") == 0) rc = tv_parse_int(v, "--repeat", 1, 101, &repeat, &err);
+    } else if (strcmp(a, "--repeat") == 0)
+      rc = tv_parse_int(v, "--repeat", 1, 101, &repeat, &err);
     else if (strcmp(a, "--seconds") == 0) {
       rc = tv_parse_number(v, "--seconds", 0, &seconds, &err);
       if (!rc && !(seconds > 0 && seconds <= 60))
         rc = tv_error_set(&err, TV_ERR_INVALID, "--seconds: %g, expected 0 < S <= 60", seconds);
-    } else if (strcmp(a, "--only") == 0) only = v;
-    else if (strcmp(a, "--meshes") == 0) meshes = v;
+    } else if (strcmp(a, "--only") == 0)
+      only = v;
+    else if (strcmp(a, "--meshes") == 0)
+      meshes = v;
     else {
       fprintf(stderr, "terravol bench: unknown option '%s'\n", a);
       usage(stderr);
@@ -321,7 +329,8 @@ int tv_cmd_bench(int argc, char** argv) {
   }
   json_t* list = json_array();
   if (!as_json)
-    printf("%-28s %7s %12s %14s %12s\n", "workload", "threads", "queries/s", "columns/s", "us/query");
+    printf("%-28s %7s %12s %14s %12s\n", "workload", "threads", "queries/s", "columns/s",
+           "us/query");
   tvTerrain* terr[2] = {NULL, NULL}; /* 1 cm and 5 mm */
   int found = 0;
   for (size_t k = 0; k < sizeof workloads / sizeof workloads[0]; k++) {
@@ -332,14 +341,17 @@ int tv_cmd_bench(int argc, char** argv) {
     if (!terr[ti]) {
       char spec[256];
       snprintf(spec, sizeof spec,
-               "rough:rms=0.005,wavelength=0.5,octaves=5,persistence=0.5,seed=7,size=4x4,cell=%g", wl->cell);
+               "rough:rms=0.005,wavelength=0.5,octaves=5,persistence=0.5,seed=7,size=4x4,cell=%g",
+               wl->cell);
       terr[ti] = tv_spec_terrain(spec, 0, &err);
       if (!terr[ti]) return tv_fail("bench", &err);
     }
     char wspec[4096];
     const char* at = strchr(wl->wheel, '@');
-    if (at) snprintf(wspec, sizeof wspec, "%.*s%s%s", (int)(at - wl->wheel), wl->wheel, meshes, at + 1);
-    else snprintf(wspec, sizeof wspec, "%s", wl->wheel);
+    if (at)
+      snprintf(wspec, sizeof wspec, "%.*s%s%s", (int)(at - wl->wheel), wl->wheel, meshes, at + 1);
+    else
+      snprintf(wspec, sizeof wspec, "%s", wl->wheel);
     tvWheel* w = tv_spec_wheel(wspec, &err);
     if (!w) return tv_fail("bench", &err);
     tvPose poses[NPOSES];

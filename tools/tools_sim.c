@@ -18,13 +18,14 @@
 #define MAX_VARIANTS 8
 
 static void usage(FILE* f) {
-  fprintf(f,
-          "usage: terravol sim [SCENARIO.json] [--out DIR] [--threads N] [--duration S]\n"
-          "                    [--tolerance-scale F] [--json]\n"
-          "  default scenario: %s/scenarios/rover_traverse.json\n"
-          "  outputs in DIR (default sim_out): <variant>/timeseries.csv, summary.json, height.png,\n"
-          "  speed.png, trajectory.png, sinkage.png, and the deformed terrain\n",
-          TV_MESH_DIR);
+  fprintf(
+      f,
+      "usage: terravol sim [SCENARIO.json] [--out DIR] [--threads N] [--duration S]\n"
+      "                    [--tolerance-scale F] [--json]\n"
+      "  default scenario: %s/scenarios/rover_traverse.json\n"
+      "  outputs in DIR (default sim_out): <variant>/timeseries.csv, summary.json, height.png,\n"
+      "  speed.png, trajectory.png, sinkage.png, and the deformed terrain\n",
+      TV_MESH_DIR);
 }
 
 /* series kept for the plots, and the CSV being written */
@@ -65,15 +66,17 @@ static int on_record(void* user, const tvSimRecord* r) {
   o->sink[o->n] = 1000 * sk;
   o->n++;
   FILE* f = o->csv;
-  fprintf(f, "%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f", r->t, r->pos[0], r->pos[1],
-          r->pos[2], r->rpy[0], r->rpy[1], r->rpy[2], r->vel[0], r->vel[1], r->vel[2], r->omega[0], r->omega[1],
-          r->omega[2], r->com[2]);
+  fprintf(f, "%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f", r->t,
+          r->pos[0], r->pos[1], r->pos[2], r->rpy[0], r->rpy[1], r->rpy[2], r->vel[0], r->vel[1],
+          r->vel[2], r->omega[0], r->omega[1], r->omega[2], r->com[2]);
   for (int w = 0; w < o->nw; w++)
-    fprintf(f, ",%.5g,%.5g,%.5g,%.5g,%.5g,%.5g,%.6g,%.5g,%.5g,%.6g,%.5g", r->wheel[w].force[0], r->wheel[w].force[1],
-            r->wheel[w].force[2], r->wheel[w].moment[0], r->wheel[w].moment[1], r->wheel[w].moment[2],
-            r->wheel[w].sinkage, r->wheel[w].slip, r->wheel[w].slip_angle, r->wheel[w].deflection, r->wheel[w].torque);
+    fprintf(f, ",%.5g,%.5g,%.5g,%.5g,%.5g,%.5g,%.6g,%.5g,%.5g,%.6g,%.5g", r->wheel[w].force[0],
+            r->wheel[w].force[1], r->wheel[w].force[2], r->wheel[w].moment[0],
+            r->wheel[w].moment[1], r->wheel[w].moment[2], r->wheel[w].sinkage, r->wheel[w].slip,
+            r->wheel[w].slip_angle, r->wheel[w].deflection, r->wheel[w].torque);
   if (o->drive) {
-    fprintf(f, ",%.6f,%.5g,%.5g,%.6g", r->soc, r->battery_voltage, r->battery_current, r->battery_energy);
+    fprintf(f, ",%.6f,%.5g,%.5g,%.6g", r->soc, r->battery_voltage, r->battery_current,
+            r->battery_energy);
     for (int w = 0; w < o->nw; w++) fprintf(f, ",%.5g", r->wheel[w].motor_current);
   }
   fputc('\n', f);
@@ -85,8 +88,8 @@ static void progress(void* user, double t, double T, double wall) {
   if (!isatty(2)) return;
   int w = 30, f = T > 0 ? (int)(w * t / T) : w;
   if (f > w) f = w;
-  fprintf(stderr, "\r[%.*s%*s] %7.2f / %.2f s  %6.1fx real time ", f, "##############################", w - f, "", t,
-          T, wall > 0 ? t / wall : 0.0);
+  fprintf(stderr, "\r[%.*s%*s] %7.2f / %.2f s  %6.1fx real time ", f,
+          "##############################", w - f, "", t, T, wall > 0 ? t / wall : 0.0);
   if (t >= T) fputc('\n', stderr);
 }
 
@@ -111,7 +114,8 @@ static tvTerrain* build_terrain(const char* json_text, int threads, tvError* err
     int ok = 0;
     for (int k = 0; known[k]; k++) ok |= strcmp(key, known[k]) == 0;
     if (!ok) {
-      tv_error_set(err, TV_ERR_INVALID, "terrain.%s: unknown field (spec, file, mesh, cell, crop, fill)", key);
+      tv_error_set(err, TV_ERR_INVALID,
+                   "terrain.%s: unknown field (spec, file, mesh, cell, crop, fill)", key);
       json_decref(o);
       return NULL;
     }
@@ -156,9 +160,9 @@ static tvTerrain* build_terrain(const char* json_text, int threads, tvError* err
 /* the ruts: how far each cell now lies below (or above) its undisturbed height, and whether
  * any rock moved */
 typedef struct Ruts {
-  double deepest, highest;  /* m, below and above height0 */
+  double deepest, highest; /* m, below and above height0 */
   long cells_cut, cells_raised, rock_cells, rock_moved;
-  double box[4];            /* cells that changed by more than 1 mm: xmin, ymin, xmax, ymax */
+  double box[4]; /* cells that changed by more than 1 mm: xmin, ymin, xmax, ymax */
 } Ruts;
 
 static void rut_stats(const tvTerrain* t, Ruts* r) {
@@ -192,10 +196,13 @@ static void rut_stats(const tvTerrain* t, Ruts* r) {
 
 /* the part of the terrain around the ruts (a margin around box), heights only: for the mesh a
  * viewer opens, and the rut-depth image */
-static tvTerrain* crop_terrain(const tvTerrain* t, const double* box, double margin, int depth, tvError* err) {
+static tvTerrain* crop_terrain(const tvTerrain* t, const double* box, double margin, int depth,
+                               tvError* err) {
   const tvGrid* g = tv_terrain_grid(t);
-  int32_t i0 = (int32_t)floor((box[0] - margin - g->x0) / g->cell), j0 = (int32_t)floor((box[1] - margin - g->y0) / g->cell);
-  int32_t i1 = (int32_t)ceil((box[2] + margin - g->x0) / g->cell), j1 = (int32_t)ceil((box[3] + margin - g->y0) / g->cell);
+  int32_t i0 = (int32_t)floor((box[0] - margin - g->x0) / g->cell),
+          j0 = (int32_t)floor((box[1] - margin - g->y0) / g->cell);
+  int32_t i1 = (int32_t)ceil((box[2] + margin - g->x0) / g->cell),
+          j1 = (int32_t)ceil((box[3] + margin - g->y0) / g->cell);
   if (!(box[2] >= box[0])) i0 = 0, j0 = 0, i1 = g->nx - 1, j1 = g->ny - 1;
   if (i0 < 0) i0 = 0;
   if (j0 < 0) j0 = 0;
@@ -223,8 +230,8 @@ static int write_text(const char* path, const char* text, tvError* err) {
   return tv_file_commit(f, tmp, path, err);
 }
 
-static json_t* summary_json(const char* label, const tvSimSummary* s, double mass, const char* status,
-                            const char* error) {
+static json_t* summary_json(const char* label, const tvSimSummary* s, double mass,
+                            const char* status, const char* error) {
   json_t* o = json_object();
   json_object_set_new(o, "label", json_string(label));
   json_object_set_new(o, "status", json_string(status));
@@ -278,10 +285,14 @@ int tv_cmd_sim(int argc, char** argv) {
     } else if (!v) {
       fprintf(stderr, "terravol sim: option '%s' needs a value (or is unknown)\n", a);
       return 2;
-    } else if (strcmp(a, "--out") == 0) outdir = v;
-    else if (strcmp(a, "--threads") == 0) rc = tv_parse_int(v, "--threads", 1, 64, &threads, &err);
-    else if (strcmp(a, "--duration") == 0) rc = tv_parse_number(v, "--duration", 0, &duration, &err);
-    else if (strcmp(a, "--tolerance-scale") == 0) rc = tv_parse_number(v, "--tolerance-scale", 0, &tol_scale, &err);
+    } else if (strcmp(a, "--out") == 0)
+      outdir = v;
+    else if (strcmp(a, "--threads") == 0)
+      rc = tv_parse_int(v, "--threads", 1, 64, &threads, &err);
+    else if (strcmp(a, "--duration") == 0)
+      rc = tv_parse_number(v, "--duration", 0, &duration, &err);
+    else if (strcmp(a, "--tolerance-scale") == 0)
+      rc = tv_parse_number(v, "--tolerance-scale", 0, &tol_scale, &err);
     else {
       fprintf(stderr, "terravol sim: unknown option '%s'\n", a);
       usage(stderr);
@@ -307,7 +318,8 @@ int tv_cmd_sim(int argc, char** argv) {
   free(stext);
   if (nvar > MAX_VARIANTS) nvar = MAX_VARIANTS;
   if (mkdir(outdir, 0777) != 0 && errno != EEXIST) {
-    tv_error_set(&err, TV_ERR_IO, "%s: cannot create the output folder: %s", outdir, strerror(errno));
+    tv_error_set(&err, TV_ERR_IO, "%s: cannot create the output folder: %s", outdir,
+                 strerror(errno));
     return tv_fail("sim", &err);
   }
   Out outs[MAX_VARIANTS];
@@ -324,8 +336,8 @@ int tv_cmd_sim(int argc, char** argv) {
     tvSimSpec spec;
     tvModel* model = NULL;
     char terrain_json[16384];
-    if (tv_sim_load(scenario, vi, &spec, &model, labels[vi], sizeof labels[vi], terrain_json, sizeof terrain_json,
-                    &err) != TV_OK) {
+    if (tv_sim_load(scenario, vi, &spec, &model, labels[vi], sizeof labels[vi], terrain_json,
+                    sizeof terrain_json, &err) != TV_OK) {
       json_decref(variants);
       return tv_fail("sim", &err);
     }
@@ -352,8 +364,8 @@ int tv_cmd_sim(int argc, char** argv) {
       int32_t j1 = (int32_t)floor((spec.start_pos[1] + r - g->y0) / g->cell);
       double top = tv_terrain_max_over(t, i0, j0, i1, j1);
       if (!isfinite(top)) {
-        tv_error_set(&err, TV_ERR_INVALID, "%s: start (%g, %g): no ground within %g m", scenario, spec.start_pos[0],
-                     spec.start_pos[1], r);
+        tv_error_set(&err, TV_ERR_INVALID, "%s: start (%g, %g): no ground within %g m", scenario,
+                     spec.start_pos[0], spec.start_pos[1], r);
         tv_terrain_destroy(t);
         tv_model_destroy(model);
         tv_sim_spec_release(&spec);
@@ -379,17 +391,22 @@ int tv_cmd_sim(int argc, char** argv) {
       json_decref(variants);
       return tv_fail("sim", &err);
     }
-    fprintf(o->csv, "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,wx_rps,wy_rps,wz_rps,com_z_m");
+    fprintf(o->csv,
+            "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,wx_rps,wy_rps,wz_rps,"
+            "com_z_m");
     for (int w = 0; w < o->nw; w++) {
       const char* nm = tv_model_wheel_name(model, w);
-      fprintf(o->csv, ",%s_Fx_N,%s_Fy_N,%s_Fz_N,%s_Mx_Nm,%s_My_Nm,%s_Mz_Nm,%s_sinkage_m,%s_slip,%s_slip_angle_rad,"
-                      "%s_tyre_deflection_m,%s_drive_torque_Nm",
+      fprintf(o->csv,
+              ",%s_Fx_N,%s_Fy_N,%s_Fz_N,%s_Mx_Nm,%s_My_Nm,%s_Mz_Nm,%s_sinkage_m,%s_slip,%s_slip_"
+              "angle_rad,"
+              "%s_tyre_deflection_m,%s_drive_torque_Nm",
               nm, nm, nm, nm, nm, nm, nm, nm, nm, nm, nm);
     }
     o->drive = spec.drivetrain != NULL;
     if (o->drive) {
       fprintf(o->csv, ",soc,battery_V,battery_A,battery_energy_J");
-      for (int w = 0; w < o->nw; w++) fprintf(o->csv, ",%s_motor_current_A", tv_model_wheel_name(model, w));
+      for (int w = 0; w < o->nw; w++)
+        fprintf(o->csv, ",%s_motor_current_A", tv_model_wheel_name(model, w));
     }
     fputc('\n', o->csv);
     tvSimSummary sum;
@@ -413,13 +430,16 @@ int tv_cmd_sim(int argc, char** argv) {
     if (tv_terrain_save(t, tp, &te) != TV_OK) fprintf(stderr, "terravol sim: %s\n", te.msg);
     tvTerrain* cut = crop_terrain(t, ru.box, 0.5, 0, &te);
     snprintf(tp, sizeof tp, "%s/ruts.ply", dir);
-    if (!cut || tv_terrain_export_ply(cut, tp, &te) != TV_OK) fprintf(stderr, "terravol sim: %s\n", te.msg);
+    if (!cut || tv_terrain_export_ply(cut, tp, &te) != TV_OK)
+      fprintf(stderr, "terravol sim: %s\n", te.msg);
     tv_terrain_destroy(cut);
     cut = crop_terrain(t, ru.box, 0.5, 1, &te);
     snprintf(tp, sizeof tp, "%s/rut_depth.png", dir);
-    if (!cut || tv_terrain_export_png(cut, tp, &te) != TV_OK) fprintf(stderr, "terravol sim: %s\n", te.msg);
+    if (!cut || tv_terrain_export_png(cut, tp, &te) != TV_OK)
+      fprintf(stderr, "terravol sim: %s\n", te.msg);
     tv_terrain_destroy(cut);
-    json_t* sj = summary_json(labels[vi], &sum, tv_model_mass(model), rc ? "failed" : "ok", rc ? e.msg : NULL);
+    json_t* sj = summary_json(labels[vi], &sum, tv_model_mass(model), rc ? "failed" : "ok",
+                              rc ? e.msg : NULL);
     json_t* rj = json_object();
     json_object_set_new(rj, "deepest", json_real(ru.deepest));
     json_object_set_new(rj, "highest", json_real(ru.highest));
@@ -430,8 +450,9 @@ int tv_cmd_sim(int argc, char** argv) {
     json_object_set_new(sj, "ruts", rj);
     if (sum.has_drivetrain) {
       static const char* const names[TV_EV_RE_COUNT] = {
-          "chemical", "battery_loss", "into_cp", "copper", "motor_friction", "conversion", "inductance",
-          "gear_loss", "wheel_work", "wheel_regen", "regen", "aux", "solar"};
+          "chemical",   "battery_loss", "into_cp",   "copper",     "motor_friction",
+          "conversion", "inductance",   "gear_loss", "wheel_work", "wheel_regen",
+          "regen",      "aux",          "solar"};
       json_t* dj = json_object();
       json_object_set_new(dj, "battery_energy", json_real(sum.battery_energy));
       json_object_set_new(dj, "battery_energy_per_metre", json_real(sum.battery_per_metre));
@@ -440,7 +461,8 @@ int tv_cmd_sim(int argc, char** argv) {
       json_object_set_new(dj, "soc_start", json_real(sum.soc_start));
       json_object_set_new(dj, "soc_end", json_real(sum.soc_end));
       json_t* ej = json_object();
-      for (int q = 0; q < TV_EV_RE_COUNT; q++) json_object_set_new(ej, names[q], json_real(sum.drive_energy[q]));
+      for (int q = 0; q < TV_EV_RE_COUNT; q++)
+        json_object_set_new(ej, names[q], json_real(sum.drive_energy[q]));
       json_object_set_new(dj, "energies", ej);
       json_object_set_new(sj, "drivetrain", dj);
     }
@@ -474,7 +496,8 @@ int tv_cmd_sim(int argc, char** argv) {
     char path[4096];
     snprintf(path, sizeof path, "%s/%s", outdir, plots[k].file);
     tvError pe;
-    if (tv_plot_png(path, 1000, 600, &plots[k].p, 1, &pe) != TV_OK) fprintf(stderr, "terravol sim: %s\n", pe.msg);
+    if (tv_plot_png(path, 1000, 600, &plots[k].p, 1, &pe) != TV_OK)
+      fprintf(stderr, "terravol sim: %s\n", pe.msg);
   }
   // the summary: the first variant's figures at the top, every variant listed
   json_t* top = nv > 0 ? json_deep_copy(json_array_get(variants, 0)) : json_object();
@@ -486,22 +509,29 @@ int tv_cmd_sim(int argc, char** argv) {
   tvError we;
   if (write_text(path, text, &we) != TV_OK) fprintf(stderr, "terravol sim: %s\n", we.msg);
   free(text);
-  if (as_json) tv_json_print(top);
+  if (as_json)
+    tv_json_print(top);
   else
     for (int vi = 0; vi < nv; vi++) {
       const tvSimSummary* s = &sums[vi];
-      printf("%s: %.2f s simulated in %.2f s (%.1fx real time), %.3f m travelled, final position (%.3f, %.3f, "
-             "%.3f) m, peak sinkage %.1f mm, mean slip %.3f, wheel energy %.1f J, %ld steps; ruts to %.1f mm over "
-             "%ld cells, %ld of %ld rock cells moved\n",
-             labels[vi], s->sim_time, s->wall_time, s->real_time_factor, s->distance, s->final_position[0],
-             s->final_position[1], s->final_position[2], 1000 * s->peak_sinkage, s->mean_slip, s->wheel_energy,
-             s->steps, 1000 * ruts[vi].deepest, ruts[vi].cells_cut, ruts[vi].rock_moved, ruts[vi].rock_cells);
+      printf(
+          "%s: %.2f s simulated in %.2f s (%.1fx real time), %.3f m travelled, final position "
+          "(%.3f, %.3f, "
+          "%.3f) m, peak sinkage %.1f mm, mean slip %.3f, wheel energy %.1f J, %ld steps; ruts to "
+          "%.1f mm over "
+          "%ld cells, %ld of %ld rock cells moved\n",
+          labels[vi], s->sim_time, s->wall_time, s->real_time_factor, s->distance,
+          s->final_position[0], s->final_position[1], s->final_position[2], 1000 * s->peak_sinkage,
+          s->mean_slip, s->wheel_energy, s->steps, 1000 * ruts[vi].deepest, ruts[vi].cells_cut,
+          ruts[vi].rock_moved, ruts[vi].rock_cells);
       if (s->has_drivetrain)
-        printf("%s: motors %.1f J (%.1f J/m), battery %.1f J net of %.1f J solar (%.1f J/m), copper losses %.1f J, "
-               "wheel work %.1f J, SOC %.4f -> %.4f\n",
-               labels[vi], s->motor_energy, s->motor_per_metre, s->battery_energy, s->drive_energy[TV_EV_RE_SOLAR],
-               s->battery_per_metre, s->drive_energy[TV_EV_RE_COPPER],
-               s->drive_energy[TV_EV_RE_WHEEL], s->soc_start, s->soc_end);
+        printf(
+            "%s: motors %.1f J (%.1f J/m), battery %.1f J net of %.1f J solar (%.1f J/m), copper "
+            "losses %.1f J, "
+            "wheel work %.1f J, SOC %.4f -> %.4f\n",
+            labels[vi], s->motor_energy, s->motor_per_metre, s->battery_energy,
+            s->drive_energy[TV_EV_RE_SOLAR], s->battery_per_metre, s->drive_energy[TV_EV_RE_COPPER],
+            s->drive_energy[TV_EV_RE_WHEEL], s->soc_start, s->soc_end);
     }
   if (!as_json) printf("outputs in %s/\n", outdir);
   json_decref(top);

@@ -45,29 +45,29 @@ typedef struct tvRigSpec {
 tvRigSpec tv_rig_spec_default(void);
 
 typedef struct tvRigPass {
-  double sinkage;       /* steady-state sinkage of the pass, m */
-  double drawbar_pull;  /* N (positive pulls the carriage) */
-  double torque;        /* driving torque on the wheel, N m */
-  double fz;            /* normal force, N */
-  double compaction;    /* compaction resistance, N */
-  double traction;      /* gross traction, N */
-  double rut_depth;     /* plastic rut depth left behind, along the centre line, m */
+  double sinkage;      /* steady-state sinkage of the pass, m */
+  double drawbar_pull; /* N (positive pulls the carriage) */
+  double torque;       /* driving torque on the wheel, N m */
+  double fz;           /* normal force, N */
+  double compaction;   /* compaction resistance, N */
+  double traction;     /* gross traction, N */
+  double rut_depth;    /* plastic rut depth left behind, along the centre line, m */
 } tvRigPass;
 
 typedef struct tvRigResult {
-  double slip;          /* slip ratio held */
+  double slip; /* slip ratio held */
   int passes;
-  tvRigPass pass[8];    /* per pass (at most 8) */
+  tvRigPass pass[8];                                              /* per pass (at most 8) */
   double sinkage, drawbar_pull, torque, fz, compaction, traction; /* the last pass */
-  double hub_drop;      /* hub below its unloaded height R above the surface, m */
+  double hub_drop;        /* hub below its unloaded height R above the surface, m */
   double tyre_deflection; /* m (0 for a rigid wheel) */
-  double energy_in;     /* work done by the rig on the wheel: sum (T w - DP v) dt, J */
-  double power_in;      /* steady state: T w - DP v, the power the wheel puts into the soil, W */
-  double power_plastic; /* steady state: the soil's compaction work per second, W */
-  double power_shear;   /* steady state: shear stress times slip speed, W */
-  tvSoilBalance soil;   /* volumes and energies of the soil over the run */
+  double energy_in;       /* work done by the rig on the wheel: sum (T w - DP v) dt, J */
+  double power_in;        /* steady state: T w - DP v, the power the wheel puts into the soil, W */
+  double power_plastic;   /* steady state: the soil's compaction work per second, W */
+  double power_shear;     /* steady state: shear stress times slip speed, W */
+  tvSoilBalance soil;     /* volumes and energies of the soil over the run */
   int steps;
-  double seconds;       /* wall time */
+  double seconds; /* wall time */
 } tvRigResult;
 
 /* Run the rig; on success *bin (may be NULL) receives the deformed soil bin (caller destroys).
@@ -91,8 +91,8 @@ void tv_model_destroy(tvModel* m);
 int tv_model_find_coord(const tvModel* m, const char* name);
 /* Drive a coordinate: type free|angle|rate, func constant|ramp|seed_spin|seed_steer|external
  * with parameters a, b (README). */
-int tv_model_set_drive(tvModel* m, const char* coord, const char* type, const char* func,
-                       double a, double b, const char* where, tvError* err);
+int tv_model_set_drive(tvModel* m, const char* coord, const char* type, const char* func, double a,
+                       double b, const char* where, tvError* err);
 /* Multiply every tyre's stiffness and damping (the seed's 2x, 10x stiffer tyres). */
 void tv_model_scale_tyres(tvModel* m, double k_scale, double c_scale);
 /* Replace the vehicle's gravity (world, m/s^2). */
@@ -133,29 +133,29 @@ typedef int (*tvSimCallback)(void* user, const tvSimRecord* r);
 typedef void (*tvSimProgress)(void* user, double t, double duration, double wall);
 
 typedef struct tvSimSpec {
-  tvSoilTable soils;       /* by soil id: 0 the soil, 1 rock, ... */
+  tvSoilTable soils; /* by soil id: 0 the soil, 1 rock, ... */
   tvForceParams force;
-  double duration;         /* s */
-  double rtol, atol;       /* CVODE tolerances (atol: positions m, angles rad, other states) */
-  double atol_rate;        /* CVODE's absolute tolerance on the rates: the chassis twist and the
-                              free coordinates' rates, m/s and rad/s */
-  double max_step;         /* CVODE's largest internal step, s */
-  double macro_step;       /* soil frozen over this, s, at most */
-  double max_travel;       /* and at most this many cells of wheel travel (0.2: the rig's
-                              convergence study; 0 = no limit) */
-  int blend;               /* 1: a wheel's wrench is continuous in time: its jump at a macro
-                              step's fresh contact fades out linearly over the step */
-  int adams;               /* 1: Adams instead of BDF */
-  int fixed_point;         /* with adams: functional iteration instead of Newton */
-  long max_solver_steps;   /* CVODE steps allowed in one macro step (CVODE's mxstep) */
-  double every;            /* output interval, s */
-  int threads;             /* contact queries in parallel */
+  double duration;       /* s */
+  double rtol, atol;     /* CVODE tolerances (atol: positions m, angles rad, other states) */
+  double atol_rate;      /* CVODE's absolute tolerance on the rates: the chassis twist and the
+                            free coordinates' rates, m/s and rad/s */
+  double max_step;       /* CVODE's largest internal step, s */
+  double macro_step;     /* soil frozen over this, s, at most */
+  double max_travel;     /* and at most this many cells of wheel travel (0.2: the rig's
+                            convergence study; 0 = no limit) */
+  int blend;             /* 1: a wheel's wrench is continuous in time: its jump at a macro
+                            step's fresh contact fades out linearly over the step */
+  int adams;             /* 1: Adams instead of BDF */
+  int fixed_point;       /* with adams: functional iteration instead of Newton */
+  long max_solver_steps; /* CVODE steps allowed in one macro step (CVODE's mxstep) */
+  double every;          /* output interval, s */
+  int threads;           /* contact queries in parallel */
   int bulldozing;
-  double start_pos[3];     /* chassis origin, world */
-  double start_yaw;        /* rad */
-  double start_speed;      /* forward, m/s */
-  double start_above;      /* > 0: start_pos[2] is set this far above the highest ground within
-                              start_reach of the start (the caller does it, it has the terrain) */
+  double start_pos[3]; /* chassis origin, world */
+  double start_yaw;    /* rad */
+  double start_speed;  /* forward, m/s */
+  double start_above;  /* > 0: start_pos[2] is set this far above the highest ground within
+                          start_reach of the start (the caller does it, it has the terrain) */
   double start_reach;
   double start_q[TV_MAX_COORD_VALUES];
   /* path following: waypoints (x, y), cruise speed, lookahead, speed ramp, steering rate */
@@ -177,10 +177,10 @@ tvSimSpec tv_sim_spec_default(void);
 typedef struct tvSimSummary {
   double sim_time, wall_time, real_time_factor;
   double final_position[3];
-  double distance;         /* travelled by the chassis, m */
-  double peak_sinkage;     /* m */
+  double distance;     /* travelled by the chassis, m */
+  double peak_sinkage; /* m */
   double mean_slip;
-  double wheel_energy;     /* work of the wheel drives, J */
+  double wheel_energy; /* work of the wheel drives, J */
   long steps, solver_steps, rhs_evals;
   long cold_retries;       /* blended macro steps CVODE did again from a cold restart */
   double wall_contacts;    /* s of wall time in the contact queries and wrenches */
@@ -191,10 +191,10 @@ typedef struct tvSimSummary {
   /* with a drivetrain: energies over the run (J, TV_EV_RE_* order) and the battery's */
   int has_drivetrain;
   double drive_energy[TV_EV_RE_COUNT];
-  double battery_energy;      /* out of the terminals: chemical - internal losses - into Cp */
-  double battery_per_metre;   /* J/m */
-  double motor_energy;        /* into the motors: battery + solar - auxiliary loads, J */
-  double motor_per_metre;     /* J/m */
+  double battery_energy;    /* out of the terminals: chemical - internal losses - into Cp */
+  double battery_per_metre; /* J/m */
+  double motor_energy;      /* into the motors: battery + solar - auxiliary loads, J */
+  double motor_per_metre;   /* J/m */
   double soc_start, soc_end;
 } tvSimSummary;
 

@@ -14,7 +14,8 @@
 /* ---- 3-vectors and 3x3 matrices (row-major) ---- */
 
 static void cross3(const double* a, const double* b, double* o) {
-  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2],
+         z = a[0] * b[1] - a[1] * b[0];
   o[0] = x;
   o[1] = y;
   o[2] = z;
@@ -41,7 +42,8 @@ static void mat_tvec(const double* M, const double* v, double* o) {
 static void mat_mul(const double* A, const double* B, double* o) {
   double t[9];
   for (int r = 0; r < 3; r++)
-    for (int c = 0; c < 3; c++) t[3 * r + c] = A[3 * r] * B[c] + A[3 * r + 1] * B[3 + c] + A[3 * r + 2] * B[6 + c];
+    for (int c = 0; c < 3; c++)
+      t[3 * r + c] = A[3 * r] * B[c] + A[3 * r + 1] * B[3 + c] + A[3 * r + 2] * B[6 + c];
   memcpy(o, t, sizeof t);
 }
 
@@ -141,7 +143,8 @@ static double joint_value(const tvBody* b, const double* q) {
 }
 
 /* ---- the same algebra without 6x6 matrices: a joint transform is its rotation E and offset r,
- * a rigid-body inertia its mass, first moment h = m c and rotational inertia about the origin ---- */
+ * a rigid-body inertia its mass, first moment h = m c and rotational inertia about the origin ----
+ */
 
 typedef struct RbI {
   double m, h[3], I[9];
@@ -180,7 +183,8 @@ static void rbi_of_body(const tvBody* b, RbI* o) {
   // Ic + m ([c]x [c]x^T) = Ic + m (|c|^2 1 - c c^T)
   double cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
   for (int i = 0; i < 3; i++)
-    for (int j = 0; j < 3; j++) o->I[3 * i + j] = b->inertia[3 * i + j] + m * ((i == j ? cc : 0.0) - c[i] * c[j]);
+    for (int j = 0; j < 3; j++)
+      o->I[3 * i + j] = b->inertia[3 * i + j] + m * ((i == j ? cc : 0.0) - c[i] * c[j]);
 }
 
 /* I a for a rigid-body inertia: (I w + h x v, m v - h x w) */
@@ -202,12 +206,16 @@ static void rbi_add_to_parent(const double* E, const double* r, const RbI* I, Rb
   mat_vec(E, I->h, h);
   mat_mul(E, I->I, T);
   for (int i = 0; i < 3; i++)
-    for (int j = 0; j < 3; j++) Ir[3 * i + j] = T[3 * i] * E[3 * j] + T[3 * i + 1] * E[3 * j + 1] + T[3 * i + 2] * E[3 * j + 2];
+    for (int j = 0; j < 3; j++)
+      Ir[3 * i + j] =
+          T[3 * i] * E[3 * j] + T[3 * i + 1] * E[3 * j + 1] + T[3 * i + 2] * E[3 * j + 2];
   // shifted by r: I + 2 (h.r) 1 - r h^T - h r^T + m (|r|^2 1 - r r^T), h + m r
-  double m = I->m, hr = h[0] * r[0] + h[1] * r[1] + h[2] * r[2], rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+  double m = I->m, hr = h[0] * r[0] + h[1] * r[1] + h[2] * r[2],
+         rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
   for (int i = 0; i < 3; i++)
     for (int j = 0; j < 3; j++)
-      P->I[3 * i + j] += Ir[3 * i + j] + (i == j ? 2.0 * hr + m * rr : 0.0) - r[i] * h[j] - h[i] * r[j] - m * r[i] * r[j];
+      P->I[3 * i + j] += Ir[3 * i + j] + (i == j ? 2.0 * hr + m * rr : 0.0) - r[i] * h[j] -
+                         h[i] * r[j] - m * r[i] * r[j];
   for (int k = 0; k < 3; k++) P->h[k] += h[k] + m * r[k];
   P->m += m;
 }
@@ -295,7 +303,8 @@ int tv_dyn_accelerations_kin(const tvModel* m, const tvKin* k, const double* q, 
     double cv[6];
     crm(v[i], vj, cv);
     double pres = 0.0;
-    if (b->coord >= 0 && m->coord[b->coord].drive != TV_DRIVE_FREE) pres = b->ratio * qdd_pres[b->coord];
+    if (b->coord >= 0 && m->coord[b->coord].drive != TV_DRIVE_FREE)
+      pres = b->ratio * qdd_pres[b->coord];
     for (int c = 0; c < 6; c++) a[i][c] += cv[c] + S[i][c] * pres;
   }
   // forces: inertia, gyroscopic, gravity and external wrenches, in body coordinates
@@ -449,8 +458,10 @@ int tv_dyn_accelerations_kin(const tvModel* m, const tvKin* k, const double* q, 
   for (int e = 0; e < nf; e++) acc[fr[e]] = rhs[e];
   for (int c = 0; c < 6; c++) base_acc[c] = 0.0;
   for (int r = 0; r < nu; r++) {
-    if (idx[r] < 0) base_acc[-1 - idx[r]] = acc[r];
-    else qdd[idx[r]] = acc[r];
+    if (idx[r] < 0)
+      base_acc[-1 - idx[r]] = acc[r];
+    else
+      qdd[idx[r]] = acc[r];
   }
   // what the drivers must push: M_p a + bias_p
   if (tau_pres)

@@ -16,18 +16,18 @@ typedef enum tvJointType {
 
 /* How a coordinate moves: by the dynamics, or as a motion driver prescribes. */
 typedef enum tvDriveKind {
-  TV_DRIVE_FREE = 0,     /* integrated */
-  TV_DRIVE_ANGLE = 1,    /* prescribed angle q(t) */
-  TV_DRIVE_RATE = 2,     /* prescribed rate: q(t) the integral of a rate function */
+  TV_DRIVE_FREE = 0,  /* integrated */
+  TV_DRIVE_ANGLE = 1, /* prescribed angle q(t) */
+  TV_DRIVE_RATE = 2,  /* prescribed rate: q(t) the integral of a rate function */
 } tvDriveKind;
 
 /* prescribed functions of time */
 typedef enum tvFunc {
-  TV_FUNC_CONST = 0,     /* value a */
-  TV_FUNC_SEED_SPIN = 1, /* the seed's SPIN(t), eq. B.1 (an angle) */
-  TV_FUNC_SEED_STEER = 2,/* the seed's STEER(t), eq. B.2 (an angle), amplitude a */
-  TV_FUNC_RAMP = 3,      /* rate: a t / T for t < T, then a (T = b) */
-  TV_FUNC_EXTERNAL = 4,  /* set each step by a controller (steering, wheel speed) */
+  TV_FUNC_CONST = 0,      /* value a */
+  TV_FUNC_SEED_SPIN = 1,  /* the seed's SPIN(t), eq. B.1 (an angle) */
+  TV_FUNC_SEED_STEER = 2, /* the seed's STEER(t), eq. B.2 (an angle), amplitude a */
+  TV_FUNC_RAMP = 3,       /* rate: a t / T for t < T, then a (T = b) */
+  TV_FUNC_EXTERNAL = 4,   /* set each step by a controller (steering, wheel speed) */
 } tvFunc;
 
 typedef struct tvCoord {
@@ -40,31 +40,31 @@ typedef struct tvCoord {
 
 typedef struct tvBody {
   char name[32];
-  int parent;          /* -1 for the chassis */
+  int parent; /* -1 for the chassis */
   tvJointType joint;
-  double pos[3];       /* joint origin in the parent's frame at q = 0, m */
-  double rot[9];       /* body axes in the parent's frame at q = 0 */
-  double axis[3];      /* joint axis in the body's frame (unit) */
-  int coord;           /* generalised coordinate it follows, or -1 */
-  double ratio;        /* q_joint = ratio * q_coord (a differential: -1) */
-  double mass;         /* kg */
-  double com[3];       /* m, body frame */
-  double inertia[9];   /* about the com, body frame, kg m^2 */
-  double k, c, q0;     /* joint spring (N m/rad or N/m), damper, rest value */
-  int wheel;           /* index of its wheel, or -1 */
+  double pos[3];     /* joint origin in the parent's frame at q = 0, m */
+  double rot[9];     /* body axes in the parent's frame at q = 0 */
+  double axis[3];    /* joint axis in the body's frame (unit) */
+  int coord;         /* generalised coordinate it follows, or -1 */
+  double ratio;      /* q_joint = ratio * q_coord (a differential: -1) */
+  double mass;       /* kg */
+  double com[3];     /* m, body frame */
+  double inertia[9]; /* about the com, body frame, kg m^2 */
+  double k, c, q0;   /* joint spring (N m/rad or N/m), damper, rest value */
+  int wheel;         /* index of its wheel, or -1 */
 } tvBody;
 
 typedef struct tvWheelDef {
   char name[32];
   int body;
-  char spec[512];      /* wheel spec (tools_spec syntax), resolved by the caller */
-  tvWheel* shape;      /* owned by the model */
-  double kT, cT;       /* radial-spring tyre in series (0: rigid) */
+  char spec[512]; /* wheel spec (tools_spec syntax), resolved by the caller */
+  tvWheel* shape; /* owned by the model */
+  double kT, cT;  /* radial-spring tyre in series (0: rigid) */
 } tvWheelDef;
 
 struct tvModel {
   char name[64];
-  int fixed_base;      /* 1: the chassis is welded to the world (tests: pendulum) */
+  int fixed_base; /* 1: the chassis is welded to the world (tests: pendulum) */
   int nbodies;
   tvBody body[TV_MAX_BODIES];
   int ncoords;
@@ -79,9 +79,9 @@ struct tvModel {
 /* Positions: base position (3), base quaternion (4), joint coordinates (ncoords). Velocities:
  * base linear and angular velocity in the base frame (6), coordinate rates (ncoords). */
 typedef struct tvKin {
-  double R[TV_MAX_BODIES][9];  /* body axes in the world */
-  double p[TV_MAX_BODIES][3];  /* body origins in the world */
-  double v[TV_MAX_BODIES][6];  /* spatial velocity (angular, linear) in body coordinates */
+  double R[TV_MAX_BODIES][9]; /* body axes in the world */
+  double p[TV_MAX_BODIES][3]; /* body origins in the world */
+  double v[TV_MAX_BODIES][6]; /* spatial velocity (angular, linear) in body coordinates */
   /* each joint: the body's axes E and origin r in its parent, its motion subspace S and rate
    * (what tv_dyn_accelerations_kin takes instead of forming them again) */
   double E[TV_MAX_BODIES][9], r[TV_MAX_BODIES][3], S[TV_MAX_BODIES][6], qd[TV_MAX_BODIES];

@@ -38,27 +38,35 @@ static char* read_text(const char* path, tvError* err) {
 
 /* a path given in a scenario: absolute, or relative to the scenario's folder */
 static void resolve(const char* base, const char* given, char* out, size_t n) {
-  if (given[0] == '/') snprintf(out, n, "%s", given);
-  else snprintf(out, n, "%s/%s", base, given);
+  if (given[0] == '/')
+    snprintf(out, n, "%s", given);
+  else
+    snprintf(out, n, "%s/%s", base, given);
 }
 
 static void dir_of(const char* path, char* out, size_t n) {
   const char* s = strrchr(path, '/');
-  if (!s) snprintf(out, n, ".");
-  else snprintf(out, n, "%.*s", (int)(s - path), path);
+  if (!s)
+    snprintf(out, n, ".");
+  else
+    snprintf(out, n, "%.*s", (int)(s - path), path);
 }
 
-static int num(json_t* o, const char* key, double* out, const char* where, const char* sect, tvError* err) {
+static int num(json_t* o, const char* key, double* out, const char* where, const char* sect,
+               tvError* err) {
   json_t* v = json_object_get(o, key);
   if (!v) return 0;
   if (!json_is_number(v) || !isfinite(json_number_value(v)))
-    return tv_error_set(err, TV_ERR_INVALID, "%s: %s.%s: expected a finite number", where, sect, key);
+    return tv_error_set(err, TV_ERR_INVALID, "%s: %s.%s: expected a finite number", where, sect,
+                        key);
   *out = json_number_value(v);
   return 0;
 }
 
-static int keys(json_t* o, const char* const* known, const char* where, const char* sect, tvError* err) {
-  if (!json_is_object(o)) return tv_error_set(err, TV_ERR_INVALID, "%s: %s: expected an object", where, sect);
+static int keys(json_t* o, const char* const* known, const char* where, const char* sect,
+                tvError* err) {
+  if (!json_is_object(o))
+    return tv_error_set(err, TV_ERR_INVALID, "%s: %s: expected an object", where, sect);
   const char* key;
   json_t* val;
   json_object_foreach(o, key, val) {
@@ -69,7 +77,8 @@ static int keys(json_t* o, const char* const* known, const char* where, const ch
   return 0;
 }
 
-static int soil_of(json_t* v, const char* where, const char* field, tvSoilParams* out, tvError* err) {
+static int soil_of(json_t* v, const char* where, const char* field, tvSoilParams* out,
+                   tvError* err) {
   if (json_is_string(v)) {
     tvError e;
     if (tv_soil_named(json_string_value(v), out, &e) != TV_OK)
@@ -85,7 +94,9 @@ static int soil_of(json_t* v, const char* where, const char* field, tvSoilParams
     int rc = tv_soil_from_json_text(text, w, out, &e);
     free(text);
     // name the file and the field whatever the soil check said
-    if (rc) return tv_error_set(err, rc, "%s%s%s", strstr(e.msg, w) ? "" : w, strstr(e.msg, w) ? "" : ": ", e.msg);
+    if (rc)
+      return tv_error_set(err, rc, "%s%s%s", strstr(e.msg, w) ? "" : w,
+                          strstr(e.msg, w) ? "" : ": ", e.msg);
     return rc;
   }
   return tv_error_set(err, TV_ERR_INVALID, "%s: %s: expected a soil name or object", where, field);
@@ -114,29 +125,34 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   const char* where = path;
   int rc = 0;
   *spec = tv_sim_spec_default();
-  static const char* const known[] = {"name", "notes", "vehicle", "variants", "terrain", "soil", "rock",
-                                      "force", "gravity", "start", "duration", "integrator", "drives",
-                                      "path", "output", "bulldozing", "drivetrain", NULL};
+  static const char* const known[] = {"name",       "notes",      "vehicle", "variants", "terrain",
+                                      "soil",       "rock",       "force",   "gravity",  "start",
+                                      "duration",   "integrator", "drives",  "path",     "output",
+                                      "bulldozing", "drivetrain", NULL};
   if ((rc = keys(root, known, where, "scenario", err))) goto done;
   // the variant's overrides: its own vehicle, tyre stiffness scale, force model
   json_t* var = NULL;
   json_t* vars = json_object_get(root, "variants");
   if (vars) {
     if (!json_is_array(vars) || variant < 0 || variant >= (int)json_array_size(vars)) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: variants: expected an array with variant %d", where, variant);
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: variants: expected an array with variant %d",
+                        where, variant);
       goto done;
     }
     var = json_array_get(vars, (size_t)variant);
-    static const char* const vk[] = {"label", "vehicle", "tyre_scale", "force", "soil", "terrain", "drivetrain", NULL};
+    static const char* const vk[] = {"label", "vehicle", "tyre_scale", "force",
+                                     "soil",  "terrain", "drivetrain", NULL};
     char sect[32];
     snprintf(sect, sizeof sect, "variants[%d]", variant);
     if ((rc = keys(var, vk, where, sect, err))) goto done;
   }
   json_t* lab = var ? json_object_get(var, "label") : json_object_get(root, "name");
   snprintf(label, label_len, "%s", json_is_string(lab) ? json_string_value(lab) : "run");
-  json_t* veh = var && json_object_get(var, "vehicle") ? json_object_get(var, "vehicle") : json_object_get(root, "vehicle");
+  json_t* veh = var && json_object_get(var, "vehicle") ? json_object_get(var, "vehicle")
+                                                       : json_object_get(root, "vehicle");
   if (!json_is_string(veh)) {
-    rc = tv_error_set(err, TV_ERR_INVALID, "%s: vehicle: expected the path of a vehicle JSON file", where);
+    rc = tv_error_set(err, TV_ERR_INVALID, "%s: vehicle: expected the path of a vehicle JSON file",
+                      where);
     goto done;
   }
   char vpath[8192];
@@ -158,13 +174,15 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   double scale = 1.0;
   if (var && (rc = num(var, "tyre_scale", &scale, where, "variant", err))) goto done;
   if (!(scale > 0)) {
-    rc = tv_error_set(err, TV_ERR_INVALID, "%s: variant.tyre_scale: %g, expected > 0", where, scale);
+    rc =
+        tv_error_set(err, TV_ERR_INVALID, "%s: variant.tyre_scale: %g, expected > 0", where, scale);
     goto done;
   }
   tv_model_scale_tyres(*model, scale, scale);
   // soils: id 0 the soil, id TV_SOIL_ROCK (255) the rock
   spec->soils.count = 1;
-  json_t* so = var && json_object_get(var, "soil") ? json_object_get(var, "soil") : json_object_get(root, "soil");
+  json_t* so = var && json_object_get(var, "soil") ? json_object_get(var, "soil")
+                                                   : json_object_get(root, "soil");
   if (so) {
     if ((rc = soil_of(so, where, "soil", &spec->soils.soil[0], err))) goto done;
   } else {
@@ -176,20 +194,24 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     spec->soils.has_rock = 1;
   }
   // force model
-  json_t* fo = var && json_object_get(var, "force") ? json_object_get(var, "force") : json_object_get(root, "force");
+  json_t* fo = var && json_object_get(var, "force") ? json_object_get(var, "force")
+                                                    : json_object_get(root, "force");
   if (fo) {
-    static const char* const fk[] = {"model", "kv", "cv", "a_lat", "b_lat", "radius", "v_eps", NULL};
+    static const char* const fk[] = {"model", "kv",     "cv",    "a_lat",
+                                     "b_lat", "radius", "v_eps", NULL};
     if ((rc = keys(fo, fk, where, "force", err))) goto done;
     json_t* md = json_object_get(fo, "model");
     if (md) {
       int mm = json_is_string(md) ? tv_force_model_parse(json_string_value(md)) : -1;
       if (mm < 0) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: force.model: expected volumetric or hypervolume", where);
+        rc = tv_error_set(err, TV_ERR_INVALID,
+                          "%s: force.model: expected volumetric or hypervolume", where);
         goto done;
       }
       spec->force.model = (tvForceModel)mm;
     }
-    if ((rc = num(fo, "kv", &spec->force.kv, where, "force", err)) || (rc = num(fo, "cv", &spec->force.cv, where, "force", err)) ||
+    if ((rc = num(fo, "kv", &spec->force.kv, where, "force", err)) ||
+        (rc = num(fo, "cv", &spec->force.cv, where, "force", err)) ||
         (rc = num(fo, "a_lat", &spec->force.a_lat, where, "force", err)) ||
         (rc = num(fo, "b_lat", &spec->force.b_lat, where, "force", err)) ||
         (rc = num(fo, "radius", &spec->force.radius, where, "force", err)) ||
@@ -200,11 +222,13 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   json_t* gv = json_object_get(root, "gravity");
   if (gv) {
     double g[3] = {0, 0, 0};
-    if (json_is_number(gv)) g[2] = -json_number_value(gv);
+    if (json_is_number(gv))
+      g[2] = -json_number_value(gv);
     else if (json_is_array(gv) && json_array_size(gv) == 3)
       for (int k = 0; k < 3; k++) g[k] = json_number_value(json_array_get(gv, (size_t)k));
     else {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: gravity: expected m/s^2 (down) or [gx, gy, gz]", where);
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: gravity: expected m/s^2 (down) or [gx, gy, gz]",
+                        where);
       goto done;
     }
     tv_model_set_gravity(*model, g);
@@ -218,24 +242,29 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   spec->bulldozing = bz && json_is_true(bz);
   json_t* st = json_object_get(root, "start");
   if (st) {
-    static const char* const sk[] = {"position", "z", "above_ground", "reach", "yaw_deg", "speed", NULL};
+    static const char* const sk[] = {"position", "z", "above_ground", "reach", "yaw_deg",
+                                     "speed",    NULL};
     if ((rc = keys(st, sk, where, "start", err))) goto done;
     json_t* p = json_object_get(st, "position");
     if (p) {
       if (!json_is_array(p) || json_array_size(p) < 2 || json_array_size(p) > 3) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: start.position: expected [x, y] or [x, y, z] in m", where);
+        rc = tv_error_set(err, TV_ERR_INVALID,
+                          "%s: start.position: expected [x, y] or [x, y, z] in m", where);
         goto done;
       }
-      for (size_t k = 0; k < json_array_size(p); k++) spec->start_pos[k] = json_number_value(json_array_get(p, k));
+      for (size_t k = 0; k < json_array_size(p); k++)
+        spec->start_pos[k] = json_number_value(json_array_get(p, k));
     }
     double yaw = 0;
-    if ((rc = num(st, "z", &spec->start_pos[2], where, "start", err)) || (rc = num(st, "yaw_deg", &yaw, where, "start", err)) ||
+    if ((rc = num(st, "z", &spec->start_pos[2], where, "start", err)) ||
+        (rc = num(st, "yaw_deg", &yaw, where, "start", err)) ||
         (rc = num(st, "speed", &spec->start_speed, where, "start", err)) ||
         (rc = num(st, "above_ground", &spec->start_above, where, "start", err)) ||
         (rc = num(st, "reach", &spec->start_reach, where, "start", err)))
       goto done;
     if (spec->start_above < 0 || spec->start_reach < 0) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: start.above_ground %g m, start.reach %g m: expected >= 0", where,
+      rc = tv_error_set(err, TV_ERR_INVALID,
+                        "%s: start.above_ground %g m, start.reach %g m: expected >= 0", where,
                         spec->start_above, spec->start_reach);
       goto done;
     }
@@ -243,20 +272,30 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   }
   json_t* in = json_object_get(root, "integrator");
   if (in) {
-    static const char* const ik[] = {"method", "rtol", "atol", "atol_rate", "max_step", "macro_step",
-                                     "max_travel_cells", "max_solver_steps", "blend", NULL};
+    static const char* const ik[] = {"method",
+                                     "rtol",
+                                     "atol",
+                                     "atol_rate",
+                                     "max_step",
+                                     "macro_step",
+                                     "max_travel_cells",
+                                     "max_solver_steps",
+                                     "blend",
+                                     NULL};
     if ((rc = keys(in, ik, where, "integrator", err))) goto done;
     json_t* me = json_object_get(in, "method");
     if (me) {
       const char* mn = json_is_string(me) ? json_string_value(me) : "";
       if (strcmp(mn, "bdf") && strcmp(mn, "adams") && strcmp(mn, "adams-functional")) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.method: expected bdf, adams or adams-functional", where);
+        rc = tv_error_set(err, TV_ERR_INVALID,
+                          "%s: integrator.method: expected bdf, adams or adams-functional", where);
         goto done;
       }
       spec->adams = strncmp(mn, "adams", 5) == 0;
       spec->fixed_point = strcmp(mn, "adams-functional") == 0;
     }
-    if ((rc = num(in, "rtol", &spec->rtol, where, "integrator", err)) || (rc = num(in, "atol", &spec->atol, where, "integrator", err)) ||
+    if ((rc = num(in, "rtol", &spec->rtol, where, "integrator", err)) ||
+        (rc = num(in, "atol", &spec->atol, where, "integrator", err)) ||
         (rc = num(in, "atol_rate", &spec->atol_rate, where, "integrator", err)) ||
         (rc = num(in, "max_step", &spec->max_step, where, "integrator", err)) ||
         (rc = num(in, "macro_step", &spec->macro_step, where, "integrator", err)) ||
@@ -271,27 +310,30 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     double mss = (double)spec->max_solver_steps;
     if ((rc = num(in, "max_solver_steps", &mss, where, "integrator", err))) goto done;
     if (!(mss >= 1 && mss <= 1e9) || mss != floor(mss)) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.max_solver_steps: %g, expected a whole number >= 1",
-                        where, mss);
+      rc = tv_error_set(err, TV_ERR_INVALID,
+                        "%s: integrator.max_solver_steps: %g, expected a whole number >= 1", where,
+                        mss);
       goto done;
     }
     spec->max_solver_steps = (long)mss;
     if (spec->max_travel < 0) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.max_travel_cells: %g, expected >= 0", where,
-                        spec->max_travel);
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator.max_travel_cells: %g, expected >= 0",
+                        where, spec->max_travel);
       goto done;
     }
     if (!(spec->rtol > 0) || !(spec->atol > 0) || !(spec->atol_rate > 0) || !(spec->max_step > 0) ||
         !(spec->macro_step > 0)) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: integrator: rtol, atol, atol_rate, max_step and macro_step must be > 0",
-                        where);
+      rc = tv_error_set(
+          err, TV_ERR_INVALID,
+          "%s: integrator: rtol, atol, atol_rate, max_step and macro_step must be > 0", where);
       goto done;
     }
   }
   json_t* dr = json_object_get(root, "drives");
   if (dr) {
     if (!json_is_object(dr)) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: drives: expected an object of coordinates", where);
+      rc =
+          tv_error_set(err, TV_ERR_INVALID, "%s: drives: expected an object of coordinates", where);
       goto done;
     }
     const char* key;
@@ -302,11 +344,13 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
       snprintf(sect, sizeof sect, "drives.%s", key);
       if ((rc = keys(d, dk, where, sect, err))) goto done;
       double a = 0, b = 0;
-      if ((rc = num(d, "a", &a, where, sect, err)) || (rc = num(d, "b", &b, where, sect, err))) goto done;
+      if ((rc = num(d, "a", &a, where, sect, err)) || (rc = num(d, "b", &b, where, sect, err)))
+        goto done;
       json_t* ty = json_object_get(d, "type");
       json_t* fn = json_object_get(d, "func");
       if ((rc = tv_model_set_drive(*model, key, json_is_string(ty) ? json_string_value(ty) : "?",
-                                   json_is_string(fn) ? json_string_value(fn) : NULL, a, b, where, err)))
+                                   json_is_string(fn) ? json_string_value(fn) : NULL, a, b, where,
+                                   err)))
         goto done;
     }
   }
@@ -316,40 +360,49 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     if ((rc = keys(pa, pk, where, "path", err))) goto done;
     json_t* wp = json_object_get(pa, "waypoints");
     if (!json_is_array(wp) || json_array_size(wp) < 2 || json_array_size(wp) > TV_SIM_PATH) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: path.waypoints: expected 2 to %d points [x, y]", where, TV_SIM_PATH);
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: path.waypoints: expected 2 to %d points [x, y]",
+                        where, TV_SIM_PATH);
       goto done;
     }
     for (size_t k = 0; k < json_array_size(wp); k++) {
       json_t* p = json_array_get(wp, k);
       if (!json_is_array(p) || json_array_size(p) != 2) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: path.waypoints[%zu]: expected [x, y]", where, k);
+        rc =
+            tv_error_set(err, TV_ERR_INVALID, "%s: path.waypoints[%zu]: expected [x, y]", where, k);
         goto done;
       }
       spec->path[k][0] = json_number_value(json_array_get(p, 0));
       spec->path[k][1] = json_number_value(json_array_get(p, 1));
     }
     spec->npath = (int)json_array_size(wp);
-    if ((rc = num(pa, "speed", &spec->speed, where, "path", err)) || (rc = num(pa, "lookahead", &spec->lookahead, where, "path", err)) ||
+    if ((rc = num(pa, "speed", &spec->speed, where, "path", err)) ||
+        (rc = num(pa, "lookahead", &spec->lookahead, where, "path", err)) ||
         (rc = num(pa, "ramp", &spec->ramp, where, "path", err)) ||
         (rc = num(pa, "steer_rate", &spec->steer_rate, where, "path", err)))
       goto done;
-    if (!(spec->speed > 0) || !(spec->lookahead > 0) || !(spec->ramp > 0) || !(spec->steer_rate > 0)) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: path: speed, lookahead, ramp and steer_rate must be > 0", where);
+    if (!(spec->speed > 0) || !(spec->lookahead > 0) || !(spec->ramp > 0) ||
+        !(spec->steer_rate > 0)) {
+      rc = tv_error_set(err, TV_ERR_INVALID,
+                        "%s: path: speed, lookahead, ramp and steer_rate must be > 0", where);
       goto done;
     }
   }
   json_t* ou = json_object_get(root, "output");
   if (ou) {
     static const char* const ok[] = {"every", NULL};
-    if ((rc = keys(ou, ok, where, "output", err)) || (rc = num(ou, "every", &spec->every, where, "output", err))) goto done;
+    if ((rc = keys(ou, ok, where, "output", err)) ||
+        (rc = num(ou, "every", &spec->every, where, "output", err)))
+      goto done;
     if (!(spec->every > 0)) {
       rc = tv_error_set(err, TV_ERR_INVALID, "%s: output.every: expected > 0 s", where);
       goto done;
     }
   }
-  json_t* te = var && json_object_get(var, "terrain") ? json_object_get(var, "terrain") : json_object_get(root, "terrain");
+  json_t* te = var && json_object_get(var, "terrain") ? json_object_get(var, "terrain")
+                                                      : json_object_get(root, "terrain");
   if (!te) {
-    rc = tv_error_set(err, TV_ERR_INVALID, "%s: terrain: missing (a spec, a file or a mesh)", where);
+    rc =
+        tv_error_set(err, TV_ERR_INVALID, "%s: terrain: missing (a spec, a file or a mesh)", where);
     goto done;
   }
   // the terrain section as compact JSON, with relative files made absolute against the scenario
@@ -375,10 +428,11 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
   tvModel* m = *model;
   // an electric drivetrain: the wheels' spins become free coordinates turned by its motors
   json_t* dt = var && json_object_get(var, "drivetrain") ? json_object_get(var, "drivetrain")
-                                                          : json_object_get(root, "drivetrain");
+                                                         : json_object_get(root, "drivetrain");
   if (dt && !json_is_null(dt)) {
     if (!json_is_string(dt)) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: drivetrain: expected the path of a drivetrain JSON file", where);
+      rc = tv_error_set(err, TV_ERR_INVALID,
+                        "%s: drivetrain: expected the path of a drivetrain JSON file", where);
       goto done;
     }
     char dpath[8192];
@@ -386,8 +440,8 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     tvEvRoverParams rp;
     if ((rc = tv_ev_rover_load(dpath, &rp, err))) goto done;
     if (rp.n_wheels != m->nwheels) {
-      rc = tv_error_set(err, TV_ERR_INVALID, "%s: n_wheels %d, but the vehicle %s has %d wheels", dpath, rp.n_wheels,
-                        m->name, m->nwheels);
+      rc = tv_error_set(err, TV_ERR_INVALID, "%s: n_wheels %d, but the vehicle %s has %d wheels",
+                        dpath, rp.n_wheels, m->name, m->nwheels);
       goto done;
     }
     spec->drivetrain = tv_ev_rover_create(&rp, err);
@@ -399,8 +453,9 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     for (int wi = 0; wi < m->nwheels; wi++) {
       tvBody* b = &m->body[m->wheel[wi].body];
       if (b->coord < 0 || b->joint != TV_JOINT_REVOLUTE) {
-        rc = tv_error_set(err, TV_ERR_INVALID, "%s: drivetrain: wheel %s has no spin joint to drive", where,
-                          m->wheel[wi].name);
+        rc =
+            tv_error_set(err, TV_ERR_INVALID, "%s: drivetrain: wheel %s has no spin joint to drive",
+                         where, m->wheel[wi].name);
         goto done;
       }
       // the rotor and gear turn with the wheel: their inertia about its axle
@@ -423,11 +478,12 @@ int tv_sim_load(const char* path, int variant, tvSimSpec* spec, tvModel** model,
     c->y = k.p[b][1];
     c->radius = tv_wheel_radius(m->wheel[wi].shape);
     int sc = m->body[b].coord;
-    c->spin_coord = sc >= 0 && (m->coord[sc].func == TV_FUNC_EXTERNAL || spec->drivetrain) ? sc : -1;
+    c->spin_coord =
+        sc >= 0 && (m->coord[sc].func == TV_FUNC_EXTERNAL || spec->drivetrain) ? sc : -1;
     int pb = m->body[b].parent;
     int pc = pb > 0 ? m->body[pb].coord : -1;
-    c->steer_coord = pc >= 0 && m->coord[pc].func == TV_FUNC_EXTERNAL && m->coord[pc].drive == TV_DRIVE_ANGLE &&
-                             fabs(m->body[pb].axis[2]) > 0.9
+    c->steer_coord = pc >= 0 && m->coord[pc].func == TV_FUNC_EXTERNAL &&
+                             m->coord[pc].drive == TV_DRIVE_ANGLE && fabs(m->body[pb].axis[2]) > 0.9
                          ? pc
                          : -1;
     // wheel torques are reported for any driven spin

@@ -23,11 +23,11 @@
 /* the frozen contact of one wheel over a macro step */
 typedef struct Snap {
   int contact;
-  double N[3], c0[3];  /* contact normal; carcass centre at the snapshot */
-  double fn0;          /* normal force along N */
+  double N[3], c0[3]; /* contact normal; carcass centre at the snapshot */
+  double fn0;         /* normal force along N */
   double kload, kunload;
-  double ncp[3];       /* tread normal at the centre of pressure */
-  double rcop[3];      /* centre of pressure from the carcass centre, world */
+  double ncp[3];  /* tread normal at the centre of pressure */
+  double rcop[3]; /* centre of pressure from the carcass centre, world */
   double cohesion, tanphi, K, L;
   tvWrench w;
   double sinkage;
@@ -39,11 +39,11 @@ typedef struct Sim {
   tvTerrain* t;
   tvSoilTable tab;
   tvForceParams fp;
-  int n;                 /* states */
+  int n; /* states */
   int nc, nw;
-  int nf;                /* free coordinates (states) */
-  int fidx[TV_MAX_COORDS];   /* a coordinate's index among the free ones, or -1 */
-  double t_macro;            /* the macro step's start */
+  int nf;                        /* free coordinates (states) */
+  int fidx[TV_MAX_COORDS];       /* a coordinate's index among the free ones, or -1 */
+  double t_macro;                /* the macro step's start */
   double q_macro[TV_MAX_COORDS]; /* rate drives: the coordinate's value at t_macro */
   int tyre_state[TV_MAX_WHEELS]; /* index of a wheel's tyre deflection state, or -1 */
   Snap snap[TV_MAX_WHEELS];
@@ -56,13 +56,13 @@ typedef struct Sim {
   long cold_retries;             /* blended steps done again from a cold restart */
   tvContactScratch* cs[TV_MAX_WHEELS];
   tvForceScratch* fs[TV_MAX_WHEELS];
-  double* work;          /* scratch state */
+  double* work;                    /* scratch state */
   double mean_w[TV_MAX_WHEELS][6]; /* each wheel's mean force and moment over the last step */
   int have_mean;
-  int ev0, nev;               /* the drivetrain's states y[ev0 .. ev0 + nev) */
+  int ev0, nev;                  /* the drivetrain's states y[ev0 .. ev0 + nev) */
   double energy[TV_EV_RE_COUNT]; /* its energies so far, J */
-  tvEvWheelIO io;             /* its last exchange */
-  const float* h0; /* the undisturbed surface */
+  tvEvWheelIO io;                /* its last exchange */
+  const float* h0;               /* the undisturbed surface */
   /* controller targets for external drives */
   double ext_value[TV_MAX_COORDS];
   /* the last right-hand side's drive torques and wheel forces, for the outputs */
@@ -76,7 +76,9 @@ typedef struct Sim {
  * angle, a rate drive's value at the macro step's start plus its rate's integral since). */
 enum { S_POS = 0, S_QUAT = 3, S_VEL = 7, S_Q = 13 };
 
-static int s_u(const Sim* s) { return S_Q + s->nf; }
+static int s_u(const Sim* s) {
+  return S_Q + s->nf;
+}
 
 /* a drive function at t: an angle drive's angle, a rate drive's rate's integral from 0 (its
  * position function), and the function's first and second derivatives */
@@ -86,15 +88,21 @@ static void drive_function(const Sim* s, int c, double t, double* f, double* fd,
   *f = *fd = *fdd = 0;
   switch (k->func) {
     case TV_FUNC_CONST:
-      if (angle) *f = k->a;
-      else *f = k->a * t, *fd = k->a;
+      if (angle)
+        *f = k->a;
+      else
+        *f = k->a * t, *fd = k->a;
       break;
     case TV_FUNC_SEED_SPIN: {
       // the seed's eq. B.1: an angle; its rate 4 pi, then 4 pi (t - 2) + 4 pi, then 16 pi
       double ang, rate, acc;
-      if (t < 2) ang = 4 * TV_PI * t, rate = 4 * TV_PI, acc = 0;
-      else if (t < 5) ang = 2 * TV_PI * (t - 2) * (t - 2) + 4 * TV_PI * t, rate = 4 * TV_PI * (t - 2) + 4 * TV_PI, acc = 4 * TV_PI;
-      else ang = 16 * TV_PI * (t - 5) + 38 * TV_PI, rate = 16 * TV_PI, acc = 0;
+      if (t < 2)
+        ang = 4 * TV_PI * t, rate = 4 * TV_PI, acc = 0;
+      else if (t < 5)
+        ang = 2 * TV_PI * (t - 2) * (t - 2) + 4 * TV_PI * t, rate = 4 * TV_PI * (t - 2) + 4 * TV_PI,
+        acc = 4 * TV_PI;
+      else
+        ang = 16 * TV_PI * (t - 5) + 38 * TV_PI, rate = 16 * TV_PI, acc = 0;
       // a scale a (default 1)
       double sc = k->a != 0 ? k->a : 1.0;
       *f = sc * ang;
@@ -122,8 +130,10 @@ static void drive_function(const Sim* s, int c, double t, double* f, double* fd,
     }
     case TV_FUNC_EXTERNAL:
       // the controller's target, constant over a macro step
-      if (angle) *f = s->ext_value[c];
-      else *f = s->ext_value[c] * t, *fd = s->ext_value[c];
+      if (angle)
+        *f = s->ext_value[c];
+      else
+        *f = s->ext_value[c] * t, *fd = s->ext_value[c];
       break;
   }
 }
@@ -145,7 +155,8 @@ static void prescribed(const Sim* s, int c, double t, double* q, double* qd, dou
 }
 
 /* generalised positions and rates the dynamics sees at (t, y) */
-static void coords(const Sim* s, double t, const double* y, double* q, double* u, double* qdd_pres) {
+static void coords(const Sim* s, double t, const double* y, double* q, double* u,
+                   double* qdd_pres) {
   for (int c = 0; c < s->nc; c++) {
     int f = s->fidx[c];
     if (f >= 0) {
@@ -182,10 +193,13 @@ static void unit_quat(const double* y, double* q) {
   if (tv_quat_normalize(q) != TV_OK) q[0] = 1, q[1] = q[2] = q[3] = 0;
 }
 
-static double dot3(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static double dot3(const double* a, const double* b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 
 static void cross3(const double* a, const double* b, double* o) {
-  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2],
+         z = a[0] * b[1] - a[1] * b[0];
   o[0] = x;
   o[1] = y;
   o[2] = z;
@@ -227,7 +241,8 @@ static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const dou
   tv_tire_slip(axle, sn->N, v, w, radius, s->fp.v_eps, &slip, &alpha, x, y);
   double tmax = sn->cohesion + fn * sn->tanphi;
   double trac = (slip >= 0 ? 1.0 : -1.0) * tmax * tv_ref_janosi_factor(fabs(slip), sn->L, sn->K);
-  double lat = -(alpha >= 0 ? 1.0 : -1.0) * s->fp.a_lat * fn * (1.0 - exp(-s->fp.b_lat * fabs(alpha)));
+  double lat =
+      -(alpha >= 0 ? 1.0 : -1.0) * s->fp.a_lat * fn * (1.0 - exp(-s->fp.b_lat * fabs(alpha)));
   for (int k = 0; k < 3; k++) F[k] = fn * sn->ncp[k] / cosn + trac * x[k] + lat * y[k];
   cross3(sn->rcop, F, M);
 }
@@ -235,8 +250,8 @@ static void frozen_wrench(const Sim* s, const Snap* sn, double radius, const dou
 /* Every wheel's frozen contact wrench at the kinematic state k: added to the wheel bodies'
  * external loads (ext, may be NULL), the tyre carcass rates written to ydot (may be NULL), the
  * wrenches themselves to W (may be NULL). */
-static void contact_wrenches(const Sim* s, double t, const tvKin* k, const double* y, double (*ext)[6], double* ydot,
-                             double (*W)[6], double* FN) {
+static void contact_wrenches(const Sim* s, double t, const tvKin* k, const double* y,
+                             double (*ext)[6], double* ydot, double (*W)[6], double* FN) {
   const tvModel* m = s->m;
   double fac = 0.0;
   if (s->blend && s->dt_macro > 0) {
@@ -290,8 +305,8 @@ static void contact_wrenches(const Sim* s, double t, const tvKin* k, const doubl
 }
 
 /* the kinematics at (t, y) */
-static void state_kin(const Sim* s, double t, const double* y, double* quat, double* q, double* u, double* qp,
-                      tvKin* k) {
+static void state_kin(const Sim* s, double t, const double* y, double* quat, double* q, double* u,
+                      double* qp, tvKin* k) {
   unit_quat(y, quat);
   coords(s, t, y, q, u, qp);
   tv_dyn_kinematics(s->m, y + S_POS, quat, q, y + S_VEL, u, k);
@@ -301,8 +316,8 @@ static void state_kin(const Sim* s, double t, const double* y, double* quat, dou
  * follower's commanded rates in, motor torques out, applied as equal and opposite moments on
  * each wheel and its mount (ext, may be NULL); its state rates to ydot (may be NULL) and its
  * energy rates to edot (may be NULL). Returns tv_ev_rover_rhs's code. */
-static int drivetrain(Sim* s, double t, const double* y, const tvKin* k, double (*ext)[6], double* ydot,
-                      double* edot) {
+static int drivetrain(Sim* s, double t, const double* y, const tvKin* k, double (*ext)[6],
+                      double* ydot, double* edot) {
   const tvModel* m = s->m;
   tvEvWheelIO* io = &s->io;
   io->n = s->nw;
@@ -321,7 +336,8 @@ static int drivetrain(Sim* s, double t, const double* y, const tvKin* k, double 
     int b = m->wheel[wi].body, pb = m->body[b].parent;
     const double* R = k->R[b];
     const double* a = m->body[b].axis;
-    double aw[3] = {R[0] * a[0] + R[1] * a[1] + R[2] * a[2], R[3] * a[0] + R[4] * a[1] + R[5] * a[2],
+    double aw[3] = {R[0] * a[0] + R[1] * a[1] + R[2] * a[2],
+                    R[3] * a[0] + R[4] * a[1] + R[5] * a[2],
                     R[6] * a[0] + R[7] * a[1] + R[8] * a[2]};
     double ratio = m->body[b].ratio != 0 ? m->body[b].ratio : 1.0;
     for (int d = 0; d < 3; d++) {
@@ -342,11 +358,13 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
   memset(ext, 0, sizeof(double) * 6 * (size_t)m->nbodies);
   contact_wrenches(s, t, &k, y, ext, ydot, NULL, NULL);
   if (s->spec->drivetrain && drivetrain(s, t, y, &k, ext, ydot + s->ev0, NULL) != 0) {
-    snprintf(s->fail_msg, sizeof s->fail_msg, "the battery cannot give the power asked at t = %.6g s", t);
+    snprintf(s->fail_msg, sizeof s->fail_msg,
+             "the battery cannot give the power asked at t = %.6g s", t);
     return 1; /* recoverable: CVODE retries with a smaller step */
   }
   double base_acc[6], qdd[TV_MAX_COORDS];
-  if (tv_dyn_accelerations_kin(m, &k, q, u, qp, (const double(*)[6])ext, base_acc, qdd, s->tau) != 0) {
+  if (tv_dyn_accelerations_kin(m, &k, q, u, qp, (const double(*)[6])ext, base_acc, qdd, s->tau) !=
+      0) {
     snprintf(s->fail_msg, sizeof s->fail_msg, "singular mass matrix at t = %.6g s", t);
     s->rhs_fail = 1;
     return -1;
@@ -354,12 +372,15 @@ static int rhs(double t, const double* y, double* ydot, void* user) {
   // the drive torques of free, motor-driven wheels (the dynamics reports prescribed ones)
   if (s->spec->drivetrain)
     for (int wi = 0; wi < s->nw; wi++)
-      if (s->spec->ctl[wi].spin_coord >= 0) s->tau[s->spec->ctl[wi].spin_coord] = s->io.wheel_torque[wi];
+      if (s->spec->ctl[wi].spin_coord >= 0)
+        s->tau[s->spec->ctl[wi].spin_coord] = s->io.wheel_torque[wi];
   // base: position in the world, quaternion rate 1/2 q (0, w), body-frame accelerations
   double R0[9];
   tv_quat_to_mat(quat, R0);
   const double* vb = y + S_VEL;
-  for (int r = 0; r < 3; r++) ydot[S_POS + r] = m->fixed_base ? 0.0 : R0[3 * r] * vb[3] + R0[3 * r + 1] * vb[4] + R0[3 * r + 2] * vb[5];
+  for (int r = 0; r < 3; r++)
+    ydot[S_POS + r] =
+        m->fixed_base ? 0.0 : R0[3 * r] * vb[3] + R0[3 * r + 1] * vb[4] + R0[3 * r + 2] * vb[5];
   double wq[4] = {0, vb[0], vb[1], vb[2]}, dq[4];
   tv_quat_mul(y + S_QUAT, wq, dq);
   for (int r = 0; r < 4; r++) ydot[S_QUAT + r] = m->fixed_base ? 0.0 : 0.5 * dq[r];
@@ -466,8 +487,8 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
     if (Q->rc == TV_OK) {
       Q->cols = tv_contact_columns(s->cs[wi], &Q->ncols);
       Snap* sn = &s->snap[wi];
-      Q->rc = tv_wheel_wrench(s->t, &s->tab, m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols, Q->ncols,
-                              &s->fp, s->fs[wi], &sn->w, &Q->err);
+      Q->rc = tv_wheel_wrench(s->t, &s->tab, m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols,
+                              Q->ncols, &s->fp, s->fs[wi], &sn->w, &Q->err);
       sn->contact = Q->rc == TV_OK && Q->ncols > 0 && sn->w.normal > 0;
       memcpy(sn->c0, c, sizeof c);
       memcpy(sn->N, sn->w.frame + 6, 3 * sizeof(double));
@@ -528,8 +549,9 @@ static int commit_all(Sim* s, Query* qr, double dt, tvSoilBalance* bal, int thre
   // as one after another in wheel order, those far apart at once
   CommitIn ci;
   commit_inputs(s, qr, &ci);
-  int rc = tv_wheel_commit_batch(s->t, &s->tab, s->nw, ci.ws, ci.poses, ci.mo, ci.m, ci.cols, ci.ncols, &s->fp,
-                                 dt, s->spec->bulldozing, s->fs, bal, threads, err);
+  int rc =
+      tv_wheel_commit_batch(s->t, &s->tab, s->nw, ci.ws, ci.poses, ci.mo, ci.m, ci.cols, ci.ncols,
+                            &s->fp, dt, s->spec->bulldozing, s->fs, bal, threads, err);
   if (rc != TV_OK) return rc;
   tv_soil_step_end(s->t);
   return TV_OK;
@@ -548,7 +570,8 @@ static void controller(Sim* s, const tvKin* k, double t, double dt, double* spee
   int seg = 0;
   double segt = 0;
   for (int i = 0; i + 1 < sp->npath; i++) {
-    double ax = sp->path[i][0], ay = sp->path[i][1], bx = sp->path[i + 1][0], by = sp->path[i + 1][1];
+    double ax = sp->path[i][0], ay = sp->path[i][1], bx = sp->path[i + 1][0],
+           by = sp->path[i + 1][1];
     double dx = bx - ax, dy = by - ay, l2 = dx * dx + dy * dy;
     double u = l2 > 0 ? ((p[0] - ax) * dx + (p[1] - ay) * dy) / l2 : 0;
     if (u < 0) u = 0;
@@ -559,7 +582,8 @@ static void controller(Sim* s, const tvKin* k, double t, double dt, double* spee
   double la = sp->lookahead, rest = la;
   double gx = sp->path[sp->npath - 1][0], gy = sp->path[sp->npath - 1][1];
   for (int i = seg; i + 1 < sp->npath; i++) {
-    double ax = sp->path[i][0], ay = sp->path[i][1], bx = sp->path[i + 1][0], by = sp->path[i + 1][1];
+    double ax = sp->path[i][0], ay = sp->path[i][1], bx = sp->path[i + 1][0],
+           by = sp->path[i + 1][1];
     double len = hypot(bx - ax, by - ay), from = i == seg ? segt * len : 0;
     if (len - from >= rest) {
       double u = (from + rest) / len;
@@ -669,14 +693,15 @@ static void record(const Sim* s, const tvKin* k, double t, const double* y, tvSi
     r->soc = s->io.soc;
     r->battery_voltage = s->io.battery_voltage;
     r->battery_current = s->io.battery_current;
-    r->battery_energy = s->energy[TV_EV_RE_CHEM] - s->energy[TV_EV_RE_BATT_LOSS] - s->energy[TV_EV_RE_CP];
+    r->battery_energy =
+        s->energy[TV_EV_RE_CHEM] - s->energy[TV_EV_RE_BATT_LOSS] - s->energy[TV_EV_RE_CP];
   }
 }
 
 /* CVODE over one macro step from (tcur, y) to tcur + dt (*treached), integrating the wheels'
  * wrenches (trapezoids over the solver's own steps) into qsum and the drivetrain's energies */
-static int integrate_once(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
-                          double* treached_out, int cold, tvError* err) {
+static int integrate_once(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y,
+                          double* qsum, double* treached_out, int cold, tvError* err) {
   const tvSimSpec* spec = s->spec;
   if (cold && tv_ev_ode_restart(ode, tcur, y, err) != TV_OK) return TV_ERR_NUMERIC;
   s->started = 1;
@@ -694,9 +719,10 @@ static int integrate_once(Sim* s, tvEvOde* ode, double tcur, double dt, double t
   while (treached < tcur + dt - 0.5 * teps) {
     double tprev = treached;
     if (++nsteps > spec->max_solver_steps) {
-      rc = tv_error_set(err, TV_ERR_NUMERIC,
-                        "CVODE took more than %ld steps between t = %.6g s and %.6g s, stopped at t = %.9g s",
-                        spec->max_solver_steps, tcur, tcur + dt, treached);
+      rc = tv_error_set(
+          err, TV_ERR_NUMERIC,
+          "CVODE took more than %ld steps between t = %.6g s and %.6g s, stopped at t = %.9g s",
+          spec->max_solver_steps, tcur, tcur + dt, treached);
       break;
     }
     rc = tv_ev_ode_step(ode, tcur + dt, &treached, y, err);
@@ -720,10 +746,11 @@ static int integrate_once(Sim* s, tvEvOde* ode, double tcur, double dt, double t
     // say where and in what state
     char why[300];
     snprintf(why, sizeof why, "%.299s", err ? err->msg : "");
-    return tv_error_set(err, TV_ERR_NUMERIC,
-                        "sim: integration failed: %s; chassis at (%.4f, %.4f, %.4f) m moving (%.4f, %.4f, "
-                        "%.4f) m/s",
-                        why, y[0], y[1], y[2], y[S_VEL + 3], y[S_VEL + 4], y[S_VEL + 5]);
+    return tv_error_set(
+        err, TV_ERR_NUMERIC,
+        "sim: integration failed: %s; chassis at (%.4f, %.4f, %.4f) m moving (%.4f, %.4f, "
+        "%.4f) m/s",
+        why, y[0], y[1], y[2], y[S_VEL + 3], y[S_VEL + 4], y[S_VEL + 5]);
   }
   return TV_OK;
 }
@@ -733,9 +760,10 @@ static int integrate_once(Sim* s, tvEvOde* ode, double tcur, double dt, double t
  * change): CVODE goes on with its order, step and Jacobian. What the blend does not smooth (a
  * controller's new command to a drivetrain, a first touch under tight tolerances) can still
  * defeat the carried-over history: then the step again from where it began, cold. */
-static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y, double* qsum,
-                          double* treached_out, tvError* err) {
-  if (!s->blend || !s->started) return integrate_once(s, ode, tcur, dt, teps, y, qsum, treached_out, 1, err);
+static int integrate_step(Sim* s, tvEvOde* ode, double tcur, double dt, double teps, double* y,
+                          double* qsum, double* treached_out, tvError* err) {
+  if (!s->blend || !s->started)
+    return integrate_once(s, ode, tcur, dt, teps, y, qsum, treached_out, 1, err);
   double q0[6 * TV_MAX_WHEELS], e0[TV_EV_RE_COUNT];
   memcpy(s->ysave, y, (size_t)s->n * sizeof *y);
   memcpy(q0, qsum, sizeof q0);
@@ -767,9 +795,10 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   for (int k = 0; k < s.tab.count; k++)
     if (tv_soil_check(&s.tab.soil[k], err) != TV_OK) return err ? err->code : TV_ERR_INVALID;
   if (!(spec->macro_step > 0) || !(spec->duration > 0) || !(spec->rtol > 0) || !(spec->atol > 0))
-    return tv_error_set(err, TV_ERR_INVALID,
-                        "sim: duration %g s, macro step %g s, rtol %g, atol %g: all must be positive",
-                        spec->duration, spec->macro_step, spec->rtol, spec->atol);
+    return tv_error_set(
+        err, TV_ERR_INVALID,
+        "sim: duration %g s, macro step %g s, rtol %g, atol %g: all must be positive",
+        spec->duration, spec->macro_step, spec->rtol, spec->atol);
   if (s.fp.model == TV_FORCE_DISTRIBUTED)
     return tv_error_set(err, TV_ERR_UNSUPPORTED,
                         "sim: force model distributed is for the wheel rig; the simulation takes "
@@ -784,8 +813,10 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     s.nev = tv_ev_rover_state_count(spec->drivetrain);
     s.n += s.nev;
     if (s.nev > 64 || s.nw > TV_EV_MAX_WHEELS)
-      return tv_error_set(err, TV_ERR_INVALID, "sim: a drivetrain of %d states for %d wheels, expected at most 64 and %d",
-                          s.nev, s.nw, TV_EV_MAX_WHEELS);
+      return tv_error_set(
+          err, TV_ERR_INVALID,
+          "sim: a drivetrain of %d states for %d wheels, expected at most 64 and %d", s.nev, s.nw,
+          TV_EV_MAX_WHEELS);
   }
   for (int wi = 0; wi < s.nw; wi++) {
     s.tyre_state[wi] = m->wheel[wi].kT > 0 ? s.n++ : -1;
@@ -873,10 +904,11 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       if (tv_terrain_cell_of(t, p[0], p[1], &ci, &cj) != 0) {
         const tvGrid* g = tv_terrain_grid(t);
         rc = tv_error_set(err, TV_ERR_INVALID,
-                          "sim: wheel %s left the terrain at t = %.4f s at (%.3f, %.3f) m (the terrain covers x %.3f "
+                          "sim: wheel %s left the terrain at t = %.4f s at (%.3f, %.3f) m (the "
+                          "terrain covers x %.3f "
                           "to %.3f, y %.3f to %.3f m)",
-                          m->wheel[wi].name, tcur, p[0], p[1], g->x0, g->x0 + g->nx * g->cell, g->y0,
-                          g->y0 + g->ny * g->cell);
+                          m->wheel[wi].name, tcur, p[0], p[1], g->x0, g->x0 + g->nx * g->cell,
+                          g->y0, g->y0 + g->ny * g->cell);
       }
     }
     if (rc != TV_OK) break;
@@ -892,7 +924,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       record(&s, &kin, tcur, y, &rec);
       if (cb && cb(user, &rec) != 0) {
         // the soil as it was when the output stopped the run
-        if (dt_prev > 0) commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, NULL);
+        if (dt_prev > 0)
+          commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, NULL);
         rc = tv_error_set(err, TV_ERR_IO, "sim: stopped by the output at t = %.4f s", tcur);
         break;
       }
@@ -916,7 +949,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
       }
     if (tcur >= spec->duration - teps) {
       // the last step's deformation
-      if (dt_prev > 0) rc = commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, err);
+      if (dt_prev > 0)
+        rc = commit_all(&s, qr, dt_prev, &sum->soil, spec->threads > 1 ? spec->threads : 1, err);
       break;
     }
     double dt = spec->macro_step;
@@ -928,7 +962,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
         if (!s.snap[wi].contact) continue;
         double v[3], w[3];
         body_motion(&kin, m->wheel[wi].body, v, w);
-        double vr = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) * tv_wheel_radius(m->wheel[wi].shape);
+        double vr =
+            sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) * tv_wheel_radius(m->wheel[wi].shape);
         vmax = fmax(vmax, fmax(hypot(v[0], v[1]), vr));
       }
       double lim = spec->max_travel * tv_terrain_grid(t)->cell / fmax(vmax, 1e-9);
@@ -956,8 +991,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
     memset(&batch, 0, sizeof batch);
     if (dt_prev > 0) {
       commit_inputs(&s, qr, &ci);
-      crc = tv_commit_batch_begin(&batch, s.t, &s.tab, s.nw, ci.ws, ci.poses, ci.mo, ci.m, ci.cols, ci.ncols, &s.fp,
-                                  dt_prev, spec->bulldozing, s.fs, &cerr);
+      crc = tv_commit_batch_begin(&batch, s.t, &s.tab, s.nw, ci.ws, ci.poses, ci.mo, ci.m, ci.cols,
+                                  ci.ncols, &s.fp, dt_prev, spec->bulldozing, s.fs, &cerr);
     }
     if (crc != TV_OK) {
       if (err) *err = cerr;
@@ -1024,7 +1059,8 @@ int tv_sim_run(const tvSimSpec* spec, tvModel* m, tvTerrain* t, tvSimCallback cb
   if (spec->drivetrain) {
     sum->has_drivetrain = 1;
     memcpy(sum->drive_energy, s.energy, sizeof s.energy);
-    sum->battery_energy = s.energy[TV_EV_RE_CHEM] - s.energy[TV_EV_RE_BATT_LOSS] - s.energy[TV_EV_RE_CP];
+    sum->battery_energy =
+        s.energy[TV_EV_RE_CHEM] - s.energy[TV_EV_RE_BATT_LOSS] - s.energy[TV_EV_RE_CP];
     sum->battery_per_metre = sum->distance > 0 ? sum->battery_energy / sum->distance : 0.0;
     sum->motor_energy = sum->battery_energy + s.energy[TV_EV_RE_SOLAR] - s.energy[TV_EV_RE_AUX];
     sum->motor_per_metre = sum->distance > 0 ? sum->motor_energy / sum->distance : 0.0;
