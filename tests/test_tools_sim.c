@@ -190,23 +190,30 @@ static double num(json_t* o, const char* path) {
   return json_number_value(v);
 }
 
-/* rover_energy.json shortened to 8 s: the drivetrain's energy flows close, its wheel work is
- * the vehicle's, and the motors spend more per metre on sand than on rock, more on looser sand
- * (higher slip) than on dry sand */
-static void rover_drivetrain_energy(void** state) {
-  (void)state;
-  char dir[128], args[512], path[256];
+/* `terravol sim ARGS --out DIR --json` must succeed: its summary.json (the caller frees it) */
+static json_t* sim_summary(const char* args, const char* dir) {
+  char full[1024], path[256];
   static char out[65536];
-  snprintf(dir, sizeof dir, "/tmp/tv_sim_energy_%d", (int)getpid());
-  snprintf(args, sizeof args, "%s/scenarios/rover_energy.json --out %s --duration 8 --json",
-           TV_MESH_DIR, dir);
-  int rc = run(args, out, sizeof out);
+  snprintf(full, sizeof full, "%s --out %s --json", args, dir);
+  int rc = run(full, out, sizeof out);
   if (rc) print_error("%s\n", out);
   assert_int_equal(rc, 0);
   snprintf(path, sizeof path, "%s/summary.json", dir);
   json_error_t je;
   json_t* root = json_load_file(path, 0, &je);
   assert_non_null(root);
+  return root;
+}
+
+/* rover_energy.json shortened to 8 s: the drivetrain's energy flows close, its wheel work is
+ * the vehicle's, and the motors spend more per metre on sand than on rock, more on looser sand
+ * (higher slip) than on dry sand */
+static void rover_drivetrain_energy(void** state) {
+  (void)state;
+  char dir[128], args[512];
+  snprintf(dir, sizeof dir, "/tmp/tv_sim_energy_%d", (int)getpid());
+  snprintf(args, sizeof args, "%s/scenarios/rover_energy.json --duration 8", TV_MESH_DIR);
+  json_t* root = sim_summary(args, dir);
   json_t* vars = json_object_get(root, "variants");
   assert_int_equal(json_array_size(vars), 3);
   double per_m[3], slip[3];
@@ -247,8 +254,8 @@ static void rover_drivetrain_energy(void** state) {
  * variant lands where the held (always cold) run lands, to 1 mm */
 static void blended_step_retried_cold(void** state) {
   (void)state;
-  char dir[128], args[512], path[256], sc[128];
-  static char out[65536];
+  char dir[128], args[512], sc[128];
+
   double z[2][3];
   long retries = 0;
   for (int held = 0; held < 2; held++) {
@@ -272,16 +279,9 @@ static void blended_step_retried_cold(void** state) {
       write_file(sc, fixed);
       scen = sc;
     }
-    snprintf(args, sizeof args, "%s --out %s --duration 0.2 --tolerance-scale 0.1 --json", scen,
-             dir);
-    int rc = run(args, out, sizeof out);
+    snprintf(args, sizeof args, "%s --duration 0.2 --tolerance-scale 0.1", scen);
+    json_t* root = sim_summary(args, dir);
     if (held) unlink(sc);
-    if (rc) print_error("%s\n", out);
-    assert_int_equal(rc, 0);
-    snprintf(path, sizeof path, "%s/summary.json", dir);
-    json_error_t je;
-    json_t* root = json_load_file(path, 0, &je);
-    assert_non_null(root);
     json_t* vars = json_object_get(root, "variants");
     assert_int_equal(json_array_size(vars), 3);
     for (int k = 0; k < 3; k++) {

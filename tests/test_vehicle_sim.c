@@ -188,7 +188,9 @@ static void ruts_on_soil_rock_unchanged(void** state) {
   tv_model_destroy(m);
 }
 
-static void end_point(double tol_scale, double* pos) {
+/* the cart rolling 2 s on dry sand from x = -0.5 m at 1 m/s: tolerances scaled by tol_scale;
+ * dt > 0: macro steps of at most dt and `travel` cells, blended or held (else the defaults) */
+static tvSimSummary cart_run(double tol_scale, double dt, int blend, double travel) {
   tvModel* m = cart(1.0 / 0.3);
   tvTerrain* t = ground(5.0, 0.02, 0);
   tvSimSpec s = spec_for(2.0);
@@ -198,14 +200,24 @@ static void end_point(double tol_scale, double* pos) {
   s.rtol *= tol_scale;
   s.atol *= tol_scale;
   s.atol_rate *= tol_scale;
+  if (dt > 0) {
+    s.macro_step = s.max_step = dt;
+    s.max_travel = travel;
+    s.blend = blend;
+  }
   tvSimSummary sum;
   tvError err;
   int rc = tv_sim_run(&s, m, t, NULL, NULL, &sum, &err);
   if (rc) print_error("%s\n", err.msg);
   assert_int_equal(rc, TV_OK);
-  memcpy(pos, sum.final_position, 3 * sizeof(double));
   tv_terrain_destroy(t);
   tv_model_destroy(m);
+  return sum;
+}
+
+static void end_point(double tol_scale, double* pos) {
+  tvSimSummary sum = cart_run(tol_scale, 0, 1, 0);
+  memcpy(pos, sum.final_position, 3 * sizeof(double));
 }
 
 /* tightening rtol, atol and atol_rate 10x moves the end of a 2 s run on soil by less than 1 cm */
@@ -222,27 +234,10 @@ static void tolerance_changes_end_under_1cm(void** state) {
   assert_true(d < 0.01);
 }
 
-/* the cart rolling 2 s on dry sand, macro steps of at most dt and `travel` cells, the contact's
- * jump at each step blended over the step or held: where it ends (x), CVODE steps */
 static void rolling_run(double dt, int blend, double travel, double* x_end, long* steps) {
-  tvModel* m = cart(1.0 / 0.3);
-  tvTerrain* t = ground(5.0, 0.02, 0);
-  tvSimSpec s = spec_for(2.0);
-  s.start_pos[0] = -0.5;
-  s.start_pos[2] = 0.31;
-  s.start_speed = 1.0;
-  s.macro_step = s.max_step = dt;
-  s.max_travel = travel;
-  s.blend = blend;
-  tvSimSummary sum;
-  tvError err;
-  int rc = tv_sim_run(&s, m, t, NULL, NULL, &sum, &err);
-  if (rc) print_error("%s\n", err.msg);
-  assert_int_equal(rc, TV_OK);
+  tvSimSummary sum = cart_run(1.0, dt, blend, travel);
   *x_end = sum.final_position[0];
   *steps = sum.solver_steps;
-  tv_terrain_destroy(t);
-  tv_model_destroy(m);
 }
 
 /* Blending the wrench's jump at a macro step over the step (integrator.blend, CVODE going on
@@ -341,51 +336,26 @@ static int load_text(const char* text, char* msg, size_t n) {
 /* scenario fields: a misspelt one, a wrong type, an impossible value, each named */
 static void scenario_fields_are_checked(void** state) {
   (void)state;
+  // each: what follows the vehicle and terrain, and what the message must name
+  static const char* const bad[][2] = {
+      {"\"duraton\": 3", "duraton"},
+      {"\"integrator\": {\"rtol\": \"tight\"}", "integrator.rtol"},
+      {"\"path\": {\"waypoints\": [[0, 0], [1, 0]], \"speed\": -1}", "path"},
+      {"\"drives\": {\"spin_zz\": {\"type\": \"rate\"}}", "spin_zz"},
+      {"\"soil\": {\"base\": \"dry_sand\", \"n\": -2}", "soil"},
+      {"\"integrator\": {\"blend\": \"yes\"}", "integrator.blend"},
+      {"\"bulldozing\": 1", "bulldozing"},
+  };
   char veh[256], msg[512], text[2048];
   snprintf(veh, sizeof veh, "%s/vehicles/proposal-4w-rigid.json", TV_MESH_DIR);
-  snprintf(
-      text, sizeof text,
-      "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"duraton\": 3}",
-      veh);
-  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
-  assert_non_null(strstr(msg, "duraton"));
-  snprintf(text, sizeof text,
-           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
-           "\"integrator\": {\"rtol\": \"tight\"}}",
-           veh);
-  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
-  assert_non_null(strstr(msg, "integrator.rtol"));
-  snprintf(text, sizeof text,
-           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"path\": "
-           "{\"waypoints\": [[0, 0], [1, 0]], \"speed\": -1}}",
-           veh);
-  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
-  assert_non_null(strstr(msg, "path"));
-  snprintf(text, sizeof text,
-           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
-           "\"drives\": {\"spin_zz\": {\"type\": \"rate\"}}}",
-           veh);
-  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
-  assert_non_null(strstr(msg, "spin_zz"));
-  snprintf(text, sizeof text,
-           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, \"soil\": "
-           "{\"base\": \"dry_sand\", \"n\": -2}}",
-           veh);
-  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
-  print_message("%s\n", msg);
-  assert_non_null(strstr(msg, "soil"));
-  snprintf(text, sizeof text,
-           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
-           "\"integrator\": {\"blend\": \"yes\"}}",
-           veh);
-  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
-  assert_non_null(strstr(msg, "integrator.blend"));
-  snprintf(text, sizeof text,
-           "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, "
-           "\"bulldozing\": 1}",
-           veh);
-  assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
-  assert_non_null(strstr(msg, "bulldozing"));
+  for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+    snprintf(text, sizeof text,
+             "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}, %s}", veh,
+             bad[k][0]);
+    assert_int_not_equal(load_text(text, msg, sizeof msg), TV_OK);
+    print_message("%s\n", msg);
+    assert_non_null(strstr(msg, bad[k][1]));
+  }
   snprintf(text, sizeof text,
            "{\"vehicle\": \"%s\", \"terrain\": {\"spec\": \"flat:size=4x4,cell=0.05\"}}", veh);
   assert_int_equal(load_text(text, msg, sizeof msg), TV_OK);
