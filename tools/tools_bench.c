@@ -8,6 +8,7 @@
  *   queries_per_s  queries finished per second of wall time
  *   columns_per_s  footprint columns examined per second
  *   us_per_query   wall time per query (1e6 / queries_per_s)
+ *   us_per_query_min  the fastest of the timed runs (the least disturbed on a shared machine)
  * The batch workload is one rover step: six grousered wheels at 5 mm in one tv_contact_batch
  * call, spread over the T threads; its "query" is the whole step.
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
@@ -92,6 +93,7 @@ static void make_poses(const tvTerrain* t, const tvWheel* w, const Workload* wl,
 
 typedef struct Result {
   double qps, cps, us;
+  double us_min; /* the fastest timed run: the least disturbed on a shared machine */
 } Result;
 
 /* everything a pass of queries needs, per thread stream */
@@ -263,6 +265,7 @@ static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl
     qsort(us, (size_t)repeat, sizeof(double), cmp_d);
     double med = repeat % 2 ? us[repeat / 2] : 0.5 * (us[repeat / 2 - 1] + us[repeat / 2]);
     res->us = med;
+    res->us_min = us[0];
     res->qps = 1e6 / med;
     res->cps = res->qps * (double)cols_per_pass / NPOSES;
   }
@@ -329,8 +332,8 @@ int tv_cmd_bench(int argc, char** argv) {
   }
   json_t* list = json_array();
   if (!as_json)
-    printf("%-28s %7s %12s %14s %12s\n", "workload", "threads", "queries/s", "columns/s",
-           "us/query");
+    printf("%-28s %7s %12s %14s %12s %12s\n", "workload", "threads", "queries/s", "columns/s",
+           "us/query", "best us");
   tvTerrain* terr[2] = {NULL, NULL}; /* 1 cm and 5 mm */
   int found = 0;
   for (size_t k = 0; k < sizeof workloads / sizeof workloads[0]; k++) {
@@ -358,7 +361,7 @@ int tv_cmd_bench(int argc, char** argv) {
     make_poses(terr[ti], w, wl, poses);
     double base = 0;
     for (int q = 0; q < nthreads; q++) {
-      Result r = {0, 0, 0};
+      Result r = {0, 0, 0, 0};
       if (run_workload(terr[ti], w, wl, poses, threads[q], (int)repeat, seconds, &r, &err)) {
         tv_wheel_destroy(w);
         return tv_fail("bench", &err);
@@ -370,10 +373,12 @@ int tv_cmd_bench(int argc, char** argv) {
       json_object_set_new(o, "queries_per_s", json_real(r.qps));
       json_object_set_new(o, "columns_per_s", json_real(r.cps));
       json_object_set_new(o, "us_per_query", json_real(r.us));
+      json_object_set_new(o, "us_per_query_min", json_real(r.us_min));
       json_object_set_new(o, "speedup_vs_first", json_real(base / r.us));
       json_array_append_new(list, o);
       if (!as_json)
-        printf("%-28s %7d %12.0f %14.4g %12.3f\n", wl->name, threads[q], r.qps, r.cps, r.us);
+        printf("%-28s %7d %12.0f %14.4g %12.3f %12.3f\n", wl->name, threads[q], r.qps, r.cps, r.us,
+               r.us_min);
       fflush(stdout);
     }
     tv_wheel_destroy(w);
