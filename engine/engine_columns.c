@@ -257,13 +257,14 @@ static void sums_lines(Sums* a, const Lines* L, double dx, double dy, double w, 
 }
 
 static void record(tvContactScratch* s, const tvFrame* f, int32_t r, int32_t i, int32_t j,
-                   double depth, double zlow) {
+                   double depth, double zlow, double area) {
   int32_t row_len = f->i1 - f->i0 + 1;
   tvContactColumn* c = s->cols + (size_t)r * (size_t)row_len + (size_t)s->col_count[r]++;
   c->i = i;
   c->j = j;
   c->depth = (float)depth;
   c->z_low = (float)(f->c[2] + zlow);
+  c->area = (float)area;
 }
 
 void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
@@ -391,7 +392,9 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tv
       sums_lines(&a, &L, dx, dy, wgt, &len, &zmin, &zmid);
     }
     sums_extra(&a, f, h, g, i, j, dx, dy, len, zmin, zmid, hr, wgt);
-    if (f->want_columns) record(s, f, r, i, j, len * (wgt / cA), zmin);
+    // (the midpoint rule: a column whose centre line meets the wheel counts its whole cell,
+    // a cylinder's end cell its share)
+    if (f->want_columns) record(s, f, r, i, j, len * (wgt / cA), zmin, wgt);
   }
   tvAcc* acc = &s->acc[r];
   acc->visited += f->i1 - f->i0 + 1;
@@ -423,7 +426,7 @@ void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvCont
     }
     double hr = (double)hz - f->c[2];
     if (hr <= f->zlow) continue;
-    double vcol = 0.0, zl = INFINITY;
+    double vcol = 0.0, zl = INFINITY, hits = 0.0;
     int64_t before = a.contact;
     for (int sy = 0; sy < k; sy++) {
       float org[16 * 3], tfar[16], th[16];
@@ -467,13 +470,14 @@ void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvCont
         sums_lines(&a, &L, sdx[m], sdy[m], weight, &len, &zmin, &zmid);
         sums_extra(&a, f, h, g, i, j, sdx[m], sdy[m], len, zmin, zmid, hr, weight);
         vcol += len / ((double)k * (double)k);
+        hits += weight;
         if (zmin < zl) zl = zmin;
       }
     }
     if (a.contact == before) continue;
     // a column counts once however many of its sub-rays hit
     a.contact = before + 1;
-    if (f->want_columns) record(s, f, r, i, j, vcol, zl);
+    if (f->want_columns) record(s, f, r, i, j, vcol, zl, hits);
   }
   tvAcc* acc = &s->acc[r];
   acc->visited += f->i1 - f->i0 + 1;

@@ -711,6 +711,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       col->j = j;
       col->depth = (float)depth;
       col->z_low = (float)(f->c[2] + cv[C_ZLOW]);
+      col->area = (float)(len * wc);
     }
   }
 }

@@ -160,7 +160,8 @@ static void invariance(void** state) {
   double e0 = fabs(query(t, w, tv_pose_from_euler(0, 0, 0.105, 0, 0, 0), 0).volume - V) / V;
   for (int k = 1; k <= 6; k++) {
     double yaw = k * M_PI / 12;
-    tvVolumeMetrics m = query(t, w, tv_pose_from_euler(0.0003 * k, -0.0007 * k, 0.105, 0, 0.4 * k, yaw), 0);
+    tvVolumeMetrics m =
+        query(t, w, tv_pose_from_euler(0.0003 * k, -0.0007 * k, 0.105, 0, 0.4 * k, yaw), 0);
     // the discretisation error at 2 mm is below 0.1 %; yaw and shifts stay within it
     assert_rel(m.volume, V, fmax(1e-3, 2 * e0));
     assert_abs(m.centroid[0], 0.0003 * k, 2e-4);
@@ -272,8 +273,13 @@ static void threads_and_columns(void** state) {
   const tvContactColumn* c = tv_contact_columns(s, &n);
   assert_int_equal((int64_t)n, m1.columns_in_contact);
   double v = 0;
-  for (size_t k = 0; k < n; k++) v += (double)c[k].depth * g.cell * g.cell;
+  double area = 0;
+  for (size_t k = 0; k < n; k++) {
+    v += (double)c[k].depth * g.cell * g.cell;
+    area += c[k].area;
+  }
   assert_rel(v, m1.volume, 1e-6);
+  assert_rel(area, m1.area, 1e-6);
   o.threads = 2;
   assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m2, &err), TV_OK);
   assert_memory_equal(&m1, &m2, sizeof m1);
@@ -337,11 +343,17 @@ static void bad_input(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(cylinder_closed_form), cmocka_unit_test(torus_closed_form),
-      cmocka_unit_test(inertia_matches_quadrature), cmocka_unit_test(convergence_second_order),
-      cmocka_unit_test(invariance), cmocka_unit_test(hypervolume), cmocka_unit_test(cambered_torus),
-      cmocka_unit_test(nodata), cmocka_unit_test(threads_and_columns),
-      cmocka_unit_test(batch_equals_single), cmocka_unit_test(bad_input),
+      cmocka_unit_test(cylinder_closed_form),
+      cmocka_unit_test(torus_closed_form),
+      cmocka_unit_test(inertia_matches_quadrature),
+      cmocka_unit_test(convergence_second_order),
+      cmocka_unit_test(invariance),
+      cmocka_unit_test(hypervolume),
+      cmocka_unit_test(cambered_torus),
+      cmocka_unit_test(nodata),
+      cmocka_unit_test(threads_and_columns),
+      cmocka_unit_test(batch_equals_single),
+      cmocka_unit_test(bad_input),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -251,6 +251,9 @@ static void no_columns_beyond_the_sides(void** state) {
       const tvContactColumn* c = tv_contact_columns(s, &n);
       assert_true(n > 100);
       const tvGrid* g = tv_terrain_grid(t);
+      double area = 0;
+      for (size_t k = 0; k < n; k++) area += c[k].area;
+      assert_rel(area, m.area, 1e-6); /* the columns' areas are the contact area */
       for (size_t k = 0; k < n; k++) {
         double y = g->y0 + (c[k].j + 0.5) * g->cell;
         if (fabs(y) > 0.2)

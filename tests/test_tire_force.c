@@ -45,7 +45,8 @@ static tvWrench wrench(Setup* s, tvPose p, tvWheelMotion mo, tvForceParams fp, d
   size_t nc;
   const tvContactColumn* c = tv_contact_columns(s->cs, &nc);
   tvWrench wr;
-  assert_int_equal(tv_wheel_wrench(s->t, &s->tab, s->w, &p, &mo, &m, c, nc, &fp, s->fs, &wr, &err), TV_OK);
+  assert_int_equal(tv_wheel_wrench(s->t, &s->tab, s->w, &p, &mo, &m, c, nc, &fp, s->fs, &wr, &err),
+                   TV_OK);
   if (mo_out) *mo_out = m;
   return wr;
 }
@@ -106,7 +107,8 @@ static void kinematics(void** state) {
   double R = 0.125, v = 0.2;
   struct {
     double w, vx, vy, slip;
-  } cases[] = {{v / R / 0.8, v, 0, 0.2}, {v / R * 0.7, v, 0, -0.3}, {0, v, 0, -1.0}, {v / R, v, 0, 0.0}};
+  } cases[] = {
+      {v / R / 0.8, v, 0, 0.2}, {v / R * 0.7, v, 0, -0.3}, {0, v, 0, -1.0}, {v / R, v, 0, 0.0}};
   for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
     tvWheelMotion mo;
     memset(&mo, 0, sizeof mo);
@@ -147,7 +149,8 @@ static void slope_frame(void** state) {
   setup(&s, "dry_sand", 0.2);
   tvWheelMotion still;
   memset(&still, 0, sizeof still);
-  tvWrench w = wrench(&s, tv_pose_from_euler(0, 0, 0.115, 0, 0, 0), still, tv_force_params_default(), 0, NULL);
+  tvWrench w = wrench(&s, tv_pose_from_euler(0, 0, 0.115, 0, 0, 0), still,
+                      tv_force_params_default(), 0, NULL);
   double k = 1 / sqrt(1.04);
   assert_abs(w.frame[6], -0.2 * k, 1e-6);
   assert_abs(w.frame[8], k, 1e-6);
@@ -166,7 +169,8 @@ static void references(void** state) {
   assert_rel(tv_ref_rigid_force(&s, z, 0.25, 0.16), 100, 1e-9);
   assert_abs(tv_ref_compaction_resistance(&s, z, 0.16), 18.786, 5e-3);
   assert_abs(tv_ref_janosi_factor(1e-6, 0.1, 0.02), 0.5 * 1e-6 * 5, 1e-9);
-  double a = tv_ref_janosi_factor(0.99e-4 * 0.2, 0.1, 0.02), b = tv_ref_janosi_factor(1.01e-4 * 0.2, 0.1, 0.02);
+  double a = tv_ref_janosi_factor(0.99e-4 * 0.2, 0.1, 0.02),
+         b = tv_ref_janosi_factor(1.01e-4 * 0.2, 0.1, 0.02);
   assert_rel(a, b, 0.03);
   assert_rel(tv_ref_janosi_factor(0.5, 0.1, 0.02), 1 - (1 - exp(-2.5)) / 2.5, 1e-12);
 }
@@ -207,7 +211,8 @@ static void batch_commit_equals_serial(void** state) {
       tvForceParams fp = tv_force_params_default();
       for (int k = 0; k < 6; k++) {
         double x = xy[k][0] + 0.01 * step;
-        poses[k] = tv_pose_from_euler(x, xy[k][1], tv_terrain_height_at(base, x, xy[k][1]) + 0.11, 0, 0, 0.2 * k);
+        poses[k] = tv_pose_from_euler(x, xy[k][1], tv_terrain_height_at(base, x, xy[k][1]) + 0.11,
+                                      0, 0, 0.2 * k);
         memset(&mo[k], 0, sizeof mo[k]);
         mo[k].vel[0] = 0.1 * cos(0.2 * k);
         mo[k].vel[1] = 0.1 * sin(0.2 * k);
@@ -219,14 +224,20 @@ static void batch_commit_equals_serial(void** state) {
         cols[k] = tv_contact_columns(cs[k], &nc[k]);
         ws[k] = w;
         tvWrench wr;
-        assert_int_equal(tv_wheel_wrench(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k], nc[k], &fp, fs[k], &wr, &err), TV_OK);
+        assert_int_equal(tv_wheel_wrench(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k], nc[k],
+                                         &fp, fs[k], &wr, &err),
+                         TV_OK);
         assert_true(nc[k] > 0);
       }
       if (run == 0) {
         for (int k = 0; k < 6; k++)
-          assert_int_equal(tv_wheel_commit(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k], nc[k], &fp, 0.05, 1, fs[k], &bal[run], &err), TV_OK);
+          assert_int_equal(tv_wheel_commit(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k],
+                                           nc[k], &fp, 0.05, 1, fs[k], &bal[run], &err),
+                           TV_OK);
       } else {
-        assert_int_equal(tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp, 0.05, 1, fs, &bal[run], run, &err), TV_OK);
+        assert_int_equal(tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp,
+                                               0.05, 1, fs, &bal[run], run, &err),
+                         TV_OK);
       }
       tv_soil_step_end(t[run]);
     }
@@ -237,23 +248,63 @@ static void batch_commit_equals_serial(void** state) {
   }
   assert_true(bal[0].transported > 0 && bal[0].deposited > 0);
   size_t cells = (size_t)g.nx * (size_t)g.ny;
-  const char* layers[] = {"height", "plastic_sinkage", "yield_pressure", "shear_x", "shear_y", "shear_step"};
+  const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
+                          "shear_x", "shear_y",         "shear_step"};
   for (int run = 1; run < 3; run++) {
     for (int l = 0; l < 6; l++)
-      assert_memory_equal(tv_terrain_layer_const(t[0], layers[l], NULL), tv_terrain_layer_const(t[run], layers[l], NULL), cells * 4);
+      assert_memory_equal(tv_terrain_layer_const(t[0], layers[l], NULL),
+                          tv_terrain_layer_const(t[run], layers[l], NULL), cells * 4);
     assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
-    assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) == tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
+    assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) ==
+                tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
   }
   for (int run = 0; run < 3; run++) tv_terrain_destroy(t[run]);
   tv_terrain_destroy(base);
   tv_wheel_destroy(w);
 }
 
+/* Cohesion acts on the contact area: the wrench's cohesion force is c times the engine's contact
+ * area, which the columns' own areas add up to, and which is less than whole cells at the rim
+ * (a yawed cylinder's ends cut cells; the patch's front and rear edges end inside cells) */
+static void cohesion_on_the_contact_area(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "clayey_soil", 0.0);
+  tvPose p = tv_pose_from_euler(0.0013, -0.0007, 0.11, 0, 0.3, 0.35);
+  tvWheelMotion still;
+  memset(&still, 0, sizeof still);
+  tvForceParams fp = tv_force_params_default();
+  tvVolumeMetrics m;
+  tvWrench h = wrench(&s, p, still, fp, 0.0, &m);
+  size_t nc;
+  const tvContactColumn* c = tv_contact_columns(s.cs, &nc);
+  double sum = 0, cells = 0, cell2 = 0.002 * 0.002;
+  for (size_t k = 0; k < nc; k++) {
+    assert_true(c[k].area > 0 && c[k].area <= cell2 * (1 + 1e-6));
+    sum += c[k].area;
+    cells += cell2;
+  }
+  double coh = s.tab.soil[0].c;
+  print_message("cohesion %.4f N = c %.0f Pa x area %.6e m^2 (columns %.6e, whole cells %.6e)\n",
+                h.cohesion_force, coh, m.area, sum, cells);
+  assert_true(coh > 0);
+  assert_rel(sum, m.area, 1e-6);
+  assert_rel(h.cohesion_force, coh * sum, 1e-9);
+  assert_true(sum < cells);
+  // the patch of a cylinder R pressed d deep: 2 sqrt(2 R d - d^2) by its width, 1 %
+  double d = m.max_depth, L = 2 * sqrt(2 * 0.125 * d - d * d);
+  assert_rel(m.area, L * 0.16, 0.01);
+  teardown_setup(&s);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(formulations_agree), cmocka_unit_test(kinematics),
-      cmocka_unit_test(slope_frame), cmocka_unit_test(references),
+      cmocka_unit_test(formulations_agree),
+      cmocka_unit_test(kinematics),
+      cmocka_unit_test(slope_frame),
+      cmocka_unit_test(references),
       cmocka_unit_test(batch_commit_equals_serial),
+      cmocka_unit_test(cohesion_on_the_contact_area),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

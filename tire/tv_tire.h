@@ -138,6 +138,8 @@ typedef struct tvContactColumn {
   int32_t i, j; /* cell */
   float depth;  /* mean penetrated length over the cell (penetration volume / cell area), m */
   float z_low;  /* lowest point of the wheel in the column, world z, m */
+  float area;   /* plan area of the cell under the wheel, m^2: the cell's where the wheel covers
+                   it whole, less at the patch's rim and where the wheel's side ends in it */
 } tvContactColumn;
 
 typedef struct tvVolumeMetrics {

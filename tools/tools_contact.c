@@ -8,16 +8,17 @@
 #include "tools_spec.h"
 
 static void usage(FILE* f) {
-  fprintf(f,
-          "usage: terravol contact --wheel SPEC --terrain SPEC --pose x,y,z[,roll,pitch,yaw]\n"
-          "                        [--cell H] [--n EXP] [--threads N] [--method slice|rays]\n"
-          "                        [--rays K] [--columns FILE.csv] [--json]\n"
-          "  wheel:   cylinder:radius=R,width=B | torus:outer=R,tube=r |\n"
-          "           mesh:file=PATH[,mode=envelope|solid][,scale=S][,axle=x|y|z]\n"
-          "  terrain: flat:z=Z,size=WxH,cell=C | plane:z=Z,sx=DZDX,sy=DZDY,size=..,cell=.. |\n"
-          "           rough:rms=..,wavelength=..,octaves=..,persistence=..,seed=..,size=..,cell=.. |\n"
-          "           FILE.tvt (a terrain file from terravol import)\n"
-          "  angles in radians, or with a deg suffix (5deg); lengths in m\n");
+  fprintf(
+      f,
+      "usage: terravol contact --wheel SPEC --terrain SPEC --pose x,y,z[,roll,pitch,yaw]\n"
+      "                        [--cell H] [--n EXP] [--threads N] [--method slice|rays]\n"
+      "                        [--rays K] [--columns FILE.csv] [--json]\n"
+      "  wheel:   cylinder:radius=R,width=B | torus:outer=R,tube=r |\n"
+      "           mesh:file=PATH[,mode=envelope|solid][,scale=S][,axle=x|y|z]\n"
+      "  terrain: flat:z=Z,size=WxH,cell=C | plane:z=Z,sx=DZDX,sy=DZDY,size=..,cell=.. |\n"
+      "           rough:rms=..,wavelength=..,octaves=..,persistence=..,seed=..,size=..,cell=.. |\n"
+      "           FILE.tvt (a terrain file from terravol import)\n"
+      "  angles in radians, or with a deg suffix (5deg); lengths in m\n");
 }
 
 static int write_columns(const char* path, const tvTerrain* t, const tvContactScratch* s,
@@ -28,10 +29,11 @@ static int write_columns(const char* path, const tvTerrain* t, const tvContactSc
   const tvGrid* g = tv_terrain_grid(t);
   size_t n;
   const tvContactColumn* c = tv_contact_columns(s, &n);
-  fprintf(f, "i,j,x_m,y_m,depth_m,z_low_m\n");
+  fprintf(f, "i,j,x_m,y_m,depth_m,z_low_m,area_m2\n");
   for (size_t k = 0; k < n; k++)
-    fprintf(f, "%d,%d,%.9g,%.9g,%.9g,%.9g\n", c[k].i, c[k].j, g->x0 + (c[k].i + 0.5) * g->cell,
-            g->y0 + (c[k].j + 0.5) * g->cell, (double)c[k].depth, (double)c[k].z_low);
+    fprintf(f, "%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g\n", c[k].i, c[k].j, g->x0 + (c[k].i + 0.5) * g->cell,
+            g->y0 + (c[k].j + 0.5) * g->cell, (double)c[k].depth, (double)c[k].z_low,
+            (double)c[k].area);
   return tv_file_commit(f, tmp, path, err);
 }
 
@@ -57,18 +59,29 @@ int tv_cmd_contact(int argc, char** argv) {
       fprintf(stderr, "terravol contact: option '%s' needs a value (or is unknown)\n", a);
       usage(stderr);
       return 2;
-    } else if (strcmp(a, "--wheel") == 0) wspec = v;
-    else if (strcmp(a, "--terrain") == 0) tspec = v;
-    else if (strcmp(a, "--pose") == 0) pspec = v;
-    else if (strcmp(a, "--columns") == 0) cols = v;
-    else if (strcmp(a, "--cell") == 0) rc = tv_parse_number(v, "--cell", 0, &cell, &err);
-    else if (strcmp(a, "--n") == 0) rc = tv_parse_number(v, "--n", 0, &n, &err);
-    else if (strcmp(a, "--threads") == 0) rc = tv_parse_int(v, "--threads", 1, 256, &threads, &err);
-    else if (strcmp(a, "--rays") == 0) rc = tv_parse_int(v, "--rays", 1, 16, &rays, &err);
+    } else if (strcmp(a, "--wheel") == 0)
+      wspec = v;
+    else if (strcmp(a, "--terrain") == 0)
+      tspec = v;
+    else if (strcmp(a, "--pose") == 0)
+      pspec = v;
+    else if (strcmp(a, "--columns") == 0)
+      cols = v;
+    else if (strcmp(a, "--cell") == 0)
+      rc = tv_parse_number(v, "--cell", 0, &cell, &err);
+    else if (strcmp(a, "--n") == 0)
+      rc = tv_parse_number(v, "--n", 0, &n, &err);
+    else if (strcmp(a, "--threads") == 0)
+      rc = tv_parse_int(v, "--threads", 1, 256, &threads, &err);
+    else if (strcmp(a, "--rays") == 0)
+      rc = tv_parse_int(v, "--rays", 1, 16, &rays, &err);
     else if (strcmp(a, "--method") == 0) {
-      if (strcmp(v, "slice") == 0) o.method = TV_METHOD_SLICE;
-      else if (strcmp(v, "rays") == 0) o.method = TV_METHOD_RAYS;
-      else rc = tv_error_set(&err, TV_ERR_INVALID, "--method: '%s', expected slice or rays", v);
+      if (strcmp(v, "slice") == 0)
+        o.method = TV_METHOD_SLICE;
+      else if (strcmp(v, "rays") == 0)
+        o.method = TV_METHOD_RAYS;
+      else
+        rc = tv_error_set(&err, TV_ERR_INVALID, "--method: '%s', expected slice or rays", v);
     } else {
       fprintf(stderr, "terravol contact: unknown option '%s'\n", a);
       usage(stderr);
@@ -129,10 +142,11 @@ int tv_cmd_contact(int argc, char** argv) {
   } else {
     printf("volume          %.9e m^3\n", m.volume);
     printf("centroid        %.6f %.6f %.6f m\n", m.centroid[0], m.centroid[1], m.centroid[2]);
-    printf("inertia         %.6e %.6e %.6e\n                %.6e %.6e %.6e\n"
-           "                %.6e %.6e %.6e m^5\n",
-           m.inertia[0], m.inertia[1], m.inertia[2], m.inertia[3], m.inertia[4], m.inertia[5],
-           m.inertia[6], m.inertia[7], m.inertia[8]);
+    printf(
+        "inertia         %.6e %.6e %.6e\n                %.6e %.6e %.6e\n"
+        "                %.6e %.6e %.6e m^5\n",
+        m.inertia[0], m.inertia[1], m.inertia[2], m.inertia[3], m.inertia[4], m.inertia[5],
+        m.inertia[6], m.inertia[7], m.inertia[8]);
     printf("area            %.6e m^2\n", m.area);
     printf("normal          %.6f %.6f %.6f\n", m.normal[0], m.normal[1], m.normal[2]);
     printf("max depth       %.6f m\n", m.max_depth);
