@@ -263,10 +263,12 @@ static void batch_commit_equals_serial(void** state) {
   tv_wheel_destroy(w);
 }
 
-/* Cohesion acts on the contact area: the wrench's cohesion force is c times the engine's contact
- * area, which the columns' own areas add up to, and which is less than whole cells at the rim
- * (a yawed cylinder's ends cut cells; the patch's front and rear edges end inside cells) */
-static void cohesion_on_the_contact_area(void** state) {
+/* The columns' plan areas add up to the engine's contact area, less than whole cells at the
+ * rim (a yawed cylinder's ends cut cells; the patch's edges end inside cells), and within 1 % of
+ * the closed-form patch. Cohesion is put on whole cells: on a grousered wheel the soil between
+ * the grousers shears as a block on the tips' envelope, which the column areas (where the
+ * surface itself is below the ground) would leave out */
+static void column_areas_and_cohesion(void** state) {
   (void)state;
   Setup s;
   setup(&s, "clayey_soil", 0.0);
@@ -285,11 +287,12 @@ static void cohesion_on_the_contact_area(void** state) {
     cells += cell2;
   }
   double coh = s.tab.soil[0].c;
-  print_message("cohesion %.4f N = c %.0f Pa x area %.6e m^2 (columns %.6e, whole cells %.6e)\n",
-                h.cohesion_force, coh, m.area, sum, cells);
+  print_message(
+      "cohesion %.4f N = c %.0f Pa x whole cells %.6e m^2; area %.6e m^2 (columns %.6e)\n",
+      h.cohesion_force, coh, cells, m.area, sum);
   assert_true(coh > 0);
   assert_rel(sum, m.area, 1e-6);
-  assert_rel(h.cohesion_force, coh * sum, 1e-9);
+  assert_rel(h.cohesion_force, coh * cells, 1e-9);
   assert_true(sum < cells);
   // the patch of a cylinder R pressed d deep: 2 sqrt(2 R d - d^2) by its width, 1 %
   double d = m.max_depth, L = 2 * sqrt(2 * 0.125 * d - d * d);
@@ -304,7 +307,7 @@ int main(void) {
       cmocka_unit_test(slope_frame),
       cmocka_unit_test(references),
       cmocka_unit_test(batch_commit_equals_serial),
-      cmocka_unit_test(cohesion_on_the_contact_area),
+      cmocka_unit_test(column_areas_and_cohesion),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -39,7 +39,6 @@ typedef struct Col {
   double cosn;     /* n . contact normal, clamped away from 0 */
   double vt[3];    /* slip velocity of the wheel surface over the soil, tangential (world) */
   double depth;    /* mean penetration, m */
-  double area;     /* plan area under the wheel, m^2 (the cell's, less at the patch's rim) */
   double pressure; /* Pa */
   double k;        /* Bekker modulus of its soil at this patch's b */
   double tanphi;   /* tan of its soil's friction angle */
@@ -280,8 +279,6 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     const tvContactColumn* cc = &cols[q];
     col->idx = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
     col->depth = cc->depth;
-    // (columns from elsewhere may not say: the whole cell)
-    col->area = cc->area > 0 ? (double)cc->area : g->cell * g->cell;
     double hz = h[col->idx];
     col->p[0] = g->x0 + (cc->i + 0.5) * g->cell;
     col->p[1] = g->y0 + (cc->j + 0.5) * g->cell;
@@ -374,9 +371,7 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
     const Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
     size_t k = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
-    if (col->idx != k || col->depth != (double)cc->depth ||
-        col->area != (cc->area > 0 ? (double)cc->area : g->cell * g->cell))
-      return 0;
+    if (col->idx != k || col->depth != (double)cc->depth) return 0;
     ColState now = col_state(&st, h, k);
     if (!same_state(&col->was, &now)) return 0;
   }
@@ -436,10 +431,8 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     }
     fn += f;
     for (int k = 0; k < 3; k++) cop[k] += f * col->p[k];
-    // cohesion acts on the area in contact; the pressure, from the depth averaged over the
-    // whole cell, on the whole cell
-    area += col->area;
-    cw += col->soil->c * col->area;
+    area += dA;
+    cw += col->soil->c * dA;
     tanphi += col->tanphi * f;
     Kw += col->soil->K * f;
   }
@@ -462,8 +455,8 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
       const Col* col = &s->col[q];
       if (!(col->pressure > 0)) continue;
       double dS = dA / col->cosn; /* the tread area whose plan view is the cell */
-      double tau = (col->soil->c * (col->area / dA) + col->pressure * col->tanphi) *
-                   (1.0 - exp(-col->shear / col->soil->K));
+      double tau =
+          (col->soil->c + col->pressure * col->tanphi) * (1.0 - exp(-col->shear / col->soil->K));
       double vmag = sqrt(dot(col->vt, col->vt) + fp.v_eps * fp.v_eps);
       double f[3];
       for (int k = 0; k < 3; k++)
@@ -650,11 +643,9 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     double vt = sqrt(dot(col->vt, col->vt));
     double dj = vt * dt;
     // (no shear yet: 1 - e^0 is exactly 0)
-    // (cohesion on the column's contact area, as in the wrench)
-    double cA = col->soil->c * (col->area / dA);
-    double tau0 = col->shear > 0
-                      ? (cA + col->pressure * col->tanphi) * (1.0 - exp(-col->shear / col->soil->K))
-                      : 0.0;
+    double tau0 = col->shear > 0 ? (col->soil->c + col->pressure * col->tanphi) *
+                                       (1.0 - exp(-col->shear / col->soil->K))
+                                 : 0.0;
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
       if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
@@ -663,7 +654,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       mark[k] = step + 1;
     }
     double j1 = hypot(jx[k], jy[k]);
-    double tau1 = (cA + col->pressure * col->tanphi) * (1.0 - exp(-j1 / col->soil->K));
+    double tau1 = (col->soil->c + col->pressure * col->tanphi) * (1.0 - exp(-j1 / col->soil->K));
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     if (col->soil != slip_soil) {
       slip_soil = col->soil;
