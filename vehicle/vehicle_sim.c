@@ -8,7 +8,10 @@
  * value and its slopes (sinking: the virgin curve, rising: elastic unloading), and its traction
  * and lateral force from the seed's closed forms at the wheel's current slip. The multibody
  * equations (vehicle_dynamics.c) then give the accelerations. CVODE's state holds the base and
- * the free coordinates only: prescribed coordinates are functions of time. */
+ * the free coordinates only: prescribed coordinates are functions of time. Blended (the
+ * default), each wheel's wrench jump at a fresh contact fades out over the step, so the force
+ * is continuous and CVODE goes on across steps without a restart; a step it cannot go on from
+ * is done again cold. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <jansson.h>
