@@ -196,6 +196,27 @@ static inline void sums_line(Sums* a, double dx, double dy, double z0, double z1
   a->syz += dy * iz;
 }
 
+/* the same along one row (every line at the same dy): the moments with dy are formed once per
+ * row from these (sums_fold_dy) */
+static inline void sums_line_x(Sums* a, double dx, double z0, double z1, double w) {
+  double lw = (z1 - z0) * w;
+  double iz = 0.5 * (z1 * z1 - z0 * z0) * w;
+  double izz = (z1 * z1 * z1 - z0 * z0 * z0) * (w * (1.0 / 3.0));
+  a->v += lw;
+  a->sx += dx * lw;
+  a->sz += iz;
+  a->sxx += dx * dx * lw;
+  a->szz += izz;
+  a->sxz += dx * iz;
+}
+
+static void sums_fold_dy(Sums* a, double dy) {
+  a->sy = dy * a->v;
+  a->syy = dy * dy * a->v;
+  a->sxy = dy * a->sx;
+  a->syz = dy * a->sz;
+}
+
 /* the row's sums into its accumulator; spread is a cell's own second moment per volume */
 static void sums_store(tvAcc* a, const Sums* s, double spread) {
   a->v += s->v;
@@ -221,9 +242,11 @@ static void sums_store(tvAcc* a, const Sums* s, double spread) {
 }
 
 /* everything of a penetrated line but its volume sums: area, normal, depth, hypervolume */
-static inline void sums_extra(Sums* a, const tvFrame* f, const float* h, const tvGrid* g, int32_t i,
-                              int32_t j, double dx, double dy, double len, double zmin, double zmid,
-                              double hr, double w) {
+__attribute__((always_inline)) static inline void sums_extra(Sums* a, const tvFrame* f,
+                                                             const float* h, const tvGrid* g,
+                                                             int32_t i, int32_t j, double dx,
+                                                             double dy, double len, double zmin,
+                                                             double zmid, double hr, double w) {
   a->contact++;
   a->area += w;
   double gx, gy;
@@ -238,6 +261,21 @@ static inline void sums_extra(Sums* a, const tvFrame* f, const float* h, const t
     a->hy += dy * p;
     a->hz += zmid * p;
   }
+}
+
+static void sums_lines_x(Sums* a, const Lines* L, double dx, double w, double* len, double* zmin,
+                         double* zmid) {
+  double l = 0.0, zl = INFINITY, zm = 0.0;
+  for (int k = 0; k < L->n; k++) {
+    sums_line_x(a, dx, L->z0[k], L->z1[k], w);
+    double lk = L->z1[k] - L->z0[k];
+    l += lk;
+    zm += 0.5 * (L->z0[k] + L->z1[k]) * lk;
+    if (L->z0[k] < zl) zl = L->z0[k];
+  }
+  *len = l;
+  *zmin = zl;
+  *zmid = l > 0 ? zm / l : 0.0;
 }
 
 /* all intervals of a line into the sums; returns the total length and the lowest point */
@@ -328,7 +366,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tv
       if (z0 >= hr) continue;
       if (hr <= -Rm) {
         // below the hole: one interval up to the ground
-        sums_line(&a, dx, dy, z0, hr, wgt);
+        sums_line_x(&a, dx, z0, hr, wgt);
         len = hr - z0;
         zmin = z0;
         zmid = 0.5 * (z0 + hr);
@@ -337,7 +375,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tv
         Lines L;
         torus_line_upright(q0, f->d, Rm, p1, hr, &L);
         if (L.n == 0) continue;
-        sums_lines(&a, &L, dx, dy, wgt, &len, &zmin, &zmid);
+        sums_lines_x(&a, &L, dx, wgt, &len, &zmin, &zmid);
       }
     } else if (upright) {
       // upright cylinder; its flat ends cut cells at any yaw: weight those cells by the share
@@ -356,7 +394,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tv
       if (z0 >= hr) continue;
       double z1 = hr < zt ? hr : zt;
       wgt = cA * cov;
-      sums_line(&a, dx, dy, z0, z1, wgt);
+      sums_line_x(&a, dx, z0, z1, wgt);
       len = z1 - z0;
       zmin = z0;
       zmid = 0.5 * (z0 + z1);
@@ -377,7 +415,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tv
       last_i = i;
       run++;
       if (!(z0 < hr)) continue;
-      sums_line(&a, dx, dy, z0, hr, wgt);
+      sums_line_x(&a, dx, z0, hr, wgt);
       len = hr - z0;
       zmin = z0;
       zmid = 0.5 * (z0 + hr);
@@ -389,7 +427,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tv
       else
         torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
       if (L.n == 0) continue;
-      sums_lines(&a, &L, dx, dy, wgt, &len, &zmin, &zmid);
+      sums_lines_x(&a, &L, dx, wgt, &len, &zmin, &zmid);
     }
     sums_extra(&a, f, h, g, i, j, dx, dy, len, zmin, zmid, hr, wgt);
     // (the midpoint rule: a column whose centre line meets the wheel counts its whole cell,
@@ -398,6 +436,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tv
   }
   tvAcc* acc = &s->acc[r];
   acc->visited += f->i1 - f->i0 + 1;
+  sums_fold_dy(&a, dy);
   sums_store(acc, &a, g->cell * g->cell / 12.0);
 }
 
