@@ -255,7 +255,6 @@ static void rover_drivetrain_energy(void** state) {
 static void blended_step_retried_cold(void** state) {
   (void)state;
   char dir[128], args[512], sc[128];
-
   double z[2][3];
   long retries = 0;
   for (int held = 0; held < 2; held++) {
@@ -271,12 +270,22 @@ static void blended_step_retried_cold(void** state) {
       text[n] = 0;
       char* in = strstr(text, "\"integrator\": {");
       assert_non_null(in);
-      static char fixed[65536];
+      static char fixed[65536], placed[65536];
       snprintf(fixed, sizeof fixed, "%.*s\"integrator\": {\"blend\": false, %s", (int)(in - text),
                text, in + strlen("\"integrator\": {"));
-      // relative paths stay valid beside the original
-      snprintf(sc, sizeof sc, "%s/scenarios/held_%d.json", TV_MESH_DIR, (int)getpid());
-      write_file(sc, fixed);
+      // written in /tmp: its paths "../vehicles/..." made absolute
+      size_t o = 0;
+      for (const char* p = fixed; *p && o + 512 < sizeof placed;) {
+        if (strncmp(p, "\"../", 4) == 0) {
+          o += (size_t)snprintf(placed + o, sizeof placed - o, "\"%s/", TV_MESH_DIR);
+          p += 4;
+        } else {
+          placed[o++] = *p++;
+        }
+      }
+      placed[o] = 0;
+      snprintf(sc, sizeof sc, "/tmp/tv_sim_held_%d.json", (int)getpid());
+      write_file(sc, placed);
       scen = sc;
     }
     snprintf(args, sizeof args, "%s --duration 0.2 --tolerance-scale 0.1", scen);
