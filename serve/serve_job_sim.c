@@ -228,53 +228,12 @@ static void on_progress(void* user, double t, double duration, double wall) {
 
 static json_t* summary_json(const char* label, const tvSimSummary* s, double mass,
                             const char* status, const char* message, long rows) {
-  json_t* o = json_object();
+  json_t* o = tv_sim_summary_json(s);
   json_object_set_new(o, "label", tv_serve_string(label));
   json_object_set_new(o, "status", json_string(status));
   if (message) json_object_set_new(o, "message", tv_serve_string(message));
   json_object_set_new(o, "mass", tv_serve_real(mass));
-  json_object_set_new(o, "sim_time", tv_serve_real(s->sim_time));
-  json_object_set_new(o, "wall_time", tv_serve_real(s->wall_time));
-  json_object_set_new(o, "real_time_factor", tv_serve_real(s->real_time_factor));
-  json_object_set_new(o, "final_position", tv_serve_reals(s->final_position, 3));
-  json_object_set_new(o, "distance", tv_serve_real(s->distance));
-  json_object_set_new(o, "peak_sinkage", tv_serve_real(s->peak_sinkage));
-  json_object_set_new(o, "mean_slip", tv_serve_real(s->mean_slip));
-  json_object_set_new(o, "wheel_energy", tv_serve_real(s->wheel_energy));
-  json_object_set_new(o, "steps", json_integer(s->steps));
-  json_object_set_new(o, "solver_steps", json_integer(s->solver_steps));
-  json_object_set_new(o, "rhs_evals", json_integer(s->rhs_evals));
-  json_object_set_new(o, "cold_retries", json_integer(s->cold_retries));
-  json_object_set_new(o, "wall_contacts", json_real(s->wall_contacts));
-  json_object_set_new(o, "wall_commit", json_real(s->wall_commit));
-  json_object_set_new(o, "wall_integration", json_real(s->wall_integration));
   json_object_set_new(o, "rows", json_integer(rows));
-  json_t* b = json_object();
-  json_object_set_new(b, "removed", tv_serve_real(s->soil.removed));
-  json_object_set_new(b, "compacted", tv_serve_real(s->soil.compacted));
-  json_object_set_new(b, "deposited", tv_serve_real(s->soil.deposited));
-  json_object_set_new(b, "plastic_work", tv_serve_real(s->soil.plastic_work));
-  json_object_set_new(b, "shear_work", tv_serve_real(s->soil.shear_work));
-  json_object_set_new(o, "soil", b);
-  if (s->has_drivetrain) {
-    // the energy flows of the electric drivetrain, in tv_ev.h's order
-    static const char* const names[TV_EV_RE_COUNT] = {
-        "chemical",   "battery_loss", "into_cp",   "copper",     "motor_friction",
-        "conversion", "inductance",   "gear_loss", "wheel_work", "wheel_regen",
-        "regen",      "aux",          "solar"};
-    json_t* d = json_object();
-    json_object_set_new(d, "battery_energy", tv_serve_real(s->battery_energy));
-    json_object_set_new(d, "battery_energy_per_metre", tv_serve_real(s->battery_per_metre));
-    json_object_set_new(d, "motor_energy", tv_serve_real(s->motor_energy));
-    json_object_set_new(d, "motor_energy_per_metre", tv_serve_real(s->motor_per_metre));
-    json_object_set_new(d, "soc_start", tv_serve_real(s->soc_start));
-    json_object_set_new(d, "soc_end", tv_serve_real(s->soc_end));
-    json_t* en = json_object();
-    for (int q = 0; q < TV_EV_RE_COUNT; q++)
-      json_object_set_new(en, names[q], tv_serve_real(s->drive_energy[q]));
-    json_object_set_new(d, "energies", en);
-    json_object_set_new(o, "drivetrain", d);
-  }
   return o;
 }
 

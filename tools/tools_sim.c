@@ -232,32 +232,11 @@ static int write_text(const char* path, const char* text, tvError* err) {
 
 static json_t* summary_json(const char* label, const tvSimSummary* s, double mass,
                             const char* status, const char* error) {
-  json_t* o = json_object();
+  json_t* o = tv_sim_summary_json(s);
   json_object_set_new(o, "label", json_string(label));
   json_object_set_new(o, "status", json_string(status));
   if (error) json_object_set_new(o, "error", json_string(error));
-  json_object_set_new(o, "sim_time", json_real(s->sim_time));
-  json_object_set_new(o, "wall_time", json_real(s->wall_time));
-  json_object_set_new(o, "real_time_factor", json_real(s->real_time_factor));
-  json_object_set_new(o, "distance", json_real(s->distance));
-  json_object_set_new(o, "final_position", tv_json_vec(s->final_position, 3));
-  json_object_set_new(o, "peak_sinkage", json_real(s->peak_sinkage));
-  json_object_set_new(o, "mean_slip", json_real(s->mean_slip));
-  json_object_set_new(o, "wheel_energy", json_real(s->wheel_energy));
-  json_object_set_new(o, "steps", json_integer(s->steps));
-  json_object_set_new(o, "solver_steps", json_integer(s->solver_steps));
-  json_object_set_new(o, "rhs_evals", json_integer(s->rhs_evals));
-  json_object_set_new(o, "cold_retries", json_integer(s->cold_retries));
-  json_object_set_new(o, "wall_contacts", json_real(s->wall_contacts));
-  json_object_set_new(o, "wall_commit", json_real(s->wall_commit));
-  json_object_set_new(o, "wall_integration", json_real(s->wall_integration));
   json_object_set_new(o, "vehicle_mass", json_real(mass));
-  json_t* so = json_object();
-  json_object_set_new(so, "removed", json_real(s->soil.removed));
-  json_object_set_new(so, "compacted", json_real(s->soil.compacted));
-  json_object_set_new(so, "deposited", json_real(s->soil.deposited));
-  json_object_set_new(so, "plastic_work", json_real(s->soil.plastic_work));
-  json_object_set_new(o, "soil", so);
   return o;
 }
 
@@ -448,24 +427,6 @@ int tv_cmd_sim(int argc, char** argv) {
     json_object_set_new(rj, "rock_cells", json_integer(ru.rock_cells));
     json_object_set_new(rj, "rock_cells_moved", json_integer(ru.rock_moved));
     json_object_set_new(sj, "ruts", rj);
-    if (sum.has_drivetrain) {
-      static const char* const names[TV_EV_RE_COUNT] = {
-          "chemical",   "battery_loss", "into_cp",   "copper",     "motor_friction",
-          "conversion", "inductance",   "gear_loss", "wheel_work", "wheel_regen",
-          "regen",      "aux",          "solar"};
-      json_t* dj = json_object();
-      json_object_set_new(dj, "battery_energy", json_real(sum.battery_energy));
-      json_object_set_new(dj, "battery_energy_per_metre", json_real(sum.battery_per_metre));
-      json_object_set_new(dj, "motor_energy", json_real(sum.motor_energy));
-      json_object_set_new(dj, "motor_energy_per_metre", json_real(sum.motor_per_metre));
-      json_object_set_new(dj, "soc_start", json_real(sum.soc_start));
-      json_object_set_new(dj, "soc_end", json_real(sum.soc_end));
-      json_t* ej = json_object();
-      for (int q = 0; q < TV_EV_RE_COUNT; q++)
-        json_object_set_new(ej, names[q], json_real(sum.drive_energy[q]));
-      json_object_set_new(dj, "energies", ej);
-      json_object_set_new(sj, "drivetrain", dj);
-    }
     json_array_append_new(variants, sj);
     tv_terrain_destroy(t);
     tv_model_destroy(model);

@@ -198,6 +198,14 @@ typedef struct tvSimSummary {
   double soc_start, soc_end;
 } tvSimSummary;
 
+/* The summary as a JSON object (jansson's json_t; the caller owns it): sim_time, wall_time,
+ * real_time_factor, distance, final_position, peak_sinkage, mean_slip, wheel_energy, steps,
+ * solver_steps, rhs_evals, cold_retries, wall_contacts, wall_commit, wall_integration, soil
+ * (removed, compacted, deposited, plastic_work, shear_work) and, with a drivetrain,
+ * drivetrain (battery and motor energies, per metre, SOC, energies by flow). Non-finite
+ * numbers are null. The command line and the service add their own keys (label, status). */
+struct json_t* tv_sim_summary_json(const tvSimSummary* s);
+
 /* Number of variants a scenario runs (its "variants" list, or 1). */
 int tv_sim_count_variants(const char* scenario_text);
 

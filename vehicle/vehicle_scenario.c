@@ -503,3 +503,57 @@ void tv_sim_spec_release(tvSimSpec* spec) {
   tv_ev_rover_destroy(spec->drivetrain);
   spec->drivetrain = NULL;
 }
+
+/* ---- the summary in JSON (the command line's and the service's) ---- */
+
+static json_t* real_or_null(double v) {
+  return isfinite(v) ? json_real(v) : json_null();
+}
+
+json_t* tv_sim_summary_json(const tvSimSummary* s) {
+  json_t* o = json_object();
+  json_object_set_new(o, "sim_time", real_or_null(s->sim_time));
+  json_object_set_new(o, "wall_time", real_or_null(s->wall_time));
+  json_object_set_new(o, "real_time_factor", real_or_null(s->real_time_factor));
+  json_object_set_new(o, "distance", real_or_null(s->distance));
+  json_t* p = json_array();
+  for (int k = 0; k < 3; k++) json_array_append_new(p, real_or_null(s->final_position[k]));
+  json_object_set_new(o, "final_position", p);
+  json_object_set_new(o, "peak_sinkage", real_or_null(s->peak_sinkage));
+  json_object_set_new(o, "mean_slip", real_or_null(s->mean_slip));
+  json_object_set_new(o, "wheel_energy", real_or_null(s->wheel_energy));
+  json_object_set_new(o, "steps", json_integer(s->steps));
+  json_object_set_new(o, "solver_steps", json_integer(s->solver_steps));
+  json_object_set_new(o, "rhs_evals", json_integer(s->rhs_evals));
+  json_object_set_new(o, "cold_retries", json_integer(s->cold_retries));
+  json_object_set_new(o, "wall_contacts", real_or_null(s->wall_contacts));
+  json_object_set_new(o, "wall_commit", real_or_null(s->wall_commit));
+  json_object_set_new(o, "wall_integration", real_or_null(s->wall_integration));
+  json_t* b = json_object();
+  json_object_set_new(b, "removed", real_or_null(s->soil.removed));
+  json_object_set_new(b, "compacted", real_or_null(s->soil.compacted));
+  json_object_set_new(b, "deposited", real_or_null(s->soil.deposited));
+  json_object_set_new(b, "plastic_work", real_or_null(s->soil.plastic_work));
+  json_object_set_new(b, "shear_work", real_or_null(s->soil.shear_work));
+  json_object_set_new(o, "soil", b);
+  if (s->has_drivetrain) {
+    // the energy flows of the electric drivetrain, in tv_ev.h's order
+    static const char* const names[TV_EV_RE_COUNT] = {
+        "chemical",   "battery_loss", "into_cp",   "copper",     "motor_friction",
+        "conversion", "inductance",   "gear_loss", "wheel_work", "wheel_regen",
+        "regen",      "aux",          "solar"};
+    json_t* d = json_object();
+    json_object_set_new(d, "battery_energy", real_or_null(s->battery_energy));
+    json_object_set_new(d, "battery_energy_per_metre", real_or_null(s->battery_per_metre));
+    json_object_set_new(d, "motor_energy", real_or_null(s->motor_energy));
+    json_object_set_new(d, "motor_energy_per_metre", real_or_null(s->motor_per_metre));
+    json_object_set_new(d, "soc_start", real_or_null(s->soc_start));
+    json_object_set_new(d, "soc_end", real_or_null(s->soc_end));
+    json_t* en = json_object();
+    for (int q = 0; q < TV_EV_RE_COUNT; q++)
+      json_object_set_new(en, names[q], real_or_null(s->drive_energy[q]));
+    json_object_set_new(d, "energies", en);
+    json_object_set_new(o, "drivetrain", d);
+  }
+  return o;
+}
