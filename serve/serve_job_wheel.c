@@ -27,8 +27,9 @@ static void wheel_release(tvServer* s, void* p) {
 }
 
 static int wheel_prepare(tvServer* s, const json_t* p, void** out, tvServeError* e) {
-  static const char* const known[] = {"wheel", "soil", "model", "load", "slips", "speed", "length",
-                                      "cell", "passes", "step", "bulldozing", "tyre", NULL};
+  static const char* const known[] = {"wheel",      "soil",   "model", "load",   "slips",
+                                      "speed",      "length", "cell",  "passes", "step",
+                                      "bulldozing", "tyre",   NULL};
   const char *wid, *model;
   if (tv_serve_keys(p, "params", known, e) ||
       tv_serve_str(p, "params", "wheel", 1, NULL, TV_SERVE_ID_MAX, &wid, e) ||
@@ -72,15 +73,19 @@ static int wheel_prepare(tvServer* s, const json_t* p, void** out, tvServeError*
   int m = tv_force_model_parse(model);
   if (m < 0) {
     free(wj);
-    return tv_serve_fail(e, 400, "params.model", "params.model: '%.32s', expected volumetric, "
-                         "hypervolume or distributed", model);
+    return tv_serve_fail(e, 400, "params.model",
+                         "params.model: '%.32s', expected volumetric, "
+                         "hypervolume or distributed",
+                         model);
   }
   r->force.model = (tvForceModel)m;
   const json_t* sl = json_object_get(p, "slips");
   if (!sl || !json_is_array(sl) || json_array_size(sl) < 1 || json_array_size(sl) > MAX_SLIPS) {
     free(wj);
-    return tv_serve_fail(e, 400, "params.slips", "params.slips: expected an array of 1 to %d slip "
-                         "ratios in [-1, 1) or \"static\"", MAX_SLIPS);
+    return tv_serve_fail(e, 400, "params.slips",
+                         "params.slips: expected an array of 1 to %d slip "
+                         "ratios in [-1, 1) or \"static\"",
+                         MAX_SLIPS);
   }
   for (size_t k = 0; k < json_array_size(sl); k++) {
     const json_t* v = json_array_get(sl, k);
@@ -127,8 +132,9 @@ static int wheel_run(tvServeJob* job, void* p, tvError* err) {
   double z_ref = tv_ref_rigid_sinkage(&r->soil, r->load, D, b);
   FILE* f = tv_serve_job_file_begin(job, "wheel.csv", err);
   if (!f) return err->code;
-  fprintf(f, "slip,static,sinkage_m,drawbar_pull_n,torque_nm,fz_n,compaction_resistance_n,"
-             "traction_n,hub_drop_m,steps\n");
+  fprintf(f,
+          "slip,static,sinkage_m,drawbar_pull_n,torque_nm,fz_n,compaction_resistance_n,"
+          "traction_n,hub_drop_m,steps\n");
   for (int k = 0; k < n; k++)
     fprintf(f, "%.17g,%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%d\n", res[k].slip,
             wj->is_static[k], res[k].sinkage, res[k].drawbar_pull, res[k].torque, res[k].fz,
@@ -144,21 +150,8 @@ static int wheel_run(tvServeJob* job, void* p, tvError* err) {
   json_object_set_new(o, "closed_form_compaction_resistance",
                       tv_serve_real(tv_ref_compaction_resistance(&r->soil, z_ref, b)));
   json_t* list = json_array();
-  for (int k = 0; k < n; k++) {
-    json_t* e = json_object();
-    if (wj->is_static[k]) json_object_set_new(e, "slip", json_string("static"));
-    else json_object_set_new(e, "slip", tv_serve_real(res[k].slip));
-    json_object_set_new(e, "sinkage", tv_serve_real(res[k].sinkage));
-    json_object_set_new(e, "drawbar_pull", tv_serve_real(res[k].drawbar_pull));
-    json_object_set_new(e, "torque", tv_serve_real(res[k].torque));
-    json_object_set_new(e, "fz", tv_serve_real(res[k].fz));
-    json_object_set_new(e, "compaction_resistance", tv_serve_real(res[k].compaction));
-    json_object_set_new(e, "traction", tv_serve_real(res[k].traction));
-    json_object_set_new(e, "hub_drop", tv_serve_real(res[k].hub_drop));
-    json_object_set_new(e, "steps", json_integer(res[k].steps));
-    json_object_set_new(e, "seconds", tv_serve_real(res[k].seconds));
-    json_array_append_new(list, e);
-  }
+  for (int k = 0; k < n; k++)
+    json_array_append_new(list, tv_rig_result_json(&res[k], wj->is_static[k]));
   json_object_set_new(o, "results", list);
   f = tv_serve_job_file_begin(job, "summary.json", err);
   if (!f) {

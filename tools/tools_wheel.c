@@ -23,7 +23,8 @@ static void usage(FILE* f) {
           "  soils: %s",
           "");
   for (const char* const* n = tv_soil_names(); *n; n++) fprintf(f, "%s%s", *n, n[1] ? ", " : "\n");
-  fprintf(f, "  outputs in DIR (default wheel_out): wheel.csv, wheel.json, wheel.png, footprint.csv\n");
+  fprintf(
+      f, "  outputs in DIR (default wheel_out): wheel.csv, wheel.json, wheel.png, footprint.csv\n");
 }
 
 static int load_soil(const char* arg, tvSoilParams* s, tvError* err) {
@@ -93,17 +94,28 @@ int tv_cmd_wheel(int argc, char** argv) {
     } else if (!v) {
       fprintf(stderr, "terravol wheel: option '%s' needs a value (or is unknown)\n", a);
       return 2;
-    } else if (strcmp(a, "--wheel") == 0) wspec = v;
-    else if (strcmp(a, "--soil") == 0) soil = v;
-    else if (strcmp(a, "--slip") == 0) slips = v;
-    else if (strcmp(a, "--out") == 0) outdir = v;
-    else if (strcmp(a, "--load") == 0) rc = tv_parse_number(v, "--load", 0, &spec.load, &err);
-    else if (strcmp(a, "--cell") == 0) rc = tv_parse_number(v, "--cell", 0, &spec.cell, &err);
-    else if (strcmp(a, "--speed") == 0) rc = tv_parse_number(v, "--speed", 0, &spec.speed, &err);
-    else if (strcmp(a, "--length") == 0) rc = tv_parse_number(v, "--length", 0, &spec.length, &err);
-    else if (strcmp(a, "--step") == 0) rc = tv_parse_number(v, "--step", 0, &spec.step, &err);
-    else if (strcmp(a, "--passes") == 0) rc = tv_parse_int(v, "--passes", 1, 8, &passes, &err);
-    else if (strcmp(a, "--threads") == 0) rc = tv_parse_int(v, "--threads", 1, 256, &threads, &err);
+    } else if (strcmp(a, "--wheel") == 0)
+      wspec = v;
+    else if (strcmp(a, "--soil") == 0)
+      soil = v;
+    else if (strcmp(a, "--slip") == 0)
+      slips = v;
+    else if (strcmp(a, "--out") == 0)
+      outdir = v;
+    else if (strcmp(a, "--load") == 0)
+      rc = tv_parse_number(v, "--load", 0, &spec.load, &err);
+    else if (strcmp(a, "--cell") == 0)
+      rc = tv_parse_number(v, "--cell", 0, &spec.cell, &err);
+    else if (strcmp(a, "--speed") == 0)
+      rc = tv_parse_number(v, "--speed", 0, &spec.speed, &err);
+    else if (strcmp(a, "--length") == 0)
+      rc = tv_parse_number(v, "--length", 0, &spec.length, &err);
+    else if (strcmp(a, "--step") == 0)
+      rc = tv_parse_number(v, "--step", 0, &spec.step, &err);
+    else if (strcmp(a, "--passes") == 0)
+      rc = tv_parse_int(v, "--passes", 1, 8, &passes, &err);
+    else if (strcmp(a, "--threads") == 0)
+      rc = tv_parse_int(v, "--threads", 1, 256, &threads, &err);
     else if (strcmp(a, "--tyre") == 0) {
       double kc[2] = {0, 0};
       rc = tv_parse_list(v, "--tyre", 0, kc, 1, 2, &err) < 0;
@@ -111,8 +123,11 @@ int tv_cmd_wheel(int argc, char** argv) {
       spec.cT = kc[1];
     } else if (strcmp(a, "--model") == 0) {
       int m = tv_force_model_parse(v);
-      if (m < 0) rc = tv_error_set(&err, TV_ERR_INVALID, "--model: '%s', expected volumetric, hypervolume or distributed", v);
-      else spec.force.model = (tvForceModel)m;
+      if (m < 0)
+        rc = tv_error_set(&err, TV_ERR_INVALID,
+                          "--model: '%s', expected volumetric, hypervolume or distributed", v);
+      else
+        spec.force.model = (tvForceModel)m;
     } else {
       fprintf(stderr, "terravol wheel: unknown option '%s'\n", a);
       usage(stderr);
@@ -142,9 +157,11 @@ int tv_cmd_wheel(int argc, char** argv) {
     }
     is_static[n] = strcmp(tok, "static") == 0;
     slip[n] = 0;
-    if (!is_static[n] && tv_parse_number(tok, "--slip", 0, &slip[n], &err)) return tv_fail("wheel", &err);
+    if (!is_static[n] && tv_parse_number(tok, "--slip", 0, &slip[n], &err))
+      return tv_fail("wheel", &err);
     if (!is_static[n] && !(slip[n] >= -1 && slip[n] < 1)) {
-      tv_error_set(&err, TV_ERR_INVALID, "--slip: %g, expected -1 <= slip < 1 (or 'static')", slip[n]);
+      tv_error_set(&err, TV_ERR_INVALID, "--slip: %g, expected -1 <= slip < 1 (or 'static')",
+                   slip[n]);
       return tv_fail("wheel", &err);
     }
     n++;
@@ -153,7 +170,8 @@ int tv_cmd_wheel(int argc, char** argv) {
   if (!w) return tv_fail("wheel", &err);
   spec.wheel = w;
   if (mkdir(outdir, 0777) != 0 && errno != EEXIST) {
-    tv_error_set(&err, TV_ERR_IO, "%s: cannot create the output folder: %s", outdir, strerror(errno));
+    tv_error_set(&err, TV_ERR_IO, "%s: cannot create the output folder: %s", outdir,
+                 strerror(errno));
     tv_wheel_destroy(w);
     return tv_fail("wheel", &err);
   }
@@ -184,16 +202,19 @@ int tv_cmd_wheel(int argc, char** argv) {
   FILE* f = tv_file_begin(path, tmp, sizeof tmp, &err);
   int rc = f ? TV_OK : err.code;
   if (f) {
-    fprintf(f, "slip,static,sinkage_m,drawbar_pull_n,torque_nm,fz_n,compaction_resistance_n,traction_n,"
-               "hub_drop_m,rut_depth_m,energy_in_j,plastic_work_j,shear_work_j,removed_m3,compacted_m3,"
-               "deposited_m3,steps\n");
+    fprintf(
+        f,
+        "slip,static,sinkage_m,drawbar_pull_n,torque_nm,fz_n,compaction_resistance_n,traction_n,"
+        "hub_drop_m,rut_depth_m,energy_in_j,plastic_work_j,shear_work_j,removed_m3,compacted_m3,"
+        "deposited_m3,steps\n");
     for (int k = 0; k < n; k++)
-      fprintf(f, "%.6g,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d\n",
-              res[k].slip, is_static[k], res[k].sinkage, res[k].drawbar_pull, res[k].torque, res[k].fz,
-              res[k].compaction, res[k].traction, res[k].hub_drop,
+      fprintf(f,
+              "%.6g,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d\n",
+              res[k].slip, is_static[k], res[k].sinkage, res[k].drawbar_pull, res[k].torque,
+              res[k].fz, res[k].compaction, res[k].traction, res[k].hub_drop,
               res[k].pass[res[k].passes - 1].rut_depth, res[k].energy_in, res[k].soil.plastic_work,
-              res[k].soil.shear_work, res[k].soil.removed, res[k].soil.compacted, res[k].soil.deposited,
-              res[k].steps);
+              res[k].soil.shear_work, res[k].soil.removed, res[k].soil.compacted,
+              res[k].soil.deposited, res[k].steps);
     rc = tv_file_commit(f, tmp, path, &err);
   }
   json_t* o = json_object();
@@ -205,48 +226,14 @@ int tv_cmd_wheel(int argc, char** argv) {
   json_object_set_new(o, "closed_form_sinkage", json_real(z_ref));
   json_object_set_new(o, "closed_form_compaction_resistance", json_real(rc_ref));
   json_t* list = json_array();
-  for (int k = 0; k < n; k++) {
-    json_t* e = json_object();
-    if (is_static[k]) json_object_set_new(e, "slip", json_string("static"));
-    else json_object_set_new(e, "slip", json_real(res[k].slip));
-    json_object_set_new(e, "sinkage", json_real(res[k].sinkage));
-    json_object_set_new(e, "drawbar_pull", json_real(res[k].drawbar_pull));
-    json_object_set_new(e, "torque", json_real(res[k].torque));
-    json_object_set_new(e, "fz", json_real(res[k].fz));
-    json_object_set_new(e, "compaction_resistance", json_real(res[k].compaction));
-    json_object_set_new(e, "traction", json_real(res[k].traction));
-    json_object_set_new(e, "hub_drop", json_real(res[k].hub_drop));
-    json_object_set_new(e, "tyre_deflection", json_real(res[k].tyre_deflection));
-    json_t* ps = json_array();
-    for (int q = 0; q < res[k].passes; q++) {
-      json_t* p = json_object();
-      json_object_set_new(p, "sinkage", json_real(res[k].pass[q].sinkage));
-      json_object_set_new(p, "rut_depth", json_real(res[k].pass[q].rut_depth));
-      json_object_set_new(p, "drawbar_pull", json_real(res[k].pass[q].drawbar_pull));
-      json_array_append_new(ps, p);
-    }
-    json_object_set_new(e, "passes", ps);
-    json_t* en = json_object();
-    json_object_set_new(en, "energy_in", json_real(res[k].energy_in));
-    json_object_set_new(en, "power_in", json_real(res[k].power_in));
-    json_object_set_new(en, "power_plastic", json_real(res[k].power_plastic));
-    json_object_set_new(en, "power_shear", json_real(res[k].power_shear));
-    json_object_set_new(en, "plastic_work", json_real(res[k].soil.plastic_work));
-    json_object_set_new(en, "shear_work", json_real(res[k].soil.shear_work));
-    json_object_set_new(en, "removed", json_real(res[k].soil.removed));
-    json_object_set_new(en, "compacted", json_real(res[k].soil.compacted));
-    json_object_set_new(en, "deposited", json_real(res[k].soil.deposited));
-    json_object_set_new(en, "transported", json_real(res[k].soil.transported));
-    json_object_set_new(e, "balance", en);
-    json_object_set_new(e, "steps", json_integer(res[k].steps));
-    json_object_set_new(e, "seconds", json_real(res[k].seconds));
-    json_array_append_new(list, e);
-  }
+  for (int k = 0; k < n; k++)
+    json_array_append_new(list, tv_rig_result_json(&res[k], is_static[k]));
   json_object_set_new(o, "results", list);
   if (rc == TV_OK) {
     snprintf(path, sizeof path, "%s/wheel.json", outdir);
     f = tv_file_begin(path, tmp, sizeof tmp, &err);
-    if (!f) rc = err.code;
+    if (!f)
+      rc = err.code;
     else {
       char* s = json_dumps(o, JSON_INDENT(1) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(12));
       fputs(s, f);
@@ -273,8 +260,10 @@ int tv_cmd_wheel(int argc, char** argv) {
     if (m > 0) {
       tvPlotSeries s1 = {xs, dp, m, "drawbar pull", 2}, s2 = {xs, zk, m, "sinkage", 3};
       char t1[256];
-      snprintf(t1, sizeof t1, "%s on %s, %.0f N", tv_force_model_name(spec.force.model), spec.soil.name, spec.load);
-      tvPlotPanel pn[2] = {{t1, "slip ratio", "drawbar pull (N)", &s1, 1}, {"", "slip ratio", "sinkage (mm)", &s2, 1}};
+      snprintf(t1, sizeof t1, "%s on %s, %.0f N", tv_force_model_name(spec.force.model),
+               spec.soil.name, spec.load);
+      tvPlotPanel pn[2] = {{t1, "slip ratio", "drawbar pull (N)", &s1, 1},
+                           {"", "slip ratio", "sinkage (mm)", &s2, 1}};
       snprintf(path, sizeof path, "%s/wheel.png", outdir);
       rc = tv_plot_png(path, 900, 900, pn, 2, &err);
     }
@@ -285,18 +274,24 @@ int tv_cmd_wheel(int argc, char** argv) {
     json_decref(o);
     return tv_fail("wheel", &err);
   }
-  if (as_json) tv_json_print(o);
+  if (as_json)
+    tv_json_print(o);
   else {
-    printf("%s, %s soil, %g N, %g m cells; closed form (rigid, rolling): sinkage %.3f mm, compaction "
-           "resistance %.3f N\n",
-           tv_force_model_name(spec.force.model), spec.soil.name, spec.load, spec.cell, 1000 * z_ref, rc_ref);
-    printf("%8s %11s %12s %11s %10s %12s\n", "slip", "sinkage_mm", "drawbar_N", "torque_Nm", "fz_N", "compaction_N");
+    printf(
+        "%s, %s soil, %g N, %g m cells; closed form (rigid, rolling): sinkage %.3f mm, compaction "
+        "resistance %.3f N\n",
+        tv_force_model_name(spec.force.model), spec.soil.name, spec.load, spec.cell, 1000 * z_ref,
+        rc_ref);
+    printf("%8s %11s %12s %11s %10s %12s\n", "slip", "sinkage_mm", "drawbar_N", "torque_Nm", "fz_N",
+           "compaction_N");
     for (int k = 0; k < n; k++) {
       char sl[16];
-      if (is_static[k]) snprintf(sl, sizeof sl, "static");
-      else snprintf(sl, sizeof sl, "%.3f", res[k].slip);
-      printf("%8s %11.3f %12.3f %11.4f %10.2f %12.3f\n", sl, 1000 * res[k].sinkage, res[k].drawbar_pull,
-             res[k].torque, res[k].fz, res[k].compaction);
+      if (is_static[k])
+        snprintf(sl, sizeof sl, "static");
+      else
+        snprintf(sl, sizeof sl, "%.3f", res[k].slip);
+      printf("%8s %11.3f %12.3f %11.4f %10.2f %12.3f\n", sl, 1000 * res[k].sinkage,
+             res[k].drawbar_pull, res[k].torque, res[k].fz, res[k].compaction);
     }
     printf("outputs in %s/\n", outdir);
   }

@@ -74,6 +74,12 @@ typedef struct tvRigResult {
  * Fails with a clear message when the load cannot be carried before the rim is buried. */
 int tv_rig_run(const tvRigSpec* spec, tvRigResult* out, tvTerrain** bin, tvError* err);
 
+/* One rig result as a JSON object (jansson's json_t; the caller owns it): slip ("static" when
+ * is_static), sinkage, drawbar_pull, torque, fz, compaction_resistance, traction, hub_drop,
+ * tyre_deflection, passes (sinkage, rut_depth, drawbar_pull), balance (energies, powers and
+ * soil volumes), steps, seconds. Non-finite numbers are null. */
+struct json_t* tv_rig_result_json(const tvRigResult* r, int is_static);
+
 /* ---- multibody vehicles (vehicle_model.c, vehicle_dynamics.c) ---- */
 
 /* A vehicle: a chassis (floating, or fixed for tests) carrying a tree of bodies on revolute,

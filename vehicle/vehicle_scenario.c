@@ -557,3 +557,40 @@ json_t* tv_sim_summary_json(const tvSimSummary* s) {
   }
   return o;
 }
+
+json_t* tv_rig_result_json(const tvRigResult* r, int is_static) {
+  json_t* e = json_object();
+  json_object_set_new(e, "slip", is_static ? json_string("static") : real_or_null(r->slip));
+  json_object_set_new(e, "sinkage", real_or_null(r->sinkage));
+  json_object_set_new(e, "drawbar_pull", real_or_null(r->drawbar_pull));
+  json_object_set_new(e, "torque", real_or_null(r->torque));
+  json_object_set_new(e, "fz", real_or_null(r->fz));
+  json_object_set_new(e, "compaction_resistance", real_or_null(r->compaction));
+  json_object_set_new(e, "traction", real_or_null(r->traction));
+  json_object_set_new(e, "hub_drop", real_or_null(r->hub_drop));
+  json_object_set_new(e, "tyre_deflection", real_or_null(r->tyre_deflection));
+  json_t* ps = json_array();
+  for (int q = 0; q < r->passes; q++) {
+    json_t* p = json_object();
+    json_object_set_new(p, "sinkage", real_or_null(r->pass[q].sinkage));
+    json_object_set_new(p, "rut_depth", real_or_null(r->pass[q].rut_depth));
+    json_object_set_new(p, "drawbar_pull", real_or_null(r->pass[q].drawbar_pull));
+    json_array_append_new(ps, p);
+  }
+  json_object_set_new(e, "passes", ps);
+  json_t* en = json_object();
+  json_object_set_new(en, "energy_in", real_or_null(r->energy_in));
+  json_object_set_new(en, "power_in", real_or_null(r->power_in));
+  json_object_set_new(en, "power_plastic", real_or_null(r->power_plastic));
+  json_object_set_new(en, "power_shear", real_or_null(r->power_shear));
+  json_object_set_new(en, "plastic_work", real_or_null(r->soil.plastic_work));
+  json_object_set_new(en, "shear_work", real_or_null(r->soil.shear_work));
+  json_object_set_new(en, "removed", real_or_null(r->soil.removed));
+  json_object_set_new(en, "compacted", real_or_null(r->soil.compacted));
+  json_object_set_new(en, "deposited", real_or_null(r->soil.deposited));
+  json_object_set_new(en, "transported", real_or_null(r->soil.transported));
+  json_object_set_new(e, "balance", en);
+  json_object_set_new(e, "steps", json_integer(r->steps));
+  json_object_set_new(e, "seconds", real_or_null(r->seconds));
+  return e;
+}
