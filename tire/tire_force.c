@@ -595,13 +595,25 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   double R[9];
   tv_quat_to_mat(pose->quat, R);
   double N[3];
-  if (!contact_normal(t, m, cols, ncols, N)) return TV_OK;
   Kin kin;
-  kinematics(w, R, N, mo, &fp, &kin);
+  // the contact normal depends only on the columns and the undisturbed surface, which no commit
+  // changes: when the wrench's gather took these very columns (checked below with everything
+  // else it was made from), its normal is this one
+  int reuse = s->last.valid && s->last.t == t && s->last.ncols == ncols &&
+              tv_terrain_layer_const(t, "height0", NULL) != NULL;
+  if (reuse) {
+    memcpy(N, s->last.kin.z, sizeof N);
+    kinematics(w, R, N, mo, &fp, &kin);
+    reuse = gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols);
+  }
+  if (!reuse) {
+    if (!contact_normal(t, m, cols, ncols, N)) return TV_OK;
+    kinematics(w, R, N, mo, &fp, &kin);
+  }
   double length, width, b;
   // pressures follow the soil's own law whatever the force model: the commit is soil physics;
   // the wrench of this step has mostly gathered them already
-  if (gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols)) {
+  if (reuse || gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols)) {
     length = s->last.length;
     width = s->last.width;
     b = s->last.b;
