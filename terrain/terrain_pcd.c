@@ -88,7 +88,7 @@ static double value_at(const unsigned char* p, char type, int size) {
           return v;
         }
         default: {
-          uint64_t v;
+          uint64_t v = 0;
           memcpy(&v, p, 8);
           return (double)v;
         }
@@ -284,7 +284,7 @@ int tv_terrain_points_open_pcd(tvPointReader* r, tvError* err) {
       }
       for (int k = 0; k < n && rc == TV_OK; k++) {
         if (key[0] == 'S') {
-          uint64_t v;
+          uint64_t v = 0;
           if (parse_u64(tok[k], &v) || (v != 1 && v != 2 && v != 4 && v != 8))
             rc = tv_error_set(err, TV_ERR_FORMAT,
                               "%s: line %lld: SIZE '%s' of field %s, expected 1, 2, 4 or 8", name,
@@ -297,7 +297,7 @@ int tv_terrain_points_open_pcd(tvPointReader* r, tvError* err) {
                               tok[k], names[k]);
           P->type[k] = tok[k][0];
         } else {
-          uint64_t v;
+          uint64_t v = 0;
           if (parse_u64(tok[k], &v) || v < 1 || v > 1000000)
             rc = tv_error_set(err, TV_ERR_FORMAT,
                               "%s: line %lld: COUNT '%s' of field %s, expected 1 to 1000000", name,
