@@ -142,6 +142,19 @@ static double torus_root(const TorusLine* L, double a, double b, double guess) {
   return x;
 }
 
+/* a first guess of a line's entry into the torus: with qy held at its value at the ground, the
+ * section is the circle of radius so = Rm + sqrt(r^2 - qy^2) about the axle, whose lower
+ * crossing of Q(z) = so^2 has a closed form (good to a few micrometres under a small camber;
+ * just below the ground where it does not exist) */
+static double frozen_guess(const TorusLine* L, const double q0[3], const double d[3], double Rm,
+                           double r, double hr) {
+  double qy = q0[1] + hr * d[1], s2 = r * r - qy * qy;
+  if (s2 <= 0.0 || L->e <= 0.0) return hr - 1e-6;
+  double so = Rm + sqrt(s2), disc = L->g * L->g - L->e * (L->h - so * so);
+  if (disc < 0.0) return hr - 1e-6;
+  return (-L->g - sqrt(disc)) / L->e;
+}
+
 /* general case: isolate every crossing by marching with the distance bound, then bisect */
 static void torus_line_general(const double q0[3], const double d[3], double Rm, double r, double a,
                                double b, Lines* L) {
@@ -305,139 +318,399 @@ static void record(tvContactScratch* s, const tvFrame* f, int32_t r, int32_t i, 
   c->area = (float)area;
 }
 
-void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
-                      int32_t r) {
-  const tvGrid* g = tv_terrain_grid(t);
-  const float* h = tv_terrain_heights_const(t);
-  int32_t j = f->j0 + r;
-  const float* row = h + (size_t)j * (size_t)g->nx;
-  const double* R = f->R;
-  double dy = g->y0 + ((double)j + 0.5) * g->cell - f->c[1];
-  double xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0 */
-  double cA = g->cell * g->cell, cz = f->c[2], zlow = f->zlow;
-  tvWheelKind kind = tv_wheel_kind(w);
-  double p0, p1;
-  if (kind == TV_WHEEL_CYLINDER)
-    tv_wheel_cylinder_params(w, &p0, &p1);
-  else
-    tv_wheel_torus_params(w, &p0, &p1);
-  double Rm = p0 - p1; /* torus core radius */
-  int upright = fabs(f->d[1]) < 1e-12;
-  // below this relative height a line meets no torus exit: one entry is the whole interval
-  double zsafe = -Rm * sqrt(fmax(0.0, 1.0 - f->d[1] * f->d[1]));
-  // upright wheels: the line through (dx, dy) is at distance sqrt(dx^2 + dy^2 - qy^2) from the
-  // axle, qy = ax dx + ay dy its position along it, and its intervals are symmetric about 0
-  double ax = R[1], ay = R[4], qyb = ay * dy, hw = 0.5 * p1;
-  // torus columns below the hole: the ground point's inside test without square roots
-  // (torus_F at the ground: |q|^2 is the world offset's, qy its component along the axle)
-  double az = R[7], dy2 = dy * dy, pc = Rm * Rm - p1 * p1, k4 = 4.0 * Rm * Rm;
-  double ex = 0.5 * g->cell * fabs(ax), ey = 0.5 * g->cell * fabs(ay);
-  Sums a;
-  memset(&a, 0, sizeof a);
-  a.maxd = s->acc[r].maxd;
+/* one row of an analytic wheel: where it lies, the columns it visits and the running state of
+ * the cambered torus's root guesses */
+typedef struct Row {
+  const tvFrame* f;
+  const tvAnalytic* an;
+  const tvGrid* g;
+  const float* h;
+  tvContactScratch* s;
+  int32_t r, j;
+  int32_t ia, ib; /* the row's columns that may meet the wheel (ia > ib: none) */
+  double xb, dy, dy2, qyb, cA, cz, zlow;
   // the entry depths of the last three columns solved along the row, newest first, and how
   // many of them are the columns just before this one
-  int32_t last_i = INT32_MIN + 1, run = 0;
-  double r1 = 0.0, r2 = 0.0, r3 = 0.0;
-  for (int32_t i = f->i0; i <= f->i1; i++) {
-    float hz = row[i];
-    if (hz != hz) {
-      a.nodata++;
-      continue;
-    }
-    double hr = (double)hz - cz;
-    if (hr <= zlow) continue;
-    double dx = xb + (double)i * g->cell;
-    double len, zmin, zmid, wgt = cA;
-    // below the hole a line meets no torus exit, so a column is penetrated exactly when its
-    // ground point is inside
-    if (!upright && kind == TV_WHEEL_TORUS && hr <= zsafe) {
-      double s2 = dx * dx + dy2 + hr * hr, qg = ax * dx + qyb + az * hr, P = s2 + pc;
-      if (P * P > k4 * (s2 - qg * qg)) continue;
-    }
-    if (upright && kind == TV_WHEEL_TORUS) {
-      double qy = ax * dx + qyb;
-      if (qy >= p1 || qy <= -p1) continue;
-      double c0 = dx * dx + dy * dy - qy * qy;
-      double so = Rm + sqrt(p1 * p1 - qy * qy);
-      double tt = so * so - c0;
-      if (tt <= 0.0) continue;
-      double z0 = -sqrt(tt);
-      if (z0 >= hr) continue;
-      if (hr <= -Rm) {
-        // below the hole: one interval up to the ground
-        sums_line_x(&a, dx, z0, hr, wgt);
-        len = hr - z0;
-        zmin = z0;
-        zmid = 0.5 * (z0 + hr);
-      } else {
-        double q0[3] = {R[0] * dx + R[3] * dy, qy, R[2] * dx + R[5] * dy};
-        Lines L;
-        torus_line_upright(q0, f->d, Rm, p1, hr, &L);
-        if (L.n == 0) continue;
-        sums_lines_x(&a, &L, dx, wgt, &len, &zmin, &zmid);
+  int32_t last_i, run;
+  double r1, r2, r3;
+} Row;
+
+/* the lines that can reach below ground height zm (relative to the centre) under an upright
+ * wheel: the line through (dx, dy) lies at p = -ay dx + ax dy from the axle's vertical plane
+ * and at qy = ax dx + ay dy along the axle. Below zm < 0 the wheel (radius rout) holds
+ * |p| < sqrt(rout^2 - zm^2); a torus, whose section at qy reaches so = Rm + sqrt(r^2 - qy^2)
+ * from the axle, also |qy| < sqrt(r^2 - (|zm| - Rm)^2); a cylinder |qy| < hw plus the half
+ * diagonal of a cell it may cut */
+static void upright_bounds(const tvAnalytic* an, double zm, double* pmax, double* qmax) {
+  double rout = an->p0;
+  *pmax = zm < 0.0 ? sqrt(fmax(0.0, rout * rout - zm * zm)) : rout;
+  *qmax = an->hw + an->ex + an->ey;
+  if (an->kind == TV_WHEEL_TORUS) {
+    double e = -zm - an->Rm;
+    *qmax = e > 0.0 ? sqrt(fmax(0.0, an->p1 * an->p1 - e * e)) : an->p1;
+  }
+}
+
+/* A tilted torus's part below the ground's bound zmax, seen from above, as a union of discs.
+ * Every point of the torus lies within r of a point of its core circle, c + Rm (cos t e1 +
+ * sin t e2), with e1 the wheel plane's most downward direction and e2 horizontal; that core
+ * point lies within delta = Rm dt / 2 of the nearest of core points sampled dt apart, so the
+ * torus lies in the spheres of radius r + delta about the samples. A sphere's part below zmax
+ * covers, seen from above, a disc of radius sqrt((r + delta)^2 - (z_k - zmax)^2) (all of
+ * r + delta where its centre is below zmax). Only samples whose sphere reaches below zmax
+ * count: cos t > -(zmax + r + delta) / (Rm cg), cg the cosine of the camber. */
+static void arc_cover(tvAnalytic* an, const tvFrame* f) {
+  double ax = an->ax, ay = an->ay, az = an->az, cg = sqrt(fmax(0.0, 1.0 - az * az));
+  if (cg < 1e-6 || an->Rm <= 0.0) return; /* lying flat: no short arc to sample */
+  double e1[3] = {az * ax / cg, az * ay / cg, (az * az - 1.0) / cg};
+  double e2[2] = {ay * e1[2] - az * e1[1], az * e1[0] - ax * e1[2]};
+  double Rm = an->Rm, r = an->p1, zm = f->zmax;
+  // spacing: delta a cell (the bound's slack), fewer samples only where the arc is long
+  double delta = f->cell;
+  double kappa = -(zm + r + delta) / (Rm * cg);
+  if (kappa >= 1.0) {
+    an->narc = 0;
+    return;
+  }
+  double tm = kappa <= -1.0 ? TV_PI : acos(kappa);
+  double dt = 2.0 * delta / Rm;
+  int n = (int)ceil(2.0 * tm / dt) + 1;
+  if (n > TV_ARC_SAMPLES) {
+    n = TV_ARC_SAMPLES;
+    dt = 2.0 * tm / (n - 1);
+    delta = 0.5 * Rm * dt;
+  } else if (n > 1) {
+    dt = 2.0 * tm / (n - 1);
+  }
+  double rr = r + delta;
+  an->narc = 0;
+  for (int k = 0; k < n; k++) {
+    double t = n > 1 ? -tm + k * dt : 0.0, ct = cos(t), st = sin(t);
+    double zk = Rm * ct * e1[2], up = zk - zm;
+    double r2 = up > 0.0 ? rr * rr - up * up : rr * rr;
+    if (!(r2 > 0.0)) continue;
+    an->arc_x[an->narc] = Rm * (ct * e1[0] + st * e2[0]);
+    an->arc_y[an->narc] = Rm * (ct * e1[1] + st * e2[1]);
+    an->arc_r2[an->narc] = r2;
+    an->narc++;
+  }
+}
+
+/* clip the row's columns to [dx lo, dx hi] (relative to the centre): from the last column at or
+ * before lo to the first at or after hi (a millionth of a cell wider against rounding) */
+static void clip_dx(Row* w, double lo, double hi) {
+  if (!(lo <= hi)) {
+    w->ib = w->ia - 1;
+    return;
+  }
+  const tvAnalytic* an = w->an;
+  double x0 = (lo - w->xb) * an->inv_cell - 1e-6, x1 = (hi - w->xb) * an->inv_cell + 1e-6;
+  double a0 = (double)w->ia, b0 = (double)w->ib;
+  x0 = x0 < a0 ? a0 : x0 > b0 + 1.0 ? b0 + 1.0 : x0;
+  x1 = x1 > b0 ? b0 : x1 < a0 - 1.0 ? a0 - 1.0 : x1;
+  int32_t i0 = (int32_t)floor(x0), i1 = (int32_t)ceil(x1);
+  if (i0 > w->ia) w->ia = i0;
+  if (i1 < w->ib) w->ib = i1;
+}
+
+/* a tilted torus's row: the chord of the discs' union along it (arc_cover) */
+static void arc_clip(Row* w) {
+  const tvAnalytic* an = w->an;
+  double lo = INFINITY, hi = -INFINITY;
+  for (int k = 0; k < an->narc; k++) {
+    double t = w->dy - an->arc_y[k], q = an->arc_r2[k] - t * t;
+    if (q <= 0.0) continue;
+    double h = sqrt(q);
+    if (an->arc_x[k] - h < lo) lo = an->arc_x[k] - h;
+    if (an->arc_x[k] + h > hi) hi = an->arc_x[k] + h;
+  }
+  clip_dx(w, lo, hi);
+}
+
+void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f) {
+  tvAnalytic* an = &f->an;
+  an->clean = !tv_terrain_nodata_near(t, f->i0 - 1, f->j0 - 1, f->i1 + 1, f->j1 + 1);
+  const double* R = f->R;
+  an->kind = tv_wheel_kind(w);
+  if (an->kind == TV_WHEEL_CYLINDER)
+    tv_wheel_cylinder_params(w, &an->p0, &an->p1);
+  else
+    tv_wheel_torus_params(w, &an->p0, &an->p1);
+  an->Rm = an->p0 - an->p1;
+  an->hw = 0.5 * an->p1;
+  an->upright = fabs(f->d[1]) < 1e-12;
+  an->lanes = an->upright && method != TV_METHOD_RAYS;
+  an->zsafe = -an->Rm * sqrt(fmax(0.0, 1.0 - f->d[1] * f->d[1]));
+  // upright wheels: the line through (dx, dy) is at distance sqrt(dx^2 + dy^2 - qy^2) from the
+  // axle, qy = ax dx + ay dy its position along it, and its intervals are symmetric about 0
+  an->ax = R[1];
+  an->ay = R[4];
+  // torus columns below the hole: the ground point's inside test without square roots
+  // (torus_F at the ground: |q|^2 is the world offset's, qy its component along the axle)
+  an->az = R[7];
+  an->pc = an->Rm * an->Rm - an->p1 * an->p1;
+  an->k4 = 4.0 * an->Rm * an->Rm;
+  an->ex = 0.5 * f->cell * fabs(an->ax);
+  an->ey = 0.5 * f->cell * fabs(an->ay);
+  // upright: the bounds of the lines that reach below the ground's bound zmax
+  upright_bounds(an, f->zmax, &an->pmax, &an->qmax);
+  an->narc = -1;
+  if (!an->upright && an->kind == TV_WHEEL_TORUS) arc_cover(an, f);
+  // the two bounds as intervals of dx: |a_k dx + b_k dy| < m_k
+  an->lin_a[0] = -an->ay;
+  an->lin_a[1] = an->ax;
+  an->lin_b[0] = an->ax;
+  an->lin_b[1] = an->ay;
+  for (int k = 0; k < 2; k++)
+    an->lin_inv[k] = fabs(an->lin_a[k]) > 1e-12 ? 1.0 / an->lin_a[k] : 0.0;
+  an->inv_cell = 1.0 / f->cell;
+}
+
+/* clip the row's columns to the lines within pmax of the axle's plane and qmax along the axle:
+ * both p and qy are linear in dx, and every column outside is certainly dry */
+static void upright_clip(Row* w, double pmax, double qmax) {
+  const tvAnalytic* an = w->an;
+  double lo = -INFINITY, hi = INFINITY;
+  const double m[2] = {pmax, qmax};
+  for (int k = 0; k < 2; k++) {
+    double b = an->lin_b[k] * w->dy, inv = an->lin_inv[k];
+    if (inv != 0.0) {
+      double u = (-m[k] - b) * inv, v = (m[k] - b) * inv;
+      if (inv < 0.0) {
+        double t = u;
+        u = v;
+        v = t;
       }
-    } else if (upright) {
-      // upright cylinder; its flat ends cut cells at any yaw: weight those cells by the share
-      // of their square between the ends (exact for a cell of uniform depth)
-      double qy = ax * dx + qyb;
-      if (qy >= hw + ex + ey || qy <= -hw - ex - ey) continue;
-      double cov = 1.0;
-      if (qy > hw - ex - ey || qy < -hw + ex + ey) {
-        cov = trapezoid_cdf(hw - qy, ex, ey) - trapezoid_cdf(-hw - qy, ex, ey);
-        if (!(cov > 0.0)) continue;
-      }
-      double c0 = dx * dx + dy * dy - qy * qy;
-      double tt = p0 * p0 - c0;
-      if (tt <= 0.0) continue;
-      double zt = sqrt(tt), z0 = -zt;
-      if (z0 >= hr) continue;
-      double z1 = hr < zt ? hr : zt;
-      wgt = cA * cov;
-      sums_line_x(&a, dx, z0, z1, wgt);
-      len = z1 - z0;
-      zmin = z0;
-      zmid = 0.5 * (z0 + z1);
-    } else if (kind == TV_WHEEL_TORUS && hr <= zsafe) {
-      // a cambered torus, inside at the ground (the test above): one interval, from the entry
-      // below found by Newton from the roots of the last columns extrapolated (a parabola
-      // through three is within a few micrometres), or from just below the ground where a run
-      // of penetrated columns starts (its edge is shallow)
-      double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
-      TorusLine tl = torus_line(q0, f->d, Rm, p1);
-      if (i != last_i + 1) run = 0;
-      double g0 = run >= 3   ? 3.0 * (r1 - r2) + r3
-                  : run == 2 ? 2.0 * r1 - r2
-                  : run == 1 ? r1
-                             : hr - 1e-6;
-      double z0 = torus_root(&tl, zlow - 1e-6, hr, g0);
-      r3 = r2, r2 = r1, r1 = z0;
-      last_i = i;
-      run++;
-      if (!(z0 < hr)) continue;
-      sums_line_x(&a, dx, z0, hr, wgt);
+      if (u > lo) lo = u;
+      if (v < hi) hi = v;
+    } else if (!(fabs(b) < m[k])) {
+      lo = INFINITY;
+    }
+  }
+  clip_dx(w, lo, hi);
+}
+
+static void row_setup(Row* w, const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
+                      int32_t r) {
+  w->f = f;
+  w->an = &f->an;
+  w->g = tv_terrain_grid(t);
+  w->h = tv_terrain_heights_const(t);
+  w->s = s;
+  w->r = r;
+  w->j = f->j0 + r;
+  const tvGrid* g = w->g;
+  w->dy = g->y0 + ((double)w->j + 0.5) * g->cell - f->c[1];
+  w->dy2 = w->dy * w->dy;
+  w->qyb = f->an.ay * w->dy;
+  w->xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0 */
+  w->cA = g->cell * g->cell;
+  w->cz = f->c[2];
+  w->zlow = f->zlow;
+  w->last_i = INT32_MIN + 1;
+  w->run = 0;
+  w->r1 = w->r2 = w->r3 = 0.0;
+  w->ia = f->i0;
+  w->ib = f->i1;
+  if (f->an.upright)
+    upright_clip(w, f->an.pmax, f->an.qmax);
+  else if (f->an.narc >= 0)
+    arc_clip(w);
+}
+
+/* one column of an analytic wheel, any pose: its intervals into the sums (and its record) */
+static void column_general(Row* w, Sums* a, int32_t i, double hr) {
+  const tvFrame* f = w->f;
+  const tvAnalytic* an = w->an;
+  const double* R = f->R;
+  double dx = w->xb + (double)i * w->g->cell, dy = w->dy, p1 = an->p1, Rm = an->Rm;
+  double len, zmin, zmid, wgt = w->cA;
+  // below the hole a line meets no torus exit, so a column is penetrated exactly when its
+  // ground point is inside
+  if (!an->upright && an->kind == TV_WHEEL_TORUS && hr <= an->zsafe) {
+    double s2 = dx * dx + w->dy2 + hr * hr, qg = an->ax * dx + w->qyb + an->az * hr;
+    double P = s2 + an->pc;
+    if (P * P > an->k4 * (s2 - qg * qg)) return;
+  }
+  if (an->upright && an->kind == TV_WHEEL_TORUS) {
+    double qy = an->ax * dx + w->qyb;
+    if (qy >= p1 || qy <= -p1) return;
+    double c0 = dx * dx + dy * dy - qy * qy;
+    double so = Rm + sqrt(p1 * p1 - qy * qy);
+    double tt = so * so - c0;
+    if (tt <= 0.0) return;
+    double z0 = -sqrt(tt);
+    if (z0 >= hr) return;
+    if (hr <= -Rm) {
+      // below the hole: one interval up to the ground
+      sums_line_x(a, dx, z0, hr, wgt);
       len = hr - z0;
       zmin = z0;
       zmid = 0.5 * (z0 + hr);
     } else {
-      double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
+      double q0[3] = {R[0] * dx + R[3] * dy, qy, R[2] * dx + R[5] * dy};
       Lines L;
-      if (kind == TV_WHEEL_CYLINDER)
-        cylinder_line(q0, f->d, p0, hw, -INFINITY, hr, &L);
-      else
-        torus_line_general(q0, f->d, Rm, p1, zlow - 1e-6, hr, &L);
-      if (L.n == 0) continue;
-      sums_lines_x(&a, &L, dx, wgt, &len, &zmin, &zmid);
+      torus_line_upright(q0, f->d, Rm, p1, hr, &L);
+      if (L.n == 0) return;
+      sums_lines_x(a, &L, dx, wgt, &len, &zmin, &zmid);
     }
-    sums_extra(&a, f, h, g, i, j, dx, dy, len, zmin, zmid, hr, wgt);
-    // (the midpoint rule: a column whose centre line meets the wheel counts its whole cell,
-    // a cylinder's end cell its share)
-    if (f->want_columns) record(s, f, r, i, j, len * (wgt / cA), zmin, wgt);
+  } else if (an->upright) {
+    // upright cylinder; its flat ends cut cells at any yaw: weight those cells by the share
+    // of their square between the ends (exact for a cell of uniform depth)
+    double qy = an->ax * dx + w->qyb, hw = an->hw, ee = an->ex + an->ey;
+    if (qy >= hw + ee || qy <= -hw - ee) return;
+    double cov = 1.0;
+    if (qy > hw - ee || qy < -hw + ee) {
+      cov = trapezoid_cdf(hw - qy, an->ex, an->ey) - trapezoid_cdf(-hw - qy, an->ex, an->ey);
+      if (!(cov > 0.0)) return;
+    }
+    double c0 = dx * dx + dy * dy - qy * qy;
+    double tt = an->p0 * an->p0 - c0;
+    if (tt <= 0.0) return;
+    double zt = sqrt(tt), z0 = -zt;
+    if (z0 >= hr) return;
+    double z1 = hr < zt ? hr : zt;
+    wgt = w->cA * cov;
+    sums_line_x(a, dx, z0, z1, wgt);
+    len = z1 - z0;
+    zmin = z0;
+    zmid = 0.5 * (z0 + z1);
+  } else if (an->kind == TV_WHEEL_TORUS && hr <= an->zsafe) {
+    // a cambered torus, inside at the ground (the test above): one interval, from the entry
+    // below found by Newton from the roots of the last columns extrapolated (a parabola
+    // through three is within a few micrometres), or from just below the ground where a run
+    // of penetrated columns starts (its edge is shallow)
+    double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
+    TorusLine tl = torus_line(q0, f->d, Rm, p1);
+    if (i != w->last_i + 1) w->run = 0;
+    double g0 = w->run >= 3 ? 3.0 * (w->r1 - w->r2) + w->r3
+                : w->run == 2 ? 2.0 * w->r1 - w->r2
+                              : frozen_guess(&tl, q0, f->d, Rm, p1, hr);
+    double z0 = torus_root(&tl, w->zlow - 1e-6, hr, g0);
+    w->r3 = w->r2, w->r2 = w->r1, w->r1 = z0;
+    w->last_i = i;
+    w->run++;
+    if (!(z0 < hr)) return;
+    sums_line_x(a, dx, z0, hr, wgt);
+    len = hr - z0;
+    zmin = z0;
+    zmid = 0.5 * (z0 + hr);
+  } else {
+    double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
+    Lines L;
+    if (an->kind == TV_WHEEL_CYLINDER)
+      cylinder_line(q0, f->d, an->p0, an->hw, -INFINITY, hr, &L);
+    else
+      torus_line_general(q0, f->d, Rm, p1, w->zlow - 1e-6, hr, &L);
+    if (L.n == 0) return;
+    sums_lines_x(a, &L, dx, wgt, &len, &zmin, &zmid);
   }
-  tvAcc* acc = &s->acc[r];
-  acc->visited += f->i1 - f->i0 + 1;
-  sums_fold_dy(&a, dy);
-  sums_store(acc, &a, g->cell * g->cell / 12.0);
+  sums_extra(a, f, w->h, w->g, i, w->j, dx, dy, len, zmin, zmid, hr, wgt);
+  // (the midpoint rule: a column whose centre line meets the wheel counts its whole cell,
+  // a cylinder's end cell its share)
+  if (f->want_columns) record(w->s, f, w->r, i, w->j, len * (wgt / w->cA), zmin, wgt);
+}
+
+/* a row column by column (the column code inlined: the cambered torus's hot loop) */
+__attribute__((flatten)) static void row_general(Row* w, Sums* a) {
+  const float* row = w->h + (size_t)w->j * (size_t)w->g->nx;
+  for (int32_t i = w->ia; i <= w->ib; i++) {
+    float hz = row[i];
+    if (hz != hz) {
+      a->nodata++;
+      continue;
+    }
+    double hr = (double)hz - w->cz;
+    if (hr <= w->zlow) continue;
+    column_general(w, a, i, hr);
+  }
+}
+
+/* columns per chunk of the lane kernel */
+#define CHUNK 64
+
+/* an upright wheel's row: the lane kernel adds the simple columns to ls; the columns it leaves
+ * (and, where wanted, the records and hypervolume of the simple ones) go to a, in column order.
+ * Returns whether a was touched. */
+static int row_upright(Row* w, tvLaneSums* ls, Sums* a) {
+  const tvFrame* f = w->f;
+  const tvGrid* g = w->g;
+  const tvAnalytic* an = w->an;
+  const float* row = w->h + (size_t)w->j * (size_t)g->nx;
+  tvUprightRow u;
+  u.row = row;
+  u.down = row - g->nx;
+  u.up = row + g->nx;
+  u.nx = g->nx;
+  u.clean = an->clean;
+  u.xb = w->xb;
+  u.cell = g->cell;
+  u.cz = w->cz;
+  u.ax = an->ax;
+  u.qyb = w->qyb;
+  u.dy2 = w->dy2;
+  u.inv2h = 0.5 / g->cell;
+  u.torus = an->kind == TV_WHEEL_TORUS;
+  u.r2 = an->p1 * an->p1;
+  u.Rm = an->Rm;
+  u.hole = -an->Rm;
+  u.R2 = an->p0 * an->p0;
+  u.hwin = an->hw - an->ex - an->ey;
+  u.hwout = an->hw + an->ex + an->ey;
+  int extras = f->want_columns || f->exponent > 0.0, touched = 0;
+  double z0[CHUNK], z1[CHUNK];
+  int64_t flag[CHUNK];
+  for (int32_t i = w->ia; i <= w->ib; i += CHUNK) {
+    int n = w->ib - i + 1 < CHUNK ? w->ib - i + 1 : CHUNK;
+    int special = tv_upright_chunk(&u, w->dy, i, n, extras, ls, z0, z1, flag);
+    if (!extras && special == 0) continue;
+    if (!touched) memset(a, 0, sizeof *a);
+    touched = 1;
+    for (int k = 0; k < n; k++) {
+      if (flag[k] == 2) {
+        column_general(w, a, i + k, (double)row[i + k] - w->cz);
+      } else if (flag[k] == 1) {
+        double dx = w->xb + (double)(i + k) * g->cell, len = z1[k] - z0[k];
+        if (f->exponent > 0.0) {
+          double p = (f->exponent == 1.0 ? len : pow(len, f->exponent)) * w->cA;
+          a->hv += p;
+          a->hx += dx * p;
+          a->hy += w->dy * p;
+          a->hz += 0.5 * (z0[k] + z1[k]) * p;
+        }
+        if (f->want_columns) record(w->s, f, w->r, i + k, w->j, len, z0[k], w->cA);
+      }
+    }
+  }
+  return touched;
+}
+
+void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item) {
+  tvAcc* acc = &s->acc[item];
+  const tvGrid* g = tv_terrain_grid(t);
+  int32_t nrows = f->j1 - f->j0 + 1, r1 = (item + 1) * TV_ROW_GROUP;
+  if (r1 > nrows) r1 = nrows;
+  tvLaneSums ls;
+  memset(&ls, 0, sizeof ls);
+  int lanes = 0;
+  for (int32_t r = item * TV_ROW_GROUP; r < r1; r++) {
+    Row w;
+    row_setup(&w, t, f, s, r);
+    if (w.ib < w.ia) continue;
+    acc->visited += w.ib - w.ia + 1;
+    Sums a;
+    // the lane kernel reads the neighbours of every column: rows and columns off the border
+    if (f->an.lanes && w.j > 0 && w.j + 1 < g->ny && w.ia > 0 && w.ib + 1 < g->nx) {
+      lanes = 1;
+      if (!row_upright(&w, &ls, &a)) continue;
+    } else {
+      memset(&a, 0, sizeof a);
+      row_general(&w, &a);
+    }
+    sums_fold_dy(&a, w.dy);
+    sums_store(acc, &a, g->cell * g->cell / 12.0);
+  }
+  if (lanes) tv_upright_fold(&ls, g->cell * g->cell, acc);
 }
 
 /* mesh lines from Embree: k x k sub-columns per column, each exact along z */

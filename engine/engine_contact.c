@@ -188,6 +188,7 @@ static int footprint(const tvTerrain* t, tvFrame* f) {
   for (int round = 0; round < 2; round++) {
     double zmax = tv_terrain_max_over(t, i0, j0, i1, j1) - f->c[2];
     if (!(zmax > f->zlow)) return 0;
+    f->zmax = zmax;
     cap_box(f, zmax, lo, hi);
     int32_t a0, a1, b0, b1;
     if (!box_cells(g, lo, hi, &a0, &a1, &b0, &b1)) return 0;
@@ -273,7 +274,7 @@ typedef struct RowJob {
 
 static void run_row(const RowJob* j, int32_t r, int worker) {
   if (j->kind == 0)
-    tv_rows_analytic(j->t, j->w, j->f, j->s, r);
+    tv_rows_analytic(j->t, j->f, j->s, r);
   else if (j->kind == 1)
     tv_rows_rays(j->t, j->w, j->f, j->s, r, j->rays);
   else
@@ -300,6 +301,7 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   int threads = o.threads > 1 ? o.threads : 1;
   RowJob job = {t, w, &f, s, 0, o.rays_per_cell, 1, TV_MESH_ENVELOPE};
   int32_t nrows = f.j1 - f.j0 + 1, row_len = f.i1 - f.i0 + 1;
+  if (tv_wheel_kind(w) != TV_WHEEL_MESH) tv_analytic_frame(t, w, o.method, &f);
   if (tv_wheel_kind(w) == TV_WHEEL_MESH) {
     tvMeshInfo info;
     tv_wheel_mesh_info(w, &info);
@@ -317,21 +319,23 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
     finish(&f, &total, out);
     return TV_OK;
   }
+  // analytic wheels: work items of TV_ROW_GROUP rows, one accumulator each
+  int32_t items = job.kind == 0 ? (nrows + TV_ROW_GROUP - 1) / TV_ROW_GROUP : nrows;
   size_t ncols = (size_t)nrows * (size_t)row_len;
-  if (tv_grow((void**)&s->acc, &s->acc_cap, (size_t)nrows, sizeof(tvAcc)) ||
+  if (tv_grow((void**)&s->acc, &s->acc_cap, (size_t)items, sizeof(tvAcc)) ||
       tv_grow((void**)&s->col_count, &s->count_cap, (size_t)nrows, sizeof(int32_t)) ||
       (o.want_columns && tv_grow((void**)&s->cols, &s->cols_cap, ncols, sizeof(tvContactColumn))))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow scratch to %zu columns", ncols);
-  memset(s->acc, 0, sizeof(tvAcc) * (size_t)nrows);
+  memset(s->acc, 0, sizeof(tvAcc) * (size_t)items);
   memset(s->col_count, 0, sizeof(int32_t) * (size_t)nrows);
   if (threads > 1 && ncols >= TV_PARALLEL_MIN_COLUMNS) {
-#pragma omp parallel for schedule(dynamic, 4) num_threads(threads)
-    for (int32_t r = 0; r < nrows; r++) run_row(&job, r, omp_get_thread_num());
+#pragma omp parallel for schedule(dynamic, job.kind == 0 ? 1 : 4) num_threads(threads)
+    for (int32_t r = 0; r < items; r++) run_row(&job, r, omp_get_thread_num());
   } else {
-    for (int32_t r = 0; r < nrows; r++) run_row(&job, r, 0);
+    for (int32_t r = 0; r < items; r++) run_row(&job, r, 0);
   }
   // combine in row order: the same bits for any thread count
-  for (int32_t r = 0; r < nrows; r++) add_acc(&total, &s->acc[r]);
+  for (int32_t r = 0; r < items; r++) add_acc(&total, &s->acc[r]);
   finish(&f, &total, out);
   if (o.want_columns) {
     size_t n = 0;

@@ -20,6 +20,32 @@ typedef struct tvAcc {
   int64_t visited, contact, nodata;
 } tvAcc;
 
+/* samples of a tilted torus's core arc for the rows' column ranges */
+#define TV_ARC_SAMPLES 48
+
+/* An analytic wheel's constants for one query (engine_columns.c). */
+typedef struct tvAnalytic {
+  tvWheelKind kind;
+  int upright;      /* the axle horizontal */
+  int lanes;        /* upright, and the lane kernel not switched off (TV_METHOD_RAYS) */
+  double p0, p1;    /* cylinder radius and width; torus outer radius and tube */
+  double Rm, hw;    /* torus core radius; cylinder half width */
+  double zsafe;     /* torus: below this relative height a line meets no exit */
+  double ax, ay;    /* the axle's world x and y */
+  double az;        /* and z */
+  double pc, k4;    /* torus: Rm^2 - r^2, 4 Rm^2 */
+  double ex, ey;    /* half a cell's extent along the axle, from x and y */
+  double pmax;      /* upright: the farthest a penetrated line lies from the axle's plane */
+  double qmax;      /* upright: the farthest along the axle */
+  double lin_a[2], lin_b[2], lin_inv[2]; /* upright: p and qy as lin_a dx + lin_b dy */
+  double inv_cell;
+  int clean; /* no no-data cell in the footprint nor next to it */
+  /* a tilted torus: discs (centre offsets, squared radii) whose union covers the shadow of
+   * the torus below zmax; narc < 0: no such cover (every column of the box is visited) */
+  int narc;
+  double arc_x[TV_ARC_SAMPLES], arc_y[TV_ARC_SAMPLES], arc_r2[TV_ARC_SAMPLES];
+} tvAnalytic;
+
 /* Geometry of one query, computed once. */
 typedef struct tvFrame {
   double R[9];            /* wheel -> world rotation, row-major */
@@ -28,10 +54,12 @@ typedef struct tvFrame {
   double rout;            /* bounding radius about the axle */
   double halfw;           /* bounding half width along the axle */
   double zlow;            /* lower bound of the wheel's z, relative to c */
+  double zmax;            /* upper bound of the ground's z over the footprint, relative to c */
   double cell;            /* terrain cell */
   double exponent;        /* hypervolume exponent, 0 when off */
   int32_t i0, i1, j0, j1; /* footprint box, cells (inclusive) */
   int want_columns;
+  tvAnalytic an;          /* cylinder and torus wheels: tv_analytic_frame */
 } tvFrame;
 
 struct tvContactScratch {
@@ -109,9 +137,52 @@ static inline void tv_gradient_fast(const float* h, const tvGrid* g, int32_t i, 
   tv_terrain_gradient(h, g->nx, g->ny, g->cell, i, j, gx, gy);
 }
 
+/* Upright wheels (engine_upright.c): one row's constants for the lane kernel. Offsets are from
+ * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
+ * the row must not lie on the grid's border nor its columns touch the border. */
+#define TV_LANES 4
+typedef struct tvUprightRow {
+  const float *row, *down, *up; /* heights of this row and of the rows below and above */
+  int32_t nx;                   /* columns in a row of the grid */
+  int clean;                    /* 1: no no-data cell in the footprint nor next to it */
+  double xb;                    /* dx of the grid's column 0 */
+  double cell, cz;              /* cell size, wheel centre height */
+  double ax, qyb;               /* qy = ax dx + qyb: position along the axle */
+  double dy2;                   /* dy^2 */
+  double inv2h;                 /* 1 / (2 cell), central differences */
+  int torus;                    /* 1 torus, 0 cylinder */
+  double r2, Rm, hole;          /* torus: tube^2, core radius, the hole's lowest height -Rm */
+  double R2, hwin, hwout;       /* cylinder: radius^2; |qy| up to hwin keeps whole cells,
+                                   from hwout on none */
+} tvUprightRow;
+
+/* running sums of the simple columns, lane by lane (TV_LANES each), unweighted: times the cell
+ * area they make the metrics. Lengths and their moments (y moments through each row's dy), the
+ * z^2 and z^3 differences and their moments, the count, the gradients, the largest depth, the
+ * no-data columns. */
+typedef struct tvLaneSums {
+  double len[TV_LANES], xlen[TV_LANES], xxlen[TV_LANES];
+  double ylen[TV_LANES], yylen[TV_LANES], xylen[TV_LANES];
+  double z2[TV_LANES], xz2[TV_LANES], yz2[TV_LANES], z3[TV_LANES];
+  double n[TV_LANES], gx[TV_LANES], gy[TV_LANES], maxd[TV_LANES], nodata[TV_LANES];
+} tvLaneSums;
+
+/* Columns i .. i + n - 1 of a row at dy: adds the simple ones to ls and writes per column a
+ * flag (1 simple, 2 for the general code, 0 not penetrated) and, where store is set, its
+ * interval (z0, z1). The buffers hold n rounded up to TV_LANES. Returns the columns flagged 2. */
+int tv_upright_chunk(const tvUprightRow* u, double dy, int32_t i, int n, int store, tvLaneSums* ls,
+                     double* z0, double* z1, int64_t* flag);
+
+/* The lanes' sums, weighted by the cell area cA, added to an accumulator in lane order. */
+void tv_upright_fold(const tvLaneSums* ls, double cA, tvAcc* acc);
+
+/* The analytic constants of a cylinder or torus wheel for a frame whose footprint is set. */
+void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f);
+
 /* Row kernels: fill acc (and the row's columns) for footprint row r. */
-void tv_rows_analytic(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
-                      int32_t r);
+/* analytic wheels go in groups of rows: item k is rows k TV_ROW_GROUP ... into acc[k] */
+#define TV_ROW_GROUP 8
+void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item);
 void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
                   int32_t r, int k);
 

@@ -27,7 +27,9 @@ extern "C" {
 typedef enum tvMeshMethod {
   TV_METHOD_AUTO = 0,  /* slice for meshes */
   TV_METHOD_SLICE = 1, /* exact slicing of the triangles along rows of cells */
-  TV_METHOD_RAYS = 2,  /* Embree rays: rays_per_cell^2 per column (1 = the plain centre ray) */
+  TV_METHOD_RAYS = 2,  /* Embree rays: rays_per_cell^2 per column (1 = the plain centre ray);
+                          for a cylinder or torus: each centre line on its own, the reference
+                          that the lane kernel of upright wheels is tested against */
 } tvMeshMethod;
 
 typedef struct tvContactOptions {

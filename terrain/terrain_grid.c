@@ -86,6 +86,7 @@ void tv_terrain_destroy(tvTerrain* t) {
   }
   if (t->map_base) munmap(t->map_base, t->map_len);
   free(t->tile_max);
+  free(t->tile_nodata);
   free(t);
 }
 
@@ -311,14 +312,17 @@ static void refresh_tiles(tvTerrain* t, int32_t ti0, int32_t tj0, int32_t ti1, i
   for (int32_t tj = tj0; tj <= tj1; tj++)
     for (int32_t ti = ti0; ti <= ti1; ti++) {
       float m = -INFINITY;
+      int nodata = 0;
       int32_t i1 = (ti + 1) * TV_TILE < nx ? (ti + 1) * TV_TILE : nx;
       int32_t j1 = (tj + 1) * TV_TILE < ny ? (tj + 1) * TV_TILE : ny;
       for (int32_t j = tj * TV_TILE; j < j1; j++)
         for (int32_t i = ti * TV_TILE; i < i1; i++) {
           float v = h[(size_t)j * (size_t)nx + (size_t)i];
           if (v > m) m = v; /* NaN compares false: no-data never raises the maximum */
+          nodata |= v != v;
         }
       t->tile_max[(size_t)tj * (size_t)t->tnx + (size_t)ti] = m;
+      t->tile_nodata[(size_t)tj * (size_t)t->tnx + (size_t)ti] = (uint8_t)nodata;
     }
 }
 
@@ -326,8 +330,14 @@ int tv_terrain_commit(tvTerrain* t, tvError* err) {
   int32_t tnx = (t->grid.nx + TV_TILE - 1) / TV_TILE, tny = (t->grid.ny + TV_TILE - 1) / TV_TILE;
   if (!t->tile_max) {
     t->tile_max = malloc(sizeof(float) * (size_t)tnx * (size_t)tny);
-    if (!t->tile_max)
+    t->tile_nodata = malloc((size_t)tnx * (size_t)tny);
+    if (!t->tile_max || !t->tile_nodata) {
+      free(t->tile_max);
+      free(t->tile_nodata);
+      t->tile_max = NULL;
+      t->tile_nodata = NULL;
       return tv_error_set(err, TV_ERR_NOMEM, "terrain: cannot allocate %d x %d tiles", tnx, tny);
+    }
     t->tnx = tnx;
     t->tny = tny;
   }
@@ -354,6 +364,18 @@ void tv_terrain_update_region(tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, 
   }
   tv_terrain_refresh_tiles(t, i0, j0, i1, j1);
   t->tiles_valid = 1;
+}
+
+int tv_terrain_nodata_near(const tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1) {
+  if (!t->tiles_valid || !t->tile_nodata) return 1;
+  i0 = clampi(i0, 0, t->grid.nx - 1);
+  i1 = clampi(i1, 0, t->grid.nx - 1);
+  j0 = clampi(j0, 0, t->grid.ny - 1);
+  j1 = clampi(j1, 0, t->grid.ny - 1);
+  for (int32_t tj = j0 / TV_TILE; tj <= j1 / TV_TILE; tj++)
+    for (int32_t ti = i0 / TV_TILE; ti <= i1 / TV_TILE; ti++)
+      if (t->tile_nodata[(size_t)tj * (size_t)t->tnx + (size_t)ti]) return 1;
+  return 0;
 }
 
 double tv_terrain_max_over(const tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1) {

@@ -25,6 +25,7 @@ struct tvTerrain {
   /* maximum height of each TV_TILE x TV_TILE block of cells, valid after a commit until the
    * heights are next handed out for writing */
   float* tile_max;
+  uint8_t* tile_nodata; /* per tile: 1 where any of its cells is no-data */
   int32_t tnx, tny;
   int tiles_valid;
   uint32_t soil_step; /* accepted steps of soil deformation so far */

@@ -121,6 +121,10 @@ void tv_terrain_refresh_tiles(tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, 
  * scanning; -INFINITY when the region is empty or all no-data. */
 double tv_terrain_max_over(const tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1);
 
+/* 0 when the tiles are valid and none over cells [i0, i1] x [j0, j1] (clamped to the grid)
+ * holds a no-data cell; 1 otherwise (some may be no-data). */
+int tv_terrain_nodata_near(const tvTerrain* t, int32_t i0, int32_t j0, int32_t i1, int32_t j1);
+
 /* ---- terrains made in code ---- */
 
 /* Flat at height z. */

@@ -251,7 +251,74 @@ static void nodata(void** state) {
   tv_wheel_destroy(w);
 }
 
-/* one and two threads give the same bits; the depth buffer sums to the volume */
+/* the lane kernel of upright wheels gives the column-by-column code's results to rounding:
+ * yawed tori and cylinders on rough ground, with and without no-data cells among the
+ * penetrated ones, a torus pressed until the ground reaches its hole (columns the kernel leaves
+ * to the column code), with the hypervolume and the depth buffer */
+static void lanes_match_columns(void** state) {
+  (void)state;
+  tvGrid g = {600, 600, 0.002, -0.6, -0.6};
+  tvRoughSpec rs = {0.0, 0.004, 0.3, 5, 0.5, 9};
+  tvError err;
+  tvTerrain* clean = tv_terrain_make_rough(&g, &rs, &err);
+  tvTerrain* holes = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(clean);
+  assert_non_null(holes);
+  float* h = tv_terrain_heights(holes);
+  for (int k = 0; k < 40; k++) h[(size_t)(280 + k) * 600 + (size_t)(290 + (k * 7) % 25)] = NAN;
+  assert_int_equal(tv_terrain_commit(holes, &err), TV_OK);
+  tvWheel* wheels[3] = {torus(0.25, 0.1), torus(0.25, 0.1), cylinder(0.25, 0.4)};
+  // the deep torus's centre 0.13 m above the ground: the ground reaches the hole (Rm = 0.15)
+  const double lift[3] = {0.23, 0.13, 0.23}, yaw[3] = {0.3, -1.1, 0.25};
+  tvContactScratch* s1 = tv_contact_scratch_create();
+  tvContactScratch* s2 = tv_contact_scratch_create();
+  for (int tk = 0; tk < 2; tk++) {
+    const tvTerrain* t = tk ? holes : clean;
+    for (int k = 0; k < 3; k++) {
+      double ground = tv_terrain_height_at(clean, 0.01, -0.02);
+      tvPose p = tv_pose_from_euler(0.01, -0.02, ground + lift[k], 0, 0.4, yaw[k]);
+      tvContactOptions o = tv_contact_options_default();
+      o.exponent = 1.3;
+      o.want_columns = 1;
+      tvVolumeMetrics a, b;
+      assert_int_equal(tv_contact_query(t, wheels[k], &p, &o, s1, &a, &err), TV_OK);
+      o.method = TV_METHOD_RAYS;
+      assert_int_equal(tv_contact_query(t, wheels[k], &p, &o, s2, &b, &err), TV_OK);
+      assert_true(a.volume > 1e-4);
+      assert_rel(a.volume, b.volume, 1e-12);
+      assert_rel(a.hypervolume, b.hypervolume, 1e-12);
+      assert_rel(a.area, b.area, 1e-12);
+      assert_abs(a.max_depth, b.max_depth, 1e-15);
+      for (int q = 0; q < 3; q++) {
+        assert_abs(a.centroid[q], b.centroid[q], 1e-12);
+        assert_abs(a.hyper_centroid[q], b.hyper_centroid[q], 1e-12);
+        assert_abs(a.normal[q], b.normal[q], 1e-12);
+      }
+      for (int q = 0; q < 9; q++) assert_abs(a.inertia[q], b.inertia[q], 1e-12 * a.inertia[0]);
+      assert_int_equal(a.columns_in_contact, b.columns_in_contact);
+      assert_int_equal(a.columns_nodata, b.columns_nodata);
+      if (tk) assert_true(a.columns_nodata > 0);
+      size_t na, nb;
+      const tvContactColumn* ca = tv_contact_columns(s1, &na);
+      const tvContactColumn* cb = tv_contact_columns(s2, &nb);
+      assert_int_equal(na, nb);
+      for (size_t c = 0; c < na; c++) {
+        assert_true(ca[c].i == cb[c].i && ca[c].j == cb[c].j);
+        assert_abs(ca[c].depth, cb[c].depth, 1e-6 * fabs(cb[c].depth) + 1e-9);
+        assert_abs(ca[c].z_low, cb[c].z_low, 1e-6);
+        assert_abs(ca[c].area, cb[c].area, 1e-12);
+      }
+    }
+  }
+  for (int k = 0; k < 3; k++) tv_wheel_destroy(wheels[k]);
+  tv_contact_scratch_destroy(s1);
+  tv_contact_scratch_destroy(s2);
+  tv_terrain_destroy(clean);
+  tv_terrain_destroy(holes);
+}
+
+/* one and two threads give the same bits; the depth buffer sums to the volume: a cambered
+ * torus (the column code) and an upright one (the lane kernel) */
 static void threads_and_columns(void** state) {
   (void)state;
   tvWheel* w = torus(0.25, 0.1);
@@ -260,29 +327,32 @@ static void threads_and_columns(void** state) {
   tvError err;
   tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
   assert_non_null(t);
-  tvPose p = tv_pose_from_euler(0.05, -0.02, 0.235, 0.1, 0.7, 0.4);
-  tvContactOptions o = tv_contact_options_default();
-  o.exponent = 0.7;
-  o.want_columns = 1;
+  const tvPose poses[2] = {tv_pose_from_euler(0.05, -0.02, 0.235, 0.1, 0.7, 0.4),
+                           tv_pose_from_euler(0.05, -0.02, 0.235, 0.0, 0.7, 0.4)};
   tvContactScratch* s = tv_contact_scratch_create();
-  tvVolumeMetrics m1, m2;
-  o.threads = 1;
-  assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m1, &err), TV_OK);
-  assert_true(m1.columns_visited > 20000);
-  size_t n;
-  const tvContactColumn* c = tv_contact_columns(s, &n);
-  assert_int_equal((int64_t)n, m1.columns_in_contact);
-  double v = 0;
-  double area = 0;
-  for (size_t k = 0; k < n; k++) {
-    v += (double)c[k].depth * g.cell * g.cell;
-    area += c[k].area;
+  for (int k = 0; k < 2; k++) {
+    tvContactOptions o = tv_contact_options_default();
+    o.exponent = 0.7;
+    o.want_columns = 1;
+    tvVolumeMetrics m1, m2;
+    o.threads = 1;
+    assert_int_equal(tv_contact_query(t, w, &poses[k], &o, s, &m1, &err), TV_OK);
+    assert_true(m1.columns_visited > 20000);
+    size_t n;
+    const tvContactColumn* c = tv_contact_columns(s, &n);
+    assert_int_equal((int64_t)n, m1.columns_in_contact);
+    double v = 0;
+    double area = 0;
+    for (size_t q = 0; q < n; q++) {
+      v += (double)c[q].depth * g.cell * g.cell;
+      area += c[q].area;
+    }
+    assert_rel(v, m1.volume, 1e-6);
+    assert_rel(area, m1.area, 1e-6);
+    o.threads = 2;
+    assert_int_equal(tv_contact_query(t, w, &poses[k], &o, s, &m2, &err), TV_OK);
+    assert_memory_equal(&m1, &m2, sizeof m1);
   }
-  assert_rel(v, m1.volume, 1e-6);
-  assert_rel(area, m1.area, 1e-6);
-  o.threads = 2;
-  assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m2, &err), TV_OK);
-  assert_memory_equal(&m1, &m2, sizeof m1);
   tv_contact_scratch_destroy(s);
   tv_terrain_destroy(t);
   tv_wheel_destroy(w);
@@ -351,6 +421,7 @@ int main(void) {
       cmocka_unit_test(hypervolume),
       cmocka_unit_test(cambered_torus),
       cmocka_unit_test(nodata),
+      cmocka_unit_test(lanes_match_columns),
       cmocka_unit_test(threads_and_columns),
       cmocka_unit_test(batch_equals_single),
       cmocka_unit_test(bad_input),
