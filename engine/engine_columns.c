@@ -439,7 +439,7 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   an->Rm = an->p0 - an->p1;
   an->hw = 0.5 * an->p1;
   an->upright = fabs(f->d[1]) < 1e-12;
-  an->lanes = an->upright && method != TV_METHOD_RAYS;
+  an->lanes = an->upright && method != TV_METHOD_RAYS && tv_upright_lanes();
   an->zsafe = -an->Rm * sqrt(fmax(0.0, 1.0 - f->d[1] * f->d[1]));
   // upright wheels: the line through (dx, dy) is at distance sqrt(dx^2 + dy^2 - qy^2) from the
   // axle, qy = ax dx + ay dy its position along it, and its intervals are symmetric about 0

@@ -173,6 +173,10 @@ typedef struct tvLaneSums {
 int tv_upright_chunk(const tvUprightRow* u, double dy, int32_t i, int n, int store, tvLaneSums* ls,
                      double* z0, double* z1, int64_t* flag);
 
+/* 1 where the lane kernel runs on whole vector registers (x86-64 with AVX2), else 0: then the
+ * engine keeps to the column code. */
+int tv_upright_lanes(void);
+
 /* The lanes' sums, weighted by the cell area cA, added to an accumulator in lane order. */
 void tv_upright_fold(const tvLaneSums* ls, double cA, tvAcc* acc);
 

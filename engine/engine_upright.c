@@ -10,8 +10,11 @@
  *
  * Columns go in fixed lanes of TV_LANES, each lane with its own running sums, folded in lane
  * order at the end of the row: the same bits whatever the machine's vector width (no fused
- * multiply-add: -ffp-contract=off for this file). The lanes are GCC vector types, so the
- * baseline build uses two SSE2 halves and machines with AVX2 take a clone on whole registers.
+ * multiply-add: -ffp-contract=off for this file). The lanes are GCC vector types; machines with
+ * AVX2 take a clone on whole registers. Split into SSE2 halves the kernel measured twice as slow
+ * as the column code (11 against 5.4 us per upright torus query), so elsewhere the engine keeps
+ * to the column code (tv_upright_lanes). Forced on, the portable clone gave the AVX2 clone's
+ * bits (terravol contact --json, torus and cylinder at 5 mm, compared with cmp).
  */
 #include <math.h>
 #include <string.h>
@@ -198,6 +201,14 @@ CHUNK_VARIANT(chunk_base_clean, , 1)
 CHUNK_VARIANT(chunk_avx2, __attribute__((target("avx2"))), 0)
 CHUNK_VARIANT(chunk_avx2_clean, __attribute__((target("avx2"))), 1)
 #endif
+
+int tv_upright_lanes(void) {
+#ifdef TV_AVX2
+  return __builtin_cpu_supports("avx2") ? 1 : 0;
+#else
+  return 0;
+#endif
+}
 
 int tv_upright_chunk(const tvUprightRow* u, double dy, int32_t i, int n, int store, tvLaneSums* ls,
                      double* z0, double* z1, int64_t* flag) {
