@@ -439,7 +439,6 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   an->Rm = an->p0 - an->p1;
   an->hw = 0.5 * an->p1;
   an->upright = fabs(f->d[1]) < 1e-12;
-  an->lanes = an->upright && method != TV_METHOD_RAYS && tv_upright_lanes();
   an->zsafe = -an->Rm * sqrt(fmax(0.0, 1.0 - f->d[1] * f->d[1]));
   // upright wheels: the line through (dx, dy) is at distance sqrt(dx^2 + dy^2 - qy^2) from the
   // axle, qy = ax dx + ay dy its position along it, and its intervals are symmetric about 0
@@ -464,6 +463,10 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   for (int k = 0; k < 2; k++)
     an->lin_inv[k] = fabs(an->lin_a[k]) > 1e-12 ? 1.0 / an->lin_a[k] : 0.0;
   an->inv_cell = 1.0 / f->cell;
+  // the lane kernel: upright wheels, and tori tilted by less than 60 degrees (the entry's
+  // closed-form guess holds qy fixed, which a steeper tilt spoils)
+  int tilted = !an->upright && an->kind == TV_WHEEL_TORUS && an->narc >= 0 && fabs(an->az) < 0.5;
+  an->lanes = (an->upright || tilted) && method != TV_METHOD_RAYS && tv_upright_lanes();
 }
 
 /* clip the row's columns to the lines within pmax of the axle's plane and qmax along the axle:
@@ -657,6 +660,23 @@ static int row_upright(Row* w, tvLaneSums* ls, Sums* a) {
   u.R2 = an->p0 * an->p0;
   u.hwin = an->hw - an->ex - an->ey;
   u.hwout = an->hw + an->ex + an->ey;
+  u.tilted = !an->upright;
+  if (u.tilted) {
+    const double* R = f->R;
+    for (int k = 0; k < 3; k++) {
+      u.Rx[k] = R[k];
+      u.rc[k] = R[3 + k] * w->dy;
+      u.d[k] = f->d[k];
+    }
+    u.dd = f->d[0] * f->d[0] + f->d[1] * f->d[1] + f->d[2] * f->d[2];
+    u.e = f->d[0] * f->d[0] + f->d[2] * f->d[2];
+    u.inv_e = 1.0 / u.e;
+    u.k4 = an->k4;
+    u.pc = an->pc;
+    u.az = an->az;
+    u.zsafe = an->zsafe;
+    u.zlow = w->zlow;
+  }
   int extras = f->want_columns || f->exponent > 0.0, touched = 0;
   double z0[CHUNK], z1[CHUNK];
   int64_t flag[CHUNK];

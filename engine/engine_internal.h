@@ -27,7 +27,7 @@ typedef struct tvAcc {
 typedef struct tvAnalytic {
   tvWheelKind kind;
   int upright;      /* the axle horizontal */
-  int lanes;        /* upright, and the lane kernel not switched off (TV_METHOD_RAYS) */
+  int lanes;        /* the lane kernel (upright wheels and tilted tori) unless switched off */
   double p0, p1;    /* cylinder radius and width; torus outer radius and tube */
   double Rm, hw;    /* torus core radius; cylinder half width */
   double zsafe;     /* torus: below this relative height a line meets no exit */
@@ -151,9 +151,15 @@ typedef struct tvUprightRow {
   double dy2;                   /* dy^2 */
   double inv2h;                 /* 1 / (2 cell), central differences */
   int torus;                    /* 1 torus, 0 cylinder */
+  int tilted;                   /* 1: a torus whose axle is not horizontal */
   double r2, Rm, hole;          /* torus: tube^2, core radius, the hole's lowest height -Rm */
   double R2, hwin, hwout;       /* cylinder: radius^2; |qy| up to hwin keeps whole cells,
                                    from hwout on none */
+  /* a tilted torus: the line through (dx, dy) is q0 + z d in wheel coordinates with
+   * q0 = dx Rx + rc; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
+  double Rx[3], rc[3], d[3], dd, e, inv_e;
+  double k4, pc, az;            /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
+  double zsafe, zlow;           /* one entry below zsafe; the wheel's lowest height */
 } tvUprightRow;
 
 /* running sums of the simple columns, lane by lane (TV_LANES each), unweighted: times the cell

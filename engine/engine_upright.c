@@ -88,7 +88,35 @@ __attribute__((always_inline)) static inline void block(const tvUprightRow* u, A
   v4d c0 = dx * dx + u->dy2 - qy * qy;
   v4d z0, z1;
   v4l pen, simple;
-  if (u->torus) {
+  if (u->tilted) {
+    // the column code's test of the ground point, then the entry below it: the closed form
+    // with qy held at the ground (engine_columns.c, frozen_guess) and three Newton steps on
+    // P^2 - k4 Q; a lane whose last step is not below a nanometre goes to the column code
+    v4d qx = u->Rx[0] * dx + u->rc[0], q1 = u->Rx[1] * dx + u->rc[1];
+    v4d q2 = u->Rx[2] * dx + u->rc[2];
+    v4d s2 = dx * dx + u->dy2 + hr * hr, qg = qy + u->az * hr, P = s2 + u->pc;
+    v4l low = hr <= u->zsafe, in = low & (P * P <= u->k4 * (s2 - qg * qg));
+    v4d b = qx * u->d[0] + q1 * u->d[1] + q2 * u->d[2];
+    v4d c = qx * qx + q1 * q1 + q2 * q2 + u->pc;
+    v4d g = qx * u->d[0] + q2 * u->d[2], h = qx * qx + q2 * q2;
+    v4d qyg = q1 + hr * u->d[1], sq = u->r2 - qyg * qyg;
+    v4d so = u->Rm + vsqrt(vmax(sq, zero)), disc = g * g - u->e * (h - so * so);
+    v4d z = (-g - vsqrt(vmax(disc, zero))) * u->inv_e, step = zero;
+    for (int it = 0; it < 3; it++) {
+      v4d Pz = (u->dd * z + 2.0 * b) * z + c, Qz = (u->e * z + 2.0 * g) * z + h;
+      v4d F = Pz * Pz - u->k4 * Qz;
+      v4d dF = 4.0 * Pz * (u->dd * z + b) - 2.0 * u->k4 * (u->e * z + g);
+      step = F / dF;
+      z -= step;
+    }
+    v4l conv = (vmax(step, -step) < 1e-9) & (sq > zero) & (disc > zero) & (z > u->zlow - 1e-6);
+    z0 = z;
+    z1 = hr;
+    // below zsafe and outside: dry; above zsafe (and above the wheel's lowest point): the
+    // column code's marching
+    pen = live & ((in & ((z < hr) | ~conv)) | (~low & (hr > u->zlow)));
+    simple = pen & in & conv;
+  } else if (u->torus) {
     v4d s2 = u->r2 - qy * qy;
     v4d so = u->Rm + vsqrt(vmax(s2, zero)), tt = so * so - c0;
     z0 = -vsqrt(vmax(tt, zero));

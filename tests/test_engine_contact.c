@@ -251,8 +251,8 @@ static void nodata(void** state) {
   tv_wheel_destroy(w);
 }
 
-/* the lane kernel of upright wheels gives the column-by-column code's results to rounding:
- * yawed tori and cylinders on rough ground, with and without no-data cells among the
+/* the lane kernel gives the column-by-column code's results to rounding: yawed upright tori and
+ * cylinders and cambered tori on rough ground, with and without no-data cells among the
  * penetrated ones, a torus pressed until the ground reaches its hole (columns the kernel leaves
  * to the column code), with the hypervolume and the depth buffer */
 static void lanes_match_columns(void** state) {
@@ -267,16 +267,23 @@ static void lanes_match_columns(void** state) {
   float* h = tv_terrain_heights(holes);
   for (int k = 0; k < 40; k++) h[(size_t)(280 + k) * 600 + (size_t)(290 + (k * 7) % 25)] = NAN;
   assert_int_equal(tv_terrain_commit(holes, &err), TV_OK);
-  tvWheel* wheels[3] = {torus(0.25, 0.1), torus(0.25, 0.1), cylinder(0.25, 0.4)};
-  // the deep torus's centre 0.13 m above the ground: the ground reaches the hole (Rm = 0.15)
-  const double lift[3] = {0.23, 0.13, 0.23}, yaw[3] = {0.3, -1.1, 0.25};
+  enum { NW = 5 };
+  tvWheel* wheels[NW] = {torus(0.25, 0.1), torus(0.25, 0.1), cylinder(0.25, 0.4), torus(0.25, 0.1),
+                         torus(0.25, 0.1)};
+  // the deep torus's centre 0.13 m above the ground: the ground reaches the hole (Rm = 0.15);
+  // the last two cambered by 10 and -25 degrees, 2 cm deep (their Newton roots agree to about
+  // 1e-11 m, so their sums to 1e-9)
+  const double camber[NW] = {0, 0, 0, 0.1745, -0.4363};
+  const double lift[NW] = {0.23, 0.13, 0.23, 0.15 * cos(0.1745) + 0.08, 0.15 * cos(0.4363) + 0.08};
+  const double yaw[NW] = {0.3, -1.1, 0.25, 0.52, -0.2};
   tvContactScratch* s1 = tv_contact_scratch_create();
   tvContactScratch* s2 = tv_contact_scratch_create();
   for (int tk = 0; tk < 2; tk++) {
     const tvTerrain* t = tk ? holes : clean;
-    for (int k = 0; k < 3; k++) {
+    for (int k = 0; k < NW; k++) {
       double ground = tv_terrain_height_at(clean, 0.01, -0.02);
-      tvPose p = tv_pose_from_euler(0.01, -0.02, ground + lift[k], 0, 0.4, yaw[k]);
+      tvPose p = tv_pose_from_euler(0.01, -0.02, ground + lift[k], camber[k], 0.4, yaw[k]);
+      double tol = camber[k] != 0.0 ? 1e-9 : 1e-12;
       tvContactOptions o = tv_contact_options_default();
       o.exponent = 1.3;
       o.want_columns = 1;
@@ -284,17 +291,17 @@ static void lanes_match_columns(void** state) {
       assert_int_equal(tv_contact_query(t, wheels[k], &p, &o, s1, &a, &err), TV_OK);
       o.method = TV_METHOD_RAYS;
       assert_int_equal(tv_contact_query(t, wheels[k], &p, &o, s2, &b, &err), TV_OK);
-      assert_true(a.volume > 1e-4);
-      assert_rel(a.volume, b.volume, 1e-12);
-      assert_rel(a.hypervolume, b.hypervolume, 1e-12);
+      assert_true(a.volume > 5e-5);
+      assert_rel(a.volume, b.volume, tol);
+      assert_rel(a.hypervolume, b.hypervolume, tol);
       assert_rel(a.area, b.area, 1e-12);
-      assert_abs(a.max_depth, b.max_depth, 1e-15);
+      assert_abs(a.max_depth, b.max_depth, camber[k] != 0.0 ? 1e-10 : 1e-15);
       for (int q = 0; q < 3; q++) {
-        assert_abs(a.centroid[q], b.centroid[q], 1e-12);
-        assert_abs(a.hyper_centroid[q], b.hyper_centroid[q], 1e-12);
+        assert_abs(a.centroid[q], b.centroid[q], tol);
+        assert_abs(a.hyper_centroid[q], b.hyper_centroid[q], tol);
         assert_abs(a.normal[q], b.normal[q], 1e-12);
       }
-      for (int q = 0; q < 9; q++) assert_abs(a.inertia[q], b.inertia[q], 1e-12 * a.inertia[0]);
+      for (int q = 0; q < 9; q++) assert_abs(a.inertia[q], b.inertia[q], tol * a.inertia[0]);
       assert_int_equal(a.columns_in_contact, b.columns_in_contact);
       assert_int_equal(a.columns_nodata, b.columns_nodata);
       if (tk) assert_true(a.columns_nodata > 0);
@@ -310,7 +317,7 @@ static void lanes_match_columns(void** state) {
       }
     }
   }
-  for (int k = 0; k < 3; k++) tv_wheel_destroy(wheels[k]);
+  for (int k = 0; k < NW; k++) tv_wheel_destroy(wheels[k]);
   tv_contact_scratch_destroy(s1);
   tv_contact_scratch_destroy(s2);
   tv_terrain_destroy(clean);

@@ -155,7 +155,7 @@ static int rover_step(Bench* b, int k, tvError* err) {
   for (int q = 0; q < 6; q++) six[q] = b->poses[(k + 11 * q) % NPOSES];
   int bad = 0;
   tvTerrain* t = b->tt[0];
-#pragma omp parallel for schedule(static, 1) num_threads(b->threads) reduction(+ : bad)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(b->threads) reduction(+ : bad)
   for (int q = 0; q < 6; q++) {
     tvError ee;
     if (wheel_eval(t, &b->tab, b->w, &six[q], b->sc[q], b->fs[q], &e[q], &ee)) bad++;
