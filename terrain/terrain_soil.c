@@ -305,27 +305,103 @@ size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box) {
 /* per soil id, what the slides need: rigid, and the largest step a cell keeps */
 typedef struct SlideSoil {
   uint8_t known[256], rigid[256];
-  double limit[256];
+  double limit[256], over[256]; /* over: the step that counts as steeper than the limit */
 } SlideSoil;
 
 static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, uint8_t id) {
   const tvSoilParams* sp = tv_soil_lookup(tab, id);
   ss->rigid[id] = (uint8_t)(sp->rigid != 0);
   ss->limit[id] = cell * tan(sp->repose);
+  ss->over[id] = ss->limit[id] * 1.0001;
   ss->known[id] = 1;
 }
 
-/* the work mask: 1 where a cell is known to give nothing to any neighbour (it gave nothing at
- * its last visit, and no step from it has grown since); a cell that gives clears itself and
- * its neighbours */
+/* what the slides of one deposit share */
+typedef struct Slides {
+  float* h;
+  const uint8_t* ids;
+  int32_t nx, ny;
+  const uint8_t* held;
+  const int32_t* hb;
+  const tvSoilTable* tab;
+  double cell;
+  SlideSoil ss;
+  int32_t box[4]; /* what the slides changed so far */
+} Slides;
+
+/* whether cell k at (i, j) of height hk steps down to any neighbour by more than `over` (the
+ * slide's own test, before anything moves: when none does, the cell gives nothing) */
+static int any_steep(const Slides* sl, int32_t i, int32_t j, size_t k, double hk, double over) {
+  const float* h = sl->h;
+  size_t nx = (size_t)sl->nx;
+  if (i > 0 && i < sl->nx - 1 && j > 0 && j < sl->ny - 1)
+    return hk - h[k + 1] > over || hk - h[k - 1] > over || hk - h[k + nx] > over ||
+           hk - h[k - nx] > over;
+  return (i + 1 < sl->nx && hk - h[k + 1] > over) || (i > 0 && hk - h[k - 1] > over) ||
+         (j + 1 < sl->ny && hk - h[k + nx] > over) || (j > 0 && hk - h[k - nx] > over);
+}
+
+/* One cell's slides: to each neighbour in turn (+x, -x, +y, -y) whose step down from it is
+ * steeper than its repose and that is neither rigid nor held, half the excess. Returns whether
+ * it gave. */
+static int slide_cell(Slides* sl, int32_t i, int32_t j, size_t k, uint8_t id) {
+  float* h = sl->h;
+  double limit = sl->ss.limit[id], over = sl->ss.over[id];
+  int gave = 0;
+  int inner = i > 0 && i < sl->nx - 1 && j > 0 && j < sl->ny - 1;
+  const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+  const ptrdiff_t dk[4] = {1, -1, sl->nx, -(ptrdiff_t)sl->nx};
+  for (int e = 0; e < 4; e++) {
+    int32_t ni = i + di[e], nj = j + dj[e];
+    if (!inner && (ni < 0 || nj < 0 || ni >= sl->nx || nj >= sl->ny)) continue;
+    size_t m = (size_t)((ptrdiff_t)k + dk[e]);
+    // the step first (no-data gives NaN and fails it): most neighbours are not too steep
+    double step = (double)h[k] - (double)h[m];
+    if (!(step > over)) continue;
+    uint8_t idm = sl->ids ? sl->ids[m] : 0;
+    if (!sl->ss.known[idm]) slide_soil(&sl->ss, sl->tab, sl->cell, idm);
+    if (sl->ss.rigid[idm] || held_at(sl->held, sl->hb, ni, nj)) continue;
+    float move = (float)(0.5 * (step - limit));
+    h[k] -= move;
+    h[m] += move;
+    gave = 1;
+    if (ni < sl->box[0]) sl->box[0] = ni;
+    if (ni > sl->box[2]) sl->box[2] = ni;
+    if (nj < sl->box[1]) sl->box[1] = nj;
+    if (nj > sl->box[3]) sl->box[3] = nj;
+  }
+  return gave;
+}
+
+/* the work mask's marks: a settled cell (cleared when a neighbour gives) and a fixed one
+ * (no data, rigid or held: it never gives nor takes, whatever its neighbours do) */
+#define SETTLED 1u
+#define FIXED 2u
+
+/* the first offset from o to o1 whose cell the mask row leaves open (o1 + 1 when none):
+ * eight marks at a time while all are set */
+static int32_t next_open(const uint8_t* row, int32_t o, int32_t o1) {
+  while (o + 8 <= o1 + 1) {
+    uint64_t v;
+    memcpy(&v, row + o, sizeof v);
+    if ((v - 0x0101010101010101ull) & ~v & 0x8080808080808080ull) break; /* a zero byte */
+    o += 8;
+  }
+  while (o <= o1 && row[o]) o++;
+  return o;
+}
+
+/* the work mask: SETTLED where a cell is known to give nothing to any neighbour (it gave
+ * nothing at its last visit, and no step from it has grown since), FIXED where it never gives;
+ * a cell that gives clears the SETTLED marks of itself and its neighbours */
 static void unsettle(uint8_t* settled, const int32_t* rg, int32_t i, int32_t j) {
   size_t w = (size_t)(rg[2] - rg[0] + 1);
   uint8_t* c = settled + (size_t)(j - rg[1]) * w + (size_t)(i - rg[0]);
-  c[0] = 0;
-  if (i > rg[0]) c[-1] = 0;
-  if (i < rg[2]) c[1] = 0;
-  if (j > rg[1]) c[-(ptrdiff_t)w] = 0;
-  if (j < rg[3]) c[w] = 0;
+  c[0] &= FIXED;
+  if (i > rg[0]) c[-1] &= FIXED;
+  if (i < rg[2]) c[1] &= FIXED;
+  if (j > rg[1]) c[-(ptrdiff_t)w] &= FIXED;
+  if (j < rg[3]) c[w] &= FIXED;
 }
 
 double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cells,
@@ -339,8 +415,6 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];
   int32_t rg[4];
   slide_region(g, box, rg);
-  SlideSoil ss;
-  memset(ss.known, 0, sizeof ss.known);
   // place the soil where asked, on cells that are not rock and have data
   double wsum = 0.0;
   for (int q = 0; q < n; q++) {
@@ -368,56 +442,52 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   // a few sweeps of slides: where the step to a neighbour is steeper than the giving cell's
   // angle of repose, half the excess moves down (exactly what one loses the other gains).
   // A cell that gave nothing at its last visit, with it and its neighbours unchanged since,
-  // would give nothing again: it is passed over
+  // would give nothing again: it is passed over; so is a cell that never gives (no data, rigid,
+  // held), whatever its neighbours do
+  Slides sl = {.h = h, .ids = ids, .nx = g->nx, .ny = g->ny, .held = held, .hb = held_box,
+               .tab = tab, .cell = g->cell, .box = {i0, j0, i1, j1}};
+  memset(sl.ss.known, 0, sizeof sl.ss.known);
+  size_t hw = held ? (size_t)(held_box[2] - held_box[0] + 1) : 0;
   for (int sweep = 0; sweep < SLIDE_SWEEPS; sweep++) {
     int moved = 0;
-    int32_t a0 = i0 > 0 ? i0 - 1 : 0, a1 = i1 + 1 < g->nx ? i1 + 1 : g->nx - 1;
-    int32_t b0 = j0 > 0 ? j0 - 1 : 0, b1 = j1 + 1 < g->ny ? j1 + 1 : g->ny - 1;
-    for (int32_t j = b0; j <= b1; j++)
+    int32_t a0 = sl.box[0] > 0 ? sl.box[0] - 1 : 0;
+    int32_t a1 = sl.box[2] + 1 < g->nx ? sl.box[2] + 1 : g->nx - 1;
+    int32_t b0 = sl.box[1] > 0 ? sl.box[1] - 1 : 0;
+    int32_t b1 = sl.box[3] + 1 < g->ny ? sl.box[3] + 1 : g->ny - 1;
+    for (int32_t j = b0; j <= b1; j++) {
+      size_t row = (size_t)j * (size_t)g->nx;
+      uint8_t* srow = settled ? settled + (size_t)(j - rg[1]) * rw : NULL;
+      const uint8_t* hrow =
+          held && j >= held_box[1] && j <= held_box[3] ? held + (size_t)(j - held_box[1]) * hw : NULL;
       for (int32_t i = a0; i <= a1; i++) {
-        uint8_t* st = settled ? settled + (size_t)(j - rg[1]) * rw + (size_t)(i - rg[0]) : NULL;
-        if (st && *st) continue;
-        size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
-        if (!isfinite(h[k])) continue;
-        uint8_t id = ids ? ids[k] : 0;
-        if (!ss.known[id]) slide_soil(&ss, tab, g->cell, id);
-        if (ss.rigid[id] || held_at(held, held_box, i, j)) continue;
-        double limit = ss.limit[id], over = limit * 1.0001;
-        int gave = 0;
-        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
-        for (int e = 0; e < 4; e++) {
-          int32_t ni = i + di[e], nj = j + dj[e];
-          if (ni < 0 || nj < 0 || ni >= g->nx || nj >= g->ny) continue;
-          size_t m = (size_t)nj * (size_t)g->nx + (size_t)ni;
-          // the step first (no-data gives NaN and fails it): most neighbours are not too steep
-          double step = (double)h[k] - (double)h[m];
-          if (!(step > over)) continue;
-          uint8_t idm = ids ? ids[m] : 0;
-          if (!ss.known[idm]) slide_soil(&ss, tab, g->cell, idm);
-          if (ss.rigid[idm] || held_at(held, held_box, ni, nj)) continue;
-          float move = (float)(0.5 * (step - limit));
-          h[k] -= move;
-          h[m] += move;
-          moved = gave = 1;
-          if (ni < i0) i0 = ni;
-          if (ni > i1) i1 = ni;
-          if (nj < j0) j0 = nj;
-          if (nj > j1) j1 = nj;
+        if (srow) {
+          i = rg[0] + next_open(srow, i - rg[0], a1 - rg[0]);
+          if (i > a1) break;
         }
+        size_t k = row + (size_t)i;
+        float hk = h[k];
+        int fixed = !isfinite(hk), gave = 0;
+        if (!fixed) {
+          uint8_t id = ids ? ids[k] : 0;
+          if (!sl.ss.known[id]) slide_soil(&sl.ss, tab, g->cell, id);
+          fixed = sl.ss.rigid[id] ||
+                  (hrow && i >= held_box[0] && i <= held_box[2] && hrow[i - held_box[0]] == 1);
+          if (!fixed && any_steep(&sl, i, j, k, hk, sl.ss.over[id]))
+            gave = slide_cell(&sl, i, j, k, id);
+        }
+        moved |= gave;
         // the giver's neighbours now see a deeper step to it, the takers a deeper step to
         // their own neighbours (they are the giver's); the rest only shallower ones
-        if (settled) {
+        if (srow) {
           if (gave)
             unsettle(settled, rg, i, j);
           else
-            *st = 1;
+            srow[i - rg[0]] = fixed ? FIXED : SETTLED;
         }
       }
+    }
     if (!moved) break;
   }
-  box[0] = i0;
-  box[1] = j0;
-  box[2] = i1;
-  box[3] = j1;
+  memcpy(box, sl.box, sizeof sl.box);
   return placed;
 }

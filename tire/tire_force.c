@@ -14,9 +14,18 @@ typedef struct ColState {
   uint32_t soil;
 } ColState;
 
-static ColState col_state(const tvSoilState* st, const float* h, size_t k) {
+static inline ColState col_state(const tvSoilState* st, const float* h, size_t k) {
   ColState c;
   c.h = h[k];
+  if (st->plastic && st->yield && st->shear_x && st->shear_y && st->shear_step && st->soil) {
+    c.plastic = st->plastic[k];
+    c.yield = st->yield[k];
+    c.jx = st->shear_x[k];
+    c.jy = st->shear_y[k];
+    c.jstep = st->shear_step[k];
+    c.soil = st->soil[k];
+    return c;
+  }
   c.plastic = st->plastic ? st->plastic[k] : 0.0f;
   c.yield = st->yield ? st->yield[k] : 0.0f;
   c.jx = st->shear_x ? st->shear_x[k] : 0.0f;
@@ -27,7 +36,7 @@ static ColState col_state(const tvSoilState* st, const float* h, size_t k) {
 }
 
 /* (== on the floats: a NaN never matches, so such a column is gathered again) */
-static int same_state(const ColState* a, const ColState* b) {
+static inline int same_state(const ColState* a, const ColState* b) {
   return a->h == b->h && a->plastic == b->plastic && a->yield == b->yield && a->jx == b->jx &&
          a->jy == b->jy && a->jstep == b->jstep && a->soil == b->soil;
 }
@@ -160,8 +169,8 @@ static double normalize(double* v) {
 
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
  * plane (cylinders and meshes: their treads), towards the core circle for a torus */
-static void wheel_normal(const tvWheel* w, const double* R, const double* c, const double* p,
-                         double* n) {
+static inline void wheel_normal(const tvWheel* w, const double* R, const double* c,
+                                const double* p, double* n) {
   double a[3] = {R[1], R[4], R[7]};
   double q[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
   double qa = dot(q, a);
@@ -179,10 +188,6 @@ static void wheel_normal(const tvWheel* w, const double* R, const double* c, con
     for (int k = 0; k < 3; k++) n[k] = -r[k];
   else
     n[0] = 0, n[1] = 0, n[2] = 1;
-}
-
-static const tvSoilParams* soil_at(const tvSoilTable* tab, const tvSoilState* st, size_t k) {
-  return tv_soil_lookup(tab, st->soil ? st->soil[k] : 0);
 }
 
 /* The contact normal: the area-weighted normal of the undisturbed surface under the columns
@@ -274,31 +279,38 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tv_quat_to_mat(pose->quat, R);
   const double* c = pose->pos;
   double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+  // (the soil set and its tan phi of the last soil id met: a patch is mostly of one soil)
+  int last_id = -1;
+  const tvSoilParams* soil = NULL;
+  double tanphi = 0.0;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
     col->idx = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
+    col->was = col_state(&st, h, col->idx);
     col->depth = cc->depth;
-    double hz = h[col->idx];
+    double hz = col->was.h;
     col->p[0] = g->x0 + (cc->i + 0.5) * g->cell;
     col->p[1] = g->y0 + (cc->j + 0.5) * g->cell;
     col->p[2] = hz - 0.5 * cc->depth; /* middle of the penetrated column, on the tread */
     wheel_normal(w, R, c, col->p, col->n);
-    col->cosn = fmax(dot(col->n, kin->z), 0.2);
+    double cz = dot(col->n, kin->z);
+    col->cosn = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
     double r[3] = {col->p[0] - c[0], col->p[1] - c[1], col->p[2] - c[2]}, wr[3];
     cross(mo->omega, r, wr);
     double v[3] = {mo->vel[0] + wr[0], mo->vel[1] + wr[1], mo->vel[2] + wr[2]};
     double vn = dot(v, col->n);
     for (int k = 0; k < 3; k++) col->vt[k] = v[k] - vn * col->n[k];
-    col->soil = soil_at(tab, &st, col->idx);
-    if (q > 0 && col->soil == s->col[q - 1].soil)
-      col->tanphi = s->col[q - 1].tanphi;
-    else
-      col->tanphi = tan(col->soil->phi);
+    if ((int)col->was.soil != last_id) {
+      last_id = (int)col->was.soil;
+      soil = tv_soil_lookup(tab, last_id);
+      tanphi = tan(soil->phi);
+    }
+    col->soil = soil;
+    col->tanphi = tanphi;
     col->shear = 0;
-    if (st.shear_x && st.shear_step && st.shear_step[col->idx] == step && step > 0)
-      col->shear = hypot(st.shear_x[col->idx], st.shear_y[col->idx]);
-    col->was = col_state(&st, h, col->idx);
+    if (st.shear_x && st.shear_step && col->was.jstep == step && step > 0)
+      col->shear = hypot(col->was.jx, col->was.jy);
     double px = dot(col->p, kin->x), py = dot(col->p, kin->y);
     if (px < xlo) xlo = px;
     if (px > xhi) xhi = px;
@@ -313,8 +325,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   double last_k = 0.0;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    double plastic = st.plastic ? st.plastic[col->idx] : 0.0;
-    double yield = st.yield ? st.yield[col->idx] : 0.0;
+    double plastic = col->was.plastic, yield = col->was.yield;
     if (fp->model == TV_FORCE_VOLUMETRIC && !col->soil->rigid) {
       // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
       tvSoilParams lin = *col->soil;
@@ -641,7 +652,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    int32_t ci = (int32_t)(col->idx % (size_t)g->nx), cj = (int32_t)(col->idx / (size_t)g->nx);
+    int32_t ci = cols[q].i, cj = cols[q].j; /* (col->idx is their cell) */
     if (ci < box[0]) box[0] = ci;
     if (cj < box[1]) box[1] = cj;
     if (ci > box[2]) box[2] = ci;
@@ -655,9 +666,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     double vt = sqrt(dot(col->vt, col->vt));
     double dj = vt * dt;
     // (no shear yet: 1 - e^0 is exactly 0)
-    double tau0 = col->shear > 0 ? (col->soil->c + col->pressure * col->tanphi) *
-                                       (1.0 - exp(-col->shear / col->soil->K))
-                                 : 0.0;
+    double tmax = col->soil->c + col->pressure * col->tanphi;
+    double tau0 = col->shear > 0 ? tmax * (1.0 - exp(-col->shear / col->soil->K)) : 0.0;
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
       if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
@@ -666,7 +676,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       mark[k] = step + 1;
     }
     double j1 = hypot(jx[k], jy[k]);
-    double tau1 = (col->soil->c + col->pressure * col->tanphi) * (1.0 - exp(-j1 / col->soil->K));
+    double tau1 = tmax * (1.0 - exp(-j1 / col->soil->K));
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     if (col->soil != slip_soil) {
       slip_soil = col->soil;
@@ -697,11 +707,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         grow((void**)&s->rimw, &s->rimw_cap, nb, sizeof(double)))
       return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
     memset(s->mark, 0, nb);
-    for (size_t q = 0; q < ncols; q++) {
-      int32_t ci = (int32_t)(s->col[q].idx % (size_t)g->nx),
-              cj = (int32_t)(s->col[q].idx / (size_t)g->nx);
-      s->mark[box_index(box, ci, cj)] = 1;
-    }
+    for (size_t q = 0; q < ncols; q++) s->mark[box_index(box, cols[q].i, cols[q].j)] = 1;
     // (the rim, 2, only where a deposit goes there)
     int rim_marked = 0;
     const double* c = pose->pos;
