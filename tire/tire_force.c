@@ -51,12 +51,23 @@ typedef struct Col {
   double pressure; /* Pa */
   double k;        /* Bekker modulus of its soil at this patch's b */
   double tanphi;   /* tan of its soil's friction angle */
-  double shear;    /* |j| valid for this step, m */
+  int sheared;     /* its shear displacement (was.jx, was.jy) is this step's (col_shear) */
   const tvSoilParams* soil;
   size_t idx; /* terrain cell index */
   tvColumnLoad load;
   ColState was; /* the state it was gathered from: the same state may reuse it */
 } Col;
+
+/* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
+static double col_shear(const Col* col) {
+  return col->sheared ? hypot(col->was.jx, col->was.jy) : 0.0;
+}
+
+/* Janosi-Hanamoto's share of the shear strength mobilised at displacement j (1 - e^0 is
+ * exactly 0: no exp for a column not yet sheared) */
+static double janosi(double j, double K) {
+  return j == 0 ? 0.0 : 1.0 - exp(-j / K);
+}
 
 /* ISO frame and slip of the wheel against the contact normal N */
 typedef struct Kin {
@@ -158,7 +169,7 @@ static void cross(const double* a, const double* b, double* o) {
   o[2] = z;
 }
 
-static double normalize(double* v) {
+static inline double normalize(double* v) {
   double n = sqrt(dot(v, v));
   if (n > 0) {
     double inv = 1.0 / n;
@@ -199,9 +210,19 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
   const tvGrid* g = tv_terrain_grid(t);
   if (h0 && ncols > 0) {
     double gx = 0, gy = 0;
+    const size_t nx = (size_t)g->nx;
+    const double w2 = 2 * g->cell; /* a central difference's span */
     for (size_t q = 0; q < ncols; q++) {
       int32_t i = cols[q].i, j = cols[q].j;
-      size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
+      size_t k = (size_t)j * nx + (size_t)i;
+      if (i > 0 && i + 1 < g->nx && j > 0 && j + 1 < g->ny) {
+        // inside the grid: central differences (of two floats, finite exactly when both are)
+        double dx = (double)h0[k + 1] - (double)h0[k - 1];
+        double dy = (double)h0[k + nx] - (double)h0[k - nx];
+        if (isfinite(dx)) gx += dx / w2;
+        if (isfinite(dy)) gy += dy / w2;
+        continue;
+      }
       int32_t il = i > 0 ? i - 1 : i, ir = i + 1 < g->nx ? i + 1 : i;
       int32_t jd = j > 0 ? j - 1 : j, ju = j + 1 < g->ny ? j + 1 : j;
       double l = h0[k - (size_t)(i - il)], r = h0[k + (size_t)(ir - i)];
@@ -277,7 +298,17 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tv_soil_state(t, &st);
   uint32_t step = tv_soil_step(t);
   tv_quat_to_mat(pose->quat, R);
-  const double* c = pose->pos;
+  // (the loop's inputs as locals: its stores to the columns could alias them otherwise)
+  const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
+  const double om[3] = {mo->omega[0], mo->omega[1], mo->omega[2]};
+  const double vel[3] = {mo->vel[0], mo->vel[1], mo->vel[2]};
+  const double kx[3] = {kin->x[0], kin->x[1], kin->x[2]}, ky[3] = {kin->y[0], kin->y[1], kin->y[2]},
+               kz[3] = {kin->z[0], kin->z[1], kin->z[2]};
+  const double x0 = g->x0, y0 = g->y0, cell = g->cell;
+  const size_t nx = (size_t)g->nx;
+  const int full =
+      st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
+  const int keeps_shear = st.shear_x && st.shear_step && step > 0;
   double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
   // (the soil set and its tan phi of the last soil id met: a patch is mostly of one soil)
   int last_id = -1;
@@ -286,36 +317,51 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
-    col->idx = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
-    col->was = col_state(&st, h, col->idx);
-    col->depth = cc->depth;
-    double hz = col->was.h;
-    col->p[0] = g->x0 + (cc->i + 0.5) * g->cell;
-    col->p[1] = g->y0 + (cc->j + 0.5) * g->cell;
-    col->p[2] = hz - 0.5 * cc->depth; /* middle of the penetrated column, on the tread */
-    wheel_normal(w, R, c, col->p, col->n);
-    double cz = dot(col->n, kin->z);
-    col->cosn = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
-    double r[3] = {col->p[0] - c[0], col->p[1] - c[1], col->p[2] - c[2]}, wr[3];
-    cross(mo->omega, r, wr);
-    double v[3] = {mo->vel[0] + wr[0], mo->vel[1] + wr[1], mo->vel[2] + wr[2]};
-    double vn = dot(v, col->n);
-    for (int k = 0; k < 3; k++) col->vt[k] = v[k] - vn * col->n[k];
-    if ((int)col->was.soil != last_id) {
-      last_id = (int)col->was.soil;
+    size_t idx = (size_t)cc->j * nx + (size_t)cc->i;
+    ColState was;
+    if (full) {
+      was.h = h[idx];
+      was.plastic = st.plastic[idx];
+      was.yield = st.yield[idx];
+      was.jx = st.shear_x[idx];
+      was.jy = st.shear_y[idx];
+      was.jstep = st.shear_step[idx];
+      was.soil = st.soil[idx];
+    } else {
+      was = col_state(&st, h, idx);
+    }
+    double depth = cc->depth;
+    double p[3] = {x0 + (cc->i + 0.5) * cell, y0 + (cc->j + 0.5) * cell,
+                   was.h - 0.5 * cc->depth}; /* middle of the penetrated column, on the tread */
+    double n[3];
+    wheel_normal(w, R, c, p, n);
+    double cz = dot(n, kz);
+    double r[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]}, wr[3];
+    cross(om, r, wr);
+    double v[3] = {vel[0] + wr[0], vel[1] + wr[1], vel[2] + wr[2]};
+    double vn = dot(v, n);
+    if ((int)was.soil != last_id) {
+      last_id = (int)was.soil;
       soil = tv_soil_lookup(tab, last_id);
       tanphi = tan(soil->phi);
     }
-    col->soil = soil;
-    col->tanphi = tanphi;
-    col->shear = 0;
-    if (st.shear_x && st.shear_step && col->was.jstep == step && step > 0)
-      col->shear = hypot(col->was.jx, col->was.jy);
-    double px = dot(col->p, kin->x), py = dot(col->p, kin->y);
+    double px = dot(p, kx), py = dot(p, ky);
     if (px < xlo) xlo = px;
     if (px > xhi) xhi = px;
     if (py < ylo) ylo = py;
     if (py > yhi) yhi = py;
+    col->idx = idx;
+    col->was = was;
+    col->depth = depth;
+    for (int k = 0; k < 3; k++) {
+      col->p[k] = p[k];
+      col->n[k] = n[k];
+      col->vt[k] = v[k] - vn * n[k];
+    }
+    col->cosn = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
+    col->soil = soil;
+    col->tanphi = tanphi;
+    col->sheared = keeps_shear && was.jstep == step;
   }
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
@@ -467,7 +513,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
       if (!(col->pressure > 0)) continue;
       double dS = dA / col->cosn; /* the tread area whose plan view is the cell */
       double tau =
-          (col->soil->c + col->pressure * col->tanphi) * (1.0 - exp(-col->shear / col->soil->K));
+          (col->soil->c + col->pressure * col->tanphi) * janosi(col_shear(col), col->soil->K);
       double vmag = sqrt(dot(col->vt, col->vt) + fp.v_eps * fp.v_eps);
       double f[3];
       for (int k = 0; k < 3; k++)
@@ -647,7 +693,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   double dA = g->cell * g->cell;
   tvSoilBalance b0;
   memset(&b0, 0, sizeof b0);
-  double displaced = 0, transported = 0, slip_r = 1.0;
+  double displaced = 0, transported = 0, slip_share = 0.0;
   const tvSoilParams* slip_soil = NULL;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
   for (size_t q = 0; q < ncols; q++) {
@@ -667,7 +713,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     double dj = vt * dt;
     // (no shear yet: 1 - e^0 is exactly 0)
     double tmax = col->soil->c + col->pressure * col->tanphi;
-    double tau0 = col->shear > 0 ? tmax * (1.0 - exp(-col->shear / col->soil->K)) : 0.0;
+    double j0 = col_shear(col);
+    double tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
       if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
@@ -676,13 +723,13 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       mark[k] = step + 1;
     }
     double j1 = hypot(jx[k], jy[k]);
-    double tau1 = tmax * (1.0 - exp(-j1 / col->soil->K));
+    double tau1 = tmax * janosi(j1, col->soil->K);
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     if (col->soil != slip_soil) {
       slip_soil = col->soil;
-      slip_r = tv_soil_slip_factor(col->soil, kin.slip);
+      slip_share = 1.0 - 1.0 / tv_soil_slip_factor(col->soil, kin.slip);
     }
-    double moved = dp * (1.0 - 1.0 / slip_r);
+    double moved = dp * slip_share;
     h[k] = (float)(h[k] - dp);
     plastic[k] = (float)col->load.plastic;
     yield[k] = (float)col->load.yield;
