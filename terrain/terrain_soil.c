@@ -393,10 +393,9 @@ static int32_t next_open(const uint8_t* row, int32_t o, int32_t o1) {
 
 /* the work mask: SETTLED where a cell is known to give nothing to any neighbour (it gave
  * nothing at its last visit, and no step from it has grown since), FIXED where it never gives;
- * a cell that gives clears the SETTLED marks of itself and its neighbours */
-static void unsettle(uint8_t* settled, const int32_t* rg, int32_t i, int32_t j) {
-  size_t w = (size_t)(rg[2] - rg[0] + 1);
-  uint8_t* c = settled + (size_t)(j - rg[1]) * w + (size_t)(i - rg[0]);
+ * a cell that gives clears the SETTLED marks of itself and its neighbours (c: its own mark, in
+ * rows of w marks over rg) */
+static void unsettle(uint8_t* c, size_t w, const int32_t* rg, int32_t i, int32_t j) {
   c[0] &= FIXED;
   if (i > rg[0]) c[-1] &= FIXED;
   if (i < rg[2]) c[1] &= FIXED;
@@ -428,7 +427,7 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     double dv = volume * weights[q] / wsum;
     h[k] = (float)(h[k] + dv / area);
     placed += dv;
-    int32_t i = (int32_t)(k % g->nx), j = (int32_t)(k / g->nx);
+    int32_t j = (int32_t)(k / g->nx), i = (int32_t)(k - (int64_t)j * g->nx);
     if (i < i0) i0 = i;
     if (i > i1) i1 = i;
     if (j < j0) j0 = j;
@@ -480,7 +479,7 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
         // their own neighbours (they are the giver's); the rest only shallower ones
         if (srow) {
           if (gave)
-            unsettle(settled, rg, i, j);
+            unsettle(srow + (i - rg[0]), rw, rg, i, j);
           else
             srow[i - rg[0]] = fixed ? FIXED : SETTLED;
         }

@@ -197,6 +197,114 @@ static void deposit_work_mask_same_bits(void** state) {
   tv_terrain_destroy(t[1]);
 }
 
+/* the slides as documented, plainly: every cell of the box grown by one in every sweep, in
+ * row order, giving to +x, -x, +y, -y in turn half its excess over the repose step */
+static void plain_deposit(float* h, const uint8_t* ids, int nx, int ny, double cell,
+                          const tvSoilTable* tab, const int64_t* cells, const double* wts, int n,
+                          double volume, const int32_t* box_in, const uint8_t* held,
+                          const int32_t* hb) {
+  double wsum = 0, area = cell * cell;
+  int32_t box[4] = {box_in[0], box_in[1], box_in[2], box_in[3]};
+  for (int q = 0; q < n; q++)
+    if (isfinite(h[cells[q]]) && !tv_soil_lookup(tab, ids[cells[q]])->rigid) wsum += wts[q];
+  for (int q = 0; q < n; q++) {
+    int64_t k = cells[q];
+    if (!isfinite(h[k]) || tv_soil_lookup(tab, ids[k])->rigid) continue;
+    h[k] = (float)(h[k] + volume * wts[q] / wsum / area);
+    int32_t i = (int32_t)(k % nx), j = (int32_t)(k / nx);
+    box[0] = i < box[0] ? i : box[0], box[2] = i > box[2] ? i : box[2];
+    box[1] = j < box[1] ? j : box[1], box[3] = j > box[3] ? j : box[3];
+  }
+  for (int sweep = 0; sweep < 8; sweep++) {
+    int moved = 0;
+    int32_t a0 = box[0] > 0 ? box[0] - 1 : 0, a1 = box[2] + 1 < nx ? box[2] + 1 : nx - 1;
+    int32_t b0 = box[1] > 0 ? box[1] - 1 : 0, b1 = box[3] + 1 < ny ? box[3] + 1 : ny - 1;
+    for (int32_t j = b0; j <= b1; j++)
+      for (int32_t i = a0; i <= a1; i++) {
+        int64_t k = (int64_t)j * nx + i;
+        const tvSoilParams* sp = tv_soil_lookup(tab, ids[k]);
+        int hk = held && i >= hb[0] && i <= hb[2] && j >= hb[1] && j <= hb[3] &&
+                 held[(j - hb[1]) * (hb[2] - hb[0] + 1) + (i - hb[0])];
+        if (!isfinite(h[k]) || sp->rigid || hk) continue;
+        double limit = cell * tan(sp->repose);
+        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+        for (int e = 0; e < 4; e++) {
+          int32_t ni = i + di[e], nj = j + dj[e];
+          if (ni < 0 || nj < 0 || ni >= nx || nj >= ny) continue;
+          int64_t m = (int64_t)nj * nx + ni;
+          int hm = held && ni >= hb[0] && ni <= hb[2] && nj >= hb[1] && nj <= hb[3] &&
+                   held[(nj - hb[1]) * (hb[2] - hb[0] + 1) + (ni - hb[0])];
+          double step = (double)h[k] - (double)h[m];
+          if (!(step > limit * 1.0001) || tv_soil_lookup(tab, ids[m])->rigid || hm) continue;
+          float move = (float)(0.5 * (step - limit));
+          h[k] -= move;
+          h[m] += move;
+          moved = 1;
+          box[0] = ni < box[0] ? ni : box[0], box[2] = ni > box[2] ? ni : box[2];
+          box[1] = nj < box[1] ? nj : box[1], box[3] = nj > box[3] ? nj : box[3];
+        }
+      }
+    if (!moved) break;
+  }
+}
+
+/* the deposit with its work mask gives the plain sweeps' heights bit for bit: a steep pile at
+ * the grid's corner, rock, held cells, cells without data and a rut it slides into */
+static void deposit_same_as_plain_sweeps(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {64, 48, 0.01, 0, 0};
+  tvRoughSpec rs = {0.0, 0.006, 0.1, 4, 0.5, 5};
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 2;
+  tv_soil_named("dry_sand", &tab.soil[0], &err);
+  tv_soil_named("lete_sand", &tab.soil[1], &err);
+  tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(t);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  float* h = tv_terrain_heights(t);
+  uint8_t* ids = tv_terrain_layer(t, "soil_id", NULL);
+  for (int j = 0; j < 48; j++)
+    for (int i = 0; i < 64; i++) {
+      size_t k = (size_t)j * 64 + (size_t)i;
+      if (i > 20 && i < 40 && j > 10 && j < 20) h[k] -= 0.03f; /* a rut */
+      if ((i * 7 + j * 3) % 23 == 0) ids[k] = 1;
+      if (i == 30 && j > 25 && j < 30) ids[k] = TV_SOIL_ROCK;
+      if (i == 5 && j == 40) h[k] = NAN;
+    }
+  uint8_t held[10 * 6];
+  for (int k = 0; k < 60; k++) held[k] = (uint8_t)(k % 3 != 0);
+  int32_t hb[4] = {24, 12, 33, 17};
+  int64_t cells[40];
+  double wts[40];
+  int n = 0;
+  for (int j = 20; j < 22; j++)
+    for (int i = 18; i < 38; i++) {
+      cells[n] = (int64_t)j * 64 + i;
+      wts[n++] = 1.0 + 0.1 * (i % 5);
+    }
+  int64_t corner[3] = {0, 1, 64};
+  double cw[3] = {1, 1, 1};
+  size_t nc = 64 * 48;
+  float* ref = malloc(sizeof(float) * nc);
+  for (int pass = 0; pass < 6; pass++) {
+    int c = pass % 2; /* the band, then a tall pile in the grid's corner */
+    const int64_t* cl = c ? corner : cells;
+    const double* wl = c ? cw : wts;
+    int nl = c ? 3 : n;
+    int32_t box[4] = {c ? 0 : 18, c ? 0 : 20, c ? 1 : 37, c ? 1 : 21};
+    memcpy(ref, h, sizeof(float) * nc);
+    plain_deposit(ref, ids, 64, 48, 0.01, &tab, cl, wl, nl, c ? 1e-5 : 2e-4, box, held, hb);
+    uint8_t* work = malloc(tv_soil_deposit_work(t, box));
+    tv_soil_deposit(t, &tab, cl, wl, nl, c ? 1e-5 : 2e-4, box, held, hb, work);
+    free(work);
+    assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * nc);
+  }
+  free(ref);
+  tv_terrain_destroy(t);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(named_sets),
@@ -204,6 +312,7 @@ int main(void) {
       cmocka_unit_test(column_law),
       cmocka_unit_test(deposits),
       cmocka_unit_test(deposit_work_mask_same_bits),
+      cmocka_unit_test(deposit_same_as_plain_sweeps),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
