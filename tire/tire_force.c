@@ -369,13 +369,19 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   *b = fmax(fmin(*length, *width), g->cell);
   const tvSoilParams* last_soil = NULL;
   double last_k = 0.0;
+  const tvSoilParams* lin_of = NULL;
+  tvSoilParams lin;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     double plastic = col->was.plastic, yield = col->was.yield;
     if (fp->model == TV_FORCE_VOLUMETRIC && !col->soil->rigid) {
-      // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
-      tvSoilParams lin = *col->soil;
-      lin.n = 1.0;
+      // the volumetric law is linear: a soil of exponent 1 and stiffness k_v (a copy of the
+      // set per soil met, not per column)
+      if (col->soil != lin_of) {
+        lin_of = col->soil;
+        lin = *col->soil;
+        lin.n = 1.0;
+      }
       col->k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
       col->load = tv_soil_load(&lin, col->k, col->depth, plastic, yield);
     } else {
