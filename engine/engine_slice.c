@@ -24,8 +24,8 @@
 #define PIECE 5
 #define ENV_PER_SEG (4 * PIECE)
 #define ENV_PER_ROW (8 * PIECE)
-/* per cell of a row: volume per unit width, penetrated length, u moment, z moment, min z */
-#define CELL_STRIDE 3
+/* per cell of a row: volume per unit width, penetrated length, lowest surface point, ground */
+#define CELL_STRIDE 4
 
 static double wrap(double a) {
   while (a >= TV_PI) a -= 2 * TV_PI;
@@ -278,8 +278,9 @@ static int32_t cut_plane(const tvContactScratch* s, double W, double zcut, doubl
 /* row sums per unit width: volume, u, u^2 moments, z moment, z^2 moment, u z moment */
 enum { M_V, M_U, M_UU, M_Z, M_ZZ, M_UZ, M_N };
 
-/* per cell: volume per unit width, penetrated length, lowest surface point */
-enum { C_V, C_LEN, C_ZLOW };
+/* per cell: volume per unit width, penetrated length, lowest surface point, ground height
+ * relative to the centre (NaN where unknown) */
+enum { C_V, C_LEN, C_ZLOW, C_H };
 
 /* integrals over [p, q] of a linear f (fp at p, fq at q) times 1, u and u^2, and of f^2, f^3
  * and u f^2: the two-point Gauss rule, exact for these cubics */
@@ -287,7 +288,7 @@ typedef struct LinMoments {
   double f, uf, uuf, ff, fff, uff;
 } LinMoments;
 
-static LinMoments linear_moments(double p, double q, double fp, double fq) {
+static inline LinMoments linear_moments(double p, double q, double fp, double fq) {
   const double g = 0.28867513459481287; /* half of 1 / sqrt(3): the nodes from the middle */
   double hw = 0.5 * (q - p), um = 0.5 * (p + q), fm = 0.5 * (fp + fq);
   double du = (q - p) * g, df = (fq - fp) * g;
@@ -303,10 +304,28 @@ static LinMoments linear_moments(double p, double q, double fp, double fq) {
   return m;
 }
 
+/* a plane's sums while its stretches are integrated: the ground part of the submerged cells,
+ * unscaled (w h L, w h (q^2 - p^2), w h (q^3 - p^3), w h^2 L, w h^3 L, w h^2 (q^2 - p^2) over
+ * each cell's part [p, q]), and the rest (surface parts, clipped cells) as the moments are */
+typedef struct PlaneSums {
+  double g[M_N];
+  double m[M_N];
+} PlaneSums;
+
+/* the moments of a plane from its sums */
+static void plane_moments(const PlaneSums* ps, double* mom) {
+  mom[M_V] = ps->g[M_V] + ps->m[M_V];
+  mom[M_U] = 0.5 * ps->g[M_U] + ps->m[M_U];
+  mom[M_UU] = (1.0 / 3.0) * ps->g[M_UU] + ps->m[M_UU];
+  mom[M_Z] = 0.5 * ps->g[M_Z] + ps->m[M_Z];
+  mom[M_ZZ] = (1.0 / 3.0) * ps->g[M_ZZ] + ps->m[M_ZZ];
+  mom[M_UZ] = 0.25 * ps->g[M_UZ] + ps->m[M_UZ];
+}
+
 /* exact integrals over [p, q] of a linear surface z, from zp to zq, under a ground at h that
  * it crosses: only the part below the ground counts (the depth d = h - z is linear too) */
-static void piece_clipped(double p, double q, double zp, double zq, double h, double sign,
-                          double frac, double* cellv, double* mom) {
+static void clipped(double p, double q, double zp, double zq, double h, double wt, double frac,
+                    double* cv, double* mom) {
   double dp = h - zp, dq = h - zq;
   if (dp <= 0 && dq <= 0) return;
   if (dp < 0 || dq < 0) {
@@ -322,90 +341,122 @@ static void piece_clipped(double p, double q, double zp, double zq, double h, do
   double L = q - p;
   if (!(L > 0)) return;
   LinMoments d = linear_moments(p, q, dp, dq);
-  cellv[C_V] += sign * d.f;
-  cellv[C_LEN] += sign > 0 ? L * frac : 0.0;
-  mom[M_V] += sign * d.f;
-  mom[M_U] += sign * d.uf;
-  mom[M_UU] += sign * d.uuf;
-  mom[M_Z] += sign * (h * d.f - 0.5 * d.ff); /* integral of (h^2 - z^2) / 2 */
-  mom[M_ZZ] += sign * (h * h * d.f - h * d.ff + d.fff * (1.0 / 3.0)); /* of (h^3 - z^3) / 3 */
-  mom[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
-}
-
-/* the surface part of the moments over a stretch [p, q] of a linear surface lying wholly
- * below the ground: the integrals of z, u z, u^2 z, z^2, z^3 and u z^2, subtracted */
-static void run_moments(double p, double q, double zp, double zq, double sign, double* mom) {
-  if (!(q > p)) return;
-  LinMoments z = linear_moments(p, q, zp, zq);
-  mom[M_V] -= sign * z.f;
-  mom[M_U] -= sign * z.uf;
-  mom[M_UU] -= sign * z.uuf;
-  mom[M_Z] -= sign * 0.5 * z.ff;
-  mom[M_ZZ] -= sign * (1.0 / 3.0) * z.fff;
-  mom[M_UZ] -= sign * 0.5 * z.uff;
+  cv[C_V] += wt * d.f;
+  cv[C_LEN] += wt > 0 ? L * frac : 0.0;
+  mom[M_V] += wt * d.f;
+  mom[M_U] += wt * d.uf;
+  mom[M_UU] += wt * d.uuf;
+  mom[M_Z] += wt * (h * d.f - 0.5 * d.ff); /* integral of (h^2 - z^2) / 2 */
+  mom[M_ZZ] += wt * (h * h * d.f - h * d.ff + d.fff * (1.0 / 3.0)); /* of (h^3 - z^3) / 3 */
+  mom[M_UZ] += wt * (h * d.uf - 0.5 * d.uff);
 }
 
 typedef struct RowCtx {
-  int32_t k0;   /* first cell index along the row (i0 or j0) */
   int32_t len;  /* cells along the row */
   double ubase; /* u of the lower edge of the row's first cell, relative to the centre */
-  double cell, cz;
+  double uend;  /* u of the upper edge of its last cell */
+  double cell, inv_cell;
   double frac;   /* the share of the row's width of the plane being added */
   double* cells; /* CELL_STRIDE per cell */
-  double mom[M_N];
 } RowCtx;
 
-/* spread a linear piece from (u0, z0) with slope s up to u1 over the cells it crosses. Where it
- * lies wholly below a cell's ground, the cell gets h - z and the row's moments split into a ground
- * part (per cell, polynomial in the cell's bounds) and a surface part integrated once over the
- * whole stretch */
-static void add_piece(RowCtx* c, const float* hrow, size_t hstride, double u0, double z0, double u1,
-                      double s, double sign) {
-  int32_t ka = ifloor((u0 - c->ubase) / c->cell);
-  int32_t kb = ifloor((u1 - c->ubase) / c->cell);
-  if (ka < 0) ka = 0;
-  if (kb > c->len - 1) kb = c->len - 1;
-  double rp = 0, rzp = 0, rq = 0, rzq = 0;
+/* the edge between cells k - 1 and k: one expression, so neighbours agree to the bit */
+static inline double cell_edge(const RowCtx* c, int32_t k) {
+  return c->ubase + (double)k * c->cell;
+}
+
+/* integrate the linear stretch z = z0 + s (u - u0), u0 <= u <= u1, over the row's cells with
+ * weight wt (the plane's share, negative for an exit in solid mode). Where it lies wholly below
+ * a cell's ground, the cell gets h - z and the plane's moments split into a ground part (per
+ * cell, polynomial in the part's bounds) and a surface part integrated once over each submerged
+ * run. The search for the first cell starts at k (stretches come in order along the envelope);
+ * returns the cell where the stretch ends. */
+static int32_t add_stretch(const RowCtx* c, PlaneSums* ps, int32_t k, double u0, double z0,
+                           double u1, double s, double wt) {
+  double p = u0 > c->ubase ? u0 : c->ubase, end = u1 < c->uend ? u1 : c->uend;
+  if (!(end > p)) return k;
+  if (!(p >= cell_edge(c, k) && p < cell_edge(c, k + 1))) {
+    k = ifloor((p - c->ubase) * c->inv_cell);
+    if (k < 0) k = 0;
+    if (k > c->len - 1) k = c->len - 1;
+    while (k > 0 && cell_edge(c, k) > p) k--;
+    while (k + 1 < c->len && cell_edge(c, k + 1) <= p) k++;
+  }
+  double zp = z0 + s * (p - u0), p2 = p * p, p3 = p2 * p;
+  // ground parts (h L, h (q^2 - p^2), ...) and surface integrals (of z, u z, u^2 z, z^2, z^3,
+  // u z^2) of the submerged cells, unweighted
+  double gv = 0, gu = 0, guu = 0, gz = 0, gzz = 0, guz = 0;
+  double sv = 0, su = 0, suu = 0, sz = 0, szz = 0, suz = 0;
+  double rp = 0, rzp = 0;
   int run = 0;
-  double* mom = c->mom;
-  for (int32_t k = ka; k <= kb; k++) {
-    double lo = c->ubase + k * c->cell, hi = lo + c->cell;
-    double p = u0 > lo ? u0 : lo, q = u1 < hi ? u1 : hi;
-    if (!(q > p)) continue;
-    float hz = hrow[(size_t)(c->k0 + k) * hstride];
-    double zp = z0 + s * (p - u0), zq = z0 + s * (q - u0);
+  for (;;) {
+    double e = cell_edge(c, k + 1);
+    double q = end < e ? end : e;
+    double zq = z0 + s * (q - u0), q2 = q * q, q3 = q2 * q;
     double* cv = c->cells + CELL_STRIDE * (size_t)k;
-    double zl = zp < zq ? zp : zq;
-    double h = (double)hz - c->cz;
-    if (hz == hz && zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
-    if (hz == hz && zp <= h && zq <= h) {
-      double L = q - p, sh = sign * h;
-      cv[C_V] += sign * L * (h - 0.5 * (zp + zq));
-      cv[C_LEN] += sign > 0 ? L * c->frac : 0.0;
-      double q2 = q * q, p2 = p * p;
-      mom[M_V] += sh * L;
-      mom[M_U] += 0.5 * sh * (q2 - p2);
-      mom[M_UU] += (1.0 / 3.0) * sh * (q2 * q - p2 * p);
-      mom[M_Z] += 0.5 * sh * h * L;
-      mom[M_ZZ] += (1.0 / 3.0) * sh * h * h * L;
-      mom[M_UZ] += 0.25 * sh * h * (q2 - p2);
-      if (!run) {
-        rp = p;
-        rzp = zp;
-        run = 1;
+    double h = cv[C_H];
+    int sub = 0;
+    if (h == h && q > p) {
+      double zl = zp < zq ? zp : zq;
+      if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
+      sub = zp <= h && zq <= h;
+      if (sub) {
+        double L = q - p, hh = h * h, d2 = q2 - p2;
+        cv[C_V] += wt * L * (h - 0.5 * (zp + zq));
+        if (wt > 0) cv[C_LEN] += L * c->frac;
+        gv += h * L;
+        gu += h * d2;
+        guu += h * (q3 - p3);
+        gz += hh * L;
+        gzz += hh * h * L;
+        guz += hh * d2;
+        if (!run) {
+          rp = p;
+          rzp = zp;
+          run = 1;
+        }
+      } else if (zl < h) {
+        clipped(p, q, zp, zq, h, wt, c->frac, cv, ps->m);
       }
-      rq = q;
-      rzq = zq;
-      continue;
+    } else if (h == h) {
+      sub = run; /* an empty part does not end a run */
     }
-    if (run) {
-      run_moments(rp, rq, rzp, rzq, sign, mom);
+    // a submerged run ends (at p) where the stretch leaves the ground or the known cells, or
+    // at the stretch's end (at q): its surface part over [rp, p or q]
+    int last = q >= end;
+    if (run && (!sub || last)) {
+      double b = sub ? q : p, zb = sub ? zq : zp;
+      LinMoments z = linear_moments(rp, b, rzp, zb);
+      sv += z.f;
+      su += z.uf;
+      suu += z.uuf;
+      sz += z.ff;
+      szz += z.fff;
+      suz += z.uff;
       run = 0;
     }
-    if (hz != hz) continue;
-    piece_clipped(p, q, zp, zq, h, sign, c->frac, cv, mom);
+    if (last) break;
+    k++;
+    p = q;
+    zp = zq;
+    p2 = q2;
+    p3 = q3;
   }
-  if (run) run_moments(rp, rq, rzp, rzq, sign, mom);
+  double* g = ps->g;
+  double* m = ps->m;
+  g[M_V] += wt * gv;
+  g[M_U] += wt * gu;
+  g[M_UU] += wt * guu;
+  g[M_Z] += wt * gz;
+  g[M_ZZ] += wt * gzz;
+  g[M_UZ] += wt * guz;
+  m[M_V] -= wt * sv;
+  m[M_U] -= wt * su;
+  m[M_UU] -= wt * suu;
+  m[M_Z] -= 0.5 * wt * sz;
+  m[M_ZZ] -= (1.0 / 3.0) * wt * szz;
+  m[M_UZ] -= 0.5 * wt * suz;
+  return k;
 }
 
 /* sort segments by their start (insertion: they arrive nearly sorted by angle) */
@@ -588,28 +639,30 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   RowCtx c;
   memset(&c, 0, sizeof c);
   c.cell = g->cell;
-  c.cz = f->c[2];
+  c.inv_cell = 1.0 / g->cell;
   int32_t across = along_x ? f->j0 + r : f->i0 + r;
-  c.k0 = along_x ? f->i0 : f->j0;
+  int32_t k0 = along_x ? f->i0 : f->j0;
   c.len = along_x ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
-  c.ubase = (along_x ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)c.k0 * g->cell;
+  c.ubase = (along_x ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)k0 * g->cell;
+  c.uend = cell_edge(&c, c.len);
   // heights along the row: a base pointer and a stride
   const float* hrow = along_x ? h + (size_t)across * (size_t)g->nx : h + (size_t)across;
   size_t hstride = along_x ? 1 : (size_t)g->nx;
   c.cells = s->cellbuf + CELL_STRIDE * (size_t)r * (size_t)c.len;
+  a->visited += c.len;
+  // the row's cells: empty sums and the ground (relative to the centre); zcut, the row's
+  // highest ground
+  double zcut = -INFINITY;
   for (int32_t k = 0; k < c.len; k++) {
     double* cv = c.cells + CELL_STRIDE * (size_t)k;
+    float hz = hrow[(size_t)(k0 + k) * hstride];
     cv[C_V] = cv[C_LEN] = 0.0;
     cv[C_ZLOW] = INFINITY;
-  }
-  a->visited += c.len;
-  double zcut = -INFINITY; /* the row's highest ground, relative to the centre */
-  for (int32_t k = 0; k < c.len; k++) {
-    float hz = hrow[(size_t)(c.k0 + k) * hstride];
+    cv[C_H] = (double)hz - f->c[2];
     if (hz != hz)
       a->nodata++;
-    else if ((double)hz - c.cz > zcut)
-      zcut = (double)hz - c.cz;
+    else if (cv[C_H] > zcut)
+      zcut = cv[C_H];
   }
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
@@ -620,11 +673,13 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   for (int32_t q = p0; q < p1; q++) {
     int32_t n = cut_plane(s, s->plane_w[q], zcut, seg);
     if (n == 0) continue;
-    memset(c.mom, 0, sizeof c.mom);
+    PlaneSums ps;
+    memset(&ps, 0, sizeof ps);
     if (mode == TV_MESH_SOLID) {
-      for (int32_t k = 0; k < n; k++) {
-        const double* sg = seg + SEG_STRIDE * k;
-        add_piece(&c, hrow, hstride, sg[0], sg[1], sg[2], sg[5], sg[4] * frac);
+      int32_t k = 0;
+      for (int32_t j = 0; j < n; j++) {
+        const double* sg = seg + SEG_STRIDE * j;
+        k = add_stretch(&c, &ps, k, sg[0], sg[1], sg[2], sg[5], sg[4] * frac);
       }
     } else {
       double* env = s->env + s->env_stride * (size_t)worker;
@@ -648,16 +703,19 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         if (m != k) memcpy(env + PIECE * m, pc, PIECE * sizeof(double));
         m++;
       }
-      for (int32_t k = 0; k < m; k++) {
-        const double* pc = env + PIECE * k;
-        add_piece(&c, hrow, hstride, pc[0], pc[1], pc[2], pc[4], frac);
+      int32_t k = 0;
+      for (int32_t j = 0; j < m; j++) {
+        const double* pc = env + PIECE * j;
+        k = add_stretch(&c, &ps, k, pc[0], pc[1], pc[2], pc[4], frac);
       }
     }
+    double mom[M_N];
+    plane_moments(&ps, mom);
     // the plane's sums (per unit width, times its share) times the row's width, mapped back
     // onto x and y
     double wr = s->plane_w[q], wq = wc * frac;
-    double V = wc * c.mom[M_V], U1 = wc * c.mom[M_U], U2 = wc * c.mom[M_UU], Z1 = wc * c.mom[M_Z];
-    double Z2 = wc * c.mom[M_ZZ], UZ = wc * c.mom[M_UZ];
+    double V = wc * mom[M_V], U1 = wc * mom[M_U], U2 = wc * mom[M_UU], Z1 = wc * mom[M_Z];
+    double Z2 = wc * mom[M_ZZ], UZ = wc * mom[M_UZ];
     double W1 = wr * V, W2 = (wr * wr + wq * wq / 12.0) * V, UW = wr * U1, WZ = wr * Z1;
     a->v += V;
     a->sz += Z1;
@@ -685,9 +743,9 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   for (int32_t k = 0; k < c.len; k++) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
     if (!(cv[C_V] > 1e-15 * g->cell)) continue;
-    int32_t idx = c.k0 + k;
+    int32_t idx = k0 + k;
     int32_t i = along_x ? idx : across, j = along_x ? across : idx;
-    double hr = (double)hrow[(size_t)idx * hstride] - f->c[2];
+    double hr = cv[C_H];
     a->contact++;
     double len = cv[C_LEN] < g->cell ? cv[C_LEN] : g->cell;
     a->area += len * wc;
