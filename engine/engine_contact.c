@@ -39,6 +39,8 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->out_cols);
   free(s->cand);
   free(s->face);
+  free(s->row_face_start);
+  free(s->row_faces);
   free(s->plane_start);
   free(s->plane_w);
   free(s->row_share);

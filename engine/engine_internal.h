@@ -48,6 +48,11 @@ struct tvContactScratch {
   size_t cand_cap;
   struct tvSliceFace* face; /* the candidate faces reaching below the ground, prepared */
   size_t face_cap, nface;
+  size_t nwide;            /* cand[0, nwide): the long faces (every plane tries them), by u */
+  int32_t* row_face_start; /* per row: its range in row_faces */
+  size_t row_face_start_cap;
+  uint32_t* row_faces; /* the other faces, under each row whose planes they may cut */
+  size_t row_faces_cap;
   int32_t* plane_start; /* per row: its slicing planes */
   size_t plane_start_cap;
   double* plane_w; /* per plane: its position across the rows, relative to the centre */

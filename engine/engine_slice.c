@@ -24,7 +24,7 @@
 #define PIECE 5
 #define ENV_PER_SEG (4 * PIECE)
 #define ENV_PER_ROW (8 * PIECE)
-/* per cell of a row: volume per unit width, penetrated length, lowest surface point, ground */
+/* per cell of a row: volume, penetrated length, lowest surface point, ground */
 #define CELL_STRIDE 4
 
 static double wrap(double a) {
@@ -56,6 +56,9 @@ typedef struct tvSliceFace {
   uint8_t cut[3][2];
   double zmin;
   double sign; /* +1 facing down (an entry), -1 facing up */
+  double ukey; /* the middle of its extent along the rows: faces are kept in this order */
+  /* the lowest zmin of this face and all before it, of this one and all after it */
+  double zmin_before, zmin_after;
   Edge edge[4];
 } tvSliceFace;
 
@@ -110,6 +113,64 @@ static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
       if (hi > lo && lo <= F->w[q] && hi >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
     }
   }
+}
+
+/* the rows [*ra, *rb] whose planes face F may meet (a row's planes lie within half a cell of
+ * its centre; one row more on each side) */
+static void face_rows(const tvSliceFace* F, double wrow0, double cell, int32_t nrows,
+                      int32_t* ra, int32_t* rb) {
+  double a = (F->w[0] - wrow0) / cell - 0.5, b = (F->w[F->nslab] - wrow0) / cell + 0.5;
+  *ra = a < 0 ? 0 : (a > nrows ? nrows : ifloor(a));
+  *rb = b < 0 ? -1 : (b > nrows - 1 ? nrows - 1 : ifloor(b) + 1);
+  if (*rb > nrows - 1) *rb = nrows - 1;
+}
+
+/* a face is long when it may meet the planes of more than half the rows: every plane tries it */
+static int face_is_long(int32_t ra, int32_t rb, int32_t nrows) {
+  return 2 * (rb - ra + 1) > nrows;
+}
+
+/* the long faces by ukey (ties by index) into order; returns how many. Along that order, the
+ * lowest zmin up to and from each face bound the faces a plane can cut. */
+static size_t order_long_faces(tvSliceFace* face, size_t n, double wrow0, double cell,
+                               int32_t nrows, uint32_t* order) {
+  size_t nw = 0;
+  for (size_t k = 0; k < n; k++) {
+    int32_t ra, rb;
+    face_rows(&face[k], wrow0, cell, nrows, &ra, &rb);
+    if (face_is_long(ra, rb, nrows)) order[nw++] = (uint32_t)k;
+  }
+  if (nw == 0) return 0;
+  // candidates come by angle: ascending or descending along the rows, nearly
+  if (face[order[0]].ukey > face[order[nw - 1]].ukey)
+    for (size_t i = 0, j = nw - 1; i < j; i++, j--) {
+      uint32_t t = order[i];
+      order[i] = order[j];
+      order[j] = t;
+    }
+  for (size_t i = 1; i < nw; i++) {
+    uint32_t x = order[i];
+    size_t j = i;
+    while (j > 0 && (face[order[j - 1]].ukey > face[x].ukey ||
+                     (face[order[j - 1]].ukey == face[x].ukey && order[j - 1] > x))) {
+      order[j] = order[j - 1];
+      j--;
+    }
+    order[j] = x;
+  }
+  double m = INFINITY;
+  for (size_t k = 0; k < nw; k++) {
+    tvSliceFace* F = &face[order[k]];
+    m = F->zmin < m ? F->zmin : m;
+    F->zmin_before = m;
+  }
+  m = INFINITY;
+  for (size_t k = nw; k-- > 0;) {
+    tvSliceFace* F = &face[order[k]];
+    m = F->zmin < m ? F->zmin : m;
+    F->zmin_after = m;
+  }
+  return nw;
 }
 
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
@@ -178,11 +239,13 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
       P[v][1] = ax ? y : x; /* w: across */
       P[v][2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
     }
-    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1];
+    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
-      zmin = fmin(zmin, P[v][2]);
-      wmin = fmin(wmin, P[v][1]);
-      wmax = fmax(wmax, P[v][1]);
+      zmin = P[v][2] < zmin ? P[v][2] : zmin;
+      wmin = P[v][1] < wmin ? P[v][1] : wmin;
+      wmax = P[v][1] > wmax ? P[v][1] : wmax;
+      umin = P[v][0] < umin ? P[v][0] : umin;
+      umax = P[v][0] > umax ? P[v][0] : umax;
     }
     if (zmin >= zcut) continue;
     // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
@@ -198,6 +261,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     face_slabs((const double(*)[3])P, n, F);
     F->zmin = zmin;
     F->sign = nz < 0 ? 1.0 : -1.0;
+    F->ukey = 0.5 * (umin + umax);
   }
   s->nface = nt;
   // planes: one through each row's centre, and SUBPLANES across the part of a row the wheel
@@ -228,6 +292,38 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   }
   s->plane_start[*nrows] = np;
   s->nplanes = np;
+  // the long faces by ukey (in cand, free now), tried by every plane; the others listed under
+  // the rows whose planes they may meet
+  double wrow0 = wbase + (double)r0 * g->cell;
+  s->nwide = order_long_faces(s->face, nt, wrow0, g->cell, *nrows, s->cand);
+  if (tv_grow((void**)&s->row_face_start, &s->row_face_start_cap, (size_t)*nrows + 1,
+              sizeof(int32_t)))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
+  int32_t* rfs = s->row_face_start;
+  memset(rfs, 0, sizeof(int32_t) * ((size_t)*nrows + 1));
+  for (int pass = 0; pass < 2; pass++) {
+    for (size_t k = 0; k < nt; k++) {
+      int32_t ra, rb;
+      face_rows(&s->face[k], wrow0, g->cell, *nrows, &ra, &rb);
+      if (face_is_long(ra, rb, *nrows)) continue;
+      for (int32_t r = ra; r <= rb; r++) {
+        if (pass == 0)
+          rfs[r + 1]++;
+        else
+          s->row_faces[rfs[r]++] = (uint32_t)k;
+      }
+    }
+    if (pass == 0) {
+      for (int32_t r = 0; r < *nrows; r++) rfs[r + 1] += rfs[r];
+      if (tv_grow((void**)&s->row_faces, &s->row_faces_cap, (size_t)rfs[*nrows] + 1,
+                  sizeof(uint32_t)))
+        return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
+    } else {
+      // the fill moved each start to the next row's: back by one row
+      for (int32_t r = *nrows; r > 0; r--) rfs[r] = rfs[r - 1];
+      rfs[0] = 0;
+    }
+  }
   // per-cell sums for every row; segments and envelope pieces of one plane per worker
   int32_t row_len = ax ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
   size_t cells = (size_t)*nrows * (size_t)row_len;
@@ -242,44 +338,72 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   return TV_OK;
 }
 
-/* the segments in which plane W cuts the prepared triangles, in their order; those wholly at or
- * above the row's highest ground zcut are left out (nothing of them is below any cell's ground,
- * and in envelope mode what lies above them is higher still) */
-static int32_t cut_plane(const tvContactScratch* s, double W, double zcut, double* seg) {
-  int32_t n = 0;
-  for (size_t k = 0; k < s->nface; k++) {
-    const tvSliceFace* F = &s->face[k];
-    if (!(W > F->w[0] && W <= F->w[F->nslab]) || F->zmin >= zcut) continue;
-    int32_t q = 0;
-    while (q + 1 < F->nslab && W > F->w[q + 1]) q++;
-    const Edge* ea = &F->edge[F->cut[q][0]];
-    const Edge* eb = &F->edge[F->cut[q][1]];
-    double ua = ea->u0 + (W - ea->w0) * ea->du, za = ea->z0 + (W - ea->w0) * ea->dz;
-    double ub = eb->u0 + (W - eb->w0) * eb->du, zb = eb->z0 + (W - eb->w0) * eb->dz;
-    if (ua == ub || (za >= zcut && zb >= zcut)) continue;
-    double* sg = seg + SEG_STRIDE * (size_t)n++;
-    if (ua < ub) {
-      sg[0] = ua;
-      sg[1] = za;
-      sg[2] = ub;
-      sg[3] = zb;
-    } else {
-      sg[0] = ub;
-      sg[1] = zb;
-      sg[2] = ua;
-      sg[3] = za;
-    }
-    sg[4] = F->sign;
-    sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
+/* the segment in which plane W cuts face F, appended at seg[n] unless there is none or it lies
+ * wholly at or above zcut; returns the new count */
+static inline int32_t cut_face(const tvSliceFace* F, double W, double zcut, double* seg,
+                               int32_t n) {
+  if (!(W > F->w[0] && W <= F->w[F->nslab]) || F->zmin >= zcut) return n;
+  int32_t q = 0;
+  while (q + 1 < F->nslab && W > F->w[q + 1]) q++;
+  const Edge* ea = &F->edge[F->cut[q][0]];
+  const Edge* eb = &F->edge[F->cut[q][1]];
+  double ua = ea->u0 + (W - ea->w0) * ea->du, za = ea->z0 + (W - ea->w0) * ea->dz;
+  double ub = eb->u0 + (W - eb->w0) * eb->du, zb = eb->z0 + (W - eb->w0) * eb->dz;
+  if (ua == ub || (za >= zcut && zb >= zcut)) return n;
+  double* sg = seg + SEG_STRIDE * (size_t)n;
+  if (ua < ub) {
+    sg[0] = ua;
+    sg[1] = za;
+    sg[2] = ub;
+    sg[3] = zb;
+  } else {
+    sg[0] = ub;
+    sg[1] = zb;
+    sg[2] = ua;
+    sg[3] = za;
   }
+  sg[4] = F->sign;
+  sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
+  return n + 1;
+}
+
+/* the segments in which plane W of row r cuts the prepared faces; those wholly at or above the
+ * row's highest ground zcut are left out (nothing of them is below any cell's ground, and in
+ * envelope mode what lies above them is higher still) */
+static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut,
+                         double* seg) {
+  int32_t n = 0;
+  // of the faces spanning every plane, those from the first with zmin below zcut to the last:
+  // zmin_before falls along them, zmin_after rises
+  const tvSliceFace* face = s->face;
+  size_t lo = 0, hi = s->nwide;
+  while (lo < hi) {
+    size_t mid = lo + (hi - lo) / 2;
+    if (face[s->cand[mid]].zmin_before < zcut)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  size_t first = lo;
+  hi = s->nwide;
+  while (lo < hi) {
+    size_t mid = lo + (hi - lo) / 2;
+    if (face[s->cand[mid]].zmin_after < zcut)
+      lo = mid + 1;
+    else
+      hi = mid;
+  }
+  for (size_t k = first; k < lo; k++) n = cut_face(&face[s->cand[k]], W, zcut, seg, n);
+  for (int32_t k = s->row_face_start[r]; k < s->row_face_start[r + 1]; k++)
+    n = cut_face(&face[s->row_faces[k]], W, zcut, seg, n);
   return n;
 }
 
 /* row sums per unit width: volume, u, u^2 moments, z moment, z^2 moment, u z moment */
 enum { M_V, M_U, M_UU, M_Z, M_ZZ, M_UZ, M_N };
 
-/* per cell: volume per unit width, penetrated length, lowest surface point, ground height
- * relative to the centre (NaN where unknown) */
+/* per cell: volume per unit width and penetrated length (both per unit of the planes' share),
+ * lowest surface point, ground height relative to the centre (NaN where unknown) */
 enum { C_V, C_LEN, C_ZLOW, C_H };
 
 /* integrals over [p, q] of a linear f (fp at p, fq at q) times 1, u and u^2, and of f^2, f^3
@@ -304,53 +428,6 @@ static inline LinMoments linear_moments(double p, double q, double fp, double fq
   return m;
 }
 
-/* a plane's sums while its stretches are integrated: the ground part of the submerged cells,
- * unscaled (w h L, w h (q^2 - p^2), w h (q^3 - p^3), w h^2 L, w h^3 L, w h^2 (q^2 - p^2) over
- * each cell's part [p, q]), and the rest (surface parts, clipped cells) as the moments are */
-typedef struct PlaneSums {
-  double g[M_N];
-  double m[M_N];
-} PlaneSums;
-
-/* the moments of a plane from its sums */
-static void plane_moments(const PlaneSums* ps, double* mom) {
-  mom[M_V] = ps->g[M_V] + ps->m[M_V];
-  mom[M_U] = 0.5 * ps->g[M_U] + ps->m[M_U];
-  mom[M_UU] = (1.0 / 3.0) * ps->g[M_UU] + ps->m[M_UU];
-  mom[M_Z] = 0.5 * ps->g[M_Z] + ps->m[M_Z];
-  mom[M_ZZ] = (1.0 / 3.0) * ps->g[M_ZZ] + ps->m[M_ZZ];
-  mom[M_UZ] = 0.25 * ps->g[M_UZ] + ps->m[M_UZ];
-}
-
-/* exact integrals over [p, q] of a linear surface z, from zp to zq, under a ground at h that
- * it crosses: only the part below the ground counts (the depth d = h - z is linear too) */
-static void clipped(double p, double q, double zp, double zq, double h, double wt, double frac,
-                    double* cv, double* mom) {
-  double dp = h - zp, dq = h - zq;
-  if (dp <= 0 && dq <= 0) return;
-  if (dp < 0 || dq < 0) {
-    double x = p + (q - p) * dp / (dp - dq);
-    if (dp < 0) {
-      p = x;
-      dp = 0;
-    } else {
-      q = x;
-      dq = 0;
-    }
-  }
-  double L = q - p;
-  if (!(L > 0)) return;
-  LinMoments d = linear_moments(p, q, dp, dq);
-  cv[C_V] += wt * d.f;
-  cv[C_LEN] += wt > 0 ? L * frac : 0.0;
-  mom[M_V] += wt * d.f;
-  mom[M_U] += wt * d.uf;
-  mom[M_UU] += wt * d.uuf;
-  mom[M_Z] += wt * (h * d.f - 0.5 * d.ff); /* integral of (h^2 - z^2) / 2 */
-  mom[M_ZZ] += wt * (h * h * d.f - h * d.ff + d.fff * (1.0 / 3.0)); /* of (h^3 - z^3) / 3 */
-  mom[M_UZ] += wt * (h * d.uf - 0.5 * d.uff);
-}
-
 typedef struct RowCtx {
   int32_t len;  /* cells along the row */
   double ubase; /* u of the lower edge of the row's first cell, relative to the centre */
@@ -365,98 +442,173 @@ static inline double cell_edge(const RowCtx* c, int32_t k) {
   return c->ubase + (double)k * c->cell;
 }
 
-/* integrate the linear stretch z = z0 + s (u - u0), u0 <= u <= u1, over the row's cells with
- * weight wt (the plane's share, negative for an exit in solid mode). Where it lies wholly below
- * a cell's ground, the cell gets h - z and the plane's moments split into a ground part (per
- * cell, polynomial in the part's bounds) and a surface part integrated once over each submerged
- * run. The search for the first cell starts at k (stretches come in order along the envelope);
- * returns the cell where the stretch ends. */
-static int32_t add_stretch(const RowCtx* c, PlaneSums* ps, int32_t k, double u0, double z0,
-                           double u1, double s, double wt) {
-  double p = u0 > c->ubase ? u0 : c->ubase, end = u1 < c->uend ? u1 : c->uend;
-  if (!(end > p)) return k;
-  if (!(p >= cell_edge(c, k) && p < cell_edge(c, k + 1))) {
-    k = ifloor((p - c->ubase) * c->inv_cell);
-    if (k < 0) k = 0;
-    if (k > c->len - 1) k = c->len - 1;
-    while (k > 0 && cell_edge(c, k) > p) k--;
-    while (k + 1 < c->len && cell_edge(c, k + 1) <= p) k++;
-  }
-  double zp = z0 + s * (p - u0), p2 = p * p, p3 = p2 * p;
-  // ground parts (h L, h (q^2 - p^2), ...) and surface integrals (of z, u z, u^2 z, z^2, z^3,
-  // u z^2) of the submerged cells, unweighted
-  double gv = 0, gu = 0, guu = 0, gz = 0, gzz = 0, guz = 0;
-  double sv = 0, su = 0, suu = 0, sz = 0, szz = 0, suz = 0;
-  double rp = 0, rzp = 0;
-  int run = 0;
-  for (;;) {
-    double e = cell_edge(c, k + 1);
-    double q = end < e ? end : e;
-    double zq = z0 + s * (q - u0), q2 = q * q, q3 = q2 * q;
-    double* cv = c->cells + CELL_STRIDE * (size_t)k;
-    double h = cv[C_H];
-    int sub = 0;
-    if (h == h && q > p) {
-      double zl = zp < zq ? zp : zq;
-      if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
-      sub = zp <= h && zq <= h;
-      if (sub) {
-        double L = q - p, hh = h * h, d2 = q2 - p2;
-        cv[C_V] += wt * L * (h - 0.5 * (zp + zq));
-        if (wt > 0) cv[C_LEN] += L * c->frac;
-        gv += h * L;
-        gu += h * d2;
-        guu += h * (q3 - p3);
-        gz += hh * L;
-        gzz += hh * h * L;
-        guz += hh * d2;
-        if (!run) {
-          rp = p;
-          rzp = zp;
-          run = 1;
-        }
-      } else if (zl < h) {
-        clipped(p, q, zp, zq, h, wt, c->frac, cv, ps->m);
-      }
-    } else if (h == h) {
-      sub = run; /* an empty part does not end a run */
-    }
-    // a submerged run ends (at p) where the stretch leaves the ground or the known cells, or
-    // at the stretch's end (at q): its surface part over [rp, p or q]
-    int last = q >= end;
-    if (run && (!sub || last)) {
-      double b = sub ? q : p, zb = sub ? zq : zp;
-      LinMoments z = linear_moments(rp, b, rzp, zb);
-      sv += z.f;
-      su += z.uf;
-      suu += z.uuf;
-      sz += z.ff;
-      szz += z.fff;
-      suz += z.uff;
-      run = 0;
-    }
-    if (last) break;
-    k++;
-    p = q;
-    zp = zq;
-    p2 = q2;
-    p3 = q3;
-  }
-  double* g = ps->g;
-  double* m = ps->m;
-  g[M_V] += wt * gv;
-  g[M_U] += wt * gu;
-  g[M_UU] += wt * guu;
-  g[M_Z] += wt * gz;
-  g[M_ZZ] += wt * gzz;
-  g[M_UZ] += wt * guz;
-  m[M_V] -= wt * sv;
-  m[M_U] -= wt * su;
-  m[M_UU] -= wt * suu;
-  m[M_Z] -= 0.5 * wt * sz;
-  m[M_ZZ] -= (1.0 / 3.0) * wt * szz;
-  m[M_UZ] -= 0.5 * wt * suz;
+/* the cell holding u (ubase <= u < uend), searched from cell k */
+static int32_t cell_of(const RowCtx* c, int32_t k, double u) {
+  if (u >= cell_edge(c, k) && u < cell_edge(c, k + 1)) return k;
+  k = ifloor((u - c->ubase) * c->inv_cell);
+  if (k < 0) k = 0;
+  if (k > c->len - 1) k = c->len - 1;
+  while (k > 0 && cell_edge(c, k) > u) k--;
+  while (k + 1 < c->len && cell_edge(c, k + 1) <= u) k++;
   return k;
+}
+
+/* a plane's sums while its pieces are added, each term signed (an exit subtracts in solid mode)
+ * and per unit of the plane's share: the ground part of the parts wholly below the ground (h L,
+ * h (q^2 - p^2), h (q^3 - p^3), h^2 L, h^3 L, h^2 (q^2 - p^2) over each such part [p, q] of a
+ * cell), the surface integrals of z, u z, u^2 z, z^2, z^3, u z^2 over them, and the moments of
+ * the parts that cross the ground */
+typedef struct PlaneSums {
+  double ground[M_N];
+  double surf[M_N];
+  double cross[M_N];
+} PlaneSums;
+
+/* the part [p, q] in cell k of a piece that is not wholly below the cell's ground: what of it
+ * lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
+static void part_crossing(const RowCtx* c, int32_t k, double p, double q, double zp, double zq,
+                          double sign, PlaneSums* ps) {
+  double* cv = c->cells + CELL_STRIDE * (size_t)k;
+  double h = cv[C_H];
+  double dp = h - zp, dq = h - zq;
+  if (!(dp > 0 || dq > 0)) return;
+  double x = p + (q - p) * dp / (dp - dq);
+  if (dp < 0) {
+    p = x;
+    dp = 0;
+  } else {
+    q = x;
+    dq = 0;
+  }
+  if (!(q > p)) return;
+  LinMoments d = linear_moments(p, q, dp, dq);
+  cv[C_V] += sign * d.f;
+  if (sign > 0) cv[C_LEN] += q - p;
+  double* m = ps->cross;
+  m[M_V] += sign * d.f;
+  m[M_U] += sign * d.uf;
+  m[M_UU] += sign * d.uuf;
+  m[M_Z] += sign * (h * d.f - 0.5 * d.ff);
+  m[M_ZZ] += sign * (h * (h * d.f - d.ff) + d.fff * (1.0 / 3.0));
+  m[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
+}
+
+/* a cell's parts wholly below its ground, summed (their length a0, q^2 - p^2, q^3 - p^3 and
+ * L (zp + zq)): the cell gets its depth h L - the integral of z, the plane the ground part */
+static inline void flush_cell(double* cv, double a0, double a1, double a2, double a3, double sign,
+                              double* g) {
+  double h = cv[C_H], ha0 = sign * h * a0, ha1 = sign * h * a1;
+  cv[C_V] += sign * (h * a0 - 0.5 * a3);
+  if (sign > 0) cv[C_LEN] += a0;
+  g[M_V] += ha0;
+  g[M_U] += ha1;
+  g[M_UU] += sign * h * a2;
+  g[M_Z] += h * ha0;
+  g[M_ZZ] += h * h * ha0;
+  g[M_UZ] += h * ha1;
+}
+
+/* pieces z = z0 + s (u - u0), u0 <= u <= u1 (PIECE doubles from pc, `stride` apart: u0, z0, u1,
+ * -, s), in order along the row and not overlapping, added over the row's cells with a sign.
+ * Where a piece lies wholly below a cell's ground, the cell's parts are summed and give the
+ * ground part once per cell (flush_cell), and the surface part is integrated once per piece,
+ * less the parts of it that are not wholly below; those (rare: the rim of the patch) are
+ * clipped one by one. */
+static void add_pieces(const RowCtx* c, const double* pc, int32_t n, int32_t stride, double sign,
+                       PlaneSums* ps) {
+  int32_t k = 0;
+  double* cv = c->cells;
+  double e = cell_edge(c, 1); /* the upper edge of cell k */
+  double a0 = 0, a1 = 0, a2 = 0, a3 = 0; /* the sums of cell k */
+  double* g = ps->ground;
+  for (int32_t j = 0; j < n; j++) {
+    const double* pj = pc + stride * j;
+    double u0 = pj[0], z0 = pj[1], u1 = pj[2], sl = pj[4];
+    double p = u0 > c->ubase ? u0 : c->ubase, end = u1 < c->uend ? u1 : c->uend;
+    if (!(end > p)) continue;
+    if (!(p < e && p >= cell_edge(c, k))) {
+      if (a0 != 0 || a3 != 0) flush_cell(cv, a0, a1, a2, a3, sign, g);
+      a0 = a1 = a2 = a3 = 0;
+      k = cell_of(c, k, p);
+      cv = c->cells + CELL_STRIDE * (size_t)k;
+      e = cell_edge(c, k + 1);
+    }
+    double pstart = p, zp = z0 + sl * (p - u0), zstart = zp, p2 = p * p, p3 = p2 * p;
+    // the surface integrals of the parts not wholly below
+    double o[M_N];
+    int below = 0, other = 0;
+    for (;;) {
+      int last = end <= e;
+      double q = last ? end : e;
+      double zq = z0 + sl * (q - u0);
+      double h = cv[C_H];
+      double zl = zp < zq ? zp : zq, zlow = cv[C_ZLOW];
+      cv[C_ZLOW] = zl < h && zl < zlow ? zl : zlow;
+      double q2 = q * q, q3 = q2 * q;
+      if (zp <= h && zq <= h) {
+        double L = q - p;
+        a0 += L;
+        a1 += q2 - p2;
+        a2 += q3 - p3;
+        a3 += L * (zp + zq);
+        below = 1;
+      } else {
+        LinMoments z = linear_moments(p, q, zp, zq);
+        if (!other) memset(o, 0, sizeof o);
+        o[M_V] += z.f;
+        o[M_U] += z.uf;
+        o[M_UU] += z.uuf;
+        o[M_Z] += z.ff;
+        o[M_ZZ] += z.fff;
+        o[M_UZ] += z.uff;
+        other = 1;
+        part_crossing(c, k, p, q, zp, zq, sign, ps);
+      }
+      if (last) break;
+      // on to the next cell
+      if (a0 != 0 || a3 != 0) flush_cell(cv, a0, a1, a2, a3, sign, g);
+      a0 = a1 = a2 = a3 = 0;
+      k++;
+      cv += CELL_STRIDE;
+      e = cell_edge(c, k + 1);
+      p = q;
+      zp = zq;
+      p2 = q2;
+      p3 = q3;
+    }
+    // the surface part over the whole piece, less its parts that are not wholly below
+    if (below) {
+      LinMoments z = linear_moments(pstart, end, zstart, z0 + sl * (end - u0));
+      double* sf = ps->surf;
+      if (other) {
+        z.f -= o[M_V];
+        z.uf -= o[M_U];
+        z.uuf -= o[M_UU];
+        z.ff -= o[M_Z];
+        z.fff -= o[M_ZZ];
+        z.uff -= o[M_UZ];
+      }
+      sf[M_V] += sign * z.f;
+      sf[M_U] += sign * z.uf;
+      sf[M_UU] += sign * z.uuf;
+      sf[M_Z] += sign * z.ff;
+      sf[M_ZZ] += sign * z.fff;
+      sf[M_UZ] += sign * z.uff;
+    }
+  }
+  if (a0 != 0 || a3 != 0) flush_cell(cv, a0, a1, a2, a3, sign, g);
+}
+
+/* a plane's moments (per unit width, times its share frac) from its sums */
+static void plane_moments(const RowCtx* c, const PlaneSums* ps, double* mom) {
+  const double *g = ps->ground, *sf = ps->surf, *x = ps->cross;
+  double f = c->frac;
+  mom[M_V] = f * (g[M_V] - sf[M_V] + x[M_V]);
+  mom[M_U] = f * (0.5 * g[M_U] - sf[M_U] + x[M_U]);
+  mom[M_UU] = f * ((1.0 / 3.0) * g[M_UU] - sf[M_UU] + x[M_UU]);
+  mom[M_Z] = f * (0.5 * (g[M_Z] - sf[M_Z]) + x[M_Z]);
+  mom[M_ZZ] = f * ((1.0 / 3.0) * (g[M_ZZ] - sf[M_ZZ]) + x[M_ZZ]);
+  mom[M_UZ] = f * (0.25 * g[M_UZ] - 0.5 * sf[M_UZ] + x[M_UZ]);
 }
 
 /* sort segments by their start (insertion: they arrive nearly sorted by angle) */
@@ -671,15 +823,16 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   c.frac = frac;
   double* seg = s->seg + s->seg_stride * (size_t)worker;
   for (int32_t q = p0; q < p1; q++) {
-    int32_t n = cut_plane(s, s->plane_w[q], zcut, seg);
+    int32_t n = cut_plane(s, r, s->plane_w[q], zcut, seg);
     if (n == 0) continue;
     PlaneSums ps;
     memset(&ps, 0, sizeof ps);
     if (mode == TV_MESH_SOLID) {
-      int32_t k = 0;
+      // each segment on its own, with its sign (they overlap)
       for (int32_t j = 0; j < n; j++) {
         const double* sg = seg + SEG_STRIDE * j;
-        k = add_stretch(&c, &ps, k, sg[0], sg[1], sg[2], sg[5], sg[4] * frac);
+        double piece[PIECE] = {sg[0], sg[1], sg[2], sg[3], sg[5]};
+        add_pieces(&c, piece, 1, PIECE, sg[4], &ps);
       }
     } else {
       double* env = s->env + s->env_stride * (size_t)worker;
@@ -703,14 +856,10 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         if (m != k) memcpy(env + PIECE * m, pc, PIECE * sizeof(double));
         m++;
       }
-      int32_t k = 0;
-      for (int32_t j = 0; j < m; j++) {
-        const double* pc = env + PIECE * j;
-        k = add_stretch(&c, &ps, k, pc[0], pc[1], pc[2], pc[4], frac);
-      }
+      add_pieces(&c, env, m, PIECE, 1.0, &ps);
     }
     double mom[M_N];
-    plane_moments(&ps, mom);
+    plane_moments(&c, &ps, mom);
     // the plane's sums (per unit width, times its share) times the row's width, mapped back
     // onto x and y
     double wr = s->plane_w[q], wq = wc * frac;
@@ -740,21 +889,25 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // per cell: contact, area, normal, depth, hypervolume and the column record; the
   // hypervolume takes each cell's mean depth at the cell's centre
   double wmid = (along_x ? g->y0 - f->c[1] : g->x0 - f->c[0]) + ((double)across + 0.5) * g->cell;
+  double maxd = a->maxd;
   for (int32_t k = 0; k < c.len; k++) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
-    if (!(cv[C_V] > 1e-15 * g->cell)) continue;
+    double vol = frac * cv[C_V];
+    if (!(vol > 1e-15 * g->cell)) continue;
     int32_t idx = k0 + k;
     int32_t i = along_x ? idx : across, j = along_x ? across : idx;
     double hr = cv[C_H];
     a->contact++;
-    double len = cv[C_LEN] < g->cell ? cv[C_LEN] : g->cell;
+    double len = frac * cv[C_LEN];
+    len = len < g->cell ? len : g->cell;
     a->area += len * wc;
     double gx, gy;
     tv_gradient_fast(h, g, i, j, &gx, &gy);
     a->gx += gx * len * wc;
     a->gy += gy * len * wc;
-    if (hr - cv[C_ZLOW] > a->maxd) a->maxd = hr - cv[C_ZLOW];
-    double depth = cv[C_V] / g->cell; /* mean over the cell */
+    double dmax = hr - cv[C_ZLOW];
+    maxd = dmax > maxd ? dmax : maxd;
+    double depth = vol / g->cell; /* mean over the cell */
     if (f->exponent > 0.0) {
       double p = (f->exponent == 1.0 ? depth : pow(depth, f->exponent)) * g->cell * wc;
       double uc = c.ubase + ((double)k + 0.5) * g->cell;
@@ -772,4 +925,5 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       col->area = (float)(len * wc);
     }
   }
+  a->maxd = maxd;
 }
