@@ -493,42 +493,46 @@ static void part_crossing(const RowCtx* c, int32_t k, double p, double q, double
   m[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
 }
 
-/* a cell's parts wholly below its ground, summed (their length a0, q^2 - p^2, q^3 - p^3 and
- * L (zp + zq)): the cell gets its depth h L - the integral of z, the plane the ground part */
-static inline void flush_cell(double* cv, double a0, double a1, double a2, double a3, double sign,
+/* a cell's parts wholly below its ground, summed with their signs (their length a0, q^2 - p^2,
+ * q^3 - p^3, L (zp + zq)) and the length of the entries among them: the cell gets its depth
+ * h L - the integral of z, the plane the ground part */
+static inline void flush_cell(double* cv, double a0, double a1, double a2, double a3, double len,
                               double* g) {
-  double h = cv[C_H], ha0 = sign * h * a0, ha1 = sign * h * a1;
-  cv[C_V] += sign * (h * a0 - 0.5 * a3);
-  if (sign > 0) cv[C_LEN] += a0;
+  double h = cv[C_H], ha0 = h * a0, ha1 = h * a1;
+  cv[C_V] += ha0 - 0.5 * a3;
+  cv[C_LEN] += len;
   g[M_V] += ha0;
   g[M_U] += ha1;
-  g[M_UU] += sign * h * a2;
+  g[M_UU] += h * a2;
   g[M_Z] += h * ha0;
   g[M_ZZ] += h * h * ha0;
   g[M_UZ] += h * ha1;
 }
 
-/* pieces z = z0 + s (u - u0), u0 <= u <= u1 (PIECE doubles from pc, `stride` apart: u0, z0, u1,
- * -, s), in order along the row and not overlapping, added over the row's cells with a sign.
- * Where a piece lies wholly below a cell's ground, the cell's parts are summed and give the
- * ground part once per cell (flush_cell), and the surface part is integrated once per piece,
- * less the parts of it that are not wholly below; those (rare: the rim of the patch) are
- * clipped one by one. */
-static void add_pieces(const RowCtx* c, const double* pc, int32_t n, int32_t stride, double sign,
-                       PlaneSums* ps) {
+/* a plane's pieces z = z0 + s (u - u0), u0 <= u <= u1, added over the row's cells. Envelope
+ * mode: the envelope's pieces (u0, z0, u1, z1, s), in order along the row, not overlapping.
+ * Solid mode: the segments (u0, z0, u1, z1, sign, s), each with its sign, in any order. Where a
+ * piece lies wholly below a cell's ground, the cell's parts are summed and give the ground part
+ * once per cell (flush_cell), and the surface part is integrated once per piece, less the parts
+ * of it that are not wholly below; those (rare: the rim of the patch) are clipped one by one. */
+static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int solid,
+                              PlaneSums* ps) {
+  const int32_t stride = solid ? SEG_STRIDE : PIECE, at_slope = solid ? 5 : 4;
   int32_t k = 0;
   double* cv = c->cells;
   double e = cell_edge(c, 1); /* the upper edge of cell k */
-  double a0 = 0, a1 = 0, a2 = 0, a3 = 0; /* the sums of cell k */
+  double a0 = 0, a1 = 0, a2 = 0, a3 = 0, len = 0; /* the sums of cell k */
+  int held = 0;
   double* g = ps->ground;
   for (int32_t j = 0; j < n; j++) {
     const double* pj = pc + stride * j;
-    double u0 = pj[0], z0 = pj[1], u1 = pj[2], sl = pj[4];
+    double u0 = pj[0], z0 = pj[1], u1 = pj[2], sl = pj[at_slope], sign = solid ? pj[4] : 1.0;
     double p = u0 > c->ubase ? u0 : c->ubase, end = u1 < c->uend ? u1 : c->uend;
     if (!(end > p)) continue;
     if (!(p < e && p >= cell_edge(c, k))) {
-      if (a0 != 0 || a3 != 0) flush_cell(cv, a0, a1, a2, a3, sign, g);
-      a0 = a1 = a2 = a3 = 0;
+      if (held) flush_cell(cv, a0, a1, a2, a3, len, g);
+      a0 = a1 = a2 = a3 = len = 0;
+      held = 0;
       k = cell_of(c, k, p);
       cv = c->cells + CELL_STRIDE * (size_t)k;
       e = cell_edge(c, k + 1);
@@ -547,11 +551,20 @@ static void add_pieces(const RowCtx* c, const double* pc, int32_t n, int32_t str
       double q2 = q * q, q3 = q2 * q;
       if (zp <= h && zq <= h) {
         double L = q - p;
-        a0 += L;
-        a1 += q2 - p2;
-        a2 += q3 - p3;
-        a3 += L * (zp + zq);
-        below = 1;
+        if (solid) {
+          a0 += sign * L;
+          a1 += sign * (q2 - p2);
+          a2 += sign * (q3 - p3);
+          a3 += sign * L * (zp + zq);
+          len += sign > 0 ? L : 0.0;
+        } else {
+          a0 += L;
+          a1 += q2 - p2;
+          a2 += q3 - p3;
+          a3 += L * (zp + zq);
+          len += L;
+        }
+        held = below = 1;
       } else {
         LinMoments z = linear_moments(p, q, zp, zq);
         if (!other) memset(o, 0, sizeof o);
@@ -566,8 +579,9 @@ static void add_pieces(const RowCtx* c, const double* pc, int32_t n, int32_t str
       }
       if (last) break;
       // on to the next cell
-      if (a0 != 0 || a3 != 0) flush_cell(cv, a0, a1, a2, a3, sign, g);
-      a0 = a1 = a2 = a3 = 0;
+      if (held) flush_cell(cv, a0, a1, a2, a3, len, g);
+      a0 = a1 = a2 = a3 = len = 0;
+      held = 0;
       k++;
       cv += CELL_STRIDE;
       e = cell_edge(c, k + 1);
@@ -596,7 +610,7 @@ static void add_pieces(const RowCtx* c, const double* pc, int32_t n, int32_t str
       sf[M_UZ] += sign * z.uff;
     }
   }
-  if (a0 != 0 || a3 != 0) flush_cell(cv, a0, a1, a2, a3, sign, g);
+  if (held) flush_cell(cv, a0, a1, a2, a3, len, g);
 }
 
 /* a plane's moments (per unit width, times its share frac) from its sums */
@@ -611,9 +625,12 @@ static void plane_moments(const RowCtx* c, const PlaneSums* ps, double* mom) {
   mom[M_UZ] = f * (0.25 * g[M_UZ] - 0.5 * sf[M_UZ] + x[M_UZ]);
 }
 
-/* sort segments by their start (insertion: they arrive nearly sorted by angle) */
+/* sort segments by their start (insertion: they arrive nearly sorted, faces being tried in
+ * order along the rows) */
 static void sort_segments(double* seg, int32_t n) {
-  for (int32_t i = 1; i < n; i++) {
+  int32_t i = 1;
+  while (i < n && !(seg[SEG_STRIDE * (i - 1)] > seg[SEG_STRIDE * i])) i++;
+  for (; i < n; i++) {
     double x[SEG_STRIDE];
     memcpy(x, seg + SEG_STRIDE * i, sizeof x);
     int32_t j = i - 1;
@@ -691,7 +708,7 @@ static double line_at(const double* L, double u) {
 
 /* append the piece of line L over [a, b] to the envelope, continuing the last piece when that
  * one is the same line */
-static int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
+static inline int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
                     double b) {
   if (!(b > a)) return ne;
   if (ne > 0 && *last_line == L && env[PIECE * (ne - 1) + 2] == a) {
@@ -828,35 +845,14 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     PlaneSums ps;
     memset(&ps, 0, sizeof ps);
     if (mode == TV_MESH_SOLID) {
-      // each segment on its own, with its sign (they overlap)
-      for (int32_t j = 0; j < n; j++) {
-        const double* sg = seg + SEG_STRIDE * j;
-        double piece[PIECE] = {sg[0], sg[1], sg[2], sg[3], sg[5]};
-        add_pieces(&c, piece, 1, PIECE, sg[4], &ps);
-      }
+      add_pieces(&c, seg, n, 1, &ps);
     } else {
       double* env = s->env + s->env_stride * (size_t)worker;
       int32_t max_pieces = 4 * n + 8;
       sort_segments(seg, n);
       int32_t ne = envelope(seg, n, env, max_pieces);
-      // pieces that continue one another on one line (a planar quad's two triangles) merge
-      int32_t m = 0;
-      for (int32_t k = 0; k < ne; k++) {
-        const double* pc = env + PIECE * k;
-        if (!(pc[2] > pc[0])) continue;
-        if (m > 0) {
-          double* last = env + PIECE * (m - 1);
-          if (last[2] == pc[0] && last[3] == pc[1] &&
-              fabs(last[4] - pc[4]) <= 1e-12 * (1.0 + fabs(last[4]))) {
-            last[2] = pc[2];
-            last[3] = pc[3];
-            continue;
-          }
-        }
-        if (m != k) memcpy(env + PIECE * m, pc, PIECE * sizeof(double));
-        m++;
-      }
-      add_pieces(&c, env, m, PIECE, 1.0, &ps);
+      // (pieces that continue one another on one line are added one by one: the same sums)
+      add_pieces(&c, env, ne, 0, &ps);
     }
     double mom[M_N];
     plane_moments(&c, &ps, mom);
