@@ -59,6 +59,7 @@ typedef struct tvSliceFace {
   double ukey; /* the middle of its extent along the rows: faces are kept in this order */
   /* the lowest zmin of this face and all before it, of this one and all after it */
   double zmin_before, zmin_after;
+  int32_t ra, rb; /* the rows whose planes it may meet */
   Edge edge[4];
 } tvSliceFace;
 
@@ -103,15 +104,19 @@ static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
   order_by_w(P, n, ord);
   for (int v = 0; v < n; v++) F->w[v] = P[ord[v]][1];
   F->nslab = n - 1;
-  for (int e = 0; e < n; e++) F->edge[e] = edge_of(P[e], P[(e + 1) % n]);
+  double lo[4], hi[4];
+  for (int e = 0; e < n; e++) {
+    int e1 = e + 1 < n ? e + 1 : 0;
+    F->edge[e] = edge_of(P[e], P[e1]);
+    double a = P[e][1], b = P[e1][1];
+    lo[e] = a < b ? a : b;
+    hi[e] = a < b ? b : a;
+  }
   for (int q = 0; q < n - 1; q++) {
     int found = 0;
     F->cut[q][0] = F->cut[q][1] = 0;
-    for (int e = 0; e < n && found < 2; e++) {
-      double a = P[e][1], b = P[(e + 1) % n][1];
-      double lo = a < b ? a : b, hi = a < b ? b : a;
-      if (hi > lo && lo <= F->w[q] && hi >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
-    }
+    for (int e = 0; e < n && found < 2; e++)
+      if (hi[e] > lo[e] && lo[e] <= F->w[q] && hi[e] >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
   }
 }
 
@@ -132,14 +137,10 @@ static int face_is_long(int32_t ra, int32_t rb, int32_t nrows) {
 
 /* the long faces by ukey (ties by index) into order; returns how many. Along that order, the
  * lowest zmin up to and from each face bound the faces a plane can cut. */
-static size_t order_long_faces(tvSliceFace* face, size_t n, double wrow0, double cell,
-                               int32_t nrows, uint32_t* order) {
+static size_t order_long_faces(tvSliceFace* face, size_t n, int32_t nrows, uint32_t* order) {
   size_t nw = 0;
-  for (size_t k = 0; k < n; k++) {
-    int32_t ra, rb;
-    face_rows(&face[k], wrow0, cell, nrows, &ra, &rb);
-    if (face_is_long(ra, rb, nrows)) order[nw++] = (uint32_t)k;
-  }
+  for (size_t k = 0; k < n; k++)
+    if (face_is_long(face[k].ra, face[k].rb, nrows)) order[nw++] = (uint32_t)k;
   if (nw == 0) return 0;
   // candidates come by angle: ascending or descending along the rows, nearly
   if (face[order[0]].ukey > face[order[nw - 1]].ukey)
@@ -223,6 +224,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
 
   // transform the candidates and keep those reaching below zcut
   double wbase = (ax ? g->y0 - f->c[1] : g->x0 - f->c[0]) + 0.5 * g->cell;
+  double wrow0 = wbase + (double)r0 * g->cell; /* the first row's centre */
   size_t nt = 0;
   double wlo = INFINITY, whi = -INFINITY;
   for (size_t k = 0; k < nc; k++) {
@@ -262,6 +264,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     F->zmin = zmin;
     F->sign = nz < 0 ? 1.0 : -1.0;
     F->ukey = 0.5 * (umin + umax);
+    face_rows(F, wrow0, g->cell, *nrows, &F->ra, &F->rb);
   }
   s->nface = nt;
   // planes: one through each row's centre, and SUBPLANES across the part of a row the wheel
@@ -294,8 +297,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   s->nplanes = np;
   // the long faces by ukey (in cand, free now), tried by every plane; the others listed under
   // the rows whose planes they may meet
-  double wrow0 = wbase + (double)r0 * g->cell;
-  s->nwide = order_long_faces(s->face, nt, wrow0, g->cell, *nrows, s->cand);
+  s->nwide = order_long_faces(s->face, nt, *nrows, s->cand);
   if (tv_grow((void**)&s->row_face_start, &s->row_face_start_cap, (size_t)*nrows + 1,
               sizeof(int32_t)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
@@ -303,10 +305,9 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   memset(rfs, 0, sizeof(int32_t) * ((size_t)*nrows + 1));
   for (int pass = 0; pass < 2; pass++) {
     for (size_t k = 0; k < nt; k++) {
-      int32_t ra, rb;
-      face_rows(&s->face[k], wrow0, g->cell, *nrows, &ra, &rb);
-      if (face_is_long(ra, rb, *nrows)) continue;
-      for (int32_t r = ra; r <= rb; r++) {
+      const tvSliceFace* F = &s->face[k];
+      if (face_is_long(F->ra, F->rb, *nrows)) continue;
+      for (int32_t r = F->ra; r <= F->rb; r++) {
         if (pass == 0)
           rfs[r + 1]++;
         else
