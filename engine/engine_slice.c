@@ -24,8 +24,8 @@
 #define PIECE 5
 #define ENV_PER_SEG (4 * PIECE)
 #define ENV_PER_ROW (8 * PIECE)
-/* per cell of a row: volume per unit width, penetrated length, u moment, z moment, min z */
-#define CELL_STRIDE 3
+/* per cell of a row: volume, penetrated length, lowest surface point, ground */
+#define CELL_STRIDE 4
 
 static double wrap(double a) {
   while (a >= TV_PI) a -= 2 * TV_PI;
@@ -56,6 +56,10 @@ typedef struct tvSliceFace {
   uint8_t cut[3][2];
   double zmin;
   double sign; /* +1 facing down (an entry), -1 facing up */
+  double ukey; /* the middle of its extent along the rows: faces are kept in this order */
+  /* the lowest zmin of this face and all before it, of this one and all after it */
+  double zmin_before, zmin_after;
+  int32_t ra, rb; /* the rows whose planes it may meet */
   Edge edge[4];
 } tvSliceFace;
 
@@ -100,16 +104,74 @@ static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
   order_by_w(P, n, ord);
   for (int v = 0; v < n; v++) F->w[v] = P[ord[v]][1];
   F->nslab = n - 1;
-  for (int e = 0; e < n; e++) F->edge[e] = edge_of(P[e], P[(e + 1) % n]);
+  double lo[4], hi[4];
+  for (int e = 0; e < n; e++) {
+    int e1 = e + 1 < n ? e + 1 : 0;
+    F->edge[e] = edge_of(P[e], P[e1]);
+    double a = P[e][1], b = P[e1][1];
+    lo[e] = a < b ? a : b;
+    hi[e] = a < b ? b : a;
+  }
   for (int q = 0; q < n - 1; q++) {
     int found = 0;
     F->cut[q][0] = F->cut[q][1] = 0;
-    for (int e = 0; e < n && found < 2; e++) {
-      double a = P[e][1], b = P[(e + 1) % n][1];
-      double lo = a < b ? a : b, hi = a < b ? b : a;
-      if (hi > lo && lo <= F->w[q] && hi >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
-    }
+    for (int e = 0; e < n && found < 2; e++)
+      if (hi[e] > lo[e] && lo[e] <= F->w[q] && hi[e] >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
   }
+}
+
+/* the rows [*ra, *rb] whose planes face F may meet (a row's planes lie within half a cell of
+ * its centre; one row more on each side) */
+static void face_rows(const tvSliceFace* F, double wrow0, double cell, int32_t nrows,
+                      int32_t* ra, int32_t* rb) {
+  double a = (F->w[0] - wrow0) / cell - 0.5, b = (F->w[F->nslab] - wrow0) / cell + 0.5;
+  *ra = a < 0 ? 0 : (a > nrows ? nrows : ifloor(a));
+  *rb = b < 0 ? -1 : (b > nrows - 1 ? nrows - 1 : ifloor(b) + 1);
+  if (*rb > nrows - 1) *rb = nrows - 1;
+}
+
+/* a face is long when it may meet the planes of more than half the rows: every plane tries it */
+static int face_is_long(int32_t ra, int32_t rb, int32_t nrows) {
+  return 2 * (rb - ra + 1) > nrows;
+}
+
+/* the long faces by ukey (ties by index) into order; returns how many. Along that order, the
+ * lowest zmin up to and from each face bound the faces a plane can cut. */
+static size_t order_long_faces(tvSliceFace* face, size_t n, int32_t nrows, uint32_t* order) {
+  size_t nw = 0;
+  for (size_t k = 0; k < n; k++)
+    if (face_is_long(face[k].ra, face[k].rb, nrows)) order[nw++] = (uint32_t)k;
+  if (nw == 0) return 0;
+  // candidates come by angle: ascending or descending along the rows, nearly
+  if (face[order[0]].ukey > face[order[nw - 1]].ukey)
+    for (size_t i = 0, j = nw - 1; i < j; i++, j--) {
+      uint32_t t = order[i];
+      order[i] = order[j];
+      order[j] = t;
+    }
+  for (size_t i = 1; i < nw; i++) {
+    uint32_t x = order[i];
+    size_t j = i;
+    while (j > 0 && (face[order[j - 1]].ukey > face[x].ukey ||
+                     (face[order[j - 1]].ukey == face[x].ukey && order[j - 1] > x))) {
+      order[j] = order[j - 1];
+      j--;
+    }
+    order[j] = x;
+  }
+  double m = INFINITY;
+  for (size_t k = 0; k < nw; k++) {
+    tvSliceFace* F = &face[order[k]];
+    m = F->zmin < m ? F->zmin : m;
+    F->zmin_before = m;
+  }
+  m = INFINITY;
+  for (size_t k = nw; k-- > 0;) {
+    tvSliceFace* F = &face[order[k]];
+    m = F->zmin < m ? F->zmin : m;
+    F->zmin_after = m;
+  }
+  return nw;
 }
 
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
@@ -162,6 +224,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
 
   // transform the candidates and keep those reaching below zcut
   double wbase = (ax ? g->y0 - f->c[1] : g->x0 - f->c[0]) + 0.5 * g->cell;
+  double wrow0 = wbase + (double)r0 * g->cell; /* the first row's centre */
   size_t nt = 0;
   double wlo = INFINITY, whi = -INFINITY;
   for (size_t k = 0; k < nc; k++) {
@@ -178,11 +241,13 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
       P[v][1] = ax ? y : x; /* w: across */
       P[v][2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
     }
-    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1];
+    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
-      zmin = fmin(zmin, P[v][2]);
-      wmin = fmin(wmin, P[v][1]);
-      wmax = fmax(wmax, P[v][1]);
+      zmin = P[v][2] < zmin ? P[v][2] : zmin;
+      wmin = P[v][1] < wmin ? P[v][1] : wmin;
+      wmax = P[v][1] > wmax ? P[v][1] : wmax;
+      umin = P[v][0] < umin ? P[v][0] : umin;
+      umax = P[v][0] > umax ? P[v][0] : umax;
     }
     if (zmin >= zcut) continue;
     // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
@@ -198,6 +263,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     face_slabs((const double(*)[3])P, n, F);
     F->zmin = zmin;
     F->sign = nz < 0 ? 1.0 : -1.0;
+    F->ukey = 0.5 * (umin + umax);
+    face_rows(F, wrow0, g->cell, *nrows, &F->ra, &F->rb);
   }
   s->nface = nt;
   // planes: one through each row's centre, and SUBPLANES across the part of a row the wheel
@@ -228,6 +295,36 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   }
   s->plane_start[*nrows] = np;
   s->nplanes = np;
+  // the long faces by ukey (in cand, free now), tried by every plane; the others listed under
+  // the rows whose planes they may meet
+  s->nwide = order_long_faces(s->face, nt, *nrows, s->cand);
+  if (tv_grow((void**)&s->row_face_start, &s->row_face_start_cap, (size_t)*nrows + 1,
+              sizeof(int32_t)))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
+  int32_t* rfs = s->row_face_start;
+  memset(rfs, 0, sizeof(int32_t) * ((size_t)*nrows + 1));
+  for (int pass = 0; pass < 2; pass++) {
+    for (size_t k = 0; k < nt; k++) {
+      const tvSliceFace* F = &s->face[k];
+      if (face_is_long(F->ra, F->rb, *nrows)) continue;
+      for (int32_t r = F->ra; r <= F->rb; r++) {
+        if (pass == 0)
+          rfs[r + 1]++;
+        else
+          s->row_faces[rfs[r]++] = (uint32_t)k;
+      }
+    }
+    if (pass == 0) {
+      for (int32_t r = 0; r < *nrows; r++) rfs[r + 1] += rfs[r];
+      if (tv_grow((void**)&s->row_faces, &s->row_faces_cap, (size_t)rfs[*nrows] + 1,
+                  sizeof(uint32_t)))
+        return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
+    } else {
+      // the fill moved each start to the next row's: back by one row
+      for (int32_t r = *nrows; r > 0; r--) rfs[r] = rfs[r - 1];
+      rfs[0] = 0;
+    }
+  }
   // per-cell sums for every row; segments and envelope pieces of one plane per worker
   int32_t row_len = ax ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
   size_t cells = (size_t)*nrows * (size_t)row_len;
@@ -242,44 +339,73 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   return TV_OK;
 }
 
-/* the segments in which plane W cuts the prepared triangles, in their order; those wholly at or
- * above the row's highest ground zcut are left out (nothing of them is below any cell's ground,
- * and in envelope mode what lies above them is higher still) */
-static int32_t cut_plane(const tvContactScratch* s, double W, double zcut, double* seg) {
-  int32_t n = 0;
-  for (size_t k = 0; k < s->nface; k++) {
-    const tvSliceFace* F = &s->face[k];
-    if (!(W > F->w[0] && W <= F->w[F->nslab]) || F->zmin >= zcut) continue;
-    int32_t q = 0;
-    while (q + 1 < F->nslab && W > F->w[q + 1]) q++;
-    const Edge* ea = &F->edge[F->cut[q][0]];
-    const Edge* eb = &F->edge[F->cut[q][1]];
-    double ua = ea->u0 + (W - ea->w0) * ea->du, za = ea->z0 + (W - ea->w0) * ea->dz;
-    double ub = eb->u0 + (W - eb->w0) * eb->du, zb = eb->z0 + (W - eb->w0) * eb->dz;
-    if (ua == ub || (za >= zcut && zb >= zcut)) continue;
-    double* sg = seg + SEG_STRIDE * (size_t)n++;
-    if (ua < ub) {
-      sg[0] = ua;
-      sg[1] = za;
-      sg[2] = ub;
-      sg[3] = zb;
-    } else {
-      sg[0] = ub;
-      sg[1] = zb;
-      sg[2] = ua;
-      sg[3] = za;
-    }
-    sg[4] = F->sign;
-    sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
+/* the segment in which plane W cuts face F, appended at seg[n] unless there is none or it lies
+ * wholly at or above zcut; returns the new count */
+static inline int32_t cut_face(const tvSliceFace* F, double W, double zcut, double* seg,
+                               int32_t n) {
+  if (!(W > F->w[0] && W <= F->w[F->nslab]) || F->zmin >= zcut) return n;
+  int32_t q = 0;
+  while (q + 1 < F->nslab && W > F->w[q + 1]) q++;
+  const Edge* ea = &F->edge[F->cut[q][0]];
+  const Edge* eb = &F->edge[F->cut[q][1]];
+  double ua = ea->u0 + (W - ea->w0) * ea->du, za = ea->z0 + (W - ea->w0) * ea->dz;
+  double ub = eb->u0 + (W - eb->w0) * eb->du, zb = eb->z0 + (W - eb->w0) * eb->dz;
+  if (ua == ub || (za >= zcut && zb >= zcut)) return n;
+  double* sg = seg + SEG_STRIDE * (size_t)n;
+  if (ua < ub) {
+    sg[0] = ua;
+    sg[1] = za;
+    sg[2] = ub;
+    sg[3] = zb;
+  } else {
+    sg[0] = ub;
+    sg[1] = zb;
+    sg[2] = ua;
+    sg[3] = za;
   }
+  sg[4] = F->sign;
+  sg[5] = (sg[3] - sg[1]) / (sg[2] - sg[0]);
+  return n + 1;
+}
+
+/* the segments in which plane W of row r cuts the prepared faces; those wholly at or above the
+ * row's highest ground zcut are left out (nothing of them is below any cell's ground, and in
+ * envelope mode what lies above them is higher still) */
+static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut,
+                         double* seg) {
+  int32_t n = 0;
+  // of the faces spanning every plane, those from the first with zmin below zcut to the last:
+  // zmin_before falls along them, zmin_after rises
+  const tvSliceFace* face = s->face;
+  size_t lo = 0, hi = s->nwide;
+  while (lo < hi) {
+    size_t mid = lo + (hi - lo) / 2;
+    if (face[s->cand[mid]].zmin_before < zcut)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  size_t first = lo;
+  hi = s->nwide;
+  while (lo < hi) {
+    size_t mid = lo + (hi - lo) / 2;
+    if (face[s->cand[mid]].zmin_after < zcut)
+      lo = mid + 1;
+    else
+      hi = mid;
+  }
+  for (size_t k = first; k < lo; k++) n = cut_face(&face[s->cand[k]], W, zcut, seg, n);
+  for (int32_t k = s->row_face_start[r]; k < s->row_face_start[r + 1]; k++)
+    n = cut_face(&face[s->row_faces[k]], W, zcut, seg, n);
   return n;
 }
 
 /* row sums per unit width: volume, u, u^2 moments, z moment, z^2 moment, u z moment */
 enum { M_V, M_U, M_UU, M_Z, M_ZZ, M_UZ, M_N };
 
-/* per cell: volume per unit width, penetrated length, lowest surface point */
-enum { C_V, C_LEN, C_ZLOW };
+/* per cell: volume per unit width and penetrated length (both per unit of the planes' share),
+ * lowest surface point, ground height relative to the centre (NaN where unknown) */
+enum { C_V, C_LEN, C_ZLOW, C_H };
 
 /* integrals over [p, q] of a linear f (fp at p, fq at q) times 1, u and u^2, and of f^2, f^3
  * and u f^2: the two-point Gauss rule, exact for these cubics */
@@ -287,7 +413,7 @@ typedef struct LinMoments {
   double f, uf, uuf, ff, fff, uff;
 } LinMoments;
 
-static LinMoments linear_moments(double p, double q, double fp, double fq) {
+static inline LinMoments linear_moments(double p, double q, double fp, double fq) {
   const double g = 0.28867513459481287; /* half of 1 / sqrt(3): the nodes from the middle */
   double hw = 0.5 * (q - p), um = 0.5 * (p + q), fm = 0.5 * (fp + fq);
   double du = (q - p) * g, df = (fq - fp) * g;
@@ -303,114 +429,209 @@ static LinMoments linear_moments(double p, double q, double fp, double fq) {
   return m;
 }
 
-/* exact integrals over [p, q] of a linear surface z, from zp to zq, under a ground at h that
- * it crosses: only the part below the ground counts (the depth d = h - z is linear too) */
-static void piece_clipped(double p, double q, double zp, double zq, double h, double sign,
-                          double frac, double* cellv, double* mom) {
-  double dp = h - zp, dq = h - zq;
-  if (dp <= 0 && dq <= 0) return;
-  if (dp < 0 || dq < 0) {
-    double x = p + (q - p) * dp / (dp - dq);
-    if (dp < 0) {
-      p = x;
-      dp = 0;
-    } else {
-      q = x;
-      dq = 0;
-    }
-  }
-  double L = q - p;
-  if (!(L > 0)) return;
-  LinMoments d = linear_moments(p, q, dp, dq);
-  cellv[C_V] += sign * d.f;
-  cellv[C_LEN] += sign > 0 ? L * frac : 0.0;
-  mom[M_V] += sign * d.f;
-  mom[M_U] += sign * d.uf;
-  mom[M_UU] += sign * d.uuf;
-  mom[M_Z] += sign * (h * d.f - 0.5 * d.ff); /* integral of (h^2 - z^2) / 2 */
-  mom[M_ZZ] += sign * (h * h * d.f - h * d.ff + d.fff * (1.0 / 3.0)); /* of (h^3 - z^3) / 3 */
-  mom[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
-}
-
-/* the surface part of the moments over a stretch [p, q] of a linear surface lying wholly
- * below the ground: the integrals of z, u z, u^2 z, z^2, z^3 and u z^2, subtracted */
-static void run_moments(double p, double q, double zp, double zq, double sign, double* mom) {
-  if (!(q > p)) return;
-  LinMoments z = linear_moments(p, q, zp, zq);
-  mom[M_V] -= sign * z.f;
-  mom[M_U] -= sign * z.uf;
-  mom[M_UU] -= sign * z.uuf;
-  mom[M_Z] -= sign * 0.5 * z.ff;
-  mom[M_ZZ] -= sign * (1.0 / 3.0) * z.fff;
-  mom[M_UZ] -= sign * 0.5 * z.uff;
-}
-
 typedef struct RowCtx {
-  int32_t k0;   /* first cell index along the row (i0 or j0) */
   int32_t len;  /* cells along the row */
   double ubase; /* u of the lower edge of the row's first cell, relative to the centre */
-  double cell, cz;
+  double uend;  /* u of the upper edge of its last cell */
+  double cell, inv_cell;
   double frac;   /* the share of the row's width of the plane being added */
   double* cells; /* CELL_STRIDE per cell */
-  double mom[M_N];
 } RowCtx;
 
-/* spread a linear piece from (u0, z0) with slope s up to u1 over the cells it crosses. Where it
- * lies wholly below a cell's ground, the cell gets h - z and the row's moments split into a ground
- * part (per cell, polynomial in the cell's bounds) and a surface part integrated once over the
- * whole stretch */
-static void add_piece(RowCtx* c, const float* hrow, size_t hstride, double u0, double z0, double u1,
-                      double s, double sign) {
-  int32_t ka = ifloor((u0 - c->ubase) / c->cell);
-  int32_t kb = ifloor((u1 - c->ubase) / c->cell);
-  if (ka < 0) ka = 0;
-  if (kb > c->len - 1) kb = c->len - 1;
-  double rp = 0, rzp = 0, rq = 0, rzq = 0;
-  int run = 0;
-  double* mom = c->mom;
-  for (int32_t k = ka; k <= kb; k++) {
-    double lo = c->ubase + k * c->cell, hi = lo + c->cell;
-    double p = u0 > lo ? u0 : lo, q = u1 < hi ? u1 : hi;
-    if (!(q > p)) continue;
-    float hz = hrow[(size_t)(c->k0 + k) * hstride];
-    double zp = z0 + s * (p - u0), zq = z0 + s * (q - u0);
-    double* cv = c->cells + CELL_STRIDE * (size_t)k;
-    double zl = zp < zq ? zp : zq;
-    double h = (double)hz - c->cz;
-    if (hz == hz && zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
-    if (hz == hz && zp <= h && zq <= h) {
-      double L = q - p, sh = sign * h;
-      cv[C_V] += sign * L * (h - 0.5 * (zp + zq));
-      cv[C_LEN] += sign > 0 ? L * c->frac : 0.0;
-      double q2 = q * q, p2 = p * p;
-      mom[M_V] += sh * L;
-      mom[M_U] += 0.5 * sh * (q2 - p2);
-      mom[M_UU] += (1.0 / 3.0) * sh * (q2 * q - p2 * p);
-      mom[M_Z] += 0.5 * sh * h * L;
-      mom[M_ZZ] += (1.0 / 3.0) * sh * h * h * L;
-      mom[M_UZ] += 0.25 * sh * h * (q2 - p2);
-      if (!run) {
-        rp = p;
-        rzp = zp;
-        run = 1;
-      }
-      rq = q;
-      rzq = zq;
-      continue;
-    }
-    if (run) {
-      run_moments(rp, rq, rzp, rzq, sign, mom);
-      run = 0;
-    }
-    if (hz != hz) continue;
-    piece_clipped(p, q, zp, zq, h, sign, c->frac, cv, mom);
-  }
-  if (run) run_moments(rp, rq, rzp, rzq, sign, mom);
+/* the edge between cells k - 1 and k: one expression, so neighbours agree to the bit */
+static inline double cell_edge(const RowCtx* c, int32_t k) {
+  return c->ubase + (double)k * c->cell;
 }
 
-/* sort segments by their start (insertion: they arrive nearly sorted by angle) */
+/* the cell holding u (ubase <= u < uend), searched from cell k */
+static int32_t cell_of(const RowCtx* c, int32_t k, double u) {
+  if (u >= cell_edge(c, k) && u < cell_edge(c, k + 1)) return k;
+  k = ifloor((u - c->ubase) * c->inv_cell);
+  if (k < 0) k = 0;
+  if (k > c->len - 1) k = c->len - 1;
+  while (k > 0 && cell_edge(c, k) > u) k--;
+  while (k + 1 < c->len && cell_edge(c, k + 1) <= u) k++;
+  return k;
+}
+
+/* a plane's sums while its pieces are added, each term signed (an exit subtracts in solid mode)
+ * and per unit of the plane's share: the ground part of the parts wholly below the ground (h L,
+ * h (q^2 - p^2), h (q^3 - p^3), h^2 L, h^3 L, h^2 (q^2 - p^2) over each such part [p, q] of a
+ * cell), the surface integrals of z, u z, u^2 z, z^2, z^3, u z^2 over them, and the moments of
+ * the parts that cross the ground */
+typedef struct PlaneSums {
+  double ground[M_N];
+  double surf[M_N];
+  double cross[M_N];
+} PlaneSums;
+
+/* the part [p, q] in cell k of a piece that is not wholly below the cell's ground: what of it
+ * lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
+static void part_crossing(const RowCtx* c, int32_t k, double p, double q, double zp, double zq,
+                          double sign, PlaneSums* ps) {
+  double* cv = c->cells + CELL_STRIDE * (size_t)k;
+  double h = cv[C_H];
+  double dp = h - zp, dq = h - zq;
+  if (!(dp > 0 || dq > 0)) return;
+  double x = p + (q - p) * dp / (dp - dq);
+  if (dp < 0) {
+    p = x;
+    dp = 0;
+  } else {
+    q = x;
+    dq = 0;
+  }
+  if (!(q > p)) return;
+  LinMoments d = linear_moments(p, q, dp, dq);
+  cv[C_V] += sign * d.f;
+  if (sign > 0) cv[C_LEN] += q - p;
+  double* m = ps->cross;
+  m[M_V] += sign * d.f;
+  m[M_U] += sign * d.uf;
+  m[M_UU] += sign * d.uuf;
+  m[M_Z] += sign * (h * d.f - 0.5 * d.ff);
+  m[M_ZZ] += sign * (h * (h * d.f - d.ff) + d.fff * (1.0 / 3.0));
+  m[M_UZ] += sign * (h * d.uf - 0.5 * d.uff);
+}
+
+/* a cell's parts wholly below its ground, summed with their signs (their length a0, q^2 - p^2,
+ * q^3 - p^3, L (zp + zq)) and the length of the entries among them: the cell gets its depth
+ * h L - the integral of z, the plane the ground part */
+static inline void flush_cell(double* cv, double a0, double a1, double a2, double a3, double len,
+                              double* g) {
+  double h = cv[C_H], ha0 = h * a0, ha1 = h * a1;
+  cv[C_V] += ha0 - 0.5 * a3;
+  cv[C_LEN] += len;
+  g[M_V] += ha0;
+  g[M_U] += ha1;
+  g[M_UU] += h * a2;
+  g[M_Z] += h * ha0;
+  g[M_ZZ] += h * h * ha0;
+  g[M_UZ] += h * ha1;
+}
+
+/* a plane's pieces z = z0 + s (u - u0), u0 <= u <= u1, added over the row's cells. Envelope
+ * mode: the envelope's pieces (u0, z0, u1, z1, s), in order along the row, not overlapping.
+ * Solid mode: the segments (u0, z0, u1, z1, sign, s), each with its sign, in any order. Where a
+ * piece lies wholly below a cell's ground, the cell's parts are summed and give the ground part
+ * once per cell (flush_cell), and the surface part is integrated once per piece, less the parts
+ * of it that are not wholly below; those (rare: the rim of the patch) are clipped one by one. */
+static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int solid,
+                              PlaneSums* ps) {
+  const int32_t stride = solid ? SEG_STRIDE : PIECE, at_slope = solid ? 5 : 4;
+  int32_t k = 0;
+  double* cv = c->cells;
+  double e = cell_edge(c, 1); /* the upper edge of cell k */
+  double a0 = 0, a1 = 0, a2 = 0, a3 = 0, len = 0; /* the sums of cell k */
+  int held = 0;
+  double* g = ps->ground;
+  for (int32_t j = 0; j < n; j++) {
+    const double* pj = pc + stride * j;
+    double u0 = pj[0], z0 = pj[1], u1 = pj[2], sl = pj[at_slope], sign = solid ? pj[4] : 1.0;
+    double p = u0 > c->ubase ? u0 : c->ubase, end = u1 < c->uend ? u1 : c->uend;
+    if (!(end > p)) continue;
+    if (!(p < e && p >= cell_edge(c, k))) {
+      if (held) flush_cell(cv, a0, a1, a2, a3, len, g);
+      a0 = a1 = a2 = a3 = len = 0;
+      held = 0;
+      k = cell_of(c, k, p);
+      cv = c->cells + CELL_STRIDE * (size_t)k;
+      e = cell_edge(c, k + 1);
+    }
+    double pstart = p, zp = z0 + sl * (p - u0), zstart = zp, p2 = p * p, p3 = p2 * p;
+    // the surface integrals of the parts not wholly below
+    double o[M_N];
+    int below = 0, other = 0;
+    for (;;) {
+      int last = end <= e;
+      double q = last ? end : e;
+      double zq = z0 + sl * (q - u0);
+      double h = cv[C_H];
+      double zl = zp < zq ? zp : zq, zlow = cv[C_ZLOW];
+      cv[C_ZLOW] = zl < h && zl < zlow ? zl : zlow;
+      double q2 = q * q, q3 = q2 * q;
+      if (zp <= h && zq <= h) {
+        double L = q - p;
+        if (solid) {
+          a0 += sign * L;
+          a1 += sign * (q2 - p2);
+          a2 += sign * (q3 - p3);
+          a3 += sign * L * (zp + zq);
+          len += sign > 0 ? L : 0.0;
+        } else {
+          a0 += L;
+          a1 += q2 - p2;
+          a2 += q3 - p3;
+          a3 += L * (zp + zq);
+          len += L;
+        }
+        held = below = 1;
+      } else {
+        LinMoments z = linear_moments(p, q, zp, zq);
+        if (!other) memset(o, 0, sizeof o);
+        o[M_V] += z.f;
+        o[M_U] += z.uf;
+        o[M_UU] += z.uuf;
+        o[M_Z] += z.ff;
+        o[M_ZZ] += z.fff;
+        o[M_UZ] += z.uff;
+        other = 1;
+        part_crossing(c, k, p, q, zp, zq, sign, ps);
+      }
+      if (last) break;
+      // on to the next cell
+      if (held) flush_cell(cv, a0, a1, a2, a3, len, g);
+      a0 = a1 = a2 = a3 = len = 0;
+      held = 0;
+      k++;
+      cv += CELL_STRIDE;
+      e = cell_edge(c, k + 1);
+      p = q;
+      zp = zq;
+      p2 = q2;
+      p3 = q3;
+    }
+    // the surface part over the whole piece, less its parts that are not wholly below
+    if (below) {
+      LinMoments z = linear_moments(pstart, end, zstart, z0 + sl * (end - u0));
+      double* sf = ps->surf;
+      if (other) {
+        z.f -= o[M_V];
+        z.uf -= o[M_U];
+        z.uuf -= o[M_UU];
+        z.ff -= o[M_Z];
+        z.fff -= o[M_ZZ];
+        z.uff -= o[M_UZ];
+      }
+      sf[M_V] += sign * z.f;
+      sf[M_U] += sign * z.uf;
+      sf[M_UU] += sign * z.uuf;
+      sf[M_Z] += sign * z.ff;
+      sf[M_ZZ] += sign * z.fff;
+      sf[M_UZ] += sign * z.uff;
+    }
+  }
+  if (held) flush_cell(cv, a0, a1, a2, a3, len, g);
+}
+
+/* a plane's moments (per unit width, times its share frac) from its sums */
+static void plane_moments(const RowCtx* c, const PlaneSums* ps, double* mom) {
+  const double *g = ps->ground, *sf = ps->surf, *x = ps->cross;
+  double f = c->frac;
+  mom[M_V] = f * (g[M_V] - sf[M_V] + x[M_V]);
+  mom[M_U] = f * (0.5 * g[M_U] - sf[M_U] + x[M_U]);
+  mom[M_UU] = f * ((1.0 / 3.0) * g[M_UU] - sf[M_UU] + x[M_UU]);
+  mom[M_Z] = f * (0.5 * (g[M_Z] - sf[M_Z]) + x[M_Z]);
+  mom[M_ZZ] = f * ((1.0 / 3.0) * (g[M_ZZ] - sf[M_ZZ]) + x[M_ZZ]);
+  mom[M_UZ] = f * (0.25 * g[M_UZ] - 0.5 * sf[M_UZ] + x[M_UZ]);
+}
+
+/* sort segments by their start (insertion: they arrive nearly sorted, faces being tried in
+ * order along the rows) */
 static void sort_segments(double* seg, int32_t n) {
-  for (int32_t i = 1; i < n; i++) {
+  int32_t i = 1;
+  while (i < n && !(seg[SEG_STRIDE * (i - 1)] > seg[SEG_STRIDE * i])) i++;
+  for (; i < n; i++) {
     double x[SEG_STRIDE];
     memcpy(x, seg + SEG_STRIDE * i, sizeof x);
     int32_t j = i - 1;
@@ -488,7 +709,7 @@ static double line_at(const double* L, double u) {
 
 /* append the piece of line L over [a, b] to the envelope, continuing the last piece when that
  * one is the same line */
-static int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
+static inline int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
                     double b) {
   if (!(b > a)) return ne;
   if (ne > 0 && *last_line == L && env[PIECE * (ne - 1) + 2] == a) {
@@ -588,28 +809,30 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   RowCtx c;
   memset(&c, 0, sizeof c);
   c.cell = g->cell;
-  c.cz = f->c[2];
+  c.inv_cell = 1.0 / g->cell;
   int32_t across = along_x ? f->j0 + r : f->i0 + r;
-  c.k0 = along_x ? f->i0 : f->j0;
+  int32_t k0 = along_x ? f->i0 : f->j0;
   c.len = along_x ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
-  c.ubase = (along_x ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)c.k0 * g->cell;
+  c.ubase = (along_x ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)k0 * g->cell;
+  c.uend = cell_edge(&c, c.len);
   // heights along the row: a base pointer and a stride
   const float* hrow = along_x ? h + (size_t)across * (size_t)g->nx : h + (size_t)across;
   size_t hstride = along_x ? 1 : (size_t)g->nx;
   c.cells = s->cellbuf + CELL_STRIDE * (size_t)r * (size_t)c.len;
+  a->visited += c.len;
+  // the row's cells: empty sums and the ground (relative to the centre); zcut, the row's
+  // highest ground
+  double zcut = -INFINITY;
   for (int32_t k = 0; k < c.len; k++) {
     double* cv = c.cells + CELL_STRIDE * (size_t)k;
+    float hz = hrow[(size_t)(k0 + k) * hstride];
     cv[C_V] = cv[C_LEN] = 0.0;
     cv[C_ZLOW] = INFINITY;
-  }
-  a->visited += c.len;
-  double zcut = -INFINITY; /* the row's highest ground, relative to the centre */
-  for (int32_t k = 0; k < c.len; k++) {
-    float hz = hrow[(size_t)(c.k0 + k) * hstride];
+    cv[C_H] = (double)hz - f->c[2];
     if (hz != hz)
       a->nodata++;
-    else if ((double)hz - c.cz > zcut)
-      zcut = (double)hz - c.cz;
+    else if (cv[C_H] > zcut)
+      zcut = cv[C_H];
   }
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
@@ -618,46 +841,27 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   c.frac = frac;
   double* seg = s->seg + s->seg_stride * (size_t)worker;
   for (int32_t q = p0; q < p1; q++) {
-    int32_t n = cut_plane(s, s->plane_w[q], zcut, seg);
+    int32_t n = cut_plane(s, r, s->plane_w[q], zcut, seg);
     if (n == 0) continue;
-    memset(c.mom, 0, sizeof c.mom);
+    PlaneSums ps;
+    memset(&ps, 0, sizeof ps);
     if (mode == TV_MESH_SOLID) {
-      for (int32_t k = 0; k < n; k++) {
-        const double* sg = seg + SEG_STRIDE * k;
-        add_piece(&c, hrow, hstride, sg[0], sg[1], sg[2], sg[5], sg[4] * frac);
-      }
+      add_pieces(&c, seg, n, 1, &ps);
     } else {
       double* env = s->env + s->env_stride * (size_t)worker;
       int32_t max_pieces = 4 * n + 8;
       sort_segments(seg, n);
       int32_t ne = envelope(seg, n, env, max_pieces);
-      // pieces that continue one another on one line (a planar quad's two triangles) merge
-      int32_t m = 0;
-      for (int32_t k = 0; k < ne; k++) {
-        const double* pc = env + PIECE * k;
-        if (!(pc[2] > pc[0])) continue;
-        if (m > 0) {
-          double* last = env + PIECE * (m - 1);
-          if (last[2] == pc[0] && last[3] == pc[1] &&
-              fabs(last[4] - pc[4]) <= 1e-12 * (1.0 + fabs(last[4]))) {
-            last[2] = pc[2];
-            last[3] = pc[3];
-            continue;
-          }
-        }
-        if (m != k) memcpy(env + PIECE * m, pc, PIECE * sizeof(double));
-        m++;
-      }
-      for (int32_t k = 0; k < m; k++) {
-        const double* pc = env + PIECE * k;
-        add_piece(&c, hrow, hstride, pc[0], pc[1], pc[2], pc[4], frac);
-      }
+      // (pieces that continue one another on one line are added one by one: the same sums)
+      add_pieces(&c, env, ne, 0, &ps);
     }
+    double mom[M_N];
+    plane_moments(&c, &ps, mom);
     // the plane's sums (per unit width, times its share) times the row's width, mapped back
     // onto x and y
     double wr = s->plane_w[q], wq = wc * frac;
-    double V = wc * c.mom[M_V], U1 = wc * c.mom[M_U], U2 = wc * c.mom[M_UU], Z1 = wc * c.mom[M_Z];
-    double Z2 = wc * c.mom[M_ZZ], UZ = wc * c.mom[M_UZ];
+    double V = wc * mom[M_V], U1 = wc * mom[M_U], U2 = wc * mom[M_UU], Z1 = wc * mom[M_Z];
+    double Z2 = wc * mom[M_ZZ], UZ = wc * mom[M_UZ];
     double W1 = wr * V, W2 = (wr * wr + wq * wq / 12.0) * V, UW = wr * U1, WZ = wr * Z1;
     a->v += V;
     a->sz += Z1;
@@ -682,21 +886,25 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // per cell: contact, area, normal, depth, hypervolume and the column record; the
   // hypervolume takes each cell's mean depth at the cell's centre
   double wmid = (along_x ? g->y0 - f->c[1] : g->x0 - f->c[0]) + ((double)across + 0.5) * g->cell;
+  double maxd = a->maxd;
   for (int32_t k = 0; k < c.len; k++) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
-    if (!(cv[C_V] > 1e-15 * g->cell)) continue;
-    int32_t idx = c.k0 + k;
+    double vol = frac * cv[C_V];
+    if (!(vol > 1e-15 * g->cell)) continue;
+    int32_t idx = k0 + k;
     int32_t i = along_x ? idx : across, j = along_x ? across : idx;
-    double hr = (double)hrow[(size_t)idx * hstride] - f->c[2];
+    double hr = cv[C_H];
     a->contact++;
-    double len = cv[C_LEN] < g->cell ? cv[C_LEN] : g->cell;
+    double len = frac * cv[C_LEN];
+    len = len < g->cell ? len : g->cell;
     a->area += len * wc;
     double gx, gy;
     tv_gradient_fast(h, g, i, j, &gx, &gy);
     a->gx += gx * len * wc;
     a->gy += gy * len * wc;
-    if (hr - cv[C_ZLOW] > a->maxd) a->maxd = hr - cv[C_ZLOW];
-    double depth = cv[C_V] / g->cell; /* mean over the cell */
+    double dmax = hr - cv[C_ZLOW];
+    maxd = dmax > maxd ? dmax : maxd;
+    double depth = vol / g->cell; /* mean over the cell */
     if (f->exponent > 0.0) {
       double p = (f->exponent == 1.0 ? depth : pow(depth, f->exponent)) * g->cell * wc;
       double uc = c.ubase + ((double)k + 0.5) * g->cell;
@@ -714,4 +922,5 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       col->area = (float)(len * wc);
     }
   }
+  a->maxd = maxd;
 }
