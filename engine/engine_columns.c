@@ -1,6 +1,7 @@
 /* engine_columns.c: one vertical line per column (or per sub-column): closed forms for the
  * cylinder and the torus, Embree rays for meshes. */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "engine_internal.h"
@@ -429,6 +430,7 @@ static void arc_clip(Row* w) {
 
 void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f) {
   tvAnalytic* an = &f->an;
+  memset(an, 0, offsetof(tvAnalytic, arc_x));
   an->clean = !tv_terrain_nodata_near(t, f->i0 - 1, f->j0 - 1, f->i1 + 1, f->j1 + 1);
   const double* R = f->R;
   an->kind = tv_wheel_kind(w);
@@ -629,108 +631,132 @@ __attribute__((flatten)) static void row_general(Row* w, Sums* a) {
   }
 }
 
-/* columns per chunk of the lane kernel */
-#define CHUNK 64
-
-/* an upright wheel's row: the lane kernel adds the simple columns to ls; the columns it leaves
- * (and, where wanted, the records and hypervolume of the simple ones) go to a, in column order.
- * Returns whether a was touched. */
-static int row_upright(Row* w, tvLaneSums* ls, Sums* a) {
+/* the lane kernel's constants for a query's rows */
+static void lane_setup(const Row* w, tvUprightRow* u) {
   const tvFrame* f = w->f;
   const tvGrid* g = w->g;
   const tvAnalytic* an = w->an;
-  const float* row = w->h + (size_t)w->j * (size_t)g->nx;
-  tvUprightRow u;
-  u.row = row;
-  u.down = row - g->nx;
-  u.up = row + g->nx;
-  u.nx = g->nx;
-  u.clean = an->clean;
-  u.xb = w->xb;
-  u.cell = g->cell;
-  u.cz = w->cz;
-  u.ax = an->ax;
-  u.qyb = w->qyb;
-  u.dy2 = w->dy2;
-  u.inv2h = 0.5 / g->cell;
-  u.torus = an->kind == TV_WHEEL_TORUS;
-  u.r2 = an->p1 * an->p1;
-  u.Rm = an->Rm;
-  u.hole = -an->Rm;
-  u.R2 = an->p0 * an->p0;
-  u.hwin = an->hw - an->ex - an->ey;
-  u.hwout = an->hw + an->ex + an->ey;
-  u.tilted = !an->upright;
-  if (u.tilted) {
+  memset(u, 0, sizeof *u);
+  u->nx = g->nx;
+  u->clean = an->clean;
+  u->xb = w->xb;
+  u->cell = g->cell;
+  u->cz = w->cz;
+  u->ax = an->ax;
+  u->ay = an->ay;
+  u->inv2h = 0.5 / g->cell;
+  u->torus = an->kind == TV_WHEEL_TORUS;
+  u->r2 = an->p1 * an->p1;
+  u->Rm = an->Rm;
+  u->hole = -an->Rm;
+  u->R2 = an->p0 * an->p0;
+  u->hwin = an->hw - an->ex - an->ey;
+  u->hwout = an->hw + an->ex + an->ey;
+  u->tilted = !an->upright;
+  if (u->tilted) {
     const double* R = f->R;
     for (int k = 0; k < 3; k++) {
-      u.Rx[k] = R[k];
-      u.rc[k] = R[3 + k] * w->dy;
-      u.d[k] = f->d[k];
+      u->Rx[k] = R[k];
+      u->Ry[k] = R[3 + k];
+      u->d[k] = f->d[k];
     }
-    u.dd = f->d[0] * f->d[0] + f->d[1] * f->d[1] + f->d[2] * f->d[2];
-    u.e = f->d[0] * f->d[0] + f->d[2] * f->d[2];
-    u.inv_e = 1.0 / u.e;
-    u.k4 = an->k4;
-    u.pc = an->pc;
-    u.az = an->az;
-    u.zsafe = an->zsafe;
-    u.zlow = w->zlow;
+    u->dd = f->d[0] * f->d[0] + f->d[1] * f->d[1] + f->d[2] * f->d[2];
+    u->e = f->d[0] * f->d[0] + f->d[2] * f->d[2];
+    u->inv_e = 1.0 / u->e;
+    u->k4 = an->k4;
+    u->pc = an->pc;
+    u->az = an->az;
+    u->zsafe = an->zsafe;
+    u->zlow = w->zlow;
   }
-  int extras = f->want_columns || f->exponent > 0.0, touched = 0;
-  double z0[CHUNK], z1[CHUNK];
-  int64_t flag[CHUNK];
-  for (int32_t i = w->ia; i <= w->ib; i += CHUNK) {
-    int n = w->ib - i + 1 < CHUNK ? w->ib - i + 1 : CHUNK;
-    int special = tv_upright_chunk(&u, w->dy, i, n, extras, ls, z0, z1, flag);
-    if (!extras && special == 0) continue;
-    if (!touched) memset(a, 0, sizeof *a);
-    touched = 1;
-    for (int k = 0; k < n; k++) {
-      if (flag[k] == 2) {
-        column_general(w, a, i + k, (double)row[i + k] - w->cz);
-      } else if (flag[k] == 1) {
-        double dx = w->xb + (double)(i + k) * g->cell, len = z1[k] - z0[k];
-        if (f->exponent > 0.0) {
-          double p = (f->exponent == 1.0 ? len : pow(len, f->exponent)) * w->cA;
-          a->hv += p;
-          a->hx += dx * p;
-          a->hy += w->dy * p;
-          a->hz += 0.5 * (z0[k] + z1[k]) * p;
-        }
-        if (f->want_columns) record(w->s, f, w->r, i + k, w->j, len, z0[k], w->cA);
-      }
-    }
-  }
-  return touched;
 }
 
-void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item) {
+/* after the lane kernel, a row's columns it left (and, where wanted, the records and
+ * hypervolume of the simple ones) in column order, into a */
+static void lane_row_rest(Row* w, const tvLaneSpan* sp, const double* z0, const double* z1,
+                          const int64_t* flag, Sums* a) {
+  const tvFrame* f = w->f;
+  const float* row = sp->row;
+  for (int k = 0; k < sp->n; k++) {
+    int32_t i = sp->i + k;
+    if (flag[k] == 2) {
+      column_general(w, a, i, (double)row[i] - w->cz);
+    } else if (flag[k] == 1) {
+      double dx = w->xb + (double)i * w->g->cell, len = z1[k] - z0[k];
+      if (f->exponent > 0.0) {
+        double p = (f->exponent == 1.0 ? len : pow(len, f->exponent)) * w->cA;
+        a->hv += p;
+        a->hx += dx * p;
+        a->hy += w->dy * p;
+        a->hz += 0.5 * (z0[k] + z1[k]) * p;
+      }
+      if (f->want_columns) record(w->s, f, w->r, i, w->j, len, z0[k], w->cA);
+    }
+  }
+}
+
+size_t tv_lane_stride(const tvFrame* f) {
+  return (size_t)TV_ROW_GROUP * ((size_t)(f->i1 - f->i0 + 1) + TV_LANES);
+}
+
+void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item,
+                      int worker) {
   tvAcc* acc = &s->acc[item];
   const tvGrid* g = tv_terrain_grid(t);
-  int32_t nrows = f->j1 - f->j0 + 1, r1 = (item + 1) * TV_ROW_GROUP;
+  int32_t nrows = f->j1 - f->j0 + 1, r0 = item * TV_ROW_GROUP, r1 = r0 + TV_ROW_GROUP;
   if (r1 > nrows) r1 = nrows;
+  // the group's rows: those off the border through the lane kernel, the others column by
+  // column; each row's own sums (column code) folded with its dy and stored in row order
+  Row rows[TV_ROW_GROUP];
+  tvLaneSpan spans[TV_ROW_GROUP];
+  int lane_of[TV_ROW_GROUP];
+  int nspans = 0;
+  int32_t off = 0;
+  for (int32_t r = r0; r < r1; r++) {
+    Row* w = &rows[r - r0];
+    row_setup(w, t, f, s, r);
+    lane_of[r - r0] = -1;
+    if (w->ib < w->ia) continue;
+    acc->visited += w->ib - w->ia + 1;
+    // the lane kernel reads the neighbours of every column: rows and columns off the border
+    if (f->an.lanes && w->j > 0 && w->j + 1 < g->ny && w->ia > 0 && w->ib + 1 < g->nx) {
+      tvLaneSpan* sp = &spans[nspans];
+      sp->row = w->h + (size_t)w->j * (size_t)g->nx;
+      sp->dy = w->dy;
+      sp->i = w->ia;
+      sp->n = w->ib - w->ia + 1;
+      sp->off = off;
+      off += (sp->n + TV_LANES - 1) / TV_LANES * TV_LANES;
+      lane_of[r - r0] = nspans++;
+    } else {
+      Sums a;
+      memset(&a, 0, sizeof a);
+      row_general(w, &a);
+      sums_fold_dy(&a, w->dy);
+      sums_store(acc, &a, g->cell * g->cell / 12.0);
+    }
+  }
+  if (nspans == 0) return;
   tvLaneSums ls;
   memset(&ls, 0, sizeof ls);
-  int lanes = 0;
-  for (int32_t r = item * TV_ROW_GROUP; r < r1; r++) {
-    Row w;
-    row_setup(&w, t, f, s, r);
-    if (w.ib < w.ia) continue;
-    acc->visited += w.ib - w.ia + 1;
+  int store = f->want_columns || f->exponent > 0.0;
+  size_t base = s->lane_stride * (size_t)worker;
+  double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
+  int64_t* flag = s->lane_flag + base;
+  tvUprightRow u;
+  lane_setup(&rows[0], &u);
+  tv_upright_rows(&u, spans, nspans, store, &ls, z0, z1, flag);
+  for (int32_t r = r0; r < r1; r++) {
+    int k = lane_of[r - r0];
+    if (k < 0 || (!store && spans[k].special == 0)) continue;
     Sums a;
-    // the lane kernel reads the neighbours of every column: rows and columns off the border
-    if (f->an.lanes && w.j > 0 && w.j + 1 < g->ny && w.ia > 0 && w.ib + 1 < g->nx) {
-      lanes = 1;
-      if (!row_upright(&w, &ls, &a)) continue;
-    } else {
-      memset(&a, 0, sizeof a);
-      row_general(&w, &a);
-    }
-    sums_fold_dy(&a, w.dy);
+    memset(&a, 0, sizeof a);
+    lane_row_rest(&rows[r - r0], &spans[k], z0 + spans[k].off, z1 + spans[k].off,
+                  flag + spans[k].off, &a);
+    sums_fold_dy(&a, rows[r - r0].dy);
     sums_store(acc, &a, g->cell * g->cell / 12.0);
   }
-  if (lanes) tv_upright_fold(&ls, g->cell * g->cell, acc);
+  tv_upright_fold(&ls, g->cell * g->cell, acc);
 }
 
 /* mesh lines from Embree: k x k sub-columns per column, each exact along z */

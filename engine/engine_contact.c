@@ -1,5 +1,6 @@
 /* engine_contact.c: the contact query: frame, footprint, row dispatch and the fixed-order sum. */
 #include <math.h>
+#include <stddef.h>
 #include <omp.h>
 #include <stdlib.h>
 #include <string.h>
@@ -47,6 +48,9 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->seg);
   free(s->cellbuf);
   free(s->env);
+  free(s->lane_z0);
+  free(s->lane_z1);
+  free(s->lane_flag);
   free(s);
 }
 
@@ -99,7 +103,8 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   if (o->method == TV_METHOD_RAYS && (o->rays_per_cell < 1 || o->rays_per_cell > 16))
     return tv_error_set(err, TV_ERR_INVALID, "rays per cell %d, expected 1 to 16",
                         o->rays_per_cell);
-  memset(f, 0, sizeof *f);
+  // (an analytic wheel's constants, arc samples and all, are set by tv_analytic_frame)
+  memset(f, 0, offsetof(tvFrame, an));
   tv_quat_to_mat(q, f->R);
   memcpy(f->c, pose->pos, sizeof f->c);
   for (int k = 0; k < 3; k++) f->d[k] = f->R[6 + k];
@@ -276,7 +281,7 @@ typedef struct RowJob {
 
 static void run_row(const RowJob* j, int32_t r, int worker) {
   if (j->kind == 0)
-    tv_rows_analytic(j->t, j->f, j->s, r);
+    tv_rows_analytic(j->t, j->f, j->s, r, worker);
   else if (j->kind == 1)
     tv_rows_rays(j->t, j->w, j->f, j->s, r, j->rays);
   else
@@ -329,8 +334,18 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
       (o.want_columns && tv_grow((void**)&s->cols, &s->cols_cap, ncols, sizeof(tvContactColumn))))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow scratch to %zu columns", ncols);
   memset(s->acc, 0, sizeof(tvAcc) * (size_t)items);
+  int parallel = threads > 1 && ncols >= TV_PARALLEL_MIN_COLUMNS;
+  if (job.kind == 0 && f.an.lanes) {
+    // the lane kernel's outputs: one row group's per worker
+    size_t stride = tv_lane_stride(&f), need = stride * (size_t)(parallel ? threads : 1);
+    if (tv_grow((void**)&s->lane_z0, &s->lane_z0_cap, need, sizeof(double)) ||
+        tv_grow((void**)&s->lane_z1, &s->lane_z1_cap, need, sizeof(double)) ||
+        tv_grow((void**)&s->lane_flag, &s->lane_flag_cap, need, sizeof(int64_t)))
+      return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the lane buffers to %zu", need);
+    s->lane_stride = stride;
+  }
   memset(s->col_count, 0, sizeof(int32_t) * (size_t)nrows);
-  if (threads > 1 && ncols >= TV_PARALLEL_MIN_COLUMNS) {
+  if (parallel) {
 #pragma omp parallel for schedule(dynamic, job.kind == 0 ? 1 : 4) num_threads(threads)
     for (int32_t r = 0; r < items; r++) run_row(&job, r, omp_get_thread_num());
   } else {

@@ -94,6 +94,10 @@ struct tvContactScratch {
   size_t cellbuf_cap;
   double* env; /* per worker: the lower-envelope pieces of one plane */
   size_t env_cap, env_stride;
+  /* lane kernel of analytic wheels: per worker, one row group's column outputs */
+  double *lane_z0, *lane_z1;
+  int64_t* lane_flag;
+  size_t lane_z0_cap, lane_z1_cap, lane_flag_cap, lane_stride;
 };
 
 /* Grow a buffer to hold n elements of size sz; 0 on success. */
@@ -147,13 +151,11 @@ static inline void tv_gradient_fast(const float* h, const tvGrid* g, int32_t i, 
  * the row must not lie on the grid's border nor its columns touch the border. */
 #define TV_LANES 4
 typedef struct tvUprightRow {
-  const float *row, *down, *up; /* heights of this row and of the rows below and above */
   int32_t nx;                   /* columns in a row of the grid */
   int clean;                    /* 1: no no-data cell in the footprint nor next to it */
   double xb;                    /* dx of the grid's column 0 */
   double cell, cz;              /* cell size, wheel centre height */
-  double ax, qyb;               /* qy = ax dx + qyb: position along the axle */
-  double dy2;                   /* dy^2 */
+  double ax, ay;                /* qy = ax dx + ay dy: position along the axle */
   double inv2h;                 /* 1 / (2 cell), central differences */
   int torus;                    /* 1 torus, 0 cylinder */
   int tilted;                   /* 1: a torus whose axle is not horizontal */
@@ -161,11 +163,21 @@ typedef struct tvUprightRow {
   double R2, hwin, hwout;       /* cylinder: radius^2; |qy| up to hwin keeps whole cells,
                                    from hwout on none */
   /* a tilted torus: the line through (dx, dy) is q0 + z d in wheel coordinates with
-   * q0 = dx Rx + rc; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
-  double Rx[3], rc[3], d[3], dd, e, inv_e;
+   * q0 = dx Rx + dy Ry; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
+  double Rx[3], Ry[3], d[3], dd, e, inv_e;
   double k4, pc, az;            /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
   double zsafe, zlow;           /* one entry below zsafe; the wheel's lowest height */
 } tvUprightRow;
+
+/* one row's columns for the lane kernel: off the grid's border (the kernel reads every
+ * column's four neighbours) */
+typedef struct tvLaneSpan {
+  const float* row; /* the row's heights; the rows below and above are nx away */
+  double dy;        /* the row's offset from the wheel centre */
+  int32_t i, n;     /* columns i .. i + n - 1 */
+  int32_t off;      /* where the row's outputs start in the buffers, a multiple of TV_LANES */
+  int32_t special;  /* out: its columns flagged 2 */
+} tvLaneSpan;
 
 /* running sums of the simple columns, lane by lane (TV_LANES each), unweighted: times the cell
  * area they make the metrics. Lengths and their moments (y moments through each row's dy), the
@@ -178,11 +190,11 @@ typedef struct tvLaneSums {
   double n[TV_LANES], gx[TV_LANES], gy[TV_LANES], maxd[TV_LANES], nodata[TV_LANES];
 } tvLaneSums;
 
-/* Columns i .. i + n - 1 of a row at dy: adds the simple ones to ls and writes per column a
- * flag (1 simple, 2 for the general code, 0 not penetrated) and, where store is set, its
- * interval (z0, z1). The buffers hold n rounded up to TV_LANES. Returns the columns flagged 2. */
-int tv_upright_chunk(const tvUprightRow* u, double dy, int32_t i, int n, int store, tvLaneSums* ls,
-                     double* z0, double* z1, int64_t* flag);
+/* The rows of spans in turn: adds their simple columns to ls and writes per column, from the
+ * span's off, a flag (1 simple, 2 for the general code, 0 not penetrated) and, where store is
+ * set, its interval (z0, z1). The buffers hold each span's n rounded up to TV_LANES. */
+void tv_upright_rows(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int store,
+                     tvLaneSums* ls, double* z0, double* z1, int64_t* flag);
 
 /* 1 where the lane kernel runs on whole vector registers (x86-64 with AVX2), else 0: then the
  * engine keeps to the column code. */
@@ -197,7 +209,10 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
 /* Row kernels: fill acc (and the row's columns) for footprint row r. */
 /* analytic wheels go in groups of rows: item k is rows k TV_ROW_GROUP ... into acc[k] */
 #define TV_ROW_GROUP 8
-void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item);
+void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item,
+                      int worker);
+/* doubles (and flags) per worker that tv_rows_analytic's lane buffers need for this frame */
+size_t tv_lane_stride(const tvFrame* f);
 void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,
                   int32_t r, int k);
 

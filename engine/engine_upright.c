@@ -74,27 +74,33 @@ typedef struct Acc {
   v4d len, xlen, xxlen, z2, xz2, z3, n, gx, gy, maxd, nodata, special;
 } Acc;
 
+/* what a row adds to the constants: its dy^2, qyb = ay dy and q0's part dy Ry */
+typedef struct RowK {
+  double dy2, qyb, rc[3];
+} RowK;
+
 /* four columns: heights from pr (this row, with its neighbours at pr[-1] and pr[4]), pd and
  * pu (the rows below and above), centres at dx; live marks the lanes that count. clean: no
  * no-data can be near, so neither the heights nor the gradients need a check. */
-__attribute__((always_inline)) static inline void block(const tvUprightRow* u, Acc* a,
+__attribute__((always_inline)) static inline void block(const tvUprightRow* u, const RowK* rk,
+                                                       Acc* a,
                                                        const float* pr, const float* pd,
                                                        const float* pu, v4d dx, v4l live,
                                                        int clean, int store, double* z0o,
                                                        double* z1o, int64_t* flo) {
   const v4d zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
   v4d hz = load4(pr), hr = hz - u->cz;
-  v4d qy = u->ax * dx + u->qyb;
-  v4d c0 = dx * dx + u->dy2 - qy * qy;
+  v4d qy = u->ax * dx + rk->qyb;
+  v4d c0 = dx * dx + rk->dy2 - qy * qy;
   v4d z0, z1;
   v4l pen, simple;
   if (u->tilted) {
     // the column code's test of the ground point, then the entry below it: the closed form
     // with qy held at the ground (engine_columns.c, frozen_guess) and three Newton steps on
     // P^2 - k4 Q; a lane whose last step is not below a nanometre goes to the column code
-    v4d qx = u->Rx[0] * dx + u->rc[0], q1 = u->Rx[1] * dx + u->rc[1];
-    v4d q2 = u->Rx[2] * dx + u->rc[2];
-    v4d s2 = dx * dx + u->dy2 + hr * hr, qg = qy + u->az * hr, P = s2 + u->pc;
+    v4d qx = u->Rx[0] * dx + rk->rc[0], q1 = u->Rx[1] * dx + rk->rc[1];
+    v4d q2 = u->Rx[2] * dx + rk->rc[2];
+    v4d s2 = dx * dx + rk->dy2 + hr * hr, qg = qy + u->az * hr, P = s2 + u->pc;
     v4l low = hr <= u->zsafe, in = low & (P * P <= u->k4 * (s2 - qg * qg));
     v4d b = qx * u->d[0] + q1 * u->d[1] + q2 * u->d[2];
     v4d c = qx * qx + q1 * q1 + q2 * q2 + u->pc;
@@ -157,77 +163,100 @@ __attribute__((always_inline)) static inline void block(const tvUprightRow* u, A
   }
 }
 
-__attribute__((always_inline)) static inline int chunk_body(const tvUprightRow* u, double dy,
-                                                            int32_t i, int n, int store,
-                                                            int clean, tvLaneSums* ls,
-                                                            double* z0o, double* z1o,
-                                                            int64_t* flago) {
-  const v4d zero = {0, 0, 0, 0}, lane = {0, 1, 2, 3};
-  // the row's constants: a copy, as the stores could alias *u
-  const tvUprightRow c = *u;
-  Acc a;
-  a.len = a.xlen = a.xxlen = a.z2 = a.xz2 = a.z3 = zero;
-  a.n = a.gx = a.gy = a.nodata = a.special = zero;
-  a.maxd = lanes_load(ls->maxd);
+/* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
+__attribute__((always_inline)) static inline void row_body(const tvUprightRow* u, const RowK* rk,
+                                                          const float* row, int32_t i, int n,
+                                                          int store, int clean, Acc* a,
+                                                          double* z0o, double* z1o,
+                                                          int64_t* flago) {
+  v4d lane = {0, 1, 2, 3};
+  const float *down = row - u->nx, *up = row + u->nx;
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
+  // dx from i and the lane, not by steps: the bits of every column's dx as the column code's
   for (; k + TV_LANES <= n; k += TV_LANES) {
-    v4d dx = c.xb + ((double)(i + k) + lane) * c.cell;
-    block(&c, &a, c.row + i + k, c.down + i + k, c.up + i + k, dx, all, clean, store, z0o + k,
+    v4d dx = u->xb + ((double)(i + k) + lane) * u->cell;
+    block(u, rk, a, row + i + k, down + i + k, up + i + k, dx, all, clean, store, z0o + k,
           z1o + k, flago + k);
   }
   if (k < n) {
-    // the last lanes past the chunk's end count nothing; they read the grid's next columns, or
-    // copies of the chunk's last column at the grid's end
-    const float *pr = c.row + i + k, *pd = c.down + i + k, *pu = c.up + i + k;
+    // the last lanes past the row's end count nothing; they read the grid's next columns, or
+    // copies of the row's last column at the grid's end
+    const float *pr = row + i + k, *pd = down + i + k, *pu = up + i + k;
     float pad[3][TV_LANES + 2];
-    if (i + k + TV_LANES >= c.nx) {
+    if (i + k + TV_LANES >= u->nx) {
       for (int q = -1; q <= TV_LANES; q++) {
         int m = k + q < n ? k + q : n - 1;
-        pad[0][q + 1] = c.row[i + m];
-        pad[1][q + 1] = c.down[i + m];
-        pad[2][q + 1] = c.up[i + m];
+        pad[0][q + 1] = row[i + m];
+        pad[1][q + 1] = down[i + m];
+        pad[2][q + 1] = up[i + m];
       }
-      pad[0][n - k + 1] = c.row[i + n];
+      pad[0][n - k + 1] = row[i + n];
       pr = pad[0] + 1;
       pd = pad[1] + 1;
       pu = pad[2] + 1;
     }
-    v4d dx = c.xb + ((double)(i + k) + lane) * c.cell;
+    v4d dx = u->xb + ((double)(i + k) + lane) * u->cell;
     v4l live = lane < (double)(n - k);
-    block(&c, &a, pr, pd, pu, dx, live, clean, store, z0o + k, z1o + k, flago + k);
+    block(u, rk, a, pr, pd, pu, dx, live, clean, store, z0o + k, z1o + k, flago + k);
   }
-  // the chunk's lanes into the running ones, the y moments through the row's dy
-  lanes_add(ls->len, a.len);
-  lanes_add(ls->xlen, a.xlen);
-  lanes_add(ls->xxlen, a.xxlen);
-  lanes_add(ls->ylen, dy * a.len);
-  lanes_add(ls->yylen, (dy * dy) * a.len);
-  lanes_add(ls->xylen, dy * a.xlen);
-  lanes_add(ls->z2, a.z2);
-  lanes_add(ls->xz2, a.xz2);
-  lanes_add(ls->yz2, dy * a.z2);
-  lanes_add(ls->z3, a.z3);
-  lanes_add(ls->n, a.n);
-  lanes_add(ls->gx, a.gx);
-  lanes_add(ls->gy, a.gy);
-  lanes_add(ls->nodata, a.nodata);
-  memcpy(ls->maxd, &a.maxd, sizeof a.maxd);
-  return (int)hsum(a.special);
 }
 
-#define CHUNK_VARIANT(name, attr, clean)                                                         \
-  attr static int name(const tvUprightRow* u, double dy, int32_t i, int n, int store,           \
-                       tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {                 \
-    return chunk_body(u, dy, i, n, store, clean, ls, z0, z1, flag);                             \
+/* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
+ * x moments of length and z^2 differences go, with their y moments, into ls at its end */
+__attribute__((always_inline)) static inline void rows_body(const tvUprightRow* u,
+                                                           tvLaneSpan* spans, int nspans,
+                                                           int store, int clean, tvLaneSums* ls,
+                                                           double* z0o, double* z1o,
+                                                           int64_t* flago) {
+  const v4d zero = {0, 0, 0, 0};
+  Acc a;
+  a.xxlen = lanes_load(ls->xxlen);
+  a.xz2 = lanes_load(ls->xz2);
+  a.z3 = lanes_load(ls->z3);
+  a.n = lanes_load(ls->n);
+  a.gx = lanes_load(ls->gx);
+  a.gy = lanes_load(ls->gy);
+  a.maxd = lanes_load(ls->maxd);
+  a.nodata = lanes_load(ls->nodata);
+  for (int r = 0; r < nspans; r++) {
+    tvLaneSpan* sp = &spans[r];
+    double dy = sp->dy;
+    RowK rk = {dy * dy, u->ay * dy, {u->Ry[0] * dy, u->Ry[1] * dy, u->Ry[2] * dy}};
+    a.len = a.xlen = a.z2 = a.special = zero;
+    row_body(u, &rk, sp->row, sp->i, sp->n, store, clean, &a, z0o + sp->off, z1o + sp->off,
+             flago + sp->off);
+    lanes_add(ls->len, a.len);
+    lanes_add(ls->xlen, a.xlen);
+    lanes_add(ls->ylen, dy * a.len);
+    lanes_add(ls->yylen, (dy * dy) * a.len);
+    lanes_add(ls->xylen, dy * a.xlen);
+    lanes_add(ls->z2, a.z2);
+    lanes_add(ls->yz2, dy * a.z2);
+    sp->special = (int32_t)hsum(a.special);
+  }
+  memcpy(ls->xxlen, &a.xxlen, sizeof a.xxlen);
+  memcpy(ls->xz2, &a.xz2, sizeof a.xz2);
+  memcpy(ls->z3, &a.z3, sizeof a.z3);
+  memcpy(ls->n, &a.n, sizeof a.n);
+  memcpy(ls->gx, &a.gx, sizeof a.gx);
+  memcpy(ls->gy, &a.gy, sizeof a.gy);
+  memcpy(ls->maxd, &a.maxd, sizeof a.maxd);
+  memcpy(ls->nodata, &a.nodata, sizeof a.nodata);
+}
+
+#define ROWS_VARIANT(name, attr, clean)                                                         \
+  attr static void name(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int store,        \
+                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {                \
+    rows_body(u, spans, nspans, store, clean, ls, z0, z1, flag);                                \
   }
 
-CHUNK_VARIANT(chunk_base, , 0)
-CHUNK_VARIANT(chunk_base_clean, , 1)
+ROWS_VARIANT(rows_base, , 0)
+ROWS_VARIANT(rows_base_clean, , 1)
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_AVX2 1
-CHUNK_VARIANT(chunk_avx2, __attribute__((target("avx2"))), 0)
-CHUNK_VARIANT(chunk_avx2_clean, __attribute__((target("avx2"))), 1)
+ROWS_VARIANT(rows_avx2, __attribute__((target("avx2"))), 0)
+ROWS_VARIANT(rows_avx2_clean, __attribute__((target("avx2"))), 1)
 #endif
 
 int tv_upright_lanes(void) {
@@ -238,15 +267,21 @@ int tv_upright_lanes(void) {
 #endif
 }
 
-int tv_upright_chunk(const tvUprightRow* u, double dy, int32_t i, int n, int store, tvLaneSums* ls,
-                     double* z0, double* z1, int64_t* flag) {
+void tv_upright_rows(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int store,
+                     tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {
 #ifdef TV_AVX2
-  if (__builtin_cpu_supports("avx2"))
-    return u->clean ? chunk_avx2_clean(u, dy, i, n, store, ls, z0, z1, flag)
-                    : chunk_avx2(u, dy, i, n, store, ls, z0, z1, flag);
+  if (__builtin_cpu_supports("avx2")) {
+    if (u->clean)
+      rows_avx2_clean(u, spans, nspans, store, ls, z0, z1, flag);
+    else
+      rows_avx2(u, spans, nspans, store, ls, z0, z1, flag);
+    return;
+  }
 #endif
-  return u->clean ? chunk_base_clean(u, dy, i, n, store, ls, z0, z1, flag)
-                  : chunk_base(u, dy, i, n, store, ls, z0, z1, flag);
+  if (u->clean)
+    rows_base_clean(u, spans, nspans, store, ls, z0, z1, flag);
+  else
+    rows_base(u, spans, nspans, store, ls, z0, z1, flag);
 }
 
 void tv_upright_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
