@@ -47,6 +47,7 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->seg);
   free(s->cellbuf);
   free(s->env);
+  free(s->tmpl);
   free(s);
 }
 

@@ -94,6 +94,14 @@ struct tvContactScratch {
   size_t cellbuf_cap;
   double* env; /* per worker: the lower-envelope pieces of one plane */
   size_t env_cap, env_stride;
+  /* the template: one plane's segments (solid) or envelope (envelope mode), which every plane
+   * w in (tmpl_lo, tmpl_hi) sees shifted by (w - tmpl_w) (tmpl_su, tmpl_sz) in (u, z) */
+  double* tmpl;
+  size_t tmpl_cap;
+  int32_t tmpl_n;     /* its segments or pieces; 0: no template this query */
+  int32_t tmpl_count; /* the planes of the last query taken from it (tests read it) */
+  double tmpl_w, tmpl_lo, tmpl_hi, tmpl_su, tmpl_sz;
+  int slice_reference; /* tests: 1 cuts every plane itself (no template) */
 };
 
 /* Grow a buffer to hold n elements of size sz; 0 on success. */

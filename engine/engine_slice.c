@@ -60,6 +60,10 @@ typedef struct tvSliceFace {
   /* the lowest zmin of this face and all before it, of this one and all after it */
   double zmin_before, zmin_after;
   int32_t ra, rb; /* the rows whose planes it may meet */
+  /* a tread face extruded along the axle: the planes in (alo, ahi) cut both of its edges along
+   * the axle, so each in the same segment, shifted */
+  int32_t prism;
+  double alo, ahi;
   Edge edge[4];
 } tvSliceFace;
 
@@ -174,6 +178,88 @@ static size_t order_long_faces(tvSliceFace* face, size_t n, int32_t nrows, uint3
   return nw;
 }
 
+/* an edge along the axle (the wheel frame's y): the same x and z at both ends */
+static int along_axle(const double* p, const double* q) {
+  return p[0] == q[0] && p[2] == q[2] && p[1] != q[1];
+}
+
+/* whether face fv (vertices P, transformed) is a parallelogram with two opposite edges along the
+ * axle over one span (a tread face of an extruded wheel); if so, the range of plane positions w
+ * that cut both of those edges inside */
+static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double (*P)[3], double* alo,
+                      double* ahi) {
+  if (fv[3] == TV_MESH_NO_VERTEX) return 0;
+  for (int e = 0; e < 2; e++) {
+    int a0 = e, a1 = e + 1, b0 = e + 2, b1 = (e + 3) & 3;
+    const double *pa0 = mv->verts + 3 * (size_t)fv[a0], *pa1 = mv->verts + 3 * (size_t)fv[a1];
+    const double *pb0 = mv->verts + 3 * (size_t)fv[b0], *pb1 = mv->verts + 3 * (size_t)fv[b1];
+    if (!along_axle(pa0, pa1) || !along_axle(pb0, pb1) || pa1[1] != pb0[1] || pb1[1] != pa0[1])
+      continue;
+    double la = fmin(P[a0][1], P[a1][1]), ha = fmax(P[a0][1], P[a1][1]);
+    double lb = fmin(P[b0][1], P[b1][1]), hb = fmax(P[b0][1], P[b1][1]);
+    *alo = la > lb ? la : lb;
+    *ahi = ha < hb ? ha : hb;
+    return 1;
+  }
+  return 0;
+}
+
+static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut,
+                         double* seg);
+static void sort_segments(double* seg, int32_t n);
+static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_pieces);
+
+/* the template (see tvContactScratch): the plane of the middle row, cut without a height limit
+ * (a plane shifted down by camber may reach ground the template's plane does not), if every
+ * face it cuts is a tread face cut along the axle; the planes it stands for are those that cut
+ * these faces the same way and no other face */
+static int build_template(tvContactScratch* s, const double* R, int ax, int32_t nrows,
+                          tvMeshMode mode, tvError* err) {
+  s->tmpl_n = 0;
+  s->tmpl_count = 0;
+  s->tmpl_lo = s->tmpl_hi = 0.0;
+  // the axle's direction in (u, w, z): a plane moved by dw meets it dw / a_w further along
+  double au = ax ? R[1] : R[4], aw = ax ? R[4] : R[1], az = R[7];
+  if (s->slice_reference || s->nface == 0 || fabs(aw) < 0.5) return TV_OK;
+  int32_t rt = nrows / 2;
+  double wt = s->plane_w[s->plane_start[rt]];
+  double lo = -INFINITY, hi = INFINITY;
+  for (size_t k = 0; k < s->nface; k++) {
+    const tvSliceFace* F = &s->face[k];
+    if (wt > F->w[0] && wt <= F->w[F->nslab]) {
+      if (!F->prism) return TV_OK;
+      lo = F->alo > lo ? F->alo : lo;
+      hi = F->ahi < hi ? F->ahi : hi;
+    } else if (F->w[F->nslab] < wt) {
+      lo = F->w[F->nslab] > lo ? F->w[F->nslab] : lo;
+    } else {
+      hi = F->w[0] < hi ? F->w[0] : hi;
+    }
+  }
+  if (!(lo < wt && wt < hi)) return TV_OK;
+  size_t nt = s->nface;
+  if (tv_grow((void**)&s->tmpl, &s->tmpl_cap, SEG_STRIDE * nt + ENV_PER_SEG * nt + ENV_PER_ROW,
+              sizeof(double)))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow slice scratch");
+  int32_t n = cut_plane(s, rt, wt, INFINITY, s->tmpl);
+  if (mode != TV_MESH_SOLID && n > 0) {
+    // the envelope goes after the segments, then to the front
+    double* env = s->tmpl + SEG_STRIDE * nt;
+    sort_segments(s->tmpl, n);
+    n = envelope(s->tmpl, n, env, 4 * n + 8);
+    memmove(s->tmpl, env, sizeof(double) * PIECE * (size_t)n);
+  }
+  s->tmpl_n = n;
+  s->tmpl_w = wt;
+  s->tmpl_lo = lo;
+  s->tmpl_hi = hi;
+  s->tmpl_su = au / aw;
+  s->tmpl_sz = az / aw;
+  for (int32_t q = 0; q < s->nplanes; q++)
+    if (s->plane_w[q] > lo && s->plane_w[q] < hi) s->tmpl_count++;
+  return TV_OK;
+}
+
 int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContactScratch* s,
                      int* along_x, int32_t* nrows, int workers, tvError* err) {
   tvMeshView mv;
@@ -261,6 +347,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (wmax > whi) whi = wmax;
     tvSliceFace* F = &s->face[nt++];
     face_slabs((const double(*)[3])P, n, F);
+    F->prism = prism_face(&mv, fv, (const double(*)[3])P, &F->alo, &F->ahi);
     F->zmin = zmin;
     F->sign = nz < 0 ? 1.0 : -1.0;
     F->ukey = 0.5 * (umin + umax);
@@ -336,7 +423,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
       tv_grow((void**)&s->seg, &s->seg_cap, per_worker * (size_t)workers, sizeof(double)) ||
       tv_grow((void**)&s->env, &s->env_cap, env_per_worker * (size_t)workers, sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow slice scratch");
-  return TV_OK;
+  return build_template(s, R, ax, *nrows, mv.mode, err);
 }
 
 /* the segment in which plane W cuts face F, appended at seg[n] unless there is none or it lies
@@ -801,6 +888,27 @@ static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_p
   return ne;
 }
 
+/* the template's segments (solid) or pieces (envelope) as plane W sees them, without those
+ * wholly at or above zcut, into out; returns how many */
+static int32_t shift_template(const tvContactScratch* s, double W, double zcut, int solid,
+                              double* out) {
+  double dw = W - s->tmpl_w, du = dw * s->tmpl_su, dz = dw * s->tmpl_sz;
+  int32_t stride = solid ? SEG_STRIDE : PIECE, n = 0;
+  const double* t = s->tmpl;
+  for (int32_t k = 0; k < s->tmpl_n; k++, t += stride) {
+    double z0 = t[1] + dz, z1 = t[3] + dz;
+    if (z0 >= zcut && z1 >= zcut) continue;
+    double* o = out + stride * n++;
+    o[0] = t[0] + du;
+    o[1] = z0;
+    o[2] = t[2] + du;
+    o[3] = z1;
+    o[4] = t[4];
+    if (solid) o[5] = t[5];
+  }
+  return n;
+}
+
 void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int along_x, int32_t r,
                   tvMeshMode mode, int worker) {
   const tvGrid* g = tv_terrain_grid(t);
@@ -841,12 +949,17 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   c.frac = frac;
   double* seg = s->seg + s->seg_stride * (size_t)worker;
   for (int32_t q = p0; q < p1; q++) {
-    int32_t n = cut_plane(s, r, s->plane_w[q], zcut, seg);
+    double W = s->plane_w[q];
+    int tmpl = s->tmpl_n > 0 && W > s->tmpl_lo && W < s->tmpl_hi;
+    int32_t n = tmpl ? shift_template(s, W, zcut, mode == TV_MESH_SOLID, seg)
+                     : cut_plane(s, r, W, zcut, seg);
     if (n == 0) continue;
     PlaneSums ps;
     memset(&ps, 0, sizeof ps);
     if (mode == TV_MESH_SOLID) {
       add_pieces(&c, seg, n, 1, &ps);
+    } else if (tmpl) {
+      add_pieces(&c, seg, n, 0, &ps);
     } else {
       double* env = s->env + s->env_stride * (size_t)worker;
       int32_t max_pieces = 4 * n + 8;

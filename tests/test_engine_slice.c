@@ -3,6 +3,7 @@
  * contact beyond a wheel's sides. */
 #include <string.h>
 
+#include "engine_internal.h"
 #include "test_quadrature.h"
 #include "test_util.h"
 #include "tv_engine.h"
@@ -267,6 +268,76 @@ static void no_columns_beyond_the_sides(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* the largest difference between two results, relative to each quantity's scale: V, V_n and
+ * the area to themselves, centroids to the wheel's radius, the inertia to its trace */
+static double metrics_diff(const tvVolumeMetrics* a, const tvVolumeMetrics* b) {
+  double d = fabs(a->volume - b->volume) / fabs(b->volume);
+  d = fmax(d, fabs(a->hypervolume - b->hypervolume) / fabs(b->hypervolume));
+  d = fmax(d, fabs(a->area - b->area) / fabs(b->area));
+  double tr = fabs(b->inertia[0]) + fabs(b->inertia[4]) + fabs(b->inertia[8]);
+  for (int q = 0; q < 3; q++) {
+    d = fmax(d, fabs(a->centroid[q] - b->centroid[q]) / 0.25);
+    d = fmax(d, fabs(a->hyper_centroid[q] - b->hyper_centroid[q]) / 0.25);
+  }
+  for (int q = 0; q < 9; q++) d = fmax(d, fabs(a->inertia[q] - b->inertia[q]) / tr);
+  return d;
+}
+
+/* The planes in the middle of the grousered wheel's tread all see one cross-section, shifted:
+ * a query takes them from one template plane. It must agree with every plane cut on its own
+ * (the reference) to rounding, for yawed (rows along x and along y), cambered and spun wheels,
+ * both modes, on rough ground at three cell sizes; a small yaw and camber use the template */
+static void template_matches_plane_cuts(void** state) {
+  (void)state;
+  double cells[3] = {0.01, 0.005, 0.0137};
+  double yaw[6] = {0.0, 0.07, -0.3, 0.75, 1.6, 2.9}, roll[3] = {0.0, 0.09, -0.25};
+  tvMeshMode modes[2] = {TV_MESH_ENVELOPE, TV_MESH_SOLID};
+  tvContactOptions o = tv_contact_options_default();
+  o.method = TV_METHOD_SLICE;
+  o.exponent = 0.8;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvContactScratch* ref = tv_contact_scratch_create();
+  ref->slice_reference = 1;
+  tvError err;
+  int used = 0, cases = 0;
+  for (int k = 0; k < 2; k++) {
+    tvWheel* w = mesh(GROUSER, modes[k]);
+    for (int c = 0; c < 3; c++) {
+      int32_t n = (int32_t)ceil(1.2 / cells[c]);
+      tvGrid g = {n, n, cells[c], -0.6, -0.6};
+      tvRoughSpec rs = {0.0, 0.005, 0.5, 5, 0.5, 11 + (uint64_t)c};
+      tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+      assert_non_null(t);
+      for (int a = 0; a < 6; a++)
+        for (int b = 0; b < 3; b++) {
+          double spin = 0.37 * (a + 3 * b + 7 * c), x = 0.013 * (a - b), y = 0.011 * (c - a);
+          tvPose p = tv_pose_from_euler(x, y, tv_terrain_height_at(t, x, y) + 0.232, roll[b],
+                                        spin, yaw[a]);
+          tvVolumeMetrics m, mr;
+          assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m, &err), TV_OK);
+          assert_int_equal(tv_contact_query(t, w, &p, &o, ref, &mr, &err), TV_OK);
+          assert_int_equal(ref->tmpl_count, 0);
+          assert_true(mr.volume > 0);
+          double d = metrics_diff(&m, &mr);
+          if (d > 1e-10)
+            print_error("mode %d cell %g yaw %g roll %g: relative difference %.3g\n", k, cells[c],
+                        yaw[a], roll[b], d);
+          assert_true(d <= 1e-10);
+          assert_true(m.columns_in_contact == mr.columns_in_contact);
+          cases++;
+          if (s->tmpl_count > 0) used++;
+          // a small yaw and camber leave most of the tread's planes to the template
+          if (fabs(roll[b]) < 0.1 && (a == 0 || a == 1)) assert_true(s->tmpl_count > 10);
+        }
+      tv_terrain_destroy(t);
+    }
+    tv_wheel_destroy(w);
+  }
+  assert_true(used > cases / 2);
+  tv_contact_scratch_destroy(ref);
+  tv_contact_scratch_destroy(s);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -277,6 +348,7 @@ int main(void) {
       cmocka_unit_test(viper_wheel),
       cmocka_unit_test(slice_threads_bitwise),
       cmocka_unit_test(no_columns_beyond_the_sides),
+      cmocka_unit_test(template_matches_plane_cuts),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
