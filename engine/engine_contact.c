@@ -51,6 +51,7 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->lane_z0);
   free(s->lane_z1);
   free(s->lane_flag);
+  free(s->tmpl);
   free(s);
 }
 

@@ -98,6 +98,14 @@ struct tvContactScratch {
   double *lane_z0, *lane_z1;
   int64_t* lane_flag;
   size_t lane_z0_cap, lane_z1_cap, lane_flag_cap, lane_stride;
+  /* the template: one plane's segments (solid) or envelope (envelope mode), which every plane
+   * w in (tmpl_lo, tmpl_hi) sees shifted by (w - tmpl_w) (tmpl_su, tmpl_sz) in (u, z) */
+  double* tmpl;
+  size_t tmpl_cap;
+  int32_t tmpl_n;     /* its segments or pieces; 0: no template this query */
+  int32_t tmpl_count; /* the planes of the last query taken from it (tests read it) */
+  double tmpl_w, tmpl_lo, tmpl_hi, tmpl_su, tmpl_sz;
+  int slice_reference; /* tests: 1 cuts every plane itself (no template) */
 };
 
 /* Grow a buffer to hold n elements of size sz; 0 on success. */
