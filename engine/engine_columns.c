@@ -264,7 +264,7 @@ __attribute__((always_inline)) static inline void sums_extra(Sums* a, const tvFr
   a->contact++;
   a->area += w;
   double gx, gy;
-  tv_gradient_fast(h, g, i, j, &gx, &gy);
+  tv_gradient_fast(h, g, 0.5 / g->cell, i, j, &gx, &gy);
   a->gx += gx * w;
   a->gy += gy * w;
   if (hr - zmin > a->maxd) a->maxd = hr - zmin;

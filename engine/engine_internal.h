@@ -138,14 +138,14 @@ void tv_terrain_gradient(const float* h, int32_t nx, int32_t ny, double cell, in
                          double* gx, double* gy);
 
 /* central differences inside the grid where all four neighbours are known, else the careful
- * version */
-static inline void tv_gradient_fast(const float* h, const tvGrid* g, int32_t i, int32_t j,
-                                    double* gx, double* gy) {
+ * version; inv2h is 0.5 / cell, formed once by the caller */
+static inline void tv_gradient_fast(const float* h, const tvGrid* g, double inv2h, int32_t i,
+                                    int32_t j, double* gx, double* gy) {
   if (i > 0 && j > 0 && i + 1 < g->nx && j + 1 < g->ny) {
     size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
     float l = h[k - 1], r = h[k + 1], d = h[k - (size_t)g->nx], u = h[k + (size_t)g->nx];
     if (isfinite(l + r + d + u)) {
-      double inv = 0.5 / g->cell;
+      double inv = inv2h;
       *gx = ((double)r - (double)l) * inv;
       *gy = ((double)u - (double)d) * inv;
       return;
