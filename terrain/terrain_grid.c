@@ -62,6 +62,7 @@ tvTerrain* tv_terrain_alloc(const tvGrid* g, tvError* err) {
     return NULL;
   }
   t->grid = *g;
+  atomic_init(&t->edits, 0);
   return t;
 }
 
@@ -116,6 +117,7 @@ tvTerrain* tv_terrain_clone(const tvTerrain* t, tvError* err) {
 const tvGrid* tv_terrain_grid(const tvTerrain* t) { return &t->grid; }
 float* tv_terrain_heights(tvTerrain* t) {
   t->tiles_valid = 0;
+  tv_terrain_touch(t);
   return (float*)t->layers[0].data;
 }
 const float* tv_terrain_heights_const(const tvTerrain* t) { return (const float*)t->layers[0].data; }
@@ -140,6 +142,7 @@ int tv_terrain_attach_layer(tvTerrain* t, const char* name, tvLayerType type, vo
   if (t->nlayers == 0 && (strcmp(name, "height") != 0 || type != TV_LAYER_F32))
     return tv_error_set(err, TV_ERR_INVALID, "layer '%s': the first layer must be float32 'height'",
                         name);
+  tv_terrain_touch(t);
   tvLayer* l = &t->layers[t->nlayers++];
   memset(l, 0, sizeof *l);
   strcpy(l->name, name);
@@ -157,6 +160,7 @@ void* tv_terrain_add_layer(tvTerrain* t, const char* name, tvLayerType type, tvE
                    tv_layer_type_name(t->layers[k].type), tv_layer_type_name(type));
       return NULL;
     }
+    tv_terrain_touch(t);
     return t->layers[k].data;
   }
   size_t sz = tv_layer_type_size(type);
@@ -181,16 +185,21 @@ void* tv_terrain_layer(tvTerrain* t, const char* name, tvLayerType* type) {
   int k = find_layer(t, name);
   if (k < 0) return NULL;
   if (type) *type = t->layers[k].type;
+  tv_terrain_touch(t);
   return t->layers[k].data;
 }
 
 const void* tv_terrain_layer_const(const tvTerrain* t, const char* name, tvLayerType* type) {
-  return tv_terrain_layer((tvTerrain*)t, name, type);
+  int k = find_layer(t, name);
+  if (k < 0) return NULL;
+  if (type) *type = t->layers[k].type;
+  return t->layers[k].data;
 }
 
 int tv_terrain_remove_layer(tvTerrain* t, const char* name) {
   int k = find_layer(t, name);
   if (k <= 0) return TV_ERR_INVALID; /* missing, or the height layer */
+  tv_terrain_touch(t);
   if (t->layers[k].owned) free(t->layers[k].data);
   memmove(&t->layers[k], &t->layers[k + 1], (size_t)(t->nlayers - k - 1) * sizeof(tvLayer));
   t->nlayers--;
@@ -198,6 +207,10 @@ int tv_terrain_remove_layer(tvTerrain* t, const char* name) {
 }
 
 int tv_terrain_layer_count(const tvTerrain* t) { return t->nlayers; }
+
+uint64_t tv_terrain_edits(const tvTerrain* t) {
+  return atomic_load_explicit(&((tvTerrain*)t)->edits, memory_order_relaxed);
+}
 
 const char* tv_terrain_layer_info(const tvTerrain* t, int k, tvLayerType* type) {
   if (k < 0 || k >= t->nlayers) return NULL;

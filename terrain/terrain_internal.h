@@ -2,6 +2,8 @@
 #ifndef TV_TERRAIN_INTERNAL_H
 #define TV_TERRAIN_INTERNAL_H
 
+#include <stdatomic.h>
+
 #include "tv_terrain.h"
 
 #define TV_MAX_LAYERS 32
@@ -29,6 +31,9 @@ struct tvTerrain {
   int32_t tnx, tny;
   int tiles_valid;
   uint32_t soil_step; /* accepted steps of soil deformation so far */
+  /* moved on by every possible write (tv_terrain_edits); atomic: commits of disjoint regions
+   * hand out layers from several threads at once */
+  atomic_uint_fast64_t edits;
   /* a read-only mapping that some layers point into (terrain files), released on destroy */
   void* map_base;
   size_t map_len;
@@ -37,6 +42,11 @@ struct tvTerrain {
 /* Attach data as a layer without copying; owned says whether destroy frees it. */
 int tv_terrain_attach_layer(tvTerrain* t, const char* name, tvLayerType type, void* data,
                             int owned, tvError* err);
+
+/* Move the count of possible writes on (tv_terrain_edits). */
+static inline void tv_terrain_touch(tvTerrain* t) {
+  atomic_fetch_add_explicit(&t->edits, 1, memory_order_relaxed);
+}
 
 /* An empty terrain (no layers at all), for loaders that attach their own. */
 tvTerrain* tv_terrain_alloc(const tvGrid* g, tvError* err);

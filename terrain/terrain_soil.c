@@ -226,7 +226,24 @@ tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth, double 
   return r;
 }
 
+/* the state layers a soil needs, with their types */
+static const struct {
+  const char* name;
+  tvLayerType type;
+} state_layers[] = {{"soil_id", TV_LAYER_U8},      {"plastic_sinkage", TV_LAYER_F32},
+                    {"yield_pressure", TV_LAYER_F32}, {"shear_x", TV_LAYER_F32},
+                    {"shear_y", TV_LAYER_F32},        {"shear_step", TV_LAYER_U32},
+                    {"height0", TV_LAYER_F32}};
+
 int tv_soil_prepare(tvTerrain* t, tvError* err) {
+  // all there already: nothing is handed out for writing (tv_terrain_edits stays)
+  int ready = 1;
+  for (size_t k = 0; k < sizeof state_layers / sizeof state_layers[0] && ready; k++) {
+    tvLayerType type;
+    ready = tv_terrain_layer_const(t, state_layers[k].name, &type) != NULL &&
+            type == state_layers[k].type;
+  }
+  if (ready) return TV_OK;
   if (!tv_terrain_add_layer(t, "soil_id", TV_LAYER_U8, err) ||
       !tv_terrain_add_layer(t, "plastic_sinkage", TV_LAYER_F32, err) ||
       !tv_terrain_add_layer(t, "yield_pressure", TV_LAYER_F32, err) ||
@@ -409,6 +426,7 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   if (n <= 0 || !(volume > 0)) return 0.0;
   const tvGrid* g = tv_terrain_grid(t);
   float* h = (float*)t->layers[0].data;
+  tv_terrain_touch(t);
   const uint8_t* ids = tv_terrain_layer_const(t, "soil_id", NULL);
   double area = g->cell * g->cell, placed = 0.0;
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];

@@ -70,6 +70,13 @@ void* tv_terrain_layer(tvTerrain* t, const char* name, tvLayerType* type);
 const void* tv_terrain_layer_const(const tvTerrain* t, const char* name, tvLayerType* type);
 int tv_terrain_remove_layer(tvTerrain* t, const char* name);
 int tv_terrain_layer_count(const tvTerrain* t);
+
+/* A count of the terrain's possible writes: every call that hands out heights or a layer for
+ * writing (tv_terrain_heights, tv_terrain_layer, tv_terrain_add_layer), adds, attaches or
+ * removes a layer, or writes heights itself (tv_soil_deposit) moves it on. A reader that finds
+ * the same count after as before knows that nothing was written in between, provided writers
+ * write only through pointers handed out after their reads. Safe to read from many threads. */
+uint64_t tv_terrain_edits(const tvTerrain* t);
 /* Name and type of layer k (0 <= k < count); the height layer is layer 0. */
 const char* tv_terrain_layer_info(const tvTerrain* t, int k, tvLayerType* type);
 

@@ -63,6 +63,39 @@ static void layers_and_meta(void** state) {
   tv_terrain_destroy(NULL);
 }
 
+/* the count of possible writes: moved on by every mutable accessor, never by the const ones */
+static void edits_count_writers(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {8, 8, 0.1, 0, 0};
+  tvTerrain* t = tv_terrain_create(&g, &err);
+  assert_non_null(t);
+  uint64_t e = tv_terrain_edits(t);
+  // readers leave it
+  (void)tv_terrain_heights_const(t);
+  (void)tv_terrain_layer_const(t, "height", NULL);
+  (void)tv_terrain_max_over(t, 0, 0, 7, 7);
+  assert_true(tv_terrain_edits(t) == e);
+  // each writer moves it
+  (void)tv_terrain_heights(t);
+  assert_true(tv_terrain_edits(t) > e);
+  e = tv_terrain_edits(t);
+  assert_non_null(tv_terrain_add_layer(t, "a", TV_LAYER_F32, &err));
+  assert_true(tv_terrain_edits(t) > e);
+  e = tv_terrain_edits(t);
+  assert_non_null(tv_terrain_add_layer(t, "a", TV_LAYER_F32, &err)); /* the existing one */
+  assert_true(tv_terrain_edits(t) > e);
+  e = tv_terrain_edits(t);
+  assert_non_null(tv_terrain_layer(t, "a", NULL));
+  assert_true(tv_terrain_edits(t) > e);
+  e = tv_terrain_edits(t);
+  assert_null(tv_terrain_layer(t, "missing", NULL)); /* nothing handed out */
+  assert_true(tv_terrain_edits(t) == e);
+  assert_int_equal(tv_terrain_remove_layer(t, "a"), TV_OK);
+  assert_true(tv_terrain_edits(t) > e);
+  tv_terrain_destroy(t);
+}
+
 static void plane_and_normal(void** state) {
   (void)state;
   tvError err;
@@ -186,6 +219,7 @@ int main(void) {
       cmocka_unit_test(grid_checks),       cmocka_unit_test(layers_and_meta),
       cmocka_unit_test(plane_and_normal),  cmocka_unit_test(rough_deterministic),
       cmocka_unit_test(large_and_tiles),   cmocka_unit_test(base_helpers),
+      cmocka_unit_test(edits_count_writers),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

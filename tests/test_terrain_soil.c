@@ -129,7 +129,12 @@ static void deposits(void** state) {
   int64_t cells[2] = {20 * 40 + 20, 20 * 40 + 19};
   double wts[2] = {1, 1};
   int32_t box[4] = {19, 20, 20, 20};
+  // preparing a prepared terrain writes nothing; a deposit counts as a write
+  uint64_t edits = tv_terrain_edits(t);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  assert_true(tv_terrain_edits(t) == edits);
   double placed = tv_soil_deposit(t, &tab, cells, wts, 2, 2e-5, box, NULL, NULL, NULL);
+  assert_true(tv_terrain_edits(t) > edits);
   assert_rel(placed, 2e-5, 1e-12);
   const float* h = tv_terrain_heights_const(t);
   double vol = 0, steepest = 0;

@@ -86,6 +86,7 @@ typedef struct Gathered {
   Kin kin;
   tvSoilState st;
   uint32_t step;
+  uint64_t edits; /* the terrain's count of possible writes then (tv_terrain_edits) */
   size_t ncols;
   double length, width, b;
 } Gathered;
@@ -297,6 +298,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tvSoilState st;
   tv_soil_state(t, &st);
   uint32_t step = tv_soil_step(t);
+  const uint64_t edits = tv_terrain_edits(t);
   tv_quat_to_mat(pose->quat, R);
   // (the loop's inputs as locals: its stores to the columns could alias them otherwise)
   const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
@@ -407,6 +409,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
                        .kin = *kin,
                        .st = st,
                        .step = step,
+                       .edits = edits,
                        .ncols = ncols,
                        .length = *length,
                        .width = *width,
@@ -430,11 +433,14 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
+  // nothing written since the gather: every column's state is the one it read
+  const int unwritten = tv_terrain_edits(t) == last->edits;
   for (size_t q = 0; q < ncols; q++) {
     const Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
     size_t k = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
     if (col->idx != k || col->depth != (double)cc->depth) return 0;
+    if (unwritten) continue;
     ColState now = col_state(&st, h, k);
     if (!same_state(&col->was, &now)) return 0;
   }
