@@ -63,6 +63,13 @@ static double col_shear(const Col* col) {
   return col->sheared ? hypot(col->was.jx, col->was.jy) : 0.0;
 }
 
+/* |j| of a float displacement for the shear-work tally (a diagnostic): the squares of floats are
+ * exact in double and cannot overflow, so one sum and one root do what hypot does, at most a
+ * last bit apart */
+static inline double shear_length(float jx, float jy) {
+  return sqrt((double)jx * (double)jx + (double)jy * (double)jy);
+}
+
 /* Janosi-Hanamoto's share of the shear strength mobilised at displacement j (1 - e^0 is
  * exactly 0: no exp for a column not yet sheared) */
 static double janosi(double j, double K) {
@@ -725,7 +732,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     double dj = vt * dt;
     // (no shear yet: 1 - e^0 is exactly 0)
     double tmax = col->soil->c + col->pressure * col->tanphi;
-    double j0 = col_shear(col);
+    double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
     double tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
@@ -734,7 +741,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       jy[k] += (float)(col->vt[1] * dt);
       mark[k] = step + 1;
     }
-    double j1 = hypot(jx[k], jy[k]);
+    double j1 = shear_length(jx[k], jy[k]);
     double tau1 = tmax * janosi(j1, col->soil->K);
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     if (col->soil != slip_soil) {
