@@ -186,6 +186,21 @@ static inline double normalize(double* v) {
   return n;
 }
 
+/* the inward normal of a tread (cylinder, mesh) at world point p: towards the axle a (world,
+ * unit) through c in the wheel's plane; (0, 0, 1) on the axle */
+static inline void tread_normal(const double* a, const double* c, const double* p, double* n) {
+  double q[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
+  double qa = dot(q, a);
+  double r[3] = {q[0] - qa * a[0], q[1] - qa * a[1], q[2] - qa * a[2]};
+  double rn = sqrt(dot(r, r));
+  if (rn > 0) {
+    double inv = 1.0 / rn;
+    for (int k = 0; k < 3; k++) n[k] = -(r[k] * inv);
+  } else {
+    n[0] = 0, n[1] = 0, n[2] = 1;
+  }
+}
+
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
  * plane (cylinders and meshes: their treads), towards the core circle for a torus */
 static inline void wheel_normal(const tvWheel* w, const double* R, const double* c,
@@ -318,6 +333,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const int full =
       st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
   const int keeps_shear = st.shear_x && st.shear_step && step > 0;
+  const int torus = w->kind == TV_WHEEL_TORUS;
+  const double axle[3] = {R[1], R[4], R[7]};
   double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
   // (the soil set and its tan phi of the last soil id met: a patch is mostly of one soil)
   int last_id = -1;
@@ -343,7 +360,10 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     double p[3] = {x0 + (cc->i + 0.5) * cell, y0 + (cc->j + 0.5) * cell,
                    was.h - 0.5 * cc->depth}; /* middle of the penetrated column, on the tread */
     double n[3];
-    wheel_normal(w, R, c, p, n);
+    if (torus)
+      wheel_normal(w, R, c, p, n);
+    else
+      tread_normal(axle, c, p, n);
     double cz = dot(n, kz);
     double r[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]}, wr[3];
     cross(om, r, wr);
