@@ -230,7 +230,7 @@ tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth, double 
 static const struct {
   const char* name;
   tvLayerType type;
-} state_layers[] = {{"soil_id", TV_LAYER_U8},      {"plastic_sinkage", TV_LAYER_F32},
+} state_layers[] = {{"soil_id", TV_LAYER_U8},         {"plastic_sinkage", TV_LAYER_F32},
                     {"yield_pressure", TV_LAYER_F32}, {"shear_x", TV_LAYER_F32},
                     {"shear_y", TV_LAYER_F32},        {"shear_step", TV_LAYER_U32},
                     {"height0", TV_LAYER_F32}};

@@ -216,9 +216,9 @@ static void base_helpers(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(grid_checks),       cmocka_unit_test(layers_and_meta),
-      cmocka_unit_test(plane_and_normal),  cmocka_unit_test(rough_deterministic),
-      cmocka_unit_test(large_and_tiles),   cmocka_unit_test(base_helpers),
+      cmocka_unit_test(grid_checks),         cmocka_unit_test(layers_and_meta),
+      cmocka_unit_test(plane_and_normal),    cmocka_unit_test(rough_deterministic),
+      cmocka_unit_test(large_and_tiles),     cmocka_unit_test(base_helpers),
       cmocka_unit_test(edits_count_writers),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
