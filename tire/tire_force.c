@@ -63,6 +63,13 @@ static double col_shear(const Col* col) {
   return col->sheared ? hypot(col->was.jx, col->was.jy) : 0.0;
 }
 
+/* |j| of a float displacement for the shear-work tally (a diagnostic): the squares of floats are
+ * exact in double and cannot overflow, so one sum and one root do what hypot does, at most a
+ * last bit apart */
+static inline double shear_length(float jx, float jy) {
+  return sqrt((double)jx * (double)jx + (double)jy * (double)jy);
+}
+
 /* Janosi-Hanamoto's share of the shear strength mobilised at displacement j (1 - e^0 is
  * exactly 0: no exp for a column not yet sheared) */
 static double janosi(double j, double K) {
@@ -86,6 +93,7 @@ typedef struct Gathered {
   Kin kin;
   tvSoilState st;
   uint32_t step;
+  uint64_t edits; /* the terrain's count of possible writes then (tv_terrain_edits) */
   size_t ncols;
   double length, width, b;
 } Gathered;
@@ -176,6 +184,21 @@ static inline double normalize(double* v) {
     for (int k = 0; k < 3; k++) v[k] *= inv;
   }
   return n;
+}
+
+/* the inward normal of a tread (cylinder, mesh) at world point p: towards the axle a (world,
+ * unit) through c in the wheel's plane; (0, 0, 1) on the axle */
+static inline void tread_normal(const double* a, const double* c, const double* p, double* n) {
+  double q[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
+  double qa = dot(q, a);
+  double r[3] = {q[0] - qa * a[0], q[1] - qa * a[1], q[2] - qa * a[2]};
+  double rn = sqrt(dot(r, r));
+  if (rn > 0) {
+    double inv = 1.0 / rn;
+    for (int k = 0; k < 3; k++) n[k] = -(r[k] * inv);
+  } else {
+    n[0] = 0, n[1] = 0, n[2] = 1;
+  }
 }
 
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
@@ -297,6 +320,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tvSoilState st;
   tv_soil_state(t, &st);
   uint32_t step = tv_soil_step(t);
+  const uint64_t edits = tv_terrain_edits(t);
   tv_quat_to_mat(pose->quat, R);
   // (the loop's inputs as locals: its stores to the columns could alias them otherwise)
   const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
@@ -309,6 +333,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const int full =
       st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
   const int keeps_shear = st.shear_x && st.shear_step && step > 0;
+  const int torus = w->kind == TV_WHEEL_TORUS;
+  const double axle[3] = {R[1], R[4], R[7]};
   double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
   // (the soil set and its tan phi of the last soil id met: a patch is mostly of one soil)
   int last_id = -1;
@@ -334,7 +360,10 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     double p[3] = {x0 + (cc->i + 0.5) * cell, y0 + (cc->j + 0.5) * cell,
                    was.h - 0.5 * cc->depth}; /* middle of the penetrated column, on the tread */
     double n[3];
-    wheel_normal(w, R, c, p, n);
+    if (torus)
+      wheel_normal(w, R, c, p, n);
+    else
+      tread_normal(axle, c, p, n);
     double cz = dot(n, kz);
     double r[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]}, wr[3];
     cross(om, r, wr);
@@ -407,6 +436,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
                        .kin = *kin,
                        .st = st,
                        .step = step,
+                       .edits = edits,
                        .ncols = ncols,
                        .length = *length,
                        .width = *width,
@@ -430,11 +460,14 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
+  // nothing written since the gather: every column's state is the one it read
+  const int unwritten = tv_terrain_edits(t) == last->edits;
   for (size_t q = 0; q < ncols; q++) {
     const Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
     size_t k = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
     if (col->idx != k || col->depth != (double)cc->depth) return 0;
+    if (unwritten) continue;
     ColState now = col_state(&st, h, k);
     if (!same_state(&col->was, &now)) return 0;
   }
@@ -719,7 +752,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     double dj = vt * dt;
     // (no shear yet: 1 - e^0 is exactly 0)
     double tmax = col->soil->c + col->pressure * col->tanphi;
-    double j0 = col_shear(col);
+    double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
     double tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
@@ -728,7 +761,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       jy[k] += (float)(col->vt[1] * dt);
       mark[k] = step + 1;
     }
-    double j1 = hypot(jx[k], jy[k]);
+    double j1 = shear_length(jx[k], jy[k]);
     double tau1 = tmax * janosi(j1, col->soil->K);
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     if (col->soil != slip_soil) {
