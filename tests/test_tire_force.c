@@ -263,6 +263,72 @@ static void batch_commit_equals_serial(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* tiles below their cells: the footprint's pruning would then miss ground */
+static int stale_tiles(const tvTerrain* t) {
+  const tvGrid* g = tv_terrain_grid(t);
+  const float* h = tv_terrain_layer_const(t, "height", NULL);
+  int stale = 0;
+  for (int32_t j0 = 0; j0 < g->ny; j0 += TV_TILE)
+    for (int32_t i0 = 0; i0 < g->nx; i0 += TV_TILE) {
+      int32_t i1 = i0 + TV_TILE < g->nx ? i0 + TV_TILE - 1 : g->nx - 1;
+      int32_t j1 = j0 + TV_TILE < g->ny ? j0 + TV_TILE - 1 : g->ny - 1;
+      float m = -INFINITY;
+      for (int32_t j = j0; j <= j1; j++)
+        for (int32_t i = i0; i <= i1; i++) {
+          float v = h[(size_t)j * (size_t)g->nx + (size_t)i];
+          m = v > m ? v : m;
+        }
+      stale += tv_terrain_max_over(t, i0, j0, i1, j1) < (double)m;
+    }
+  return stale;
+}
+
+/* a deep, slipping wheel bulldozing: its pushed soil slides past the rim, and the tiles cover
+ * what the slides raised */
+static void bulldozed_tiles(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {200, 200, 0.01, -1.0, -1.0};
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  tab.soil[0].bulldoze = 1.0;
+  tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
+  tvContactScratch* cs = tv_contact_scratch_create();
+  tvForceScratch* fs = tv_force_scratch_create();
+  tvForceParams fp = tv_force_params_default();
+  tvSoilBalance bal;
+  memset(&bal, 0, sizeof bal);
+  for (int step = 0; step < 12; step++) {
+    tvPose p = tv_pose_from_euler(-0.3 + 0.02 * step, 0, 0.125 - 0.05, 0, 0, 0);
+    tvWheelMotion mo;
+    memset(&mo, 0, sizeof mo);
+    mo.vel[0] = 0.1;
+    mo.omega[1] = 0.1 / 0.125 / 0.4;
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvVolumeMetrics m;
+    assert_int_equal(tv_contact_query(t, w, &p, &o, cs, &m, &err), TV_OK);
+    size_t nc;
+    const tvContactColumn* c = tv_contact_columns(cs, &nc);
+    tvWrench wr;
+    assert_int_equal(tv_wheel_wrench(t, &tab, w, &p, &mo, &m, c, nc, &fp, fs, &wr, &err), TV_OK);
+    assert_int_equal(tv_wheel_commit(t, &tab, w, &p, &mo, &m, c, nc, &fp, 0.2, 1, fs, &bal, &err),
+                     TV_OK);
+    tv_soil_step_end(t);
+    assert_int_equal(stale_tiles(t), 0);
+  }
+  assert_true(bal.deposited > 0);
+  tv_contact_scratch_destroy(cs);
+  tv_force_scratch_destroy(fs);
+  tv_wheel_destroy(w);
+  tv_terrain_destroy(t);
+}
+
 /* The columns' plan areas add up to the engine's contact area, less than whole cells at the
  * rim (a yawed cylinder's ends cut cells; the patch's edges end inside cells), and within 1 % of
  * the closed-form patch. Cohesion is put on whole cells: on a grousered wheel the soil between
@@ -307,6 +373,7 @@ int main(void) {
       cmocka_unit_test(slope_frame),
       cmocka_unit_test(references),
       cmocka_unit_test(batch_commit_equals_serial),
+      cmocka_unit_test(bulldozed_tiles),
       cmocka_unit_test(column_areas_and_cohesion),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

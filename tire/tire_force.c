@@ -203,8 +203,8 @@ static inline void tread_normal(const double* a, const double* c, const double* 
 
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
  * plane (cylinders and meshes: their treads), towards the core circle for a torus */
-static inline void wheel_normal(const tvWheel* w, const double* R, const double* c,
-                                const double* p, double* n) {
+static inline void wheel_normal(const tvWheel* w, const double* R, const double* c, const double* p,
+                                double* n) {
   double a[3] = {R[1], R[4], R[7]};
   double q[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
   double qa = dot(q, a);
@@ -330,8 +330,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
                kz[3] = {kin->z[0], kin->z[1], kin->z[2]};
   const double x0 = g->x0, y0 = g->y0, cell = g->cell;
   const size_t nx = (size_t)g->nx;
-  const int full =
-      st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
+  const int full = st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
   const int keeps_shear = st.shear_x && st.shear_step && step > 0;
   const int torus = w->kind == TV_WHEEL_TORUS;
   const double axle[3] = {R[1], R[4], R[7]};
@@ -676,6 +675,14 @@ static void band_box(const tvGrid* g, const double* c, const Kin* kin, double ra
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
+/* grow box a = {i0, j0, i1, j1} to hold box b */
+static void grow_box(int32_t* a, const int32_t* b) {
+  if (b[0] < a[0]) a[0] = b[0];
+  if (b[1] < a[1]) a[1] = b[1];
+  if (b[2] > a[2]) a[2] = b[2];
+  if (b[3] > a[3]) a[3] = b[3];
+}
+
 static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
                       const tvWheelMotion* mo, const tvVolumeMetrics* m,
                       const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
@@ -782,6 +789,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     b0.columns++;
   }
   b0.transported = transported;
+  int32_t changed[4];
+  memcpy(changed, box, sizeof changed);
   // the rim: cells next to the contact patch, not in it
   if (displaced > 0 || transported > 0) {
     for (int e = 0; e < 2; e++) box[e] = box[e] - 2 < 0 ? 0 : box[e] - 2;
@@ -794,6 +803,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
     memset(s->mark, 0, nb);
     for (size_t q = 0; q < ncols; q++) s->mark[box_index(box, cols[q].i, cols[q].j)] = 1;
+    // what the deposits and their slides change, for the tiles (box stays the marks' frame)
+    for (int e = 0; e < 4; e++) changed[e] = box[e];
     // (the rim, 2, only where a deposit goes there)
     int rim_marked = 0;
     const double* c = pose->pos;
@@ -821,6 +832,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
           return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the slide scratch");
         b0.deposited +=
             tv_soil_deposit(t, tab, s->rim, s->rimw, n, displaced, dbox, s->mark, box, s->slide);
+        grow_box(changed, dbox);
       }
     }
     // transported soil (slip) in a band across the track 0.6 R behind the axle (ahead when
@@ -882,14 +894,11 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
           return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the slide scratch");
         b0.deposited +=
             tv_soil_deposit(t, tab, s->rim, s->rimw, n, transported, dbox, s->mark, box, s->slide);
-        if (dbox[0] < box[0]) box[0] = dbox[0];
-        if (dbox[1] < box[1]) box[1] = dbox[1];
-        if (dbox[2] > box[2]) box[2] = dbox[2];
-        if (dbox[3] > box[3]) box[3] = dbox[3];
+        grow_box(changed, dbox);
       }
     }
   }
-  int32_t i0 = box[0] - 2, j0 = box[1] - 2, i1 = box[2] + 2, j1 = box[3] + 2;
+  int32_t i0 = changed[0] - 2, j0 = changed[1] - 2, i1 = changed[2] + 2, j1 = changed[3] + 2;
   if (shared)
     tv_terrain_refresh_tiles(t, i0, j0, i1, j1);
   else
