@@ -409,7 +409,10 @@ static void clip_dx(Row* w, double lo, double hi) {
   double a0 = (double)w->ia, b0 = (double)w->ib;
   x0 = x0 < a0 ? a0 : x0 > b0 + 1.0 ? b0 + 1.0 : x0;
   x1 = x1 > b0 ? b0 : x1 < a0 - 1.0 ? a0 - 1.0 : x1;
-  int32_t i0 = (int32_t)floor(x0), i1 = (int32_t)ceil(x1);
+  // floor and ceil by truncation: x0 >= a0 >= 0, and x1 >= -1 truncates up to its ceiling
+  // where it is below 0
+  int32_t i0 = (int32_t)x0, i1 = (int32_t)x1;
+  i1 += (double)i1 < x1;
   if (i0 > w->ia) w->ia = i0;
   if (i1 < w->ib) w->ib = i1;
 }
@@ -653,6 +656,7 @@ static void lane_setup(const Row* w, tvUprightRow* u) {
   u->hwin = an->hw - an->ex - an->ey;
   u->hwout = an->hw + an->ex + an->ey;
   u->tilted = !an->upright;
+  u->quiet = u->clean && u->torus && !u->tilted && f->zmax <= u->hole;
   if (u->tilted) {
     const double* R = f->R;
     for (int k = 0; k < 3; k++) {

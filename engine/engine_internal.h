@@ -161,6 +161,8 @@ static inline void tv_gradient_fast(const float* h, const tvGrid* g, double inv2
 typedef struct tvUprightRow {
   int32_t nx;                   /* columns in a row of the grid */
   int clean;                    /* 1: no no-data cell in the footprint nor next to it */
+  int quiet;                    /* 1: clean, an upright torus and the ground below its hole:
+                                   the kernel leaves no column to the column code */
   double xb;                    /* dx of the grid's column 0 */
   double cell, cz;              /* cell size, wheel centre height */
   double ax, ay;                /* qy = ax dx + ay dy: position along the axle */

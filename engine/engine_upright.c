@@ -80,8 +80,10 @@ typedef struct RowK {
 } RowK;
 
 /* four columns: heights from pr (this row, with its neighbours at pr[-1] and pr[4]), pd and
- * pu (the rows below and above), centres at dx; live marks the lanes that count. clean: no
- * no-data can be near, so neither the heights nor the gradients need a check. */
+ * pu (the rows below and above), centres at dx; live marks the lanes that count. clean: 1 no
+ * no-data can be near, so neither the heights nor the gradients need a check; 2 besides, an
+ * upright torus whose ground lies below its hole and nothing to store: no column can be left
+ * to the column code, so no flags either. */
 __attribute__((always_inline)) static inline void block(const tvUprightRow* u, const RowK* rk,
                                                        Acc* a,
                                                        const float* pr, const float* pd,
@@ -94,7 +96,9 @@ __attribute__((always_inline)) static inline void block(const tvUprightRow* u, c
   v4d c0 = dx * dx + rk->dy2 - qy * qy;
   v4d z0, z1;
   v4l pen, simple;
-  if (u->tilted) {
+  // (quiet: an upright torus, known when compiled)
+  int tilted = clean == 2 ? 0 : u->tilted, torus = clean == 2 ? 1 : u->torus;
+  if (tilted) {
     // the column code's test of the ground point, then the entry below it: the closed form
     // with qy held at the ground (engine_columns.c, frozen_guess) and three Newton steps on
     // P^2 - k4 Q; a lane whose last step is not below a nanometre goes to the column code
@@ -122,13 +126,13 @@ __attribute__((always_inline)) static inline void block(const tvUprightRow* u, c
     // column code's marching
     pen = live & ((in & ((z < hr) | ~conv)) | (~low & (hr > u->zlow)));
     simple = pen & in & conv;
-  } else if (u->torus) {
+  } else if (torus) {
     v4d s2 = u->r2 - qy * qy;
     v4d so = u->Rm + vsqrt(vmax(s2, zero)), tt = so * so - c0;
     z0 = -vsqrt(vmax(tt, zero));
     z1 = hr;
     pen = live & (s2 > zero) & (tt > zero) & (z0 < hr);
-    simple = pen & (hr <= u->hole);
+    simple = clean == 2 ? pen : pen & (hr <= u->hole);
   } else {
     v4d tt = u->R2 - c0, zt = vsqrt(vmax(tt, zero)), aq = vmax(qy, -qy);
     z0 = -zt;
@@ -142,7 +146,6 @@ __attribute__((always_inline)) static inline void block(const tvUprightRow* u, c
     simple &= (gs - gs) == zero;
     a->nodata += sel(live & (hz != hz), one);
   }
-  v4l special = pen & ~simple;
   v4d len = sel(simple, z1 - z0), z2 = sel(simple, z1 * z1 - z0 * z0);
   a->len += len;
   a->xlen += dx * len;
@@ -154,9 +157,12 @@ __attribute__((always_inline)) static inline void block(const tvUprightRow* u, c
   a->gx += sel(simple, gx);
   a->gy += sel(simple, gy);
   a->maxd = vmax(a->maxd, sel(simple, hr - z0));
-  a->special += sel(special, one);
-  v4l fl = (simple & 1) | (special & 2);
-  memcpy(flo, &fl, sizeof fl);
+  if (clean < 2) {
+    v4l special = pen & ~simple;
+    a->special += sel(special, one);
+    v4l fl = (simple & 1) | (special & 2);
+    memcpy(flo, &fl, sizeof fl);
+  }
   if (store) {
     memcpy(z0o, &z0, sizeof z0);
     memcpy(z1o, &z1, sizeof z1);
@@ -174,8 +180,9 @@ __attribute__((always_inline)) static inline void row_body(const tvUprightRow* u
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
   // dx from i and the lane, not by steps: the bits of every column's dx as the column code's
-  for (; k + TV_LANES <= n; k += TV_LANES) {
-    v4d dx = u->xb + ((double)(i + k) + lane) * u->cell;
+  double ik = (double)i; /* i + k, counted in doubles (exact) */
+  for (; k + TV_LANES <= n; k += TV_LANES, ik += TV_LANES) {
+    v4d dx = u->xb + (ik + lane) * u->cell;
     block(u, rk, a, row + i + k, down + i + k, up + i + k, dx, all, clean, store, z0o + k,
           z1o + k, flago + k);
   }
@@ -253,10 +260,12 @@ __attribute__((always_inline)) static inline void rows_body(const tvUprightRow* 
 
 ROWS_VARIANT(rows_base, , 0)
 ROWS_VARIANT(rows_base_clean, , 1)
+ROWS_VARIANT(rows_base_quiet, , 2)
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_AVX2 1
 ROWS_VARIANT(rows_avx2, __attribute__((target("avx2"))), 0)
 ROWS_VARIANT(rows_avx2_clean, __attribute__((target("avx2"))), 1)
+ROWS_VARIANT(rows_avx2_quiet, __attribute__((target("avx2"))), 2)
 #endif
 
 int tv_upright_lanes(void) {
@@ -271,14 +280,18 @@ void tv_upright_rows(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int s
                      tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {
 #ifdef TV_AVX2
   if (__builtin_cpu_supports("avx2")) {
-    if (u->clean)
+    if (u->quiet && !store)
+      rows_avx2_quiet(u, spans, nspans, store, ls, z0, z1, flag);
+    else if (u->clean)
       rows_avx2_clean(u, spans, nspans, store, ls, z0, z1, flag);
     else
       rows_avx2(u, spans, nspans, store, ls, z0, z1, flag);
     return;
   }
 #endif
-  if (u->clean)
+  if (u->quiet && !store)
+    rows_base_quiet(u, spans, nspans, store, ls, z0, z1, flag);
+  else if (u->clean)
     rows_base_clean(u, spans, nspans, store, ls, z0, z1, flag);
   else
     rows_base(u, spans, nspans, store, ls, z0, z1, flag);

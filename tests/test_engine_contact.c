@@ -315,6 +315,17 @@ static void lanes_match_columns(void** state) {
         assert_abs(ca[c].z_low, cb[c].z_low, 1e-6);
         assert_abs(ca[c].area, cb[c].area, 1e-12);
       }
+      // without the columns and the hypervolume (the kernel's lightest variants)
+      tvVolumeMetrics bc, bd;
+      tvContactOptions bare = tv_contact_options_default();
+      assert_int_equal(tv_contact_query(t, wheels[k], &p, &bare, s1, &bc, &err), TV_OK);
+      bare.method = TV_METHOD_RAYS;
+      assert_int_equal(tv_contact_query(t, wheels[k], &p, &bare, s2, &bd, &err), TV_OK);
+      assert_rel(bc.volume, a.volume, 1e-12);
+      assert_rel(bc.volume, bd.volume, tol);
+      assert_int_equal(bc.columns_in_contact, bd.columns_in_contact);
+      for (int q = 0; q < 3; q++) assert_abs(bc.centroid[q], bd.centroid[q], tol);
+      for (int q = 0; q < 9; q++) assert_abs(bc.inertia[q], bd.inertia[q], tol * bc.inertia[0]);
     }
   }
   for (int k = 0; k < NW; k++) tv_wheel_destroy(wheels[k]);
