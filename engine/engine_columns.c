@@ -471,7 +471,7 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   // the lane kernel: upright wheels, and tori tilted by less than 60 degrees (the entry's
   // closed-form guess holds qy fixed, which a steeper tilt spoils)
   int tilted = !an->upright && an->kind == TV_WHEEL_TORUS && an->narc >= 0 && fabs(an->az) < 0.5;
-  an->lanes = (an->upright || tilted) && method != TV_METHOD_RAYS && tv_upright_lanes();
+  an->lanes = (an->upright || tilted) && method != TV_METHOD_RAYS && tv_lanes_available();
 }
 
 /* clip the row's columns to the lines within pmax of the axle's plane and qmax along the axle:
@@ -635,7 +635,7 @@ __attribute__((flatten)) static void row_general(Row* w, Sums* a) {
 }
 
 /* the lane kernel's constants for a query's rows */
-static void lane_setup(const Row* w, tvUprightRow* u) {
+static void lane_setup(const Row* w, tvLaneRow* u) {
   const tvFrame* f = w->f;
   const tvGrid* g = w->g;
   const tvAnalytic* an = w->an;
@@ -747,9 +747,9 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   size_t base = s->lane_stride * (size_t)worker;
   double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
   int64_t* flag = s->lane_flag + base;
-  tvUprightRow u;
+  tvLaneRow u;
   lane_setup(&rows[0], &u);
-  tv_upright_rows(&u, spans, nspans, store, &ls, z0, z1, flag);
+  tv_lanes_rows(&u, spans, nspans, store, &ls, z0, z1, flag);
   for (int32_t r = r0; r < r1; r++) {
     int k = lane_of[r - r0];
     if (k < 0 || (!store && spans[k].special == 0)) continue;
@@ -760,7 +760,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
     sums_fold_dy(&a, rows[r - r0].dy);
     sums_store(acc, &a, g->cell * g->cell / 12.0);
   }
-  tv_upright_fold(&ls, g->cell * g->cell, acc);
+  tv_lanes_fold(&ls, g->cell * g->cell, acc);
 }
 
 /* mesh lines from Embree: k x k sub-columns per column, each exact along z */

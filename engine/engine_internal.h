@@ -154,11 +154,11 @@ static inline void tv_gradient_fast(const float* h, const tvGrid* g, double inv2
   tv_terrain_gradient(h, g->nx, g->ny, g->cell, i, j, gx, gy);
 }
 
-/* Upright wheels (engine_upright.c): one row's constants for the lane kernel. Offsets are from
+/* The lane kernel (engine_lanes.c): its constants for a query's rows. Offsets are from
  * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
  * the row must not lie on the grid's border nor its columns touch the border. */
 #define TV_LANES 4
-typedef struct tvUprightRow {
+typedef struct tvLaneRow {
   int32_t nx;                   /* columns in a row of the grid */
   int clean;                    /* 1: no no-data cell in the footprint nor next to it */
   int quiet;                    /* 1: clean, an upright torus and the ground below its hole:
@@ -177,7 +177,7 @@ typedef struct tvUprightRow {
   double Rx[3], Ry[3], d[3], dd, e, inv_e;
   double k4, pc, az;            /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
   double zsafe, zlow;           /* one entry below zsafe; the wheel's lowest height */
-} tvUprightRow;
+} tvLaneRow;
 
 /* one row's columns for the lane kernel: off the grid's border (the kernel reads every
  * column's four neighbours) */
@@ -203,15 +203,15 @@ typedef struct tvLaneSums {
 /* The rows of spans in turn: adds their simple columns to ls and writes per column, from the
  * span's off, a flag (1 simple, 2 for the general code, 0 not penetrated) and, where store is
  * set, its interval (z0, z1). The buffers hold each span's n rounded up to TV_LANES. */
-void tv_upright_rows(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int store,
+void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,
                      tvLaneSums* ls, double* z0, double* z1, int64_t* flag);
 
 /* 1 where the lane kernel runs on whole vector registers (x86-64 with AVX2), else 0: then the
  * engine keeps to the column code. */
-int tv_upright_lanes(void);
+int tv_lanes_available(void);
 
 /* The lanes' sums, weighted by the cell area cA, added to an accumulator in lane order. */
-void tv_upright_fold(const tvLaneSums* ls, double cA, tvAcc* acc);
+void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc);
 
 /* The analytic constants of a cylinder or torus wheel for a frame whose footprint is set. */
 void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f);

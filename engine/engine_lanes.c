@@ -1,20 +1,23 @@
-/* engine_upright.c: the columns of an upright wheel (its axle horizontal), four at a time.
+/* engine_lanes.c: the lane kernel: the columns of an analytic wheel four at a time.
  *
  * Where the axle is horizontal, a vertical line meets a cylinder or a torus from below at a
  * closed-form height: with c0 the squared distance of the line from the axle and qy its
  * position along the axle, the cylinder's lower surface is at z0 = -sqrt(R^2 - c0) and the
- * torus's at -sqrt(so^2 - c0), so = Rm + sqrt(r^2 - qy^2) (relative to the wheel centre). Most penetrated columns are then one interval [z0, z1], z1 the
- * ground (or the cylinder's top). The rest (a torus column whose ground reaches the hole's
- * height, a cylinder's cell cut by a flat end, no-data next to a column) are flagged for the
- * general column code.
+ * torus's at -sqrt(so^2 - c0), so = Rm + sqrt(r^2 - qy^2) (relative to the wheel centre). A
+ * tilted torus's entry below the ground comes from a closed-form guess and three Newton steps.
+ * Most penetrated columns are then one interval [z0, z1], z1 the ground (or the cylinder's
+ * top). The rest (a torus column whose ground reaches the hole's height, a cylinder's cell cut
+ * by a flat end, no-data next to a column, a Newton lane that has not converged) are flagged
+ * for the column code (engine_columns.c).
  *
  * Columns go in fixed lanes of TV_LANES, each lane with its own running sums, folded in lane
- * order at the end of the row: the same bits whatever the machine's vector width (no fused
- * multiply-add: -ffp-contract=off for this file). The lanes are GCC vector types; machines with
- * AVX2 take a clone on whole registers. Split into SSE2 halves the kernel measured twice as slow
- * as the column code (11 against 5.4 us per upright torus query), so elsewhere the engine keeps
- * to the column code (tv_upright_lanes). Forced on, the portable clone gave the AVX2 clone's
- * bits (terravol contact --json, torus and cylinder at 5 mm, compared with cmp).
+ * order at the end of a row group (tv_lanes_fold): the same bits whatever the machine's
+ * vector width (no fused multiply-add: -ffp-contract=off for this file). The lanes are GCC
+ * vector types; machines with AVX2 take a clone on whole registers. Split into SSE2 halves the
+ * kernel measured twice as slow as the column code (11 against 5.4 us per upright torus
+ * query), so elsewhere the engine keeps to the column code (tv_lanes_available). Forced on, the
+ * portable clone gave the AVX2 clone's bits (terravol contact --json, torus and cylinder at
+ * 5 mm, compared with cmp).
  */
 #include <math.h>
 #include <string.h>
@@ -69,7 +72,7 @@ static inline void lanes_add(double* p, v4d x) {
   memcpy(p, &x, sizeof x);
 }
 
-/* a chunk's running sums, lane by lane */
+/* a row group's running sums, lane by lane (len, xlen, z2 and special per row) */
 typedef struct Acc {
   v4d len, xlen, xxlen, z2, xz2, z3, n, gx, gy, maxd, nodata, special;
 } Acc;
@@ -84,7 +87,7 @@ typedef struct RowK {
  * no-data can be near, so neither the heights nor the gradients need a check; 2 besides, an
  * upright torus whose ground lies below its hole and nothing to store: no column can be left
  * to the column code, so no flags either. */
-__attribute__((always_inline)) static inline void block(const tvUprightRow* u, const RowK* rk,
+__attribute__((always_inline)) static inline void block(const tvLaneRow* u, const RowK* rk,
                                                        Acc* a,
                                                        const float* pr, const float* pd,
                                                        const float* pu, v4d dx, v4l live,
@@ -170,7 +173,7 @@ __attribute__((always_inline)) static inline void block(const tvUprightRow* u, c
 }
 
 /* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
-__attribute__((always_inline)) static inline void row_body(const tvUprightRow* u, const RowK* rk,
+__attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, const RowK* rk,
                                                           const float* row, int32_t i, int n,
                                                           int store, int clean, Acc* a,
                                                           double* z0o, double* z1o,
@@ -211,7 +214,7 @@ __attribute__((always_inline)) static inline void row_body(const tvUprightRow* u
 
 /* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
  * x moments of length and z^2 differences go, with their y moments, into ls at its end */
-__attribute__((always_inline)) static inline void rows_body(const tvUprightRow* u,
+__attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u,
                                                            tvLaneSpan* spans, int nspans,
                                                            int store, int clean, tvLaneSums* ls,
                                                            double* z0o, double* z1o,
@@ -253,7 +256,7 @@ __attribute__((always_inline)) static inline void rows_body(const tvUprightRow* 
 }
 
 #define ROWS_VARIANT(name, attr, clean)                                                         \
-  attr static void name(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int store,        \
+  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,        \
                         tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {                \
     rows_body(u, spans, nspans, store, clean, ls, z0, z1, flag);                                \
   }
@@ -268,7 +271,7 @@ ROWS_VARIANT(rows_avx2_clean, __attribute__((target("avx2"))), 1)
 ROWS_VARIANT(rows_avx2_quiet, __attribute__((target("avx2"))), 2)
 #endif
 
-int tv_upright_lanes(void) {
+int tv_lanes_available(void) {
 #ifdef TV_AVX2
   return __builtin_cpu_supports("avx2") ? 1 : 0;
 #else
@@ -276,7 +279,7 @@ int tv_upright_lanes(void) {
 #endif
 }
 
-void tv_upright_rows(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int store,
+void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,
                      tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {
 #ifdef TV_AVX2
   if (__builtin_cpu_supports("avx2")) {
@@ -297,7 +300,7 @@ void tv_upright_rows(const tvUprightRow* u, tvLaneSpan* spans, int nspans, int s
     rows_base(u, spans, nspans, store, ls, z0, z1, flag);
 }
 
-void tv_upright_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
+void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
   double v = cA * hsum(lanes_load(ls->len)), spread = cA / 12.0; /* a cell's own moment */
   acc->v += v;
   acc->sx += cA * hsum(lanes_load(ls->xlen));
