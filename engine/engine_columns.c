@@ -591,7 +591,7 @@ static void column_general(Row* w, Sums* a, int32_t i, double hr) {
     double q0[3] = {R[0] * dx + R[3] * dy, R[1] * dx + R[4] * dy, R[2] * dx + R[5] * dy};
     TorusLine tl = torus_line(q0, f->d, Rm, p1);
     if (i != w->last_i + 1) w->run = 0;
-    double g0 = w->run >= 3 ? 3.0 * (w->r1 - w->r2) + w->r3
+    double g0 = w->run >= 3   ? 3.0 * (w->r1 - w->r2) + w->r3
                 : w->run == 2 ? 2.0 * w->r1 - w->r2
                               : frozen_guess(&tl, q0, f->d, Rm, p1, hr);
     double z0 = torus_root(&tl, w->zlow - 1e-6, hr, g0);

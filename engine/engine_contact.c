@@ -1,7 +1,7 @@
 /* engine_contact.c: the contact query: frame, footprint, row dispatch and the fixed-order sum. */
 #include <math.h>
-#include <stddef.h>
 #include <omp.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 

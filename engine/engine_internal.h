@@ -26,17 +26,17 @@ typedef struct tvAcc {
 /* An analytic wheel's constants for one query (engine_columns.c). */
 typedef struct tvAnalytic {
   tvWheelKind kind;
-  int upright;      /* the axle horizontal */
-  int lanes;        /* the lane kernel (upright wheels and tilted tori) unless switched off */
-  double p0, p1;    /* cylinder radius and width; torus outer radius and tube */
-  double Rm, hw;    /* torus core radius; cylinder half width */
-  double zsafe;     /* torus: below this relative height a line meets no exit */
-  double ax, ay;    /* the axle's world x and y */
-  double az;        /* and z */
-  double pc, k4;    /* torus: Rm^2 - r^2, 4 Rm^2 */
-  double ex, ey;    /* half a cell's extent along the axle, from x and y */
-  double pmax;      /* upright: the farthest a penetrated line lies from the axle's plane */
-  double qmax;      /* upright: the farthest along the axle */
+  int upright;   /* the axle horizontal */
+  int lanes;     /* the lane kernel (upright wheels and tilted tori) unless switched off */
+  double p0, p1; /* cylinder radius and width; torus outer radius and tube */
+  double Rm, hw; /* torus core radius; cylinder half width */
+  double zsafe;  /* torus: below this relative height a line meets no exit */
+  double ax, ay; /* the axle's world x and y */
+  double az;     /* and z */
+  double pc, k4; /* torus: Rm^2 - r^2, 4 Rm^2 */
+  double ex, ey; /* half a cell's extent along the axle, from x and y */
+  double pmax;   /* upright: the farthest a penetrated line lies from the axle's plane */
+  double qmax;   /* upright: the farthest along the axle */
   double lin_a[2], lin_b[2], lin_inv[2]; /* upright: p and qy as lin_a dx + lin_b dy */
   double inv_cell;
   int clean; /* no no-data cell in the footprint nor next to it */
@@ -59,7 +59,7 @@ typedef struct tvFrame {
   double exponent;        /* hypervolume exponent, 0 when off */
   int32_t i0, i1, j0, j1; /* footprint box, cells (inclusive) */
   int want_columns;
-  tvAnalytic an;          /* cylinder and torus wheels: tv_analytic_frame */
+  tvAnalytic an; /* cylinder and torus wheels: tv_analytic_frame */
 } tvFrame;
 
 struct tvContactScratch {
@@ -159,24 +159,24 @@ static inline void tv_gradient_fast(const float* h, const tvGrid* g, double inv2
  * the row must not lie on the grid's border nor its columns touch the border. */
 #define TV_LANES 4
 typedef struct tvLaneRow {
-  int32_t nx;                   /* columns in a row of the grid */
-  int clean;                    /* 1: no no-data cell in the footprint nor next to it */
-  int quiet;                    /* 1: clean, an upright torus and the ground below its hole:
-                                   the kernel leaves no column to the column code */
-  double xb;                    /* dx of the grid's column 0 */
-  double cell, cz;              /* cell size, wheel centre height */
-  double ax, ay;                /* qy = ax dx + ay dy: position along the axle */
-  double inv2h;                 /* 1 / (2 cell), central differences */
-  int torus;                    /* 1 torus, 0 cylinder */
-  int tilted;                   /* 1: a torus whose axle is not horizontal */
-  double r2, Rm, hole;          /* torus: tube^2, core radius, the hole's lowest height -Rm */
-  double R2, hwin, hwout;       /* cylinder: radius^2; |qy| up to hwin keeps whole cells,
-                                   from hwout on none */
+  int32_t nx;             /* columns in a row of the grid */
+  int clean;              /* 1: no no-data cell in the footprint nor next to it */
+  int quiet;              /* 1: clean, an upright torus and the ground below its hole:
+                             the kernel leaves no column to the column code */
+  double xb;              /* dx of the grid's column 0 */
+  double cell, cz;        /* cell size, wheel centre height */
+  double ax, ay;          /* qy = ax dx + ay dy: position along the axle */
+  double inv2h;           /* 1 / (2 cell), central differences */
+  int torus;              /* 1 torus, 0 cylinder */
+  int tilted;             /* 1: a torus whose axle is not horizontal */
+  double r2, Rm, hole;    /* torus: tube^2, core radius, the hole's lowest height -Rm */
+  double R2, hwin, hwout; /* cylinder: radius^2; |qy| up to hwin keeps whole cells,
+                             from hwout on none */
   /* a tilted torus: the line through (dx, dy) is q0 + z d in wheel coordinates with
    * q0 = dx Rx + dy Ry; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
   double Rx[3], Ry[3], d[3], dd, e, inv_e;
-  double k4, pc, az;            /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
-  double zsafe, zlow;           /* one entry below zsafe; the wheel's lowest height */
+  double k4, pc, az;  /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
+  double zsafe, zlow; /* one entry below zsafe; the wheel's lowest height */
 } tvLaneRow;
 
 /* one row's columns for the lane kernel: off the grid's border (the kernel reads every
@@ -203,8 +203,8 @@ typedef struct tvLaneSums {
 /* The rows of spans in turn: adds their simple columns to ls and writes per column, from the
  * span's off, a flag (1 simple, 2 for the general code, 0 not penetrated) and, where store is
  * set, its interval (z0, z1). The buffers hold each span's n rounded up to TV_LANES. */
-void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,
-                     tvLaneSums* ls, double* z0, double* z1, int64_t* flag);
+void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
+                   double* z0, double* z1, int64_t* flag);
 
 /* 1 where the lane kernel runs on whole vector registers (x86-64 with AVX2), else 0: then the
  * engine keeps to the column code. */

@@ -34,7 +34,9 @@ typedef int64_t v4l __attribute__((vector_size(32)));
 
 typedef float v4f __attribute__((vector_size(16)));
 
-static inline v4d sel(v4l m, v4d x) { return (v4d)(m & (v4l)x); }
+static inline v4d sel(v4l m, v4d x) {
+  return (v4d)(m & (v4l)x);
+}
 
 static inline v4d vmax(v4d a, v4d b) {
   v4l m = a > b;
@@ -59,7 +61,9 @@ static inline v4d load4(const float* p) {
   return __builtin_convertvector(x, v4d);
 }
 
-static inline double hsum(v4d x) { return ((x[0] + x[1]) + x[2]) + x[3]; }
+static inline double hsum(v4d x) {
+  return ((x[0] + x[1]) + x[2]) + x[3];
+}
 
 static inline v4d lanes_load(const double* p) {
   v4d x;
@@ -87,12 +91,11 @@ typedef struct RowK {
  * no-data can be near, so neither the heights nor the gradients need a check; 2 besides, an
  * upright torus whose ground lies below its hole and nothing to store: no column can be left
  * to the column code, so no flags either. */
-__attribute__((always_inline)) static inline void block(const tvLaneRow* u, const RowK* rk,
-                                                       Acc* a,
-                                                       const float* pr, const float* pd,
-                                                       const float* pu, v4d dx, v4l live,
-                                                       int clean, int store, double* z0o,
-                                                       double* z1o, int64_t* flo) {
+__attribute__((always_inline)) static inline void block(const tvLaneRow* u, const RowK* rk, Acc* a,
+                                                        const float* pr, const float* pd,
+                                                        const float* pu, v4d dx, v4l live,
+                                                        int clean, int store, double* z0o,
+                                                        double* z1o, int64_t* flo) {
   const v4d zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
   v4d hz = load4(pr), hr = hz - u->cz;
   v4d qy = u->ax * dx + rk->qyb;
@@ -174,10 +177,10 @@ __attribute__((always_inline)) static inline void block(const tvLaneRow* u, cons
 
 /* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
 __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, const RowK* rk,
-                                                          const float* row, int32_t i, int n,
-                                                          int store, int clean, Acc* a,
-                                                          double* z0o, double* z1o,
-                                                          int64_t* flago) {
+                                                           const float* row, int32_t i, int n,
+                                                           int store, int clean, Acc* a,
+                                                           double* z0o, double* z1o,
+                                                           int64_t* flago) {
   v4d lane = {0, 1, 2, 3};
   const float *down = row - u->nx, *up = row + u->nx;
   int k = 0;
@@ -186,8 +189,8 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
   double ik = (double)i; /* i + k, counted in doubles (exact) */
   for (; k + TV_LANES <= n; k += TV_LANES, ik += TV_LANES) {
     v4d dx = u->xb + (ik + lane) * u->cell;
-    block(u, rk, a, row + i + k, down + i + k, up + i + k, dx, all, clean, store, z0o + k,
-          z1o + k, flago + k);
+    block(u, rk, a, row + i + k, down + i + k, up + i + k, dx, all, clean, store, z0o + k, z1o + k,
+          flago + k);
   }
   if (k < n) {
     // the last lanes past the row's end count nothing; they read the grid's next columns, or
@@ -214,11 +217,10 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
 
 /* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
  * x moments of length and z^2 differences go, with their y moments, into ls at its end */
-__attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u,
-                                                           tvLaneSpan* spans, int nspans,
-                                                           int store, int clean, tvLaneSums* ls,
-                                                           double* z0o, double* z1o,
-                                                           int64_t* flago) {
+__attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, tvLaneSpan* spans,
+                                                            int nspans, int store, int clean,
+                                                            tvLaneSums* ls, double* z0o,
+                                                            double* z1o, int64_t* flago) {
   const v4d zero = {0, 0, 0, 0};
   Acc a;
   a.xxlen = lanes_load(ls->xxlen);
@@ -255,10 +257,10 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u,
   memcpy(ls->nodata, &a.nodata, sizeof a.nodata);
 }
 
-#define ROWS_VARIANT(name, attr, clean)                                                         \
-  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,        \
-                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {                \
-    rows_body(u, spans, nspans, store, clean, ls, z0, z1, flag);                                \
+#define ROWS_VARIANT(name, attr, clean)                                               \
+  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, \
+                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {      \
+    rows_body(u, spans, nspans, store, clean, ls, z0, z1, flag);                      \
   }
 
 ROWS_VARIANT(rows_base, , 0)
@@ -279,25 +281,22 @@ int tv_lanes_available(void) {
 #endif
 }
 
-void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,
-                     tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {
+typedef void RowsFn(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
+                    double* z0, double* z1, int64_t* flag);
+
+void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
+                   double* z0, double* z1, int64_t* flag) {
+  // the variant: no-data checks, clean, quiet (see block)
+  int mode = u->quiet && !store ? 2 : u->clean ? 1 : 0;
+  static RowsFn* const base[3] = {rows_base, rows_base_clean, rows_base_quiet};
 #ifdef TV_AVX2
+  static RowsFn* const avx2[3] = {rows_avx2, rows_avx2_clean, rows_avx2_quiet};
   if (__builtin_cpu_supports("avx2")) {
-    if (u->quiet && !store)
-      rows_avx2_quiet(u, spans, nspans, store, ls, z0, z1, flag);
-    else if (u->clean)
-      rows_avx2_clean(u, spans, nspans, store, ls, z0, z1, flag);
-    else
-      rows_avx2(u, spans, nspans, store, ls, z0, z1, flag);
+    avx2[mode](u, spans, nspans, store, ls, z0, z1, flag);
     return;
   }
 #endif
-  if (u->quiet && !store)
-    rows_base_quiet(u, spans, nspans, store, ls, z0, z1, flag);
-  else if (u->clean)
-    rows_base_clean(u, spans, nspans, store, ls, z0, z1, flag);
-  else
-    rows_base(u, spans, nspans, store, ls, z0, z1, flag);
+  base[mode](u, spans, nspans, store, ls, z0, z1, flag);
 }
 
 void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
