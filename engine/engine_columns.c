@@ -361,10 +361,9 @@ static void upright_bounds(const tvAnalytic* an, double zm, double* pmax, double
  * r + delta where its centre is below zmax). Only samples whose sphere reaches below zmax
  * count: cos t > -(zmax + r + delta) / (Rm cg), cg the cosine of the camber. */
 static void arc_cover(tvAnalytic* an, const tvFrame* f) {
-  double ax = an->ax, ay = an->ay, az = an->az, cg = sqrt(fmax(0.0, 1.0 - az * az));
+  const double a[3] = {an->ax, an->ay, an->az};
+  double e1[3], e2[3], cg = tv_wheel_plane_dirs(a, e1, e2);
   if (cg < 1e-6 || an->Rm <= 0.0) return; /* lying flat: no short arc to sample */
-  double e1[3] = {az * ax / cg, az * ay / cg, (az * az - 1.0) / cg};
-  double e2[2] = {ay * e1[2] - az * e1[1], az * e1[0] - ax * e1[2]};
   double Rm = an->Rm, r = an->p1, zm = f->zmax;
   // spacing: delta a cell (the bound's slack), fewer samples only where the arc is long
   double delta = f->cell;

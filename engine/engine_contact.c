@@ -128,28 +128,15 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
 /* world box (x, y) of the part of the bounding cylinder below relative height zc */
 static void cap_box(const tvFrame* f, double zc, double lo[2], double hi[2]) {
   double a[3] = {f->R[1], f->R[4], f->R[7]};
-  double cg = sqrt(fmax(0.0, 1.0 - a[2] * a[2]));
   double srange[2], trange;
   double f1[3], f2[3];
+  double cg = tv_wheel_plane_dirs(a, f1, f2);
   if (cg < 1e-9) {
     // wheel lying flat: the whole disc
-    f1[0] = 1;
-    f1[1] = 0;
-    f1[2] = 0;
-    f2[0] = 0;
-    f2[1] = 1;
-    f2[2] = 0;
     srange[0] = -f->rout;
     srange[1] = f->rout;
     trange = f->rout;
   } else {
-    // f1: the most downward direction in the wheel plane; f2 = a x f1 is horizontal
-    f1[0] = (a[2] * a[0]) / cg;
-    f1[1] = (a[2] * a[1]) / cg;
-    f1[2] = (-1.0 + a[2] * a[2]) / cg;
-    f2[0] = a[1] * f1[2] - a[2] * f1[1];
-    f2[1] = a[2] * f1[0] - a[0] * f1[2];
-    f2[2] = a[0] * f1[1] - a[1] * f1[0];
     // the lowest end of the axle holds the largest segment below the cut
     double vstar = a[2] > 0 ? -f->halfw : f->halfw;
     double D = (vstar * a[2] - zc) / cg;

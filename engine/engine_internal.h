@@ -132,6 +132,25 @@ static inline void tv_acc_column(tvAcc* a, const tvFrame* f, double dx, double d
   a->syz += dy * iz;
 }
 
+/* The wheel plane's directions for axle a (world): f1 the most downward, f2 = a x f1
+ * horizontal; returns cg = sqrt(1 - a_z^2), the cosine of the camber. Below 1e-9 the wheel
+ * lies flat and has no most downward direction: f1, f2 are then the world x and y. */
+static inline double tv_wheel_plane_dirs(const double a[3], double f1[3], double f2[3]) {
+  double cg = sqrt(fmax(0.0, 1.0 - a[2] * a[2]));
+  if (cg < 1e-9) {
+    f1[0] = 1.0, f1[1] = 0.0, f1[2] = 0.0;
+    f2[0] = 0.0, f2[1] = 1.0, f2[2] = 0.0;
+    return cg;
+  }
+  f1[0] = (a[2] * a[0]) / cg;
+  f1[1] = (a[2] * a[1]) / cg;
+  f1[2] = (-1.0 + a[2] * a[2]) / cg;
+  f2[0] = a[1] * f1[2] - a[2] * f1[1];
+  f2[1] = a[2] * f1[0] - a[0] * f1[2];
+  f2[2] = a[0] * f1[1] - a[1] * f1[0];
+  return cg;
+}
+
 /* Gradient of the terrain at cell (i, j) by central differences (one-sided at borders and next
  * to no-data, zero where nothing is known). */
 void tv_terrain_gradient(const float* h, int32_t nx, int32_t ny, double cell, int32_t i, int32_t j,
