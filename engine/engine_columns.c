@@ -430,6 +430,45 @@ static void arc_clip(Row* w) {
   clip_dx(w, lo, hi);
 }
 
+/* the lane kernel's constants for a query's rows */
+static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
+  const tvAnalytic* an = &f->an;
+  memset(u, 0, sizeof *u);
+  u->nx = g->nx;
+  u->clean = an->clean;
+  u->xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0, as each row's */
+  u->cell = g->cell;
+  u->cz = f->c[2];
+  u->ax = an->ax;
+  u->ay = an->ay;
+  u->inv2h = 0.5 / g->cell;
+  u->torus = an->kind == TV_WHEEL_TORUS;
+  u->r2 = an->p1 * an->p1;
+  u->Rm = an->Rm;
+  u->hole = -an->Rm;
+  u->R2 = an->p0 * an->p0;
+  u->hwin = an->hw - an->ex - an->ey;
+  u->hwout = an->hw + an->ex + an->ey;
+  u->tilted = !an->upright;
+  u->quiet = u->clean && u->torus && !u->tilted && f->zmax <= u->hole;
+  if (u->tilted) {
+    const double* R = f->R;
+    for (int k = 0; k < 3; k++) {
+      u->Rx[k] = R[k];
+      u->Ry[k] = R[3 + k];
+      u->d[k] = f->d[k];
+    }
+    u->dd = f->d[0] * f->d[0] + f->d[1] * f->d[1] + f->d[2] * f->d[2];
+    u->e = f->d[0] * f->d[0] + f->d[2] * f->d[2];
+    u->inv_e = 1.0 / u->e;
+    u->k4 = an->k4;
+    u->pc = an->pc;
+    u->az = an->az;
+    u->zsafe = an->zsafe;
+    u->zlow = f->zlow;
+  }
+}
+
 void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f) {
   tvAnalytic* an = &f->an;
   memset(an, 0, offsetof(tvAnalytic, arc_x));
@@ -460,17 +499,16 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   an->narc = -1;
   if (!an->upright && an->kind == TV_WHEEL_TORUS) arc_cover(an, f);
   // the two bounds as intervals of dx: |a_k dx + b_k dy| < m_k
-  an->lin_a[0] = -an->ay;
-  an->lin_a[1] = an->ax;
+  const double lin_a[2] = {-an->ay, an->ax};
   an->lin_b[0] = an->ax;
   an->lin_b[1] = an->ay;
-  for (int k = 0; k < 2; k++)
-    an->lin_inv[k] = fabs(an->lin_a[k]) > 1e-12 ? 1.0 / an->lin_a[k] : 0.0;
+  for (int k = 0; k < 2; k++) an->lin_inv[k] = fabs(lin_a[k]) > 1e-12 ? 1.0 / lin_a[k] : 0.0;
   an->inv_cell = 1.0 / f->cell;
   // the lane kernel: upright wheels, and tori tilted by less than 60 degrees (the entry's
   // closed-form guess holds qy fixed, which a steeper tilt spoils)
   int tilted = !an->upright && an->kind == TV_WHEEL_TORUS && an->narc >= 0 && fabs(an->az) < 0.5;
   an->lanes = (an->upright || tilted) && method != TV_METHOD_RAYS && tv_lanes_available();
+  if (an->lanes) lane_setup(tv_terrain_grid(t), f, &an->lane);
 }
 
 /* clip the row's columns to the lines within pmax of the axle's plane and qmax along the axle:
@@ -633,47 +671,6 @@ __attribute__((flatten)) static void row_general(Row* w, Sums* a) {
   }
 }
 
-/* the lane kernel's constants for a query's rows */
-static void lane_setup(const Row* w, tvLaneRow* u) {
-  const tvFrame* f = w->f;
-  const tvGrid* g = w->g;
-  const tvAnalytic* an = w->an;
-  memset(u, 0, sizeof *u);
-  u->nx = g->nx;
-  u->clean = an->clean;
-  u->xb = w->xb;
-  u->cell = g->cell;
-  u->cz = w->cz;
-  u->ax = an->ax;
-  u->ay = an->ay;
-  u->inv2h = 0.5 / g->cell;
-  u->torus = an->kind == TV_WHEEL_TORUS;
-  u->r2 = an->p1 * an->p1;
-  u->Rm = an->Rm;
-  u->hole = -an->Rm;
-  u->R2 = an->p0 * an->p0;
-  u->hwin = an->hw - an->ex - an->ey;
-  u->hwout = an->hw + an->ex + an->ey;
-  u->tilted = !an->upright;
-  u->quiet = u->clean && u->torus && !u->tilted && f->zmax <= u->hole;
-  if (u->tilted) {
-    const double* R = f->R;
-    for (int k = 0; k < 3; k++) {
-      u->Rx[k] = R[k];
-      u->Ry[k] = R[3 + k];
-      u->d[k] = f->d[k];
-    }
-    u->dd = f->d[0] * f->d[0] + f->d[1] * f->d[1] + f->d[2] * f->d[2];
-    u->e = f->d[0] * f->d[0] + f->d[2] * f->d[2];
-    u->inv_e = 1.0 / u->e;
-    u->k4 = an->k4;
-    u->pc = an->pc;
-    u->az = an->az;
-    u->zsafe = an->zsafe;
-    u->zlow = w->zlow;
-  }
-}
-
 /* after the lane kernel, a row's columns it left (and, where wanted, the records and
  * hypervolume of the simple ones) in column order, into a */
 static void lane_row_rest(Row* w, const tvLaneSpan* sp, const double* z0, const double* z1,
@@ -746,9 +743,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   size_t base = s->lane_stride * (size_t)worker;
   double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
   int64_t* flag = s->lane_flag + base;
-  tvLaneRow u;
-  lane_setup(&rows[0], &u);
-  tv_lanes_rows(&u, spans, nspans, store, &ls, z0, z1, flag);
+  tv_lanes_rows(&f->an.lane, spans, nspans, store, &ls, z0, z1, flag);
   for (int32_t r = r0; r < r1; r++) {
     int k = lane_of[r - r0];
     if (k < 0 || (!store && spans[k].special == 0)) continue;

@@ -20,6 +20,31 @@ typedef struct tvAcc {
   int64_t visited, contact, nodata;
 } tvAcc;
 
+/* The lane kernel (engine_lanes.c): its constants for a query's rows. Offsets are from
+ * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
+ * the row must not lie on the grid's border nor its columns touch the border. */
+#define TV_LANES 4
+typedef struct tvLaneRow {
+  int32_t nx;             /* columns in a row of the grid */
+  int clean;              /* 1: no no-data cell in the footprint nor next to it */
+  int quiet;              /* 1: clean, an upright torus and the ground below its hole:
+                             the kernel leaves no column to the column code */
+  double xb;              /* dx of the grid's column 0 */
+  double cell, cz;        /* cell size, wheel centre height */
+  double ax, ay;          /* qy = ax dx + ay dy: position along the axle */
+  double inv2h;           /* 1 / (2 cell), central differences */
+  int torus;              /* 1 torus, 0 cylinder */
+  int tilted;             /* 1: a torus whose axle is not horizontal */
+  double r2, Rm, hole;    /* torus: tube^2, core radius, the hole's lowest height -Rm */
+  double R2, hwin, hwout; /* cylinder: radius^2; |qy| up to hwin keeps whole cells,
+                             from hwout on none */
+  /* a tilted torus: the line through (dx, dy) is q0 + z d in wheel coordinates with
+   * q0 = dx Rx + dy Ry; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
+  double Rx[3], Ry[3], d[3], dd, e, inv_e;
+  double k4, pc, az;  /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
+  double zsafe, zlow; /* one entry below zsafe; the wheel's lowest height */
+} tvLaneRow;
+
 /* samples of a tilted torus's core arc for the rows' column ranges */
 #define TV_ARC_SAMPLES 48
 
@@ -37,9 +62,11 @@ typedef struct tvAnalytic {
   double ex, ey; /* half a cell's extent along the axle, from x and y */
   double pmax;   /* upright: the farthest a penetrated line lies from the axle's plane */
   double qmax;   /* upright: the farthest along the axle */
-  double lin_a[2], lin_b[2], lin_inv[2]; /* upright: p and qy as lin_a dx + lin_b dy */
+  double lin_b[2], lin_inv[2]; /* upright: p and qy are a_k dx + lin_b[k] dy with
+                                  lin_inv[k] = 1 / a_k (0 where a_k vanishes) */
   double inv_cell;
-  int clean; /* no no-data cell in the footprint nor next to it */
+  int clean;      /* no no-data cell in the footprint nor next to it */
+  tvLaneRow lane; /* the lane kernel's constants, where lanes is set */
   /* a tilted torus: discs (centre offsets, squared radii) whose union covers the shadow of
    * the torus below zmax; narc < 0: no such cover (every column of the box is visited) */
   int narc;
@@ -172,31 +199,6 @@ static inline void tv_gradient_fast(const float* h, const tvGrid* g, double inv2
   }
   tv_terrain_gradient(h, g->nx, g->ny, g->cell, i, j, gx, gy);
 }
-
-/* The lane kernel (engine_lanes.c): its constants for a query's rows. Offsets are from
- * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
- * the row must not lie on the grid's border nor its columns touch the border. */
-#define TV_LANES 4
-typedef struct tvLaneRow {
-  int32_t nx;             /* columns in a row of the grid */
-  int clean;              /* 1: no no-data cell in the footprint nor next to it */
-  int quiet;              /* 1: clean, an upright torus and the ground below its hole:
-                             the kernel leaves no column to the column code */
-  double xb;              /* dx of the grid's column 0 */
-  double cell, cz;        /* cell size, wheel centre height */
-  double ax, ay;          /* qy = ax dx + ay dy: position along the axle */
-  double inv2h;           /* 1 / (2 cell), central differences */
-  int torus;              /* 1 torus, 0 cylinder */
-  int tilted;             /* 1: a torus whose axle is not horizontal */
-  double r2, Rm, hole;    /* torus: tube^2, core radius, the hole's lowest height -Rm */
-  double R2, hwin, hwout; /* cylinder: radius^2; |qy| up to hwin keeps whole cells,
-                             from hwout on none */
-  /* a tilted torus: the line through (dx, dy) is q0 + z d in wheel coordinates with
-   * q0 = dx Rx + dy Ry; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
-  double Rx[3], Ry[3], d[3], dd, e, inv_e;
-  double k4, pc, az;  /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
-  double zsafe, zlow; /* one entry below zsafe; the wheel's lowest height */
-} tvLaneRow;
 
 /* one row's columns for the lane kernel: off the grid's border (the kernel reads every
  * column's four neighbours) */
