@@ -264,7 +264,7 @@ __attribute__((always_inline)) static inline void sums_extra(Sums* a, const tvFr
   a->contact++;
   a->area += w;
   double gx, gy;
-  tv_gradient_fast(h, g, 0.5 / g->cell, i, j, &gx, &gy);
+  tv_gradient_fast(h, g, f->inv2h, i, j, &gx, &gy);
   a->gx += gx * w;
   a->gy += gy * w;
   if (hr - zmin > a->maxd) a->maxd = hr - zmin;
@@ -441,7 +441,7 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
   u->cz = f->c[2];
   u->ax = an->ax;
   u->ay = an->ay;
-  u->inv2h = 0.5 / g->cell;
+  u->inv2h = f->inv2h;
   u->torus = an->kind == TV_WHEEL_TORUS;
   u->r2 = an->p1 * an->p1;
   u->Rm = an->Rm;

@@ -120,6 +120,7 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
     f->zlow = -((outer - tube) * cg + tube);
   }
   f->cell = tv_terrain_grid(t)->cell;
+  f->inv2h = 0.5 / f->cell;
   f->exponent = o->exponent;
   f->want_columns = o->want_columns;
   return TV_OK;

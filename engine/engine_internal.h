@@ -83,6 +83,7 @@ typedef struct tvFrame {
   double zlow;            /* lower bound of the wheel's z, relative to c */
   double zmax;            /* upper bound of the ground's z over the footprint, relative to c */
   double cell;            /* terrain cell */
+  double inv2h;           /* 0.5 / cell: central differences */
   double exponent;        /* hypervolume exponent, 0 when off */
   int32_t i0, i1, j0, j1; /* footprint box, cells (inclusive) */
   int want_columns;

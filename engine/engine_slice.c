@@ -999,7 +999,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // per cell: contact, area, normal, depth, hypervolume and the column record; the
   // hypervolume takes each cell's mean depth at the cell's centre
   double wmid = (along_x ? g->y0 - f->c[1] : g->x0 - f->c[0]) + ((double)across + 0.5) * g->cell;
-  double maxd = a->maxd, inv2h = 0.5 / g->cell;
+  double maxd = a->maxd, inv2h = f->inv2h;
   for (int32_t k = 0; k < c.len; k++) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
     double vol = frac * cv[C_V];
