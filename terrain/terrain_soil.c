@@ -291,10 +291,6 @@ const tvSoilParams* tv_soil_lookup(const tvSoilTable* tab, int id) {
   return &tab->soil[id < tab->count ? id : 0];
 }
 
-static const tvSoilParams* soil_of(const tvSoilTable* tab, const uint8_t* ids, size_t k) {
-  return tv_soil_lookup(tab, ids ? ids[k] : 0);
-}
-
 static int held_at(const uint8_t* held, const int32_t* hb, int32_t i, int32_t j) {
   if (!held || i < hb[0] || i > hb[2] || j < hb[1] || j > hb[3]) return 0;
   return held[(size_t)(j - hb[1]) * (size_t)(hb[2] - hb[0] + 1) + (size_t)(i - hb[0])] == 1;
@@ -312,11 +308,17 @@ static void slide_region(const tvGrid* g, const int32_t* box, int32_t* rg) {
   rg[3] = box[3] + SLIDE_REACH < g->ny - 1 ? box[3] + SLIDE_REACH : g->ny - 1;
 }
 
+/* the work mask's 64-bit words per row of the slide region */
+static size_t mask_row_words(const int32_t* rg) {
+  return ((size_t)(rg[2] - rg[0]) + 64) / 64;
+}
+
 size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box) {
   int32_t rg[4];
   slide_region(&t->grid, box, rg);
   if (rg[0] > rg[2] || rg[1] > rg[3]) return 1;
-  return (size_t)(rg[2] - rg[0] + 1) * (size_t)(rg[3] - rg[1] + 1);
+  // two bit sets over the region, and room to align them on their words
+  return 2 * sizeof(uint64_t) * mask_row_words(rg) * (size_t)(rg[3] - rg[1] + 1) + sizeof(uint64_t);
 }
 
 /* per soil id, what the slides need: rigid, and the largest step a cell keeps */
@@ -333,6 +335,17 @@ static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, uint8
   ss->known[id] = 1;
 }
 
+/* the work mask over the slide region rg, rows of `words` 64-bit words: `open` where a cell
+ * is to be visited (not known to give nothing to any neighbour: it gave nothing at its last
+ * visit and no step from it has grown since), `fixed` where it never gives nor takes (no data,
+ * rigid or held; the held cells are marked from the start) */
+typedef struct SlideMask {
+  uint64_t* open;
+  uint64_t* fixed;
+  size_t words;
+  int32_t rg[4];
+} SlideMask;
+
 /* what the slides of one deposit share */
 typedef struct Slides {
   float* h;
@@ -341,83 +354,254 @@ typedef struct Slides {
   const uint8_t* held;
   const int32_t* hb;
   const tvSoilTable* tab;
+  const SlideMask* mk; /* NULL: every cell is visited in every sweep */
   double cell;
   SlideSoil ss;
+  double calm;    /* the least step any soil that gives counts as too steep */
   int32_t box[4]; /* what the slides changed so far */
 } Slides;
 
-/* whether cell k at (i, j) of height hk steps down to any neighbour by more than `over` (the
- * slide's own test, before anything moves: when none does, the cell gives nothing) */
-static int any_steep(const Slides* sl, int32_t i, int32_t j, size_t k, double hk, double over) {
+/* the slides' soils up front, all the table's (ids past it are its first), and the least
+ * step any of them that is not rigid counts as too steep: a cell none of whose steps down is
+ * deeper gives nothing, whatever its soil */
+static void slide_soils(Slides* sl) {
+  int n = sl->tab->count > 1 ? sl->tab->count : 1;
+  sl->calm = INFINITY;
+  for (int id = 0; id <= n; id++) {
+    uint8_t s = id < n ? (uint8_t)id : TV_SOIL_ROCK;
+    slide_soil(&sl->ss, sl->tab, sl->cell, s);
+    if (!sl->ss.rigid[s] && sl->ss.over[s] < sl->calm) sl->calm = sl->ss.over[s];
+  }
+}
+
+/* the soil id of cell k, its slide parameters set up the first time the deposit meets it */
+static inline uint8_t slide_id(Slides* sl, size_t k) {
+  uint8_t id = sl->ids ? sl->ids[k] : 0;
+  if (!sl->ss.known[id]) slide_soil(&sl->ss, sl->tab, sl->cell, id);
+  return id;
+}
+
+/* the slide from cell k to its neighbour m at (ni, nj), the step down to m `excess` steeper
+ * than the repose step: half the excess, unless m is rigid or held (by its mark in the mask's
+ * row frow, offset fo, when there is a mask: m lies in its region). Returns whether it gave.
+ * (Inlined in each of the four directions: a call there cost more than the slide.) */
+__attribute__((always_inline)) static inline int give(Slides* sl, size_t k, size_t m, int32_t ni,
+                                                      int32_t nj, const uint64_t* frow, size_t fo,
+                                                      double excess) {
+  if (sl->ss.rigid[slide_id(sl, m)]) return 0;
+  if (frow ? (int)(frow[fo / 64] >> (fo % 64)) & 1 : held_at(sl->held, sl->hb, ni, nj)) return 0;
+  float move = (float)(0.5 * excess);
+  sl->h[k] -= move;
+  sl->h[m] += move;
+  if (ni < sl->box[0]) sl->box[0] = ni;
+  if (ni > sl->box[2]) sl->box[2] = ni;
+  if (nj < sl->box[1]) sl->box[1] = nj;
+  if (nj > sl->box[3]) sl->box[3] = nj;
+  return 1;
+}
+
+/* the slide from cell k to m when the step down to it is steeper than `over` (no-data gives
+ * NaN and fails the test) */
+static inline int slide_to(Slides* sl, size_t k, size_t m, int32_t ni, int32_t nj, double limit,
+                           double over, const uint64_t* frow, size_t fo) {
+  double step = (double)sl->h[k] - (double)sl->h[m];
+  return step > over ? give(sl, k, m, ni, nj, frow, fo, step - limit) : 0;
+}
+
+/* One cell's slides: to each neighbour in turn (+x, -x, +y, -y), each seeing the height the
+ * ones before left (fixed: the cell's row of the mask's fixed marks, o its offset there; NULL
+ * without a mask). Returns the neighbours that took, one bit each in that order. */
+static inline int slide_cell(Slides* sl, int32_t i, int32_t j, size_t k, uint8_t id,
+                             const uint64_t* fixed, size_t o) {
+  double limit = sl->ss.limit[id], over = sl->ss.over[id];
+  size_t nx = (size_t)sl->nx, w = sl->mk ? sl->mk->words : 0;
+  int took = 0;
+  if (i + 1 < sl->nx) took |= slide_to(sl, k, k + 1, i + 1, j, limit, over, fixed, o + 1);
+  if (i > 0) took |= slide_to(sl, k, k - 1, i - 1, j, limit, over, fixed, o - 1) << 1;
+  if (j + 1 < sl->ny)
+    took |= slide_to(sl, k, k + nx, i, j + 1, limit, over, fixed ? fixed + w : NULL, o) << 2;
+  if (j > 0)
+    took |= slide_to(sl, k, k - nx, i, j - 1, limit, over, fixed ? fixed - w : NULL, o) << 3;
+  return took;
+}
+
+/* a cell of a mask row to visit again, unless it is fixed */
+static inline void mask_open(uint64_t* open, const uint64_t* fixed, size_t o) {
+  open[o / 64] |= (1ull << (o % 64)) & ~fixed[o / 64];
+}
+
+/* a settled cell m of a mask row whose neighbour k gave: it steps deeper only to k, and is to
+ * be visited again only when that step is now deeper than any soil keeps */
+static inline void mask_recheck(const Slides* sl, uint64_t* open, const uint64_t* fixed, size_t o,
+                                size_t m, size_t k) {
+  uint64_t b = 1ull << (o % 64);
+  if ((open[o / 64] | fixed[o / 64]) & b) return;
+  if ((double)sl->h[m] - (double)sl->h[k] > sl->calm) open[o / 64] |= b;
+}
+
+/* the giver's neighbours after its slides (open, fixed: its row of the mask): the takers step
+ * deeper to each of theirs, to be visited again; the others step deeper only to the giver
+ * (the giver stays open) */
+static void mask_gave(const Slides* sl, uint64_t* open, const uint64_t* fixed, int32_t i, int32_t j,
+                      size_t k, int took) {
+  const SlideMask* mk = sl->mk;
+  size_t o = (size_t)(i - mk->rg[0]), w = mk->words, nx = (size_t)sl->nx;
+  if (i < mk->rg[2]) {
+    if (took & 1)
+      mask_open(open, fixed, o + 1);
+    else
+      mask_recheck(sl, open, fixed, o + 1, k + 1, k);
+  }
+  if (i > mk->rg[0]) {
+    if (took & 2)
+      mask_open(open, fixed, o - 1);
+    else
+      mask_recheck(sl, open, fixed, o - 1, k - 1, k);
+  }
+  if (j < mk->rg[3]) {
+    if (took & 4)
+      mask_open(open + w, fixed + w, o);
+    else
+      mask_recheck(sl, open + w, fixed + w, o, k + nx, k);
+  }
+  if (j > mk->rg[1]) {
+    if (took & 8)
+      mask_open(open - w, fixed - w, o);
+    else
+      mask_recheck(sl, open - w, fixed - w, o, k - nx, k);
+  }
+}
+
+/* whether no step down from cell k (of height hk, not on the grid's edge) is deeper than c:
+ * none to its lowest neighbour (the step falls as the neighbour rises). No data among the
+ * other neighbours is passed over here (it fails every test in the slides); where the cell or
+ * its first neighbour has none, the test fails. */
+static inline int calm_at(const float* h, size_t k, size_t nx, double hk, double c) {
+  float lo = h[k + 1], n[3] = {h[k - 1], h[k + nx], h[k - nx]};
+  for (int e = 0; e < 3; e++) lo = n[e] < lo ? n[e] : lo;
+  return hk - lo <= c;
+}
+
+/* One visit of cell k at (i, j) past the calm test: the slides of a cell that has data and is
+ * neither rigid nor held (an open cell of the mask is not held). Returns the neighbours that
+ * took, 0 when it gave nothing, -1 when it never gives. */
+static inline int visit(Slides* sl, int32_t i, int32_t j, size_t k, const uint64_t* fixed,
+                        size_t o) {
+  if (!isfinite(sl->h[k])) return -1;
+  uint8_t id = slide_id(sl, k);
+  if (sl->ss.rigid[id] || (!sl->mk && held_at(sl->held, sl->hb, i, j))) return -1;
+  return slide_cell(sl, i, j, k, id, fixed, o);
+}
+
+/* a sweep's cells of a row, from a0 to a1, and of them the ones off the grid's side edges,
+ * from c0 to c1 (mask offsets from the region's first column; grid columns without a mask) */
+typedef struct SweepSpan {
+  int32_t a0, a1, c0, c1;
+} SweepSpan;
+
+static SweepSpan sweep_span(const Slides* sl, int32_t a0, int32_t a1, int32_t base) {
+  SweepSpan s = {a0 - base, a1 - base, a0 > 1 ? a0 : 1, a1 < sl->nx - 2 ? a1 : sl->nx - 2};
+  s.c0 -= base;
+  s.c1 -= base;
+  return s;
+}
+
+/* One sweep's visits, rows b0 to b1 of the span, every cell. Returns whether any gave. */
+static int sweep(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
   const float* h = sl->h;
   size_t nx = (size_t)sl->nx;
-  if (i > 0 && i < sl->nx - 1 && j > 0 && j < sl->ny - 1)
-    return hk - h[k + 1] > over || hk - h[k - 1] > over || hk - h[k + nx] > over ||
-           hk - h[k - nx] > over;
-  return (i + 1 < sl->nx && hk - h[k + 1] > over) || (i > 0 && hk - h[k - 1] > over) ||
-         (j + 1 < sl->ny && hk - h[k + nx] > over) || (j > 0 && hk - h[k - nx] > over);
-}
-
-/* One cell's slides: to each neighbour in turn (+x, -x, +y, -y) whose step down from it is
- * steeper than its repose and that is neither rigid nor held, half the excess. Returns whether
- * it gave. */
-static int slide_cell(Slides* sl, int32_t i, int32_t j, size_t k, uint8_t id) {
-  float* h = sl->h;
-  double limit = sl->ss.limit[id], over = sl->ss.over[id];
-  int gave = 0;
-  int inner = i > 0 && i < sl->nx - 1 && j > 0 && j < sl->ny - 1;
-  const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
-  const ptrdiff_t dk[4] = {1, -1, sl->nx, -(ptrdiff_t)sl->nx};
-  for (int e = 0; e < 4; e++) {
-    int32_t ni = i + di[e], nj = j + dj[e];
-    if (!inner && (ni < 0 || nj < 0 || ni >= sl->nx || nj >= sl->ny)) continue;
-    size_t m = (size_t)((ptrdiff_t)k + dk[e]);
-    // the step first (no-data gives NaN and fails it): most neighbours are not too steep
-    double step = (double)h[k] - (double)h[m];
-    if (!(step > over)) continue;
-    uint8_t idm = sl->ids ? sl->ids[m] : 0;
-    if (!sl->ss.known[idm]) slide_soil(&sl->ss, sl->tab, sl->cell, idm);
-    if (sl->ss.rigid[idm] || held_at(sl->held, sl->hb, ni, nj)) continue;
-    float move = (float)(0.5 * (step - limit));
-    h[k] -= move;
-    h[m] += move;
-    gave = 1;
-    if (ni < sl->box[0]) sl->box[0] = ni;
-    if (ni > sl->box[2]) sl->box[2] = ni;
-    if (nj < sl->box[1]) sl->box[1] = nj;
-    if (nj > sl->box[3]) sl->box[3] = nj;
+  int moved = 0;
+  for (int32_t j = b0; j <= b1; j++) {
+    int inner = j > 0 && j < sl->ny - 1;
+    for (int32_t i = sp.a0; i <= sp.a1; i++) {
+      size_t k = (size_t)j * nx + (size_t)i;
+      if (inner && i >= sp.c0 && i <= sp.c1 && calm_at(h, k, nx, h[k], sl->calm)) continue;
+      moved |= visit(sl, i, j, k, NULL, 0) > 0;
+    }
   }
-  return gave;
+  return moved;
 }
 
-/* the work mask's marks: a settled cell (cleared when a neighbour gives) and a fixed one
- * (no data, rigid or held: it never gives nor takes, whatever its neighbours do) */
-#define SETTLED 1u
-#define FIXED 2u
-
-/* the first offset from o to o1 whose cell the mask row leaves open (o1 + 1 when none):
- * eight marks at a time while all are set */
-static int32_t next_open(const uint8_t* row, int32_t o, int32_t o1) {
-  while (o + 8 <= o1 + 1) {
-    uint64_t v;
-    memcpy(&v, row + o, sizeof v);
-    if ((v - 0x0101010101010101ull) & ~v & 0x8080808080808080ull) break; /* a zero byte */
-    o += 8;
+/* a visit past the calm test of the cell at offset o of the mask's row j (open, fixed), cell k
+ * of the grid, with its marks: those of its neighbours when it gave, its own when it did not.
+ * Returns whether it gave. (Kept out of the sweep's loop, which most visits never leave.) */
+__attribute__((noinline)) static int visit_masked(Slides* sl, uint64_t* open, uint64_t* fixed,
+                                                  uint32_t o, int32_t j, size_t k) {
+  int32_t i = sl->mk->rg[0] + (int32_t)o;
+  int took = visit(sl, i, j, k, fixed, o);
+  if (took > 0) {
+    mask_gave(sl, open, fixed, i, j, k, took);
+    return 1;
   }
-  while (o <= o1 && row[o]) o++;
-  return o;
+  open[o / 64] &= ~(1ull << (o % 64));
+  if (took < 0) fixed[o / 64] |= 1ull << (o % 64);
+  return 0;
 }
 
-/* the work mask: SETTLED where a cell is known to give nothing to any neighbour (it gave
- * nothing at its last visit, and no step from it has grown since), FIXED where it never gives;
- * a cell that gives clears the SETTLED marks of itself and its neighbours (c: its own mark, in
- * rows of w marks over rg) */
-static void unsettle(uint8_t* c, size_t w, const int32_t* rg, int32_t i, int32_t j) {
-  c[0] &= FIXED;
-  if (i > rg[0]) c[-1] &= FIXED;
-  if (i < rg[2]) c[1] &= FIXED;
-  if (j > rg[1]) c[-(ptrdiff_t)w] &= FIXED;
-  if (j < rg[3]) c[w] &= FIXED;
+/* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
+ * open, in order (a cell a visit opens ahead of the next is visited too). Returns whether any
+ * gave. */
+static int sweep_masked(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
+  const SlideMask* mk = sl->mk;
+  const float* h = sl->h;
+  size_t nx = (size_t)sl->nx, w = mk->words;
+  uint32_t o0 = (uint32_t)sp.a0, o1 = (uint32_t)sp.a1, q0 = o0 / 64, q1 = o1 / 64;
+  uint64_t in0 = ~0ull << (o0 % 64), in1 = ~0ull >> (63 - o1 % 64);
+  // the cells whose steps are tested against the least any soil keeps first (most visited
+  // step nowhere deeper); none in the grid's first and last rows
+  uint32_t c0 = (uint32_t)sp.c0, cs = sp.c1 >= sp.c0 ? (uint32_t)(sp.c1 - sp.c0 + 1) : 0;
+  double calm = sl->calm;
+  uint64_t* open = mk->open + (size_t)(b0 - mk->rg[1]) * w;
+  uint64_t* fixed = mk->fixed + (size_t)(b0 - mk->rg[1]) * w;
+  size_t row = (size_t)b0 * nx + (size_t)mk->rg[0];
+  int moved = 0;
+  for (int32_t j = b0; j <= b1; j++, open += w, fixed += w, row += nx) {
+    uint32_t cn = j > 0 && j < sl->ny - 1 ? cs : 0;
+    for (uint32_t q = q0; q <= q1; q++) {
+      // this word's cells of the span
+      uint64_t in = (q == q0 ? in0 : ~0ull) & (q == q1 ? in1 : ~0ull);
+      uint64_t v = open[q] & in;
+      while (v) {
+        uint32_t b = (uint32_t)__builtin_ctzll(v), o = q * 64 + b;
+        size_t k = row + o;
+        if (o - c0 < cn && calm_at(h, k, nx, h[k], calm))
+          open[q] &= ~(1ull << b);
+        else
+          moved |= visit_masked(sl, open, fixed, o, j, k);
+        // the cells after it (a visit may have opened the next one)
+        v = open[q] & in & (~1ull << b);
+      }
+    }
+  }
+  return moved;
+}
+
+/* the work mask over region rg in the caller's work bytes: every cell open but the held ones,
+ * fixed from the start */
+static void mask_init(SlideMask* mk, uint8_t* work, const int32_t* rg, const uint8_t* held,
+                      const int32_t* hb) {
+  memcpy(mk->rg, rg, sizeof mk->rg);
+  mk->words = mask_row_words(rg);
+  size_t nw = mk->words * (size_t)(rg[3] - rg[1] + 1);
+  mk->open =
+      (uint64_t*)(((uintptr_t)work + sizeof(uint64_t) - 1) & ~(uintptr_t)(sizeof(uint64_t) - 1));
+  mk->fixed = mk->open + nw;
+  memset(mk->open, 0xff, nw * sizeof(uint64_t));
+  memset(mk->fixed, 0, nw * sizeof(uint64_t));
+  if (!held) return;
+  int32_t i0 = hb[0] > rg[0] ? hb[0] : rg[0], i1 = hb[2] < rg[2] ? hb[2] : rg[2];
+  int32_t j0 = hb[1] > rg[1] ? hb[1] : rg[1], j1 = hb[3] < rg[3] ? hb[3] : rg[3];
+  size_t hw = (size_t)(hb[2] - hb[0] + 1);
+  for (int32_t j = j0; j <= j1; j++) {
+    const uint8_t* hrow = held + (size_t)(j - hb[1]) * hw;
+    size_t r = (size_t)(j - rg[1]) * mk->words;
+    for (int32_t i = i0; i <= i1; i++) {
+      if (hrow[i - hb[0]] != 1) continue;
+      size_t o = (size_t)(i - rg[0]);
+      mk->fixed[r + o / 64] |= 1ull << (o % 64);
+      mk->open[r + o / 64] &= ~(1ull << (o % 64));
+    }
+  }
 }
 
 double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cells,
@@ -430,18 +614,26 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   const uint8_t* ids = tv_terrain_layer_const(t, "soil_id", NULL);
   double area = g->cell * g->cell, placed = 0.0;
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];
-  int32_t rg[4];
-  slide_region(g, box, rg);
+  Slides sl = {.h = h,
+               .ids = ids,
+               .nx = g->nx,
+               .ny = g->ny,
+               .held = held,
+               .hb = held_box,
+               .tab = tab,
+               .cell = g->cell};
+  memset(sl.ss.known, 0, sizeof sl.ss.known);
+  slide_soils(&sl);
   // place the soil where asked, on cells that are not rock and have data
   double wsum = 0.0;
   for (int q = 0; q < n; q++) {
-    int64_t k = cells[q];
-    if (isfinite(h[k]) && !soil_of(tab, ids, (size_t)k)->rigid) wsum += weights[q];
+    size_t k = (size_t)cells[q];
+    if (isfinite(h[k]) && !sl.ss.rigid[slide_id(&sl, k)]) wsum += weights[q];
   }
   if (!(wsum > 0)) return 0.0;
   for (int q = 0; q < n; q++) {
     int64_t k = cells[q];
-    if (!isfinite(h[k]) || soil_of(tab, ids, (size_t)k)->rigid) continue;
+    if (!isfinite(h[k]) || sl.ss.rigid[slide_id(&sl, (size_t)k)]) continue;
     double dv = volume * weights[q] / wsum;
     h[k] = (float)(h[k] + dv / area);
     placed += dv;
@@ -451,59 +643,28 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     if (j < j0) j0 = j;
     if (j > j1) j1 = j;
   }
+  int32_t dbox[4] = {i0, j0, i1, j1};
+  memcpy(sl.box, dbox, sizeof dbox);
   // the deposit's cells may lie outside the box given: the mask then is not used
-  uint8_t* settled = work;
-  if (i0 < box[0] || j0 < box[1] || i1 > box[2] || j1 > box[3]) settled = NULL;
-  size_t rw = (size_t)(rg[2] - rg[0] + 1);
-  if (settled) memset(settled, 0, tv_soil_deposit_work(t, box));
+  SlideMask mask;
+  if (work && i0 >= box[0] && j0 >= box[1] && i1 <= box[2] && j1 <= box[3]) {
+    int32_t rg[4];
+    slide_region(g, box, rg);
+    mask_init(&mask, work, rg, held, held_box);
+    sl.mk = &mask;
+  }
   // a few sweeps of slides: where the step to a neighbour is steeper than the giving cell's
   // angle of repose, half the excess moves down (exactly what one loses the other gains).
   // A cell that gave nothing at its last visit, with it and its neighbours unchanged since,
   // would give nothing again: it is passed over; so is a cell that never gives (no data, rigid,
   // held), whatever its neighbours do
-  Slides sl = {.h = h, .ids = ids, .nx = g->nx, .ny = g->ny, .held = held, .hb = held_box,
-               .tab = tab, .cell = g->cell, .box = {i0, j0, i1, j1}};
-  memset(sl.ss.known, 0, sizeof sl.ss.known);
-  size_t hw = held ? (size_t)(held_box[2] - held_box[0] + 1) : 0;
-  for (int sweep = 0; sweep < SLIDE_SWEEPS; sweep++) {
-    int moved = 0;
+  for (int s = 0; s < SLIDE_SWEEPS; s++) {
     int32_t a0 = sl.box[0] > 0 ? sl.box[0] - 1 : 0;
     int32_t a1 = sl.box[2] + 1 < g->nx ? sl.box[2] + 1 : g->nx - 1;
     int32_t b0 = sl.box[1] > 0 ? sl.box[1] - 1 : 0;
     int32_t b1 = sl.box[3] + 1 < g->ny ? sl.box[3] + 1 : g->ny - 1;
-    for (int32_t j = b0; j <= b1; j++) {
-      size_t row = (size_t)j * (size_t)g->nx;
-      uint8_t* srow = settled ? settled + (size_t)(j - rg[1]) * rw : NULL;
-      const uint8_t* hrow =
-          held && j >= held_box[1] && j <= held_box[3] ? held + (size_t)(j - held_box[1]) * hw : NULL;
-      for (int32_t i = a0; i <= a1; i++) {
-        if (srow) {
-          i = rg[0] + next_open(srow, i - rg[0], a1 - rg[0]);
-          if (i > a1) break;
-        }
-        size_t k = row + (size_t)i;
-        float hk = h[k];
-        int fixed = !isfinite(hk), gave = 0;
-        if (!fixed) {
-          uint8_t id = ids ? ids[k] : 0;
-          if (!sl.ss.known[id]) slide_soil(&sl.ss, tab, g->cell, id);
-          fixed = sl.ss.rigid[id] ||
-                  (hrow && i >= held_box[0] && i <= held_box[2] && hrow[i - held_box[0]] == 1);
-          if (!fixed && any_steep(&sl, i, j, k, hk, sl.ss.over[id]))
-            gave = slide_cell(&sl, i, j, k, id);
-        }
-        moved |= gave;
-        // the giver's neighbours now see a deeper step to it, the takers a deeper step to
-        // their own neighbours (they are the giver's); the rest only shallower ones
-        if (srow) {
-          if (gave)
-            unsettle(srow + (i - rg[0]), rw, rg, i, j);
-          else
-            srow[i - rg[0]] = fixed ? FIXED : SETTLED;
-        }
-      }
-    }
-    if (!moved) break;
+    SweepSpan sp = sweep_span(&sl, a0, a1, sl.mk ? sl.mk->rg[0] : 0);
+    if (!(sl.mk ? sweep_masked(&sl, sp, b0, b1) : sweep(&sl, sp, b0, b1))) break;
   }
   memcpy(box, sl.box, sizeof sl.box);
   return placed;
