@@ -203,7 +203,8 @@ static void deposit_work_mask_same_bits(void** state) {
 }
 
 /* the slides as documented, plainly: every cell of the box grown by one in every sweep, in
- * row order, giving to +x, -x, +y, -y in turn half its excess over the repose step */
+ * row order, giving to +x, -x, +y, -y in turn half its excess over the repose step (held: the
+ * cells marked 1) */
 static void plain_deposit(float* h, const uint8_t* ids, int nx, int ny, double cell,
                           const tvSoilTable* tab, const int64_t* cells, const double* wts, int n,
                           double volume, const int32_t* box_in, const uint8_t* held,
@@ -229,7 +230,7 @@ static void plain_deposit(float* h, const uint8_t* ids, int nx, int ny, double c
         int64_t k = (int64_t)j * nx + i;
         const tvSoilParams* sp = tv_soil_lookup(tab, ids[k]);
         int hk = held && i >= hb[0] && i <= hb[2] && j >= hb[1] && j <= hb[3] &&
-                 held[(j - hb[1]) * (hb[2] - hb[0] + 1) + (i - hb[0])];
+                 held[(j - hb[1]) * (hb[2] - hb[0] + 1) + (i - hb[0])] == 1;
         if (!isfinite(h[k]) || sp->rigid || hk) continue;
         double limit = cell * tan(sp->repose);
         const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
@@ -238,7 +239,7 @@ static void plain_deposit(float* h, const uint8_t* ids, int nx, int ny, double c
           if (ni < 0 || nj < 0 || ni >= nx || nj >= ny) continue;
           int64_t m = (int64_t)nj * nx + ni;
           int hm = held && ni >= hb[0] && ni <= hb[2] && nj >= hb[1] && nj <= hb[3] &&
-                   held[(nj - hb[1]) * (hb[2] - hb[0] + 1) + (ni - hb[0])];
+                   held[(nj - hb[1]) * (hb[2] - hb[0] + 1) + (ni - hb[0])] == 1;
           double step = (double)h[k] - (double)h[m];
           if (!(step > limit * 1.0001) || tv_soil_lookup(tab, ids[m])->rigid || hm) continue;
           float move = (float)(0.5 * (step - limit));
@@ -310,6 +311,70 @@ static void deposit_same_as_plain_sweeps(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* the same bit for bit on a grid three words of the work mask wide (64 cells a word): a band
+ * across the words' boundaries, two soils of different repose (the steeper one's cells are
+ * tested against the gentler one's step first), rock, cells without data, held cells beside
+ * rim marks (2, not held), and piles on the grid's last column and last row */
+static void deposit_same_as_plain_sweeps_wide(void** state) {
+  (void)state;
+  tvError err;
+  enum { NX = 150, NY = 40 };
+  tvGrid g = {NX, NY, 0.01, 0, 0};
+  tvRoughSpec rs = {0.0, 0.006, 0.1, 4, 0.5, 7};
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 2;
+  tv_soil_named("dry_sand", &tab.soil[0], &err);
+  tv_soil_named("heavy_clay", &tab.soil[1], &err);
+  tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(t);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  float* h = tv_terrain_heights(t);
+  uint8_t* ids = tv_terrain_layer(t, "soil_id", NULL);
+  for (int j = 0; j < NY; j++)
+    for (int i = 0; i < NX; i++) {
+      size_t k = (size_t)j * NX + (size_t)i;
+      if ((i * 5 + j * 11) % 17 == 0) ids[k] = 1;
+      if (i == 100 && j > 4 && j < 13) ids[k] = TV_SOIL_ROCK;
+      if (i > 40 && i < 90 && j > 8 && j < 16) h[k] -= 0.025f; /* a rut */
+    }
+  h[30 * NX + 64] = NAN;
+  h[25 * NX + 127] = NAN;
+  uint8_t held[11 * 4];
+  for (int k = 0; k < 44; k++) held[k] = (uint8_t)(k % 4 == 0 ? 2 : k % 4 != 3);
+  int32_t hb[4] = {60, 14, 70, 17};
+  int64_t band[2 * 140];
+  double bw[2 * 140];
+  int nb = 0;
+  for (int j = 18; j < 20; j++)
+    for (int i = 5; i < 145; i++) {
+      band[nb] = (int64_t)j * NX + i;
+      bw[nb++] = 1.0 + 0.1 * (i % 3);
+    }
+  int64_t side[3] = {NX - 1, NX - 2, 2 * NX - 1}, top[2] = {39 * NX + 75, 39 * NX + 76};
+  double ones[3] = {1, 1, 1};
+  const int64_t* cl[3] = {band, side, top};
+  const double* wl[3] = {bw, ones, ones};
+  int nl[3] = {nb, 3, 2};
+  const int32_t boxes[3][4] = {{5, 18, 144, 19}, {NX - 2, 0, NX - 1, 1}, {75, 39, 76, 39}};
+  double vol[3] = {5e-4, 2e-5, 2e-5};
+  size_t nc = (size_t)NX * NY;
+  float* ref = malloc(sizeof(float) * nc);
+  for (int pass = 0; pass < 6; pass++) {
+    int c = pass % 3;
+    int32_t box[4];
+    memcpy(box, boxes[c], sizeof box);
+    memcpy(ref, h, sizeof(float) * nc);
+    plain_deposit(ref, ids, NX, NY, 0.01, &tab, cl[c], wl[c], nl[c], vol[c], box, held, hb);
+    uint8_t* work = malloc(tv_soil_deposit_work(t, box));
+    tv_soil_deposit(t, &tab, cl[c], wl[c], nl[c], vol[c], box, held, hb, work);
+    free(work);
+    assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * nc);
+  }
+  free(ref);
+  tv_terrain_destroy(t);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(named_sets),
@@ -318,6 +383,7 @@ int main(void) {
       cmocka_unit_test(deposits),
       cmocka_unit_test(deposit_work_mask_same_bits),
       cmocka_unit_test(deposit_same_as_plain_sweeps),
+      cmocka_unit_test(deposit_same_as_plain_sweeps_wide),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
