@@ -203,29 +203,6 @@ double tv_soil_slip_factor(const tvSoilParams* s, double slip) {
   return 1.0 + s->slip_sinkage * ((1.0 + i) / (1.0 - 0.5 * i) - 1.0);
 }
 
-tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth, double plastic,
-                          double yield) {
-  tvColumnLoad r = {0.0, plastic, yield};
-  if (!(depth > 0)) return r;
-  double elastic = s->Ke * depth;
-  if (s->rigid) {
-    r.pressure = elastic;
-    return r;
-  }
-  if (elastic <= yield) {
-    // reloading below the largest pressure already carried: elastic
-    r.pressure = elastic;
-    return r;
-  }
-  // the virgin curve on the total sinkage, never stiffer than the elastic line
-  double virgin = k * pow(plastic + depth, s->n);
-  r.pressure = virgin < elastic ? virgin : elastic;
-  r.yield = r.pressure;
-  r.plastic = plastic + depth - r.pressure / s->Ke;
-  if (r.plastic < plastic) r.plastic = plastic;
-  return r;
-}
-
 /* the state layers a soil needs, with their types */
 static const struct {
   const char* name;

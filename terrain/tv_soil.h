@@ -17,6 +17,8 @@
 #ifndef TV_SOIL_H
 #define TV_SOIL_H
 
+#include <math.h>
+
 #include "tv_terrain.h"
 
 #ifdef __cplusplus
@@ -94,8 +96,25 @@ typedef struct tvColumnLoad {
   double yield;    /* new yield pressure, Pa */
 } tvColumnLoad;
 
-tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth, double plastic,
-                          double yield);
+/* (inline: the force gather calls it for every penetrated column of every wheel) */
+static inline tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth,
+                                        double plastic, double yield) {
+  tvColumnLoad r = {0.0, plastic, yield};
+  if (!(depth > 0)) return r;
+  double elastic = s->Ke * depth;
+  // rigid, or reloading below the largest pressure already carried: elastic
+  if (s->rigid || elastic <= yield) {
+    r.pressure = elastic;
+    return r;
+  }
+  // the virgin curve on the total sinkage, never stiffer than the elastic line
+  double virgin = k * pow(plastic + depth, s->n);
+  r.pressure = virgin < elastic ? virgin : elastic;
+  r.yield = r.pressure;
+  r.plastic = plastic + depth - r.pressure / s->Ke;
+  if (r.plastic < plastic) r.plastic = plastic;
+  return r;
+}
 
 /* Make sure the soil state layers exist (zero state, soil id 0 where missing; height0 a copy of
  * the heights when it is first made). */

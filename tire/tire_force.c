@@ -398,7 +398,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const tvSoilParams* last_soil = NULL;
   double last_k = 0.0;
   const tvSoilParams* lin_of = NULL;
-  tvSoilParams lin;
+  tvSoilParams lin = {.n = 1.0};
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     double plastic = col->was.plastic, yield = col->was.yield;
@@ -754,13 +754,15 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     // plastic sinkage: the column's surface follows the wheel down, less its elastic part
     double old_p = plastic[k], old_y = yield[k];
     double dp = col->load.plastic - old_p;
-    // shear displacement: accumulated while the column stays in contact
-    double vt = sqrt(dot(col->vt, col->vt));
-    double dj = vt * dt;
-    // (no shear yet: 1 - e^0 is exactly 0)
-    double tmax = col->soil->c + col->pressure * col->tanphi;
-    double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
-    double tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
+    // shear displacement: accumulated while the column stays in contact (the stress before
+    // and after, for the shear work, only when a balance is asked for)
+    double tmax = 0.0, tau0 = 0.0;
+    if (bal) {
+      // (no shear yet: 1 - e^0 is exactly 0)
+      tmax = col->soil->c + col->pressure * col->tanphi;
+      double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
+      tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
+    }
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
       if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
@@ -768,8 +770,6 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       jy[k] += (float)(col->vt[1] * dt);
       mark[k] = step + 1;
     }
-    double j1 = shear_length(jx[k], jy[k]);
-    double tau1 = tmax * janosi(j1, col->soil->K);
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     if (col->soil != slip_soil) {
       slip_soil = col->soil;
@@ -784,9 +784,13 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     b0.compacted += (dp - moved - pushed) * dA;
     displaced += pushed * dA;
     transported += moved * dA;
-    b0.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
-    b0.shear_work += 0.5 * (tau0 + tau1) * (dA / col->cosn) * dj;
     b0.columns++;
+    if (bal) {
+      double dj = sqrt(dot(col->vt, col->vt)) * dt;
+      double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), col->soil->K);
+      b0.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
+      b0.shear_work += 0.5 * (tau0 + tau1) * (dA / col->cosn) * dj;
+    }
   }
   b0.transported = transported;
   int32_t changed[4];
