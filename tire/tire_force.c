@@ -41,12 +41,8 @@ static inline int same_state(const ColState* a, const ColState* b) {
          a->jy == b->jy && a->jstep == b->jstep && a->soil == b->soil;
 }
 
-/* per penetrated column, what both the wrench and the commit need */
+/* per penetrated column, what both the wrench and the commit need (its geometry: ColGeo) */
 typedef struct Col {
-  double p[3];     /* contact point on the wheel surface (world) */
-  double n[3];     /* inward surface normal of the wheel there (world, unit) */
-  double cosn;     /* n . contact normal, clamped away from 0 */
-  double vt[3];    /* slip velocity of the wheel surface over the soil, tangential (world) */
   double depth;    /* mean penetration, m */
   double pressure; /* Pa */
   double k;        /* Bekker modulus of its soil at this patch's b */
@@ -57,6 +53,19 @@ typedef struct Col {
   tvColumnLoad load;
   ColState was; /* the state it was gathered from: the same state may reuse it */
 } Col;
+
+/* per penetrated column, its geometry, one array per component: the gather's loops over them
+ * run two columns at a time */
+typedef struct ColGeo {
+  double* p[3];  /* contact point on the wheel surface (world) */
+  double* n[3];  /* inward surface normal of the wheel there (world, unit) */
+  double* vt[3]; /* slip velocity of the wheel surface over the soil, tangential (world) */
+  double* cosn;  /* n . contact normal, clamped away from 0 */
+  double* rn;    /* (the gather's work: the distance from the axle) */
+  double* along; /* (the gather's work: the point along the heading and across it) */
+  double* across;
+} ColGeo;
+#define GEO_ARRAYS 13
 
 /* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
 static double col_shear(const Col* col) {
@@ -101,6 +110,9 @@ typedef struct Gathered {
 struct tvForceScratch {
   Col* col;
   size_t cap;
+  ColGeo geo;
+  double* geo_mem; /* the arrays of geo, geo_cap doubles each */
+  size_t geo_cap;
   Gathered last;
   uint8_t* mark;
   size_t mark_cap;
@@ -118,6 +130,7 @@ tvForceScratch* tv_force_scratch_create(void) {
 void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
   free(s->col);
+  free(s->geo_mem);
   free(s->mark);
   free(s->rim);
   free(s->rimw);
@@ -133,6 +146,23 @@ static int grow(void** p, size_t* cap, size_t n, size_t sz) {
   if (!q) return -1;
   *p = q;
   *cap = nc;
+  return 0;
+}
+
+/* room for n columns' geometry */
+static int grow_geo(tvForceScratch* s, size_t n) {
+  if (n <= s->geo_cap) return 0;
+  size_t nc = s->geo_cap ? s->geo_cap : 256;
+  while (nc < n) nc *= 2;
+  double* q = realloc(s->geo_mem, nc * GEO_ARRAYS * sizeof(double));
+  if (!q) return -1;
+  s->geo_mem = q;
+  s->geo_cap = nc;
+  double** arr[GEO_ARRAYS] = {&s->geo.p[0],  &s->geo.p[1],  &s->geo.p[2], &s->geo.n[0],
+                              &s->geo.n[1],  &s->geo.n[2],  &s->geo.vt[0], &s->geo.vt[1],
+                              &s->geo.vt[2], &s->geo.cosn, &s->geo.rn,   &s->geo.along,
+                              &s->geo.across};
+  for (int k = 0; k < GEO_ARRAYS; k++) *arr[k] = q + (size_t)k * nc;
   return 0;
 }
 
@@ -186,18 +216,77 @@ static inline double normalize(double* v) {
   return n;
 }
 
-/* the inward normal of a tread (cylinder, mesh) at world point p: towards the axle a (world,
- * unit) through c in the wheel's plane; (0, 0, 1) on the axle */
-static inline void tread_normal(const double* a, const double* c, const double* p, double* n) {
-  double q[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
-  double qa = dot(q, a);
-  double r[3] = {q[0] - qa * a[0], q[1] - qa * a[1], q[2] - qa * a[2]};
-  double rn = sqrt(dot(r, r));
-  if (rn > 0) {
-    double inv = 1.0 / rn;
-    for (int k = 0; k < 3; k++) n[k] = -(r[k] * inv);
-  } else {
-    n[0] = 0, n[1] = 0, n[2] = 1;
+/* The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
+ * (world, unit) through c in the wheel's plane; (0, 0, 1) on the axle. In three loops: the
+ * squared distances from the axle, their roots (scalar: sqrt may set errno), the normals. */
+static void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
+                        const double* restrict pz, const double* c, const double* a,
+                        double* restrict rr) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
+  for (size_t q = 0; q < n; q++) {
+    double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
+    double qa = q0 * a0 + q1 * a1 + q2 * a2;
+    double r0 = q0 - qa * a0, r1 = q1 - qa * a1, r2 = q2 - qa * a2;
+    rr[q] = r0 * r0 + r1 * r1 + r2 * r2;
+  }
+}
+
+static void tread_dirs(size_t n, const double* restrict px, const double* restrict py,
+                       const double* restrict pz, const double* c, const double* a,
+                       const double* restrict rn, double* restrict nx, double* restrict ny,
+                       double* restrict nz) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
+  for (size_t q = 0; q < n; q++) {
+    double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
+    double qa = q0 * a0 + q1 * a1 + q2 * a2;
+    double r0 = q0 - qa * a0, r1 = q1 - qa * a1, r2 = q2 - qa * a2;
+    double inv = 1.0 / rn[q];
+    nx[q] = -(r0 * inv);
+    ny[q] = -(r1 * inv);
+    nz[q] = -(r2 * inv);
+  }
+}
+
+static void tread_normals(size_t n, const ColGeo* g, const double* c, const double* a) {
+  tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);
+  int on_axle = 0;
+  for (size_t q = 0; q < n; q++) {
+    g->rn[q] = sqrt(g->rn[q]);
+    on_axle |= !(g->rn[q] > 0);
+  }
+  tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);
+  if (on_axle)
+    for (size_t q = 0; q < n; q++)
+      if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
+}
+
+/* Each column's slip velocity, the wheel surface's (centre c, velocity vel, angular velocity om)
+ * less its part along the normal there, the normal's share of the contact normal kz (before its
+ * clamp: cosn) and where the point lies along kx and ky. */
+static void col_slips(size_t n, const double* restrict px, const double* restrict py,
+                      const double* restrict pz, const double* restrict nx,
+                      const double* restrict ny, const double* restrict nz, const double* c,
+                      const double* om, const double* vel, const Kin* kin, double* restrict vx,
+                      double* restrict vy, double* restrict vz, double* restrict cz,
+                      double* restrict along, double* restrict across) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], o0 = om[0], o1 = om[1], o2 = om[2];
+  const double v0 = vel[0], v1 = vel[1], v2 = vel[2];
+  const double x0 = kin->x[0], x1 = kin->x[1], x2 = kin->x[2];
+  const double y0 = kin->y[0], y1 = kin->y[1], y2 = kin->y[2];
+  const double z0 = kin->z[0], z1 = kin->z[1], z2 = kin->z[2];
+  for (size_t q = 0; q < n; q++) {
+    double p0 = px[q], p1 = py[q], p2 = pz[q], n0 = nx[q], n1 = ny[q], n2 = nz[q];
+    double r0 = p0 - c0, r1 = p1 - c1, r2 = p2 - c2;
+    // the surface's velocity: vel + om x r
+    double u0 = v0 + (o1 * r2 - o2 * r1), u1 = v1 + (o2 * r0 - o0 * r2),
+           u2 = v2 + (o0 * r1 - o1 * r0);
+    double vn = u0 * n0 + u1 * n1 + u2 * n2;
+    vx[q] = u0 - vn * n0;
+    vy[q] = u1 - vn * n1;
+    vz[q] = u2 - vn * n2;
+    cz[q] = n0 * z0 + n1 * z1 + n2 * z2;
+    along[q] = p0 * x0 + p1 * x1 + p2 * x2;
+    across[q] = p0 * y0 + p1 * y1 + p2 * y2;
   }
 }
 
@@ -313,7 +402,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
                   const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
                   const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
                   double* length, double* width, double* b, tvError* err) {
-  if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)))
+  if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)) ||
+      grow_geo(s, ncols ? ncols : 1))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
@@ -324,10 +414,6 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tv_quat_to_mat(pose->quat, R);
   // (the loop's inputs as locals: its stores to the columns could alias them otherwise)
   const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
-  const double om[3] = {mo->omega[0], mo->omega[1], mo->omega[2]};
-  const double vel[3] = {mo->vel[0], mo->vel[1], mo->vel[2]};
-  const double kx[3] = {kin->x[0], kin->x[1], kin->x[2]}, ky[3] = {kin->y[0], kin->y[1], kin->y[2]},
-               kz[3] = {kin->z[0], kin->z[1], kin->z[2]};
   const double x0 = g->x0, y0 = g->y0, cell = g->cell;
   const size_t nx = (size_t)g->nx;
   const int full = st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
@@ -339,6 +425,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   int last_id = -1;
   const tvSoilParams* soil = NULL;
   double tanphi = 0.0;
+  const ColGeo* geo = &s->geo;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
@@ -355,41 +442,41 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     } else {
       was = col_state(&st, h, idx);
     }
-    double depth = cc->depth;
-    double p[3] = {x0 + (cc->i + 0.5) * cell, y0 + (cc->j + 0.5) * cell,
-                   was.h - 0.5 * cc->depth}; /* middle of the penetrated column, on the tread */
-    double n[3];
-    if (torus)
-      wheel_normal(w, R, c, p, n);
-    else
-      tread_normal(axle, c, p, n);
-    double cz = dot(n, kz);
-    double r[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]}, wr[3];
-    cross(om, r, wr);
-    double v[3] = {vel[0] + wr[0], vel[1] + wr[1], vel[2] + wr[2]};
-    double vn = dot(v, n);
+    // the middle of the penetrated column, on the tread
+    geo->p[0][q] = x0 + (cc->i + 0.5) * cell;
+    geo->p[1][q] = y0 + (cc->j + 0.5) * cell;
+    geo->p[2][q] = was.h - 0.5 * cc->depth;
     if ((int)was.soil != last_id) {
       last_id = (int)was.soil;
       soil = tv_soil_lookup(tab, last_id);
       tanphi = tan(soil->phi);
     }
-    double px = dot(p, kx), py = dot(p, ky);
+    col->idx = idx;
+    col->was = was;
+    col->depth = cc->depth;
+    col->soil = soil;
+    col->tanphi = tanphi;
+    col->sheared = keeps_shear && was.jstep == step;
+  }
+  // the normals, the slip velocities and the patch's extent, over the arrays
+  if (torus)
+    for (size_t q = 0; q < ncols; q++) {
+      double p[3] = {geo->p[0][q], geo->p[1][q], geo->p[2][q]}, n[3];
+      wheel_normal(w, R, c, p, n);
+      for (int k = 0; k < 3; k++) geo->n[k][q] = n[k];
+    }
+  else
+    tread_normals(ncols, geo, c, axle);
+  col_slips(ncols, geo->p[0], geo->p[1], geo->p[2], geo->n[0], geo->n[1], geo->n[2], c,
+            mo->omega, mo->vel, kin, geo->vt[0], geo->vt[1], geo->vt[2], geo->cosn, geo->along,
+            geo->across);
+  for (size_t q = 0; q < ncols; q++) {
+    double cz = geo->cosn[q], px = geo->along[q], py = geo->across[q];
+    geo->cosn[q] = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
     if (px < xlo) xlo = px;
     if (px > xhi) xhi = px;
     if (py < ylo) ylo = py;
     if (py > yhi) yhi = py;
-    col->idx = idx;
-    col->was = was;
-    col->depth = depth;
-    for (int k = 0; k < 3; k++) {
-      col->p[k] = p[k];
-      col->n[k] = n[k];
-      col->vt[k] = v[k] - vn * n[k];
-    }
-    col->cosn = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
-    col->soil = soil;
-    col->tanphi = tanphi;
-    col->sheared = keeps_shear && was.jstep == step;
   }
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
@@ -502,6 +589,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   if (rc != TV_OK) return rc;
   const tvGrid* g = tv_terrain_grid(t);
   double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
+  const ColGeo* geo = &s->geo;
   double F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
   double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tanphi = 0, Kw = 0, kload = 0, kunload = 0;
   for (size_t q = 0; q < ncols; q++) {
@@ -525,7 +613,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
       kload += kel;
     }
     fn += f;
-    for (int k = 0; k < 3; k++) cop[k] += f * col->p[k];
+    for (int k = 0; k < 3; k++) cop[k] += f * geo->p[k][q];
     area += dA;
     cw += col->soil->c * dA;
     tanphi += col->tanphi * f;
@@ -549,21 +637,22 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     for (size_t q = 0; q < ncols; q++) {
       const Col* col = &s->col[q];
       if (!(col->pressure > 0)) continue;
-      double dS = dA / col->cosn; /* the tread area whose plan view is the cell */
+      double dS = dA / geo->cosn[q]; /* the tread area whose plan view is the cell */
       double tau =
           (col->soil->c + col->pressure * col->tanphi) * janosi(col_shear(col), col->soil->K);
-      double vmag = sqrt(dot(col->vt, col->vt) + fp.v_eps * fp.v_eps);
+      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+      double n[3] = {geo->n[0][q], geo->n[1][q], geo->n[2][q]};
+      double vmag = sqrt(dot(vt, vt) + fp.v_eps * fp.v_eps);
       double f[3];
-      for (int k = 0; k < 3; k++)
-        f[k] = col->pressure * dS * col->n[k] - tau * dS * col->vt[k] / vmag;
-      double r[3] = {col->p[0] - c0[0], col->p[1] - c0[1], col->p[2] - c0[2]}, mq[3];
+      for (int k = 0; k < 3; k++) f[k] = col->pressure * dS * n[k] - tau * dS * vt[k] / vmag;
+      double r[3] = {geo->p[0][q] - c0[0], geo->p[1][q] - c0[1], geo->p[2][q] - c0[2]}, mq[3];
       cross(r, f, mq);
       for (int k = 0; k < 3; k++) {
         F[k] += f[k];
         M[k] += mq[k];
       }
-      traction -= tau * dS * dot(col->vt, kin.x) / vmag;
-      compaction -= col->pressure * dS * dot(col->n, kin.x);
+      traction -= tau * dS * dot(vt, kin.x) / vmag;
+      compaction -= col->pressure * dS * dot(n, kin.x);
     }
     out->lateral = dot(F, kin.y);
   } else {
@@ -739,6 +828,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   double dA = g->cell * g->cell;
   tvSoilBalance b0;
   memset(&b0, 0, sizeof b0);
+  const ColGeo* geo = &s->geo;
   double displaced = 0, transported = 0, slip_share = 0.0;
   const tvSoilParams* slip_soil = NULL;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
@@ -766,8 +856,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     // (a column another wheel already moved this step keeps that step's displacement)
     if (mark[k] != step + 1) {
       if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
-      jx[k] += (float)(col->vt[0] * dt);
-      jy[k] += (float)(col->vt[1] * dt);
+      jx[k] += (float)(geo->vt[0][q] * dt);
+      jy[k] += (float)(geo->vt[1][q] * dt);
       mark[k] = step + 1;
     }
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
@@ -786,10 +876,11 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     transported += moved * dA;
     b0.columns++;
     if (bal) {
-      double dj = sqrt(dot(col->vt, col->vt)) * dt;
+      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+      double dj = sqrt(dot(vt, vt)) * dt;
       double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), col->soil->K);
       b0.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
-      b0.shear_work += 0.5 * (tau0 + tau1) * (dA / col->cosn) * dj;
+      b0.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
     }
   }
   b0.transported = transported;
