@@ -52,6 +52,7 @@ typedef struct Col {
   size_t idx; /* terrain cell index */
   tvColumnLoad load;
   ColState was; /* the state it was gathered from: the same state may reuse it */
+  tvContactColumn given; /* the column as the query gave it: the same column may reuse it */
 } Col;
 
 /* per penetrated column, its geometry, one array per component: the gather's loops over them
@@ -453,6 +454,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     }
     col->idx = idx;
     col->was = was;
+    col->given = *cc;
     col->depth = cc->depth;
     col->soil = soil;
     col->tanphi = tanphi;
@@ -544,17 +546,15 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   tvSoilState st;
   tv_soil_state(t, &st);
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
-  const tvGrid* g = tv_terrain_grid(t);
-  const float* h = tv_terrain_heights_const(t);
+  // the same columns, bit for bit
+  for (size_t q = 0; q < ncols; q++)
+    if (memcmp(&s->col[q].given, &cols[q], sizeof *cols) != 0) return 0;
   // nothing written since the gather: every column's state is the one it read
-  const int unwritten = tv_terrain_edits(t) == last->edits;
+  if (tv_terrain_edits(t) == last->edits) return 1;
+  const float* h = tv_terrain_heights_const(t);
   for (size_t q = 0; q < ncols; q++) {
     const Col* col = &s->col[q];
-    const tvContactColumn* cc = &cols[q];
-    size_t k = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
-    if (col->idx != k || col->depth != (double)cc->depth) return 0;
-    if (unwritten) continue;
-    ColState now = col_state(&st, h, k);
+    ColState now = col_state(&st, h, col->idx);
     if (!same_state(&col->was, &now)) return 0;
   }
   return 1;
