@@ -427,38 +427,38 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const tvSoilParams* soil = NULL;
   double tanphi = 0.0;
   const ColGeo* geo = &s->geo;
+  // each column's cell and the state it was in (as a rule every layer is there: one load each)
+  for (size_t q = 0; q < ncols; q++) {
+    s->col[q].idx = (size_t)cols[q].j * nx + (size_t)cols[q].i;
+    s->col[q].given = cols[q];
+  }
+  if (full) {
+    const float *pl = st.plastic, *yi = st.yield, *sx = st.shear_x, *sy = st.shear_y;
+    const uint32_t* ss = st.shear_step;
+    const uint8_t* id = st.soil;
+    for (size_t q = 0; q < ncols; q++) {
+      size_t k = s->col[q].idx;
+      s->col[q].was = (ColState){h[k], pl[k], yi[k], sx[k], sy[k], ss[k], id[k]};
+    }
+  } else {
+    for (size_t q = 0; q < ncols; q++) s->col[q].was = col_state(&st, h, s->col[q].idx);
+  }
+  // its soil, and the middle of its penetrated part, on the tread
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    const tvContactColumn* cc = &cols[q];
-    size_t idx = (size_t)cc->j * nx + (size_t)cc->i;
-    ColState was;
-    if (full) {
-      was.h = h[idx];
-      was.plastic = st.plastic[idx];
-      was.yield = st.yield[idx];
-      was.jx = st.shear_x[idx];
-      was.jy = st.shear_y[idx];
-      was.jstep = st.shear_step[idx];
-      was.soil = st.soil[idx];
-    } else {
-      was = col_state(&st, h, idx);
-    }
-    // the middle of the penetrated column, on the tread
+    const tvContactColumn* cc = &col->given;
     geo->p[0][q] = x0 + (cc->i + 0.5) * cell;
     geo->p[1][q] = y0 + (cc->j + 0.5) * cell;
-    geo->p[2][q] = was.h - 0.5 * cc->depth;
-    if ((int)was.soil != last_id) {
-      last_id = (int)was.soil;
+    geo->p[2][q] = col->was.h - 0.5 * cc->depth;
+    if ((int)col->was.soil != last_id) {
+      last_id = (int)col->was.soil;
       soil = tv_soil_lookup(tab, last_id);
       tanphi = tan(soil->phi);
     }
-    col->idx = idx;
-    col->was = was;
-    col->given = *cc;
     col->depth = cc->depth;
     col->soil = soil;
     col->tanphi = tanphi;
-    col->sheared = keeps_shear && was.jstep == step;
+    col->sheared = keeps_shear && col->was.jstep == step;
   }
   // the normals, the slip velocities and the patch's extent, over the arrays
   if (torus)
@@ -484,34 +484,28 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
   *b = fmax(fmin(*length, *width), g->cell);
+  // (the set of the last soil met, copied: its fields stay in registers for the loads)
   const tvSoilParams* last_soil = NULL;
-  double last_k = 0.0;
-  const tvSoilParams* lin_of = NULL;
-  tvSoilParams lin = {.n = 1.0};
+  tvSoilParams cur = {.n = 1.0};
+  double k = 0.0;
+  const int volumetric = fp->model == TV_FORCE_VOLUMETRIC;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    double plastic = col->was.plastic, yield = col->was.yield;
-    if (fp->model == TV_FORCE_VOLUMETRIC && !col->soil->rigid) {
-      // the volumetric law is linear: a soil of exponent 1 and stiffness k_v (a copy of the
-      // set per soil met, not per column)
-      if (col->soil != lin_of) {
-        lin_of = col->soil;
-        lin = *col->soil;
-        lin.n = 1.0;
-      }
-      col->k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
-      col->load = tv_soil_load(&lin, col->k, col->depth, plastic, yield);
-    } else {
-      // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor); the
-      // factor is the same for every column of one soil
-      if (col->soil != last_soil) {
-        last_soil = col->soil;
+    if (col->soil != last_soil) {
+      last_soil = col->soil;
+      cur = *col->soil;
+      if (volumetric && !cur.rigid) {
+        // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
+        cur.n = 1.0;
+        k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
+      } else {
+        // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor)
         double r = tv_soil_slip_factor(col->soil, kin->slip);
-        last_k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
+        k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
       }
-      col->k = last_k;
-      col->load = tv_soil_load(col->soil, col->k, col->depth, plastic, yield);
     }
+    col->k = k;
+    col->load = tv_soil_load(&cur, k, col->depth, col->was.plastic, col->was.yield);
     col->pressure = col->load.pressure;
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
