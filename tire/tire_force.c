@@ -827,12 +827,14 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   const tvSoilParams* slip_soil = NULL;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
   for (size_t q = 0; q < ncols; q++) {
+    int32_t ci = cols[q].i, cj = cols[q].j;
+    box[0] = ci < box[0] ? ci : box[0];
+    box[1] = cj < box[1] ? cj : box[1];
+    box[2] = ci > box[2] ? ci : box[2];
+    box[3] = cj > box[3] ? cj : box[3];
+  }
+  for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    int32_t ci = cols[q].i, cj = cols[q].j; /* (col->idx is their cell) */
-    if (ci < box[0]) box[0] = ci;
-    if (cj < box[1]) box[1] = cj;
-    if (ci > box[2]) box[2] = ci;
-    if (cj > box[3]) box[3] = cj;
     if (col->soil->rigid || !(col->pressure > 0)) continue;
     size_t k = col->idx;
     // plastic sinkage: the column's surface follows the wheel down, less its elastic part
@@ -863,11 +865,15 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     h[k] = (float)(h[k] - dp);
     plastic[k] = (float)col->load.plastic;
     yield[k] = (float)col->load.yield;
-    double pushed = bulldozing ? col->soil->bulldoze * (dp - moved) : 0.0;
     b0.removed += dp * dA;
-    b0.compacted += (dp - moved - pushed) * dA;
-    displaced += pushed * dA;
     transported += moved * dA;
+    if (bulldozing) {
+      double pushed = col->soil->bulldoze * (dp - moved);
+      b0.compacted += (dp - moved - pushed) * dA;
+      displaced += pushed * dA;
+    } else {
+      b0.compacted += (dp - moved) * dA;
+    }
     b0.columns++;
     if (bal) {
       double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
@@ -891,7 +897,12 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         grow((void**)&s->rimw, &s->rimw_cap, nb, sizeof(double)))
       return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
     memset(s->mark, 0, nb);
-    for (size_t q = 0; q < ncols; q++) s->mark[box_index(box, cols[q].i, cols[q].j)] = 1;
+    // (the box and the mask as locals: the byte stores could alias them otherwise)
+    uint8_t* mk = s->mark;
+    const int32_t bi0 = box[0], bj0 = box[1];
+    const size_t bw = (size_t)(box[2] - box[0] + 1);
+    for (size_t q = 0; q < ncols; q++)
+      mk[(size_t)(cols[q].j - bj0) * bw + (size_t)(cols[q].i - bi0)] = 1;
     // what the deposits and their slides change, for the tiles (box stays the marks' frame)
     for (int e = 0; e < 4; e++) changed[e] = box[e];
     // (the rim, 2, only where a deposit goes there)
@@ -947,10 +958,13 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
                             need);
       int n = 0;
       int32_t dbox[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
+      // (the frame as locals: the stores to the cell lists could alias it otherwise)
+      const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
+      const double kx0 = kin.x[0], kx1 = kin.x[1], ky0 = kin.y[0], ky1 = kin.y[1];
       for (int32_t j = b0i; j <= b1; j++)
         for (int32_t i = a0; i <= a1; i++) {
-          double px = g->x0 + (i + 0.5) * g->cell - c[0], py = g->y0 + (j + 0.5) * g->cell - c[1];
-          double lx = sgn * (px * kin.x[0] + py * kin.x[1]), ly = px * kin.y[0] + py * kin.y[1];
+          double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
+          double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
           if (lx < d0 || lx > d1 || fabs(ly) > hw) continue;
           if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
               s->mark[box_index(box, i, j)] == 1)
