@@ -217,10 +217,12 @@ static inline double normalize(double* v) {
   return n;
 }
 
-/* The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
+/* The gather's vector loops (GEO_LOOP: inlined into one variant per instruction set, below).
+ * The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
  * (world, unit) through c in the wheel's plane; (0, 0, 1) on the axle. In three loops: the
  * squared distances from the axle, their roots (scalar: sqrt may set errno), the normals. */
-static void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
+#define GEO_LOOP static inline __attribute__((always_inline))
+GEO_LOOP void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
                         const double* restrict pz, const double* c, const double* a,
                         double* restrict rr) {
   const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
@@ -232,7 +234,7 @@ static void tread_dist2(size_t n, const double* restrict px, const double* restr
   }
 }
 
-static void tread_dirs(size_t n, const double* restrict px, const double* restrict py,
+GEO_LOOP void tread_dirs(size_t n, const double* restrict px, const double* restrict py,
                        const double* restrict pz, const double* c, const double* a,
                        const double* restrict rn, double* restrict nx, double* restrict ny,
                        double* restrict nz) {
@@ -248,23 +250,10 @@ static void tread_dirs(size_t n, const double* restrict px, const double* restri
   }
 }
 
-static void tread_normals(size_t n, const ColGeo* g, const double* c, const double* a) {
-  tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);
-  int on_axle = 0;
-  for (size_t q = 0; q < n; q++) {
-    g->rn[q] = sqrt(g->rn[q]);
-    on_axle |= !(g->rn[q] > 0);
-  }
-  tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);
-  if (on_axle)
-    for (size_t q = 0; q < n; q++)
-      if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
-}
-
 /* Each column's slip velocity, the wheel surface's (centre c, velocity vel, angular velocity om)
  * less its part along the normal there, the normal's share of the contact normal kz (before its
  * clamp: cosn) and where the point lies along kx and ky. */
-static void col_slips(size_t n, const double* restrict px, const double* restrict py,
+GEO_LOOP void col_slips(size_t n, const double* restrict px, const double* restrict py,
                       const double* restrict pz, const double* restrict nx,
                       const double* restrict ny, const double* restrict nz, const double* c,
                       const double* om, const double* vel, const Kin* kin, double* restrict vx,
@@ -289,6 +278,57 @@ static void col_slips(size_t n, const double* restrict px, const double* restric
     along[q] = p0 * x0 + p1 * x1 + p2 * x2;
     across[q] = p0 * y0 + p1 * y1 + p2 * y2;
   }
+}
+
+/* the vector loops once per instruction set: machines with AVX2 take four columns at a time
+ * (no fused multiply-add in either: the same bits) */
+#define GEO_VARIANT(sfx, attr)                                                                \
+  attr static void dist2_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {   \
+    tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);                                   \
+  }                                                                                           \
+  attr static void dirs_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {    \
+    tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);         \
+  }                                                                                           \
+  attr static void slips_##sfx(size_t n, const ColGeo* g, const double* c, const double* om,    \
+                               const double* vel, const Kin* kin) {                           \
+    col_slips(n, g->p[0], g->p[1], g->p[2], g->n[0], g->n[1], g->n[2], c, om, vel, kin,       \
+              g->vt[0], g->vt[1], g->vt[2], g->cosn, g->along, g->across);                    \
+  }
+
+typedef struct GeoLoops {
+  void (*dist2)(size_t n, const ColGeo* g, const double* c, const double* a);
+  void (*dirs)(size_t n, const ColGeo* g, const double* c, const double* a);
+  void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
+                const Kin* kin);
+} GeoLoops;
+
+GEO_VARIANT(base, )
+static const GeoLoops geo_base = {dist2_base, dirs_base, slips_base};
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define TV_GEO_AVX2 1
+GEO_VARIANT(avx2, __attribute__((target("avx2"))))
+static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2, slips_avx2};
+#endif
+
+static const GeoLoops* geo_loops(void) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) return &geo_avx2;
+#endif
+  return &geo_base;
+}
+
+static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
+                          const double* a) {
+  gl->dist2(n, g, c, a);
+  int on_axle = 0;
+  for (size_t q = 0; q < n; q++) {
+    g->rn[q] = sqrt(g->rn[q]);
+    on_axle |= !(g->rn[q] > 0);
+  }
+  gl->dirs(n, g, c, a);
+  if (on_axle)
+    for (size_t q = 0; q < n; q++)
+      if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
 }
 
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
@@ -461,6 +501,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     col->sheared = keeps_shear && col->was.jstep == step;
   }
   // the normals, the slip velocities and the patch's extent, over the arrays
+  const GeoLoops* gl = geo_loops();
   if (torus)
     for (size_t q = 0; q < ncols; q++) {
       double p[3] = {geo->p[0][q], geo->p[1][q], geo->p[2][q]}, n[3];
@@ -468,10 +509,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
       for (int k = 0; k < 3; k++) geo->n[k][q] = n[k];
     }
   else
-    tread_normals(ncols, geo, c, axle);
-  col_slips(ncols, geo->p[0], geo->p[1], geo->p[2], geo->n[0], geo->n[1], geo->n[2], c,
-            mo->omega, mo->vel, kin, geo->vt[0], geo->vt[1], geo->vt[2], geo->cosn, geo->along,
-            geo->across);
+    tread_normals(gl, ncols, geo, c, axle);
+  gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
   for (size_t q = 0; q < ncols; q++) {
     double cz = geo->cosn[q], px = geo->along[q], py = geo->across[q];
     geo->cosn[q] = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
