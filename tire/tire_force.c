@@ -68,6 +68,16 @@ typedef struct ColGeo {
 } ColGeo;
 #define GEO_ARRAYS 13
 
+/* whether two columns are the same, bit for bit (in two 8-byte words and a 4-byte one) */
+_Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
+static inline int same_column(const tvContactColumn* a, const tvContactColumn* b) {
+  uint64_t a0, a1, b0, b1;
+  uint32_t a2, b2;
+  memcpy(&a0, a, 8), memcpy(&a1, (const char*)a + 8, 8), memcpy(&a2, (const char*)a + 16, 4);
+  memcpy(&b0, b, 8), memcpy(&b1, (const char*)b + 8, 8), memcpy(&b2, (const char*)b + 16, 4);
+  return ((a0 ^ b0) | (a1 ^ b1) | (uint64_t)(a2 ^ b2)) == 0;
+}
+
 /* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
 static double col_shear(const Col* col) {
   return col->sheared ? hypot(col->was.jx, col->was.jy) : 0.0;
@@ -581,7 +591,7 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
   // the same columns, bit for bit
   for (size_t q = 0; q < ncols; q++)
-    if (memcmp(&s->col[q].given, &cols[q], sizeof *cols) != 0) return 0;
+    if (!same_column(&s->col[q].given, &cols[q])) return 0;
   // nothing written since the gather: every column's state is the one it read
   if (tv_terrain_edits(t) == last->edits) return 1;
   const float* h = tv_terrain_heights_const(t);
@@ -590,6 +600,21 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
     ColState now = col_state(&st, h, col->idx);
     if (!same_state(&col->was, &now)) return 0;
   }
+  return 1;
+}
+
+/* The contact normal of the scratch's last gather when it took these very columns from the
+ * undisturbed surface as it is now (nothing written since): contact_normal's, without its pass
+ * over the columns. Returns 0 otherwise. */
+static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t,
+                            const tvContactColumn* cols, size_t ncols, double* N) {
+  const Gathered* last = &s->last;
+  if (!last->valid || last->t != t || last->ncols != ncols || !last->st.height0 ||
+      tv_terrain_edits(t) != last->edits)
+    return 0;
+  for (size_t q = 0; q < ncols; q++)
+    if (!same_column(&s->col[q].given, &cols[q])) return 0;
+  memcpy(N, last->kin.z, 3 * sizeof(double));
   return 1;
 }
 
@@ -1073,12 +1098,12 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
 static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
                         const tvWheelMotion* mo, const tvVolumeMetrics* m,
                         const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
-                        int32_t* tb) {
+                        const tvForceScratch* s, int32_t* tb) {
   const tvGrid* g = tv_terrain_grid(t);
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
-  if (!contact_normal(t, m, cols, ncols, N)) return 0;
+  if (!normal_of_gather(s, t, cols, ncols, N) && !contact_normal(t, m, cols, ncols, N)) return 0;
   tvForceParams p = fp ? *fp : tv_force_params_default();
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
@@ -1136,7 +1161,8 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
   int reach[TV_COMMIT_BATCH_MAX];
   for (int k = 0; k < n; k++) {
-    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, tb[k]);
+    reach[k] =
+        commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k]);
     for (int j = 0; j < k && reach[k]; j++)
       if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] &&
           tb[k][1] <= tb[j][3])
