@@ -366,6 +366,143 @@ static void column_areas_and_cohesion(void** state) {
   teardown_setup(&s);
 }
 
+/* one wheel's query, wrench and (dt > 0) commit on s */
+static void wheel_step(Setup* s, tvPose p, tvWheelMotion mo, tvForceParams fp, double dt,
+                       tvSoilBalance* bal, tvWrench* wr, const tvContactColumn** c, size_t* nc) {
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  tvVolumeMetrics m;
+  tvError err;
+  assert_int_equal(tv_contact_query(s->t, s->w, &p, &o, s->cs, &m, &err), TV_OK);
+  *c = tv_contact_columns(s->cs, nc);
+  assert_int_equal(tv_wheel_wrench(s->t, &s->tab, s->w, &p, &mo, &m, *c, *nc, &fp, s->fs, wr, &err),
+                   TV_OK);
+  if (dt > 0)
+    assert_int_equal(
+        tv_wheel_commit(s->t, &s->tab, s->w, &p, &mo, &m, *c, *nc, &fp, dt, 0, s->fs, bal, &err),
+        TV_OK);
+}
+
+/* The distributed wrench of a slipping cylinder on soil it has already sheared, against the
+ * same sum written out here column by column from the columns and the soil layers: the point
+ * on the tread, the normal towards the axle, the slip velocity less its normal part, the
+ * column's load (tv_soil_load) and its Janosi shear (1e-9 of the force: the summation order) */
+static void distributed_by_hand(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.0);
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.vel[1] = 0.004;
+  mo.omega[1] = 0.05 / 0.125 / 0.8;
+  tvForceParams fp = tv_force_params_default();
+  tvWrench wr;
+  const tvContactColumn* c;
+  size_t nc;
+  tvSoilBalance bal;
+  memset(&bal, 0, sizeof bal);
+  wheel_step(&s, tv_pose_from_euler(0, 0, 0.11, 0, 0, 0), mo, fp, 0.05, &bal, &wr, &c, &nc);
+  tv_soil_step_end(s.t);
+  fp.model = TV_FORCE_DISTRIBUTED;
+  tvPose p = tv_pose_from_euler(0.004, 0.001, 0.108, 0, 0, 0.05);
+  wheel_step(&s, p, mo, fp, 0, NULL, &wr, &c, &nc);
+  const tvGrid* g = tv_terrain_grid(s.t);
+  const float* h = tv_terrain_heights_const(s.t);
+  const float* pl = tv_terrain_layer_const(s.t, "plastic_sinkage", NULL);
+  const float* yi = tv_terrain_layer_const(s.t, "yield_pressure", NULL);
+  const float* jx = tv_terrain_layer_const(s.t, "shear_x", NULL);
+  const float* jy = tv_terrain_layer_const(s.t, "shear_y", NULL);
+  const uint32_t* js = tv_terrain_layer_const(s.t, "shear_step", NULL);
+  const tvSoilParams* soil = &s.tab.soil[0];
+  double R[9];
+  tv_quat_to_mat(p.quat, R);
+  const double a[3] = {R[1], R[4], R[7]}, *N = wr.frame + 6, *cp = p.pos;
+  // the plane is level: the contact normal is up
+  assert_abs(N[2], 1.0, 1e-12);
+  double k = tv_soil_modulus(soil, wr.b) /
+             pow(tv_soil_slip_factor(soil, wr.slip), 0.5 * (2.0 * soil->n + 1.0));
+  double F[3] = {0, 0, 0}, M[3] = {0, 0, 0}, dA = g->cell * g->cell;
+  int sheared = 0;
+  for (size_t q = 0; q < nc; q++) {
+    size_t cell = (size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i;
+    double pt[3] = {g->x0 + (c[q].i + 0.5) * g->cell, g->y0 + (c[q].j + 0.5) * g->cell,
+                    h[cell] - 0.5 * c[q].depth};
+    double r[3] = {pt[0] - cp[0], pt[1] - cp[1], pt[2] - cp[2]};
+    double ra = r[0] * a[0] + r[1] * a[1] + r[2] * a[2];
+    double d[3] = {r[0] - ra * a[0], r[1] - ra * a[1], r[2] - ra * a[2]};
+    double dn = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    double n[3] = {-d[0] / dn, -d[1] / dn, -d[2] / dn};
+    double v[3] = {mo.vel[0] + mo.omega[1] * r[2] - mo.omega[2] * r[1],
+                   mo.vel[1] + mo.omega[2] * r[0] - mo.omega[0] * r[2],
+                   mo.vel[2] + mo.omega[0] * r[1] - mo.omega[1] * r[0]};
+    double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+    double vt[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
+    double cosn = fmax(n[0] * N[0] + n[1] * N[1] + n[2] * N[2], 0.2);
+    tvColumnLoad ld = tv_soil_load(soil, k, c[q].depth, pl[cell], yi[cell]);
+    if (!(ld.pressure > 0)) continue;
+    double j = js[cell] == tv_soil_step(s.t) ? hypot(jx[cell], jy[cell]) : 0.0;
+    sheared += j > 0;
+    double tau = (soil->c + ld.pressure * tan(soil->phi)) * (1.0 - exp(-j / soil->K));
+    double dS = dA / cosn,
+           vmag = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2] + fp.v_eps * fp.v_eps);
+    double f[3];
+    for (int e = 0; e < 3; e++) f[e] = ld.pressure * dS * n[e] - tau * dS * vt[e] / vmag;
+    double mq[3] = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2],
+                    r[0] * f[1] - r[1] * f[0]};
+    for (int e = 0; e < 3; e++) F[e] += f[e], M[e] += mq[e];
+  }
+  // most of the patch was sheared by the first step, and the wheel slips
+  assert_true(sheared > (int)nc / 2);
+  assert_true(wr.slip > 0.1);
+  double fm = sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2]);
+  print_message("distributed by hand: %zu columns (%d sheared), F %.6f %.6f %.6f N\n", nc, sheared,
+                F[0], F[1], F[2]);
+  for (int e = 0; e < 3; e++) {
+    assert_abs(wr.force_world[e], F[e], 1e-9 * fm);
+    assert_abs(wr.moment_world[e], M[e], 1e-9 * fm * 0.125);
+  }
+  teardown_setup(&s);
+}
+
+/* A commit without a balance changes the soil exactly as one with a balance (the balance's
+ * shear stresses are left out, nothing else) */
+static void commit_without_balance(void** state) {
+  (void)state;
+  Setup a, b;
+  setup(&a, "dry_sand", 0.05);
+  setup(&b, "dry_sand", 0.05);
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvForceParams fp = tv_force_params_default();
+  tvSoilBalance bal;
+  memset(&bal, 0, sizeof bal);
+  for (int step = 0; step < 4; step++) {
+    tvPose p = tv_pose_from_euler(0.003 * step, 0, 0.112 - 0.001 * step, 0, 0, 0);
+    tvWrench wa, wb;
+    const tvContactColumn* c;
+    size_t nc;
+    wheel_step(&a, p, mo, fp, 0.05, &bal, &wa, &c, &nc);
+    wheel_step(&b, p, mo, fp, 0.05, NULL, &wb, &c, &nc);
+    tv_soil_step_end(a.t);
+    tv_soil_step_end(b.t);
+    assert_memory_equal(&wa, &wb, sizeof wa);
+  }
+  assert_true(bal.shear_work > 0 && bal.plastic_work > 0);
+  const tvGrid* g = tv_terrain_grid(a.t);
+  size_t cells = (size_t)g->nx * (size_t)g->ny;
+  assert_memory_equal(tv_terrain_heights_const(a.t), tv_terrain_heights_const(b.t),
+                      cells * sizeof(float));
+  const char* layers[] = {"plastic_sinkage", "yield_pressure", "shear_x", "shear_y", "shear_step"};
+  for (int k = 0; k < 5; k++)
+    assert_memory_equal(tv_terrain_layer_const(a.t, layers[k], NULL),
+                        tv_terrain_layer_const(b.t, layers[k], NULL), cells * 4);
+  teardown_setup(&a);
+  teardown_setup(&b);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(formulations_agree),
@@ -375,6 +512,8 @@ int main(void) {
       cmocka_unit_test(batch_commit_equals_serial),
       cmocka_unit_test(bulldozed_tiles),
       cmocka_unit_test(column_areas_and_cohesion),
+      cmocka_unit_test(distributed_by_hand),
+      cmocka_unit_test(commit_without_balance),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -51,7 +51,7 @@ typedef struct Col {
   const tvSoilParams* soil;
   size_t idx; /* terrain cell index */
   tvColumnLoad load;
-  ColState was; /* the state it was gathered from: the same state may reuse it */
+  ColState was;          /* the state it was gathered from: the same state may reuse it */
   tvContactColumn given; /* the column as the query gave it: the same column may reuse it */
 } Col;
 
@@ -169,9 +169,9 @@ static int grow_geo(tvForceScratch* s, size_t n) {
   if (!q) return -1;
   s->geo_mem = q;
   s->geo_cap = nc;
-  double** arr[GEO_ARRAYS] = {&s->geo.p[0],  &s->geo.p[1],  &s->geo.p[2], &s->geo.n[0],
-                              &s->geo.n[1],  &s->geo.n[2],  &s->geo.vt[0], &s->geo.vt[1],
-                              &s->geo.vt[2], &s->geo.cosn, &s->geo.rn,   &s->geo.along,
+  double** arr[GEO_ARRAYS] = {&s->geo.p[0],  &s->geo.p[1], &s->geo.p[2],  &s->geo.n[0],
+                              &s->geo.n[1],  &s->geo.n[2], &s->geo.vt[0], &s->geo.vt[1],
+                              &s->geo.vt[2], &s->geo.cosn, &s->geo.rn,    &s->geo.along,
                               &s->geo.across};
   for (int k = 0; k < GEO_ARRAYS; k++) *arr[k] = q + (size_t)k * nc;
   return 0;
@@ -233,8 +233,8 @@ static inline double normalize(double* v) {
  * squared distances from the axle, their roots (scalar: sqrt may set errno), the normals. */
 #define GEO_LOOP static inline __attribute__((always_inline))
 GEO_LOOP void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
-                        const double* restrict pz, const double* c, const double* a,
-                        double* restrict rr) {
+                          const double* restrict pz, const double* c, const double* a,
+                          double* restrict rr) {
   const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
   for (size_t q = 0; q < n; q++) {
     double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
@@ -245,9 +245,9 @@ GEO_LOOP void tread_dist2(size_t n, const double* restrict px, const double* res
 }
 
 GEO_LOOP void tread_dirs(size_t n, const double* restrict px, const double* restrict py,
-                       const double* restrict pz, const double* c, const double* a,
-                       const double* restrict rn, double* restrict nx, double* restrict ny,
-                       double* restrict nz) {
+                         const double* restrict pz, const double* c, const double* a,
+                         const double* restrict rn, double* restrict nx, double* restrict ny,
+                         double* restrict nz) {
   const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
   for (size_t q = 0; q < n; q++) {
     double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
@@ -264,11 +264,11 @@ GEO_LOOP void tread_dirs(size_t n, const double* restrict px, const double* rest
  * less its part along the normal there, the normal's share of the contact normal kz (before its
  * clamp: cosn) and where the point lies along kx and ky. */
 GEO_LOOP void col_slips(size_t n, const double* restrict px, const double* restrict py,
-                      const double* restrict pz, const double* restrict nx,
-                      const double* restrict ny, const double* restrict nz, const double* c,
-                      const double* om, const double* vel, const Kin* kin, double* restrict vx,
-                      double* restrict vy, double* restrict vz, double* restrict cz,
-                      double* restrict along, double* restrict across) {
+                        const double* restrict pz, const double* restrict nx,
+                        const double* restrict ny, const double* restrict nz, const double* c,
+                        const double* om, const double* vel, const Kin* kin, double* restrict vx,
+                        double* restrict vy, double* restrict vz, double* restrict cz,
+                        double* restrict along, double* restrict across) {
   const double c0 = c[0], c1 = c[1], c2 = c[2], o0 = om[0], o1 = om[1], o2 = om[2];
   const double v0 = vel[0], v1 = vel[1], v2 = vel[2];
   const double x0 = kin->x[0], x1 = kin->x[1], x2 = kin->x[2];
@@ -292,17 +292,17 @@ GEO_LOOP void col_slips(size_t n, const double* restrict px, const double* restr
 
 /* the vector loops once per instruction set: machines with AVX2 take four columns at a time
  * (no fused multiply-add in either: the same bits) */
-#define GEO_VARIANT(sfx, attr)                                                                \
-  attr static void dist2_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {   \
-    tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);                                   \
-  }                                                                                           \
-  attr static void dirs_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {    \
-    tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);         \
-  }                                                                                           \
-  attr static void slips_##sfx(size_t n, const ColGeo* g, const double* c, const double* om,    \
-                               const double* vel, const Kin* kin) {                           \
-    col_slips(n, g->p[0], g->p[1], g->p[2], g->n[0], g->n[1], g->n[2], c, om, vel, kin,       \
-              g->vt[0], g->vt[1], g->vt[2], g->cosn, g->along, g->across);                    \
+#define GEO_VARIANT(sfx, attr)                                                                    \
+  attr static void dist2_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {     \
+    tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);                                       \
+  }                                                                                               \
+  attr static void dirs_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {      \
+    tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);             \
+  }                                                                                               \
+  attr static void slips_##sfx(size_t n, const ColGeo* g, const double* c, const double* om,      \
+                               const double* vel, const Kin* kin) {                               \
+    col_slips(n, g->p[0], g->p[1], g->p[2], g->n[0], g->n[1], g->n[2], c, om, vel, kin, g->vt[0], \
+              g->vt[1], g->vt[2], g->cosn, g->along, g->across);                                  \
   }
 
 typedef struct GeoLoops {
@@ -1161,8 +1161,7 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
   int reach[TV_COMMIT_BATCH_MAX];
   for (int k = 0; k < n; k++) {
-    reach[k] =
-        commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k]);
+    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k]);
     for (int j = 0; j < k && reach[k]; j++)
       if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] &&
           tb[k][1] <= tb[j][3])
