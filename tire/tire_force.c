@@ -586,14 +586,15 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
       last->step != tv_soil_step(t) || memcmp(&last->pose, pose, sizeof *pose) != 0 ||
       memcmp(&last->mo, mo, sizeof *mo) != 0 || memcmp(&last->kin, kin, sizeof *kin) != 0)
     return 0;
-  tvSoilState st;
-  tv_soil_state(t, &st);
-  if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
   // the same columns, bit for bit
   for (size_t q = 0; q < ncols; q++)
     if (!same_column(&s->col[q].given, &cols[q])) return 0;
-  // nothing written since the gather: every column's state is the one it read
+  // nothing written since the gather (no layer made or handed out either): the same layers,
+  // and every column's state the one it read
   if (tv_terrain_edits(t) == last->edits) return 1;
+  tvSoilState st;
+  tv_soil_state(t, &st);
+  if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
   const float* h = tv_terrain_heights_const(t);
   for (size_t q = 0; q < ncols; q++) {
     const Col* col = &s->col[q];
