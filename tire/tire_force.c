@@ -820,6 +820,86 @@ static void band_box(const tvGrid* g, const double* c, const Kin* kin, double ra
   bb[3] = b1 > g->ny - 1 ? g->ny - 1 : b1;
 }
 
+/* the soil layers a commit writes */
+typedef struct SoilLayers {
+  float *h, *plastic, *yield, *jx, *jy;
+  uint32_t* mark;
+} SoilLayers;
+
+/* what a commit's pass over its columns adds up */
+typedef struct ColumnSums {
+  tvSoilBalance b;
+  double displaced, transported;
+} ColumnSums;
+
+/* One commit's pass over its columns: their plastic sinkage, yield pressure and shear
+ * displacement, the volumes moved, and (tally) the work done. Inlined into a loop for each
+ * tally. */
+static inline __attribute__((always_inline)) void commit_columns(
+    const tvForceScratch* s, size_t ncols, const SoilLayers* L, uint32_t step, double dt, double dA,
+    double slip, int bulldozing, int tally, ColumnSums* out) {
+  // (the layers and the sums as locals, in registers over the loop)
+  float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
+  uint32_t* mark = L->mark;
+  const ColGeo* geo = &s->geo;
+  tvSoilBalance sb = out->b;
+  double displaced = out->displaced, transported = out->transported, slip_share = 0.0;
+  const tvSoilParams* slip_soil = NULL;
+  for (size_t q = 0; q < ncols; q++) {
+    Col* col = &s->col[q];
+    if (col->soil->rigid || !(col->pressure > 0)) continue;
+    size_t k = col->idx;
+    // plastic sinkage: the column's surface follows the wheel down, less its elastic part
+    double old_p = plastic[k], old_y = yield[k];
+    double dp = col->load.plastic - old_p;
+    // shear displacement: accumulated while the column stays in contact (the stress before
+    // and after, for the shear work, only when a balance is asked for)
+    double tmax = 0.0, tau0 = 0.0;
+    if (tally) {
+      // (no shear yet: 1 - e^0 is exactly 0)
+      tmax = col->soil->c + col->pressure * col->tanphi;
+      double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
+      tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
+    }
+    // (a column another wheel already moved this step keeps that step's displacement)
+    if (mark[k] != step + 1) {
+      if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
+      jx[k] += (float)(geo->vt[0][q] * dt);
+      jy[k] += (float)(geo->vt[1][q] * dt);
+      mark[k] = step + 1;
+    }
+    // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
+    if (col->soil != slip_soil) {
+      slip_soil = col->soil;
+      slip_share = 1.0 - 1.0 / tv_soil_slip_factor(col->soil, slip);
+    }
+    double moved = dp * slip_share;
+    h[k] = (float)(h[k] - dp);
+    plastic[k] = (float)col->load.plastic;
+    yield[k] = (float)col->load.yield;
+    sb.removed += dp * dA;
+    transported += moved * dA;
+    if (bulldozing) {
+      double pushed = col->soil->bulldoze * (dp - moved);
+      sb.compacted += (dp - moved - pushed) * dA;
+      displaced += pushed * dA;
+    } else {
+      sb.compacted += (dp - moved) * dA;
+    }
+    sb.columns++;
+    if (tally) {
+      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+      double dj = sqrt(dot(vt, vt)) * dt;
+      double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), col->soil->K);
+      sb.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
+      sb.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
+    }
+  }
+  out->b = sb;
+  out->displaced = displaced;
+  out->transported = transported;
+}
+
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
@@ -886,10 +966,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   uint32_t step = tv_soil_step(t);
   double dA = g->cell * g->cell;
   tvSoilBalance b0;
-  memset(&b0, 0, sizeof b0);
-  const ColGeo* geo = &s->geo;
-  double displaced = 0, transported = 0, slip_share = 0.0;
-  const tvSoilParams* slip_soil = NULL;
+  double displaced, transported;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
   for (size_t q = 0; q < ncols; q++) {
     int32_t ci = cols[q].i, cj = cols[q].j;
@@ -898,56 +975,17 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     box[2] = ci > box[2] ? ci : box[2];
     box[3] = cj > box[3] ? cj : box[3];
   }
-  for (size_t q = 0; q < ncols; q++) {
-    Col* col = &s->col[q];
-    if (col->soil->rigid || !(col->pressure > 0)) continue;
-    size_t k = col->idx;
-    // plastic sinkage: the column's surface follows the wheel down, less its elastic part
-    double old_p = plastic[k], old_y = yield[k];
-    double dp = col->load.plastic - old_p;
-    // shear displacement: accumulated while the column stays in contact (the stress before
-    // and after, for the shear work, only when a balance is asked for)
-    double tmax = 0.0, tau0 = 0.0;
-    if (bal) {
-      // (no shear yet: 1 - e^0 is exactly 0)
-      tmax = col->soil->c + col->pressure * col->tanphi;
-      double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
-      tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
-    }
-    // (a column another wheel already moved this step keeps that step's displacement)
-    if (mark[k] != step + 1) {
-      if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
-      jx[k] += (float)(geo->vt[0][q] * dt);
-      jy[k] += (float)(geo->vt[1][q] * dt);
-      mark[k] = step + 1;
-    }
-    // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
-    if (col->soil != slip_soil) {
-      slip_soil = col->soil;
-      slip_share = 1.0 - 1.0 / tv_soil_slip_factor(col->soil, kin.slip);
-    }
-    double moved = dp * slip_share;
-    h[k] = (float)(h[k] - dp);
-    plastic[k] = (float)col->load.plastic;
-    yield[k] = (float)col->load.yield;
-    b0.removed += dp * dA;
-    transported += moved * dA;
-    if (bulldozing) {
-      double pushed = col->soil->bulldoze * (dp - moved);
-      b0.compacted += (dp - moved - pushed) * dA;
-      displaced += pushed * dA;
-    } else {
-      b0.compacted += (dp - moved) * dA;
-    }
-    b0.columns++;
-    if (bal) {
-      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
-      double dj = sqrt(dot(vt, vt)) * dt;
-      double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), col->soil->K);
-      b0.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
-      b0.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
-    }
-  }
+  // (a loop of its own for each: without a balance the shear work is left out)
+  SoilLayers layers = {h, plastic, yield, jx, jy, mark};
+  ColumnSums sums;
+  memset(&sums, 0, sizeof sums);
+  if (bal)
+    commit_columns(s, ncols, &layers, step, dt, dA, kin.slip, bulldozing, 1, &sums);
+  else
+    commit_columns(s, ncols, &layers, step, dt, dA, kin.slip, bulldozing, 0, &sums);
+  b0 = sums.b;
+  displaced = sums.displaced;
+  transported = sums.transported;
   b0.transported = transported;
   int32_t changed[4];
   memcpy(changed, box, sizeof changed);
