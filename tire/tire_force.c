@@ -493,13 +493,15 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   } else {
     for (size_t q = 0; q < ncols; q++) s->col[q].was = col_state(&st, h, s->col[q].idx);
   }
-  // its soil, and the middle of its penetrated part, on the tread
+  // its soil, and the middle of its penetrated part, on the tread (the arrays as locals: the
+  // columns' pointer stores could alias them otherwise)
+  double *p0 = geo->p[0], *p1 = geo->p[1], *p2 = geo->p[2];
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     const tvContactColumn* cc = &col->given;
-    geo->p[0][q] = x0 + (cc->i + 0.5) * cell;
-    geo->p[1][q] = y0 + (cc->j + 0.5) * cell;
-    geo->p[2][q] = col->was.h - 0.5 * cc->depth;
+    p0[q] = x0 + (cc->i + 0.5) * cell;
+    p1[q] = y0 + (cc->j + 0.5) * cell;
+    p2[q] = col->was.h - 0.5 * cc->depth;
     if ((int)col->was.soil != last_id) {
       last_id = (int)col->was.soil;
       soil = tv_soil_lookup(tab, last_id);
