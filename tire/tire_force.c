@@ -41,12 +41,8 @@ static inline int same_state(const ColState* a, const ColState* b) {
          a->jy == b->jy && a->jstep == b->jstep && a->soil == b->soil;
 }
 
-/* per penetrated column, what both the wrench and the commit need */
+/* per penetrated column, what both the wrench and the commit need (its geometry: ColGeo) */
 typedef struct Col {
-  double p[3];     /* contact point on the wheel surface (world) */
-  double n[3];     /* inward surface normal of the wheel there (world, unit) */
-  double cosn;     /* n . contact normal, clamped away from 0 */
-  double vt[3];    /* slip velocity of the wheel surface over the soil, tangential (world) */
   double depth;    /* mean penetration, m */
   double pressure; /* Pa */
   double k;        /* Bekker modulus of its soil at this patch's b */
@@ -55,8 +51,32 @@ typedef struct Col {
   const tvSoilParams* soil;
   size_t idx; /* terrain cell index */
   tvColumnLoad load;
-  ColState was; /* the state it was gathered from: the same state may reuse it */
+  ColState was;          /* the state it was gathered from: the same state may reuse it */
+  tvContactColumn given; /* the column as the query gave it: the same column may reuse it */
 } Col;
+
+/* per penetrated column, its geometry, one array per component: the gather's loops over them
+ * run two columns at a time */
+typedef struct ColGeo {
+  double* p[3];  /* contact point on the wheel surface (world) */
+  double* n[3];  /* inward surface normal of the wheel there (world, unit) */
+  double* vt[3]; /* slip velocity of the wheel surface over the soil, tangential (world) */
+  double* cosn;  /* n . contact normal, clamped away from 0 */
+  double* rn;    /* (the gather's work: the distance from the axle) */
+  double* along; /* (the gather's work: the point along the heading and across it) */
+  double* across;
+} ColGeo;
+#define GEO_ARRAYS 13
+
+/* whether two columns are the same, bit for bit (in two 8-byte words and a 4-byte one) */
+_Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
+static inline int same_column(const tvContactColumn* a, const tvContactColumn* b) {
+  uint64_t a0, a1, b0, b1;
+  uint32_t a2, b2;
+  memcpy(&a0, a, 8), memcpy(&a1, (const char*)a + 8, 8), memcpy(&a2, (const char*)a + 16, 4);
+  memcpy(&b0, b, 8), memcpy(&b1, (const char*)b + 8, 8), memcpy(&b2, (const char*)b + 16, 4);
+  return ((a0 ^ b0) | (a1 ^ b1) | (uint64_t)(a2 ^ b2)) == 0;
+}
 
 /* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
 static double col_shear(const Col* col) {
@@ -101,6 +121,9 @@ typedef struct Gathered {
 struct tvForceScratch {
   Col* col;
   size_t cap;
+  ColGeo geo;
+  double* geo_mem; /* the arrays of geo, geo_cap doubles each */
+  size_t geo_cap;
   Gathered last;
   uint8_t* mark;
   size_t mark_cap;
@@ -118,6 +141,7 @@ tvForceScratch* tv_force_scratch_create(void) {
 void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
   free(s->col);
+  free(s->geo_mem);
   free(s->mark);
   free(s->rim);
   free(s->rimw);
@@ -133,6 +157,23 @@ static int grow(void** p, size_t* cap, size_t n, size_t sz) {
   if (!q) return -1;
   *p = q;
   *cap = nc;
+  return 0;
+}
+
+/* room for n columns' geometry */
+static int grow_geo(tvForceScratch* s, size_t n) {
+  if (n <= s->geo_cap) return 0;
+  size_t nc = s->geo_cap ? s->geo_cap : 256;
+  while (nc < n) nc *= 2;
+  double* q = realloc(s->geo_mem, nc * GEO_ARRAYS * sizeof(double));
+  if (!q) return -1;
+  s->geo_mem = q;
+  s->geo_cap = nc;
+  double** arr[GEO_ARRAYS] = {&s->geo.p[0],  &s->geo.p[1], &s->geo.p[2],  &s->geo.n[0],
+                              &s->geo.n[1],  &s->geo.n[2], &s->geo.vt[0], &s->geo.vt[1],
+                              &s->geo.vt[2], &s->geo.cosn, &s->geo.rn,    &s->geo.along,
+                              &s->geo.across};
+  for (int k = 0; k < GEO_ARRAYS; k++) *arr[k] = q + (size_t)k * nc;
   return 0;
 }
 
@@ -186,19 +227,118 @@ static inline double normalize(double* v) {
   return n;
 }
 
-/* the inward normal of a tread (cylinder, mesh) at world point p: towards the axle a (world,
- * unit) through c in the wheel's plane; (0, 0, 1) on the axle */
-static inline void tread_normal(const double* a, const double* c, const double* p, double* n) {
-  double q[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
-  double qa = dot(q, a);
-  double r[3] = {q[0] - qa * a[0], q[1] - qa * a[1], q[2] - qa * a[2]};
-  double rn = sqrt(dot(r, r));
-  if (rn > 0) {
-    double inv = 1.0 / rn;
-    for (int k = 0; k < 3; k++) n[k] = -(r[k] * inv);
-  } else {
-    n[0] = 0, n[1] = 0, n[2] = 1;
+/* The gather's vector loops (GEO_LOOP: inlined into one variant per instruction set, below).
+ * The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
+ * (world, unit) through c in the wheel's plane; (0, 0, 1) on the axle. In three loops: the
+ * squared distances from the axle, their roots (scalar: sqrt may set errno), the normals. */
+#define GEO_LOOP static inline __attribute__((always_inline))
+GEO_LOOP void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
+                          const double* restrict pz, const double* c, const double* a,
+                          double* restrict rr) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
+  for (size_t q = 0; q < n; q++) {
+    double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
+    double qa = q0 * a0 + q1 * a1 + q2 * a2;
+    double r0 = q0 - qa * a0, r1 = q1 - qa * a1, r2 = q2 - qa * a2;
+    rr[q] = r0 * r0 + r1 * r1 + r2 * r2;
   }
+}
+
+GEO_LOOP void tread_dirs(size_t n, const double* restrict px, const double* restrict py,
+                         const double* restrict pz, const double* c, const double* a,
+                         const double* restrict rn, double* restrict nx, double* restrict ny,
+                         double* restrict nz) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
+  for (size_t q = 0; q < n; q++) {
+    double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
+    double qa = q0 * a0 + q1 * a1 + q2 * a2;
+    double r0 = q0 - qa * a0, r1 = q1 - qa * a1, r2 = q2 - qa * a2;
+    double inv = 1.0 / rn[q];
+    nx[q] = -(r0 * inv);
+    ny[q] = -(r1 * inv);
+    nz[q] = -(r2 * inv);
+  }
+}
+
+/* Each column's slip velocity, the wheel surface's (centre c, velocity vel, angular velocity om)
+ * less its part along the normal there, the normal's share of the contact normal kz (before its
+ * clamp: cosn) and where the point lies along kx and ky. */
+GEO_LOOP void col_slips(size_t n, const double* restrict px, const double* restrict py,
+                        const double* restrict pz, const double* restrict nx,
+                        const double* restrict ny, const double* restrict nz, const double* c,
+                        const double* om, const double* vel, const Kin* kin, double* restrict vx,
+                        double* restrict vy, double* restrict vz, double* restrict cz,
+                        double* restrict along, double* restrict across) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], o0 = om[0], o1 = om[1], o2 = om[2];
+  const double v0 = vel[0], v1 = vel[1], v2 = vel[2];
+  const double x0 = kin->x[0], x1 = kin->x[1], x2 = kin->x[2];
+  const double y0 = kin->y[0], y1 = kin->y[1], y2 = kin->y[2];
+  const double z0 = kin->z[0], z1 = kin->z[1], z2 = kin->z[2];
+  for (size_t q = 0; q < n; q++) {
+    double p0 = px[q], p1 = py[q], p2 = pz[q], n0 = nx[q], n1 = ny[q], n2 = nz[q];
+    double r0 = p0 - c0, r1 = p1 - c1, r2 = p2 - c2;
+    // the surface's velocity: vel + om x r
+    double u0 = v0 + (o1 * r2 - o2 * r1), u1 = v1 + (o2 * r0 - o0 * r2),
+           u2 = v2 + (o0 * r1 - o1 * r0);
+    double vn = u0 * n0 + u1 * n1 + u2 * n2;
+    vx[q] = u0 - vn * n0;
+    vy[q] = u1 - vn * n1;
+    vz[q] = u2 - vn * n2;
+    cz[q] = n0 * z0 + n1 * z1 + n2 * z2;
+    along[q] = p0 * x0 + p1 * x1 + p2 * x2;
+    across[q] = p0 * y0 + p1 * y1 + p2 * y2;
+  }
+}
+
+/* the vector loops once per instruction set: machines with AVX2 take four columns at a time
+ * (no fused multiply-add in either: the same bits) */
+#define GEO_VARIANT(sfx, attr)                                                                    \
+  attr static void dist2_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {     \
+    tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);                                       \
+  }                                                                                               \
+  attr static void dirs_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {      \
+    tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);             \
+  }                                                                                               \
+  attr static void slips_##sfx(size_t n, const ColGeo* g, const double* c, const double* om,      \
+                               const double* vel, const Kin* kin) {                               \
+    col_slips(n, g->p[0], g->p[1], g->p[2], g->n[0], g->n[1], g->n[2], c, om, vel, kin, g->vt[0], \
+              g->vt[1], g->vt[2], g->cosn, g->along, g->across);                                  \
+  }
+
+typedef struct GeoLoops {
+  void (*dist2)(size_t n, const ColGeo* g, const double* c, const double* a);
+  void (*dirs)(size_t n, const ColGeo* g, const double* c, const double* a);
+  void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
+                const Kin* kin);
+} GeoLoops;
+
+GEO_VARIANT(base, )
+static const GeoLoops geo_base = {dist2_base, dirs_base, slips_base};
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define TV_GEO_AVX2 1
+GEO_VARIANT(avx2, __attribute__((target("avx2"))))
+static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2, slips_avx2};
+#endif
+
+static const GeoLoops* geo_loops(void) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) return &geo_avx2;
+#endif
+  return &geo_base;
+}
+
+static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
+                          const double* a) {
+  gl->dist2(n, g, c, a);
+  int on_axle = 0;
+  for (size_t q = 0; q < n; q++) {
+    g->rn[q] = sqrt(g->rn[q]);
+    on_axle |= !(g->rn[q] > 0);
+  }
+  gl->dirs(n, g, c, a);
+  if (on_axle)
+    for (size_t q = 0; q < n; q++)
+      if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
 }
 
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
@@ -313,7 +453,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
                   const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
                   const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
                   double* length, double* width, double* b, tvError* err) {
-  if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)))
+  if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)) ||
+      grow_geo(s, ncols ? ncols : 1))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
@@ -324,10 +465,6 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tv_quat_to_mat(pose->quat, R);
   // (the loop's inputs as locals: its stores to the columns could alias them otherwise)
   const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
-  const double om[3] = {mo->omega[0], mo->omega[1], mo->omega[2]};
-  const double vel[3] = {mo->vel[0], mo->vel[1], mo->vel[2]};
-  const double kx[3] = {kin->x[0], kin->x[1], kin->x[2]}, ky[3] = {kin->y[0], kin->y[1], kin->y[2]},
-               kz[3] = {kin->z[0], kin->z[1], kin->z[2]};
   const double x0 = g->x0, y0 = g->y0, cell = g->cell;
   const size_t nx = (size_t)g->nx;
   const int full = st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
@@ -339,90 +476,87 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   int last_id = -1;
   const tvSoilParams* soil = NULL;
   double tanphi = 0.0;
+  const ColGeo* geo = &s->geo;
+  // each column's cell and the state it was in (as a rule every layer is there: one load each)
+  for (size_t q = 0; q < ncols; q++) {
+    s->col[q].idx = (size_t)cols[q].j * nx + (size_t)cols[q].i;
+    s->col[q].given = cols[q];
+  }
+  if (full) {
+    const float *pl = st.plastic, *yi = st.yield, *sx = st.shear_x, *sy = st.shear_y;
+    const uint32_t* ss = st.shear_step;
+    const uint8_t* id = st.soil;
+    for (size_t q = 0; q < ncols; q++) {
+      size_t k = s->col[q].idx;
+      s->col[q].was = (ColState){h[k], pl[k], yi[k], sx[k], sy[k], ss[k], id[k]};
+    }
+  } else {
+    for (size_t q = 0; q < ncols; q++) s->col[q].was = col_state(&st, h, s->col[q].idx);
+  }
+  // its soil, and the middle of its penetrated part, on the tread (the arrays as locals: the
+  // columns' pointer stores could alias them otherwise)
+  double *p0 = geo->p[0], *p1 = geo->p[1], *p2 = geo->p[2];
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    const tvContactColumn* cc = &cols[q];
-    size_t idx = (size_t)cc->j * nx + (size_t)cc->i;
-    ColState was;
-    if (full) {
-      was.h = h[idx];
-      was.plastic = st.plastic[idx];
-      was.yield = st.yield[idx];
-      was.jx = st.shear_x[idx];
-      was.jy = st.shear_y[idx];
-      was.jstep = st.shear_step[idx];
-      was.soil = st.soil[idx];
-    } else {
-      was = col_state(&st, h, idx);
-    }
-    double depth = cc->depth;
-    double p[3] = {x0 + (cc->i + 0.5) * cell, y0 + (cc->j + 0.5) * cell,
-                   was.h - 0.5 * cc->depth}; /* middle of the penetrated column, on the tread */
-    double n[3];
-    if (torus)
-      wheel_normal(w, R, c, p, n);
-    else
-      tread_normal(axle, c, p, n);
-    double cz = dot(n, kz);
-    double r[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]}, wr[3];
-    cross(om, r, wr);
-    double v[3] = {vel[0] + wr[0], vel[1] + wr[1], vel[2] + wr[2]};
-    double vn = dot(v, n);
-    if ((int)was.soil != last_id) {
-      last_id = (int)was.soil;
+    const tvContactColumn* cc = &col->given;
+    p0[q] = x0 + (cc->i + 0.5) * cell;
+    p1[q] = y0 + (cc->j + 0.5) * cell;
+    p2[q] = col->was.h - 0.5 * cc->depth;
+    if ((int)col->was.soil != last_id) {
+      last_id = (int)col->was.soil;
       soil = tv_soil_lookup(tab, last_id);
       tanphi = tan(soil->phi);
     }
-    double px = dot(p, kx), py = dot(p, ky);
+    col->depth = cc->depth;
+    col->soil = soil;
+    col->tanphi = tanphi;
+    col->sheared = keeps_shear && col->was.jstep == step;
+  }
+  // the normals, the slip velocities and the patch's extent, over the arrays
+  const GeoLoops* gl = geo_loops();
+  if (torus)
+    for (size_t q = 0; q < ncols; q++) {
+      double p[3] = {geo->p[0][q], geo->p[1][q], geo->p[2][q]}, n[3];
+      wheel_normal(w, R, c, p, n);
+      for (int k = 0; k < 3; k++) geo->n[k][q] = n[k];
+    }
+  else
+    tread_normals(gl, ncols, geo, c, axle);
+  gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
+  for (size_t q = 0; q < ncols; q++) {
+    double cz = geo->cosn[q], px = geo->along[q], py = geo->across[q];
+    geo->cosn[q] = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
     if (px < xlo) xlo = px;
     if (px > xhi) xhi = px;
     if (py < ylo) ylo = py;
     if (py > yhi) yhi = py;
-    col->idx = idx;
-    col->was = was;
-    col->depth = depth;
-    for (int k = 0; k < 3; k++) {
-      col->p[k] = p[k];
-      col->n[k] = n[k];
-      col->vt[k] = v[k] - vn * n[k];
-    }
-    col->cosn = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
-    col->soil = soil;
-    col->tanphi = tanphi;
-    col->sheared = keeps_shear && was.jstep == step;
   }
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
   *b = fmax(fmin(*length, *width), g->cell);
+  // (the set of the last soil met, copied: its fields stay in registers for the loads)
   const tvSoilParams* last_soil = NULL;
-  double last_k = 0.0;
-  const tvSoilParams* lin_of = NULL;
-  tvSoilParams lin;
+  tvSoilParams cur = {.n = 1.0};
+  double k = 0.0;
+  const int volumetric = fp->model == TV_FORCE_VOLUMETRIC;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    double plastic = col->was.plastic, yield = col->was.yield;
-    if (fp->model == TV_FORCE_VOLUMETRIC && !col->soil->rigid) {
-      // the volumetric law is linear: a soil of exponent 1 and stiffness k_v (a copy of the
-      // set per soil met, not per column)
-      if (col->soil != lin_of) {
-        lin_of = col->soil;
-        lin = *col->soil;
-        lin.n = 1.0;
-      }
-      col->k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
-      col->load = tv_soil_load(&lin, col->k, col->depth, plastic, yield);
-    } else {
-      // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor); the
-      // factor is the same for every column of one soil
-      if (col->soil != last_soil) {
-        last_soil = col->soil;
+    if (col->soil != last_soil) {
+      last_soil = col->soil;
+      cur = *col->soil;
+      if (volumetric && !cur.rigid) {
+        // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
+        cur.n = 1.0;
+        k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
+      } else {
+        // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor)
         double r = tv_soil_slip_factor(col->soil, kin->slip);
-        last_k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
+        k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
       }
-      col->k = last_k;
-      col->load = tv_soil_load(col->soil, col->k, col->depth, plastic, yield);
     }
+    col->k = k;
+    col->load = tv_soil_load(&cur, k, col->depth, col->was.plastic, col->was.yield);
     col->pressure = col->load.pressure;
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
@@ -454,22 +588,36 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
       last->step != tv_soil_step(t) || memcmp(&last->pose, pose, sizeof *pose) != 0 ||
       memcmp(&last->mo, mo, sizeof *mo) != 0 || memcmp(&last->kin, kin, sizeof *kin) != 0)
     return 0;
+  // the same columns, bit for bit
+  for (size_t q = 0; q < ncols; q++)
+    if (!same_column(&s->col[q].given, &cols[q])) return 0;
+  // nothing written since the gather (no layer made or handed out either): the same layers,
+  // and every column's state the one it read
+  if (tv_terrain_edits(t) == last->edits) return 1;
   tvSoilState st;
   tv_soil_state(t, &st);
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
-  const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
-  // nothing written since the gather: every column's state is the one it read
-  const int unwritten = tv_terrain_edits(t) == last->edits;
   for (size_t q = 0; q < ncols; q++) {
     const Col* col = &s->col[q];
-    const tvContactColumn* cc = &cols[q];
-    size_t k = (size_t)cc->j * (size_t)g->nx + (size_t)cc->i;
-    if (col->idx != k || col->depth != (double)cc->depth) return 0;
-    if (unwritten) continue;
-    ColState now = col_state(&st, h, k);
+    ColState now = col_state(&st, h, col->idx);
     if (!same_state(&col->was, &now)) return 0;
   }
+  return 1;
+}
+
+/* The contact normal of the scratch's last gather when it took these very columns from the
+ * undisturbed surface as it is now (nothing written since): contact_normal's, without its pass
+ * over the columns. Returns 0 otherwise. */
+static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t,
+                            const tvContactColumn* cols, size_t ncols, double* N) {
+  const Gathered* last = &s->last;
+  if (!last->valid || last->t != t || last->ncols != ncols || !last->st.height0 ||
+      tv_terrain_edits(t) != last->edits)
+    return 0;
+  for (size_t q = 0; q < ncols; q++)
+    if (!same_column(&s->col[q].given, &cols[q])) return 0;
+  memcpy(N, last->kin.z, 3 * sizeof(double));
   return 1;
 }
 
@@ -502,6 +650,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   if (rc != TV_OK) return rc;
   const tvGrid* g = tv_terrain_grid(t);
   double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
+  const ColGeo* geo = &s->geo;
   double F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
   double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tanphi = 0, Kw = 0, kload = 0, kunload = 0;
   for (size_t q = 0; q < ncols; q++) {
@@ -525,7 +674,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
       kload += kel;
     }
     fn += f;
-    for (int k = 0; k < 3; k++) cop[k] += f * col->p[k];
+    for (int k = 0; k < 3; k++) cop[k] += f * geo->p[k][q];
     area += dA;
     cw += col->soil->c * dA;
     tanphi += col->tanphi * f;
@@ -549,21 +698,22 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     for (size_t q = 0; q < ncols; q++) {
       const Col* col = &s->col[q];
       if (!(col->pressure > 0)) continue;
-      double dS = dA / col->cosn; /* the tread area whose plan view is the cell */
+      double dS = dA / geo->cosn[q]; /* the tread area whose plan view is the cell */
       double tau =
           (col->soil->c + col->pressure * col->tanphi) * janosi(col_shear(col), col->soil->K);
-      double vmag = sqrt(dot(col->vt, col->vt) + fp.v_eps * fp.v_eps);
+      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+      double n[3] = {geo->n[0][q], geo->n[1][q], geo->n[2][q]};
+      double vmag = sqrt(dot(vt, vt) + fp.v_eps * fp.v_eps);
       double f[3];
-      for (int k = 0; k < 3; k++)
-        f[k] = col->pressure * dS * col->n[k] - tau * dS * col->vt[k] / vmag;
-      double r[3] = {col->p[0] - c0[0], col->p[1] - c0[1], col->p[2] - c0[2]}, mq[3];
+      for (int k = 0; k < 3; k++) f[k] = col->pressure * dS * n[k] - tau * dS * vt[k] / vmag;
+      double r[3] = {geo->p[0][q] - c0[0], geo->p[1][q] - c0[1], geo->p[2][q] - c0[2]}, mq[3];
       cross(r, f, mq);
       for (int k = 0; k < 3; k++) {
         F[k] += f[k];
         M[k] += mq[k];
       }
-      traction -= tau * dS * dot(col->vt, kin.x) / vmag;
-      compaction -= col->pressure * dS * dot(col->n, kin.x);
+      traction -= tau * dS * dot(vt, kin.x) / vmag;
+      compaction -= col->pressure * dS * dot(n, kin.x);
     }
     out->lateral = dot(F, kin.y);
   } else {
@@ -672,6 +822,86 @@ static void band_box(const tvGrid* g, const double* c, const Kin* kin, double ra
   bb[3] = b1 > g->ny - 1 ? g->ny - 1 : b1;
 }
 
+/* the soil layers a commit writes */
+typedef struct SoilLayers {
+  float *h, *plastic, *yield, *jx, *jy;
+  uint32_t* mark;
+} SoilLayers;
+
+/* what a commit's pass over its columns adds up */
+typedef struct ColumnSums {
+  tvSoilBalance b;
+  double displaced, transported;
+} ColumnSums;
+
+/* One commit's pass over its columns: their plastic sinkage, yield pressure and shear
+ * displacement, the volumes moved, and (tally) the work done. Inlined into a loop for each
+ * tally. */
+static inline __attribute__((always_inline)) void commit_columns(
+    const tvForceScratch* s, size_t ncols, const SoilLayers* L, uint32_t step, double dt, double dA,
+    double slip, int bulldozing, int tally, ColumnSums* out) {
+  // (the layers and the sums as locals, in registers over the loop)
+  float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
+  uint32_t* mark = L->mark;
+  const ColGeo* geo = &s->geo;
+  tvSoilBalance sb = out->b;
+  double displaced = out->displaced, transported = out->transported, slip_share = 0.0;
+  const tvSoilParams* slip_soil = NULL;
+  for (size_t q = 0; q < ncols; q++) {
+    Col* col = &s->col[q];
+    if (col->soil->rigid || !(col->pressure > 0)) continue;
+    size_t k = col->idx;
+    // plastic sinkage: the column's surface follows the wheel down, less its elastic part
+    double old_p = plastic[k], old_y = yield[k];
+    double dp = col->load.plastic - old_p;
+    // shear displacement: accumulated while the column stays in contact (the stress before
+    // and after, for the shear work, only when a balance is asked for)
+    double tmax = 0.0, tau0 = 0.0;
+    if (tally) {
+      // (no shear yet: 1 - e^0 is exactly 0)
+      tmax = col->soil->c + col->pressure * col->tanphi;
+      double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
+      tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
+    }
+    // (a column another wheel already moved this step keeps that step's displacement)
+    if (mark[k] != step + 1) {
+      if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
+      jx[k] += (float)(geo->vt[0][q] * dt);
+      jy[k] += (float)(geo->vt[1][q] * dt);
+      mark[k] = step + 1;
+    }
+    // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
+    if (col->soil != slip_soil) {
+      slip_soil = col->soil;
+      slip_share = 1.0 - 1.0 / tv_soil_slip_factor(col->soil, slip);
+    }
+    double moved = dp * slip_share;
+    h[k] = (float)(h[k] - dp);
+    plastic[k] = (float)col->load.plastic;
+    yield[k] = (float)col->load.yield;
+    sb.removed += dp * dA;
+    transported += moved * dA;
+    if (bulldozing) {
+      double pushed = col->soil->bulldoze * (dp - moved);
+      sb.compacted += (dp - moved - pushed) * dA;
+      displaced += pushed * dA;
+    } else {
+      sb.compacted += (dp - moved) * dA;
+    }
+    sb.columns++;
+    if (tally) {
+      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+      double dj = sqrt(dot(vt, vt)) * dt;
+      double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), col->soil->K);
+      sb.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
+      sb.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
+    }
+  }
+  out->b = sb;
+  out->displaced = displaced;
+  out->transported = transported;
+}
+
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
@@ -738,56 +968,26 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   uint32_t step = tv_soil_step(t);
   double dA = g->cell * g->cell;
   tvSoilBalance b0;
-  memset(&b0, 0, sizeof b0);
-  double displaced = 0, transported = 0, slip_share = 0.0;
-  const tvSoilParams* slip_soil = NULL;
+  double displaced, transported;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
   for (size_t q = 0; q < ncols; q++) {
-    Col* col = &s->col[q];
-    int32_t ci = cols[q].i, cj = cols[q].j; /* (col->idx is their cell) */
-    if (ci < box[0]) box[0] = ci;
-    if (cj < box[1]) box[1] = cj;
-    if (ci > box[2]) box[2] = ci;
-    if (cj > box[3]) box[3] = cj;
-    if (col->soil->rigid || !(col->pressure > 0)) continue;
-    size_t k = col->idx;
-    // plastic sinkage: the column's surface follows the wheel down, less its elastic part
-    double old_p = plastic[k], old_y = yield[k];
-    double dp = col->load.plastic - old_p;
-    // shear displacement: accumulated while the column stays in contact
-    double vt = sqrt(dot(col->vt, col->vt));
-    double dj = vt * dt;
-    // (no shear yet: 1 - e^0 is exactly 0)
-    double tmax = col->soil->c + col->pressure * col->tanphi;
-    double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
-    double tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
-    // (a column another wheel already moved this step keeps that step's displacement)
-    if (mark[k] != step + 1) {
-      if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
-      jx[k] += (float)(col->vt[0] * dt);
-      jy[k] += (float)(col->vt[1] * dt);
-      mark[k] = step + 1;
-    }
-    double j1 = shear_length(jx[k], jy[k]);
-    double tau1 = tmax * janosi(j1, col->soil->K);
-    // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
-    if (col->soil != slip_soil) {
-      slip_soil = col->soil;
-      slip_share = 1.0 - 1.0 / tv_soil_slip_factor(col->soil, kin.slip);
-    }
-    double moved = dp * slip_share;
-    h[k] = (float)(h[k] - dp);
-    plastic[k] = (float)col->load.plastic;
-    yield[k] = (float)col->load.yield;
-    double pushed = bulldozing ? col->soil->bulldoze * (dp - moved) : 0.0;
-    b0.removed += dp * dA;
-    b0.compacted += (dp - moved - pushed) * dA;
-    displaced += pushed * dA;
-    transported += moved * dA;
-    b0.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
-    b0.shear_work += 0.5 * (tau0 + tau1) * (dA / col->cosn) * dj;
-    b0.columns++;
+    int32_t ci = cols[q].i, cj = cols[q].j;
+    box[0] = ci < box[0] ? ci : box[0];
+    box[1] = cj < box[1] ? cj : box[1];
+    box[2] = ci > box[2] ? ci : box[2];
+    box[3] = cj > box[3] ? cj : box[3];
   }
+  // (a loop of its own for each: without a balance the shear work is left out)
+  SoilLayers layers = {h, plastic, yield, jx, jy, mark};
+  ColumnSums sums;
+  memset(&sums, 0, sizeof sums);
+  if (bal)
+    commit_columns(s, ncols, &layers, step, dt, dA, kin.slip, bulldozing, 1, &sums);
+  else
+    commit_columns(s, ncols, &layers, step, dt, dA, kin.slip, bulldozing, 0, &sums);
+  b0 = sums.b;
+  displaced = sums.displaced;
+  transported = sums.transported;
   b0.transported = transported;
   int32_t changed[4];
   memcpy(changed, box, sizeof changed);
@@ -802,7 +1002,12 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         grow((void**)&s->rimw, &s->rimw_cap, nb, sizeof(double)))
       return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
     memset(s->mark, 0, nb);
-    for (size_t q = 0; q < ncols; q++) s->mark[box_index(box, cols[q].i, cols[q].j)] = 1;
+    // (the box and the mask as locals: the byte stores could alias them otherwise)
+    uint8_t* mk = s->mark;
+    const int32_t bi0 = box[0], bj0 = box[1];
+    const size_t bw = (size_t)(box[2] - box[0] + 1);
+    for (size_t q = 0; q < ncols; q++)
+      mk[(size_t)(cols[q].j - bj0) * bw + (size_t)(cols[q].i - bi0)] = 1;
     // what the deposits and their slides change, for the tiles (box stays the marks' frame)
     for (int e = 0; e < 4; e++) changed[e] = box[e];
     // (the rim, 2, only where a deposit goes there)
@@ -858,10 +1063,13 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
                             need);
       int n = 0;
       int32_t dbox[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
+      // (the frame as locals: the stores to the cell lists could alias it otherwise)
+      const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
+      const double kx0 = kin.x[0], kx1 = kin.x[1], ky0 = kin.y[0], ky1 = kin.y[1];
       for (int32_t j = b0i; j <= b1; j++)
         for (int32_t i = a0; i <= a1; i++) {
-          double px = g->x0 + (i + 0.5) * g->cell - c[0], py = g->y0 + (j + 0.5) * g->cell - c[1];
-          double lx = sgn * (px * kin.x[0] + py * kin.x[1]), ly = px * kin.y[0] + py * kin.y[1];
+          double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
+          double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
           if (lx < d0 || lx > d1 || fabs(ly) > hw) continue;
           if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
               s->mark[box_index(box, i, j)] == 1)
@@ -931,12 +1139,12 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
 static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
                         const tvWheelMotion* mo, const tvVolumeMetrics* m,
                         const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
-                        int32_t* tb) {
+                        const tvForceScratch* s, int32_t* tb) {
   const tvGrid* g = tv_terrain_grid(t);
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
-  if (!contact_normal(t, m, cols, ncols, N)) return 0;
+  if (!normal_of_gather(s, t, cols, ncols, N) && !contact_normal(t, m, cols, ncols, N)) return 0;
   tvForceParams p = fp ? *fp : tv_force_params_default();
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
@@ -994,7 +1202,7 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
   int reach[TV_COMMIT_BATCH_MAX];
   for (int k = 0; k < n; k++) {
-    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, tb[k]);
+    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k]);
     for (int j = 0; j < k && reach[k]; j++)
       if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] &&
           tb[k][1] <= tb[j][3])
