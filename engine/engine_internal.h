@@ -133,7 +133,8 @@ struct tvContactScratch {
   int32_t tmpl_n;     /* its segments or pieces; 0: no template this query */
   int32_t tmpl_count; /* the planes of the last query taken from it (tests read it) */
   double tmpl_w, tmpl_lo, tmpl_hi, tmpl_su, tmpl_sz;
-  int slice_reference; /* tests: 1 cuts every plane itself (no template) */
+  double tmpl_zc;      /* envelope mode: the template's lowest z; its sums follow its pieces */
+  int slice_reference; /* tests: 1 cuts every plane itself (no template), part by part */
 };
 
 /* Grow a buffer to hold n elements of size sz; 0 on success. */

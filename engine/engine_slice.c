@@ -20,10 +20,17 @@
 #define SEG_STRIDE 6
 #define SUBPLANES 2
 
-/* envelope scratch per plane: up to 4 n + 8 pieces of PIECE doubles (u0, z0, u1, z1, slope) */
+/* an envelope's prepared sums, per piece boundary j (the start of piece j; j = n its end): the
+ * piece's z at its ends less the profile's lowest z, the integral of that difference over the
+ * pieces before j, and the prefix moments over them: the length and the integrals of u, u^2,
+ * z, u z, u^2 z, z^2, z^3, u z^2 */
+enum { R_ZR0, R_ZR1, R_S, P_L, P_U, P_UU, P_Z, P_UZ, P_UUZ, P_ZZ, P_ZZZ, P_UZZ, R_N };
+
+/* envelope scratch per plane: up to 4 n + 8 pieces of PIECE doubles (u0, z0, u1, z1, slope),
+ * then their sums (R_N doubles per piece boundary) */
 #define PIECE 5
-#define ENV_PER_SEG (4 * PIECE)
-#define ENV_PER_ROW (8 * PIECE)
+#define ENV_PER_SEG (4 * (PIECE + R_N))
+#define ENV_PER_ROW (8 * (PIECE + R_N) + R_N)
 /* per cell of a row: volume, penetrated length, lowest surface point, ground */
 #define CELL_STRIDE 4
 
@@ -208,6 +215,7 @@ static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double 
                          double* seg);
 static void sort_segments(double* seg, int32_t n);
 static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_pieces);
+static int template_sums(tvContactScratch* s);
 
 /* the template (see tvContactScratch): the plane of the middle row, cut without a height limit
  * (a plane shifted down by camber may reach ground the template's plane does not), if every
@@ -250,6 +258,8 @@ static int build_template(tvContactScratch* s, const double* R, int ax, int32_t 
     memmove(s->tmpl, env, sizeof(double) * PIECE * (size_t)n);
   }
   s->tmpl_n = n;
+  if (mode != TV_MESH_SOLID && template_sums(s))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow slice scratch");
   s->tmpl_w = wt;
   s->tmpl_lo = lo;
   s->tmpl_hi = hi;
@@ -701,6 +711,318 @@ static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int 
   if (held) flush_cell(cv, a0, a1, a2, a3, len, g);
 }
 
+/* an envelope as add_envelope reads it: pieces (u0, z0, u1, z1, s) in order along the row, seen
+ * shifted by (du, dz), with their sums pre (R_N per boundary) and lowest z zc */
+typedef struct Profile {
+  const double* pc;
+  const double* pre;
+  int32_t n;
+  double du, dz, zc;
+} Profile;
+
+/* what a walk along a profile reads: the pieces, their shift, the row's extent */
+typedef struct Walk {
+  const double* pc;
+  int32_t n;
+  double du, dz, ubase, uend;
+} Walk;
+
+/* where a walk stands: piece j, its line z0 + s (u - u0) up to end (clipped to the row), at p,
+ * where the line is at zp */
+typedef struct Cursor {
+  int32_t j;
+  double u0, z0, sl, end, p, zp;
+} Cursor;
+
+/* on to the next piece with length in the row; 0 when there is none */
+static inline int cursor_next(const Walk* wk, Cursor* w) {
+  for (w->j++; w->j < wk->n; w->j++) {
+    const double* q = wk->pc + PIECE * w->j;
+    double u0 = q[0] + wk->du, u1 = q[2] + wk->du;
+    if (u0 >= wk->uend) return 0;
+    double p = u0 > wk->ubase ? u0 : wk->ubase, end = u1 < wk->uend ? u1 : wk->uend;
+    if (!(end > p)) continue;
+    w->u0 = u0;
+    w->z0 = q[1] + wk->dz;
+    w->sl = q[4];
+    w->end = end;
+    w->p = p;
+    w->zp = w->z0 + w->sl * (p - u0);
+    return 1;
+  }
+  return 0;
+}
+
+/* the walk standing at p (inside the row) on piece j */
+static inline Cursor cursor_at(const Walk* wk, int32_t j, double p) {
+  const double* q = wk->pc + PIECE * j;
+  Cursor w;
+  w.j = j;
+  w.u0 = q[0] + wk->du;
+  w.z0 = q[1] + wk->dz;
+  w.sl = q[4];
+  double u1 = q[2] + wk->du;
+  w.end = u1 < wk->uend ? u1 : wk->uend;
+  w.p = p;
+  w.zp = w.z0 + w.sl * (p - w.u0);
+  return w;
+}
+
+static inline void add_surface(double* sf, LinMoments m) {
+  sf[M_V] += m.f;
+  sf[M_U] += m.uf;
+  sf[M_UU] += m.uuf;
+  sf[M_Z] += m.ff;
+  sf[M_ZZ] += m.fff;
+  sf[M_UZ] += m.uff;
+}
+
+/* an envelope's sums (R_N per boundary, n + 1 of them) into pre; returns its lowest z */
+static double profile_sums(const double* pc, int32_t n, double* pre) {
+  double zc = INFINITY;
+  for (int32_t j = 0; j < n; j++) {
+    const double* q = pc + PIECE * j;
+    double z1 = q[1] + q[4] * (q[2] - q[0]);
+    zc = q[1] < zc ? q[1] : zc;
+    zc = z1 < zc ? z1 : zc;
+  }
+  memset(pre, 0, sizeof(double) * R_N);
+  for (int32_t j = 0; j < n; j++) {
+    const double* q = pc + PIECE * j;
+    double u0 = q[0], z0 = q[1], u1 = q[2], L = u1 - u0, u02 = u0 * u0, u12 = u1 * u1;
+    double z1 = z0 + q[4] * L;
+    LinMoments m = linear_moments(u0, u1, z0, z1);
+    double* a = pre + R_N * (size_t)j;
+    double* b = a + R_N;
+    a[R_ZR0] = z0 - zc;
+    a[R_ZR1] = a[R_ZR0] + q[4] * L;
+    b[R_S] = a[R_S] + L * (a[R_ZR0] + 0.5 * q[4] * L);
+    b[P_L] = a[P_L] + L;
+    b[P_U] = a[P_U] + 0.5 * (u12 - u02);
+    b[P_UU] = a[P_UU] + (1.0 / 3.0) * (u12 * u1 - u02 * u0);
+    b[P_Z] = a[P_Z] + m.f;
+    b[P_UZ] = a[P_UZ] + m.uf;
+    b[P_UUZ] = a[P_UUZ] + m.uuf;
+    b[P_ZZ] = a[P_ZZ] + m.ff;
+    b[P_ZZZ] = a[P_ZZZ] + m.fff;
+    b[P_UZZ] = a[P_UZZ] + m.uff;
+  }
+  return zc;
+}
+
+/* the template's sums after its pieces in s->tmpl (grown to hold them) */
+static int template_sums(tvContactScratch* s) {
+  size_t n = (size_t)s->tmpl_n;
+  if (tv_grow((void**)&s->tmpl, &s->tmpl_cap, PIECE * n + R_N * (n + 1), sizeof(double))) return -1;
+  s->tmpl_zc = profile_sums(s->tmpl, s->tmpl_n, s->tmpl + PIECE * n);
+  return 0;
+}
+
+/* the surface integrals of the profile's whole pieces ja < j < jb, from their prefix moments
+ * moved by (du, dz) (u -> u + du, z -> z + dz) */
+static void middle_surface(const Profile* pf, int32_t ja, int32_t jb, double* sf) {
+  double du = pf->du, dz = pf->dz;
+  const double *lo = pf->pre + R_N * (ja + 1), *hi = pf->pre + R_N * jb;
+  double d[R_N];
+  for (int i = P_L; i < R_N; i++) d[i] = hi[i] - lo[i];
+  double f = d[P_Z] + dz * d[P_L], ff = d[P_ZZ] + dz * (2.0 * d[P_Z] + dz * d[P_L]);
+  double uf = d[P_UZ] + dz * d[P_U];
+  sf[M_V] += f;
+  sf[M_U] += uf + du * f;
+  sf[M_UU] += d[P_UUZ] + dz * d[P_UU] + du * (2.0 * uf + du * f);
+  sf[M_Z] += ff;
+  sf[M_ZZ] += d[P_ZZZ] + dz * (3.0 * d[P_ZZ] + dz * (3.0 * d[P_Z] + dz * d[P_L]));
+  sf[M_UZ] += d[P_UZZ] + dz * (2.0 * d[P_UZ] + dz * d[P_U]) + du * ff;
+}
+
+/* the surface integrals over a run [A, B] of whole cells below the ground, A on piece ja, B on
+ * piece jb; the pieces between are whole */
+static void run_surface(const Walk* wk, const Profile* pf, int32_t ja, double A, int32_t jb,
+                        double B, double* sf) {
+  Cursor a = cursor_at(wk, ja, A), b = cursor_at(wk, jb, B);
+  if (ja == jb) {
+    add_surface(sf, linear_moments(A, B, a.zp, b.zp));
+    return;
+  }
+  double ua1 = wk->pc[PIECE * ja + 2] + wk->du;
+  add_surface(sf, linear_moments(A, ua1, a.zp, a.z0 + a.sl * (ua1 - a.u0)));
+  add_surface(sf, linear_moments(b.u0, B, b.z0, b.zp));
+  middle_surface(pf, ja, jb, sf);
+}
+
+/* cell k's parts from w up to b (its upper edge), one by one: the cell is not wholly below its
+ * ground (the rim of the patch, grouser tips, no data); what of each part lies below goes to the
+ * cell, the plane's ground sums g and surface sums sf, or (crossing) its cross sums */
+static void slow_cell(const RowCtx* c, const Walk* wk, int32_t k, Cursor w, double b, double* g,
+                      double* sf, PlaneSums* ps) {
+  double* cv = c->cells + CELL_STRIDE * (size_t)k;
+  double h = cv[C_H];
+  double a0 = 0, a1 = 0, a2 = 0, a3 = 0;
+  int held = 0;
+  double p2 = w.p * w.p, p3 = p2 * w.p;
+  for (;;) {
+    double q = w.end < b ? w.end : b;
+    double zq = w.z0 + w.sl * (q - w.u0);
+    double zl = w.zp < zq ? w.zp : zq, zlow = cv[C_ZLOW];
+    cv[C_ZLOW] = zl < h && zl < zlow ? zl : zlow;
+    double q2 = q * q, q3 = q2 * q;
+    if (w.zp <= h && zq <= h) {
+      double L = q - w.p;
+      a0 += L;
+      a1 += q2 - p2;
+      a2 += q3 - p3;
+      a3 += L * (w.zp + zq);
+      held = 1;
+      add_surface(sf, linear_moments(w.p, q, w.zp, zq));
+    } else {
+      part_crossing(c, k, w.p, q, w.zp, zq, 1.0, ps);
+    }
+    if (w.end > b || !cursor_next(wk, &w) || w.p >= b) break;
+    p2 = w.p * w.p;
+    p3 = p2 * w.p;
+  }
+  if (held) flush_cell(cv, a0, a1, a2, a3, a0, g);
+}
+
+/* an envelope added over the row's cells, cell by cell: a step over the piece ends inside a
+ * cell finds the lowest and highest point of the surface in it and whether the pieces cover it.
+ * A covered cell whose surface lies wholly below its ground (the rule inside the patch) takes
+ * its depth from the prefix integrals at its edges and its ground part in closed form, and a run
+ * of such cells its surface integrals once, from the prefix moments; the other cells that reach
+ * below go part by part (slow_cell). */
+static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
+  const double *pc = pf->pc, *pre = pf->pre;
+  int32_t n = pf->n, len = c->len;
+  double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase, cell = c->cell;
+  Walk wk = {pc, n, du, pf->dz, ubase, c->uend};
+  double g[M_N] = {0}, sf[M_N] = {0};
+  // the first piece ending past the row's start (the pieces' ends ascend with their starts)
+  int32_t j = 0, hi = n;
+  while (j < hi) {
+    int32_t mid = j + (hi - j) / 2;
+    if (pc[PIECE * mid + 2] + du > ubase)
+      hi = mid;
+    else
+      j = mid + 1;
+  }
+  if (j == n) return;
+  double s = pc[PIECE * j] + du;
+  if (!(s < c->uend)) return;
+  // the walk stands at the lower edge a of cell k, on piece j, the first ending past a; in: a
+  // lies on it (z - zc there za, the prefix integral of z - zc Sa), else it starts in cell k
+  int in = s <= ubase;
+  int32_t k = in ? 0 : cell_of(c, 0, s);
+  double a = ubase + (double)k * cell, za = 0, Sa = 0;
+  if (in) {
+    const double* r = pre + R_N * j;
+    double x = a - s, sl = pc[PIECE * j + 4];
+    za = r[R_ZR0] + sl * x;
+    Sa = r[R_S] + x * (r[R_ZR0] + 0.5 * sl * x);
+  }
+  // the open run of whole cells below: from A on piece ja to B on piece jb
+  int run = 0;
+  int32_t ja = 0, jb = 0;
+  double A = 0, B = 0;
+  for (;;) {
+    double b = ubase + (double)(k + 1) * cell;
+    int32_t j0 = j;
+    double zmin = in ? za : pre[R_N * j + R_ZR0], zmax = zmin;
+    // the pieces ending inside the cell; more: the profile goes on past it; gap: it pauses
+    int cov = in, more = 1, gap = 0;
+    double e;
+    while ((e = pc[PIECE * j + 2] + du) < b) {
+      const double* r = pre + R_N * j;
+      zmin = r[R_ZR1] < zmin ? r[R_ZR1] : zmin;
+      zmax = r[R_ZR1] > zmax ? r[R_ZR1] : zmax;
+      if (j + 1 == n) {
+        cov = more = 0;
+        break;
+      }
+      s = pc[PIECE * (j + 1)] + du;
+      cov = cov && s == e;
+      j++;
+      if (!(s < b)) {
+        cov = 0;
+        gap = 1;
+        break;
+      }
+      zmin = r[R_N + R_ZR0] < zmin ? r[R_N + R_ZR0] : zmin;
+      zmax = r[R_N + R_ZR0] > zmax ? r[R_N + R_ZR0] : zmax;
+    }
+    // b on piece j: the surface there and the prefix integral
+    int on = more && !gap;
+    double zb = 0, Sb = 0;
+    if (on) {
+      const double* r = pre + R_N * j;
+      double x = b - (pc[PIECE * j] + du), sl = pc[PIECE * j + 4];
+      zb = r[R_ZR0] + sl * x;
+      Sb = r[R_S] + x * (r[R_ZR0] + 0.5 * sl * x);
+      zmin = zb < zmin ? zb : zmin;
+      zmax = zb > zmax ? zb : zmax;
+    }
+    double* cv = c->cells + CELL_STRIDE * (size_t)k;
+    double h = cv[C_H], hr = h - zc;
+    if (cov && on && zmax <= hr) {
+      // the whole cell lies below its ground
+      if (!run) {
+        run = 1;
+        ja = j0;
+        A = a;
+      }
+      jb = j;
+      B = b;
+      double zl = zc + zmin, L = b - a, a2 = a * a, b2 = b * b, d1 = b2 - a2, hL = h * L;
+      if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
+      cv[C_V] += hr * L - (Sb - Sa);
+      cv[C_LEN] += L;
+      g[M_V] += hL;
+      g[M_U] += h * d1;
+      g[M_UU] += h * (b2 * b - a2 * a);
+      g[M_Z] += h * hL;
+      g[M_ZZ] += h * h * hL;
+      g[M_UZ] += h * (h * d1);
+    } else {
+      if (run) run_surface(&wk, pf, ja, A, jb, B, sf);
+      run = 0;
+      if (zmin < hr) {
+        Cursor w = cursor_at(&wk, j0, in ? a : pc[PIECE * j0] + du);
+        slow_cell(c, &wk, k, w, b, g, sf, ps);
+      }
+    }
+    if (!more || k + 1 == len) break;
+    // on to the next cell, on piece j or the next one where j ends on b; else past the pause to
+    // the cell where the next piece starts
+    if (on && e > b) {
+      in = 1;
+      za = zb;
+      Sa = Sb;
+      k++;
+      a = b;
+      continue;
+    }
+    if (on) {
+      if (j + 1 == n) break;
+      s = pc[PIECE * (j + 1)] + du;
+      j++;
+      if (s == b) {
+        in = 1;
+        za = pre[R_N * j + R_ZR0];
+        Sa = pre[R_N * j + R_S];
+        k++;
+        a = b;
+        continue;
+      }
+    }
+    if (!(s < c->uend)) break;
+    in = 0;
+    k = cell_of(c, k + 1, s);
+    a = ubase + (double)k * cell;
+  }
+  if (run) run_surface(&wk, pf, ja, A, jb, B, sf);
+  memcpy(ps->ground, g, sizeof g);
+  memcpy(ps->surf, sf, sizeof sf);
+}
+
 /* a plane's moments (per unit width, times its share frac) from its sums */
 static void plane_moments(const RowCtx* c, const PlaneSums* ps, double* mom) {
   const double *g = ps->ground, *sf = ps->surf, *x = ps->cross;
@@ -888,23 +1210,22 @@ static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_p
   return ne;
 }
 
-/* the template's segments (solid) or pieces (envelope) as plane W sees them, without those
- * wholly at or above zcut, into out; returns how many */
-static int32_t shift_template(const tvContactScratch* s, double W, double zcut, int solid,
-                              double* out) {
+/* the template's segments (solid mode) as plane W sees them, without those wholly at or above
+ * zcut, into out; returns how many */
+static int32_t shift_template(const tvContactScratch* s, double W, double zcut, double* out) {
   double dw = W - s->tmpl_w, du = dw * s->tmpl_su, dz = dw * s->tmpl_sz;
-  int32_t stride = solid ? SEG_STRIDE : PIECE, n = 0;
+  int32_t n = 0;
   const double* t = s->tmpl;
-  for (int32_t k = 0; k < s->tmpl_n; k++, t += stride) {
+  for (int32_t k = 0; k < s->tmpl_n; k++, t += SEG_STRIDE) {
     double z0 = t[1] + dz, z1 = t[3] + dz;
     if (z0 >= zcut && z1 >= zcut) continue;
-    double* o = out + stride * n++;
+    double* o = out + SEG_STRIDE * n++;
     o[0] = t[0] + du;
     o[1] = z0;
     o[2] = t[2] + du;
     o[3] = z1;
     o[4] = t[4];
-    if (solid) o[5] = t[5];
+    o[5] = t[5];
   }
   return n;
 }
@@ -951,22 +1272,41 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   for (int32_t q = p0; q < p1; q++) {
     double W = s->plane_w[q];
     int tmpl = s->tmpl_n > 0 && W > s->tmpl_lo && W < s->tmpl_hi;
-    int32_t n = tmpl ? shift_template(s, W, zcut, mode == TV_MESH_SOLID, seg)
-                     : cut_plane(s, r, W, zcut, seg);
-    if (n == 0) continue;
     PlaneSums ps;
-    memset(&ps, 0, sizeof ps);
     if (mode == TV_MESH_SOLID) {
+      int32_t n = tmpl ? shift_template(s, W, zcut, seg) : cut_plane(s, r, W, zcut, seg);
+      if (n == 0) continue;
+      memset(&ps, 0, sizeof ps);
       add_pieces(&c, seg, n, 1, &ps);
-    } else if (tmpl) {
-      add_pieces(&c, seg, n, 0, &ps);
     } else {
-      double* env = s->env + s->env_stride * (size_t)worker;
-      int32_t max_pieces = 4 * n + 8;
-      sort_segments(seg, n);
-      int32_t ne = envelope(seg, n, env, max_pieces);
-      // (pieces that continue one another on one line are added one by one: the same sums)
-      add_pieces(&c, env, ne, 0, &ps);
+      // the template's envelope read shifted, or this plane's own
+      Profile pf;
+      if (tmpl) {
+        double dw = W - s->tmpl_w;
+        pf.pc = s->tmpl;
+        pf.n = s->tmpl_n;
+        pf.du = dw * s->tmpl_su;
+        pf.dz = dw * s->tmpl_sz;
+        pf.pre = s->tmpl + PIECE * (size_t)s->tmpl_n;
+        pf.zc = s->tmpl_zc;
+      } else {
+        int32_t n = cut_plane(s, r, W, zcut, seg);
+        if (n == 0) continue;
+        double* env = s->env + s->env_stride * (size_t)worker;
+        sort_segments(seg, n);
+        pf.pc = env;
+        pf.n = envelope(seg, n, env, 4 * n + 8);
+        pf.du = pf.dz = 0.0;
+        pf.pre = env + PIECE * (size_t)pf.n;
+        pf.zc = s->slice_reference ? 0.0 : profile_sums(env, pf.n, env + PIECE * (size_t)pf.n);
+      }
+      // (the reference integrates part by part, pieces that continue one another on one line
+      // one by one: the same sums)
+      memset(&ps, 0, sizeof ps);
+      if (s->slice_reference)
+        add_pieces(&c, pf.pc, pf.n, 0, &ps);
+      else
+        add_envelope(&c, &pf, &ps);
     }
     double mom[M_N];
     plane_moments(&c, &ps, mom);

@@ -338,6 +338,87 @@ static void template_matches_plane_cuts(void** state) {
   tv_contact_scratch_destroy(s);
 }
 
+/* Inside the patch a plane's envelope is integrated cell by cell from prefix integrals, and runs
+ * of such cells take their moments once; it must agree with integrating every part on its own
+ * (the reference), column by column: the grousered wheel and the tessellated torus, yawed (rows
+ * along x and y, planes from the template and cut on their own), cambered, shallow and deep, on
+ * rough ground at three cell sizes, with and without no-data cells under the wheel */
+static void envelope_cells_match_parts(void** state) {
+  (void)state;
+  double cells[3] = {0.01, 0.005, 0.0137};
+  double yaw[5] = {0.0, 0.07, -0.4, 1.6, 2.6}, roll[3] = {0.0, 0.11, -0.2};
+  double sink[2] = {0.005, 0.03};
+  const char* paths[2] = {GROUSER, TORUS};
+  tvContactOptions o = tv_contact_options_default();
+  o.method = TV_METHOD_SLICE;
+  o.exponent = 0.8;
+  o.want_columns = 1;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvContactScratch* ref = tv_contact_scratch_create();
+  ref->slice_reference = 1;
+  tvError err;
+  int columns = 0;
+  for (int wi = 0; wi < 2; wi++) {
+    tvWheel* w = mesh(paths[wi], TV_MESH_ENVELOPE);
+    double radius = wi == 0 ? 0.25 : 0.125;
+    for (int c = 0; c < 3; c++)
+      for (int holes = 0; holes < 2; holes++) {
+        int32_t n = (int32_t)ceil(1.2 / cells[c]);
+        tvGrid g = {n, n, cells[c], -0.6, -0.6};
+        tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, 5 + (uint64_t)c};
+        tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+        assert_non_null(t);
+        if (holes) {
+          // a few cells without data under the wheel
+          float* h = tv_terrain_heights(t);
+          for (int q = 0; q < 12; q++) {
+            int32_t i = n / 2 - 6 + q, j = n / 2 - 3 + (q * 5) % 7;
+            h[(size_t)j * (size_t)n + (size_t)i] = NAN;
+          }
+          assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+        }
+        for (int a = 0; a < 5; a++)
+          for (int b = 0; b < 3; b++)
+            for (int d = 0; d < 2; d++) {
+              double x = 0.007 * (a - b), y = 0.009 * (c - a) + 0.003 * d;
+              // (the ground beside the holes)
+              double z = tv_terrain_height_at(t, x + 0.09, y) + radius - sink[d];
+              tvPose p = tv_pose_from_euler(x, y, z, roll[b], 0.29 * (a + 2 * b + 5 * d), yaw[a]);
+              tvVolumeMetrics m, mr;
+              int rc = tv_contact_query(t, w, &p, &o, s, &m, &err);
+              if (rc != TV_OK) print_error("%s\n", err.msg);
+              assert_int_equal(rc, TV_OK);
+              assert_int_equal(tv_contact_query(t, w, &p, &o, ref, &mr, &err), TV_OK);
+              assert_true(mr.volume > 0);
+              double dm = metrics_diff(&m, &mr);
+              if (dm > 1e-11)
+                print_error("wheel %d cell %g yaw %g roll %g: relative difference %.3g\n", wi,
+                            cells[c], yaw[a], roll[b], dm);
+              assert_true(dm <= 1e-11);
+              assert_abs(m.max_depth, mr.max_depth, 1e-12);
+              size_t nc = 0, nr = 0;
+              const tvContactColumn* cc = tv_contact_columns(s, &nc);
+              const tvContactColumn* cr = tv_contact_columns(ref, &nr);
+              assert_int_equal(nc, nr);
+              for (size_t k = 0; k < nc; k++) {
+                assert_int_equal(cc[k].i, cr[k].i);
+                assert_int_equal(cc[k].j, cr[k].j);
+                // the columns hold floats: a last bit may differ
+                assert_abs(cc[k].depth, cr[k].depth, 2e-7 * cr[k].depth + 1e-12);
+                assert_abs(cc[k].z_low, cr[k].z_low, 1e-7);
+                assert_abs(cc[k].area, cr[k].area, 2e-7 * cr[k].area);
+              }
+              columns += (int)nc;
+            }
+        tv_terrain_destroy(t);
+      }
+    tv_wheel_destroy(w);
+  }
+  assert_true(columns > 10000);
+  tv_contact_scratch_destroy(ref);
+  tv_contact_scratch_destroy(s);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -349,6 +430,7 @@ int main(void) {
       cmocka_unit_test(slice_threads_bitwise),
       cmocka_unit_test(no_columns_beyond_the_sides),
       cmocka_unit_test(template_matches_plane_cuts),
+      cmocka_unit_test(envelope_cells_match_parts),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
