@@ -21,10 +21,27 @@
 #define SUBPLANES 2
 
 /* an envelope's prepared sums, per piece boundary j (the start of piece j; j = n its end): the
- * piece's z at its ends less the profile's lowest z, the integral of that difference over the
- * pieces before j, and the prefix moments over them: the length and the integrals of u, u^2,
- * z, u z, u^2 z, z^2, z^3, u z^2 */
-enum { R_ZR0, R_ZR1, R_S, P_L, P_U, P_UU, P_Z, P_UZ, P_UUZ, P_ZZ, P_ZZZ, P_UZZ, R_N };
+ * piece's ends and slope, its z at its ends less the profile's lowest z, the integral of that
+ * difference over the pieces before j, and the prefix moments over them: the length and the
+ * integrals of u, u^2, z, u z, u^2 z, z^2, z^3, u z^2 */
+enum {
+  R_U0,
+  R_U1,
+  R_SL,
+  R_ZR0,
+  R_ZR1,
+  R_S,
+  P_L,
+  P_U,
+  P_UU,
+  P_Z,
+  P_UZ,
+  P_UUZ,
+  P_ZZ,
+  P_ZZZ,
+  P_UZZ,
+  R_N
+};
 
 /* envelope scratch per plane: up to 4 n + 8 pieces of PIECE doubles (u0, z0, u1, z1, slope),
  * then their sums (R_N doubles per piece boundary) */
@@ -794,6 +811,9 @@ static double profile_sums(const double* pc, int32_t n, double* pre) {
     LinMoments m = linear_moments(u0, u1, z0, z1);
     double* a = pre + R_N * (size_t)j;
     double* b = a + R_N;
+    a[R_U0] = u0;
+    a[R_U1] = u1;
+    a[R_SL] = q[4];
     a[R_ZR0] = z0 - zc;
     a[R_ZR1] = a[R_ZR0] + q[4] * L;
     b[R_S] = a[R_S] + L * (a[R_ZR0] + 0.5 * q[4] * L);
@@ -891,22 +911,24 @@ static void slow_cell(const RowCtx* c, const Walk* wk, int32_t k, Cursor w, doub
  * of such cells its surface integrals once, from the prefix moments; the other cells that reach
  * below go part by part (slow_cell). */
 static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
-  const double *pc = pf->pc, *pre = pf->pre;
+  const double* pre = pf->pre;
   int32_t n = pf->n, len = c->len;
   double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase, cell = c->cell;
-  Walk wk = {pc, n, du, pf->dz, ubase, c->uend};
+  Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
   double g[M_N] = {0}, sf[M_N] = {0};
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
   int32_t j = 0, hi = n;
   while (j < hi) {
     int32_t mid = j + (hi - j) / 2;
-    if (pc[PIECE * mid + 2] + du > ubase)
+    if (pre[R_N * mid + R_U1] + du > ubase)
       hi = mid;
     else
       j = mid + 1;
   }
   if (j == n) return;
-  double s = pc[PIECE * j] + du;
+  const double* r = pre + R_N * j; /* piece j's row */
+  const double* rend = pre + R_N * (n - 1);
+  double s = r[R_U0] + du;
   if (!(s < c->uend)) return;
   // the walk stands at the lower edge a of cell k, on piece j, the first ending past a; in: a
   // lies on it (z - zc there za, the prefix integral of z - zc Sa), else it starts in cell k
@@ -914,49 +936,48 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
   int32_t k = in ? 0 : cell_of(c, 0, s);
   double a = ubase + (double)k * cell, za = 0, Sa = 0;
   if (in) {
-    const double* r = pre + R_N * j;
-    double x = a - s, sl = pc[PIECE * j + 4];
-    za = r[R_ZR0] + sl * x;
-    Sa = r[R_S] + x * (r[R_ZR0] + 0.5 * sl * x);
+    double x = a - s;
+    za = r[R_ZR0] + r[R_SL] * x;
+    Sa = r[R_S] + x * (r[R_ZR0] + 0.5 * r[R_SL] * x);
   }
-  // the open run of whole cells below: from A on piece ja to B on piece jb
+  // the plane's ground sums over whole cells
+  double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, g5 = 0;
+  // the open run of whole cells below: from A on piece ra to B on piece rb (their rows)
   int run = 0;
-  int32_t ja = 0, jb = 0;
+  const double *ra = r, *rb = r;
   double A = 0, B = 0;
   for (;;) {
     double b = ubase + (double)(k + 1) * cell;
-    int32_t j0 = j;
-    double zmin = in ? za : pre[R_N * j + R_ZR0], zmax = zmin;
+    const double* r0 = r;
+    double zmin = in ? za : r[R_ZR0], zmax = zmin;
     // the pieces ending inside the cell; more: the profile goes on past it; gap: it pauses
     int cov = in, more = 1, gap = 0;
     double e;
-    while ((e = pc[PIECE * j + 2] + du) < b) {
-      const double* r = pre + R_N * j;
+    while ((e = r[R_U1] + du) < b) {
       zmin = r[R_ZR1] < zmin ? r[R_ZR1] : zmin;
       zmax = r[R_ZR1] > zmax ? r[R_ZR1] : zmax;
-      if (j + 1 == n) {
+      if (r == rend) {
         cov = more = 0;
         break;
       }
-      s = pc[PIECE * (j + 1)] + du;
+      r += R_N;
+      s = r[R_U0] + du;
       cov = cov && s == e;
-      j++;
       if (!(s < b)) {
         cov = 0;
         gap = 1;
         break;
       }
-      zmin = r[R_N + R_ZR0] < zmin ? r[R_N + R_ZR0] : zmin;
-      zmax = r[R_N + R_ZR0] > zmax ? r[R_N + R_ZR0] : zmax;
+      zmin = r[R_ZR0] < zmin ? r[R_ZR0] : zmin;
+      zmax = r[R_ZR0] > zmax ? r[R_ZR0] : zmax;
     }
     // b on piece j: the surface there and the prefix integral
     int on = more && !gap;
     double zb = 0, Sb = 0;
     if (on) {
-      const double* r = pre + R_N * j;
-      double x = b - (pc[PIECE * j] + du), sl = pc[PIECE * j + 4];
-      zb = r[R_ZR0] + sl * x;
-      Sb = r[R_S] + x * (r[R_ZR0] + 0.5 * sl * x);
+      double x = b - (r[R_U0] + du);
+      zb = r[R_ZR0] + r[R_SL] * x;
+      Sb = r[R_S] + x * (r[R_ZR0] + 0.5 * r[R_SL] * x);
       zmin = zb < zmin ? zb : zmin;
       zmax = zb > zmax ? zb : zmax;
     }
@@ -966,26 +987,28 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
       // the whole cell lies below its ground
       if (!run) {
         run = 1;
-        ja = j0;
+        ra = r0;
         A = a;
       }
-      jb = j;
+      rb = r;
       B = b;
       double zl = zc + zmin, L = b - a, a2 = a * a, b2 = b * b, d1 = b2 - a2, hL = h * L;
       if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
       cv[C_V] += hr * L - (Sb - Sa);
       cv[C_LEN] += L;
-      g[M_V] += hL;
-      g[M_U] += h * d1;
-      g[M_UU] += h * (b2 * b - a2 * a);
-      g[M_Z] += h * hL;
-      g[M_ZZ] += h * h * hL;
-      g[M_UZ] += h * (h * d1);
+      g0 += hL;
+      g1 += h * d1;
+      g2 += h * (b2 * b - a2 * a);
+      g3 += h * hL;
+      g4 += h * h * hL;
+      g5 += h * (h * d1);
     } else {
-      if (run) run_surface(&wk, pf, ja, A, jb, B, sf);
+      if (run)
+        run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
       run = 0;
       if (zmin < hr) {
-        Cursor w = cursor_at(&wk, j0, in ? a : pc[PIECE * j0] + du);
+        int32_t j0 = (int32_t)((r0 - pre) / R_N);
+        Cursor w = cursor_at(&wk, j0, in ? a : r0[R_U0] + du);
         slow_cell(c, &wk, k, w, b, g, sf, ps);
       }
     }
@@ -1001,13 +1024,13 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
       continue;
     }
     if (on) {
-      if (j + 1 == n) break;
-      s = pc[PIECE * (j + 1)] + du;
-      j++;
+      if (r == rend) break;
+      r += R_N;
+      s = r[R_U0] + du;
       if (s == b) {
         in = 1;
-        za = pre[R_N * j + R_ZR0];
-        Sa = pre[R_N * j + R_S];
+        za = r[R_ZR0];
+        Sa = r[R_S];
         k++;
         a = b;
         continue;
@@ -1018,7 +1041,13 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
     k = cell_of(c, k + 1, s);
     a = ubase + (double)k * cell;
   }
-  if (run) run_surface(&wk, pf, ja, A, jb, B, sf);
+  if (run) run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
+  g[M_V] += g0;
+  g[M_U] += g1;
+  g[M_UU] += g2;
+  g[M_Z] += g3;
+  g[M_ZZ] += g4;
+  g[M_UZ] += g5;
   memcpy(ps->ground, g, sizeof g);
   memcpy(ps->surf, sf, sizeof sf);
 }
