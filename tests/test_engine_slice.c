@@ -419,6 +419,94 @@ static void envelope_cells_match_parts(void** state) {
   tv_contact_scratch_destroy(s);
 }
 
+/* A prism wheel whose lower outline has its corners on the cell edges (all binary fractions, so
+ * exactly): the envelope's pieces end on the edges, where a cell's walk hands over to the next
+ * piece; it must agree with the part-by-part reference column by column, flat and rough */
+static void envelope_ends_on_cell_edges(void** state) {
+  (void)state;
+  enum { NA = 21, NV = 2 * (NA + 2) + 2 };
+  const double h = 0.0078125, rad = 0.2, half = 0.09375;
+  double v[3 * NV];
+  // the outline in (x, z): the lower arc at x = -10 h ... 10 h (times 2), then two top corners
+  double ox[NA + 2], oz[NA + 2];
+  for (int q = 0; q < NA; q++) {
+    ox[q] = (q - NA / 2) * 2 * h;
+    oz[q] = -sqrt(rad * rad - ox[q] * ox[q]);
+  }
+  ox[NA] = ox[NA - 1], oz[NA] = 0.1;
+  ox[NA + 1] = ox[0], oz[NA + 1] = 0.1;
+  int m = NA + 2;
+  for (int side = 0; side < 2; side++) {
+    for (int q = 0; q < m; q++) {
+      double* p = v + 3 * (side * m + q);
+      p[0] = ox[q], p[1] = side ? half : -half, p[2] = oz[q];
+    }
+    double* c = v + 3 * (2 * m + side);
+    c[0] = 0.0, c[1] = side ? half : -half, c[2] = -0.05;
+  }
+  uint32_t tri[3 * 4 * (NA + 2)];
+  uint32_t nt = 0;
+  for (int q = 0; q < m; q++) {
+    uint32_t a = (uint32_t)q, b = (uint32_t)((q + 1) % m);
+    // the tread between the two outlines, and each side's fan about its centre
+    uint32_t t4[12] = {a,
+                       b,
+                       (uint32_t)m + b,
+                       a,
+                       (uint32_t)m + b,
+                       (uint32_t)m + a,
+                       (uint32_t)(2 * m),
+                       b,
+                       a,
+                       (uint32_t)(2 * m + 1),
+                       (uint32_t)m + a,
+                       (uint32_t)m + b};
+    memcpy(tri + 3 * nt, t4, sizeof t4);
+    nt += 4;
+  }
+  tvMeshOptions mo = tv_mesh_options_default();
+  mo.keep_origin = 1;
+  tvError err;
+  tvWheel* w = tv_wheel_create_mesh("prism", v, NV, tri, nt, &mo, &err);
+  if (!w) print_error("%s\n", err.msg);
+  assert_non_null(w);
+  tvGrid g = {128, 128, h, -0.5, -0.5};
+  tvRoughSpec rs = {0.0, 0.003, 0.3, 4, 0.5, 21};
+  tvTerrain* ts[2] = {tv_terrain_make_flat(&g, 0.0, &err), tv_terrain_make_rough(&g, &rs, &err)};
+  tvContactOptions o = tv_contact_options_default();
+  o.method = TV_METHOD_SLICE;
+  o.want_columns = 1;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvContactScratch* ref = tv_contact_scratch_create();
+  ref->slice_reference = 1;
+  for (int k = 0; k < 2; k++) {
+    assert_non_null(ts[k]);
+    for (int q = 0; q < 4; q++) {
+      tvPose p = tv_pose_from_euler(q * h, 0.25 * q * h, 0.2 - 0.004 * (q + 1), 0.0, 0.0, 0.0);
+      tvVolumeMetrics mm, mr;
+      assert_int_equal(tv_contact_query(ts[k], w, &p, &o, s, &mm, &err), TV_OK);
+      assert_int_equal(tv_contact_query(ts[k], w, &p, &o, ref, &mr, &err), TV_OK);
+      assert_true(mr.volume > 0);
+      assert_true(metrics_diff(&mm, &mr) <= 1e-11);
+      assert_abs(mm.max_depth, mr.max_depth, 1e-12);
+      size_t nc = 0, nr = 0;
+      const tvContactColumn* cc = tv_contact_columns(s, &nc);
+      const tvContactColumn* cr = tv_contact_columns(ref, &nr);
+      assert_int_equal(nc, nr);
+      for (size_t i = 0; i < nc; i++) {
+        assert_int_equal(cc[i].i, cr[i].i);
+        assert_int_equal(cc[i].j, cr[i].j);
+        assert_abs(cc[i].depth, cr[i].depth, 2e-7 * cr[i].depth + 1e-12);
+        assert_abs(cc[i].z_low, cr[i].z_low, 1e-7);
+      }
+    }
+    tv_terrain_destroy(ts[k]);
+  }
+  tv_contact_scratch_destroy(ref);
+  tv_contact_scratch_destroy(s);
+  tv_wheel_destroy(w);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -431,6 +519,7 @@ int main(void) {
       cmocka_unit_test(no_columns_beyond_the_sides),
       cmocka_unit_test(template_matches_plane_cuts),
       cmocka_unit_test(envelope_cells_match_parts),
+      cmocka_unit_test(envelope_ends_on_cell_edges),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
