@@ -8,7 +8,10 @@
  *   solid mode: each segment adds +(h - z)+ where the surface faces down (an entry) and
  *     -(h - z)+ where it faces up (an exit): the divergence theorem along each vertical line.
  *   envelope mode: the lowest segment at each point is the wheel's surface; what lies above
- *     it is inside, whatever the mesh's shells and open edges.
+ *     it is inside, whatever the mesh's shells and open edges. A cell wholly below its ground
+ *     (most of the patch) takes its depth from prefix integrals of that surface at its edges,
+ *     a run of such cells its moments from prefix moments (add_envelope); the cells at the rim
+ *     go part by part, as every cell does in solid mode and in the tests' reference.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -625,7 +628,8 @@ static inline void flush_cell(double* cv, double a0, double a1, double a2, doubl
 }
 
 /* a plane's pieces z = z0 + s (u - u0), u0 <= u <= u1, added over the row's cells. Envelope
- * mode: the envelope's pieces (u0, z0, u1, z1, s), in order along the row, not overlapping.
+ * mode (the reference for add_envelope): the envelope's pieces (u0, z0, u1, z1, s), in order
+ * along the row, not overlapping.
  * Solid mode: the segments (u0, z0, u1, z1, sign, s), each with its sign, in any order. Where a
  * piece lies wholly below a cell's ground, the cell's parts are summed and give the ground part
  * once per cell (flush_cell), and the surface part is integrated once per piece, less the parts
