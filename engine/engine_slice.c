@@ -14,6 +14,7 @@
  *     go part by part, as every cell does in solid mode and in the tests' reference.
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -1373,6 +1374,10 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // hypervolume takes each cell's mean depth at the cell's centre
   double wmid = (along_x ? g->y0 - f->c[1] : g->x0 - f->c[0]) + ((double)across + 0.5) * g->cell;
   double maxd = a->maxd, inv2h = f->inv2h;
+  // a row inside the grid: its cells' neighbours across it are there, along it but at its ends
+  int32_t nalong = along_x ? g->nx : g->ny, nacross = along_x ? g->ny : g->nx;
+  int inner = across > 0 && across + 1 < nacross;
+  size_t nx = (size_t)g->nx;
   for (int32_t k = 0; k < c.len; k++) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
     double vol = frac * cv[C_V];
@@ -1384,8 +1389,18 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     double len = frac * cv[C_LEN];
     len = len < g->cell ? len : g->cell;
     a->area += len * wc;
+    // central differences where the four neighbours are known (the row's side checked once),
+    // else the careful version
     double gx, gy;
-    tv_gradient_fast(h, g, inv2h, i, j, &gx, &gy);
+    int known = 0;
+    if (inner && idx > 0 && idx + 1 < nalong) {
+      const float* hp = h + (size_t)j * nx + (size_t)i;
+      float hl = hp[-1], hn = hp[1], hd = hp[-(ptrdiff_t)nx], hu = hp[nx];
+      known = isfinite(hl + hn + hd + hu);
+      gx = ((double)hn - (double)hl) * inv2h;
+      gy = ((double)hu - (double)hd) * inv2h;
+    }
+    if (!known) tv_gradient_fast(h, g, inv2h, i, j, &gx, &gy);
     a->gx += gx * len * wc;
     a->gy += gy * len * wc;
     double dmax = hr - cv[C_ZLOW];
