@@ -1378,16 +1378,19 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   int32_t nalong = along_x ? g->nx : g->ny, nacross = along_x ? g->ny : g->nx;
   int inner = across > 0 && across + 1 < nacross;
   size_t nx = (size_t)g->nx;
+  // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
+  double tiny = 1e-15 * wc, exponent = f->exponent;
+  int want_columns = f->want_columns;
   for (int32_t k = 0; k < c.len; k++) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
     double vol = frac * cv[C_V];
-    if (!(vol > 1e-15 * g->cell)) continue;
+    if (!(vol > tiny)) continue;
     int32_t idx = k0 + k;
     int32_t i = along_x ? idx : across, j = along_x ? across : idx;
     double hr = cv[C_H];
     a->contact++;
     double len = frac * cv[C_LEN];
-    len = len < g->cell ? len : g->cell;
+    len = len < wc ? len : wc;
     a->area += len * wc;
     // central differences where the four neighbours are known (the row's side checked once),
     // else the careful version
@@ -1405,16 +1408,16 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     a->gy += gy * len * wc;
     double dmax = hr - cv[C_ZLOW];
     maxd = dmax > maxd ? dmax : maxd;
-    double depth = vol / g->cell; /* mean over the cell */
-    if (f->exponent > 0.0) {
-      double p = (f->exponent == 1.0 ? depth : pow(depth, f->exponent)) * g->cell * wc;
-      double uc = c.ubase + ((double)k + 0.5) * g->cell;
+    double depth = vol / wc; /* mean over the cell */
+    if (exponent > 0.0) {
+      double p = (exponent == 1.0 ? depth : pow(depth, exponent)) * wc * wc;
+      double uc = c.ubase + ((double)k + 0.5) * wc;
       a->hv += p;
       a->hx += (along_x ? uc : wmid) * p;
       a->hy += (along_x ? wmid : uc) * p;
       a->hz += (hr - 0.5 * depth) * p;
     }
-    if (f->want_columns) {
+    if (want_columns) {
       tvContactColumn* col = s->cols + (size_t)r * (size_t)c.len + (size_t)s->col_count[r]++;
       col->i = i;
       col->j = j;
