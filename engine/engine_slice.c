@@ -1381,7 +1381,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
   double tiny = 1e-15 * wc, exponent = f->exponent;
   int want_columns = f->want_columns;
-  for (int32_t k = 0; k < c.len; k++) {
+  const float* hk = hrow + (size_t)k0 * hstride; /* cell k's ground */
+  for (int32_t k = 0; k < c.len; k++, hk += hstride) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
     double vol = frac * cv[C_V];
     if (!(vol > tiny)) continue;
@@ -1397,8 +1398,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     double gx, gy;
     int known = 0;
     if (inner && idx > 0 && idx + 1 < nalong) {
-      const float* hp = h + (size_t)j * nx + (size_t)i;
-      float hl = hp[-1], hn = hp[1], hd = hp[-(ptrdiff_t)nx], hu = hp[nx];
+      float hl = hk[-1], hn = hk[1], hd = hk[-(ptrdiff_t)nx], hu = hk[nx];
       known = isfinite(hl + hn + hd + hu);
       gx = ((double)hn - (double)hl) * inv2h;
       gy = ((double)hu - (double)hd) * inv2h;
