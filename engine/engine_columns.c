@@ -467,6 +467,7 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
     u->zsafe = an->zsafe;
     u->zlow = f->zlow;
   }
+  tv_lanes_setup(u);
 }
 
 void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f) {

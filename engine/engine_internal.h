@@ -24,6 +24,7 @@ typedef struct tvAcc {
  * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
  * the row must not lie on the grid's border nor its columns touch the border. */
 #define TV_LANES 4
+#define TV_LANE_K 26
 typedef struct tvLaneRow {
   int32_t nx;             /* columns in a row of the grid */
   int clean;              /* 1: no no-data cell in the footprint nor next to it */
@@ -43,6 +44,7 @@ typedef struct tvLaneRow {
   double Rx[3], Ry[3], d[3], dd, e, inv_e;
   double k4, pc, az;  /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
   double zsafe, zlow; /* one entry below zsafe; the wheel's lowest height */
+  double k[TV_LANE_K][TV_LANES]; /* the above, broadcast for the lanes (tv_lanes_setup) */
 } tvLaneRow;
 
 /* samples of a tilted torus's core arc for the rows' column ranges */
@@ -227,6 +229,9 @@ typedef struct tvLaneSums {
  * set, its interval (z0, z1). The buffers hold each span's n rounded up to TV_LANES. */
 void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
                    double* z0, double* z1, int64_t* flag);
+
+/* Fill u->k from the constants above it: once a query's constants are set. */
+void tv_lanes_setup(tvLaneRow* u);
 
 /* 1 where the lane kernel runs on whole vector registers (x86-64 with AVX2), else 0: then the
  * engine keeps to the column code. */

@@ -32,8 +32,6 @@
 typedef double v4d __attribute__((vector_size(32)));
 typedef int64_t v4l __attribute__((vector_size(32)));
 
-typedef float v4f __attribute__((vector_size(16)));
-
 static inline v4d sel(v4l m, v4d x) {
   return (v4d)(m & (v4l)x);
 }
@@ -41,6 +39,11 @@ static inline v4d sel(v4l m, v4d x) {
 static inline v4d vmax(v4d a, v4d b) {
   v4l m = a > b;
   return (v4d)((m & (v4l)a) | (~m & (v4l)b));
+}
+
+static inline v4d vabs(v4d x) {
+  const v4l mag = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+  return (v4d)((v4l)x & mag);
 }
 
 static inline v4d vmin(v4d a, v4d b) {
@@ -54,11 +57,10 @@ static inline v4d vsqrt(v4d x) {
   return x;
 }
 
-/* four heights from p as doubles */
+/* four heights from p as doubles (element by element: GCC makes that one conversion from
+ * memory, where __builtin_convertvector took two halves through the stack) */
 static inline v4d load4(const float* p) {
-  v4f x;
-  memcpy(&x, p, sizeof x);
-  return __builtin_convertvector(x, v4d);
+  return (v4d){p[0], p[1], p[2], p[3]};
 }
 
 static inline double hsum(v4d x) {
@@ -76,10 +78,21 @@ static inline void lanes_add(double* p, v4d x) {
   memcpy(p, &x, sizeof x);
 }
 
-/* a row group's running sums, lane by lane (len, xlen, z2 and special per row) */
+/* a row group's running sums, lane by lane (len, xlen, z2 and special per row); the counts
+ * as integers, less one per lane counted (a true mask is -1) */
 typedef struct Acc {
-  v4d len, xlen, xxlen, z2, xz2, z3, n, gx, gy, maxd, nodata, special;
+  v4d len, xlen, xxlen, z2, xz2, z3, gx, gy, maxd;
+  v4l n, nodata, special;
 } Acc;
+
+/* the constants of tvLaneRow the lanes read, each broadcast to a row of u->k
+ * (tv_lanes_setup): the kernel takes them from memory as whole vectors */
+enum {
+  XB, CELL, CZ, AX, INV2H, R2, RM, HOLE, BIGR2, HWIN, HWOUT, RX0, RX1, RX2, D0, D1, D2, DD, E,
+  INV_E, K4, PC, AZ, ZSAFE, ZLOW, ZLOW6, NK
+};
+_Static_assert(NK == TV_LANE_K, "tvLaneRow.k holds every broadcast constant");
+#define K(u, name) lanes_load((u)->k[name])
 
 /* what a row adds to the constants: its dy^2, qyb = ay dy and q0's part dy Ry */
 typedef struct RowK {
@@ -87,19 +100,22 @@ typedef struct RowK {
 } RowK;
 
 /* four columns: heights from pr (this row, with its neighbours at pr[-1] and pr[4]), pd and
- * pu (the rows below and above), centres at dx; live marks the lanes that count. clean: 1 no
- * no-data can be near, so neither the heights nor the gradients need a check; 2 besides, an
- * upright torus whose ground lies below its hole and nothing to store: no column can be left
- * to the column code, so no flags either. */
+ * pu (the rows below and above), lane indices (column numbers as doubles) ik; live marks the
+ * lanes that count. clean: 1 no no-data can be near, so neither the heights nor the gradients
+ * need a check; 2 besides, an upright torus whose ground lies below its hole and nothing to
+ * store: no column can be left to the column code, so no flags either. Square roots of
+ * negatives give NaN in lanes that the masks then drop (every comparison with NaN fails). */
 __attribute__((always_inline)) static inline void block(const tvLaneRow* u, const RowK* rk, Acc* a,
                                                         const float* pr, const float* pd,
-                                                        const float* pu, v4d dx, v4l live,
+                                                        const float* pu, v4d ik, v4l live,
                                                         int clean, int store, double* z0o,
                                                         double* z1o, int64_t* flo) {
-  const v4d zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
-  v4d hz = load4(pr), hr = hz - u->cz;
-  v4d qy = u->ax * dx + rk->qyb;
-  v4d c0 = dx * dx + rk->dy2 - qy * qy;
+  const v4d zero = {0, 0, 0, 0};
+  // dx from the column number, not by steps: the bits of every column's dx as the column code's
+  v4d dx = K(u, XB) + ik * K(u, CELL);
+  v4d hz = load4(pr), hr = hz - K(u, CZ);
+  v4d qy = K(u, AX) * dx + rk->qyb, dx2 = dx * dx;
+  v4d c0 = dx2 + rk->dy2 - qy * qy;
   v4d z0, z1;
   v4l pen, simple;
   // (quiet: an upright torus, known when compiled)
@@ -108,64 +124,65 @@ __attribute__((always_inline)) static inline void block(const tvLaneRow* u, cons
     // the column code's test of the ground point, then the entry below it: the closed form
     // with qy held at the ground (engine_columns.c, frozen_guess) and three Newton steps on
     // P^2 - k4 Q; a lane whose last step is not below a nanometre goes to the column code
-    v4d qx = u->Rx[0] * dx + rk->rc[0], q1 = u->Rx[1] * dx + rk->rc[1];
-    v4d q2 = u->Rx[2] * dx + rk->rc[2];
-    v4d s2 = dx * dx + rk->dy2 + hr * hr, qg = qy + u->az * hr, P = s2 + u->pc;
-    v4l low = hr <= u->zsafe, in = low & (P * P <= u->k4 * (s2 - qg * qg));
-    v4d b = qx * u->d[0] + q1 * u->d[1] + q2 * u->d[2];
-    v4d c = qx * qx + q1 * q1 + q2 * q2 + u->pc;
-    v4d g = qx * u->d[0] + q2 * u->d[2], h = qx * qx + q2 * q2;
-    v4d qyg = q1 + hr * u->d[1], sq = u->r2 - qyg * qyg;
-    v4d so = u->Rm + vsqrt(vmax(sq, zero)), disc = g * g - u->e * (h - so * so);
-    v4d z = (-g - vsqrt(vmax(disc, zero))) * u->inv_e, step = zero;
+    v4d qx = K(u, RX0) * dx + rk->rc[0], q1 = K(u, RX1) * dx + rk->rc[1];
+    v4d q2 = K(u, RX2) * dx + rk->rc[2];
+    v4d s2 = dx2 + rk->dy2 + hr * hr, qg = qy + K(u, AZ) * hr, P = s2 + K(u, PC);
+    v4l low = hr <= K(u, ZSAFE), in = low & (P * P <= K(u, K4) * (s2 - qg * qg));
+    v4d b = qx * K(u, D0) + q1 * K(u, D1) + q2 * K(u, D2);
+    v4d c = qx * qx + q1 * q1 + q2 * q2 + K(u, PC);
+    v4d g = qx * K(u, D0) + q2 * K(u, D2), h = qx * qx + q2 * q2;
+    v4d qyg = q1 + hr * K(u, D1), sq = K(u, R2) - qyg * qyg;
+    v4d so = K(u, RM) + vsqrt(sq), disc = g * g - K(u, E) * (h - so * so);
+    v4d z = (-g - vsqrt(disc)) * K(u, INV_E), step = zero;
     for (int it = 0; it < 3; it++) {
-      v4d Pz = (u->dd * z + 2.0 * b) * z + c, Qz = (u->e * z + 2.0 * g) * z + h;
-      v4d F = Pz * Pz - u->k4 * Qz;
-      v4d dF = 4.0 * Pz * (u->dd * z + b) - 2.0 * u->k4 * (u->e * z + g);
+      v4d Pz = (K(u, DD) * z + 2.0 * b) * z + c, Qz = (K(u, E) * z + 2.0 * g) * z + h;
+      v4d F = Pz * Pz - K(u, K4) * Qz;
+      v4d dF = 4.0 * Pz * (K(u, DD) * z + b) - 2.0 * K(u, K4) * (K(u, E) * z + g);
       step = F / dF;
       z -= step;
     }
-    v4l conv = (vmax(step, -step) < 1e-9) & (sq > zero) & (disc > zero) & (z > u->zlow - 1e-6);
+    v4l conv = (vabs(step) < 1e-9) & (sq > zero) & (disc > zero) & (z > K(u, ZLOW6));
     z0 = z;
     z1 = hr;
     // below zsafe and outside: dry; above zsafe (and above the wheel's lowest point): the
     // column code's marching
-    pen = live & ((in & ((z < hr) | ~conv)) | (~low & (hr > u->zlow)));
+    pen = live & ((in & ((z < hr) | ~conv)) | (~low & (hr > K(u, ZLOW))));
     simple = pen & in & conv;
   } else if (torus) {
-    v4d s2 = u->r2 - qy * qy;
-    v4d so = u->Rm + vsqrt(vmax(s2, zero)), tt = so * so - c0;
-    z0 = -vsqrt(vmax(tt, zero));
+    v4d s2 = K(u, R2) - qy * qy;
+    v4d so = K(u, RM) + vsqrt(s2), tt = so * so - c0;
+    z0 = -vsqrt(tt);
     z1 = hr;
     pen = live & (s2 > zero) & (tt > zero) & (z0 < hr);
-    simple = clean == 2 ? pen : pen & (hr <= u->hole);
+    simple = clean == 2 ? pen : pen & (hr <= K(u, HOLE));
   } else {
-    v4d tt = u->R2 - c0, zt = vsqrt(vmax(tt, zero)), aq = vmax(qy, -qy);
+    v4d tt = K(u, BIGR2) - c0, zt = vsqrt(tt), aq = vabs(qy);
     z0 = -zt;
     z1 = vmin(hr, zt);
-    pen = live & (aq < u->hwout) & (tt > zero) & (z0 < hr);
-    simple = pen & (aq <= u->hwin);
+    pen = live & (aq < K(u, HWOUT)) & (tt > zero) & (z0 < hr);
+    simple = pen & (aq <= K(u, HWIN));
   }
-  v4d gx = (load4(pr + 1) - load4(pr - 1)) * u->inv2h, gy = (load4(pu) - load4(pd)) * u->inv2h;
+  v4d gx = (load4(pr + 1) - load4(pr - 1)) * K(u, INV2H);
+  v4d gy = (load4(pu) - load4(pd)) * K(u, INV2H);
   if (!clean) {
     v4d gs = gx + gy;
     simple &= (gs - gs) == zero;
-    a->nodata += sel(live & (hz != hz), one);
+    a->nodata -= live & (hz != hz);
   }
   v4d len = sel(simple, z1 - z0), z2 = sel(simple, z1 * z1 - z0 * z0);
   a->len += len;
   a->xlen += dx * len;
-  a->xxlen += dx * dx * len;
+  a->xxlen += dx2 * len;
   a->z2 += z2;
   a->xz2 += dx * z2;
   a->z3 += sel(simple, z1 * z1 * z1 - z0 * z0 * z0);
-  a->n += sel(simple, one);
+  a->n -= simple;
   a->gx += sel(simple, gx);
   a->gy += sel(simple, gy);
   a->maxd = vmax(a->maxd, sel(simple, hr - z0));
   if (clean < 2) {
     v4l special = pen & ~simple;
-    a->special += sel(special, one);
+    a->special -= special;
     v4l fl = (simple & 1) | (special & 2);
     memcpy(flo, &fl, sizeof fl);
   }
@@ -181,17 +198,14 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
                                                            int store, int clean, Acc* a,
                                                            double* z0o, double* z1o,
                                                            int64_t* flago) {
-  v4d lane = {0, 1, 2, 3};
+  const v4d lane = {0, 1, 2, 3}, step = {TV_LANES, TV_LANES, TV_LANES, TV_LANES};
   const float *down = row - u->nx, *up = row + u->nx;
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
-  // dx from i and the lane, not by steps: the bits of every column's dx as the column code's
-  double ik = (double)i; /* i + k, counted in doubles (exact) */
-  for (; k + TV_LANES <= n; k += TV_LANES, ik += TV_LANES) {
-    v4d dx = u->xb + (ik + lane) * u->cell;
-    block(u, rk, a, row + i + k, down + i + k, up + i + k, dx, all, clean, store, z0o + k, z1o + k,
+  v4d ik = (double)i + lane; /* the lanes' columns i + k + l, counted in doubles (exact) */
+  for (; k + TV_LANES <= n; k += TV_LANES, ik += step)
+    block(u, rk, a, row + i + k, down + i + k, up + i + k, ik, all, clean, store, z0o + k, z1o + k,
           flago + k);
-  }
   if (k < n) {
     // the last lanes past the row's end count nothing; they read the grid's next columns, or
     // copies of the row's last column at the grid's end
@@ -209,9 +223,8 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
       pd = pad[1] + 1;
       pu = pad[2] + 1;
     }
-    v4d dx = u->xb + ((double)(i + k) + lane) * u->cell;
     v4l live = lane < (double)(n - k);
-    block(u, rk, a, pr, pd, pu, dx, live, clean, store, z0o + k, z1o + k, flago + k);
+    block(u, rk, a, pr, pd, pu, ik, live, clean, store, z0o + k, z1o + k, flago + k);
   }
 }
 
@@ -222,20 +235,21 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
                                                             tvLaneSums* ls, double* z0o,
                                                             double* z1o, int64_t* flago) {
   const v4d zero = {0, 0, 0, 0};
+  const v4l none = {0, 0, 0, 0};
   Acc a;
   a.xxlen = lanes_load(ls->xxlen);
   a.xz2 = lanes_load(ls->xz2);
   a.z3 = lanes_load(ls->z3);
-  a.n = lanes_load(ls->n);
   a.gx = lanes_load(ls->gx);
   a.gy = lanes_load(ls->gy);
   a.maxd = lanes_load(ls->maxd);
-  a.nodata = lanes_load(ls->nodata);
+  a.n = a.nodata = none;
   for (int r = 0; r < nspans; r++) {
     tvLaneSpan* sp = &spans[r];
     double dy = sp->dy;
     RowK rk = {dy * dy, u->ay * dy, {u->Ry[0] * dy, u->Ry[1] * dy, u->Ry[2] * dy}};
-    a.len = a.xlen = a.z2 = a.special = zero;
+    a.len = a.xlen = a.z2 = zero;
+    a.special = none;
     row_body(u, &rk, sp->row, sp->i, sp->n, store, clean, &a, z0o + sp->off, z1o + sp->off,
              flago + sp->off);
     lanes_add(ls->len, a.len);
@@ -245,22 +259,24 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
     lanes_add(ls->xylen, dy * a.xlen);
     lanes_add(ls->z2, a.z2);
     lanes_add(ls->yz2, dy * a.z2);
-    sp->special = (int32_t)hsum(a.special);
+    sp->special = (int32_t)(a.special[0] + a.special[1] + a.special[2] + a.special[3]);
   }
   memcpy(ls->xxlen, &a.xxlen, sizeof a.xxlen);
   memcpy(ls->xz2, &a.xz2, sizeof a.xz2);
   memcpy(ls->z3, &a.z3, sizeof a.z3);
-  memcpy(ls->n, &a.n, sizeof a.n);
   memcpy(ls->gx, &a.gx, sizeof a.gx);
   memcpy(ls->gy, &a.gy, sizeof a.gy);
   memcpy(ls->maxd, &a.maxd, sizeof a.maxd);
-  memcpy(ls->nodata, &a.nodata, sizeof a.nodata);
+  // (whole numbers: exact as doubles)
+  lanes_add(ls->n, __builtin_convertvector(a.n, v4d));
+  lanes_add(ls->nodata, __builtin_convertvector(a.nodata, v4d));
 }
 
+// (quiet runs only where nothing is stored)
 #define ROWS_VARIANT(name, attr, clean)                                               \
   attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, \
                         tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {      \
-    rows_body(u, spans, nspans, store, clean, ls, z0, z1, flag);                      \
+    rows_body(u, spans, nspans, clean == 2 ? 0 : store, clean, ls, z0, z1, flag);     \
   }
 
 ROWS_VARIANT(rows_base, , 0)
@@ -272,6 +288,20 @@ ROWS_VARIANT(rows_avx2, __attribute__((target("avx2"))), 0)
 ROWS_VARIANT(rows_avx2_clean, __attribute__((target("avx2"))), 1)
 ROWS_VARIANT(rows_avx2_quiet, __attribute__((target("avx2"))), 2)
 #endif
+
+void tv_lanes_setup(tvLaneRow* u) {
+  const double c[NK] = {[XB] = u->xb,       [CELL] = u->cell, [CZ] = u->cz,
+                        [AX] = u->ax,       [INV2H] = u->inv2h, [R2] = u->r2,
+                        [RM] = u->Rm,       [HOLE] = u->hole, [BIGR2] = u->R2,
+                        [HWIN] = u->hwin,   [HWOUT] = u->hwout, [RX0] = u->Rx[0],
+                        [RX1] = u->Rx[1],   [RX2] = u->Rx[2], [D0] = u->d[0],
+                        [D1] = u->d[1],     [D2] = u->d[2],   [DD] = u->dd,
+                        [E] = u->e,         [INV_E] = u->inv_e, [K4] = u->k4,
+                        [PC] = u->pc,       [AZ] = u->az,     [ZSAFE] = u->zsafe,
+                        [ZLOW] = u->zlow,   [ZLOW6] = u->zlow - 1e-6};
+  for (int q = 0; q < NK; q++)
+    for (int l = 0; l < TV_LANES; l++) u->k[q][l] = c[q];
+}
 
 int tv_lanes_available(void) {
 #ifdef TV_AVX2
