@@ -396,44 +396,44 @@ static void arc_cover(tvAnalytic* an, const tvFrame* f) {
   }
 }
 
-/* clip the row's columns to [dx lo, dx hi] (relative to the centre): from the last column at or
- * before lo to the first at or after hi (a millionth of a cell wider against rounding) */
-static void clip_dx(Row* w, double lo, double hi) {
+/* clip columns ia .. ib of a row whose column 0 lies at xb to [dx lo, dx hi] (relative to the
+ * centre): from the last column at or before lo to the first at or after hi (a millionth of a
+ * cell wider against rounding) */
+static inline void clip_dx(const tvAnalytic* an, double xb, double lo, double hi, int32_t* ia,
+                           int32_t* ib) {
   if (!(lo <= hi)) {
-    w->ib = w->ia - 1;
+    *ib = *ia - 1;
     return;
   }
-  const tvAnalytic* an = w->an;
-  double x0 = (lo - w->xb) * an->inv_cell - 1e-6, x1 = (hi - w->xb) * an->inv_cell + 1e-6;
-  double a0 = (double)w->ia, b0 = (double)w->ib;
+  double x0 = (lo - xb) * an->inv_cell - 1e-6, x1 = (hi - xb) * an->inv_cell + 1e-6;
+  double a0 = (double)*ia, b0 = (double)*ib;
   x0 = x0 < a0 ? a0 : x0 > b0 + 1.0 ? b0 + 1.0 : x0;
   x1 = x1 > b0 ? b0 : x1 < a0 - 1.0 ? a0 - 1.0 : x1;
   // floor and ceil by truncation: x0 >= a0 >= 0, and x1 >= -1 truncates up to its ceiling
   // where it is below 0
   int32_t i0 = (int32_t)x0, i1 = (int32_t)x1;
   i1 += (double)i1 < x1;
-  if (i0 > w->ia) w->ia = i0;
-  if (i1 < w->ib) w->ib = i1;
+  *ia = i0 > *ia ? i0 : *ia;
+  *ib = i1 < *ib ? i1 : *ib;
 }
 
-/* a tilted torus's row: the chord of the discs' union along it (arc_cover) */
-static void arc_clip(Row* w) {
-  const tvAnalytic* an = w->an;
+/* a tilted torus's row at dy: the chord of the discs' union along it (arc_cover) */
+static void arc_clip(const tvAnalytic* an, double dy, double xb, int32_t* ia, int32_t* ib) {
   double lo = INFINITY, hi = -INFINITY;
   for (int k = 0; k < an->narc; k++) {
-    double t = w->dy - an->arc_y[k], q = an->arc_r2[k] - t * t;
+    double t = dy - an->arc_y[k], q = an->arc_r2[k] - t * t;
     if (q <= 0.0) continue;
     double h = sqrt(q);
     if (an->arc_x[k] - h < lo) lo = an->arc_x[k] - h;
     if (an->arc_x[k] + h > hi) hi = an->arc_x[k] + h;
   }
-  clip_dx(w, lo, hi);
+  clip_dx(an, xb, lo, hi, ia, ib);
 }
 
 /* the lane kernel's constants for a query's rows */
 static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
   const tvAnalytic* an = &f->an;
-  memset(u, 0, sizeof *u);
+  memset(u, 0, offsetof(tvLaneRow, k)); /* (k is tv_lanes_setup's) */
   u->nx = g->nx;
   u->clean = an->clean;
   u->xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0, as each row's */
@@ -472,7 +472,8 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
 
 void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f) {
   tvAnalytic* an = &f->an;
-  memset(an, 0, offsetof(tvAnalytic, arc_x));
+  // (the lane kernel's constants are lane_setup's, the arc's arc_cover's)
+  memset(an, 0, offsetof(tvAnalytic, lane));
   an->clean = !tv_terrain_nodata_near(t, f->i0 - 1, f->j0 - 1, f->i1 + 1, f->j1 + 1);
   const double* R = f->R;
   an->kind = tv_wheel_kind(w);
@@ -497,6 +498,10 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   an->ey = 0.5 * f->cell * fabs(an->ay);
   // upright: the bounds of the lines that reach below the ground's bound zmax
   upright_bounds(an, f->zmax, &an->pmax, &an->qmax);
+  // rows farther from the centre than the box |p| < pmax, |qy| < qmax reaches hold no column
+  // (with a margin far above rounding)
+  an->yext = fabs(an->ax) * an->pmax + fabs(an->ay) * an->qmax;
+  an->yext += 1e-9 * an->yext + 1e-12;
   an->narc = -1;
   if (!an->upright && an->kind == TV_WHEEL_TORUS) arc_cover(an, f);
   // the two bounds as intervals of dx: |a_k dx + b_k dy| < m_k
@@ -512,56 +517,65 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   if (an->lanes) lane_setup(tv_terrain_grid(t), f, &an->lane);
 }
 
-/* clip the row's columns to the lines within pmax of the axle's plane and qmax along the axle:
+/* clip the row at dy to the lines within pmax of the axle's plane and qmax along the axle:
  * both p and qy are linear in dx, and every column outside is certainly dry */
-static void upright_clip(Row* w, double pmax, double qmax) {
-  const tvAnalytic* an = w->an;
+static inline void upright_clip(const tvAnalytic* an, double dy, double xb, int32_t* ia,
+                                int32_t* ib) {
   double lo = -INFINITY, hi = INFINITY;
-  const double m[2] = {pmax, qmax};
+  const double m[2] = {an->pmax, an->qmax};
   for (int k = 0; k < 2; k++) {
-    double b = an->lin_b[k] * w->dy, inv = an->lin_inv[k];
+    double b = an->lin_b[k] * dy, inv = an->lin_inv[k];
     if (inv != 0.0) {
+      // (the ends in order whatever the sign of inv)
       double u = (-m[k] - b) * inv, v = (m[k] - b) * inv;
-      if (inv < 0.0) {
-        double t = u;
-        u = v;
-        v = t;
-      }
-      if (u > lo) lo = u;
-      if (v < hi) hi = v;
+      double a = u < v ? u : v, c = u < v ? v : u;
+      lo = a > lo ? a : lo;
+      hi = c < hi ? c : hi;
     } else if (!(fabs(b) < m[k])) {
       lo = INFINITY;
     }
   }
-  clip_dx(w, lo, hi);
+  clip_dx(an, xb, lo, hi, ia, ib);
 }
 
+/* the offset of row j from the centre, and its columns that may meet the wheel (ia > ib:
+ * none) */
+static inline double row_columns(const tvFrame* f, const tvGrid* g, int32_t j, int32_t* ia,
+                                 int32_t* ib) {
+  double dy = g->y0 + ((double)j + 0.5) * g->cell - f->c[1];
+  double xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0 */
+  *ia = f->i0;
+  *ib = f->i1;
+  if (f->an.upright && !(fabs(dy) <= f->an.yext))
+    *ib = *ia - 1;
+  else if (f->an.upright)
+    upright_clip(&f->an, dy, xb, ia, ib);
+  else if (f->an.narc >= 0)
+    arc_clip(&f->an, dy, xb, ia, ib);
+  return dy;
+}
+
+/* a row of the column code: where it lies, its columns, and its running state */
 static void row_setup(Row* w, const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
                       int32_t r) {
+  const tvGrid* g = tv_terrain_grid(t);
   w->f = f;
   w->an = &f->an;
-  w->g = tv_terrain_grid(t);
-  w->h = tv_terrain_heights_const(t);
-  w->s = s;
+  w->g = g;
   w->r = r;
   w->j = f->j0 + r;
-  const tvGrid* g = w->g;
-  w->dy = g->y0 + ((double)w->j + 0.5) * g->cell - f->c[1];
+  w->dy = row_columns(f, g, w->j, &w->ia, &w->ib);
+  w->xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0 */
+  w->h = tv_terrain_heights_const(t);
+  w->s = s;
   w->dy2 = w->dy * w->dy;
   w->qyb = f->an.ay * w->dy;
-  w->xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0 */
   w->cA = g->cell * g->cell;
   w->cz = f->c[2];
   w->zlow = f->zlow;
   w->last_i = INT32_MIN + 1;
   w->run = 0;
   w->r1 = w->r2 = w->r3 = 0.0;
-  w->ia = f->i0;
-  w->ib = f->i1;
-  if (f->an.upright)
-    upright_clip(w, f->an.pmax, f->an.qmax);
-  else if (f->an.narc >= 0)
-    arc_clip(w);
 }
 
 /* one column of an analytic wheel, any pose: its intervals into the sums (and its record) */
@@ -704,55 +718,56 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
                       int worker) {
   tvAcc* acc = &s->acc[item];
   const tvGrid* g = tv_terrain_grid(t);
+  const float* h = tv_terrain_heights_const(t);
   int32_t nrows = f->j1 - f->j0 + 1, r0 = item * TV_ROW_GROUP, r1 = r0 + TV_ROW_GROUP;
   if (r1 > nrows) r1 = nrows;
   // the group's rows: those off the border through the lane kernel, the others column by
   // column; each row's own sums (column code) folded with its dy and stored in row order
-  Row rows[TV_ROW_GROUP];
   tvLaneSpan spans[TV_ROW_GROUP];
-  int lane_of[TV_ROW_GROUP];
+  int32_t lane_row[TV_ROW_GROUP];
   int nspans = 0;
   int32_t off = 0;
   for (int32_t r = r0; r < r1; r++) {
-    Row* w = &rows[r - r0];
-    row_setup(w, t, f, s, r);
-    lane_of[r - r0] = -1;
-    if (w->ib < w->ia) continue;
-    acc->visited += w->ib - w->ia + 1;
+    int32_t j = f->j0 + r, ia, ib;
+    double dy = row_columns(f, g, j, &ia, &ib);
+    if (ib < ia) continue;
+    acc->visited += ib - ia + 1;
     // the lane kernel reads the neighbours of every column: rows and columns off the border
-    if (f->an.lanes && w->j > 0 && w->j + 1 < g->ny && w->ia > 0 && w->ib + 1 < g->nx) {
+    if (f->an.lanes && j > 0 && j + 1 < g->ny && ia > 0 && ib + 1 < g->nx) {
       tvLaneSpan* sp = &spans[nspans];
-      sp->row = w->h + (size_t)w->j * (size_t)g->nx;
-      sp->dy = w->dy;
-      sp->i = w->ia;
-      sp->n = w->ib - w->ia + 1;
+      sp->row = h + (size_t)j * (size_t)g->nx;
+      sp->dy = dy;
+      sp->i = ia;
+      sp->n = ib - ia + 1;
       sp->off = off;
       off += (sp->n + TV_LANES - 1) / TV_LANES * TV_LANES;
-      lane_of[r - r0] = nspans++;
+      lane_row[nspans++] = r;
     } else {
+      Row w;
+      row_setup(&w, t, f, s, r);
       Sums a;
       memset(&a, 0, sizeof a);
-      row_general(w, &a);
-      sums_fold_dy(&a, w->dy);
+      row_general(&w, &a);
+      sums_fold_dy(&a, w.dy);
       sums_store(acc, &a, g->cell * g->cell / 12.0);
     }
   }
   if (nspans == 0) return;
   tvLaneSums ls;
-  memset(&ls, 0, sizeof ls);
   int store = f->want_columns || f->exponent > 0.0;
   size_t base = s->lane_stride * (size_t)worker;
   double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
   int64_t* flag = s->lane_flag + base;
   tv_lanes_rows(&f->an.lane, spans, nspans, store, &ls, z0, z1, flag);
-  for (int32_t r = r0; r < r1; r++) {
-    int k = lane_of[r - r0];
-    if (k < 0 || (!store && spans[k].special == 0)) continue;
+  // the columns the kernel left, and the records and hypervolume of its simple ones
+  for (int k = 0; k < nspans; k++) {
+    if (!store && spans[k].special == 0) continue;
+    Row w;
+    row_setup(&w, t, f, s, lane_row[k]);
     Sums a;
     memset(&a, 0, sizeof a);
-    lane_row_rest(&rows[r - r0], &spans[k], z0 + spans[k].off, z1 + spans[k].off,
-                  flag + spans[k].off, &a);
-    sums_fold_dy(&a, rows[r - r0].dy);
+    lane_row_rest(&w, &spans[k], z0 + spans[k].off, z1 + spans[k].off, flag + spans[k].off, &a);
+    sums_fold_dy(&a, w.dy);
     sums_store(acc, &a, g->cell * g->cell / 12.0);
   }
   tv_lanes_fold(&ls, g->cell * g->cell, acc);

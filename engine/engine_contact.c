@@ -148,8 +148,9 @@ static void cap_box(const tvFrame* f, double zc, double lo[2], double hi[2]) {
   }
   for (int k = 0; k < 2; k++) {
     double s0 = srange[0] * f1[k], s1 = srange[1] * f1[k];
-    double lo_k = fmin(s0, s1) - trange * fabs(f2[k]) - f->halfw * fabs(a[k]);
-    double hi_k = fmax(s0, s1) + trange * fabs(f2[k]) + f->halfw * fabs(a[k]);
+    double smin = s0 < s1 ? s0 : s1, smax = s0 < s1 ? s1 : s0;
+    double lo_k = smin - trange * fabs(f2[k]) - f->halfw * fabs(a[k]);
+    double hi_k = smax + trange * fabs(f2[k]) + f->halfw * fabs(a[k]);
     lo[k] = f->c[k] + lo_k;
     hi[k] = f->c[k] + hi_k;
   }

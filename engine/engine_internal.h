@@ -42,8 +42,8 @@ typedef struct tvLaneRow {
   /* a tilted torus: the line through (dx, dy) is q0 + z d in wheel coordinates with
    * q0 = dx Rx + dy Ry; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
   double Rx[3], Ry[3], d[3], dd, e, inv_e;
-  double k4, pc, az;  /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
-  double zsafe, zlow; /* one entry below zsafe; the wheel's lowest height */
+  double k4, pc, az;             /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
+  double zsafe, zlow;            /* one entry below zsafe; the wheel's lowest height */
   double k[TV_LANE_K][TV_LANES]; /* the above, broadcast for the lanes (tv_lanes_setup) */
 } tvLaneRow;
 
@@ -64,6 +64,7 @@ typedef struct tvAnalytic {
   double ex, ey; /* half a cell's extent along the axle, from x and y */
   double pmax;   /* upright: the farthest a penetrated line lies from the axle's plane */
   double qmax;   /* upright: the farthest along the axle */
+  double yext;   /* upright: the farthest a row holding such lines lies from the centre */
   double lin_b[2], lin_inv[2]; /* upright: p and qy are a_k dx + lin_b[k] dy with
                                   lin_inv[k] = 1 / a_k (0 where a_k vanishes) */
   double inv_cell;
@@ -224,9 +225,10 @@ typedef struct tvLaneSums {
   double n[TV_LANES], gx[TV_LANES], gy[TV_LANES], maxd[TV_LANES], nodata[TV_LANES];
 } tvLaneSums;
 
-/* The rows of spans in turn: adds their simple columns to ls and writes per column, from the
- * span's off, a flag (1 simple, 2 for the general code, 0 not penetrated) and, where store is
- * set, its interval (z0, z1). The buffers hold each span's n rounded up to TV_LANES. */
+/* The rows of spans in turn: sets ls to the sums of their simple columns and writes per
+ * column, from the span's off, a flag (1 simple, 2 for the general code, 0 not penetrated)
+ * and, where store is set, its interval (z0, z1). The buffers hold each span's n rounded up to
+ * TV_LANES. */
 void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
                    double* z0, double* z1, int64_t* flag);
 

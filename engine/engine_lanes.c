@@ -88,8 +88,33 @@ typedef struct Acc {
 /* the constants of tvLaneRow the lanes read, each broadcast to a row of u->k
  * (tv_lanes_setup): the kernel takes them from memory as whole vectors */
 enum {
-  XB, CELL, CZ, AX, INV2H, R2, RM, HOLE, BIGR2, HWIN, HWOUT, RX0, RX1, RX2, D0, D1, D2, DD, E,
-  INV_E, K4, PC, AZ, ZSAFE, ZLOW, ZLOW6, NK
+  XB,
+  CELL,
+  CZ,
+  AX,
+  INV2H,
+  R2,
+  RM,
+  HOLE,
+  BIGR2,
+  HWIN,
+  HWOUT,
+  RX0,
+  RX1,
+  RX2,
+  D0,
+  D1,
+  D2,
+  DD,
+  E,
+  INV_E,
+  K4,
+  PC,
+  AZ,
+  ZSAFE,
+  ZLOW,
+  ZLOW6,
+  NK
 };
 _Static_assert(NK == TV_LANE_K, "tvLaneRow.k holds every broadcast constant");
 #define K(u, name) lanes_load((u)->k[name])
@@ -229,7 +254,8 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
 }
 
 /* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
- * x moments of length and z^2 differences go, with their y moments, into ls at its end */
+ * x moments of length and z^2 differences go, with their y moments, into the group's at its
+ * end; ls is set at the end */
 __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, tvLaneSpan* spans,
                                                             int nspans, int store, int clean,
                                                             tvLaneSums* ls, double* z0o,
@@ -237,13 +263,9 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
   const v4d zero = {0, 0, 0, 0};
   const v4l none = {0, 0, 0, 0};
   Acc a;
-  a.xxlen = lanes_load(ls->xxlen);
-  a.xz2 = lanes_load(ls->xz2);
-  a.z3 = lanes_load(ls->z3);
-  a.gx = lanes_load(ls->gx);
-  a.gy = lanes_load(ls->gy);
-  a.maxd = lanes_load(ls->maxd);
+  a.xxlen = a.xz2 = a.z3 = a.gx = a.gy = a.maxd = zero;
   a.n = a.nodata = none;
+  v4d len = zero, xlen = zero, ylen = zero, yylen = zero, xylen = zero, z2 = zero, yz2 = zero;
   for (int r = 0; r < nspans; r++) {
     tvLaneSpan* sp = &spans[r];
     double dy = sp->dy;
@@ -252,15 +274,22 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
     a.special = none;
     row_body(u, &rk, sp->row, sp->i, sp->n, store, clean, &a, z0o + sp->off, z1o + sp->off,
              flago + sp->off);
-    lanes_add(ls->len, a.len);
-    lanes_add(ls->xlen, a.xlen);
-    lanes_add(ls->ylen, dy * a.len);
-    lanes_add(ls->yylen, (dy * dy) * a.len);
-    lanes_add(ls->xylen, dy * a.xlen);
-    lanes_add(ls->z2, a.z2);
-    lanes_add(ls->yz2, dy * a.z2);
+    len += a.len;
+    xlen += a.xlen;
+    ylen += dy * a.len;
+    yylen += (dy * dy) * a.len;
+    xylen += dy * a.xlen;
+    z2 += a.z2;
+    yz2 += dy * a.z2;
     sp->special = (int32_t)(a.special[0] + a.special[1] + a.special[2] + a.special[3]);
   }
+  memcpy(ls->len, &len, sizeof len);
+  memcpy(ls->xlen, &xlen, sizeof xlen);
+  memcpy(ls->ylen, &ylen, sizeof ylen);
+  memcpy(ls->yylen, &yylen, sizeof yylen);
+  memcpy(ls->xylen, &xylen, sizeof xylen);
+  memcpy(ls->z2, &z2, sizeof z2);
+  memcpy(ls->yz2, &yz2, sizeof yz2);
   memcpy(ls->xxlen, &a.xxlen, sizeof a.xxlen);
   memcpy(ls->xz2, &a.xz2, sizeof a.xz2);
   memcpy(ls->z3, &a.z3, sizeof a.z3);
@@ -268,8 +297,9 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
   memcpy(ls->gy, &a.gy, sizeof a.gy);
   memcpy(ls->maxd, &a.maxd, sizeof a.maxd);
   // (whole numbers: exact as doubles)
-  lanes_add(ls->n, __builtin_convertvector(a.n, v4d));
-  lanes_add(ls->nodata, __builtin_convertvector(a.nodata, v4d));
+  v4d n = __builtin_convertvector(a.n, v4d), nodata = __builtin_convertvector(a.nodata, v4d);
+  memcpy(ls->n, &n, sizeof n);
+  memcpy(ls->nodata, &nodata, sizeof nodata);
 }
 
 // (quiet runs only where nothing is stored)
@@ -290,17 +320,23 @@ ROWS_VARIANT(rows_avx2_quiet, __attribute__((target("avx2"))), 2)
 #endif
 
 void tv_lanes_setup(tvLaneRow* u) {
-  const double c[NK] = {[XB] = u->xb,       [CELL] = u->cell, [CZ] = u->cz,
-                        [AX] = u->ax,       [INV2H] = u->inv2h, [R2] = u->r2,
-                        [RM] = u->Rm,       [HOLE] = u->hole, [BIGR2] = u->R2,
-                        [HWIN] = u->hwin,   [HWOUT] = u->hwout, [RX0] = u->Rx[0],
-                        [RX1] = u->Rx[1],   [RX2] = u->Rx[2], [D0] = u->d[0],
-                        [D1] = u->d[1],     [D2] = u->d[2],   [DD] = u->dd,
-                        [E] = u->e,         [INV_E] = u->inv_e, [K4] = u->k4,
-                        [PC] = u->pc,       [AZ] = u->az,     [ZSAFE] = u->zsafe,
+  const double c[NK] = {[XB] = u->xb,       [CELL] = u->cell,
+                        [CZ] = u->cz,       [AX] = u->ax,
+                        [INV2H] = u->inv2h, [R2] = u->r2,
+                        [RM] = u->Rm,       [HOLE] = u->hole,
+                        [BIGR2] = u->R2,    [HWIN] = u->hwin,
+                        [HWOUT] = u->hwout, [RX0] = u->Rx[0],
+                        [RX1] = u->Rx[1],   [RX2] = u->Rx[2],
+                        [D0] = u->d[0],     [D1] = u->d[1],
+                        [D2] = u->d[2],     [DD] = u->dd,
+                        [E] = u->e,         [INV_E] = u->inv_e,
+                        [K4] = u->k4,       [PC] = u->pc,
+                        [AZ] = u->az,       [ZSAFE] = u->zsafe,
                         [ZLOW] = u->zlow,   [ZLOW6] = u->zlow - 1e-6};
-  for (int q = 0; q < NK; q++)
-    for (int l = 0; l < TV_LANES; l++) u->k[q][l] = c[q];
+  for (int q = 0; q < NK; q++) {
+    v4d x = {c[q], c[q], c[q], c[q]};
+    memcpy(u->k[q], &x, sizeof x);
+  }
 }
 
 int tv_lanes_available(void) {
