@@ -228,28 +228,34 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
   v4d ik = (double)i + lane; /* the lanes' columns i + k + l, counted in doubles (exact) */
-  for (; k + TV_LANES <= n; k += TV_LANES, ik += step)
-    block(u, rk, a, row + i + k, down + i + k, up + i + k, ik, all, clean, store, z0o + k, z1o + k,
+  for (; k + TV_LANES <= n; k += TV_LANES, ik += step) {
+    // (u opaque to the compiler here: the constants stay memory operands, not copies hoisted
+    // out of the loop and spilled to the stack row by row)
+    const tvLaneRow* uk = u;
+    __asm__("" : "+r"(uk));
+    block(uk, rk, a, row + i + k, down + i + k, up + i + k, ik, all, clean, store, z0o + k, z1o + k,
           flago + k);
+  }
   if (k < n) {
     // the last lanes past the row's end count nothing; they read the grid's next columns, or
-    // copies of the row's last column at the grid's end
-    const float *pr = row + i + k, *pd = down + i + k, *pu = up + i + k;
-    float pad[3][TV_LANES + 2];
-    if (i + k + TV_LANES >= u->nx) {
-      for (int q = -1; q <= TV_LANES; q++) {
-        int m = k + q < n ? k + q : n - 1;
-        pad[0][q + 1] = row[i + m];
-        pad[1][q + 1] = down[i + m];
-        pad[2][q + 1] = up[i + m];
-      }
-      pad[0][n - k + 1] = row[i + n];
-      pr = pad[0] + 1;
-      pd = pad[1] + 1;
-      pu = pad[2] + 1;
-    }
+    // copies of the row's last column at the grid's end (a block of its own: the common one
+    // keeps its loads whole)
     v4l live = lane < (double)(n - k);
-    block(u, rk, a, pr, pd, pu, ik, live, clean, store, z0o + k, z1o + k, flago + k);
+    if (i + k + TV_LANES < u->nx) {
+      block(u, rk, a, row + i + k, down + i + k, up + i + k, ik, live, clean, store, z0o + k,
+            z1o + k, flago + k);
+      return;
+    }
+    float pad[3][TV_LANES + 2];
+    for (int q = -1; q <= TV_LANES; q++) {
+      int m = k + q < n ? k + q : n - 1;
+      pad[0][q + 1] = row[i + m];
+      pad[1][q + 1] = down[i + m];
+      pad[2][q + 1] = up[i + m];
+    }
+    pad[0][n - k + 1] = row[i + n];
+    block(u, rk, a, pad[0] + 1, pad[1] + 1, pad[2] + 1, ik, live, clean, store, z0o + k, z1o + k,
+          flago + k);
   }
 }
 
