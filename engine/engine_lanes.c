@@ -119,6 +119,9 @@ enum {
 _Static_assert(NK == TV_LANE_K, "tvLaneRow.k holds every broadcast constant");
 #define K(u, name) lanes_load((u)->k[name])
 
+/* the wheel's shape, as the variants know it */
+enum { SHAPE_CYLINDER, SHAPE_TORUS, SHAPE_TILTED };
+
 /* what a row adds to the constants: its dy^2, qyb = ay dy and q0's part dy Ry */
 typedef struct RowK {
   double dy2, qyb, rc[3];
@@ -133,8 +136,8 @@ typedef struct RowK {
 __attribute__((always_inline)) static inline void block(const tvLaneRow* u, const RowK* rk, Acc* a,
                                                         const float* pr, const float* pd,
                                                         const float* pu, v4d ik, v4l live,
-                                                        int clean, int store, double* z0o,
-                                                        double* z1o, int64_t* flo) {
+                                                        int clean, int shape, int store,
+                                                        double* z0o, double* z1o, int64_t* flo) {
   const v4d zero = {0, 0, 0, 0};
   // dx from the column number, not by steps: the bits of every column's dx as the column code's
   v4d dx = K(u, XB) + ik * K(u, CELL);
@@ -143,8 +146,7 @@ __attribute__((always_inline)) static inline void block(const tvLaneRow* u, cons
   v4d c0 = dx2 + rk->dy2 - qy * qy;
   v4d z0, z1;
   v4l pen, simple;
-  // (quiet: an upright torus, known when compiled)
-  int tilted = clean == 2 ? 0 : u->tilted, torus = clean == 2 ? 1 : u->torus;
+  int tilted = shape == SHAPE_TILTED, torus = shape == SHAPE_TORUS;
   if (tilted) {
     // the column code's test of the ground point, then the entry below it: the closed form
     // with qy held at the ground (engine_columns.c, frozen_guess) and three Newton steps on
@@ -220,7 +222,7 @@ __attribute__((always_inline)) static inline void block(const tvLaneRow* u, cons
 /* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
 __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, const RowK* rk,
                                                            const float* row, int32_t i, int n,
-                                                           int store, int clean, Acc* a,
+                                                           int store, int clean, int shape, Acc* a,
                                                            double* z0o, double* z1o,
                                                            int64_t* flago) {
   const v4d lane = {0, 1, 2, 3}, step = {TV_LANES, TV_LANES, TV_LANES, TV_LANES};
@@ -233,8 +235,8 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
     // out of the loop and spilled to the stack row by row)
     const tvLaneRow* uk = u;
     __asm__("" : "+r"(uk));
-    block(uk, rk, a, row + i + k, down + i + k, up + i + k, ik, all, clean, store, z0o + k, z1o + k,
-          flago + k);
+    block(uk, rk, a, row + i + k, down + i + k, up + i + k, ik, all, clean, shape, store, z0o + k,
+          z1o + k, flago + k);
   }
   if (k < n) {
     // the last lanes past the row's end count nothing; they read the grid's next columns, or
@@ -242,7 +244,7 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
     // keeps its loads whole)
     v4l live = lane < (double)(n - k);
     if (i + k + TV_LANES < u->nx) {
-      block(u, rk, a, row + i + k, down + i + k, up + i + k, ik, live, clean, store, z0o + k,
+      block(u, rk, a, row + i + k, down + i + k, up + i + k, ik, live, clean, shape, store, z0o + k,
             z1o + k, flago + k);
       return;
     }
@@ -254,8 +256,8 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
       pad[2][q + 1] = up[i + m];
     }
     pad[0][n - k + 1] = row[i + n];
-    block(u, rk, a, pad[0] + 1, pad[1] + 1, pad[2] + 1, ik, live, clean, store, z0o + k, z1o + k,
-          flago + k);
+    block(u, rk, a, pad[0] + 1, pad[1] + 1, pad[2] + 1, ik, live, clean, shape, store, z0o + k,
+          z1o + k, flago + k);
   }
 }
 
@@ -264,7 +266,7 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
  * end; ls is set at the end */
 __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, tvLaneSpan* spans,
                                                             int nspans, int store, int clean,
-                                                            tvLaneSums* ls, double* z0o,
+                                                            int shape, tvLaneSums* ls, double* z0o,
                                                             double* z1o, int64_t* flago) {
   const v4d zero = {0, 0, 0, 0};
   const v4l none = {0, 0, 0, 0};
@@ -278,7 +280,7 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
     RowK rk = {dy * dy, u->ay * dy, {u->Ry[0] * dy, u->Ry[1] * dy, u->Ry[2] * dy}};
     a.len = a.xlen = a.z2 = zero;
     a.special = none;
-    row_body(u, &rk, sp->row, sp->i, sp->n, store, clean, &a, z0o + sp->off, z1o + sp->off,
+    row_body(u, &rk, sp->row, sp->i, sp->n, store, clean, shape, &a, z0o + sp->off, z1o + sp->off,
              flago + sp->off);
     len += a.len;
     xlen += a.xlen;
@@ -308,21 +310,26 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
   memcpy(ls->nodata, &nodata, sizeof nodata);
 }
 
-// (quiet runs only where nothing is stored)
-#define ROWS_VARIANT(name, attr, clean)                                               \
-  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, \
-                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {      \
-    rows_body(u, spans, nspans, clean == 2 ? 0 : store, clean, ls, z0, z1, flag);     \
+// the variants: no-data checks (0), clean (1) or quiet (2, an upright torus with nothing to
+// store), each shape known when compiled
+#define ROWS_VARIANT(name, attr, clean, shape)                                           \
+  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,    \
+                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {         \
+    rows_body(u, spans, nspans, clean == 2 ? 0 : store, clean, shape, ls, z0, z1, flag); \
   }
+#define ROWS_SET(p, attr)                                   \
+  ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER)       \
+  ROWS_VARIANT(p##_torus, attr, 0, SHAPE_TORUS)             \
+  ROWS_VARIANT(p##_tilted, attr, 0, SHAPE_TILTED)           \
+  ROWS_VARIANT(p##_clean_cylinder, attr, 1, SHAPE_CYLINDER) \
+  ROWS_VARIANT(p##_clean_torus, attr, 1, SHAPE_TORUS)       \
+  ROWS_VARIANT(p##_clean_tilted, attr, 1, SHAPE_TILTED)     \
+  ROWS_VARIANT(p##_quiet, attr, 2, SHAPE_TORUS)
 
-ROWS_VARIANT(rows_base, , 0)
-ROWS_VARIANT(rows_base_clean, , 1)
-ROWS_VARIANT(rows_base_quiet, , 2)
+ROWS_SET(rows_base, )
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_AVX2 1
-ROWS_VARIANT(rows_avx2, __attribute__((target("avx2"))), 0)
-ROWS_VARIANT(rows_avx2_clean, __attribute__((target("avx2"))), 1)
-ROWS_VARIANT(rows_avx2_quiet, __attribute__((target("avx2"))), 2)
+ROWS_SET(rows_avx2, __attribute__((target("avx2"))))
 #endif
 
 void tv_lanes_setup(tvLaneRow* u) {
@@ -358,17 +365,23 @@ typedef void RowsFn(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store
 
 void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
                    double* z0, double* z1, int64_t* flag) {
-  // the variant: no-data checks, clean, quiet (see block)
   int mode = u->quiet && !store ? 2 : u->clean ? 1 : 0;
-  static RowsFn* const base[3] = {rows_base, rows_base_clean, rows_base_quiet};
+  int shape = u->tilted ? SHAPE_TILTED : u->torus ? SHAPE_TORUS : SHAPE_CYLINDER;
+  static RowsFn* const base[3][3] = {
+      {rows_base_cylinder, rows_base_torus, rows_base_tilted},
+      {rows_base_clean_cylinder, rows_base_clean_torus, rows_base_clean_tilted},
+      {rows_base_quiet, rows_base_quiet, rows_base_quiet}};
 #ifdef TV_AVX2
-  static RowsFn* const avx2[3] = {rows_avx2, rows_avx2_clean, rows_avx2_quiet};
+  static RowsFn* const avx2[3][3] = {
+      {rows_avx2_cylinder, rows_avx2_torus, rows_avx2_tilted},
+      {rows_avx2_clean_cylinder, rows_avx2_clean_torus, rows_avx2_clean_tilted},
+      {rows_avx2_quiet, rows_avx2_quiet, rows_avx2_quiet}};
   if (__builtin_cpu_supports("avx2")) {
-    avx2[mode](u, spans, nspans, store, ls, z0, z1, flag);
+    avx2[mode][shape](u, spans, nspans, store, ls, z0, z1, flag);
     return;
   }
 #endif
-  base[mode](u, spans, nspans, store, ls, z0, z1, flag);
+  base[mode][shape](u, spans, nspans, store, ls, z0, z1, flag);
 }
 
 void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
