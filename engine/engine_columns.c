@@ -45,7 +45,7 @@ static void cylinder_line(const double q0[3], const double d[3], double R, doubl
 /* distribution function at t of u + v, u and v uniform on [-ex, ex] and [-ey, ey]: the share
  * of a cell whose points lie at most t past its centre along a horizontal direction */
 static double trapezoid_cdf(double t, double ex, double ey) {
-  double A = fmax(ex, ey), B = fmin(ex, ey);
+  double A = ex > ey ? ex : ey, B = ex > ey ? ey : ex; /* (not libm's fmax: a call) */
   if (t <= -(A + B)) return 0.0;
   if (t >= A + B) return 1.0;
   if (B < 1e-12 * A) return 0.5 + 0.5 * t / A;
@@ -451,6 +451,12 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
   u->hwout = an->hw + an->ex + an->ey;
   u->tilted = !an->upright;
   u->quiet = u->clean && u->torus && !u->tilted && f->zmax <= u->hole;
+  u->qmax = an->qmax;
+  u->inv_cell = an->inv_cell;
+  // trimming a row to the shadow's tangents costs about a block of lanes: it pays off only
+  // where rows are long, the shadow 32 cells across or more
+  u->cuts = u->clean && u->torus && !u->tilted && an->pmax * an->inv_cell >= 16.0;
+  u->zm = f->zmax < 0.0 ? f->zmax : 0.0;
   if (u->tilted) {
     const double* R = f->R;
     for (int k = 0; k < 3; k++) {

@@ -126,12 +126,22 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   return TV_OK;
 }
 
+/* the axle a (world) and the wheel plane's directions f1, f2 with cg (tv_wheel_plane_dirs) */
+typedef struct Plane {
+  double a[3], f1[3], f2[3], cg;
+} Plane;
+
+static Plane wheel_plane(const tvFrame* f) {
+  Plane pl = {{f->R[1], f->R[4], f->R[7]}, {0}, {0}, 0.0};
+  pl.cg = tv_wheel_plane_dirs(pl.a, pl.f1, pl.f2);
+  return pl;
+}
+
 /* world box (x, y) of the part of the bounding cylinder below relative height zc */
-static void cap_box(const tvFrame* f, double zc, double lo[2], double hi[2]) {
-  double a[3] = {f->R[1], f->R[4], f->R[7]};
+static void cap_box(const tvFrame* f, const Plane* pl, double zc, double lo[2], double hi[2]) {
+  const double *a = pl->a, *f1 = pl->f1, *f2 = pl->f2;
+  double cg = pl->cg;
   double srange[2], trange;
-  double f1[3], f2[3];
-  double cg = tv_wheel_plane_dirs(a, f1, f2);
   if (cg < 1e-9) {
     // wheel lying flat: the whole disc
     srange[0] = -f->rout;
@@ -178,7 +188,8 @@ static int box_cells(const tvGrid* g, const double lo[2], const double hi[2], in
 static int footprint(const tvTerrain* t, tvFrame* f) {
   const tvGrid* g = tv_terrain_grid(t);
   double lo[2], hi[2];
-  cap_box(f, 1e300, lo, hi);
+  Plane pl = wheel_plane(f);
+  cap_box(f, &pl, 1e300, lo, hi);
   int32_t i0, i1, j0, j1;
   if (!box_cells(g, lo, hi, &i0, &i1, &j0, &j1)) return 0;
   // two rounds: the highest ground under the whole wheel, then under the part below it
@@ -186,7 +197,7 @@ static int footprint(const tvTerrain* t, tvFrame* f) {
     double zmax = tv_terrain_max_over(t, i0, j0, i1, j1) - f->c[2];
     if (!(zmax > f->zlow)) return 0;
     f->zmax = zmax;
-    cap_box(f, zmax, lo, hi);
+    cap_box(f, &pl, zmax, lo, hi);
     int32_t a0, a1, b0, b1;
     if (!box_cells(g, lo, hi, &a0, &a1, &b0, &b1)) return 0;
     i0 = a0 > i0 ? a0 : i0;

@@ -24,7 +24,7 @@ typedef struct tvAcc {
  * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
  * the row must not lie on the grid's border nor its columns touch the border. */
 #define TV_LANES 4
-#define TV_LANE_K 26
+#define TV_LANE_K 32
 typedef struct tvLaneRow {
   int32_t nx;             /* columns in a row of the grid */
   int clean;              /* 1: no no-data cell in the footprint nor next to it */
@@ -42,8 +42,12 @@ typedef struct tvLaneRow {
   /* a tilted torus: the line through (dx, dy) is q0 + z d in wheel coordinates with
    * q0 = dx Rx + dy Ry; its entry solves P^2 = k4 Q (engine_columns.c, torus_line) */
   double Rx[3], Ry[3], d[3], dd, e, inv_e;
-  double k4, pc, az;             /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
-  double zsafe, zlow;            /* one entry below zsafe; the wheel's lowest height */
+  double k4, pc, az;  /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
+  double zsafe, zlow; /* one entry below zsafe; the wheel's lowest height */
+  /* a clean upright torus: |qy| < qmax, zm = min(zmax, 0) bound its shadow, to whose tangents
+   * the kernel trims its rows where cuts is set (engine_lanes.c, tangent_cuts; 1 / cell) */
+  double qmax, zm, inv_cell;
+  int cuts;
   double k[TV_LANE_K][TV_LANES]; /* the above, broadcast for the lanes (tv_lanes_setup) */
 } tvLaneRow;
 

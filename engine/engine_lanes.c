@@ -114,6 +114,12 @@ enum {
   ZSAFE,
   ZLOW,
   ZLOW6,
+  CUT1_C, /* two tangents' cuts, one a lane (tangent_cuts) */
+  CUT1_D,
+  CUT1_INV,
+  CUT2_C,
+  CUT2_D,
+  CUT2_INV,
   NK
 };
 _Static_assert(NK == TV_LANE_K, "tvLaneRow.k holds every broadcast constant");
@@ -222,15 +228,17 @@ __attribute__((always_inline)) static inline void block(const tvLaneRow* u, cons
 /* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
 __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, const RowK* rk,
                                                            const float* row, int32_t i, int n,
-                                                           int store, int clean, int shape, Acc* a,
-                                                           double* z0o, double* z1o,
+                                                           int store, int clean, int shape, int cut,
+                                                           Acc* a, double* z0o, double* z1o,
                                                            int64_t* flago) {
   const v4d lane = {0, 1, 2, 3}, step = {TV_LANES, TV_LANES, TV_LANES, TV_LANES};
   const float *down = row - u->nx, *up = row + u->nx;
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
   v4d ik = (double)i + lane; /* the lanes' columns i + k + l, counted in doubles (exact) */
-  for (; k + TV_LANES <= n; k += TV_LANES, ik += step) {
+  // (two forms of the same count: GCC makes the tighter loop of each in its variant)
+  int whole = n / TV_LANES * TV_LANES;
+  for (; cut ? k < whole : k + TV_LANES <= n; k += TV_LANES, ik += step) {
     // (u opaque to the compiler here: the constants stay memory operands, not copies hoisted
     // out of the loop and spilled to the stack row by row)
     const tvLaneRow* uk = u;
@@ -261,13 +269,33 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
   }
 }
 
+/* a clean upright torus's span trimmed to the columns whose centres meet the tangent cuts (a
+ * millionth of a cell wider): its end to the last, its start by whole lanes only, so every
+ * column keeps its lane and each lane its sums' bits (those left out are dry: +0 each) */
+static inline void cut_span(const tvLaneRow* u, tvLaneSpan* sp) {
+  // the largest lower bound in lane 0, the smallest upper one, negated, in lane 2
+  v4d b1 = (K(u, CUT1_C) - K(u, CUT1_D) * sp->dy) * K(u, CUT1_INV);
+  v4d b2 = (K(u, CUT2_C) - K(u, CUT2_D) * sp->dy) * K(u, CUT2_INV);
+  v4d w = vmax(b1, b2);
+  w = vmax(w, __builtin_shuffle(w, (v4l){1, 0, 3, 2}));
+  double a = (double)sp->i, b = (double)(sp->i + sp->n - 1);
+  double x0 = (w[0] - u->xb) * u->inv_cell - 1e-6, x1 = (-w[2] - u->xb) * u->inv_cell + 1e-6;
+  x0 = ceil(x0 < a ? a : x0 > b + 1.0 ? b + 1.0 : x0);
+  x1 = floor(x1 > b ? b : x1 < a - 1.0 ? a - 1.0 : x1);
+  int32_t k0 = ((int32_t)x0 - sp->i) & -TV_LANES, n = (int32_t)x1 - sp->i + 1 - k0;
+  sp->n = n > 0 ? n : 0;
+  sp->i += k0;
+  sp->off += k0;
+}
+
 /* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
  * x moments of length and z^2 differences go, with their y moments, into the group's at its
  * end; ls is set at the end */
 __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, tvLaneSpan* spans,
                                                             int nspans, int store, int clean,
-                                                            int shape, tvLaneSums* ls, double* z0o,
-                                                            double* z1o, int64_t* flago) {
+                                                            int shape, int cut, tvLaneSums* ls,
+                                                            double* z0o, double* z1o,
+                                                            int64_t* flago) {
   const v4d zero = {0, 0, 0, 0};
   const v4l none = {0, 0, 0, 0};
   Acc a;
@@ -276,12 +304,14 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
   v4d len = zero, xlen = zero, ylen = zero, yylen = zero, xylen = zero, z2 = zero, yz2 = zero;
   for (int r = 0; r < nspans; r++) {
     tvLaneSpan* sp = &spans[r];
+    if (cut) cut_span(u, sp);
     double dy = sp->dy;
+    int32_t i = sp->i, n = sp->n, off = sp->off;
     RowK rk = {dy * dy, u->ay * dy, {u->Ry[0] * dy, u->Ry[1] * dy, u->Ry[2] * dy}};
     a.len = a.xlen = a.z2 = zero;
     a.special = none;
-    row_body(u, &rk, sp->row, sp->i, sp->n, store, clean, shape, &a, z0o + sp->off, z1o + sp->off,
-             flago + sp->off);
+    row_body(u, &rk, sp->row, i, n, store, clean, shape, cut, &a, z0o + off, z1o + off,
+             flago + off);
     len += a.len;
     xlen += a.xlen;
     ylen += dy * a.len;
@@ -311,26 +341,61 @@ __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, 
 }
 
 // the variants: no-data checks (0), clean (1) or quiet (2, an upright torus with nothing to
-// store), each shape known when compiled
-#define ROWS_VARIANT(name, attr, clean, shape)                                           \
-  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,    \
-                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {         \
-    rows_body(u, spans, nspans, clean == 2 ? 0 : store, clean, shape, ls, z0, z1, flag); \
+// store), each shape known when compiled; cut: a clean upright torus's rows trimmed to the
+// tangents (cut_span)
+#define ROWS_VARIANT(name, attr, clean, shape, cut)                                           \
+  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,         \
+                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {              \
+    rows_body(u, spans, nspans, clean == 2 ? 0 : store, clean, shape, cut, ls, z0, z1, flag); \
   }
-#define ROWS_SET(p, attr)                                   \
-  ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER)       \
-  ROWS_VARIANT(p##_torus, attr, 0, SHAPE_TORUS)             \
-  ROWS_VARIANT(p##_tilted, attr, 0, SHAPE_TILTED)           \
-  ROWS_VARIANT(p##_clean_cylinder, attr, 1, SHAPE_CYLINDER) \
-  ROWS_VARIANT(p##_clean_torus, attr, 1, SHAPE_TORUS)       \
-  ROWS_VARIANT(p##_clean_tilted, attr, 1, SHAPE_TILTED)     \
-  ROWS_VARIANT(p##_quiet, attr, 2, SHAPE_TORUS)
+#define ROWS_SET(p, attr)                                      \
+  ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER, 0)       \
+  ROWS_VARIANT(p##_torus, attr, 0, SHAPE_TORUS, 0)             \
+  ROWS_VARIANT(p##_tilted, attr, 0, SHAPE_TILTED, 0)           \
+  ROWS_VARIANT(p##_clean_cylinder, attr, 1, SHAPE_CYLINDER, 0) \
+  ROWS_VARIANT(p##_clean_torus, attr, 1, SHAPE_TORUS, 0)       \
+  ROWS_VARIANT(p##_clean_tilted, attr, 1, SHAPE_TILTED, 0)     \
+  ROWS_VARIANT(p##_quiet, attr, 2, SHAPE_TORUS, 0)             \
+  ROWS_VARIANT(p##_clean_torus_cut, attr, 1, SHAPE_TORUS, 1)   \
+  ROWS_VARIANT(p##_quiet_cut, attr, 2, SHAPE_TORUS, 1)
 
 ROWS_SET(rows_base, )
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_AVX2 1
 ROWS_SET(rows_avx2, __attribute__((target("avx2"))))
 #endif
+
+/* An upright torus's lines that reach below zm, in the axle's coordinates p (from its
+ * vertical plane) and q (along it): |q| < qmax and |p| < P(|q|), P(q) = sqrt(S(q)^2 - zm^2),
+ * S(q) = Rm + sqrt(r^2 - q^2). S is concave and so is P (P P'' = S S'' - S'^2 zm^2 / P^2 < 0):
+ * the shadow is convex and lies below each tangent, |p| + s |q| <= c with s = -P'(qt) and
+ * c = P(qt) + s qt. With p = -ay dx + ax dy and q = ax dx + ay dy a tangent bounds a row's dx by
+ * (c - del dy) / gam twice from below and twice from above: a tangent's cut rows of u->k hold
+ * the lower bounds in lanes 0 and 1 and the upper ones, negated, in lanes 2 and 3 (-1e300 where
+ * a tangent fails: no bound). */
+static void tangent_cuts(tvLaneRow* u) {
+  const double at[2] = {0.5, 0.85}; /* qt / qmax */
+  for (int t = 0; t < 2; t++) {
+    double qt = at[t] * u->qmax, s2 = u->r2 - qt * qt, S = u->Rm + sqrt(s2 > 0.0 ? s2 : 0.0);
+    double P2 = S * S - u->zm * u->zm, P = sqrt(P2 > 0.0 ? P2 : 0.0);
+    int ok = s2 > 0.0 && P2 > 0.0;
+    double s = ok ? S * qt / (sqrt(s2) * P) : 0.0, c = P + s * qt + 1e-9; /* (1 nm wider) */
+    double* k = u->k[t ? CUT2_C : CUT1_C];
+    for (int l = 0; l < 2; l++) {
+      // p + sq s q <= c and its opposite: gam dx <= c - del dy and -gam dx <= c + del dy, one
+      // bounding dx from above, the other from below
+      double sq = l ? 1.0 : -1.0;
+      double gam = -u->ay + sq * s * u->ax, del = u->ax + sq * s * u->ay;
+      int use = ok && fabs(gam) > 1e-12;
+      double g = gam > 0.0 ? gam : -gam, d = gam > 0.0 ? del : -del;
+      k[l] = k[l + 2] = use ? c : -1e300;
+      k[TV_LANES + l] = use ? -d : 0.0;
+      k[TV_LANES + l + 2] = use ? d : 0.0;
+      k[2 * TV_LANES + l] = use ? -1.0 / g : 1.0;
+      k[2 * TV_LANES + l + 2] = use ? -1.0 / g : 1.0;
+    }
+  }
+}
 
 void tv_lanes_setup(tvLaneRow* u) {
   const double c[NK] = {[XB] = u->xb,       [CELL] = u->cell,
@@ -346,10 +411,11 @@ void tv_lanes_setup(tvLaneRow* u) {
                         [K4] = u->k4,       [PC] = u->pc,
                         [AZ] = u->az,       [ZSAFE] = u->zsafe,
                         [ZLOW] = u->zlow,   [ZLOW6] = u->zlow - 1e-6};
-  for (int q = 0; q < NK; q++) {
+  for (int q = 0; q < CUT1_C; q++) {
     v4d x = {c[q], c[q], c[q], c[q]};
     memcpy(u->k[q], &x, sizeof x);
   }
+  if (u->cuts) tangent_cuts(u);
 }
 
 int tv_lanes_available(void) {
@@ -367,21 +433,23 @@ void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,
                    double* z0, double* z1, int64_t* flag) {
   int mode = u->quiet && !store ? 2 : u->clean ? 1 : 0;
   int shape = u->tilted ? SHAPE_TILTED : u->torus ? SHAPE_TORUS : SHAPE_CYLINDER;
+  // (cuts implies clean, an upright torus)
+  int cut = u->cuts && mode > 0;
   static RowsFn* const base[3][3] = {
       {rows_base_cylinder, rows_base_torus, rows_base_tilted},
       {rows_base_clean_cylinder, rows_base_clean_torus, rows_base_clean_tilted},
       {rows_base_quiet, rows_base_quiet, rows_base_quiet}};
+  static RowsFn* const base_cut[2] = {rows_base_clean_torus_cut, rows_base_quiet_cut};
+  RowsFn* fn = cut ? base_cut[mode - 1] : base[mode][shape];
 #ifdef TV_AVX2
   static RowsFn* const avx2[3][3] = {
       {rows_avx2_cylinder, rows_avx2_torus, rows_avx2_tilted},
       {rows_avx2_clean_cylinder, rows_avx2_clean_torus, rows_avx2_clean_tilted},
       {rows_avx2_quiet, rows_avx2_quiet, rows_avx2_quiet}};
-  if (__builtin_cpu_supports("avx2")) {
-    avx2[mode][shape](u, spans, nspans, store, ls, z0, z1, flag);
-    return;
-  }
+  static RowsFn* const avx2_cut[2] = {rows_avx2_clean_torus_cut, rows_avx2_quiet_cut};
+  if (__builtin_cpu_supports("avx2")) fn = cut ? avx2_cut[mode - 1] : avx2[mode][shape];
 #endif
-  base[mode][shape](u, spans, nspans, store, ls, z0, z1, flag);
+  fn(u, spans, nspans, store, ls, z0, z1, flag);
 }
 
 void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
