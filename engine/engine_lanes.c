@@ -397,23 +397,31 @@ static void tangent_cuts(tvLaneRow* u) {
   }
 }
 
+/* row q of u->k: x in every lane */
+static void broadcast(tvLaneRow* u, int q, double x) {
+  v4d v = {x, x, x, x};
+  memcpy(u->k[q], &v, sizeof v);
+}
+
 void tv_lanes_setup(tvLaneRow* u) {
-  const double c[NK] = {[XB] = u->xb,       [CELL] = u->cell,
-                        [CZ] = u->cz,       [AX] = u->ax,
-                        [INV2H] = u->inv2h, [R2] = u->r2,
-                        [RM] = u->Rm,       [HOLE] = u->hole,
-                        [BIGR2] = u->R2,    [HWIN] = u->hwin,
-                        [HWOUT] = u->hwout, [RX0] = u->Rx[0],
-                        [RX1] = u->Rx[1],   [RX2] = u->Rx[2],
-                        [D0] = u->d[0],     [D1] = u->d[1],
-                        [D2] = u->d[2],     [DD] = u->dd,
-                        [E] = u->e,         [INV_E] = u->inv_e,
-                        [K4] = u->k4,       [PC] = u->pc,
-                        [AZ] = u->az,       [ZSAFE] = u->zsafe,
-                        [ZLOW] = u->zlow,   [ZLOW6] = u->zlow - 1e-6};
-  for (int q = 0; q < CUT1_C; q++) {
-    v4d x = {c[q], c[q], c[q], c[q]};
-    memcpy(u->k[q], &x, sizeof x);
+  broadcast(u, XB, u->xb);
+  broadcast(u, CELL, u->cell);
+  broadcast(u, CZ, u->cz);
+  broadcast(u, AX, u->ax);
+  broadcast(u, INV2H, u->inv2h);
+  broadcast(u, R2, u->r2);
+  broadcast(u, RM, u->Rm);
+  broadcast(u, HOLE, u->hole);
+  broadcast(u, BIGR2, u->R2);
+  broadcast(u, HWIN, u->hwin);
+  broadcast(u, HWOUT, u->hwout);
+  // (the rest only a tilted torus reads)
+  if (u->tilted) {
+    const double rest[] = {u->Rx[0], u->Rx[1], u->Rx[2], u->d[0],  u->d[1],
+                           u->d[2],  u->dd,    u->e,     u->inv_e, u->k4,
+                           u->pc,    u->az,    u->zsafe, u->zlow,  u->zlow - 1e-6};
+    _Static_assert(sizeof rest / sizeof rest[0] == CUT1_C - RX0, "every tilted constant");
+    for (int q = RX0; q < CUT1_C; q++) broadcast(u, q, rest[q - RX0]);
   }
   if (u->cuts) tangent_cuts(u);
 }
