@@ -24,6 +24,7 @@ typedef struct tvAcc {
  * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
  * the row must not lie on the grid's border nor its columns touch the border. */
 #define TV_LANES 4
+#define TV_LANE_K 32
 typedef struct tvLaneRow {
   int32_t nx;             /* columns in a row of the grid */
   int clean;              /* 1: no no-data cell in the footprint nor next to it */
@@ -43,6 +44,11 @@ typedef struct tvLaneRow {
   double Rx[3], Ry[3], d[3], dd, e, inv_e;
   double k4, pc, az;  /* 4 Rm^2, Rm^2 - r^2, the axle's world z */
   double zsafe, zlow; /* one entry below zsafe; the wheel's lowest height */
+  /* a clean upright torus: |qy| < qmax, zm = min(zmax, 0) bound its shadow, to whose tangents
+   * the kernel trims its rows where cuts is set (engine_lanes.c, tangent_cuts; 1 / cell) */
+  double qmax, zm, inv_cell;
+  int cuts;
+  double k[TV_LANE_K][TV_LANES]; /* the above, broadcast for the lanes (tv_lanes_setup) */
 } tvLaneRow;
 
 /* samples of a tilted torus's core arc for the rows' column ranges */
@@ -62,6 +68,7 @@ typedef struct tvAnalytic {
   double ex, ey; /* half a cell's extent along the axle, from x and y */
   double pmax;   /* upright: the farthest a penetrated line lies from the axle's plane */
   double qmax;   /* upright: the farthest along the axle */
+  double yext;   /* upright: the farthest a row holding such lines lies from the centre */
   double lin_b[2], lin_inv[2]; /* upright: p and qy are a_k dx + lin_b[k] dy with
                                   lin_inv[k] = 1 / a_k (0 where a_k vanishes) */
   double inv_cell;
@@ -223,11 +230,15 @@ typedef struct tvLaneSums {
   double n[TV_LANES], gx[TV_LANES], gy[TV_LANES], maxd[TV_LANES], nodata[TV_LANES];
 } tvLaneSums;
 
-/* The rows of spans in turn: adds their simple columns to ls and writes per column, from the
- * span's off, a flag (1 simple, 2 for the general code, 0 not penetrated) and, where store is
- * set, its interval (z0, z1). The buffers hold each span's n rounded up to TV_LANES. */
+/* The rows of spans in turn: sets ls to the sums of their simple columns and writes per
+ * column, from the span's off, a flag (1 simple, 2 for the general code, 0 not penetrated)
+ * and, where store is set, its interval (z0, z1). The buffers hold each span's n rounded up to
+ * TV_LANES. */
 void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
                    double* z0, double* z1, int64_t* flag);
+
+/* Fill u->k from the constants above it: once a query's constants are set. */
+void tv_lanes_setup(tvLaneRow* u);
 
 /* 1 where the lane kernel runs on whole vector registers (x86-64 with AVX2), else 0: then the
  * engine keeps to the column code. */

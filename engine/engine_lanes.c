@@ -32,8 +32,6 @@
 typedef double v4d __attribute__((vector_size(32)));
 typedef int64_t v4l __attribute__((vector_size(32)));
 
-typedef float v4f __attribute__((vector_size(16)));
-
 static inline v4d sel(v4l m, v4d x) {
   return (v4d)(m & (v4l)x);
 }
@@ -41,6 +39,11 @@ static inline v4d sel(v4l m, v4d x) {
 static inline v4d vmax(v4d a, v4d b) {
   v4l m = a > b;
   return (v4d)((m & (v4l)a) | (~m & (v4l)b));
+}
+
+static inline v4d vabs(v4d x) {
+  const v4l mag = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+  return (v4d)((v4l)x & mag);
 }
 
 static inline v4d vmin(v4d a, v4d b) {
@@ -54,11 +57,10 @@ static inline v4d vsqrt(v4d x) {
   return x;
 }
 
-/* four heights from p as doubles */
+/* four heights from p as doubles (element by element: GCC makes that one conversion from
+ * memory, where __builtin_convertvector took two halves through the stack) */
 static inline v4d load4(const float* p) {
-  v4f x;
-  memcpy(&x, p, sizeof x);
-  return __builtin_convertvector(x, v4d);
+  return (v4d){p[0], p[1], p[2], p[3]};
 }
 
 static inline double hsum(v4d x) {
@@ -76,10 +78,55 @@ static inline void lanes_add(double* p, v4d x) {
   memcpy(p, &x, sizeof x);
 }
 
-/* a row group's running sums, lane by lane (len, xlen, z2 and special per row) */
+/* a row group's running sums, lane by lane (len, xlen, z2 and special per row); the counts
+ * as integers, less one per lane counted (a true mask is -1) */
 typedef struct Acc {
-  v4d len, xlen, xxlen, z2, xz2, z3, n, gx, gy, maxd, nodata, special;
+  v4d len, xlen, xxlen, z2, xz2, z3, gx, gy, maxd;
+  v4l n, nodata, special;
 } Acc;
+
+/* the constants of tvLaneRow the lanes read, each broadcast to a row of u->k
+ * (tv_lanes_setup): the kernel takes them from memory as whole vectors */
+enum {
+  XB,
+  CELL,
+  CZ,
+  AX,
+  INV2H,
+  R2,
+  RM,
+  HOLE,
+  BIGR2,
+  HWIN,
+  HWOUT,
+  RX0,
+  RX1,
+  RX2,
+  D0,
+  D1,
+  D2,
+  DD,
+  E,
+  INV_E,
+  K4,
+  PC,
+  AZ,
+  ZSAFE,
+  ZLOW,
+  ZLOW6,
+  CUT1_C, /* two tangents' cuts, one a lane (tangent_cuts) */
+  CUT1_D,
+  CUT1_INV,
+  CUT2_C,
+  CUT2_D,
+  CUT2_INV,
+  NK
+};
+_Static_assert(NK == TV_LANE_K, "tvLaneRow.k holds every broadcast constant");
+#define K(u, name) lanes_load((u)->k[name])
+
+/* the wheel's shape, as the variants know it */
+enum { SHAPE_CYLINDER, SHAPE_TORUS, SHAPE_TILTED };
 
 /* what a row adds to the constants: its dy^2, qyb = ay dy and q0's part dy Ry */
 typedef struct RowK {
@@ -87,85 +134,88 @@ typedef struct RowK {
 } RowK;
 
 /* four columns: heights from pr (this row, with its neighbours at pr[-1] and pr[4]), pd and
- * pu (the rows below and above), centres at dx; live marks the lanes that count. clean: 1 no
- * no-data can be near, so neither the heights nor the gradients need a check; 2 besides, an
- * upright torus whose ground lies below its hole and nothing to store: no column can be left
- * to the column code, so no flags either. */
+ * pu (the rows below and above), lane indices (column numbers as doubles) ik; live marks the
+ * lanes that count. clean: 1 no no-data can be near, so neither the heights nor the gradients
+ * need a check; 2 besides, an upright torus whose ground lies below its hole and nothing to
+ * store: no column can be left to the column code, so no flags either. Square roots of
+ * negatives give NaN in lanes that the masks then drop (every comparison with NaN fails). */
 __attribute__((always_inline)) static inline void block(const tvLaneRow* u, const RowK* rk, Acc* a,
                                                         const float* pr, const float* pd,
-                                                        const float* pu, v4d dx, v4l live,
-                                                        int clean, int store, double* z0o,
-                                                        double* z1o, int64_t* flo) {
-  const v4d zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
-  v4d hz = load4(pr), hr = hz - u->cz;
-  v4d qy = u->ax * dx + rk->qyb;
-  v4d c0 = dx * dx + rk->dy2 - qy * qy;
+                                                        const float* pu, v4d ik, v4l live,
+                                                        int clean, int shape, int store,
+                                                        double* z0o, double* z1o, int64_t* flo) {
+  const v4d zero = {0, 0, 0, 0};
+  // dx from the column number, not by steps: the bits of every column's dx as the column code's
+  v4d dx = K(u, XB) + ik * K(u, CELL);
+  v4d hz = load4(pr), hr = hz - K(u, CZ);
+  v4d qy = K(u, AX) * dx + rk->qyb, dx2 = dx * dx;
+  v4d c0 = dx2 + rk->dy2 - qy * qy;
   v4d z0, z1;
   v4l pen, simple;
-  // (quiet: an upright torus, known when compiled)
-  int tilted = clean == 2 ? 0 : u->tilted, torus = clean == 2 ? 1 : u->torus;
+  int tilted = shape == SHAPE_TILTED, torus = shape == SHAPE_TORUS;
   if (tilted) {
     // the column code's test of the ground point, then the entry below it: the closed form
     // with qy held at the ground (engine_columns.c, frozen_guess) and three Newton steps on
     // P^2 - k4 Q; a lane whose last step is not below a nanometre goes to the column code
-    v4d qx = u->Rx[0] * dx + rk->rc[0], q1 = u->Rx[1] * dx + rk->rc[1];
-    v4d q2 = u->Rx[2] * dx + rk->rc[2];
-    v4d s2 = dx * dx + rk->dy2 + hr * hr, qg = qy + u->az * hr, P = s2 + u->pc;
-    v4l low = hr <= u->zsafe, in = low & (P * P <= u->k4 * (s2 - qg * qg));
-    v4d b = qx * u->d[0] + q1 * u->d[1] + q2 * u->d[2];
-    v4d c = qx * qx + q1 * q1 + q2 * q2 + u->pc;
-    v4d g = qx * u->d[0] + q2 * u->d[2], h = qx * qx + q2 * q2;
-    v4d qyg = q1 + hr * u->d[1], sq = u->r2 - qyg * qyg;
-    v4d so = u->Rm + vsqrt(vmax(sq, zero)), disc = g * g - u->e * (h - so * so);
-    v4d z = (-g - vsqrt(vmax(disc, zero))) * u->inv_e, step = zero;
+    v4d qx = K(u, RX0) * dx + rk->rc[0], q1 = K(u, RX1) * dx + rk->rc[1];
+    v4d q2 = K(u, RX2) * dx + rk->rc[2];
+    v4d s2 = dx2 + rk->dy2 + hr * hr, qg = qy + K(u, AZ) * hr, P = s2 + K(u, PC);
+    v4l low = hr <= K(u, ZSAFE), in = low & (P * P <= K(u, K4) * (s2 - qg * qg));
+    v4d b = qx * K(u, D0) + q1 * K(u, D1) + q2 * K(u, D2);
+    v4d c = qx * qx + q1 * q1 + q2 * q2 + K(u, PC);
+    v4d g = qx * K(u, D0) + q2 * K(u, D2), h = qx * qx + q2 * q2;
+    v4d qyg = q1 + hr * K(u, D1), sq = K(u, R2) - qyg * qyg;
+    v4d so = K(u, RM) + vsqrt(sq), disc = g * g - K(u, E) * (h - so * so);
+    v4d z = (-g - vsqrt(disc)) * K(u, INV_E), step = zero;
     for (int it = 0; it < 3; it++) {
-      v4d Pz = (u->dd * z + 2.0 * b) * z + c, Qz = (u->e * z + 2.0 * g) * z + h;
-      v4d F = Pz * Pz - u->k4 * Qz;
-      v4d dF = 4.0 * Pz * (u->dd * z + b) - 2.0 * u->k4 * (u->e * z + g);
+      v4d Pz = (K(u, DD) * z + 2.0 * b) * z + c, Qz = (K(u, E) * z + 2.0 * g) * z + h;
+      v4d F = Pz * Pz - K(u, K4) * Qz;
+      v4d dF = 4.0 * Pz * (K(u, DD) * z + b) - 2.0 * K(u, K4) * (K(u, E) * z + g);
       step = F / dF;
       z -= step;
     }
-    v4l conv = (vmax(step, -step) < 1e-9) & (sq > zero) & (disc > zero) & (z > u->zlow - 1e-6);
+    v4l conv = (vabs(step) < 1e-9) & (sq > zero) & (disc > zero) & (z > K(u, ZLOW6));
     z0 = z;
     z1 = hr;
     // below zsafe and outside: dry; above zsafe (and above the wheel's lowest point): the
     // column code's marching
-    pen = live & ((in & ((z < hr) | ~conv)) | (~low & (hr > u->zlow)));
+    pen = live & ((in & ((z < hr) | ~conv)) | (~low & (hr > K(u, ZLOW))));
     simple = pen & in & conv;
   } else if (torus) {
-    v4d s2 = u->r2 - qy * qy;
-    v4d so = u->Rm + vsqrt(vmax(s2, zero)), tt = so * so - c0;
-    z0 = -vsqrt(vmax(tt, zero));
+    v4d s2 = K(u, R2) - qy * qy;
+    v4d so = K(u, RM) + vsqrt(s2), tt = so * so - c0;
+    z0 = -vsqrt(tt);
     z1 = hr;
     pen = live & (s2 > zero) & (tt > zero) & (z0 < hr);
-    simple = clean == 2 ? pen : pen & (hr <= u->hole);
+    simple = clean == 2 ? pen : pen & (hr <= K(u, HOLE));
   } else {
-    v4d tt = u->R2 - c0, zt = vsqrt(vmax(tt, zero)), aq = vmax(qy, -qy);
+    v4d tt = K(u, BIGR2) - c0, zt = vsqrt(tt), aq = vabs(qy);
     z0 = -zt;
     z1 = vmin(hr, zt);
-    pen = live & (aq < u->hwout) & (tt > zero) & (z0 < hr);
-    simple = pen & (aq <= u->hwin);
+    pen = live & (aq < K(u, HWOUT)) & (tt > zero) & (z0 < hr);
+    simple = pen & (aq <= K(u, HWIN));
   }
-  v4d gx = (load4(pr + 1) - load4(pr - 1)) * u->inv2h, gy = (load4(pu) - load4(pd)) * u->inv2h;
+  v4d gx = (load4(pr + 1) - load4(pr - 1)) * K(u, INV2H);
+  v4d gy = (load4(pu) - load4(pd)) * K(u, INV2H);
   if (!clean) {
     v4d gs = gx + gy;
     simple &= (gs - gs) == zero;
-    a->nodata += sel(live & (hz != hz), one);
+    a->nodata -= live & (hz != hz);
   }
   v4d len = sel(simple, z1 - z0), z2 = sel(simple, z1 * z1 - z0 * z0);
   a->len += len;
   a->xlen += dx * len;
-  a->xxlen += dx * dx * len;
+  a->xxlen += dx2 * len;
   a->z2 += z2;
   a->xz2 += dx * z2;
   a->z3 += sel(simple, z1 * z1 * z1 - z0 * z0 * z0);
-  a->n += sel(simple, one);
+  a->n -= simple;
   a->gx += sel(simple, gx);
   a->gy += sel(simple, gy);
   a->maxd = vmax(a->maxd, sel(simple, hr - z0));
   if (clean < 2) {
     v4l special = pen & ~simple;
-    a->special += sel(special, one);
+    a->special -= special;
     v4l fl = (simple & 1) | (special & 2);
     memcpy(flo, &fl, sizeof fl);
   }
@@ -178,100 +228,203 @@ __attribute__((always_inline)) static inline void block(const tvLaneRow* u, cons
 /* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
 __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, const RowK* rk,
                                                            const float* row, int32_t i, int n,
-                                                           int store, int clean, Acc* a,
-                                                           double* z0o, double* z1o,
+                                                           int store, int clean, int shape, int cut,
+                                                           Acc* a, double* z0o, double* z1o,
                                                            int64_t* flago) {
-  v4d lane = {0, 1, 2, 3};
+  const v4d lane = {0, 1, 2, 3}, step = {TV_LANES, TV_LANES, TV_LANES, TV_LANES};
   const float *down = row - u->nx, *up = row + u->nx;
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
-  // dx from i and the lane, not by steps: the bits of every column's dx as the column code's
-  double ik = (double)i; /* i + k, counted in doubles (exact) */
-  for (; k + TV_LANES <= n; k += TV_LANES, ik += TV_LANES) {
-    v4d dx = u->xb + (ik + lane) * u->cell;
-    block(u, rk, a, row + i + k, down + i + k, up + i + k, dx, all, clean, store, z0o + k, z1o + k,
-          flago + k);
+  v4d ik = (double)i + lane; /* the lanes' columns i + k + l, counted in doubles (exact) */
+  // (two forms of the same count: GCC makes the tighter loop of each in its variant)
+  int whole = n / TV_LANES * TV_LANES;
+  for (; cut ? k < whole : k + TV_LANES <= n; k += TV_LANES, ik += step) {
+    // (u opaque to the compiler here: the constants stay memory operands, not copies hoisted
+    // out of the loop and spilled to the stack row by row)
+    const tvLaneRow* uk = u;
+    __asm__("" : "+r"(uk));
+    block(uk, rk, a, row + i + k, down + i + k, up + i + k, ik, all, clean, shape, store, z0o + k,
+          z1o + k, flago + k);
   }
   if (k < n) {
     // the last lanes past the row's end count nothing; they read the grid's next columns, or
-    // copies of the row's last column at the grid's end
-    const float *pr = row + i + k, *pd = down + i + k, *pu = up + i + k;
-    float pad[3][TV_LANES + 2];
-    if (i + k + TV_LANES >= u->nx) {
-      for (int q = -1; q <= TV_LANES; q++) {
-        int m = k + q < n ? k + q : n - 1;
-        pad[0][q + 1] = row[i + m];
-        pad[1][q + 1] = down[i + m];
-        pad[2][q + 1] = up[i + m];
-      }
-      pad[0][n - k + 1] = row[i + n];
-      pr = pad[0] + 1;
-      pd = pad[1] + 1;
-      pu = pad[2] + 1;
-    }
-    v4d dx = u->xb + ((double)(i + k) + lane) * u->cell;
+    // copies of the row's last column at the grid's end (a block of its own: the common one
+    // keeps its loads whole)
     v4l live = lane < (double)(n - k);
-    block(u, rk, a, pr, pd, pu, dx, live, clean, store, z0o + k, z1o + k, flago + k);
+    if (i + k + TV_LANES < u->nx) {
+      block(u, rk, a, row + i + k, down + i + k, up + i + k, ik, live, clean, shape, store, z0o + k,
+            z1o + k, flago + k);
+      return;
+    }
+    float pad[3][TV_LANES + 2];
+    for (int q = -1; q <= TV_LANES; q++) {
+      int m = k + q < n ? k + q : n - 1;
+      pad[0][q + 1] = row[i + m];
+      pad[1][q + 1] = down[i + m];
+      pad[2][q + 1] = up[i + m];
+    }
+    pad[0][n - k + 1] = row[i + n];
+    block(u, rk, a, pad[0] + 1, pad[1] + 1, pad[2] + 1, ik, live, clean, shape, store, z0o + k,
+          z1o + k, flago + k);
   }
+}
+
+/* a clean upright torus's span trimmed to the columns whose centres meet the tangent cuts (a
+ * millionth of a cell wider): its end to the last, its start by whole lanes only, so every
+ * column keeps its lane and each lane its sums' bits (those left out are dry: +0 each) */
+static inline void cut_span(const tvLaneRow* u, tvLaneSpan* sp) {
+  // the largest lower bound in lane 0, the smallest upper one, negated, in lane 2
+  v4d b1 = (K(u, CUT1_C) - K(u, CUT1_D) * sp->dy) * K(u, CUT1_INV);
+  v4d b2 = (K(u, CUT2_C) - K(u, CUT2_D) * sp->dy) * K(u, CUT2_INV);
+  v4d w = vmax(b1, b2);
+  w = vmax(w, __builtin_shuffle(w, (v4l){1, 0, 3, 2}));
+  double a = (double)sp->i, b = (double)(sp->i + sp->n - 1);
+  double x0 = (w[0] - u->xb) * u->inv_cell - 1e-6, x1 = (-w[2] - u->xb) * u->inv_cell + 1e-6;
+  x0 = ceil(x0 < a ? a : x0 > b + 1.0 ? b + 1.0 : x0);
+  x1 = floor(x1 > b ? b : x1 < a - 1.0 ? a - 1.0 : x1);
+  int32_t k0 = ((int32_t)x0 - sp->i) & -TV_LANES, n = (int32_t)x1 - sp->i + 1 - k0;
+  sp->n = n > 0 ? n : 0;
+  sp->i += k0;
+  sp->off += k0;
 }
 
 /* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
- * x moments of length and z^2 differences go, with their y moments, into ls at its end */
+ * x moments of length and z^2 differences go, with their y moments, into the group's at its
+ * end; ls is set at the end */
 __attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, tvLaneSpan* spans,
                                                             int nspans, int store, int clean,
-                                                            tvLaneSums* ls, double* z0o,
-                                                            double* z1o, int64_t* flago) {
+                                                            int shape, int cut, tvLaneSums* ls,
+                                                            double* z0o, double* z1o,
+                                                            int64_t* flago) {
   const v4d zero = {0, 0, 0, 0};
+  const v4l none = {0, 0, 0, 0};
   Acc a;
-  a.xxlen = lanes_load(ls->xxlen);
-  a.xz2 = lanes_load(ls->xz2);
-  a.z3 = lanes_load(ls->z3);
-  a.n = lanes_load(ls->n);
-  a.gx = lanes_load(ls->gx);
-  a.gy = lanes_load(ls->gy);
-  a.maxd = lanes_load(ls->maxd);
-  a.nodata = lanes_load(ls->nodata);
+  a.xxlen = a.xz2 = a.z3 = a.gx = a.gy = a.maxd = zero;
+  a.n = a.nodata = none;
+  v4d len = zero, xlen = zero, ylen = zero, yylen = zero, xylen = zero, z2 = zero, yz2 = zero;
   for (int r = 0; r < nspans; r++) {
     tvLaneSpan* sp = &spans[r];
+    if (cut) cut_span(u, sp);
     double dy = sp->dy;
+    int32_t i = sp->i, n = sp->n, off = sp->off;
     RowK rk = {dy * dy, u->ay * dy, {u->Ry[0] * dy, u->Ry[1] * dy, u->Ry[2] * dy}};
-    a.len = a.xlen = a.z2 = a.special = zero;
-    row_body(u, &rk, sp->row, sp->i, sp->n, store, clean, &a, z0o + sp->off, z1o + sp->off,
-             flago + sp->off);
-    lanes_add(ls->len, a.len);
-    lanes_add(ls->xlen, a.xlen);
-    lanes_add(ls->ylen, dy * a.len);
-    lanes_add(ls->yylen, (dy * dy) * a.len);
-    lanes_add(ls->xylen, dy * a.xlen);
-    lanes_add(ls->z2, a.z2);
-    lanes_add(ls->yz2, dy * a.z2);
-    sp->special = (int32_t)hsum(a.special);
+    a.len = a.xlen = a.z2 = zero;
+    a.special = none;
+    row_body(u, &rk, sp->row, i, n, store, clean, shape, cut, &a, z0o + off, z1o + off,
+             flago + off);
+    len += a.len;
+    xlen += a.xlen;
+    ylen += dy * a.len;
+    yylen += (dy * dy) * a.len;
+    xylen += dy * a.xlen;
+    z2 += a.z2;
+    yz2 += dy * a.z2;
+    sp->special = (int32_t)(a.special[0] + a.special[1] + a.special[2] + a.special[3]);
   }
+  memcpy(ls->len, &len, sizeof len);
+  memcpy(ls->xlen, &xlen, sizeof xlen);
+  memcpy(ls->ylen, &ylen, sizeof ylen);
+  memcpy(ls->yylen, &yylen, sizeof yylen);
+  memcpy(ls->xylen, &xylen, sizeof xylen);
+  memcpy(ls->z2, &z2, sizeof z2);
+  memcpy(ls->yz2, &yz2, sizeof yz2);
   memcpy(ls->xxlen, &a.xxlen, sizeof a.xxlen);
   memcpy(ls->xz2, &a.xz2, sizeof a.xz2);
   memcpy(ls->z3, &a.z3, sizeof a.z3);
-  memcpy(ls->n, &a.n, sizeof a.n);
   memcpy(ls->gx, &a.gx, sizeof a.gx);
   memcpy(ls->gy, &a.gy, sizeof a.gy);
   memcpy(ls->maxd, &a.maxd, sizeof a.maxd);
-  memcpy(ls->nodata, &a.nodata, sizeof a.nodata);
+  // (whole numbers: exact as doubles)
+  v4d n = __builtin_convertvector(a.n, v4d), nodata = __builtin_convertvector(a.nodata, v4d);
+  memcpy(ls->n, &n, sizeof n);
+  memcpy(ls->nodata, &nodata, sizeof nodata);
 }
 
-#define ROWS_VARIANT(name, attr, clean)                                               \
-  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, \
-                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {      \
-    rows_body(u, spans, nspans, store, clean, ls, z0, z1, flag);                      \
+// the variants: no-data checks (0), clean (1) or quiet (2, an upright torus with nothing to
+// store), each shape known when compiled; cut: a clean upright torus's rows trimmed to the
+// tangents (cut_span)
+#define ROWS_VARIANT(name, attr, clean, shape, cut)                                           \
+  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,         \
+                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {              \
+    rows_body(u, spans, nspans, clean == 2 ? 0 : store, clean, shape, cut, ls, z0, z1, flag); \
   }
+#define ROWS_SET(p, attr)                                      \
+  ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER, 0)       \
+  ROWS_VARIANT(p##_torus, attr, 0, SHAPE_TORUS, 0)             \
+  ROWS_VARIANT(p##_tilted, attr, 0, SHAPE_TILTED, 0)           \
+  ROWS_VARIANT(p##_clean_cylinder, attr, 1, SHAPE_CYLINDER, 0) \
+  ROWS_VARIANT(p##_clean_torus, attr, 1, SHAPE_TORUS, 0)       \
+  ROWS_VARIANT(p##_clean_tilted, attr, 1, SHAPE_TILTED, 0)     \
+  ROWS_VARIANT(p##_quiet, attr, 2, SHAPE_TORUS, 0)             \
+  ROWS_VARIANT(p##_clean_torus_cut, attr, 1, SHAPE_TORUS, 1)   \
+  ROWS_VARIANT(p##_quiet_cut, attr, 2, SHAPE_TORUS, 1)
 
-ROWS_VARIANT(rows_base, , 0)
-ROWS_VARIANT(rows_base_clean, , 1)
-ROWS_VARIANT(rows_base_quiet, , 2)
+ROWS_SET(rows_base, )
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_AVX2 1
-ROWS_VARIANT(rows_avx2, __attribute__((target("avx2"))), 0)
-ROWS_VARIANT(rows_avx2_clean, __attribute__((target("avx2"))), 1)
-ROWS_VARIANT(rows_avx2_quiet, __attribute__((target("avx2"))), 2)
+ROWS_SET(rows_avx2, __attribute__((target("avx2"))))
 #endif
+
+/* An upright torus's lines that reach below zm, in the axle's coordinates p (from its
+ * vertical plane) and q (along it): |q| < qmax and |p| < P(|q|), P(q) = sqrt(S(q)^2 - zm^2),
+ * S(q) = Rm + sqrt(r^2 - q^2). S is concave and so is P (P P'' = S S'' - S'^2 zm^2 / P^2 < 0):
+ * the shadow is convex and lies below each tangent, |p| + s |q| <= c with s = -P'(qt) and
+ * c = P(qt) + s qt. With p = -ay dx + ax dy and q = ax dx + ay dy a tangent bounds a row's dx by
+ * (c - del dy) / gam twice from below and twice from above: a tangent's cut rows of u->k hold
+ * the lower bounds in lanes 0 and 1 and the upper ones, negated, in lanes 2 and 3 (-1e300 where
+ * a tangent fails: no bound). */
+static void tangent_cuts(tvLaneRow* u) {
+  const double at[2] = {0.5, 0.85}; /* qt / qmax */
+  for (int t = 0; t < 2; t++) {
+    double qt = at[t] * u->qmax, s2 = u->r2 - qt * qt, S = u->Rm + sqrt(s2 > 0.0 ? s2 : 0.0);
+    double P2 = S * S - u->zm * u->zm, P = sqrt(P2 > 0.0 ? P2 : 0.0);
+    int ok = s2 > 0.0 && P2 > 0.0;
+    double s = ok ? S * qt / (sqrt(s2) * P) : 0.0, c = P + s * qt + 1e-9; /* (1 nm wider) */
+    double* k = u->k[t ? CUT2_C : CUT1_C];
+    for (int l = 0; l < 2; l++) {
+      // p + sq s q <= c and its opposite: gam dx <= c - del dy and -gam dx <= c + del dy, one
+      // bounding dx from above, the other from below
+      double sq = l ? 1.0 : -1.0;
+      double gam = -u->ay + sq * s * u->ax, del = u->ax + sq * s * u->ay;
+      int use = ok && fabs(gam) > 1e-12;
+      double g = gam > 0.0 ? gam : -gam, d = gam > 0.0 ? del : -del;
+      k[l] = k[l + 2] = use ? c : -1e300;
+      k[TV_LANES + l] = use ? -d : 0.0;
+      k[TV_LANES + l + 2] = use ? d : 0.0;
+      k[2 * TV_LANES + l] = use ? -1.0 / g : 1.0;
+      k[2 * TV_LANES + l + 2] = use ? -1.0 / g : 1.0;
+    }
+  }
+}
+
+/* row q of u->k: x in every lane */
+static void broadcast(tvLaneRow* u, int q, double x) {
+  v4d v = {x, x, x, x};
+  memcpy(u->k[q], &v, sizeof v);
+}
+
+void tv_lanes_setup(tvLaneRow* u) {
+  broadcast(u, XB, u->xb);
+  broadcast(u, CELL, u->cell);
+  broadcast(u, CZ, u->cz);
+  broadcast(u, AX, u->ax);
+  broadcast(u, INV2H, u->inv2h);
+  broadcast(u, R2, u->r2);
+  broadcast(u, RM, u->Rm);
+  broadcast(u, HOLE, u->hole);
+  broadcast(u, BIGR2, u->R2);
+  broadcast(u, HWIN, u->hwin);
+  broadcast(u, HWOUT, u->hwout);
+  // (the rest only a tilted torus reads)
+  if (u->tilted) {
+    const double rest[] = {u->Rx[0], u->Rx[1], u->Rx[2], u->d[0],  u->d[1],
+                           u->d[2],  u->dd,    u->e,     u->inv_e, u->k4,
+                           u->pc,    u->az,    u->zsafe, u->zlow,  u->zlow - 1e-6};
+    _Static_assert(sizeof rest / sizeof rest[0] == CUT1_C - RX0, "every tilted constant");
+    for (int q = RX0; q < CUT1_C; q++) broadcast(u, q, rest[q - RX0]);
+  }
+  if (u->cuts) tangent_cuts(u);
+}
 
 int tv_lanes_available(void) {
 #ifdef TV_AVX2
@@ -286,17 +439,25 @@ typedef void RowsFn(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store
 
 void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
                    double* z0, double* z1, int64_t* flag) {
-  // the variant: no-data checks, clean, quiet (see block)
   int mode = u->quiet && !store ? 2 : u->clean ? 1 : 0;
-  static RowsFn* const base[3] = {rows_base, rows_base_clean, rows_base_quiet};
+  int shape = u->tilted ? SHAPE_TILTED : u->torus ? SHAPE_TORUS : SHAPE_CYLINDER;
+  // (cuts implies clean, an upright torus)
+  int cut = u->cuts && mode > 0;
+  static RowsFn* const base[3][3] = {
+      {rows_base_cylinder, rows_base_torus, rows_base_tilted},
+      {rows_base_clean_cylinder, rows_base_clean_torus, rows_base_clean_tilted},
+      {rows_base_quiet, rows_base_quiet, rows_base_quiet}};
+  static RowsFn* const base_cut[2] = {rows_base_clean_torus_cut, rows_base_quiet_cut};
+  RowsFn* fn = cut ? base_cut[mode - 1] : base[mode][shape];
 #ifdef TV_AVX2
-  static RowsFn* const avx2[3] = {rows_avx2, rows_avx2_clean, rows_avx2_quiet};
-  if (__builtin_cpu_supports("avx2")) {
-    avx2[mode](u, spans, nspans, store, ls, z0, z1, flag);
-    return;
-  }
+  static RowsFn* const avx2[3][3] = {
+      {rows_avx2_cylinder, rows_avx2_torus, rows_avx2_tilted},
+      {rows_avx2_clean_cylinder, rows_avx2_clean_torus, rows_avx2_clean_tilted},
+      {rows_avx2_quiet, rows_avx2_quiet, rows_avx2_quiet}};
+  static RowsFn* const avx2_cut[2] = {rows_avx2_clean_torus_cut, rows_avx2_quiet_cut};
+  if (__builtin_cpu_supports("avx2")) fn = cut ? avx2_cut[mode - 1] : avx2[mode][shape];
 #endif
-  base[mode](u, spans, nspans, store, ls, z0, z1, flag);
+  fn(u, spans, nspans, store, ls, z0, z1, flag);
 }
 
 void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
