@@ -29,51 +29,55 @@
 #pragma GCC diagnostic ignored "-Wpsabi"
 #endif
 
+/* every helper is inlined, even at -O0: an AVX2 variant calling a helper compiled for the base
+ * target would pass its vectors by two conventions (ymm registers against memory), and crash */
+#define LANE_INLINE __attribute__((always_inline)) static inline
+
 typedef double v4d __attribute__((vector_size(32)));
 typedef int64_t v4l __attribute__((vector_size(32)));
 
-static inline v4d sel(v4l m, v4d x) {
+LANE_INLINE v4d sel(v4l m, v4d x) {
   return (v4d)(m & (v4l)x);
 }
 
-static inline v4d vmax(v4d a, v4d b) {
+LANE_INLINE v4d vmax(v4d a, v4d b) {
   v4l m = a > b;
   return (v4d)((m & (v4l)a) | (~m & (v4l)b));
 }
 
-static inline v4d vabs(v4d x) {
+LANE_INLINE v4d vabs(v4d x) {
   const v4l mag = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
   return (v4d)((v4l)x & mag);
 }
 
-static inline v4d vmin(v4d a, v4d b) {
+LANE_INLINE v4d vmin(v4d a, v4d b) {
   v4l m = a < b;
   return (v4d)((m & (v4l)a) | (~m & (v4l)b));
 }
 
 /* square roots lane by lane: the compiler makes them one (or two) vector instructions */
-static inline v4d vsqrt(v4d x) {
+LANE_INLINE v4d vsqrt(v4d x) {
   for (int l = 0; l < TV_LANES; l++) x[l] = sqrt(x[l]);
   return x;
 }
 
 /* four heights from p as doubles (element by element: GCC makes that one conversion from
  * memory, where __builtin_convertvector took two halves through the stack) */
-static inline v4d load4(const float* p) {
+LANE_INLINE v4d load4(const float* p) {
   return (v4d){p[0], p[1], p[2], p[3]};
 }
 
-static inline double hsum(v4d x) {
+LANE_INLINE double hsum(v4d x) {
   return ((x[0] + x[1]) + x[2]) + x[3];
 }
 
-static inline v4d lanes_load(const double* p) {
+LANE_INLINE v4d lanes_load(const double* p) {
   v4d x;
   memcpy(&x, p, sizeof x);
   return x;
 }
 
-static inline void lanes_add(double* p, v4d x) {
+LANE_INLINE void lanes_add(double* p, v4d x) {
   x += lanes_load(p);
   memcpy(p, &x, sizeof x);
 }
@@ -139,11 +143,9 @@ typedef struct RowK {
  * need a check; 2 besides, an upright torus whose ground lies below its hole and nothing to
  * store: no column can be left to the column code, so no flags either. Square roots of
  * negatives give NaN in lanes that the masks then drop (every comparison with NaN fails). */
-__attribute__((always_inline)) static inline void block(const tvLaneRow* u, const RowK* rk, Acc* a,
-                                                        const float* pr, const float* pd,
-                                                        const float* pu, v4d ik, v4l live,
-                                                        int clean, int shape, int store,
-                                                        double* z0o, double* z1o, int64_t* flo) {
+LANE_INLINE void block(const tvLaneRow* u, const RowK* rk, Acc* a, const float* pr, const float* pd,
+                       const float* pu, v4d ik, v4l live, int clean, int shape, int store,
+                       double* z0o, double* z1o, int64_t* flo) {
   const v4d zero = {0, 0, 0, 0};
   // dx from the column number, not by steps: the bits of every column's dx as the column code's
   v4d dx = K(u, XB) + ik * K(u, CELL);
@@ -226,11 +228,9 @@ __attribute__((always_inline)) static inline void block(const tvLaneRow* u, cons
 }
 
 /* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
-__attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, const RowK* rk,
-                                                           const float* row, int32_t i, int n,
-                                                           int store, int clean, int shape, int cut,
-                                                           Acc* a, double* z0o, double* z1o,
-                                                           int64_t* flago) {
+LANE_INLINE void row_body(const tvLaneRow* u, const RowK* rk, const float* row, int32_t i, int n,
+                          int store, int clean, int shape, int cut, Acc* a, double* z0o,
+                          double* z1o, int64_t* flago) {
   const v4d lane = {0, 1, 2, 3}, step = {TV_LANES, TV_LANES, TV_LANES, TV_LANES};
   const float *down = row - u->nx, *up = row + u->nx;
   int k = 0;
@@ -272,7 +272,7 @@ __attribute__((always_inline)) static inline void row_body(const tvLaneRow* u, c
 /* a clean upright torus's span trimmed to the columns whose centres meet the tangent cuts (a
  * millionth of a cell wider): its end to the last, its start by whole lanes only, so every
  * column keeps its lane and each lane its sums' bits (those left out are dry: +0 each) */
-static inline void cut_span(const tvLaneRow* u, tvLaneSpan* sp) {
+LANE_INLINE void cut_span(const tvLaneRow* u, tvLaneSpan* sp) {
   // the largest lower bound in lane 0, the smallest upper one, negated, in lane 2
   v4d b1 = (K(u, CUT1_C) - K(u, CUT1_D) * sp->dy) * K(u, CUT1_INV);
   v4d b2 = (K(u, CUT2_C) - K(u, CUT2_D) * sp->dy) * K(u, CUT2_INV);
@@ -291,11 +291,9 @@ static inline void cut_span(const tvLaneRow* u, tvLaneSpan* sp) {
 /* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
  * x moments of length and z^2 differences go, with their y moments, into the group's at its
  * end; ls is set at the end */
-__attribute__((always_inline)) static inline void rows_body(const tvLaneRow* u, tvLaneSpan* spans,
-                                                            int nspans, int store, int clean,
-                                                            int shape, int cut, tvLaneSums* ls,
-                                                            double* z0o, double* z1o,
-                                                            int64_t* flago) {
+LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, int clean,
+                           int shape, int cut, tvLaneSums* ls, double* z0o, double* z1o,
+                           int64_t* flago) {
   const v4d zero = {0, 0, 0, 0};
   const v4l none = {0, 0, 0, 0};
   Acc a;

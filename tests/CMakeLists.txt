@@ -10,6 +10,10 @@ function(tv_test name)
     TV_TOOL="$<TARGET_FILE:terravol>")
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES TIMEOUT 300)
+  if(TV_SANITIZE)
+    set_tests_properties(${name} PROPERTIES ENVIRONMENT
+      "LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp:print_suppressions=0")
+  endif()
 endfunction()
 
 tv_test(test_terrain_grid SOURCES test_terrain_grid.c LIBS tv_terrain OpenMP::OpenMP_C)

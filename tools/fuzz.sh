@@ -56,7 +56,7 @@ status=0
 for t in "${targets[@]}"; do
   echo "== fuzz_$t for ${secs} s"
   # assimp's STL importer leaks on some malformed files (its own code): suppressed
-  if ! ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS=suppressions=tests/fuzz/lsan.supp build-fuzz/tests/fuzz/fuzz_$t -max_total_time="$secs" -max_len=65536 \
+  if ! ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS=suppressions=tests/lsan.supp build-fuzz/tests/fuzz/fuzz_$t -max_total_time="$secs" -max_len=65536 \
       -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 -artifact_prefix=build-fuzz/artifacts/"$t"- \
       "build-fuzz/corpus/$t" "$seeds/$t" 2>"build-fuzz/fuzz_$t.log"; then
     echo "   finding: see build-fuzz/fuzz_$t.log and build-fuzz/artifacts/$t-*"
