@@ -319,24 +319,48 @@ void tv_terrain_height_range(const tvTerrain* t, double* zmin, double* zmax) {
   *zmax = lo <= hi ? hi : NAN;
 }
 
+/* the running maxima and no-data flags of n cells, with one more row r of them (a loop the
+ * compiler vectorises; NaN compares false, so no-data never raises a maximum) */
+static void row_max(size_t n, const float* restrict r, float* restrict cm, int32_t* restrict cn) {
+  for (size_t x = 0; x < n; x++) {
+    float v = r[x];
+    cm[x] = v > cm[x] ? v : cm[x];
+    cn[x] |= v != v;
+  }
+}
+
+/* (columns of tiles scanned at once: the column maxima on the stack) */
+#define TILE_SPAN (32 * TV_TILE)
+
 static void refresh_tiles(tvTerrain* t, int32_t ti0, int32_t tj0, int32_t ti1, int32_t tj1) {
   const float* h = (const float*)t->layers[0].data;
   int32_t nx = t->grid.nx, ny = t->grid.ny;
-  for (int32_t tj = tj0; tj <= tj1; tj++)
-    for (int32_t ti = ti0; ti <= ti1; ti++) {
-      float m = -INFINITY;
-      int nodata = 0;
-      int32_t i1 = (ti + 1) * TV_TILE < nx ? (ti + 1) * TV_TILE : nx;
-      int32_t j1 = (tj + 1) * TV_TILE < ny ? (tj + 1) * TV_TILE : ny;
+  float cm[TILE_SPAN];
+  int32_t cn[TILE_SPAN];
+  for (int32_t tj = tj0; tj <= tj1; tj++) {
+    int32_t j1 = (tj + 1) * TV_TILE < ny ? (tj + 1) * TV_TILE : ny;
+    for (int32_t ta = ti0; ta <= ti1; ta += TILE_SPAN / TV_TILE) {
+      // each column's maximum over the tile row, then each tile's over its columns (a tile's
+      // maximum the same but that +0 and -0 may swap)
+      int32_t tb = ta + TILE_SPAN / TV_TILE - 1 < ti1 ? ta + TILE_SPAN / TV_TILE - 1 : ti1;
+      int32_t i0 = ta * TV_TILE, i1 = (tb + 1) * TV_TILE < nx ? (tb + 1) * TV_TILE : nx;
+      size_t w = (size_t)(i1 - i0);
+      for (size_t x = 0; x < w; x++) cm[x] = -INFINITY, cn[x] = 0;
       for (int32_t j = tj * TV_TILE; j < j1; j++)
-        for (int32_t i = ti * TV_TILE; i < i1; i++) {
-          float v = h[(size_t)j * (size_t)nx + (size_t)i];
-          if (v > m) m = v; /* NaN compares false: no-data never raises the maximum */
-          nodata |= v != v;
+        row_max(w, h + (size_t)j * (size_t)nx + (size_t)i0, cm, cn);
+      for (int32_t ti = ta; ti <= tb; ti++) {
+        float m = -INFINITY;
+        int32_t nodata = 0;
+        size_t x1 = (size_t)((ti + 1) * TV_TILE - i0) < w ? (size_t)((ti + 1) * TV_TILE - i0) : w;
+        for (size_t x = (size_t)(ti * TV_TILE - i0); x < x1; x++) {
+          if (cm[x] > m) m = cm[x];
+          nodata |= cn[x];
         }
-      t->tile_max[(size_t)tj * (size_t)t->tnx + (size_t)ti] = m;
-      t->tile_nodata[(size_t)tj * (size_t)t->tnx + (size_t)ti] = (uint8_t)nodata;
+        t->tile_max[(size_t)tj * (size_t)t->tnx + (size_t)ti] = m;
+        t->tile_nodata[(size_t)tj * (size_t)t->tnx + (size_t)ti] = (uint8_t)nodata;
+      }
     }
+  }
 }
 
 int tv_terrain_commit(tvTerrain* t, tvError* err) {
