@@ -96,9 +96,17 @@ typedef struct tvColumnLoad {
   double yield;    /* new yield pressure, Pa */
 } tvColumnLoad;
 
-/* (inline: the force gather calls it for every penetrated column of every wheel) */
-static inline tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth,
-                                        double plastic, double yield) {
+/* Whether a column's loading (tv_soil_load) reaches the virgin curve, so that its pressure
+ * needs (plastic + depth)^n. */
+static inline int tv_soil_load_virgin(const tvSoilParams* s, double depth, double yield) {
+  return depth > 0 && !s->rigid && !(s->Ke * depth <= yield);
+}
+
+/* tv_soil_load given zn = (plastic + depth)^n where tv_soil_load_virgin holds (unread
+ * elsewhere): the force gather takes the powers of many columns at once.
+ * (inline: the force gather calls it for every penetrated column of every wheel) */
+static inline tvColumnLoad tv_soil_load_pow(const tvSoilParams* s, double k, double depth,
+                                            double plastic, double yield, double zn) {
   tvColumnLoad r = {0.0, plastic, yield};
   if (!(depth > 0)) return r;
   double elastic = s->Ke * depth;
@@ -108,12 +116,18 @@ static inline tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double 
     return r;
   }
   // the virgin curve on the total sinkage, never stiffer than the elastic line
-  double virgin = k * pow(plastic + depth, s->n);
+  double virgin = k * zn;
   r.pressure = virgin < elastic ? virgin : elastic;
   r.yield = r.pressure;
   r.plastic = plastic + depth - r.pressure / s->Ke;
   if (r.plastic < plastic) r.plastic = plastic;
   return r;
+}
+
+static inline tvColumnLoad tv_soil_load(const tvSoilParams* s, double k, double depth,
+                                        double plastic, double yield) {
+  double zn = tv_soil_load_virgin(s, depth, yield) ? pow(plastic + depth, s->n) : 0.0;
+  return tv_soil_load_pow(s, k, depth, plastic, yield, zn);
 }
 
 /* Make sure the soil state layers exist (zero state, soil id 0 where missing; height0 a copy of

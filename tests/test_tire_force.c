@@ -503,6 +503,50 @@ static void commit_without_balance(void** state) {
   teardown_setup(&b);
 }
 
+/* The gather's powers (tv_force_pow) against libm's pow: z log-uniform over 1e-9 .. 1 m and
+ * 2^-300 .. 2^300, e uniform over 0.1 .. 2 and -3 .. 3, within 4.5e-16 relative (2 ulp; 2.2e-16
+ * measured); pow's own answer, bit for bit, for e = 1 and outside the domain; each pair alone (the
+ * loop's scalar tail) the same bits as in a block (its vector lanes). */
+static void column_power_against_pow(void** state) {
+  (void)state;
+  enum { N = 4000 };
+  static double z[N], e[N], out[N];
+  uint64_t r = 0x9e3779b97f4a7c15ull;
+  for (int q = 0; q < N; q++) {
+    r = r * 6364136223846793005ull + 1442695040888963407ull;
+    double u = (double)(r >> 11) * 0x1p-53;
+    r = r * 6364136223846793005ull + 1442695040888963407ull;
+    double v = (double)(r >> 11) * 0x1p-53;
+    int wide = q % 4 == 3;
+    z[q] = wide ? exp2(-300.0 + 600.0 * u) : pow(10.0, -9.0 + 9.0 * u);
+    e[q] = wide ? -3.0 + 6.0 * v : 0.1 + 1.9 * v;
+  }
+  tv_force_pow(N, z, e, out);
+  double worst = 0.0;
+  for (int q = 0; q < N; q++) {
+    double ref = pow(z[q], e[q]);
+    double rel = fabs(out[q] - ref) / ref;
+    if (rel > worst) worst = rel;
+    assert_rel(out[q], ref, 4.5e-16);
+    double one;
+    tv_force_pow(1, &z[q], &e[q], &one);
+    assert_memory_equal(&one, &out[q], sizeof one);
+  }
+  assert_true(worst > 0.0); /* (not pow itself) */
+  // pow's answers where the loop does not hold, and the exact ones
+  double zs[] = {0.0, 1e-200, 1e200, INFINITY, NAN, 0.3, 0.3, 0.3, -0.3};
+  double es[] = {1.1, 1.1, 1.1, 1.1, 1.1, 1.0, 4.0, NAN, 2.0};
+  double o[9];
+  tv_force_pow(9, zs, es, o);
+  for (int q = 0; q < 9; q++) {
+    double ref = pow(zs[q], es[q]);
+    assert_memory_equal(&o[q], &ref, sizeof ref);
+  }
+  double one = 1.0, n = 0.7, p;
+  tv_force_pow(1, &one, &n, &p);
+  assert_true(p == 1.0);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(formulations_agree),
@@ -514,6 +558,7 @@ int main(void) {
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(commit_without_balance),
+      cmocka_unit_test(column_power_against_pow),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

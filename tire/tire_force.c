@@ -290,6 +290,87 @@ GEO_LOOP void col_slips(size_t n, const double* restrict px, const double* restr
   }
 }
 
+/* the bits of a double and back (memcpy: no aliasing questions; the loops keep it in registers) */
+static inline __attribute__((always_inline)) uint64_t dbl_bits(double d) {
+  uint64_t u;
+  memcpy(&u, &d, sizeof u);
+  return u;
+}
+
+static inline __attribute__((always_inline)) double bits_dbl(uint64_t u) {
+  double d;
+  memcpy(&d, &u, sizeof d);
+  return d;
+}
+
+/* a = hi + lo, hi of 26 significant bits (Veltkamp): products of halves are exact */
+#define SPLIT26(a, hi, lo)                  \
+  do {                                      \
+    double c_ = 134217729.0 * (a);          \
+    (hi) = c_ - (c_ - (a));                 \
+    (lo) = (a) - (hi);                      \
+  } while (0)
+
+/* z^e for columns' total sinkages, as exp(e log z) carried in two doubles (no libm: the loop
+ * vectorises, and without fused multiply-adds every machine gives the same bits). Within about
+ * 1 ulp of pow for z in [2^-300, 2^300] and |e| <= 3, e != 1; NaN elsewhere (column_pow then
+ * asks pow). */
+GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restrict e,
+                        double* restrict out) {
+  const double ln2_hi = 0x1.62e42fefa3800p-1, ln2_lo = 0x1.ef35793c76730p-45; /* hi: 42 bits */
+  for (size_t q = 0; q < n; q++) {
+    // z = 2^k m with m in [sqrt(1/2), sqrt(2)) (from the bits; k exact as a double)
+    uint64_t ix = dbl_bits(z[q]);
+    uint64_t u = ix + (0x3ff0000000000000ull - 0x3fe6a09e667f3bcdull);
+    double m = bits_dbl(ix - (u & 0xfff0000000000000ull) + 0x3ff0000000000000ull);
+    double k = (bits_dbl((u >> 52) | 0x4330000000000000ull) - 0x1p52) - 1023.0;
+    // f = (m - 1) / (m + 1) as fh + fl: m - 1 is exact, m + 1 = d + dl, fh d exactly p + pe
+    double s = m - 1.0;
+    double d = m + 1.0, dv = d - m, dl = (m - (d - dv)) + (1.0 - dv);
+    double fh = s / d, fa, fb, da, db;
+    SPLIT26(fh, fa, fb);
+    SPLIT26(d, da, db);
+    double p = fh * d, pe = ((fa * da - p) + fa * db + fb * da) + fb * db;
+    double fl = (((s - p) - pe) - fh * dl) / d;
+    // log m = 2 atanh f = 2 f + f w P(w), w = f^2 <= 0.0295 (the series to w^10: 2^-62)
+    double w = fh * fh;
+    double P = 2.0 / 23;
+    P = P * w + 2.0 / 21, P = P * w + 2.0 / 19, P = P * w + 2.0 / 17, P = P * w + 2.0 / 15;
+    P = P * w + 2.0 / 13, P = P * w + 2.0 / 11, P = P * w + 2.0 / 9, P = P * w + 2.0 / 7;
+    P = P * w + 2.0 / 5, P = P * w + 2.0 / 3;
+    // log z = k ln2 + log m = yh + yl (k ln2_hi and 2 fh exact; their sum's error kept)
+    double a = k * ln2_hi, b = 2.0 * fh;
+    double sh = a + b, bv = sh - a, se = (a - (sh - bv)) + (b - bv);
+    double lo = se + (k * ln2_lo + (2.0 * fl + fh * w * P));
+    double yh = sh + lo, yl = lo - (yh - sh);
+    // t = e log z = th + tl (e yh exactly th + te)
+    double ev = e[q], ea, eb, ya, yb;
+    SPLIT26(ev, ea, eb);
+    SPLIT26(yh, ya, yb);
+    double th = ev * yh, te = ((ea * ya - th) + ea * yb + eb * ya) + eb * yb;
+    double tl = te + ev * yl;
+    // e^t = 2^j e^r, j the nearest integer to t / ln2 (th - j ln2_hi exact), |r| <= 0.35
+    double jq = th * 0x1.71547652b82fep+0 + 0x1.8p52;
+    double j = jq - 0x1.8p52;
+    double rh = th - j * ln2_hi, rl = tl - j * ln2_lo;
+    double r = rh + rl, rr = rl - (r - rh);
+    // e^r by its series to r^14 (2^-58), the last bits rr to first order
+    double Q = 1.0 / 87178291200.0;
+    Q = Q * r + 1.0 / 6227020800.0, Q = Q * r + 1.0 / 479001600.0, Q = Q * r + 1.0 / 39916800.0;
+    Q = Q * r + 1.0 / 3628800.0, Q = Q * r + 1.0 / 362880.0, Q = Q * r + 1.0 / 40320.0;
+    Q = Q * r + 1.0 / 5040.0, Q = Q * r + 1.0 / 720.0, Q = Q * r + 1.0 / 120.0;
+    Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
+    double er = 1.0 + (r + (r * r * Q + rr * (1.0 + r)));
+    // 2^j from j's bits in jq (|j| <= 900 here); NaN where pow must answer
+    double zq = z[q];
+    uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) & (ev >= -3.0) &
+                                             (ev <= 3.0) & (ev != 1.0));
+    uint64_t v = dbl_bits(er * bits_dbl((dbl_bits(jq) + 1023) << 52));
+    out[q] = bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
+  }
+}
+#undef SPLIT26
+
 /* the vector loops once per instruction set: machines with AVX2 take four columns at a time
  * (no fused multiply-add in either: the same bits) */
 #define GEO_VARIANT(sfx, attr)                                                                    \
@@ -303,6 +384,9 @@ GEO_LOOP void col_slips(size_t n, const double* restrict px, const double* restr
                                const double* vel, const Kin* kin) {                               \
     col_slips(n, g->p[0], g->p[1], g->p[2], g->n[0], g->n[1], g->n[2], c, om, vel, kin, g->vt[0], \
               g->vt[1], g->vt[2], g->cosn, g->along, g->across);                                  \
+  }                                                                                               \
+  attr static void pow_##sfx(size_t n, const double* z, const double* e, double* out) {           \
+    pow_lanes(n, z, e, out);                                                                      \
   }
 
 typedef struct GeoLoops {
@@ -310,14 +394,15 @@ typedef struct GeoLoops {
   void (*dirs)(size_t n, const ColGeo* g, const double* c, const double* a);
   void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
                 const Kin* kin);
+  void (*pow)(size_t n, const double* z, const double* e, double* out);
 } GeoLoops;
 
 GEO_VARIANT(base, )
-static const GeoLoops geo_base = {dist2_base, dirs_base, slips_base};
+static const GeoLoops geo_base = {dist2_base, dirs_base, slips_base, pow_base};
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_GEO_AVX2 1
 GEO_VARIANT(avx2, __attribute__((target("avx2"))))
-static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2, slips_avx2};
+static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2, slips_avx2, pow_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
@@ -325,6 +410,19 @@ static const GeoLoops* geo_loops(void) {
   if (__builtin_cpu_supports("avx2")) return &geo_avx2;
 #endif
   return &geo_base;
+}
+
+/* z^e for n columns: pow_lanes where it holds, libm's pow elsewhere (and for e = 1, which pow
+ * gives exactly) */
+static void column_pow(const GeoLoops* gl, size_t n, const double* z, const double* e,
+                       double* out) {
+  gl->pow(n, z, e, out);
+  for (size_t q = 0; q < n; q++)
+    if (out[q] != out[q]) out[q] = pow(z[q], e[q]);
+}
+
+void tv_force_pow(size_t n, const double* z, const double* e, double* out) {
+  column_pow(geo_loops(), n, z, e, out);
 }
 
 static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
@@ -540,6 +638,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tvSoilParams cur = {.n = 1.0};
   double k = 0.0;
   const int volumetric = fp->model == TV_FORCE_VOLUMETRIC;
+  // (the powers' arrays: the gather's work arrays, read by now)
+  double *pz = geo->rn, *pe = geo->along, *pzn = geo->across;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     if (col->soil != last_soil) {
@@ -556,7 +656,17 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
       }
     }
     col->k = k;
-    col->load = tv_soil_load(&cur, k, col->depth, col->was.plastic, col->was.yield);
+    // the total sinkage of a column on the virgin curve, and the exponent (1^0.5 elsewhere)
+    int virgin = tv_soil_load_virgin(&cur, col->depth, col->was.yield);
+    pz[q] = virgin ? col->was.plastic + col->depth : 1.0;
+    pe[q] = virgin ? cur.n : 0.5;
+  }
+  // the columns' powers at once, then their loads (cur differs from a column's set only in n)
+  column_pow(gl, ncols, pz, pe, pzn);
+  for (size_t q = 0; q < ncols; q++) {
+    Col* col = &s->col[q];
+    col->load =
+        tv_soil_load_pow(col->soil, col->k, col->depth, col->was.plastic, col->was.yield, pzn[q]);
     col->pressure = col->load.pressure;
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them

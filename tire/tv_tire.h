@@ -231,6 +231,11 @@ void tv_tire_slip(const double axle[3], const double N[3], const double v[3], co
                   double radius, double v_eps, double* slip, double* alpha, double x[3],
                   double y[3]);
 
+/* out[q] = z[q]^e[q] for n pairs as the force gather takes a column's Bekker power: the same
+ * bits on every machine, within about 1 ulp of libm's pow (pow itself outside z in
+ * [2^-300, 2^300], |e| <= 3, and for e = 1). */
+void tv_force_pow(size_t n, const double* z, const double* e, double* out);
+
 /* Working memory of force evaluations and commits; grows to fit, then stays. */
 typedef struct tvForceScratch tvForceScratch;
 tvForceScratch* tv_force_scratch_create(void);
