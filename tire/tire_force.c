@@ -473,10 +473,12 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
     double gx = 0, gy = 0;
     const size_t nx = (size_t)g->nx;
     const double w2 = 2 * g->cell; /* a central difference's span */
+    // (inside the grid: i - 1 < nx - 2 and j - 1 < ny - 2, unsigned; none on a grid that narrow)
+    const uint32_t inx = g->nx > 2 ? (uint32_t)g->nx - 2 : 0, iny = g->ny > 2 ? (uint32_t)g->ny - 2 : 0;
     for (size_t q = 0; q < ncols; q++) {
       int32_t i = cols[q].i, j = cols[q].j;
       size_t k = (size_t)j * nx + (size_t)i;
-      if (i > 0 && i + 1 < g->nx && j > 0 && j + 1 < g->ny) {
+      if ((uint32_t)i - 1u < inx && (uint32_t)j - 1u < iny) {
         // inside the grid: central differences (of two floats, finite exactly when both are)
         double dx = (double)h0[k + 1] - (double)h0[k - 1];
         double dy = (double)h0[k + nx] - (double)h0[k - nx];
