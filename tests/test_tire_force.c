@@ -533,6 +533,7 @@ static void column_power_against_pow(void** state) {
     assert_memory_equal(&one, &out[q], sizeof one);
   }
   assert_true(worst > 0.0); /* (not pow itself) */
+  print_message("tv_force_pow: worst relative error %.3g against pow\n", worst);
   // pow's answers where the loop does not hold, and the exact ones
   double zs[] = {0.0, 1e-200, 1e200, INFINITY, NAN, 0.3, 0.3, 0.3, -0.3};
   double es[] = {1.1, 1.1, 1.1, 1.1, 1.1, 1.0, 4.0, NAN, 2.0};

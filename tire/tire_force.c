@@ -304,11 +304,11 @@ static inline __attribute__((always_inline)) double bits_dbl(uint64_t u) {
 }
 
 /* a = hi + lo, hi of 26 significant bits (Veltkamp): products of halves are exact */
-#define SPLIT26(a, hi, lo)                  \
-  do {                                      \
-    double c_ = 134217729.0 * (a);          \
-    (hi) = c_ - (c_ - (a));                 \
-    (lo) = (a) - (hi);                      \
+#define SPLIT26(a, hi, lo)         \
+  do {                             \
+    double c_ = 134217729.0 * (a); \
+    (hi) = c_ - (c_ - (a));        \
+    (lo) = (a) - (hi);             \
   } while (0)
 
 /* z^e for columns' total sinkages, as exp(e log z) carried in two doubles (no libm: the loop
@@ -332,10 +332,10 @@ GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restri
     SPLIT26(d, da, db);
     double p = fh * d, pe = ((fa * da - p) + fa * db + fb * da) + fb * db;
     double fl = (((s - p) - pe) - fh * dl) / d;
-    // log m = 2 atanh f = 2 f + f w P(w), w = f^2 <= 0.0295 (the series to w^10: 2^-62)
+    // log m = 2 atanh f = 2 f + f w P(w), w = f^2 <= 0.0295 (the series to w^9: 2^-60)
     double w = fh * fh;
-    double P = 2.0 / 23;
-    P = P * w + 2.0 / 21, P = P * w + 2.0 / 19, P = P * w + 2.0 / 17, P = P * w + 2.0 / 15;
+    double P = 2.0 / 21;
+    P = P * w + 2.0 / 19, P = P * w + 2.0 / 17, P = P * w + 2.0 / 15;
     P = P * w + 2.0 / 13, P = P * w + 2.0 / 11, P = P * w + 2.0 / 9, P = P * w + 2.0 / 7;
     P = P * w + 2.0 / 5, P = P * w + 2.0 / 3;
     // log z = k ln2 + log m = yh + yl (k ln2_hi and 2 fh exact; their sum's error kept)
@@ -354,9 +354,9 @@ GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restri
     double j = jq - 0x1.8p52;
     double rh = th - j * ln2_hi, rl = tl - j * ln2_lo;
     double r = rh + rl, rr = rl - (r - rh);
-    // e^r by its series to r^14 (2^-58), the last bits rr to first order
-    double Q = 1.0 / 87178291200.0;
-    Q = Q * r + 1.0 / 6227020800.0, Q = Q * r + 1.0 / 479001600.0, Q = Q * r + 1.0 / 39916800.0;
+    // e^r by its series to r^13 (2^-57), the last bits rr to first order
+    double Q = 1.0 / 6227020800.0;
+    Q = Q * r + 1.0 / 479001600.0, Q = Q * r + 1.0 / 39916800.0;
     Q = Q * r + 1.0 / 3628800.0, Q = Q * r + 1.0 / 362880.0, Q = Q * r + 1.0 / 40320.0;
     Q = Q * r + 1.0 / 5040.0, Q = Q * r + 1.0 / 720.0, Q = Q * r + 1.0 / 120.0;
     Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
@@ -474,7 +474,8 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
     const size_t nx = (size_t)g->nx;
     const double w2 = 2 * g->cell; /* a central difference's span */
     // (inside the grid: i - 1 < nx - 2 and j - 1 < ny - 2, unsigned; none on a grid that narrow)
-    const uint32_t inx = g->nx > 2 ? (uint32_t)g->nx - 2 : 0, iny = g->ny > 2 ? (uint32_t)g->ny - 2 : 0;
+    const uint32_t inx = g->nx > 2 ? (uint32_t)g->nx - 2 : 0;
+    const uint32_t iny = g->ny > 2 ? (uint32_t)g->ny - 2 : 0;
     for (size_t q = 0; q < ncols; q++) {
       int32_t i = cols[q].i, j = cols[q].j;
       size_t k = (size_t)j * nx + (size_t)i;
@@ -663,12 +664,14 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     pz[q] = virgin ? col->was.plastic + col->depth : 1.0;
     pe[q] = virgin ? cur.n : 0.5;
   }
-  // the columns' powers at once, then their loads (cur differs from a column's set only in n)
-  column_pow(gl, ncols, pz, pe, pzn);
+  // the columns' powers at once (column_pow, its fix-up in this loop), then their loads (cur
+  // differs from a column's set only in n)
+  gl->pow(ncols, pz, pe, pzn);
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
+    double zn = pzn[q] == pzn[q] ? pzn[q] : pow(pz[q], pe[q]);
     col->load =
-        tv_soil_load_pow(col->soil, col->k, col->depth, col->was.plastic, col->was.yield, pzn[q]);
+        tv_soil_load_pow(col->soil, col->k, col->depth, col->was.plastic, col->was.yield, zn);
     col->pressure = col->load.pressure;
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
