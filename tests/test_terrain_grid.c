@@ -175,6 +175,56 @@ static void large_and_tiles(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* every tile's maximum and no-data flag against a scan of its cells, on a grid of many tile
+ * columns (611: more than one span of the refresh, a partial last tile) with no-data and
+ * infinite cells, after a commit and after an edit refreshed over part of it */
+static void check_tiles(const tvTerrain* t, int32_t nx, int32_t ny) {
+  const float* h = tv_terrain_heights_const(t);
+  for (int32_t tj = 0; tj * TV_TILE < ny; tj++)
+    for (int32_t ti = 0; ti * TV_TILE < nx; ti++) {
+      float m = -INFINITY;
+      int nodata = 0;
+      for (int32_t j = tj * TV_TILE; j < (tj + 1) * TV_TILE && j < ny; j++)
+        for (int32_t i = ti * TV_TILE; i < (ti + 1) * TV_TILE && i < nx; i++) {
+          float v = h[(size_t)j * (size_t)nx + (size_t)i];
+          if (isnan(v))
+            nodata = 1;
+          else
+            m = fmaxf(m, v);
+        }
+      int32_t i0 = ti * TV_TILE, j0 = tj * TV_TILE;
+      double got = tv_terrain_max_over(t, i0, j0, i0 + TV_TILE - 1, j0 + TV_TILE - 1);
+      assert_true(got == (double)m);
+      assert_int_equal(tv_terrain_nodata_near(t, i0, j0, i0, j0), nodata);
+    }
+}
+
+static void tiles_against_scan(void** state) {
+  (void)state;
+  tvError err;
+  const int32_t nx = 611, ny = 45;
+  tvGrid g = {nx, ny, 0.01, 0, 0};
+  tvRoughSpec r = {0.0, 0.01, 2.0, 4, 0.5, 7};
+  tvTerrain* t = tv_terrain_make_rough(&g, &r, &err);
+  assert_non_null(t);
+  float* w = tv_terrain_heights(t);
+  for (int32_t k = 0; k < nx * ny; k += 97) w[k] = NAN;
+  w[5 * nx + 300] = INFINITY;
+  w[40 * nx + 610] = -INFINITY;
+  for (int32_t i = 0; i < nx; i++) w[(size_t)44 * nx + (size_t)i] = NAN; /* a row all no-data */
+  assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+  check_tiles(t, nx, ny);
+  // an edit across several spans of tiles, refreshed over it
+  w = tv_terrain_heights(t);
+  for (int32_t j = 10; j <= 30; j++)
+    for (int32_t i = 100; i <= 590; i++) w[(size_t)j * nx + (size_t)i] += 0.001f * (float)(i % 13);
+  w[20 * nx + 400] = NAN;
+  w[12 * nx + 260] = 1.0f;
+  tv_terrain_update_region(t, 100, 10, 590, 30);
+  check_tiles(t, nx, ny);
+  tv_terrain_destroy(t);
+}
+
 static void base_helpers(void** state) {
   (void)state;
   tvRng a, b;
@@ -216,10 +266,10 @@ static void base_helpers(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(grid_checks),         cmocka_unit_test(layers_and_meta),
-      cmocka_unit_test(plane_and_normal),    cmocka_unit_test(rough_deterministic),
-      cmocka_unit_test(large_and_tiles),     cmocka_unit_test(base_helpers),
-      cmocka_unit_test(edits_count_writers),
+      cmocka_unit_test(grid_checks),      cmocka_unit_test(layers_and_meta),
+      cmocka_unit_test(plane_and_normal), cmocka_unit_test(rough_deterministic),
+      cmocka_unit_test(large_and_tiles),  cmocka_unit_test(tiles_against_scan),
+      cmocka_unit_test(base_helpers),     cmocka_unit_test(edits_count_writers),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
