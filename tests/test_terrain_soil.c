@@ -77,6 +77,42 @@ static void checks_and_json(void** state) {
   assert_non_null(strstr(err.msg, "e.json"));
 }
 
+/* the law in two parts (tv_soil_load_virgin, tv_soil_load_pow, as the force gather takes it):
+ * the power is asked for exactly where Bekker's curve is read, and given pow's value the load is
+ * tv_soil_load's bit for bit; elsewhere the power given is never read */
+static void column_law_in_parts(void** state) {
+  (void)state;
+  tvSoilParams sand, rock;
+  tvError err;
+  tv_soil_named("dry_sand", &sand, &err);
+  tv_soil_named("rock", &rock, &err);
+  double k = tv_soil_modulus(&sand, 0.16);
+  double el = sand.Ke * 0.002; /* the elastic pressure at 2 mm */
+  struct {
+    const tvSoilParams* s;
+    double depth, plastic, yield;
+    int virgin;
+  } cases[] = {{&sand, 0.01, 0, 0, 1},
+               {&sand, 0.002, 0.003, el, 0},
+               {&sand, 0.002, 0.003, 0.5 * el, 1},
+               {&sand, 0.002, 0.003, NAN, 1},
+               {&sand, 0.0, 0.003, 0, 0},
+               {&sand, -0.001, 0, 0, 0},
+               {&sand, NAN, 0, 0, 0},
+               {&rock, 0.001, 0, 0, 0},
+               {&sand, 1e-9, 0, 0, 1},
+               {&sand, 0.3, 0.05, 1e5, 1}};
+  for (size_t q = 0; q < sizeof cases / sizeof cases[0]; q++) {
+    const tvSoilParams* s = cases[q].s;
+    double d = cases[q].depth, p = cases[q].plastic, y = cases[q].yield;
+    assert_int_equal(tv_soil_load_virgin(s, d, y), cases[q].virgin);
+    tvColumnLoad whole = tv_soil_load(s, k, d, p, y);
+    double zn = cases[q].virgin ? pow(p + d, s->n) : NAN;
+    tvColumnLoad parts = tv_soil_load_pow(s, k, d, p, y, zn);
+    assert_memory_equal(&parts, &whole, sizeof whole);
+  }
+}
+
 /* virgin loading follows Bekker; reloading is elastic up to the yield pressure; unloading
  * keeps the plastic part */
 static void column_law(void** state) {
@@ -380,6 +416,7 @@ int main(void) {
       cmocka_unit_test(named_sets),
       cmocka_unit_test(checks_and_json),
       cmocka_unit_test(column_law),
+      cmocka_unit_test(column_law_in_parts),
       cmocka_unit_test(deposits),
       cmocka_unit_test(deposit_work_mask_same_bits),
       cmocka_unit_test(deposit_same_as_plain_sweeps),
