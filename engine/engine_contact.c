@@ -281,6 +281,8 @@ typedef struct RowJob {
 } RowJob;
 
 static void run_row(const RowJob* j, int32_t r, int worker) {
+  // each item clears its own sums: one wide memset of them all costs more
+  memset(&j->s->acc[r], 0, sizeof(tvAcc));
   if (j->kind == 0)
     tv_rows_analytic(j->t, j->f, j->s, r, worker);
   else if (j->kind == 1)
@@ -334,7 +336,6 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
       tv_grow((void**)&s->col_count, &s->count_cap, (size_t)nrows, sizeof(int32_t)) ||
       (o.want_columns && tv_grow((void**)&s->cols, &s->cols_cap, ncols, sizeof(tvContactColumn))))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow scratch to %zu columns", ncols);
-  memset(s->acc, 0, sizeof(tvAcc) * (size_t)items);
   int parallel = threads > 1 && ncols >= TV_PARALLEL_MIN_COLUMNS;
   if (job.kind == 0 && f.an.lanes) {
     // the lane kernel's outputs: one row group's per worker
