@@ -40,6 +40,8 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->out_cols);
   free(s->cand);
   free(s->face);
+  free(s->vert_uwz);
+  free(s->vert_stamp);
   free(s->row_face_start);
   free(s->row_faces);
   free(s->plane_start);

@@ -109,6 +109,10 @@ struct tvContactScratch {
   /* slicing of mesh wheels (engine_slice.c) */
   uint32_t* cand;
   size_t cand_cap;
+  double* vert_uwz;    /* per mesh vertex: its (u, w, z) this query, valid where stamped */
+  uint32_t* vert_stamp; /* per mesh vertex: the query (vert_gen) that transformed it */
+  size_t vert_cap, vert_stamp_cap;
+  uint32_t vert_gen;
   struct tvSliceFace* face; /* the candidate faces reaching below the ground, prepared */
   size_t face_cap, nface;
   size_t nwide;            /* cand[0, nwide): the long faces (every plane tries them), by u */

@@ -339,6 +339,16 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   if (tv_grow((void**)&s->face, &s->face_cap, nc ? nc : 1, sizeof(tvSliceFace)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
 
+  // each vertex transformed once per query, where a face first uses it (stamped by query)
+  size_t scap = s->vert_stamp_cap;
+  if (tv_grow((void**)&s->vert_uwz, &s->vert_cap, 3 * (size_t)mv.nverts, sizeof(double)) ||
+      tv_grow((void**)&s->vert_stamp, &s->vert_stamp_cap, mv.nverts, sizeof(uint32_t)))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
+  if (scap != s->vert_stamp_cap || ++s->vert_gen == 0) {
+    memset(s->vert_stamp, 0, sizeof(uint32_t) * s->vert_stamp_cap);
+    s->vert_gen = 1;
+  }
+  uint32_t gen = s->vert_gen;
   // transform the candidates and keep those reaching below zcut
   double wbase = (ax ? g->y0 - f->c[1] : g->x0 - f->c[0]) + 0.5 * g->cell;
   double wrow0 = wbase + (double)r0 * g->cell; /* the first row's centre */
@@ -351,12 +361,19 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     // it see the same bits
     double P[4][3];
     for (int v = 0; v < n; v++) {
-      const double* p = mv.verts + 3 * (size_t)fv[v];
-      double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
-      double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
-      P[v][0] = ax ? x : y; /* u: along the row */
-      P[v][1] = ax ? y : x; /* w: across */
-      P[v][2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
+      double* c = s->vert_uwz + 3 * (size_t)fv[v];
+      if (s->vert_stamp[fv[v]] != gen) {
+        const double* p = mv.verts + 3 * (size_t)fv[v];
+        double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
+        double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
+        c[0] = ax ? x : y; /* u: along the row */
+        c[1] = ax ? y : x; /* w: across */
+        c[2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
+        s->vert_stamp[fv[v]] = gen;
+      }
+      P[v][0] = c[0];
+      P[v][1] = c[1];
+      P[v][2] = c[2];
     }
     double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {

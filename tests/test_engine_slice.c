@@ -287,6 +287,31 @@ static double metrics_diff(const tvVolumeMetrics* a, const tvVolumeMetrics* b) {
  * a query takes them from one template plane. It must agree with every plane cut on its own
  * (the reference) to rounding, for yawed (rows along x and along y), cambered and spun wheels,
  * both modes, on rough ground at three cell sizes; a small yaw and camber use the template */
+/* one scratch reused across meshes of different vertex counts and poses gives the bits a fresh
+ * scratch gives each query (its per-query vertex transforms are never stale) */
+static void reused_scratch_bitwise(void** state) {
+  (void)state;
+  tvTerrain* t = flat(0.005, 0.8, 0.0013);
+  tvWheel* wheels[2] = {mesh(GROUSER, TV_MESH_ENVELOPE), mesh(TORUS, TV_MESH_SOLID)};
+  double z[2] = {0.19, 0.11};
+  tvContactOptions o = tv_contact_options_default();
+  o.method = TV_METHOD_SLICE;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvError err;
+  for (int q = 0; q < 8; q++) {
+    int k = (q / 2) % 2; /* wheels 0 0 1 1 0 0 1 1: each pose after the same and the other */
+    tvPose p = tv_pose_from_euler(0.003 * q, -0.002 * q, z[k], 0.05 * (q % 3), 0.4 * q, 0.3 * q);
+    tvVolumeMetrics m, fresh;
+    assert_int_equal(tv_contact_query(t, wheels[k], &p, &o, s, &m, &err), TV_OK);
+    fresh = query(t, wheels[k], p, TV_METHOD_SLICE, 1, 0);
+    assert_true(fresh.volume > 0);
+    assert_memory_equal(&m, &fresh, sizeof m);
+  }
+  tv_contact_scratch_destroy(s);
+  for (int k = 0; k < 2; k++) tv_wheel_destroy(wheels[k]);
+  tv_terrain_destroy(t);
+}
+
 static void template_matches_plane_cuts(void** state) {
   (void)state;
   double cells[3] = {0.01, 0.005, 0.0137};
@@ -517,6 +542,7 @@ int main(void) {
       cmocka_unit_test(viper_wheel),
       cmocka_unit_test(slice_threads_bitwise),
       cmocka_unit_test(no_columns_beyond_the_sides),
+      cmocka_unit_test(reused_scratch_bitwise),
       cmocka_unit_test(template_matches_plane_cuts),
       cmocka_unit_test(envelope_cells_match_parts),
       cmocka_unit_test(envelope_ends_on_cell_edges),
