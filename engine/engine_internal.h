@@ -109,7 +109,7 @@ struct tvContactScratch {
   /* slicing of mesh wheels (engine_slice.c) */
   uint32_t* cand;
   size_t cand_cap;
-  double* vert_uwz;    /* per mesh vertex: its (u, w, z) this query, valid where stamped */
+  double* vert_uwz;     /* per mesh vertex: its (u, w, z) this query, valid where stamped */
   uint32_t* vert_stamp; /* per mesh vertex: the query (vert_gen) that transformed it */
   size_t vert_cap, vert_stamp_cap;
   uint32_t vert_gen;

@@ -148,14 +148,15 @@ static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
     int found = 0;
     F->cut[q][0] = F->cut[q][1] = 0;
     for (int e = 0; e < n && found < 2; e++)
-      if (hi[e] > lo[e] && lo[e] <= F->w[q] && hi[e] >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
+      if (hi[e] > lo[e] && lo[e] <= F->w[q] && hi[e] >= F->w[q + 1])
+        F->cut[q][found++] = (uint8_t)e;
   }
 }
 
 /* the rows [*ra, *rb] whose planes face F may meet (a row's planes lie within half a cell of
  * its centre; one row more on each side) */
-static void face_rows(const tvSliceFace* F, double wrow0, double cell, int32_t nrows,
-                      int32_t* ra, int32_t* rb) {
+static void face_rows(const tvSliceFace* F, double wrow0, double cell, int32_t nrows, int32_t* ra,
+                      int32_t* rb) {
   double a = (F->w[0] - wrow0) / cell - 0.5, b = (F->w[F->nslab] - wrow0) / cell + 0.5;
   *ra = a < 0 ? 0 : (a > nrows ? nrows : ifloor(a));
   *rb = b < 0 ? -1 : (b > nrows - 1 ? nrows - 1 : ifloor(b) + 1);
@@ -232,8 +233,7 @@ static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double (*P
   return 0;
 }
 
-static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut,
-                         double* seg);
+static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut, double* seg);
 static void sort_segments(double* seg, int32_t n);
 static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_pieces);
 static int template_sums(tvContactScratch* s);
@@ -506,8 +506,7 @@ static inline int32_t cut_face(const tvSliceFace* F, double W, double zcut, doub
 /* the segments in which plane W of row r cuts the prepared faces; those wholly at or above the
  * row's highest ground zcut are left out (nothing of them is below any cell's ground, and in
  * envelope mode what lies above them is higher still) */
-static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut,
-                         double* seg) {
+static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut, double* seg) {
   int32_t n = 0;
   // of the faces spanning every plane, those from the first with zmin below zcut to the last:
   // zmin_before falls along them, zmin_after rises
@@ -657,7 +656,7 @@ static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int 
   const int32_t stride = solid ? SEG_STRIDE : PIECE, at_slope = solid ? 5 : 4;
   int32_t k = 0;
   double* cv = c->cells;
-  double e = cell_edge(c, 1); /* the upper edge of cell k */
+  double e = cell_edge(c, 1);                     /* the upper edge of cell k */
   double a0 = 0, a1 = 0, a2 = 0, a3 = 0, len = 0; /* the sums of cell k */
   int held = 0;
   double* g = ps->ground;
@@ -1169,8 +1168,8 @@ static double line_at(const double* L, double u) {
 
 /* append the piece of line L over [a, b] to the envelope, continuing the last piece when that
  * one is the same line */
-static inline int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
-                    double b) {
+static inline int32_t emit(double* env, int32_t ne, const double* L, const double** last_line,
+                           double a, double b) {
   if (!(b > a)) return ne;
   if (ne > 0 && *last_line == L && env[PIECE * (ne - 1) + 2] == a) {
     double* o = env + PIECE * (ne - 1);
@@ -1393,7 +1392,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   double maxd = a->maxd, inv2h = f->inv2h;
   // a row inside the grid: its cells' neighbours across it are there, along it but at its ends
   int32_t nalong = along_x ? g->nx : g->ny, nacross = along_x ? g->ny : g->nx;
-  int inner = across > 0 && across + 1 < nacross;
+  // (cells idx in [1, nalong - 1): an unsigned idx - 1 below nin, none where the row is not inner)
+  uint32_t nin = across > 0 && across + 1 < nacross && nalong > 2 ? (uint32_t)(nalong - 2) : 0;
   size_t nx = (size_t)g->nx;
   // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
   double tiny = 1e-15 * wc, exponent = f->exponent;
@@ -1414,7 +1414,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     // else the careful version
     double gx, gy;
     int known = 0;
-    if (inner && idx > 0 && idx + 1 < nalong) {
+    if ((uint32_t)(idx - 1) < nin) {
       float hl = hk[-1], hn = hk[1], hd = hk[-(ptrdiff_t)nx], hu = hk[nx];
       known = isfinite(hl + hn + hd + hu);
       gx = ((double)hn - (double)hl) * inv2h;

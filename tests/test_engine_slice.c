@@ -336,8 +336,8 @@ static void template_matches_plane_cuts(void** state) {
       for (int a = 0; a < 6; a++)
         for (int b = 0; b < 3; b++) {
           double spin = 0.37 * (a + 3 * b + 7 * c), x = 0.013 * (a - b), y = 0.011 * (c - a);
-          tvPose p = tv_pose_from_euler(x, y, tv_terrain_height_at(t, x, y) + 0.232, roll[b],
-                                        spin, yaw[a]);
+          tvPose p = tv_pose_from_euler(x, y, tv_terrain_height_at(t, x, y) + 0.232, roll[b], spin,
+                                        yaw[a]);
           tvVolumeMetrics m, mr;
           assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m, &err), TV_OK);
           assert_int_equal(tv_contact_query(t, w, &p, &o, ref, &mr, &err), TV_OK);
