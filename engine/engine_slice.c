@@ -130,17 +130,22 @@ static void order_by_w(const double (*P)[3], int n, int* ord) {
 }
 
 /* a face's slabs: between consecutive vertex w the two edges (around the face) that span it;
- * a convex face has exactly two (an empty slab is never cut) */
+ * a convex face has exactly two (an empty slab is never cut). An edge spans slab q when its
+ * ends' places in the w order lie on either side of it: for a slab of length, the same as
+ * its w range holding the slab's. */
 static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
-  int ord[4];
+  int ord[4], place[4];
   order_by_w(P, n, ord);
-  for (int v = 0; v < n; v++) F->w[v] = P[ord[v]][1];
+  for (int v = 0; v < n; v++) {
+    F->w[v] = P[ord[v]][1];
+    place[ord[v]] = v;
+  }
   F->nslab = n - 1;
-  double lo[4], hi[4];
+  int lo[4], hi[4];
   for (int e = 0; e < n; e++) {
     int e1 = e + 1 < n ? e + 1 : 0;
     F->edge[e] = edge_of(P[e], P[e1]);
-    double a = P[e][1], b = P[e1][1];
+    int a = place[e], b = place[e1];
     lo[e] = a < b ? a : b;
     hi[e] = a < b ? b : a;
   }
@@ -148,8 +153,7 @@ static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
     int found = 0;
     F->cut[q][0] = F->cut[q][1] = 0;
     for (int e = 0; e < n && found < 2; e++)
-      if (hi[e] > lo[e] && lo[e] <= F->w[q] && hi[e] >= F->w[q + 1])
-        F->cut[q][found++] = (uint8_t)e;
+      if (lo[e] <= q && hi[e] > q) F->cut[q][found++] = (uint8_t)e;
   }
 }
 
