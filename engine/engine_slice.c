@@ -929,6 +929,13 @@ static void slow_cell(const RowCtx* c, const Walk* wk, int32_t k, Cursor w, doub
   if (held) flush_cell(cv, a0, a1, a2, a3, a0, g);
 }
 
+/* add_pieces for solid mode's segments, out of line: inlined into tv_slice_row it shares the
+ * registers of the envelope walk, and both run slower */
+__attribute__((noinline)) static void add_segments(const RowCtx* c, const double* seg, int32_t n,
+                                                   PlaneSums* ps) {
+  add_pieces(c, seg, n, 1, ps);
+}
+
 /* an envelope added over the row's cells, cell by cell: a step over the piece ends inside a
  * cell finds the lowest and highest point of the surface in it and whether the pieces cover it.
  * A covered cell whose surface lies wholly below its ground (the rule inside the patch) takes
@@ -1331,7 +1338,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       int32_t n = tmpl ? shift_template(s, W, zcut, seg) : cut_plane(s, r, W, zcut, seg);
       if (n == 0) continue;
       memset(&ps, 0, sizeof ps);
-      add_pieces(&c, seg, n, 1, &ps);
+      add_segments(&c, seg, n, &ps);
     } else {
       // the template's envelope read shifted, or this plane's own
       Profile pf;
