@@ -947,7 +947,7 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
   int32_t n = pf->n, len = c->len;
   double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase, cell = c->cell;
   Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
-  double g[M_N] = {0}, sf[M_N] = {0};
+  double *g = ps->ground, *sf = ps->surf; /* (zero when it starts) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
   int32_t j = 0, hi = n;
   while (j < hi) {
@@ -1080,8 +1080,6 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
   g[M_Z] += g3;
   g[M_ZZ] += g4;
   g[M_UZ] += g5;
-  memcpy(ps->ground, g, sizeof g);
-  memcpy(ps->surf, sf, sizeof sf);
 }
 
 /* a plane's moments (per unit width, times its share frac) from its sums */
