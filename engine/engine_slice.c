@@ -130,17 +130,22 @@ static void order_by_w(const double (*P)[3], int n, int* ord) {
 }
 
 /* a face's slabs: between consecutive vertex w the two edges (around the face) that span it;
- * a convex face has exactly two (an empty slab is never cut) */
+ * a convex face has exactly two (an empty slab is never cut). An edge spans slab q when its
+ * ends' places in the w order lie on either side of it: for a slab of length, the same as
+ * its w range holding the slab's. */
 static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
-  int ord[4];
+  int ord[4], place[4];
   order_by_w(P, n, ord);
-  for (int v = 0; v < n; v++) F->w[v] = P[ord[v]][1];
+  for (int v = 0; v < n; v++) {
+    F->w[v] = P[ord[v]][1];
+    place[ord[v]] = v;
+  }
   F->nslab = n - 1;
-  double lo[4], hi[4];
+  int lo[4], hi[4];
   for (int e = 0; e < n; e++) {
     int e1 = e + 1 < n ? e + 1 : 0;
     F->edge[e] = edge_of(P[e], P[e1]);
-    double a = P[e][1], b = P[e1][1];
+    int a = place[e], b = place[e1];
     lo[e] = a < b ? a : b;
     hi[e] = a < b ? b : a;
   }
@@ -148,14 +153,14 @@ static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
     int found = 0;
     F->cut[q][0] = F->cut[q][1] = 0;
     for (int e = 0; e < n && found < 2; e++)
-      if (hi[e] > lo[e] && lo[e] <= F->w[q] && hi[e] >= F->w[q + 1]) F->cut[q][found++] = (uint8_t)e;
+      if (lo[e] <= q && hi[e] > q) F->cut[q][found++] = (uint8_t)e;
   }
 }
 
 /* the rows [*ra, *rb] whose planes face F may meet (a row's planes lie within half a cell of
  * its centre; one row more on each side) */
-static void face_rows(const tvSliceFace* F, double wrow0, double cell, int32_t nrows,
-                      int32_t* ra, int32_t* rb) {
+static void face_rows(const tvSliceFace* F, double wrow0, double cell, int32_t nrows, int32_t* ra,
+                      int32_t* rb) {
   double a = (F->w[0] - wrow0) / cell - 0.5, b = (F->w[F->nslab] - wrow0) / cell + 0.5;
   *ra = a < 0 ? 0 : (a > nrows ? nrows : ifloor(a));
   *rb = b < 0 ? -1 : (b > nrows - 1 ? nrows - 1 : ifloor(b) + 1);
@@ -232,8 +237,7 @@ static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double (*P
   return 0;
 }
 
-static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut,
-                         double* seg);
+static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut, double* seg);
 static void sort_segments(double* seg, int32_t n);
 static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_pieces);
 static int template_sums(tvContactScratch* s);
@@ -339,6 +343,16 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   if (tv_grow((void**)&s->face, &s->face_cap, nc ? nc : 1, sizeof(tvSliceFace)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
 
+  // each vertex transformed once per query, where a face first uses it (stamped by query)
+  size_t scap = s->vert_stamp_cap;
+  if (tv_grow((void**)&s->vert_uwz, &s->vert_cap, 3 * (size_t)mv.nverts, sizeof(double)) ||
+      tv_grow((void**)&s->vert_stamp, &s->vert_stamp_cap, mv.nverts, sizeof(uint32_t)))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow mesh scratch");
+  if (scap != s->vert_stamp_cap || ++s->vert_gen == 0) {
+    memset(s->vert_stamp, 0, sizeof(uint32_t) * s->vert_stamp_cap);
+    s->vert_gen = 1;
+  }
+  uint32_t gen = s->vert_gen;
   // transform the candidates and keep those reaching below zcut
   double wbase = (ax ? g->y0 - f->c[1] : g->x0 - f->c[0]) + 0.5 * g->cell;
   double wrow0 = wbase + (double)r0 * g->cell; /* the first row's centre */
@@ -351,12 +365,19 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     // it see the same bits
     double P[4][3];
     for (int v = 0; v < n; v++) {
-      const double* p = mv.verts + 3 * (size_t)fv[v];
-      double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
-      double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
-      P[v][0] = ax ? x : y; /* u: along the row */
-      P[v][1] = ax ? y : x; /* w: across */
-      P[v][2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
+      double* c = s->vert_uwz + 3 * (size_t)fv[v];
+      if (s->vert_stamp[fv[v]] != gen) {
+        const double* p = mv.verts + 3 * (size_t)fv[v];
+        double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
+        double y = R[3] * p[0] + R[4] * p[1] + R[5] * p[2];
+        c[0] = ax ? x : y; /* u: along the row */
+        c[1] = ax ? y : x; /* w: across */
+        c[2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
+        s->vert_stamp[fv[v]] = gen;
+      }
+      P[v][0] = c[0];
+      P[v][1] = c[1];
+      P[v][2] = c[2];
     }
     double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
@@ -489,8 +510,7 @@ static inline int32_t cut_face(const tvSliceFace* F, double W, double zcut, doub
 /* the segments in which plane W of row r cuts the prepared faces; those wholly at or above the
  * row's highest ground zcut are left out (nothing of them is below any cell's ground, and in
  * envelope mode what lies above them is higher still) */
-static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut,
-                         double* seg) {
+static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut, double* seg) {
   int32_t n = 0;
   // of the faces spanning every plane, those from the first with zmin below zcut to the last:
   // zmin_before falls along them, zmin_after rises
@@ -640,7 +660,7 @@ static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int 
   const int32_t stride = solid ? SEG_STRIDE : PIECE, at_slope = solid ? 5 : 4;
   int32_t k = 0;
   double* cv = c->cells;
-  double e = cell_edge(c, 1); /* the upper edge of cell k */
+  double e = cell_edge(c, 1);                     /* the upper edge of cell k */
   double a0 = 0, a1 = 0, a2 = 0, a3 = 0, len = 0; /* the sums of cell k */
   int held = 0;
   double* g = ps->ground;
@@ -909,6 +929,13 @@ static void slow_cell(const RowCtx* c, const Walk* wk, int32_t k, Cursor w, doub
   if (held) flush_cell(cv, a0, a1, a2, a3, a0, g);
 }
 
+/* add_pieces for solid mode's segments, out of line: inlined into tv_slice_row it shares the
+ * registers of the envelope walk, and both run slower */
+__attribute__((noinline)) static void add_segments(const RowCtx* c, const double* seg, int32_t n,
+                                                   PlaneSums* ps) {
+  add_pieces(c, seg, n, 1, ps);
+}
+
 /* an envelope added over the row's cells, cell by cell: a step over the piece ends inside a
  * cell finds the lowest and highest point of the surface in it and whether the pieces cover it.
  * A covered cell whose surface lies wholly below its ground (the rule inside the patch) takes
@@ -920,7 +947,7 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
   int32_t n = pf->n, len = c->len;
   double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase, cell = c->cell;
   Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
-  double g[M_N] = {0}, sf[M_N] = {0};
+  double *g = ps->ground, *sf = ps->surf; /* (zero when it starts) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
   int32_t j = 0, hi = n;
   while (j < hi) {
@@ -1053,8 +1080,6 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
   g[M_Z] += g3;
   g[M_ZZ] += g4;
   g[M_UZ] += g5;
-  memcpy(ps->ground, g, sizeof g);
-  memcpy(ps->surf, sf, sizeof sf);
 }
 
 /* a plane's moments (per unit width, times its share frac) from its sums */
@@ -1152,8 +1177,8 @@ static double line_at(const double* L, double u) {
 
 /* append the piece of line L over [a, b] to the envelope, continuing the last piece when that
  * one is the same line */
-static inline int32_t emit(double* env, int32_t ne, const double* L, const double** last_line, double a,
-                    double b) {
+static inline int32_t emit(double* env, int32_t ne, const double* L, const double** last_line,
+                           double a, double b) {
   if (!(b > a)) return ne;
   if (ne > 0 && *last_line == L && env[PIECE * (ne - 1) + 2] == a) {
     double* o = env + PIECE * (ne - 1);
@@ -1311,7 +1336,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       int32_t n = tmpl ? shift_template(s, W, zcut, seg) : cut_plane(s, r, W, zcut, seg);
       if (n == 0) continue;
       memset(&ps, 0, sizeof ps);
-      add_pieces(&c, seg, n, 1, &ps);
+      add_segments(&c, seg, n, &ps);
     } else {
       // the template's envelope read shifted, or this plane's own
       Profile pf;
@@ -1376,7 +1401,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   double maxd = a->maxd, inv2h = f->inv2h;
   // a row inside the grid: its cells' neighbours across it are there, along it but at its ends
   int32_t nalong = along_x ? g->nx : g->ny, nacross = along_x ? g->ny : g->nx;
-  int inner = across > 0 && across + 1 < nacross;
+  // (cells idx in [1, nalong - 1): an unsigned idx - 1 below nin, none where the row is not inner)
+  uint32_t nin = across > 0 && across + 1 < nacross && nalong > 2 ? (uint32_t)(nalong - 2) : 0;
   size_t nx = (size_t)g->nx;
   // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
   double tiny = 1e-15 * wc, exponent = f->exponent;
@@ -1397,7 +1423,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     // else the careful version
     double gx, gy;
     int known = 0;
-    if (inner && idx > 0 && idx + 1 < nalong) {
+    if ((uint32_t)(idx - 1) < nin) {
       float hl = hk[-1], hn = hk[1], hd = hk[-(ptrdiff_t)nx], hu = hk[nx];
       known = isfinite(hl + hn + hd + hu);
       gx = ((double)hn - (double)hl) * inv2h;
