@@ -476,6 +476,27 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
   tv_lanes_setup(u);
 }
 
+/* the offset of row j from the wheel centre */
+static inline double row_dy(const tvFrame* f, const tvGrid* g, int32_t j) {
+  return g->y0 + ((double)j + 0.5) * g->cell - f->c[1];
+}
+
+/* an upright wheel's rows within yext, ja .. jb: row_dy grows with j (its rounding is
+ * monotone), so they run from the first with dy >= -yext to the last with dy <= yext; the
+ * guesses from the closed form are stepped until each row's own dy agrees */
+static void yext_rows(const tvGrid* g, tvFrame* f) {
+  double e = f->an.yext, base = (f->c[1] - g->y0) * f->an.inv_cell - 0.5;
+  double ga = ceil(base - e * f->an.inv_cell), gb = floor(base + e * f->an.inv_cell);
+  int32_t ja = ga < f->j0 ? f->j0 : ga > f->j1 + 1 ? f->j1 + 1 : (int32_t)ga;
+  int32_t jb = gb < f->j0 - 1 ? f->j0 - 1 : gb > f->j1 ? f->j1 : (int32_t)gb;
+  while (ja > f->j0 && row_dy(f, g, ja - 1) >= -e) ja--;
+  while (ja <= f->j1 && row_dy(f, g, ja) < -e) ja++;
+  while (jb < f->j1 && row_dy(f, g, jb + 1) <= e) jb++;
+  while (jb >= f->j0 && row_dy(f, g, jb) > e) jb--;
+  f->an.ja = ja;
+  f->an.jb = jb;
+}
+
 void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f) {
   tvAnalytic* an = &f->an;
   // (the lane kernel's constants are lane_setup's, the arc's arc_cover's)
@@ -508,6 +529,10 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   // (with a margin far above rounding)
   an->yext = fabs(an->ax) * an->pmax + fabs(an->ay) * an->qmax;
   an->yext += 1e-9 * an->yext + 1e-12;
+  an->inv_cell = 1.0 / f->cell;
+  an->ja = f->j0;
+  an->jb = f->j1;
+  if (an->upright) yext_rows(tv_terrain_grid(t), f);
   an->narc = -1;
   if (!an->upright && an->kind == TV_WHEEL_TORUS) arc_cover(an, f);
   // the two bounds as intervals of dx: |a_k dx + b_k dy| < m_k
@@ -515,7 +540,6 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   an->lin_b[0] = an->ax;
   an->lin_b[1] = an->ay;
   for (int k = 0; k < 2; k++) an->lin_inv[k] = fabs(lin_a[k]) > 1e-12 ? 1.0 / lin_a[k] : 0.0;
-  an->inv_cell = 1.0 / f->cell;
   // the lane kernel: upright wheels, and tori tilted by less than 60 degrees (the entry's
   // closed-form guess holds qy fixed, which a steeper tilt spoils)
   int tilted = !an->upright && an->kind == TV_WHEEL_TORUS && an->narc >= 0 && fabs(an->az) < 0.5;
@@ -548,7 +572,7 @@ static inline void upright_clip(const tvAnalytic* an, double dy, double xb, int3
  * none) */
 static inline double row_columns(const tvFrame* f, const tvGrid* g, int32_t j, int32_t* ia,
                                  int32_t* ib) {
-  double dy = g->y0 + ((double)j + 0.5) * g->cell - f->c[1];
+  double dy = row_dy(f, g, j);
   double xb = g->x0 + 0.5 * g->cell - f->c[0]; /* dx of column 0 */
   *ia = f->i0;
   *ib = f->i1;
@@ -733,6 +757,9 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   int32_t lane_row[TV_ROW_GROUP];
   int nspans = 0;
   int32_t off = 0;
+  // (rows beyond yext hold no column)
+  if (r0 < f->an.ja - f->j0) r0 = f->an.ja - f->j0;
+  if (r1 > f->an.jb - f->j0 + 1) r1 = f->an.jb - f->j0 + 1;
   for (int32_t r = r0; r < r1; r++) {
     int32_t j = f->j0 + r, ia, ib;
     double dy = row_columns(f, g, j, &ia, &ib);
@@ -766,7 +793,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   int64_t* flag = s->lane_flag + base;
   tv_lanes_rows(&f->an.lane, spans, nspans, store, &ls, z0, z1, flag);
   // the columns the kernel left, and the records and hypervolume of its simple ones
-  for (int k = 0; k < nspans; k++) {
+  for (int k = 0; k < nspans && (store || ls.special > 0); k++) {
     if (!store && spans[k].special == 0) continue;
     Row w;
     row_setup(&w, t, f, s, lane_row[k]);

@@ -57,18 +57,19 @@ typedef struct tvLaneRow {
 /* An analytic wheel's constants for one query (engine_columns.c). */
 typedef struct tvAnalytic {
   tvWheelKind kind;
-  int upright;   /* the axle horizontal */
-  int lanes;     /* the lane kernel (upright wheels and tilted tori) unless switched off */
-  double p0, p1; /* cylinder radius and width; torus outer radius and tube */
-  double Rm, hw; /* torus core radius; cylinder half width */
-  double zsafe;  /* torus: below this relative height a line meets no exit */
-  double ax, ay; /* the axle's world x and y */
-  double az;     /* and z */
-  double pc, k4; /* torus: Rm^2 - r^2, 4 Rm^2 */
-  double ex, ey; /* half a cell's extent along the axle, from x and y */
-  double pmax;   /* upright: the farthest a penetrated line lies from the axle's plane */
-  double qmax;   /* upright: the farthest along the axle */
-  double yext;   /* upright: the farthest a row holding such lines lies from the centre */
+  int upright;    /* the axle horizontal */
+  int lanes;      /* the lane kernel (upright wheels and tilted tori) unless switched off */
+  double p0, p1;  /* cylinder radius and width; torus outer radius and tube */
+  double Rm, hw;  /* torus core radius; cylinder half width */
+  double zsafe;   /* torus: below this relative height a line meets no exit */
+  double ax, ay;  /* the axle's world x and y */
+  double az;      /* and z */
+  double pc, k4;  /* torus: Rm^2 - r^2, 4 Rm^2 */
+  double ex, ey;  /* half a cell's extent along the axle, from x and y */
+  double pmax;    /* upright: the farthest a penetrated line lies from the axle's plane */
+  double qmax;    /* upright: the farthest along the axle */
+  double yext;    /* upright: the farthest a row holding such lines lies from the centre */
+  int32_t ja, jb; /* the footprint's rows within yext (all of them unless upright) */
   double lin_b[2], lin_inv[2]; /* upright: p and qy are a_k dx + lin_b[k] dy with
                                   lin_inv[k] = 1 / a_k (0 where a_k vanishes) */
   double inv_cell;
@@ -232,6 +233,7 @@ typedef struct tvLaneSums {
   double ylen[TV_LANES], yylen[TV_LANES], xylen[TV_LANES];
   double z2[TV_LANES], xz2[TV_LANES], yz2[TV_LANES], z3[TV_LANES];
   double n[TV_LANES], gx[TV_LANES], gy[TV_LANES], maxd[TV_LANES], nodata[TV_LANES];
+  int32_t special; /* the spans' columns flagged 2, all told */
 } tvLaneSums;
 
 /* The rows of spans in turn: sets ls to the sums of their simple columns and writes per

@@ -300,6 +300,7 @@ LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneSpan* spans, int nspans, in
   a.xxlen = a.xz2 = a.z3 = a.gx = a.gy = a.maxd = zero;
   a.n = a.nodata = none;
   v4d len = zero, xlen = zero, ylen = zero, yylen = zero, xylen = zero, z2 = zero, yz2 = zero;
+  int32_t special = 0;
   for (int r = 0; r < nspans; r++) {
     tvLaneSpan* sp = &spans[r];
     if (cut) cut_span(u, sp);
@@ -318,7 +319,9 @@ LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneSpan* spans, int nspans, in
     z2 += a.z2;
     yz2 += dy * a.z2;
     sp->special = (int32_t)(a.special[0] + a.special[1] + a.special[2] + a.special[3]);
+    special += sp->special;
   }
+  ls->special = special;
   memcpy(ls->len, &len, sizeof len);
   memcpy(ls->xlen, &xlen, sizeof xlen);
   memcpy(ls->ylen, &ylen, sizeof ylen);
