@@ -757,6 +757,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   int32_t lane_row[TV_ROW_GROUP];
   int nspans = 0;
   int32_t off = 0;
+  int64_t visited = 0;
   // (rows beyond yext hold no column)
   if (r0 < f->an.ja - f->j0) r0 = f->an.ja - f->j0;
   if (r1 > f->an.jb - f->j0 + 1) r1 = f->an.jb - f->j0 + 1;
@@ -764,7 +765,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
     int32_t j = f->j0 + r, ia, ib;
     double dy = row_columns(f, g, j, &ia, &ib);
     if (ib < ia) continue;
-    acc->visited += ib - ia + 1;
+    visited += ib - ia + 1;
     // the lane kernel reads the neighbours of every column: rows and columns off the border
     if (f->an.lanes && j > 0 && j + 1 < g->ny && ia > 0 && ib + 1 < g->nx) {
       tvLaneSpan* sp = &spans[nspans];
@@ -785,6 +786,7 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
       sums_store(acc, &a, g->cell * g->cell / 12.0);
     }
   }
+  acc->visited += visited;
   if (nspans == 0) return;
   tvLaneSums ls;
   int store = f->want_columns || f->exponent > 0.0;
