@@ -170,19 +170,27 @@ static void cap_box(const tvFrame* f, const Plane* pl, double zc, double lo[2], 
 
 /* cells whose squares meet [lo, hi], clamped to the grid; 0 when empty. Whole squares count:
  * a cell cut by a wheel's flat end is weighted by its covered share. */
+/* floor(x) within [lo, hi] (whole numbers; x not NaN): the clamp first, then floor by
+ * truncation, one less where that rounded a negative up */
+static inline int32_t floor_within(double x, double lo, double hi) {
+  x = x < lo ? lo : x > hi ? hi : x;
+  int32_t i = (int32_t)x;
+  return i - ((double)i > x);
+}
+
 static int box_cells(const tvGrid* g, const double lo[2], const double hi[2], int32_t* i0,
                      int32_t* i1, int32_t* j0, int32_t* j1) {
-  double a0 = floor((lo[0] - g->x0) / g->cell), a1 = floor((hi[0] - g->x0) / g->cell);
-  double b0 = floor((lo[1] - g->y0) / g->cell), b1 = floor((hi[1] - g->y0) / g->cell);
-  if (a0 < 0) a0 = 0;
-  if (b0 < 0) b0 = 0;
-  if (a1 > g->nx - 1) a1 = g->nx - 1;
-  if (b1 > g->ny - 1) b1 = g->ny - 1;
-  if (!(a0 <= a1) || !(b0 <= b1)) return 0;
-  *i0 = (int32_t)a0;
-  *i1 = (int32_t)a1;
-  *j0 = (int32_t)b0;
-  *j1 = (int32_t)b1;
+  double x0 = (lo[0] - g->x0) / g->cell, x1 = (hi[0] - g->x0) / g->cell;
+  double y0 = (lo[1] - g->y0) / g->cell, y1 = (hi[1] - g->y0) / g->cell;
+  if (x0 != x0 || x1 != x1 || y0 != y0 || y1 != y1) return 0;
+  // (a start past the last cell, or an end before the first, leaves the box empty as before)
+  int32_t a0 = floor_within(x0, 0.0, g->nx), a1 = floor_within(x1, -1.0, g->nx - 1);
+  int32_t b0 = floor_within(y0, 0.0, g->ny), b1 = floor_within(y1, -1.0, g->ny - 1);
+  if (a0 > a1 || b0 > b1) return 0;
+  *i0 = a0;
+  *i1 = a1;
+  *j0 = b0;
+  *j1 = b1;
   return 1;
 }
 
