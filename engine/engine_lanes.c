@@ -188,7 +188,10 @@ LANE_INLINE void block(const tvLaneRow* u, const RowK* rk, Acc* a, const float* 
     v4d so = K(u, RM) + vsqrt(s2), tt = so * so - c0;
     z0 = -vsqrt(tt);
     z1 = hr;
-    pen = live & (s2 > zero) & (tt > zero) & (z0 < hr);
+    pen = live & (s2 > zero) & (z0 < hr);
+    // (quiet: the ground below the hole, hr < 0, so tt = 0, z0 = -0, fails z0 < hr by itself;
+    // tt < 0 gives NaN)
+    if (clean < 2) pen &= tt > zero;
     simple = clean == 2 ? pen : pen & (hr <= K(u, HOLE));
   } else {
     v4d tt = K(u, BIGR2) - c0, zt = vsqrt(tt), aq = vabs(qy);
