@@ -207,17 +207,20 @@ LANE_INLINE void block(const tvLaneRow* u, const RowK* rk, Acc* a, const float* 
     simple &= (gs - gs) == zero;
     a->nodata -= live & (hz != hz);
   }
-  v4d len = sel(simple, z1 - z0), z2 = sel(simple, z1 * z1 - z0 * z0);
+  // the ends zeroed where not simple (their differences +0, as the differences zeroed)
+  v4d s0 = sel(simple, z0), s1 = sel(simple, z1);
+  v4d len = s1 - s0, z2 = s1 * s1 - s0 * s0;
   a->len += len;
   a->xlen += dx * len;
   a->xxlen += dx2 * len;
   a->z2 += z2;
   a->xz2 += dx * z2;
-  a->z3 += sel(simple, z1 * z1 * z1 - z0 * z0 * z0);
+  a->z3 += s1 * s1 * s1 - s0 * s0 * s0;
   a->n -= simple;
   a->gx += sel(simple, gx);
   a->gy += sel(simple, gy);
-  a->maxd = vmax(a->maxd, sel(simple, hr - z0));
+  // (a torus's top is the ground: its depth hr - z0 is the length)
+  a->maxd = vmax(a->maxd, shape == SHAPE_CYLINDER ? sel(simple, hr - z0) : len);
   if (clean < 2) {
     v4l special = pen & ~simple;
     a->special -= special;
