@@ -344,11 +344,11 @@ typedef struct Row {
  * diagonal of a cell it may cut */
 static void upright_bounds(const tvAnalytic* an, double zm, double* pmax, double* qmax) {
   double rout = an->p0;
-  *pmax = zm < 0.0 ? sqrt(fmax(0.0, rout * rout - zm * zm)) : rout;
+  *pmax = zm < 0.0 ? tv_sqrt_pos(rout * rout - zm * zm) : rout;
   *qmax = an->hw + an->ex + an->ey;
   if (an->kind == TV_WHEEL_TORUS) {
     double e = -zm - an->Rm;
-    *qmax = e > 0.0 ? sqrt(fmax(0.0, an->p1 * an->p1 - e * e)) : an->p1;
+    *qmax = e > 0.0 ? tv_sqrt_pos(an->p1 * an->p1 - e * e) : an->p1;
   }
 }
 
@@ -511,7 +511,7 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   an->Rm = an->p0 - an->p1;
   an->hw = 0.5 * an->p1;
   an->upright = fabs(f->d[1]) < 1e-12;
-  an->zsafe = -an->Rm * sqrt(fmax(0.0, 1.0 - f->d[1] * f->d[1]));
+  an->zsafe = -an->Rm * tv_sqrt_pos(1.0 - f->d[1] * f->d[1]);
   // upright wheels: the line through (dx, dy) is at distance sqrt(dx^2 + dy^2 - qy^2) from the
   // axle, qy = ax dx + ay dy its position along it, and its intervals are symmetric about 0
   an->ax = R[1];

@@ -114,7 +114,7 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   f->rout = tv_wheel_radius(w);
   f->halfw = tv_wheel_half_width(w);
   double az = f->R[7]; /* world z of the axle direction */
-  double cg = sqrt(fmax(0.0, 1.0 - az * az));
+  double cg = tv_sqrt_pos(1.0 - az * az);
   f->zlow = -(f->rout * cg + f->halfw * fabs(az));
   if (tv_wheel_kind(w) == TV_WHEEL_TORUS) {
     double outer, tube;
@@ -156,7 +156,7 @@ static void cap_box(const tvFrame* f, const Plane* pl, double zc, double lo[2], 
     if (D < -f->rout) D = -f->rout;
     srange[0] = D;
     srange[1] = f->rout;
-    trange = D > 0 ? sqrt(fmax(0.0, f->rout * f->rout - D * D)) : f->rout;
+    trange = D > 0 ? tv_sqrt_pos(f->rout * f->rout - D * D) : f->rout;
   }
   for (int k = 0; k < 2; k++) {
     double s0 = srange[0] * f1[k], s1 = srange[1] * f1[k];

@@ -173,11 +173,17 @@ static inline void tv_acc_column(tvAcc* a, const tvFrame* f, double dx, double d
   a->syz += dy * iz;
 }
 
+/* The square root of x where x > 0, else 0 (NaN too): sqrt(fmax(0, x)) without libm's fmax,
+ * a call. */
+static inline double tv_sqrt_pos(double x) {
+  return sqrt(x > 0.0 ? x : 0.0);
+}
+
 /* The wheel plane's directions for axle a (world): f1 the most downward, f2 = a x f1
  * horizontal; returns cg = sqrt(1 - a_z^2), the cosine of the camber. Below 1e-9 the wheel
  * lies flat and has no most downward direction: f1, f2 are then the world x and y. */
 static inline double tv_wheel_plane_dirs(const double a[3], double f1[3], double f2[3]) {
-  double cg = sqrt(fmax(0.0, 1.0 - a[2] * a[2]));
+  double cg = tv_sqrt_pos(1.0 - a[2] * a[2]);
   if (cg < 1e-9) {
     f1[0] = 1.0, f1[1] = 0.0, f1[2] = 0.0;
     f2[0] = 0.0, f2[1] = 1.0, f2[2] = 0.0;
