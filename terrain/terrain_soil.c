@@ -211,15 +211,29 @@ static const struct {
                     {"yield_pressure", TV_LAYER_F32}, {"shear_x", TV_LAYER_F32},
                     {"shear_y", TV_LAYER_F32},        {"shear_step", TV_LAYER_U32},
                     {"height0", TV_LAYER_F32}};
+#define STATE_LAYERS (sizeof state_layers / sizeof state_layers[0])
+
+/* where each state layer is among the terrain's (-1: not there), in one pass over them (their
+ * names are unique), a name compared only where its first letter matches */
+static void find_state_layers(const tvTerrain* t, int* at) {
+  for (size_t s = 0; s < STATE_LAYERS; s++) at[s] = -1;
+  for (int k = 0; k < t->nlayers; k++) {
+    const char* name = t->layers[k].name;
+    for (size_t s = 0; s < STATE_LAYERS; s++)
+      if (name[0] == state_layers[s].name[0] && strcmp(name, state_layers[s].name) == 0) {
+        at[s] = k;
+        break;
+      }
+  }
+}
 
 int tv_soil_prepare(tvTerrain* t, tvError* err) {
   // all there already: nothing is handed out for writing (tv_terrain_edits stays)
+  int at[STATE_LAYERS];
+  find_state_layers(t, at);
   int ready = 1;
-  for (size_t k = 0; k < sizeof state_layers / sizeof state_layers[0] && ready; k++) {
-    tvLayerType type;
-    ready = tv_terrain_layer_const(t, state_layers[k].name, &type) != NULL &&
-            type == state_layers[k].type;
-  }
+  for (size_t k = 0; k < STATE_LAYERS; k++)
+    ready &= at[k] >= 0 && t->layers[at[k]].type == state_layers[k].type;
   if (ready) return TV_OK;
   if (!tv_terrain_add_layer(t, "soil_id", TV_LAYER_U8, err) ||
       !tv_terrain_add_layer(t, "plastic_sinkage", TV_LAYER_F32, err) ||
@@ -238,13 +252,18 @@ int tv_soil_prepare(tvTerrain* t, tvError* err) {
 }
 
 void tv_soil_state(const tvTerrain* t, tvSoilState* st) {
-  st->soil = tv_terrain_layer_const(t, "soil_id", NULL);
-  st->plastic = tv_terrain_layer_const(t, "plastic_sinkage", NULL);
-  st->yield = tv_terrain_layer_const(t, "yield_pressure", NULL);
-  st->shear_x = tv_terrain_layer_const(t, "shear_x", NULL);
-  st->shear_y = tv_terrain_layer_const(t, "shear_y", NULL);
-  st->shear_step = tv_terrain_layer_const(t, "shear_step", NULL);
-  st->height0 = tv_terrain_layer_const(t, "height0", NULL);
+  int at[STATE_LAYERS];
+  find_state_layers(t, at);
+  const void* d[STATE_LAYERS];
+  for (size_t s = 0; s < STATE_LAYERS; s++) d[s] = at[s] >= 0 ? t->layers[at[s]].data : NULL;
+  // (in state_layers' order)
+  st->soil = d[0];
+  st->plastic = d[1];
+  st->yield = d[2];
+  st->shear_x = d[3];
+  st->shear_y = d[4];
+  st->shear_step = d[5];
+  st->height0 = d[6];
 }
 
 uint32_t tv_soil_step(const tvTerrain* t) {

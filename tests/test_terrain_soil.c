@@ -411,6 +411,43 @@ static void deposit_same_as_plain_sweeps_wide(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* tv_soil_state's one pass over the layers against a lookup by name for each, with layers of
+ * the same first letters as the state's and some of the state's missing */
+static void state_same_as_lookups(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {8, 8, 0.01, 0, 0};
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  static const char* const names[] = {"soil_id", "plastic_sinkage", "yield_pressure", "shear_x",
+                                      "shear_y", "shear_step",      "height0"};
+  for (int round = 0; round < 2; round++) {
+    tvSoilState st;
+    tv_soil_state(t, &st);
+    const void* got[] = {st.soil,    st.plastic,    st.yield,  st.shear_x,
+                         st.shear_y, st.shear_step, st.height0};
+    for (int k = 0; k < 7; k++) assert_ptr_equal(got[k], tv_terrain_layer_const(t, names[k], NULL));
+    // the second round: decoys first, then a few of the state's layers
+    assert_non_null(tv_terrain_add_layer(t, "shear", TV_LAYER_F32, &err));
+    assert_non_null(tv_terrain_add_layer(t, "shear_x2", TV_LAYER_F32, &err));
+    assert_non_null(tv_terrain_add_layer(t, "soil", TV_LAYER_U8, &err));
+    assert_non_null(tv_terrain_add_layer(t, "shear_y", TV_LAYER_F32, &err));
+    assert_non_null(tv_terrain_add_layer(t, "height0", TV_LAYER_F32, &err));
+    assert_non_null(tv_terrain_add_layer(t, "soil_id", TV_LAYER_U8, &err));
+  }
+  tvSoilState st;
+  tv_soil_state(t, &st);
+  assert_null(st.plastic);
+  assert_non_null(st.soil);
+  assert_non_null(st.shear_y);
+  assert_non_null(st.height0);
+  // the full set, of the right types: prepared already
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  uint64_t edits = tv_terrain_edits(t);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  assert_true(tv_terrain_edits(t) == edits);
+  tv_terrain_destroy(t);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(named_sets),
@@ -421,6 +458,7 @@ int main(void) {
       cmocka_unit_test(deposit_work_mask_same_bits),
       cmocka_unit_test(deposit_same_as_plain_sweeps),
       cmocka_unit_test(deposit_same_as_plain_sweeps_wide),
+      cmocka_unit_test(state_same_as_lookups),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
