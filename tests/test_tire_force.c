@@ -548,6 +548,66 @@ static void column_power_against_pow(void** state) {
   assert_true(p == 1.0);
 }
 
+/* the slope of a float surface at cell (i, j) as a contact normal takes it, written out plainly:
+ * central differences inside the grid, one-sided at its edges, a non-finite one left out */
+static void plain_slope(const float* h0, int nx, int ny, double cell, int i, int j, double* gx,
+                        double* gy) {
+  int il = i > 0 ? i - 1 : i, ir = i + 1 < nx ? i + 1 : i;
+  int jd = j > 0 ? j - 1 : j, ju = j + 1 < ny ? j + 1 : j;
+  double l = h0[j * nx + il], r = h0[j * nx + ir], d = h0[jd * nx + i], u = h0[ju * nx + i];
+  double sx = (ir - il) * cell, sy = (ju - jd) * cell;
+  if (isfinite(r - l) && ir > il) *gx += (r - l) / sx;
+  if (isfinite(u - d) && ju > jd) *gy += (u - d) / sy;
+}
+
+/* tv_force_contact_normal (four columns at a time inside the grid) against the plain sums in
+ * the columns' order, bit for bit: a rough surface with holes (NaN, infinities) and signed
+ * zeros, columns anywhere (edges and corners among them), every count 0 .. 9 and a long run */
+static void contact_normal_same_as_plain(void** state) {
+  (void)state;
+  enum { NX = 23, NY = 17, NC = 1003 };
+  tvError err;
+  tvGrid g = {NX, NY, 0.01, 0, 0};
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  float* h0 = tv_terrain_add_layer(t, "height0", TV_LAYER_F32, &err);
+  assert_non_null(h0);
+  uint64_t r = 0x2545f4914f6cdd1dull;
+  for (int k = 0; k < NX * NY; k++) {
+    r = r * 6364136223846793005ull + 1442695040888963407ull;
+    int pick = (int)(r >> 58);
+    double u = (double)(r >> 11) * 0x1p-53;
+    h0[k] = pick == 0   ? NAN
+            : pick == 1 ? INFINITY
+            : pick < 5  ? -0.0f
+            : pick < 8  ? 0.0f
+                        : (float)(0.05 * u);
+  }
+  static tvContactColumn cols[NC];
+  for (int q = 0; q < NC; q++) {
+    r = r * 6364136223846793005ull + 1442695040888963407ull;
+    // (mostly a patch inside the grid, a fifth anywhere)
+    int any = (r >> 60) < 3;
+    int i = (int)((r >> 20) % NX), j = (int)((r >> 40) % NY);
+    cols[q] = (tvContactColumn){.i = any ? i : 1 + i % (NX - 2), .j = any ? j : 1 + j % (NY - 2)};
+  }
+  tvVolumeMetrics m;
+  memset(&m, 0, sizeof m);
+  size_t counts[] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, NC};
+  for (size_t c = 0; c < sizeof counts / sizeof counts[0]; c++) {
+    size_t n = counts[c];
+    double gx = 0, gy = 0;
+    for (size_t q = 0; q < n; q++) plain_slope(h0, NX, NY, 0.01, cols[q].i, cols[q].j, &gx, &gy);
+    double ref[3] = {-gx / (double)n, -gy / (double)n, 1.0}, N[3];
+    double len = sqrt(ref[0] * ref[0] + ref[1] * ref[1] + ref[2] * ref[2]);
+    for (int k = 0; k < 3; k++) ref[k] /= len;
+    m.normal[0] = 0, m.normal[1] = 0, m.normal[2] = 2; /* (n = 0: the engine's normal) */
+    assert_int_equal(tv_force_contact_normal(t, &m, cols, n, N), 1);
+    if (n == 0) ref[0] = 0, ref[1] = 0, ref[2] = 1;
+    assert_memory_equal(N, ref, sizeof N);
+  }
+  tv_terrain_destroy(t);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(formulations_agree),
@@ -560,6 +620,7 @@ int main(void) {
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(column_power_against_pow),
+      cmocka_unit_test(contact_normal_same_as_plain),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

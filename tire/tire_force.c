@@ -462,39 +462,103 @@ static inline void wheel_normal(const tvWheel* w, const double* R, const double*
     n[0] = 0, n[1] = 0, n[2] = 1;
 }
 
+/* one column's part of the undisturbed surface's slope sums: central differences inside the
+ * grid, one-sided at its edges; a difference that is not finite left out */
+static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int32_t j, double* gx,
+                                double* gy) {
+  const size_t nx = (size_t)g->nx;
+  size_t k = (size_t)j * nx + (size_t)i;
+  // (inside the grid: i - 1 < nx - 2 and j - 1 < ny - 2, unsigned; none on a grid that narrow)
+  const uint32_t inx = g->nx > 2 ? (uint32_t)g->nx - 2 : 0;
+  const uint32_t iny = g->ny > 2 ? (uint32_t)g->ny - 2 : 0;
+  if ((uint32_t)i - 1u < inx && (uint32_t)j - 1u < iny) {
+    // inside the grid: central differences (of two floats, finite exactly when both are)
+    const double w2 = 2 * g->cell; /* a central difference's span */
+    double dx = (double)h0[k + 1] - (double)h0[k - 1];
+    double dy = (double)h0[k + nx] - (double)h0[k - nx];
+    if (isfinite(dx)) *gx += dx / w2;
+    if (isfinite(dy)) *gy += dy / w2;
+    return;
+  }
+  int32_t il = i > 0 ? i - 1 : i, ir = i + 1 < g->nx ? i + 1 : i;
+  int32_t jd = j > 0 ? j - 1 : j, ju = j + 1 < g->ny ? j + 1 : j;
+  double l = h0[k - (size_t)(i - il)], r = h0[k + (size_t)(ir - i)];
+  double d = h0[k - (size_t)(j - jd) * nx], u = h0[k + (size_t)(ju - j) * nx];
+  if (isfinite(l) && isfinite(r) && ir > il) *gx += (r - l) / ((ir - il) * g->cell);
+  if (isfinite(d) && isfinite(u) && ju > jd) *gy += (u - d) / ((ju - jd) * g->cell);
+}
+
+#ifdef TV_GEO_AVX2
+#include <immintrin.h>
+
+/* column_slope's sums four columns at a time where all four are inside the grid (the cell
+ * indices as int32: the caller checks the grid's size): the differences and quotients in
+ * lanes, then added in the columns' order; a left-out difference adds +0, which leaves the
+ * sums' bits alone (a sum from +0 is never -0) */
+__attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, const tvGrid* g,
+                                                            const tvContactColumn* cols,
+                                                            size_t ncols, double* gx, double* gy) {
+  double sx = *gx, sy = *gy;
+  const __m128i one = _mm_set1_epi32(1), nx = _mm_set1_epi32(g->nx);
+  const __m128i ihi = _mm_set1_epi32(g->nx - 1), jhi = _mm_set1_epi32(g->ny - 1);
+  const __m128i zero = _mm_setzero_si128();
+  // (a column as five int32 words, i then j first)
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15);
+  const __m256d w2 = _mm256_set1_pd(2 * g->cell), inf = _mm256_set1_pd(INFINITY);
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  _Static_assert(sizeof(tvContactColumn) == 5 * sizeof(int32_t), "tvContactColumn: five words");
+  size_t q = 0;
+  for (; q + 4 <= ncols; q += 4) {
+    const int* w = (const int*)(const void*)&cols[q];
+    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
+    __m128i in = _mm_and_si128(_mm_and_si128(_mm_cmpgt_epi32(i, zero), _mm_cmpgt_epi32(ihi, i)),
+                               _mm_and_si128(_mm_cmpgt_epi32(j, zero), _mm_cmpgt_epi32(jhi, j)));
+    if (_mm_movemask_epi8(in) != 0xffff) {
+      for (size_t e = q; e < q + 4; e++) column_slope(h0, g, cols[e].i, cols[e].j, &sx, &sy);
+      continue;
+    }
+    __m128i k = _mm_add_epi32(_mm_mullo_epi32(j, nx), i);
+    __m256d l = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_sub_epi32(k, one), 4));
+    __m256d r = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_add_epi32(k, one), 4));
+    __m256d d = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_sub_epi32(k, nx), 4));
+    __m256d u = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_add_epi32(k, nx), 4));
+    __m256d dx = _mm256_sub_pd(r, l), dy = _mm256_sub_pd(u, d);
+    __m256d okx = _mm256_cmp_pd(_mm256_andnot_pd(sign, dx), inf, _CMP_LT_OQ);
+    __m256d oky = _mm256_cmp_pd(_mm256_andnot_pd(sign, dy), inf, _CMP_LT_OQ);
+    double tx[4], ty[4];
+    _mm256_storeu_pd(tx, _mm256_and_pd(okx, _mm256_div_pd(dx, w2)));
+    _mm256_storeu_pd(ty, _mm256_and_pd(oky, _mm256_div_pd(dy, w2)));
+    sx += tx[0], sy += ty[0];
+    sx += tx[1], sy += ty[1];
+    sx += tx[2], sy += ty[2];
+    sx += tx[3], sy += ty[3];
+  }
+  for (; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, &sx, &sy);
+  *gx = sx, *gy = sy;
+}
+#endif
+
+/* the slope sums over the columns (column_slope's, in their order) */
+static void slope_sums(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
+                       double* gx, double* gy) {
+#ifdef TV_GEO_AVX2
+  if ((int64_t)g->nx * g->ny <= INT32_MAX && __builtin_cpu_supports("avx2")) {
+    slope_sums_avx2(h0, g, cols, ncols, gx, gy);
+    return;
+  }
+#endif
+  for (size_t q = 0; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, gx, gy);
+}
+
 /* The contact normal: the area-weighted normal of the undisturbed surface under the columns
  * (the rut a wheel sits in must not tilt its own frame); the engine's normal of the current
  * surface when the soil has no undisturbed layer. Returns 0 when there is none. */
 static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tvContactColumn* cols,
                           size_t ncols, double* N) {
   const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
-  const tvGrid* g = tv_terrain_grid(t);
   if (h0 && ncols > 0) {
     double gx = 0, gy = 0;
-    const size_t nx = (size_t)g->nx;
-    const double w2 = 2 * g->cell; /* a central difference's span */
-    // (inside the grid: i - 1 < nx - 2 and j - 1 < ny - 2, unsigned; none on a grid that narrow)
-    const uint32_t inx = g->nx > 2 ? (uint32_t)g->nx - 2 : 0;
-    const uint32_t iny = g->ny > 2 ? (uint32_t)g->ny - 2 : 0;
-    for (size_t q = 0; q < ncols; q++) {
-      int32_t i = cols[q].i, j = cols[q].j;
-      size_t k = (size_t)j * nx + (size_t)i;
-      if ((uint32_t)i - 1u < inx && (uint32_t)j - 1u < iny) {
-        // inside the grid: central differences (of two floats, finite exactly when both are)
-        double dx = (double)h0[k + 1] - (double)h0[k - 1];
-        double dy = (double)h0[k + nx] - (double)h0[k - nx];
-        if (isfinite(dx)) gx += dx / w2;
-        if (isfinite(dy)) gy += dy / w2;
-        continue;
-      }
-      int32_t il = i > 0 ? i - 1 : i, ir = i + 1 < g->nx ? i + 1 : i;
-      int32_t jd = j > 0 ? j - 1 : j, ju = j + 1 < g->ny ? j + 1 : j;
-      double l = h0[k - (size_t)(i - il)], r = h0[k + (size_t)(ir - i)];
-      double d = h0[k - (size_t)(j - jd) * (size_t)g->nx],
-             u = h0[k + (size_t)(ju - j) * (size_t)g->nx];
-      if (isfinite(l) && isfinite(r) && ir > il) gx += (r - l) / ((ir - il) * g->cell);
-      if (isfinite(d) && isfinite(u) && ju > jd) gy += (u - d) / ((ju - jd) * g->cell);
-    }
+    slope_sums(h0, tv_terrain_grid(t), cols, ncols, &gx, &gy);
     N[0] = -gx / (double)ncols;
     N[1] = -gy / (double)ncols;
     N[2] = 1.0;
@@ -505,6 +569,11 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
   if (!(n > 0)) return 0;
   for (int k = 0; k < 3; k++) N[k] /= n;
   return 1;
+}
+
+int tv_force_contact_normal(const tvTerrain* t, const tvVolumeMetrics* m,
+                            const tvContactColumn* cols, size_t ncols, double N[3]) {
+  return contact_normal(t, m, cols, ncols, N);
 }
 
 void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],

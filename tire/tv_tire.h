@@ -236,6 +236,12 @@ void tv_tire_slip(const double axle[3], const double N[3], const double v[3], co
  * [2^-300, 2^300], |e| <= 3, and for e = 1). */
 void tv_force_pow(size_t n, const double* z, const double* e, double* out);
 
+/* The contact normal a wrench takes for these columns (unit, into N): the mean slope of the
+ * undisturbed surface (layer height0) under them, m's normal where there is no such layer.
+ * Returns 0 when there is none. */
+int tv_force_contact_normal(const tvTerrain* t, const tvVolumeMetrics* m,
+                            const tvContactColumn* cols, size_t ncols, double N[3]);
+
 /* Working memory of force evaluations and commits; grows to fit, then stays. */
 typedef struct tvForceScratch tvForceScratch;
 tvForceScratch* tv_force_scratch_create(void);
