@@ -503,6 +503,50 @@ static void commit_without_balance(void** state) {
   teardown_setup(&b);
 }
 
+/* A commit handed other columns than its wrench's (the same count, one column deeper) takes
+ * them, not the wrench's gather: the soil as a fresh scratch leaves it */
+static void commit_of_other_columns(void** state) {
+  (void)state;
+  Setup a, b;
+  setup(&a, "dry_sand", 0.05);
+  setup(&b, "dry_sand", 0.05);
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvForceParams fp = tv_force_params_default();
+  tvPose p = tv_pose_from_euler(0, 0, 0.112, 0, 0, 0);
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  tvVolumeMetrics m;
+  tvError err;
+  assert_int_equal(tv_contact_query(a.t, a.w, &p, &o, a.cs, &m, &err), TV_OK);
+  size_t nc;
+  const tvContactColumn* c = tv_contact_columns(a.cs, &nc);
+  assert_true(nc > 10);
+  tvContactColumn* other = malloc(nc * sizeof *other);
+  memcpy(other, c, nc * sizeof *other);
+  other[nc / 2].depth *= 1.5f;
+  tvWrench wr;
+  assert_int_equal(tv_wheel_wrench(a.t, &a.tab, a.w, &p, &mo, &m, c, nc, &fp, a.fs, &wr, &err),
+                   TV_OK);
+  assert_int_equal(
+      tv_wheel_commit(a.t, &a.tab, a.w, &p, &mo, &m, other, nc, &fp, 0.05, 0, a.fs, NULL, &err),
+      TV_OK);
+  assert_int_equal(
+      tv_wheel_commit(b.t, &b.tab, b.w, &p, &mo, &m, other, nc, &fp, 0.05, 0, b.fs, NULL, &err),
+      TV_OK);
+  free(other);
+  const char* layers[] = {"height", "plastic_sinkage", "yield_pressure"};
+  const tvGrid* g = tv_terrain_grid(a.t);
+  size_t cells = (size_t)g->nx * (size_t)g->ny;
+  for (int k = 0; k < 3; k++)
+    assert_memory_equal(tv_terrain_layer_const(a.t, layers[k], NULL),
+                        tv_terrain_layer_const(b.t, layers[k], NULL), cells * sizeof(float));
+  teardown_setup(&a);
+  teardown_setup(&b);
+}
+
 /* The gather's powers (tv_force_pow) against libm's pow: z log-uniform over 1e-9 .. 1 m and
  * 2^-300 .. 2^300, e uniform over 0.1 .. 2 and -3 .. 3, within 4.5e-16 relative (2 ulp; 2.2e-16
  * measured); pow's own answer, bit for bit, for e = 1 and outside the domain; each pair alone (the
@@ -619,6 +663,7 @@ int main(void) {
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(commit_without_balance),
+      cmocka_unit_test(commit_of_other_columns),
       cmocka_unit_test(column_power_against_pow),
       cmocka_unit_test(contact_normal_same_as_plain),
   };

@@ -51,8 +51,7 @@ typedef struct Col {
   const tvSoilParams* soil;
   size_t idx; /* terrain cell index */
   tvColumnLoad load;
-  ColState was;          /* the state it was gathered from: the same state may reuse it */
-  tvContactColumn given; /* the column as the query gave it: the same column may reuse it */
+  ColState was; /* the state it was gathered from: the same state may reuse it */
 } Col;
 
 /* per penetrated column, its geometry, one array per component: the gather's loops over them
@@ -68,15 +67,8 @@ typedef struct ColGeo {
 } ColGeo;
 #define GEO_ARRAYS 13
 
-/* whether two columns are the same, bit for bit (in two 8-byte words and a 4-byte one) */
+/* (columns compared bit for bit as bytes: no padding in them) */
 _Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
-static inline int same_column(const tvContactColumn* a, const tvContactColumn* b) {
-  uint64_t a0, a1, b0, b1;
-  uint32_t a2, b2;
-  memcpy(&a0, a, 8), memcpy(&a1, (const char*)a + 8, 8), memcpy(&a2, (const char*)a + 16, 4);
-  memcpy(&b0, b, 8), memcpy(&b1, (const char*)b + 8, 8), memcpy(&b2, (const char*)b + 16, 4);
-  return ((a0 ^ b0) | (a1 ^ b1) | (uint64_t)(a2 ^ b2)) == 0;
-}
 
 /* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
 static double col_shear(const Col* col) {
@@ -125,6 +117,8 @@ struct tvForceScratch {
   double* geo_mem; /* the arrays of geo, geo_cap doubles each */
   size_t geo_cap;
   Gathered last;
+  tvContactColumn* given; /* the last gather's columns as the query gave them */
+  size_t given_cap;
   uint8_t* mark;
   size_t mark_cap;
   int64_t* rim;
@@ -141,6 +135,7 @@ tvForceScratch* tv_force_scratch_create(void) {
 void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
   free(s->col);
+  free(s->given);
   free(s->geo_mem);
   free(s->mark);
   free(s->rim);
@@ -624,6 +619,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
                   const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
                   double* length, double* width, double* b, tvError* err) {
   if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)) ||
+      grow((void**)&s->given, &s->given_cap, ncols ? ncols : 1, sizeof(tvContactColumn)) ||
       grow_geo(s, ncols ? ncols : 1))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
@@ -649,8 +645,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const ColGeo* geo = &s->geo;
   // each column's cell and the state it was in (as a rule every layer is there: one load each)
   for (size_t q = 0; q < ncols; q++) {
+    s->given[q] = cols[q];
     s->col[q].idx = (size_t)cols[q].j * nx + (size_t)cols[q].i;
-    s->col[q].given = cols[q];
   }
   if (full) {
     const float *pl = st.plastic, *yi = st.yield, *sx = st.shear_x, *sy = st.shear_y;
@@ -668,7 +664,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   double *p0 = geo->p[0], *p1 = geo->p[1], *p2 = geo->p[2];
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    const tvContactColumn* cc = &col->given;
+    const tvContactColumn* cc = &cols[q];
     p0[q] = x0 + (cc->i + 0.5) * cell;
     p1[q] = y0 + (cc->j + 0.5) * cell;
     p2[q] = col->was.h - 0.5 * cc->depth;
@@ -773,8 +769,7 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
       memcmp(&last->mo, mo, sizeof *mo) != 0 || memcmp(&last->kin, kin, sizeof *kin) != 0)
     return 0;
   // the same columns, bit for bit
-  for (size_t q = 0; q < ncols; q++)
-    if (!same_column(&s->col[q].given, &cols[q])) return 0;
+  if (ncols && memcmp(s->given, cols, ncols * sizeof *cols) != 0) return 0;
   // nothing written since the gather (no layer made or handed out either): the same layers,
   // and every column's state the one it read
   if (tv_terrain_edits(t) == last->edits) return 1;
@@ -799,8 +794,7 @@ static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t,
   if (!last->valid || last->t != t || last->ncols != ncols || !last->st.height0 ||
       tv_terrain_edits(t) != last->edits)
     return 0;
-  for (size_t q = 0; q < ncols; q++)
-    if (!same_column(&s->col[q].given, &cols[q])) return 0;
+  if (ncols && memcmp(s->given, cols, ncols * sizeof *cols) != 0) return 0;
   memcpy(N, last->kin.z, 3 * sizeof(double));
   return 1;
 }
