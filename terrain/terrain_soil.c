@@ -266,6 +266,20 @@ void tv_soil_state(const tvTerrain* t, tvSoilState* st) {
   st->height0 = d[6];
 }
 
+void tv_soil_layers(tvTerrain* t, tvSoilLayers* sl) {
+  int at[STATE_LAYERS];
+  find_state_layers(t, at);
+  void* d[STATE_LAYERS];
+  for (size_t s = 0; s < STATE_LAYERS; s++) d[s] = at[s] >= 0 ? t->layers[at[s]].data : NULL;
+  // handed out for writing, as tv_terrain_layer does (one count of writes for them all)
+  tv_terrain_touch(t);
+  sl->plastic = d[1];
+  sl->yield = d[2];
+  sl->shear_x = d[3];
+  sl->shear_y = d[4];
+  sl->shear_step = d[5];
+}
+
 uint32_t tv_soil_step(const tvTerrain* t) {
   return t->soil_step;
 }

@@ -147,6 +147,18 @@ typedef struct tvSoilState {
 
 void tv_soil_state(const tvTerrain* t, tvSoilState* st);
 
+/* The state layers a commit writes (NULL for one the terrain lacks), handed out for writing as
+ * tv_terrain_layer hands them out. */
+typedef struct tvSoilLayers {
+  float* plastic;
+  float* yield;
+  float* shear_x;
+  float* shear_y;
+  uint32_t* shear_step;
+} tvSoilLayers;
+
+void tv_soil_layers(tvTerrain* t, tvSoilLayers* sl);
+
 /* Accepted steps of soil deformation: every commit of a step marks the columns it touches
  * with tv_soil_step(t) + 1; tv_soil_step_end closes the step. A column's shear displacement
  * goes on accumulating only while it stays in contact from one step to the next. */

@@ -440,6 +440,21 @@ static void state_same_as_lookups(void** state) {
   assert_non_null(st.soil);
   assert_non_null(st.shear_y);
   assert_non_null(st.height0);
+  // the writable set: the same layers, handed out for writing
+  uint64_t before = tv_terrain_edits(t);
+  tvSoilLayers sl;
+  tv_soil_layers(t, &sl);
+  assert_true(tv_terrain_edits(t) > before);
+  assert_null(sl.plastic);
+  assert_ptr_equal(sl.shear_y, st.shear_y);
+  assert_ptr_equal(sl.shear_x, tv_terrain_layer_const(t, "shear_x", NULL));
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  tv_soil_layers(t, &sl);
+  void* want[] = {sl.plastic, sl.yield, sl.shear_x, sl.shear_y, sl.shear_step};
+  for (int k = 0; k < 5; k++) {
+    assert_non_null(want[k]);
+    assert_ptr_equal(want[k], tv_terrain_layer_const(t, names[k + 1], NULL));
+  }
   // the full set, of the right types: prepared already
   assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
   uint64_t edits = tv_terrain_edits(t);

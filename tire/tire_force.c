@@ -1138,11 +1138,10 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   const tvGrid* g = tv_terrain_grid(t);
   float* h = shared ? tv_terrain_layer(t, "height", NULL) : tv_terrain_heights(t);
   *touched = 1;
-  float* plastic = tv_terrain_layer(t, "plastic_sinkage", NULL);
-  float* yield = tv_terrain_layer(t, "yield_pressure", NULL);
-  float* jx = tv_terrain_layer(t, "shear_x", NULL);
-  float* jy = tv_terrain_layer(t, "shear_y", NULL);
-  uint32_t* mark = tv_terrain_layer(t, "shear_step", NULL);
+  tvSoilLayers sl;
+  tv_soil_layers(t, &sl);
+  float *plastic = sl.plastic, *yield = sl.yield, *jx = sl.shear_x, *jy = sl.shear_y;
+  uint32_t* mark = sl.shear_step;
   uint32_t step = tv_soil_step(t);
   double dA = g->cell * g->cell;
   tvSoilBalance b0;
