@@ -547,6 +547,44 @@ static void commit_of_other_columns(void** state) {
   teardown_setup(&b);
 }
 
+/* The patch's length and width against the extent of the columns' points along the heading and
+ * across it, written out here (the point on the tread, as distributed_by_hand takes it), bit
+ * for bit, for a yawed wheel at a few sinkages */
+static void patch_extent_by_hand(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.05);
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvForceParams fp = tv_force_params_default();
+  const tvGrid* g = tv_terrain_grid(s.t);
+  const float* h = tv_terrain_heights_const(s.t);
+  for (int step = 0; step < 5; step++) {
+    tvPose p = tv_pose_from_euler(0.002 * step, 0.001, 0.113 - 0.0015 * step, 0, 0, 0.4);
+    tvWrench wr;
+    const tvContactColumn* c;
+    size_t nc;
+    wheel_step(&s, p, mo, fp, 0, NULL, &wr, &c, &nc);
+    assert_true(nc > 8);
+    double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+    for (size_t q = 0; q < nc; q++) {
+      size_t k = (size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i;
+      double p0 = g->x0 + (c[q].i + 0.5) * g->cell, p1 = g->y0 + (c[q].j + 0.5) * g->cell;
+      double p2 = h[k] - 0.5 * c[q].depth;
+      double along = p0 * wr.frame[0] + p1 * wr.frame[1] + p2 * wr.frame[2];
+      double across = p0 * wr.frame[3] + p1 * wr.frame[4] + p2 * wr.frame[5];
+      xlo = fmin(xlo, along), xhi = fmax(xhi, along);
+      ylo = fmin(ylo, across), yhi = fmax(yhi, across);
+    }
+    double length = xhi - xlo + g->cell, width = yhi - ylo + g->cell;
+    assert_memory_equal(&wr.length, &length, sizeof length);
+    assert_memory_equal(&wr.width, &width, sizeof width);
+  }
+  teardown_setup(&s);
+}
+
 /* The gather's powers (tv_force_pow) against libm's pow: z log-uniform over 1e-9 .. 1 m and
  * 2^-300 .. 2^300, e uniform over 0.1 .. 2 and -3 .. 3, within 4.5e-16 relative (2 ulp; 2.2e-16
  * measured); pow's own answer, bit for bit, for e = 1 and outside the domain; each pair alone (the
@@ -664,6 +702,7 @@ int main(void) {
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
+      cmocka_unit_test(patch_extent_by_hand),
       cmocka_unit_test(column_power_against_pow),
       cmocka_unit_test(contact_normal_same_as_plain),
   };

@@ -613,6 +613,58 @@ static void kinematics(const tvWheel* w, const double* R, const double* N, const
   k->alpha = atan(k->vy / sqrt(k->vx * k->vx + e * e));
 }
 
+/* the columns' cosines clamped to at least 0.2 (NaN gives 0.2 too), and the extent of their
+ * points along the heading and across it (a NaN left out) */
+static inline void extent_lanes(size_t q, size_t n, const ColGeo* g, double* xlo, double* xhi,
+                                double* ylo, double* yhi) {
+  for (; q < n; q++) {
+    double cz = g->cosn[q], px = g->along[q], py = g->across[q];
+    g->cosn[q] = cz > 0.2 ? cz : 0.2;
+    if (px < *xlo) *xlo = px;
+    if (px > *xhi) *xhi = px;
+    if (py < *ylo) *ylo = py;
+    if (py > *yhi) *yhi = py;
+  }
+}
+
+#ifdef TV_GEO_AVX2
+/* extent_lanes four columns at a time: max_pd(c, 0.2) and min_pd(x, lo) give their second
+ * operand where either is NaN, as the compares do; the lanes' extremes then met in any order
+ * (they differ at most in the sign of a zero, which the patch's length and width do not see) */
+__attribute__((target("avx2"))) static void extent_avx2(size_t n, const ColGeo* g, double* xlo,
+                                                        double* xhi, double* ylo, double* yhi) {
+  const __m256d floor = _mm256_set1_pd(0.2);
+  __m256d xl = _mm256_set1_pd(*xlo), xh = _mm256_set1_pd(*xhi);
+  __m256d yl = _mm256_set1_pd(*ylo), yh = _mm256_set1_pd(*yhi);
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    _mm256_storeu_pd(g->cosn + q, _mm256_max_pd(_mm256_loadu_pd(g->cosn + q), floor));
+    __m256d px = _mm256_loadu_pd(g->along + q), py = _mm256_loadu_pd(g->across + q);
+    xl = _mm256_min_pd(px, xl), xh = _mm256_max_pd(px, xh);
+    yl = _mm256_min_pd(py, yl), yh = _mm256_max_pd(py, yh);
+  }
+  double l[4][4];
+  _mm256_storeu_pd(l[0], xl), _mm256_storeu_pd(l[1], xh);
+  _mm256_storeu_pd(l[2], yl), _mm256_storeu_pd(l[3], yh);
+  for (int k = 0; k < 4; k++) {
+    *xlo = l[0][k] < *xlo ? l[0][k] : *xlo, *xhi = l[1][k] > *xhi ? l[1][k] : *xhi;
+    *ylo = l[2][k] < *ylo ? l[2][k] : *ylo, *yhi = l[3][k] > *yhi ? l[3][k] : *yhi;
+  }
+  extent_lanes(q, n, g, xlo, xhi, ylo, yhi);
+}
+#endif
+
+static void patch_extent(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo,
+                         double* yhi) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) {
+    extent_avx2(n, g, xlo, xhi, ylo, yhi);
+    return;
+  }
+#endif
+  extent_lanes(0, n, g, xlo, xhi, ylo, yhi);
+}
+
 /* every column's point, normal, slip velocity, soil and pressure; the patch extents */
 static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
                   const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
@@ -689,14 +741,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   else
     tread_normals(gl, ncols, geo, c, axle);
   gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
-  for (size_t q = 0; q < ncols; q++) {
-    double cz = geo->cosn[q], px = geo->along[q], py = geo->across[q];
-    geo->cosn[q] = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
-    if (px < xlo) xlo = px;
-    if (px > xhi) xhi = px;
-    if (py < ylo) ylo = py;
-    if (py > yhi) yhi = py;
-  }
+  patch_extent(ncols, geo, &xlo, &xhi, &ylo, &yhi);
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
