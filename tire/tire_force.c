@@ -396,6 +396,7 @@ GEO_VARIANT(base, )
 static const GeoLoops geo_base = {dist2_base, dirs_base, slips_base, pow_base};
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_GEO_AVX2 1
+#include <immintrin.h>
 GEO_VARIANT(avx2, __attribute__((target("avx2"))))
 static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2, slips_avx2, pow_avx2};
 #endif
@@ -420,14 +421,43 @@ void tv_force_pow(size_t n, const double* z, const double* e, double* out) {
   column_pow(geo_loops(), n, z, e, out);
 }
 
+/* rn[q] = sqrt(rn[q]) for the squared distances from the axle (never negative: no errno); whether
+ * any root is not above 0 */
+static inline int roots_lanes(size_t q, size_t n, double* rn) {
+  int on_axle = 0;
+  for (; q < n; q++) {
+    rn[q] = sqrt(rn[q]);
+    on_axle |= !(rn[q] > 0);
+  }
+  return on_axle;
+}
+
+#ifdef TV_GEO_AVX2
+/* roots_lanes four at a time (sqrt_pd rounds as sqrt does) */
+__attribute__((target("avx2"))) static int roots_avx2(size_t n, double* rn) {
+  __m256d low = _mm256_setzero_pd();
+  const __m256d zero = _mm256_setzero_pd();
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    __m256d r = _mm256_sqrt_pd(_mm256_loadu_pd(rn + q));
+    _mm256_storeu_pd(rn + q, r);
+    low = _mm256_or_pd(low, _mm256_cmp_pd(r, zero, _CMP_NGT_UQ));
+  }
+  return (_mm256_movemask_pd(low) != 0) | roots_lanes(q, n, rn);
+}
+#endif
+
+static int distance_roots(size_t n, double* rn) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) return roots_avx2(n, rn);
+#endif
+  return roots_lanes(0, n, rn);
+}
+
 static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
                           const double* a) {
   gl->dist2(n, g, c, a);
-  int on_axle = 0;
-  for (size_t q = 0; q < n; q++) {
-    g->rn[q] = sqrt(g->rn[q]);
-    on_axle |= !(g->rn[q] > 0);
-  }
+  int on_axle = distance_roots(n, g->rn);
   gl->dirs(n, g, c, a);
   if (on_axle)
     for (size_t q = 0; q < n; q++)
@@ -484,7 +514,6 @@ static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int
 }
 
 #ifdef TV_GEO_AVX2
-#include <immintrin.h>
 
 /* column_slope's sums four columns at a time where all four are inside the grid (the cell
  * indices as int32: the caller checks the grid's size): the differences and quotients in
