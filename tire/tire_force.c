@@ -1158,6 +1158,52 @@ static inline __attribute__((always_inline)) void commit_columns(
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
 /* grow box a = {i0, j0, i1, j1} to hold box b */
+/* the columns' cells' box (i0, j0, i1, j1) grown from box */
+static inline void box_lanes(const tvContactColumn* cols, size_t q, size_t n, int32_t* box) {
+  for (; q < n; q++) {
+    int32_t ci = cols[q].i, cj = cols[q].j;
+    box[0] = ci < box[0] ? ci : box[0];
+    box[1] = cj < box[1] ? cj : box[1];
+    box[2] = ci > box[2] ? ci : box[2];
+    box[3] = cj > box[3] ? cj : box[3];
+  }
+}
+
+#ifdef TV_GEO_AVX2
+/* box_lanes four columns at a time (integers: the lanes' extremes met in any order) */
+__attribute__((target("avx2"))) static void box_avx2(const tvContactColumn* cols, size_t n,
+                                                     int32_t* box) {
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15); /* (a column: five int32 words, i, j first) */
+  __m128i il = _mm_set1_epi32(box[0]), jl = _mm_set1_epi32(box[1]);
+  __m128i ih = _mm_set1_epi32(box[2]), jh = _mm_set1_epi32(box[3]);
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    const int* w = (const int*)(const void*)&cols[q];
+    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
+    il = _mm_min_epi32(il, i), ih = _mm_max_epi32(ih, i);
+    jl = _mm_min_epi32(jl, j), jh = _mm_max_epi32(jh, j);
+  }
+  int32_t l[4][4];
+  _mm_storeu_si128((__m128i*)(void*)l[0], il), _mm_storeu_si128((__m128i*)(void*)l[1], jl);
+  _mm_storeu_si128((__m128i*)(void*)l[2], ih), _mm_storeu_si128((__m128i*)(void*)l[3], jh);
+  for (int k = 0; k < 4; k++) {
+    box[0] = l[0][k] < box[0] ? l[0][k] : box[0], box[1] = l[1][k] < box[1] ? l[1][k] : box[1];
+    box[2] = l[2][k] > box[2] ? l[2][k] : box[2], box[3] = l[3][k] > box[3] ? l[3][k] : box[3];
+  }
+  box_lanes(cols, q, n, box);
+}
+#endif
+
+static void column_box(const tvContactColumn* cols, size_t n, int32_t* box) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) {
+    box_avx2(cols, n, box);
+    return;
+  }
+#endif
+  box_lanes(cols, 0, n, box);
+}
+
 static void grow_box(int32_t* a, const int32_t* b) {
   if (b[0] < a[0]) a[0] = b[0];
   if (b[1] < a[1]) a[1] = b[1];
@@ -1221,13 +1267,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   tvSoilBalance b0;
   double displaced, transported;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
-  for (size_t q = 0; q < ncols; q++) {
-    int32_t ci = cols[q].i, cj = cols[q].j;
-    box[0] = ci < box[0] ? ci : box[0];
-    box[1] = cj < box[1] ? cj : box[1];
-    box[2] = ci > box[2] ? ci : box[2];
-    box[3] = cj > box[3] ? cj : box[3];
-  }
+  column_box(cols, ncols, box);
   // (a loop of its own for each: without a balance the shear work is left out)
   SoilLayers layers = {h, plastic, yield, jx, jy, mark};
   ColumnSums sums;
