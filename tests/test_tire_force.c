@@ -503,6 +503,88 @@ static void commit_without_balance(void** state) {
   teardown_setup(&b);
 }
 
+/* A commit handed other columns than its wrench's (the same count, one column deeper) takes
+ * them, not the wrench's gather: the soil as a fresh scratch leaves it */
+static void commit_of_other_columns(void** state) {
+  (void)state;
+  Setup a, b;
+  setup(&a, "dry_sand", 0.05);
+  setup(&b, "dry_sand", 0.05);
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvForceParams fp = tv_force_params_default();
+  tvPose p = tv_pose_from_euler(0, 0, 0.112, 0, 0, 0);
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  tvVolumeMetrics m;
+  tvError err;
+  assert_int_equal(tv_contact_query(a.t, a.w, &p, &o, a.cs, &m, &err), TV_OK);
+  size_t nc;
+  const tvContactColumn* c = tv_contact_columns(a.cs, &nc);
+  assert_true(nc > 10);
+  tvContactColumn* other = malloc(nc * sizeof *other);
+  memcpy(other, c, nc * sizeof *other);
+  other[nc / 2].depth *= 1.5f;
+  tvWrench wr;
+  assert_int_equal(tv_wheel_wrench(a.t, &a.tab, a.w, &p, &mo, &m, c, nc, &fp, a.fs, &wr, &err),
+                   TV_OK);
+  assert_int_equal(
+      tv_wheel_commit(a.t, &a.tab, a.w, &p, &mo, &m, other, nc, &fp, 0.05, 0, a.fs, NULL, &err),
+      TV_OK);
+  assert_int_equal(
+      tv_wheel_commit(b.t, &b.tab, b.w, &p, &mo, &m, other, nc, &fp, 0.05, 0, b.fs, NULL, &err),
+      TV_OK);
+  free(other);
+  const char* layers[] = {"height", "plastic_sinkage", "yield_pressure"};
+  const tvGrid* g = tv_terrain_grid(a.t);
+  size_t cells = (size_t)g->nx * (size_t)g->ny;
+  for (int k = 0; k < 3; k++)
+    assert_memory_equal(tv_terrain_layer_const(a.t, layers[k], NULL),
+                        tv_terrain_layer_const(b.t, layers[k], NULL), cells * sizeof(float));
+  teardown_setup(&a);
+  teardown_setup(&b);
+}
+
+/* The patch's length and width against the extent of the columns' points along the heading and
+ * across it, written out here (the point on the tread, as distributed_by_hand takes it), bit
+ * for bit, for a yawed wheel at a few sinkages */
+static void patch_extent_by_hand(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.05);
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvForceParams fp = tv_force_params_default();
+  const tvGrid* g = tv_terrain_grid(s.t);
+  const float* h = tv_terrain_heights_const(s.t);
+  for (int step = 0; step < 5; step++) {
+    tvPose p = tv_pose_from_euler(0.002 * step, 0.001, 0.113 - 0.0015 * step, 0, 0, 0.4);
+    tvWrench wr;
+    const tvContactColumn* c;
+    size_t nc;
+    wheel_step(&s, p, mo, fp, 0, NULL, &wr, &c, &nc);
+    assert_true(nc > 8);
+    double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+    for (size_t q = 0; q < nc; q++) {
+      size_t k = (size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i;
+      double p0 = g->x0 + (c[q].i + 0.5) * g->cell, p1 = g->y0 + (c[q].j + 0.5) * g->cell;
+      double p2 = h[k] - 0.5 * c[q].depth;
+      double along = p0 * wr.frame[0] + p1 * wr.frame[1] + p2 * wr.frame[2];
+      double across = p0 * wr.frame[3] + p1 * wr.frame[4] + p2 * wr.frame[5];
+      xlo = fmin(xlo, along), xhi = fmax(xhi, along);
+      ylo = fmin(ylo, across), yhi = fmax(yhi, across);
+    }
+    double length = xhi - xlo + g->cell, width = yhi - ylo + g->cell;
+    assert_memory_equal(&wr.length, &length, sizeof length);
+    assert_memory_equal(&wr.width, &width, sizeof width);
+  }
+  teardown_setup(&s);
+}
+
 /* The gather's powers (tv_force_pow) against libm's pow: z log-uniform over 1e-9 .. 1 m and
  * 2^-300 .. 2^300, e uniform over 0.1 .. 2 and -3 .. 3, within 4.5e-16 relative (2 ulp; 2.2e-16
  * measured); pow's own answer, bit for bit, for e = 1 and outside the domain; each pair alone (the
@@ -548,6 +630,66 @@ static void column_power_against_pow(void** state) {
   assert_true(p == 1.0);
 }
 
+/* the slope of a float surface at cell (i, j) as a contact normal takes it, written out plainly:
+ * central differences inside the grid, one-sided at its edges, a non-finite one left out */
+static void plain_slope(const float* h0, int nx, int ny, double cell, int i, int j, double* gx,
+                        double* gy) {
+  int il = i > 0 ? i - 1 : i, ir = i + 1 < nx ? i + 1 : i;
+  int jd = j > 0 ? j - 1 : j, ju = j + 1 < ny ? j + 1 : j;
+  double l = h0[j * nx + il], r = h0[j * nx + ir], d = h0[jd * nx + i], u = h0[ju * nx + i];
+  double sx = (ir - il) * cell, sy = (ju - jd) * cell;
+  if (isfinite(r - l) && ir > il) *gx += (r - l) / sx;
+  if (isfinite(u - d) && ju > jd) *gy += (u - d) / sy;
+}
+
+/* tv_force_contact_normal (four columns at a time inside the grid) against the plain sums in
+ * the columns' order, bit for bit: a rough surface with holes (NaN, infinities) and signed
+ * zeros, columns anywhere (edges and corners among them), every count 0 .. 9 and a long run */
+static void contact_normal_same_as_plain(void** state) {
+  (void)state;
+  enum { NX = 23, NY = 17, NC = 1003 };
+  tvError err;
+  tvGrid g = {NX, NY, 0.01, 0, 0};
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  float* h0 = tv_terrain_add_layer(t, "height0", TV_LAYER_F32, &err);
+  assert_non_null(h0);
+  uint64_t r = 0x2545f4914f6cdd1dull;
+  for (int k = 0; k < NX * NY; k++) {
+    r = r * 6364136223846793005ull + 1442695040888963407ull;
+    int pick = (int)(r >> 58);
+    double u = (double)(r >> 11) * 0x1p-53;
+    h0[k] = pick == 0   ? NAN
+            : pick == 1 ? INFINITY
+            : pick < 5  ? -0.0f
+            : pick < 8  ? 0.0f
+                        : (float)(0.05 * u);
+  }
+  static tvContactColumn cols[NC];
+  for (int q = 0; q < NC; q++) {
+    r = r * 6364136223846793005ull + 1442695040888963407ull;
+    // (mostly a patch inside the grid, a fifth anywhere)
+    int any = (r >> 60) < 3;
+    int i = (int)((r >> 20) % NX), j = (int)((r >> 40) % NY);
+    cols[q] = (tvContactColumn){.i = any ? i : 1 + i % (NX - 2), .j = any ? j : 1 + j % (NY - 2)};
+  }
+  tvVolumeMetrics m;
+  memset(&m, 0, sizeof m);
+  size_t counts[] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, NC};
+  for (size_t c = 0; c < sizeof counts / sizeof counts[0]; c++) {
+    size_t n = counts[c];
+    double gx = 0, gy = 0;
+    for (size_t q = 0; q < n; q++) plain_slope(h0, NX, NY, 0.01, cols[q].i, cols[q].j, &gx, &gy);
+    double ref[3] = {-gx / (double)n, -gy / (double)n, 1.0}, N[3];
+    double len = sqrt(ref[0] * ref[0] + ref[1] * ref[1] + ref[2] * ref[2]);
+    for (int k = 0; k < 3; k++) ref[k] /= len;
+    m.normal[0] = 0, m.normal[1] = 0, m.normal[2] = 2; /* (n = 0: the engine's normal) */
+    assert_int_equal(tv_force_contact_normal(t, &m, cols, n, N), 1);
+    if (n == 0) ref[0] = 0, ref[1] = 0, ref[2] = 1;
+    assert_memory_equal(N, ref, sizeof N);
+  }
+  tv_terrain_destroy(t);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(formulations_agree),
@@ -559,7 +701,10 @@ int main(void) {
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(commit_without_balance),
+      cmocka_unit_test(commit_of_other_columns),
+      cmocka_unit_test(patch_extent_by_hand),
       cmocka_unit_test(column_power_against_pow),
+      cmocka_unit_test(contact_normal_same_as_plain),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -51,8 +51,7 @@ typedef struct Col {
   const tvSoilParams* soil;
   size_t idx; /* terrain cell index */
   tvColumnLoad load;
-  ColState was;          /* the state it was gathered from: the same state may reuse it */
-  tvContactColumn given; /* the column as the query gave it: the same column may reuse it */
+  ColState was; /* the state it was gathered from: the same state may reuse it */
 } Col;
 
 /* per penetrated column, its geometry, one array per component: the gather's loops over them
@@ -68,15 +67,8 @@ typedef struct ColGeo {
 } ColGeo;
 #define GEO_ARRAYS 13
 
-/* whether two columns are the same, bit for bit (in two 8-byte words and a 4-byte one) */
+/* (columns compared bit for bit as bytes: no padding in them) */
 _Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
-static inline int same_column(const tvContactColumn* a, const tvContactColumn* b) {
-  uint64_t a0, a1, b0, b1;
-  uint32_t a2, b2;
-  memcpy(&a0, a, 8), memcpy(&a1, (const char*)a + 8, 8), memcpy(&a2, (const char*)a + 16, 4);
-  memcpy(&b0, b, 8), memcpy(&b1, (const char*)b + 8, 8), memcpy(&b2, (const char*)b + 16, 4);
-  return ((a0 ^ b0) | (a1 ^ b1) | (uint64_t)(a2 ^ b2)) == 0;
-}
 
 /* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
 static double col_shear(const Col* col) {
@@ -125,6 +117,8 @@ struct tvForceScratch {
   double* geo_mem; /* the arrays of geo, geo_cap doubles each */
   size_t geo_cap;
   Gathered last;
+  tvContactColumn* given; /* the last gather's columns as the query gave them */
+  size_t given_cap;
   uint8_t* mark;
   size_t mark_cap;
   int64_t* rim;
@@ -141,6 +135,7 @@ tvForceScratch* tv_force_scratch_create(void) {
 void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
   free(s->col);
+  free(s->given);
   free(s->geo_mem);
   free(s->mark);
   free(s->rim);
@@ -401,6 +396,7 @@ GEO_VARIANT(base, )
 static const GeoLoops geo_base = {dist2_base, dirs_base, slips_base, pow_base};
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_GEO_AVX2 1
+#include <immintrin.h>
 GEO_VARIANT(avx2, __attribute__((target("avx2"))))
 static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2, slips_avx2, pow_avx2};
 #endif
@@ -425,14 +421,43 @@ void tv_force_pow(size_t n, const double* z, const double* e, double* out) {
   column_pow(geo_loops(), n, z, e, out);
 }
 
+/* rn[q] = sqrt(rn[q]) for the squared distances from the axle (never negative: no errno); whether
+ * any root is not above 0 */
+static inline int roots_lanes(size_t q, size_t n, double* rn) {
+  int on_axle = 0;
+  for (; q < n; q++) {
+    rn[q] = sqrt(rn[q]);
+    on_axle |= !(rn[q] > 0);
+  }
+  return on_axle;
+}
+
+#ifdef TV_GEO_AVX2
+/* roots_lanes four at a time (sqrt_pd rounds as sqrt does) */
+__attribute__((target("avx2"))) static int roots_avx2(size_t n, double* rn) {
+  __m256d low = _mm256_setzero_pd();
+  const __m256d zero = _mm256_setzero_pd();
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    __m256d r = _mm256_sqrt_pd(_mm256_loadu_pd(rn + q));
+    _mm256_storeu_pd(rn + q, r);
+    low = _mm256_or_pd(low, _mm256_cmp_pd(r, zero, _CMP_NGT_UQ));
+  }
+  return (_mm256_movemask_pd(low) != 0) | roots_lanes(q, n, rn);
+}
+#endif
+
+static int distance_roots(size_t n, double* rn) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) return roots_avx2(n, rn);
+#endif
+  return roots_lanes(0, n, rn);
+}
+
 static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
                           const double* a) {
   gl->dist2(n, g, c, a);
-  int on_axle = 0;
-  for (size_t q = 0; q < n; q++) {
-    g->rn[q] = sqrt(g->rn[q]);
-    on_axle |= !(g->rn[q] > 0);
-  }
+  int on_axle = distance_roots(n, g->rn);
   gl->dirs(n, g, c, a);
   if (on_axle)
     for (size_t q = 0; q < n; q++)
@@ -462,39 +487,102 @@ static inline void wheel_normal(const tvWheel* w, const double* R, const double*
     n[0] = 0, n[1] = 0, n[2] = 1;
 }
 
+/* one column's part of the undisturbed surface's slope sums: central differences inside the
+ * grid, one-sided at its edges; a difference that is not finite left out */
+static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int32_t j, double* gx,
+                                double* gy) {
+  const size_t nx = (size_t)g->nx;
+  size_t k = (size_t)j * nx + (size_t)i;
+  // (inside the grid: i - 1 < nx - 2 and j - 1 < ny - 2, unsigned; none on a grid that narrow)
+  const uint32_t inx = g->nx > 2 ? (uint32_t)g->nx - 2 : 0;
+  const uint32_t iny = g->ny > 2 ? (uint32_t)g->ny - 2 : 0;
+  if ((uint32_t)i - 1u < inx && (uint32_t)j - 1u < iny) {
+    // inside the grid: central differences (of two floats, finite exactly when both are)
+    const double w2 = 2 * g->cell; /* a central difference's span */
+    double dx = (double)h0[k + 1] - (double)h0[k - 1];
+    double dy = (double)h0[k + nx] - (double)h0[k - nx];
+    if (isfinite(dx)) *gx += dx / w2;
+    if (isfinite(dy)) *gy += dy / w2;
+    return;
+  }
+  int32_t il = i > 0 ? i - 1 : i, ir = i + 1 < g->nx ? i + 1 : i;
+  int32_t jd = j > 0 ? j - 1 : j, ju = j + 1 < g->ny ? j + 1 : j;
+  double l = h0[k - (size_t)(i - il)], r = h0[k + (size_t)(ir - i)];
+  double d = h0[k - (size_t)(j - jd) * nx], u = h0[k + (size_t)(ju - j) * nx];
+  if (isfinite(l) && isfinite(r) && ir > il) *gx += (r - l) / ((ir - il) * g->cell);
+  if (isfinite(d) && isfinite(u) && ju > jd) *gy += (u - d) / ((ju - jd) * g->cell);
+}
+
+#ifdef TV_GEO_AVX2
+
+/* column_slope's sums four columns at a time where all four are inside the grid (the cell
+ * indices as int32: the caller checks the grid's size): the differences and quotients in
+ * lanes, then added in the columns' order; a left-out difference adds +0, which leaves the
+ * sums' bits alone (a sum from +0 is never -0) */
+__attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, const tvGrid* g,
+                                                            const tvContactColumn* cols,
+                                                            size_t ncols, double* gx, double* gy) {
+  double sx = *gx, sy = *gy;
+  const __m128i one = _mm_set1_epi32(1), nx = _mm_set1_epi32(g->nx);
+  const __m128i ihi = _mm_set1_epi32(g->nx - 1), jhi = _mm_set1_epi32(g->ny - 1);
+  const __m128i zero = _mm_setzero_si128();
+  // (a column as five int32 words, i then j first)
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15);
+  const __m256d w2 = _mm256_set1_pd(2 * g->cell), inf = _mm256_set1_pd(INFINITY);
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  _Static_assert(sizeof(tvContactColumn) == 5 * sizeof(int32_t), "tvContactColumn: five words");
+  size_t q = 0;
+  for (; q + 4 <= ncols; q += 4) {
+    const int* w = (const int*)(const void*)&cols[q];
+    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
+    __m128i in = _mm_and_si128(_mm_and_si128(_mm_cmpgt_epi32(i, zero), _mm_cmpgt_epi32(ihi, i)),
+                               _mm_and_si128(_mm_cmpgt_epi32(j, zero), _mm_cmpgt_epi32(jhi, j)));
+    if (_mm_movemask_epi8(in) != 0xffff) {
+      for (size_t e = q; e < q + 4; e++) column_slope(h0, g, cols[e].i, cols[e].j, &sx, &sy);
+      continue;
+    }
+    __m128i k = _mm_add_epi32(_mm_mullo_epi32(j, nx), i);
+    __m256d l = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_sub_epi32(k, one), 4));
+    __m256d r = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_add_epi32(k, one), 4));
+    __m256d d = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_sub_epi32(k, nx), 4));
+    __m256d u = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_add_epi32(k, nx), 4));
+    __m256d dx = _mm256_sub_pd(r, l), dy = _mm256_sub_pd(u, d);
+    __m256d okx = _mm256_cmp_pd(_mm256_andnot_pd(sign, dx), inf, _CMP_LT_OQ);
+    __m256d oky = _mm256_cmp_pd(_mm256_andnot_pd(sign, dy), inf, _CMP_LT_OQ);
+    double tx[4], ty[4];
+    _mm256_storeu_pd(tx, _mm256_and_pd(okx, _mm256_div_pd(dx, w2)));
+    _mm256_storeu_pd(ty, _mm256_and_pd(oky, _mm256_div_pd(dy, w2)));
+    sx += tx[0], sy += ty[0];
+    sx += tx[1], sy += ty[1];
+    sx += tx[2], sy += ty[2];
+    sx += tx[3], sy += ty[3];
+  }
+  for (; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, &sx, &sy);
+  *gx = sx, *gy = sy;
+}
+#endif
+
+/* the slope sums over the columns (column_slope's, in their order) */
+static void slope_sums(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
+                       double* gx, double* gy) {
+#ifdef TV_GEO_AVX2
+  if ((int64_t)g->nx * g->ny <= INT32_MAX && __builtin_cpu_supports("avx2")) {
+    slope_sums_avx2(h0, g, cols, ncols, gx, gy);
+    return;
+  }
+#endif
+  for (size_t q = 0; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, gx, gy);
+}
+
 /* The contact normal: the area-weighted normal of the undisturbed surface under the columns
  * (the rut a wheel sits in must not tilt its own frame); the engine's normal of the current
  * surface when the soil has no undisturbed layer. Returns 0 when there is none. */
 static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tvContactColumn* cols,
                           size_t ncols, double* N) {
   const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
-  const tvGrid* g = tv_terrain_grid(t);
   if (h0 && ncols > 0) {
     double gx = 0, gy = 0;
-    const size_t nx = (size_t)g->nx;
-    const double w2 = 2 * g->cell; /* a central difference's span */
-    // (inside the grid: i - 1 < nx - 2 and j - 1 < ny - 2, unsigned; none on a grid that narrow)
-    const uint32_t inx = g->nx > 2 ? (uint32_t)g->nx - 2 : 0;
-    const uint32_t iny = g->ny > 2 ? (uint32_t)g->ny - 2 : 0;
-    for (size_t q = 0; q < ncols; q++) {
-      int32_t i = cols[q].i, j = cols[q].j;
-      size_t k = (size_t)j * nx + (size_t)i;
-      if ((uint32_t)i - 1u < inx && (uint32_t)j - 1u < iny) {
-        // inside the grid: central differences (of two floats, finite exactly when both are)
-        double dx = (double)h0[k + 1] - (double)h0[k - 1];
-        double dy = (double)h0[k + nx] - (double)h0[k - nx];
-        if (isfinite(dx)) gx += dx / w2;
-        if (isfinite(dy)) gy += dy / w2;
-        continue;
-      }
-      int32_t il = i > 0 ? i - 1 : i, ir = i + 1 < g->nx ? i + 1 : i;
-      int32_t jd = j > 0 ? j - 1 : j, ju = j + 1 < g->ny ? j + 1 : j;
-      double l = h0[k - (size_t)(i - il)], r = h0[k + (size_t)(ir - i)];
-      double d = h0[k - (size_t)(j - jd) * (size_t)g->nx],
-             u = h0[k + (size_t)(ju - j) * (size_t)g->nx];
-      if (isfinite(l) && isfinite(r) && ir > il) gx += (r - l) / ((ir - il) * g->cell);
-      if (isfinite(d) && isfinite(u) && ju > jd) gy += (u - d) / ((ju - jd) * g->cell);
-    }
+    slope_sums(h0, tv_terrain_grid(t), cols, ncols, &gx, &gy);
     N[0] = -gx / (double)ncols;
     N[1] = -gy / (double)ncols;
     N[2] = 1.0;
@@ -505,6 +593,11 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
   if (!(n > 0)) return 0;
   for (int k = 0; k < 3; k++) N[k] /= n;
   return 1;
+}
+
+int tv_force_contact_normal(const tvTerrain* t, const tvVolumeMetrics* m,
+                            const tvContactColumn* cols, size_t ncols, double N[3]) {
+  return contact_normal(t, m, cols, ncols, N);
 }
 
 void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],
@@ -549,12 +642,65 @@ static void kinematics(const tvWheel* w, const double* R, const double* N, const
   k->alpha = atan(k->vy / sqrt(k->vx * k->vx + e * e));
 }
 
+/* the columns' cosines clamped to at least 0.2 (NaN gives 0.2 too), and the extent of their
+ * points along the heading and across it (a NaN left out) */
+static inline void extent_lanes(size_t q, size_t n, const ColGeo* g, double* xlo, double* xhi,
+                                double* ylo, double* yhi) {
+  for (; q < n; q++) {
+    double cz = g->cosn[q], px = g->along[q], py = g->across[q];
+    g->cosn[q] = cz > 0.2 ? cz : 0.2;
+    if (px < *xlo) *xlo = px;
+    if (px > *xhi) *xhi = px;
+    if (py < *ylo) *ylo = py;
+    if (py > *yhi) *yhi = py;
+  }
+}
+
+#ifdef TV_GEO_AVX2
+/* extent_lanes four columns at a time: max_pd(c, 0.2) and min_pd(x, lo) give their second
+ * operand where either is NaN, as the compares do; the lanes' extremes then met in any order
+ * (they differ at most in the sign of a zero, which the patch's length and width do not see) */
+__attribute__((target("avx2"))) static void extent_avx2(size_t n, const ColGeo* g, double* xlo,
+                                                        double* xhi, double* ylo, double* yhi) {
+  const __m256d floor = _mm256_set1_pd(0.2);
+  __m256d xl = _mm256_set1_pd(*xlo), xh = _mm256_set1_pd(*xhi);
+  __m256d yl = _mm256_set1_pd(*ylo), yh = _mm256_set1_pd(*yhi);
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    _mm256_storeu_pd(g->cosn + q, _mm256_max_pd(_mm256_loadu_pd(g->cosn + q), floor));
+    __m256d px = _mm256_loadu_pd(g->along + q), py = _mm256_loadu_pd(g->across + q);
+    xl = _mm256_min_pd(px, xl), xh = _mm256_max_pd(px, xh);
+    yl = _mm256_min_pd(py, yl), yh = _mm256_max_pd(py, yh);
+  }
+  double l[4][4];
+  _mm256_storeu_pd(l[0], xl), _mm256_storeu_pd(l[1], xh);
+  _mm256_storeu_pd(l[2], yl), _mm256_storeu_pd(l[3], yh);
+  for (int k = 0; k < 4; k++) {
+    *xlo = l[0][k] < *xlo ? l[0][k] : *xlo, *xhi = l[1][k] > *xhi ? l[1][k] : *xhi;
+    *ylo = l[2][k] < *ylo ? l[2][k] : *ylo, *yhi = l[3][k] > *yhi ? l[3][k] : *yhi;
+  }
+  extent_lanes(q, n, g, xlo, xhi, ylo, yhi);
+}
+#endif
+
+static void patch_extent(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo,
+                         double* yhi) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) {
+    extent_avx2(n, g, xlo, xhi, ylo, yhi);
+    return;
+  }
+#endif
+  extent_lanes(0, n, g, xlo, xhi, ylo, yhi);
+}
+
 /* every column's point, normal, slip velocity, soil and pressure; the patch extents */
 static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
                   const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
                   const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
                   double* length, double* width, double* b, tvError* err) {
   if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)) ||
+      grow((void**)&s->given, &s->given_cap, ncols ? ncols : 1, sizeof(tvContactColumn)) ||
       grow_geo(s, ncols ? ncols : 1))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
@@ -580,8 +726,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const ColGeo* geo = &s->geo;
   // each column's cell and the state it was in (as a rule every layer is there: one load each)
   for (size_t q = 0; q < ncols; q++) {
+    s->given[q] = cols[q];
     s->col[q].idx = (size_t)cols[q].j * nx + (size_t)cols[q].i;
-    s->col[q].given = cols[q];
   }
   if (full) {
     const float *pl = st.plastic, *yi = st.yield, *sx = st.shear_x, *sy = st.shear_y;
@@ -599,7 +745,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   double *p0 = geo->p[0], *p1 = geo->p[1], *p2 = geo->p[2];
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    const tvContactColumn* cc = &col->given;
+    const tvContactColumn* cc = &cols[q];
     p0[q] = x0 + (cc->i + 0.5) * cell;
     p1[q] = y0 + (cc->j + 0.5) * cell;
     p2[q] = col->was.h - 0.5 * cc->depth;
@@ -624,14 +770,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   else
     tread_normals(gl, ncols, geo, c, axle);
   gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
-  for (size_t q = 0; q < ncols; q++) {
-    double cz = geo->cosn[q], px = geo->along[q], py = geo->across[q];
-    geo->cosn[q] = cz > 0.2 ? cz : 0.2; /* (fmax: NaN gives 0.2 too) */
-    if (px < xlo) xlo = px;
-    if (px > xhi) xhi = px;
-    if (py < ylo) ylo = py;
-    if (py > yhi) yhi = py;
-  }
+  patch_extent(ncols, geo, &xlo, &xhi, &ylo, &yhi);
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
@@ -704,8 +843,7 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
       memcmp(&last->mo, mo, sizeof *mo) != 0 || memcmp(&last->kin, kin, sizeof *kin) != 0)
     return 0;
   // the same columns, bit for bit
-  for (size_t q = 0; q < ncols; q++)
-    if (!same_column(&s->col[q].given, &cols[q])) return 0;
+  if (ncols && memcmp(s->given, cols, ncols * sizeof *cols) != 0) return 0;
   // nothing written since the gather (no layer made or handed out either): the same layers,
   // and every column's state the one it read
   if (tv_terrain_edits(t) == last->edits) return 1;
@@ -730,8 +868,7 @@ static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t,
   if (!last->valid || last->t != t || last->ncols != ncols || !last->st.height0 ||
       tv_terrain_edits(t) != last->edits)
     return 0;
-  for (size_t q = 0; q < ncols; q++)
-    if (!same_column(&s->col[q].given, &cols[q])) return 0;
+  if (ncols && memcmp(s->given, cols, ncols * sizeof *cols) != 0) return 0;
   memcpy(N, last->kin.z, 3 * sizeof(double));
   return 1;
 }
@@ -1021,6 +1158,52 @@ static inline __attribute__((always_inline)) void commit_columns(
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
 /* grow box a = {i0, j0, i1, j1} to hold box b */
+/* the columns' cells' box (i0, j0, i1, j1) grown from box */
+static inline void box_lanes(const tvContactColumn* cols, size_t q, size_t n, int32_t* box) {
+  for (; q < n; q++) {
+    int32_t ci = cols[q].i, cj = cols[q].j;
+    box[0] = ci < box[0] ? ci : box[0];
+    box[1] = cj < box[1] ? cj : box[1];
+    box[2] = ci > box[2] ? ci : box[2];
+    box[3] = cj > box[3] ? cj : box[3];
+  }
+}
+
+#ifdef TV_GEO_AVX2
+/* box_lanes four columns at a time (integers: the lanes' extremes met in any order) */
+__attribute__((target("avx2"))) static void box_avx2(const tvContactColumn* cols, size_t n,
+                                                     int32_t* box) {
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15); /* (a column: five int32 words, i, j first) */
+  __m128i il = _mm_set1_epi32(box[0]), jl = _mm_set1_epi32(box[1]);
+  __m128i ih = _mm_set1_epi32(box[2]), jh = _mm_set1_epi32(box[3]);
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    const int* w = (const int*)(const void*)&cols[q];
+    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
+    il = _mm_min_epi32(il, i), ih = _mm_max_epi32(ih, i);
+    jl = _mm_min_epi32(jl, j), jh = _mm_max_epi32(jh, j);
+  }
+  int32_t l[4][4];
+  _mm_storeu_si128((__m128i*)(void*)l[0], il), _mm_storeu_si128((__m128i*)(void*)l[1], jl);
+  _mm_storeu_si128((__m128i*)(void*)l[2], ih), _mm_storeu_si128((__m128i*)(void*)l[3], jh);
+  for (int k = 0; k < 4; k++) {
+    box[0] = l[0][k] < box[0] ? l[0][k] : box[0], box[1] = l[1][k] < box[1] ? l[1][k] : box[1];
+    box[2] = l[2][k] > box[2] ? l[2][k] : box[2], box[3] = l[3][k] > box[3] ? l[3][k] : box[3];
+  }
+  box_lanes(cols, q, n, box);
+}
+#endif
+
+static void column_box(const tvContactColumn* cols, size_t n, int32_t* box) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) {
+    box_avx2(cols, n, box);
+    return;
+  }
+#endif
+  box_lanes(cols, 0, n, box);
+}
+
 static void grow_box(int32_t* a, const int32_t* b) {
   if (b[0] < a[0]) a[0] = b[0];
   if (b[1] < a[1]) a[1] = b[1];
@@ -1075,23 +1258,16 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   const tvGrid* g = tv_terrain_grid(t);
   float* h = shared ? tv_terrain_layer(t, "height", NULL) : tv_terrain_heights(t);
   *touched = 1;
-  float* plastic = tv_terrain_layer(t, "plastic_sinkage", NULL);
-  float* yield = tv_terrain_layer(t, "yield_pressure", NULL);
-  float* jx = tv_terrain_layer(t, "shear_x", NULL);
-  float* jy = tv_terrain_layer(t, "shear_y", NULL);
-  uint32_t* mark = tv_terrain_layer(t, "shear_step", NULL);
+  tvSoilLayers sl;
+  tv_soil_layers(t, &sl);
+  float *plastic = sl.plastic, *yield = sl.yield, *jx = sl.shear_x, *jy = sl.shear_y;
+  uint32_t* mark = sl.shear_step;
   uint32_t step = tv_soil_step(t);
   double dA = g->cell * g->cell;
   tvSoilBalance b0;
   double displaced, transported;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
-  for (size_t q = 0; q < ncols; q++) {
-    int32_t ci = cols[q].i, cj = cols[q].j;
-    box[0] = ci < box[0] ? ci : box[0];
-    box[1] = cj < box[1] ? cj : box[1];
-    box[2] = ci > box[2] ? ci : box[2];
-    box[3] = cj > box[3] ? cj : box[3];
-  }
+  column_box(cols, ncols, box);
   // (a loop of its own for each: without a balance the shear work is left out)
   SoilLayers layers = {h, plastic, yield, jx, jy, mark};
   ColumnSums sums;
