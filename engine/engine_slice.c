@@ -141,19 +141,22 @@ static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
     place[ord[v]] = v;
   }
   F->nslab = n - 1;
-  int lo[4], hi[4];
-  for (int e = 0; e < n; e++) {
-    int e1 = e + 1 < n ? e + 1 : 0;
-    F->edge[e] = edge_of(P[e], P[e1]);
-    int a = place[e], b = place[e1];
-    lo[e] = a < b ? a : b;
-    hi[e] = a < b ? b : a;
-  }
-  for (int q = 0; q < n - 1; q++) {
+  for (int e = 0; e < n; e++) F->edge[e] = edge_of(P[e], P[e + 1 < n ? e + 1 : 0]);
+  // the first slab is spanned by the two edges at the lowest vertex, the last by those at the
+  // highest (edges v - 1 and v, in ascending order)
+  int v0 = ord[0], v1 = ord[n - 1];
+  F->cut[0][0] = (uint8_t)(v0 > 0 ? v0 - 1 : v0);
+  F->cut[0][1] = (uint8_t)(v0 > 0 ? v0 : n - 1);
+  F->cut[n - 2][0] = (uint8_t)(v1 > 0 ? v1 - 1 : v1);
+  F->cut[n - 2][1] = (uint8_t)(v1 > 0 ? v1 : n - 1);
+  // a quad's middle slab: the edges whose ends lie on either side of it
+  if (n == 4) {
     int found = 0;
-    F->cut[q][0] = F->cut[q][1] = 0;
-    for (int e = 0; e < n && found < 2; e++)
-      if (lo[e] <= q && hi[e] > q) F->cut[q][found++] = (uint8_t)e;
+    F->cut[1][0] = F->cut[1][1] = 0;
+    for (int e = 0; e < 4 && found < 2; e++) {
+      int a = place[e], b = place[(e + 1) & 3];
+      if ((a <= 1) != (b <= 1)) F->cut[1][found++] = (uint8_t)e;
+    }
   }
 }
 
