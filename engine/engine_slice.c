@@ -118,15 +118,18 @@ static int32_t ifloor(double x) {
 
 /* the vertices of a face ordered by w (ties lexicographically) */
 static void order_by_w(const double (*P)[3], int n, int* ord) {
-  for (int i = 0; i < n; i++) ord[i] = i;
-  for (int i = 1; i < n; i++)
-    for (int j = i; j > 0; j--) {
-      const double *a = P[ord[j - 1]], *b = P[ord[j]];
+  ord[0] = 0;
+  for (int i = 1; i < n; i++) {
+    // insertion: the vertices after vertex i move up one place
+    const double* b = P[i];
+    int j = i;
+    for (; j > 0; j--) {
+      const double* a = P[ord[j - 1]];
       if (!(a[1] > b[1] || (a[1] == b[1] && before(b, a)))) break;
-      int t = ord[j - 1];
-      ord[j - 1] = ord[j];
-      ord[j] = t;
+      ord[j] = ord[j - 1];
     }
+    ord[j] = i;
+  }
 }
 
 /* a face's slabs: between consecutive vertex w the two edges (around the face) that span it;
