@@ -225,7 +225,8 @@ static inline double normalize(double* v) {
 /* The gather's vector loops (GEO_LOOP: inlined into one variant per instruction set, below).
  * The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
  * (world, unit) through c in the wheel's plane; (0, 0, 1) on the axle. In three loops: the
- * squared distances from the axle, their roots (scalar: sqrt may set errno), the normals. */
+ * squared distances from the axle, their roots (roots_lanes: sqrt in a loop of its own, since
+ * it may set errno; AVX2's sqrt_pd below), the normals. */
 #define GEO_LOOP static inline __attribute__((always_inline))
 GEO_LOOP void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
                           const double* restrict pz, const double* c, const double* a,
@@ -390,23 +391,24 @@ typedef struct GeoLoops {
   void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
                 const Kin* kin);
   void (*pow)(size_t n, const double* z, const double* e, double* out);
+  /* written with intrinsics where AVX2 has them (below): the roots, the patch's extent, the
+   * contact normal's slope sums, the columns' box */
+  int (*roots)(size_t n, double* rn);
+  void (*extent)(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo, double* yhi);
+  void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
+                 double* gx, double* gy);
+  void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
 } GeoLoops;
 
+/* the table for this machine (defined below, once every loop is) */
+static const GeoLoops* geo_loops(void);
+
 GEO_VARIANT(base, )
-static const GeoLoops geo_base = {dist2_base, dirs_base, slips_base, pow_base};
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TV_GEO_AVX2 1
 #include <immintrin.h>
 GEO_VARIANT(avx2, __attribute__((target("avx2"))))
-static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2, slips_avx2, pow_avx2};
 #endif
-
-static const GeoLoops* geo_loops(void) {
-#ifdef TV_GEO_AVX2
-  if (__builtin_cpu_supports("avx2")) return &geo_avx2;
-#endif
-  return &geo_base;
-}
 
 /* z^e for n columns: pow_lanes where it holds, libm's pow elsewhere (and for e = 1, which pow
  * gives exactly) */
@@ -447,17 +449,14 @@ __attribute__((target("avx2"))) static int roots_avx2(size_t n, double* rn) {
 }
 #endif
 
-static int distance_roots(size_t n, double* rn) {
-#ifdef TV_GEO_AVX2
-  if (__builtin_cpu_supports("avx2")) return roots_avx2(n, rn);
-#endif
+static int roots_base(size_t n, double* rn) {
   return roots_lanes(0, n, rn);
 }
 
 static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
                           const double* a) {
   gl->dist2(n, g, c, a);
-  int on_axle = distance_roots(n, g->rn);
+  int on_axle = gl->roots(n, g->rn);
   gl->dirs(n, g, c, a);
   if (on_axle)
     for (size_t q = 0; q < n; q++)
@@ -530,7 +529,6 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
   const __m128i rec = _mm_setr_epi32(0, 5, 10, 15);
   const __m256d w2 = _mm256_set1_pd(2 * g->cell), inf = _mm256_set1_pd(INFINITY);
   const __m256d sign = _mm256_set1_pd(-0.0);
-  _Static_assert(sizeof(tvContactColumn) == 5 * sizeof(int32_t), "tvContactColumn: five words");
   size_t q = 0;
   for (; q + 4 <= ncols; q += 4) {
     const int* w = (const int*)(const void*)&cols[q];
@@ -562,16 +560,19 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
 }
 #endif
 
-/* the slope sums over the columns (column_slope's, in their order) */
+static void slope_sums_base(const float* h0, const tvGrid* g, const tvContactColumn* cols,
+                            size_t ncols, double* gx, double* gy) {
+  for (size_t q = 0; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, gx, gy);
+}
+
+/* the slope sums over the columns (column_slope's, in their order); the lanes index cells by
+ * int32, so larger grids take the plain loop */
 static void slope_sums(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
                        double* gx, double* gy) {
-#ifdef TV_GEO_AVX2
-  if ((int64_t)g->nx * g->ny <= INT32_MAX && __builtin_cpu_supports("avx2")) {
-    slope_sums_avx2(h0, g, cols, ncols, gx, gy);
-    return;
-  }
-#endif
-  for (size_t q = 0; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, gx, gy);
+  if ((int64_t)g->nx * g->ny > INT32_MAX)
+    slope_sums_base(h0, g, cols, ncols, gx, gy);
+  else
+    geo_loops()->slopes(h0, g, cols, ncols, gx, gy);
 }
 
 /* The contact normal: the area-weighted normal of the undisturbed surface under the columns
@@ -683,14 +684,8 @@ __attribute__((target("avx2"))) static void extent_avx2(size_t n, const ColGeo* 
 }
 #endif
 
-static void patch_extent(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo,
-                         double* yhi) {
-#ifdef TV_GEO_AVX2
-  if (__builtin_cpu_supports("avx2")) {
-    extent_avx2(n, g, xlo, xhi, ylo, yhi);
-    return;
-  }
-#endif
+static void extent_base(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo,
+                        double* yhi) {
   extent_lanes(0, n, g, xlo, xhi, ylo, yhi);
 }
 
@@ -770,7 +765,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   else
     tread_normals(gl, ncols, geo, c, axle);
   gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
-  patch_extent(ncols, geo, &xlo, &xhi, &ylo, &yhi);
+  gl->extent(ncols, geo, &xlo, &xhi, &ylo, &yhi);
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
@@ -1154,10 +1149,6 @@ static inline __attribute__((always_inline)) void commit_columns(
   out->transported = transported;
 }
 
-/* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
- * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
- * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
-/* grow box a = {i0, j0, i1, j1} to hold box b */
 /* the columns' cells' box (i0, j0, i1, j1) grown from box */
 static inline void box_lanes(const tvContactColumn* cols, size_t q, size_t n, int32_t* box) {
   for (; q < n; q++) {
@@ -1194,16 +1185,25 @@ __attribute__((target("avx2"))) static void box_avx2(const tvContactColumn* cols
 }
 #endif
 
-static void column_box(const tvContactColumn* cols, size_t n, int32_t* box) {
-#ifdef TV_GEO_AVX2
-  if (__builtin_cpu_supports("avx2")) {
-    box_avx2(cols, n, box);
-    return;
-  }
-#endif
+static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
+static const GeoLoops geo_base = {dist2_base, dirs_base,   slips_base,      pow_base,
+                                  roots_base, extent_base, slope_sums_base, box_base};
+#ifdef TV_GEO_AVX2
+static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2,   slips_avx2,      pow_avx2,
+                                  roots_avx2, extent_avx2, slope_sums_avx2, box_avx2};
+#endif
+
+static const GeoLoops* geo_loops(void) {
+#ifdef TV_GEO_AVX2
+  if (__builtin_cpu_supports("avx2")) return &geo_avx2;
+#endif
+  return &geo_base;
+}
+
+/* grow box a = {i0, j0, i1, j1} to hold box b */
 static void grow_box(int32_t* a, const int32_t* b) {
   if (b[0] < a[0]) a[0] = b[0];
   if (b[1] < a[1]) a[1] = b[1];
@@ -1211,6 +1211,9 @@ static void grow_box(int32_t* a, const int32_t* b) {
   if (b[3] > a[3]) a[3] = b[3];
 }
 
+/* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
+ * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
+ * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
 static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
                       const tvWheelMotion* mo, const tvVolumeMetrics* m,
                       const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
@@ -1267,7 +1270,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   tvSoilBalance b0;
   double displaced, transported;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
-  column_box(cols, ncols, box);
+  geo_loops()->box(cols, ncols, box);
   // (a loop of its own for each: without a balance the shear work is left out)
   SoilLayers layers = {h, plastic, yield, jx, jy, mark};
   ColumnSums sums;
