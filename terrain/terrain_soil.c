@@ -203,7 +203,9 @@ double tv_soil_slip_factor(const tvSoilParams* s, double slip) {
   return 1.0 + s->slip_sinkage * ((1.0 + i) / (1.0 - 0.5 * i) - 1.0);
 }
 
-/* the state layers a soil needs, with their types */
+/* the state layers a soil needs, with their types (height0 last: the undisturbed surface, a copy
+ * of the heights when it is made) */
+enum { ST_SOIL, ST_PLASTIC, ST_YIELD, ST_SHEAR_X, ST_SHEAR_Y, ST_SHEAR_STEP, ST_HEIGHT0 };
 static const struct {
   const char* name;
   tvLayerType type;
@@ -227,6 +229,13 @@ static void find_state_layers(const tvTerrain* t, int* at) {
   }
 }
 
+/* each state layer's data (NULL: not there), in state_layers' order */
+static void state_data(const tvTerrain* t, void** d) {
+  int at[STATE_LAYERS];
+  find_state_layers(t, at);
+  for (size_t s = 0; s < STATE_LAYERS; s++) d[s] = at[s] >= 0 ? t->layers[at[s]].data : NULL;
+}
+
 int tv_soil_prepare(tvTerrain* t, tvError* err) {
   // all there already: nothing is handed out for writing (tv_terrain_edits stays)
   int at[STATE_LAYERS];
@@ -235,13 +244,9 @@ int tv_soil_prepare(tvTerrain* t, tvError* err) {
   for (size_t k = 0; k < STATE_LAYERS; k++)
     ready &= at[k] >= 0 && t->layers[at[k]].type == state_layers[k].type;
   if (ready) return TV_OK;
-  if (!tv_terrain_add_layer(t, "soil_id", TV_LAYER_U8, err) ||
-      !tv_terrain_add_layer(t, "plastic_sinkage", TV_LAYER_F32, err) ||
-      !tv_terrain_add_layer(t, "yield_pressure", TV_LAYER_F32, err) ||
-      !tv_terrain_add_layer(t, "shear_x", TV_LAYER_F32, err) ||
-      !tv_terrain_add_layer(t, "shear_y", TV_LAYER_F32, err) ||
-      !tv_terrain_add_layer(t, "shear_step", TV_LAYER_U32, err))
-    return err ? err->code : TV_ERR_NOMEM;
+  for (size_t k = 0; k < ST_HEIGHT0; k++)
+    if (!tv_terrain_add_layer(t, state_layers[k].name, state_layers[k].type, err))
+      return err ? err->code : TV_ERR_NOMEM;
   if (!tv_terrain_layer(t, "height0", NULL)) {
     float* h0 = tv_terrain_add_layer(t, "height0", TV_LAYER_F32, err);
     if (!h0) return err ? err->code : TV_ERR_NOMEM;
@@ -252,32 +257,27 @@ int tv_soil_prepare(tvTerrain* t, tvError* err) {
 }
 
 void tv_soil_state(const tvTerrain* t, tvSoilState* st) {
-  int at[STATE_LAYERS];
-  find_state_layers(t, at);
-  const void* d[STATE_LAYERS];
-  for (size_t s = 0; s < STATE_LAYERS; s++) d[s] = at[s] >= 0 ? t->layers[at[s]].data : NULL;
-  // (in state_layers' order)
-  st->soil = d[0];
-  st->plastic = d[1];
-  st->yield = d[2];
-  st->shear_x = d[3];
-  st->shear_y = d[4];
-  st->shear_step = d[5];
-  st->height0 = d[6];
+  void* d[STATE_LAYERS];
+  state_data(t, d);
+  st->soil = d[ST_SOIL];
+  st->plastic = d[ST_PLASTIC];
+  st->yield = d[ST_YIELD];
+  st->shear_x = d[ST_SHEAR_X];
+  st->shear_y = d[ST_SHEAR_Y];
+  st->shear_step = d[ST_SHEAR_STEP];
+  st->height0 = d[ST_HEIGHT0];
 }
 
 void tv_soil_layers(tvTerrain* t, tvSoilLayers* sl) {
-  int at[STATE_LAYERS];
-  find_state_layers(t, at);
   void* d[STATE_LAYERS];
-  for (size_t s = 0; s < STATE_LAYERS; s++) d[s] = at[s] >= 0 ? t->layers[at[s]].data : NULL;
+  state_data(t, d);
   // handed out for writing, as tv_terrain_layer does (one count of writes for them all)
   tv_terrain_touch(t);
-  sl->plastic = d[1];
-  sl->yield = d[2];
-  sl->shear_x = d[3];
-  sl->shear_y = d[4];
-  sl->shear_step = d[5];
+  sl->plastic = d[ST_PLASTIC];
+  sl->yield = d[ST_YIELD];
+  sl->shear_x = d[ST_SHEAR_X];
+  sl->shear_y = d[ST_SHEAR_Y];
+  sl->shear_step = d[ST_SHEAR_STEP];
 }
 
 uint32_t tv_soil_step(const tvTerrain* t) {
