@@ -654,6 +654,16 @@ static inline void flush_cell(double* cv, double a0, double a1, double a2, doubl
   g[M_UZ] += h * ha1;
 }
 
+/* a part's surface moments added into sf (M_* order) */
+static inline void add_surface(double* sf, LinMoments m) {
+  sf[M_V] += m.f;
+  sf[M_U] += m.uf;
+  sf[M_UU] += m.uuf;
+  sf[M_Z] += m.ff;
+  sf[M_ZZ] += m.fff;
+  sf[M_UZ] += m.uff;
+}
+
 /* a plane's pieces z = z0 + s (u - u0), u0 <= u <= u1, added over the row's cells. Envelope
  * mode (the reference for add_envelope): the envelope's pieces (u0, z0, u1, z1, s), in order
  * along the row, not overlapping.
@@ -714,12 +724,7 @@ static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int 
       } else {
         LinMoments z = linear_moments(p, q, zp, zq);
         if (!other) memset(o, 0, sizeof o);
-        o[M_V] += z.f;
-        o[M_U] += z.uf;
-        o[M_UU] += z.uuf;
-        o[M_Z] += z.ff;
-        o[M_ZZ] += z.fff;
-        o[M_UZ] += z.uff;
+        add_surface(o, z);
         other = 1;
         part_crossing(c, k, p, q, zp, zq, sign, ps);
       }
@@ -814,15 +819,6 @@ static inline Cursor cursor_at(const Walk* wk, int32_t j, double p) {
   w.p = p;
   w.zp = w.z0 + w.sl * (p - w.u0);
   return w;
-}
-
-static inline void add_surface(double* sf, LinMoments m) {
-  sf[M_V] += m.f;
-  sf[M_U] += m.uf;
-  sf[M_UU] += m.uuf;
-  sf[M_Z] += m.ff;
-  sf[M_ZZ] += m.fff;
-  sf[M_UZ] += m.uff;
 }
 
 /* an envelope's sums (R_N per boundary, n + 1 of them) into pre; returns its lowest z */
