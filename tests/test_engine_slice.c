@@ -363,6 +363,23 @@ static void template_matches_plane_cuts(void** state) {
   tv_contact_scratch_destroy(s);
 }
 
+/* the columns of a query in s as those of the same query in ref, cell by cell (they hold
+ * floats: a last bit may differ); returns their count */
+static size_t columns_match(const tvContactScratch* s, const tvContactScratch* ref) {
+  size_t nc = 0, nr = 0;
+  const tvContactColumn* cc = tv_contact_columns(s, &nc);
+  const tvContactColumn* cr = tv_contact_columns(ref, &nr);
+  assert_int_equal(nc, nr);
+  for (size_t k = 0; k < nc; k++) {
+    assert_int_equal(cc[k].i, cr[k].i);
+    assert_int_equal(cc[k].j, cr[k].j);
+    assert_abs(cc[k].depth, cr[k].depth, 2e-7 * cr[k].depth + 1e-12);
+    assert_abs(cc[k].z_low, cr[k].z_low, 1e-7);
+    assert_abs(cc[k].area, cr[k].area, 2e-7 * cr[k].area);
+  }
+  return nc;
+}
+
 /* Inside the patch a plane's envelope is integrated cell by cell from prefix integrals, and runs
  * of such cells take their moments once; it must agree with integrating every part on its own
  * (the reference), column by column: the grousered wheel and the tessellated torus, yawed (rows
@@ -421,19 +438,7 @@ static void envelope_cells_match_parts(void** state) {
                             cells[c], yaw[a], roll[b], dm);
               assert_true(dm <= 1e-11);
               assert_abs(m.max_depth, mr.max_depth, 1e-12);
-              size_t nc = 0, nr = 0;
-              const tvContactColumn* cc = tv_contact_columns(s, &nc);
-              const tvContactColumn* cr = tv_contact_columns(ref, &nr);
-              assert_int_equal(nc, nr);
-              for (size_t k = 0; k < nc; k++) {
-                assert_int_equal(cc[k].i, cr[k].i);
-                assert_int_equal(cc[k].j, cr[k].j);
-                // the columns hold floats: a last bit may differ
-                assert_abs(cc[k].depth, cr[k].depth, 2e-7 * cr[k].depth + 1e-12);
-                assert_abs(cc[k].z_low, cr[k].z_low, 1e-7);
-                assert_abs(cc[k].area, cr[k].area, 2e-7 * cr[k].area);
-              }
-              columns += (int)nc;
+              columns += (int)columns_match(s, ref);
             }
         tv_terrain_destroy(t);
       }
@@ -514,16 +519,7 @@ static void envelope_ends_on_cell_edges(void** state) {
       assert_true(mr.volume > 0);
       assert_true(metrics_diff(&mm, &mr) <= 1e-11);
       assert_abs(mm.max_depth, mr.max_depth, 1e-12);
-      size_t nc = 0, nr = 0;
-      const tvContactColumn* cc = tv_contact_columns(s, &nc);
-      const tvContactColumn* cr = tv_contact_columns(ref, &nr);
-      assert_int_equal(nc, nr);
-      for (size_t i = 0; i < nc; i++) {
-        assert_int_equal(cc[i].i, cr[i].i);
-        assert_int_equal(cc[i].j, cr[i].j);
-        assert_abs(cc[i].depth, cr[i].depth, 2e-7 * cr[i].depth + 1e-12);
-        assert_abs(cc[i].z_low, cr[i].z_low, 1e-7);
-      }
+      columns_match(s, ref);
     }
     tv_terrain_destroy(ts[k]);
   }

@@ -34,6 +34,25 @@ static void teardown_setup(Setup* s) {
   tv_force_scratch_destroy(s->fs);
 }
 
+/* the wheel (R 0.125 m) at 5 cm/s driven at slip 0.3 */
+static tvWheelMotion slipping_motion(void) {
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  return mo;
+}
+
+/* two terrains' layers (4-byte cells) the same bytes */
+static void assert_same_layers(const tvTerrain* a, const tvTerrain* b, const char* const* layers,
+                               int n) {
+  const tvGrid* g = tv_terrain_grid(a);
+  size_t cells = (size_t)g->nx * (size_t)g->ny;
+  for (int k = 0; k < n; k++)
+    assert_memory_equal(tv_terrain_layer_const(a, layers[k], NULL),
+                        tv_terrain_layer_const(b, layers[k], NULL), cells * 4);
+}
+
 static tvWrench wrench(Setup* s, tvPose p, tvWheelMotion mo, tvForceParams fp, double n,
                        tvVolumeMetrics* mo_out) {
   tvContactOptions o = tv_contact_options_default();
@@ -472,10 +491,7 @@ static void commit_without_balance(void** state) {
   Setup a, b;
   setup(&a, "dry_sand", 0.05);
   setup(&b, "dry_sand", 0.05);
-  tvWheelMotion mo;
-  memset(&mo, 0, sizeof mo);
-  mo.vel[0] = 0.05;
-  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvWheelMotion mo = slipping_motion();
   tvForceParams fp = tv_force_params_default();
   tvSoilBalance bal;
   memset(&bal, 0, sizeof bal);
@@ -491,14 +507,9 @@ static void commit_without_balance(void** state) {
     assert_memory_equal(&wa, &wb, sizeof wa);
   }
   assert_true(bal.shear_work > 0 && bal.plastic_work > 0);
-  const tvGrid* g = tv_terrain_grid(a.t);
-  size_t cells = (size_t)g->nx * (size_t)g->ny;
-  assert_memory_equal(tv_terrain_heights_const(a.t), tv_terrain_heights_const(b.t),
-                      cells * sizeof(float));
-  const char* layers[] = {"plastic_sinkage", "yield_pressure", "shear_x", "shear_y", "shear_step"};
-  for (int k = 0; k < 5; k++)
-    assert_memory_equal(tv_terrain_layer_const(a.t, layers[k], NULL),
-                        tv_terrain_layer_const(b.t, layers[k], NULL), cells * 4);
+  const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
+                          "shear_x", "shear_y",         "shear_step"};
+  assert_same_layers(a.t, b.t, layers, 6);
   teardown_setup(&a);
   teardown_setup(&b);
 }
@@ -510,10 +521,7 @@ static void commit_of_other_columns(void** state) {
   Setup a, b;
   setup(&a, "dry_sand", 0.05);
   setup(&b, "dry_sand", 0.05);
-  tvWheelMotion mo;
-  memset(&mo, 0, sizeof mo);
-  mo.vel[0] = 0.05;
-  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvWheelMotion mo = slipping_motion();
   tvForceParams fp = tv_force_params_default();
   tvPose p = tv_pose_from_euler(0, 0, 0.112, 0, 0, 0);
   tvContactOptions o = tv_contact_options_default();
@@ -538,11 +546,7 @@ static void commit_of_other_columns(void** state) {
       TV_OK);
   free(other);
   const char* layers[] = {"height", "plastic_sinkage", "yield_pressure"};
-  const tvGrid* g = tv_terrain_grid(a.t);
-  size_t cells = (size_t)g->nx * (size_t)g->ny;
-  for (int k = 0; k < 3; k++)
-    assert_memory_equal(tv_terrain_layer_const(a.t, layers[k], NULL),
-                        tv_terrain_layer_const(b.t, layers[k], NULL), cells * sizeof(float));
+  assert_same_layers(a.t, b.t, layers, 3);
   teardown_setup(&a);
   teardown_setup(&b);
 }
@@ -554,10 +558,7 @@ static void patch_extent_by_hand(void** state) {
   (void)state;
   Setup s;
   setup(&s, "dry_sand", 0.05);
-  tvWheelMotion mo;
-  memset(&mo, 0, sizeof mo);
-  mo.vel[0] = 0.05;
-  mo.omega[1] = 0.05 / 0.125 / 0.7;
+  tvWheelMotion mo = slipping_motion();
   tvForceParams fp = tv_force_params_default();
   const tvGrid* g = tv_terrain_grid(s.t);
   const float* h = tv_terrain_heights_const(s.t);
