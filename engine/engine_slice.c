@@ -25,15 +25,19 @@
 #define SUBPLANES 2
 
 /* an envelope's prepared sums, per piece boundary j (the start of piece j; j = n its end): the
- * piece's ends and slope, its z at its ends less the profile's lowest z, the integral of that
- * difference over the pieces before j, and the prefix moments over them: the length and the
- * integrals of u, u^2, z, u z, u^2 z, z^2, z^3, u z^2 */
+ * piece's ends and slope, its z at its ends less the profile's lowest z, whether the next piece
+ * starts where it ends (1 or 0) and then the lower and the higher of its z there and the next
+ * one's, the integral of z less the lowest z over the pieces before j, and the prefix moments
+ * over them: the length and the integrals of u, u^2, z, u z, u^2 z, z^2, z^3, u z^2 */
 enum {
   R_U0,
   R_U1,
   R_SL,
   R_ZR0,
   R_ZR1,
+  R_TIGHT,
+  R_JMIN,
+  R_JMAX,
   R_S,
   P_L,
   P_U,
@@ -843,6 +847,14 @@ static double profile_sums(const double* pc, int32_t n, double* pre) {
     a[R_SL] = q[4];
     a[R_ZR0] = z0 - zc;
     a[R_ZR1] = a[R_ZR0] + q[4] * L;
+    // the joint with the next piece, where they meet (a walk steps over it without a check)
+    a[R_TIGHT] = 0.0;
+    if (j + 1 < n && q[PIECE] == u1) {
+      double zn = q[PIECE + 1] - zc;
+      a[R_TIGHT] = 1.0;
+      a[R_JMIN] = zn < a[R_ZR1] ? zn : a[R_ZR1];
+      a[R_JMAX] = zn > a[R_ZR1] ? zn : a[R_ZR1];
+    }
     b[R_S] = a[R_S] + L * (a[R_ZR0] + 0.5 * q[4] * L);
     b[P_L] = a[P_L] + L;
     b[P_U] = a[P_U] + 0.5 * (u12 - u02);
@@ -944,7 +956,8 @@ __attribute__((noinline)) static void add_segments(const RowCtx* c, const double
  * its depth from the prefix integrals at its edges and its ground part in closed form, and a run
  * of such cells its surface integrals once, from the prefix moments; the other cells that reach
  * below go part by part (slow_cell). */
-static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
+__attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profile* pf,
+                                                   PlaneSums* ps) {
   const double* pre = pf->pre;
   int32_t n = pf->n, len = c->len;
   double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase, cell = c->cell;
@@ -988,6 +1001,12 @@ static void add_envelope(const RowCtx* c, const Profile* pf, PlaneSums* ps) {
     int cov = in, more = 1, gap = 0;
     double e;
     while ((e = r[R_U1] + du) < b) {
+      if (r[R_TIGHT] != 0.0) {
+        zmin = r[R_JMIN] < zmin ? r[R_JMIN] : zmin;
+        zmax = r[R_JMAX] > zmax ? r[R_JMAX] : zmax;
+        r += R_N;
+        continue;
+      }
       zmin = r[R_ZR1] < zmin ? r[R_ZR1] : zmin;
       zmax = r[R_ZR1] > zmax ? r[R_ZR1] : zmax;
       if (r == rend) {
@@ -1312,18 +1331,23 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   a->visited += c.len;
   // the row's cells: empty sums and the ground (relative to the centre); zcut, the row's
   // highest ground
-  double zcut = -INFINITY;
-  for (int32_t k = 0; k < c.len; k++) {
+  // (the centre's height and the no-data count in locals: the cells' stores might alias them)
+  double zcut = -INFINITY, cz = f->c[2];
+  int64_t nodata = 0;
+  const float* hk = hrow + (size_t)k0 * hstride; /* cell k's ground */
+  for (int32_t k = 0; k < c.len; k++, hk += hstride) {
     double* cv = c.cells + CELL_STRIDE * (size_t)k;
-    float hz = hrow[(size_t)(k0 + k) * hstride];
+    float hz = *hk;
+    double hr = (double)hz - cz;
     cv[C_V] = cv[C_LEN] = 0.0;
     cv[C_ZLOW] = INFINITY;
-    cv[C_H] = (double)hz - f->c[2];
+    cv[C_H] = hr;
     if (hz != hz)
-      a->nodata++;
-    else if (cv[C_H] > zcut)
-      zcut = cv[C_H];
+      nodata++;
+    else if (hr > zcut)
+      zcut = hr;
   }
+  a->nodata += nodata;
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
   // each plane stands for its share of the row's width: cell sums stay per unit of row width
@@ -1407,20 +1431,24 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   uint32_t nin = across > 0 && across + 1 < nacross && nalong > 2 ? (uint32_t)(nalong - 2) : 0;
   size_t nx = (size_t)g->nx;
   // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
-  double tiny = 1e-15 * wc, exponent = f->exponent;
+  double tiny = 1e-15 * wc, exponent = f->exponent, cz_col = f->c[2];
   int want_columns = f->want_columns;
-  const float* hk = hrow + (size_t)k0 * hstride; /* cell k's ground */
+  // (the row's sums and its columns' place in locals too: the loop's stores might alias them)
+  int64_t contact = 0;
+  double area = a->area, sgx = a->gx, sgy = a->gy;
+  tvContactColumn* col =
+      want_columns ? s->cols + (size_t)r * (size_t)c.len + s->col_count[r] : NULL;
+  hk = hrow + (size_t)k0 * hstride;
   for (int32_t k = 0; k < c.len; k++, hk += hstride) {
     const double* cv = c.cells + CELL_STRIDE * (size_t)k;
     double vol = frac * cv[C_V];
     if (!(vol > tiny)) continue;
     int32_t idx = k0 + k;
-    int32_t i = along_x ? idx : across, j = along_x ? across : idx;
     double hr = cv[C_H];
-    a->contact++;
+    contact++;
     double len = frac * cv[C_LEN];
     len = len < wc ? len : wc;
-    a->area += len * wc;
+    area += len * wc;
     // central differences where the four neighbours are known (the row's side checked once),
     // else the careful version
     double gx, gy;
@@ -1431,9 +1459,10 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       gx = ((double)hn - (double)hl) * inv2h;
       gy = ((double)hu - (double)hd) * inv2h;
     }
-    if (!known) tv_gradient_fast(h, g, inv2h, i, j, &gx, &gy);
-    a->gx += gx * len * wc;
-    a->gy += gy * len * wc;
+    if (!known)
+      tv_gradient_fast(h, g, inv2h, along_x ? idx : across, along_x ? across : idx, &gx, &gy);
+    sgx += gx * len * wc;
+    sgy += gy * len * wc;
     double dmax = hr - cv[C_ZLOW];
     maxd = dmax > maxd ? dmax : maxd;
     double depth = vol / wc; /* mean over the cell */
@@ -1446,13 +1475,18 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       a->hz += (hr - 0.5 * depth) * p;
     }
     if (want_columns) {
-      tvContactColumn* col = s->cols + (size_t)r * (size_t)c.len + (size_t)s->col_count[r]++;
-      col->i = i;
-      col->j = j;
+      col->i = along_x ? idx : across;
+      col->j = along_x ? across : idx;
       col->depth = (float)depth;
-      col->z_low = (float)(f->c[2] + cv[C_ZLOW]);
+      col->z_low = (float)(cz_col + cv[C_ZLOW]);
       col->area = (float)(len * wc);
+      col++;
     }
   }
+  a->contact += contact;
+  a->area = area;
+  a->gx = sgx;
+  a->gy = sgy;
+  if (want_columns) s->col_count[r] += (int32_t)contact;
   a->maxd = maxd;
 }
