@@ -49,6 +49,7 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->row_share);
   free(s->seg);
   free(s->cellbuf);
+  free(s->cell_u);
   free(s->env);
   free(s->lane_z0);
   free(s->lane_z1);

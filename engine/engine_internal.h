@@ -132,6 +132,9 @@ struct tvContactScratch {
   size_t seg_cap, seg_stride;
   double* cellbuf; /* per cell of the footprint: slice sums */
   size_t cellbuf_cap;
+  double* cell_u; /* the cells' edges along the rows (the same for every row), relative to the
+                     centre */
+  size_t cell_u_cap;
   double* env; /* per worker: the lower-envelope pieces of one plane */
   size_t env_cap, env_stride;
   /* lane kernel of analytic wheels: per worker, one row group's column outputs */

@@ -482,9 +482,14 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   s->seg_stride = per_worker;
   s->env_stride = env_per_worker;
   if (tv_grow((void**)&s->cellbuf, &s->cellbuf_cap, CELL_STRIDE * cells, sizeof(double)) ||
+      tv_grow((void**)&s->cell_u, &s->cell_u_cap, (size_t)row_len + 1, sizeof(double)) ||
       tv_grow((void**)&s->seg, &s->seg_cap, per_worker * (size_t)workers, sizeof(double)) ||
       tv_grow((void**)&s->env, &s->env_cap, env_per_worker * (size_t)workers, sizeof(double)))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow slice scratch");
+  // the cells' edges along the rows, the same for every row
+  int32_t k0 = ax ? f->i0 : f->j0;
+  double ubase = (ax ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)k0 * g->cell;
+  for (int32_t k = 0; k <= row_len; k++) s->cell_u[k] = ubase + (double)k * g->cell;
   return build_template(s, R, ax, *nrows, mv.mode, err);
 }
 
@@ -582,13 +587,14 @@ typedef struct RowCtx {
   double ubase; /* u of the lower edge of the row's first cell, relative to the centre */
   double uend;  /* u of the upper edge of its last cell */
   double cell, inv_cell;
-  double frac;   /* the share of the row's width of the plane being added */
-  double* cells; /* CELL_STRIDE per cell */
+  double frac;        /* the share of the row's width of the plane being added */
+  double* cells;      /* CELL_STRIDE per cell */
+  const double* edge; /* the cells' edges, len + 1 (s->cell_u) */
 } RowCtx;
 
-/* the edge between cells k - 1 and k: one expression, so neighbours agree to the bit */
+/* the edge between cells k - 1 and k: one table, so neighbours agree to the bit */
 static inline double cell_edge(const RowCtx* c, int32_t k) {
-  return c->ubase + (double)k * c->cell;
+  return c->edge[k];
 }
 
 /* the cell holding u (ubase <= u < uend), searched from cell k */
@@ -960,7 +966,9 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
                                                    PlaneSums* ps) {
   const double* pre = pf->pre;
   int32_t n = pf->n, len = c->len;
-  double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase, cell = c->cell;
+  double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase;
+  const double* edge = c->edge;
+  double* cells = c->cells;
   Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
   double *g = ps->ground, *sf = ps->surf; /* (zero when it starts) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
@@ -981,7 +989,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
   // lies on it (z - zc there za, the prefix integral of z - zc Sa), else it starts in cell k
   int in = s <= ubase;
   int32_t k = in ? 0 : cell_of(c, 0, s);
-  double a = ubase + (double)k * cell, za = 0, Sa = 0;
+  double a = edge[k], za = 0, Sa = 0;
   if (in) {
     double x = a - s;
     za = r[R_ZR0] + r[R_SL] * x;
@@ -994,7 +1002,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
   const double *ra = r, *rb = r;
   double A = 0, B = 0;
   for (;;) {
-    double b = ubase + (double)(k + 1) * cell;
+    double b = edge[k + 1];
     const double* r0 = r;
     double zmin = in ? za : r[R_ZR0], zmax = zmin;
     // the pieces ending inside the cell; more: the profile goes on past it; gap: it pauses
@@ -1034,7 +1042,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
       zmin = zb < zmin ? zb : zmin;
       zmax = zb > zmax ? zb : zmax;
     }
-    double* cv = c->cells + CELL_STRIDE * (size_t)k;
+    double* cv = cells + CELL_STRIDE * (size_t)k;
     double h = cv[C_H], hr = h - zc;
     if (cov && on && zmax <= hr) {
       // the whole cell lies below its ground
@@ -1092,7 +1100,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
     if (!(s < c->uend)) break;
     in = 0;
     k = cell_of(c, k + 1, s);
-    a = ubase + (double)k * cell;
+    a = edge[k];
   }
   if (run) run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
   g[M_V] += g0;
@@ -1322,7 +1330,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   int32_t across = along_x ? f->j0 + r : f->i0 + r;
   int32_t k0 = along_x ? f->i0 : f->j0;
   c.len = along_x ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
-  c.ubase = (along_x ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)k0 * g->cell;
+  c.edge = s->cell_u;
+  c.ubase = cell_edge(&c, 0);
   c.uend = cell_edge(&c, c.len);
   // heights along the row: a base pointer and a stride
   const float* hrow = along_x ? h + (size_t)across * (size_t)g->nx : h + (size_t)across;
