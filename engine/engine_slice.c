@@ -621,8 +621,8 @@ typedef struct PlaneSums {
 
 /* the part [p, q] in cell k of a piece that is not wholly below the cell's ground: what of it
  * lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
-static void part_crossing(const RowCtx* c, int32_t k, double p, double q, double zp, double zq,
-                          double sign, PlaneSums* ps) {
+static inline void part_crossing(const RowCtx* c, int32_t k, double p, double q, double zp,
+                                 double zq, double sign, PlaneSums* ps) {
   double* cv = c->cells + CELL_STRIDE * (size_t)k;
   double h = cv[C_H];
   double dp = h - zp, dq = h - zq;
