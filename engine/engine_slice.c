@@ -1438,7 +1438,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   int32_t nalong = along_x ? g->nx : g->ny, nacross = along_x ? g->ny : g->nx;
   // (cells idx in [1, nalong - 1): an unsigned idx - 1 below nin, none where the row is not inner)
   uint32_t nin = across > 0 && across + 1 < nacross && nalong > 2 ? (uint32_t)(nalong - 2) : 0;
-  size_t nx = (size_t)g->nx;
+  ptrdiff_t up = (ptrdiff_t)g->nx; /* the next row of the grid */
   // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
   double tiny = 1e-15 * wc, exponent = f->exponent, cz_col = f->c[2];
   int want_columns = f->want_columns;
@@ -1461,15 +1461,16 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     // central differences where the four neighbours are known (the row's side checked once),
     // else the careful version
     double gx, gy;
-    int known = 0;
-    if ((uint32_t)(idx - 1) < nin) {
-      float hl = hk[-1], hn = hk[1], hd = hk[-(ptrdiff_t)nx], hu = hk[nx];
-      known = isfinite(hl + hn + hd + hu);
-      gx = ((double)hn - (double)hl) * inv2h;
-      gy = ((double)hu - (double)hd) * inv2h;
+    if ((uint32_t)(idx - 1) < nin && isfinite(hk[-1] + hk[1] + hk[-up] + hk[up])) {
+      gx = ((double)hk[1] - (double)hk[-1]) * inv2h;
+      gy = ((double)hk[up] - (double)hk[-up]) * inv2h;
+    } else {
+      // (through locals of its own: gx, gy then stay in registers)
+      double tx, ty;
+      tv_gradient_fast(h, g, inv2h, along_x ? idx : across, along_x ? across : idx, &tx, &ty);
+      gx = tx;
+      gy = ty;
     }
-    if (!known)
-      tv_gradient_fast(h, g, inv2h, along_x ? idx : across, along_x ? across : idx, &gx, &gy);
     sgx += gx * len * wc;
     sgy += gy * len * wc;
     double dmax = hr - cv[C_ZLOW];
