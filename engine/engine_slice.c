@@ -25,14 +25,15 @@
 #define SUBPLANES 2
 
 /* an envelope's prepared sums, per piece boundary j (the start of piece j; j = n its end): the
- * piece's ends and slope, its z at its ends less the profile's lowest z, whether the next piece
- * starts where it ends (1 or 0) and then the lower and the higher of its z there and the next
- * one's, the integral of z less the lowest z over the pieces before j, and the prefix moments
+ * piece's ends, slope and half slope, its z at its ends less the profile's lowest z, whether the
+ * next piece starts where it ends (1 or 0) and then the lower and the higher of its z there and the
+ * next one's, the integral of z less the lowest z over the pieces before j, and the prefix moments
  * over them: the length and the integrals of u, u^2, z, u z, u^2 z, z^2, z^3, u z^2 */
 enum {
   R_U0,
   R_U1,
   R_SL,
+  R_HSL,
   R_ZR0,
   R_ZR1,
   R_TIGHT,
@@ -851,6 +852,7 @@ static double profile_sums(const double* pc, int32_t n, double* pre) {
     a[R_U0] = u0;
     a[R_U1] = u1;
     a[R_SL] = q[4];
+    a[R_HSL] = 0.5 * q[4];
     a[R_ZR0] = z0 - zc;
     a[R_ZR1] = a[R_ZR0] + q[4] * L;
     // the joint with the next piece, where they meet (a walk steps over it without a check)
@@ -993,7 +995,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
   if (in) {
     double x = a - s;
     za = r[R_ZR0] + r[R_SL] * x;
-    Sa = r[R_S] + x * (r[R_ZR0] + 0.5 * r[R_SL] * x);
+    Sa = r[R_S] + x * (r[R_ZR0] + r[R_HSL] * x);
   }
   // the plane's ground sums over whole cells
   double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, g5 = 0;
@@ -1038,7 +1040,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
     if (on) {
       double x = b - (r[R_U0] + du);
       zb = r[R_ZR0] + r[R_SL] * x;
-      Sb = r[R_S] + x * (r[R_ZR0] + 0.5 * r[R_SL] * x);
+      Sb = r[R_S] + x * (r[R_ZR0] + r[R_HSL] * x);
       zmin = zb < zmin ? zb : zmin;
       zmax = zb > zmax ? zb : zmax;
     }
