@@ -528,6 +528,35 @@ static void envelope_ends_on_cell_edges(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* on a tilted plane the contact normal is the plane's, every cell's central difference being
+ * its slope: inside the grid and on its border row (the careful version), with rows along x
+ * (yaw 0) and along y (yaw 90) */
+static void normal_on_tilted_plane(void** state) {
+  (void)state;
+  tvWheel* w = mesh(GROUSER, TV_MESH_ENVELOPE);
+  const double sx = 0.08, sy = -0.05;
+  tvGrid g = {80, 80, 0.01, -0.4, -0.4};
+  tvError err;
+  tvTerrain* t = tv_terrain_make_plane(&g, 0.0, sx, sy, &err);
+  assert_non_null(t);
+  double nn = sqrt(sx * sx + sy * sy + 1);
+  // near the middle, and over the grid's lower border in y
+  double places[2][2] = {{0.013, -0.021}, {0.02, -0.385}};
+  double yaws[2] = {0, 90};
+  for (int q = 0; q < 2; q++)
+    for (int y = 0; y < 2; y++) {
+      double x0 = places[q][0], y0 = places[q][1];
+      tvPose p = tv_pose_from_euler(x0, y0, sx * x0 + sy * y0 + 0.23, 0, 0, yaws[y] * M_PI / 180);
+      tvVolumeMetrics m = query(t, w, p, TV_METHOD_SLICE, 1, 0);
+      assert_true(m.volume > 0);
+      assert_abs(m.normal[0], -sx / nn, 1e-5);
+      assert_abs(m.normal[1], -sy / nn, 1e-5);
+      assert_abs(m.normal[2], 1 / nn, 1e-5);
+    }
+  tv_terrain_destroy(t);
+  tv_wheel_destroy(w);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -542,6 +571,7 @@ int main(void) {
       cmocka_unit_test(template_matches_plane_cuts),
       cmocka_unit_test(envelope_cells_match_parts),
       cmocka_unit_test(envelope_ends_on_cell_edges),
+      cmocka_unit_test(normal_on_tilted_plane),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
