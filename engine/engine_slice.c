@@ -587,7 +587,7 @@ typedef struct RowCtx {
   int32_t len;  /* cells along the row */
   double ubase; /* u of the lower edge of the row's first cell, relative to the centre */
   double uend;  /* u of the upper edge of its last cell */
-  double cell, inv_cell;
+  double inv_cell;
   double frac;        /* the share of the row's width of the plane being added */
   double* cells;      /* CELL_STRIDE per cell */
   const double* edge; /* the cells' edges, len + 1 (s->cell_u) */
@@ -1327,7 +1327,6 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   tvAcc* a = &s->acc[r];
   RowCtx c;
   memset(&c, 0, sizeof c);
-  c.cell = g->cell;
   c.inv_cell = 1.0 / g->cell;
   int32_t across = along_x ? f->j0 + r : f->i0 + r;
   int32_t k0 = along_x ? f->i0 : f->j0;
@@ -1442,7 +1441,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   uint32_t nin = across > 0 && across + 1 < nacross && nalong > 2 ? (uint32_t)(nalong - 2) : 0;
   ptrdiff_t up = (ptrdiff_t)g->nx; /* the next row of the grid */
   // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
-  double tiny = 1e-15 * wc, exponent = f->exponent, cz_col = f->c[2];
+  double tiny = 1e-15 * wc, exponent = f->exponent;
   int want_columns = f->want_columns;
   // (the row's sums and its columns' place in locals too: the loop's stores might alias them)
   int64_t contact = 0;
@@ -1490,7 +1489,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       col->i = along_x ? idx : across;
       col->j = along_x ? across : idx;
       col->depth = (float)depth;
-      col->z_low = (float)(cz_col + cv[C_ZLOW]);
+      col->z_low = (float)(cz + cv[C_ZLOW]);
       col->area = (float)(len * wc);
       col++;
     }
