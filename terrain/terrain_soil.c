@@ -333,16 +333,15 @@ size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box) {
 
 /* per soil id, what the slides need: rigid, and the largest step a cell keeps */
 typedef struct SlideSoil {
-  uint8_t known[256], rigid[256];
+  uint8_t rigid[256];
   double limit[256], over[256]; /* over: the step that counts as steeper than the limit */
 } SlideSoil;
 
-static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, uint8_t id) {
+static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, int id) {
   const tvSoilParams* sp = tv_soil_lookup(tab, id);
   ss->rigid[id] = (uint8_t)(sp->rigid != 0);
   ss->limit[id] = cell * tan(sp->repose);
   ss->over[id] = ss->limit[id] * 1.0001;
-  ss->known[id] = 1;
 }
 
 /* the work mask over the slide region rg, rows of `words` 64-bit words: `open` where a cell
@@ -363,123 +362,75 @@ typedef struct Slides {
   int32_t nx, ny;
   const uint8_t* held;
   const int32_t* hb;
-  const tvSoilTable* tab;
   const SlideMask* mk; /* NULL: every cell is visited in every sweep */
-  double cell;
   SlideSoil ss;
   double calm;    /* the least step any soil that gives counts as too steep */
   int32_t box[4]; /* what the slides changed so far */
 } Slides;
 
-/* the slides' soils up front, all the table's (ids past it are its first), and the least
- * step any of them that is not rigid counts as too steep: a cell none of whose steps down is
- * deeper gives nothing, whatever its soil */
-static void slide_soils(Slides* sl) {
-  int n = sl->tab->count > 1 ? sl->tab->count : 1;
+/* every id's soil up front, as tv_soil_lookup has them: the table's own, its first for the
+ * ids past it, the rock; and the least step any of them that is not rigid counts as too
+ * steep: a cell none of whose steps down is deeper gives nothing, whatever its soil */
+static void slide_soils(Slides* sl, const tvSoilTable* tab, double cell) {
+  SlideSoil* ss = &sl->ss;
+  int n = tab->count > 1 ? tab->count : 1;
+  for (int id = 0; id < n; id++) slide_soil(ss, tab, cell, id);
+  slide_soil(ss, tab, cell, TV_SOIL_ROCK);
+  for (int id = n; id < TV_SOIL_ROCK; id++) {
+    ss->rigid[id] = ss->rigid[0];
+    ss->limit[id] = ss->limit[0];
+    ss->over[id] = ss->over[0];
+  }
   sl->calm = INFINITY;
   for (int id = 0; id <= n; id++) {
-    uint8_t s = id < n ? (uint8_t)id : TV_SOIL_ROCK;
-    slide_soil(&sl->ss, sl->tab, sl->cell, s);
-    if (!sl->ss.rigid[s] && sl->ss.over[s] < sl->calm) sl->calm = sl->ss.over[s];
+    int s = id < n ? id : TV_SOIL_ROCK;
+    if (!ss->rigid[s] && ss->over[s] < sl->calm) sl->calm = ss->over[s];
   }
 }
 
-/* the soil id of cell k, its slide parameters set up the first time the deposit meets it */
-static inline uint8_t slide_id(Slides* sl, size_t k) {
-  uint8_t id = sl->ids ? sl->ids[k] : 0;
-  if (!sl->ss.known[id]) slide_soil(&sl->ss, sl->tab, sl->cell, id);
-  return id;
+/* the soil id of cell k */
+static inline uint8_t slide_id(const Slides* sl, size_t k) {
+  return sl->ids ? sl->ids[k] : 0;
 }
 
-/* the slide from cell k to its neighbour m at (ni, nj), the step down to m `excess` steeper
- * than the repose step: half the excess, unless m is rigid or held (by its mark in the mask's
- * row frow, offset fo, when there is a mask: m lies in its region). Returns whether it gave.
- * (Inlined in each of the four directions: a call there cost more than the slide.) */
-__attribute__((always_inline)) static inline int give(Slides* sl, size_t k, size_t m, int32_t ni,
-                                                      int32_t nj, const uint64_t* frow, size_t fo,
-                                                      double excess) {
-  if (sl->ss.rigid[slide_id(sl, m)]) return 0;
-  if (frow ? (int)(frow[fo / 64] >> (fo % 64)) & 1 : held_at(sl->held, sl->hb, ni, nj)) return 0;
-  float move = (float)(0.5 * excess);
+/* the box of what the slides changed, grown to cell (i, j) */
+static inline void grow_to(Slides* sl, int32_t i, int32_t j) {
+  if (i < sl->box[0]) sl->box[0] = i;
+  if (i > sl->box[2]) sl->box[2] = i;
+  if (j < sl->box[1]) sl->box[1] = j;
+  if (j > sl->box[3]) sl->box[3] = j;
+}
+
+/* the slide from cell k to its neighbour m at (ni, nj) when the step down to it is steeper
+ * than `over` (no-data gives NaN and fails the test): half the excess over the repose step
+ * `limit`, unless m is rigid or held. Returns whether it gave. */
+static inline int slide_to(Slides* sl, size_t k, size_t m, int32_t ni, int32_t nj, double limit,
+                           double over) {
+  double step = (double)sl->h[k] - (double)sl->h[m];
+  if (!(step > over) || sl->ss.rigid[slide_id(sl, m)] || held_at(sl->held, sl->hb, ni, nj))
+    return 0;
+  float move = (float)(0.5 * (step - limit));
   sl->h[k] -= move;
   sl->h[m] += move;
-  if (ni < sl->box[0]) sl->box[0] = ni;
-  if (ni > sl->box[2]) sl->box[2] = ni;
-  if (nj < sl->box[1]) sl->box[1] = nj;
-  if (nj > sl->box[3]) sl->box[3] = nj;
+  grow_to(sl, ni, nj);
   return 1;
 }
 
-/* the slide from cell k to m when the step down to it is steeper than `over` (no-data gives
- * NaN and fails the test) */
-static inline int slide_to(Slides* sl, size_t k, size_t m, int32_t ni, int32_t nj, double limit,
-                           double over, const uint64_t* frow, size_t fo) {
-  double step = (double)sl->h[k] - (double)sl->h[m];
-  return step > over ? give(sl, k, m, ni, nj, frow, fo, step - limit) : 0;
-}
-
-/* One cell's slides: to each neighbour in turn (+x, -x, +y, -y), each seeing the height the
- * ones before left (fixed: the cell's row of the mask's fixed marks, o its offset there; NULL
- * without a mask). Returns the neighbours that took, one bit each in that order. */
-static inline int slide_cell(Slides* sl, int32_t i, int32_t j, size_t k, uint8_t id,
-                             const uint64_t* fixed, size_t o) {
+/* One visit of cell k at (i, j) without the work mask: its slides to each neighbour in turn
+ * (+x, -x, +y, -y), each seeing the height the ones before left, unless it has no data or is
+ * rigid or held. Returns whether it gave. */
+static inline int visit(Slides* sl, int32_t i, int32_t j, size_t k) {
+  if (!isfinite(sl->h[k])) return 0;
+  uint8_t id = slide_id(sl, k);
+  if (sl->ss.rigid[id] || held_at(sl->held, sl->hb, i, j)) return 0;
   double limit = sl->ss.limit[id], over = sl->ss.over[id];
-  size_t nx = (size_t)sl->nx, w = sl->mk ? sl->mk->words : 0;
+  size_t nx = (size_t)sl->nx;
   int took = 0;
-  if (i + 1 < sl->nx) took |= slide_to(sl, k, k + 1, i + 1, j, limit, over, fixed, o + 1);
-  if (i > 0) took |= slide_to(sl, k, k - 1, i - 1, j, limit, over, fixed, o - 1) << 1;
-  if (j + 1 < sl->ny)
-    took |= slide_to(sl, k, k + nx, i, j + 1, limit, over, fixed ? fixed + w : NULL, o) << 2;
-  if (j > 0)
-    took |= slide_to(sl, k, k - nx, i, j - 1, limit, over, fixed ? fixed - w : NULL, o) << 3;
+  if (i + 1 < sl->nx) took |= slide_to(sl, k, k + 1, i + 1, j, limit, over);
+  if (i > 0) took |= slide_to(sl, k, k - 1, i - 1, j, limit, over);
+  if (j + 1 < sl->ny) took |= slide_to(sl, k, k + nx, i, j + 1, limit, over);
+  if (j > 0) took |= slide_to(sl, k, k - nx, i, j - 1, limit, over);
   return took;
-}
-
-/* a cell of a mask row to visit again, unless it is fixed */
-static inline void mask_open(uint64_t* open, const uint64_t* fixed, size_t o) {
-  open[o / 64] |= (1ull << (o % 64)) & ~fixed[o / 64];
-}
-
-/* a settled cell m of a mask row whose neighbour k gave: it steps deeper only to k, and is to
- * be visited again only when that step is now deeper than any soil keeps */
-static inline void mask_recheck(const Slides* sl, uint64_t* open, const uint64_t* fixed, size_t o,
-                                size_t m, size_t k) {
-  uint64_t b = 1ull << (o % 64);
-  if ((open[o / 64] | fixed[o / 64]) & b) return;
-  if ((double)sl->h[m] - (double)sl->h[k] > sl->calm) open[o / 64] |= b;
-}
-
-/* the giver's neighbours after its slides (open, fixed: its row of the mask): the takers step
- * deeper to each of theirs, to be visited again; the others step deeper only to the giver
- * (the giver stays open) */
-static void mask_gave(const Slides* sl, uint64_t* open, const uint64_t* fixed, int32_t i, int32_t j,
-                      size_t k, int took) {
-  const SlideMask* mk = sl->mk;
-  size_t o = (size_t)(i - mk->rg[0]), w = mk->words, nx = (size_t)sl->nx;
-  if (i < mk->rg[2]) {
-    if (took & 1)
-      mask_open(open, fixed, o + 1);
-    else
-      mask_recheck(sl, open, fixed, o + 1, k + 1, k);
-  }
-  if (i > mk->rg[0]) {
-    if (took & 2)
-      mask_open(open, fixed, o - 1);
-    else
-      mask_recheck(sl, open, fixed, o - 1, k - 1, k);
-  }
-  if (j < mk->rg[3]) {
-    if (took & 4)
-      mask_open(open + w, fixed + w, o);
-    else
-      mask_recheck(sl, open + w, fixed + w, o, k + nx, k);
-  }
-  if (j > mk->rg[1]) {
-    if (took & 8)
-      mask_open(open - w, fixed - w, o);
-    else
-      mask_recheck(sl, open - w, fixed - w, o, k - nx, k);
-  }
 }
 
 /* whether no step down from cell k (of height hk, not on the grid's edge) is deeper than c:
@@ -492,15 +443,73 @@ static inline int calm_at(const float* h, size_t k, size_t nx, double hk, double
   return hk - lo <= c;
 }
 
-/* One visit of cell k at (i, j) past the calm test: the slides of a cell that has data and is
- * neither rigid nor held (an open cell of the mask is not held). Returns the neighbours that
- * took, 0 when it gave nothing, -1 when it never gives. */
-static inline int visit(Slides* sl, int32_t i, int32_t j, size_t k, const uint64_t* fixed,
-                        size_t o) {
-  if (!isfinite(sl->h[k])) return -1;
+/* the slide from the visited cell (height *hk) to its neighbour m at (ni, nj), as slide_to,
+ * m's fixed mark the bit fb of fw telling whether it is held (or known rigid). Returns
+ * whether it gave. (The visited cell's height stays in *hk until its visit ends.) */
+__attribute__((always_inline)) static inline int slide_masked(Slides* sl, float* hk, size_t m,
+                                                              int32_t ni, int32_t nj,
+                                                              double limit, double over,
+                                                              uint64_t fw, uint64_t fb) {
+  float* h = sl->h;
+  double step = (double)*hk - (double)h[m];
+  if (!(step > over) || (fw & fb) || sl->ss.rigid[slide_id(sl, m)]) return 0;
+  float move = (float)(0.5 * (step - limit));
+  *hk -= move;
+  h[m] += move;
+  grow_to(sl, ni, nj);
+  return 1;
+}
+
+/* a neighbour m of cell k, at bit b of the word *ow of the open marks (fw of the fixed ones),
+ * after k gave: a taker steps deeper to each of its neighbours, to be visited again; another
+ * steps deeper only to k, and is to be visited again only when that step is now deeper than
+ * any soil keeps */
+static inline void mark_neighbour(const Slides* sl, uint64_t* ow, uint64_t fw, uint64_t b, int took,
+                                  size_t m, float hk) {
+  if (took)
+    *ow |= b;
+  else if (!((*ow | fw) & b) && (double)sl->h[m] - (double)hk > sl->calm)
+    *ow |= b;
+}
+
+/* One visit with the work mask past the calm test: the cell at offset o of the mask's row j
+ * (open, fixed), cell k of the grid. Its slides as visit's (the region's edges stand for the
+ * grid's: the sweeps never come within two cells of the region's other edges); then its
+ * neighbours' marks when it gave, its own when it did not (fixed: it never gives). Returns
+ * whether it gave. (Kept out of the sweep's loop, which most visits never leave.) */
+__attribute__((noinline)) static int visit_masked(Slides* sl, uint64_t* open, uint64_t* fixed,
+                                                  uint32_t o, int32_t j, size_t k) {
+  const SlideMask* mk = sl->mk;
+  size_t q = o / 64, w = mk->words, nx = (size_t)sl->nx;
+  uint64_t b = 1ull << (o % 64);
+  float hk = sl->h[k];
   uint8_t id = slide_id(sl, k);
-  if (sl->ss.rigid[id] || (!sl->mk && held_at(sl->held, sl->hb, i, j))) return -1;
-  return slide_cell(sl, i, j, k, id, fixed, o);
+  if (!isfinite(hk) || sl->ss.rigid[id]) {
+    open[q] &= ~b;
+    fixed[q] |= b;
+    return 0;
+  }
+  int32_t i = mk->rg[0] + (int32_t)o;
+  int east = i < mk->rg[2], west = i > mk->rg[0], north = j < mk->rg[3], south = j > mk->rg[1];
+  // the words and bits of the neighbours in the row (the cell's own serve the rows beside)
+  size_t qe = (o + 1) / 64, qw = (o - 1) / 64;
+  uint64_t be = 1ull << ((o + 1) % 64), bw = 1ull << ((o - 1) % 64);
+  double limit = sl->ss.limit[id], over = sl->ss.over[id];
+  int took = 0;
+  if (east) took |= slide_masked(sl, &hk, k + 1, i + 1, j, limit, over, fixed[qe], be);
+  if (west) took |= slide_masked(sl, &hk, k - 1, i - 1, j, limit, over, fixed[qw], bw) << 1;
+  if (north) took |= slide_masked(sl, &hk, k + nx, i, j + 1, limit, over, fixed[q + w], b) << 2;
+  if (south) took |= slide_masked(sl, &hk, k - nx, i, j - 1, limit, over, fixed[q - w], b) << 3;
+  if (!took) {
+    open[q] &= ~b;
+    return 0;
+  }
+  sl->h[k] = hk;
+  if (east) mark_neighbour(sl, &open[qe], fixed[qe], be, took & 1, k + 1, hk);
+  if (west) mark_neighbour(sl, &open[qw], fixed[qw], bw, took & 2, k - 1, hk);
+  if (north) mark_neighbour(sl, &open[q + w], fixed[q + w], b, took & 4, k + nx, hk);
+  if (south) mark_neighbour(sl, &open[q - w], fixed[q - w], b, took & 8, k - nx, hk);
+  return 1;
 }
 
 /* a sweep's cells of a row, from a0 to a1, and of them the ones off the grid's side edges,
@@ -526,26 +535,10 @@ static int sweep(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
     for (int32_t i = sp.a0; i <= sp.a1; i++) {
       size_t k = (size_t)j * nx + (size_t)i;
       if (inner && i >= sp.c0 && i <= sp.c1 && calm_at(h, k, nx, h[k], sl->calm)) continue;
-      moved |= visit(sl, i, j, k, NULL, 0) > 0;
+      moved |= visit(sl, i, j, k);
     }
   }
   return moved;
-}
-
-/* a visit past the calm test of the cell at offset o of the mask's row j (open, fixed), cell k
- * of the grid, with its marks: those of its neighbours when it gave, its own when it did not.
- * Returns whether it gave. (Kept out of the sweep's loop, which most visits never leave.) */
-__attribute__((noinline)) static int visit_masked(Slides* sl, uint64_t* open, uint64_t* fixed,
-                                                  uint32_t o, int32_t j, size_t k) {
-  int32_t i = sl->mk->rg[0] + (int32_t)o;
-  int took = visit(sl, i, j, k, fixed, o);
-  if (took > 0) {
-    mask_gave(sl, open, fixed, i, j, k, took);
-    return 1;
-  }
-  open[o / 64] &= ~(1ull << (o % 64));
-  if (took < 0) fixed[o / 64] |= 1ull << (o % 64);
-  return 0;
 }
 
 /* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
@@ -629,11 +622,8 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
                .nx = g->nx,
                .ny = g->ny,
                .held = held,
-               .hb = held_box,
-               .tab = tab,
-               .cell = g->cell};
-  memset(sl.ss.known, 0, sizeof sl.ss.known);
-  slide_soils(&sl);
+               .hb = held_box};
+  slide_soils(&sl, tab, g->cell);
   // place the soil where asked, on cells that are not rock and have data
   double wsum = 0.0;
   for (int q = 0; q < n; q++) {
