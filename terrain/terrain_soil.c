@@ -318,17 +318,17 @@ static void slide_region(const tvGrid* g, const int32_t* box, int32_t* rg) {
   rg[3] = box[3] + SLIDE_REACH < g->ny - 1 ? box[3] + SLIDE_REACH : g->ny - 1;
 }
 
-/* the work mask's 64-bit words per row of the slide region */
-static size_t mask_row_words(const int32_t* rg) {
-  return ((size_t)(rg[2] - rg[0]) + 64) / 64;
+/* the work mask's cells per row: the slide region's and one more each side */
+static size_t mask_row(const int32_t* rg) {
+  return (size_t)(rg[2] - rg[0]) + 3;
 }
 
 size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box) {
   int32_t rg[4];
   slide_region(&t->grid, box, rg);
   if (rg[0] > rg[2] || rg[1] > rg[3]) return 1;
-  // two bit sets over the region, and room to align them on their words
-  return 2 * sizeof(uint64_t) * mask_row_words(rg) * (size_t)(rg[3] - rg[1] + 1) + sizeof(uint64_t);
+  // a byte a cell over the region and a ring around it, and the 8 bytes a row's scan reads ahead
+  return mask_row(rg) * (size_t)(rg[3] - rg[1] + 3) + 8;
 }
 
 /* per soil id, what the slides need: rigid, and the largest step a cell keeps */
@@ -344,16 +344,18 @@ static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, int i
   ss->over[id] = ss->limit[id] * 1.0001;
 }
 
-/* the work mask over the slide region rg, rows of `words` 64-bit words: `open` where a cell
- * is to be visited (not known to give nothing to any neighbour: it gave nothing at its last
- * visit and no step from it has grown since), `fixed` where it never gives nor takes (no data,
- * rigid or held; the held cells are marked from the start) */
+/* the work mask: a state a cell over the slide region rg and a ring of fixed cells around it,
+ * rows of `row` bytes (cell (rg[0], rg[1]) at at[row + 1]) */
 typedef struct SlideMask {
-  uint64_t* open;
-  uint64_t* fixed;
-  size_t words;
+  uint8_t* at;
+  size_t row;
   int32_t rg[4];
 } SlideMask;
+
+/* a cell's state: settled (it gave nothing at its last visit and no step from it has grown
+ * since: it would give nothing), open (to be visited), fixed (it never gives nor takes: no
+ * data, rigid or held, the held ones marked from the start; off the grid) */
+enum { MASK_SETTLED = 0, MASK_OPEN = 1, MASK_FIXED = 2 };
 
 /* what the slides of one deposit share */
 typedef struct Slides {
@@ -443,73 +445,63 @@ static inline int calm_at(const float* h, size_t k, size_t nx, double hk, double
   return hk - lo <= c;
 }
 
-/* the slide from the visited cell (height *hk) to its neighbour m at (ni, nj), as slide_to,
- * m's fixed mark the bit fb of fw telling whether it is held (or known rigid). Returns
- * whether it gave. (The visited cell's height stays in *hk until its visit ends.) */
-__attribute__((always_inline)) static inline int slide_masked(Slides* sl, float* hk, size_t m,
-                                                              int32_t ni, int32_t nj,
-                                                              double limit, double over,
-                                                              uint64_t fw, uint64_t fb) {
+/* the slide from the visited cell (height *hk, *dk the same as a double) to its neighbour m,
+ * as slide_to, m's state in the mask `sm` (fixed: held, known rigid, or off the grid, where m
+ * is not read). Returns whether it gave. (The visited cell's height stays in *hk until its
+ * visit ends; its sweep grows the box.) */
+__attribute__((always_inline)) static inline int slide_masked(Slides* sl, float* hk, double* dk,
+                                                              size_t m, double limit, double over,
+                                                              uint8_t sm) {
   float* h = sl->h;
-  double step = (double)*hk - (double)h[m];
-  if (!(step > over) || (fw & fb) || sl->ss.rigid[slide_id(sl, m)]) return 0;
+  if (sm == MASK_FIXED) return 0;
+  double step = *dk - (double)h[m];
+  if (!(step > over) || sl->ss.rigid[slide_id(sl, m)]) return 0;
   float move = (float)(0.5 * (step - limit));
   *hk -= move;
+  *dk = *hk;
   h[m] += move;
-  grow_to(sl, ni, nj);
   return 1;
 }
 
-/* a neighbour m of cell k, at bit b of the word *ow of the open marks (fw of the fixed ones),
- * after k gave: a taker steps deeper to each of its neighbours, to be visited again; another
- * steps deeper only to k, and is to be visited again only when that step is now deeper than
- * any soil keeps */
-static inline void mark_neighbour(const Slides* sl, uint64_t* ow, uint64_t fw, uint64_t b, int took,
-                                  size_t m, float hk) {
+
+/* a neighbour m of cell k (its state *sm) after k gave: a taker steps deeper to each of its
+ * neighbours, to be visited again; another steps deeper only to k, and is to be visited again
+ * only when that step is now deeper than any soil keeps */
+static inline void mark_neighbour(const Slides* sl, uint8_t* sm, int took, size_t m, float hk) {
   if (took)
-    *ow |= b;
-  else if (!((*ow | fw) & b) && (double)sl->h[m] - (double)hk > sl->calm)
-    *ow |= b;
+    *sm = MASK_OPEN;
+  else if (*sm == MASK_SETTLED && (double)sl->h[m] - (double)hk > sl->calm)
+    *sm = MASK_OPEN;
 }
 
-/* One visit with the work mask past the calm test: the cell at offset o of the mask's row j
- * (open, fixed), cell k of the grid. Its slides as visit's (the region's edges stand for the
- * grid's: the sweeps never come within two cells of the region's other edges); then its
- * neighbours' marks when it gave, its own when it did not (fixed: it never gives). Returns
- * whether it gave. (Kept out of the sweep's loop, which most visits never leave.) */
-__attribute__((noinline)) static int visit_masked(Slides* sl, uint64_t* open, uint64_t* fixed,
-                                                  uint32_t o, int32_t j, size_t k) {
-  const SlideMask* mk = sl->mk;
-  size_t q = o / 64, w = mk->words, nx = (size_t)sl->nx;
-  uint64_t b = 1ull << (o % 64);
+/* One visit with the work mask past the calm test: cell k of the grid, its state *sc in the
+ * mask. Its slides as visit's (the mask's ring stands for the grid's edges: the sweeps never
+ * come within two cells of the region's other edges); then its neighbours' states when it
+ * gave, its own when it did not. Returns the neighbours that took, a bit each (+x, -x, +y,
+ * -y). */
+static inline int visit_masked(Slides* sl, uint8_t* sc, size_t k) {
+  size_t nx = (size_t)sl->nx, r = sl->mk->row;
   float hk = sl->h[k];
   uint8_t id = slide_id(sl, k);
   if (!isfinite(hk) || sl->ss.rigid[id]) {
-    open[q] &= ~b;
-    fixed[q] |= b;
+    *sc = MASK_FIXED;
     return 0;
   }
-  int32_t i = mk->rg[0] + (int32_t)o;
-  int east = i < mk->rg[2], west = i > mk->rg[0], north = j < mk->rg[3], south = j > mk->rg[1];
-  // the words and bits of the neighbours in the row (the cell's own serve the rows beside)
-  size_t qe = (o + 1) / 64, qw = (o - 1) / 64;
-  uint64_t be = 1ull << ((o + 1) % 64), bw = 1ull << ((o - 1) % 64);
-  double limit = sl->ss.limit[id], over = sl->ss.over[id];
-  int took = 0;
-  if (east) took |= slide_masked(sl, &hk, k + 1, i + 1, j, limit, over, fixed[qe], be);
-  if (west) took |= slide_masked(sl, &hk, k - 1, i - 1, j, limit, over, fixed[qw], bw) << 1;
-  if (north) took |= slide_masked(sl, &hk, k + nx, i, j + 1, limit, over, fixed[q + w], b) << 2;
-  if (south) took |= slide_masked(sl, &hk, k - nx, i, j - 1, limit, over, fixed[q - w], b) << 3;
+  double limit = sl->ss.limit[id], over = sl->ss.over[id], dk = hk;
+  int took = slide_masked(sl, &hk, &dk, k + 1, limit, over, sc[1]);
+  took |= slide_masked(sl, &hk, &dk, k - 1, limit, over, sc[-1]) << 1;
+  took |= slide_masked(sl, &hk, &dk, k + nx, limit, over, sc[r]) << 2;
+  took |= slide_masked(sl, &hk, &dk, k - nx, limit, over, sc[-(ptrdiff_t)r]) << 3;
   if (!took) {
-    open[q] &= ~b;
+    *sc = MASK_SETTLED;
     return 0;
   }
   sl->h[k] = hk;
-  if (east) mark_neighbour(sl, &open[qe], fixed[qe], be, took & 1, k + 1, hk);
-  if (west) mark_neighbour(sl, &open[qw], fixed[qw], bw, took & 2, k - 1, hk);
-  if (north) mark_neighbour(sl, &open[q + w], fixed[q + w], b, took & 4, k + nx, hk);
-  if (south) mark_neighbour(sl, &open[q - w], fixed[q - w], b, took & 8, k - nx, hk);
-  return 1;
+  mark_neighbour(sl, sc + 1, took & 1, k + 1, hk);
+  mark_neighbour(sl, sc - 1, took & 2, k - 1, hk);
+  mark_neighbour(sl, sc + r, took & 4, k + nx, hk);
+  mark_neighbour(sl, sc - r, took & 8, k - nx, hk);
+  return took;
 }
 
 /* a sweep's cells of a row, from a0 to a1, and of them the ones off the grid's side edges,
@@ -541,69 +533,89 @@ static int sweep(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
   return moved;
 }
 
+/* the first open cell of a mask row (its states sr) from offset o on: past a1 when none is
+ * open up to a1 (8 states read at a time, the open ones' low bit set) */
+static inline uint32_t next_open(const uint8_t* sr, uint32_t o, uint32_t a1) {
+  for (; o <= a1; o += 8) {
+    uint64_t v;
+    memcpy(&v, sr + o, sizeof v);
+    if (!(v & 0x0101010101010101ull)) continue;
+    while (sr[o] != MASK_OPEN) o++;
+    return o;
+  }
+  return o;
+}
+
 /* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
  * open, in order (a cell a visit opens ahead of the next is visited too). Returns whether any
  * gave. */
 static int sweep_masked(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
   const SlideMask* mk = sl->mk;
   const float* h = sl->h;
-  size_t nx = (size_t)sl->nx, w = mk->words;
-  uint32_t o0 = (uint32_t)sp.a0, o1 = (uint32_t)sp.a1, q0 = o0 / 64, q1 = o1 / 64;
-  uint64_t in0 = ~0ull << (o0 % 64), in1 = ~0ull >> (63 - o1 % 64);
+  size_t nx = (size_t)sl->nx;
+  uint32_t a0 = (uint32_t)sp.a0, a1 = (uint32_t)sp.a1;
   // the cells whose steps are tested against the least any soil keeps first (most visited
   // step nowhere deeper); none in the grid's first and last rows
   uint32_t c0 = (uint32_t)sp.c0, cs = sp.c1 >= sp.c0 ? (uint32_t)(sp.c1 - sp.c0 + 1) : 0;
   double calm = sl->calm;
-  uint64_t* open = mk->open + (size_t)(b0 - mk->rg[1]) * w;
-  uint64_t* fixed = mk->fixed + (size_t)(b0 - mk->rg[1]) * w;
+  uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * mk->row + 1;
   size_t row = (size_t)b0 * nx + (size_t)mk->rg[0];
+  // the box grown to the takers: in x at each give (a taker at +x lies past the box's start,
+  // one at -x before its end: the span is the box and a cell more), in y row by row
+  int32_t xlo = sl->box[0] - mk->rg[0], xhi = sl->box[2] - mk->rg[0];
   int moved = 0;
-  for (int32_t j = b0; j <= b1; j++, open += w, fixed += w, row += nx) {
+  for (int32_t j = b0; j <= b1; j++, sr += mk->row, row += nx) {
     uint32_t cn = j > 0 && j < sl->ny - 1 ? cs : 0;
-    for (uint32_t q = q0; q <= q1; q++) {
-      // this word's cells of the span
-      uint64_t in = (q == q0 ? in0 : ~0ull) & (q == q1 ? in1 : ~0ull);
-      uint64_t v = open[q] & in;
-      while (v) {
-        uint32_t b = (uint32_t)__builtin_ctzll(v), o = q * 64 + b;
-        size_t k = row + o;
-        if (o - c0 < cn && calm_at(h, k, nx, h[k], calm))
-          open[q] &= ~(1ull << b);
-        else
-          moved |= visit_masked(sl, open, fixed, o, j, k);
-        // the cells after it (a visit may have opened the next one)
-        v = open[q] & in & (~1ull << b);
+    int row_took = 0;
+    for (uint32_t o = next_open(sr, a0, a1); o <= a1; o = next_open(sr, o + 1, a1)) {
+      size_t k = row + o;
+      if (o - c0 < cn && calm_at(h, k, nx, h[k], calm)) {
+        sr[o] = MASK_SETTLED;
+        continue;
       }
+      int took = visit_masked(sl, sr + o, k), x = (int32_t)o;
+      if (!took) continue;
+      if (took & 1 && x + 1 > xhi) xhi = x + 1;
+      if (took & 2 && x - 1 < xlo) xlo = x - 1;
+      if (took & 12 && x > xhi) xhi = x;
+      if (took & 12 && x < xlo) xlo = x;
+      row_took |= took;
     }
+    if (row_took & 3) grow_to(sl, sl->box[0], j);
+    if (row_took & 4) grow_to(sl, sl->box[0], j + 1);
+    if (row_took & 8) grow_to(sl, sl->box[0], j - 1);
+    moved |= row_took;
   }
-  return moved;
+  if (xlo + mk->rg[0] < sl->box[0]) sl->box[0] = xlo + mk->rg[0];
+  if (xhi + mk->rg[0] > sl->box[2]) sl->box[2] = xhi + mk->rg[0];
+  return moved != 0;
 }
 
 /* the work mask over region rg in the caller's work bytes: every cell open but the held ones,
- * fixed from the start */
+ * fixed from the start, as is the ring around */
 static void mask_init(SlideMask* mk, uint8_t* work, const int32_t* rg, const uint8_t* held,
                       const int32_t* hb) {
   memcpy(mk->rg, rg, sizeof mk->rg);
-  mk->words = mask_row_words(rg);
-  size_t nw = mk->words * (size_t)(rg[3] - rg[1] + 1);
-  mk->open =
-      (uint64_t*)(((uintptr_t)work + sizeof(uint64_t) - 1) & ~(uintptr_t)(sizeof(uint64_t) - 1));
-  mk->fixed = mk->open + nw;
-  memset(mk->open, 0xff, nw * sizeof(uint64_t));
-  memset(mk->fixed, 0, nw * sizeof(uint64_t));
+  mk->row = mask_row(rg);
+  mk->at = work;
+  size_t r = mk->row, rows = (size_t)(rg[3] - rg[1] + 3);
+  memset(work, MASK_FIXED, r);
+  memset(work + (rows - 1) * r, MASK_FIXED, r + 8);
+  for (size_t q = 1; q + 1 < rows; q++) {
+    uint8_t* sr = work + q * r;
+    sr[0] = MASK_FIXED;
+    memset(sr + 1, MASK_OPEN, r - 2);
+    sr[r - 1] = MASK_FIXED;
+  }
   if (!held) return;
   int32_t i0 = hb[0] > rg[0] ? hb[0] : rg[0], i1 = hb[2] < rg[2] ? hb[2] : rg[2];
   int32_t j0 = hb[1] > rg[1] ? hb[1] : rg[1], j1 = hb[3] < rg[3] ? hb[3] : rg[3];
   size_t hw = (size_t)(hb[2] - hb[0] + 1);
   for (int32_t j = j0; j <= j1; j++) {
-    const uint8_t* hrow = held + (size_t)(j - hb[1]) * hw;
-    size_t r = (size_t)(j - rg[1]) * mk->words;
-    for (int32_t i = i0; i <= i1; i++) {
-      if (hrow[i - hb[0]] != 1) continue;
-      size_t o = (size_t)(i - rg[0]);
-      mk->fixed[r + o / 64] |= 1ull << (o % 64);
-      mk->open[r + o / 64] &= ~(1ull << (o % 64));
-    }
+    const uint8_t* hrow = held + (size_t)(j - hb[1]) * hw + (i0 - hb[0]);
+    uint8_t* sr = work + (size_t)(j - rg[1] + 1) * r + 1 + (i0 - rg[0]);
+    for (int32_t e = 0; e <= i1 - i0; e++)
+      if (hrow[e] == 1) sr[e] = MASK_FIXED;
   }
 }
 
