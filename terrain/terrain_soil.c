@@ -449,13 +449,14 @@ static inline int calm_at(const float* h, size_t k, size_t nx, double hk, double
  * as slide_to, m's state in the mask `sm` (fixed: held, known rigid, or off the grid, where m
  * is not read). Returns whether it gave. (The visited cell's height stays in *hk until its
  * visit ends; its sweep grows the box.) */
-__attribute__((always_inline)) static inline int slide_masked(Slides* sl, float* hk, double* dk,
-                                                              size_t m, double limit, double over,
+__attribute__((always_inline)) static inline int slide_masked(Slides* sl, const uint8_t* ids,
+                                                              float* hk, double* dk, size_t m,
+                                                              double limit, double over,
                                                               uint8_t sm) {
   float* h = sl->h;
   if (sm == MASK_FIXED) return 0;
   double step = *dk - (double)h[m];
-  if (!(step > over) || sl->ss.rigid[slide_id(sl, m)]) return 0;
+  if (!(step > over) || sl->ss.rigid[ids ? ids[m] : 0]) return 0;
   float move = (float)(0.5 * (step - limit));
   *hk -= move;
   *dk = *hk;
@@ -479,19 +480,19 @@ static inline void mark_neighbour(const Slides* sl, uint8_t* sm, int took, size_
  * come within two cells of the region's other edges); then its neighbours' states when it
  * gave, its own when it did not. Returns the neighbours that took, a bit each (+x, -x, +y,
  * -y). */
-static inline int visit_masked(Slides* sl, uint8_t* sc, size_t k) {
+static inline int visit_masked(Slides* sl, const uint8_t* ids, uint8_t* sc, size_t k) {
   size_t nx = (size_t)sl->nx, r = sl->mk->row;
   float hk = sl->h[k];
-  uint8_t id = slide_id(sl, k);
+  uint8_t id = ids ? ids[k] : 0;
   if (!isfinite(hk) || sl->ss.rigid[id]) {
     *sc = MASK_FIXED;
     return 0;
   }
   double limit = sl->ss.limit[id], over = sl->ss.over[id], dk = hk;
-  int took = slide_masked(sl, &hk, &dk, k + 1, limit, over, sc[1]);
-  took |= slide_masked(sl, &hk, &dk, k - 1, limit, over, sc[-1]) << 1;
-  took |= slide_masked(sl, &hk, &dk, k + nx, limit, over, sc[r]) << 2;
-  took |= slide_masked(sl, &hk, &dk, k - nx, limit, over, sc[-(ptrdiff_t)r]) << 3;
+  int took = slide_masked(sl, ids, &hk, &dk, k + 1, limit, over, sc[1]);
+  took |= slide_masked(sl, ids, &hk, &dk, k - 1, limit, over, sc[-1]) << 1;
+  took |= slide_masked(sl, ids, &hk, &dk, k + nx, limit, over, sc[r]) << 2;
+  took |= slide_masked(sl, ids, &hk, &dk, k - nx, limit, over, sc[-(ptrdiff_t)r]) << 3;
   if (!took) {
     *sc = MASK_SETTLED;
     return 0;
@@ -533,30 +534,24 @@ static int sweep(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
   return moved;
 }
 
-/* the first open cell of a mask row (its states sr) from offset o on: past a1 when none is
- * open up to a1 (8 states read at a time, the open ones' low bit set) */
-static inline uint32_t next_open(const uint8_t* sr, uint32_t o, uint32_t a1) {
-  for (; o <= a1; o += 8) {
-    uint64_t v;
-    memcpy(&v, sr + o, sizeof v);
-    if (!(v & 0x0101010101010101ull)) continue;
-    while (sr[o] != MASK_OPEN) o++;
-    return o;
-  }
-  return o;
+/* the cells to pass over from a mask row's cell o (its states sr) that is not open: 8 when
+ * none of the 8 from it is (the open ones' low bit set), else 1 */
+static inline uint32_t pass_over(const uint8_t* sr, uint32_t o) {
+  uint64_t v;
+  memcpy(&v, sr + o, sizeof v);
+  return v & 0x0101010101010101ull ? 1 : 8;
 }
 
 /* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
  * open, in order (a cell a visit opens ahead of the next is visited too). Returns whether any
  * gave. */
-static int sweep_masked(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
+__attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const uint8_t* ids,
+                                                              SweepSpan sp, int32_t b0,
+                                                              int32_t b1) {
   const SlideMask* mk = sl->mk;
   const float* h = sl->h;
   size_t nx = (size_t)sl->nx;
   uint32_t a0 = (uint32_t)sp.a0, a1 = (uint32_t)sp.a1;
-  // the cells whose steps are tested against the least any soil keeps first (most visited
-  // step nowhere deeper); none in the grid's first and last rows
-  uint32_t c0 = (uint32_t)sp.c0, cs = sp.c1 >= sp.c0 ? (uint32_t)(sp.c1 - sp.c0 + 1) : 0;
   double calm = sl->calm;
   uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * mk->row + 1;
   size_t row = (size_t)b0 * nx + (size_t)mk->rg[0];
@@ -565,15 +560,23 @@ static int sweep_masked(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
   int32_t xlo = sl->box[0] - mk->rg[0], xhi = sl->box[2] - mk->rg[0];
   int moved = 0;
   for (int32_t j = b0; j <= b1; j++, sr += mk->row, row += nx) {
-    uint32_t cn = j > 0 && j < sl->ny - 1 ? cs : 0;
+    // the cells' steps tested against the least any soil keeps first (most visited step
+    // nowhere deeper), but in the grid's first and last rows; on its first and last columns
+    // the test takes a cell of the row beside for the missing neighbour, which can only make
+    // the lowest lower: a cell it finds calm is calm
+    int inner = j > 0 && j < sl->ny - 1;
     int row_took = 0;
-    for (uint32_t o = next_open(sr, a0, a1); o <= a1; o = next_open(sr, o + 1, a1)) {
-      size_t k = row + o;
-      if (o - c0 < cn && calm_at(h, k, nx, h[k], calm)) {
-        sr[o] = MASK_SETTLED;
+    for (uint32_t o = a0; o <= a1;) {
+      if (sr[o] != MASK_OPEN) {
+        o += pass_over(sr, o);
         continue;
       }
-      int took = visit_masked(sl, sr + o, k), x = (int32_t)o;
+      size_t k = row + o;
+      if (inner && calm_at(h, k, nx, h[k], calm)) {
+        sr[o++] = MASK_SETTLED;
+        continue;
+      }
+      int took = visit_masked(sl, ids, sr + o, k), x = (int32_t)o++;
       if (!took) continue;
       if (took & 1 && x + 1 > xhi) xhi = x + 1;
       if (took & 2 && x - 1 < xlo) xlo = x - 1;
@@ -614,8 +617,7 @@ static void mask_init(SlideMask* mk, uint8_t* work, const int32_t* rg, const uin
   for (int32_t j = j0; j <= j1; j++) {
     const uint8_t* hrow = held + (size_t)(j - hb[1]) * hw + (i0 - hb[0]);
     uint8_t* sr = work + (size_t)(j - rg[1] + 1) * r + 1 + (i0 - rg[0]);
-    for (int32_t e = 0; e <= i1 - i0; e++)
-      if (hrow[e] == 1) sr[e] = MASK_FIXED;
+    for (int32_t e = 0; e <= i1 - i0; e++) sr[e] = hrow[e] == 1 ? MASK_FIXED : MASK_OPEN;
   }
 }
 
@@ -676,7 +678,11 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     int32_t b0 = sl.box[1] > 0 ? sl.box[1] - 1 : 0;
     int32_t b1 = sl.box[3] + 1 < g->ny ? sl.box[3] + 1 : g->ny - 1;
     SweepSpan sp = sweep_span(&sl, a0, a1, sl.mk ? sl.mk->rg[0] : 0);
-    if (!(sl.mk ? sweep_masked(&sl, sp, b0, b1) : sweep(&sl, sp, b0, b1))) break;
+    // (the masked sweep made twice: with the soil ids, and for a terrain without them)
+    int moved = !sl.mk ? sweep(&sl, sp, b0, b1)
+                : ids  ? sweep_masked(&sl, ids, sp, b0, b1)
+                       : sweep_masked(&sl, NULL, sp, b0, b1);
+    if (!moved) break;
   }
   memcpy(box, sl.box, sizeof sl.box);
   return placed;

@@ -411,6 +411,54 @@ static void deposit_same_as_plain_sweeps_wide(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* the same bit for bit on a terrain without soil ids (every cell the table's first soil): a
+ * band and a pile on the grid's edge, held cells and a cell without data */
+static void deposit_without_ids_same_as_plain_sweeps(void** state) {
+  (void)state;
+  tvError err;
+  enum { NX = 90, NY = 50 };
+  tvGrid g = {NX, NY, 0.005, 0, 0};
+  tvRoughSpec rs = {0.0, 0.004, 0.1, 4, 0.5, 3};
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  tv_soil_named("sandy_loam_15", &tab.soil[0], &err);
+  tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(t);
+  assert_null(tv_terrain_layer_const(t, "soil_id", NULL));
+  float* h = tv_terrain_heights(t);
+  h[20 * NX + 47] = NAN;
+  uint8_t ids[NX * NY];
+  memset(ids, 0, sizeof ids);
+  uint8_t held[12 * 5];
+  for (int k = 0; k < 60; k++) held[k] = (uint8_t)(k % 5 != 0);
+  int32_t hb[4] = {40, 12, 51, 16};
+  int64_t band[2 * 60], edge[2] = {NX * 30 - 1, NX * 31 - 1};
+  double bw[2 * 60], ones[2] = {1, 1};
+  int nb = 0;
+  for (int j = 18; j < 20; j++)
+    for (int i = 15; i < 75; i++) {
+      band[nb] = (int64_t)j * NX + i;
+      bw[nb++] = 1.0 + 0.05 * (i % 4);
+    }
+  size_t nc = (size_t)NX * NY;
+  float* ref = malloc(sizeof(float) * nc);
+  for (int pass = 0; pass < 4; pass++) {
+    int c = pass % 2;
+    int32_t box[4] = {c ? NX - 1 : 15, c ? 29 : 18, c ? NX - 1 : 74, c ? 30 : 19};
+    memcpy(ref, h, sizeof(float) * nc);
+    plain_deposit(ref, ids, NX, NY, 0.005, &tab, c ? edge : band, c ? ones : bw, c ? 2 : nb,
+                  c ? 1e-6 : 4e-5, box, held, hb);
+    uint8_t* work = malloc(tv_soil_deposit_work(t, box));
+    tv_soil_deposit(t, &tab, c ? edge : band, c ? ones : bw, c ? 2 : nb, c ? 1e-6 : 4e-5, box,
+                    held, hb, work);
+    free(work);
+    assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * nc);
+  }
+  free(ref);
+  tv_terrain_destroy(t);
+}
+
 /* tv_soil_state's one pass over the layers against a lookup by name for each, with layers of
  * the same first letters as the state's and some of the state's missing */
 static void state_same_as_lookups(void** state) {
@@ -473,6 +521,7 @@ int main(void) {
       cmocka_unit_test(deposit_work_mask_same_bits),
       cmocka_unit_test(deposit_same_as_plain_sweeps),
       cmocka_unit_test(deposit_same_as_plain_sweeps_wide),
+      cmocka_unit_test(deposit_without_ids_same_as_plain_sweeps),
       cmocka_unit_test(state_same_as_lookups),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
