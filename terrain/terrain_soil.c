@@ -378,11 +378,10 @@ static void slide_soils(Slides* sl, const tvSoilTable* tab, double cell) {
   int n = tab->count > 1 ? tab->count : 1;
   for (int id = 0; id < n; id++) slide_soil(ss, tab, cell, id);
   slide_soil(ss, tab, cell, TV_SOIL_ROCK);
-  for (int id = n; id < TV_SOIL_ROCK; id++) {
-    ss->rigid[id] = ss->rigid[0];
-    ss->limit[id] = ss->limit[0];
-    ss->over[id] = ss->over[0];
-  }
+  // (a loop each: the compiler fills them a vector at a time)
+  memset(ss->rigid + n, ss->rigid[0], (size_t)(TV_SOIL_ROCK - n));
+  for (int id = n; id < TV_SOIL_ROCK; id++) ss->limit[id] = ss->limit[0];
+  for (int id = n; id < TV_SOIL_ROCK; id++) ss->over[id] = ss->over[0];
   sl->calm = INFINITY;
   for (int id = 0; id <= n; id++) {
     int s = id < n ? id : TV_SOIL_ROCK;
@@ -550,21 +549,23 @@ __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const 
                                                               int32_t b1) {
   const SlideMask* mk = sl->mk;
   const float* h = sl->h;
-  size_t nx = (size_t)sl->nx;
+  size_t nx = (size_t)sl->nx, rw = mk->row;
   uint32_t a0 = (uint32_t)sp.a0, a1 = (uint32_t)sp.a1;
+  int32_t last = sl->ny - 1;
   double calm = sl->calm;
-  uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * mk->row + 1;
+  uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * rw + 1;
   size_t row = (size_t)b0 * nx + (size_t)mk->rg[0];
-  // the box grown to the takers: in x at each give (a taker at +x lies past the box's start,
-  // one at -x before its end: the span is the box and a cell more), in y row by row
+  // the box grown to the takers: in x at each give, in y row by row (a taker at +x or +y lies
+  // past the box's start, one at -x or -y before its end: the span is the box and a cell more)
   int32_t xlo = sl->box[0] - mk->rg[0], xhi = sl->box[2] - mk->rg[0];
+  int32_t ylo = sl->box[1], yhi = sl->box[3];
   int moved = 0;
-  for (int32_t j = b0; j <= b1; j++, sr += mk->row, row += nx) {
+  for (int32_t j = b0; j <= b1; j++, sr += rw, row += nx) {
     // the cells' steps tested against the least any soil keeps first (most visited step
     // nowhere deeper), but in the grid's first and last rows; on its first and last columns
     // the test takes a cell of the row beside for the missing neighbour, which can only make
     // the lowest lower: a cell it finds calm is calm
-    int inner = j > 0 && j < sl->ny - 1;
+    int inner = j > 0 && j < last;
     int row_took = 0;
     for (uint32_t o = a0; o <= a1;) {
       if (sr[o] != MASK_OPEN) {
@@ -584,14 +585,18 @@ __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const 
       if (took & 12 && x < xlo) xlo = x;
       row_took |= took;
     }
-    if (row_took & 3) grow_to(sl, sl->box[0], j);
-    if (row_took & 4) grow_to(sl, sl->box[0], j + 1);
-    if (row_took & 8) grow_to(sl, sl->box[0], j - 1);
-    moved |= row_took;
+    if (!row_took) continue;
+    moved = 1;
+    if (row_took & 3 && j < ylo) ylo = j;
+    if (row_took & 3 && j > yhi) yhi = j;
+    if (row_took & 4 && j + 1 > yhi) yhi = j + 1;
+    if (row_took & 8 && j - 1 < ylo) ylo = j - 1;
   }
   if (xlo + mk->rg[0] < sl->box[0]) sl->box[0] = xlo + mk->rg[0];
   if (xhi + mk->rg[0] > sl->box[2]) sl->box[2] = xhi + mk->rg[0];
-  return moved != 0;
+  sl->box[1] = ylo;
+  sl->box[3] = yhi;
+  return moved;
 }
 
 /* the work mask over region rg in the caller's work bytes: every cell open but the held ones,
