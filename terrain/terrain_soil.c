@@ -463,7 +463,6 @@ __attribute__((always_inline)) static inline int slide_masked(Slides* sl, const 
   return 1;
 }
 
-
 /* a neighbour m of cell k (its state *sm) after k gave: a taker steps deeper to each of its
  * neighbours, to be visited again; another steps deeper only to k, and is to be visited again
  * only when that step is now deeper than any soil keeps */
@@ -636,12 +635,7 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   const uint8_t* ids = tv_terrain_layer_const(t, "soil_id", NULL);
   double area = g->cell * g->cell, placed = 0.0;
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];
-  Slides sl = {.h = h,
-               .ids = ids,
-               .nx = g->nx,
-               .ny = g->ny,
-               .held = held,
-               .hb = held_box};
+  Slides sl = {.h = h, .ids = ids, .nx = g->nx, .ny = g->ny, .held = held, .hb = held_box};
   slide_soils(&sl, tab, g->cell);
   // place the soil where asked, on cells that are not rock and have data
   double wsum = 0.0;

@@ -450,8 +450,8 @@ static void deposit_without_ids_same_as_plain_sweeps(void** state) {
     plain_deposit(ref, ids, NX, NY, 0.005, &tab, c ? edge : band, c ? ones : bw, c ? 2 : nb,
                   c ? 1e-6 : 4e-5, box, held, hb);
     uint8_t* work = malloc(tv_soil_deposit_work(t, box));
-    tv_soil_deposit(t, &tab, c ? edge : band, c ? ones : bw, c ? 2 : nb, c ? 1e-6 : 4e-5, box,
-                    held, hb, work);
+    tv_soil_deposit(t, &tab, c ? edge : band, c ? ones : bw, c ? 2 : nb, c ? 1e-6 : 4e-5, box, held,
+                    hb, work);
     free(work);
     assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * nc);
   }
