@@ -532,12 +532,19 @@ static int sweep(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
   return moved;
 }
 
-/* the cells to pass over from a mask row's cell o (its states sr) that is not open: 8 when
- * none of the 8 from it is (the open ones' low bit set), else 1 */
+/* the cells to pass over from a mask row's cell o (its states sr) that is not open: those
+ * before the first open one of the 8 from it (the open ones' low bit set), 8 when none is
+ * (1 where the bytes are not read lowest first) */
 static inline uint32_t pass_over(const uint8_t* sr, uint32_t o) {
   uint64_t v;
   memcpy(&v, sr + o, sizeof v);
-  return v & 0x0101010101010101ull ? 1 : 8;
+  v &= 0x0101010101010101ull;
+  if (!v) return 8;
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  return (uint32_t)__builtin_ctzll(v) / 8;
+#else
+  return 1;
+#endif
 }
 
 /* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
