@@ -318,43 +318,44 @@ static void slide_region(const tvGrid* g, const int32_t* box, int32_t* rg) {
   rg[3] = box[3] + SLIDE_REACH < g->ny - 1 ? box[3] + SLIDE_REACH : g->ny - 1;
 }
 
-/* the work mask's 64-bit words per row of the slide region */
-static size_t mask_row_words(const int32_t* rg) {
-  return ((size_t)(rg[2] - rg[0]) + 64) / 64;
+/* the work mask's cells per row: the slide region's and one more each side */
+static size_t mask_row(const int32_t* rg) {
+  return (size_t)(rg[2] - rg[0]) + 3;
 }
 
 size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box) {
   int32_t rg[4];
   slide_region(&t->grid, box, rg);
   if (rg[0] > rg[2] || rg[1] > rg[3]) return 1;
-  // two bit sets over the region, and room to align them on their words
-  return 2 * sizeof(uint64_t) * mask_row_words(rg) * (size_t)(rg[3] - rg[1] + 1) + sizeof(uint64_t);
+  // a byte a cell over the region and a ring around it, and the 8 bytes a row's scan reads ahead
+  return mask_row(rg) * (size_t)(rg[3] - rg[1] + 3) + 8;
 }
 
 /* per soil id, what the slides need: rigid, and the largest step a cell keeps */
 typedef struct SlideSoil {
-  uint8_t known[256], rigid[256];
+  uint8_t rigid[256];
   double limit[256], over[256]; /* over: the step that counts as steeper than the limit */
 } SlideSoil;
 
-static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, uint8_t id) {
+static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, int id) {
   const tvSoilParams* sp = tv_soil_lookup(tab, id);
   ss->rigid[id] = (uint8_t)(sp->rigid != 0);
   ss->limit[id] = cell * tan(sp->repose);
   ss->over[id] = ss->limit[id] * 1.0001;
-  ss->known[id] = 1;
 }
 
-/* the work mask over the slide region rg, rows of `words` 64-bit words: `open` where a cell
- * is to be visited (not known to give nothing to any neighbour: it gave nothing at its last
- * visit and no step from it has grown since), `fixed` where it never gives nor takes (no data,
- * rigid or held; the held cells are marked from the start) */
+/* the work mask: a state a cell over the slide region rg and a ring of fixed cells around it,
+ * rows of `row` bytes (cell (rg[0], rg[1]) at at[row + 1]) */
 typedef struct SlideMask {
-  uint64_t* open;
-  uint64_t* fixed;
-  size_t words;
+  uint8_t* at;
+  size_t row;
   int32_t rg[4];
 } SlideMask;
+
+/* a cell's state: settled (it gave nothing at its last visit and no step from it has grown
+ * since: it would give nothing), open (to be visited), fixed (it never gives nor takes: no
+ * data, rigid or held, the held ones marked from the start; off the grid) */
+enum { MASK_SETTLED = 0, MASK_OPEN = 1, MASK_FIXED = 2 };
 
 /* what the slides of one deposit share */
 typedef struct Slides {
@@ -363,123 +364,74 @@ typedef struct Slides {
   int32_t nx, ny;
   const uint8_t* held;
   const int32_t* hb;
-  const tvSoilTable* tab;
   const SlideMask* mk; /* NULL: every cell is visited in every sweep */
-  double cell;
   SlideSoil ss;
   double calm;    /* the least step any soil that gives counts as too steep */
   int32_t box[4]; /* what the slides changed so far */
 } Slides;
 
-/* the slides' soils up front, all the table's (ids past it are its first), and the least
- * step any of them that is not rigid counts as too steep: a cell none of whose steps down is
- * deeper gives nothing, whatever its soil */
-static void slide_soils(Slides* sl) {
-  int n = sl->tab->count > 1 ? sl->tab->count : 1;
+/* every id's soil up front, as tv_soil_lookup has them: the table's own, its first for the
+ * ids past it, the rock; and the least step any of them that is not rigid counts as too
+ * steep: a cell none of whose steps down is deeper gives nothing, whatever its soil */
+static void slide_soils(Slides* sl, const tvSoilTable* tab, double cell) {
+  SlideSoil* ss = &sl->ss;
+  int n = tab->count > 1 ? tab->count : 1;
+  for (int id = 0; id < n; id++) slide_soil(ss, tab, cell, id);
+  slide_soil(ss, tab, cell, TV_SOIL_ROCK);
+  // (a loop each: the compiler fills them a vector at a time)
+  memset(ss->rigid + n, ss->rigid[0], (size_t)(TV_SOIL_ROCK - n));
+  for (int id = n; id < TV_SOIL_ROCK; id++) ss->limit[id] = ss->limit[0];
+  for (int id = n; id < TV_SOIL_ROCK; id++) ss->over[id] = ss->over[0];
   sl->calm = INFINITY;
   for (int id = 0; id <= n; id++) {
-    uint8_t s = id < n ? (uint8_t)id : TV_SOIL_ROCK;
-    slide_soil(&sl->ss, sl->tab, sl->cell, s);
-    if (!sl->ss.rigid[s] && sl->ss.over[s] < sl->calm) sl->calm = sl->ss.over[s];
+    int s = id < n ? id : TV_SOIL_ROCK;
+    if (!ss->rigid[s] && ss->over[s] < sl->calm) sl->calm = ss->over[s];
   }
 }
 
-/* the soil id of cell k, its slide parameters set up the first time the deposit meets it */
-static inline uint8_t slide_id(Slides* sl, size_t k) {
-  uint8_t id = sl->ids ? sl->ids[k] : 0;
-  if (!sl->ss.known[id]) slide_soil(&sl->ss, sl->tab, sl->cell, id);
-  return id;
+/* the soil id of cell k */
+static inline uint8_t slide_id(const Slides* sl, size_t k) {
+  return sl->ids ? sl->ids[k] : 0;
 }
 
-/* the slide from cell k to its neighbour m at (ni, nj), the step down to m `excess` steeper
- * than the repose step: half the excess, unless m is rigid or held (by its mark in the mask's
- * row frow, offset fo, when there is a mask: m lies in its region). Returns whether it gave.
- * (Inlined in each of the four directions: a call there cost more than the slide.) */
-__attribute__((always_inline)) static inline int give(Slides* sl, size_t k, size_t m, int32_t ni,
-                                                      int32_t nj, const uint64_t* frow, size_t fo,
-                                                      double excess) {
-  if (sl->ss.rigid[slide_id(sl, m)]) return 0;
-  if (frow ? (int)(frow[fo / 64] >> (fo % 64)) & 1 : held_at(sl->held, sl->hb, ni, nj)) return 0;
-  float move = (float)(0.5 * excess);
+/* the box of what the slides changed, grown to cell (i, j) */
+static inline void grow_to(Slides* sl, int32_t i, int32_t j) {
+  if (i < sl->box[0]) sl->box[0] = i;
+  if (i > sl->box[2]) sl->box[2] = i;
+  if (j < sl->box[1]) sl->box[1] = j;
+  if (j > sl->box[3]) sl->box[3] = j;
+}
+
+/* the slide from cell k to its neighbour m at (ni, nj) when the step down to it is steeper
+ * than `over` (no-data gives NaN and fails the test): half the excess over the repose step
+ * `limit`, unless m is rigid or held. Returns whether it gave. */
+static inline int slide_to(Slides* sl, size_t k, size_t m, int32_t ni, int32_t nj, double limit,
+                           double over) {
+  double step = (double)sl->h[k] - (double)sl->h[m];
+  if (!(step > over) || sl->ss.rigid[slide_id(sl, m)] || held_at(sl->held, sl->hb, ni, nj))
+    return 0;
+  float move = (float)(0.5 * (step - limit));
   sl->h[k] -= move;
   sl->h[m] += move;
-  if (ni < sl->box[0]) sl->box[0] = ni;
-  if (ni > sl->box[2]) sl->box[2] = ni;
-  if (nj < sl->box[1]) sl->box[1] = nj;
-  if (nj > sl->box[3]) sl->box[3] = nj;
+  grow_to(sl, ni, nj);
   return 1;
 }
 
-/* the slide from cell k to m when the step down to it is steeper than `over` (no-data gives
- * NaN and fails the test) */
-static inline int slide_to(Slides* sl, size_t k, size_t m, int32_t ni, int32_t nj, double limit,
-                           double over, const uint64_t* frow, size_t fo) {
-  double step = (double)sl->h[k] - (double)sl->h[m];
-  return step > over ? give(sl, k, m, ni, nj, frow, fo, step - limit) : 0;
-}
-
-/* One cell's slides: to each neighbour in turn (+x, -x, +y, -y), each seeing the height the
- * ones before left (fixed: the cell's row of the mask's fixed marks, o its offset there; NULL
- * without a mask). Returns the neighbours that took, one bit each in that order. */
-static inline int slide_cell(Slides* sl, int32_t i, int32_t j, size_t k, uint8_t id,
-                             const uint64_t* fixed, size_t o) {
+/* One visit of cell k at (i, j) without the work mask: its slides to each neighbour in turn
+ * (+x, -x, +y, -y), each seeing the height the ones before left, unless it has no data or is
+ * rigid or held. Returns whether it gave. */
+static inline int visit(Slides* sl, int32_t i, int32_t j, size_t k) {
+  if (!isfinite(sl->h[k])) return 0;
+  uint8_t id = slide_id(sl, k);
+  if (sl->ss.rigid[id] || held_at(sl->held, sl->hb, i, j)) return 0;
   double limit = sl->ss.limit[id], over = sl->ss.over[id];
-  size_t nx = (size_t)sl->nx, w = sl->mk ? sl->mk->words : 0;
+  size_t nx = (size_t)sl->nx;
   int took = 0;
-  if (i + 1 < sl->nx) took |= slide_to(sl, k, k + 1, i + 1, j, limit, over, fixed, o + 1);
-  if (i > 0) took |= slide_to(sl, k, k - 1, i - 1, j, limit, over, fixed, o - 1) << 1;
-  if (j + 1 < sl->ny)
-    took |= slide_to(sl, k, k + nx, i, j + 1, limit, over, fixed ? fixed + w : NULL, o) << 2;
-  if (j > 0)
-    took |= slide_to(sl, k, k - nx, i, j - 1, limit, over, fixed ? fixed - w : NULL, o) << 3;
+  if (i + 1 < sl->nx) took |= slide_to(sl, k, k + 1, i + 1, j, limit, over);
+  if (i > 0) took |= slide_to(sl, k, k - 1, i - 1, j, limit, over);
+  if (j + 1 < sl->ny) took |= slide_to(sl, k, k + nx, i, j + 1, limit, over);
+  if (j > 0) took |= slide_to(sl, k, k - nx, i, j - 1, limit, over);
   return took;
-}
-
-/* a cell of a mask row to visit again, unless it is fixed */
-static inline void mask_open(uint64_t* open, const uint64_t* fixed, size_t o) {
-  open[o / 64] |= (1ull << (o % 64)) & ~fixed[o / 64];
-}
-
-/* a settled cell m of a mask row whose neighbour k gave: it steps deeper only to k, and is to
- * be visited again only when that step is now deeper than any soil keeps */
-static inline void mask_recheck(const Slides* sl, uint64_t* open, const uint64_t* fixed, size_t o,
-                                size_t m, size_t k) {
-  uint64_t b = 1ull << (o % 64);
-  if ((open[o / 64] | fixed[o / 64]) & b) return;
-  if ((double)sl->h[m] - (double)sl->h[k] > sl->calm) open[o / 64] |= b;
-}
-
-/* the giver's neighbours after its slides (open, fixed: its row of the mask): the takers step
- * deeper to each of theirs, to be visited again; the others step deeper only to the giver
- * (the giver stays open) */
-static void mask_gave(const Slides* sl, uint64_t* open, const uint64_t* fixed, int32_t i, int32_t j,
-                      size_t k, int took) {
-  const SlideMask* mk = sl->mk;
-  size_t o = (size_t)(i - mk->rg[0]), w = mk->words, nx = (size_t)sl->nx;
-  if (i < mk->rg[2]) {
-    if (took & 1)
-      mask_open(open, fixed, o + 1);
-    else
-      mask_recheck(sl, open, fixed, o + 1, k + 1, k);
-  }
-  if (i > mk->rg[0]) {
-    if (took & 2)
-      mask_open(open, fixed, o - 1);
-    else
-      mask_recheck(sl, open, fixed, o - 1, k - 1, k);
-  }
-  if (j < mk->rg[3]) {
-    if (took & 4)
-      mask_open(open + w, fixed + w, o);
-    else
-      mask_recheck(sl, open + w, fixed + w, o, k + nx, k);
-  }
-  if (j > mk->rg[1]) {
-    if (took & 8)
-      mask_open(open - w, fixed - w, o);
-    else
-      mask_recheck(sl, open - w, fixed - w, o, k - nx, k);
-  }
 }
 
 /* whether no step down from cell k (of height hk, not on the grid's edge) is deeper than c:
@@ -492,15 +444,63 @@ static inline int calm_at(const float* h, size_t k, size_t nx, double hk, double
   return hk - lo <= c;
 }
 
-/* One visit of cell k at (i, j) past the calm test: the slides of a cell that has data and is
- * neither rigid nor held (an open cell of the mask is not held). Returns the neighbours that
- * took, 0 when it gave nothing, -1 when it never gives. */
-static inline int visit(Slides* sl, int32_t i, int32_t j, size_t k, const uint64_t* fixed,
-                        size_t o) {
-  if (!isfinite(sl->h[k])) return -1;
-  uint8_t id = slide_id(sl, k);
-  if (sl->ss.rigid[id] || (!sl->mk && held_at(sl->held, sl->hb, i, j))) return -1;
-  return slide_cell(sl, i, j, k, id, fixed, o);
+/* the slide from the visited cell (height *hk, *dk the same as a double) to its neighbour m,
+ * as slide_to, m's state in the mask `sm` (fixed: held, known rigid, or off the grid, where m
+ * is not read). Returns whether it gave. (The visited cell's height stays in *hk until its
+ * visit ends; its sweep grows the box.) */
+__attribute__((always_inline)) static inline int slide_masked(Slides* sl, const uint8_t* ids,
+                                                              float* hk, double* dk, size_t m,
+                                                              double limit, double over,
+                                                              uint8_t sm) {
+  float* h = sl->h;
+  if (sm == MASK_FIXED) return 0;
+  double step = *dk - (double)h[m];
+  if (!(step > over) || sl->ss.rigid[ids ? ids[m] : 0]) return 0;
+  float move = (float)(0.5 * (step - limit));
+  *hk -= move;
+  *dk = *hk;
+  h[m] += move;
+  return 1;
+}
+
+/* a neighbour m of cell k (its state *sm) after k gave: a taker steps deeper to each of its
+ * neighbours, to be visited again; another steps deeper only to k, and is to be visited again
+ * only when that step is now deeper than any soil keeps */
+static inline void mark_neighbour(const Slides* sl, uint8_t* sm, int took, size_t m, float hk) {
+  if (took)
+    *sm = MASK_OPEN;
+  else if (*sm == MASK_SETTLED && (double)sl->h[m] - (double)hk > sl->calm)
+    *sm = MASK_OPEN;
+}
+
+/* One visit with the work mask past the calm test: cell k of the grid, its state *sc in the
+ * mask. Its slides as visit's (the mask's ring stands for the grid's edges: the sweeps never
+ * come within two cells of the region's other edges); then its neighbours' states when it
+ * gave, its own when it did not. Returns the neighbours that took, a bit each (+x, -x, +y,
+ * -y). */
+static inline int visit_masked(Slides* sl, const uint8_t* ids, uint8_t* sc, size_t k) {
+  size_t nx = (size_t)sl->nx, r = sl->mk->row;
+  float hk = sl->h[k];
+  uint8_t id = ids ? ids[k] : 0;
+  if (!isfinite(hk) || sl->ss.rigid[id]) {
+    *sc = MASK_FIXED;
+    return 0;
+  }
+  double limit = sl->ss.limit[id], over = sl->ss.over[id], dk = hk;
+  int took = slide_masked(sl, ids, &hk, &dk, k + 1, limit, over, sc[1]);
+  took |= slide_masked(sl, ids, &hk, &dk, k - 1, limit, over, sc[-1]) << 1;
+  took |= slide_masked(sl, ids, &hk, &dk, k + nx, limit, over, sc[r]) << 2;
+  took |= slide_masked(sl, ids, &hk, &dk, k - nx, limit, over, sc[-(ptrdiff_t)r]) << 3;
+  if (!took) {
+    *sc = MASK_SETTLED;
+    return 0;
+  }
+  sl->h[k] = hk;
+  mark_neighbour(sl, sc + 1, took & 1, k + 1, hk);
+  mark_neighbour(sl, sc - 1, took & 2, k - 1, hk);
+  mark_neighbour(sl, sc + r, took & 4, k + nx, hk);
+  mark_neighbour(sl, sc - r, took & 8, k - nx, hk);
+  return took;
 }
 
 /* a sweep's cells of a row, from a0 to a1, and of them the ones off the grid's side edges,
@@ -526,91 +526,109 @@ static int sweep(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
     for (int32_t i = sp.a0; i <= sp.a1; i++) {
       size_t k = (size_t)j * nx + (size_t)i;
       if (inner && i >= sp.c0 && i <= sp.c1 && calm_at(h, k, nx, h[k], sl->calm)) continue;
-      moved |= visit(sl, i, j, k, NULL, 0) > 0;
+      moved |= visit(sl, i, j, k);
     }
   }
   return moved;
 }
 
-/* a visit past the calm test of the cell at offset o of the mask's row j (open, fixed), cell k
- * of the grid, with its marks: those of its neighbours when it gave, its own when it did not.
- * Returns whether it gave. (Kept out of the sweep's loop, which most visits never leave.) */
-__attribute__((noinline)) static int visit_masked(Slides* sl, uint64_t* open, uint64_t* fixed,
-                                                  uint32_t o, int32_t j, size_t k) {
-  int32_t i = sl->mk->rg[0] + (int32_t)o;
-  int took = visit(sl, i, j, k, fixed, o);
-  if (took > 0) {
-    mask_gave(sl, open, fixed, i, j, k, took);
-    return 1;
-  }
-  open[o / 64] &= ~(1ull << (o % 64));
-  if (took < 0) fixed[o / 64] |= 1ull << (o % 64);
-  return 0;
+/* the cells to pass over from a mask row's cell o (its states sr) that is not open: those
+ * before the first open one of the 8 from it (the open ones' low bit set), 8 when none is
+ * (1 where the bytes are not read lowest first) */
+static inline uint32_t pass_over(const uint8_t* sr, uint32_t o) {
+  uint64_t v;
+  memcpy(&v, sr + o, sizeof v);
+  v &= 0x0101010101010101ull;
+  if (!v) return 8;
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  return (uint32_t)__builtin_ctzll(v) / 8;
+#else
+  return 1;
+#endif
 }
 
 /* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
  * open, in order (a cell a visit opens ahead of the next is visited too). Returns whether any
  * gave. */
-static int sweep_masked(Slides* sl, SweepSpan sp, int32_t b0, int32_t b1) {
+__attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const uint8_t* ids,
+                                                              SweepSpan sp, int32_t b0,
+                                                              int32_t b1) {
   const SlideMask* mk = sl->mk;
   const float* h = sl->h;
-  size_t nx = (size_t)sl->nx, w = mk->words;
-  uint32_t o0 = (uint32_t)sp.a0, o1 = (uint32_t)sp.a1, q0 = o0 / 64, q1 = o1 / 64;
-  uint64_t in0 = ~0ull << (o0 % 64), in1 = ~0ull >> (63 - o1 % 64);
-  // the cells whose steps are tested against the least any soil keeps first (most visited
-  // step nowhere deeper); none in the grid's first and last rows
-  uint32_t c0 = (uint32_t)sp.c0, cs = sp.c1 >= sp.c0 ? (uint32_t)(sp.c1 - sp.c0 + 1) : 0;
+  size_t nx = (size_t)sl->nx, rw = mk->row;
+  uint32_t a0 = (uint32_t)sp.a0, a1 = (uint32_t)sp.a1;
+  int32_t last = sl->ny - 1;
   double calm = sl->calm;
-  uint64_t* open = mk->open + (size_t)(b0 - mk->rg[1]) * w;
-  uint64_t* fixed = mk->fixed + (size_t)(b0 - mk->rg[1]) * w;
+  uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * rw + 1;
   size_t row = (size_t)b0 * nx + (size_t)mk->rg[0];
+  // the box grown to the takers: in x at each give, in y row by row (a taker at +x or +y lies
+  // past the box's start, one at -x or -y before its end: the span is the box and a cell more)
+  int32_t xlo = sl->box[0] - mk->rg[0], xhi = sl->box[2] - mk->rg[0];
+  int32_t ylo = sl->box[1], yhi = sl->box[3];
   int moved = 0;
-  for (int32_t j = b0; j <= b1; j++, open += w, fixed += w, row += nx) {
-    uint32_t cn = j > 0 && j < sl->ny - 1 ? cs : 0;
-    for (uint32_t q = q0; q <= q1; q++) {
-      // this word's cells of the span
-      uint64_t in = (q == q0 ? in0 : ~0ull) & (q == q1 ? in1 : ~0ull);
-      uint64_t v = open[q] & in;
-      while (v) {
-        uint32_t b = (uint32_t)__builtin_ctzll(v), o = q * 64 + b;
-        size_t k = row + o;
-        if (o - c0 < cn && calm_at(h, k, nx, h[k], calm))
-          open[q] &= ~(1ull << b);
-        else
-          moved |= visit_masked(sl, open, fixed, o, j, k);
-        // the cells after it (a visit may have opened the next one)
-        v = open[q] & in & (~1ull << b);
+  for (int32_t j = b0; j <= b1; j++, sr += rw, row += nx) {
+    // the cells' steps tested against the least any soil keeps first (most visited step
+    // nowhere deeper), but in the grid's first and last rows; on its first and last columns
+    // the test takes a cell of the row beside for the missing neighbour, which can only make
+    // the lowest lower: a cell it finds calm is calm
+    int inner = j > 0 && j < last;
+    int row_took = 0;
+    for (uint32_t o = a0; o <= a1;) {
+      if (sr[o] != MASK_OPEN) {
+        o += pass_over(sr, o);
+        continue;
       }
+      size_t k = row + o;
+      if (inner && calm_at(h, k, nx, h[k], calm)) {
+        sr[o++] = MASK_SETTLED;
+        continue;
+      }
+      int took = visit_masked(sl, ids, sr + o, k), x = (int32_t)o++;
+      if (!took) continue;
+      if (took & 1 && x + 1 > xhi) xhi = x + 1;
+      if (took & 2 && x - 1 < xlo) xlo = x - 1;
+      if (took & 12 && x > xhi) xhi = x;
+      if (took & 12 && x < xlo) xlo = x;
+      row_took |= took;
     }
+    if (!row_took) continue;
+    moved = 1;
+    if (row_took & 3 && j < ylo) ylo = j;
+    if (row_took & 3 && j > yhi) yhi = j;
+    if (row_took & 4 && j + 1 > yhi) yhi = j + 1;
+    if (row_took & 8 && j - 1 < ylo) ylo = j - 1;
   }
+  if (xlo + mk->rg[0] < sl->box[0]) sl->box[0] = xlo + mk->rg[0];
+  if (xhi + mk->rg[0] > sl->box[2]) sl->box[2] = xhi + mk->rg[0];
+  sl->box[1] = ylo;
+  sl->box[3] = yhi;
   return moved;
 }
 
 /* the work mask over region rg in the caller's work bytes: every cell open but the held ones,
- * fixed from the start */
+ * fixed from the start, as is the ring around */
 static void mask_init(SlideMask* mk, uint8_t* work, const int32_t* rg, const uint8_t* held,
                       const int32_t* hb) {
   memcpy(mk->rg, rg, sizeof mk->rg);
-  mk->words = mask_row_words(rg);
-  size_t nw = mk->words * (size_t)(rg[3] - rg[1] + 1);
-  mk->open =
-      (uint64_t*)(((uintptr_t)work + sizeof(uint64_t) - 1) & ~(uintptr_t)(sizeof(uint64_t) - 1));
-  mk->fixed = mk->open + nw;
-  memset(mk->open, 0xff, nw * sizeof(uint64_t));
-  memset(mk->fixed, 0, nw * sizeof(uint64_t));
+  mk->row = mask_row(rg);
+  mk->at = work;
+  size_t r = mk->row, rows = (size_t)(rg[3] - rg[1] + 3);
+  memset(work, MASK_FIXED, r);
+  memset(work + (rows - 1) * r, MASK_FIXED, r + 8);
+  for (size_t q = 1; q + 1 < rows; q++) {
+    uint8_t* sr = work + q * r;
+    sr[0] = MASK_FIXED;
+    memset(sr + 1, MASK_OPEN, r - 2);
+    sr[r - 1] = MASK_FIXED;
+  }
   if (!held) return;
   int32_t i0 = hb[0] > rg[0] ? hb[0] : rg[0], i1 = hb[2] < rg[2] ? hb[2] : rg[2];
   int32_t j0 = hb[1] > rg[1] ? hb[1] : rg[1], j1 = hb[3] < rg[3] ? hb[3] : rg[3];
   size_t hw = (size_t)(hb[2] - hb[0] + 1);
   for (int32_t j = j0; j <= j1; j++) {
-    const uint8_t* hrow = held + (size_t)(j - hb[1]) * hw;
-    size_t r = (size_t)(j - rg[1]) * mk->words;
-    for (int32_t i = i0; i <= i1; i++) {
-      if (hrow[i - hb[0]] != 1) continue;
-      size_t o = (size_t)(i - rg[0]);
-      mk->fixed[r + o / 64] |= 1ull << (o % 64);
-      mk->open[r + o / 64] &= ~(1ull << (o % 64));
-    }
+    const uint8_t* hrow = held + (size_t)(j - hb[1]) * hw + (i0 - hb[0]);
+    uint8_t* sr = work + (size_t)(j - rg[1] + 1) * r + 1 + (i0 - rg[0]);
+    for (int32_t e = 0; e <= i1 - i0; e++) sr[e] = hrow[e] == 1 ? MASK_FIXED : MASK_OPEN;
   }
 }
 
@@ -624,16 +642,8 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   const uint8_t* ids = tv_terrain_layer_const(t, "soil_id", NULL);
   double area = g->cell * g->cell, placed = 0.0;
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];
-  Slides sl = {.h = h,
-               .ids = ids,
-               .nx = g->nx,
-               .ny = g->ny,
-               .held = held,
-               .hb = held_box,
-               .tab = tab,
-               .cell = g->cell};
-  memset(sl.ss.known, 0, sizeof sl.ss.known);
-  slide_soils(&sl);
+  Slides sl = {.h = h, .ids = ids, .nx = g->nx, .ny = g->ny, .held = held, .hb = held_box};
+  slide_soils(&sl, tab, g->cell);
   // place the soil where asked, on cells that are not rock and have data
   double wsum = 0.0;
   for (int q = 0; q < n; q++) {
@@ -674,7 +684,11 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     int32_t b0 = sl.box[1] > 0 ? sl.box[1] - 1 : 0;
     int32_t b1 = sl.box[3] + 1 < g->ny ? sl.box[3] + 1 : g->ny - 1;
     SweepSpan sp = sweep_span(&sl, a0, a1, sl.mk ? sl.mk->rg[0] : 0);
-    if (!(sl.mk ? sweep_masked(&sl, sp, b0, b1) : sweep(&sl, sp, b0, b1))) break;
+    // (the masked sweep made twice: with the soil ids, and for a terrain without them)
+    int moved = !sl.mk ? sweep(&sl, sp, b0, b1)
+                : ids  ? sweep_masked(&sl, ids, sp, b0, b1)
+                       : sweep_masked(&sl, NULL, sp, b0, b1);
+    if (!moved) break;
   }
   memcpy(box, sl.box, sizeof sl.box);
   return placed;
