@@ -457,6 +457,16 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
   // where rows are long, the shadow 32 cells across or more
   u->cuts = u->clean && u->torus && !u->tilted && an->pmax * an->inv_cell >= 16.0;
   u->zm = f->zmax < 0.0 ? f->zmax : 0.0;
+  u->y0 = g->y0;
+  u->cy = f->c[1];
+  u->yext = an->yext;
+  u->pmax = an->pmax;
+  for (int k = 0; k < 2; k++) {
+    u->lin_b[k] = an->lin_b[k];
+    u->lin_inv[k] = an->lin_inv[k];
+  }
+  u->i0 = f->i0;
+  u->i1 = f->i1;
   if (u->tilted) {
     const double* R = f->R;
     for (int k = 0; k < 3; k++) {
@@ -761,9 +771,22 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   // (rows beyond yext hold no column)
   if (r0 < f->an.ja - f->j0) r0 = f->an.ja - f->j0;
   if (r1 > f->an.jb - f->j0 + 1) r1 = f->an.jb - f->j0 + 1;
+  // an upright wheel's rows clipped four at a time (the same columns as row_columns)
+  _Static_assert(TV_ROW_GROUP % TV_LANES == 0, "the clip writes whole lanes");
+  double cdy[TV_ROW_GROUP];
+  int32_t cia[TV_ROW_GROUP], cib[TV_ROW_GROUP];
+  int vclip = f->an.lanes && f->an.upright;
+  if (vclip && r1 > r0) tv_lanes_clip(&f->an.lane, f->j0 + r0, r1 - r0, cdy, cia, cib);
   for (int32_t r = r0; r < r1; r++) {
     int32_t j = f->j0 + r, ia, ib;
-    double dy = row_columns(f, g, j, &ia, &ib);
+    double dy;
+    if (vclip) {
+      dy = cdy[r - r0];
+      ia = cia[r - r0];
+      ib = cib[r - r0];
+    } else {
+      dy = row_columns(f, g, j, &ia, &ib);
+    }
     if (ib < ia) continue;
     visited += ib - ia + 1;
     // the lane kernel reads the neighbours of every column: rows and columns off the border

@@ -48,6 +48,11 @@ typedef struct tvLaneRow {
    * the kernel trims its rows where cuts is set (engine_lanes.c, tangent_cuts; 1 / cell) */
   double qmax, zm, inv_cell;
   int cuts;
+  /* an upright wheel's rows as row_columns (engine_columns.c) clips them (tv_lanes_clip): the
+   * grid's y0, the centre's y, the rows' reach yext, |p| < pmax; p and qy are a_k dx + lin_b[k]
+   * dy with lin_inv[k] = 1 / a_k (0 where a_k vanishes); the footprint's columns i0 .. i1 */
+  double y0, cy, yext, pmax, lin_b[2], lin_inv[2];
+  int32_t i0, i1;
   double k[TV_LANE_K][TV_LANES]; /* the above, broadcast for the lanes (tv_lanes_setup) */
 } tvLaneRow;
 
@@ -248,6 +253,11 @@ typedef struct tvLaneSums {
  * TV_LANES. */
 void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
                    double* z0, double* z1, int64_t* flag);
+
+/* Rows j .. j + n - 1 of an upright wheel (n <= TV_ROW_GROUP): each row's offset dy from the
+ * centre and its columns ia .. ib (ib < ia: none), the bits of row_columns (engine_columns.c)
+ * four rows at a time. The arrays hold n rounded up to TV_LANES. */
+void tv_lanes_clip(const tvLaneRow* u, int32_t j, int n, double* dy, int32_t* ia, int32_t* ib);
 
 /* Fill u->k from the constants above it: once a query's constants are set. */
 void tv_lanes_setup(tvLaneRow* u);

@@ -35,6 +35,7 @@
 
 typedef double v4d __attribute__((vector_size(32)));
 typedef int64_t v4l __attribute__((vector_size(32)));
+typedef int32_t v4i __attribute__((vector_size(16)));
 
 LANE_INLINE v4d sel(v4l m, v4d x) {
   return (v4d)(m & (v4l)x);
@@ -431,6 +432,79 @@ void tv_lanes_setup(tvLaneRow* u) {
     for (int q = RX0; q < CUT1_C; q++) broadcast(u, q, rest[q - RX0]);
   }
   if (u->cuts) tangent_cuts(u);
+}
+
+/* x in every lane */
+LANE_INLINE v4d bc(double x) {
+  return (v4d){x, x, x, x};
+}
+
+/* a where m is set, else b */
+LANE_INLINE v4d blend(v4l m, v4d a, v4d b) {
+  return (v4d)((m & (v4l)a) | (~m & (v4l)b));
+}
+
+/* row_columns (engine_columns.c) four rows at a time, step by step the same operations: the
+ * row's dy; outside yext no column; else the dx interval of |p| < pmax and |qy| < qmax
+ * (upright_clip) and the columns from the last at or before its start to the first at or
+ * after its end, within the footprint's (clip_dx) */
+LANE_INLINE void clip_body(const tvLaneRow* u, int32_t j, int n, double* dyo, int32_t* iao,
+                           int32_t* ibo) {
+  const v4d lane = {0, 1, 2, 3}, inf = bc(INFINITY), one = bc(1.0);
+  const double m[2] = {u->pmax, u->qmax};
+  v4d a0 = bc((double)u->i0), b0 = bc((double)u->i1);
+  for (int c = 0; c < n; c += TV_LANES) {
+    v4d dy = bc(u->y0) + ((double)(j + c) + lane + 0.5) * bc(u->cell) - bc(u->cy);
+    v4d lo = -inf, hi = inf;
+    for (int k = 0; k < 2; k++) {
+      v4d b = bc(u->lin_b[k]) * dy;
+      if (u->lin_inv[k] != 0.0) {
+        v4d inv = bc(u->lin_inv[k]);
+        v4d p = (bc(-m[k]) - b) * inv, q = (bc(m[k]) - b) * inv;
+        v4l pq = p < q;
+        lo = vmax(blend(pq, p, q), lo);
+        hi = vmin(blend(pq, q, p), hi);
+      } else {
+        lo = blend(vabs(b) < bc(m[k]), lo, inf);
+      }
+    }
+    v4l none = ~(vabs(dy) <= bc(u->yext)) | ~(lo <= hi);
+    v4d x0 = (lo - bc(u->xb)) * bc(u->inv_cell) - 1e-6;
+    v4d x1 = (hi - bc(u->xb)) * bc(u->inv_cell) + 1e-6;
+    x0 = blend(x0 < a0, a0, blend(x0 > b0 + one, b0 + one, x0));
+    x1 = blend(x1 > b0, b0, blend(x1 < a0 - one, a0 - one, x1));
+    // truncated (both within the grid's columns, give or take one), x1 then up where below
+    v4d i0 = __builtin_convertvector(__builtin_convertvector(x0, v4i), v4d);
+    v4d i1 = __builtin_convertvector(__builtin_convertvector(x1, v4i), v4d);
+    i1 += sel(i1 < x1, one);
+    v4d ia = blend(none, a0, vmax(i0, a0)), ib = blend(none, a0 - one, vmin(i1, b0));
+    v4i ja = __builtin_convertvector(ia, v4i), jb = __builtin_convertvector(ib, v4i);
+    memcpy(dyo + c, &dy, sizeof dy);
+    memcpy(iao + c, &ja, sizeof ja);
+    memcpy(ibo + c, &jb, sizeof jb);
+  }
+}
+
+static void clip_base(const tvLaneRow* u, int32_t j, int n, double* dy, int32_t* ia,
+                      int32_t* ib) {
+  clip_body(u, j, n, dy, ia, ib);
+}
+
+#ifdef TV_AVX2
+__attribute__((target("avx2"))) static void clip_avx2(const tvLaneRow* u, int32_t j, int n,
+                                                      double* dy, int32_t* ia, int32_t* ib) {
+  clip_body(u, j, n, dy, ia, ib);
+}
+#endif
+
+void tv_lanes_clip(const tvLaneRow* u, int32_t j, int n, double* dy, int32_t* ia, int32_t* ib) {
+#ifdef TV_AVX2
+  if (__builtin_cpu_supports("avx2")) {
+    clip_avx2(u, j, n, dy, ia, ib);
+    return;
+  }
+#endif
+  clip_base(u, j, n, dy, ia, ib);
 }
 
 int tv_lanes_available(void) {

@@ -382,6 +382,54 @@ static void lane_cuts_keep_bits(void** state) {
   tv_terrain_destroy(hole);
 }
 
+/* the lane kernel clips an upright wheel's rows four at a time: the same columns as the column
+ * code's row by row (the rays method), over many poses, yaws of 0 and 90 degrees among them
+ * (an axle along a grid axis: one bound without a dx interval), at the grid's edge too, and
+ * cells of 1 cm and 3 mm: the columns visited and in contact and the depth buffer's cells */
+static void lane_clip_matches_rows(void** state) {
+  (void)state;
+  tvRoughSpec rs = {0.0, 0.005, 0.5, 5, 0.5, 7};
+  tvError err;
+  tvWheel* wheels[2] = {torus(0.25, 0.1), cylinder(0.25, 0.4)};
+  tvContactScratch* s1 = tv_contact_scratch_create();
+  tvContactScratch* s2 = tv_contact_scratch_create();
+  tvRng rng;
+  tv_rng_seed(&rng, 77);
+  const double cells[2] = {0.01, 0.003};
+  for (int c = 0; c < 2; c++) {
+    tvGrid g = {(int32_t)(1.6 / cells[c]), (int32_t)(1.6 / cells[c]), cells[c], -0.8, -0.8};
+    tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+    assert_non_null(t);
+    for (int k = 0; k < 96; k++) {
+      double x = -0.95 + 1.9 * tv_rng_uniform(&rng), y = -0.95 + 1.9 * tv_rng_uniform(&rng);
+      double yaw = k % 8 == 0 ? 0.0 : k % 8 == 1 ? 0.5 * M_PI : 2 * M_PI * tv_rng_uniform(&rng);
+      double ground = tv_terrain_height_at(t, x < -0.79 ? -0.79 : x > 0.79 ? 0.79 : x,
+                                           y < -0.79 ? -0.79 : y > 0.79 ? 0.79 : y);
+      double depth = 0.005 + 0.04 * tv_rng_uniform(&rng);
+      tvPose p = tv_pose_from_euler(x, y, ground + 0.25 - depth, 0.0, tv_rng_uniform(&rng), yaw);
+      const tvWheel* w = wheels[k % 2];
+      tvContactOptions o = tv_contact_options_default();
+      o.want_columns = 1;
+      tvVolumeMetrics a, b;
+      assert_int_equal(tv_contact_query(t, w, &p, &o, s1, &a, &err), TV_OK);
+      o.method = TV_METHOD_RAYS;
+      assert_int_equal(tv_contact_query(t, w, &p, &o, s2, &b, &err), TV_OK);
+      assert_int_equal(a.columns_visited, b.columns_visited);
+      assert_int_equal(a.columns_in_contact, b.columns_in_contact);
+      assert_rel(a.volume, b.volume, 1e-12);
+      size_t na, nb;
+      const tvContactColumn* ca = tv_contact_columns(s1, &na);
+      const tvContactColumn* cb = tv_contact_columns(s2, &nb);
+      assert_int_equal(na, nb);
+      for (size_t q = 0; q < na; q++) assert_true(ca[q].i == cb[q].i && ca[q].j == cb[q].j);
+    }
+    tv_terrain_destroy(t);
+  }
+  for (int k = 0; k < 2; k++) tv_wheel_destroy(wheels[k]);
+  tv_contact_scratch_destroy(s1);
+  tv_contact_scratch_destroy(s2);
+}
+
 /* one and two threads give the same bits; the depth buffer sums to the volume: a cambered
  * torus (the column code) and an upright one (the lane kernel) */
 static void threads_and_columns(void** state) {
@@ -488,6 +536,7 @@ int main(void) {
       cmocka_unit_test(nodata),
       cmocka_unit_test(lanes_match_columns),
       cmocka_unit_test(lane_cuts_keep_bits),
+      cmocka_unit_test(lane_clip_matches_rows),
       cmocka_unit_test(threads_and_columns),
       cmocka_unit_test(batch_equals_single),
       cmocka_unit_test(bad_input),
