@@ -431,7 +431,7 @@ static void arc_clip(const tvAnalytic* an, double dy, double xb, int32_t* ia, in
 }
 
 /* the lane kernel's constants for a query's rows */
-static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
+static void lane_setup(const tvGrid* g, const float* h, const tvFrame* f, tvLaneRow* u) {
   const tvAnalytic* an = &f->an;
   memset(u, 0, offsetof(tvLaneRow, k)); /* (k is tv_lanes_setup's) */
   u->nx = g->nx;
@@ -453,9 +453,9 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
   u->quiet = u->clean && u->torus && !u->tilted && f->zmax <= u->hole;
   u->qmax = an->qmax;
   u->inv_cell = an->inv_cell;
-  // trimming a row to the shadow's tangents costs about a block of lanes: it pays off only
-  // where rows are long, the shadow 32 cells across or more
-  u->cuts = u->clean && u->torus && !u->tilted && an->pmax * an->inv_cell >= 16.0;
+  // a clean upright torus's rows trimmed to its shadow's tangents (four rows at a time in the
+  // kernel's clip: cheaper than the blocks of lanes it saves, 1 cm cells or finer)
+  u->cuts = u->clean && u->torus && !u->tilted;
   u->zm = f->zmax < 0.0 ? f->zmax : 0.0;
   u->y0 = g->y0;
   u->cy = f->c[1];
@@ -467,6 +467,8 @@ static void lane_setup(const tvGrid* g, const tvFrame* f, tvLaneRow* u) {
   }
   u->i0 = f->i0;
   u->i1 = f->i1;
+  u->h = h;
+  u->ny = g->ny;
   if (u->tilted) {
     const double* R = f->R;
     for (int k = 0; k < 3; k++) {
@@ -554,7 +556,7 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
   // closed-form guess holds qy fixed, which a steeper tilt spoils)
   int tilted = !an->upright && an->kind == TV_WHEEL_TORUS && an->narc >= 0 && fabs(an->az) < 0.5;
   an->lanes = (an->upright || tilted) && method != TV_METHOD_RAYS && tv_lanes_available();
-  if (an->lanes) lane_setup(tv_terrain_grid(t), f, &an->lane);
+  if (an->lanes) lane_setup(tv_terrain_grid(t), tv_terrain_heights_const(t), f, &an->lane);
 }
 
 /* clip the row at dy to the lines within pmax of the axle's plane and qmax along the axle:
@@ -754,6 +756,18 @@ size_t tv_lane_stride(const tvFrame* f) {
   return (size_t)TV_ROW_GROUP * ((size_t)(f->i1 - f->i0 + 1) + TV_LANES);
 }
 
+/* row r of the footprint column by column into acc */
+static void row_columns_only(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t r,
+                             tvAcc* acc) {
+  Row w;
+  row_setup(&w, t, f, s, r);
+  Sums a;
+  memset(&a, 0, sizeof a);
+  row_general(&w, &a);
+  sums_fold_dy(&a, w.dy);
+  sums_store(acc, &a, w.cA / 12.0);
+}
+
 void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item,
                       int worker) {
   tvAcc* acc = &s->acc[item];
@@ -761,70 +775,61 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   const float* h = tv_terrain_heights_const(t);
   int32_t nrows = f->j1 - f->j0 + 1, r0 = item * TV_ROW_GROUP, r1 = r0 + TV_ROW_GROUP;
   if (r1 > nrows) r1 = nrows;
-  // the group's rows: those off the border through the lane kernel, the others column by
-  // column; each row's own sums (column code) folded with its dy and stored in row order
-  tvLaneSpan spans[TV_ROW_GROUP];
-  int32_t lane_row[TV_ROW_GROUP];
-  int nspans = 0;
-  int32_t off = 0;
-  int64_t visited = 0;
   // (rows beyond yext hold no column)
   if (r0 < f->an.ja - f->j0) r0 = f->an.ja - f->j0;
   if (r1 > f->an.jb - f->j0 + 1) r1 = f->an.jb - f->j0 + 1;
-  // an upright wheel's rows clipped four at a time (the same columns as row_columns)
-  _Static_assert(TV_ROW_GROUP % TV_LANES == 0, "the clip writes whole lanes");
-  double cdy[TV_ROW_GROUP];
-  int32_t cia[TV_ROW_GROUP], cib[TV_ROW_GROUP];
-  int vclip = f->an.lanes && f->an.upright;
-  if (vclip && r1 > r0) tv_lanes_clip(&f->an.lane, f->j0 + r0, r1 - r0, cdy, cia, cib);
-  for (int32_t r = r0; r < r1; r++) {
-    int32_t j = f->j0 + r, ia, ib;
-    double dy;
-    if (vclip) {
-      dy = cdy[r - r0];
-      ia = cia[r - r0];
-      ib = cib[r - r0];
-    } else {
-      dy = row_columns(f, g, j, &ia, &ib);
-    }
-    if (ib < ia) continue;
-    visited += ib - ia + 1;
-    // the lane kernel reads the neighbours of every column: rows and columns off the border
-    if (f->an.lanes && j > 0 && j + 1 < g->ny && ia > 0 && ib + 1 < g->nx) {
-      tvLaneSpan* sp = &spans[nspans];
-      sp->row = h + (size_t)j * (size_t)g->nx;
-      sp->dy = dy;
-      sp->i = ia;
-      sp->n = ib - ia + 1;
-      sp->off = off;
-      off += (sp->n + TV_LANES - 1) / TV_LANES * TV_LANES;
-      lane_row[nspans++] = r;
-    } else {
-      Row w;
-      row_setup(&w, t, f, s, r);
-      Sums a;
-      memset(&a, 0, sizeof a);
-      row_general(&w, &a);
-      sums_fold_dy(&a, w.dy);
-      sums_store(acc, &a, g->cell * g->cell / 12.0);
-    }
-  }
-  acc->visited += visited;
-  if (nspans == 0) return;
-  tvLaneSums ls;
+  if (r1 <= r0) return;
+  // the group's rows: those off the border through the lane kernel, the others column by
+  // column; each row's own sums (column code) folded with its dy and stored in row order
+  tvLaneGroup gr;
+  gr.j = f->j0 + r0;
+  gr.nrows = r1 - r0;
+  gr.nspans = 0;
   int store = f->want_columns || f->exponent > 0.0;
   size_t base = s->lane_stride * (size_t)worker;
   double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
   int64_t* flag = s->lane_flag + base;
-  tv_lanes_rows(&f->an.lane, spans, nspans, store, &ls, z0, z1, flag);
+  tvLaneSums ls;
+  if (f->an.lanes && f->an.upright) {
+    // the kernel clips the rows itself; those on the border after it, in row order
+    tv_lanes_rows(&f->an.lane, &gr, store, &ls, z0, z1, flag);
+    acc->visited += gr.visited;
+    for (int k = 0; k < gr.nborder; k++) row_columns_only(t, f, s, r0 + gr.border_row[k], acc);
+  } else {
+    int32_t off = 0;
+    int64_t visited = 0;
+    for (int32_t r = r0; r < r1; r++) {
+      int32_t j = f->j0 + r, ia, ib;
+      double dy = row_columns(f, g, j, &ia, &ib);
+      if (ib < ia) continue;
+      visited += ib - ia + 1;
+      // the lane kernel reads the neighbours of every column: rows and columns off the border
+      if (f->an.lanes && j > 0 && j + 1 < g->ny && ia > 0 && ib + 1 < g->nx) {
+        tvLaneSpan* sp = &gr.spans[gr.nspans];
+        sp->row = h + (size_t)j * (size_t)g->nx;
+        sp->dy = dy;
+        sp->i = ia;
+        sp->n = ib - ia + 1;
+        sp->off = off;
+        off += (sp->n + TV_LANES - 1) & -TV_LANES;
+        gr.span_row[gr.nspans++] = r - r0;
+      } else {
+        row_columns_only(t, f, s, r, acc);
+      }
+    }
+    acc->visited += visited;
+    if (gr.nspans > 0) tv_lanes_rows(&f->an.lane, &gr, store, &ls, z0, z1, flag);
+  }
+  if (gr.nspans == 0) return;
   // the columns the kernel left, and the records and hypervolume of its simple ones
-  for (int k = 0; k < nspans && (store || ls.special > 0); k++) {
-    if (!store && spans[k].special == 0) continue;
+  for (int k = 0; k < gr.nspans && (store || ls.special > 0); k++) {
+    const tvLaneSpan* sp = &gr.spans[k];
+    if (!store && sp->special == 0) continue;
     Row w;
-    row_setup(&w, t, f, s, lane_row[k]);
+    row_setup(&w, t, f, s, r0 + gr.span_row[k]);
     Sums a;
     memset(&a, 0, sizeof a);
-    lane_row_rest(&w, &spans[k], z0 + spans[k].off, z1 + spans[k].off, flag + spans[k].off, &a);
+    lane_row_rest(&w, sp, z0 + sp->off, z1 + sp->off, flag + sp->off, &a);
     sums_fold_dy(&a, w.dy);
     sums_store(acc, &a, g->cell * g->cell / 12.0);
   }

@@ -24,7 +24,7 @@ typedef struct tvAcc {
  * the wheel centre along the world axes; the row's neighbours give the ground's gradient, so
  * the row must not lie on the grid's border nor its columns touch the border. */
 #define TV_LANES 4
-#define TV_LANE_K 32
+#define TV_LANE_K 26
 typedef struct tvLaneRow {
   int32_t nx;             /* columns in a row of the grid */
   int clean;              /* 1: no no-data cell in the footprint nor next to it */
@@ -48,11 +48,14 @@ typedef struct tvLaneRow {
    * the kernel trims its rows where cuts is set (engine_lanes.c, tangent_cuts; 1 / cell) */
   double qmax, zm, inv_cell;
   int cuts;
+  double cut_c[4], cut_d[4], cut_inv[4]; /* the tangents' bounds of dx (tangent_cuts) */
   /* an upright wheel's rows as row_columns (engine_columns.c) clips them (tv_lanes_clip): the
    * grid's y0, the centre's y, the rows' reach yext, |p| < pmax; p and qy are a_k dx + lin_b[k]
    * dy with lin_inv[k] = 1 / a_k (0 where a_k vanishes); the footprint's columns i0 .. i1 */
   double y0, cy, yext, pmax, lin_b[2], lin_inv[2];
   int32_t i0, i1;
+  const float* h; /* the grid's heights, ny rows */
+  int32_t ny;
   double k[TV_LANE_K][TV_LANES]; /* the above, broadcast for the lanes (tv_lanes_setup) */
 } tvLaneRow;
 
@@ -247,17 +250,29 @@ typedef struct tvLaneSums {
   int32_t special; /* the spans' columns flagged 2, all told */
 } tvLaneSums;
 
-/* The rows of spans in turn: sets ls to the sums of their simple columns and writes per
+/* analytic wheels go in groups of rows: item k is rows k TV_ROW_GROUP ... into acc[k] */
+#define TV_ROW_GROUP 8
+
+/* One row group for the lane kernel. An upright wheel's: the caller sets rows j .. j + nrows - 1
+ * and the kernel clips them (the bits of row_columns, engine_columns.c, four rows at a time;
+ * where cuts is set, the columns it runs trimmed to the shadow's tangents) and sets the rest. A
+ * tilted torus's: the caller sets the spans, their rows and nspans. */
+typedef struct tvLaneGroup {
+  int32_t j, nrows;
+  tvLaneSpan spans[TV_ROW_GROUP];
+  int32_t span_row[TV_ROW_GROUP]; /* each span's row, from j */
+  int nspans;
+  int32_t border_row[TV_ROW_GROUP]; /* (upright) rows on the grid's border: the column code's */
+  int nborder;
+  int64_t visited; /* (upright) the columns row_columns gives */
+} tvLaneGroup;
+
+/* The group's spans in turn: sets ls to the sums of their simple columns and writes per
  * column, from the span's off, a flag (1 simple, 2 for the general code, 0 not penetrated)
  * and, where store is set, its interval (z0, z1). The buffers hold each span's n rounded up to
  * TV_LANES. */
-void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
-                   double* z0, double* z1, int64_t* flag);
-
-/* Rows j .. j + n - 1 of an upright wheel (n <= TV_ROW_GROUP): each row's offset dy from the
- * centre and its columns ia .. ib (ib < ia: none), the bits of row_columns (engine_columns.c)
- * four rows at a time. The arrays hold n rounded up to TV_LANES. */
-void tv_lanes_clip(const tvLaneRow* u, int32_t j, int n, double* dy, int32_t* ia, int32_t* ib);
+void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls, double* z0,
+                   double* z1, int64_t* flag);
 
 /* Fill u->k from the constants above it: once a query's constants are set. */
 void tv_lanes_setup(tvLaneRow* u);
@@ -273,8 +288,6 @@ void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc);
 void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method, tvFrame* f);
 
 /* Row kernels: fill acc (and the row's columns) for footprint row r. */
-/* analytic wheels go in groups of rows: item k is rows k TV_ROW_GROUP ... into acc[k] */
-#define TV_ROW_GROUP 8
 void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item,
                       int worker);
 /* doubles (and flags) per worker that tv_rows_analytic's lane buffers need for this frame */

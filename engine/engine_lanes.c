@@ -119,12 +119,6 @@ enum {
   ZSAFE,
   ZLOW,
   ZLOW6,
-  CUT1_C, /* two tangents' cuts, one a lane (tangent_cuts) */
-  CUT1_D,
-  CUT1_INV,
-  CUT2_C,
-  CUT2_D,
-  CUT2_INV,
   NK
 };
 _Static_assert(NK == TV_LANE_K, "tvLaneRow.k holds every broadcast constant");
@@ -236,16 +230,14 @@ LANE_INLINE void block(const tvLaneRow* u, const RowK* rk, Acc* a, const float* 
 
 /* the columns of one row: blocks of whole lanes, then a last one with its live lanes */
 LANE_INLINE void row_body(const tvLaneRow* u, const RowK* rk, const float* row, int32_t i, int n,
-                          int store, int clean, int shape, int cut, Acc* a, double* z0o,
-                          double* z1o, int64_t* flago) {
+                          int store, int clean, int shape, Acc* a, double* z0o, double* z1o,
+                          int64_t* flago) {
   const v4d lane = {0, 1, 2, 3}, step = {TV_LANES, TV_LANES, TV_LANES, TV_LANES};
   const float *down = row - u->nx, *up = row + u->nx;
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
   v4d ik = (double)i + lane; /* the lanes' columns i + k + l, counted in doubles (exact) */
-  // (two forms of the same count: GCC makes the tighter loop of each in its variant)
-  int whole = n / TV_LANES * TV_LANES;
-  for (; cut ? k < whole : k + TV_LANES <= n; k += TV_LANES, ik += step) {
+  for (; k + TV_LANES <= n; k += TV_LANES, ik += step) {
     // (u opaque to the compiler here: the constants stay memory operands, not copies hoisted
     // out of the loop and spilled to the stack row by row)
     const tvLaneRow* uk = u;
@@ -276,31 +268,133 @@ LANE_INLINE void row_body(const tvLaneRow* u, const RowK* rk, const float* row, 
   }
 }
 
-/* a clean upright torus's span trimmed to the columns whose centres meet the tangent cuts (a
- * millionth of a cell wider): its end to the last, its start by whole lanes only, so every
- * column keeps its lane and each lane its sums' bits (those left out are dry: +0 each) */
-LANE_INLINE void cut_span(const tvLaneRow* u, tvLaneSpan* sp) {
-  // the largest lower bound in lane 0, the smallest upper one, negated, in lane 2
-  v4d b1 = (K(u, CUT1_C) - K(u, CUT1_D) * sp->dy) * K(u, CUT1_INV);
-  v4d b2 = (K(u, CUT2_C) - K(u, CUT2_D) * sp->dy) * K(u, CUT2_INV);
-  v4d w = vmax(b1, b2);
-  w = vmax(w, __builtin_shuffle(w, (v4l){1, 0, 3, 2}));
-  double a = (double)sp->i, b = (double)(sp->i + sp->n - 1);
-  double x0 = (w[0] - u->xb) * u->inv_cell - 1e-6, x1 = (-w[2] - u->xb) * u->inv_cell + 1e-6;
-  x0 = ceil(x0 < a ? a : x0 > b + 1.0 ? b + 1.0 : x0);
-  x1 = floor(x1 > b ? b : x1 < a - 1.0 ? a - 1.0 : x1);
-  int32_t k0 = ((int32_t)x0 - sp->i) & -TV_LANES, n = (int32_t)x1 - sp->i + 1 - k0;
-  sp->n = n > 0 ? n : 0;
-  sp->i += k0;
-  sp->off += k0;
+/* x in every lane */
+LANE_INLINE v4d bc(double x) {
+  return (v4d){x, x, x, x};
+}
+
+/* a where m is set, else b */
+LANE_INLINE v4d blend(v4l m, v4d a, v4d b) {
+  return (v4d)((m & (v4l)a) | (~m & (v4l)b));
+}
+
+/* an upright wheel's rows as the kernel clips them */
+typedef struct Clip {
+  double dy[TV_ROW_GROUP];                    /* the row's offset from the centre */
+  int32_t ia[TV_ROW_GROUP], ib[TV_ROW_GROUP]; /* the columns row_columns gives (ib < ia: none) */
+  int32_t i[TV_ROW_GROUP], n[TV_ROW_GROUP];   /* those the kernel needs: i .. i + n - 1 */
+} Clip;
+
+/* row_columns (engine_columns.c) four rows at a time, step by step the same operations: the
+ * row's dy; outside yext no column; else the dx interval of |p| < pmax and |qy| < qmax
+ * (upright_clip) and the columns from the last at or before its start to the first at or
+ * after its end, within the footprint's (clip_dx). Where cuts is set, the kernel's columns are
+ * those trimmed to the tangent cuts: from the last column before the largest lower bound to
+ * the first after the smallest upper one (a millionth of a cell wider), the start moved by
+ * whole lanes only, so every column keeps its lane and each lane its sums' bits (the columns
+ * left out are dry: +0 each) */
+LANE_INLINE void clip_body(const tvLaneRow* u, int32_t j, int n, Clip* c) {
+  const v4d lane = {0, 1, 2, 3}, inf = bc(INFINITY), one = bc(1.0);
+  const v4d a0 = bc((double)u->i0), b0 = bc((double)u->i1), xb = bc(u->xb), ic = bc(u->inv_cell);
+  // (an axle along a grid axis: one bound without a dx interval, |b| < m or no column)
+  const int lin0 = u->lin_inv[0] != 0.0, lin1 = u->lin_inv[1] != 0.0;
+  for (int r = 0; r < n; r += TV_LANES) {
+    v4d dy = bc(u->y0) + ((double)(j + r) + lane + 0.5) * bc(u->cell) - bc(u->cy);
+    v4d lo = -inf, hi = inf;
+    for (int k = 0; k < 2; k++) {
+      v4d b = bc(u->lin_b[k]) * dy, m = bc(k ? u->qmax : u->pmax);
+      if (k ? lin1 : lin0) {
+        v4d inv = bc(u->lin_inv[k]);
+        v4d p = (-m - b) * inv, q = (m - b) * inv;
+        v4l pq = p < q;
+        lo = vmax(blend(pq, p, q), lo);
+        hi = vmin(blend(pq, q, p), hi);
+      } else {
+        lo = blend(vabs(b) < m, lo, inf);
+      }
+    }
+    v4l none = ~(vabs(dy) <= bc(u->yext)) | ~(lo <= hi);
+    v4d x0 = (lo - xb) * ic - 1e-6, x1 = (hi - xb) * ic + 1e-6;
+    x0 = blend(x0 < a0, a0, blend(x0 > b0 + one, b0 + one, x0));
+    x1 = blend(x1 > b0, b0, blend(x1 < a0 - one, a0 - one, x1));
+    // truncated (both within the grid's columns, give or take one), x1 then up where below
+    v4d i0 = __builtin_convertvector(__builtin_convertvector(x0, v4i), v4d);
+    v4d i1 = __builtin_convertvector(__builtin_convertvector(x1, v4i), v4d);
+    i1 += sel(i1 < x1, one);
+    v4d ia = blend(none, a0, vmax(i0, a0)), ib = blend(none, a0 - one, vmin(i1, b0));
+    v4i ja = __builtin_convertvector(ia, v4i), jb = __builtin_convertvector(ib, v4i);
+    v4i kn = jb - ja + 1, ks = ja;
+    if (u->cuts) {
+      // the largest lower bound (c + d dy) / g and the smallest upper one (c - d dy) / g, with
+      // -1 / g the tangent's inv (one bound less where a tangent fails: -1e300)
+      v4d w0 = -inf, w1 = -inf;
+      for (int t = 0; t < 2 * 2; t++) {
+        v4d cc = bc(u->cut_c[t]), dd = bc(u->cut_d[t]) * dy, iv = bc(u->cut_inv[t]);
+        w0 = vmax(w0, (cc + dd) * iv);
+        w1 = vmax(w1, (cc - dd) * iv);
+      }
+      v4d y0 = (w0 - xb) * ic - 1e-6, y1 = (-w1 - xb) * ic + 1e-6;
+      y0 = blend(y0 < ia, ia, blend(y0 > ib + one, ib + one, y0));
+      y1 = blend(y1 > ib, ib, blend(y1 < ia - one, ia - one, y1));
+      // y0 up to its ceiling (it is at least ia >= 0), y1 down to its floor (at least -1)
+      v4i t0 = __builtin_convertvector(y0, v4i), t1 = __builtin_convertvector(y1, v4i);
+      v4d c0 = __builtin_convertvector(t0, v4d), c1 = __builtin_convertvector(t1, v4d);
+      v4i k0 = (t0 - __builtin_convertvector(c0 < y0, v4i) - ja) & -TV_LANES;
+      v4i nk = t1 + __builtin_convertvector(c1 > y1, v4i) - ja + 1 - k0;
+      kn = nk & (nk > 0);
+      ks = ja + k0;
+    }
+    memcpy(c->dy + r, &dy, sizeof dy);
+    memcpy(c->ia + r, &ja, sizeof ja);
+    memcpy(c->ib + r, &jb, sizeof jb);
+    memcpy(c->i + r, &ks, sizeof ks);
+    memcpy(c->n + r, &kn, sizeof kn);
+  }
+}
+
+/* an upright wheel's group: its rows clipped, those off the grid's border its spans (each
+ * with its outputs from off, whole lanes apart), the others the column code's */
+LANE_INLINE void upright_spans(const tvLaneRow* u, tvLaneGroup* gr) {
+  Clip c;
+  clip_body(u, gr->j, gr->nrows, &c);
+  int ns = 0, nb = 0;
+  int32_t off = 0;
+  int64_t visited = 0;
+  // (the rows off the border, by the grid's rows; by its columns each row's own)
+  int32_t r0 = gr->j < 1 ? 1 - gr->j : 0, r1 = u->ny - 1 - gr->j;
+  for (int r = 0; r < gr->nrows; r++) {
+    int32_t ia = c.ia[r], ib = c.ib[r];
+    if (ib < ia) continue;
+    visited += ib - ia + 1;
+    if (r < r0 || r >= r1 || ia < 1 || ib + 1 >= u->nx) {
+      gr->border_row[nb++] = r;
+      continue;
+    }
+    // (a row trimmed to nothing adds +0 to every sum: left out)
+    int32_t n = c.n[r];
+    if (n == 0) continue;
+    tvLaneSpan* sp = &gr->spans[ns];
+    sp->row = u->h + (size_t)(gr->j + r) * (size_t)u->nx;
+    sp->dy = c.dy[r];
+    sp->i = c.i[r];
+    sp->n = n;
+    sp->off = off;
+    off += (n + TV_LANES - 1) & -TV_LANES;
+    gr->span_row[ns++] = r;
+  }
+  gr->nspans = ns;
+  gr->nborder = nb;
+  gr->visited = visited;
 }
 
 /* the spans in turn: the sums that carry no row's dy run on across the rows; a row's lengths,
  * x moments of length and z^2 differences go, with their y moments, into the group's at its
  * end; ls is set at the end */
-LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, int clean,
-                           int shape, int cut, tvLaneSums* ls, double* z0o, double* z1o,
-                           int64_t* flago) {
+LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneGroup* gr, int store, int clean, int shape,
+                           tvLaneSums* ls, double* z0o, double* z1o, int64_t* flago) {
+  if (shape != SHAPE_TILTED) upright_spans(u, gr);
+  tvLaneSpan* spans = gr->spans;
+  int nspans = gr->nspans;
   const v4d zero = {0, 0, 0, 0};
   const v4l none = {0, 0, 0, 0};
   Acc a;
@@ -310,14 +404,12 @@ LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneSpan* spans, int nspans, in
   int32_t special = 0;
   for (int r = 0; r < nspans; r++) {
     tvLaneSpan* sp = &spans[r];
-    if (cut) cut_span(u, sp);
     double dy = sp->dy;
     int32_t i = sp->i, n = sp->n, off = sp->off;
     RowK rk = {dy * dy, u->ay * dy, {u->Ry[0] * dy, u->Ry[1] * dy, u->Ry[2] * dy}};
     a.len = a.xlen = a.z2 = zero;
     a.special = none;
-    row_body(u, &rk, sp->row, i, n, store, clean, shape, cut, &a, z0o + off, z1o + off,
-             flago + off);
+    row_body(u, &rk, sp->row, i, n, store, clean, shape, &a, z0o + off, z1o + off, flago + off);
     len += a.len;
     xlen += a.xlen;
     ylen += dy * a.len;
@@ -349,23 +441,20 @@ LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneSpan* spans, int nspans, in
 }
 
 // the variants: no-data checks (0), clean (1) or quiet (2, an upright torus with nothing to
-// store), each shape known when compiled; cut: a clean upright torus's rows trimmed to the
-// tangents (cut_span)
-#define ROWS_VARIANT(name, attr, clean, shape, cut)                                           \
-  attr static void name(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store,         \
-                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {              \
-    rows_body(u, spans, nspans, clean == 2 ? 0 : store, clean, shape, cut, ls, z0, z1, flag); \
+// store), each shape known when compiled
+#define ROWS_VARIANT(name, attr, clean, shape)                                                \
+  attr static void name(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls,       \
+                        double* z0, double* z1, int64_t* flag) {                              \
+    rows_body(u, gr, clean == 2 ? 0 : store, clean, shape, ls, z0, z1, flag);                 \
   }
-#define ROWS_SET(p, attr)                                      \
-  ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER, 0)       \
-  ROWS_VARIANT(p##_torus, attr, 0, SHAPE_TORUS, 0)             \
-  ROWS_VARIANT(p##_tilted, attr, 0, SHAPE_TILTED, 0)           \
-  ROWS_VARIANT(p##_clean_cylinder, attr, 1, SHAPE_CYLINDER, 0) \
-  ROWS_VARIANT(p##_clean_torus, attr, 1, SHAPE_TORUS, 0)       \
-  ROWS_VARIANT(p##_clean_tilted, attr, 1, SHAPE_TILTED, 0)     \
-  ROWS_VARIANT(p##_quiet, attr, 2, SHAPE_TORUS, 0)             \
-  ROWS_VARIANT(p##_clean_torus_cut, attr, 1, SHAPE_TORUS, 1)   \
-  ROWS_VARIANT(p##_quiet_cut, attr, 2, SHAPE_TORUS, 1)
+#define ROWS_SET(p, attr)                                   \
+  ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER)       \
+  ROWS_VARIANT(p##_torus, attr, 0, SHAPE_TORUS)             \
+  ROWS_VARIANT(p##_tilted, attr, 0, SHAPE_TILTED)           \
+  ROWS_VARIANT(p##_clean_cylinder, attr, 1, SHAPE_CYLINDER) \
+  ROWS_VARIANT(p##_clean_torus, attr, 1, SHAPE_TORUS)       \
+  ROWS_VARIANT(p##_clean_tilted, attr, 1, SHAPE_TILTED)     \
+  ROWS_VARIANT(p##_quiet, attr, 2, SHAPE_TORUS)
 
 ROWS_SET(rows_base, )
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -378,9 +467,9 @@ ROWS_SET(rows_avx2, __attribute__((target("avx2"))))
  * S(q) = Rm + sqrt(r^2 - q^2). S is concave and so is P (P P'' = S S'' - S'^2 zm^2 / P^2 < 0):
  * the shadow is convex and lies below each tangent, |p| + s |q| <= c with s = -P'(qt) and
  * c = P(qt) + s qt. With p = -ay dx + ax dy and q = ax dx + ay dy a tangent bounds a row's dx by
- * (c - del dy) / gam twice from below and twice from above: a tangent's cut rows of u->k hold
- * the lower bounds in lanes 0 and 1 and the upper ones, negated, in lanes 2 and 3 (-1e300 where
- * a tangent fails: no bound). */
+ * (c -+ del dy) / gam twice from below and twice from above: u->cut_* hold each sign's c, d and
+ * -1 / g, so that (c + d dy) (-1 / g) bounds dx from below and (c - d dy) (-1 / g) from above,
+ * negated (c = -1e300 where a tangent fails: no bound). */
 static void tangent_cuts(tvLaneRow* u) {
   const double at[2] = {0.5, 0.85}; /* qt / qmax */
   for (int t = 0; t < 2; t++) {
@@ -388,7 +477,6 @@ static void tangent_cuts(tvLaneRow* u) {
     double P2 = S * S - u->zm * u->zm, P = sqrt(P2 > 0.0 ? P2 : 0.0);
     int ok = s2 > 0.0 && P2 > 0.0;
     double s = ok ? S * qt / (sqrt(s2) * P) : 0.0, c = P + s * qt + 1e-9; /* (1 nm wider) */
-    double* k = u->k[t ? CUT2_C : CUT1_C];
     for (int l = 0; l < 2; l++) {
       // p + sq s q <= c and its opposite: gam dx <= c - del dy and -gam dx <= c + del dy, one
       // bounding dx from above, the other from below
@@ -396,11 +484,9 @@ static void tangent_cuts(tvLaneRow* u) {
       double gam = -u->ay + sq * s * u->ax, del = u->ax + sq * s * u->ay;
       int use = ok && fabs(gam) > 1e-12;
       double g = gam > 0.0 ? gam : -gam, d = gam > 0.0 ? del : -del;
-      k[l] = k[l + 2] = use ? c : -1e300;
-      k[TV_LANES + l] = use ? -d : 0.0;
-      k[TV_LANES + l + 2] = use ? d : 0.0;
-      k[2 * TV_LANES + l] = use ? -1.0 / g : 1.0;
-      k[2 * TV_LANES + l + 2] = use ? -1.0 / g : 1.0;
+      u->cut_c[2 * t + l] = use ? c : -1e300;
+      u->cut_d[2 * t + l] = use ? d : 0.0;
+      u->cut_inv[2 * t + l] = use ? -1.0 / g : 1.0;
     }
   }
 }
@@ -428,83 +514,10 @@ void tv_lanes_setup(tvLaneRow* u) {
     const double rest[] = {u->Rx[0], u->Rx[1], u->Rx[2], u->d[0],  u->d[1],
                            u->d[2],  u->dd,    u->e,     u->inv_e, u->k4,
                            u->pc,    u->az,    u->zsafe, u->zlow,  u->zlow - 1e-6};
-    _Static_assert(sizeof rest / sizeof rest[0] == CUT1_C - RX0, "every tilted constant");
-    for (int q = RX0; q < CUT1_C; q++) broadcast(u, q, rest[q - RX0]);
+    _Static_assert(sizeof rest / sizeof rest[0] == NK - RX0, "every tilted constant");
+    for (int q = RX0; q < NK; q++) broadcast(u, q, rest[q - RX0]);
   }
   if (u->cuts) tangent_cuts(u);
-}
-
-/* x in every lane */
-LANE_INLINE v4d bc(double x) {
-  return (v4d){x, x, x, x};
-}
-
-/* a where m is set, else b */
-LANE_INLINE v4d blend(v4l m, v4d a, v4d b) {
-  return (v4d)((m & (v4l)a) | (~m & (v4l)b));
-}
-
-/* row_columns (engine_columns.c) four rows at a time, step by step the same operations: the
- * row's dy; outside yext no column; else the dx interval of |p| < pmax and |qy| < qmax
- * (upright_clip) and the columns from the last at or before its start to the first at or
- * after its end, within the footprint's (clip_dx) */
-LANE_INLINE void clip_body(const tvLaneRow* u, int32_t j, int n, double* dyo, int32_t* iao,
-                           int32_t* ibo) {
-  const v4d lane = {0, 1, 2, 3}, inf = bc(INFINITY), one = bc(1.0);
-  const double m[2] = {u->pmax, u->qmax};
-  v4d a0 = bc((double)u->i0), b0 = bc((double)u->i1);
-  for (int c = 0; c < n; c += TV_LANES) {
-    v4d dy = bc(u->y0) + ((double)(j + c) + lane + 0.5) * bc(u->cell) - bc(u->cy);
-    v4d lo = -inf, hi = inf;
-    for (int k = 0; k < 2; k++) {
-      v4d b = bc(u->lin_b[k]) * dy;
-      if (u->lin_inv[k] != 0.0) {
-        v4d inv = bc(u->lin_inv[k]);
-        v4d p = (bc(-m[k]) - b) * inv, q = (bc(m[k]) - b) * inv;
-        v4l pq = p < q;
-        lo = vmax(blend(pq, p, q), lo);
-        hi = vmin(blend(pq, q, p), hi);
-      } else {
-        lo = blend(vabs(b) < bc(m[k]), lo, inf);
-      }
-    }
-    v4l none = ~(vabs(dy) <= bc(u->yext)) | ~(lo <= hi);
-    v4d x0 = (lo - bc(u->xb)) * bc(u->inv_cell) - 1e-6;
-    v4d x1 = (hi - bc(u->xb)) * bc(u->inv_cell) + 1e-6;
-    x0 = blend(x0 < a0, a0, blend(x0 > b0 + one, b0 + one, x0));
-    x1 = blend(x1 > b0, b0, blend(x1 < a0 - one, a0 - one, x1));
-    // truncated (both within the grid's columns, give or take one), x1 then up where below
-    v4d i0 = __builtin_convertvector(__builtin_convertvector(x0, v4i), v4d);
-    v4d i1 = __builtin_convertvector(__builtin_convertvector(x1, v4i), v4d);
-    i1 += sel(i1 < x1, one);
-    v4d ia = blend(none, a0, vmax(i0, a0)), ib = blend(none, a0 - one, vmin(i1, b0));
-    v4i ja = __builtin_convertvector(ia, v4i), jb = __builtin_convertvector(ib, v4i);
-    memcpy(dyo + c, &dy, sizeof dy);
-    memcpy(iao + c, &ja, sizeof ja);
-    memcpy(ibo + c, &jb, sizeof jb);
-  }
-}
-
-static void clip_base(const tvLaneRow* u, int32_t j, int n, double* dy, int32_t* ia,
-                      int32_t* ib) {
-  clip_body(u, j, n, dy, ia, ib);
-}
-
-#ifdef TV_AVX2
-__attribute__((target("avx2"))) static void clip_avx2(const tvLaneRow* u, int32_t j, int n,
-                                                      double* dy, int32_t* ia, int32_t* ib) {
-  clip_body(u, j, n, dy, ia, ib);
-}
-#endif
-
-void tv_lanes_clip(const tvLaneRow* u, int32_t j, int n, double* dy, int32_t* ia, int32_t* ib) {
-#ifdef TV_AVX2
-  if (__builtin_cpu_supports("avx2")) {
-    clip_avx2(u, j, n, dy, ia, ib);
-    return;
-  }
-#endif
-  clip_base(u, j, n, dy, ia, ib);
 }
 
 int tv_lanes_available(void) {
@@ -515,30 +528,26 @@ int tv_lanes_available(void) {
 #endif
 }
 
-typedef void RowsFn(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
-                    double* z0, double* z1, int64_t* flag);
+typedef void RowsFn(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls, double* z0,
+                    double* z1, int64_t* flag);
 
-void tv_lanes_rows(const tvLaneRow* u, tvLaneSpan* spans, int nspans, int store, tvLaneSums* ls,
-                   double* z0, double* z1, int64_t* flag) {
+void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls, double* z0,
+                   double* z1, int64_t* flag) {
   int mode = u->quiet && !store ? 2 : u->clean ? 1 : 0;
   int shape = u->tilted ? SHAPE_TILTED : u->torus ? SHAPE_TORUS : SHAPE_CYLINDER;
-  // (cuts implies clean, an upright torus)
-  int cut = u->cuts && mode > 0;
   static RowsFn* const base[3][3] = {
       {rows_base_cylinder, rows_base_torus, rows_base_tilted},
       {rows_base_clean_cylinder, rows_base_clean_torus, rows_base_clean_tilted},
       {rows_base_quiet, rows_base_quiet, rows_base_quiet}};
-  static RowsFn* const base_cut[2] = {rows_base_clean_torus_cut, rows_base_quiet_cut};
-  RowsFn* fn = cut ? base_cut[mode - 1] : base[mode][shape];
+  RowsFn* fn = base[mode][shape];
 #ifdef TV_AVX2
   static RowsFn* const avx2[3][3] = {
       {rows_avx2_cylinder, rows_avx2_torus, rows_avx2_tilted},
       {rows_avx2_clean_cylinder, rows_avx2_clean_torus, rows_avx2_clean_tilted},
       {rows_avx2_quiet, rows_avx2_quiet, rows_avx2_quiet}};
-  static RowsFn* const avx2_cut[2] = {rows_avx2_clean_torus_cut, rows_avx2_quiet_cut};
-  if (__builtin_cpu_supports("avx2")) fn = cut ? avx2_cut[mode - 1] : avx2[mode][shape];
+  if (__builtin_cpu_supports("avx2")) fn = avx2[mode][shape];
 #endif
-  fn(u, spans, nspans, store, ls, z0, z1, flag);
+  fn(u, gr, store, ls, z0, z1, flag);
 }
 
 void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {

@@ -336,50 +336,55 @@ static void lanes_match_columns(void** state) {
 }
 
 /* trimming an upright torus's rows to the tangents of its shadow (the lane kernel, clean
- * ground, long rows) leaves every bit as the untrimmed kernel gives it: a no-data cell inside the
+ * ground) leaves every bit as the untrimmed kernel gives it: a no-data cell inside the
  * footprint's box but well away from the shadow's rows turns the trimming off (the ground is no
- * longer clean) and must change nothing, with and without the depth buffer and hypervolume */
+ * longer clean) and must change nothing, with and without the depth buffer and hypervolume, on
+ * 2 mm and 1 cm cells */
 static void lane_cuts_keep_bits(void** state) {
   (void)state;
-  tvGrid g = {600, 600, 0.002, -0.6, -0.6};
-  tvRoughSpec rs = {0.0, 0.004, 0.3, 5, 0.5, 9};
-  tvError err;
-  tvTerrain* clean = tv_terrain_make_rough(&g, &rs, &err);
-  tvTerrain* hole = tv_terrain_make_rough(&g, &rs, &err);
-  assert_non_null(clean);
-  assert_non_null(hole);
-  // the wheel at (0.01, -0.02), its axle along y yawed by 0.05: the shadow reaches about
-  // 0.07 m along the axle, the box the tube's 0.1 m
-  size_t k =
-      (size_t)((-0.02 + 0.095 - g.y0) / g.cell) * (size_t)g.nx + (size_t)((0.01 - g.x0) / g.cell);
-  tv_terrain_heights(hole)[k] = NAN;
-  assert_int_equal(tv_terrain_commit(hole, &err), TV_OK);
-  tvWheel* w = torus(0.25, 0.1);
-  tvContactScratch* s1 = tv_contact_scratch_create();
-  tvContactScratch* s2 = tv_contact_scratch_create();
-  for (int q = 0; q < 2; q++) {
-    double ground = tv_terrain_height_at(clean, 0.01, -0.02);
-    tvPose p = tv_pose_from_euler(0.01, -0.02, ground + 0.23, 0.0, 0.4, 0.05);
-    tvContactOptions o = tv_contact_options_default();
-    o.want_columns = q;
-    o.exponent = q ? 1.3 : 0.0;
-    tvVolumeMetrics a, b;
-    assert_int_equal(tv_contact_query(clean, w, &p, &o, s1, &a, &err), TV_OK);
-    assert_int_equal(tv_contact_query(hole, w, &p, &o, s2, &b, &err), TV_OK);
-    assert_true(a.volume > 5e-5);
-    assert_int_equal(b.columns_nodata, 0);
-    assert_memory_equal(&a, &b, sizeof a);
-    size_t na, nb;
-    const tvContactColumn* ca = tv_contact_columns(s1, &na);
-    const tvContactColumn* cb = tv_contact_columns(s2, &nb);
-    assert_int_equal(na, nb);
-    if (na) assert_memory_equal(ca, cb, na * sizeof *ca);
+  const double cells[2] = {0.002, 0.01};
+  for (int c = 0; c < 2; c++) {
+    int32_t n = (int32_t)(1.2 / cells[c] + 0.5);
+    tvGrid g = {n, n, cells[c], -0.6, -0.6};
+    tvRoughSpec rs = {0.0, 0.004, 0.3, 5, 0.5, 9};
+    tvError err;
+    tvTerrain* clean = tv_terrain_make_rough(&g, &rs, &err);
+    tvTerrain* hole = tv_terrain_make_rough(&g, &rs, &err);
+    assert_non_null(clean);
+    assert_non_null(hole);
+    // the wheel at (0.01, -0.02), its axle along y yawed by 0.05: the shadow reaches about
+    // 0.07 m along the axle, the box the tube's 0.1 m
+    size_t k =
+        (size_t)((-0.02 + 0.095 - g.y0) / g.cell) * (size_t)g.nx + (size_t)((0.01 - g.x0) / g.cell);
+    tv_terrain_heights(hole)[k] = NAN;
+    assert_int_equal(tv_terrain_commit(hole, &err), TV_OK);
+    tvWheel* w = torus(0.25, 0.1);
+    tvContactScratch* s1 = tv_contact_scratch_create();
+    tvContactScratch* s2 = tv_contact_scratch_create();
+    for (int q = 0; q < 2; q++) {
+      double ground = tv_terrain_height_at(clean, 0.01, -0.02);
+      tvPose p = tv_pose_from_euler(0.01, -0.02, ground + 0.23, 0.0, 0.4, 0.05);
+      tvContactOptions o = tv_contact_options_default();
+      o.want_columns = q;
+      o.exponent = q ? 1.3 : 0.0;
+      tvVolumeMetrics a, b;
+      assert_int_equal(tv_contact_query(clean, w, &p, &o, s1, &a, &err), TV_OK);
+      assert_int_equal(tv_contact_query(hole, w, &p, &o, s2, &b, &err), TV_OK);
+      assert_true(a.volume > 5e-5);
+      assert_int_equal(b.columns_nodata, 0);
+      assert_memory_equal(&a, &b, sizeof a);
+      size_t na, nb;
+      const tvContactColumn* ca = tv_contact_columns(s1, &na);
+      const tvContactColumn* cb = tv_contact_columns(s2, &nb);
+      assert_int_equal(na, nb);
+      if (na) assert_memory_equal(ca, cb, na * sizeof *ca);
+    }
+    tv_contact_scratch_destroy(s1);
+    tv_contact_scratch_destroy(s2);
+    tv_wheel_destroy(w);
+    tv_terrain_destroy(clean);
+    tv_terrain_destroy(hole);
   }
-  tv_contact_scratch_destroy(s1);
-  tv_contact_scratch_destroy(s2);
-  tv_wheel_destroy(w);
-  tv_terrain_destroy(clean);
-  tv_terrain_destroy(hole);
 }
 
 /* the lane kernel clips an upright wheel's rows four at a time: the same columns as the column
