@@ -469,6 +469,10 @@ static void lane_setup(const tvGrid* g, const float* h, const tvFrame* f, tvLane
   u->i1 = f->i1;
   u->h = h;
   u->ny = g->ny;
+  u->narc = an->narc;
+  u->arc_x = an->arc_x;
+  u->arc_y = an->arc_y;
+  u->arc_r2 = an->arc_r2;
   if (u->tilted) {
     const double* R = f->R;
     for (int k = 0; k < 3; k++) {
@@ -772,7 +776,6 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
                       int worker) {
   tvAcc* acc = &s->acc[item];
   const tvGrid* g = tv_terrain_grid(t);
-  const float* h = tv_terrain_heights_const(t);
   int32_t nrows = f->j1 - f->j0 + 1, r0 = item * TV_ROW_GROUP, r1 = r0 + TV_ROW_GROUP;
   if (r1 > nrows) r1 = nrows;
   // (rows beyond yext hold no column)
@@ -790,35 +793,19 @@ void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s,
   double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
   int64_t* flag = s->lane_flag + base;
   tvLaneSums ls;
-  if (f->an.lanes && f->an.upright) {
+  if (f->an.lanes) {
     // the kernel clips the rows itself; those on the border after it, in row order
     tv_lanes_rows(&f->an.lane, &gr, store, &ls, z0, z1, flag);
     acc->visited += gr.visited;
     for (int k = 0; k < gr.nborder; k++) row_columns_only(t, f, s, r0 + gr.border_row[k], acc);
   } else {
-    int32_t off = 0;
-    int64_t visited = 0;
     for (int32_t r = r0; r < r1; r++) {
-      int32_t j = f->j0 + r, ia, ib;
-      double dy = row_columns(f, g, j, &ia, &ib);
+      int32_t ia, ib;
+      row_columns(f, g, f->j0 + r, &ia, &ib);
       if (ib < ia) continue;
-      visited += ib - ia + 1;
-      // the lane kernel reads the neighbours of every column: rows and columns off the border
-      if (f->an.lanes && j > 0 && j + 1 < g->ny && ia > 0 && ib + 1 < g->nx) {
-        tvLaneSpan* sp = &gr.spans[gr.nspans];
-        sp->row = h + (size_t)j * (size_t)g->nx;
-        sp->dy = dy;
-        sp->i = ia;
-        sp->n = ib - ia + 1;
-        sp->off = off;
-        off += (sp->n + TV_LANES - 1) & -TV_LANES;
-        gr.span_row[gr.nspans++] = r - r0;
-      } else {
-        row_columns_only(t, f, s, r, acc);
-      }
+      acc->visited += ib - ia + 1;
+      row_columns_only(t, f, s, r, acc);
     }
-    acc->visited += visited;
-    if (gr.nspans > 0) tv_lanes_rows(&f->an.lane, &gr, store, &ls, z0, z1, flag);
   }
   if (gr.nspans == 0) return;
   // the columns the kernel left, and the records and hypervolume of its simple ones

@@ -56,6 +56,9 @@ typedef struct tvLaneRow {
   int32_t i0, i1;
   const float* h; /* the grid's heights, ny rows */
   int32_t ny;
+  /* a tilted torus's rows as arc_clip (engine_columns.c) clips them: its discs (tvAnalytic) */
+  int narc;
+  const double *arc_x, *arc_y, *arc_r2;
   double k[TV_LANE_K][TV_LANES]; /* the above, broadcast for the lanes (tv_lanes_setup) */
 } tvLaneRow;
 
@@ -253,18 +256,17 @@ typedef struct tvLaneSums {
 /* analytic wheels go in groups of rows: item k is rows k TV_ROW_GROUP ... into acc[k] */
 #define TV_ROW_GROUP 8
 
-/* One row group for the lane kernel. An upright wheel's: the caller sets rows j .. j + nrows - 1
- * and the kernel clips them (the bits of row_columns, engine_columns.c, four rows at a time;
- * where cuts is set, the columns it runs trimmed to the shadow's tangents) and sets the rest. A
- * tilted torus's: the caller sets the spans, their rows and nspans. */
+/* One row group for the lane kernel: the caller sets rows j .. j + nrows - 1, the kernel clips
+ * them (the bits of row_columns, engine_columns.c, four rows at a time; where cuts is set, the
+ * columns it runs trimmed to the shadow's tangents) and sets the rest. */
 typedef struct tvLaneGroup {
   int32_t j, nrows;
-  tvLaneSpan spans[TV_ROW_GROUP];
+  tvLaneSpan spans[TV_ROW_GROUP]; /* the rows off the grid's border the kernel runs */
   int32_t span_row[TV_ROW_GROUP]; /* each span's row, from j */
   int nspans;
-  int32_t border_row[TV_ROW_GROUP]; /* (upright) rows on the grid's border: the column code's */
+  int32_t border_row[TV_ROW_GROUP]; /* rows on the grid's border: the column code's */
   int nborder;
-  int64_t visited; /* (upright) the columns row_columns gives */
+  int64_t visited; /* the columns row_columns gives */
 } tvLaneGroup;
 
 /* The group's spans in turn: sets ls to the sums of their simple columns and writes per

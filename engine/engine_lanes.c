@@ -20,6 +20,7 @@
  * 5 mm, compared with cmp).
  */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "engine_internal.h"
@@ -237,13 +238,16 @@ LANE_INLINE void row_body(const tvLaneRow* u, const RowK* rk, const float* row, 
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
   v4d ik = (double)i + lane; /* the lanes' columns i + k + l, counted in doubles (exact) */
+  // (the rows below and above as offsets from this one's columns: one pointer stepped)
+  ptrdiff_t nx = u->nx;
+  __asm__("" : "+r"(nx));
   for (; k + TV_LANES <= n; k += TV_LANES, ik += step) {
     // (u opaque to the compiler here: the constants stay memory operands, not copies hoisted
     // out of the loop and spilled to the stack row by row)
     const tvLaneRow* uk = u;
     __asm__("" : "+r"(uk));
-    block(uk, rk, a, row + i + k, down + i + k, up + i + k, ik, all, clean, shape, store, z0o + k,
-          z1o + k, flago + k);
+    const float* p = row + i + k;
+    block(uk, rk, a, p, p - nx, p + nx, ik, all, clean, shape, store, z0o + k, z1o + k, flago + k);
   }
   if (k < n) {
     // the last lanes past the row's end count nothing; they read the grid's next columns, or
@@ -286,14 +290,15 @@ typedef struct Clip {
 } Clip;
 
 /* row_columns (engine_columns.c) four rows at a time, step by step the same operations: the
- * row's dy; outside yext no column; else the dx interval of |p| < pmax and |qy| < qmax
- * (upright_clip) and the columns from the last at or before its start to the first at or
- * after its end, within the footprint's (clip_dx). Where cuts is set, the kernel's columns are
+ * row's dy; upright, outside yext no column, else the dx interval of |p| < pmax and
+ * |qy| < qmax (upright_clip); tilted, the chord of the discs (arc_clip); then the columns from
+ * the last at or before its start to the first at or after its end, within the footprint's
+ * (clip_dx). Where cuts is set, the kernel's columns are
  * those trimmed to the tangent cuts: from the last column before the largest lower bound to
  * the first after the smallest upper one (a millionth of a cell wider), the start moved by
  * whole lanes only, so every column keeps its lane and each lane its sums' bits (the columns
  * left out are dry: +0 each) */
-LANE_INLINE void clip_body(const tvLaneRow* u, int32_t j, int n, Clip* c) {
+LANE_INLINE void clip_body(const tvLaneRow* u, int32_t j, int n, int shape, Clip* c) {
   const v4d lane = {0, 1, 2, 3}, inf = bc(INFINITY), one = bc(1.0);
   const v4d a0 = bc((double)u->i0), b0 = bc((double)u->i1), xb = bc(u->xb), ic = bc(u->inv_cell);
   // (an axle along a grid axis: one bound without a dx interval, |b| < m or no column)
@@ -301,19 +306,34 @@ LANE_INLINE void clip_body(const tvLaneRow* u, int32_t j, int n, Clip* c) {
   for (int r = 0; r < n; r += TV_LANES) {
     v4d dy = bc(u->y0) + ((double)(j + r) + lane + 0.5) * bc(u->cell) - bc(u->cy);
     v4d lo = -inf, hi = inf;
-    for (int k = 0; k < 2; k++) {
-      v4d b = bc(u->lin_b[k]) * dy, m = bc(k ? u->qmax : u->pmax);
-      if (k ? lin1 : lin0) {
-        v4d inv = bc(u->lin_inv[k]);
-        v4d p = (-m - b) * inv, q = (m - b) * inv;
-        v4l pq = p < q;
-        lo = vmax(blend(pq, p, q), lo);
-        hi = vmin(blend(pq, q, p), hi);
-      } else {
-        lo = blend(vabs(b) < m, lo, inf);
+    v4l none = {0, 0, 0, 0};
+    if (shape == SHAPE_TILTED) {
+      // a tilted torus: the chord of its discs' union along the row (arc_clip)
+      lo = inf;
+      hi = -inf;
+      for (int k = 0; k < u->narc; k++) {
+        v4d t = dy - bc(u->arc_y[k]), q = bc(u->arc_r2[k]) - t * t;
+        v4l in = q > bc(0.0);
+        v4d h = vsqrt(q), x = bc(u->arc_x[k]);
+        lo = blend(in & (x - h < lo), x - h, lo);
+        hi = blend(in & (x + h > hi), x + h, hi);
       }
+    } else {
+      for (int k = 0; k < 2; k++) {
+        v4d b = bc(u->lin_b[k]) * dy, m = bc(k ? u->qmax : u->pmax);
+        if (k ? lin1 : lin0) {
+          v4d inv = bc(u->lin_inv[k]);
+          v4d p = (-m - b) * inv, q = (m - b) * inv;
+          v4l pq = p < q;
+          lo = vmax(blend(pq, p, q), lo);
+          hi = vmin(blend(pq, q, p), hi);
+        } else {
+          lo = blend(vabs(b) < m, lo, inf);
+        }
+      }
+      none = ~(vabs(dy) <= bc(u->yext));
     }
-    v4l none = ~(vabs(dy) <= bc(u->yext)) | ~(lo <= hi);
+    none |= ~(lo <= hi);
     v4d x0 = (lo - xb) * ic - 1e-6, x1 = (hi - xb) * ic + 1e-6;
     x0 = blend(x0 < a0, a0, blend(x0 > b0 + one, b0 + one, x0));
     x1 = blend(x1 > b0, b0, blend(x1 < a0 - one, a0 - one, x1));
@@ -352,11 +372,11 @@ LANE_INLINE void clip_body(const tvLaneRow* u, int32_t j, int n, Clip* c) {
   }
 }
 
-/* an upright wheel's group: its rows clipped, those off the grid's border its spans (each
- * with its outputs from off, whole lanes apart), the others the column code's */
-LANE_INLINE void upright_spans(const tvLaneRow* u, tvLaneGroup* gr) {
+/* a group: its rows clipped, those off the grid's border its spans (each with its outputs
+ * from off, whole lanes apart), the others the column code's */
+LANE_INLINE void group_spans(const tvLaneRow* u, tvLaneGroup* gr, int shape) {
   Clip c;
-  clip_body(u, gr->j, gr->nrows, &c);
+  clip_body(u, gr->j, gr->nrows, shape, &c);
   int ns = 0, nb = 0;
   int32_t off = 0;
   int64_t visited = 0;
@@ -392,7 +412,7 @@ LANE_INLINE void upright_spans(const tvLaneRow* u, tvLaneGroup* gr) {
  * end; ls is set at the end */
 LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneGroup* gr, int store, int clean, int shape,
                            tvLaneSums* ls, double* z0o, double* z1o, int64_t* flago) {
-  if (shape != SHAPE_TILTED) upright_spans(u, gr);
+  group_spans(u, gr, shape);
   tvLaneSpan* spans = gr->spans;
   int nspans = gr->nspans;
   const v4d zero = {0, 0, 0, 0};

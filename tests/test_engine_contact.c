@@ -387,10 +387,11 @@ static void lane_cuts_keep_bits(void** state) {
   }
 }
 
-/* the lane kernel clips an upright wheel's rows four at a time: the same columns as the column
- * code's row by row (the rays method), over many poses, yaws of 0 and 90 degrees among them
- * (an axle along a grid axis: one bound without a dx interval), at the grid's edge too, and
- * cells of 1 cm and 3 mm: the columns visited and in contact and the depth buffer's cells */
+/* the lane kernel clips its rows four at a time: the same columns as the column code's row by
+ * row (the rays method), over many poses of upright wheels, yaws of 0 and 90 degrees among them
+ * (an axle along a grid axis: one bound without a dx interval), and of tori cambered by 10
+ * degrees (the chord of the arc's discs), at the grid's edge too, and cells of 1 cm and 3 mm:
+ * the columns visited and in contact and the depth buffer's cells */
 static void lane_clip_matches_rows(void** state) {
   (void)state;
   tvRoughSpec rs = {0.0, 0.005, 0.5, 5, 0.5, 7};
@@ -411,8 +412,10 @@ static void lane_clip_matches_rows(void** state) {
       double ground = tv_terrain_height_at(t, x < -0.79 ? -0.79 : x > 0.79 ? 0.79 : x,
                                            y < -0.79 ? -0.79 : y > 0.79 ? 0.79 : y);
       double depth = 0.005 + 0.04 * tv_rng_uniform(&rng);
-      tvPose p = tv_pose_from_euler(x, y, ground + 0.25 - depth, 0.0, tv_rng_uniform(&rng), yaw);
-      const tvWheel* w = wheels[k % 2];
+      // (every third a cambered torus: its lowest point 0.15 cos(camber) + 0.1 below the centre)
+      double camber = k % 3 == 2 ? 0.1745 : 0.0, low = camber ? 0.15 * cos(camber) + 0.1 : 0.25;
+      tvPose p = tv_pose_from_euler(x, y, ground + low - depth, camber, tv_rng_uniform(&rng), yaw);
+      const tvWheel* w = wheels[camber ? 0 : k % 2];
       tvContactOptions o = tv_contact_options_default();
       o.want_columns = 1;
       tvVolumeMetrics a, b;
@@ -421,7 +424,7 @@ static void lane_clip_matches_rows(void** state) {
       assert_int_equal(tv_contact_query(t, w, &p, &o, s2, &b, &err), TV_OK);
       assert_int_equal(a.columns_visited, b.columns_visited);
       assert_int_equal(a.columns_in_contact, b.columns_in_contact);
-      assert_rel(a.volume, b.volume, 1e-12);
+      assert_rel(a.volume, b.volume, camber ? 1e-9 : 1e-12);
       size_t na, nb;
       const tvContactColumn* ca = tv_contact_columns(s1, &na);
       const tvContactColumn* cb = tv_contact_columns(s2, &nb);
