@@ -238,6 +238,11 @@ LANE_INLINE void row_body(const tvLaneRow* u, const RowK* rk, const float* row, 
   int k = 0;
   const v4l all = {-1, -1, -1, -1};
   v4d ik = (double)i + lane; /* the lanes' columns i + k + l, counted in doubles (exact) */
+  // clean ground under an upright wheel: the columns past the row's end are dry (outside the
+  // clip's box, the tangents or the footprint, +0 in every sum, no no-data to count), so the
+  // last block takes whole lanes where the grid holds them
+  if (clean && shape != SHAPE_TILTED && i + ((n + TV_LANES - 1) & -TV_LANES) < u->nx)
+    n = (n + TV_LANES - 1) & -TV_LANES;
   // (the rows below and above as offsets from this one's columns: one pointer stepped)
   ptrdiff_t nx = u->nx;
   __asm__("" : "+r"(nx));
