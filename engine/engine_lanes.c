@@ -575,24 +575,70 @@ void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* l
   fn(u, gr, store, ls, z0, z1, flag);
 }
 
-void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
-  double v = cA * hsum(lanes_load(ls->len)), spread = cA / 12.0; /* a cell's own moment */
-  acc->v += v;
-  acc->sx += cA * hsum(lanes_load(ls->xlen));
-  acc->sy += cA * hsum(lanes_load(ls->ylen));
-  acc->sz += 0.5 * cA * hsum(lanes_load(ls->z2));
-  acc->sxx += cA * hsum(lanes_load(ls->xxlen)) + spread * v;
-  acc->syy += cA * hsum(lanes_load(ls->yylen)) + spread * v;
-  acc->szz += (cA / 3.0) * hsum(lanes_load(ls->z3));
-  acc->sxy += cA * hsum(lanes_load(ls->xylen));
-  acc->sxz += 0.5 * cA * hsum(lanes_load(ls->xz2));
-  acc->syz += 0.5 * cA * hsum(lanes_load(ls->yz2));
-  double n = hsum(lanes_load(ls->n));
-  acc->area += cA * n;
-  acc->gx += cA * hsum(lanes_load(ls->gx));
+/* four vectors' sums, each ((x0 + x1) + x2) + x3 as hsum adds them, in the lanes of one */
+LANE_INLINE v4d hsum4(v4d a, v4d b, v4d c, v4d d) {
+  v4d ab0 = __builtin_shuffle(a, b, (v4l){0, 4, 2, 6}), ab1 = __builtin_shuffle(a, b, (v4l){1, 5, 3, 7});
+  v4d cd0 = __builtin_shuffle(c, d, (v4l){0, 4, 2, 6}), cd1 = __builtin_shuffle(c, d, (v4l){1, 5, 3, 7});
+  v4d x0 = __builtin_shuffle(ab0, cd0, (v4l){0, 1, 4, 5}), x2 = __builtin_shuffle(ab0, cd0, (v4l){2, 3, 6, 7});
+  v4d x1 = __builtin_shuffle(ab1, cd1, (v4l){0, 1, 4, 5}), x3 = __builtin_shuffle(ab1, cd1, (v4l){2, 3, 6, 7});
+  return ((x0 + x1) + x2) + x3;
+}
+
+/* acc's four doubles from field at, plus x */
+#define ACC_ADD4(acc, at, x)                                  \
+  do {                                                        \
+    v4d acc4_;                                                \
+    char* p_ = (char*)(acc) + offsetof(tvAcc, at);            \
+    memcpy(&acc4_, p_, sizeof acc4_);                         \
+    acc4_ += (x);                                             \
+    memcpy(p_, &acc4_, sizeof acc4_);                         \
+  } while (0)
+
+_Static_assert(offsetof(tvAcc, sz) == offsetof(tvAcc, v) + 3 * sizeof(double) &&
+                   offsetof(tvAcc, sxy) == offsetof(tvAcc, sxx) + 3 * sizeof(double) &&
+                   offsetof(tvAcc, gx) == offsetof(tvAcc, sxz) + 3 * sizeof(double) &&
+                   offsetof(tvAcc, sxx) == offsetof(tvAcc, v) + 4 * sizeof(double) &&
+                   offsetof(tvAcc, sxz) == offsetof(tvAcc, sxx) + 4 * sizeof(double),
+               "the sums fold four fields at a time");
+
+/* the fold four fields at a time: (v, sx, sy, sz), (sxx, syy, szz, sxy), (sxz, syz, area, gx),
+ * each field's own operations in its lane */
+LANE_INLINE void fold_body(const tvLaneSums* ls, double cA, tvAcc* acc) {
+  double h = 0.5 * cA, third = cA / 3.0, spread = cA / 12.0; /* a cell's own moment */
+  v4d s1 = hsum4(lanes_load(ls->len), lanes_load(ls->xlen), lanes_load(ls->ylen), lanes_load(ls->z2));
+  v4d s2 = hsum4(lanes_load(ls->xxlen), lanes_load(ls->yylen), lanes_load(ls->z3), lanes_load(ls->xylen));
+  v4d s3 = hsum4(lanes_load(ls->xz2), lanes_load(ls->yz2), lanes_load(ls->n), lanes_load(ls->gx));
+  v4d t1 = (v4d){cA, cA, cA, h} * s1;
+  double v = t1[0];
+  // (a zero added leaves a sum's bits: the second moments' spread in their lanes only)
+  v4d t2 = (v4d){cA, cA, third, cA} * s2 + (v4d){spread * v, spread * v, 0.0, 0.0};
+  v4d t3 = (v4d){h, h, cA, cA} * s3;
+  ACC_ADD4(acc, v, t1);
+  ACC_ADD4(acc, sxx, t2);
+  ACC_ADD4(acc, sxz, t3);
   acc->gy += cA * hsum(lanes_load(ls->gy));
-  acc->contact += (int64_t)n;
+  acc->contact += (int64_t)s3[2];
   acc->nodata += (int64_t)hsum(lanes_load(ls->nodata));
   for (int q = 0; q < TV_LANES; q++)
     if (ls->maxd[q] > acc->maxd) acc->maxd = ls->maxd[q];
+}
+
+static void fold_base(const tvLaneSums* ls, double cA, tvAcc* acc) {
+  fold_body(ls, cA, acc);
+}
+
+#ifdef TV_AVX2
+__attribute__((target("avx2"))) static void fold_avx2(const tvLaneSums* ls, double cA, tvAcc* acc) {
+  fold_body(ls, cA, acc);
+}
+#endif
+
+void tv_lanes_fold(const tvLaneSums* ls, double cA, tvAcc* acc) {
+#ifdef TV_AVX2
+  if (__builtin_cpu_supports("avx2")) {
+    fold_avx2(ls, cA, acc);
+    return;
+  }
+#endif
+  fold_base(ls, cA, acc);
 }
