@@ -772,55 +772,96 @@ static void row_columns_only(const tvTerrain* t, const tvFrame* f, tvContactScra
   sums_store(acc, &a, w.cA / 12.0);
 }
 
-void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item,
-                      int worker) {
-  tvAcc* acc = &s->acc[item];
-  const tvGrid* g = tv_terrain_grid(t);
-  int32_t nrows = f->j1 - f->j0 + 1, r0 = item * TV_ROW_GROUP, r1 = r0 + TV_ROW_GROUP;
-  if (r1 > nrows) r1 = nrows;
+/* item's rows r0 .. r1 - 1 within yext (none: r1 <= r0) */
+static void item_rows(const tvFrame* f, int32_t item, int32_t* r0, int32_t* r1) {
+  int32_t nrows = f->j1 - f->j0 + 1, a = item * TV_ROW_GROUP, b = a + TV_ROW_GROUP;
+  if (b > nrows) b = nrows;
   // (rows beyond yext hold no column)
-  if (r0 < f->an.ja - f->j0) r0 = f->an.ja - f->j0;
-  if (r1 > f->an.jb - f->j0 + 1) r1 = f->an.jb - f->j0 + 1;
-  if (r1 <= r0) return;
-  // the group's rows: those off the border through the lane kernel, the others column by
-  // column; each row's own sums (column code) folded with its dy and stored in row order
-  tvLaneGroup gr;
-  gr.j = f->j0 + r0;
-  gr.nrows = r1 - r0;
-  gr.nspans = 0;
-  int store = f->want_columns || f->exponent > 0.0;
-  size_t base = s->lane_stride * (size_t)worker;
-  double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
-  int64_t* flag = s->lane_flag + base;
-  tvLaneSums ls;
-  if (f->an.lanes) {
-    // the kernel clips the rows itself; those on the border after it, in row order
-    tv_lanes_rows(&f->an.lane, &gr, store, &ls, z0, z1, flag);
-    acc->visited += gr.visited;
-    for (int k = 0; k < gr.nborder; k++) row_columns_only(t, f, s, r0 + gr.border_row[k], acc);
-  } else {
-    for (int32_t r = r0; r < r1; r++) {
-      int32_t ia, ib;
-      row_columns(f, g, f->j0 + r, &ia, &ib);
-      if (ib < ia) continue;
-      acc->visited += ib - ia + 1;
-      row_columns_only(t, f, s, r, acc);
-    }
-  }
-  if (gr.nspans == 0) return;
-  // the columns the kernel left, and the records and hypervolume of its simple ones
-  for (int k = 0; k < gr.nspans && (store || ls.special > 0); k++) {
-    const tvLaneSpan* sp = &gr.spans[k];
+  if (a < f->an.ja - f->j0) a = f->an.ja - f->j0;
+  if (b > f->an.jb - f->j0 + 1) b = f->an.jb - f->j0 + 1;
+  *r0 = a;
+  *r1 = b;
+}
+
+/* after the lane kernel, an item's rows on the border (column code), the columns it left and
+ * the records and hypervolume of its simple ones, its sums, in that order into acc */
+static void item_finish(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t r0,
+                        const tvLaneGroup* gr, const tvLaneSums* ls, int store, const double* z0,
+                        const double* z1, const int64_t* flag, tvAcc* acc) {
+  double cA = f->cell * f->cell;
+  acc->visited += gr->visited;
+  for (int k = 0; k < gr->nborder; k++) row_columns_only(t, f, s, r0 + gr->border_row[k], acc);
+  if (gr->nspans == 0) return;
+  for (int k = 0; k < gr->nspans && (store || ls->special > 0); k++) {
+    const tvLaneSpan* sp = &gr->spans[k];
     if (!store && sp->special == 0) continue;
     Row w;
-    row_setup(&w, t, f, s, r0 + gr.span_row[k]);
+    row_setup(&w, t, f, s, r0 + gr->span_row[k]);
     Sums a;
     memset(&a, 0, sizeof a);
     lane_row_rest(&w, sp, z0 + sp->off, z1 + sp->off, flag + sp->off, &a);
     sums_fold_dy(&a, w.dy);
-    sums_store(acc, &a, g->cell * g->cell / 12.0);
+    sums_store(acc, &a, cA / 12.0);
   }
-  tv_lanes_fold(&ls, g->cell * g->cell, acc);
+  tv_lanes_fold(ls, cA, acc);
+}
+
+void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item,
+                      int nitems, int worker) {
+  const tvGrid* g = tv_terrain_grid(t);
+  int store = f->want_columns || f->exponent > 0.0;
+  size_t base = s->lane_stride * (size_t)worker;
+  double *z0 = s->lane_z0 + base, *z1 = s->lane_z1 + base;
+  int64_t* flag = s->lane_flag + base;
+  // where the kernel leaves no column and stores nothing, one call runs every item's group
+  if (f->an.lanes && nitems > 1 && f->an.lane.quiet && !store) {
+    int ng = 0;
+    for (int32_t k = item; k < item + nitems; k++) {
+      int32_t r0, r1;
+      memset(&s->acc[k], 0, sizeof(tvAcc));
+      item_rows(f, k, &r0, &r1);
+      if (r1 <= r0) continue;
+      s->lane_group[ng].j = f->j0 + r0;
+      s->lane_group[ng++].nrows = r1 - r0;
+    }
+    tv_lanes_rows(&f->an.lane, s->lane_group, ng, 0, s->lane_sums, z0, z1, flag);
+    ng = 0;
+    for (int32_t k = item; k < item + nitems; k++) {
+      int32_t r0, r1;
+      item_rows(f, k, &r0, &r1);
+      if (r1 <= r0) continue;
+      item_finish(t, f, s, r0, &s->lane_group[ng], &s->lane_sums[ng], 0, z0, z1, flag, &s->acc[k]);
+      ng++;
+    }
+    return;
+  }
+  for (int32_t k = item; k < item + nitems; k++) {
+    // each item clears its own sums: one wide memset of them all costs more
+    tvAcc* acc = &s->acc[k];
+    memset(acc, 0, sizeof *acc);
+    int32_t r0, r1;
+    item_rows(f, k, &r0, &r1);
+    if (r1 <= r0) continue;
+    if (f->an.lanes) {
+      // the group's rows: those off the border through the lane kernel (it clips them itself),
+      // the others column by column after it; each row's own sums folded with its dy and stored
+      // in row order
+      tvLaneGroup gr;
+      tvLaneSums ls;
+      gr.j = f->j0 + r0;
+      gr.nrows = r1 - r0;
+      tv_lanes_rows(&f->an.lane, &gr, 1, store, &ls, z0, z1, flag);
+      item_finish(t, f, s, r0, &gr, &ls, store, z0, z1, flag, acc);
+    } else {
+      for (int32_t r = r0; r < r1; r++) {
+        int32_t ia, ib;
+        row_columns(f, g, f->j0 + r, &ia, &ib);
+        if (ib < ia) continue;
+        acc->visited += ib - ia + 1;
+        row_columns_only(t, f, s, r, acc);
+      }
+    }
+  }
 }
 
 /* mesh lines from Embree: k x k sub-columns per column, each exact along z */

@@ -53,6 +53,8 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->lane_z0);
   free(s->lane_z1);
   free(s->lane_flag);
+  free(s->lane_group);
+  free(s->lane_sums);
   free(s->tmpl);
   free(s);
 }
@@ -291,11 +293,13 @@ typedef struct RowJob {
 } RowJob;
 
 static void run_row(const RowJob* j, int32_t r, int worker) {
+  if (j->kind == 0) {
+    tv_rows_analytic(j->t, j->f, j->s, r, 1, worker);
+    return;
+  }
   // each item clears its own sums: one wide memset of them all costs more
   memset(&j->s->acc[r], 0, sizeof(tvAcc));
-  if (j->kind == 0)
-    tv_rows_analytic(j->t, j->f, j->s, r, worker);
-  else if (j->kind == 1)
+  if (j->kind == 1)
     tv_rows_rays(j->t, j->w, j->f, j->s, r, j->rays);
   else
     tv_slice_row(j->t, j->f, j->s, j->along_x, r, j->mode, worker);
@@ -352,7 +356,9 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
     size_t stride = tv_lane_stride(&f), need = stride * (size_t)(parallel ? threads : 1);
     if (tv_grow((void**)&s->lane_z0, &s->lane_z0_cap, need, sizeof(double)) ||
         tv_grow((void**)&s->lane_z1, &s->lane_z1_cap, need, sizeof(double)) ||
-        tv_grow((void**)&s->lane_flag, &s->lane_flag_cap, need, sizeof(int64_t)))
+        tv_grow((void**)&s->lane_flag, &s->lane_flag_cap, need, sizeof(int64_t)) ||
+        tv_grow((void**)&s->lane_group, &s->lane_group_cap, (size_t)items, sizeof(tvLaneGroup)) ||
+        tv_grow((void**)&s->lane_sums, &s->lane_sums_cap, (size_t)items, sizeof(tvLaneSums)))
       return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the lane buffers to %zu", need);
     s->lane_stride = stride;
   }
@@ -360,6 +366,9 @@ int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   if (parallel) {
 #pragma omp parallel for schedule(dynamic, job.kind == 0 ? 1 : 4) num_threads(threads)
     for (int32_t r = 0; r < items; r++) run_row(&job, r, omp_get_thread_num());
+  } else if (job.kind == 0) {
+    // (one call: the lane kernel may take the items at once)
+    tv_rows_analytic(t, &f, s, 0, items, 0);
   } else {
     for (int32_t r = 0; r < items; r++) run_row(&job, r, 0);
   }

@@ -149,6 +149,10 @@ struct tvContactScratch {
   double *lane_z0, *lane_z1;
   int64_t* lane_flag;
   size_t lane_z0_cap, lane_z1_cap, lane_flag_cap, lane_stride;
+  /* the lane kernel's groups and their sums, where one call runs a query's items at once */
+  struct tvLaneGroup* lane_group;
+  struct tvLaneSums* lane_sums;
+  size_t lane_group_cap, lane_sums_cap;
   /* the template: one plane's segments (solid) or envelope (envelope mode), which every plane
    * w in (tmpl_lo, tmpl_hi) sees shifted by (w - tmpl_w) (tmpl_su, tmpl_sz) in (u, z) */
   double* tmpl;
@@ -269,12 +273,13 @@ typedef struct tvLaneGroup {
   int64_t visited; /* the columns row_columns gives */
 } tvLaneGroup;
 
-/* The group's spans in turn: sets ls to the sums of their simple columns and writes per
- * column, from the span's off, a flag (1 simple, 2 for the general code, 0 not penetrated)
- * and, where store is set, its interval (z0, z1). The buffers hold each span's n rounded up to
- * TV_LANES. */
-void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls, double* z0,
-                   double* z1, int64_t* flag);
+/* The groups gr[0 .. ngroups - 1] in turn, each's spans in turn: sets ls[g] to the sums of
+ * group g's simple columns and writes per column, from the span's off, a flag (1 simple, 2 for
+ * the general code, 0 not penetrated) and, where store is set, its interval (z0, z1). The
+ * buffers hold one group's spans, each's n rounded up to TV_LANES: more than one group only
+ * where the kernel leaves no column and stores nothing (tvLaneRow.quiet, store 0). */
+void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int ngroups, int store, tvLaneSums* ls,
+                   double* z0, double* z1, int64_t* flag);
 
 /* Fill u->k from the constants above it: once a query's constants are set. */
 void tv_lanes_setup(tvLaneRow* u);
@@ -291,7 +296,7 @@ void tv_analytic_frame(const tvTerrain* t, const tvWheel* w, tvMeshMethod method
 
 /* Row kernels: fill acc (and the row's columns) for footprint row r. */
 void tv_rows_analytic(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int32_t item,
-                      int worker);
+                      int nitems, int worker);
 /* doubles (and flags) per worker that tv_rows_analytic's lane buffers need for this frame */
 size_t tv_lane_stride(const tvFrame* f);
 void tv_rows_rays(const tvTerrain* t, const tvWheel* w, const tvFrame* f, tvContactScratch* s,

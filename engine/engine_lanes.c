@@ -468,9 +468,10 @@ LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneGroup* gr, int store, int c
 // the variants: no-data checks (0), clean (1) or quiet (2, an upright torus with nothing to
 // store), each shape known when compiled
 #define ROWS_VARIANT(name, attr, clean, shape)                                                \
-  attr static void name(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls,       \
-                        double* z0, double* z1, int64_t* flag) {                              \
-    rows_body(u, gr, clean == 2 ? 0 : store, clean, shape, ls, z0, z1, flag);                 \
+  attr static void name(const tvLaneRow* u, tvLaneGroup* gr, int ngroups, int store,          \
+                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {              \
+    for (int g = 0; g < ngroups; g++)                                                         \
+      rows_body(u, &gr[g], clean == 2 ? 0 : store, clean, shape, &ls[g], z0, z1, flag);       \
   }
 #define ROWS_SET(p, attr)                                   \
   ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER)       \
@@ -553,11 +554,11 @@ int tv_lanes_available(void) {
 #endif
 }
 
-typedef void RowsFn(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls, double* z0,
-                    double* z1, int64_t* flag);
+typedef void RowsFn(const tvLaneRow* u, tvLaneGroup* gr, int ngroups, int store, tvLaneSums* ls,
+                    double* z0, double* z1, int64_t* flag);
 
-void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* ls, double* z0,
-                   double* z1, int64_t* flag) {
+void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int ngroups, int store, tvLaneSums* ls,
+                   double* z0, double* z1, int64_t* flag) {
   int mode = u->quiet && !store ? 2 : u->clean ? 1 : 0;
   int shape = u->tilted ? SHAPE_TILTED : u->torus ? SHAPE_TORUS : SHAPE_CYLINDER;
   static RowsFn* const base[3][3] = {
@@ -572,7 +573,7 @@ void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int store, tvLaneSums* l
       {rows_avx2_quiet, rows_avx2_quiet, rows_avx2_quiet}};
   if (__builtin_cpu_supports("avx2")) fn = avx2[mode][shape];
 #endif
-  fn(u, gr, store, ls, z0, z1, flag);
+  fn(u, gr, ngroups, store, ls, z0, z1, flag);
 }
 
 /* four vectors' sums, each ((x0 + x1) + x2) + x3 as hsum adds them, in the lanes of one */

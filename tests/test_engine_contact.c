@@ -438,8 +438,8 @@ static void lane_clip_matches_rows(void** state) {
   tv_contact_scratch_destroy(s2);
 }
 
-/* one and two threads give the same bits; the depth buffer sums to the volume: a cambered
- * torus (the column code) and an upright one (the lane kernel) */
+/* one and two threads give the same bits, with and without the depth buffer and hypervolume;
+ * the depth buffer sums to the volume: a cambered torus and an upright one */
 static void threads_and_columns(void** state) {
   (void)state;
   tvWheel* w = torus(0.25, 0.1);
@@ -472,6 +472,14 @@ static void threads_and_columns(void** state) {
     assert_rel(area, m1.area, 1e-6);
     o.threads = 2;
     assert_int_equal(tv_contact_query(t, w, &poses[k], &o, s, &m2, &err), TV_OK);
+    assert_memory_equal(&m1, &m2, sizeof m1);
+    // without the columns and the hypervolume: one thread's lane kernel takes the row groups
+    // in one call where it stores nothing (the upright torus), two threads one group a call
+    tvContactOptions bare = tv_contact_options_default();
+    assert_int_equal(tv_contact_query(t, w, &poses[k], &bare, s, &m1, &err), TV_OK);
+    bare.threads = 2;
+    assert_int_equal(tv_contact_query(t, w, &poses[k], &bare, s, &m2, &err), TV_OK);
+    assert_true(m1.volume > 5e-5);
     assert_memory_equal(&m1, &m2, sizeof m1);
   }
   tv_contact_scratch_destroy(s);
