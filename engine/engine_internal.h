@@ -49,7 +49,7 @@ typedef struct tvLaneRow {
   double qmax, zm, inv_cell;
   int cuts;
   double cut_c[4], cut_d[4], cut_inv[4]; /* the tangents' bounds of dx (tangent_cuts) */
-  /* an upright wheel's rows as row_columns (engine_columns.c) clips them (tv_lanes_clip): the
+  /* an upright wheel's rows as row_columns (engine_columns.c) clips them (the kernel): the
    * grid's y0, the centre's y, the rows' reach yext, |p| < pmax; p and qy are a_k dx + lin_b[k]
    * dy with lin_inv[k] = 1 / a_k (0 where a_k vanishes); the footprint's columns i0 .. i1 */
   double y0, cy, yext, pmax, lin_b[2], lin_inv[2];

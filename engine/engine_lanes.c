@@ -467,11 +467,11 @@ LANE_INLINE void rows_body(const tvLaneRow* u, tvLaneGroup* gr, int store, int c
 
 // the variants: no-data checks (0), clean (1) or quiet (2, an upright torus with nothing to
 // store), each shape known when compiled
-#define ROWS_VARIANT(name, attr, clean, shape)                                                \
-  attr static void name(const tvLaneRow* u, tvLaneGroup* gr, int ngroups, int store,          \
-                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {              \
-    for (int g = 0; g < ngroups; g++)                                                         \
-      rows_body(u, &gr[g], clean == 2 ? 0 : store, clean, shape, &ls[g], z0, z1, flag);       \
+#define ROWS_VARIANT(name, attr, clean, shape)                                          \
+  attr static void name(const tvLaneRow* u, tvLaneGroup* gr, int ngroups, int store,    \
+                        tvLaneSums* ls, double* z0, double* z1, int64_t* flag) {        \
+    for (int g = 0; g < ngroups; g++)                                                   \
+      rows_body(u, &gr[g], clean == 2 ? 0 : store, clean, shape, &ls[g], z0, z1, flag); \
   }
 #define ROWS_SET(p, attr)                                   \
   ROWS_VARIANT(p##_cylinder, attr, 0, SHAPE_CYLINDER)       \
@@ -578,22 +578,25 @@ void tv_lanes_rows(const tvLaneRow* u, tvLaneGroup* gr, int ngroups, int store, 
 
 /* four vectors' sums, each ((x0 + x1) + x2) + x3 as hsum adds them, in the lanes of one */
 LANE_INLINE v4d hsum4(v4d a, v4d b, v4d c, v4d d) {
-  v4d ab0 = __builtin_shuffle(a, b, (v4l){0, 4, 2, 6}), ab1 = __builtin_shuffle(a, b, (v4l){1, 5, 3, 7});
-  v4d cd0 = __builtin_shuffle(c, d, (v4l){0, 4, 2, 6}), cd1 = __builtin_shuffle(c, d, (v4l){1, 5, 3, 7});
-  v4d x0 = __builtin_shuffle(ab0, cd0, (v4l){0, 1, 4, 5}), x2 = __builtin_shuffle(ab0, cd0, (v4l){2, 3, 6, 7});
-  v4d x1 = __builtin_shuffle(ab1, cd1, (v4l){0, 1, 4, 5}), x3 = __builtin_shuffle(ab1, cd1, (v4l){2, 3, 6, 7});
+  v4d ab0 = __builtin_shuffle(a, b, (v4l){0, 4, 2, 6}),
+      ab1 = __builtin_shuffle(a, b, (v4l){1, 5, 3, 7});
+  v4d cd0 = __builtin_shuffle(c, d, (v4l){0, 4, 2, 6}),
+      cd1 = __builtin_shuffle(c, d, (v4l){1, 5, 3, 7});
+  v4d x0 = __builtin_shuffle(ab0, cd0, (v4l){0, 1, 4, 5}),
+      x2 = __builtin_shuffle(ab0, cd0, (v4l){2, 3, 6, 7});
+  v4d x1 = __builtin_shuffle(ab1, cd1, (v4l){0, 1, 4, 5}),
+      x3 = __builtin_shuffle(ab1, cd1, (v4l){2, 3, 6, 7});
   return ((x0 + x1) + x2) + x3;
 }
 
-/* acc's four doubles from field at, plus x */
-#define ACC_ADD4(acc, at, x)                                  \
-  do {                                                        \
-    v4d acc4_;                                                \
-    char* p_ = (char*)(acc) + offsetof(tvAcc, at);            \
-    memcpy(&acc4_, p_, sizeof acc4_);                         \
-    acc4_ += (x);                                             \
-    memcpy(p_, &acc4_, sizeof acc4_);                         \
-  } while (0)
+/* x added to acc's four doubles from byte at (fields in a row) */
+LANE_INLINE void acc_add4(tvAcc* acc, size_t at, v4d x) {
+  char* p = (char*)acc + at;
+  v4d y;
+  memcpy(&y, p, sizeof y);
+  y += x;
+  memcpy(p, &y, sizeof y);
+}
 
 _Static_assert(offsetof(tvAcc, sz) == offsetof(tvAcc, v) + 3 * sizeof(double) &&
                    offsetof(tvAcc, sxy) == offsetof(tvAcc, sxx) + 3 * sizeof(double) &&
@@ -606,17 +609,19 @@ _Static_assert(offsetof(tvAcc, sz) == offsetof(tvAcc, v) + 3 * sizeof(double) &&
  * each field's own operations in its lane */
 LANE_INLINE void fold_body(const tvLaneSums* ls, double cA, tvAcc* acc) {
   double h = 0.5 * cA, third = cA / 3.0, spread = cA / 12.0; /* a cell's own moment */
-  v4d s1 = hsum4(lanes_load(ls->len), lanes_load(ls->xlen), lanes_load(ls->ylen), lanes_load(ls->z2));
-  v4d s2 = hsum4(lanes_load(ls->xxlen), lanes_load(ls->yylen), lanes_load(ls->z3), lanes_load(ls->xylen));
+  v4d s1 =
+      hsum4(lanes_load(ls->len), lanes_load(ls->xlen), lanes_load(ls->ylen), lanes_load(ls->z2));
+  v4d s2 = hsum4(lanes_load(ls->xxlen), lanes_load(ls->yylen), lanes_load(ls->z3),
+                 lanes_load(ls->xylen));
   v4d s3 = hsum4(lanes_load(ls->xz2), lanes_load(ls->yz2), lanes_load(ls->n), lanes_load(ls->gx));
   v4d t1 = (v4d){cA, cA, cA, h} * s1;
   double v = t1[0];
   // (a zero added leaves a sum's bits: the second moments' spread in their lanes only)
   v4d t2 = (v4d){cA, cA, third, cA} * s2 + (v4d){spread * v, spread * v, 0.0, 0.0};
   v4d t3 = (v4d){h, h, cA, cA} * s3;
-  ACC_ADD4(acc, v, t1);
-  ACC_ADD4(acc, sxx, t2);
-  ACC_ADD4(acc, sxz, t3);
+  acc_add4(acc, offsetof(tvAcc, v), t1);
+  acc_add4(acc, offsetof(tvAcc, sxx), t2);
+  acc_add4(acc, offsetof(tvAcc, sxz), t3);
   acc->gy += cA * hsum(lanes_load(ls->gy));
   acc->contact += (int64_t)s3[2];
   acc->nodata += (int64_t)hsum(lanes_load(ls->nodata));

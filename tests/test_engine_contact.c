@@ -409,8 +409,9 @@ static void lane_clip_matches_rows(void** state) {
     for (int k = 0; k < 96; k++) {
       double x = -0.95 + 1.9 * tv_rng_uniform(&rng), y = -0.95 + 1.9 * tv_rng_uniform(&rng);
       double yaw = k % 8 == 0 ? 0.0 : k % 8 == 1 ? 0.5 * M_PI : 2 * M_PI * tv_rng_uniform(&rng);
-      double ground = tv_terrain_height_at(t, x < -0.79 ? -0.79 : x > 0.79 ? 0.79 : x,
-                                           y < -0.79 ? -0.79 : y > 0.79 ? 0.79 : y);
+      // (the ground under the centre, or at the grid's nearest edge)
+      double gx = fmax(-0.79, fmin(0.79, x)), gy = fmax(-0.79, fmin(0.79, y));
+      double ground = tv_terrain_height_at(t, gx, gy);
       double depth = 0.005 + 0.04 * tv_rng_uniform(&rng);
       // (every third a cambered torus: its lowest point 0.15 cos(camber) + 0.1 below the centre)
       double camber = k % 3 == 2 ? 0.1745 : 0.0, low = camber ? 0.15 * cos(camber) + 0.1 : 0.25;
