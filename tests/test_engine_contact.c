@@ -336,54 +336,111 @@ static void lanes_match_columns(void** state) {
 }
 
 /* trimming an upright torus's rows to the tangents of its shadow (the lane kernel, clean
- * ground, long rows) leaves every bit as the untrimmed kernel gives it: a no-data cell inside the
+ * ground) leaves every bit as the untrimmed kernel gives it: a no-data cell inside the
  * footprint's box but well away from the shadow's rows turns the trimming off (the ground is no
- * longer clean) and must change nothing, with and without the depth buffer and hypervolume */
+ * longer clean) and must change nothing, with and without the depth buffer and hypervolume, on
+ * 2 mm and 1 cm cells */
 static void lane_cuts_keep_bits(void** state) {
   (void)state;
-  tvGrid g = {600, 600, 0.002, -0.6, -0.6};
-  tvRoughSpec rs = {0.0, 0.004, 0.3, 5, 0.5, 9};
-  tvError err;
-  tvTerrain* clean = tv_terrain_make_rough(&g, &rs, &err);
-  tvTerrain* hole = tv_terrain_make_rough(&g, &rs, &err);
-  assert_non_null(clean);
-  assert_non_null(hole);
-  // the wheel at (0.01, -0.02), its axle along y yawed by 0.05: the shadow reaches about
-  // 0.07 m along the axle, the box the tube's 0.1 m
-  size_t k =
-      (size_t)((-0.02 + 0.095 - g.y0) / g.cell) * (size_t)g.nx + (size_t)((0.01 - g.x0) / g.cell);
-  tv_terrain_heights(hole)[k] = NAN;
-  assert_int_equal(tv_terrain_commit(hole, &err), TV_OK);
-  tvWheel* w = torus(0.25, 0.1);
-  tvContactScratch* s1 = tv_contact_scratch_create();
-  tvContactScratch* s2 = tv_contact_scratch_create();
-  for (int q = 0; q < 2; q++) {
-    double ground = tv_terrain_height_at(clean, 0.01, -0.02);
-    tvPose p = tv_pose_from_euler(0.01, -0.02, ground + 0.23, 0.0, 0.4, 0.05);
-    tvContactOptions o = tv_contact_options_default();
-    o.want_columns = q;
-    o.exponent = q ? 1.3 : 0.0;
-    tvVolumeMetrics a, b;
-    assert_int_equal(tv_contact_query(clean, w, &p, &o, s1, &a, &err), TV_OK);
-    assert_int_equal(tv_contact_query(hole, w, &p, &o, s2, &b, &err), TV_OK);
-    assert_true(a.volume > 5e-5);
-    assert_int_equal(b.columns_nodata, 0);
-    assert_memory_equal(&a, &b, sizeof a);
-    size_t na, nb;
-    const tvContactColumn* ca = tv_contact_columns(s1, &na);
-    const tvContactColumn* cb = tv_contact_columns(s2, &nb);
-    assert_int_equal(na, nb);
-    if (na) assert_memory_equal(ca, cb, na * sizeof *ca);
+  const double cells[2] = {0.002, 0.01};
+  for (int c = 0; c < 2; c++) {
+    int32_t n = (int32_t)(1.2 / cells[c] + 0.5);
+    tvGrid g = {n, n, cells[c], -0.6, -0.6};
+    tvRoughSpec rs = {0.0, 0.004, 0.3, 5, 0.5, 9};
+    tvError err;
+    tvTerrain* clean = tv_terrain_make_rough(&g, &rs, &err);
+    tvTerrain* hole = tv_terrain_make_rough(&g, &rs, &err);
+    assert_non_null(clean);
+    assert_non_null(hole);
+    // the wheel at (0.01, -0.02), its axle along y yawed by 0.05: the shadow reaches about
+    // 0.07 m along the axle, the box the tube's 0.1 m
+    size_t k =
+        (size_t)((-0.02 + 0.095 - g.y0) / g.cell) * (size_t)g.nx + (size_t)((0.01 - g.x0) / g.cell);
+    tv_terrain_heights(hole)[k] = NAN;
+    assert_int_equal(tv_terrain_commit(hole, &err), TV_OK);
+    tvWheel* w = torus(0.25, 0.1);
+    tvContactScratch* s1 = tv_contact_scratch_create();
+    tvContactScratch* s2 = tv_contact_scratch_create();
+    for (int q = 0; q < 2; q++) {
+      double ground = tv_terrain_height_at(clean, 0.01, -0.02);
+      tvPose p = tv_pose_from_euler(0.01, -0.02, ground + 0.23, 0.0, 0.4, 0.05);
+      tvContactOptions o = tv_contact_options_default();
+      o.want_columns = q;
+      o.exponent = q ? 1.3 : 0.0;
+      tvVolumeMetrics a, b;
+      assert_int_equal(tv_contact_query(clean, w, &p, &o, s1, &a, &err), TV_OK);
+      assert_int_equal(tv_contact_query(hole, w, &p, &o, s2, &b, &err), TV_OK);
+      assert_true(a.volume > 5e-5);
+      assert_int_equal(b.columns_nodata, 0);
+      assert_memory_equal(&a, &b, sizeof a);
+      size_t na, nb;
+      const tvContactColumn* ca = tv_contact_columns(s1, &na);
+      const tvContactColumn* cb = tv_contact_columns(s2, &nb);
+      assert_int_equal(na, nb);
+      if (na) assert_memory_equal(ca, cb, na * sizeof *ca);
+    }
+    tv_contact_scratch_destroy(s1);
+    tv_contact_scratch_destroy(s2);
+    tv_wheel_destroy(w);
+    tv_terrain_destroy(clean);
+    tv_terrain_destroy(hole);
   }
-  tv_contact_scratch_destroy(s1);
-  tv_contact_scratch_destroy(s2);
-  tv_wheel_destroy(w);
-  tv_terrain_destroy(clean);
-  tv_terrain_destroy(hole);
 }
 
-/* one and two threads give the same bits; the depth buffer sums to the volume: a cambered
- * torus (the column code) and an upright one (the lane kernel) */
+/* the lane kernel clips its rows four at a time: the same columns as the column code's row by
+ * row (the rays method), over many poses of upright wheels, yaws of 0 and 90 degrees among them
+ * (an axle along a grid axis: one bound without a dx interval), and of tori cambered by 10
+ * degrees (the chord of the arc's discs), at the grid's edge too, and cells of 1 cm and 3 mm:
+ * the columns visited and in contact and the depth buffer's cells */
+static void lane_clip_matches_rows(void** state) {
+  (void)state;
+  tvRoughSpec rs = {0.0, 0.005, 0.5, 5, 0.5, 7};
+  tvError err;
+  tvWheel* wheels[2] = {torus(0.25, 0.1), cylinder(0.25, 0.4)};
+  tvContactScratch* s1 = tv_contact_scratch_create();
+  tvContactScratch* s2 = tv_contact_scratch_create();
+  tvRng rng;
+  tv_rng_seed(&rng, 77);
+  const double cells[2] = {0.01, 0.003};
+  for (int c = 0; c < 2; c++) {
+    tvGrid g = {(int32_t)(1.6 / cells[c]), (int32_t)(1.6 / cells[c]), cells[c], -0.8, -0.8};
+    tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+    assert_non_null(t);
+    for (int k = 0; k < 96; k++) {
+      double x = -0.95 + 1.9 * tv_rng_uniform(&rng), y = -0.95 + 1.9 * tv_rng_uniform(&rng);
+      double yaw = k % 8 == 0 ? 0.0 : k % 8 == 1 ? 0.5 * M_PI : 2 * M_PI * tv_rng_uniform(&rng);
+      // (the ground under the centre, or at the grid's nearest edge)
+      double gx = fmax(-0.79, fmin(0.79, x)), gy = fmax(-0.79, fmin(0.79, y));
+      double ground = tv_terrain_height_at(t, gx, gy);
+      double depth = 0.005 + 0.04 * tv_rng_uniform(&rng);
+      // (every third a cambered torus: its lowest point 0.15 cos(camber) + 0.1 below the centre)
+      double camber = k % 3 == 2 ? 0.1745 : 0.0, low = camber ? 0.15 * cos(camber) + 0.1 : 0.25;
+      tvPose p = tv_pose_from_euler(x, y, ground + low - depth, camber, tv_rng_uniform(&rng), yaw);
+      const tvWheel* w = wheels[camber ? 0 : k % 2];
+      tvContactOptions o = tv_contact_options_default();
+      o.want_columns = 1;
+      tvVolumeMetrics a, b;
+      assert_int_equal(tv_contact_query(t, w, &p, &o, s1, &a, &err), TV_OK);
+      o.method = TV_METHOD_RAYS;
+      assert_int_equal(tv_contact_query(t, w, &p, &o, s2, &b, &err), TV_OK);
+      assert_int_equal(a.columns_visited, b.columns_visited);
+      assert_int_equal(a.columns_in_contact, b.columns_in_contact);
+      assert_rel(a.volume, b.volume, camber ? 1e-9 : 1e-12);
+      size_t na, nb;
+      const tvContactColumn* ca = tv_contact_columns(s1, &na);
+      const tvContactColumn* cb = tv_contact_columns(s2, &nb);
+      assert_int_equal(na, nb);
+      for (size_t q = 0; q < na; q++) assert_true(ca[q].i == cb[q].i && ca[q].j == cb[q].j);
+    }
+    tv_terrain_destroy(t);
+  }
+  for (int k = 0; k < 2; k++) tv_wheel_destroy(wheels[k]);
+  tv_contact_scratch_destroy(s1);
+  tv_contact_scratch_destroy(s2);
+}
+
+/* one and two threads give the same bits, with and without the depth buffer and hypervolume;
+ * the depth buffer sums to the volume: a cambered torus and an upright one */
 static void threads_and_columns(void** state) {
   (void)state;
   tvWheel* w = torus(0.25, 0.1);
@@ -416,6 +473,14 @@ static void threads_and_columns(void** state) {
     assert_rel(area, m1.area, 1e-6);
     o.threads = 2;
     assert_int_equal(tv_contact_query(t, w, &poses[k], &o, s, &m2, &err), TV_OK);
+    assert_memory_equal(&m1, &m2, sizeof m1);
+    // without the columns and the hypervolume: one thread's lane kernel takes the row groups
+    // in one call where it stores nothing (the upright torus), two threads one group a call
+    tvContactOptions bare = tv_contact_options_default();
+    assert_int_equal(tv_contact_query(t, w, &poses[k], &bare, s, &m1, &err), TV_OK);
+    bare.threads = 2;
+    assert_int_equal(tv_contact_query(t, w, &poses[k], &bare, s, &m2, &err), TV_OK);
+    assert_true(m1.volume > 5e-5);
     assert_memory_equal(&m1, &m2, sizeof m1);
   }
   tv_contact_scratch_destroy(s);
@@ -488,6 +553,7 @@ int main(void) {
       cmocka_unit_test(nodata),
       cmocka_unit_test(lanes_match_columns),
       cmocka_unit_test(lane_cuts_keep_bits),
+      cmocka_unit_test(lane_clip_matches_rows),
       cmocka_unit_test(threads_and_columns),
       cmocka_unit_test(batch_equals_single),
       cmocka_unit_test(bad_input),
