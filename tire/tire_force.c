@@ -43,29 +43,31 @@ static inline int same_state(const ColState* a, const ColState* b) {
 
 /* per penetrated column, what both the wrench and the commit need (its geometry: ColGeo) */
 typedef struct Col {
-  double depth;    /* mean penetration, m */
-  double pressure; /* Pa */
-  double k;        /* Bekker modulus of its soil at this patch's b */
-  double tanphi;   /* tan of its soil's friction angle */
-  int sheared;     /* its shear displacement (was.jx, was.jy) is this step's (col_shear) */
+  double tanphi; /* tan of its soil's friction angle */
+  int sheared;   /* its shear displacement (was.jx, was.jy) is this step's (col_shear) */
   const tvSoilParams* soil;
-  size_t idx; /* terrain cell index */
-  tvColumnLoad load;
+  size_t idx;   /* terrain cell index */
   ColState was; /* the state it was gathered from: the same state may reuse it */
 } Col;
 
-/* per penetrated column, its geometry, one array per component: the gather's loops over them
- * run two columns at a time */
+/* per penetrated column, its geometry and load, one array per component: the gather's loops
+ * over them run two or four columns at a time */
 typedef struct ColGeo {
   double* p[3];  /* contact point on the wheel surface (world) */
   double* n[3];  /* inward surface normal of the wheel there (world, unit) */
   double* vt[3]; /* slip velocity of the wheel surface over the soil, tangential (world) */
   double* cosn;  /* n . contact normal, clamped away from 0 */
-  double* rn;    /* (the gather's work: the distance from the axle) */
-  double* along; /* (the gather's work: the point along the heading and across it) */
+  double* rn;    /* (the gather's work: the distance from the axle, then the powers) */
+  double* along; /* (the gather's work: the point along the heading and across it, then the
+                    powers' bases and exponents) */
   double* across;
+  double* depth;   /* mean penetration, m */
+  double *pl, *yl; /* plastic sinkage (m) and yield pressure (Pa) it was gathered with */
+  double* pr;      /* pressure, Pa */
+  double *np, *ny; /* the plastic sinkage and yield pressure its load would leave */
+  double* kl;      /* its loading stiffness for the wrench (load_lanes), N/m */
 } ColGeo;
-#define GEO_ARRAYS 13
+#define GEO_ARRAYS 20
 
 /* (columns compared bit for bit as bytes: no padding in them) */
 _Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
@@ -126,6 +128,8 @@ struct tvForceScratch {
   size_t rim_cap, rimw_cap;
   uint8_t* slide; /* the deposit's work mask (tv_soil_deposit) */
   size_t slide_cap;
+  size_t* run; /* the last gather's runs of columns of one soil set: starts, then ncols */
+  size_t run_cap, nrun;
 };
 
 tvForceScratch* tv_force_scratch_create(void) {
@@ -141,6 +145,7 @@ void tv_force_scratch_destroy(tvForceScratch* s) {
   free(s->rim);
   free(s->rimw);
   free(s->slide);
+  free(s->run);
   free(s);
 }
 
@@ -164,10 +169,11 @@ static int grow_geo(tvForceScratch* s, size_t n) {
   if (!q) return -1;
   s->geo_mem = q;
   s->geo_cap = nc;
-  double** arr[GEO_ARRAYS] = {&s->geo.p[0],  &s->geo.p[1], &s->geo.p[2],  &s->geo.n[0],
-                              &s->geo.n[1],  &s->geo.n[2], &s->geo.vt[0], &s->geo.vt[1],
-                              &s->geo.vt[2], &s->geo.cosn, &s->geo.rn,    &s->geo.along,
-                              &s->geo.across};
+  double** arr[GEO_ARRAYS] = {&s->geo.p[0],   &s->geo.p[1],  &s->geo.p[2],  &s->geo.n[0],
+                              &s->geo.n[1],   &s->geo.n[2],  &s->geo.vt[0], &s->geo.vt[1],
+                              &s->geo.vt[2],  &s->geo.cosn,  &s->geo.rn,    &s->geo.along,
+                              &s->geo.across, &s->geo.depth, &s->geo.pl,    &s->geo.yl,
+                              &s->geo.pr,     &s->geo.np,    &s->geo.ny,    &s->geo.kl};
   for (int k = 0; k < GEO_ARRAYS; k++) *arr[k] = q + (size_t)k * nc;
   return 0;
 }
@@ -367,6 +373,60 @@ GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restri
 }
 #undef SPLIT26
 
+/* what a run of columns of one soil set needs of it for their loads */
+typedef struct SoilRun {
+  double Ke;  /* elastic stiffness, Pa/m */
+  double k;   /* Bekker modulus at this patch's b */
+  double en;  /* exponent of the virgin curve (1 under the volumetric law) */
+  double n;   /* the set's own exponent (the loading stiffness) */
+  double dA;  /* cell area, m^2 */
+  double kel; /* Ke dA */
+  int rigid, volumetric;
+} SoilRun;
+
+/* The run's total sinkages and exponents where a column loads the virgin curve
+ * (tv_soil_load_virgin), 1^0.5 elsewhere. */
+GEO_LOOP void sink_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                         const double* restrict yl, const SoilRun* sr, double* restrict pz,
+                         double* restrict pe) {
+  const double Ke = sr->Ke, en = sr->en;
+  const int soft = !sr->rigid;
+  for (size_t q = 0; q < n; q++) {
+    double dq = d[q];
+    int virgin = soft & (dq > 0) & !(Ke * dq <= yl[q]);
+    pz[q] = virgin ? pl[q] + dq : 1.0;
+    pe[q] = virgin ? en : 0.5;
+  }
+}
+
+/* The run's loads given zn = (plastic + depth)^en (tv_soil_load_pow's, in lanes): pressure pr,
+ * new plastic sinkage np and yield pressure ny; and each column's loading stiffness for the
+ * wrench, kl (the virgin curve's slope n p / s, at most K_e dA; NaN where it needs a power:
+ * the caller's load_stiffness). */
+GEO_LOOP void load_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                         const double* restrict yl, const double* restrict zn, const SoilRun* sr,
+                         double* restrict pr, double* restrict np, double* restrict ny,
+                         double* restrict kl) {
+  const double Ke = sr->Ke, k = sr->k, sn_ = sr->n, dA = sr->dA, kel = sr->kel;
+  const int rigid = sr->rigid, curve = !sr->rigid && sr->n > 0, linear = sr->volumetric;
+  for (size_t q = 0; q < n; q++) {
+    double dq = d[q], p0 = pl[q], y = yl[q];
+    double e = Ke * dq, v = k * zn[q];
+    double pv = v < e ? v : e;
+    double npv = p0 + dq - pv / Ke;
+    npv = npv < p0 ? p0 : npv;
+    int pos = dq > 0, yields = pos & !(rigid | (e <= y));
+    double p = yields ? pv : pos ? e : 0.0;
+    double nq = yields ? npv : p0, yq = yields ? pv : y;
+    pr[q] = p;
+    np[q] = nq;
+    ny[q] = yq;
+    double sk = sn_ * p / (nq + p / Ke) * dA;
+    double kv = sk < kel ? sk : kel;
+    kl[q] = curve & (yq == p) ? (!linear & (p < e) ? kv : NAN) : kel;
+  }
+}
+
 /* the vector loops once per instruction set: machines with AVX2 take four columns at a time
  * (no fused multiply-add in either: the same bits) */
 #define GEO_VARIANT(sfx, attr)                                                                    \
@@ -383,6 +443,15 @@ GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restri
   }                                                                                               \
   attr static void pow_##sfx(size_t n, const double* z, const double* e, double* out) {           \
     pow_lanes(n, z, e, out);                                                                      \
+  }                                                                                               \
+  attr static void loads_##sfx(size_t q, size_t n, const ColGeo* g, const SoilRun* sr) {          \
+    const double *d = g->depth + q, *pl = g->pl + q, *yl = g->yl + q;                             \
+    double *pz = g->along + q, *pe = g->across + q, *zn = g->rn + q;                              \
+    sink_lanes(n, d, pl, yl, sr, pz, pe);                                                         \
+    pow_lanes(n, pz, pe, zn);                                                                     \
+    for (size_t e = 0; e < n; e++)                                                                \
+      if (zn[e] != zn[e]) zn[e] = pow(pz[e], pe[e]);                                              \
+    load_lanes(n, d, pl, yl, zn, sr, g->pr + q, g->np + q, g->ny + q, g->kl + q);                 \
   }
 
 typedef struct GeoLoops {
@@ -391,6 +460,9 @@ typedef struct GeoLoops {
   void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
                 const Kin* kin);
   void (*pow)(size_t n, const double* z, const double* e, double* out);
+  /* the loads of the run of columns [q, q + n) of one soil set (sink_lanes, pow_lanes with
+   * column_pow's fix-up, load_lanes) */
+  void (*loads)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr);
   /* written with intrinsics where AVX2 has them (below): the roots, the patch's extent, the
    * contact normal's slope sums, the columns' box */
   int (*roots)(size_t n, double* rn);
@@ -689,13 +761,63 @@ static void extent_base(size_t n, const ColGeo* g, double* xlo, double* xhi, dou
   extent_lanes(0, n, g, xlo, xhi, ylo, yhi);
 }
 
-/* every column's point, normal, slip velocity, soil and pressure; the patch extents */
+/* what the wrench adds up over the columns that carry load */
+typedef struct LoadSums {
+  double fn, cop[3], area, cw, tanphi, Kw, kload, kunload;
+} LoadSums;
+
+/* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
+ * k n s^(n-1) where the elastic line capped the pressure (or the volumetric law gave it), at
+ * most K_e dA; elastic where the column does not yield. */
+static double load_stiffness(const SoilRun* sr, const tvSoilParams* soil, double depth,
+                             double pressure, double plastic, double yield) {
+  double kel = sr->kel;
+  if (soil->rigid || yield != pressure || !(soil->n > 0)) return kel;
+  double sn = plastic + pressure / soil->Ke;
+  int virgin = !sr->volumetric && pressure < soil->Ke * depth;
+  double slope = virgin ? soil->n * pressure / sn : sr->k * soil->n * pow(sn, soil->n - 1.0);
+  double sk = slope * sr->dA;
+  return sk < kel ? sk : kel;
+}
+
+/* The wrench's sums over the run of columns [q0, q1) of one soil set, in column order: each
+ * column that carries load adds its force, stiffnesses on loading and unloading (sinking
+ * further: the virgin curve's slope where the column yields, elastic elsewhere; rising:
+ * elastic), centre of pressure and shear parameters. */
+static void load_sums(const tvForceScratch* s, size_t q0, size_t q1, const SoilRun* sr,
+                      LoadSums* ls) {
+  const ColGeo* geo = &s->geo;
+  const tvSoilParams* soil = s->col[q0].soil;
+  // (the run's constants and the sums as locals, in registers over the loop)
+  const double dA = sr->dA, kel = sr->kel, cdA = soil->c * dA, K = soil->K;
+  const double tp = s->col[q0].tanphi;
+  LoadSums a = *ls;
+  for (size_t q = q0; q < q1; q++) {
+    double f = geo->pr[q] * dA;
+    if (!(f > 0)) continue;
+    double kl = geo->kl[q];
+    if (kl != kl) kl = load_stiffness(sr, soil, geo->depth[q], geo->pr[q], geo->np[q], geo->ny[q]);
+    a.kunload += kel;
+    a.kload += kl;
+    a.fn += f;
+    for (int k = 0; k < 3; k++) a.cop[k] += f * geo->p[k][q];
+    a.area += dA;
+    a.cw += cdA;
+    a.tanphi += tp * f;
+    a.Kw += K * f;
+  }
+  *ls = a;
+}
+
+/* every column's point, normal, slip velocity, soil and load; the patch extents; with sums
+ * (not NULL) the wrench's sums over the columns */
 static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
                   const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
                   const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
-                  double* length, double* width, double* b, tvError* err) {
+                  double* length, double* width, double* b, LoadSums* sums, tvError* err) {
   if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)) ||
       grow((void**)&s->given, &s->given_cap, ncols ? ncols : 1, sizeof(tvContactColumn)) ||
+      grow((void**)&s->run, &s->run_cap, ncols + 1, sizeof(size_t)) ||
       grow_geo(s, ncols ? ncols : 1))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
@@ -735,21 +857,24 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   } else {
     for (size_t q = 0; q < ncols; q++) s->col[q].was = col_state(&st, h, s->col[q].idx);
   }
-  // its soil, and the middle of its penetrated part, on the tread (the arrays as locals: the
-  // columns' pointer stores could alias them otherwise)
+  // its soil, its depth and state for the loads, and the middle of its penetrated part, on the
+  // tread (the arrays as locals: the columns' pointer stores could alias them otherwise)
   double *p0 = geo->p[0], *p1 = geo->p[1], *p2 = geo->p[2];
+  double *dep = geo->depth, *pl = geo->pl, *yl = geo->yl;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
     p0[q] = x0 + (cc->i + 0.5) * cell;
     p1[q] = y0 + (cc->j + 0.5) * cell;
     p2[q] = col->was.h - 0.5 * cc->depth;
+    dep[q] = cc->depth;
+    pl[q] = col->was.plastic;
+    yl[q] = col->was.yield;
     if ((int)col->was.soil != last_id) {
       last_id = (int)col->was.soil;
       soil = tv_soil_lookup(tab, last_id);
       tanphi = tan(soil->phi);
     }
-    col->depth = cc->depth;
     col->soil = soil;
     col->tanphi = tanphi;
     col->sheared = keeps_shear && col->was.jstep == step;
@@ -770,44 +895,34 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
   *b = fmax(fmin(*length, *width), g->cell);
-  // (the set of the last soil met, copied: its fields stay in registers for the loads)
-  const tvSoilParams* last_soil = NULL;
-  tvSoilParams cur = {.n = 1.0};
-  double k = 0.0;
+  // the loads run by run of one soil set (the powers in the gather's work arrays, read by now)
   const int volumetric = fp->model == TV_FORCE_VOLUMETRIC;
-  // (the powers' arrays: the gather's work arrays, read by now)
-  double *pz = geo->rn, *pe = geo->along, *pzn = geo->across;
-  for (size_t q = 0; q < ncols; q++) {
-    Col* col = &s->col[q];
-    if (col->soil != last_soil) {
-      last_soil = col->soil;
-      cur = *col->soil;
-      if (volumetric && !cur.rigid) {
-        // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
-        cur.n = 1.0;
-        k = fp->kv > 0 ? fp->kv : tv_soil_modulus(col->soil, *b);
-      } else {
-        // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor)
-        double r = tv_soil_slip_factor(col->soil, kin->slip);
-        k = tv_soil_modulus(col->soil, *b) / pow(r, 0.5 * (2.0 * col->soil->n + 1.0));
-      }
+  if (sums) memset(sums, 0, sizeof *sums);
+  s->nrun = 0;
+  for (size_t q0 = 0, q1; q0 < ncols; q0 = q1) {
+    const tvSoilParams* rs = s->col[q0].soil;
+    for (q1 = q0 + 1; q1 < ncols && s->col[q1].soil == rs; q1++) continue;
+    s->run[s->nrun++] = q0;
+    SoilRun sr = {.Ke = rs->Ke,
+                  .n = rs->n,
+                  .dA = g->cell * g->cell,
+                  .rigid = rs->rigid,
+                  .volumetric = volumetric};
+    sr.kel = rs->Ke * sr.dA;
+    if (volumetric && !rs->rigid) {
+      // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
+      sr.en = 1.0;
+      sr.k = fp->kv > 0 ? fp->kv : tv_soil_modulus(rs, *b);
+    } else {
+      // slip sinkage: the slipping wheel meets a softer soil (tv_soil_slip_factor)
+      double r = tv_soil_slip_factor(rs, kin->slip);
+      sr.en = rs->n;
+      sr.k = tv_soil_modulus(rs, *b) / pow(r, 0.5 * (2.0 * rs->n + 1.0));
     }
-    col->k = k;
-    // the total sinkage of a column on the virgin curve, and the exponent (1^0.5 elsewhere)
-    int virgin = tv_soil_load_virgin(&cur, col->depth, col->was.yield);
-    pz[q] = virgin ? col->was.plastic + col->depth : 1.0;
-    pe[q] = virgin ? cur.n : 0.5;
+    gl->loads(q0, q1 - q0, geo, &sr);
+    if (sums) load_sums(s, q0, q1, &sr, sums);
   }
-  // the columns' powers at once (column_pow, its fix-up in this loop), then their loads (cur
-  // differs from a column's set only in n)
-  gl->pow(ncols, pz, pe, pzn);
-  for (size_t q = 0; q < ncols; q++) {
-    Col* col = &s->col[q];
-    double zn = pzn[q] == pzn[q] ? pzn[q] : pow(pz[q], pe[q]);
-    col->load =
-        tv_soil_load_pow(col->soil, col->k, col->depth, col->was.plastic, col->was.yield, zn);
-    col->pressure = col->load.pressure;
-  }
+  s->run[s->nrun] = ncols;
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
   s->last = (Gathered){.valid = fp->model != TV_FORCE_VOLUMETRIC,
                        .t = t,
@@ -893,40 +1008,15 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   Kin kin;
   kinematics(w, R, N, mo, &fp, &kin);
   double length, width, b;
-  int rc = gather(t, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, err);
+  LoadSums ls;
+  int rc = gather(t, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, &ls, err);
   if (rc != TV_OK) return rc;
   const tvGrid* g = tv_terrain_grid(t);
   double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
   const ColGeo* geo = &s->geo;
   double F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
-  double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tanphi = 0, Kw = 0, kload = 0, kunload = 0;
-  for (size_t q = 0; q < ncols; q++) {
-    const Col* col = &s->col[q];
-    double f = col->pressure * dA;
-    if (!(f > 0)) continue;
-    // sinking further: the virgin curve's slope where the column yields, elastic elsewhere;
-    // rising: elastic
-    double kel = col->soil->Ke * dA;
-    kunload += kel;
-    if (!col->soil->rigid && col->load.yield == col->pressure && col->soil->n > 0) {
-      // on the soil's virgin curve p = k s^n the slope is k n s^(n-1) = n p / s; where the
-      // elastic line capped the pressure (or the volumetric law's line gave it), the curve's
-      double sn = col->load.plastic + col->pressure / col->soil->Ke;
-      int virgin = fp.model != TV_FORCE_VOLUMETRIC && col->pressure < col->soil->Ke * col->depth;
-      double slope = virgin ? col->soil->n * col->pressure / sn
-                            : col->k * col->soil->n * pow(sn, col->soil->n - 1.0);
-      double sk = slope * dA;
-      kload += sk < kel ? sk : kel;
-    } else {
-      kload += kel;
-    }
-    fn += f;
-    for (int k = 0; k < 3; k++) cop[k] += f * geo->p[k][q];
-    area += dA;
-    cw += col->soil->c * dA;
-    tanphi += col->tanphi * f;
-    Kw += col->soil->K * f;
-  }
+  double fn = ls.fn, cop[3] = {ls.cop[0], ls.cop[1], ls.cop[2]}, area = ls.area, cw = ls.cw;
+  double tanphi = ls.tanphi, Kw = ls.Kw, kload = ls.kload, kunload = ls.kunload;
   if (!(fn > 0)) {
     memcpy(out->frame, kin.x, sizeof kin.x);
     memcpy(out->frame + 3, kin.y, sizeof kin.y);
@@ -944,15 +1034,15 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
     // every column: its pressure along the tread's normal, its shear against its slip
     for (size_t q = 0; q < ncols; q++) {
       const Col* col = &s->col[q];
-      if (!(col->pressure > 0)) continue;
+      double pr = geo->pr[q];
+      if (!(pr > 0)) continue;
       double dS = dA / geo->cosn[q]; /* the tread area whose plan view is the cell */
-      double tau =
-          (col->soil->c + col->pressure * col->tanphi) * janosi(col_shear(col), col->soil->K);
+      double tau = (col->soil->c + pr * col->tanphi) * janosi(col_shear(col), col->soil->K);
       double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
       double n[3] = {geo->n[0][q], geo->n[1][q], geo->n[2][q]};
       double vmag = sqrt(dot(vt, vt) + fp.v_eps * fp.v_eps);
       double f[3];
-      for (int k = 0; k < 3; k++) f[k] = col->pressure * dS * n[k] - tau * dS * vt[k] / vmag;
+      for (int k = 0; k < 3; k++) f[k] = pr * dS * n[k] - tau * dS * vt[k] / vmag;
       double r[3] = {geo->p[0][q] - c0[0], geo->p[1][q] - c0[1], geo->p[2][q] - c0[2]}, mq[3];
       cross(r, f, mq);
       for (int k = 0; k < 3; k++) {
@@ -960,7 +1050,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
         M[k] += mq[k];
       }
       traction -= tau * dS * dot(vt, kin.x) / vmag;
-      compaction -= col->pressure * dS * dot(n, kin.x);
+      compaction -= pr * dS * dot(n, kin.x);
     }
     out->lateral = dot(F, kin.y);
   } else {
@@ -1084,64 +1174,71 @@ typedef struct ColumnSums {
 /* One commit's pass over its columns: their plastic sinkage, yield pressure and shear
  * displacement, the volumes moved, and (tally) the work done. Inlined into a loop for each
  * tally. */
-static inline __attribute__((always_inline)) void commit_columns(
-    const tvForceScratch* s, size_t ncols, const SoilLayers* L, uint32_t step, double dt, double dA,
-    double slip, int bulldozing, int tally, ColumnSums* out) {
+static inline __attribute__((always_inline)) void commit_columns(const tvForceScratch* s,
+                                                                 const SoilLayers* L, uint32_t step,
+                                                                 double dt, double dA, double slip,
+                                                                 int bulldozing, int tally,
+                                                                 ColumnSums* out) {
   // (the layers and the sums as locals, in registers over the loop)
   float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
   uint32_t* mark = L->mark;
   const ColGeo* geo = &s->geo;
   tvSoilBalance sb = out->b;
-  double displaced = out->displaced, transported = out->transported, slip_share = 0.0;
-  const tvSoilParams* slip_soil = NULL;
-  for (size_t q = 0; q < ncols; q++) {
-    Col* col = &s->col[q];
-    if (col->soil->rigid || !(col->pressure > 0)) continue;
-    size_t k = col->idx;
-    // plastic sinkage: the column's surface follows the wheel down, less its elastic part
-    double old_p = plastic[k], old_y = yield[k];
-    double dp = col->load.plastic - old_p;
-    // shear displacement: accumulated while the column stays in contact (the stress before
-    // and after, for the shear work, only when a balance is asked for)
-    double tmax = 0.0, tau0 = 0.0;
-    if (tally) {
-      // (no shear yet: 1 - e^0 is exactly 0)
-      tmax = col->soil->c + col->pressure * col->tanphi;
-      double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
-      tau0 = j0 > 0 ? tmax * janosi(j0, col->soil->K) : 0.0;
-    }
-    // (a column another wheel already moved this step keeps that step's displacement)
-    if (mark[k] != step + 1) {
-      if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
-      jx[k] += (float)(geo->vt[0][q] * dt);
-      jy[k] += (float)(geo->vt[1][q] * dt);
-      mark[k] = step + 1;
-    }
+  double displaced = out->displaced, transported = out->transported;
+  // run by run of one soil set (the gather's): a rigid set's columns never deform
+  for (size_t r = 0; r < s->nrun; r++) {
+    const size_t q0 = s->run[r], q1 = s->run[r + 1];
+    const tvSoilParams* soil = s->col[q0].soil;
+    if (soil->rigid) continue;
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
-    if (col->soil != slip_soil) {
-      slip_soil = col->soil;
-      slip_share = 1.0 - 1.0 / tv_soil_slip_factor(col->soil, slip);
-    }
-    double moved = dp * slip_share;
-    h[k] = (float)(h[k] - dp);
-    plastic[k] = (float)col->load.plastic;
-    yield[k] = (float)col->load.yield;
-    sb.removed += dp * dA;
-    transported += moved * dA;
-    if (bulldozing) {
-      double pushed = col->soil->bulldoze * (dp - moved);
-      sb.compacted += (dp - moved - pushed) * dA;
-      displaced += pushed * dA;
-    } else {
-      sb.compacted += (dp - moved) * dA;
-    }
-    sb.columns++;
-    if (tally) {
-      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
-      double dj = sqrt(dot(vt, vt)) * dt;
-      double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), col->soil->K);
-      sb.plastic_work += 0.5 * (old_y + col->load.yield) * dp * dA;
-      sb.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
+    const double slip_share = 1.0 - 1.0 / tv_soil_slip_factor(soil, slip);
+    const double coh = soil->c, K = soil->K, bulldoze = soil->bulldoze, tp = s->col[q0].tanphi;
+    for (size_t q = q0; q < q1; q++) {
+      double pr = geo->pr[q];
+      if (!(pr > 0)) continue;
+      const Col* col = &s->col[q];
+      size_t k = col->idx;
+      // plastic sinkage: the column's surface follows the wheel down, less its elastic part
+      double np = geo->np[q], ny = geo->ny[q];
+      double old_p = plastic[k], old_y = yield[k];
+      double dp = np - old_p;
+      // shear displacement: accumulated while the column stays in contact (the stress before
+      // and after, for the shear work, only when a balance is asked for)
+      double tmax = 0.0, tau0 = 0.0;
+      if (tally) {
+        // (no shear yet: 1 - e^0 is exactly 0)
+        tmax = coh + pr * tp;
+        double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
+        tau0 = j0 > 0 ? tmax * janosi(j0, K) : 0.0;
+      }
+      // (a column another wheel already moved this step keeps that step's displacement)
+      if (mark[k] != step + 1) {
+        if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
+        jx[k] += (float)(geo->vt[0][q] * dt);
+        jy[k] += (float)(geo->vt[1][q] * dt);
+        mark[k] = step + 1;
+      }
+      double moved = dp * slip_share;
+      h[k] = (float)(h[k] - dp);
+      plastic[k] = (float)np;
+      yield[k] = (float)ny;
+      sb.removed += dp * dA;
+      transported += moved * dA;
+      if (bulldozing) {
+        double pushed = bulldoze * (dp - moved);
+        sb.compacted += (dp - moved - pushed) * dA;
+        displaced += pushed * dA;
+      } else {
+        sb.compacted += (dp - moved) * dA;
+      }
+      sb.columns++;
+      if (tally) {
+        double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+        double dj = sqrt(dot(vt, vt)) * dt;
+        double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), K);
+        sb.plastic_work += 0.5 * (old_y + ny) * dp * dA;
+        sb.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
+      }
     }
   }
   out->b = sb;
@@ -1189,10 +1286,10 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {dist2_base, dirs_base,   slips_base,      pow_base,
+static const GeoLoops geo_base = {dist2_base, dirs_base,   slips_base,      pow_base, loads_base,
                                   roots_base, extent_base, slope_sums_base, box_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2,   slips_avx2,      pow_avx2,
+static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2,   slips_avx2,      pow_avx2, loads_avx2,
                                   roots_avx2, extent_avx2, slope_sums_avx2, box_avx2};
 #endif
 
@@ -1254,7 +1351,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   } else {
     tvForceParams soilp = fp;
     soilp.model = TV_FORCE_HYPERVOLUME;
-    rc = gather(t, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b, err);
+    rc = gather(t, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b, NULL,
+                err);
     if (rc != TV_OK) return rc;
   }
   s->last.valid = 0; /* the commit changes the state it was gathered from */
@@ -1276,9 +1374,9 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   ColumnSums sums;
   memset(&sums, 0, sizeof sums);
   if (bal)
-    commit_columns(s, ncols, &layers, step, dt, dA, kin.slip, bulldozing, 1, &sums);
+    commit_columns(s, &layers, step, dt, dA, kin.slip, bulldozing, 1, &sums);
   else
-    commit_columns(s, ncols, &layers, step, dt, dA, kin.slip, bulldozing, 0, &sums);
+    commit_columns(s, &layers, step, dt, dA, kin.slip, bulldozing, 0, &sums);
   b0 = sums.b;
   displaced = sums.displaced;
   transported = sums.transported;
