@@ -484,6 +484,129 @@ static void distributed_by_hand(void** state) {
   teardown_setup(&s);
 }
 
+/* The hypervolume and volumetric wrenches' sums over a patch of three soil sets in stripes (two
+ * sands and rock: many runs of one set) on soil an earlier step loaded, against the same sums
+ * written out here column by column from tv_soil_load: centre of pressure, area, cohesion,
+ * tan phi, shear modulus and the stiffnesses on loading and unloading (1e-9: the powers within
+ * an ulp); then the commit's plastic sinkage and yield pressure in every column, rock's left
+ * alone, and the volume it removed */
+static void load_sums_by_hand(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.0);
+  tvError err;
+  s.tab.count = 2;
+  assert_int_equal(tv_soil_named("lunar_nominal", &s.tab.soil[1], &err), TV_OK);
+  const tvGrid* g = tv_terrain_grid(s.t);
+  uint8_t* ids = tv_terrain_layer(s.t, "soil_id", NULL);
+  for (int j = 0; j < g->ny; j++)
+    for (int i = 0; i < g->nx; i++) {
+      int band = (i / 3 + j / 5) % 5;
+      ids[(size_t)j * (size_t)g->nx + (size_t)i] = band < 2 ? 0 : band < 4 ? 1 : TV_SOIL_ROCK;
+    }
+  tvWheelMotion mo = slipping_motion();
+  tvForceParams fp = tv_force_params_default();
+  tvWrench wr;
+  const tvContactColumn* c;
+  size_t nc;
+  wheel_step(&s, tv_pose_from_euler(0, 0, 0.11, 0, 0, 0), mo, fp, 0.05, NULL, &wr, &c, &nc);
+  tv_soil_step_end(s.t);
+  // a centimetre on and a little deeper: the patch's front on virgin soil, its back reloaded
+  tvPose p = tv_pose_from_euler(0.01, 0.002, 0.108, 0, 0, 0.05);
+  const float* pl = tv_terrain_layer_const(s.t, "plastic_sinkage", NULL);
+  const float* yi = tv_terrain_layer_const(s.t, "yield_pressure", NULL);
+  const double dA = g->cell * g->cell;
+  double R[9];
+  tv_quat_to_mat(p.quat, R);
+  const tvForceModel models[2] = {TV_FORCE_VOLUMETRIC, TV_FORCE_HYPERVOLUME};
+  double removed = 0;
+  int rock = 0, yielding = 0;
+  tvColumnLoad* loads = NULL;
+  for (int e = 0; e < 2; e++) {
+    fp.model = models[e];
+    const int vol = fp.model == TV_FORCE_VOLUMETRIC;
+    wheel_step(&s, p, mo, fp, 0, NULL, &wr, &c, &nc);
+    loads = realloc(loads, nc * sizeof *loads);
+    assert_non_null(loads);
+    const float* h = tv_terrain_heights_const(s.t);
+    double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tp = 0, Kw = 0, kload = 0, kunload = 0;
+    removed = 0;
+    for (size_t q = 0; q < nc; q++) {
+      size_t cell = (size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i;
+      const tvSoilParams* soil = tv_soil_lookup(&s.tab, ids[cell]);
+      double k = tv_soil_modulus(soil, wr.b);
+      tvSoilParams law = *soil;
+      if (vol && !soil->rigid)
+        law.n = 1.0;
+      else
+        k /= pow(tv_soil_slip_factor(soil, wr.slip), 0.5 * (2.0 * soil->n + 1.0));
+      tvColumnLoad ld = tv_soil_load(&law, k, c[q].depth, pl[cell], yi[cell]);
+      loads[q] = ld;
+      double f = ld.pressure * dA;
+      if (!(f > 0)) continue;
+      if (!soil->rigid) removed += (ld.plastic - pl[cell]) * dA;
+      double kel = soil->Ke * dA, kl = kel;
+      if (!soil->rigid && ld.yield == ld.pressure) {
+        double sn = ld.plastic + ld.pressure / soil->Ke;
+        double slope = !vol && ld.pressure < soil->Ke * c[q].depth
+                           ? soil->n * ld.pressure / sn
+                           : k * soil->n * pow(sn, soil->n - 1.0);
+        kl = fmin(slope * dA, kel);
+        yielding++;
+      }
+      rock += soil->rigid;
+      double pt[3] = {g->x0 + (c[q].i + 0.5) * g->cell, g->y0 + (c[q].j + 0.5) * g->cell,
+                      h[cell] - 0.5 * c[q].depth};
+      fn += f;
+      for (int a = 0; a < 3; a++) cop[a] += f * pt[a];
+      area += dA;
+      cw += soil->c * dA;
+      tp += tan(soil->phi) * f;
+      Kw += soil->K * f;
+      kload += kl;
+      kunload += kel;
+    }
+    print_message("load sums by hand (%s): %zu columns, stiffness %.6g of %.6g N/m\n",
+                  tv_force_model_name(fp.model), nc, kload, kunload);
+    for (int a = 0; a < 3; a++) assert_abs(wr.cop[a], cop[a] / fn, 1e-9);
+    assert_rel(wr.area, area, 1e-12);
+    assert_rel(wr.cohesion_force, cw, 1e-12);
+    assert_rel(wr.tan_phi, tp / fn, 1e-9);
+    assert_rel(wr.shear_modulus, Kw / fn, 1e-9);
+    assert_rel(wr.stiffness, kload, 1e-9);
+    assert_rel(wr.unload_stiffness, kunload, 1e-12);
+    assert_true(kload < kunload);
+  }
+  // rock and yielding soil in the patch, under both laws
+  assert_true(rock > 0 && yielding > 0);
+  // the commit (of the soil's own law, the wrench's columns): every column's new state
+  float* before = malloc(2 * nc * sizeof *before);
+  assert_non_null(before);
+  for (size_t q = 0; q < nc; q++) {
+    size_t cell = (size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i;
+    before[2 * q] = pl[cell], before[2 * q + 1] = yi[cell];
+  }
+  tvSoilBalance bal;
+  memset(&bal, 0, sizeof bal);
+  wheel_step(&s, p, mo, fp, 0.05, &bal, &wr, &c, &nc);
+  pl = tv_terrain_layer_const(s.t, "plastic_sinkage", NULL);
+  yi = tv_terrain_layer_const(s.t, "yield_pressure", NULL);
+  for (size_t q = 0; q < nc; q++) {
+    size_t cell = (size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i;
+    const tvSoilParams* soil = tv_soil_lookup(&s.tab, ids[cell]);
+    if (soil->rigid || !(loads[q].pressure > 0)) {
+      assert_true(pl[cell] == before[2 * q] && yi[cell] == before[2 * q + 1]);
+      continue;
+    }
+    assert_abs(pl[cell], loads[q].plastic, 1e-9);
+    assert_rel(yi[cell], loads[q].yield, 1e-6);
+  }
+  assert_rel(bal.removed, removed, 1e-6);
+  free(before);
+  free(loads);
+  teardown_setup(&s);
+}
+
 /* A commit without a balance changes the soil exactly as one with a balance (the balance's
  * shear stresses are left out, nothing else) */
 static void commit_without_balance(void** state) {
@@ -701,6 +824,7 @@ int main(void) {
       cmocka_unit_test(bulldozed_tiles),
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
+      cmocka_unit_test(load_sums_by_hand),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
       cmocka_unit_test(patch_extent_by_hand),
