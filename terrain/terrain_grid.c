@@ -321,13 +321,35 @@ void tv_terrain_height_range(const tvTerrain* t, double* zmin, double* zmax) {
 
 /* the running maxima and no-data flags of n cells, with one more row r of them (a loop the
  * compiler vectorises; NaN compares false, so no-data never raises a maximum) */
-static void row_max(size_t n, const float* restrict r, float* restrict cm, int32_t* restrict cn) {
+static inline __attribute__((always_inline)) void row_max_lanes(size_t n, const float* restrict r,
+                                                                float* restrict cm,
+                                                                int32_t* restrict cn) {
   for (size_t x = 0; x < n; x++) {
     float v = r[x];
     cm[x] = v > cm[x] ? v : cm[x];
     cn[x] |= v != v;
   }
 }
+
+typedef void (*RowMax)(size_t n, const float* r, float* cm, int32_t* cn);
+
+static void row_max_base(size_t n, const float* r, float* cm, int32_t* cn) {
+  row_max_lanes(n, r, cm, cn);
+}
+
+/* machines with AVX2 take eight cells at a time (maxima and flags: the same bits) */
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+__attribute__((target("avx2"))) static void row_max_avx2(size_t n, const float* r, float* cm,
+                                                         int32_t* cn) {
+  row_max_lanes(n, r, cm, cn);
+}
+
+static RowMax row_max_for_machine(void) {
+  return __builtin_cpu_supports("avx2") ? row_max_avx2 : row_max_base;
+}
+#else
+static RowMax row_max_for_machine(void) { return row_max_base; }
+#endif
 
 /* (columns of tiles scanned at once: the column maxima on the stack) */
 #define TILE_SPAN (32 * TV_TILE)
@@ -337,6 +359,7 @@ static void refresh_tiles(tvTerrain* t, int32_t ti0, int32_t tj0, int32_t ti1, i
   int32_t nx = t->grid.nx, ny = t->grid.ny;
   float cm[TILE_SPAN];
   int32_t cn[TILE_SPAN];
+  const RowMax row_max = row_max_for_machine();
   for (int32_t tj = tj0; tj <= tj1; tj++) {
     int32_t j1 = (tj + 1) * TV_TILE < ny ? (tj + 1) * TV_TILE : ny;
     for (int32_t ta = ti0; ta <= ti1; ta += TILE_SPAN / TV_TILE) {

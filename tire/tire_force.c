@@ -385,46 +385,76 @@ typedef struct SoilRun {
 } SoilRun;
 
 /* The run's total sinkages and exponents where a column loads the virgin curve
- * (tv_soil_load_virgin), 1^0.5 elsewhere. */
+ * (tv_soil_load_virgin; a set that is not rigid), 1^0.5 elsewhere. */
 GEO_LOOP void sink_lanes(size_t n, const double* restrict d, const double* restrict pl,
                          const double* restrict yl, const SoilRun* sr, double* restrict pz,
                          double* restrict pe) {
   const double Ke = sr->Ke, en = sr->en;
-  const int soft = !sr->rigid;
   for (size_t q = 0; q < n; q++) {
     double dq = d[q];
-    int virgin = soft & (dq > 0) & !(Ke * dq <= yl[q]);
+    int virgin = dq > 0 && !(Ke * dq <= yl[q]);
     pz[q] = virgin ? pl[q] + dq : 1.0;
     pe[q] = virgin ? en : 0.5;
   }
 }
 
-/* The run's loads given zn = (plastic + depth)^en (tv_soil_load_pow's, in lanes): pressure pr,
- * new plastic sinkage np and yield pressure ny; and each column's loading stiffness for the
- * wrench, kl (the virgin curve's slope n p / s, at most K_e dA; NaN where it needs a power:
- * the caller's load_stiffness). */
+/* The run's loads given zn = (plastic + depth)^en (tv_soil_load_pow's, in lanes, for a set
+ * that is not rigid): pressure pr, new plastic sinkage np and yield pressure ny; and each
+ * column's loading stiffness for the wrench, kl (the virgin curve's slope n p / s, at most
+ * K_e dA; NaN where it needs a power: the caller's load_stiffness). (Every lane's arithmetic
+ * done whatever its conditions, only selects under them: the loop vectorises.) */
 GEO_LOOP void load_lanes(size_t n, const double* restrict d, const double* restrict pl,
                          const double* restrict yl, const double* restrict zn, const SoilRun* sr,
                          double* restrict pr, double* restrict np, double* restrict ny,
                          double* restrict kl) {
   const double Ke = sr->Ke, k = sr->k, sn_ = sr->n, dA = sr->dA, kel = sr->kel;
-  const int rigid = sr->rigid, curve = !sr->rigid && sr->n > 0, linear = sr->volumetric;
+  // (the virgin curve's slope n p / s needs p below K_e depth, never under the volumetric law,
+  // and n > 0)
+  const double below = !sr->volumetric && sr->n > 0 ? 1.0 : 0.0;
   for (size_t q = 0; q < n; q++) {
     double dq = d[q], p0 = pl[q], y = yl[q];
     double e = Ke * dq, v = k * zn[q];
     double pv = v < e ? v : e;
     double npv = p0 + dq - pv / Ke;
     npv = npv < p0 ? p0 : npv;
-    int pos = dq > 0, yields = pos & !(rigid | (e <= y));
-    double p = yields ? pv : pos ? e : 0.0;
+    int yields = dq > 0 && !(e <= y);
+    double p = yields ? pv : dq > 0 ? e : 0.0;
     double nq = yields ? npv : p0, yq = yields ? pv : y;
     pr[q] = p;
     np[q] = nq;
     ny[q] = yq;
     double sk = sn_ * p / (nq + p / Ke) * dA;
     double kv = sk < kel ? sk : kel;
-    kl[q] = curve & (yq == p) ? (!linear & (p < e) ? kv : NAN) : kel;
+    kl[q] = yq == p ? (below > 0 && p < e ? kv : NAN) : kel;
   }
+}
+
+/* a rigid set's run: elastic, no change of state (tv_soil_load_pow's), its stiffness K_e dA */
+GEO_LOOP void rigid_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                          const double* restrict yl, const SoilRun* sr, double* restrict pr,
+                          double* restrict np, double* restrict ny, double* restrict kl) {
+  const double Ke = sr->Ke, kel = sr->kel;
+  for (size_t q = 0; q < n; q++) {
+    double dq = d[q];
+    pr[q] = dq > 0 ? Ke * dq : 0.0;
+    np[q] = pl[q];
+    ny[q] = yl[q];
+    kl[q] = kel;
+  }
+}
+
+/* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
+ * k n s^(n-1) where the elastic line capped the pressure (or the volumetric law gave it), at
+ * most K_e dA; elastic where the column does not yield. */
+static double load_stiffness(const SoilRun* sr, double depth, double pressure, double plastic,
+                             double yield) {
+  double kel = sr->kel;
+  if (sr->rigid || yield != pressure || !(sr->n > 0)) return kel;
+  double sn = plastic + pressure / sr->Ke;
+  int virgin = !sr->volumetric && pressure < sr->Ke * depth;
+  double slope = virgin ? sr->n * pressure / sn : sr->k * sr->n * pow(sn, sr->n - 1.0);
+  double sk = slope * sr->dA;
+  return sk < kel ? sk : kel;
 }
 
 /* the vector loops once per instruction set: machines with AVX2 take four columns at a time
@@ -447,11 +477,18 @@ GEO_LOOP void load_lanes(size_t n, const double* restrict d, const double* restr
   attr static void loads_##sfx(size_t q, size_t n, const ColGeo* g, const SoilRun* sr) {          \
     const double *d = g->depth + q, *pl = g->pl + q, *yl = g->yl + q;                             \
     double *pz = g->along + q, *pe = g->across + q, *zn = g->rn + q;                              \
+    if (sr->rigid) {                                                                              \
+      rigid_lanes(n, d, pl, yl, sr, g->pr + q, g->np + q, g->ny + q, g->kl + q);                  \
+      return;                                                                                     \
+    }                                                                                             \
     sink_lanes(n, d, pl, yl, sr, pz, pe);                                                         \
     pow_lanes(n, pz, pe, zn);                                                                     \
     for (size_t e = 0; e < n; e++)                                                                \
       if (zn[e] != zn[e]) zn[e] = pow(pz[e], pe[e]);                                              \
-    load_lanes(n, d, pl, yl, zn, sr, g->pr + q, g->np + q, g->ny + q, g->kl + q);                 \
+    double *pr = g->pr + q, *np = g->np + q, *ny = g->ny + q, *kl = g->kl + q;                    \
+    load_lanes(n, d, pl, yl, zn, sr, pr, np, ny, kl);                                             \
+    for (size_t e = 0; e < n; e++)                                                                \
+      if (kl[e] != kl[e]) kl[e] = load_stiffness(sr, d[e], pr[e], np[e], ny[e]);                  \
   }
 
 typedef struct GeoLoops {
@@ -461,7 +498,7 @@ typedef struct GeoLoops {
                 const Kin* kin);
   void (*pow)(size_t n, const double* z, const double* e, double* out);
   /* the loads of the run of columns [q, q + n) of one soil set (sink_lanes, pow_lanes with
-   * column_pow's fix-up, load_lanes) */
+   * column_pow's fix-up, load_lanes with load_stiffness's) */
   void (*loads)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr);
   /* written with intrinsics where AVX2 has them (below): the roots, the patch's extent, the
    * contact normal's slope sums, the columns' box */
@@ -766,20 +803,6 @@ typedef struct LoadSums {
   double fn, cop[3], area, cw, tanphi, Kw, kload, kunload;
 } LoadSums;
 
-/* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
- * k n s^(n-1) where the elastic line capped the pressure (or the volumetric law gave it), at
- * most K_e dA; elastic where the column does not yield. */
-static double load_stiffness(const SoilRun* sr, const tvSoilParams* soil, double depth,
-                             double pressure, double plastic, double yield) {
-  double kel = sr->kel;
-  if (soil->rigid || yield != pressure || !(soil->n > 0)) return kel;
-  double sn = plastic + pressure / soil->Ke;
-  int virgin = !sr->volumetric && pressure < soil->Ke * depth;
-  double slope = virgin ? soil->n * pressure / sn : sr->k * soil->n * pow(sn, soil->n - 1.0);
-  double sk = slope * sr->dA;
-  return sk < kel ? sk : kel;
-}
-
 /* The wrench's sums over the run of columns [q0, q1) of one soil set, in column order: each
  * column that carries load adds its force, stiffnesses on loading and unloading (sinking
  * further: the virgin curve's slope where the column yields, elastic elsewhere; rising:
@@ -795,10 +818,8 @@ static void load_sums(const tvForceScratch* s, size_t q0, size_t q1, const SoilR
   for (size_t q = q0; q < q1; q++) {
     double f = geo->pr[q] * dA;
     if (!(f > 0)) continue;
-    double kl = geo->kl[q];
-    if (kl != kl) kl = load_stiffness(sr, soil, geo->depth[q], geo->pr[q], geo->np[q], geo->ny[q]);
     a.kunload += kel;
-    a.kload += kl;
+    a.kload += geo->kl[q];
     a.fn += f;
     for (int k = 0; k < 3; k++) a.cop[k] += f * geo->p[k][q];
     a.area += dA;
@@ -842,25 +863,31 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   double tanphi = 0.0;
   const ColGeo* geo = &s->geo;
   // each column's cell and the state it was in (as a rule every layer is there: one load each)
-  for (size_t q = 0; q < ncols; q++) {
-    s->given[q] = cols[q];
-    s->col[q].idx = (size_t)cols[q].j * nx + (size_t)cols[q].i;
-  }
+  tvContactColumn* given = s->given;
   if (full) {
     const float *pl = st.plastic, *yi = st.yield, *sx = st.shear_x, *sy = st.shear_y;
     const uint32_t* ss = st.shear_step;
     const uint8_t* id = st.soil;
     for (size_t q = 0; q < ncols; q++) {
-      size_t k = s->col[q].idx;
+      given[q] = cols[q];
+      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
+      s->col[q].idx = k;
       s->col[q].was = (ColState){h[k], pl[k], yi[k], sx[k], sy[k], ss[k], id[k]};
     }
   } else {
-    for (size_t q = 0; q < ncols; q++) s->col[q].was = col_state(&st, h, s->col[q].idx);
+    for (size_t q = 0; q < ncols; q++) {
+      given[q] = cols[q];
+      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
+      s->col[q].idx = k;
+      s->col[q].was = col_state(&st, h, k);
+    }
   }
   // its soil, its depth and state for the loads, and the middle of its penetrated part, on the
   // tread (the arrays as locals: the columns' pointer stores could alias them otherwise)
   double *p0 = geo->p[0], *p1 = geo->p[1], *p2 = geo->p[2];
   double *dep = geo->depth, *pl = geo->pl, *yl = geo->yl;
+  const tvSoilParams* run_soil = NULL;
+  s->nrun = 0;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
     const tvContactColumn* cc = &cols[q];
@@ -874,6 +901,8 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
       last_id = (int)col->was.soil;
       soil = tv_soil_lookup(tab, last_id);
       tanphi = tan(soil->phi);
+      // (ids of one set, the table's default for those beyond it, stay in one run)
+      if (soil != run_soil) s->run[s->nrun++] = q, run_soil = soil;
     }
     col->soil = soil;
     col->tanphi = tanphi;
@@ -898,11 +927,10 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   // the loads run by run of one soil set (the powers in the gather's work arrays, read by now)
   const int volumetric = fp->model == TV_FORCE_VOLUMETRIC;
   if (sums) memset(sums, 0, sizeof *sums);
-  s->nrun = 0;
-  for (size_t q0 = 0, q1; q0 < ncols; q0 = q1) {
+  s->run[s->nrun] = ncols;
+  for (size_t u = 0; u < s->nrun; u++) {
+    const size_t q0 = s->run[u], q1 = s->run[u + 1];
     const tvSoilParams* rs = s->col[q0].soil;
-    for (q1 = q0 + 1; q1 < ncols && s->col[q1].soil == rs; q1++) continue;
-    s->run[s->nrun++] = q0;
     SoilRun sr = {.Ke = rs->Ke,
                   .n = rs->n,
                   .dA = g->cell * g->cell,
@@ -922,7 +950,6 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     gl->loads(q0, q1 - q0, geo, &sr);
     if (sums) load_sums(s, q0, q1, &sr, sums);
   }
-  s->run[s->nrun] = ncols;
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
   s->last = (Gathered){.valid = fp->model != TV_FORCE_VOLUMETRIC,
                        .t = t,
