@@ -385,16 +385,18 @@ typedef struct SoilRun {
 } SoilRun;
 
 /* The run's total sinkages and exponents where a column loads the virgin curve
- * (tv_soil_load_virgin; a set that is not rigid), 1^0.5 elsewhere. */
+ * (tv_soil_load_virgin; a set that is not rigid), 1^0.5 elsewhere. (Chosen by masks of their
+ * bits: a sum only one branch needs would not be taken in lanes.) */
 GEO_LOOP void sink_lanes(size_t n, const double* restrict d, const double* restrict pl,
                          const double* restrict yl, const SoilRun* sr, double* restrict pz,
                          double* restrict pe) {
-  const double Ke = sr->Ke, en = sr->en;
+  const double Ke = sr->Ke;
+  const uint64_t en = dbl_bits(sr->en), one = dbl_bits(1.0), half = dbl_bits(0.5);
   for (size_t q = 0; q < n; q++) {
-    double dq = d[q];
-    int virgin = dq > 0 && !(Ke * dq <= yl[q]);
-    pz[q] = virgin ? pl[q] + dq : 1.0;
-    pe[q] = virgin ? en : 0.5;
+    double dq = d[q], z = pl[q] + dq;
+    uint64_t virgin = (uint64_t)0 - (uint64_t)((dq > 0) & !(Ke * dq <= yl[q]));
+    pz[q] = bits_dbl((dbl_bits(z) & virgin) | (one & ~virgin));
+    pe[q] = bits_dbl((en & virgin) | (half & ~virgin));
   }
 }
 
