@@ -384,6 +384,24 @@ typedef struct SoilRun {
   int rigid, volumetric;
 } SoilRun;
 
+/* Each column's point in the middle of its penetrated part, on the tread, and its depth and
+ * state for the loads, from its cell (x0, y0, cell: the grid's) and the state it was gathered
+ * from */
+GEO_LOOP void cell_lanes(size_t n, const tvContactColumn* restrict cols, const Col* restrict col,
+                         double x0, double y0, double cell, double* restrict p0,
+                         double* restrict p1, double* restrict p2, double* restrict dep,
+                         double* restrict pl, double* restrict yl) {
+  for (size_t q = 0; q < n; q++) {
+    double d = cols[q].depth;
+    p0[q] = x0 + (cols[q].i + 0.5) * cell;
+    p1[q] = y0 + (cols[q].j + 0.5) * cell;
+    p2[q] = col[q].was.h - 0.5 * d;
+    dep[q] = d;
+    pl[q] = col[q].was.plastic;
+    yl[q] = col[q].was.yield;
+  }
+}
+
 /* The run's total sinkages and exponents where a column loads the virgin curve
  * (tv_soil_load_virgin; a set that is not rigid), 1^0.5 elsewhere. (Chosen by masks of their
  * bits: a sum only one branch needs would not be taken in lanes.) */
@@ -502,8 +520,11 @@ typedef struct GeoLoops {
   /* the loads of the run of columns [q, q + n) of one soil set (sink_lanes, pow_lanes with
    * column_pow's fix-up, load_lanes with load_stiffness's) */
   void (*loads)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr);
-  /* written with intrinsics where AVX2 has them (below): the roots, the patch's extent, the
-   * contact normal's slope sums, the columns' box */
+  /* written with intrinsics where AVX2 has them (below): the columns' points and states
+   * (cell_lanes), the roots, the patch's extent, the contact normal's slope sums, the columns'
+   * box */
+  void (*cells)(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
+                const tvGrid* grid);
   int (*roots)(size_t n, double* rn);
   void (*extent)(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo, double* yhi);
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
@@ -563,6 +584,44 @@ __attribute__((target("avx2"))) static int roots_avx2(size_t n, double* rn) {
 static int roots_base(size_t n, double* rn) {
   return roots_lanes(0, n, rn);
 }
+
+static void cells_base(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
+                       const tvGrid* grid) {
+  cell_lanes(n, cols, col, grid->x0, grid->y0, grid->cell, g->p[0], g->p[1], g->p[2], g->depth,
+             g->pl, g->yl);
+}
+
+#ifdef TV_GEO_AVX2
+/* cell_lanes four columns at a time: the columns' cells and depths and the states' floats
+ * gathered by their words (the same operations in the same order: the same bits) */
+__attribute__((target("avx2"))) static void cells_avx2(size_t n, const tvContactColumn* cols,
+                                                       const Col* col, const ColGeo* g,
+                                                       const tvGrid* grid) {
+  _Static_assert(sizeof(Col) % 4 == 0, "Col: whole 4-byte words");
+  const int cw = (int)(sizeof(Col) / 4);
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15), crec = _mm_setr_epi32(0, cw, 2 * cw, 3 * cw);
+  const __m256d x0 = _mm256_set1_pd(grid->x0), y0 = _mm256_set1_pd(grid->y0);
+  const __m256d cell = _mm256_set1_pd(grid->cell), half = _mm256_set1_pd(0.5);
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    const int* w = (const int*)(const void*)&cols[q];
+    __m256d i = _mm256_cvtepi32_pd(_mm_i32gather_epi32(w, rec, 4));
+    __m256d j = _mm256_cvtepi32_pd(_mm_i32gather_epi32(w + 1, rec, 4));
+    __m256d d = _mm256_cvtps_pd(_mm_i32gather_ps((const float*)(const void*)(w + 2), rec, 4));
+    __m256d h = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.h, crec, 4));
+    __m256d pl = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.plastic, crec, 4));
+    __m256d yl = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.yield, crec, 4));
+    _mm256_storeu_pd(g->p[0] + q, _mm256_add_pd(x0, _mm256_mul_pd(_mm256_add_pd(i, half), cell)));
+    _mm256_storeu_pd(g->p[1] + q, _mm256_add_pd(y0, _mm256_mul_pd(_mm256_add_pd(j, half), cell)));
+    _mm256_storeu_pd(g->p[2] + q, _mm256_sub_pd(h, _mm256_mul_pd(half, d)));
+    _mm256_storeu_pd(g->depth + q, d);
+    _mm256_storeu_pd(g->pl + q, pl);
+    _mm256_storeu_pd(g->yl + q, yl);
+  }
+  cell_lanes(n - q, cols + q, col + q, grid->x0, grid->y0, grid->cell, g->p[0] + q, g->p[1] + q,
+             g->p[2] + q, g->depth + q, g->pl + q, g->yl + q);
+}
+#endif
 
 static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
                           const double* a) {
@@ -852,7 +911,6 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   tv_quat_to_mat(pose->quat, R);
   // (the loop's inputs as locals: its stores to the columns could alias them otherwise)
   const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
-  const double x0 = g->x0, y0 = g->y0, cell = g->cell;
   const size_t nx = (size_t)g->nx;
   const int full = st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
   const int keeps_shear = st.shear_x && st.shear_step && step > 0;
@@ -884,21 +942,14 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
       s->col[q].was = col_state(&st, h, k);
     }
   }
-  // its soil, its depth and state for the loads, and the middle of its penetrated part, on the
-  // tread (the arrays as locals: the columns' pointer stores could alias them otherwise)
-  double *p0 = geo->p[0], *p1 = geo->p[1], *p2 = geo->p[2];
-  double *dep = geo->depth, *pl = geo->pl, *yl = geo->yl;
+  // its point, depth and state for the loads over the arrays; its soil (and the runs of one
+  // set) and whether its shear is this step's
+  const GeoLoops* gl = geo_loops();
+  gl->cells(ncols, cols, s->col, geo, g);
   const tvSoilParams* run_soil = NULL;
   s->nrun = 0;
   for (size_t q = 0; q < ncols; q++) {
     Col* col = &s->col[q];
-    const tvContactColumn* cc = &cols[q];
-    p0[q] = x0 + (cc->i + 0.5) * cell;
-    p1[q] = y0 + (cc->j + 0.5) * cell;
-    p2[q] = col->was.h - 0.5 * cc->depth;
-    dep[q] = cc->depth;
-    pl[q] = col->was.plastic;
-    yl[q] = col->was.yield;
     if ((int)col->was.soil != last_id) {
       last_id = (int)col->was.soil;
       soil = tv_soil_lookup(tab, last_id);
@@ -911,7 +962,6 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     col->sheared = keeps_shear && col->was.jstep == step;
   }
   // the normals, the slip velocities and the patch's extent, over the arrays
-  const GeoLoops* gl = geo_loops();
   if (torus)
     for (size_t q = 0; q < ncols; q++) {
       double p[3] = {geo->p[0][q], geo->p[1][q], geo->p[2][q]}, n[3];
@@ -1315,11 +1365,11 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {dist2_base, dirs_base,   slips_base,      pow_base, loads_base,
-                                  roots_base, extent_base, slope_sums_base, box_base};
+static const GeoLoops geo_base = {dist2_base, dirs_base,  slips_base,  pow_base,        loads_base,
+                                  cells_base, roots_base, extent_base, slope_sums_base, box_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2,   slips_avx2,      pow_avx2, loads_avx2,
-                                  roots_avx2, extent_avx2, slope_sums_avx2, box_avx2};
+static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2,  slips_avx2,  pow_avx2,        loads_avx2,
+                                  cells_avx2, roots_avx2, extent_avx2, slope_sums_avx2, box_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
