@@ -232,7 +232,7 @@ static inline double normalize(double* v) {
  * The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
  * (world, unit) through c in the wheel's plane; (0, 0, 1) on the axle. In three loops: the
  * squared distances from the axle, their roots (roots_lanes: sqrt in a loop of its own, since
- * it may set errno; AVX2's sqrt_pd below), the normals. */
+ * it may set errno), the normals (normals_base; AVX2's sqrt_pd lets normals_avx2 fuse them). */
 #define GEO_LOOP static inline __attribute__((always_inline))
 GEO_LOOP void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
                           const double* restrict pz, const double* c, const double* a,
@@ -480,12 +480,6 @@ static double load_stiffness(const SoilRun* sr, double depth, double pressure, d
 /* the vector loops once per instruction set: machines with AVX2 take four columns at a time
  * (no fused multiply-add in either: the same bits) */
 #define GEO_VARIANT(sfx, attr)                                                                    \
-  attr static void dist2_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {     \
-    tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);                                       \
-  }                                                                                               \
-  attr static void dirs_##sfx(size_t n, const ColGeo* g, const double* c, const double* a) {      \
-    tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);             \
-  }                                                                                               \
   attr static void slips_##sfx(size_t n, const ColGeo* g, const double* c, const double* om,      \
                                const double* vel, const Kin* kin) {                               \
     col_slips(n, g->p[0], g->p[1], g->p[2], g->n[0], g->n[1], g->n[2], c, om, vel, kin, g->vt[0], \
@@ -512,8 +506,6 @@ static double load_stiffness(const SoilRun* sr, double depth, double pressure, d
   }
 
 typedef struct GeoLoops {
-  void (*dist2)(size_t n, const ColGeo* g, const double* c, const double* a);
-  void (*dirs)(size_t n, const ColGeo* g, const double* c, const double* a);
   void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
                 const Kin* kin);
   void (*pow)(size_t n, const double* z, const double* e, double* out);
@@ -521,11 +513,11 @@ typedef struct GeoLoops {
    * column_pow's fix-up, load_lanes with load_stiffness's) */
   void (*loads)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr);
   /* written with intrinsics where AVX2 has them (below): the columns' points and states
-   * (cell_lanes), the roots, the patch's extent, the contact normal's slope sums, the columns'
-   * box */
+   * (cell_lanes), the tread's normals (normals_base's), the patch's extent, the contact
+   * normal's slope sums, the columns' box */
   void (*cells)(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
                 const tvGrid* grid);
-  int (*roots)(size_t n, double* rn);
+  int (*normals)(size_t n, const ColGeo* g, const double* c, const double* a);
   void (*extent)(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo, double* yhi);
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
                  double* gx, double* gy);
@@ -566,24 +558,53 @@ static inline int roots_lanes(size_t q, size_t n, double* rn) {
   return on_axle;
 }
 
+/* The tread's normals at the columns' points (tread_dist2, roots_lanes, tread_dirs); whether
+ * any point is on the axle. */
+static int normals_base(size_t n, const ColGeo* g, const double* c, const double* a) {
+  tread_dist2(n, g->p[0], g->p[1], g->p[2], c, a, g->rn);
+  int on_axle = roots_lanes(0, n, g->rn);
+  tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);
+  return on_axle;
+}
+
 #ifdef TV_GEO_AVX2
-/* roots_lanes four at a time (sqrt_pd rounds as sqrt does) */
-__attribute__((target("avx2"))) static int roots_avx2(size_t n, double* rn) {
-  __m256d low = _mm256_setzero_pd();
-  const __m256d zero = _mm256_setzero_pd();
+/* normals_base's three loops in one, four columns at a time (the same operations in the same
+ * order; sqrt_pd rounds as sqrt does and sets no errno) */
+__attribute__((target("avx2"))) static int normals_avx2(size_t n, const ColGeo* g, const double* c,
+                                                        const double* a) {
+  const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
+  const __m256d a0 = _mm256_set1_pd(a[0]), a1 = _mm256_set1_pd(a[1]), a2 = _mm256_set1_pd(a[2]);
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  __m256d low = zero;
   size_t q = 0;
   for (; q + 4 <= n; q += 4) {
-    __m256d r = _mm256_sqrt_pd(_mm256_loadu_pd(rn + q));
-    _mm256_storeu_pd(rn + q, r);
-    low = _mm256_or_pd(low, _mm256_cmp_pd(r, zero, _CMP_NGT_UQ));
+    __m256d q0 = _mm256_sub_pd(_mm256_loadu_pd(g->p[0] + q), c0);
+    __m256d q1 = _mm256_sub_pd(_mm256_loadu_pd(g->p[1] + q), c1);
+    __m256d q2 = _mm256_sub_pd(_mm256_loadu_pd(g->p[2] + q), c2);
+    __m256d qa = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(q0, a0), _mm256_mul_pd(q1, a1)),
+                               _mm256_mul_pd(q2, a2));
+    __m256d r0 = _mm256_sub_pd(q0, _mm256_mul_pd(qa, a0));
+    __m256d r1 = _mm256_sub_pd(q1, _mm256_mul_pd(qa, a1));
+    __m256d r2 = _mm256_sub_pd(q2, _mm256_mul_pd(qa, a2));
+    __m256d rr = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(r0, r0), _mm256_mul_pd(r1, r1)),
+                               _mm256_mul_pd(r2, r2));
+    __m256d rn = _mm256_sqrt_pd(rr);
+    _mm256_storeu_pd(g->rn + q, rn);
+    low = _mm256_or_pd(low, _mm256_cmp_pd(rn, zero, _CMP_NGT_UQ));
+    __m256d inv = _mm256_div_pd(one, rn);
+    _mm256_storeu_pd(g->n[0] + q, _mm256_xor_pd(_mm256_mul_pd(r0, inv), sign));
+    _mm256_storeu_pd(g->n[1] + q, _mm256_xor_pd(_mm256_mul_pd(r1, inv), sign));
+    _mm256_storeu_pd(g->n[2] + q, _mm256_xor_pd(_mm256_mul_pd(r2, inv), sign));
   }
-  return (_mm256_movemask_pd(low) != 0) | roots_lanes(q, n, rn);
+  const size_t m = n - q;
+  tread_dist2(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q);
+  int on_axle = (_mm256_movemask_pd(low) != 0) | roots_lanes(q, n, g->rn);
+  tread_dirs(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q, g->n[0] + q, g->n[1] + q,
+             g->n[2] + q);
+  return on_axle;
 }
 #endif
-
-static int roots_base(size_t n, double* rn) {
-  return roots_lanes(0, n, rn);
-}
 
 static void cells_base(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
                        const tvGrid* grid) {
@@ -625,10 +646,7 @@ __attribute__((target("avx2"))) static void cells_avx2(size_t n, const tvContact
 
 static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
                           const double* a) {
-  gl->dist2(n, g, c, a);
-  int on_axle = gl->roots(n, g->rn);
-  gl->dirs(n, g, c, a);
-  if (on_axle)
+  if (gl->normals(n, g, c, a))
     for (size_t q = 0; q < n; q++)
       if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
 }
@@ -1365,11 +1383,11 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {dist2_base, dirs_base,  slips_base,  pow_base,        loads_base,
-                                  cells_base, roots_base, extent_base, slope_sums_base, box_base};
+static const GeoLoops geo_base = {slips_base,   pow_base,    loads_base,      cells_base,
+                                  normals_base, extent_base, slope_sums_base, box_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {dist2_avx2, dirs_avx2,  slips_avx2,  pow_avx2,        loads_avx2,
-                                  cells_avx2, roots_avx2, extent_avx2, slope_sums_avx2, box_avx2};
+static const GeoLoops geo_avx2 = {slips_avx2,   pow_avx2,    loads_avx2,      cells_avx2,
+                                  normals_avx2, extent_avx2, slope_sums_avx2, box_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
