@@ -1270,7 +1270,7 @@ typedef struct ColumnSums {
 
 /* One commit's pass over its columns: their plastic sinkage, yield pressure and shear
  * displacement, the volumes moved, and (tally) the work done. Inlined into a loop for each
- * tally. */
+ * tally and bulldozing. */
 static inline __attribute__((always_inline)) void commit_columns(const tvForceScratch* s,
                                                                  const SoilLayers* L, uint32_t step,
                                                                  double dt, double dA, double slip,
@@ -1466,14 +1466,19 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   double displaced, transported;
   int32_t box[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
   geo_loops()->box(cols, ncols, box);
-  // (a loop of its own for each: without a balance the shear work is left out)
+  // (a loop of its own for each: without a balance the shear work is left out, without
+  // bulldozing the soil pushed aside)
   SoilLayers layers = {h, plastic, yield, jx, jy, mark};
   ColumnSums sums;
   memset(&sums, 0, sizeof sums);
-  if (bal)
-    commit_columns(s, &layers, step, dt, dA, kin.slip, bulldozing, 1, &sums);
+  if (bal && bulldozing)
+    commit_columns(s, &layers, step, dt, dA, kin.slip, 1, 1, &sums);
+  else if (bal)
+    commit_columns(s, &layers, step, dt, dA, kin.slip, 0, 1, &sums);
+  else if (bulldozing)
+    commit_columns(s, &layers, step, dt, dA, kin.slip, 1, 0, &sums);
   else
-    commit_columns(s, &layers, step, dt, dA, kin.slip, bulldozing, 0, &sums);
+    commit_columns(s, &layers, step, dt, dA, kin.slip, 0, 0, &sums);
   b0 = sums.b;
   displaced = sums.displaced;
   transported = sums.transported;
