@@ -463,6 +463,14 @@ GEO_LOOP void rigid_lanes(size_t n, const double* restrict d, const double* rest
   }
 }
 
+/* whether any of n values is NaN (a quiet compare: the loop vectorises; the fix-ups below
+ * then only look where one is) */
+GEO_LOOP int any_nan(size_t n, const double* restrict z) {
+  int any = 0;
+  for (size_t q = 0; q < n; q++) any |= z[q] != z[q];
+  return any;
+}
+
 /* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
  * k n s^(n-1) where the elastic line capped the pressure (or the volumetric law gave it), at
  * most K_e dA; elastic where the column does not yield. */
@@ -497,12 +505,14 @@ static double load_stiffness(const SoilRun* sr, double depth, double pressure, d
     }                                                                                             \
     sink_lanes(n, d, pl, yl, sr, pz, pe);                                                         \
     pow_lanes(n, pz, pe, zn);                                                                     \
-    for (size_t e = 0; e < n; e++)                                                                \
-      if (zn[e] != zn[e]) zn[e] = pow(pz[e], pe[e]);                                              \
+    if (any_nan(n, zn))                                                                           \
+      for (size_t e = 0; e < n; e++)                                                              \
+        if (zn[e] != zn[e]) zn[e] = pow(pz[e], pe[e]);                                            \
     double *pr = g->pr + q, *np = g->np + q, *ny = g->ny + q, *kl = g->kl + q;                    \
     load_lanes(n, d, pl, yl, zn, sr, pr, np, ny, kl);                                             \
-    for (size_t e = 0; e < n; e++)                                                                \
-      if (kl[e] != kl[e]) kl[e] = load_stiffness(sr, d[e], pr[e], np[e], ny[e]);                  \
+    if (any_nan(n, kl))                                                                           \
+      for (size_t e = 0; e < n; e++)                                                              \
+        if (kl[e] != kl[e]) kl[e] = load_stiffness(sr, d[e], pr[e], np[e], ny[e]);                \
   }
 
 typedef struct GeoLoops {
