@@ -331,24 +331,79 @@ static inline __attribute__((always_inline)) void row_max_lanes(size_t n, const 
   }
 }
 
-typedef void (*RowMax)(size_t n, const float* r, float* cm, int32_t* cn);
+/* the maxima and no-data flags of nt tiles from their columns' (TV_TILE each, the last tile
+ * cut at w): the first of equal maxima kept, as each column is met in turn */
+static inline __attribute__((always_inline)) void tile_max_lanes(size_t k, size_t nt, size_t w,
+                                                                 const float* cm,
+                                                                 const int32_t* cn, float* tm,
+                                                                 uint8_t* tn) {
+  for (; k < nt; k++) {
+    float m = -INFINITY;
+    int32_t nodata = 0;
+    size_t x1 = (k + 1) * TV_TILE < w ? (k + 1) * TV_TILE : w;
+    for (size_t x = k * TV_TILE; x < x1; x++) {
+      if (cm[x] > m) m = cm[x];
+      nodata |= cn[x];
+    }
+    tm[k] = m;
+    tn[k] = (uint8_t)nodata;
+  }
+}
+
+/* the tiles' loops for this machine */
+typedef struct TileLoops {
+  void (*row_max)(size_t n, const float* r, float* cm, int32_t* cn);
+  void (*tile_max)(size_t nt, size_t w, const float* cm, const int32_t* cn, float* tm,
+                   uint8_t* tn);
+} TileLoops;
 
 static void row_max_base(size_t n, const float* r, float* cm, int32_t* cn) {
   row_max_lanes(n, r, cm, cn);
 }
 
+static void tile_max_base(size_t nt, size_t w, const float* cm, const int32_t* cn, float* tm,
+                          uint8_t* tn) {
+  tile_max_lanes(0, nt, w, cm, cn, tm, tn);
+}
+
+static const TileLoops tile_base = {row_max_base, tile_max_base};
+
 /* machines with AVX2 take eight cells at a time (maxima and flags: the same bits) */
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+
 __attribute__((target("avx2"))) static void row_max_avx2(size_t n, const float* r, float* cm,
                                                          int32_t* cn) {
   row_max_lanes(n, r, cm, cn);
 }
 
-static RowMax row_max_for_machine(void) {
-  return __builtin_cpu_supports("avx2") ? row_max_avx2 : row_max_base;
+/* tile_max_lanes a whole tile (eight columns) at a time: maxima of pairs, of pairs of pairs
+ * and of the halves, each max_ps(later, earlier), which keeps the earlier of equal ones as
+ * the plain loop does (the same bits, signed zeros too) */
+__attribute__((target("avx2"))) static void tile_max_avx2(size_t nt, size_t w, const float* cm,
+                                                          const int32_t* cn, float* tm,
+                                                          uint8_t* tn) {
+  _Static_assert(TV_TILE == 8, "a tile's columns: one AVX2 register");
+  size_t k = 0;
+  for (; k < nt && (k + 1) * TV_TILE <= w; k++) {
+    __m256 v = _mm256_loadu_ps(cm + k * TV_TILE);
+    __m256 m1 = _mm256_max_ps(_mm256_permute_ps(v, 0xB1), v);
+    __m256 m2 = _mm256_max_ps(_mm256_permute_ps(m1, 0x4E), m1);
+    __m128 m3 = _mm_max_ss(_mm256_extractf128_ps(m2, 1), _mm256_castps256_ps128(m2));
+    __m256i f = _mm256_loadu_si256((const __m256i*)(const void*)(cn + k * TV_TILE));
+    tm[k] = _mm_cvtss_f32(m3);
+    tn[k] = (uint8_t)!_mm256_testz_si256(f, f);
+  }
+  tile_max_lanes(k, nt, w, cm, cn, tm, tn);
+}
+
+static const TileLoops tile_avx2 = {row_max_avx2, tile_max_avx2};
+
+static const TileLoops* tile_loops(void) {
+  return __builtin_cpu_supports("avx2") ? &tile_avx2 : &tile_base;
 }
 #else
-static RowMax row_max_for_machine(void) { return row_max_base; }
+static const TileLoops* tile_loops(void) { return &tile_base; }
 #endif
 
 /* (columns of tiles scanned at once: the column maxima on the stack) */
@@ -359,7 +414,7 @@ static void refresh_tiles(tvTerrain* t, int32_t ti0, int32_t tj0, int32_t ti1, i
   int32_t nx = t->grid.nx, ny = t->grid.ny;
   float cm[TILE_SPAN];
   int32_t cn[TILE_SPAN];
-  const RowMax row_max = row_max_for_machine();
+  const TileLoops* tl = tile_loops();
   for (int32_t tj = tj0; tj <= tj1; tj++) {
     int32_t j1 = (tj + 1) * TV_TILE < ny ? (tj + 1) * TV_TILE : ny;
     for (int32_t ta = ti0; ta <= ti1; ta += TILE_SPAN / TV_TILE) {
@@ -370,18 +425,9 @@ static void refresh_tiles(tvTerrain* t, int32_t ti0, int32_t tj0, int32_t ti1, i
       size_t w = (size_t)(i1 - i0);
       for (size_t x = 0; x < w; x++) cm[x] = -INFINITY, cn[x] = 0;
       for (int32_t j = tj * TV_TILE; j < j1; j++)
-        row_max(w, h + (size_t)j * (size_t)nx + (size_t)i0, cm, cn);
-      for (int32_t ti = ta; ti <= tb; ti++) {
-        float m = -INFINITY;
-        int32_t nodata = 0;
-        size_t x1 = (size_t)((ti + 1) * TV_TILE - i0) < w ? (size_t)((ti + 1) * TV_TILE - i0) : w;
-        for (size_t x = (size_t)(ti * TV_TILE - i0); x < x1; x++) {
-          if (cm[x] > m) m = cm[x];
-          nodata |= cn[x];
-        }
-        t->tile_max[(size_t)tj * (size_t)t->tnx + (size_t)ti] = m;
-        t->tile_nodata[(size_t)tj * (size_t)t->tnx + (size_t)ti] = (uint8_t)nodata;
-      }
+        tl->row_max(w, h + (size_t)j * (size_t)nx + (size_t)i0, cm, cn);
+      size_t t0 = (size_t)tj * (size_t)t->tnx + (size_t)ta;
+      tl->tile_max((size_t)(tb - ta + 1), w, cm, cn, t->tile_max + t0, t->tile_nodata + t0);
     }
   }
 }

@@ -225,6 +225,31 @@ static void tiles_against_scan(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* a tile whose highest cells are zeros of both signs keeps the zero of its first column that
+ * reaches it: the tiles' maxima come out the same bits whatever loops the machine takes (ties
+ * in neighbouring columns, in neighbouring pairs and between the halves of a tile) */
+static void tiles_keep_the_first_zero(void** state) {
+  (void)state;
+  tvError err;
+  const int32_t nx = 27, ny = 8; /* three whole tiles and a partial one */
+  tvGrid g = {nx, ny, 0.01, 0, 0};
+  tvTerrain* t = tv_terrain_make_flat(&g, -1.0, &err);
+  assert_non_null(t);
+  float* w = tv_terrain_heights(t);
+  w[2 * nx + 0] = -0.0f, w[5 * nx + 1] = 0.0f;   /* tile 0: columns 0 and 1 */
+  w[3 * nx + 9] = -0.0f, w[0 * nx + 10] = 0.0f;  /* tile 1: columns 9 and 10 */
+  w[1 * nx + 19] = 0.0f, w[6 * nx + 20] = -0.0f; /* tile 2: columns 19 and 20 */
+  w[4 * nx + 25] = -0.0f, w[2 * nx + 26] = 0.0f; /* tile 3 (three columns): 25 and 26 */
+  assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+  const int neg[4] = {1, 1, 0, 1};
+  for (int k = 0; k < 4; k++) {
+    double m = tv_terrain_max_over(t, k * TV_TILE, 0, k * TV_TILE, 0);
+    assert_true(m == 0.0);
+    assert_int_equal(signbit(m) != 0, neg[k]);
+  }
+  tv_terrain_destroy(t);
+}
+
 static void base_helpers(void** state) {
   (void)state;
   tvRng a, b;
@@ -266,10 +291,15 @@ static void base_helpers(void** state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(grid_checks),      cmocka_unit_test(layers_and_meta),
-      cmocka_unit_test(plane_and_normal), cmocka_unit_test(rough_deterministic),
-      cmocka_unit_test(large_and_tiles),  cmocka_unit_test(tiles_against_scan),
-      cmocka_unit_test(base_helpers),     cmocka_unit_test(edits_count_writers),
+      cmocka_unit_test(grid_checks),
+      cmocka_unit_test(layers_and_meta),
+      cmocka_unit_test(plane_and_normal),
+      cmocka_unit_test(rough_deterministic),
+      cmocka_unit_test(large_and_tiles),
+      cmocka_unit_test(tiles_against_scan),
+      cmocka_unit_test(tiles_keep_the_first_zero),
+      cmocka_unit_test(base_helpers),
+      cmocka_unit_test(edits_count_writers),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
