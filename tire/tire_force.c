@@ -41,7 +41,8 @@ static inline int same_state(const ColState* a, const ColState* b) {
          a->jy == b->jy && a->jstep == b->jstep && a->soil == b->soil;
 }
 
-/* per penetrated column, what both the wrench and the commit need (its geometry: ColGeo) */
+/* per penetrated column, what both the wrench and the commit need (its geometry and load:
+ * ColGeo) */
 typedef struct Col {
   double tanphi; /* tan of its soil's friction angle */
   int sheared;   /* its shear displacement (was.jx, was.jy) is this step's (col_shear) */
