@@ -373,8 +373,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     const uint32_t* fv = mv.faces + 4 * (size_t)s->cand[k];
     int n = fv[3] == TV_MESH_NO_VERTEX ? 3 : 4;
     // each vertex is transformed by the same arithmetic wherever it appears, so faces sharing
-    // it see the same bits
-    double P[4][3];
+    // it see the same bits; most candidates lie wholly above zcut, so their lowest z first
+    double zmin = INFINITY;
     for (int v = 0; v < n; v++) {
       double* c = s->vert_uwz + 3 * (size_t)fv[v];
       if (s->vert_stamp[fv[v]] != gen) {
@@ -386,19 +386,18 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
         c[2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
         s->vert_stamp[fv[v]] = gen;
       }
-      P[v][0] = c[0];
-      P[v][1] = c[1];
-      P[v][2] = c[2];
+      zmin = c[2] < zmin ? c[2] : zmin;
     }
-    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
+    if (zmin >= zcut) continue;
+    double P[4][3];
+    for (int v = 0; v < n; v++) memcpy(P[v], s->vert_uwz + 3 * (size_t)fv[v], sizeof P[v]);
+    double wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
-      zmin = P[v][2] < zmin ? P[v][2] : zmin;
       wmin = P[v][1] < wmin ? P[v][1] : wmin;
       wmax = P[v][1] > wmax ? P[v][1] : wmax;
       umin = P[v][0] < umin ? P[v][0] : umin;
       umax = P[v][0] > umax ? P[v][0] : umax;
     }
-    if (zmin >= zcut) continue;
     // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
     double nz = 0.0;
     for (int v = 1; v + 1 < n; v++)
@@ -1462,9 +1461,17 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     // central differences where the four neighbours are known (the row's side checked once),
     // else the careful version
     double gx, gy;
-    if ((uint32_t)(idx - 1) < nin && isfinite(hk[-1] + hk[1] + hk[-up] + hk[up])) {
-      gx = ((double)hk[1] - (double)hk[-1]) * inv2h;
-      gy = ((double)hk[up] - (double)hk[-up]) * inv2h;
+    // (differences of floats are finite in double unless a neighbour is not: one test)
+    int inner = (uint32_t)(idx - 1) < nin;
+    double dx = 0.0, dy = 0.0;
+    if (inner) {
+      dx = (double)hk[1] - (double)hk[-1];
+      dy = (double)hk[up] - (double)hk[-up];
+      inner = isfinite(dx + dy);
+    }
+    if (inner) {
+      gx = dx * inv2h;
+      gy = dy * inv2h;
     } else {
       // (through locals of its own: gx, gy then stay in registers)
       double tx, ty;
