@@ -149,6 +149,8 @@ struct tvContactScratch {
   int32_t tmpl_count; /* the planes of the last query taken from it (tests read it) */
   double tmpl_w, tmpl_lo, tmpl_hi, tmpl_su, tmpl_sz;
   double tmpl_zc;      /* envelope mode: the template's lowest z; its sums follow its pieces */
+  int32_t tmpl_j0, tmpl_j1; /* envelope mode: its pieces [j0, j1] hold every plane's first one
+                               ending past the rows' start */
   int slice_reference; /* tests: 1 cuts every plane itself (no template), part by part */
 };
 

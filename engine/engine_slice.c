@@ -248,6 +248,19 @@ static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double (*P
   return 0;
 }
 
+/* the first of the envelope pieces [j, hi) whose end (in its sums pre, seen shifted by du) lies
+ * past u; hi when none does. The ends ascend, and shifted less they end no later. */
+static int32_t first_past(const double* pre, int32_t j, int32_t hi, double du, double u) {
+  while (j < hi) {
+    int32_t mid = j + (hi - j) / 2;
+    if (pre[R_N * mid + R_U1] + du > u)
+      hi = mid;
+    else
+      j = mid + 1;
+  }
+  return j;
+}
+
 static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut, double* seg);
 static void sort_segments(double* seg, int32_t n);
 static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_pieces);
@@ -301,8 +314,22 @@ static int build_template(tvContactScratch* s, const double* R, int ax, int32_t 
   s->tmpl_hi = hi;
   s->tmpl_su = au / aw;
   s->tmpl_sz = az / aw;
+  double dumin = INFINITY, dumax = -INFINITY;
   for (int32_t q = 0; q < s->nplanes; q++)
-    if (s->plane_w[q] > lo && s->plane_w[q] < hi) s->tmpl_count++;
+    if (s->plane_w[q] > lo && s->plane_w[q] < hi) {
+      s->tmpl_count++;
+      double du = (s->plane_w[q] - wt) * s->tmpl_su; /* as the row shifts it */
+      dumin = du < dumin ? du : dumin;
+      dumax = du > dumax ? du : dumax;
+    }
+  // every plane's first piece at the rows' start lies between those of the extreme shifts
+  s->tmpl_j0 = 0;
+  s->tmpl_j1 = n;
+  if (mode != TV_MESH_SOLID && s->tmpl_count > 0) {
+    const double* pre = s->tmpl + PIECE * (size_t)n;
+    s->tmpl_j0 = first_past(pre, 0, n, dumax, s->cell_u[0]);
+    s->tmpl_j1 = first_past(pre, s->tmpl_j0, n, dumin, s->cell_u[0]);
+  }
   return TV_OK;
 }
 
@@ -780,6 +807,7 @@ typedef struct Profile {
   const double* pc;
   const double* pre;
   int32_t n;
+  int32_t j0, j1; /* the pieces [j0, j1] hold the first one ending past the rows' start */
   double du, dz, zc;
 } Profile;
 
@@ -973,14 +1001,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
   Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
   double *g = ps->ground, *sf = ps->surf; /* (zero when it starts) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
-  int32_t j = 0, hi = n;
-  while (j < hi) {
-    int32_t mid = j + (hi - j) / 2;
-    if (pre[R_N * mid + R_U1] + du > ubase)
-      hi = mid;
-    else
-      j = mid + 1;
-  }
+  int32_t j = first_past(pre, pf->j0, pf->j1, du, ubase);
   if (j == n) return;
   const double* r = pre + R_N * j; /* piece j's row */
   const double* rend = pre + R_N * (n - 1);
@@ -1383,6 +1404,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         pf.dz = dw * s->tmpl_sz;
         pf.pre = s->tmpl + PIECE * (size_t)s->tmpl_n;
         pf.zc = s->tmpl_zc;
+        pf.j0 = s->tmpl_j0;
+        pf.j1 = s->tmpl_j1;
       } else {
         int32_t n = cut_plane(s, r, W, zcut, seg);
         if (n == 0) continue;
@@ -1390,6 +1413,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         sort_segments(seg, n);
         pf.pc = env;
         pf.n = envelope(seg, n, env, 4 * n + 8);
+        pf.j0 = 0;
+        pf.j1 = pf.n;
         pf.du = pf.dz = 0.0;
         pf.pre = env + PIECE * (size_t)pf.n;
         pf.zc = s->slice_reference ? 0.0 : profile_sums(env, pf.n, env + PIECE * (size_t)pf.n);

@@ -557,6 +557,51 @@ static void normal_on_tilted_plane(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* a wheel over the terrain's border, rolling across it: the rows start inside the wheel, so each
+ * plane's envelope begins before them (the template's first piece at the rows' start is searched
+ * in a narrowed range); the fast path matches the part-by-part reference */
+static void envelope_over_the_border(void** state) {
+  (void)state;
+  double yaw[6] = {0.0, 0.05, -0.3, 3.1, 1.57, -1.5};
+  tvContactOptions o = tv_contact_options_default();
+  o.method = TV_METHOD_SLICE;
+  o.want_columns = 1;
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvContactScratch* ref = tv_contact_scratch_create();
+  ref->slice_reference = 1;
+  tvError err;
+  tvWheel* w = mesh(GROUSER, TV_MESH_ENVELOPE);
+  tvGrid g = {120, 120, 0.01, -0.6, -0.6};
+  tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, 11};
+  tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(t);
+  int templated = 0;
+  for (int a = 0; a < 6; a++)
+    for (int side = 0; side < 2; side++) {
+      // the axle 0.12 m inside the border the wheel rolls across (x, or y for |yaw| near pi / 2)
+      int across_y = fabs(fabs(yaw[a]) - 1.57) < 0.2;
+      double e = side ? 0.48 : -0.48;
+      double x = across_y ? 0.01 * a : e, y = across_y ? e : -0.01 * a;
+      double z = tv_terrain_height_at(t, x, y) + 0.25 - 0.02;
+      tvPose p = tv_pose_from_euler(x, y, z, 0.05 * (a - 2), 0.3 * a, yaw[a]);
+      tvVolumeMetrics m, mr;
+      assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m, &err), TV_OK);
+      templated += s->tmpl_count > 0;
+      assert_int_equal(tv_contact_query(t, w, &p, &o, ref, &mr, &err), TV_OK);
+      assert_true(mr.volume > 0);
+      double dm = metrics_diff(&m, &mr);
+      if (dm > 1e-11) print_error("yaw %g side %d: relative difference %.3g\n", yaw[a], side, dm);
+      assert_true(dm <= 1e-11);
+      assert_abs(m.max_depth, mr.max_depth, 1e-12);
+      assert_true(columns_match(s, ref));
+    }
+  assert_true(templated >= 10);
+  tv_terrain_destroy(t);
+  tv_wheel_destroy(w);
+  tv_contact_scratch_destroy(ref);
+  tv_contact_scratch_destroy(s);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -570,6 +615,7 @@ int main(void) {
       cmocka_unit_test(reused_scratch_bitwise),
       cmocka_unit_test(template_matches_plane_cuts),
       cmocka_unit_test(envelope_cells_match_parts),
+      cmocka_unit_test(envelope_over_the_border),
       cmocka_unit_test(envelope_ends_on_cell_edges),
       cmocka_unit_test(normal_on_tilted_plane),
   };
