@@ -122,7 +122,7 @@ static int32_t ifloor(double x) {
 }
 
 /* the vertices of a face ordered by w (ties lexicographically) */
-static void order_by_w(const double (*P)[3], int n, int* ord) {
+static void order_by_w(const double* const* P, int n, int* ord) {
   ord[0] = 0;
   for (int i = 1; i < n; i++) {
     // insertion: the vertices after vertex i move up one place
@@ -141,7 +141,7 @@ static void order_by_w(const double (*P)[3], int n, int* ord) {
  * a convex face has exactly two (an empty slab is never cut). An edge spans slab q when its
  * ends' places in the w order lie on either side of it: for a slab of length, the same as
  * its w range holding the slab's. */
-static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
+static void face_slabs(const double* const* P, int n, tvSliceFace* F) {
   int ord[4], place[4];
   order_by_w(P, n, ord);
   for (int v = 0; v < n; v++) {
@@ -230,7 +230,7 @@ static int along_axle(const double* p, const double* q) {
 /* whether face fv (vertices P, transformed) is a parallelogram with two opposite edges along the
  * axle over one span (a tread face of an extruded wheel); if so, the range of plane positions w
  * that cut both of those edges inside */
-static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double (*P)[3], double* alo,
+static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double* const* P, double* alo,
                       double* ahi) {
   if (fv[3] == TV_MESH_NO_VERTEX) return 0;
   for (int e = 0; e < 2; e++) {
@@ -416,8 +416,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
       zmin = c[2] < zmin ? c[2] : zmin;
     }
     if (zmin >= zcut) continue;
-    double P[4][3];
-    for (int v = 0; v < n; v++) memcpy(P[v], s->vert_uwz + 3 * (size_t)fv[v], sizeof P[v]);
+    const double* P[4];
+    for (int v = 0; v < n; v++) P[v] = s->vert_uwz + 3 * (size_t)fv[v];
     double wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
       wmin = P[v][1] < wmin ? P[v][1] : wmin;
@@ -435,8 +435,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (wmin < wlo) wlo = wmin;
     if (wmax > whi) whi = wmax;
     tvSliceFace* F = &s->face[nt++];
-    face_slabs((const double(*)[3])P, n, F);
-    F->prism = prism_face(&mv, fv, (const double(*)[3])P, &F->alo, &F->ahi);
+    face_slabs(P, n, F);
+    F->prism = prism_face(&mv, fv, P, &F->alo, &F->ahi);
     F->zmin = zmin;
     F->sign = nz < 0 ? 1.0 : -1.0;
     F->ukey = 0.5 * (umin + umax);
