@@ -122,7 +122,7 @@ static int32_t ifloor(double x) {
 }
 
 /* the vertices of a face ordered by w (ties lexicographically) */
-static void order_by_w(const double (*P)[3], int n, int* ord) {
+static void order_by_w(const double* const* P, int n, int* ord) {
   ord[0] = 0;
   for (int i = 1; i < n; i++) {
     // insertion: the vertices after vertex i move up one place
@@ -141,7 +141,7 @@ static void order_by_w(const double (*P)[3], int n, int* ord) {
  * a convex face has exactly two (an empty slab is never cut). An edge spans slab q when its
  * ends' places in the w order lie on either side of it: for a slab of length, the same as
  * its w range holding the slab's. */
-static void face_slabs(const double (*P)[3], int n, tvSliceFace* F) {
+static void face_slabs(const double* const* P, int n, tvSliceFace* F) {
   int ord[4], place[4];
   order_by_w(P, n, ord);
   for (int v = 0; v < n; v++) {
@@ -230,7 +230,7 @@ static int along_axle(const double* p, const double* q) {
 /* whether face fv (vertices P, transformed) is a parallelogram with two opposite edges along the
  * axle over one span (a tread face of an extruded wheel); if so, the range of plane positions w
  * that cut both of those edges inside */
-static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double (*P)[3], double* alo,
+static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double* const* P, double* alo,
                       double* ahi) {
   if (fv[3] == TV_MESH_NO_VERTEX) return 0;
   for (int e = 0; e < 2; e++) {
@@ -246,6 +246,19 @@ static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double (*P
     return 1;
   }
   return 0;
+}
+
+/* the first of the envelope pieces [j, hi) whose end (in its sums pre, seen shifted by du) lies
+ * past u; hi when none does. The ends ascend, and shifted less they end no later. */
+static int32_t first_past(const double* pre, int32_t j, int32_t hi, double du, double u) {
+  while (j < hi) {
+    int32_t mid = j + (hi - j) / 2;
+    if (pre[R_N * mid + R_U1] + du > u)
+      hi = mid;
+    else
+      j = mid + 1;
+  }
+  return j;
 }
 
 static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut, double* seg);
@@ -301,8 +314,22 @@ static int build_template(tvContactScratch* s, const double* R, int ax, int32_t 
   s->tmpl_hi = hi;
   s->tmpl_su = au / aw;
   s->tmpl_sz = az / aw;
+  double dumin = INFINITY, dumax = -INFINITY;
   for (int32_t q = 0; q < s->nplanes; q++)
-    if (s->plane_w[q] > lo && s->plane_w[q] < hi) s->tmpl_count++;
+    if (s->plane_w[q] > lo && s->plane_w[q] < hi) {
+      s->tmpl_count++;
+      double du = (s->plane_w[q] - wt) * s->tmpl_su; /* as the row shifts it */
+      dumin = du < dumin ? du : dumin;
+      dumax = du > dumax ? du : dumax;
+    }
+  // every plane's first piece at the rows' start lies between those of the extreme shifts
+  s->tmpl_j0 = 0;
+  s->tmpl_j1 = n;
+  if (mode != TV_MESH_SOLID && s->tmpl_count > 0) {
+    const double* pre = s->tmpl + PIECE * (size_t)n;
+    s->tmpl_j0 = first_past(pre, 0, n, dumax, s->cell_u[0]);
+    s->tmpl_j1 = first_past(pre, s->tmpl_j0, n, dumin, s->cell_u[0]);
+  }
   return TV_OK;
 }
 
@@ -373,8 +400,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     const uint32_t* fv = mv.faces + 4 * (size_t)s->cand[k];
     int n = fv[3] == TV_MESH_NO_VERTEX ? 3 : 4;
     // each vertex is transformed by the same arithmetic wherever it appears, so faces sharing
-    // it see the same bits
-    double P[4][3];
+    // it see the same bits; most candidates lie wholly above zcut, so their lowest z first
+    double zmin = INFINITY;
     for (int v = 0; v < n; v++) {
       double* c = s->vert_uwz + 3 * (size_t)fv[v];
       if (s->vert_stamp[fv[v]] != gen) {
@@ -386,19 +413,18 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
         c[2] = R[6] * p[0] + R[7] * p[1] + R[8] * p[2];
         s->vert_stamp[fv[v]] = gen;
       }
-      P[v][0] = c[0];
-      P[v][1] = c[1];
-      P[v][2] = c[2];
+      zmin = c[2] < zmin ? c[2] : zmin;
     }
-    double zmin = P[0][2], wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
+    if (zmin >= zcut) continue;
+    const double* P[4];
+    for (int v = 0; v < n; v++) P[v] = s->vert_uwz + 3 * (size_t)fv[v];
+    double wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
-      zmin = P[v][2] < zmin ? P[v][2] : zmin;
       wmin = P[v][1] < wmin ? P[v][1] : wmin;
       wmax = P[v][1] > wmax ? P[v][1] : wmax;
       umin = P[v][0] < umin ? P[v][0] : umin;
       umax = P[v][0] > umax ? P[v][0] : umax;
     }
-    if (zmin >= zcut) continue;
     // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
     double nz = 0.0;
     for (int v = 1; v + 1 < n; v++)
@@ -409,8 +435,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (wmin < wlo) wlo = wmin;
     if (wmax > whi) whi = wmax;
     tvSliceFace* F = &s->face[nt++];
-    face_slabs((const double(*)[3])P, n, F);
-    F->prism = prism_face(&mv, fv, (const double(*)[3])P, &F->alo, &F->ahi);
+    face_slabs(P, n, F);
+    F->prism = prism_face(&mv, fv, P, &F->alo, &F->ahi);
     F->zmin = zmin;
     F->sign = nz < 0 ? 1.0 : -1.0;
     F->ukey = 0.5 * (umin + umax);
@@ -781,6 +807,7 @@ typedef struct Profile {
   const double* pc;
   const double* pre;
   int32_t n;
+  int32_t j0, j1; /* the pieces [j0, j1] hold the first one ending past the rows' start */
   double du, dz, zc;
 } Profile;
 
@@ -974,14 +1001,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
   Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
   double *g = ps->ground, *sf = ps->surf; /* (zero when it starts) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
-  int32_t j = 0, hi = n;
-  while (j < hi) {
-    int32_t mid = j + (hi - j) / 2;
-    if (pre[R_N * mid + R_U1] + du > ubase)
-      hi = mid;
-    else
-      j = mid + 1;
-  }
+  int32_t j = first_past(pre, pf->j0, pf->j1, du, ubase);
   if (j == n) return;
   const double* r = pre + R_N * j; /* piece j's row */
   const double* rend = pre + R_N * (n - 1);
@@ -1384,6 +1404,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         pf.dz = dw * s->tmpl_sz;
         pf.pre = s->tmpl + PIECE * (size_t)s->tmpl_n;
         pf.zc = s->tmpl_zc;
+        pf.j0 = s->tmpl_j0;
+        pf.j1 = s->tmpl_j1;
       } else {
         int32_t n = cut_plane(s, r, W, zcut, seg);
         if (n == 0) continue;
@@ -1391,6 +1413,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         sort_segments(seg, n);
         pf.pc = env;
         pf.n = envelope(seg, n, env, 4 * n + 8);
+        pf.j0 = 0;
+        pf.j1 = pf.n;
         pf.du = pf.dz = 0.0;
         pf.pre = env + PIECE * (size_t)pf.n;
         pf.zc = s->slice_reference ? 0.0 : profile_sums(env, pf.n, env + PIECE * (size_t)pf.n);
@@ -1462,9 +1486,17 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     // central differences where the four neighbours are known (the row's side checked once),
     // else the careful version
     double gx, gy;
-    if ((uint32_t)(idx - 1) < nin && isfinite(hk[-1] + hk[1] + hk[-up] + hk[up])) {
-      gx = ((double)hk[1] - (double)hk[-1]) * inv2h;
-      gy = ((double)hk[up] - (double)hk[-up]) * inv2h;
+    // (differences of floats are finite in double unless a neighbour is not: one test)
+    int inner = (uint32_t)(idx - 1) < nin;
+    double dx = 0.0, dy = 0.0;
+    if (inner) {
+      dx = (double)hk[1] - (double)hk[-1];
+      dy = (double)hk[up] - (double)hk[-up];
+      inner = isfinite(dx + dy);
+    }
+    if (inner) {
+      gx = dx * inv2h;
+      gy = dy * inv2h;
     } else {
       // (through locals of its own: gx, gy then stay in registers)
       double tx, ty;
