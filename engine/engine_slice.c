@@ -222,30 +222,16 @@ static size_t order_long_faces(tvSliceFace* face, size_t n, int32_t nrows, uint3
   return nw;
 }
 
-/* an edge along the axle (the wheel frame's y): the same x and z at both ends */
-static int along_axle(const double* p, const double* q) {
-  return p[0] == q[0] && p[2] == q[2] && p[1] != q[1];
-}
-
-/* whether face fv (vertices P, transformed) is a parallelogram with two opposite edges along the
- * axle over one span (a tread face of an extruded wheel); if so, the range of plane positions w
- * that cut both of those edges inside */
-static int prism_face(const tvMeshView* mv, const uint32_t* fv, const double* const* P, double* alo,
-                      double* ahi) {
-  if (fv[3] == TV_MESH_NO_VERTEX) return 0;
-  for (int e = 0; e < 2; e++) {
-    int a0 = e, a1 = e + 1, b0 = e + 2, b1 = (e + 3) & 3;
-    const double *pa0 = mv->verts + 3 * (size_t)fv[a0], *pa1 = mv->verts + 3 * (size_t)fv[a1];
-    const double *pb0 = mv->verts + 3 * (size_t)fv[b0], *pb1 = mv->verts + 3 * (size_t)fv[b1];
-    if (!along_axle(pa0, pa1) || !along_axle(pb0, pb1) || pa1[1] != pb0[1] || pb1[1] != pa0[1])
-      continue;
-    double la = fmin(P[a0][1], P[a1][1]), ha = fmax(P[a0][1], P[a1][1]);
-    double lb = fmin(P[b0][1], P[b1][1]), hb = fmax(P[b0][1], P[b1][1]);
-    *alo = la > lb ? la : lb;
-    *ahi = ha < hb ? ha : hb;
-    return 1;
-  }
-  return 0;
+/* for a prism face (code 1 + e from tvMeshView's face_prism, vertices P transformed), the range
+ * of plane positions w that cut both of its edges along the axle inside */
+static void prism_range(int e, const double* const* P, double* alo, double* ahi) {
+  int a0 = e, a1 = e + 1, b0 = e + 2, b1 = (e + 3) & 3;
+  double la = P[a0][1] < P[a1][1] ? P[a0][1] : P[a1][1];
+  double ha = P[a0][1] > P[a1][1] ? P[a0][1] : P[a1][1];
+  double lb = P[b0][1] < P[b1][1] ? P[b0][1] : P[b1][1];
+  double hb = P[b0][1] > P[b1][1] ? P[b0][1] : P[b1][1];
+  *alo = la > lb ? la : lb;
+  *ahi = ha < hb ? ha : hb;
 }
 
 /* the first of the envelope pieces [j, hi) whose end (in its sums pre, seen shifted by du) lies
@@ -436,7 +422,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (wmax > whi) whi = wmax;
     tvSliceFace* F = &s->face[nt++];
     face_slabs(P, n, F);
-    F->prism = prism_face(&mv, fv, P, &F->alo, &F->ahi);
+    F->prism = mv.face_prism[s->cand[k]] != 0;
+    if (F->prism) prism_range(mv.face_prism[s->cand[k]] - 1, P, &F->alo, &F->ahi);
     F->zmin = zmin;
     F->sign = nz < 0 ? 1.0 : -1.0;
     F->ukey = 0.5 * (umin + umax);

@@ -107,6 +107,44 @@ static void faces_join_flat_quads(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* prism codes: a quad is marked 1 + e exactly when its edges e and e + 2 (of 4) have x and z
+ * unchanged along them and the same y range of some length; the grousered tread's quads all are,
+ * the torus's none */
+static void faces_mark_prisms(void** state) {
+  (void)state;
+  const char* paths[2] = {GROUSER, TORUS};
+  for (int m = 0; m < 2; m++) {
+    tvWheel* w = load(paths[m], TV_MESH_ENVELOPE);
+    tvMeshView mv;
+    assert_int_equal(tv_wheel_mesh_view(w, &mv), TV_OK);
+    uint32_t marked = 0;
+    for (uint32_t f = 0; f < mv.nfaces; f++) {
+      const uint32_t* q = mv.faces + 4 * (size_t)f;
+      int want = 0;
+      for (int e = 0; e < 2 && q[3] != TV_MESH_NO_VERTEX && !want; e++) {
+        double lo[2], hi[2];
+        int axial = 1;
+        for (int side = 0; side < 2; side++) {
+          const double* p = mv.verts + 3 * (size_t)q[e + 2 * side];
+          const double* r = mv.verts + 3 * (size_t)q[(e + 2 * side + 1) % 4];
+          axial = axial && p[0] - r[0] == 0 && p[2] - r[2] == 0 && p[1] - r[1] != 0;
+          lo[side] = p[1] < r[1] ? p[1] : r[1];
+          hi[side] = p[1] < r[1] ? r[1] : p[1];
+        }
+        if (axial && lo[0] == lo[1] && hi[0] == hi[1]) want = 1 + e;
+      }
+      assert_int_equal(mv.face_prism[f], want);
+      marked += want != 0;
+    }
+    print_message("%s: %u of %u faces are prisms\n", paths[m], marked, mv.nfaces);
+    if (m == 0)
+      assert_true(marked >= 24 * 7);
+    else
+      assert_int_equal(marked, 0);
+    tv_wheel_destroy(w);
+  }
+}
+
 /* the same mesh as STL and glTF (written by assimp) and PLY loads to the same solid */
 static void formats(void** state) {
   (void)state;
@@ -288,6 +326,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_topology_and_volume),
       cmocka_unit_test(faces_join_flat_quads),
+      cmocka_unit_test(faces_mark_prisms),
       cmocka_unit_test(formats),
       cmocka_unit_test(options_and_welding),
       cmocka_unit_test(bad_meshes),

@@ -17,6 +17,7 @@ struct tvWheel {
   uint32_t* tris;
   uint32_t nfaces;
   uint32_t* faces; /* slicing faces: 4 vertices each (tv_wheel_mesh_view) */
+  uint8_t* face_prism; /* per face (tv_wheel_mesh_view) */
   double* vert_phi;
   double* vert_rho;
   uint32_t nbins;

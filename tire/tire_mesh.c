@@ -165,6 +165,32 @@ static int flat_convex_quad(const double* v, const uint32_t* q) {
   return 1;
 }
 
+/* an edge along the axle (y): the same x and z at both ends */
+static int along_axle(const double* p, const double* q) {
+  return p[0] == q[0] && p[2] == q[2] && p[1] != q[1];
+}
+
+/* each face's prism code (tvMeshView): whether it is a parallelogram with two opposite edges
+ * along the axle over one span, which the slicer otherwise tests for every face of every query */
+static int build_prisms(tvWheel* w) {
+  w->face_prism = calloc(w->nfaces ? w->nfaces : 1, 1);
+  if (!w->face_prism) return TV_ERR_NOMEM;
+  for (uint32_t k = 0; k < w->nfaces; k++) {
+    const uint32_t* fv = w->faces + 4 * (size_t)k;
+    if (fv[3] == TV_MESH_NO_VERTEX) continue;
+    for (int e = 0; e < 2; e++) {
+      const double *pa0 = w->verts + 3 * (size_t)fv[e], *pa1 = w->verts + 3 * (size_t)fv[e + 1];
+      const double *pb0 = w->verts + 3 * (size_t)fv[e + 2];
+      const double* pb1 = w->verts + 3 * (size_t)fv[(e + 3) & 3];
+      if (along_axle(pa0, pa1) && along_axle(pb0, pb1) && pa1[1] == pb0[1] && pb1[1] == pa0[1]) {
+        w->face_prism[k] = (uint8_t)(1 + e);
+        break;
+      }
+    }
+  }
+  return TV_OK;
+}
+
 /* Faces for slicing: two triangles that share an edge (running opposite ways along it) and
  * form a flat convex quad are one face, so that a plane cuts one segment where it cut two (an
  * extruded tread is all such quads). A face lists its vertices around it in the triangles'
@@ -218,7 +244,7 @@ static int build_faces(tvWheel* w) {
   free(e);
   free(nb);
   free(used);
-  return TV_OK;
+  return build_prisms(w);
 }
 
 /* group the slicing faces by the angle of their centroid about the axle (y) */
@@ -526,6 +552,7 @@ int tv_wheel_mesh_view(const tvWheel* w, tvMeshView* view) {
   view->bin_start = w->bin_start;
   view->nfaces = w->nfaces;
   view->faces = w->faces;
+  view->face_prism = w->face_prism;
   view->bin_faces = w->bin_tris;
   view->bin_halfspan = w->bin_halfspan;
   view->nwide = w->nwide;

@@ -62,6 +62,7 @@ void tv_wheel_destroy(tvWheel* w) {
   free(w->verts);
   free(w->tris);
   free(w->faces);
+  free(w->face_prism);
   free(w->vert_phi);
   free(w->vert_rho);
   free(w->bin_start);

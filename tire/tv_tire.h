@@ -105,6 +105,8 @@ typedef struct tvMeshView {
   const uint32_t* tris; /* 3 per triangle */
   uint32_t nfaces;
   const uint32_t* faces;      /* 4 vertices per face, around it in the triangles' winding */
+  const uint8_t* face_prism;  /* per face: 1 + e when its edges e, e + 1 and e + 2, e + 3 (mod 4)
+                                 run along the axle over one span (an extruded tread's face), else 0 */
   const double* vert_phi;     /* angle of each vertex about the axle, rad */
   const double* vert_rho;     /* distance of each vertex from the axle, m */
   uint32_t nbins;             /* angular bins over [-pi, pi) */
