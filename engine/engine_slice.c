@@ -404,10 +404,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     if (zmin >= zcut) continue;
     const double* P[4];
     for (int v = 0; v < n; v++) P[v] = s->vert_uwz + 3 * (size_t)fv[v];
-    double wmin = P[0][1], wmax = P[0][1], umin = P[0][0], umax = P[0][0];
+    double umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
-      wmin = P[v][1] < wmin ? P[v][1] : wmin;
-      wmax = P[v][1] > wmax ? P[v][1] : wmax;
       umin = P[v][0] < umin ? P[v][0] : umin;
       umax = P[v][0] > umax ? P[v][0] : umax;
     }
@@ -418,10 +416,11 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
             (P[v][1] - P[0][1]) * (P[v + 1][0] - P[0][0]);
     if (!ax) nz = -nz;
     if (nz == 0.0) continue; /* vertical: no extent along any column */
-    if (wmin < wlo) wlo = wmin;
-    if (wmax > whi) whi = wmax;
     tvSliceFace* F = &s->face[nt++];
     face_slabs(P, n, F);
+    // the face's w range: its first and last vertex in the w order
+    if (F->w[0] < wlo) wlo = F->w[0];
+    if (F->w[F->nslab] > whi) whi = F->w[F->nslab];
     F->prism = mv.face_prism[s->cand[k]] != 0;
     if (F->prism) prism_range(mv.face_prism[s->cand[k]] - 1, P, &F->alo, &F->ahi);
     F->zmin = zmin;
