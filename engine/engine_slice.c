@@ -388,8 +388,10 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     // each vertex is transformed by the same arithmetic wherever it appears, so faces sharing
     // it see the same bits; most candidates lie wholly above zcut, so their lowest z first
     double zmin = INFINITY;
+    const double* P[4];
     for (int v = 0; v < n; v++) {
       double* c = s->vert_uwz + 3 * (size_t)fv[v];
+      P[v] = c;
       if (s->vert_stamp[fv[v]] != gen) {
         const double* p = mv.verts + 3 * (size_t)fv[v];
         double x = R[0] * p[0] + R[1] * p[1] + R[2] * p[2];
@@ -402,8 +404,6 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
       zmin = c[2] < zmin ? c[2] : zmin;
     }
     if (zmin >= zcut) continue;
-    const double* P[4];
-    for (int v = 0; v < n; v++) P[v] = s->vert_uwz + 3 * (size_t)fv[v];
     double umin = P[0][0], umax = P[0][0];
     for (int v = 1; v < n; v++) {
       umin = P[v][0] < umin ? P[v][0] : umin;
