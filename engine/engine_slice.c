@@ -386,7 +386,8 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
     const uint32_t* fv = mv.faces + 4 * (size_t)s->cand[k];
     int n = fv[3] == TV_MESH_NO_VERTEX ? 3 : 4;
     // each vertex is transformed by the same arithmetic wherever it appears, so faces sharing
-    // it see the same bits; most candidates lie wholly above zcut, so their lowest z first
+    // it see the same bits; a candidate wholly above zcut (about 1 in 6 on the grousered wheel)
+    // goes by its lowest z
     double zmin = INFINITY;
     const double* P[4];
     for (int v = 0; v < n; v++) {
