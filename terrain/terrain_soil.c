@@ -327,8 +327,10 @@ size_t tv_soil_deposit_work(const tvTerrain* t, const int32_t* box) {
   int32_t rg[4];
   slide_region(&t->grid, box, rg);
   if (rg[0] > rg[2] || rg[1] > rg[3]) return 1;
-  // a byte a cell over the region and a ring around it, and the 8 bytes a row's scan reads ahead
-  return mask_row(rg) * (size_t)(rg[3] - rg[1] + 3) + 8;
+  // a byte a cell over the region and a ring around it, the 8 bytes a row's scan reads ahead,
+  // and a byte a row (its flag)
+  size_t rows = (size_t)(rg[3] - rg[1] + 3);
+  return mask_row(rg) * rows + 8 + rows;
 }
 
 /* per soil id, what the slides need: rigid, and the largest step a cell keeps */
@@ -345,10 +347,11 @@ static void slide_soil(SlideSoil* ss, const tvSoilTable* tab, double cell, int i
 }
 
 /* the work mask: a state a cell over the slide region rg and a ring of fixed cells around it,
- * rows of `row` bytes (cell (rg[0], rg[1]) at at[row + 1]) */
+ * rows of `row` bytes (cell (rg[0], rg[1]) at at[row + 1]); and a flag a mask row, 0 where
+ * none of its cells is open */
 typedef struct SlideMask {
-  uint8_t* at;
-  size_t row;
+  uint8_t *at, *open;
+  size_t row, rows;
   int32_t rg[4];
 } SlideMask;
 
@@ -560,13 +563,18 @@ __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const 
   int32_t last = sl->ny - 1;
   double calm = sl->calm;
   uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * rw + 1;
+  uint8_t* fl = mk->open + (b0 - mk->rg[1] + 1);
   size_t row = (size_t)b0 * nx + (size_t)mk->rg[0];
   // the box grown to the takers: in x at each give, in y row by row (a taker at +x or +y lies
   // past the box's start, one at -x or -y before its end: the span is the box and a cell more)
   int32_t xlo = sl->box[0] - mk->rg[0], xhi = sl->box[2] - mk->rg[0];
   int32_t ylo = sl->box[1], yhi = sl->box[3];
   int moved = 0;
-  for (int32_t j = b0; j <= b1; j++, sr += rw, row += nx) {
+  for (int32_t j = b0; j <= b1; j++, sr += rw, row += nx, fl++) {
+    // a row none of whose cells is open is passed over: only a give in it or a row beside
+    // opens its cells again
+    if (!*fl) continue;
+    *fl = 0;
     // the cells' steps tested against the least any soil keeps first (most visited step
     // nowhere deeper), but in the grid's first and last rows; on its first and last columns
     // the test takes a cell of the row beside for the missing neighbour, which can only make
@@ -592,6 +600,7 @@ __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const 
       row_took |= took;
     }
     if (!row_took) continue;
+    fl[-1] = fl[0] = fl[1] = 1;
     moved = 1;
     if (row_took & 3 && j < ylo) ylo = j;
     if (row_took & 3 && j > yhi) yhi = j;
@@ -615,6 +624,8 @@ static void mask_init(SlideMask* mk, uint8_t* work, const int32_t* rg, const uin
   size_t r = mk->row, rows = (size_t)(rg[3] - rg[1] + 3);
   memset(work, MASK_FIXED, r);
   memset(work + (rows - 1) * r, MASK_FIXED, r + 8);
+  mk->open = work + rows * r + 8;
+  mk->rows = rows;
   for (size_t q = 1; q + 1 < rows; q++) {
     uint8_t* sr = work + q * r;
     sr[0] = MASK_FIXED;
@@ -678,12 +689,17 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   // A cell that gave nothing at its last visit, with it and its neighbours unchanged since,
   // would give nothing again: it is passed over; so is a cell that never gives (no data, rigid,
   // held), whatever its neighbours do
+  int32_t was[2] = {-1, -1};
   for (int s = 0; s < SLIDE_SWEEPS; s++) {
     int32_t a0 = sl.box[0] > 0 ? sl.box[0] - 1 : 0;
     int32_t a1 = sl.box[2] + 1 < g->nx ? sl.box[2] + 1 : g->nx - 1;
     int32_t b0 = sl.box[1] > 0 ? sl.box[1] - 1 : 0;
     int32_t b1 = sl.box[3] + 1 < g->ny ? sl.box[3] + 1 : g->ny - 1;
     SweepSpan sp = sweep_span(&sl, a0, a1, sl.mk ? sl.mk->rg[0] : 0);
+    // a row's flag speaks for the span's columns it was scanned over: a wider span takes in
+    // columns whose cells may be open, every row then flagged again
+    if (sl.mk && (a0 != was[0] || a1 != was[1])) memset(sl.mk->open, 1, sl.mk->rows);
+    was[0] = a0, was[1] = a1;
     // (the masked sweep made twice: with the soil ids, and for a terrain without them)
     int moved = !sl.mk ? sweep(&sl, sp, b0, b1)
                 : ids  ? sweep_masked(&sl, ids, sp, b0, b1)
