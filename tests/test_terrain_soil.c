@@ -347,6 +347,40 @@ static void deposit_same_as_plain_sweeps(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* the same bit for bit where the sweeps' span widens past a row that nothing near gave in: a
+ * tall pile at one end of a long deposit, a trace at its other end, and between them a steep
+ * cell just past the first sweep's columns, which the plain sweeps reach at the second */
+static void deposit_rows_same_as_plain_sweeps(void** state) {
+  (void)state;
+  tvError err;
+  enum { NX = 60, NY = 40 };
+  tvGrid g = {NX, NY, 0.01, 0, 0};
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  tv_soil_named("dry_sand", &tab.soil[0], &err);
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  assert_non_null(t);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  float* h = tv_terrain_heights(t);
+  uint8_t* ids = tv_terrain_layer(t, "soil_id", NULL);
+  h[25 * NX + 32] = 0.05f;
+  int64_t cells[2] = {10 * NX + 30, 30 * NX + 30};
+  double wts[2] = {1.0, 1e-6};
+  int32_t box[4] = {30, 10, 30, 30};
+  float* ref = malloc(sizeof(float) * NX * NY);
+  memcpy(ref, h, sizeof(float) * NX * NY);
+  plain_deposit(ref, ids, NX, NY, 0.01, &tab, cells, wts, 2, 1e-5, box, NULL, NULL);
+  uint8_t* work = malloc(tv_soil_deposit_work(t, box));
+  tv_soil_deposit(t, &tab, cells, wts, 2, 1e-5, box, NULL, NULL, work);
+  free(work);
+  // (the steep cell gave: the case is the one meant)
+  assert_true(ref[25 * NX + 32] < 0.05f);
+  assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * NX * NY);
+  free(ref);
+  tv_terrain_destroy(t);
+}
+
 /* the same bit for bit on a grid three words of the work mask wide (64 cells a word): a band
  * across the words' boundaries, two soils of different repose (the steeper one's cells are
  * tested against the gentler one's step first), rock, cells without data, held cells beside
@@ -521,6 +555,7 @@ int main(void) {
       cmocka_unit_test(deposit_work_mask_same_bits),
       cmocka_unit_test(deposit_same_as_plain_sweeps),
       cmocka_unit_test(deposit_same_as_plain_sweeps_wide),
+      cmocka_unit_test(deposit_rows_same_as_plain_sweeps),
       cmocka_unit_test(deposit_without_ids_same_as_plain_sweeps),
       cmocka_unit_test(state_same_as_lookups),
   };
