@@ -330,6 +330,7 @@ static void deposit_same_as_plain_sweeps(void** state) {
   double cw[3] = {1, 1, 1};
   size_t nc = 64 * 48;
   float* ref = malloc(sizeof(float) * nc);
+  float* was = malloc(sizeof(float) * nc);
   for (int pass = 0; pass < 6; pass++) {
     int c = pass % 2; /* the band, then a tall pile in the grid's corner */
     const int64_t* cl = c ? corner : cells;
@@ -337,12 +338,21 @@ static void deposit_same_as_plain_sweeps(void** state) {
     int nl = c ? 3 : n;
     int32_t box[4] = {c ? 0 : 18, c ? 0 : 20, c ? 1 : 37, c ? 1 : 21};
     memcpy(ref, h, sizeof(float) * nc);
+    memcpy(was, h, sizeof(float) * nc);
     plain_deposit(ref, ids, 64, 48, 0.01, &tab, cl, wl, nl, c ? 1e-5 : 2e-4, box, held, hb);
     uint8_t* work = malloc(tv_soil_deposit_work(t, box));
     tv_soil_deposit(t, &tab, cl, wl, nl, c ? 1e-5 : 2e-4, box, held, hb, work);
     free(work);
     assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * nc);
+    // the box given back and a cell around it hold every cell changed (the commit's tiles)
+    for (int j = 0; j < 48; j++)
+      for (int i = 0; i < 64; i++) {
+        size_t k = (size_t)j * 64 + (size_t)i;
+        if (memcmp(&was[k], &h[k], sizeof(float)) == 0) continue;
+        assert_true(i >= box[0] - 1 && i <= box[2] + 1 && j >= box[1] - 1 && j <= box[3] + 1);
+      }
   }
+  free(was);
   free(ref);
   tv_terrain_destroy(t);
 }

@@ -282,7 +282,8 @@ static void batch_commit_equals_serial(void** state) {
   tv_wheel_destroy(w);
 }
 
-/* tiles below their cells: the footprint's pruning would then miss ground */
+/* tiles not at their cells' maximum: below it the footprint's pruning would miss ground; above
+ * it a commit left a lowered cell's tile as it was, which a fresh build of the tiles would not */
 static int stale_tiles(const tvTerrain* t) {
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_layer_const(t, "height", NULL);
@@ -297,13 +298,13 @@ static int stale_tiles(const tvTerrain* t) {
           float v = h[(size_t)j * (size_t)g->nx + (size_t)i];
           m = v > m ? v : m;
         }
-      stale += tv_terrain_max_over(t, i0, j0, i1, j1) < (double)m;
+      stale += tv_terrain_max_over(t, i0, j0, i1, j1) != (double)m;
     }
   return stale;
 }
 
 /* a deep, slipping wheel bulldozing: its pushed soil slides past the rim, and the tiles cover
- * what the slides raised */
+ * what the slides raised and lowered */
 static void bulldozed_tiles(void** state) {
   (void)state;
   tvError err;

@@ -1611,7 +1611,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       }
     }
   }
-  int32_t i0 = changed[0] - 2, j0 = changed[1] - 2, i1 = changed[2] + 2, j1 = changed[3] + 2;
+  // (the slides' box holds their takers; a cell that gave lies in it or one cell outside)
+  int32_t i0 = changed[0] - 1, j0 = changed[1] - 1, i1 = changed[2] + 1, j1 = changed[3] + 1;
   if (shared)
     tv_terrain_refresh_tiles(t, i0, j0, i1, j1);
   else
