@@ -1509,10 +1509,11 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     memset(s->mark, 0, nb);
     // (the box and the mask as locals: the byte stores could alias them otherwise)
     uint8_t* mk = s->mark;
-    const int32_t bi0 = box[0], bj0 = box[1];
     const size_t bw = (size_t)(box[2] - box[0] + 1);
+    // (the box's corner taken off once: unsigned sums wrap back into the box)
+    const size_t corner = (size_t)box[1] * bw + (size_t)box[0];
     for (size_t q = 0; q < ncols; q++)
-      mk[(size_t)(cols[q].j - bj0) * bw + (size_t)(cols[q].i - bi0)] = 1;
+      mk[(size_t)cols[q].j * bw + (size_t)cols[q].i - corner] = 1;
     // what the deposits and their slides change, for the tiles (box stays the marks' frame)
     for (int e = 0; e < 4; e++) changed[e] = box[e];
     // (the rim, 2, only where a deposit goes there)
