@@ -330,6 +330,7 @@ static void deposit_same_as_plain_sweeps(void** state) {
   double cw[3] = {1, 1, 1};
   size_t nc = 64 * 48;
   float* ref = malloc(sizeof(float) * nc);
+  float* was = malloc(sizeof(float) * nc);
   for (int pass = 0; pass < 6; pass++) {
     int c = pass % 2; /* the band, then a tall pile in the grid's corner */
     const int64_t* cl = c ? corner : cells;
@@ -337,12 +338,55 @@ static void deposit_same_as_plain_sweeps(void** state) {
     int nl = c ? 3 : n;
     int32_t box[4] = {c ? 0 : 18, c ? 0 : 20, c ? 1 : 37, c ? 1 : 21};
     memcpy(ref, h, sizeof(float) * nc);
+    memcpy(was, h, sizeof(float) * nc);
     plain_deposit(ref, ids, 64, 48, 0.01, &tab, cl, wl, nl, c ? 1e-5 : 2e-4, box, held, hb);
     uint8_t* work = malloc(tv_soil_deposit_work(t, box));
     tv_soil_deposit(t, &tab, cl, wl, nl, c ? 1e-5 : 2e-4, box, held, hb, work);
     free(work);
     assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * nc);
+    // the box given back and a cell around it hold every cell changed (the commit's tiles)
+    for (int j = 0; j < 48; j++)
+      for (int i = 0; i < 64; i++) {
+        size_t k = (size_t)j * 64 + (size_t)i;
+        if (memcmp(&was[k], &h[k], sizeof(float)) == 0) continue;
+        assert_true(i >= box[0] - 1 && i <= box[2] + 1 && j >= box[1] - 1 && j <= box[3] + 1);
+      }
   }
+  free(was);
+  free(ref);
+  tv_terrain_destroy(t);
+}
+
+/* the same bit for bit where the sweeps' span widens past a row that nothing near gave in: a
+ * tall pile at one end of a long deposit, a trace at its other end, and between them a steep
+ * cell just past the first sweep's columns, which the plain sweeps reach at the second */
+static void deposit_rows_same_as_plain_sweeps(void** state) {
+  (void)state;
+  tvError err;
+  enum { NX = 60, NY = 40 };
+  tvGrid g = {NX, NY, 0.01, 0, 0};
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  tv_soil_named("dry_sand", &tab.soil[0], &err);
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  assert_non_null(t);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  float* h = tv_terrain_heights(t);
+  uint8_t* ids = tv_terrain_layer(t, "soil_id", NULL);
+  h[25 * NX + 32] = 0.05f;
+  int64_t cells[2] = {10 * NX + 30, 30 * NX + 30};
+  double wts[2] = {1.0, 1e-6};
+  int32_t box[4] = {30, 10, 30, 30};
+  float* ref = malloc(sizeof(float) * NX * NY);
+  memcpy(ref, h, sizeof(float) * NX * NY);
+  plain_deposit(ref, ids, NX, NY, 0.01, &tab, cells, wts, 2, 1e-5, box, NULL, NULL);
+  uint8_t* work = malloc(tv_soil_deposit_work(t, box));
+  tv_soil_deposit(t, &tab, cells, wts, 2, 1e-5, box, NULL, NULL, work);
+  free(work);
+  // (the steep cell gave: the case is the one meant)
+  assert_true(ref[25 * NX + 32] < 0.05f);
+  assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * NX * NY);
   free(ref);
   tv_terrain_destroy(t);
 }
@@ -521,6 +565,7 @@ int main(void) {
       cmocka_unit_test(deposit_work_mask_same_bits),
       cmocka_unit_test(deposit_same_as_plain_sweeps),
       cmocka_unit_test(deposit_same_as_plain_sweeps_wide),
+      cmocka_unit_test(deposit_rows_same_as_plain_sweeps),
       cmocka_unit_test(deposit_without_ids_same_as_plain_sweeps),
       cmocka_unit_test(state_same_as_lookups),
   };
