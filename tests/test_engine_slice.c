@@ -380,6 +380,28 @@ static size_t columns_match(const tvContactScratch* s, const tvContactScratch* r
   return nc;
 }
 
+/* one query by the fast path (scratch s) against the part-by-part reference (ref): the metrics
+ * within 1e-11 relative, the deepest point within 1e-12 m and every column (columns_match);
+ * returns the columns' count */
+static size_t matches_reference(const tvTerrain* t, const tvWheel* w, const tvPose* p,
+                                const tvContactOptions* o, tvContactScratch* s,
+                                tvContactScratch* ref) {
+  tvError err;
+  tvVolumeMetrics m, mr;
+  int rc = tv_contact_query(t, w, p, o, s, &m, &err);
+  if (rc != TV_OK) print_error("%s\n", err.msg);
+  assert_int_equal(rc, TV_OK);
+  assert_int_equal(tv_contact_query(t, w, p, o, ref, &mr, &err), TV_OK);
+  assert_true(mr.volume > 0);
+  double dm = metrics_diff(&m, &mr);
+  if (dm > 1e-11)
+    print_error("pose (%g, %g, %g) quat (%g, %g, %g, %g): relative difference %.3g\n", p->pos[0],
+                p->pos[1], p->pos[2], p->quat[0], p->quat[1], p->quat[2], p->quat[3], dm);
+  assert_true(dm <= 1e-11);
+  assert_abs(m.max_depth, mr.max_depth, 1e-12);
+  return columns_match(s, ref);
+}
+
 /* Inside the patch a plane's envelope is integrated cell by cell from prefix integrals, and runs
  * of such cells take their moments once; it must agree with integrating every part on its own
  * (the reference), column by column: the grousered wheel and the tessellated torus, yawed (rows
@@ -426,19 +448,7 @@ static void envelope_cells_match_parts(void** state) {
               // (the ground beside the holes)
               double z = tv_terrain_height_at(t, x + 0.09, y) + radius - sink[d];
               tvPose p = tv_pose_from_euler(x, y, z, roll[b], 0.29 * (a + 2 * b + 5 * d), yaw[a]);
-              tvVolumeMetrics m, mr;
-              int rc = tv_contact_query(t, w, &p, &o, s, &m, &err);
-              if (rc != TV_OK) print_error("%s\n", err.msg);
-              assert_int_equal(rc, TV_OK);
-              assert_int_equal(tv_contact_query(t, w, &p, &o, ref, &mr, &err), TV_OK);
-              assert_true(mr.volume > 0);
-              double dm = metrics_diff(&m, &mr);
-              if (dm > 1e-11)
-                print_error("wheel %d cell %g yaw %g roll %g: relative difference %.3g\n", wi,
-                            cells[c], yaw[a], roll[b], dm);
-              assert_true(dm <= 1e-11);
-              assert_abs(m.max_depth, mr.max_depth, 1e-12);
-              columns += (int)columns_match(s, ref);
+              columns += (int)matches_reference(t, w, &p, &o, s, ref);
             }
         tv_terrain_destroy(t);
       }
@@ -513,13 +523,7 @@ static void envelope_ends_on_cell_edges(void** state) {
     assert_non_null(ts[k]);
     for (int q = 0; q < 4; q++) {
       tvPose p = tv_pose_from_euler(q * h, 0.25 * q * h, 0.2 - 0.004 * (q + 1), 0.0, 0.0, 0.0);
-      tvVolumeMetrics mm, mr;
-      assert_int_equal(tv_contact_query(ts[k], w, &p, &o, s, &mm, &err), TV_OK);
-      assert_int_equal(tv_contact_query(ts[k], w, &p, &o, ref, &mr, &err), TV_OK);
-      assert_true(mr.volume > 0);
-      assert_true(metrics_diff(&mm, &mr) <= 1e-11);
-      assert_abs(mm.max_depth, mr.max_depth, 1e-12);
-      columns_match(s, ref);
+      matches_reference(ts[k], w, &p, &o, s, ref);
     }
     tv_terrain_destroy(ts[k]);
   }
@@ -584,16 +588,8 @@ static void envelope_over_the_border(void** state) {
       double x = across_y ? 0.01 * a : e, y = across_y ? e : -0.01 * a;
       double z = tv_terrain_height_at(t, x, y) + 0.25 - 0.02;
       tvPose p = tv_pose_from_euler(x, y, z, 0.05 * (a - 2), 0.3 * a, yaw[a]);
-      tvVolumeMetrics m, mr;
-      assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m, &err), TV_OK);
+      assert_true(matches_reference(t, w, &p, &o, s, ref) > 0);
       templated += s->tmpl_count > 0;
-      assert_int_equal(tv_contact_query(t, w, &p, &o, ref, &mr, &err), TV_OK);
-      assert_true(mr.volume > 0);
-      double dm = metrics_diff(&m, &mr);
-      if (dm > 1e-11) print_error("yaw %g side %d: relative difference %.3g\n", yaw[a], side, dm);
-      assert_true(dm <= 1e-11);
-      assert_abs(m.max_depth, mr.max_depth, 1e-12);
-      assert_true(columns_match(s, ref));
     }
   assert_true(templated >= 10);
   tv_terrain_destroy(t);
