@@ -235,15 +235,24 @@ static inline double normalize(double* v) {
  * squared distances from the axle, their roots (roots_lanes: sqrt in a loop of its own, since
  * it may set errno), the normals (normals_base; AVX2's sqrt_pd lets normals_avx2 fuse them). */
 #define GEO_LOOP static inline __attribute__((always_inline))
+
+/* a point's offset q = p - c less its part along the axle a: r = q - (q . a) a */
+GEO_LOOP void off_axle(double q0, double q1, double q2, double a0, double a1, double a2,
+                       double* r) {
+  double qa = q0 * a0 + q1 * a1 + q2 * a2;
+  r[0] = q0 - qa * a0;
+  r[1] = q1 - qa * a1;
+  r[2] = q2 - qa * a2;
+}
+
 GEO_LOOP void tread_dist2(size_t n, const double* restrict px, const double* restrict py,
                           const double* restrict pz, const double* c, const double* a,
                           double* restrict rr) {
   const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
   for (size_t q = 0; q < n; q++) {
-    double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
-    double qa = q0 * a0 + q1 * a1 + q2 * a2;
-    double r0 = q0 - qa * a0, r1 = q1 - qa * a1, r2 = q2 - qa * a2;
-    rr[q] = r0 * r0 + r1 * r1 + r2 * r2;
+    double r[3];
+    off_axle(px[q] - c0, py[q] - c1, pz[q] - c2, a0, a1, a2, r);
+    rr[q] = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
   }
 }
 
@@ -253,13 +262,12 @@ GEO_LOOP void tread_dirs(size_t n, const double* restrict px, const double* rest
                          double* restrict nz) {
   const double c0 = c[0], c1 = c[1], c2 = c[2], a0 = a[0], a1 = a[1], a2 = a[2];
   for (size_t q = 0; q < n; q++) {
-    double q0 = px[q] - c0, q1 = py[q] - c1, q2 = pz[q] - c2;
-    double qa = q0 * a0 + q1 * a1 + q2 * a2;
-    double r0 = q0 - qa * a0, r1 = q1 - qa * a1, r2 = q2 - qa * a2;
+    double r[3];
+    off_axle(px[q] - c0, py[q] - c1, pz[q] - c2, a0, a1, a2, r);
     double inv = 1.0 / rn[q];
-    nx[q] = -(r0 * inv);
-    ny[q] = -(r1 * inv);
-    nz[q] = -(r2 * inv);
+    nx[q] = -(r[0] * inv);
+    ny[q] = -(r[1] * inv);
+    nz[q] = -(r[2] * inv);
   }
 }
 
@@ -1512,8 +1520,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     const size_t bw = (size_t)(box[2] - box[0] + 1);
     // (the box's corner taken off once: unsigned sums wrap back into the box)
     const size_t corner = (size_t)box[1] * bw + (size_t)box[0];
-    for (size_t q = 0; q < ncols; q++)
-      mk[(size_t)cols[q].j * bw + (size_t)cols[q].i - corner] = 1;
+    for (size_t q = 0; q < ncols; q++) mk[(size_t)cols[q].j * bw + (size_t)cols[q].i - corner] = 1;
     // what the deposits and their slides change, for the tiles (box stays the marks' frame)
     for (int e = 0; e < 4; e++) changed[e] = box[e];
     // (the rim, 2, only where a deposit goes there)
