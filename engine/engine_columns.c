@@ -668,7 +668,9 @@ static void column_general(Row* w, Sums* a, int32_t i, double hr) {
     double cov = 1.0;
     if (qy > hw - ee || qy < -hw + ee) {
       cov = trapezoid_cdf(hw - qy, an->ex, an->ey) - trapezoid_cdf(-hw - qy, an->ex, an->ey);
-      if (!(cov > 0.0)) return;
+      // (an end within rounding of the cell's edge, as a wheel side on a cell boundary, is on
+      // it: the sliver past it, a share of 1e-17, would count as a column in contact)
+      if (!(cov > 1e-9)) return;
     }
     double c0 = dx * dx + dy * dy - qy * qy;
     double tt = an->p0 * an->p0 - c0;

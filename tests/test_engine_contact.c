@@ -488,6 +488,41 @@ static void threads_and_columns(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* a cylinder whose flat ends lie on cell edges (the test rig's bin: 5 mm cells, the wheel's
+ * sides at y = +-0.08 on the edges 62 cells from y0 = -0.23 and 30 from the top) gives columns
+ * only in the 32 rows between them: before the fix, the rows past each end took a sliver of
+ * rounding (a share of 1e-17) and counted as contact, which lengthened the patch in the force
+ * model to the wheel's whole rear */
+static void cylinder_end_on_cell_edge(void** state) {
+  (void)state;
+  tvWheel* w = cylinder(0.125, 0.16);
+  tvGrid g = {120, 92, 0.005, -0.225, -0.23};
+  tvError err;
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  assert_non_null(t);
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  int64_t columns = 0;
+  for (int k = 0; k < 40; k++) {
+    tvPose p = tv_pose_from_euler(0.0003 * k, 0.0, 0.105 - 0.0002 * k, 0, 0.1 * k, 0);
+    tvVolumeMetrics m;
+    assert_int_equal(tv_contact_query(t, w, &p, &o, s, &m, &err), TV_OK);
+    size_t n;
+    const tvContactColumn* c = tv_contact_columns(s, &n);
+    for (size_t q = 0; q < n; q++) {
+      double yc = g.y0 + (c[q].j + 0.5) * g.cell;
+      assert_true(fabs(yc) < 0.08);
+      assert_true(c[q].area > 1e-6 * g.cell * g.cell);
+    }
+    columns += (int64_t)n;
+  }
+  assert_true(columns > 40 * 32 * 10);
+  tv_contact_scratch_destroy(s);
+  tv_terrain_destroy(t);
+  tv_wheel_destroy(w);
+}
+
 /* a batch gives each query's own result */
 static void batch_equals_single(void** state) {
   (void)state;
@@ -555,6 +590,7 @@ int main(void) {
       cmocka_unit_test(lane_cuts_keep_bits),
       cmocka_unit_test(lane_clip_matches_rows),
       cmocka_unit_test(threads_and_columns),
+      cmocka_unit_test(cylinder_end_on_cell_edge),
       cmocka_unit_test(batch_equals_single),
       cmocka_unit_test(bad_input),
   };

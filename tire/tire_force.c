@@ -1239,12 +1239,32 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
     }
 }
 
-/* The cells that can take a wheel's slip transport: the band across the track 0.6 R behind the
- * axle (ahead when braking), two cells deep and as wide as the wheel, a parallelogram whose
- * bounding box (in cells, clamped to the grid) is bb = {i0, j0, i1, j1} */
-static void band_box(const tvGrid* g, const double* c, const Kin* kin, double radius, double hw,
+/* Where a wheel's slip transport goes: a band across the track behind the axle (ahead when
+ * braking), as wide as the wheel, from d[0] to d[1] along the track. It starts where the tread
+ * has risen above the undisturbed surface by the wheel's sinkage below it (so the soil's layer,
+ * up to about that thick, stays clear of the tread that threw it: riding on it would carry part
+ * of the load and lengthen the patch), and at least 0.6 R back; it is 0.08 R deep, at least two
+ * cells: a length of the wheel, not of the grid, so the pile converges as the cells shrink. The
+ * sinkage comes from the columns and the undisturbed surface, which no commit changes. */
+static void band_extent(const tvTerrain* t, const tvWheel* w, const tvContactColumn* cols,
+                        size_t ncols, double* d) {
+  const tvGrid* g = tv_terrain_grid(t);
+  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+  double R = w->radius, sink = 0.0;
+  for (size_t q = 0; h0 && q < ncols; q++) {
+    double z = (double)h0[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] - cols[q].z_low;
+    sink = z > sink ? z : sink;
+  }
+  double rise = fmin(2.0 * sink, R);
+  d[0] = fmax(0.6 * R, sqrt(rise * (2.0 * R - rise)));
+  d[1] = d[0] + fmax(2.0 * g->cell, 0.08 * R);
+}
+
+/* the band's cells: a parallelogram whose bounding box (in cells, clamped to the grid) is
+ * bb = {i0, j0, i1, j1} */
+static void band_box(const tvGrid* g, const double* c, const Kin* kin, const double* d, double hw,
                      int32_t* bb) {
-  double sgn = kin->slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * radius, d1 = d0 + 2.0 * g->cell;
+  double sgn = kin->slip >= 0 ? -1.0 : 1.0, d0 = d[0], d1 = d[1];
   double ext = d1 + hw + g->cell;
   int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
           a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
@@ -1553,10 +1573,12 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         grow_box(changed, dbox);
       }
     }
-    // transported soil (slip) in a band across the track 0.6 R behind the axle (ahead when
-    // braking): far enough that the tread, 0.2 R above its lowest point there, clears it
+    // transported soil (slip) in a band across the track behind the axle (ahead when
+    // braking), where the tread clears it (band_extent)
     if (transported > 0) {
-      double sgn = kin.slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * w->radius, d1 = d0 + 2.0 * g->cell;
+      double band[2];
+      band_extent(t, w, cols, ncols, band);
+      double sgn = kin.slip >= 0 ? -1.0 : 1.0, d0 = band[0], d1 = band[1];
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
               a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
@@ -1567,7 +1589,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       int64_t nb_ = (int64_t)(b1 < g->ny - 1 ? b1 : g->ny - 1) - (b0i > 0 ? b0i : 0) + 1;
       size_t rim_max = na > 0 && nb_ > 0 ? (size_t)na * (size_t)nb_ : 0;
       int32_t bb[4];
-      band_box(g, c, &kin, w->radius, hw, bb);
+      band_box(g, c, &kin, band, hw, bb);
       a0 = bb[0], b0i = bb[1], a1 = bb[2], b1 = bb[3];
       size_t need = a1 >= a0 && b1 >= b0i ? (size_t)(a1 - a0 + 1) * (size_t)(b1 - b0i + 1) : 0;
       if (grow((void**)&s->rim, &s->rim_cap, need, sizeof(int64_t)) ||
@@ -1663,7 +1685,9 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
   int32_t box[4];
-  band_box(g, pose->pos, &kin, w->radius, w->halfw, box);
+  double band[2];
+  band_extent(t, w, cols, ncols, band);
+  band_box(g, pose->pos, &kin, band, w->halfw, box);
   for (size_t q = 0; q < ncols; q++) {
     if (cols[q].i < box[0]) box[0] = cols[q].i;
     if (cols[q].j < box[1]) box[1] = cols[q].j;
