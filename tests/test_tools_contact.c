@@ -170,12 +170,39 @@ static void bad_input(void** state) {
   unlink(novert);
 }
 
+/* `terravol bench --json`: one entry per thread count with the keys the issue names; the
+ * thread counts' runs are paired, so the first count's speedup is its own time over itself,
+ * exactly 1, and the second's a positive ratio; bad options are one-line errors */
+static void bench_json(void** state) {
+  (void)state;
+  char out[8192], err[4096];
+  int rc = run("bench --only torus_upright_1cm --threads 1,2 --repeat 3 --seconds 0.01 --json", out,
+               sizeof out, err, sizeof err);
+  assert_int_equal(rc, 0);
+  const char* keys[] = {"\"workloads\"", "\"name\":\"torus_upright_1cm\"", "\"threads\":1",
+                        "\"threads\":2", "\"queries_per_s\"", "\"columns_per_s\"",
+                        "\"us_per_query\"", "\"us_per_query_min\""};
+  for (size_t k = 0; k < sizeof keys / sizeof keys[0]; k++) assert_non_null(strstr(out, keys[k]));
+  const char* a = strstr(out, "\"speedup_vs_first\":");
+  assert_non_null(a);
+  assert_true(strtod(a + strlen("\"speedup_vs_first\":"), NULL) == 1.0);
+  const char* b = strstr(a + 1, "\"speedup_vs_first\":");
+  assert_non_null(b);
+  double s2 = strtod(b + strlen("\"speedup_vs_first\":"), NULL);
+  assert_true(s2 > 0.0 && s2 < 100.0);
+  rc = run("bench --threads 0", out, sizeof out, err, sizeof err);
+  assert_true(rc != 0);
+  assert_int_equal(lines(err), 1);
+  assert_non_null(strstr(err, "--threads"));
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(json_keys_and_closed_form),
       cmocka_unit_test(threads_same_bytes),
       cmocka_unit_test(depth_buffer_csv),
       cmocka_unit_test(bad_input),
+      cmocka_unit_test(bench_json),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -9,6 +9,10 @@
  *   columns_per_s  footprint columns examined per second
  *   us_per_query   wall time per query (1e6 / queries_per_s)
  *   us_per_query_min  the fastest of the timed runs (the least disturbed on a shared machine)
+ *   speedup_vs_first  the first thread count's time over this one's, run against run: the
+ *                     counts take turns, one timed run each a round, and this is the median
+ *                     over the rounds (a pair of runs sees about the same load on a shared
+ *                     machine; the ratio of two medians taken minutes apart need not)
  * The batch workload is one rover step: six grousered wheels at 5 mm in one tv_contact_batch
  * call, spread over the T threads; its "query" is the whole step.
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
@@ -56,7 +60,8 @@ static void usage(FILE* f) {
           "usage: terravol bench [--threads N[,M...]] [--repeat R] [--seconds S] [--only NAME]\n"
           "                      [--meshes DIR] [--json]\n"
           "  default threads 1,2; each figure is the median of R (default 5) timed runs of about\n"
-          "  S (default 0.2) seconds each\n");
+          "  S (default 0.2) seconds each, the thread counts taking turns run by run; speedup is\n"
+          "  the median over those rounds of the first count's time over this one's\n");
 }
 
 static int cmp_d(const void* a, const void* b) {
@@ -223,58 +228,104 @@ static int one_pass(Bench* b, tvError* err) {
   return 0;
 }
 
-static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl,
-                        const tvPose* poses, int threads, int repeat, double seconds, Result* res,
-                        tvError* err) {
-  Bench b;
-  memset(&b, 0, sizeof b);
-  b.t = t;
-  b.w = w;
-  b.wl = wl;
-  b.poses = poses;
-  b.threads = threads;
-  b.tab.count = 1;
-  tv_soil_named("dry_sand", &b.tab.soil[0], err);
-  int rc = 0;
+/* a workload's state for one thread count: its scratch (and the step workloads' terrain
+ * copies), warmed up, with the passes per timed run that make a run last about `seconds` */
+static int bench_open(Bench* b, const tvTerrain* t, const tvWheel* w, const Workload* wl,
+                      const tvPose* poses, int threads, double seconds, int* passes,
+                      int64_t* cols_per_pass, tvError* err) {
+  memset(b, 0, sizeof *b);
+  b->t = t;
+  b->w = w;
+  b->wl = wl;
+  b->poses = poses;
+  b->threads = threads;
+  b->tab.count = 1;
+  int rc = tv_soil_named("dry_sand", &b->tab.soil[0], err) != TV_OK;
   for (int k = 0; k < 16; k++) {
-    b.sc[k] = tv_contact_scratch_create();
-    b.fs[k] = tv_force_scratch_create();
+    b->sc[k] = tv_contact_scratch_create();
+    b->fs[k] = tv_force_scratch_create();
+    if (!b->sc[k] || !b->fs[k]) rc = tv_error_set(err, TV_ERR_NOMEM, "bench: out of memory");
   }
   if (wl->step)
-    for (int k = 0; k < (wl->batch ? 1 : threads); k++) {
-      b.tt[k] = tv_terrain_clone(t, err);
-      if (!b.tt[k] || tv_soil_prepare(b.tt[k], err) != TV_OK) rc = -1;
+    for (int k = 0; k < (wl->batch ? 1 : threads) && !rc; k++) {
+      b->tt[k] = tv_terrain_clone(t, err);
+      if (!b->tt[k] || tv_soil_prepare(b->tt[k], err) != TV_OK) rc = -1;
     }
   // warm-up: grow every scratch; then passes per run so one run lasts about `seconds`
-  if (!rc) rc = one_pass(&b, err);
-  int64_t cols_per_pass = b.columns;
-  int passes = 1;
+  if (!rc) rc = one_pass(b, err);
+  *cols_per_pass = b->columns;
+  *passes = 1;
   while (!rc) {
     double a = tv_now();
-    for (int p = 0; p < passes && !rc; p++) rc = one_pass(&b, err);
-    if (tv_now() - a >= seconds || passes >= (1 << 20)) break;
-    passes *= 2;
+    for (int p = 0; p < *passes && !rc; p++) rc = one_pass(b, err);
+    if (tv_now() - a >= seconds || *passes >= (1 << 20)) break;
+    *passes *= 2;
   }
-  double* us = malloc(sizeof(double) * (size_t)repeat);
-  for (int r = 0; r < repeat && !rc; r++) {
-    double a = tv_now();
-    for (int p = 0; p < passes && !rc; p++) rc = one_pass(&b, err);
-    us[r] = (tv_now() - a) * 1e6 / ((double)passes * NPOSES);
-  }
-  if (!rc) {
-    qsort(us, (size_t)repeat, sizeof(double), cmp_d);
-    double med = repeat % 2 ? us[repeat / 2] : 0.5 * (us[repeat / 2 - 1] + us[repeat / 2]);
-    res->us = med;
-    res->us_min = us[0];
-    res->qps = 1e6 / med;
-    res->cps = res->qps * (double)cols_per_pass / NPOSES;
-  }
-  free(us);
+  return rc;
+}
+
+/* one timed run of `passes` passes: microseconds per query (0 on failure) */
+static double bench_run(Bench* b, int passes, tvError* err) {
+  double a = tv_now();
+  for (int p = 0; p < passes; p++)
+    if (one_pass(b, err)) return 0;
+  return (tv_now() - a) * 1e6 / ((double)passes * NPOSES);
+}
+
+static void bench_close(Bench* b) {
   for (int k = 0; k < 16; k++) {
-    tv_contact_scratch_destroy(b.sc[k]);
-    tv_force_scratch_destroy(b.fs[k]);
-    tv_terrain_destroy(b.tt[k]);
+    tv_contact_scratch_destroy(b->sc[k]);
+    tv_force_scratch_destroy(b->fs[k]);
+    tv_terrain_destroy(b->tt[k]);
   }
+}
+
+static double median(double* v, int n) {
+  qsort(v, (size_t)n, sizeof(double), cmp_d);
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+/* A workload at every thread count, in rounds: each round times one run of each count in
+ * turn, so that a run and the one it is compared with see the same load on a shared machine.
+ * Per count: the median and the fastest run, and the median over the rounds of the first
+ * count's time over this one's (the speedup, paired round by round). */
+static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl,
+                        const tvPose* poses, const int* threads, int nthreads, int repeat,
+                        double seconds, Result* res, double* speedup, tvError* err) {
+  Bench* b = calloc((size_t)nthreads, sizeof(Bench));
+  int* passes = calloc((size_t)nthreads, sizeof(int));
+  int64_t* cols = calloc((size_t)nthreads, sizeof(int64_t));
+  double* us = calloc((size_t)nthreads * (size_t)repeat, sizeof(double));
+  double* ratio = calloc((size_t)repeat, sizeof(double));
+  int rc = !b || !passes || !cols || !us || !ratio
+               ? tv_error_set(err, TV_ERR_NOMEM, "bench: out of memory")
+               : 0;
+  int opened = 0;
+  for (; opened < nthreads && !rc; opened++)
+    rc = bench_open(&b[opened], t, w, wl, poses, threads[opened], seconds, &passes[opened],
+                    &cols[opened], err);
+  for (int r = 0; r < repeat && !rc; r++)
+    for (int q = 0; q < nthreads && !rc; q++) {
+      us[(size_t)q * repeat + r] = bench_run(&b[q], passes[q], err);
+      if (!(us[(size_t)q * repeat + r] > 0)) rc = -1;
+    }
+  for (int q = 0; q < nthreads && !rc; q++) {
+    double* u = us + (size_t)q * repeat;
+    for (int r = 0; r < repeat; r++) ratio[r] = us[r] / u[r];
+    speedup[q] = median(ratio, repeat);
+    double fastest = u[0];
+    for (int r = 1; r < repeat; r++) fastest = u[r] < fastest ? u[r] : fastest;
+    res[q].us = median(u, repeat);
+    res[q].us_min = fastest;
+    res[q].qps = 1e6 / res[q].us;
+    res[q].cps = res[q].qps * (double)cols[q] / NPOSES;
+  }
+  for (int q = 0; q < opened; q++) bench_close(&b[q]);
+  free(b);
+  free(passes);
+  free(cols);
+  free(us);
+  free(ratio);
   return rc;
 }
 
@@ -332,8 +383,8 @@ int tv_cmd_bench(int argc, char** argv) {
   }
   json_t* list = json_array();
   if (!as_json)
-    printf("%-28s %7s %12s %14s %12s %12s\n", "workload", "threads", "queries/s", "columns/s",
-           "us/query", "best us");
+    printf("%-28s %7s %12s %14s %12s %12s %9s\n", "workload", "threads", "queries/s", "columns/s",
+           "us/query", "best us", "speedup");
   tvTerrain* terr[2] = {NULL, NULL}; /* 1 cm and 5 mm */
   int found = 0;
   for (size_t k = 0; k < sizeof workloads / sizeof workloads[0]; k++) {
@@ -359,26 +410,27 @@ int tv_cmd_bench(int argc, char** argv) {
     if (!w) return tv_fail("bench", &err);
     tvPose poses[NPOSES];
     make_poses(terr[ti], w, wl, poses);
-    double base = 0;
+    Result res[8];
+    double speedup[8];
+    if (run_workload(terr[ti], w, wl, poses, threads, nthreads, (int)repeat, seconds, res, speedup,
+                     &err)) {
+      tv_wheel_destroy(w);
+      return tv_fail("bench", &err);
+    }
     for (int q = 0; q < nthreads; q++) {
-      Result r = {0, 0, 0, 0};
-      if (run_workload(terr[ti], w, wl, poses, threads[q], (int)repeat, seconds, &r, &err)) {
-        tv_wheel_destroy(w);
-        return tv_fail("bench", &err);
-      }
-      if (q == 0) base = r.us;
+      const Result* r = &res[q];
       json_t* o = json_object();
       json_object_set_new(o, "name", json_string(wl->name));
       json_object_set_new(o, "threads", json_integer(threads[q]));
-      json_object_set_new(o, "queries_per_s", json_real(r.qps));
-      json_object_set_new(o, "columns_per_s", json_real(r.cps));
-      json_object_set_new(o, "us_per_query", json_real(r.us));
-      json_object_set_new(o, "us_per_query_min", json_real(r.us_min));
-      json_object_set_new(o, "speedup_vs_first", json_real(base / r.us));
+      json_object_set_new(o, "queries_per_s", json_real(r->qps));
+      json_object_set_new(o, "columns_per_s", json_real(r->cps));
+      json_object_set_new(o, "us_per_query", json_real(r->us));
+      json_object_set_new(o, "us_per_query_min", json_real(r->us_min));
+      json_object_set_new(o, "speedup_vs_first", json_real(speedup[q]));
       json_array_append_new(list, o);
       if (!as_json)
-        printf("%-28s %7d %12.0f %14.4g %12.3f %12.3f\n", wl->name, threads[q], r.qps, r.cps, r.us,
-               r.us_min);
+        printf("%-28s %7d %12.0f %14.4g %12.3f %12.3f %9.2f\n", wl->name, threads[q], r->qps,
+               r->cps, r->us, r->us_min, speedup[q]);
       fflush(stdout);
     }
     tv_wheel_destroy(w);
