@@ -598,6 +598,65 @@ static void envelope_over_the_border(void** state) {
   tv_contact_scratch_destroy(s);
 }
 
+/* a batch of mixed wheels (grousered mesh in both modes, cylinder, torus), one of them above
+ * the ground, on rough ground with columns and the hypervolume asked for: on 1, 2 and 3 threads
+ * (the rows of all the queries shared out as one list) every result and every column equals
+ * the single query's, to the bit; a bad pose fails the batch naming its wheel */
+static void batch_of_mixed_wheels(void** state) {
+  (void)state;
+  tvGrid g = {400, 400, 0.005, -1.0, -1.0};
+  tvRoughSpec rs = {0.0, 0.005, 0.5, 4, 0.5, 11};
+  tvError err;
+  tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(t);
+  tvWheel* env = mesh(GROUSER, TV_MESH_ENVELOPE);
+  tvWheel* sol = mesh(GROUSER, TV_MESH_SOLID);
+  tvWheel* cyl = tv_wheel_create_cylinder(0.25, 0.4, &err);
+  tvWheel* tor = tv_wheel_create_torus(0.25, 0.1, &err);
+  assert_non_null(cyl);
+  assert_non_null(tor);
+  const tvWheel* ws[6] = {env, cyl, sol, tor, env, env};
+  tvPose poses[6];
+  for (int k = 0; k < 6; k++)
+    poses[k] = tv_pose_from_euler(-0.6 + 0.24 * k, 0.1 * (k % 3) - 0.1, 0.23, 0.02 * k, 0.3 * k,
+                                  0.05 * k);
+  poses[4].pos[2] = 0.4; /* above the ground */
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  o.exponent = 1.1;
+  tvContactScratch* one = tv_contact_scratch_create();
+  tvContactScratch* sc[6];
+  for (int k = 0; k < 6; k++) sc[k] = tv_contact_scratch_create();
+  for (int threads = 1; threads <= 3; threads++) {
+    tvVolumeMetrics out[6];
+    assert_int_equal(tv_contact_batch(t, 6, ws, poses, &o, sc, threads, out, &err), TV_OK);
+    for (int k = 0; k < 6; k++) {
+      tvVolumeMetrics m;
+      assert_int_equal(tv_contact_query(t, ws[k], &poses[k], &o, one, &m, &err), TV_OK);
+      assert_memory_equal(&m, &out[k], sizeof m);
+      assert_true(k == 4 ? m.volume == 0 : m.volume > 1e-4);
+      size_t n1, n2;
+      const tvContactColumn* c1 = tv_contact_columns(one, &n1);
+      const tvContactColumn* c2 = tv_contact_columns(sc[k], &n2);
+      assert_int_equal(n1, n2);
+      if (n1) assert_memory_equal(c1, c2, n1 * sizeof *c1);
+    }
+  }
+  tvPose bad[6];
+  memcpy(bad, poses, sizeof bad);
+  bad[3].pos[0] = NAN;
+  tvVolumeMetrics out[6];
+  assert_true(tv_contact_batch(t, 6, ws, bad, &o, sc, 2, out, &err) != TV_OK);
+  assert_non_null(strstr(err.msg, "wheel 3"));
+  for (int k = 0; k < 6; k++) tv_contact_scratch_destroy(sc[k]);
+  tv_contact_scratch_destroy(one);
+  tv_wheel_destroy(env);
+  tv_wheel_destroy(sol);
+  tv_wheel_destroy(cyl);
+  tv_wheel_destroy(tor);
+  tv_terrain_destroy(t);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -614,6 +673,7 @@ int main(void) {
       cmocka_unit_test(envelope_over_the_border),
       cmocka_unit_test(envelope_ends_on_cell_edges),
       cmocka_unit_test(normal_on_tilted_plane),
+      cmocka_unit_test(batch_of_mixed_wheels),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
