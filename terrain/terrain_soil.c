@@ -447,62 +447,67 @@ static inline int calm_at(const float* h, size_t k, size_t nx, double hk, double
   return hk - lo <= c;
 }
 
-/* the slide from the visited cell (height *hk, *dk the same as a double) to its neighbour m,
- * as slide_to, m's state in the mask `sm` (fixed: held, known rigid, or off the grid, where m
- * is not read). Returns whether it gave. (The visited cell's height stays in *hk until its
- * visit ends; its sweep grows the box.) */
-__attribute__((always_inline)) static inline int slide_masked(Slides* sl, const uint8_t* ids,
-                                                              float* hk, double* dk, size_t m,
-                                                              double limit, double over,
-                                                              uint8_t sm) {
-  float* h = sl->h;
-  if (sm == MASK_FIXED) return 0;
-  double step = *dk - (double)h[m];
-  if (!(step > over) || sl->ss.rigid[ids ? ids[m] : 0]) return 0;
-  float move = (float)(0.5 * (step - limit));
-  *hk -= move;
-  *dk = *hk;
-  h[m] += move;
-  return 1;
-}
-
-/* a neighbour m of cell k (its state *sm) after k gave: a taker steps deeper to each of its
- * neighbours, to be visited again; another steps deeper only to k, and is to be visited again
- * only when that step is now deeper than any soil keeps */
-static inline void mark_neighbour(const Slides* sl, uint8_t* sm, int took, size_t m, float hk) {
-  if (took)
-    *sm = MASK_OPEN;
-  else if (*sm == MASK_SETTLED && (double)sl->h[m] - (double)hk > sl->calm)
-    *sm = MASK_OPEN;
-}
-
-/* One visit with the work mask past the calm test: cell k of the grid, its state *sc in the
- * mask. Its slides as visit's (the mask's ring stands for the grid's edges: the sweeps never
- * come within two cells of the region's other edges); then its neighbours' states when it
- * gave, its own when it did not. Returns the neighbours that took, a bit each (+x, -x, +y,
- * -y). */
-static inline int visit_masked(Slides* sl, const uint8_t* ids, uint8_t* sc, size_t k) {
-  size_t nx = (size_t)sl->nx, r = sl->mk->row;
-  float hk = sl->h[k];
-  uint8_t id = ids ? ids[k] : 0;
-  if (!isfinite(hk) || sl->ss.rigid[id]) {
+/* One visit of an open cell with the work mask: the cell at hp (its soil id at idp, NULL: no
+ * ids; its state at sc), its neighbours hp[dh[e]] with states sc[dm[e]] in the slides' order
+ * (+x, -x, +y, -y). Its slides as visit's, each seeing the height the ones before left (the
+ * mask's ring stands for the grid's edges); then its neighbours' states when it gave, its own
+ * when it did not. Returns the neighbours that took, a bit each. Edge (the grid's first or last
+ * row): a neighbour is read only where its state lets it take; elsewhere every neighbour is
+ * read, and the steps tested against the least any soil keeps first (most visited cells step
+ * nowhere deeper; on the grid's first and last columns the test takes a cell of the row beside
+ * for the missing neighbour, which can only make the lowest lower: a cell it finds calm is
+ * calm; no data among the neighbours but the first is passed over, it fails every test in the
+ * slides). */
+__attribute__((always_inline)) static inline int visit_open(float* hp, uint8_t* sc,
+                                                            const uint8_t* idp,
+                                                            const ptrdiff_t* dh,
+                                                            const ptrdiff_t* dm,
+                                                            const SlideSoil* ss, double calm,
+                                                            int edge) {
+  float hk = hp[0];
+  if (!edge) {
+    float lo = hp[dh[0]];
+    for (int e = 1; e < 4; e++) lo = hp[dh[e]] < lo ? hp[dh[e]] : lo;
+    if ((double)hk - (double)lo <= calm) {
+      *sc = MASK_SETTLED;
+      return 0;
+    }
+  }
+  uint8_t id = idp ? idp[0] : 0;
+  if (!isfinite(hk) || ss->rigid[id]) {
     *sc = MASK_FIXED;
     return 0;
   }
-  double limit = sl->ss.limit[id], over = sl->ss.over[id], dk = hk;
-  int took = slide_masked(sl, ids, &hk, &dk, k + 1, limit, over, sc[1]);
-  took |= slide_masked(sl, ids, &hk, &dk, k - 1, limit, over, sc[-1]) << 1;
-  took |= slide_masked(sl, ids, &hk, &dk, k + nx, limit, over, sc[r]) << 2;
-  took |= slide_masked(sl, ids, &hk, &dk, k - nx, limit, over, sc[-(ptrdiff_t)r]) << 3;
+  // the slides in turn: past a fixed neighbour (held, rigid as seen before, off the grid) and
+  // a rigid one; half the excess over the repose step moves down
+  double limit = ss->limit[id], over = ss->over[id], dk = hk;
+  int took = 0;
+  for (int e = 0; e < 4; e++) {
+    if (edge && sc[dm[e]] == MASK_FIXED) continue;
+    float hm = hp[dh[e]];
+    double step = dk - (double)hm;
+    if (!(step > over) || sc[dm[e]] == MASK_FIXED || ss->rigid[idp ? idp[dh[e]] : 0]) continue;
+    float move = (float)(0.5 * (step - limit));
+    hk -= move;
+    dk = hk;
+    hp[dh[e]] = hm + move;
+    took |= 1 << e;
+  }
   if (!took) {
     *sc = MASK_SETTLED;
     return 0;
   }
-  sl->h[k] = hk;
-  mark_neighbour(sl, sc + 1, took & 1, k + 1, hk);
-  mark_neighbour(sl, sc - 1, took & 2, k - 1, hk);
-  mark_neighbour(sl, sc + r, took & 4, k + nx, hk);
-  mark_neighbour(sl, sc - r, took & 8, k - nx, hk);
+  hp[0] = hk;
+  // a taker steps deeper to each of its neighbours: to be visited again; another neighbour
+  // steps deeper only to this cell, and is to be visited again only when that step is now
+  // deeper than any soil keeps
+  for (int e = 0; e < 4; e++) {
+    uint8_t* sm = sc + dm[e];
+    if (took >> e & 1)
+      *sm = MASK_OPEN;
+    else if (*sm == MASK_SETTLED && (double)hp[dh[e]] - dk > calm)
+      *sm = MASK_OPEN;
+  }
   return took;
 }
 
@@ -550,55 +555,67 @@ static inline uint32_t pass_over(const uint8_t* sr, uint32_t o) {
 #endif
 }
 
+/* One row's visits in a sweep with the work mask: the open cells of the span a0 to a1 (mask
+ * offsets; its states sr, its heights hr and soil ids ir at offset 0), in order (a cell a visit
+ * opens ahead of the next is visited too); *xlo, *xhi grown to the takers' columns. Returns
+ * the neighbours that took, a bit each, over the row. */
+__attribute__((always_inline)) static inline int sweep_row(float* hr, uint8_t* sr,
+                                                           const uint8_t* ir, uint32_t a0,
+                                                           uint32_t a1, const ptrdiff_t* dh,
+                                                           const ptrdiff_t* dm,
+                                                           const SlideSoil* ss, double calm,
+                                                           int32_t* xlo, int32_t* xhi, int edge) {
+  int row_took = 0;
+  for (uint32_t o = a0; o <= a1;) {
+    if (sr[o] != MASK_OPEN) {
+      o += pass_over(sr, o);
+      continue;
+    }
+    int took = visit_open(hr + o, sr + o, ir ? ir + o : NULL, dh, dm, ss, calm, edge);
+    int32_t x = (int32_t)o++;
+    if (!took) continue;
+    row_took |= took;
+    // the takers lie a column at most from the giver: only a giver within two columns of the
+    // span's ends can reach past the box (which starts a column inside them)
+    if (x > (int32_t)a0 + 1 && x + 1 < (int32_t)a1) continue;
+    if (took & 1 && x + 1 > *xhi) *xhi = x + 1;
+    if (took & 2 && x - 1 < *xlo) *xlo = x - 1;
+    if (took & 12 && x > *xhi) *xhi = x;
+    if (took & 12 && x < *xlo) *xlo = x;
+  }
+  return row_took;
+}
+
 /* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
- * open, in order (a cell a visit opens ahead of the next is visited too). Returns whether any
- * gave. */
+ * open, in order. Returns whether any gave. */
 __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const uint8_t* ids,
                                                               SweepSpan sp, int32_t b0,
                                                               int32_t b1) {
   const SlideMask* mk = sl->mk;
-  const float* h = sl->h;
-  size_t nx = (size_t)sl->nx, rw = mk->row;
+  const SlideSoil* ss = &sl->ss;
+  ptrdiff_t nx = sl->nx, rw = (ptrdiff_t)mk->row;
+  const ptrdiff_t dh[4] = {1, -1, nx, -nx}, dm[4] = {1, -1, rw, -rw};
   uint32_t a0 = (uint32_t)sp.a0, a1 = (uint32_t)sp.a1;
   int32_t last = sl->ny - 1;
   double calm = sl->calm;
-  uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * rw + 1;
+  uint8_t* sr = mk->at + (size_t)(b0 - mk->rg[1] + 1) * (size_t)rw + 1;
   uint8_t* fl = mk->open + (b0 - mk->rg[1] + 1);
-  size_t row = (size_t)b0 * nx + (size_t)mk->rg[0];
+  size_t row = (size_t)b0 * (size_t)nx + (size_t)mk->rg[0];
   // the box grown to the takers: in x at each give, in y row by row (a taker at +x or +y lies
   // past the box's start, one at -x or -y before its end: the span is the box and a cell more)
   int32_t xlo = sl->box[0] - mk->rg[0], xhi = sl->box[2] - mk->rg[0];
   int32_t ylo = sl->box[1], yhi = sl->box[3];
   int moved = 0;
-  for (int32_t j = b0; j <= b1; j++, sr += rw, row += nx, fl++) {
+  for (int32_t j = b0; j <= b1; j++, sr += rw, row += (size_t)nx, fl++) {
     // a row none of whose cells is open is passed over: only a give in it or a row beside
     // opens its cells again
     if (!*fl) continue;
     *fl = 0;
-    // the cells' steps tested against the least any soil keeps first (most visited step
-    // nowhere deeper), but in the grid's first and last rows; on its first and last columns
-    // the test takes a cell of the row beside for the missing neighbour, which can only make
-    // the lowest lower: a cell it finds calm is calm
-    int inner = j > 0 && j < last;
-    int row_took = 0;
-    for (uint32_t o = a0; o <= a1;) {
-      if (sr[o] != MASK_OPEN) {
-        o += pass_over(sr, o);
-        continue;
-      }
-      size_t k = row + o;
-      if (inner && calm_at(h, k, nx, h[k], calm)) {
-        sr[o++] = MASK_SETTLED;
-        continue;
-      }
-      int took = visit_masked(sl, ids, sr + o, k), x = (int32_t)o++;
-      if (!took) continue;
-      if (took & 1 && x + 1 > xhi) xhi = x + 1;
-      if (took & 2 && x - 1 < xlo) xlo = x - 1;
-      if (took & 12 && x > xhi) xhi = x;
-      if (took & 12 && x < xlo) xlo = x;
-      row_took |= took;
-    }
+    float* hr = sl->h + row;
+    const uint8_t* ir = ids ? ids + row : NULL;
+    int row_took = j > 0 && j < last
+                       ? sweep_row(hr, sr, ir, a0, a1, dh, dm, ss, calm, &xlo, &xhi, 0)
+                       : sweep_row(hr, sr, ir, a0, a1, dh, dm, ss, calm, &xlo, &xhi, 1);
     if (!row_took) continue;
     fl[-1] = fl[0] = fl[1] = 1;
     moved = 1;
