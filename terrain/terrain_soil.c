@@ -670,7 +670,11 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
   const uint8_t* ids = tv_terrain_layer_const(t, "soil_id", NULL);
   double area = g->cell * g->cell, placed = 0.0;
   int32_t i0 = box[0], j0 = box[1], i1 = box[2], j1 = box[3];
-  Slides sl = {.h = h, .ids = ids, .nx = g->nx, .ny = g->ny, .held = held, .hb = held_box};
+  // (field by field: slide_soils fills the soils' tables whole, which an initialiser would
+  // clear first)
+  Slides sl;
+  sl.h = h, sl.ids = ids, sl.nx = g->nx, sl.ny = g->ny, sl.held = held, sl.hb = held_box;
+  sl.mk = NULL;
   slide_soils(&sl, tab, g->cell);
   // place the soil where asked, on cells that are not rock and have data
   double wsum = 0.0;
