@@ -455,6 +455,68 @@ static void deposit_same_as_plain_sweeps_wide(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* the same bit for bit on random piles: cells of random heights with cliffs, three soils of
+ * different repose (the least is not every cell's), rock, cells without data and a held patch,
+ * the deposit's cells spread to all four edges of the grid (its first and last rows and
+ * columns), over twenty draws */
+static void deposit_random_piles_same_as_plain_sweeps(void** state) {
+  (void)state;
+  tvError err;
+  enum { NX = 26, NY = 21 };
+  tvGrid g = {NX, NY, 0.005, 0, 0};
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 3;
+  tv_soil_named("dry_sand", &tab.soil[0], &err);
+  tv_soil_named("heavy_clay", &tab.soil[1], &err);
+  tv_soil_named("snow", &tab.soil[2], &err);
+  tvRng rng;
+  tv_rng_seed(&rng, 20261213);
+  size_t nc = (size_t)NX * NY;
+  float* ref = malloc(sizeof(float) * nc);
+  for (int draw = 0; draw < 20; draw++) {
+    tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+    assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+    float* h = tv_terrain_heights(t);
+    uint8_t* ids = tv_terrain_layer(t, "soil_id", NULL);
+    for (size_t k = 0; k < nc; k++) {
+      double u = tv_rng_uniform(&rng);
+      h[k] = (float)(0.004 * tv_rng_uniform(&rng) + (u < 0.1 ? 0.02 : u < 0.2 ? -0.015 : 0.0));
+      double v = tv_rng_uniform(&rng);
+      ids[k] = v < 0.5 ? 0 : v < 0.7 ? 1 : v < 0.85 ? 2 : v < 0.9 ? 7 : v < 0.95 ? TV_SOIL_ROCK : 0;
+      if (tv_rng_uniform(&rng) < 0.02) h[k] = NAN;
+    }
+    uint8_t held[6 * 5];
+    for (int k = 0; k < 30; k++) held[k] = (uint8_t)(tv_rng_uniform(&rng) < 0.6);
+    int32_t hb[4] = {(int32_t)(tv_rng_uniform(&rng) * (NX - 6)),
+                     (int32_t)(tv_rng_uniform(&rng) * (NY - 5)), 0, 0};
+    hb[2] = hb[0] + 5, hb[3] = hb[1] + 4;
+    int64_t cells[40];
+    double wts[40];
+    int n = 0;
+    int32_t box[4] = {NX, NY, -1, -1};
+    for (int q = 0; q < 40; q++) {
+      // every fourth cell on one of the grid's edges
+      int32_t i = (int32_t)(tv_rng_uniform(&rng) * NX), j = (int32_t)(tv_rng_uniform(&rng) * NY);
+      if (q % 4 == 0) i = q % 8 ? 0 : NX - 1;
+      if (q % 4 == 1) j = q % 8 == 1 ? 0 : NY - 1;
+      cells[n] = (int64_t)j * NX + i;
+      wts[n++] = 0.5 + tv_rng_uniform(&rng);
+      box[0] = i < box[0] ? i : box[0], box[2] = i > box[2] ? i : box[2];
+      box[1] = j < box[1] ? j : box[1], box[3] = j > box[3] ? j : box[3];
+    }
+    double volume = 2e-6 + 2e-5 * tv_rng_uniform(&rng);
+    memcpy(ref, h, sizeof(float) * nc);
+    plain_deposit(ref, ids, NX, NY, 0.005, &tab, cells, wts, n, volume, box, held, hb);
+    uint8_t* work = malloc(tv_soil_deposit_work(t, box));
+    tv_soil_deposit(t, &tab, cells, wts, n, volume, box, held, hb, work);
+    free(work);
+    assert_memory_equal(ref, tv_terrain_heights_const(t), sizeof(float) * nc);
+    tv_terrain_destroy(t);
+  }
+  free(ref);
+}
+
 /* the same bit for bit on a terrain without soil ids (every cell the table's first soil): a
  * band and a pile on the grid's edge, held cells and a cell without data */
 static void deposit_without_ids_same_as_plain_sweeps(void** state) {
@@ -567,6 +629,7 @@ int main(void) {
       cmocka_unit_test(deposit_same_as_plain_sweeps_wide),
       cmocka_unit_test(deposit_rows_same_as_plain_sweeps),
       cmocka_unit_test(deposit_without_ids_same_as_plain_sweeps),
+      cmocka_unit_test(deposit_random_piles_same_as_plain_sweeps),
       cmocka_unit_test(state_same_as_lookups),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
