@@ -282,6 +282,77 @@ static void batch_commit_equals_serial(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* a tall slip deposit (a cylinder R 0.25 m pressed 2 cm at slip 0.3 on 5 mm cells) is laid as a
+ * ridge across the track: flat on the band 0.6 R behind the axle and falling on both sides at
+ * 0.8 of the angle of repose, with the height of the continuous trapezoid that holds the
+ * transported volume, A = H D + H^2 / s per metre of track; at rest where the track's middle
+ * crosses it, and every bit of the transported soil deposited */
+static void tall_transport_ridge(void** state) {
+  (void)state;
+  tvError err;
+  const double cell = 0.005, R = 0.25, hw = 0.1;
+  tvGrid g = {240, 160, cell, -0.6, -0.4};
+  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  tvWheel* w = tv_wheel_create_cylinder(R, 2 * hw, &err);
+  tvContactScratch* cs = tv_contact_scratch_create();
+  tvForceScratch* fs = tv_force_scratch_create();
+  tvForceParams fp = tv_force_params_default();
+  tvPose p = tv_pose_from_euler(0, 0, R - 0.015, 0, 0, 0);
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05;
+  mo.omega[1] = 0.05 / R / 0.7;
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  tvVolumeMetrics m;
+  assert_int_equal(tv_contact_query(t, w, &p, &o, cs, &m, &err), TV_OK);
+  size_t nc;
+  const tvContactColumn* c = tv_contact_columns(cs, &nc);
+  tvWrench wr;
+  assert_int_equal(tv_wheel_wrench(t, &tab, w, &p, &mo, &m, c, nc, &fp, fs, &wr, &err), TV_OK);
+  tvSoilBalance bal;
+  memset(&bal, 0, sizeof bal);
+  assert_int_equal(tv_wheel_commit(t, &tab, w, &p, &mo, &m, c, nc, &fp, 0.01, 0, fs, &bal, &err),
+                   TV_OK);
+  assert_true(bal.transported > 0);
+  assert_rel(bal.deposited, bal.transported, 1e-9);
+  // the cross-section where the track's middle (cell centres at y = 2.5 mm) crosses the ridge,
+  // behind the axle: the band's cells from x = -0.16 to -0.15 m, two of them
+  const float* h = tv_terrain_heights_const(t);
+  const float* row = h + (size_t)80 * (size_t)g.nx;
+  double s = 0.8 * tan(tab.soil[0].repose), top = 0.0;
+  int nband = 0;
+  for (int32_t i = 0; i < g.nx; i++) {
+    double x = g.x0 + (i + 0.5) * cell;
+    if (x >= -0.16 && x <= -0.15) top = nband++ ? top : row[i];
+  }
+  assert_int_equal(nband, 2);
+  double a = bal.transported / (2 * hw), d = 0.01;
+  double H = 0.5 * s * (sqrt(d * d + 4 * a / s) - d);
+  print_message("ridge: top %.3f mm (trapezoid %.3f mm), slope %.3f\n", 1e3 * top, 1e3 * H, s);
+  assert_true(top > s * cell);
+  assert_rel(top, H, 0.03);
+  for (int32_t i = 0; i < g.nx; i++) {
+    double x = g.x0 + (i + 0.5) * cell;
+    if (x > -0.1) break;
+    // the flanks at the trapezoid's slope, nothing past them; no step beyond the repose
+    double u = x < -0.16 ? -0.16 - x : x > -0.15 ? x + 0.15 : 0.0;
+    double want = fmax(0.0, top * (1 - u * s / H));
+    assert_abs(row[i], want, 0.03 * top);
+    assert_true(fabs((double)row[i + 1] - row[i]) <= cell * tan(tab.soil[0].repose));
+  }
+  tv_contact_scratch_destroy(cs);
+  tv_force_scratch_destroy(fs);
+  tv_wheel_destroy(w);
+  tv_terrain_destroy(t);
+}
+
 /* tiles not at their cells' maximum: below it the footprint's pruning would miss ground; above
  * it a commit left a lowered cell's tile as it was, which a fresh build of the tiles would not */
 static int stale_tiles(const tvTerrain* t) {
@@ -823,6 +894,7 @@ int main(void) {
       cmocka_unit_test(references),
       cmocka_unit_test(batch_commit_equals_serial),
       cmocka_unit_test(bulldozed_tiles),
+      cmocka_unit_test(tall_transport_ridge),
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(load_sums_by_hand),

@@ -1239,12 +1239,21 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
     }
 }
 
-/* The cells that can take a wheel's slip transport: the band across the track 0.6 R behind the
- * axle (ahead when braking), two cells deep and as wide as the wheel, a parallelogram whose
- * bounding box (in cells, clamped to the grid) is bb = {i0, j0, i1, j1} */
-static void band_box(const tvGrid* g, const double* c, const Kin* kin, double radius, double hw,
-                     int32_t* bb) {
-  double sgn = kin->slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * radius, d1 = d0 + 2.0 * g->cell;
+/* the band that takes a wheel's slip transport, along the contact frame's x behind the axle
+ * (ahead when braking): from d[0] to d[1], two cells deep; and the farthest past either side of
+ * it that the flanks of a tall deposit's ridge reach, d[2] */
+static void band_reach(double radius, double cell, double* d) {
+  d[0] = 0.6 * radius;
+  d[1] = d[0] + 2.0 * cell;
+  d[2] = 0.2 * radius;
+}
+
+/* The cells that can take a wheel's slip transport from d0 to d1 behind the axle (ahead when
+ * braking) and as wide as the wheel, a parallelogram whose bounding box (in cells, clamped to
+ * the grid) is bb = {i0, j0, i1, j1} */
+static void band_box(const tvGrid* g, const double* c, const Kin* kin, double d0, double d1,
+                     double hw, int32_t* bb) {
+  double sgn = kin->slip >= 0 ? -1.0 : 1.0;
   double ext = d1 + hw + g->cell;
   int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
           a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
@@ -1424,6 +1433,56 @@ static void grow_box(int32_t* a, const int32_t* b) {
   if (b[3] > a[3]) a[3] = b[3];
 }
 
+/* the cells of box b = {i0, j0, i1, j1} (0 when it is empty) */
+static size_t box_cells(const int32_t* b) {
+  return b[2] >= b[0] && b[3] >= b[1] ? (size_t)(b[2] - b[0] + 1) * (size_t)(b[3] - b[1] + 1) : 0;
+}
+
+/* the slope a tall deposit's ridge is laid at: 0.8 of the angle of repose of the soil the wheel
+ * moved (its columns' first that deforms), so that the ground's own slope seldom tips a flank
+ * past the repose and the slides have little left to do */
+static double ridge_slope(const tvForceScratch* s) {
+  for (size_t r = 0; r < s->nrun; r++) {
+    const tvSoilParams* soil = s->col[s->run[r]].soil;
+    if (!soil->rigid) return 0.8 * tan(soil->repose);
+  }
+  return 0.0;
+}
+
+/* The cells over box bb that take slip transport, but the wheel's columns (1 in the marks over
+ * box), appended in order to the scratch's lists from n, dbox grown to them; returns the new
+ * count. With reach 0 the band's cells (lx from d0 to d1 behind the axle, as wide as the
+ * wheel), each of weight 1; otherwise its ridge's flanks' out to reach past it, u past it of
+ * weight 1 - u fall, those of a positive weight. */
+static int transport_cells(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin,
+                           double d0, double d1, double hw, const int32_t* bb, const int32_t* box,
+                           double reach, double fall, int n, int32_t* dbox) {
+  // (the frame as locals: the stores to the cell lists could alias it otherwise)
+  const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
+  const double kx0 = kin->x[0], kx1 = kin->x[1], ky0 = kin->y[0], ky1 = kin->y[1];
+  const double sgn = kin->slip >= 0 ? -1.0 : 1.0;
+  const int flank = reach > 0;
+  for (int32_t j = bb[1]; j <= bb[3]; j++)
+    for (int32_t i = bb[0]; i <= bb[2]; i++) {
+      double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
+      double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
+      if (fabs(ly) > hw) continue;
+      double u = lx < d0 ? d0 - lx : lx > d1 ? lx - d1 : 0.0, wt = flank ? 1.0 - u * fall : 1.0;
+      if (flank ? !(u > 0.0 && u <= reach && wt > 0.0) : u != 0.0) continue;
+      if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
+          s->mark[box_index(box, i, j)] == 1)
+        continue;
+      s->rim[n] = (int64_t)j * g->nx + i;
+      s->rimw[n] = wt;
+      n++;
+      if (i < dbox[0]) dbox[0] = i;
+      if (j < dbox[1]) dbox[1] = j;
+      if (i > dbox[2]) dbox[2] = i;
+      if (j > dbox[3]) dbox[3] = j;
+    }
+  return n;
+}
+
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
@@ -1556,7 +1615,9 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     // transported soil (slip) in a band across the track 0.6 R behind the axle (ahead when
     // braking): far enough that the tread, 0.2 R above its lowest point there, clears it
     if (transported > 0) {
-      double sgn = kin.slip >= 0 ? -1.0 : 1.0, d0 = 0.6 * w->radius, d1 = d0 + 2.0 * g->cell;
+      double d[3];
+      band_reach(w->radius, g->cell, d);
+      double d0 = d[0], d1 = d[1];
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
               a1 = (int32_t)floor((c[0] + ext - g->x0) / g->cell);
@@ -1567,34 +1628,32 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       int64_t nb_ = (int64_t)(b1 < g->ny - 1 ? b1 : g->ny - 1) - (b0i > 0 ? b0i : 0) + 1;
       size_t rim_max = na > 0 && nb_ > 0 ? (size_t)na * (size_t)nb_ : 0;
       int32_t bb[4];
-      band_box(g, c, &kin, w->radius, hw, bb);
-      a0 = bb[0], b0i = bb[1], a1 = bb[2], b1 = bb[3];
-      size_t need = a1 >= a0 && b1 >= b0i ? (size_t)(a1 - a0 + 1) * (size_t)(b1 - b0i + 1) : 0;
+      band_box(g, c, &kin, d0, d1, hw, bb);
+      size_t need = box_cells(bb);
       if (grow((void**)&s->rim, &s->rim_cap, need, sizeof(int64_t)) ||
           grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
         return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu",
                             need);
-      int n = 0;
       int32_t dbox[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
-      // (the frame as locals: the stores to the cell lists could alias it otherwise)
-      const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
-      const double kx0 = kin.x[0], kx1 = kin.x[1], ky0 = kin.y[0], ky1 = kin.y[1];
-      for (int32_t j = b0i; j <= b1; j++)
-        for (int32_t i = a0; i <= a1; i++) {
-          double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
-          double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
-          if (lx < d0 || lx > d1 || fabs(ly) > hw) continue;
-          if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
-              s->mark[box_index(box, i, j)] == 1)
-            continue;
-          s->rim[n] = (int64_t)j * g->nx + i;
-          s->rimw[n] = 1.0;
-          n++;
-          if (i < dbox[0]) dbox[0] = i;
-          if (j < dbox[1]) dbox[1] = j;
-          if (i > dbox[2]) dbox[2] = i;
-          if (j > dbox[3]) dbox[3] = j;
-        }
+      int n = transport_cells(s, g, c, &kin, d0, d1, hw, bb, box, 0.0, 0.0, 0, dbox);
+      // a deposit taller than a cell's step at the ridge's slope is laid as a ridge across the
+      // track: flat on the band at height H, its flanks falling at the slope on either side, H
+      // from the cross-section that holds it, V / 2hw = H D + H^2 / slope (D the band's area
+      // over 2hw); the flanks cut off at d[2] past the band, the slides left to carry the rest
+      double slope = ridge_slope(s), area = g->cell * g->cell;
+      if (n > 0 && slope > 0 && transported / (n * area) > slope * g->cell) {
+        double a = transported / (2.0 * hw), depth = n * area / (2.0 * hw);
+        double H = 0.5 * slope * (sqrt(depth * depth + 4.0 * a / slope) - depth);
+        double reach = fmin(d[2], H / slope);
+        int32_t fb[4];
+        band_box(g, c, &kin, d0 - reach, d1 + reach, hw, fb);
+        need = (size_t)n + box_cells(fb);
+        if (grow((void**)&s->rim, &s->rim_cap, need, sizeof(int64_t)) ||
+            grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
+          return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu",
+                              need);
+        n = transport_cells(s, g, c, &kin, d0, d1, hw, fb, box, reach, slope / H, n, dbox);
+      }
       if (n == 0) {
         // no room behind (the bin's edge): the rim then takes it
         if (!rim_marked) mark_rim(s->mark, box);
@@ -1663,7 +1722,9 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
   int32_t box[4];
-  band_box(g, pose->pos, &kin, w->radius, w->halfw, box);
+  double d[3];
+  band_reach(w->radius, g->cell, d);
+  band_box(g, pose->pos, &kin, d[0] - d[2], d[1] + d[2], w->halfw, box);
   for (size_t q = 0; q < ncols; q++) {
     if (cols[q].i < box[0]) box[0] = cols[q].i;
     if (cols[q].j < box[1]) box[1] = cols[q].j;
