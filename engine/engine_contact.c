@@ -57,6 +57,7 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->lane_group);
   free(s->lane_sums);
   free(s->tmpl);
+  free(s->batch_off);
   free(s);
 }
 
