@@ -314,6 +314,17 @@ static inline __attribute__((always_inline)) double bits_dbl(uint64_t u) {
   return d;
 }
 
+/* all ones where c holds, 0 elsewhere; and a where mask m is all ones, b where it is 0 (a select
+ * by the bits: a ?: whose arm GCC can share with an earlier quotient leaves a branch in the loop
+ * and keeps it from vectorising) */
+static inline __attribute__((always_inline)) uint64_t lane_mask(int c) {
+  return (uint64_t)0 - (uint64_t)c;
+}
+
+static inline __attribute__((always_inline)) double pick(uint64_t m, double a, double b) {
+  return bits_dbl((dbl_bits(a) & m) | (dbl_bits(b) & ~m));
+}
+
 /* a = hi + lo, hi of 26 significant bits (Veltkamp): products of halves are exact */
 #define SPLIT26(a, hi, lo)         \
   do {                             \
@@ -446,9 +457,9 @@ GEO_LOOP void load_lanes(size_t n, const double* restrict d, const double* restr
     double pv = v < e ? v : e;
     double npv = p0 + dq - pv / Ke;
     npv = npv < p0 ? p0 : npv;
-    int yields = dq > 0 && !(e <= y);
-    double p = yields ? pv : dq > 0 ? e : 0.0;
-    double nq = yields ? npv : p0, yq = yields ? pv : y;
+    uint64_t loaded = lane_mask(dq > 0), yields = loaded & lane_mask(!(e <= y));
+    double p = pick(yields, pv, pick(loaded, e, 0.0));
+    double nq = pick(yields, npv, p0), yq = pick(yields, pv, y);
     pr[q] = p;
     np[q] = nq;
     ny[q] = yq;
