@@ -608,6 +608,82 @@ static void load_sums_by_hand(void** state) {
   teardown_setup(&s);
 }
 
+/* The wrench's sums over made-up columns (depths of every kind, 0 and below too; runs of three
+ * soil sets, of odd lengths) on soil preloaded beyond their pressures, so that every column is
+ * elastic (p = K_e depth, stiffness K_e dA): the sums as written out here, column by column in
+ * their order, are the wrench's to the bit (the sums run four columns at a time in lanes) */
+static void load_sums_in_column_order(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.0);
+  tvError err;
+  s.tab.count = 2;
+  assert_int_equal(tv_soil_named("lunar_nominal", &s.tab.soil[1], &err), TV_OK);
+  const tvGrid* g = tv_terrain_grid(s.t);
+  uint8_t* ids = tv_terrain_layer(s.t, "soil_id", NULL);
+  float* yi = tv_terrain_layer(s.t, "yield_pressure", NULL);
+  assert_non_null(ids);
+  assert_non_null(yi);
+  for (size_t k = 0; k < (size_t)g->nx * (size_t)g->ny; k++) yi[k] = 1e9f;
+  enum { NC = 45 };
+  tvContactColumn cols[NC];
+  const uint8_t run_id[4] = {0, 1, TV_SOIL_ROCK, 0};
+  const int run_end[4] = {11, 18, 31, NC};
+  for (int q = 0, r = 0; q < NC; q++) {
+    if (q == run_end[r]) r++;
+    cols[q].i = 140 + q % 9;
+    cols[q].j = 130 + q / 9;
+    // mostly a few millimetres; every seventh column none, every eleventh above the ground
+    cols[q].depth = q % 7 == 3 ? 0.0f : q % 11 == 5 ? -0.001f : 0.001f * (float)(1 + q % 5);
+    cols[q].z_low = 0.0f;
+    cols[q].area = (float)(g->cell * g->cell);
+    ids[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] = run_id[r];
+  }
+  tvVolumeMetrics m;
+  memset(&m, 0, sizeof m);
+  m.volume = 1e-6;
+  m.normal[2] = 1.0;
+  m.max_depth = 0.005;
+  tvPose p = tv_pose_from_euler(0.0, 0.0, 0.12, 0, 0, 0);
+  tvWheelMotion mo = slipping_motion();
+  tvForceParams fp = tv_force_params_default();
+  tvWrench wr;
+  assert_int_equal(tv_wheel_wrench(s.t, &s.tab, s.w, &p, &mo, &m, cols, NC, &fp, s.fs, &wr, &err),
+                   TV_OK);
+  const float* h = tv_terrain_heights_const(s.t);
+  const double dA = g->cell * g->cell;
+  double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tp = 0, Kw = 0, kload = 0, kunload = 0;
+  int loaded = 0;
+  for (int q = 0; q < NC; q++) {
+    size_t cell = (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    const tvSoilParams* soil = tv_soil_lookup(&s.tab, ids[cell]);
+    double d = cols[q].depth;
+    double f = (d > 0 ? soil->Ke * d : 0.0) * dA;
+    if (!(f > 0)) continue;
+    double pt[3] = {g->x0 + (cols[q].i + 0.5) * g->cell, g->y0 + (cols[q].j + 0.5) * g->cell,
+                    h[cell] - 0.5 * d};
+    kunload += soil->Ke * dA;
+    kload += soil->Ke * dA;
+    fn += f;
+    for (int a = 0; a < 3; a++) cop[a] += f * pt[a];
+    area += dA;
+    cw += soil->c * dA;
+    tp += tan(soil->phi) * f;
+    Kw += soil->K * f;
+    loaded++;
+  }
+  print_message("load sums in column order: %d of %d columns loaded\n", loaded, NC);
+  assert_true(loaded > 20 && loaded < NC);
+  for (int a = 0; a < 3; a++) assert_true(wr.cop[a] == cop[a] / fn);
+  assert_true(wr.area == area);
+  assert_true(wr.cohesion_force == cw);
+  assert_true(wr.tan_phi == tp / fn);
+  assert_true(wr.shear_modulus == Kw / fn);
+  assert_true(wr.stiffness == kload);
+  assert_true(wr.unload_stiffness == kunload);
+  teardown_setup(&s);
+}
+
 /* A commit without a balance changes the soil exactly as one with a balance (the balance's
  * shear stresses are left out, nothing else) */
 static void commit_without_balance(void** state) {
@@ -826,6 +902,7 @@ int main(void) {
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(load_sums_by_hand),
+      cmocka_unit_test(load_sums_in_column_order),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
       cmocka_unit_test(patch_extent_by_hand),

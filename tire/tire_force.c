@@ -393,16 +393,47 @@ GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restri
 }
 #undef SPLIT26
 
-/* what a run of columns of one soil set needs of it for their loads */
+/* what a run of columns of one soil set needs of it for their loads and the wrench's sums */
 typedef struct SoilRun {
-  double Ke;  /* elastic stiffness, Pa/m */
-  double k;   /* Bekker modulus at this patch's b */
-  double en;  /* exponent of the virgin curve (1 under the volumetric law) */
-  double n;   /* the set's own exponent (the loading stiffness) */
-  double dA;  /* cell area, m^2 */
-  double kel; /* Ke dA */
+  double Ke;     /* elastic stiffness, Pa/m */
+  double k;      /* Bekker modulus at this patch's b */
+  double en;     /* exponent of the virgin curve (1 under the volumetric law) */
+  double n;      /* the set's own exponent (the loading stiffness) */
+  double dA;     /* cell area, m^2 */
+  double kel;    /* Ke dA */
+  double cdA;    /* cohesion on a cell, c dA, N */
+  double K;      /* shear modulus, m */
+  double tanphi; /* tan of the friction angle */
   int rigid, volumetric;
 } SoilRun;
+
+/* what the wrench adds up over the columns that carry load */
+typedef struct LoadSums {
+  double fn, cop[3], area, cw, tanphi, Kw, kload, kunload;
+} LoadSums;
+
+/* The wrench's sums over the columns [q, n) of one soil set's run, in column order: each column
+ * that carries load adds its force, stiffnesses on loading and unloading (sinking further: the
+ * virgin curve's slope where the column yields, elastic elsewhere; rising: elastic), centre of
+ * pressure and shear parameters. */
+GEO_LOOP void sum_lanes(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls) {
+  // (the run's constants and the sums as locals, in registers over the loop)
+  const double dA = sr->dA, kel = sr->kel, cdA = sr->cdA, K = sr->K, tp = sr->tanphi;
+  LoadSums a = *ls;
+  for (; q < n; q++) {
+    double f = g->pr[q] * dA;
+    if (!(f > 0)) continue;
+    a.kunload += kel;
+    a.kload += g->kl[q];
+    a.fn += f;
+    for (int k = 0; k < 3; k++) a.cop[k] += f * g->p[k][q];
+    a.area += dA;
+    a.cw += cdA;
+    a.tanphi += tp * f;
+    a.Kw += K * f;
+  }
+  *ls = a;
+}
 
 /* Each column's point in the middle of its penetrated part, on the tread, and its depth and
  * state for the loads, from its cell (x0, y0, cell: the grid's) and the state it was gathered
@@ -552,6 +583,8 @@ typedef struct GeoLoops {
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
                  double* gx, double* gy);
   void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
+  /* the wrench's sums over the run [q, n) (sum_lanes') */
+  void (*sums)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -907,37 +940,62 @@ static void extent_base(size_t n, const ColGeo* g, double* xlo, double* xhi, dou
   extent_lanes(0, n, g, xlo, xhi, ylo, yhi);
 }
 
-/* what the wrench adds up over the columns that carry load */
-typedef struct LoadSums {
-  double fn, cop[3], area, cw, tanphi, Kw, kload, kunload;
-} LoadSums;
-
-/* The wrench's sums over the run of columns [q0, q1) of one soil set, in column order: each
- * column that carries load adds its force, stiffnesses on loading and unloading (sinking
- * further: the virgin curve's slope where the column yields, elastic elsewhere; rising:
- * elastic), centre of pressure and shear parameters. */
-static void load_sums(const tvForceScratch* s, size_t q0, size_t q1, const SoilRun* sr,
-                      LoadSums* ls) {
-  const ColGeo* geo = &s->geo;
-  const tvSoilParams* soil = s->col[q0].soil;
-  // (the run's constants and the sums as locals, in registers over the loop)
-  const double dA = sr->dA, kel = sr->kel, cdA = soil->c * dA, K = soil->K;
-  const double tp = s->col[q0].tanphi;
-  LoadSums a = *ls;
-  for (size_t q = q0; q < q1; q++) {
-    double f = geo->pr[q] * dA;
-    if (!(f > 0)) continue;
-    a.kunload += kel;
-    a.kload += geo->kl[q];
-    a.fn += f;
-    for (int k = 0; k < 3; k++) a.cop[k] += f * geo->p[k][q];
-    a.area += dA;
-    a.cw += cdA;
-    a.tanphi += tp * f;
-    a.Kw += K * f;
-  }
-  *ls = a;
+static void sums_base(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls) {
+  sum_lanes(q, n, g, sr, ls);
 }
+
+#ifdef TV_GEO_AVX2
+/* the four columns' terms (each a vector over the columns) as four vectors, one per column */
+#define TRANSPOSE4(a, b, c, d, o)                                           \
+  do {                                                                      \
+    __m256d t0_ = _mm256_unpacklo_pd(a, b), t1_ = _mm256_unpackhi_pd(a, b); \
+    __m256d t2_ = _mm256_unpacklo_pd(c, d), t3_ = _mm256_unpackhi_pd(c, d); \
+    (o)[0] = _mm256_permute2f128_pd(t0_, t2_, 0x20);                        \
+    (o)[1] = _mm256_permute2f128_pd(t1_, t3_, 0x20);                        \
+    (o)[2] = _mm256_permute2f128_pd(t0_, t2_, 0x31);                        \
+    (o)[3] = _mm256_permute2f128_pd(t1_, t3_, 0x31);                        \
+  } while (0)
+
+/* sum_lanes four columns at a time: the terms in lanes over the columns, then turned so that
+ * the lanes are the sums (fn, cop; kunload, kload, area, cw; tanphi, Kw) and added column by
+ * column, each sum in column order; a column without load adds +0, which leaves a sum's bits
+ * alone (a sum from +0 is never -0) */
+__attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const ColGeo* g,
+                                                      const SoilRun* sr, LoadSums* ls) {
+  const __m256d zero = _mm256_setzero_pd(), dA = _mm256_set1_pd(sr->dA);
+  const __m256d kel = _mm256_set1_pd(sr->kel), cdA = _mm256_set1_pd(sr->cdA);
+  const __m256d K = _mm256_set1_pd(sr->K), tp = _mm256_set1_pd(sr->tanphi);
+  __m256d a = _mm256_setr_pd(ls->fn, ls->cop[0], ls->cop[1], ls->cop[2]);
+  __m256d b = _mm256_setr_pd(ls->kunload, ls->kload, ls->area, ls->cw);
+  __m128d c = _mm_setr_pd(ls->tanphi, ls->Kw);
+  for (; q + 4 <= n; q += 4) {
+    __m256d f = _mm256_mul_pd(_mm256_loadu_pd(g->pr + q), dA);
+    __m256d on = _mm256_cmp_pd(f, zero, _CMP_GT_OQ), o[4];
+    TRANSPOSE4(_mm256_and_pd(on, f),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g->p[0] + q))),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g->p[1] + q))),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g->p[2] + q))), o);
+    for (int k = 0; k < 4; k++) a = _mm256_add_pd(a, o[k]);
+    TRANSPOSE4(_mm256_and_pd(on, kel), _mm256_and_pd(on, _mm256_loadu_pd(g->kl + q)),
+               _mm256_and_pd(on, dA), _mm256_and_pd(on, cdA), o);
+    for (int k = 0; k < 4; k++) b = _mm256_add_pd(b, o[k]);
+    __m256d tf = _mm256_and_pd(on, _mm256_mul_pd(tp, f)),
+            kf = _mm256_and_pd(on, _mm256_mul_pd(K, f));
+    __m256d u0 = _mm256_unpacklo_pd(tf, kf), u1 = _mm256_unpackhi_pd(tf, kf);
+    c = _mm_add_pd(c, _mm256_castpd256_pd128(u0));
+    c = _mm_add_pd(c, _mm256_castpd256_pd128(u1));
+    c = _mm_add_pd(c, _mm256_extractf128_pd(u0, 1));
+    c = _mm_add_pd(c, _mm256_extractf128_pd(u1, 1));
+  }
+  double va[4], vb[4], vc[2];
+  _mm256_storeu_pd(va, a), _mm256_storeu_pd(vb, b), _mm_storeu_pd(vc, c);
+  ls->fn = va[0], ls->cop[0] = va[1], ls->cop[1] = va[2], ls->cop[2] = va[3];
+  ls->kunload = vb[0], ls->kload = vb[1], ls->area = vb[2], ls->cw = vb[3];
+  ls->tanphi = vc[0], ls->Kw = vc[1];
+  sum_lanes(q, n, g, sr, ls);
+}
+#undef TRANSPOSE4
+#endif
 
 /* every column's point, normal, slip velocity, soil and load; the patch extents; with sums
  * (not NULL) the wrench's sums over the columns */
@@ -1034,9 +1092,12 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     SoilRun sr = {.Ke = rs->Ke,
                   .n = rs->n,
                   .dA = g->cell * g->cell,
+                  .K = rs->K,
+                  .tanphi = s->col[q0].tanphi,
                   .rigid = rs->rigid,
                   .volumetric = volumetric};
     sr.kel = rs->Ke * sr.dA;
+    sr.cdA = rs->c * sr.dA;
     if (volumetric && !rs->rigid) {
       // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
       sr.en = 1.0;
@@ -1048,7 +1109,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
       sr.k = tv_soil_modulus(rs, *b) / pow(r, 0.5 * (2.0 * rs->n + 1.0));
     }
     gl->loads(q0, q1 - q0, geo, &sr);
-    if (sums) load_sums(s, q0, q1, &sr, sums);
+    if (sums) gl->sums(q0, q1, geo, &sr, sums);
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
   s->last = (Gathered){.valid = fp->model != TV_FORCE_VOLUMETRIC,
@@ -1413,11 +1474,13 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {slips_base,   pow_base,    loads_base,      cells_base,
-                                  normals_base, extent_base, slope_sums_base, box_base};
+static const GeoLoops geo_base = {slips_base,      pow_base,     loads_base,
+                                  cells_base,      normals_base, extent_base,
+                                  slope_sums_base, box_base,     sums_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {slips_avx2,   pow_avx2,    loads_avx2,      cells_avx2,
-                                  normals_avx2, extent_avx2, slope_sums_avx2, box_avx2};
+static const GeoLoops geo_avx2 = {slips_avx2,      pow_avx2,     loads_avx2,
+                                  cells_avx2,      normals_avx2, extent_avx2,
+                                  slope_sums_avx2, box_avx2,     sums_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
