@@ -684,6 +684,66 @@ static void load_sums_in_column_order(void** state) {
   teardown_setup(&s);
 }
 
+/* The gather on a soil without its state layers (a plain terrain: each column's state read
+ * layer by layer, col_state) against the same terrain with every layer there and fresh (the
+ * state of a layer that is missing: the four columns at a time of the gather's lanes): the
+ * same wrench to the bit, under each force model, for a wheel sunk at a few places */
+static void gather_without_layers(void** state) {
+  (void)state;
+  _Static_assert(sizeof(tvWrench) % sizeof(double) == 0, "tvWrench: doubles");
+  tvError err;
+  tvGrid g = {300, 300, 0.002, -0.3, -0.3};
+  tvTerrain* bare = tv_terrain_make_plane(&g, 0.0, 0.0, 0.0, &err);
+  tvTerrain* soil = tv_terrain_make_plane(&g, 0.0, 0.0, 0.0, &err);
+  assert_non_null(bare);
+  assert_non_null(soil);
+  assert_int_equal(tv_soil_prepare(soil, &err), TV_OK);
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
+  tvContactScratch* cs = tv_contact_scratch_create();
+  tvForceScratch* fa = tv_force_scratch_create();
+  tvForceScratch* fb = tv_force_scratch_create();
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  const tvForceModel models[3] = {TV_FORCE_VOLUMETRIC, TV_FORCE_HYPERVOLUME, TV_FORCE_DISTRIBUTED};
+  tvWheelMotion mo = slipping_motion();
+  int compared = 0;
+  for (int k = 0; k < 4; k++) {
+    tvPose p = tv_pose_from_euler(-0.05 + 0.03 * k, 0.01 * k, 0.117 - 0.002 * k, 0.02 * k, 0.3 * k,
+                                  0.1 * k);
+    tvVolumeMetrics m;
+    assert_int_equal(tv_contact_query(bare, w, &p, &o, cs, &m, &err), TV_OK);
+    size_t nc;
+    const tvContactColumn* c = tv_contact_columns(cs, &nc);
+    assert_true(nc > 100);
+    for (int e = 0; e < 3; e++) {
+      tvForceParams fp = tv_force_params_default();
+      fp.model = models[e];
+      tvWrench a, b;
+      assert_int_equal(tv_wheel_wrench(bare, &tab, w, &p, &mo, &m, c, nc, &fp, fa, &a, &err),
+                       TV_OK);
+      assert_int_equal(tv_wheel_wrench(soil, &tab, w, &p, &mo, &m, c, nc, &fp, fb, &b, &err),
+                       TV_OK);
+      double da[sizeof a / sizeof(double)], db[sizeof b / sizeof(double)];
+      memcpy(da, &a, sizeof a);
+      memcpy(db, &b, sizeof b);
+      assert_true(a.normal > 0);
+      for (size_t f = 0; f < sizeof da / sizeof da[0]; f++) assert_true(da[f] == db[f]);
+      compared++;
+    }
+  }
+  assert_int_equal(compared, 12);
+  tv_force_scratch_destroy(fa);
+  tv_force_scratch_destroy(fb);
+  tv_contact_scratch_destroy(cs);
+  tv_wheel_destroy(w);
+  tv_terrain_destroy(bare);
+  tv_terrain_destroy(soil);
+}
+
 /* A commit without a balance changes the soil exactly as one with a balance (the balance's
  * shear stresses are left out, nothing else) */
 static void commit_without_balance(void** state) {
@@ -903,6 +963,7 @@ int main(void) {
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(load_sums_by_hand),
       cmocka_unit_test(load_sums_in_column_order),
+      cmocka_unit_test(gather_without_layers),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
       cmocka_unit_test(patch_extent_by_hand),

@@ -41,15 +41,32 @@ static inline int same_state(const ColState* a, const ColState* b) {
          a->jy == b->jy && a->jstep == b->jstep && a->soil == b->soil;
 }
 
-/* per penetrated column, what both the wrench and the commit need (its geometry and load:
- * ColGeo) */
-typedef struct Col {
-  double tanphi; /* tan of its soil's friction angle */
-  int sheared;   /* its shear displacement (was.jx, was.jy) is this step's (col_shear) */
+/* per penetrated column, what both the wrench and the commit need besides its geometry and
+ * load (ColGeo), one array per field: its cell and the state it was gathered from (the same state
+ * may reuse it: gathered_again), whether its shear displacement is this step's (col_shear) */
+typedef struct ColWas {
+  size_t* idx; /* terrain cell index */
+  float *h, *plastic, *yield, *jx, *jy;
+  uint32_t *jstep, *soil;
+  uint32_t* sheared; /* nonzero: (jx, jy) is this step's */
+} ColWas;
+#define WAS_WORDS 8 /* 4-byte arrays besides idx */
+
+static inline ColState was_state(const ColWas* c, size_t q) {
+  return (ColState){c->h[q],  c->plastic[q], c->yield[q], c->jx[q],
+                    c->jy[q], c->jstep[q],   c->soil[q]};
+}
+
+static inline void put_state(const ColWas* c, size_t q, ColState v) {
+  c->h[q] = v.h, c->plastic[q] = v.plastic, c->yield[q] = v.yield;
+  c->jx[q] = v.jx, c->jy[q] = v.jy, c->jstep[q] = v.jstep, c->soil[q] = v.soil;
+}
+
+/* a run of columns of one soil set: the set and its tan phi */
+typedef struct RunSet {
   const tvSoilParams* soil;
-  size_t idx;   /* terrain cell index */
-  ColState was; /* the state it was gathered from: the same state may reuse it */
-} Col;
+  double tanphi;
+} RunSet;
 
 /* per penetrated column, its geometry and load, one array per component: the gather's loops
  * over them run two or four columns at a time */
@@ -73,9 +90,9 @@ typedef struct ColGeo {
 /* (columns compared bit for bit as bytes: no padding in them) */
 _Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
 
-/* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
-static double col_shear(const Col* col) {
-  return col->sheared ? hypot(col->was.jx, col->was.jy) : 0.0;
+/* |j| of column q valid for this step, m (0 when its displacement is an earlier contact's) */
+static double col_shear(const ColWas* c, size_t q) {
+  return c->sheared[q] ? hypot(c->jx[q], c->jy[q]) : 0.0;
 }
 
 /* |j| of a float displacement for the shear-work tally (a diagnostic): the squares of floats are
@@ -114,8 +131,9 @@ typedef struct Gathered {
 } Gathered;
 
 struct tvForceScratch {
-  Col* col;
-  size_t cap;
+  ColWas col;
+  void* col_mem; /* the arrays of col, col_cap columns each */
+  size_t col_cap;
   ColGeo geo;
   double* geo_mem; /* the arrays of geo, geo_cap doubles each */
   size_t geo_cap;
@@ -131,6 +149,8 @@ struct tvForceScratch {
   size_t slide_cap;
   size_t* run; /* the last gather's runs of columns of one soil set: starts, then ncols */
   size_t run_cap, nrun;
+  RunSet* set; /* the runs' sets */
+  size_t set_cap;
 };
 
 tvForceScratch* tv_force_scratch_create(void) {
@@ -139,7 +159,8 @@ tvForceScratch* tv_force_scratch_create(void) {
 
 void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
-  free(s->col);
+  free(s->col_mem);
+  free(s->set);
   free(s->given);
   free(s->geo_mem);
   free(s->mark);
@@ -176,6 +197,27 @@ static int grow_geo(tvForceScratch* s, size_t n) {
                               &s->geo.across, &s->geo.depth, &s->geo.pl,    &s->geo.yl,
                               &s->geo.pr,     &s->geo.np,    &s->geo.ny,    &s->geo.kl};
   for (int k = 0; k < GEO_ARRAYS; k++) *arr[k] = q + (size_t)k * nc;
+  return 0;
+}
+
+/* room for n columns' cells and states */
+static int grow_col(tvForceScratch* s, size_t n) {
+  if (n <= s->col_cap) return 0;
+  size_t nc = s->col_cap ? s->col_cap : 256;
+  while (nc < n) nc *= 2;
+  void* q = realloc(s->col_mem, nc * (sizeof(size_t) + WAS_WORDS * sizeof(uint32_t)));
+  if (!q) return -1;
+  s->col_mem = q;
+  s->col_cap = nc;
+  ColWas* c = &s->col;
+  // (idx first, aligned as the block is; the 4-byte arrays after it)
+  c->idx = q;
+  uint32_t* w = (uint32_t*)(void*)(c->idx + nc);
+  float** f[5] = {&c->h, &c->plastic, &c->yield, &c->jx, &c->jy};
+  for (int k = 0; k < 5; k++) *f[k] = (float*)(void*)(w + (size_t)k * nc);
+  c->jstep = w + 5 * nc;
+  c->soil = w + 6 * nc;
+  c->sheared = w + 7 * nc;
   return 0;
 }
 
@@ -438,18 +480,16 @@ GEO_LOOP void sum_lanes(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, 
 /* Each column's point in the middle of its penetrated part, on the tread, and its depth and
  * state for the loads, from its cell (x0, y0, cell: the grid's) and the state it was gathered
  * from */
-GEO_LOOP void cell_lanes(size_t n, const tvContactColumn* restrict cols, const Col* restrict col,
-                         double x0, double y0, double cell, double* restrict p0,
-                         double* restrict p1, double* restrict p2, double* restrict dep,
-                         double* restrict pl, double* restrict yl) {
-  for (size_t q = 0; q < n; q++) {
+GEO_LOOP void cell_lanes(size_t q, size_t n, const tvContactColumn* restrict cols,
+                         const ColWas* col, double x0, double y0, double cell, const ColGeo* g) {
+  for (; q < n; q++) {
     double d = cols[q].depth;
-    p0[q] = x0 + (cols[q].i + 0.5) * cell;
-    p1[q] = y0 + (cols[q].j + 0.5) * cell;
-    p2[q] = col[q].was.h - 0.5 * d;
-    dep[q] = d;
-    pl[q] = col[q].was.plastic;
-    yl[q] = col[q].was.yield;
+    g->p[0][q] = x0 + (cols[q].i + 0.5) * cell;
+    g->p[1][q] = y0 + (cols[q].j + 0.5) * cell;
+    g->p[2][q] = col->h[q] - 0.5 * d;
+    g->depth[q] = d;
+    g->pl[q] = col->plastic[q];
+    g->yl[q] = col->yield[q];
   }
 }
 
@@ -573,11 +613,12 @@ typedef struct GeoLoops {
   /* the loads of the run of columns [q, q + n) of one soil set (sink_lanes, pow_lanes with
    * column_pow's fix-up, load_lanes with load_stiffness's) */
   void (*loads)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr);
-  /* written with intrinsics where AVX2 has them (below): the columns' points and states
-   * (cell_lanes), the tread's normals (normals_base's), the patch's extent, the contact
-   * normal's slope sums, the columns' box */
-  void (*cells)(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
-                const tvGrid* grid);
+  /* written with intrinsics where AVX2 has them (below): the columns' cells, states and points
+   * (states_cells: a soil with every layer, cells of int32 indices), the tread's normals
+   * (normals_base's), the patch's extent, the contact normal's slope sums, the columns' box */
+  int (*cells)(size_t n, const tvContactColumn* cols, tvContactColumn* given, const tvSoilState* st,
+               const float* h, const ColWas* col, const ColGeo* g, const tvGrid* grid,
+               uint32_t step);
   int (*normals)(size_t n, const ColGeo* g, const double* c, const double* a);
   void (*extent)(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo, double* yhi);
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
@@ -669,41 +710,95 @@ __attribute__((target("avx2"))) static int normals_avx2(size_t n, const ColGeo* 
 }
 #endif
 
-static void cells_base(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
-                       const tvGrid* grid) {
-  cell_lanes(n, cols, col, grid->x0, grid->y0, grid->cell, g->p[0], g->p[1], g->p[2], g->depth,
-             g->pl, g->yl);
+/* The columns [q, n): each one as given (into given), its cell and the state it is in (st has
+ * every layer), whether its shear displacement is this step's, then its point, depth and state
+ * for the loads (cell_lanes). Returns whether all are of soil id `id`. */
+static inline int states_cells(size_t q, size_t n, const tvContactColumn* cols,
+                               tvContactColumn* given, const tvSoilState* st, const float* h,
+                               const ColWas* col, const ColGeo* g, const tvGrid* grid,
+                               uint32_t step, uint32_t id) {
+  const size_t nx = (size_t)grid->nx;
+  int one_id = 1;
+  for (size_t e = q; e < n; e++) {
+    given[e] = cols[e];
+    size_t k = (size_t)cols[e].j * nx + (size_t)cols[e].i;
+    col->idx[e] = k;
+    col->h[e] = h[k], col->plastic[e] = st->plastic[k], col->yield[e] = st->yield[k];
+    col->jx[e] = st->shear_x[k], col->jy[e] = st->shear_y[k];
+    col->jstep[e] = st->shear_step[k], col->soil[e] = st->soil[k];
+    col->sheared[e] = step > 0 && st->shear_step[k] == step;
+    one_id &= col->soil[e] == id;
+  }
+  cell_lanes(q, n, cols, col, grid->x0, grid->y0, grid->cell, g);
+  return one_id;
+}
+
+static int cells_base(size_t n, const tvContactColumn* cols, tvContactColumn* given,
+                      const tvSoilState* st, const float* h, const ColWas* col, const ColGeo* g,
+                      const tvGrid* grid, uint32_t step) {
+  if (n == 0) return 1;
+  const size_t k0 = (size_t)cols[0].j * (size_t)grid->nx + (size_t)cols[0].i;
+  return states_cells(0, n, cols, given, st, h, col, g, grid, step, st->soil[k0]);
 }
 
 #ifdef TV_GEO_AVX2
-/* cell_lanes four columns at a time: the columns' cells and depths and the states' floats
- * gathered by their words (the same operations in the same order: the same bits) */
-__attribute__((target("avx2"))) static void cells_avx2(size_t n, const tvContactColumn* cols,
-                                                       const Col* col, const ColGeo* g,
-                                                       const tvGrid* grid) {
-  _Static_assert(sizeof(Col) % 4 == 0, "Col: whole 4-byte words");
-  const int cw = (int)(sizeof(Col) / 4);
-  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15), crec = _mm_setr_epi32(0, cw, 2 * cw, 3 * cw);
+/* states_cells four columns at a time where the grid's cells have int32 indices: the columns'
+ * cells and depths by their words, the layers' values by the cells' (the same operations in the
+ * same order: the same bits; the soil ids, bytes, one by one) */
+__attribute__((target("avx2"))) static int cells_avx2(size_t n, const tvContactColumn* cols,
+                                                      tvContactColumn* given, const tvSoilState* st,
+                                                      const float* h, const ColWas* col,
+                                                      const ColGeo* g, const tvGrid* grid,
+                                                      uint32_t step) {
+  _Static_assert(sizeof(size_t) == 8, "size_t: 8 bytes on x86_64");
+  if (n == 0) return 1;
+  const uint8_t* sid = st->soil;
+  const uint32_t id0 = sid[(size_t)cols[0].j * (size_t)grid->nx + (size_t)cols[0].i];
+  const __m128i first = _mm_set1_epi32((int)id0);
+  __m128i one_id = _mm_set1_epi32(-1);
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15), nx = _mm_set1_epi32(grid->nx);
+  const __m128i now = _mm_set1_epi32((int)step), keeps = _mm_set1_epi32(step > 0 ? -1 : 0);
   const __m256d x0 = _mm256_set1_pd(grid->x0), y0 = _mm256_set1_pd(grid->y0);
   const __m256d cell = _mm256_set1_pd(grid->cell), half = _mm256_set1_pd(0.5);
+  const int* js = (const int*)(const void*)st->shear_step;
   size_t q = 0;
   for (; q + 4 <= n; q += 4) {
     const int* w = (const int*)(const void*)&cols[q];
-    __m256d i = _mm256_cvtepi32_pd(_mm_i32gather_epi32(w, rec, 4));
-    __m256d j = _mm256_cvtepi32_pd(_mm_i32gather_epi32(w + 1, rec, 4));
+    // (the four columns as given: 80 bytes)
+    __m256i* to = (__m256i*)(void*)&given[q];
+    const __m256i* from = (const __m256i*)(const void*)w;
+    _mm256_storeu_si256(to, _mm256_loadu_si256(from));
+    _mm256_storeu_si256(to + 1, _mm256_loadu_si256(from + 1));
+    _mm_storeu_si128((__m128i*)(void*)(to + 2), _mm_loadu_si128((const __m128i*)(from + 2)));
+    __m128i ci = _mm_i32gather_epi32(w, rec, 4), cj = _mm_i32gather_epi32(w + 1, rec, 4);
+    __m128i k = _mm_add_epi32(_mm_mullo_epi32(cj, nx), ci);
+    __m128 hk = _mm_i32gather_ps(h, k, 4), pl = _mm_i32gather_ps(st->plastic, k, 4);
+    __m128 yl = _mm_i32gather_ps(st->yield, k, 4);
+    __m128i jstep = _mm_i32gather_epi32(js, k, 4);
+    _mm_storeu_ps(col->h + q, hk);
+    _mm_storeu_ps(col->plastic + q, pl);
+    _mm_storeu_ps(col->yield + q, yl);
+    _mm_storeu_ps(col->jx + q, _mm_i32gather_ps(st->shear_x, k, 4));
+    _mm_storeu_ps(col->jy + q, _mm_i32gather_ps(st->shear_y, k, 4));
+    _mm_storeu_si128((__m128i*)(void*)(col->jstep + q), jstep);
+    _mm_storeu_si128((__m128i*)(void*)(col->sheared + q),
+                     _mm_and_si128(keeps, _mm_cmpeq_epi32(jstep, now)));
+    _mm256_storeu_si256((__m256i*)(void*)(col->idx + q), _mm256_cvtepu32_epi64(k));
+    __m128i ids = _mm_setr_epi32(sid[col->idx[q]], sid[col->idx[q + 1]], sid[col->idx[q + 2]],
+                                 sid[col->idx[q + 3]]);
+    _mm_storeu_si128((__m128i*)(void*)(col->soil + q), ids);
+    one_id = _mm_and_si128(one_id, _mm_cmpeq_epi32(ids, first));
     __m256d d = _mm256_cvtps_pd(_mm_i32gather_ps((const float*)(const void*)(w + 2), rec, 4));
-    __m256d h = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.h, crec, 4));
-    __m256d pl = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.plastic, crec, 4));
-    __m256d yl = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.yield, crec, 4));
+    __m256d i = _mm256_cvtepi32_pd(ci), j = _mm256_cvtepi32_pd(cj);
     _mm256_storeu_pd(g->p[0] + q, _mm256_add_pd(x0, _mm256_mul_pd(_mm256_add_pd(i, half), cell)));
     _mm256_storeu_pd(g->p[1] + q, _mm256_add_pd(y0, _mm256_mul_pd(_mm256_add_pd(j, half), cell)));
-    _mm256_storeu_pd(g->p[2] + q, _mm256_sub_pd(h, _mm256_mul_pd(half, d)));
+    _mm256_storeu_pd(g->p[2] + q, _mm256_sub_pd(_mm256_cvtps_pd(hk), _mm256_mul_pd(half, d)));
     _mm256_storeu_pd(g->depth + q, d);
-    _mm256_storeu_pd(g->pl + q, pl);
-    _mm256_storeu_pd(g->yl + q, yl);
+    _mm256_storeu_pd(g->pl + q, _mm256_cvtps_pd(pl));
+    _mm256_storeu_pd(g->yl + q, _mm256_cvtps_pd(yl));
   }
-  cell_lanes(n - q, cols + q, col + q, grid->x0, grid->y0, grid->cell, g->p[0] + q, g->p[1] + q,
-             g->p[2] + q, g->depth + q, g->pl + q, g->yl + q);
+  return states_cells(q, n, cols, given, st, h, col, g, grid, step, id0) &
+         (_mm_movemask_epi8(one_id) == 0xffff);
 }
 #endif
 
@@ -1003,9 +1098,10 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
                   const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
                   const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
                   double* length, double* width, double* b, LoadSums* sums, tvError* err) {
-  if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)) ||
+  if (grow_col(s, ncols ? ncols : 1) ||
       grow((void**)&s->given, &s->given_cap, ncols ? ncols : 1, sizeof(tvContactColumn)) ||
       grow((void**)&s->run, &s->run_cap, ncols + 1, sizeof(size_t)) ||
+      grow((void**)&s->set, &s->set_cap, ncols + 1, sizeof(RunSet)) ||
       grow_geo(s, ncols ? ncols : 1))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
@@ -1019,53 +1115,46 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
   const size_t nx = (size_t)g->nx;
   const int full = st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
-  const int keeps_shear = st.shear_x && st.shear_step && step > 0;
   const int torus = w->kind == TV_WHEEL_TORUS;
   const double axle[3] = {R[1], R[4], R[7]};
   double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
-  // (the soil set and its tan phi of the last soil id met: a patch is mostly of one soil)
+  // (the soil set of the last soil id met: a patch is mostly of one soil)
   int last_id = -1;
   const tvSoilParams* soil = NULL;
-  double tanphi = 0.0;
   const ColGeo* geo = &s->geo;
-  // each column's cell and the state it was in (as a rule every layer is there: one load each)
-  tvContactColumn* given = s->given;
-  if (full) {
-    const float *pl = st.plastic, *yi = st.yield, *sx = st.shear_x, *sy = st.shear_y;
-    const uint32_t* ss = st.shear_step;
-    const uint8_t* id = st.soil;
-    for (size_t q = 0; q < ncols; q++) {
-      given[q] = cols[q];
-      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
-      s->col[q].idx = k;
-      s->col[q].was = (ColState){h[k], pl[k], yi[k], sx[k], sy[k], ss[k], id[k]};
-    }
-  } else {
-    for (size_t q = 0; q < ncols; q++) {
-      given[q] = cols[q];
-      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
-      s->col[q].idx = k;
-      s->col[q].was = col_state(&st, h, k);
-    }
-  }
-  // its point, depth and state for the loads over the arrays; its soil (and the runs of one
-  // set) and whether its shear is this step's
+  // each column's cell, the state it was in and whether its shear is this step's, its point,
+  // depth and state for the loads over the arrays (as a rule every layer is there: one load
+  // each; the lanes index cells by int32)
   const GeoLoops* gl = geo_loops();
-  gl->cells(ncols, cols, s->col, geo, g);
-  const tvSoilParams* run_soil = NULL;
-  s->nrun = 0;
-  for (size_t q = 0; q < ncols; q++) {
-    Col* col = &s->col[q];
-    if ((int)col->was.soil != last_id) {
-      last_id = (int)col->was.soil;
-      soil = tv_soil_lookup(tab, last_id);
-      tanphi = tan(soil->phi);
-      // (ids of one set, the table's default for those beyond it, stay in one run)
-      if (soil != run_soil) s->run[s->nrun++] = q, run_soil = soil;
+  const ColWas* col = &s->col;
+  int one_id = 0;
+  if (full && (int64_t)g->nx * g->ny <= INT32_MAX) {
+    one_id = gl->cells(ncols, cols, s->given, &st, h, col, geo, g, step);
+  } else if (full) {
+    one_id = cells_base(ncols, cols, s->given, &st, h, col, geo, g, step);
+  } else {
+    const int keeps_shear = st.shear_x && st.shear_step && step > 0;
+    if (ncols) memcpy(s->given, cols, ncols * sizeof *cols);
+    for (size_t q = 0; q < ncols; q++) {
+      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
+      ColState was = col_state(&st, h, k);
+      col->idx[q] = k;
+      put_state(col, q, was);
+      col->sheared[q] = keeps_shear && was.jstep == step;
     }
-    col->soil = soil;
-    col->tanphi = tanphi;
-    col->sheared = keeps_shear && col->was.jstep == step;
+    cell_lanes(0, ncols, cols, col, g->x0, g->y0, g->cell, geo);
+  }
+  // the runs of columns of one soil set (ids of one set, the table's default for those beyond
+  // it, stay in one run); as a rule one soil id, one run
+  s->nrun = 0;
+  const size_t nscan = one_id && ncols ? 1 : ncols;
+  for (size_t q = 0; q < nscan; q++) {
+    if ((int)col->soil[q] == last_id) continue;
+    last_id = (int)col->soil[q];
+    soil = tv_soil_lookup(tab, last_id);
+    if (s->nrun > 0 && soil == s->set[s->nrun - 1].soil) continue;
+    s->set[s->nrun] = (RunSet){soil, tan(soil->phi)};
+    s->run[s->nrun++] = q;
   }
   // the normals, the slip velocities and the patch's extent, over the arrays
   if (torus)
@@ -1088,12 +1177,12 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   s->run[s->nrun] = ncols;
   for (size_t u = 0; u < s->nrun; u++) {
     const size_t q0 = s->run[u], q1 = s->run[u + 1];
-    const tvSoilParams* rs = s->col[q0].soil;
+    const tvSoilParams* rs = s->set[u].soil;
     SoilRun sr = {.Ke = rs->Ke,
                   .n = rs->n,
                   .dA = g->cell * g->cell,
                   .K = rs->K,
-                  .tanphi = s->col[q0].tanphi,
+                  .tanphi = s->set[u].tanphi,
                   .rigid = rs->rigid,
                   .volumetric = volumetric};
     sr.kel = rs->Ke * sr.dA;
@@ -1150,9 +1239,8 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
   const float* h = tv_terrain_heights_const(t);
   for (size_t q = 0; q < ncols; q++) {
-    const Col* col = &s->col[q];
-    ColState now = col_state(&st, h, col->idx);
-    if (!same_state(&col->was, &now)) return 0;
+    ColState was = was_state(&s->col, q), now = col_state(&st, h, s->col.idx[q]);
+    if (!same_state(&was, &now)) return 0;
   }
   return 1;
 }
@@ -1220,12 +1308,13 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   double traction = 0, compaction = 0;
   if (fp.model == TV_FORCE_DISTRIBUTED) {
     // every column: its pressure along the tread's normal, its shear against its slip
-    for (size_t q = 0; q < ncols; q++) {
-      const Col* col = &s->col[q];
+    for (size_t q = 0, u = 0; q < ncols; q++) {
+      while (q == s->run[u + 1]) u++;
+      const RunSet* rs = &s->set[u];
       double pr = geo->pr[q];
       if (!(pr > 0)) continue;
       double dS = dA / geo->cosn[q]; /* the tread area whose plan view is the cell */
-      double tau = (col->soil->c + pr * col->tanphi) * janosi(col_shear(col), col->soil->K);
+      double tau = (rs->soil->c + pr * rs->tanphi) * janosi(col_shear(&s->col, q), rs->soil->K);
       double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
       double n[3] = {geo->n[0][q], geo->n[1][q], geo->n[2][q]};
       double vmag = sqrt(dot(vt, vt) + fp.v_eps * fp.v_eps);
@@ -1371,21 +1460,21 @@ static inline __attribute__((always_inline)) void commit_columns(const tvForceSc
   float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
   uint32_t* mark = L->mark;
   const ColGeo* geo = &s->geo;
+  const size_t* idx = s->col.idx;
   tvSoilBalance sb = out->b;
   double displaced = out->displaced, transported = out->transported;
   // run by run of one soil set (the gather's): a rigid set's columns never deform
   for (size_t r = 0; r < s->nrun; r++) {
     const size_t q0 = s->run[r], q1 = s->run[r + 1];
-    const tvSoilParams* soil = s->col[q0].soil;
+    const tvSoilParams* soil = s->set[r].soil;
     if (soil->rigid) continue;
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     const double slip_share = 1.0 - 1.0 / tv_soil_slip_factor(soil, slip);
-    const double coh = soil->c, K = soil->K, bulldoze = soil->bulldoze, tp = s->col[q0].tanphi;
+    const double coh = soil->c, K = soil->K, bulldoze = soil->bulldoze, tp = s->set[r].tanphi;
     for (size_t q = q0; q < q1; q++) {
       double pr = geo->pr[q];
       if (!(pr > 0)) continue;
-      const Col* col = &s->col[q];
-      size_t k = col->idx;
+      size_t k = idx[q];
       // plastic sinkage: the column's surface follows the wheel down, less its elastic part
       double np = geo->np[q], ny = geo->ny[q];
       double old_p = plastic[k], old_y = yield[k];
@@ -1396,7 +1485,7 @@ static inline __attribute__((always_inline)) void commit_columns(const tvForceSc
       if (tally) {
         // (no shear yet: 1 - e^0 is exactly 0)
         tmax = coh + pr * tp;
-        double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
+        double j0 = s->col.sheared[q] ? shear_length(s->col.jx[q], s->col.jy[q]) : 0.0;
         tau0 = j0 > 0 ? tmax * janosi(j0, K) : 0.0;
       }
       // (a column another wheel already moved this step keeps that step's displacement)
