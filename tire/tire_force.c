@@ -375,16 +375,15 @@ static inline __attribute__((always_inline)) double pick(uint64_t m, double a, d
     (lo) = (a) - (hi);             \
   } while (0)
 
-/* z^e for columns' total sinkages, as exp(e log z) carried in two doubles (no libm: the loop
- * vectorises, and without fused multiply-adds every machine gives the same bits). Within about
- * 1 ulp of pow for z in [2^-300, 2^300] and |e| <= 3, e != 1; NaN elsewhere (column_pow then
- * asks pow). */
-GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restrict e,
-                        double* restrict out) {
+/* z^e for a column's total sinkage, as exp(e log z) carried in two doubles (no libm: a loop of
+ * them vectorises, and without fused multiply-adds every machine gives the same bits). Within
+ * about 1 ulp of pow for z in [2^-300, 2^300] and |e| <= 3, e != 1; NaN elsewhere (the caller
+ * then asks pow). */
+GEO_LOOP double pow_lane(double zq, double ev) {
   const double ln2_hi = 0x1.62e42fefa3800p-1, ln2_lo = 0x1.ef35793c76730p-45; /* hi: 42 bits */
-  for (size_t q = 0; q < n; q++) {
+  {
     // z = 2^k m with m in [sqrt(1/2), sqrt(2)) (from the bits; k exact as a double)
-    uint64_t ix = dbl_bits(z[q]);
+    uint64_t ix = dbl_bits(zq);
     uint64_t u = ix + (0x3ff0000000000000ull - 0x3fe6a09e667f3bcdull);
     double m = bits_dbl(ix - (u & 0xfff0000000000000ull) + 0x3ff0000000000000ull);
     double k = (bits_dbl((u >> 52) | 0x4330000000000000ull) - 0x1p52) - 1023.0;
@@ -408,7 +407,7 @@ GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restri
     double lo = se + (k * ln2_lo + (2.0 * fl + fh * w * P));
     double yh = sh + lo, yl = lo - (yh - sh);
     // t = e log z = th + tl (e yh exactly th + te)
-    double ev = e[q], ea, eb, ya, yb;
+    double ea, eb, ya, yb;
     SPLIT26(ev, ea, eb);
     SPLIT26(yh, ya, yb);
     double th = ev * yh, te = ((ea * ya - th) + ea * yb + eb * ya) + eb * yb;
@@ -426,13 +425,18 @@ GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restri
     Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
     double er = 1.0 + (r + (r * r * Q + rr * (1.0 + r)));
     // 2^j from j's bits in jq (|j| <= 900 here); NaN where pow must answer
-    double zq = z[q];
     uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) & (ev >= -3.0) &
                                              (ev <= 3.0) & (ev != 1.0));
     uint64_t v = dbl_bits(er * bits_dbl((dbl_bits(jq) + 1023) << 52));
-    out[q] = bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
+    return bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
   }
 }
+
+GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restrict e,
+                        double* restrict out) {
+  for (size_t q = 0; q < n; q++) out[q] = pow_lane(z[q], e[q]);
+}
+
 #undef SPLIT26
 
 /* what a run of columns of one soil set needs of it for their loads and the wrench's sums */
@@ -493,35 +497,45 @@ GEO_LOOP void cell_lanes(size_t q, size_t n, const tvContactColumn* restrict col
   }
 }
 
-/* The run's total sinkages and exponents where a column loads the virgin curve
- * (tv_soil_load_virgin; a set that is not rigid), 1^0.5 elsewhere. (Chosen by masks of their
- * bits: a sum only one branch needs would not be taken in lanes.) */
-GEO_LOOP void sink_lanes(size_t n, const double* restrict d, const double* restrict pl,
-                         const double* restrict yl, const SoilRun* sr, double* restrict pz,
-                         double* restrict pe) {
-  const double Ke = sr->Ke;
-  const uint64_t en = dbl_bits(sr->en), one = dbl_bits(1.0), half = dbl_bits(0.5);
+/* A column's total sinkage and exponent where it loads the virgin curve (tv_soil_load_virgin;
+ * a set that is not rigid), 1^0.5 elsewhere. (Chosen by masks of their bits: a sum only one
+ * branch needs would not be taken in lanes.) */
+GEO_LOOP void sink_of(double dq, double pl, double yl, const SoilRun* sr, double* z, double* e) {
+  uint64_t virgin = lane_mask((dq > 0) & !(sr->Ke * dq <= yl));
+  *z = pick(virgin, pl + dq, 1.0);
+  *e = pick(virgin, sr->en, 0.5);
+}
+
+/* The run's powers zn = (plastic + depth)^en (sink_of's, pow_lane's); whether any is NaN,
+ * left to pow */
+GEO_LOOP int sink_pow_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                            const double* restrict yl, const SoilRun* sr, double* restrict zn) {
+  uint64_t odd = 0;
   for (size_t q = 0; q < n; q++) {
-    double dq = d[q], z = pl[q] + dq;
-    uint64_t virgin = (uint64_t)0 - (uint64_t)((dq > 0) & !(Ke * dq <= yl[q]));
-    pz[q] = bits_dbl((dbl_bits(z) & virgin) | (one & ~virgin));
-    pe[q] = bits_dbl((en & virgin) | (half & ~virgin));
+    double z, e;
+    sink_of(d[q], pl[q], yl[q], sr, &z, &e);
+    double v = pow_lane(z, e);
+    zn[q] = v;
+    odd |= lane_mask(v != v);
   }
+  return odd != 0;
 }
 
 /* The run's loads given zn = (plastic + depth)^en (tv_soil_load_pow's, in lanes, for a set
  * that is not rigid): pressure pr, new plastic sinkage np and yield pressure ny; and each
  * column's loading stiffness for the wrench, kl (the virgin curve's slope n p / s, at most
  * K_e dA; NaN where it needs a power: the caller's load_stiffness). (Every lane's arithmetic
- * done whatever its conditions, only selects under them: the loop vectorises.) */
-GEO_LOOP void load_lanes(size_t n, const double* restrict d, const double* restrict pl,
-                         const double* restrict yl, const double* restrict zn, const SoilRun* sr,
-                         double* restrict pr, double* restrict np, double* restrict ny,
-                         double* restrict kl) {
+ * done whatever its conditions, only selects under them: the loop vectorises.) Returns whether
+ * any kl is NaN. */
+GEO_LOOP int load_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                        const double* restrict yl, const double* restrict zn, const SoilRun* sr,
+                        double* restrict pr, double* restrict np, double* restrict ny,
+                        double* restrict kl) {
   const double Ke = sr->Ke, k = sr->k, sn_ = sr->n, dA = sr->dA, kel = sr->kel;
   // (the virgin curve's slope n p / s needs p below K_e depth, never under the volumetric law,
   // and n > 0)
-  const double below = !sr->volumetric && sr->n > 0 ? 1.0 : 0.0;
+  const uint64_t below = lane_mask(!sr->volumetric && sr->n > 0);
+  uint64_t odd = 0;
   for (size_t q = 0; q < n; q++) {
     double dq = d[q], p0 = pl[q], y = yl[q];
     double e = Ke * dq, v = k * zn[q];
@@ -536,8 +550,11 @@ GEO_LOOP void load_lanes(size_t n, const double* restrict d, const double* restr
     ny[q] = yq;
     double sk = sn_ * p / (nq + p / Ke) * dA;
     double kv = sk < kel ? sk : kel;
-    kl[q] = yq == p ? (below > 0 && p < e ? kv : NAN) : kel;
+    uint64_t slope = lane_mask(yq == p), virgin = below & lane_mask(p < e);
+    kl[q] = pick(slope, pick(virgin, kv, NAN), kel);
+    odd |= slope & ~virgin;
   }
+  return odd != 0;
 }
 
 /* a rigid set's run: elastic, no change of state (tv_soil_load_pow's), its stiffness K_e dA */
@@ -552,14 +569,6 @@ GEO_LOOP void rigid_lanes(size_t n, const double* restrict d, const double* rest
     ny[q] = yl[q];
     kl[q] = kel;
   }
-}
-
-/* whether any of n values is NaN (a quiet compare: the loop vectorises; the fix-ups below
- * then only look where one is) */
-GEO_LOOP int any_nan(size_t n, const double* restrict z) {
-  int any = 0;
-  for (size_t q = 0; q < n; q++) any |= z[q] != z[q];
-  return any;
 }
 
 /* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
@@ -589,19 +598,20 @@ static double load_stiffness(const SoilRun* sr, double depth, double pressure, d
   }                                                                                               \
   attr static void loads_##sfx(size_t q, size_t n, const ColGeo* g, const SoilRun* sr) {          \
     const double *d = g->depth + q, *pl = g->pl + q, *yl = g->yl + q;                             \
-    double *pz = g->along + q, *pe = g->across + q, *zn = g->rn + q;                              \
+    double* zn = g->rn + q;                                                                       \
     if (sr->rigid) {                                                                              \
       rigid_lanes(n, d, pl, yl, sr, g->pr + q, g->np + q, g->ny + q, g->kl + q);                  \
       return;                                                                                     \
     }                                                                                             \
-    sink_lanes(n, d, pl, yl, sr, pz, pe);                                                         \
-    pow_lanes(n, pz, pe, zn);                                                                     \
-    if (any_nan(n, zn))                                                                           \
+    if (sink_pow_lanes(n, d, pl, yl, sr, zn))                                                     \
       for (size_t e = 0; e < n; e++)                                                              \
-        if (zn[e] != zn[e]) zn[e] = pow(pz[e], pe[e]);                                            \
+        if (zn[e] != zn[e]) {                                                                     \
+          double z, x;                                                                            \
+          sink_of(d[e], pl[e], yl[e], sr, &z, &x);                                                \
+          zn[e] = pow(z, x);                                                                      \
+        }                                                                                         \
     double *pr = g->pr + q, *np = g->np + q, *ny = g->ny + q, *kl = g->kl + q;                    \
-    load_lanes(n, d, pl, yl, zn, sr, pr, np, ny, kl);                                             \
-    if (any_nan(n, kl))                                                                           \
+    if (load_lanes(n, d, pl, yl, zn, sr, pr, np, ny, kl))                                         \
       for (size_t e = 0; e < n; e++)                                                              \
         if (kl[e] != kl[e]) kl[e] = load_stiffness(sr, d[e], pr[e], np[e], ny[e]);                \
   }
