@@ -381,55 +381,53 @@ static inline __attribute__((always_inline)) double pick(uint64_t m, double a, d
  * then asks pow). */
 GEO_LOOP double pow_lane(double zq, double ev) {
   const double ln2_hi = 0x1.62e42fefa3800p-1, ln2_lo = 0x1.ef35793c76730p-45; /* hi: 42 bits */
-  {
-    // z = 2^k m with m in [sqrt(1/2), sqrt(2)) (from the bits; k exact as a double)
-    uint64_t ix = dbl_bits(zq);
-    uint64_t u = ix + (0x3ff0000000000000ull - 0x3fe6a09e667f3bcdull);
-    double m = bits_dbl(ix - (u & 0xfff0000000000000ull) + 0x3ff0000000000000ull);
-    double k = (bits_dbl((u >> 52) | 0x4330000000000000ull) - 0x1p52) - 1023.0;
-    // f = (m - 1) / (m + 1) as fh + fl: m - 1 is exact, m + 1 = d + dl, fh d exactly p + pe
-    double s = m - 1.0;
-    double d = m + 1.0, dv = d - m, dl = (m - (d - dv)) + (1.0 - dv);
-    double fh = s / d, fa, fb, da, db;
-    SPLIT26(fh, fa, fb);
-    SPLIT26(d, da, db);
-    double p = fh * d, pe = ((fa * da - p) + fa * db + fb * da) + fb * db;
-    double fl = (((s - p) - pe) - fh * dl) / d;
-    // log m = 2 atanh f = 2 f + f w P(w), w = f^2 <= 0.0295 (the series to w^9: 2^-60)
-    double w = fh * fh;
-    double P = 2.0 / 21;
-    P = P * w + 2.0 / 19, P = P * w + 2.0 / 17, P = P * w + 2.0 / 15;
-    P = P * w + 2.0 / 13, P = P * w + 2.0 / 11, P = P * w + 2.0 / 9, P = P * w + 2.0 / 7;
-    P = P * w + 2.0 / 5, P = P * w + 2.0 / 3;
-    // log z = k ln2 + log m = yh + yl (k ln2_hi and 2 fh exact; their sum's error kept)
-    double a = k * ln2_hi, b = 2.0 * fh;
-    double sh = a + b, bv = sh - a, se = (a - (sh - bv)) + (b - bv);
-    double lo = se + (k * ln2_lo + (2.0 * fl + fh * w * P));
-    double yh = sh + lo, yl = lo - (yh - sh);
-    // t = e log z = th + tl (e yh exactly th + te)
-    double ea, eb, ya, yb;
-    SPLIT26(ev, ea, eb);
-    SPLIT26(yh, ya, yb);
-    double th = ev * yh, te = ((ea * ya - th) + ea * yb + eb * ya) + eb * yb;
-    double tl = te + ev * yl;
-    // e^t = 2^j e^r, j the nearest integer to t / ln2 (th - j ln2_hi exact), |r| <= 0.35
-    double jq = th * 0x1.71547652b82fep+0 + 0x1.8p52;
-    double j = jq - 0x1.8p52;
-    double rh = th - j * ln2_hi, rl = tl - j * ln2_lo;
-    double r = rh + rl, rr = rl - (r - rh);
-    // e^r by its series to r^13 (2^-57), the last bits rr to first order
-    double Q = 1.0 / 6227020800.0;
-    Q = Q * r + 1.0 / 479001600.0, Q = Q * r + 1.0 / 39916800.0;
-    Q = Q * r + 1.0 / 3628800.0, Q = Q * r + 1.0 / 362880.0, Q = Q * r + 1.0 / 40320.0;
-    Q = Q * r + 1.0 / 5040.0, Q = Q * r + 1.0 / 720.0, Q = Q * r + 1.0 / 120.0;
-    Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
-    double er = 1.0 + (r + (r * r * Q + rr * (1.0 + r)));
-    // 2^j from j's bits in jq (|j| <= 900 here); NaN where pow must answer
-    uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) & (ev >= -3.0) &
-                                             (ev <= 3.0) & (ev != 1.0));
-    uint64_t v = dbl_bits(er * bits_dbl((dbl_bits(jq) + 1023) << 52));
-    return bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
-  }
+  // z = 2^k m with m in [sqrt(1/2), sqrt(2)) (from the bits; k exact as a double)
+  uint64_t ix = dbl_bits(zq);
+  uint64_t u = ix + (0x3ff0000000000000ull - 0x3fe6a09e667f3bcdull);
+  double m = bits_dbl(ix - (u & 0xfff0000000000000ull) + 0x3ff0000000000000ull);
+  double k = (bits_dbl((u >> 52) | 0x4330000000000000ull) - 0x1p52) - 1023.0;
+  // f = (m - 1) / (m + 1) as fh + fl: m - 1 is exact, m + 1 = d + dl, fh d exactly p + pe
+  double s = m - 1.0;
+  double d = m + 1.0, dv = d - m, dl = (m - (d - dv)) + (1.0 - dv);
+  double fh = s / d, fa, fb, da, db;
+  SPLIT26(fh, fa, fb);
+  SPLIT26(d, da, db);
+  double p = fh * d, pe = ((fa * da - p) + fa * db + fb * da) + fb * db;
+  double fl = (((s - p) - pe) - fh * dl) / d;
+  // log m = 2 atanh f = 2 f + f w P(w), w = f^2 <= 0.0295 (the series to w^9: 2^-60)
+  double w = fh * fh;
+  double P = 2.0 / 21;
+  P = P * w + 2.0 / 19, P = P * w + 2.0 / 17, P = P * w + 2.0 / 15;
+  P = P * w + 2.0 / 13, P = P * w + 2.0 / 11, P = P * w + 2.0 / 9, P = P * w + 2.0 / 7;
+  P = P * w + 2.0 / 5, P = P * w + 2.0 / 3;
+  // log z = k ln2 + log m = yh + yl (k ln2_hi and 2 fh exact; their sum's error kept)
+  double a = k * ln2_hi, b = 2.0 * fh;
+  double sh = a + b, bv = sh - a, se = (a - (sh - bv)) + (b - bv);
+  double lo = se + (k * ln2_lo + (2.0 * fl + fh * w * P));
+  double yh = sh + lo, yl = lo - (yh - sh);
+  // t = e log z = th + tl (e yh exactly th + te)
+  double ea, eb, ya, yb;
+  SPLIT26(ev, ea, eb);
+  SPLIT26(yh, ya, yb);
+  double th = ev * yh, te = ((ea * ya - th) + ea * yb + eb * ya) + eb * yb;
+  double tl = te + ev * yl;
+  // e^t = 2^j e^r, j the nearest integer to t / ln2 (th - j ln2_hi exact), |r| <= 0.35
+  double jq = th * 0x1.71547652b82fep+0 + 0x1.8p52;
+  double j = jq - 0x1.8p52;
+  double rh = th - j * ln2_hi, rl = tl - j * ln2_lo;
+  double r = rh + rl, rr = rl - (r - rh);
+  // e^r by its series to r^13 (2^-57), the last bits rr to first order
+  double Q = 1.0 / 6227020800.0;
+  Q = Q * r + 1.0 / 479001600.0, Q = Q * r + 1.0 / 39916800.0;
+  Q = Q * r + 1.0 / 3628800.0, Q = Q * r + 1.0 / 362880.0, Q = Q * r + 1.0 / 40320.0;
+  Q = Q * r + 1.0 / 5040.0, Q = Q * r + 1.0 / 720.0, Q = Q * r + 1.0 / 120.0;
+  Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
+  double er = 1.0 + (r + (r * r * Q + rr * (1.0 + r)));
+  // 2^j from j's bits in jq (|j| <= 900 here); NaN where pow must answer
+  uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) & (ev >= -3.0) &
+                                           (ev <= 3.0) & (ev != 1.0));
+  uint64_t v = dbl_bits(er * bits_dbl((dbl_bits(jq) + 1023) << 52));
+  return bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
 }
 
 GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restrict e,
