@@ -929,12 +929,12 @@ static void slope_sums(const float* h0, const tvGrid* g, const tvContactColumn* 
     geo_loops()->slopes(h0, g, cols, ncols, gx, gy);
 }
 
-/* The contact normal: the area-weighted normal of the undisturbed surface under the columns
- * (the rut a wheel sits in must not tilt its own frame); the engine's normal of the current
- * surface when the soil has no undisturbed layer. Returns 0 when there is none. */
-static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tvContactColumn* cols,
-                          size_t ncols, double* N) {
-  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+/* The contact normal: the area-weighted normal of the undisturbed surface h0 (the terrain's
+ * "height0" layer) under the columns (the rut a wheel sits in must not tilt its own frame); the
+ * engine's normal of the current surface when the soil has no undisturbed layer (h0 NULL).
+ * Returns 0 when there is none. */
+static int contact_normal(const tvTerrain* t, const float* h0, const tvVolumeMetrics* m,
+                          const tvContactColumn* cols, size_t ncols, double* N) {
   if (h0 && ncols > 0) {
     double gx = 0, gy = 0;
     slope_sums(h0, tv_terrain_grid(t), cols, ncols, &gx, &gy);
@@ -952,7 +952,7 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
 
 int tv_force_contact_normal(const tvTerrain* t, const tvVolumeMetrics* m,
                             const tvContactColumn* cols, size_t ncols, double N[3]) {
-  return contact_normal(t, m, cols, ncols, N);
+  return contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N);
 }
 
 void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],
@@ -1102,10 +1102,11 @@ __attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const 
 
 /* every column's point, normal, slip velocity, soil and load; the patch extents; with sums
  * (not NULL) the wrench's sums over the columns */
-static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
-                  const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
-                  const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
-                  double* length, double* width, double* b, LoadSums* sums, tvError* err) {
+static int gather(const tvTerrain* t, const tvSoilState* st_in, const tvSoilTable* tab,
+                  const tvWheel* w, const tvPose* pose, const tvWheelMotion* mo,
+                  const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
+                  tvForceScratch* s, const Kin* kin, double* R, double* length, double* width,
+                  double* b, LoadSums* sums, tvError* err) {
   if (grow_col(s, ncols ? ncols : 1) ||
       grow((void**)&s->given, &s->given_cap, ncols ? ncols : 1, sizeof(tvContactColumn)) ||
       grow((void**)&s->run, &s->run_cap, ncols + 1, sizeof(size_t)) ||
@@ -1114,8 +1115,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
-  tvSoilState st;
-  tv_soil_state(t, &st);
+  const tvSoilState st = *st_in;
   uint32_t step = tv_soil_step(t);
   const uint64_t edits = tv_terrain_edits(t);
   tv_quat_to_mat(pose->quat, R);
@@ -1277,7 +1277,11 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   double R[9];
   tv_quat_to_mat(pose->quat, R);
   double N[3];
-  if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, m, cols, ncols, N)) {
+  // the soil's layers, the undisturbed surface among them (one look-up for the normal and the
+  // gather)
+  tvSoilState st;
+  tv_soil_state(t, &st);
+  if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, st.height0, m, cols, ncols, N)) {
     // no contact: an identity frame about the heading
     Kin k0;
     double up[3] = {0, 0, 1};
@@ -1293,7 +1297,8 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   kinematics(w, R, N, mo, &fp, &kin);
   double length, width, b;
   LoadSums ls;
-  int rc = gather(t, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, &ls, err);
+  int rc =
+      gather(t, &st, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, &ls, err);
   if (rc != TV_OK) return rc;
   const tvGrid* g = tv_terrain_grid(t);
   double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
@@ -1625,7 +1630,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     reuse = gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols);
   }
   if (!reuse) {
-    if (!contact_normal(t, m, cols, ncols, N)) return TV_OK;
+    if (!contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N))
+      return TV_OK;
     kinematics(w, R, N, mo, &fp, &kin);
   }
   double length, width, b;
@@ -1638,8 +1644,10 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   } else {
     tvForceParams soilp = fp;
     soilp.model = TV_FORCE_HYPERVOLUME;
-    rc = gather(t, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b, NULL,
-                err);
+    tvSoilState st;
+    tv_soil_state(t, &st);
+    rc = gather(t, &st, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b,
+                NULL, err);
     if (rc != TV_OK) return rc;
   }
   s->last.valid = 0; /* the commit changes the state it was gathered from */
@@ -1829,7 +1837,9 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
-  if (!normal_of_gather(s, t, cols, ncols, N) && !contact_normal(t, m, cols, ncols, N)) return 0;
+  if (!normal_of_gather(s, t, cols, ncols, N) &&
+      !contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N))
+    return 0;
   tvForceParams p = fp ? *fp : tv_force_params_default();
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
