@@ -744,6 +744,100 @@ static void gather_without_layers(void** state) {
   tv_terrain_destroy(soil);
 }
 
+/* The distributed wrench over made-up columns in every lane of the gather's four at a time and
+ * its tail: columns on the axle (normal (0, 0, 1)), beside it at its height (a horizontal
+ * normal, its cosine clamped to 0.2) and below it, on preloaded soil (elastic: p = K_e depth)
+ * sheared this step, against the sum written out here column by column (1e-12 of the force:
+ * the quotients' order) */
+static void distributed_on_the_axle(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.0);
+  tv_soil_step_end(s.t);
+  const uint32_t step = tv_soil_step(s.t);
+  const tvGrid* g = tv_terrain_grid(s.t);
+  float* yi = tv_terrain_layer(s.t, "yield_pressure", NULL);
+  float* jx = tv_terrain_layer(s.t, "shear_x", NULL);
+  float* jy = tv_terrain_layer(s.t, "shear_y", NULL);
+  uint32_t* js = tv_terrain_layer(s.t, "shear_step", NULL);
+  assert_true(yi && jx && jy && js);
+  enum { NC = 23 };
+  tvContactColumn cols[NC];
+  const int i0 = 150;
+  const float d0 = 0.004f;
+  for (int q = 0; q < NC; q++) {
+    // every third column under the axle at its height, every fourth beside it, the rest below
+    int kind = q % 3 == 0 ? 0 : q % 4 == 0 ? 1 : 2;
+    cols[q].i = kind == 0 ? i0 : i0 - 20 + 2 * q;
+    cols[q].j = 140 + q;
+    cols[q].depth = kind == 2 ? 0.001f * (float)(1 + q % 5) : d0;
+    cols[q].z_low = 0.0f;
+    cols[q].area = (float)(g->cell * g->cell);
+    size_t cell = (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    yi[cell] = 1e9f;
+    jx[cell] = 0.0005f * (float)(q % 4), jy[cell] = -0.0003f * (float)(q % 3);
+    js[cell] = step;
+  }
+  const float* h = tv_terrain_heights_const(s.t);
+  // the centre on the axle's columns' points: the plane's height less half their depth
+  const double xa = g->x0 + (i0 + 0.5) * g->cell;
+  const double za = h[(size_t)cols[0].j * (size_t)g->nx + (size_t)i0] - 0.5 * d0;
+  tvPose p = tv_pose_from_euler(xa, 0.0, za, 0, 0, 0);
+  tvVolumeMetrics m;
+  memset(&m, 0, sizeof m);
+  m.volume = 1e-6;
+  m.normal[2] = 1.0;
+  m.max_depth = 0.005;
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05, mo.vel[1] = 0.004, mo.omega[1] = 0.5;
+  tvForceParams fp = tv_force_params_default();
+  fp.model = TV_FORCE_DISTRIBUTED;
+  tvWrench wr;
+  tvError err;
+  assert_int_equal(tv_wheel_wrench(s.t, &s.tab, s.w, &p, &mo, &m, cols, NC, &fp, s.fs, &wr, &err),
+                   TV_OK);
+  const tvSoilParams* soil = &s.tab.soil[0];
+  const double* N = wr.frame + 6;
+  assert_abs(N[2], 1.0, 1e-12);
+  double F[3] = {0, 0, 0}, M[3] = {0, 0, 0}, dA = g->cell * g->cell;
+  int on_axle = 0, steep = 0;
+  for (int q = 0; q < NC; q++) {
+    size_t cell = (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    double pt[3] = {g->x0 + (cols[q].i + 0.5) * g->cell, g->y0 + (cols[q].j + 0.5) * g->cell,
+                    h[cell] - 0.5 * cols[q].depth};
+    double r[3] = {pt[0] - p.pos[0], pt[1] - p.pos[1], pt[2] - p.pos[2]};
+    // the axle is y: the normal towards it in the x-z plane
+    double dn = hypot(r[0], r[2]);
+    double n[3] = {dn > 0 ? -r[0] / dn : 0, 0, dn > 0 ? -r[2] / dn : 1};
+    on_axle += dn == 0;
+    double v[3] = {mo.vel[0] + mo.omega[1] * r[2], mo.vel[1], -mo.omega[1] * r[0]};
+    double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+    double vt[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
+    double cz = n[0] * N[0] + n[1] * N[1] + n[2] * N[2], cosn = fmax(cz, 0.2);
+    steep += cz < 0.2;
+    double pr = soil->Ke * cols[q].depth;
+    double j = hypot(jx[cell], jy[cell]);
+    double tau = (soil->c + pr * tan(soil->phi)) * (j > 0 ? 1.0 - exp(-j / soil->K) : 0.0);
+    double dS = dA / cosn,
+           vmag = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2] + fp.v_eps * fp.v_eps);
+    double f[3];
+    for (int e = 0; e < 3; e++) f[e] = pr * dS * n[e] - tau * dS * vt[e] / vmag;
+    double mq[3] = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2],
+                    r[0] * f[1] - r[1] * f[0]};
+    for (int e = 0; e < 3; e++) F[e] += f[e], M[e] += mq[e];
+  }
+  print_message("distributed on the axle: %d columns, %d on the axle, %d steep\n", NC, on_axle,
+                steep);
+  assert_true(on_axle >= 6 && steep >= 3);
+  double fm = sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2]);
+  for (int e = 0; e < 3; e++) {
+    assert_abs(wr.force_world[e], F[e], 1e-12 * fm);
+    assert_abs(wr.moment_world[e], M[e], 1e-12 * fm * 0.125);
+  }
+  teardown_setup(&s);
+}
+
 /* A commit without a balance changes the soil exactly as one with a balance (the balance's
  * shear stresses are left out, nothing else) */
 static void commit_without_balance(void** state) {
@@ -964,6 +1058,7 @@ int main(void) {
       cmocka_unit_test(load_sums_by_hand),
       cmocka_unit_test(load_sums_in_column_order),
       cmocka_unit_test(gather_without_layers),
+      cmocka_unit_test(distributed_on_the_axle),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
       cmocka_unit_test(patch_extent_by_hand),

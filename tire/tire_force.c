@@ -275,7 +275,8 @@ static inline double normalize(double* v) {
  * The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
  * (world, unit) through c in the wheel's plane; (0, 0, 1) on the axle. In three loops: the
  * squared distances from the axle, their roots (roots_lanes: sqrt in a loop of its own, since
- * it may set errno), the normals (normals_base; AVX2's sqrt_pd lets normals_avx2 fuse them). */
+ * it may set errno), the normals (normals_base; AVX2's sqrt_pd lets tread_avx2 fuse them, with
+ * the slips and the extent that follow). */
 #define GEO_LOOP static inline __attribute__((always_inline))
 
 /* a point's offset q = p - c less its part along the axle a: r = q - (q . a) a */
@@ -622,12 +623,14 @@ typedef struct GeoLoops {
    * column_pow's fix-up, load_lanes with load_stiffness's) */
   void (*loads)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr);
   /* written with intrinsics where AVX2 has them (below): the columns' cells, states and points
-   * (states_cells: a soil with every layer, cells of int32 indices), the tread's normals
-   * (normals_base's), the patch's extent, the contact normal's slope sums, the columns' box */
+   * (states_cells: a soil with every layer, cells of int32 indices), the tread's normals with
+   * the slips and the extent (tread_base's), the patch's extent, the contact normal's slope sums,
+   * the columns' box */
   int (*cells)(size_t n, const tvContactColumn* cols, tvContactColumn* given, const tvSoilState* st,
                const float* h, const ColWas* col, const ColGeo* g, const tvGrid* grid,
                uint32_t step);
-  int (*normals)(size_t n, const ColGeo* g, const double* c, const double* a);
+  void (*tread)(size_t n, const ColGeo* g, const double* c, const double* a, const double* om,
+                const double* vel, const Kin* kin, double* ext);
   void (*extent)(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo, double* yhi);
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
                  double* gx, double* gy);
@@ -678,45 +681,6 @@ static int normals_base(size_t n, const ColGeo* g, const double* c, const double
   tread_dirs(n, g->p[0], g->p[1], g->p[2], c, a, g->rn, g->n[0], g->n[1], g->n[2]);
   return on_axle;
 }
-
-#ifdef TV_GEO_AVX2
-/* normals_base's three loops in one, four columns at a time (the same operations in the same
- * order; sqrt_pd rounds as sqrt does and sets no errno) */
-__attribute__((target("avx2"))) static int normals_avx2(size_t n, const ColGeo* g, const double* c,
-                                                        const double* a) {
-  const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
-  const __m256d a0 = _mm256_set1_pd(a[0]), a1 = _mm256_set1_pd(a[1]), a2 = _mm256_set1_pd(a[2]);
-  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
-  const __m256d sign = _mm256_set1_pd(-0.0);
-  __m256d low = zero;
-  size_t q = 0;
-  for (; q + 4 <= n; q += 4) {
-    __m256d q0 = _mm256_sub_pd(_mm256_loadu_pd(g->p[0] + q), c0);
-    __m256d q1 = _mm256_sub_pd(_mm256_loadu_pd(g->p[1] + q), c1);
-    __m256d q2 = _mm256_sub_pd(_mm256_loadu_pd(g->p[2] + q), c2);
-    __m256d qa = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(q0, a0), _mm256_mul_pd(q1, a1)),
-                               _mm256_mul_pd(q2, a2));
-    __m256d r0 = _mm256_sub_pd(q0, _mm256_mul_pd(qa, a0));
-    __m256d r1 = _mm256_sub_pd(q1, _mm256_mul_pd(qa, a1));
-    __m256d r2 = _mm256_sub_pd(q2, _mm256_mul_pd(qa, a2));
-    __m256d rr = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(r0, r0), _mm256_mul_pd(r1, r1)),
-                               _mm256_mul_pd(r2, r2));
-    __m256d rn = _mm256_sqrt_pd(rr);
-    _mm256_storeu_pd(g->rn + q, rn);
-    low = _mm256_or_pd(low, _mm256_cmp_pd(rn, zero, _CMP_NGT_UQ));
-    __m256d inv = _mm256_div_pd(one, rn);
-    _mm256_storeu_pd(g->n[0] + q, _mm256_xor_pd(_mm256_mul_pd(r0, inv), sign));
-    _mm256_storeu_pd(g->n[1] + q, _mm256_xor_pd(_mm256_mul_pd(r1, inv), sign));
-    _mm256_storeu_pd(g->n[2] + q, _mm256_xor_pd(_mm256_mul_pd(r2, inv), sign));
-  }
-  const size_t m = n - q;
-  tread_dist2(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q);
-  int on_axle = (_mm256_movemask_pd(low) != 0) | roots_lanes(q, n, g->rn);
-  tread_dirs(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q, g->n[0] + q, g->n[1] + q,
-             g->n[2] + q);
-  return on_axle;
-}
-#endif
 
 /* The columns [q, n): each one as given (into given), its cell and the state it is in (st has
  * every layer), whether its shear displacement is this step's, then its point, depth and state
@@ -810,11 +774,10 @@ __attribute__((target("avx2"))) static int cells_avx2(size_t n, const tvContactC
 }
 #endif
 
-static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
-                          const double* a) {
-  if (gl->normals(n, g, c, a))
-    for (size_t q = 0; q < n; q++)
-      if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
+/* (0, 0, 1) for the normals [q, n) of points on the axle */
+static void on_axle_up(size_t q, size_t n, const ColGeo* g) {
+  for (; q < n; q++)
+    if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
 }
 
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
@@ -1012,6 +975,19 @@ static inline void extent_lanes(size_t q, size_t n, const ColGeo* g, double* xlo
 }
 
 #ifdef TV_GEO_AVX2
+/* the extent's four lanes met with the extent so far */
+__attribute__((target("avx2"))) static inline void extent_meet(__m256d xl, __m256d xh, __m256d yl,
+                                                               __m256d yh, double* xlo, double* xhi,
+                                                               double* ylo, double* yhi) {
+  double l[4][4];
+  _mm256_storeu_pd(l[0], xl), _mm256_storeu_pd(l[1], xh);
+  _mm256_storeu_pd(l[2], yl), _mm256_storeu_pd(l[3], yh);
+  for (int k = 0; k < 4; k++) {
+    *xlo = l[0][k] < *xlo ? l[0][k] : *xlo, *xhi = l[1][k] > *xhi ? l[1][k] : *xhi;
+    *ylo = l[2][k] < *ylo ? l[2][k] : *ylo, *yhi = l[3][k] > *yhi ? l[3][k] : *yhi;
+  }
+}
+
 /* extent_lanes four columns at a time: max_pd(c, 0.2) and min_pd(x, lo) give their second
  * operand where either is NaN, as the compares do; the lanes' extremes then met in any order
  * (they differ at most in the sign of a zero, which the patch's length and width do not see) */
@@ -1027,20 +1003,96 @@ __attribute__((target("avx2"))) static void extent_avx2(size_t n, const ColGeo* 
     xl = _mm256_min_pd(px, xl), xh = _mm256_max_pd(px, xh);
     yl = _mm256_min_pd(py, yl), yh = _mm256_max_pd(py, yh);
   }
-  double l[4][4];
-  _mm256_storeu_pd(l[0], xl), _mm256_storeu_pd(l[1], xh);
-  _mm256_storeu_pd(l[2], yl), _mm256_storeu_pd(l[3], yh);
-  for (int k = 0; k < 4; k++) {
-    *xlo = l[0][k] < *xlo ? l[0][k] : *xlo, *xhi = l[1][k] > *xhi ? l[1][k] : *xhi;
-    *ylo = l[2][k] < *ylo ? l[2][k] : *ylo, *yhi = l[3][k] > *yhi ? l[3][k] : *yhi;
-  }
+  extent_meet(xl, xh, yl, yh, xlo, xhi, ylo, yhi);
   extent_lanes(q, n, g, xlo, xhi, ylo, yhi);
+}
+
+/* normals_base's three loops, col_slips and extent_lanes in one, four columns at a time: the
+ * same operations in the same order (sqrt_pd rounds as sqrt does and sets no errno; a point on
+ * the axle takes (0, 0, 1) in its lane), the extent's lanes met as extent_avx2 meets them */
+__attribute__((target("avx2"))) static void tread_avx2(size_t n, const ColGeo* g, const double* c,
+                                                       const double* a, const double* om,
+                                                       const double* vel, const Kin* kin,
+                                                       double* ext) {
+  const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
+  const __m256d a0 = _mm256_set1_pd(a[0]), a1 = _mm256_set1_pd(a[1]), a2 = _mm256_set1_pd(a[2]);
+  const __m256d o0 = _mm256_set1_pd(om[0]), o1 = _mm256_set1_pd(om[1]);
+  const __m256d o2 = _mm256_set1_pd(om[2]);
+  const __m256d v0 = _mm256_set1_pd(vel[0]), v1 = _mm256_set1_pd(vel[1]);
+  const __m256d v2 = _mm256_set1_pd(vel[2]);
+  const __m256d x0 = _mm256_set1_pd(kin->x[0]), x1 = _mm256_set1_pd(kin->x[1]);
+  const __m256d x2 = _mm256_set1_pd(kin->x[2]), y0 = _mm256_set1_pd(kin->y[0]);
+  const __m256d y1 = _mm256_set1_pd(kin->y[1]), y2 = _mm256_set1_pd(kin->y[2]);
+  const __m256d z0 = _mm256_set1_pd(kin->z[0]), z1 = _mm256_set1_pd(kin->z[1]);
+  const __m256d z2 = _mm256_set1_pd(kin->z[2]);
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
+  const __m256d sign = _mm256_set1_pd(-0.0), floor = _mm256_set1_pd(0.2);
+  __m256d xl = _mm256_set1_pd(ext[0]), xh = _mm256_set1_pd(ext[1]);
+  __m256d yl = _mm256_set1_pd(ext[2]), yh = _mm256_set1_pd(ext[3]);
+#define MUL _mm256_mul_pd
+#define ADD _mm256_add_pd
+#define SUB _mm256_sub_pd
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    __m256d p0 = _mm256_loadu_pd(g->p[0] + q), p1 = _mm256_loadu_pd(g->p[1] + q);
+    __m256d p2 = _mm256_loadu_pd(g->p[2] + q);
+    // the normal towards the axle (normals_base)
+    __m256d q0 = SUB(p0, c0), q1 = SUB(p1, c1), q2 = SUB(p2, c2);
+    __m256d qa = ADD(ADD(MUL(q0, a0), MUL(q1, a1)), MUL(q2, a2));
+    __m256d r0 = SUB(q0, MUL(qa, a0)), r1 = SUB(q1, MUL(qa, a1)), r2 = SUB(q2, MUL(qa, a2));
+    __m256d rn = _mm256_sqrt_pd(ADD(ADD(MUL(r0, r0), MUL(r1, r1)), MUL(r2, r2)));
+    __m256d axis = _mm256_cmp_pd(rn, zero, _CMP_NGT_UQ), inv = _mm256_div_pd(one, rn);
+    __m256d n0 = _mm256_andnot_pd(axis, _mm256_xor_pd(MUL(r0, inv), sign));
+    __m256d n1 = _mm256_andnot_pd(axis, _mm256_xor_pd(MUL(r1, inv), sign));
+    __m256d n2 = _mm256_blendv_pd(_mm256_xor_pd(MUL(r2, inv), sign), one, axis);
+    _mm256_storeu_pd(g->n[0] + q, n0);
+    _mm256_storeu_pd(g->n[1] + q, n1);
+    _mm256_storeu_pd(g->n[2] + q, n2);
+    // the slip velocity and the normal's share of the contact normal (col_slips)
+    __m256d u0 = ADD(v0, SUB(MUL(o1, q2), MUL(o2, q1)));
+    __m256d u1 = ADD(v1, SUB(MUL(o2, q0), MUL(o0, q2)));
+    __m256d u2 = ADD(v2, SUB(MUL(o0, q1), MUL(o1, q0)));
+    __m256d vn = ADD(ADD(MUL(u0, n0), MUL(u1, n1)), MUL(u2, n2));
+    _mm256_storeu_pd(g->vt[0] + q, SUB(u0, MUL(vn, n0)));
+    _mm256_storeu_pd(g->vt[1] + q, SUB(u1, MUL(vn, n1)));
+    _mm256_storeu_pd(g->vt[2] + q, SUB(u2, MUL(vn, n2)));
+    __m256d cz = ADD(ADD(MUL(n0, z0), MUL(n1, z1)), MUL(n2, z2));
+    _mm256_storeu_pd(g->cosn + q, _mm256_max_pd(cz, floor));
+    // the extent along the heading and across it (extent_avx2)
+    __m256d px = ADD(ADD(MUL(p0, x0), MUL(p1, x1)), MUL(p2, x2));
+    __m256d py = ADD(ADD(MUL(p0, y0), MUL(p1, y1)), MUL(p2, y2));
+    xl = _mm256_min_pd(px, xl), xh = _mm256_max_pd(px, xh);
+    yl = _mm256_min_pd(py, yl), yh = _mm256_max_pd(py, yh);
+  }
+#undef MUL
+#undef ADD
+#undef SUB
+  extent_meet(xl, xh, yl, yh, &ext[0], &ext[1], &ext[2], &ext[3]);
+  const size_t m = n - q;
+  tread_dist2(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q);
+  roots_lanes(q, n, g->rn);
+  tread_dirs(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q, g->n[0] + q, g->n[1] + q,
+             g->n[2] + q);
+  on_axle_up(q, n, g);
+  col_slips(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, g->n[0] + q, g->n[1] + q, g->n[2] + q, c, om,
+            vel, kin, g->vt[0] + q, g->vt[1] + q, g->vt[2] + q, g->cosn + q, g->along + q,
+            g->across + q);
+  extent_lanes(q, n, g, &ext[0], &ext[1], &ext[2], &ext[3]);
 }
 #endif
 
 static void extent_base(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo,
                         double* yhi) {
   extent_lanes(0, n, g, xlo, xhi, ylo, yhi);
+}
+
+/* a tread's normals (with points on the axle (0, 0, 1)), the slip velocities and the patch's
+ * extent ext (xlo, xhi, ylo, yhi) */
+static void tread_base(size_t n, const ColGeo* g, const double* c, const double* a,
+                       const double* om, const double* vel, const Kin* kin, double* ext) {
+  if (normals_base(n, g, c, a)) on_axle_up(0, n, g);
+  slips_base(n, g, c, om, vel, kin);
+  extent_base(n, g, &ext[0], &ext[1], &ext[2], &ext[3]);
 }
 
 static void sums_base(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls) {
@@ -1125,7 +1177,7 @@ static int gather(const tvTerrain* t, const tvSoilState* st_in, const tvSoilTabl
   const int full = st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
   const int torus = w->kind == TV_WHEEL_TORUS;
   const double axle[3] = {R[1], R[4], R[7]};
-  double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+  double ext[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY}; /* xlo, xhi, ylo, yhi */
   // (the soil set of the last soil id met: a patch is mostly of one soil)
   int last_id = -1;
   const tvSoilParams* soil = NULL;
@@ -1165,16 +1217,18 @@ static int gather(const tvTerrain* t, const tvSoilState* st_in, const tvSoilTabl
     s->run[s->nrun++] = q;
   }
   // the normals, the slip velocities and the patch's extent, over the arrays
-  if (torus)
+  if (torus) {
     for (size_t q = 0; q < ncols; q++) {
       double p[3] = {geo->p[0][q], geo->p[1][q], geo->p[2][q]}, n[3];
       wheel_normal(w, R, c, p, n);
       for (int k = 0; k < 3; k++) geo->n[k][q] = n[k];
     }
-  else
-    tread_normals(gl, ncols, geo, c, axle);
-  gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
-  gl->extent(ncols, geo, &xlo, &xhi, &ylo, &yhi);
+    gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
+    gl->extent(ncols, geo, &ext[0], &ext[1], &ext[2], &ext[3]);
+  } else {
+    gl->tread(ncols, geo, c, axle, mo->omega, mo->vel, kin, ext);
+  }
+  const double xlo = ext[0], xhi = ext[1], ylo = ext[2], yhi = ext[3];
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
@@ -1576,13 +1630,11 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {slips_base,      pow_base,     loads_base,
-                                  cells_base,      normals_base, extent_base,
-                                  slope_sums_base, box_base,     sums_base};
+static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base, tread_base,
+                                  extent_base, slope_sums_base, box_base,   sums_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {slips_avx2,      pow_avx2,     loads_avx2,
-                                  cells_avx2,      normals_avx2, extent_avx2,
-                                  slope_sums_avx2, box_avx2,     sums_avx2};
+static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2, tread_avx2,
+                                  extent_avx2, slope_sums_avx2, box_avx2,   sums_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
