@@ -718,13 +718,18 @@ static int cells_base(size_t n, const tvContactColumn* cols, tvContactColumn* gi
  * cells and depths by their words, the layers' values by the cells' (the same operations in the
  * same order: the same bits; the soil ids, bytes, one by one) */
 __attribute__((target("avx2"))) static int cells_avx2(size_t n, const tvContactColumn* cols,
-                                                      tvContactColumn* given, const tvSoilState* st,
-                                                      const float* h, const ColWas* col,
-                                                      const ColGeo* g, const tvGrid* grid,
-                                                      uint32_t step) {
+                                                      tvContactColumn* given,
+                                                      const tvSoilState* st_in, const float* h,
+                                                      const ColWas* col_in, const ColGeo* g_in,
+                                                      const tvGrid* grid, uint32_t step) {
   _Static_assert(sizeof(size_t) == 8, "size_t: 8 bytes on x86_64");
   if (n == 0) return 1;
-  const uint8_t* sid = st->soil;
+  // (the arrays as locals: the stores of intrinsics may alias anything, the structs' pointers
+  // would be loaded again after each)
+  const tvSoilState st = *st_in;
+  const ColWas col = *col_in;
+  const ColGeo g = *g_in;
+  const uint8_t* sid = st.soil;
   const uint32_t id0 = sid[(size_t)cols[0].j * (size_t)grid->nx + (size_t)cols[0].i];
   const __m128i first = _mm_set1_epi32((int)id0);
   __m128i one_id = _mm_set1_epi32(-1);
@@ -732,7 +737,7 @@ __attribute__((target("avx2"))) static int cells_avx2(size_t n, const tvContactC
   const __m128i now = _mm_set1_epi32((int)step), keeps = _mm_set1_epi32(step > 0 ? -1 : 0);
   const __m256d x0 = _mm256_set1_pd(grid->x0), y0 = _mm256_set1_pd(grid->y0);
   const __m256d cell = _mm256_set1_pd(grid->cell), half = _mm256_set1_pd(0.5);
-  const int* js = (const int*)(const void*)st->shear_step;
+  const int* js = (const int*)(const void*)st.shear_step;
   size_t q = 0;
   for (; q + 4 <= n; q += 4) {
     const int* w = (const int*)(const void*)&cols[q];
@@ -744,32 +749,33 @@ __attribute__((target("avx2"))) static int cells_avx2(size_t n, const tvContactC
     _mm_storeu_si128((__m128i*)(void*)(to + 2), _mm_loadu_si128((const __m128i*)(from + 2)));
     __m128i ci = _mm_i32gather_epi32(w, rec, 4), cj = _mm_i32gather_epi32(w + 1, rec, 4);
     __m128i k = _mm_add_epi32(_mm_mullo_epi32(cj, nx), ci);
-    __m128 hk = _mm_i32gather_ps(h, k, 4), pl = _mm_i32gather_ps(st->plastic, k, 4);
-    __m128 yl = _mm_i32gather_ps(st->yield, k, 4);
+    __m128 hk = _mm_i32gather_ps(h, k, 4), pl = _mm_i32gather_ps(st.plastic, k, 4);
+    __m128 yl = _mm_i32gather_ps(st.yield, k, 4);
     __m128i jstep = _mm_i32gather_epi32(js, k, 4);
-    _mm_storeu_ps(col->h + q, hk);
-    _mm_storeu_ps(col->plastic + q, pl);
-    _mm_storeu_ps(col->yield + q, yl);
-    _mm_storeu_ps(col->jx + q, _mm_i32gather_ps(st->shear_x, k, 4));
-    _mm_storeu_ps(col->jy + q, _mm_i32gather_ps(st->shear_y, k, 4));
-    _mm_storeu_si128((__m128i*)(void*)(col->jstep + q), jstep);
-    _mm_storeu_si128((__m128i*)(void*)(col->sheared + q),
+    _mm_storeu_ps(col.h + q, hk);
+    _mm_storeu_ps(col.plastic + q, pl);
+    _mm_storeu_ps(col.yield + q, yl);
+    _mm_storeu_ps(col.jx + q, _mm_i32gather_ps(st.shear_x, k, 4));
+    _mm_storeu_ps(col.jy + q, _mm_i32gather_ps(st.shear_y, k, 4));
+    _mm_storeu_si128((__m128i*)(void*)(col.jstep + q), jstep);
+    _mm_storeu_si128((__m128i*)(void*)(col.sheared + q),
                      _mm_and_si128(keeps, _mm_cmpeq_epi32(jstep, now)));
-    _mm256_storeu_si256((__m256i*)(void*)(col->idx + q), _mm256_cvtepu32_epi64(k));
-    __m128i ids = _mm_setr_epi32(sid[col->idx[q]], sid[col->idx[q + 1]], sid[col->idx[q + 2]],
-                                 sid[col->idx[q + 3]]);
-    _mm_storeu_si128((__m128i*)(void*)(col->soil + q), ids);
+    _mm256_storeu_si256((__m256i*)(void*)(col.idx + q), _mm256_cvtepu32_epi64(k));
+    __m128i ids = _mm_setr_epi32(
+        sid[(uint32_t)_mm_extract_epi32(k, 0)], sid[(uint32_t)_mm_extract_epi32(k, 1)],
+        sid[(uint32_t)_mm_extract_epi32(k, 2)], sid[(uint32_t)_mm_extract_epi32(k, 3)]);
+    _mm_storeu_si128((__m128i*)(void*)(col.soil + q), ids);
     one_id = _mm_and_si128(one_id, _mm_cmpeq_epi32(ids, first));
     __m256d d = _mm256_cvtps_pd(_mm_i32gather_ps((const float*)(const void*)(w + 2), rec, 4));
     __m256d i = _mm256_cvtepi32_pd(ci), j = _mm256_cvtepi32_pd(cj);
-    _mm256_storeu_pd(g->p[0] + q, _mm256_add_pd(x0, _mm256_mul_pd(_mm256_add_pd(i, half), cell)));
-    _mm256_storeu_pd(g->p[1] + q, _mm256_add_pd(y0, _mm256_mul_pd(_mm256_add_pd(j, half), cell)));
-    _mm256_storeu_pd(g->p[2] + q, _mm256_sub_pd(_mm256_cvtps_pd(hk), _mm256_mul_pd(half, d)));
-    _mm256_storeu_pd(g->depth + q, d);
-    _mm256_storeu_pd(g->pl + q, _mm256_cvtps_pd(pl));
-    _mm256_storeu_pd(g->yl + q, _mm256_cvtps_pd(yl));
+    _mm256_storeu_pd(g.p[0] + q, _mm256_add_pd(x0, _mm256_mul_pd(_mm256_add_pd(i, half), cell)));
+    _mm256_storeu_pd(g.p[1] + q, _mm256_add_pd(y0, _mm256_mul_pd(_mm256_add_pd(j, half), cell)));
+    _mm256_storeu_pd(g.p[2] + q, _mm256_sub_pd(_mm256_cvtps_pd(hk), _mm256_mul_pd(half, d)));
+    _mm256_storeu_pd(g.depth + q, d);
+    _mm256_storeu_pd(g.pl + q, _mm256_cvtps_pd(pl));
+    _mm256_storeu_pd(g.yl + q, _mm256_cvtps_pd(yl));
   }
-  return states_cells(q, n, cols, given, st, h, col, g, grid, step, id0) &
+  return states_cells(q, n, cols, given, st_in, h, col_in, g_in, grid, step, id0) &
          (_mm_movemask_epi8(one_id) == 0xffff);
 }
 #endif
@@ -1010,10 +1016,10 @@ __attribute__((target("avx2"))) static void extent_avx2(size_t n, const ColGeo* 
 /* normals_base's three loops, col_slips and extent_lanes in one, four columns at a time: the
  * same operations in the same order (sqrt_pd rounds as sqrt does and sets no errno; a point on
  * the axle takes (0, 0, 1) in its lane), the extent's lanes met as extent_avx2 meets them */
-__attribute__((target("avx2"))) static void tread_avx2(size_t n, const ColGeo* g, const double* c,
-                                                       const double* a, const double* om,
-                                                       const double* vel, const Kin* kin,
-                                                       double* ext) {
+__attribute__((target("avx2"))) static void tread_avx2(size_t n, const ColGeo* g_in,
+                                                       const double* c, const double* a,
+                                                       const double* om, const double* vel,
+                                                       const Kin* kin, double* ext) {
   const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
   const __m256d a0 = _mm256_set1_pd(a[0]), a1 = _mm256_set1_pd(a[1]), a2 = _mm256_set1_pd(a[2]);
   const __m256d o0 = _mm256_set1_pd(om[0]), o1 = _mm256_set1_pd(om[1]);
@@ -1032,10 +1038,12 @@ __attribute__((target("avx2"))) static void tread_avx2(size_t n, const ColGeo* g
 #define MUL _mm256_mul_pd
 #define ADD _mm256_add_pd
 #define SUB _mm256_sub_pd
+  // (the arrays as locals: cells_avx2's reason)
+  const ColGeo g = *g_in;
   size_t q = 0;
   for (; q + 4 <= n; q += 4) {
-    __m256d p0 = _mm256_loadu_pd(g->p[0] + q), p1 = _mm256_loadu_pd(g->p[1] + q);
-    __m256d p2 = _mm256_loadu_pd(g->p[2] + q);
+    __m256d p0 = _mm256_loadu_pd(g.p[0] + q), p1 = _mm256_loadu_pd(g.p[1] + q);
+    __m256d p2 = _mm256_loadu_pd(g.p[2] + q);
     // the normal towards the axle (normals_base)
     __m256d q0 = SUB(p0, c0), q1 = SUB(p1, c1), q2 = SUB(p2, c2);
     __m256d qa = ADD(ADD(MUL(q0, a0), MUL(q1, a1)), MUL(q2, a2));
@@ -1045,19 +1053,19 @@ __attribute__((target("avx2"))) static void tread_avx2(size_t n, const ColGeo* g
     __m256d n0 = _mm256_andnot_pd(axis, _mm256_xor_pd(MUL(r0, inv), sign));
     __m256d n1 = _mm256_andnot_pd(axis, _mm256_xor_pd(MUL(r1, inv), sign));
     __m256d n2 = _mm256_blendv_pd(_mm256_xor_pd(MUL(r2, inv), sign), one, axis);
-    _mm256_storeu_pd(g->n[0] + q, n0);
-    _mm256_storeu_pd(g->n[1] + q, n1);
-    _mm256_storeu_pd(g->n[2] + q, n2);
+    _mm256_storeu_pd(g.n[0] + q, n0);
+    _mm256_storeu_pd(g.n[1] + q, n1);
+    _mm256_storeu_pd(g.n[2] + q, n2);
     // the slip velocity and the normal's share of the contact normal (col_slips)
     __m256d u0 = ADD(v0, SUB(MUL(o1, q2), MUL(o2, q1)));
     __m256d u1 = ADD(v1, SUB(MUL(o2, q0), MUL(o0, q2)));
     __m256d u2 = ADD(v2, SUB(MUL(o0, q1), MUL(o1, q0)));
     __m256d vn = ADD(ADD(MUL(u0, n0), MUL(u1, n1)), MUL(u2, n2));
-    _mm256_storeu_pd(g->vt[0] + q, SUB(u0, MUL(vn, n0)));
-    _mm256_storeu_pd(g->vt[1] + q, SUB(u1, MUL(vn, n1)));
-    _mm256_storeu_pd(g->vt[2] + q, SUB(u2, MUL(vn, n2)));
+    _mm256_storeu_pd(g.vt[0] + q, SUB(u0, MUL(vn, n0)));
+    _mm256_storeu_pd(g.vt[1] + q, SUB(u1, MUL(vn, n1)));
+    _mm256_storeu_pd(g.vt[2] + q, SUB(u2, MUL(vn, n2)));
     __m256d cz = ADD(ADD(MUL(n0, z0), MUL(n1, z1)), MUL(n2, z2));
-    _mm256_storeu_pd(g->cosn + q, _mm256_max_pd(cz, floor));
+    _mm256_storeu_pd(g.cosn + q, _mm256_max_pd(cz, floor));
     // the extent along the heading and across it (extent_avx2)
     __m256d px = ADD(ADD(MUL(p0, x0), MUL(p1, x1)), MUL(p2, x2));
     __m256d py = ADD(ADD(MUL(p0, y0), MUL(p1, y1)), MUL(p2, y2));
@@ -1069,15 +1077,15 @@ __attribute__((target("avx2"))) static void tread_avx2(size_t n, const ColGeo* g
 #undef SUB
   extent_meet(xl, xh, yl, yh, &ext[0], &ext[1], &ext[2], &ext[3]);
   const size_t m = n - q;
-  tread_dist2(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q);
-  roots_lanes(q, n, g->rn);
-  tread_dirs(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q, g->n[0] + q, g->n[1] + q,
-             g->n[2] + q);
-  on_axle_up(q, n, g);
-  col_slips(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, g->n[0] + q, g->n[1] + q, g->n[2] + q, c, om,
-            vel, kin, g->vt[0] + q, g->vt[1] + q, g->vt[2] + q, g->cosn + q, g->along + q,
-            g->across + q);
-  extent_lanes(q, n, g, &ext[0], &ext[1], &ext[2], &ext[3]);
+  tread_dist2(m, g_in->p[0] + q, g_in->p[1] + q, g_in->p[2] + q, c, a, g_in->rn + q);
+  roots_lanes(q, n, g_in->rn);
+  tread_dirs(m, g_in->p[0] + q, g_in->p[1] + q, g_in->p[2] + q, c, a, g_in->rn + q, g_in->n[0] + q,
+             g_in->n[1] + q, g_in->n[2] + q);
+  on_axle_up(q, n, g_in);
+  col_slips(m, g_in->p[0] + q, g_in->p[1] + q, g_in->p[2] + q, g_in->n[0] + q, g_in->n[1] + q,
+            g_in->n[2] + q, c, om, vel, kin, g_in->vt[0] + q, g_in->vt[1] + q, g_in->vt[2] + q,
+            g_in->cosn + q, g_in->along + q, g_in->across + q);
+  extent_lanes(q, n, g_in, &ext[0], &ext[1], &ext[2], &ext[3]);
 }
 #endif
 
@@ -1115,7 +1123,7 @@ static void sums_base(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, Lo
  * the lanes are the sums (fn, cop; kunload, kload, area, cw; tanphi, Kw) and added column by
  * column, each sum in column order; a column without load adds +0, which leaves a sum's bits
  * alone (a sum from +0 is never -0) */
-__attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const ColGeo* g,
+__attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const ColGeo* g_in,
                                                       const SoilRun* sr, LoadSums* ls) {
   const __m256d zero = _mm256_setzero_pd(), dA = _mm256_set1_pd(sr->dA);
   const __m256d kel = _mm256_set1_pd(sr->kel), cdA = _mm256_set1_pd(sr->cdA);
@@ -1123,15 +1131,17 @@ __attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const 
   __m256d a = _mm256_setr_pd(ls->fn, ls->cop[0], ls->cop[1], ls->cop[2]);
   __m256d b = _mm256_setr_pd(ls->kunload, ls->kload, ls->area, ls->cw);
   __m128d c = _mm_setr_pd(ls->tanphi, ls->Kw);
+  // (the arrays as locals: cells_avx2's reason)
+  const ColGeo g = *g_in;
   for (; q + 4 <= n; q += 4) {
-    __m256d f = _mm256_mul_pd(_mm256_loadu_pd(g->pr + q), dA);
+    __m256d f = _mm256_mul_pd(_mm256_loadu_pd(g.pr + q), dA);
     __m256d on = _mm256_cmp_pd(f, zero, _CMP_GT_OQ), o[4];
     TRANSPOSE4(_mm256_and_pd(on, f),
-               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g->p[0] + q))),
-               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g->p[1] + q))),
-               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g->p[2] + q))), o);
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g.p[0] + q))),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g.p[1] + q))),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g.p[2] + q))), o);
     for (int k = 0; k < 4; k++) a = _mm256_add_pd(a, o[k]);
-    TRANSPOSE4(_mm256_and_pd(on, kel), _mm256_and_pd(on, _mm256_loadu_pd(g->kl + q)),
+    TRANSPOSE4(_mm256_and_pd(on, kel), _mm256_and_pd(on, _mm256_loadu_pd(g.kl + q)),
                _mm256_and_pd(on, dA), _mm256_and_pd(on, cdA), o);
     for (int k = 0; k < 4; k++) b = _mm256_add_pd(b, o[k]);
     __m256d tf = _mm256_and_pd(on, _mm256_mul_pd(tp, f)),
@@ -1147,7 +1157,7 @@ __attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const 
   ls->fn = va[0], ls->cop[0] = va[1], ls->cop[1] = va[2], ls->cop[2] = va[3];
   ls->kunload = vb[0], ls->kload = vb[1], ls->area = vb[2], ls->cw = vb[3];
   ls->tanphi = vc[0], ls->Kw = vc[1];
-  sum_lanes(q, n, g, sr, ls);
+  sum_lanes(q, n, g_in, sr, ls);
 }
 #undef TRANSPOSE4
 #endif
