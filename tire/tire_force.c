@@ -151,6 +151,8 @@ struct tvForceScratch {
   size_t run_cap, nrun;
   RunSet* set; /* the runs' sets */
   size_t set_cap;
+  double* dist; /* the distributed wrench's work: DIST_ARRAYS arrays of dist_cap doubles */
+  size_t dist_cap;
 };
 
 tvForceScratch* tv_force_scratch_create(void) {
@@ -161,6 +163,7 @@ void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
   free(s->col_mem);
   free(s->set);
+  free(s->dist);
   free(s->given);
   free(s->geo_mem);
   free(s->mark);
@@ -570,6 +573,41 @@ GEO_LOOP void rigid_lanes(size_t n, const double* restrict d, const double* rest
   }
 }
 
+/* the distributed wrench's per-column terms (dist_lanes), one array each */
+typedef struct DistCols {
+  double* tau;  /* the shear stress, Pa (the caller's, 0 where the column carries no load) */
+  double* f[3]; /* the force (world), N */
+  double* m[3]; /* its moment about the wheel's centre (world), N m */
+  double* t;    /* its shear's part along the heading (traction), N */
+  double* cp;   /* its pressure's part along the heading (compaction, negated), N */
+} DistCols;
+#define DIST_ARRAYS 9
+
+/* Each column's distributed force: its pressure pr along the tread's normal n over the tread
+ * area dS whose plan view is the cell (dA / cosn), its shear tau against its slip velocity vt
+ * (of magnitude smoothed by eps2 = v_eps^2); the force's moment about the centre c and its
+ * parts along the heading x. The wrench's formulas in its order; every column, whatever its
+ * load (the sums take those that carry one). */
+GEO_LOOP void dist_lanes(size_t q, size_t n, const ColGeo* g, const double* c, const double* x,
+                         double dA, double eps2, const DistCols* o) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], x0 = x[0], x1 = x[1], x2 = x[2];
+  for (; q < n; q++) {
+    double pr = g->pr[q], tau = o->tau[q];
+    double dS = dA / g->cosn[q];
+    double v0 = g->vt[0][q], v1 = g->vt[1][q], v2 = g->vt[2][q];
+    double n0 = g->n[0][q], n1 = g->n[1][q], n2 = g->n[2][q];
+    double vmag = sqrt(v0 * v0 + v1 * v1 + v2 * v2 + eps2);
+    double pn = pr * dS, ts = tau * dS;
+    double f0 = pn * n0 - ts * v0 / vmag, f1 = pn * n1 - ts * v1 / vmag;
+    double f2 = pn * n2 - ts * v2 / vmag;
+    double r0 = g->p[0][q] - c0, r1 = g->p[1][q] - c1, r2 = g->p[2][q] - c2;
+    o->f[0][q] = f0, o->f[1][q] = f1, o->f[2][q] = f2;
+    o->m[0][q] = r1 * f2 - r2 * f1, o->m[1][q] = r2 * f0 - r0 * f2, o->m[2][q] = r0 * f1 - r1 * f0;
+    o->t[q] = ts * (v0 * x0 + v1 * x1 + v2 * x2) / vmag;
+    o->cp[q] = pn * (n0 * x0 + n1 * x1 + n2 * x2);
+  }
+}
+
 /* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
  * k n s^(n-1) where the elastic line capped the pressure (or the volumetric law gave it), at
  * most K_e dA; elastic where the column does not yield. */
@@ -637,6 +675,9 @@ typedef struct GeoLoops {
   void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
   /* the wrench's sums over the run [q, n) (sum_lanes') */
   void (*sums)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls);
+  /* the distributed wrench's per-column terms (dist_lanes') */
+  void (*dist)(size_t n, const ColGeo* g, const double* c, const double* x, double dA, double eps2,
+               const DistCols* o);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -1162,6 +1203,59 @@ __attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const 
 #undef TRANSPOSE4
 #endif
 
+static void dist_base(size_t n, const ColGeo* g, const double* c, const double* x, double dA,
+                      double eps2, const DistCols* o) {
+  dist_lanes(0, n, g, c, x, dA, eps2, o);
+}
+
+#ifdef TV_GEO_AVX2
+/* dist_lanes four columns at a time (the same operations in the same order; sqrt_pd rounds as
+ * sqrt does and sets no errno) */
+__attribute__((target("avx2"))) static void dist_avx2(size_t n, const ColGeo* g_in, const double* c,
+                                                      const double* x, double dA, double eps2,
+                                                      const DistCols* o_in) {
+  // (the arrays as locals: cells_avx2's reason)
+  const ColGeo g = *g_in;
+  const DistCols o = *o_in;
+  const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
+  const __m256d x0 = _mm256_set1_pd(x[0]), x1 = _mm256_set1_pd(x[1]), x2 = _mm256_set1_pd(x[2]);
+  const __m256d area = _mm256_set1_pd(dA), e2 = _mm256_set1_pd(eps2);
+#define MUL _mm256_mul_pd
+#define ADD _mm256_add_pd
+#define SUB _mm256_sub_pd
+#define DIV _mm256_div_pd
+#define LD(a) _mm256_loadu_pd((a) + q)
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    __m256d dS = DIV(area, LD(g.cosn));
+    __m256d v0 = LD(g.vt[0]), v1 = LD(g.vt[1]), v2 = LD(g.vt[2]);
+    __m256d n0 = LD(g.n[0]), n1 = LD(g.n[1]), n2 = LD(g.n[2]);
+    __m256d vmag = _mm256_sqrt_pd(ADD(ADD(ADD(MUL(v0, v0), MUL(v1, v1)), MUL(v2, v2)), e2));
+    __m256d pn = MUL(LD(g.pr), dS), ts = MUL(LD(o.tau), dS);
+    __m256d f0 = SUB(MUL(pn, n0), DIV(MUL(ts, v0), vmag));
+    __m256d f1 = SUB(MUL(pn, n1), DIV(MUL(ts, v1), vmag));
+    __m256d f2 = SUB(MUL(pn, n2), DIV(MUL(ts, v2), vmag));
+    __m256d r0 = SUB(LD(g.p[0]), c0), r1 = SUB(LD(g.p[1]), c1), r2 = SUB(LD(g.p[2]), c2);
+    _mm256_storeu_pd(o.f[0] + q, f0);
+    _mm256_storeu_pd(o.f[1] + q, f1);
+    _mm256_storeu_pd(o.f[2] + q, f2);
+    _mm256_storeu_pd(o.m[0] + q, SUB(MUL(r1, f2), MUL(r2, f1)));
+    _mm256_storeu_pd(o.m[1] + q, SUB(MUL(r2, f0), MUL(r0, f2)));
+    _mm256_storeu_pd(o.m[2] + q, SUB(MUL(r0, f1), MUL(r1, f0)));
+    __m256d vx = ADD(ADD(MUL(v0, x0), MUL(v1, x1)), MUL(v2, x2));
+    __m256d nx = ADD(ADD(MUL(n0, x0), MUL(n1, x1)), MUL(n2, x2));
+    _mm256_storeu_pd(o.t + q, DIV(MUL(ts, vx), vmag));
+    _mm256_storeu_pd(o.cp + q, MUL(pn, nx));
+  }
+#undef MUL
+#undef ADD
+#undef SUB
+#undef DIV
+#undef LD
+  dist_lanes(q, n, g_in, c, x, dA, eps2, o_in);
+}
+#endif
+
 /* every column's point, normal, slip velocity, soil and load; the patch extents; with sums
  * (not NULL) the wrench's sums over the columns */
 static int gather(const tvTerrain* t, const tvSoilState* st_in, const tvSoilTable* tab,
@@ -1384,27 +1478,35 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   Kw /= fn;
   double traction = 0, compaction = 0;
   if (fp.model == TV_FORCE_DISTRIBUTED) {
-    // every column: its pressure along the tread's normal, its shear against its slip
+    // every column: its pressure along the tread's normal, its shear against its slip; first
+    // its shear stress (libm's hypot and exp, column by column), then its force, moment and
+    // parts along the heading in lanes (dist_lanes), then their sums in column order over the
+    // columns that carry load
+    if (grow((void**)&s->dist, &s->dist_cap, ncols * DIST_ARRAYS, sizeof(double)))
+      return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
+    double* d = s->dist;
+    const DistCols o = {d,
+                        {d + ncols, d + 2 * ncols, d + 3 * ncols},
+                        {d + 4 * ncols, d + 5 * ncols, d + 6 * ncols},
+                        d + 7 * ncols,
+                        d + 8 * ncols};
     for (size_t q = 0, u = 0; q < ncols; q++) {
       while (q == s->run[u + 1]) u++;
       const RunSet* rs = &s->set[u];
       double pr = geo->pr[q];
-      if (!(pr > 0)) continue;
-      double dS = dA / geo->cosn[q]; /* the tread area whose plan view is the cell */
-      double tau = (rs->soil->c + pr * rs->tanphi) * janosi(col_shear(&s->col, q), rs->soil->K);
-      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
-      double n[3] = {geo->n[0][q], geo->n[1][q], geo->n[2][q]};
-      double vmag = sqrt(dot(vt, vt) + fp.v_eps * fp.v_eps);
-      double f[3];
-      for (int k = 0; k < 3; k++) f[k] = pr * dS * n[k] - tau * dS * vt[k] / vmag;
-      double r[3] = {geo->p[0][q] - c0[0], geo->p[1][q] - c0[1], geo->p[2][q] - c0[2]}, mq[3];
-      cross(r, f, mq);
+      o.tau[q] = pr > 0
+                     ? (rs->soil->c + pr * rs->tanphi) * janosi(col_shear(&s->col, q), rs->soil->K)
+                     : 0.0;
+    }
+    geo_loops()->dist(ncols, geo, c0, kin.x, dA, fp.v_eps * fp.v_eps, &o);
+    for (size_t q = 0; q < ncols; q++) {
+      if (!(geo->pr[q] > 0)) continue;
       for (int k = 0; k < 3; k++) {
-        F[k] += f[k];
-        M[k] += mq[k];
+        F[k] += o.f[k][q];
+        M[k] += o.m[k][q];
       }
-      traction -= tau * dS * dot(vt, kin.x) / vmag;
-      compaction -= pr * dS * dot(n, kin.x);
+      traction -= o.t[q];
+      compaction -= o.cp[q];
     }
     out->lateral = dot(F, kin.y);
   } else {
@@ -1641,10 +1743,10 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
 }
 
 static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base, tread_base,
-                                  extent_base, slope_sums_base, box_base,   sums_base};
+                                  extent_base, slope_sums_base, box_base,   sums_base,  dist_base};
 #ifdef TV_GEO_AVX2
 static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2, tread_avx2,
-                                  extent_avx2, slope_sums_avx2, box_avx2,   sums_avx2};
+                                  extent_avx2, slope_sums_avx2, box_avx2,   sums_avx2,  dist_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
