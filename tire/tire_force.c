@@ -383,7 +383,7 @@ static inline __attribute__((always_inline)) double pick(uint64_t m, double a, d
  * them vectorises, and without fused multiply-adds every machine gives the same bits). Within
  * about 1 ulp of pow for z in [2^-300, 2^300] and |e| <= 3, e != 1; NaN elsewhere (the caller
  * then asks pow). */
-GEO_LOOP double pow_lane(double zq, double ev) {
+GEO_LOOP double pow_lane(double zq, double ev, int e_held) {
   const double ln2_hi = 0x1.62e42fefa3800p-1, ln2_lo = 0x1.ef35793c76730p-45; /* hi: 42 bits */
   // z = 2^k m with m in [sqrt(1/2), sqrt(2)) (from the bits; k exact as a double)
   uint64_t ix = dbl_bits(zq);
@@ -428,15 +428,16 @@ GEO_LOOP double pow_lane(double zq, double ev) {
   Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
   double er = 1.0 + (r + (r * r * Q + rr * (1.0 + r)));
   // 2^j from j's bits in jq (|j| <= 900 here); NaN where pow must answer
-  uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) & (ev >= -3.0) &
-                                           (ev <= 3.0) & (ev != 1.0));
+  // (e_held: the caller knows e in range, a constant that drops its tests)
+  uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) &
+                                           (e_held | ((ev >= -3.0) & (ev <= 3.0) & (ev != 1.0))));
   uint64_t v = dbl_bits(er * bits_dbl((dbl_bits(jq) + 1023) << 52));
   return bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
 }
 
 GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restrict e,
                         double* restrict out) {
-  for (size_t q = 0; q < n; q++) out[q] = pow_lane(z[q], e[q]);
+  for (size_t q = 0; q < n; q++) out[q] = pow_lane(z[q], e[q], 0);
 }
 
 #undef SPLIT26
@@ -510,17 +511,27 @@ GEO_LOOP void sink_of(double dq, double pl, double yl, const SoilRun* sr, double
 
 /* The run's powers zn = (plastic + depth)^en (sink_of's, pow_lane's); whether any is NaN,
  * left to pow */
-GEO_LOOP int sink_pow_lanes(size_t n, const double* restrict d, const double* restrict pl,
-                            const double* restrict yl, const SoilRun* sr, double* restrict zn) {
+GEO_LOOP int sink_pow_run(size_t n, const double* restrict d, const double* restrict pl,
+                          const double* restrict yl, const SoilRun* sr, double* restrict zn,
+                          int e_held) {
   uint64_t odd = 0;
   for (size_t q = 0; q < n; q++) {
     double z, e;
     sink_of(d[q], pl[q], yl[q], sr, &z, &e);
-    double v = pow_lane(z, e);
+    double v = pow_lane(z, e, e_held);
     zn[q] = v;
     odd |= lane_mask(v != v);
   }
   return odd != 0;
+}
+
+/* (a loop of its own where the run's exponent is in pow_lane's range: then both of sink_of's,
+ * 0.5 being one, are, and the lanes skip the exponent's tests) */
+GEO_LOOP int sink_pow_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                            const double* restrict yl, const SoilRun* sr, double* restrict zn) {
+  if (sr->en >= -3.0 && sr->en <= 3.0 && sr->en != 1.0)
+    return sink_pow_run(n, d, pl, yl, sr, zn, 1);
+  return sink_pow_run(n, d, pl, yl, sr, zn, 0);
 }
 
 /* The run's loads given zn = (plastic + depth)^en (tv_soil_load_pow's, in lanes, for a set
