@@ -980,9 +980,12 @@ static void column_power_against_pow(void** state) {
     double ref = pow(zs[q], es[q]);
     assert_memory_equal(&o[q], &ref, sizeof ref);
   }
-  double one = 1.0, n = 0.7, p;
-  tv_force_pow(1, &one, &n, &p);
-  assert_true(p == 1.0);
+  // 1^e exactly 1 for every exponent in range (the gather's lanes take a run's exponent for
+  // the columns that do not load the virgin curve, whose base is 1)
+  double ones[8] = {1, 1, 1, 1, 1, 1, 1, 1}, ex[8] = {-3.0, -1.7, -0.5, 0.3, 0.5, 0.7, 1.4, 3.0};
+  double pw[8];
+  tv_force_pow(8, ones, ex, pw);
+  for (int q = 0; q < 8; q++) assert_true(pw[q] == 1.0);
 }
 
 /* the slope of a float surface at cell (i, j) as a contact normal takes it, written out plainly:

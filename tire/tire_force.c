@@ -518,7 +518,7 @@ GEO_LOOP int sink_pow_run(size_t n, const double* restrict d, const double* rest
   for (size_t q = 0; q < n; q++) {
     double z, e;
     sink_of(d[q], pl[q], yl[q], sr, &z, &e);
-    double v = pow_lane(z, e, e_held);
+    double v = pow_lane(z, e_held ? sr->en : e, e_held);
     zn[q] = v;
     odd |= lane_mask(v != v);
   }
@@ -526,7 +526,8 @@ GEO_LOOP int sink_pow_run(size_t n, const double* restrict d, const double* rest
 }
 
 /* (a loop of its own where the run's exponent is in pow_lane's range: then both of sink_of's,
- * 0.5 being one, are, and the lanes skip the exponent's tests) */
+ * 0.5 being one, are, and the lanes skip the exponent's tests; and they all take the run's, as
+ * pow_lane gives 1^e exactly 1 for any e in range, as it does 1^0.5) */
 GEO_LOOP int sink_pow_lanes(size_t n, const double* restrict d, const double* restrict pl,
                             const double* restrict yl, const SoilRun* sr, double* restrict zn) {
   if (sr->en >= -3.0 && sr->en <= 3.0 && sr->en != 1.0)
