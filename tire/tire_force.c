@@ -52,6 +52,7 @@ typedef struct ColWas {
 } ColWas;
 #define WAS_WORDS 8 /* 4-byte arrays besides idx */
 
+/* column q's state as gathered; and setting it */
 static inline ColState was_state(const ColWas* c, size_t q) {
   return (ColState){c->h[q],  c->plastic[q], c->yield[q], c->jx[q],
                     c->jy[q], c->jstep[q],   c->soil[q]};
@@ -76,8 +77,8 @@ typedef struct ColGeo {
   double* vt[3]; /* slip velocity of the wheel surface over the soil, tangential (world) */
   double* cosn;  /* n . contact normal, clamped away from 0 */
   double* rn;    /* (the gather's work: the distance from the axle, then the powers) */
-  double* along; /* (the gather's work: the point along the heading and across it, then the
-                    powers' bases and exponents) */
+  double* along; /* (the gather's work: the point along the heading and across it, where the
+                    extent is not taken in the tread's lanes) */
   double* across;
   double* depth;   /* mean penetration, m */
   double *pl, *yl; /* plastic sinkage (m) and yield pressure (Pa) it was gathered with */
