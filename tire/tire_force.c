@@ -898,7 +898,7 @@ static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int
 __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, const tvGrid* g,
                                                             const tvContactColumn* cols,
                                                             size_t ncols, double* gx, double* gy) {
-  double sx = *gx, sy = *gy;
+  __m128d sum = _mm_setr_pd(*gx, *gy);
   const __m128i one = _mm_set1_epi32(1), nx = _mm_set1_epi32(g->nx);
   const __m128i ihi = _mm_set1_epi32(g->nx - 1), jhi = _mm_set1_epi32(g->ny - 1);
   const __m128i zero = _mm_setzero_si128();
@@ -913,7 +913,11 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
     __m128i in = _mm_and_si128(_mm_and_si128(_mm_cmpgt_epi32(i, zero), _mm_cmpgt_epi32(ihi, i)),
                                _mm_and_si128(_mm_cmpgt_epi32(j, zero), _mm_cmpgt_epi32(jhi, j)));
     if (_mm_movemask_epi8(in) != 0xffff) {
-      for (size_t e = q; e < q + 4; e++) column_slope(h0, g, cols[e].i, cols[e].j, &sx, &sy);
+      double sxy[2];
+      _mm_storeu_pd(sxy, sum);
+      for (size_t e = q; e < q + 4; e++)
+        column_slope(h0, g, cols[e].i, cols[e].j, &sxy[0], &sxy[1]);
+      sum = _mm_loadu_pd(sxy);
       continue;
     }
     __m128i k = _mm_add_epi32(_mm_mullo_epi32(j, nx), i);
@@ -924,16 +928,19 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
     __m256d dx = _mm256_sub_pd(r, l), dy = _mm256_sub_pd(u, d);
     __m256d okx = _mm256_cmp_pd(_mm256_andnot_pd(sign, dx), inf, _CMP_LT_OQ);
     __m256d oky = _mm256_cmp_pd(_mm256_andnot_pd(sign, dy), inf, _CMP_LT_OQ);
-    double tx[4], ty[4];
-    _mm256_storeu_pd(tx, _mm256_and_pd(okx, _mm256_div_pd(dx, w2)));
-    _mm256_storeu_pd(ty, _mm256_and_pd(oky, _mm256_div_pd(dy, w2)));
-    sx += tx[0], sy += ty[0];
-    sx += tx[1], sy += ty[1];
-    sx += tx[2], sy += ty[2];
-    sx += tx[3], sy += ty[3];
+    // (the pairs (x, y) of the four columns, added to the pair of sums column by column)
+    __m256d tx = _mm256_and_pd(okx, _mm256_div_pd(dx, w2));
+    __m256d ty = _mm256_and_pd(oky, _mm256_div_pd(dy, w2));
+    __m256d u0 = _mm256_unpacklo_pd(tx, ty), u1 = _mm256_unpackhi_pd(tx, ty);
+    sum = _mm_add_pd(sum, _mm256_castpd256_pd128(u0));
+    sum = _mm_add_pd(sum, _mm256_castpd256_pd128(u1));
+    sum = _mm_add_pd(sum, _mm256_extractf128_pd(u0, 1));
+    sum = _mm_add_pd(sum, _mm256_extractf128_pd(u1, 1));
   }
-  for (; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, &sx, &sy);
-  *gx = sx, *gy = sy;
+  double sxy[2];
+  _mm_storeu_pd(sxy, sum);
+  for (; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, &sxy[0], &sxy[1]);
+  *gx = sxy[0], *gy = sxy[1];
 }
 #endif
 
