@@ -747,8 +747,8 @@ static void gather_without_layers(void** state) {
 /* The distributed wrench over made-up columns in every lane of the gather's four at a time and
  * its tail: columns on the axle (normal (0, 0, 1)), beside it at its height (a horizontal
  * normal, its cosine clamped to 0.2) and below it, on preloaded soil (elastic: p = K_e depth)
- * sheared this step, against the sum written out here column by column (1e-12 of the force:
- * the quotients' order) */
+ * sheared this step, against the sums written out here column by column (force, moment,
+ * traction and compaction to 1e-12 of the force: the quotients' order) */
 static void distributed_on_the_axle(void** state) {
   (void)state;
   Setup s;
@@ -800,7 +800,8 @@ static void distributed_on_the_axle(void** state) {
   const tvSoilParams* soil = &s.tab.soil[0];
   const double* N = wr.frame + 6;
   assert_abs(N[2], 1.0, 1e-12);
-  double F[3] = {0, 0, 0}, M[3] = {0, 0, 0}, dA = g->cell * g->cell;
+  const double* x = wr.frame; /* the heading */
+  double F[3] = {0, 0, 0}, M[3] = {0, 0, 0}, dA = g->cell * g->cell, traction = 0, compaction = 0;
   int on_axle = 0, steep = 0;
   for (int q = 0; q < NC; q++) {
     size_t cell = (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
@@ -826,6 +827,8 @@ static void distributed_on_the_axle(void** state) {
     double mq[3] = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2],
                     r[0] * f[1] - r[1] * f[0]};
     for (int e = 0; e < 3; e++) F[e] += f[e], M[e] += mq[e];
+    traction -= tau * dS * (vt[0] * x[0] + vt[1] * x[1] + vt[2] * x[2]) / vmag;
+    compaction -= pr * dS * (n[0] * x[0] + n[1] * x[1] + n[2] * x[2]);
   }
   print_message("distributed on the axle: %d columns, %d on the axle, %d steep\n", NC, on_axle,
                 steep);
@@ -835,6 +838,10 @@ static void distributed_on_the_axle(void** state) {
     assert_abs(wr.force_world[e], F[e], 1e-12 * fm);
     assert_abs(wr.moment_world[e], M[e], 1e-12 * fm * 0.125);
   }
+  // the shear's and the pressure's parts along the heading
+  assert_true(fabs(traction) > 1e-3 * fm && fabs(compaction) > 1e-3 * fm);
+  assert_abs(wr.traction, traction, 1e-12 * fm);
+  assert_abs(wr.compaction, compaction, 1e-12 * fm);
   teardown_setup(&s);
 }
 

@@ -621,6 +621,20 @@ GEO_LOOP void dist_lanes(size_t q, size_t n, const ColGeo* g, const double* c, c
   }
 }
 
+/* the distributed wrench's sums s (F and M, world; traction, compaction) over the columns
+ * [q, n) that carry load, in column order */
+GEO_LOOP void dist_sums(size_t q, size_t n, const ColGeo* g, const DistCols* o, double* s) {
+  for (; q < n; q++) {
+    if (!(g->pr[q] > 0)) continue;
+    for (int k = 0; k < 3; k++) {
+      s[k] += o->f[k][q];
+      s[3 + k] += o->m[k][q];
+    }
+    s[6] -= o->t[q];
+    s[7] -= o->cp[q];
+  }
+}
+
 /* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
  * k n s^(n-1) where the elastic line capped the pressure (or the volumetric law gave it), at
  * most K_e dA; elastic where the column does not yield. */
@@ -688,9 +702,9 @@ typedef struct GeoLoops {
   void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
   /* the wrench's sums over the run [q, n) (sum_lanes') */
   void (*sums)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls);
-  /* the distributed wrench's per-column terms (dist_lanes') */
+  /* the distributed wrench's per-column terms and their sums s (dist_lanes', dist_sums') */
   void (*dist)(size_t n, const ColGeo* g, const double* c, const double* x, double dA, double eps2,
-               const DistCols* o);
+               const DistCols* o, double* s);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -1220,30 +1234,36 @@ __attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const 
   ls->tanphi = vc[0], ls->Kw = vc[1];
   sum_lanes(q, n, g_in, sr, ls);
 }
-#undef TRANSPOSE4
 #endif
 
 static void dist_base(size_t n, const ColGeo* g, const double* c, const double* x, double dA,
-                      double eps2, const DistCols* o) {
+                      double eps2, const DistCols* o, double* s) {
   dist_lanes(0, n, g, c, x, dA, eps2, o);
+  dist_sums(0, n, g, o, s);
 }
 
 #ifdef TV_GEO_AVX2
-/* dist_lanes four columns at a time (the same operations in the same order; sqrt_pd rounds as
- * sqrt does and sets no errno) */
+/* dist_lanes and dist_sums four columns at a time: the terms in lanes (the same operations in
+ * the same order; sqrt_pd rounds as sqrt does and sets no errno), turned so that the lanes are
+ * the sums, (F, M_x) added and (traction, M_y, compaction, M_z) subtracted and added (addsub)
+ * column by column; a column without load adds (subtracts) +0, which leaves a sum's bits alone
+ * (from +0 a sum is never -0) */
 __attribute__((target("avx2"))) static void dist_avx2(size_t n, const ColGeo* g_in, const double* c,
                                                       const double* x, double dA, double eps2,
-                                                      const DistCols* o_in) {
+                                                      const DistCols* o_in, double* s) {
   // (the arrays as locals: cells_avx2's reason)
   const ColGeo g = *g_in;
   const DistCols o = *o_in;
   const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
   const __m256d x0 = _mm256_set1_pd(x[0]), x1 = _mm256_set1_pd(x[1]), x2 = _mm256_set1_pd(x[2]);
   const __m256d area = _mm256_set1_pd(dA), e2 = _mm256_set1_pd(eps2);
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d a = _mm256_setr_pd(s[0], s[1], s[2], s[3]), b = _mm256_setr_pd(s[6], s[4], s[7], s[5]);
 #define MUL _mm256_mul_pd
 #define ADD _mm256_add_pd
 #define SUB _mm256_sub_pd
 #define DIV _mm256_div_pd
+#define AND _mm256_and_pd
 #define LD(a) _mm256_loadu_pd((a) + q)
   size_t q = 0;
   for (; q + 4 <= n; q += 4) {
@@ -1251,29 +1271,36 @@ __attribute__((target("avx2"))) static void dist_avx2(size_t n, const ColGeo* g_
     __m256d v0 = LD(g.vt[0]), v1 = LD(g.vt[1]), v2 = LD(g.vt[2]);
     __m256d n0 = LD(g.n[0]), n1 = LD(g.n[1]), n2 = LD(g.n[2]);
     __m256d vmag = _mm256_sqrt_pd(ADD(ADD(ADD(MUL(v0, v0), MUL(v1, v1)), MUL(v2, v2)), e2));
-    __m256d pn = MUL(LD(g.pr), dS), ts = MUL(LD(o.tau), dS);
+    __m256d pr = LD(g.pr), on = _mm256_cmp_pd(pr, zero, _CMP_GT_OQ);
+    __m256d pn = MUL(pr, dS), ts = MUL(LD(o.tau), dS);
     __m256d f0 = SUB(MUL(pn, n0), DIV(MUL(ts, v0), vmag));
     __m256d f1 = SUB(MUL(pn, n1), DIV(MUL(ts, v1), vmag));
     __m256d f2 = SUB(MUL(pn, n2), DIV(MUL(ts, v2), vmag));
     __m256d r0 = SUB(LD(g.p[0]), c0), r1 = SUB(LD(g.p[1]), c1), r2 = SUB(LD(g.p[2]), c2);
-    _mm256_storeu_pd(o.f[0] + q, f0);
-    _mm256_storeu_pd(o.f[1] + q, f1);
-    _mm256_storeu_pd(o.f[2] + q, f2);
-    _mm256_storeu_pd(o.m[0] + q, SUB(MUL(r1, f2), MUL(r2, f1)));
-    _mm256_storeu_pd(o.m[1] + q, SUB(MUL(r2, f0), MUL(r0, f2)));
-    _mm256_storeu_pd(o.m[2] + q, SUB(MUL(r0, f1), MUL(r1, f0)));
+    __m256d m0 = SUB(MUL(r1, f2), MUL(r2, f1)), m1 = SUB(MUL(r2, f0), MUL(r0, f2));
+    __m256d m2 = SUB(MUL(r0, f1), MUL(r1, f0));
     __m256d vx = ADD(ADD(MUL(v0, x0), MUL(v1, x1)), MUL(v2, x2));
     __m256d nx = ADD(ADD(MUL(n0, x0), MUL(n1, x1)), MUL(n2, x2));
-    _mm256_storeu_pd(o.t + q, DIV(MUL(ts, vx), vmag));
-    _mm256_storeu_pd(o.cp + q, MUL(pn, nx));
+    __m256d t = DIV(MUL(ts, vx), vmag), cp = MUL(pn, nx), col[4];
+    TRANSPOSE4(AND(on, f0), AND(on, f1), AND(on, f2), AND(on, m0), col);
+    for (int k = 0; k < 4; k++) a = ADD(a, col[k]);
+    TRANSPOSE4(AND(on, t), AND(on, m1), AND(on, cp), AND(on, m2), col);
+    for (int k = 0; k < 4; k++) b = _mm256_addsub_pd(b, col[k]);
   }
+  double va[4], vb[4];
+  _mm256_storeu_pd(va, a), _mm256_storeu_pd(vb, b);
+  s[0] = va[0], s[1] = va[1], s[2] = va[2], s[3] = va[3];
+  s[6] = vb[0], s[4] = vb[1], s[7] = vb[2], s[5] = vb[3];
 #undef MUL
 #undef ADD
 #undef SUB
 #undef DIV
+#undef AND
 #undef LD
   dist_lanes(q, n, g_in, c, x, dA, eps2, o_in);
+  dist_sums(q, n, g_in, o_in, s);
 }
+#undef TRANSPOSE4
 #endif
 
 /* every column's point, normal, slip velocity, soil and load; the patch extents; with sums
@@ -1518,16 +1545,10 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
                      ? (rs->soil->c + pr * rs->tanphi) * janosi(col_shear(&s->col, q), rs->soil->K)
                      : 0.0;
     }
-    geo_loops()->dist(ncols, geo, c0, kin.x, dA, fp.v_eps * fp.v_eps, &o);
-    for (size_t q = 0; q < ncols; q++) {
-      if (!(geo->pr[q] > 0)) continue;
-      for (int k = 0; k < 3; k++) {
-        F[k] += o.f[k][q];
-        M[k] += o.m[k][q];
-      }
-      traction -= o.t[q];
-      compaction -= o.cp[q];
-    }
+    double sums[8] = {0, 0, 0, 0, 0, 0, 0, 0}; /* F, M, traction, compaction */
+    geo_loops()->dist(ncols, geo, c0, kin.x, dA, fp.v_eps * fp.v_eps, &o, sums);
+    for (int k = 0; k < 3; k++) F[k] = sums[k], M[k] = sums[3 + k];
+    traction = sums[6], compaction = sums[7];
     out->lateral = dot(F, kin.y);
   } else {
     // one resultant at the centre of pressure, normal to the tread there
