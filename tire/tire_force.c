@@ -43,7 +43,7 @@ static inline int same_state(const ColState* a, const ColState* b) {
 
 /* per penetrated column, what both the wrench and the commit need besides its geometry and
  * load (ColGeo), one array per field: its cell and the state it was gathered from (the same state
- * may reuse it: gathered_again), whether its shear displacement is this step's (col_shear) */
+ * may reuse it: gathered_again), whether its shear displacement is this step's */
 typedef struct ColWas {
   size_t* idx; /* terrain cell index */
   float *h, *plastic, *yield, *jx, *jy;
@@ -90,11 +90,6 @@ typedef struct ColGeo {
 
 /* (columns compared bit for bit as bytes: no padding in them) */
 _Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
-
-/* |j| of column q valid for this step, m (0 when its displacement is an earlier contact's) */
-static double col_shear(const ColWas* c, size_t q) {
-  return c->sheared[q] ? hypot(c->jx[q], c->jy[q]) : 0.0;
-}
 
 /* |j| of a float displacement for the shear-work tally (a diagnostic): the squares of floats are
  * exact in double and cannot overflow, so one sum and one root do what hypot does, at most a
@@ -1537,13 +1532,17 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
                         {d + 4 * ncols, d + 5 * ncols, d + 6 * ncols},
                         d + 7 * ncols,
                         d + 8 * ncols};
-    for (size_t q = 0, u = 0; q < ncols; q++) {
-      while (q == s->run[u + 1]) u++;
-      const RunSet* rs = &s->set[u];
-      double pr = geo->pr[q];
-      o.tau[q] = pr > 0
-                     ? (rs->soil->c + pr * rs->tanphi) * janosi(col_shear(&s->col, q), rs->soil->K)
-                     : 0.0;
+    // (run by run: the set's constants and the arrays as locals, in registers over libm's calls)
+    const double* prs = geo->pr;
+    const float *jx = s->col.jx, *jy = s->col.jy;
+    const uint32_t* sheared = s->col.sheared;
+    for (size_t u = 0; u < s->nrun; u++) {
+      const double coh = s->set[u].soil->c, tp = s->set[u].tanphi, K = s->set[u].soil->K;
+      for (size_t q = s->run[u]; q < s->run[u + 1]; q++) {
+        // (|j| valid for this step: 0 where the displacement is an earlier contact's)
+        double pr = prs[q], j = sheared[q] ? hypot(jx[q], jy[q]) : 0.0;
+        o.tau[q] = pr > 0 ? (coh + pr * tp) * janosi(j, K) : 0.0;
+      }
     }
     double sums[8] = {0, 0, 0, 0, 0, 0, 0, 0}; /* F, M, traction, compaction */
     geo_loops()->dist(ncols, geo, c0, kin.x, dA, fp.v_eps * fp.v_eps, &o, sums);
