@@ -680,6 +680,243 @@ static void load_sums_by_hand(void** state) {
   teardown_setup(&s);
 }
 
+/* The wrench's sums over made-up columns (depths of every kind, 0 and below too; runs of three
+ * soil sets, of odd lengths) on soil preloaded beyond their pressures, so that every column is
+ * elastic (p = K_e depth, stiffness K_e dA): the sums as written out here, column by column in
+ * their order, are the wrench's to the bit (the sums run four columns at a time in lanes) */
+static void load_sums_in_column_order(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.0);
+  tvError err;
+  s.tab.count = 2;
+  assert_int_equal(tv_soil_named("lunar_nominal", &s.tab.soil[1], &err), TV_OK);
+  const tvGrid* g = tv_terrain_grid(s.t);
+  uint8_t* ids = tv_terrain_layer(s.t, "soil_id", NULL);
+  float* yi = tv_terrain_layer(s.t, "yield_pressure", NULL);
+  assert_non_null(ids);
+  assert_non_null(yi);
+  for (size_t k = 0; k < (size_t)g->nx * (size_t)g->ny; k++) yi[k] = 1e9f;
+  enum { NC = 45 };
+  tvContactColumn cols[NC];
+  const uint8_t run_id[4] = {0, 1, TV_SOIL_ROCK, 0};
+  const int run_end[4] = {11, 18, 31, NC};
+  for (int q = 0, r = 0; q < NC; q++) {
+    if (q == run_end[r]) r++;
+    cols[q].i = 140 + q % 9;
+    cols[q].j = 130 + q / 9;
+    // mostly a few millimetres; every seventh column none, every eleventh above the ground
+    cols[q].depth = q % 7 == 3 ? 0.0f : q % 11 == 5 ? -0.001f : 0.001f * (float)(1 + q % 5);
+    cols[q].z_low = 0.0f;
+    cols[q].area = (float)(g->cell * g->cell);
+    ids[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] = run_id[r];
+  }
+  tvVolumeMetrics m;
+  memset(&m, 0, sizeof m);
+  m.volume = 1e-6;
+  m.normal[2] = 1.0;
+  m.max_depth = 0.005;
+  tvPose p = tv_pose_from_euler(0.0, 0.0, 0.12, 0, 0, 0);
+  tvWheelMotion mo = slipping_motion();
+  tvForceParams fp = tv_force_params_default();
+  tvWrench wr;
+  assert_int_equal(tv_wheel_wrench(s.t, &s.tab, s.w, &p, &mo, &m, cols, NC, &fp, s.fs, &wr, &err),
+                   TV_OK);
+  const float* h = tv_terrain_heights_const(s.t);
+  const double dA = g->cell * g->cell;
+  double fn = 0, cop[3] = {0, 0, 0}, area = 0, cw = 0, tp = 0, Kw = 0, kload = 0, kunload = 0;
+  int loaded = 0;
+  for (int q = 0; q < NC; q++) {
+    size_t cell = (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    const tvSoilParams* soil = tv_soil_lookup(&s.tab, ids[cell]);
+    double d = cols[q].depth;
+    double f = (d > 0 ? soil->Ke * d : 0.0) * dA;
+    if (!(f > 0)) continue;
+    double pt[3] = {g->x0 + (cols[q].i + 0.5) * g->cell, g->y0 + (cols[q].j + 0.5) * g->cell,
+                    h[cell] - 0.5 * d};
+    kunload += soil->Ke * dA;
+    kload += soil->Ke * dA;
+    fn += f;
+    for (int a = 0; a < 3; a++) cop[a] += f * pt[a];
+    area += dA;
+    cw += soil->c * dA;
+    tp += tan(soil->phi) * f;
+    Kw += soil->K * f;
+    loaded++;
+  }
+  print_message("load sums in column order: %d of %d columns loaded\n", loaded, NC);
+  assert_true(loaded > 20 && loaded < NC);
+  for (int a = 0; a < 3; a++) assert_true(wr.cop[a] == cop[a] / fn);
+  assert_true(wr.area == area);
+  assert_true(wr.cohesion_force == cw);
+  assert_true(wr.tan_phi == tp / fn);
+  assert_true(wr.shear_modulus == Kw / fn);
+  assert_true(wr.stiffness == kload);
+  assert_true(wr.unload_stiffness == kunload);
+  teardown_setup(&s);
+}
+
+/* The gather on a soil without its state layers (a plain terrain: each column's state read
+ * layer by layer, col_state) against the same terrain with every layer there and fresh (the
+ * state of a layer that is missing: the four columns at a time of the gather's lanes): the
+ * same wrench to the bit, under each force model, for a wheel sunk at a few places */
+static void gather_without_layers(void** state) {
+  (void)state;
+  _Static_assert(sizeof(tvWrench) % sizeof(double) == 0, "tvWrench: doubles");
+  tvError err;
+  tvGrid g = {300, 300, 0.002, -0.3, -0.3};
+  tvTerrain* bare = tv_terrain_make_plane(&g, 0.0, 0.0, 0.0, &err);
+  tvTerrain* soil = tv_terrain_make_plane(&g, 0.0, 0.0, 0.0, &err);
+  assert_non_null(bare);
+  assert_non_null(soil);
+  assert_int_equal(tv_soil_prepare(soil, &err), TV_OK);
+  tvSoilTable tab;
+  memset(&tab, 0, sizeof tab);
+  tab.count = 1;
+  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
+  tvContactScratch* cs = tv_contact_scratch_create();
+  tvForceScratch* fa = tv_force_scratch_create();
+  tvForceScratch* fb = tv_force_scratch_create();
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  const tvForceModel models[3] = {TV_FORCE_VOLUMETRIC, TV_FORCE_HYPERVOLUME, TV_FORCE_DISTRIBUTED};
+  tvWheelMotion mo = slipping_motion();
+  int compared = 0;
+  for (int k = 0; k < 4; k++) {
+    tvPose p = tv_pose_from_euler(-0.05 + 0.03 * k, 0.01 * k, 0.117 - 0.002 * k, 0.02 * k, 0.3 * k,
+                                  0.1 * k);
+    tvVolumeMetrics m;
+    assert_int_equal(tv_contact_query(bare, w, &p, &o, cs, &m, &err), TV_OK);
+    size_t nc;
+    const tvContactColumn* c = tv_contact_columns(cs, &nc);
+    assert_true(nc > 100);
+    for (int e = 0; e < 3; e++) {
+      tvForceParams fp = tv_force_params_default();
+      fp.model = models[e];
+      tvWrench a, b;
+      assert_int_equal(tv_wheel_wrench(bare, &tab, w, &p, &mo, &m, c, nc, &fp, fa, &a, &err),
+                       TV_OK);
+      assert_int_equal(tv_wheel_wrench(soil, &tab, w, &p, &mo, &m, c, nc, &fp, fb, &b, &err),
+                       TV_OK);
+      double da[sizeof a / sizeof(double)], db[sizeof b / sizeof(double)];
+      memcpy(da, &a, sizeof a);
+      memcpy(db, &b, sizeof b);
+      assert_true(a.normal > 0);
+      for (size_t f = 0; f < sizeof da / sizeof da[0]; f++) assert_true(da[f] == db[f]);
+      compared++;
+    }
+  }
+  assert_int_equal(compared, 12);
+  tv_force_scratch_destroy(fa);
+  tv_force_scratch_destroy(fb);
+  tv_contact_scratch_destroy(cs);
+  tv_wheel_destroy(w);
+  tv_terrain_destroy(bare);
+  tv_terrain_destroy(soil);
+}
+
+/* The distributed wrench over made-up columns in every lane of the gather's four at a time and
+ * its tail: columns on the axle (normal (0, 0, 1)), beside it at its height (a horizontal
+ * normal, its cosine clamped to 0.2) and below it, on preloaded soil (elastic: p = K_e depth)
+ * sheared this step, against the sums written out here column by column (force, moment,
+ * traction and compaction to 1e-12 of the force: the quotients' order) */
+static void distributed_on_the_axle(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.0);
+  tv_soil_step_end(s.t);
+  const uint32_t step = tv_soil_step(s.t);
+  const tvGrid* g = tv_terrain_grid(s.t);
+  float* yi = tv_terrain_layer(s.t, "yield_pressure", NULL);
+  float* jx = tv_terrain_layer(s.t, "shear_x", NULL);
+  float* jy = tv_terrain_layer(s.t, "shear_y", NULL);
+  uint32_t* js = tv_terrain_layer(s.t, "shear_step", NULL);
+  assert_true(yi && jx && jy && js);
+  enum { NC = 23 };
+  tvContactColumn cols[NC];
+  const int i0 = 150;
+  const float d0 = 0.004f;
+  for (int q = 0; q < NC; q++) {
+    // every third column under the axle at its height, every fourth beside it, the rest below
+    int kind = q % 3 == 0 ? 0 : q % 4 == 0 ? 1 : 2;
+    cols[q].i = kind == 0 ? i0 : i0 - 20 + 2 * q;
+    cols[q].j = 140 + q;
+    cols[q].depth = kind == 2 ? 0.001f * (float)(1 + q % 5) : d0;
+    cols[q].z_low = 0.0f;
+    cols[q].area = (float)(g->cell * g->cell);
+    size_t cell = (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    yi[cell] = 1e9f;
+    jx[cell] = 0.0005f * (float)(q % 4), jy[cell] = -0.0003f * (float)(q % 3);
+    js[cell] = step;
+  }
+  const float* h = tv_terrain_heights_const(s.t);
+  // the centre on the axle's columns' points: the plane's height less half their depth
+  const double xa = g->x0 + (i0 + 0.5) * g->cell;
+  const double za = h[(size_t)cols[0].j * (size_t)g->nx + (size_t)i0] - 0.5 * d0;
+  tvPose p = tv_pose_from_euler(xa, 0.0, za, 0, 0, 0);
+  tvVolumeMetrics m;
+  memset(&m, 0, sizeof m);
+  m.volume = 1e-6;
+  m.normal[2] = 1.0;
+  m.max_depth = 0.005;
+  tvWheelMotion mo;
+  memset(&mo, 0, sizeof mo);
+  mo.vel[0] = 0.05, mo.vel[1] = 0.004, mo.omega[1] = 0.5;
+  tvForceParams fp = tv_force_params_default();
+  fp.model = TV_FORCE_DISTRIBUTED;
+  tvWrench wr;
+  tvError err;
+  assert_int_equal(tv_wheel_wrench(s.t, &s.tab, s.w, &p, &mo, &m, cols, NC, &fp, s.fs, &wr, &err),
+                   TV_OK);
+  const tvSoilParams* soil = &s.tab.soil[0];
+  const double* N = wr.frame + 6;
+  assert_abs(N[2], 1.0, 1e-12);
+  const double* x = wr.frame; /* the heading */
+  double F[3] = {0, 0, 0}, M[3] = {0, 0, 0}, dA = g->cell * g->cell, traction = 0, compaction = 0;
+  int on_axle = 0, steep = 0;
+  for (int q = 0; q < NC; q++) {
+    size_t cell = (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    double pt[3] = {g->x0 + (cols[q].i + 0.5) * g->cell, g->y0 + (cols[q].j + 0.5) * g->cell,
+                    h[cell] - 0.5 * cols[q].depth};
+    double r[3] = {pt[0] - p.pos[0], pt[1] - p.pos[1], pt[2] - p.pos[2]};
+    // the axle is y: the normal towards it in the x-z plane
+    double dn = hypot(r[0], r[2]);
+    double n[3] = {dn > 0 ? -r[0] / dn : 0, 0, dn > 0 ? -r[2] / dn : 1};
+    on_axle += dn == 0;
+    double v[3] = {mo.vel[0] + mo.omega[1] * r[2], mo.vel[1], -mo.omega[1] * r[0]};
+    double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+    double vt[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
+    double cz = n[0] * N[0] + n[1] * N[1] + n[2] * N[2], cosn = fmax(cz, 0.2);
+    steep += cz < 0.2;
+    double pr = soil->Ke * cols[q].depth;
+    double j = hypot(jx[cell], jy[cell]);
+    double tau = (soil->c + pr * tan(soil->phi)) * (j > 0 ? 1.0 - exp(-j / soil->K) : 0.0);
+    double dS = dA / cosn,
+           vmag = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2] + fp.v_eps * fp.v_eps);
+    double f[3];
+    for (int e = 0; e < 3; e++) f[e] = pr * dS * n[e] - tau * dS * vt[e] / vmag;
+    double mq[3] = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2],
+                    r[0] * f[1] - r[1] * f[0]};
+    for (int e = 0; e < 3; e++) F[e] += f[e], M[e] += mq[e];
+    traction -= tau * dS * (vt[0] * x[0] + vt[1] * x[1] + vt[2] * x[2]) / vmag;
+    compaction -= pr * dS * (n[0] * x[0] + n[1] * x[1] + n[2] * x[2]);
+  }
+  print_message("distributed on the axle: %d columns, %d on the axle, %d steep\n", NC, on_axle,
+                steep);
+  assert_true(on_axle >= 6 && steep >= 3);
+  double fm = sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2]);
+  for (int e = 0; e < 3; e++) {
+    assert_abs(wr.force_world[e], F[e], 1e-12 * fm);
+    assert_abs(wr.moment_world[e], M[e], 1e-12 * fm * 0.125);
+  }
+  // the shear's and the pressure's parts along the heading
+  assert_true(fabs(traction) > 1e-3 * fm && fabs(compaction) > 1e-3 * fm);
+  assert_abs(wr.traction, traction, 1e-12 * fm);
+  assert_abs(wr.compaction, compaction, 1e-12 * fm);
+  teardown_setup(&s);
+}
+
 /* A commit without a balance changes the soil exactly as one with a balance (the balance's
  * shear stresses are left out, nothing else) */
 static void commit_without_balance(void** state) {
@@ -822,9 +1059,12 @@ static void column_power_against_pow(void** state) {
     double ref = pow(zs[q], es[q]);
     assert_memory_equal(&o[q], &ref, sizeof ref);
   }
-  double one = 1.0, n = 0.7, p;
-  tv_force_pow(1, &one, &n, &p);
-  assert_true(p == 1.0);
+  // 1^e exactly 1 for every exponent in range (the gather's lanes take a run's exponent for
+  // the columns that do not load the virgin curve, whose base is 1)
+  double ones[8] = {1, 1, 1, 1, 1, 1, 1, 1}, ex[8] = {-3.0, -1.7, -0.5, 0.3, 0.5, 0.7, 1.4, 3.0};
+  double pw[8];
+  tv_force_pow(8, ones, ex, pw);
+  for (int q = 0; q < 8; q++) assert_true(pw[q] == 1.0);
 }
 
 /* the slope of a float surface at cell (i, j) as a contact normal takes it, written out plainly:
@@ -899,6 +1139,9 @@ int main(void) {
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(load_sums_by_hand),
+      cmocka_unit_test(load_sums_in_column_order),
+      cmocka_unit_test(gather_without_layers),
+      cmocka_unit_test(distributed_on_the_axle),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
       cmocka_unit_test(patch_extent_by_hand),

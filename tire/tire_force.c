@@ -41,15 +41,33 @@ static inline int same_state(const ColState* a, const ColState* b) {
          a->jy == b->jy && a->jstep == b->jstep && a->soil == b->soil;
 }
 
-/* per penetrated column, what both the wrench and the commit need (its geometry and load:
- * ColGeo) */
-typedef struct Col {
-  double tanphi; /* tan of its soil's friction angle */
-  int sheared;   /* its shear displacement (was.jx, was.jy) is this step's (col_shear) */
+/* per penetrated column, what both the wrench and the commit need besides its geometry and
+ * load (ColGeo), one array per field: its cell and the state it was gathered from (the same state
+ * may reuse it: gathered_again), whether its shear displacement is this step's */
+typedef struct ColWas {
+  size_t* idx; /* terrain cell index */
+  float *h, *plastic, *yield, *jx, *jy;
+  uint32_t *jstep, *soil;
+  uint32_t* sheared; /* nonzero: (jx, jy) is this step's */
+} ColWas;
+#define WAS_WORDS 8 /* 4-byte arrays besides idx */
+
+/* column q's state as gathered; and setting it */
+static inline ColState was_state(const ColWas* c, size_t q) {
+  return (ColState){c->h[q],  c->plastic[q], c->yield[q], c->jx[q],
+                    c->jy[q], c->jstep[q],   c->soil[q]};
+}
+
+static inline void put_state(const ColWas* c, size_t q, ColState v) {
+  c->h[q] = v.h, c->plastic[q] = v.plastic, c->yield[q] = v.yield;
+  c->jx[q] = v.jx, c->jy[q] = v.jy, c->jstep[q] = v.jstep, c->soil[q] = v.soil;
+}
+
+/* a run of columns of one soil set: the set and its tan phi */
+typedef struct RunSet {
   const tvSoilParams* soil;
-  size_t idx;   /* terrain cell index */
-  ColState was; /* the state it was gathered from: the same state may reuse it */
-} Col;
+  double tanphi;
+} RunSet;
 
 /* per penetrated column, its geometry and load, one array per component: the gather's loops
  * over them run two or four columns at a time */
@@ -59,8 +77,8 @@ typedef struct ColGeo {
   double* vt[3]; /* slip velocity of the wheel surface over the soil, tangential (world) */
   double* cosn;  /* n . contact normal, clamped away from 0 */
   double* rn;    /* (the gather's work: the distance from the axle, then the powers) */
-  double* along; /* (the gather's work: the point along the heading and across it, then the
-                    powers' bases and exponents) */
+  double* along; /* (the gather's work: the point along the heading and across it, where the
+                    extent is not taken in the tread's lanes) */
   double* across;
   double* depth;   /* mean penetration, m */
   double *pl, *yl; /* plastic sinkage (m) and yield pressure (Pa) it was gathered with */
@@ -72,11 +90,6 @@ typedef struct ColGeo {
 
 /* (columns compared bit for bit as bytes: no padding in them) */
 _Static_assert(sizeof(tvContactColumn) == 20, "tvContactColumn: five 4-byte fields");
-
-/* |j| valid for this step, m (0 when the column's displacement is an earlier contact's) */
-static double col_shear(const Col* col) {
-  return col->sheared ? hypot(col->was.jx, col->was.jy) : 0.0;
-}
 
 /* |j| of a float displacement for the shear-work tally (a diagnostic): the squares of floats are
  * exact in double and cannot overflow, so one sum and one root do what hypot does, at most a
@@ -114,8 +127,9 @@ typedef struct Gathered {
 } Gathered;
 
 struct tvForceScratch {
-  Col* col;
-  size_t cap;
+  ColWas col;
+  void* col_mem; /* the arrays of col, col_cap columns each */
+  size_t col_cap;
   ColGeo geo;
   double* geo_mem; /* the arrays of geo, geo_cap doubles each */
   size_t geo_cap;
@@ -131,6 +145,10 @@ struct tvForceScratch {
   size_t slide_cap;
   size_t* run; /* the last gather's runs of columns of one soil set: starts, then ncols */
   size_t run_cap, nrun;
+  RunSet* set; /* the runs' sets */
+  size_t set_cap;
+  double* dist; /* the distributed wrench's work: DIST_ARRAYS arrays of dist_cap doubles */
+  size_t dist_cap;
 };
 
 tvForceScratch* tv_force_scratch_create(void) {
@@ -139,7 +157,9 @@ tvForceScratch* tv_force_scratch_create(void) {
 
 void tv_force_scratch_destroy(tvForceScratch* s) {
   if (!s) return;
-  free(s->col);
+  free(s->col_mem);
+  free(s->set);
+  free(s->dist);
   free(s->given);
   free(s->geo_mem);
   free(s->mark);
@@ -176,6 +196,27 @@ static int grow_geo(tvForceScratch* s, size_t n) {
                               &s->geo.across, &s->geo.depth, &s->geo.pl,    &s->geo.yl,
                               &s->geo.pr,     &s->geo.np,    &s->geo.ny,    &s->geo.kl};
   for (int k = 0; k < GEO_ARRAYS; k++) *arr[k] = q + (size_t)k * nc;
+  return 0;
+}
+
+/* room for n columns' cells and states */
+static int grow_col(tvForceScratch* s, size_t n) {
+  if (n <= s->col_cap) return 0;
+  size_t nc = s->col_cap ? s->col_cap : 256;
+  while (nc < n) nc *= 2;
+  void* q = realloc(s->col_mem, nc * (sizeof(size_t) + WAS_WORDS * sizeof(uint32_t)));
+  if (!q) return -1;
+  s->col_mem = q;
+  s->col_cap = nc;
+  ColWas* c = &s->col;
+  // (idx first, aligned as the block is; the 4-byte arrays after it)
+  c->idx = q;
+  uint32_t* w = (uint32_t*)(void*)(c->idx + nc);
+  float** f[5] = {&c->h, &c->plastic, &c->yield, &c->jx, &c->jy};
+  for (int k = 0; k < 5; k++) *f[k] = (float*)(void*)(w + (size_t)k * nc);
+  c->jstep = w + 5 * nc;
+  c->soil = w + 6 * nc;
+  c->sheared = w + 7 * nc;
   return 0;
 }
 
@@ -233,7 +274,8 @@ static inline double normalize(double* v) {
  * The inward normals of a tread (cylinder, mesh) at the columns' points p: towards the axle a
  * (world, unit) through c in the wheel's plane; (0, 0, 1) on the axle. In three loops: the
  * squared distances from the axle, their roots (roots_lanes: sqrt in a loop of its own, since
- * it may set errno), the normals (normals_base; AVX2's sqrt_pd lets normals_avx2 fuse them). */
+ * it may set errno), the normals (normals_base; AVX2's sqrt_pd lets tread_avx2 fuse them, with
+ * the slips and the extent that follow). */
 #define GEO_LOOP static inline __attribute__((always_inline))
 
 /* a point's offset q = p - c less its part along the axle a: r = q - (q . a) a */
@@ -314,6 +356,17 @@ static inline __attribute__((always_inline)) double bits_dbl(uint64_t u) {
   return d;
 }
 
+/* all ones where c holds, 0 elsewhere; and a where mask m is all ones, b where it is 0 (a select
+ * by the bits: a ?: whose arm GCC can share with an earlier quotient leaves a branch in the loop
+ * and keeps it from vectorising) */
+static inline __attribute__((always_inline)) uint64_t lane_mask(int c) {
+  return (uint64_t)0 - (uint64_t)c;
+}
+
+static inline __attribute__((always_inline)) double pick(uint64_t m, double a, double b) {
+  return bits_dbl((dbl_bits(a) & m) | (dbl_bits(b) & ~m));
+}
+
 /* a = hi + lo, hi of 26 significant bits (Veltkamp): products of halves are exact */
 #define SPLIT26(a, hi, lo)         \
   do {                             \
@@ -322,140 +375,196 @@ static inline __attribute__((always_inline)) double bits_dbl(uint64_t u) {
     (lo) = (a) - (hi);             \
   } while (0)
 
-/* z^e for columns' total sinkages, as exp(e log z) carried in two doubles (no libm: the loop
- * vectorises, and without fused multiply-adds every machine gives the same bits). Within about
- * 1 ulp of pow for z in [2^-300, 2^300] and |e| <= 3, e != 1; NaN elsewhere (column_pow then
- * asks pow). */
+/* z^e for a column's total sinkage, as exp(e log z) carried in two doubles (no libm: a loop of
+ * them vectorises, and without fused multiply-adds every machine gives the same bits). Within
+ * about 1 ulp of pow for z in [2^-300, 2^300] and |e| <= 3, e != 1; NaN elsewhere (the caller
+ * then asks pow). */
+GEO_LOOP double pow_lane(double zq, double ev, int e_held) {
+  const double ln2_hi = 0x1.62e42fefa3800p-1, ln2_lo = 0x1.ef35793c76730p-45; /* hi: 42 bits */
+  // z = 2^k m with m in [sqrt(1/2), sqrt(2)) (from the bits; k exact as a double)
+  uint64_t ix = dbl_bits(zq);
+  uint64_t u = ix + (0x3ff0000000000000ull - 0x3fe6a09e667f3bcdull);
+  double m = bits_dbl(ix - (u & 0xfff0000000000000ull) + 0x3ff0000000000000ull);
+  double k = (bits_dbl((u >> 52) | 0x4330000000000000ull) - 0x1p52) - 1023.0;
+  // f = (m - 1) / (m + 1) as fh + fl: m - 1 is exact, m + 1 = d + dl, fh d exactly p + pe
+  double s = m - 1.0;
+  double d = m + 1.0, dv = d - m, dl = (m - (d - dv)) + (1.0 - dv);
+  double fh = s / d, fa, fb, da, db;
+  SPLIT26(fh, fa, fb);
+  SPLIT26(d, da, db);
+  double p = fh * d, pe = ((fa * da - p) + fa * db + fb * da) + fb * db;
+  double fl = (((s - p) - pe) - fh * dl) / d;
+  // log m = 2 atanh f = 2 f + f w P(w), w = f^2 <= 0.0295 (the series to w^9: 2^-60)
+  double w = fh * fh;
+  double P = 2.0 / 21;
+  P = P * w + 2.0 / 19, P = P * w + 2.0 / 17, P = P * w + 2.0 / 15;
+  P = P * w + 2.0 / 13, P = P * w + 2.0 / 11, P = P * w + 2.0 / 9, P = P * w + 2.0 / 7;
+  P = P * w + 2.0 / 5, P = P * w + 2.0 / 3;
+  // log z = k ln2 + log m = yh + yl (k ln2_hi and 2 fh exact; their sum's error kept)
+  double a = k * ln2_hi, b = 2.0 * fh;
+  double sh = a + b, bv = sh - a, se = (a - (sh - bv)) + (b - bv);
+  double lo = se + (k * ln2_lo + (2.0 * fl + fh * w * P));
+  double yh = sh + lo, yl = lo - (yh - sh);
+  // t = e log z = th + tl (e yh exactly th + te)
+  double ea, eb, ya, yb;
+  SPLIT26(ev, ea, eb);
+  SPLIT26(yh, ya, yb);
+  double th = ev * yh, te = ((ea * ya - th) + ea * yb + eb * ya) + eb * yb;
+  double tl = te + ev * yl;
+  // e^t = 2^j e^r, j the nearest integer to t / ln2 (th - j ln2_hi exact), |r| <= 0.35
+  double jq = th * 0x1.71547652b82fep+0 + 0x1.8p52;
+  double j = jq - 0x1.8p52;
+  double rh = th - j * ln2_hi, rl = tl - j * ln2_lo;
+  double r = rh + rl, rr = rl - (r - rh);
+  // e^r by its series to r^13 (2^-57), the last bits rr to first order
+  double Q = 1.0 / 6227020800.0;
+  Q = Q * r + 1.0 / 479001600.0, Q = Q * r + 1.0 / 39916800.0;
+  Q = Q * r + 1.0 / 3628800.0, Q = Q * r + 1.0 / 362880.0, Q = Q * r + 1.0 / 40320.0;
+  Q = Q * r + 1.0 / 5040.0, Q = Q * r + 1.0 / 720.0, Q = Q * r + 1.0 / 120.0;
+  Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
+  double er = 1.0 + (r + (r * r * Q + rr * (1.0 + r)));
+  // 2^j from j's bits in jq (|j| <= 900 here); NaN where pow must answer
+  // (e_held: the caller knows e in range, a constant that drops its tests)
+  uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) &
+                                           (e_held | ((ev >= -3.0) & (ev <= 3.0) & (ev != 1.0))));
+  uint64_t v = dbl_bits(er * bits_dbl((dbl_bits(jq) + 1023) << 52));
+  return bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
+}
+
 GEO_LOOP void pow_lanes(size_t n, const double* restrict z, const double* restrict e,
                         double* restrict out) {
-  const double ln2_hi = 0x1.62e42fefa3800p-1, ln2_lo = 0x1.ef35793c76730p-45; /* hi: 42 bits */
-  for (size_t q = 0; q < n; q++) {
-    // z = 2^k m with m in [sqrt(1/2), sqrt(2)) (from the bits; k exact as a double)
-    uint64_t ix = dbl_bits(z[q]);
-    uint64_t u = ix + (0x3ff0000000000000ull - 0x3fe6a09e667f3bcdull);
-    double m = bits_dbl(ix - (u & 0xfff0000000000000ull) + 0x3ff0000000000000ull);
-    double k = (bits_dbl((u >> 52) | 0x4330000000000000ull) - 0x1p52) - 1023.0;
-    // f = (m - 1) / (m + 1) as fh + fl: m - 1 is exact, m + 1 = d + dl, fh d exactly p + pe
-    double s = m - 1.0;
-    double d = m + 1.0, dv = d - m, dl = (m - (d - dv)) + (1.0 - dv);
-    double fh = s / d, fa, fb, da, db;
-    SPLIT26(fh, fa, fb);
-    SPLIT26(d, da, db);
-    double p = fh * d, pe = ((fa * da - p) + fa * db + fb * da) + fb * db;
-    double fl = (((s - p) - pe) - fh * dl) / d;
-    // log m = 2 atanh f = 2 f + f w P(w), w = f^2 <= 0.0295 (the series to w^9: 2^-60)
-    double w = fh * fh;
-    double P = 2.0 / 21;
-    P = P * w + 2.0 / 19, P = P * w + 2.0 / 17, P = P * w + 2.0 / 15;
-    P = P * w + 2.0 / 13, P = P * w + 2.0 / 11, P = P * w + 2.0 / 9, P = P * w + 2.0 / 7;
-    P = P * w + 2.0 / 5, P = P * w + 2.0 / 3;
-    // log z = k ln2 + log m = yh + yl (k ln2_hi and 2 fh exact; their sum's error kept)
-    double a = k * ln2_hi, b = 2.0 * fh;
-    double sh = a + b, bv = sh - a, se = (a - (sh - bv)) + (b - bv);
-    double lo = se + (k * ln2_lo + (2.0 * fl + fh * w * P));
-    double yh = sh + lo, yl = lo - (yh - sh);
-    // t = e log z = th + tl (e yh exactly th + te)
-    double ev = e[q], ea, eb, ya, yb;
-    SPLIT26(ev, ea, eb);
-    SPLIT26(yh, ya, yb);
-    double th = ev * yh, te = ((ea * ya - th) + ea * yb + eb * ya) + eb * yb;
-    double tl = te + ev * yl;
-    // e^t = 2^j e^r, j the nearest integer to t / ln2 (th - j ln2_hi exact), |r| <= 0.35
-    double jq = th * 0x1.71547652b82fep+0 + 0x1.8p52;
-    double j = jq - 0x1.8p52;
-    double rh = th - j * ln2_hi, rl = tl - j * ln2_lo;
-    double r = rh + rl, rr = rl - (r - rh);
-    // e^r by its series to r^13 (2^-57), the last bits rr to first order
-    double Q = 1.0 / 6227020800.0;
-    Q = Q * r + 1.0 / 479001600.0, Q = Q * r + 1.0 / 39916800.0;
-    Q = Q * r + 1.0 / 3628800.0, Q = Q * r + 1.0 / 362880.0, Q = Q * r + 1.0 / 40320.0;
-    Q = Q * r + 1.0 / 5040.0, Q = Q * r + 1.0 / 720.0, Q = Q * r + 1.0 / 120.0;
-    Q = Q * r + 1.0 / 24.0, Q = Q * r + 1.0 / 6.0, Q = Q * r + 0.5;
-    double er = 1.0 + (r + (r * r * Q + rr * (1.0 + r)));
-    // 2^j from j's bits in jq (|j| <= 900 here); NaN where pow must answer
-    double zq = z[q];
-    uint64_t held = (uint64_t)0 - (uint64_t)((zq >= 0x1p-300) & (zq <= 0x1p300) & (ev >= -3.0) &
-                                             (ev <= 3.0) & (ev != 1.0));
-    uint64_t v = dbl_bits(er * bits_dbl((dbl_bits(jq) + 1023) << 52));
-    out[q] = bits_dbl((v & held) | (0x7ff8000000000000ull & ~held));
-  }
+  for (size_t q = 0; q < n; q++) out[q] = pow_lane(z[q], e[q], 0);
 }
+
 #undef SPLIT26
 
-/* what a run of columns of one soil set needs of it for their loads */
+/* what a run of columns of one soil set needs of it for their loads and the wrench's sums */
 typedef struct SoilRun {
-  double Ke;  /* elastic stiffness, Pa/m */
-  double k;   /* Bekker modulus at this patch's b */
-  double en;  /* exponent of the virgin curve (1 under the volumetric law) */
-  double n;   /* the set's own exponent (the loading stiffness) */
-  double dA;  /* cell area, m^2 */
-  double kel; /* Ke dA */
+  double Ke;     /* elastic stiffness, Pa/m */
+  double k;      /* Bekker modulus at this patch's b */
+  double en;     /* exponent of the virgin curve (1 under the volumetric law) */
+  double n;      /* the set's own exponent (the loading stiffness) */
+  double dA;     /* cell area, m^2 */
+  double kel;    /* Ke dA */
+  double cdA;    /* cohesion on a cell, c dA, N */
+  double K;      /* shear modulus, m */
+  double tanphi; /* tan of the friction angle */
   int rigid, volumetric;
 } SoilRun;
+
+/* what the wrench adds up over the columns that carry load */
+typedef struct LoadSums {
+  double fn, cop[3], area, cw, tanphi, Kw, kload, kunload;
+} LoadSums;
+
+/* The wrench's sums over the columns [q, n) of one soil set's run, in column order: each column
+ * that carries load adds its force, stiffnesses on loading and unloading (sinking further: the
+ * virgin curve's slope where the column yields, elastic elsewhere; rising: elastic), centre of
+ * pressure and shear parameters. */
+GEO_LOOP void sum_lanes(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls) {
+  // (the run's constants and the sums as locals, in registers over the loop)
+  const double dA = sr->dA, kel = sr->kel, cdA = sr->cdA, K = sr->K, tp = sr->tanphi;
+  LoadSums a = *ls;
+  for (; q < n; q++) {
+    double f = g->pr[q] * dA;
+    if (!(f > 0)) continue;
+    a.kunload += kel;
+    a.kload += g->kl[q];
+    a.fn += f;
+    for (int k = 0; k < 3; k++) a.cop[k] += f * g->p[k][q];
+    a.area += dA;
+    a.cw += cdA;
+    a.tanphi += tp * f;
+    a.Kw += K * f;
+  }
+  *ls = a;
+}
 
 /* Each column's point in the middle of its penetrated part, on the tread, and its depth and
  * state for the loads, from its cell (x0, y0, cell: the grid's) and the state it was gathered
  * from */
-GEO_LOOP void cell_lanes(size_t n, const tvContactColumn* restrict cols, const Col* restrict col,
-                         double x0, double y0, double cell, double* restrict p0,
-                         double* restrict p1, double* restrict p2, double* restrict dep,
-                         double* restrict pl, double* restrict yl) {
-  for (size_t q = 0; q < n; q++) {
+GEO_LOOP void cell_lanes(size_t q, size_t n, const tvContactColumn* restrict cols,
+                         const ColWas* col, double x0, double y0, double cell, const ColGeo* g) {
+  for (; q < n; q++) {
     double d = cols[q].depth;
-    p0[q] = x0 + (cols[q].i + 0.5) * cell;
-    p1[q] = y0 + (cols[q].j + 0.5) * cell;
-    p2[q] = col[q].was.h - 0.5 * d;
-    dep[q] = d;
-    pl[q] = col[q].was.plastic;
-    yl[q] = col[q].was.yield;
+    g->p[0][q] = x0 + (cols[q].i + 0.5) * cell;
+    g->p[1][q] = y0 + (cols[q].j + 0.5) * cell;
+    g->p[2][q] = col->h[q] - 0.5 * d;
+    g->depth[q] = d;
+    g->pl[q] = col->plastic[q];
+    g->yl[q] = col->yield[q];
   }
 }
 
-/* The run's total sinkages and exponents where a column loads the virgin curve
- * (tv_soil_load_virgin; a set that is not rigid), 1^0.5 elsewhere. (Chosen by masks of their
- * bits: a sum only one branch needs would not be taken in lanes.) */
-GEO_LOOP void sink_lanes(size_t n, const double* restrict d, const double* restrict pl,
-                         const double* restrict yl, const SoilRun* sr, double* restrict pz,
-                         double* restrict pe) {
-  const double Ke = sr->Ke;
-  const uint64_t en = dbl_bits(sr->en), one = dbl_bits(1.0), half = dbl_bits(0.5);
+/* A column's total sinkage and exponent where it loads the virgin curve (tv_soil_load_virgin;
+ * a set that is not rigid), 1^0.5 elsewhere. (Chosen by masks of their bits: a sum only one
+ * branch needs would not be taken in lanes.) */
+GEO_LOOP void sink_of(double dq, double pl, double yl, const SoilRun* sr, double* z, double* e) {
+  uint64_t virgin = lane_mask((dq > 0) & !(sr->Ke * dq <= yl));
+  *z = pick(virgin, pl + dq, 1.0);
+  *e = pick(virgin, sr->en, 0.5);
+}
+
+/* The run's powers zn = (plastic + depth)^en (sink_of's, pow_lane's); whether any is NaN,
+ * left to pow */
+GEO_LOOP int sink_pow_run(size_t n, const double* restrict d, const double* restrict pl,
+                          const double* restrict yl, const SoilRun* sr, double* restrict zn,
+                          int e_held) {
+  uint64_t odd = 0;
   for (size_t q = 0; q < n; q++) {
-    double dq = d[q], z = pl[q] + dq;
-    uint64_t virgin = (uint64_t)0 - (uint64_t)((dq > 0) & !(Ke * dq <= yl[q]));
-    pz[q] = bits_dbl((dbl_bits(z) & virgin) | (one & ~virgin));
-    pe[q] = bits_dbl((en & virgin) | (half & ~virgin));
+    double z, e;
+    sink_of(d[q], pl[q], yl[q], sr, &z, &e);
+    double v = pow_lane(z, e_held ? sr->en : e, e_held);
+    zn[q] = v;
+    odd |= lane_mask(v != v);
   }
+  return odd != 0;
+}
+
+/* (a loop of its own where the run's exponent is in pow_lane's range: then both of sink_of's,
+ * 0.5 being one, are, and the lanes skip the exponent's tests; and they all take the run's, as
+ * pow_lane gives 1^e exactly 1 for any e in range, as it does 1^0.5) */
+GEO_LOOP int sink_pow_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                            const double* restrict yl, const SoilRun* sr, double* restrict zn) {
+  if (sr->en >= -3.0 && sr->en <= 3.0 && sr->en != 1.0)
+    return sink_pow_run(n, d, pl, yl, sr, zn, 1);
+  return sink_pow_run(n, d, pl, yl, sr, zn, 0);
 }
 
 /* The run's loads given zn = (plastic + depth)^en (tv_soil_load_pow's, in lanes, for a set
  * that is not rigid): pressure pr, new plastic sinkage np and yield pressure ny; and each
  * column's loading stiffness for the wrench, kl (the virgin curve's slope n p / s, at most
  * K_e dA; NaN where it needs a power: the caller's load_stiffness). (Every lane's arithmetic
- * done whatever its conditions, only selects under them: the loop vectorises.) */
-GEO_LOOP void load_lanes(size_t n, const double* restrict d, const double* restrict pl,
-                         const double* restrict yl, const double* restrict zn, const SoilRun* sr,
-                         double* restrict pr, double* restrict np, double* restrict ny,
-                         double* restrict kl) {
+ * done whatever its conditions, only selects under them: the loop vectorises.) Returns whether
+ * any kl is NaN. */
+GEO_LOOP int load_lanes(size_t n, const double* restrict d, const double* restrict pl,
+                        const double* restrict yl, const double* restrict zn, const SoilRun* sr,
+                        double* restrict pr, double* restrict np, double* restrict ny,
+                        double* restrict kl) {
   const double Ke = sr->Ke, k = sr->k, sn_ = sr->n, dA = sr->dA, kel = sr->kel;
   // (the virgin curve's slope n p / s needs p below K_e depth, never under the volumetric law,
   // and n > 0)
-  const double below = !sr->volumetric && sr->n > 0 ? 1.0 : 0.0;
+  const uint64_t below = lane_mask(!sr->volumetric && sr->n > 0);
+  uint64_t odd = 0;
   for (size_t q = 0; q < n; q++) {
     double dq = d[q], p0 = pl[q], y = yl[q];
     double e = Ke * dq, v = k * zn[q];
     double pv = v < e ? v : e;
     double npv = p0 + dq - pv / Ke;
     npv = npv < p0 ? p0 : npv;
-    int yields = dq > 0 && !(e <= y);
-    double p = yields ? pv : dq > 0 ? e : 0.0;
-    double nq = yields ? npv : p0, yq = yields ? pv : y;
+    uint64_t loaded = lane_mask(dq > 0), yields = loaded & lane_mask(!(e <= y));
+    double p = pick(yields, pv, pick(loaded, e, 0.0));
+    double nq = pick(yields, npv, p0), yq = pick(yields, pv, y);
     pr[q] = p;
     np[q] = nq;
     ny[q] = yq;
     double sk = sn_ * p / (nq + p / Ke) * dA;
     double kv = sk < kel ? sk : kel;
-    kl[q] = yq == p ? (below > 0 && p < e ? kv : NAN) : kel;
+    uint64_t slope = lane_mask(yq == p), virgin = below & lane_mask(p < e);
+    kl[q] = pick(slope, pick(virgin, kv, NAN), kel);
+    odd |= slope & ~virgin;
   }
+  return odd != 0;
 }
 
 /* a rigid set's run: elastic, no change of state (tv_soil_load_pow's), its stiffness K_e dA */
@@ -472,12 +581,53 @@ GEO_LOOP void rigid_lanes(size_t n, const double* restrict d, const double* rest
   }
 }
 
-/* whether any of n values is NaN (a quiet compare: the loop vectorises; the fix-ups below
- * then only look where one is) */
-GEO_LOOP int any_nan(size_t n, const double* restrict z) {
-  int any = 0;
-  for (size_t q = 0; q < n; q++) any |= z[q] != z[q];
-  return any;
+/* the distributed wrench's per-column terms (dist_lanes), one array each */
+typedef struct DistCols {
+  double* tau;  /* the shear stress, Pa (the caller's, 0 where the column carries no load) */
+  double* f[3]; /* the force (world), N */
+  double* m[3]; /* its moment about the wheel's centre (world), N m */
+  double* t;    /* its shear's part along the heading (traction), N */
+  double* cp;   /* its pressure's part along the heading (compaction, negated), N */
+} DistCols;
+#define DIST_ARRAYS 9
+
+/* Each column's distributed force: its pressure pr along the tread's normal n over the tread
+ * area dS whose plan view is the cell (dA / cosn), its shear tau against its slip velocity vt
+ * (of magnitude smoothed by eps2 = v_eps^2); the force's moment about the centre c and its
+ * parts along the heading x. The wrench's formulas in its order; every column, whatever its
+ * load (the sums take those that carry one). */
+GEO_LOOP void dist_lanes(size_t q, size_t n, const ColGeo* g, const double* c, const double* x,
+                         double dA, double eps2, const DistCols* o) {
+  const double c0 = c[0], c1 = c[1], c2 = c[2], x0 = x[0], x1 = x[1], x2 = x[2];
+  for (; q < n; q++) {
+    double pr = g->pr[q], tau = o->tau[q];
+    double dS = dA / g->cosn[q];
+    double v0 = g->vt[0][q], v1 = g->vt[1][q], v2 = g->vt[2][q];
+    double n0 = g->n[0][q], n1 = g->n[1][q], n2 = g->n[2][q];
+    double vmag = sqrt(v0 * v0 + v1 * v1 + v2 * v2 + eps2);
+    double pn = pr * dS, ts = tau * dS;
+    double f0 = pn * n0 - ts * v0 / vmag, f1 = pn * n1 - ts * v1 / vmag;
+    double f2 = pn * n2 - ts * v2 / vmag;
+    double r0 = g->p[0][q] - c0, r1 = g->p[1][q] - c1, r2 = g->p[2][q] - c2;
+    o->f[0][q] = f0, o->f[1][q] = f1, o->f[2][q] = f2;
+    o->m[0][q] = r1 * f2 - r2 * f1, o->m[1][q] = r2 * f0 - r0 * f2, o->m[2][q] = r0 * f1 - r1 * f0;
+    o->t[q] = ts * (v0 * x0 + v1 * x1 + v2 * x2) / vmag;
+    o->cp[q] = pn * (n0 * x0 + n1 * x1 + n2 * x2);
+  }
+}
+
+/* the distributed wrench's sums s (F and M, world; traction, compaction) over the columns
+ * [q, n) that carry load, in column order */
+GEO_LOOP void dist_sums(size_t q, size_t n, const ColGeo* g, const DistCols* o, double* s) {
+  for (; q < n; q++) {
+    if (!(g->pr[q] > 0)) continue;
+    for (int k = 0; k < 3; k++) {
+      s[k] += o->f[k][q];
+      s[3 + k] += o->m[k][q];
+    }
+    s[6] -= o->t[q];
+    s[7] -= o->cp[q];
+  }
 }
 
 /* A column's loading stiffness where load_lanes leaves it to a power: the virgin curve's slope
@@ -507,19 +657,20 @@ static double load_stiffness(const SoilRun* sr, double depth, double pressure, d
   }                                                                                               \
   attr static void loads_##sfx(size_t q, size_t n, const ColGeo* g, const SoilRun* sr) {          \
     const double *d = g->depth + q, *pl = g->pl + q, *yl = g->yl + q;                             \
-    double *pz = g->along + q, *pe = g->across + q, *zn = g->rn + q;                              \
+    double* zn = g->rn + q;                                                                       \
     if (sr->rigid) {                                                                              \
       rigid_lanes(n, d, pl, yl, sr, g->pr + q, g->np + q, g->ny + q, g->kl + q);                  \
       return;                                                                                     \
     }                                                                                             \
-    sink_lanes(n, d, pl, yl, sr, pz, pe);                                                         \
-    pow_lanes(n, pz, pe, zn);                                                                     \
-    if (any_nan(n, zn))                                                                           \
+    if (sink_pow_lanes(n, d, pl, yl, sr, zn))                                                     \
       for (size_t e = 0; e < n; e++)                                                              \
-        if (zn[e] != zn[e]) zn[e] = pow(pz[e], pe[e]);                                            \
+        if (zn[e] != zn[e]) {                                                                     \
+          double z, x;                                                                            \
+          sink_of(d[e], pl[e], yl[e], sr, &z, &x);                                                \
+          zn[e] = pow(z, x);                                                                      \
+        }                                                                                         \
     double *pr = g->pr + q, *np = g->np + q, *ny = g->ny + q, *kl = g->kl + q;                    \
-    load_lanes(n, d, pl, yl, zn, sr, pr, np, ny, kl);                                             \
-    if (any_nan(n, kl))                                                                           \
+    if (load_lanes(n, d, pl, yl, zn, sr, pr, np, ny, kl))                                         \
       for (size_t e = 0; e < n; e++)                                                              \
         if (kl[e] != kl[e]) kl[e] = load_stiffness(sr, d[e], pr[e], np[e], ny[e]);                \
   }
@@ -531,16 +682,24 @@ typedef struct GeoLoops {
   /* the loads of the run of columns [q, q + n) of one soil set (sink_lanes, pow_lanes with
    * column_pow's fix-up, load_lanes with load_stiffness's) */
   void (*loads)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr);
-  /* written with intrinsics where AVX2 has them (below): the columns' points and states
-   * (cell_lanes), the tread's normals (normals_base's), the patch's extent, the contact
-   * normal's slope sums, the columns' box */
-  void (*cells)(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
-                const tvGrid* grid);
-  int (*normals)(size_t n, const ColGeo* g, const double* c, const double* a);
+  /* written with intrinsics where AVX2 has them (below): the columns' cells, states and points
+   * (states_cells: a soil with every layer, cells of int32 indices), the tread's normals with
+   * the slips and the extent (tread_base's), the patch's extent, the contact normal's slope sums,
+   * the columns' box */
+  int (*cells)(size_t n, const tvContactColumn* cols, tvContactColumn* given, const tvSoilState* st,
+               const float* h, const ColWas* col, const ColGeo* g, const tvGrid* grid,
+               uint32_t step);
+  void (*tread)(size_t n, const ColGeo* g, const double* c, const double* a, const double* om,
+                const double* vel, const Kin* kin, double* ext);
   void (*extent)(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo, double* yhi);
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
                  double* gx, double* gy);
   void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
+  /* the wrench's sums over the run [q, n) (sum_lanes') */
+  void (*sums)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls);
+  /* the distributed wrench's per-column terms and their sums s (dist_lanes', dist_sums') */
+  void (*dist)(size_t n, const ColGeo* g, const double* c, const double* x, double dA, double eps2,
+               const DistCols* o, double* s);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -586,88 +745,108 @@ static int normals_base(size_t n, const ColGeo* g, const double* c, const double
   return on_axle;
 }
 
-#ifdef TV_GEO_AVX2
-/* normals_base's three loops in one, four columns at a time (the same operations in the same
- * order; sqrt_pd rounds as sqrt does and sets no errno) */
-__attribute__((target("avx2"))) static int normals_avx2(size_t n, const ColGeo* g, const double* c,
-                                                        const double* a) {
-  const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
-  const __m256d a0 = _mm256_set1_pd(a[0]), a1 = _mm256_set1_pd(a[1]), a2 = _mm256_set1_pd(a[2]);
-  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
-  const __m256d sign = _mm256_set1_pd(-0.0);
-  __m256d low = zero;
-  size_t q = 0;
-  for (; q + 4 <= n; q += 4) {
-    __m256d q0 = _mm256_sub_pd(_mm256_loadu_pd(g->p[0] + q), c0);
-    __m256d q1 = _mm256_sub_pd(_mm256_loadu_pd(g->p[1] + q), c1);
-    __m256d q2 = _mm256_sub_pd(_mm256_loadu_pd(g->p[2] + q), c2);
-    __m256d qa = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(q0, a0), _mm256_mul_pd(q1, a1)),
-                               _mm256_mul_pd(q2, a2));
-    __m256d r0 = _mm256_sub_pd(q0, _mm256_mul_pd(qa, a0));
-    __m256d r1 = _mm256_sub_pd(q1, _mm256_mul_pd(qa, a1));
-    __m256d r2 = _mm256_sub_pd(q2, _mm256_mul_pd(qa, a2));
-    __m256d rr = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(r0, r0), _mm256_mul_pd(r1, r1)),
-                               _mm256_mul_pd(r2, r2));
-    __m256d rn = _mm256_sqrt_pd(rr);
-    _mm256_storeu_pd(g->rn + q, rn);
-    low = _mm256_or_pd(low, _mm256_cmp_pd(rn, zero, _CMP_NGT_UQ));
-    __m256d inv = _mm256_div_pd(one, rn);
-    _mm256_storeu_pd(g->n[0] + q, _mm256_xor_pd(_mm256_mul_pd(r0, inv), sign));
-    _mm256_storeu_pd(g->n[1] + q, _mm256_xor_pd(_mm256_mul_pd(r1, inv), sign));
-    _mm256_storeu_pd(g->n[2] + q, _mm256_xor_pd(_mm256_mul_pd(r2, inv), sign));
+/* The columns [q, n): each one as given (into given), its cell and the state it is in (st has
+ * every layer), whether its shear displacement is this step's, then its point, depth and state
+ * for the loads (cell_lanes). Returns whether all are of soil id `id`. */
+static inline int states_cells(size_t q, size_t n, const tvContactColumn* cols,
+                               tvContactColumn* given, const tvSoilState* st, const float* h,
+                               const ColWas* col, const ColGeo* g, const tvGrid* grid,
+                               uint32_t step, uint32_t id) {
+  const size_t nx = (size_t)grid->nx;
+  int one_id = 1;
+  for (size_t e = q; e < n; e++) {
+    given[e] = cols[e];
+    size_t k = (size_t)cols[e].j * nx + (size_t)cols[e].i;
+    col->idx[e] = k;
+    col->h[e] = h[k], col->plastic[e] = st->plastic[k], col->yield[e] = st->yield[k];
+    col->jx[e] = st->shear_x[k], col->jy[e] = st->shear_y[k];
+    col->jstep[e] = st->shear_step[k], col->soil[e] = st->soil[k];
+    col->sheared[e] = step > 0 && st->shear_step[k] == step;
+    one_id &= col->soil[e] == id;
   }
-  const size_t m = n - q;
-  tread_dist2(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q);
-  int on_axle = (_mm256_movemask_pd(low) != 0) | roots_lanes(q, n, g->rn);
-  tread_dirs(m, g->p[0] + q, g->p[1] + q, g->p[2] + q, c, a, g->rn + q, g->n[0] + q, g->n[1] + q,
-             g->n[2] + q);
-  return on_axle;
+  cell_lanes(q, n, cols, col, grid->x0, grid->y0, grid->cell, g);
+  return one_id;
 }
-#endif
 
-static void cells_base(size_t n, const tvContactColumn* cols, const Col* col, const ColGeo* g,
-                       const tvGrid* grid) {
-  cell_lanes(n, cols, col, grid->x0, grid->y0, grid->cell, g->p[0], g->p[1], g->p[2], g->depth,
-             g->pl, g->yl);
+static int cells_base(size_t n, const tvContactColumn* cols, tvContactColumn* given,
+                      const tvSoilState* st, const float* h, const ColWas* col, const ColGeo* g,
+                      const tvGrid* grid, uint32_t step) {
+  if (n == 0) return 1;
+  const size_t k0 = (size_t)cols[0].j * (size_t)grid->nx + (size_t)cols[0].i;
+  return states_cells(0, n, cols, given, st, h, col, g, grid, step, st->soil[k0]);
 }
 
 #ifdef TV_GEO_AVX2
-/* cell_lanes four columns at a time: the columns' cells and depths and the states' floats
- * gathered by their words (the same operations in the same order: the same bits) */
-__attribute__((target("avx2"))) static void cells_avx2(size_t n, const tvContactColumn* cols,
-                                                       const Col* col, const ColGeo* g,
-                                                       const tvGrid* grid) {
-  _Static_assert(sizeof(Col) % 4 == 0, "Col: whole 4-byte words");
-  const int cw = (int)(sizeof(Col) / 4);
-  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15), crec = _mm_setr_epi32(0, cw, 2 * cw, 3 * cw);
+/* states_cells four columns at a time where the grid's cells have int32 indices: the columns'
+ * cells and depths by their words, the layers' values by the cells' (the same operations in the
+ * same order: the same bits; the soil ids, bytes, one by one) */
+__attribute__((target("avx2"))) static int cells_avx2(size_t n, const tvContactColumn* cols,
+                                                      tvContactColumn* given,
+                                                      const tvSoilState* st_in, const float* h,
+                                                      const ColWas* col_in, const ColGeo* g_in,
+                                                      const tvGrid* grid, uint32_t step) {
+  _Static_assert(sizeof(size_t) == 8, "size_t: 8 bytes on x86_64");
+  if (n == 0) return 1;
+  // (the arrays as locals: the stores of intrinsics may alias anything, the structs' pointers
+  // would be loaded again after each)
+  const tvSoilState st = *st_in;
+  const ColWas col = *col_in;
+  const ColGeo g = *g_in;
+  const uint8_t* sid = st.soil;
+  const uint32_t id0 = sid[(size_t)cols[0].j * (size_t)grid->nx + (size_t)cols[0].i];
+  const __m128i first = _mm_set1_epi32((int)id0);
+  __m128i one_id = _mm_set1_epi32(-1);
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15), nx = _mm_set1_epi32(grid->nx);
+  const __m128i now = _mm_set1_epi32((int)step), keeps = _mm_set1_epi32(step > 0 ? -1 : 0);
   const __m256d x0 = _mm256_set1_pd(grid->x0), y0 = _mm256_set1_pd(grid->y0);
   const __m256d cell = _mm256_set1_pd(grid->cell), half = _mm256_set1_pd(0.5);
+  const int* js = (const int*)(const void*)st.shear_step;
   size_t q = 0;
   for (; q + 4 <= n; q += 4) {
     const int* w = (const int*)(const void*)&cols[q];
-    __m256d i = _mm256_cvtepi32_pd(_mm_i32gather_epi32(w, rec, 4));
-    __m256d j = _mm256_cvtepi32_pd(_mm_i32gather_epi32(w + 1, rec, 4));
+    // (the four columns as given: 80 bytes)
+    __m256i* to = (__m256i*)(void*)&given[q];
+    const __m256i* from = (const __m256i*)(const void*)w;
+    _mm256_storeu_si256(to, _mm256_loadu_si256(from));
+    _mm256_storeu_si256(to + 1, _mm256_loadu_si256(from + 1));
+    _mm_storeu_si128((__m128i*)(void*)(to + 2), _mm_loadu_si128((const __m128i*)(from + 2)));
+    __m128i ci = _mm_i32gather_epi32(w, rec, 4), cj = _mm_i32gather_epi32(w + 1, rec, 4);
+    __m128i k = _mm_add_epi32(_mm_mullo_epi32(cj, nx), ci);
+    __m128 hk = _mm_i32gather_ps(h, k, 4), pl = _mm_i32gather_ps(st.plastic, k, 4);
+    __m128 yl = _mm_i32gather_ps(st.yield, k, 4);
+    __m128i jstep = _mm_i32gather_epi32(js, k, 4);
+    _mm_storeu_ps(col.h + q, hk);
+    _mm_storeu_ps(col.plastic + q, pl);
+    _mm_storeu_ps(col.yield + q, yl);
+    _mm_storeu_ps(col.jx + q, _mm_i32gather_ps(st.shear_x, k, 4));
+    _mm_storeu_ps(col.jy + q, _mm_i32gather_ps(st.shear_y, k, 4));
+    _mm_storeu_si128((__m128i*)(void*)(col.jstep + q), jstep);
+    _mm_storeu_si128((__m128i*)(void*)(col.sheared + q),
+                     _mm_and_si128(keeps, _mm_cmpeq_epi32(jstep, now)));
+    _mm256_storeu_si256((__m256i*)(void*)(col.idx + q), _mm256_cvtepu32_epi64(k));
+    __m128i ids = _mm_setr_epi32(
+        sid[(uint32_t)_mm_extract_epi32(k, 0)], sid[(uint32_t)_mm_extract_epi32(k, 1)],
+        sid[(uint32_t)_mm_extract_epi32(k, 2)], sid[(uint32_t)_mm_extract_epi32(k, 3)]);
+    _mm_storeu_si128((__m128i*)(void*)(col.soil + q), ids);
+    one_id = _mm_and_si128(one_id, _mm_cmpeq_epi32(ids, first));
     __m256d d = _mm256_cvtps_pd(_mm_i32gather_ps((const float*)(const void*)(w + 2), rec, 4));
-    __m256d h = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.h, crec, 4));
-    __m256d pl = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.plastic, crec, 4));
-    __m256d yl = _mm256_cvtps_pd(_mm_i32gather_ps(&col[q].was.yield, crec, 4));
-    _mm256_storeu_pd(g->p[0] + q, _mm256_add_pd(x0, _mm256_mul_pd(_mm256_add_pd(i, half), cell)));
-    _mm256_storeu_pd(g->p[1] + q, _mm256_add_pd(y0, _mm256_mul_pd(_mm256_add_pd(j, half), cell)));
-    _mm256_storeu_pd(g->p[2] + q, _mm256_sub_pd(h, _mm256_mul_pd(half, d)));
-    _mm256_storeu_pd(g->depth + q, d);
-    _mm256_storeu_pd(g->pl + q, pl);
-    _mm256_storeu_pd(g->yl + q, yl);
+    __m256d i = _mm256_cvtepi32_pd(ci), j = _mm256_cvtepi32_pd(cj);
+    _mm256_storeu_pd(g.p[0] + q, _mm256_add_pd(x0, _mm256_mul_pd(_mm256_add_pd(i, half), cell)));
+    _mm256_storeu_pd(g.p[1] + q, _mm256_add_pd(y0, _mm256_mul_pd(_mm256_add_pd(j, half), cell)));
+    _mm256_storeu_pd(g.p[2] + q, _mm256_sub_pd(_mm256_cvtps_pd(hk), _mm256_mul_pd(half, d)));
+    _mm256_storeu_pd(g.depth + q, d);
+    _mm256_storeu_pd(g.pl + q, _mm256_cvtps_pd(pl));
+    _mm256_storeu_pd(g.yl + q, _mm256_cvtps_pd(yl));
   }
-  cell_lanes(n - q, cols + q, col + q, grid->x0, grid->y0, grid->cell, g->p[0] + q, g->p[1] + q,
-             g->p[2] + q, g->depth + q, g->pl + q, g->yl + q);
+  return states_cells(q, n, cols, given, st_in, h, col_in, g_in, grid, step, id0) &
+         (_mm_movemask_epi8(one_id) == 0xffff);
 }
 #endif
 
-static void tread_normals(const GeoLoops* gl, size_t n, const ColGeo* g, const double* c,
-                          const double* a) {
-  if (gl->normals(n, g, c, a))
-    for (size_t q = 0; q < n; q++)
-      if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
+/* (0, 0, 1) for the normals [q, n) of points on the axle */
+static void on_axle_up(size_t q, size_t n, const ColGeo* g) {
+  for (; q < n; q++)
+    if (!(g->rn[q] > 0)) g->n[0][q] = 0, g->n[1][q] = 0, g->n[2][q] = 1;
 }
 
 /* the inward normal of the wheel surface at world point p: towards the axle in the wheel's
@@ -728,7 +907,7 @@ static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int
 __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, const tvGrid* g,
                                                             const tvContactColumn* cols,
                                                             size_t ncols, double* gx, double* gy) {
-  double sx = *gx, sy = *gy;
+  __m128d sum = _mm_setr_pd(*gx, *gy);
   const __m128i one = _mm_set1_epi32(1), nx = _mm_set1_epi32(g->nx);
   const __m128i ihi = _mm_set1_epi32(g->nx - 1), jhi = _mm_set1_epi32(g->ny - 1);
   const __m128i zero = _mm_setzero_si128();
@@ -743,7 +922,11 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
     __m128i in = _mm_and_si128(_mm_and_si128(_mm_cmpgt_epi32(i, zero), _mm_cmpgt_epi32(ihi, i)),
                                _mm_and_si128(_mm_cmpgt_epi32(j, zero), _mm_cmpgt_epi32(jhi, j)));
     if (_mm_movemask_epi8(in) != 0xffff) {
-      for (size_t e = q; e < q + 4; e++) column_slope(h0, g, cols[e].i, cols[e].j, &sx, &sy);
+      double sxy[2];
+      _mm_storeu_pd(sxy, sum);
+      for (size_t e = q; e < q + 4; e++)
+        column_slope(h0, g, cols[e].i, cols[e].j, &sxy[0], &sxy[1]);
+      sum = _mm_loadu_pd(sxy);
       continue;
     }
     __m128i k = _mm_add_epi32(_mm_mullo_epi32(j, nx), i);
@@ -754,16 +937,19 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
     __m256d dx = _mm256_sub_pd(r, l), dy = _mm256_sub_pd(u, d);
     __m256d okx = _mm256_cmp_pd(_mm256_andnot_pd(sign, dx), inf, _CMP_LT_OQ);
     __m256d oky = _mm256_cmp_pd(_mm256_andnot_pd(sign, dy), inf, _CMP_LT_OQ);
-    double tx[4], ty[4];
-    _mm256_storeu_pd(tx, _mm256_and_pd(okx, _mm256_div_pd(dx, w2)));
-    _mm256_storeu_pd(ty, _mm256_and_pd(oky, _mm256_div_pd(dy, w2)));
-    sx += tx[0], sy += ty[0];
-    sx += tx[1], sy += ty[1];
-    sx += tx[2], sy += ty[2];
-    sx += tx[3], sy += ty[3];
+    // (the pairs (x, y) of the four columns, added to the pair of sums column by column)
+    __m256d tx = _mm256_and_pd(okx, _mm256_div_pd(dx, w2));
+    __m256d ty = _mm256_and_pd(oky, _mm256_div_pd(dy, w2));
+    __m256d u0 = _mm256_unpacklo_pd(tx, ty), u1 = _mm256_unpackhi_pd(tx, ty);
+    sum = _mm_add_pd(sum, _mm256_castpd256_pd128(u0));
+    sum = _mm_add_pd(sum, _mm256_castpd256_pd128(u1));
+    sum = _mm_add_pd(sum, _mm256_extractf128_pd(u0, 1));
+    sum = _mm_add_pd(sum, _mm256_extractf128_pd(u1, 1));
   }
-  for (; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, &sx, &sy);
-  *gx = sx, *gy = sy;
+  double sxy[2];
+  _mm_storeu_pd(sxy, sum);
+  for (; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, &sxy[0], &sxy[1]);
+  *gx = sxy[0], *gy = sxy[1];
 }
 #endif
 
@@ -782,12 +968,12 @@ static void slope_sums(const float* h0, const tvGrid* g, const tvContactColumn* 
     geo_loops()->slopes(h0, g, cols, ncols, gx, gy);
 }
 
-/* The contact normal: the area-weighted normal of the undisturbed surface under the columns
- * (the rut a wheel sits in must not tilt its own frame); the engine's normal of the current
- * surface when the soil has no undisturbed layer. Returns 0 when there is none. */
-static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tvContactColumn* cols,
-                          size_t ncols, double* N) {
-  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+/* The contact normal: the area-weighted normal of the undisturbed surface h0 (the terrain's
+ * "height0" layer) under the columns (the rut a wheel sits in must not tilt its own frame); the
+ * engine's normal of the current surface when the soil has no undisturbed layer (h0 NULL).
+ * Returns 0 when there is none. */
+static int contact_normal(const tvTerrain* t, const float* h0, const tvVolumeMetrics* m,
+                          const tvContactColumn* cols, size_t ncols, double* N) {
   if (h0 && ncols > 0) {
     double gx = 0, gy = 0;
     slope_sums(h0, tv_terrain_grid(t), cols, ncols, &gx, &gy);
@@ -805,7 +991,7 @@ static int contact_normal(const tvTerrain* t, const tvVolumeMetrics* m, const tv
 
 int tv_force_contact_normal(const tvTerrain* t, const tvVolumeMetrics* m,
                             const tvContactColumn* cols, size_t ncols, double N[3]) {
-  return contact_normal(t, m, cols, ncols, N);
+  return contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N);
 }
 
 void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],
@@ -865,6 +1051,19 @@ static inline void extent_lanes(size_t q, size_t n, const ColGeo* g, double* xlo
 }
 
 #ifdef TV_GEO_AVX2
+/* the extent's four lanes met with the extent so far */
+__attribute__((target("avx2"))) static inline void extent_meet(__m256d xl, __m256d xh, __m256d yl,
+                                                               __m256d yh, double* xlo, double* xhi,
+                                                               double* ylo, double* yhi) {
+  double l[4][4];
+  _mm256_storeu_pd(l[0], xl), _mm256_storeu_pd(l[1], xh);
+  _mm256_storeu_pd(l[2], yl), _mm256_storeu_pd(l[3], yh);
+  for (int k = 0; k < 4; k++) {
+    *xlo = l[0][k] < *xlo ? l[0][k] : *xlo, *xhi = l[1][k] > *xhi ? l[1][k] : *xhi;
+    *ylo = l[2][k] < *ylo ? l[2][k] : *ylo, *yhi = l[3][k] > *yhi ? l[3][k] : *yhi;
+  }
+}
+
 /* extent_lanes four columns at a time: max_pd(c, 0.2) and min_pd(x, lo) give their second
  * operand where either is NaN, as the compares do; the lanes' extremes then met in any order
  * (they differ at most in the sign of a zero, which the patch's length and width do not see) */
@@ -880,14 +1079,83 @@ __attribute__((target("avx2"))) static void extent_avx2(size_t n, const ColGeo* 
     xl = _mm256_min_pd(px, xl), xh = _mm256_max_pd(px, xh);
     yl = _mm256_min_pd(py, yl), yh = _mm256_max_pd(py, yh);
   }
-  double l[4][4];
-  _mm256_storeu_pd(l[0], xl), _mm256_storeu_pd(l[1], xh);
-  _mm256_storeu_pd(l[2], yl), _mm256_storeu_pd(l[3], yh);
-  for (int k = 0; k < 4; k++) {
-    *xlo = l[0][k] < *xlo ? l[0][k] : *xlo, *xhi = l[1][k] > *xhi ? l[1][k] : *xhi;
-    *ylo = l[2][k] < *ylo ? l[2][k] : *ylo, *yhi = l[3][k] > *yhi ? l[3][k] : *yhi;
-  }
+  extent_meet(xl, xh, yl, yh, xlo, xhi, ylo, yhi);
   extent_lanes(q, n, g, xlo, xhi, ylo, yhi);
+}
+
+/* normals_base's three loops, col_slips and extent_lanes in one, four columns at a time: the
+ * same operations in the same order (sqrt_pd rounds as sqrt does and sets no errno; a point on
+ * the axle takes (0, 0, 1) in its lane), the extent's lanes met as extent_avx2 meets them */
+__attribute__((target("avx2"))) static void tread_avx2(size_t n, const ColGeo* g_in,
+                                                       const double* c, const double* a,
+                                                       const double* om, const double* vel,
+                                                       const Kin* kin, double* ext) {
+  const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
+  const __m256d a0 = _mm256_set1_pd(a[0]), a1 = _mm256_set1_pd(a[1]), a2 = _mm256_set1_pd(a[2]);
+  const __m256d o0 = _mm256_set1_pd(om[0]), o1 = _mm256_set1_pd(om[1]);
+  const __m256d o2 = _mm256_set1_pd(om[2]);
+  const __m256d v0 = _mm256_set1_pd(vel[0]), v1 = _mm256_set1_pd(vel[1]);
+  const __m256d v2 = _mm256_set1_pd(vel[2]);
+  const __m256d x0 = _mm256_set1_pd(kin->x[0]), x1 = _mm256_set1_pd(kin->x[1]);
+  const __m256d x2 = _mm256_set1_pd(kin->x[2]), y0 = _mm256_set1_pd(kin->y[0]);
+  const __m256d y1 = _mm256_set1_pd(kin->y[1]), y2 = _mm256_set1_pd(kin->y[2]);
+  const __m256d z0 = _mm256_set1_pd(kin->z[0]), z1 = _mm256_set1_pd(kin->z[1]);
+  const __m256d z2 = _mm256_set1_pd(kin->z[2]);
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
+  const __m256d sign = _mm256_set1_pd(-0.0), floor = _mm256_set1_pd(0.2);
+  __m256d xl = _mm256_set1_pd(ext[0]), xh = _mm256_set1_pd(ext[1]);
+  __m256d yl = _mm256_set1_pd(ext[2]), yh = _mm256_set1_pd(ext[3]);
+#define MUL _mm256_mul_pd
+#define ADD _mm256_add_pd
+#define SUB _mm256_sub_pd
+  // (the arrays as locals: cells_avx2's reason)
+  const ColGeo g = *g_in;
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    __m256d p0 = _mm256_loadu_pd(g.p[0] + q), p1 = _mm256_loadu_pd(g.p[1] + q);
+    __m256d p2 = _mm256_loadu_pd(g.p[2] + q);
+    // the normal towards the axle (normals_base)
+    __m256d q0 = SUB(p0, c0), q1 = SUB(p1, c1), q2 = SUB(p2, c2);
+    __m256d qa = ADD(ADD(MUL(q0, a0), MUL(q1, a1)), MUL(q2, a2));
+    __m256d r0 = SUB(q0, MUL(qa, a0)), r1 = SUB(q1, MUL(qa, a1)), r2 = SUB(q2, MUL(qa, a2));
+    __m256d rn = _mm256_sqrt_pd(ADD(ADD(MUL(r0, r0), MUL(r1, r1)), MUL(r2, r2)));
+    __m256d axis = _mm256_cmp_pd(rn, zero, _CMP_NGT_UQ), inv = _mm256_div_pd(one, rn);
+    __m256d n0 = _mm256_andnot_pd(axis, _mm256_xor_pd(MUL(r0, inv), sign));
+    __m256d n1 = _mm256_andnot_pd(axis, _mm256_xor_pd(MUL(r1, inv), sign));
+    __m256d n2 = _mm256_blendv_pd(_mm256_xor_pd(MUL(r2, inv), sign), one, axis);
+    _mm256_storeu_pd(g.n[0] + q, n0);
+    _mm256_storeu_pd(g.n[1] + q, n1);
+    _mm256_storeu_pd(g.n[2] + q, n2);
+    // the slip velocity and the normal's share of the contact normal (col_slips)
+    __m256d u0 = ADD(v0, SUB(MUL(o1, q2), MUL(o2, q1)));
+    __m256d u1 = ADD(v1, SUB(MUL(o2, q0), MUL(o0, q2)));
+    __m256d u2 = ADD(v2, SUB(MUL(o0, q1), MUL(o1, q0)));
+    __m256d vn = ADD(ADD(MUL(u0, n0), MUL(u1, n1)), MUL(u2, n2));
+    _mm256_storeu_pd(g.vt[0] + q, SUB(u0, MUL(vn, n0)));
+    _mm256_storeu_pd(g.vt[1] + q, SUB(u1, MUL(vn, n1)));
+    _mm256_storeu_pd(g.vt[2] + q, SUB(u2, MUL(vn, n2)));
+    __m256d cz = ADD(ADD(MUL(n0, z0), MUL(n1, z1)), MUL(n2, z2));
+    _mm256_storeu_pd(g.cosn + q, _mm256_max_pd(cz, floor));
+    // the extent along the heading and across it (extent_avx2)
+    __m256d px = ADD(ADD(MUL(p0, x0), MUL(p1, x1)), MUL(p2, x2));
+    __m256d py = ADD(ADD(MUL(p0, y0), MUL(p1, y1)), MUL(p2, y2));
+    xl = _mm256_min_pd(px, xl), xh = _mm256_max_pd(px, xh);
+    yl = _mm256_min_pd(py, yl), yh = _mm256_max_pd(py, yh);
+  }
+#undef MUL
+#undef ADD
+#undef SUB
+  extent_meet(xl, xh, yl, yh, &ext[0], &ext[1], &ext[2], &ext[3]);
+  const size_t m = n - q;
+  tread_dist2(m, g_in->p[0] + q, g_in->p[1] + q, g_in->p[2] + q, c, a, g_in->rn + q);
+  roots_lanes(q, n, g_in->rn);
+  tread_dirs(m, g_in->p[0] + q, g_in->p[1] + q, g_in->p[2] + q, c, a, g_in->rn + q, g_in->n[0] + q,
+             g_in->n[1] + q, g_in->n[2] + q);
+  on_axle_up(q, n, g_in);
+  col_slips(m, g_in->p[0] + q, g_in->p[1] + q, g_in->p[2] + q, g_in->n[0] + q, g_in->n[1] + q,
+            g_in->n[2] + q, c, om, vel, kin, g_in->vt[0] + q, g_in->vt[1] + q, g_in->vt[2] + q,
+            g_in->cosn + q, g_in->along + q, g_in->across + q);
+  extent_lanes(q, n, g_in, &ext[0], &ext[1], &ext[2], &ext[3]);
 }
 #endif
 
@@ -896,53 +1164,156 @@ static void extent_base(size_t n, const ColGeo* g, double* xlo, double* xhi, dou
   extent_lanes(0, n, g, xlo, xhi, ylo, yhi);
 }
 
-/* what the wrench adds up over the columns that carry load */
-typedef struct LoadSums {
-  double fn, cop[3], area, cw, tanphi, Kw, kload, kunload;
-} LoadSums;
-
-/* The wrench's sums over the run of columns [q0, q1) of one soil set, in column order: each
- * column that carries load adds its force, stiffnesses on loading and unloading (sinking
- * further: the virgin curve's slope where the column yields, elastic elsewhere; rising:
- * elastic), centre of pressure and shear parameters. */
-static void load_sums(const tvForceScratch* s, size_t q0, size_t q1, const SoilRun* sr,
-                      LoadSums* ls) {
-  const ColGeo* geo = &s->geo;
-  const tvSoilParams* soil = s->col[q0].soil;
-  // (the run's constants and the sums as locals, in registers over the loop)
-  const double dA = sr->dA, kel = sr->kel, cdA = soil->c * dA, K = soil->K;
-  const double tp = s->col[q0].tanphi;
-  LoadSums a = *ls;
-  for (size_t q = q0; q < q1; q++) {
-    double f = geo->pr[q] * dA;
-    if (!(f > 0)) continue;
-    a.kunload += kel;
-    a.kload += geo->kl[q];
-    a.fn += f;
-    for (int k = 0; k < 3; k++) a.cop[k] += f * geo->p[k][q];
-    a.area += dA;
-    a.cw += cdA;
-    a.tanphi += tp * f;
-    a.Kw += K * f;
-  }
-  *ls = a;
+/* a tread's normals (with points on the axle (0, 0, 1)), the slip velocities and the patch's
+ * extent ext (xlo, xhi, ylo, yhi) */
+static void tread_base(size_t n, const ColGeo* g, const double* c, const double* a,
+                       const double* om, const double* vel, const Kin* kin, double* ext) {
+  if (normals_base(n, g, c, a)) on_axle_up(0, n, g);
+  slips_base(n, g, c, om, vel, kin);
+  extent_base(n, g, &ext[0], &ext[1], &ext[2], &ext[3]);
 }
+
+static void sums_base(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls) {
+  sum_lanes(q, n, g, sr, ls);
+}
+
+#ifdef TV_GEO_AVX2
+/* the four columns' terms (each a vector over the columns) as four vectors, one per column */
+#define TRANSPOSE4(a, b, c, d, o)                                           \
+  do {                                                                      \
+    __m256d t0_ = _mm256_unpacklo_pd(a, b), t1_ = _mm256_unpackhi_pd(a, b); \
+    __m256d t2_ = _mm256_unpacklo_pd(c, d), t3_ = _mm256_unpackhi_pd(c, d); \
+    (o)[0] = _mm256_permute2f128_pd(t0_, t2_, 0x20);                        \
+    (o)[1] = _mm256_permute2f128_pd(t1_, t3_, 0x20);                        \
+    (o)[2] = _mm256_permute2f128_pd(t0_, t2_, 0x31);                        \
+    (o)[3] = _mm256_permute2f128_pd(t1_, t3_, 0x31);                        \
+  } while (0)
+
+/* sum_lanes four columns at a time: the terms in lanes over the columns, then turned so that
+ * the lanes are the sums (fn, cop; kunload, kload, area, cw; tanphi, Kw) and added column by
+ * column, each sum in column order; a column without load adds +0, which leaves a sum's bits
+ * alone (a sum from +0 is never -0) */
+__attribute__((target("avx2"))) static void sums_avx2(size_t q, size_t n, const ColGeo* g_in,
+                                                      const SoilRun* sr, LoadSums* ls) {
+  const __m256d zero = _mm256_setzero_pd(), dA = _mm256_set1_pd(sr->dA);
+  const __m256d kel = _mm256_set1_pd(sr->kel), cdA = _mm256_set1_pd(sr->cdA);
+  const __m256d K = _mm256_set1_pd(sr->K), tp = _mm256_set1_pd(sr->tanphi);
+  __m256d a = _mm256_setr_pd(ls->fn, ls->cop[0], ls->cop[1], ls->cop[2]);
+  __m256d b = _mm256_setr_pd(ls->kunload, ls->kload, ls->area, ls->cw);
+  __m128d c = _mm_setr_pd(ls->tanphi, ls->Kw);
+  // (the arrays as locals: cells_avx2's reason)
+  const ColGeo g = *g_in;
+  for (; q + 4 <= n; q += 4) {
+    __m256d f = _mm256_mul_pd(_mm256_loadu_pd(g.pr + q), dA);
+    __m256d on = _mm256_cmp_pd(f, zero, _CMP_GT_OQ), o[4];
+    TRANSPOSE4(_mm256_and_pd(on, f),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g.p[0] + q))),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g.p[1] + q))),
+               _mm256_and_pd(on, _mm256_mul_pd(f, _mm256_loadu_pd(g.p[2] + q))), o);
+    for (int k = 0; k < 4; k++) a = _mm256_add_pd(a, o[k]);
+    TRANSPOSE4(_mm256_and_pd(on, kel), _mm256_and_pd(on, _mm256_loadu_pd(g.kl + q)),
+               _mm256_and_pd(on, dA), _mm256_and_pd(on, cdA), o);
+    for (int k = 0; k < 4; k++) b = _mm256_add_pd(b, o[k]);
+    __m256d tf = _mm256_and_pd(on, _mm256_mul_pd(tp, f)),
+            kf = _mm256_and_pd(on, _mm256_mul_pd(K, f));
+    __m256d u0 = _mm256_unpacklo_pd(tf, kf), u1 = _mm256_unpackhi_pd(tf, kf);
+    c = _mm_add_pd(c, _mm256_castpd256_pd128(u0));
+    c = _mm_add_pd(c, _mm256_castpd256_pd128(u1));
+    c = _mm_add_pd(c, _mm256_extractf128_pd(u0, 1));
+    c = _mm_add_pd(c, _mm256_extractf128_pd(u1, 1));
+  }
+  double va[4], vb[4], vc[2];
+  _mm256_storeu_pd(va, a), _mm256_storeu_pd(vb, b), _mm_storeu_pd(vc, c);
+  ls->fn = va[0], ls->cop[0] = va[1], ls->cop[1] = va[2], ls->cop[2] = va[3];
+  ls->kunload = vb[0], ls->kload = vb[1], ls->area = vb[2], ls->cw = vb[3];
+  ls->tanphi = vc[0], ls->Kw = vc[1];
+  sum_lanes(q, n, g_in, sr, ls);
+}
+#endif
+
+static void dist_base(size_t n, const ColGeo* g, const double* c, const double* x, double dA,
+                      double eps2, const DistCols* o, double* s) {
+  dist_lanes(0, n, g, c, x, dA, eps2, o);
+  dist_sums(0, n, g, o, s);
+}
+
+#ifdef TV_GEO_AVX2
+/* dist_lanes and dist_sums four columns at a time: the terms in lanes (the same operations in
+ * the same order; sqrt_pd rounds as sqrt does and sets no errno), turned so that the lanes are
+ * the sums, (F, M_x) added and (traction, M_y, compaction, M_z) subtracted and added (addsub)
+ * column by column; a column without load adds (subtracts) +0, which leaves a sum's bits alone
+ * (from +0 a sum is never -0) */
+__attribute__((target("avx2"))) static void dist_avx2(size_t n, const ColGeo* g_in, const double* c,
+                                                      const double* x, double dA, double eps2,
+                                                      const DistCols* o_in, double* s) {
+  // (the arrays as locals: cells_avx2's reason)
+  const ColGeo g = *g_in;
+  const DistCols o = *o_in;
+  const __m256d c0 = _mm256_set1_pd(c[0]), c1 = _mm256_set1_pd(c[1]), c2 = _mm256_set1_pd(c[2]);
+  const __m256d x0 = _mm256_set1_pd(x[0]), x1 = _mm256_set1_pd(x[1]), x2 = _mm256_set1_pd(x[2]);
+  const __m256d area = _mm256_set1_pd(dA), e2 = _mm256_set1_pd(eps2);
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d a = _mm256_setr_pd(s[0], s[1], s[2], s[3]), b = _mm256_setr_pd(s[6], s[4], s[7], s[5]);
+#define MUL _mm256_mul_pd
+#define ADD _mm256_add_pd
+#define SUB _mm256_sub_pd
+#define DIV _mm256_div_pd
+#define AND _mm256_and_pd
+#define LD(a) _mm256_loadu_pd((a) + q)
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    __m256d dS = DIV(area, LD(g.cosn));
+    __m256d v0 = LD(g.vt[0]), v1 = LD(g.vt[1]), v2 = LD(g.vt[2]);
+    __m256d n0 = LD(g.n[0]), n1 = LD(g.n[1]), n2 = LD(g.n[2]);
+    __m256d vmag = _mm256_sqrt_pd(ADD(ADD(ADD(MUL(v0, v0), MUL(v1, v1)), MUL(v2, v2)), e2));
+    __m256d pr = LD(g.pr), on = _mm256_cmp_pd(pr, zero, _CMP_GT_OQ);
+    __m256d pn = MUL(pr, dS), ts = MUL(LD(o.tau), dS);
+    __m256d f0 = SUB(MUL(pn, n0), DIV(MUL(ts, v0), vmag));
+    __m256d f1 = SUB(MUL(pn, n1), DIV(MUL(ts, v1), vmag));
+    __m256d f2 = SUB(MUL(pn, n2), DIV(MUL(ts, v2), vmag));
+    __m256d r0 = SUB(LD(g.p[0]), c0), r1 = SUB(LD(g.p[1]), c1), r2 = SUB(LD(g.p[2]), c2);
+    __m256d m0 = SUB(MUL(r1, f2), MUL(r2, f1)), m1 = SUB(MUL(r2, f0), MUL(r0, f2));
+    __m256d m2 = SUB(MUL(r0, f1), MUL(r1, f0));
+    __m256d vx = ADD(ADD(MUL(v0, x0), MUL(v1, x1)), MUL(v2, x2));
+    __m256d nx = ADD(ADD(MUL(n0, x0), MUL(n1, x1)), MUL(n2, x2));
+    __m256d t = DIV(MUL(ts, vx), vmag), cp = MUL(pn, nx), col[4];
+    TRANSPOSE4(AND(on, f0), AND(on, f1), AND(on, f2), AND(on, m0), col);
+    for (int k = 0; k < 4; k++) a = ADD(a, col[k]);
+    TRANSPOSE4(AND(on, t), AND(on, m1), AND(on, cp), AND(on, m2), col);
+    for (int k = 0; k < 4; k++) b = _mm256_addsub_pd(b, col[k]);
+  }
+  double va[4], vb[4];
+  _mm256_storeu_pd(va, a), _mm256_storeu_pd(vb, b);
+  s[0] = va[0], s[1] = va[1], s[2] = va[2], s[3] = va[3];
+  s[6] = vb[0], s[4] = vb[1], s[7] = vb[2], s[5] = vb[3];
+#undef MUL
+#undef ADD
+#undef SUB
+#undef DIV
+#undef AND
+#undef LD
+  dist_lanes(q, n, g_in, c, x, dA, eps2, o_in);
+  dist_sums(q, n, g_in, o_in, s);
+}
+#undef TRANSPOSE4
+#endif
 
 /* every column's point, normal, slip velocity, soil and load; the patch extents; with sums
  * (not NULL) the wrench's sums over the columns */
-static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
-                  const tvWheelMotion* mo, const tvContactColumn* cols, size_t ncols,
-                  const tvForceParams* fp, tvForceScratch* s, const Kin* kin, double* R,
-                  double* length, double* width, double* b, LoadSums* sums, tvError* err) {
-  if (grow((void**)&s->col, &s->cap, ncols ? ncols : 1, sizeof(Col)) ||
+static int gather(const tvTerrain* t, const tvSoilState* st_in, const tvSoilTable* tab,
+                  const tvWheel* w, const tvPose* pose, const tvWheelMotion* mo,
+                  const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
+                  tvForceScratch* s, const Kin* kin, double* R, double* length, double* width,
+                  double* b, LoadSums* sums, tvError* err) {
+  if (grow_col(s, ncols ? ncols : 1) ||
       grow((void**)&s->given, &s->given_cap, ncols ? ncols : 1, sizeof(tvContactColumn)) ||
       grow((void**)&s->run, &s->run_cap, ncols + 1, sizeof(size_t)) ||
+      grow((void**)&s->set, &s->set_cap, ncols + 1, sizeof(RunSet)) ||
       grow_geo(s, ncols ? ncols : 1))
     return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
-  tvSoilState st;
-  tv_soil_state(t, &st);
+  const tvSoilState st = *st_in;
   uint32_t step = tv_soil_step(t);
   const uint64_t edits = tv_terrain_edits(t);
   tv_quat_to_mat(pose->quat, R);
@@ -950,65 +1321,60 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   const double c[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
   const size_t nx = (size_t)g->nx;
   const int full = st.plastic && st.yield && st.shear_x && st.shear_y && st.shear_step && st.soil;
-  const int keeps_shear = st.shear_x && st.shear_step && step > 0;
   const int torus = w->kind == TV_WHEEL_TORUS;
   const double axle[3] = {R[1], R[4], R[7]};
-  double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
-  // (the soil set and its tan phi of the last soil id met: a patch is mostly of one soil)
+  double ext[4] = {INFINITY, -INFINITY, INFINITY, -INFINITY}; /* xlo, xhi, ylo, yhi */
+  // (the soil set of the last soil id met: a patch is mostly of one soil)
   int last_id = -1;
   const tvSoilParams* soil = NULL;
-  double tanphi = 0.0;
   const ColGeo* geo = &s->geo;
-  // each column's cell and the state it was in (as a rule every layer is there: one load each)
-  tvContactColumn* given = s->given;
-  if (full) {
-    const float *pl = st.plastic, *yi = st.yield, *sx = st.shear_x, *sy = st.shear_y;
-    const uint32_t* ss = st.shear_step;
-    const uint8_t* id = st.soil;
-    for (size_t q = 0; q < ncols; q++) {
-      given[q] = cols[q];
-      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
-      s->col[q].idx = k;
-      s->col[q].was = (ColState){h[k], pl[k], yi[k], sx[k], sy[k], ss[k], id[k]};
-    }
-  } else {
-    for (size_t q = 0; q < ncols; q++) {
-      given[q] = cols[q];
-      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
-      s->col[q].idx = k;
-      s->col[q].was = col_state(&st, h, k);
-    }
-  }
-  // its point, depth and state for the loads over the arrays; its soil (and the runs of one
-  // set) and whether its shear is this step's
+  // each column's cell, the state it was in and whether its shear is this step's, its point,
+  // depth and state for the loads over the arrays (as a rule every layer is there: one load
+  // each; the lanes index cells by int32)
   const GeoLoops* gl = geo_loops();
-  gl->cells(ncols, cols, s->col, geo, g);
-  const tvSoilParams* run_soil = NULL;
-  s->nrun = 0;
-  for (size_t q = 0; q < ncols; q++) {
-    Col* col = &s->col[q];
-    if ((int)col->was.soil != last_id) {
-      last_id = (int)col->was.soil;
-      soil = tv_soil_lookup(tab, last_id);
-      tanphi = tan(soil->phi);
-      // (ids of one set, the table's default for those beyond it, stay in one run)
-      if (soil != run_soil) s->run[s->nrun++] = q, run_soil = soil;
+  const ColWas* col = &s->col;
+  int one_id = 0;
+  if (full && (int64_t)g->nx * g->ny <= INT32_MAX) {
+    one_id = gl->cells(ncols, cols, s->given, &st, h, col, geo, g, step);
+  } else if (full) {
+    one_id = cells_base(ncols, cols, s->given, &st, h, col, geo, g, step);
+  } else {
+    const int keeps_shear = st.shear_x && st.shear_step && step > 0;
+    if (ncols) memcpy(s->given, cols, ncols * sizeof *cols);
+    for (size_t q = 0; q < ncols; q++) {
+      size_t k = (size_t)cols[q].j * nx + (size_t)cols[q].i;
+      ColState was = col_state(&st, h, k);
+      col->idx[q] = k;
+      put_state(col, q, was);
+      col->sheared[q] = keeps_shear && was.jstep == step;
     }
-    col->soil = soil;
-    col->tanphi = tanphi;
-    col->sheared = keeps_shear && col->was.jstep == step;
+    cell_lanes(0, ncols, cols, col, g->x0, g->y0, g->cell, geo);
+  }
+  // the runs of columns of one soil set (ids of one set, the table's default for those beyond
+  // it, stay in one run); as a rule one soil id, one run
+  s->nrun = 0;
+  const size_t nscan = one_id && ncols ? 1 : ncols;
+  for (size_t q = 0; q < nscan; q++) {
+    if ((int)col->soil[q] == last_id) continue;
+    last_id = (int)col->soil[q];
+    soil = tv_soil_lookup(tab, last_id);
+    if (s->nrun > 0 && soil == s->set[s->nrun - 1].soil) continue;
+    s->set[s->nrun] = (RunSet){soil, tan(soil->phi)};
+    s->run[s->nrun++] = q;
   }
   // the normals, the slip velocities and the patch's extent, over the arrays
-  if (torus)
+  if (torus) {
     for (size_t q = 0; q < ncols; q++) {
       double p[3] = {geo->p[0][q], geo->p[1][q], geo->p[2][q]}, n[3];
       wheel_normal(w, R, c, p, n);
       for (int k = 0; k < 3; k++) geo->n[k][q] = n[k];
     }
-  else
-    tread_normals(gl, ncols, geo, c, axle);
-  gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
-  gl->extent(ncols, geo, &xlo, &xhi, &ylo, &yhi);
+    gl->slips(ncols, geo, c, mo->omega, mo->vel, kin);
+    gl->extent(ncols, geo, &ext[0], &ext[1], &ext[2], &ext[3]);
+  } else {
+    gl->tread(ncols, geo, c, axle, mo->omega, mo->vel, kin, ext);
+  }
+  const double xlo = ext[0], xhi = ext[1], ylo = ext[2], yhi = ext[3];
   *length = ncols ? xhi - xlo + g->cell : 0;
   *width = ncols ? yhi - ylo + g->cell : 0;
   // Bekker's b: the smaller dimension of the patch
@@ -1019,13 +1385,16 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
   s->run[s->nrun] = ncols;
   for (size_t u = 0; u < s->nrun; u++) {
     const size_t q0 = s->run[u], q1 = s->run[u + 1];
-    const tvSoilParams* rs = s->col[q0].soil;
+    const tvSoilParams* rs = s->set[u].soil;
     SoilRun sr = {.Ke = rs->Ke,
                   .n = rs->n,
                   .dA = g->cell * g->cell,
+                  .K = rs->K,
+                  .tanphi = s->set[u].tanphi,
                   .rigid = rs->rigid,
                   .volumetric = volumetric};
     sr.kel = rs->Ke * sr.dA;
+    sr.cdA = rs->c * sr.dA;
     if (volumetric && !rs->rigid) {
       // the volumetric law is linear: a soil of exponent 1 and stiffness k_v
       sr.en = 1.0;
@@ -1037,7 +1406,7 @@ static int gather(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, 
       sr.k = tv_soil_modulus(rs, *b) / pow(r, 0.5 * (2.0 * rs->n + 1.0));
     }
     gl->loads(q0, q1 - q0, geo, &sr);
-    if (sums) load_sums(s, q0, q1, &sr, sums);
+    if (sums) gl->sums(q0, q1, geo, &sr, sums);
   }
   // the volumetric law's loads are not the soil's own: a commit cannot reuse them
   s->last = (Gathered){.valid = fp->model != TV_FORCE_VOLUMETRIC,
@@ -1078,9 +1447,8 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
   const float* h = tv_terrain_heights_const(t);
   for (size_t q = 0; q < ncols; q++) {
-    const Col* col = &s->col[q];
-    ColState now = col_state(&st, h, col->idx);
-    if (!same_state(&col->was, &now)) return 0;
+    ColState was = was_state(&s->col, q), now = col_state(&st, h, s->col.idx[q]);
+    if (!same_state(&was, &now)) return 0;
   }
   return 1;
 }
@@ -1109,7 +1477,11 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   double R[9];
   tv_quat_to_mat(pose->quat, R);
   double N[3];
-  if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, m, cols, ncols, N)) {
+  // the soil's layers, the undisturbed surface among them (one look-up for the normal and the
+  // gather)
+  tvSoilState st;
+  tv_soil_state(t, &st);
+  if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, st.height0, m, cols, ncols, N)) {
     // no contact: an identity frame about the heading
     Kin k0;
     double up[3] = {0, 0, 1};
@@ -1125,7 +1497,8 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   kinematics(w, R, N, mo, &fp, &kin);
   double length, width, b;
   LoadSums ls;
-  int rc = gather(t, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, &ls, err);
+  int rc =
+      gather(t, &st, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, &ls, err);
   if (rc != TV_OK) return rc;
   const tvGrid* g = tv_terrain_grid(t);
   double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
@@ -1147,27 +1520,34 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   Kw /= fn;
   double traction = 0, compaction = 0;
   if (fp.model == TV_FORCE_DISTRIBUTED) {
-    // every column: its pressure along the tread's normal, its shear against its slip
-    for (size_t q = 0; q < ncols; q++) {
-      const Col* col = &s->col[q];
-      double pr = geo->pr[q];
-      if (!(pr > 0)) continue;
-      double dS = dA / geo->cosn[q]; /* the tread area whose plan view is the cell */
-      double tau = (col->soil->c + pr * col->tanphi) * janosi(col_shear(col), col->soil->K);
-      double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
-      double n[3] = {geo->n[0][q], geo->n[1][q], geo->n[2][q]};
-      double vmag = sqrt(dot(vt, vt) + fp.v_eps * fp.v_eps);
-      double f[3];
-      for (int k = 0; k < 3; k++) f[k] = pr * dS * n[k] - tau * dS * vt[k] / vmag;
-      double r[3] = {geo->p[0][q] - c0[0], geo->p[1][q] - c0[1], geo->p[2][q] - c0[2]}, mq[3];
-      cross(r, f, mq);
-      for (int k = 0; k < 3; k++) {
-        F[k] += f[k];
-        M[k] += mq[k];
+    // every column: its pressure along the tread's normal, its shear against its slip; first
+    // its shear stress (libm's hypot and exp, column by column), then its force, moment and
+    // parts along the heading in lanes (dist_lanes), then their sums in column order over the
+    // columns that carry load
+    if (grow((void**)&s->dist, &s->dist_cap, ncols * DIST_ARRAYS, sizeof(double)))
+      return tv_error_set(err, TV_ERR_NOMEM, "force: cannot grow scratch to %zu columns", ncols);
+    double* d = s->dist;
+    const DistCols o = {d,
+                        {d + ncols, d + 2 * ncols, d + 3 * ncols},
+                        {d + 4 * ncols, d + 5 * ncols, d + 6 * ncols},
+                        d + 7 * ncols,
+                        d + 8 * ncols};
+    // (run by run: the set's constants and the arrays as locals, in registers over libm's calls)
+    const double* prs = geo->pr;
+    const float *jx = s->col.jx, *jy = s->col.jy;
+    const uint32_t* sheared = s->col.sheared;
+    for (size_t u = 0; u < s->nrun; u++) {
+      const double coh = s->set[u].soil->c, tp = s->set[u].tanphi, K = s->set[u].soil->K;
+      for (size_t q = s->run[u]; q < s->run[u + 1]; q++) {
+        // (|j| valid for this step: 0 where the displacement is an earlier contact's)
+        double pr = prs[q], j = sheared[q] ? hypot(jx[q], jy[q]) : 0.0;
+        o.tau[q] = pr > 0 ? (coh + pr * tp) * janosi(j, K) : 0.0;
       }
-      traction -= tau * dS * dot(vt, kin.x) / vmag;
-      compaction -= pr * dS * dot(n, kin.x);
     }
+    double sums[8] = {0, 0, 0, 0, 0, 0, 0, 0}; /* F, M, traction, compaction */
+    geo_loops()->dist(ncols, geo, c0, kin.x, dA, fp.v_eps * fp.v_eps, &o, sums);
+    for (int k = 0; k < 3; k++) F[k] = sums[k], M[k] = sums[3 + k];
+    traction = sums[6], compaction = sums[7];
     out->lateral = dot(F, kin.y);
   } else {
     // one resultant at the centre of pressure, normal to the tread there
@@ -1323,21 +1703,21 @@ static inline __attribute__((always_inline)) void commit_columns(const tvForceSc
   float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
   uint32_t* mark = L->mark;
   const ColGeo* geo = &s->geo;
+  const size_t* idx = s->col.idx;
   tvSoilBalance sb = out->b;
   double displaced = out->displaced, transported = out->transported;
   // run by run of one soil set (the gather's): a rigid set's columns never deform
   for (size_t r = 0; r < s->nrun; r++) {
     const size_t q0 = s->run[r], q1 = s->run[r + 1];
-    const tvSoilParams* soil = s->col[q0].soil;
+    const tvSoilParams* soil = s->set[r].soil;
     if (soil->rigid) continue;
     // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
     const double slip_share = 1.0 - 1.0 / tv_soil_slip_factor(soil, slip);
-    const double coh = soil->c, K = soil->K, bulldoze = soil->bulldoze, tp = s->col[q0].tanphi;
+    const double coh = soil->c, K = soil->K, bulldoze = soil->bulldoze, tp = s->set[r].tanphi;
     for (size_t q = q0; q < q1; q++) {
       double pr = geo->pr[q];
       if (!(pr > 0)) continue;
-      const Col* col = &s->col[q];
-      size_t k = col->idx;
+      size_t k = idx[q];
       // plastic sinkage: the column's surface follows the wheel down, less its elastic part
       double np = geo->np[q], ny = geo->ny[q];
       double old_p = plastic[k], old_y = yield[k];
@@ -1348,7 +1728,7 @@ static inline __attribute__((always_inline)) void commit_columns(const tvForceSc
       if (tally) {
         // (no shear yet: 1 - e^0 is exactly 0)
         tmax = coh + pr * tp;
-        double j0 = col->sheared ? shear_length(col->was.jx, col->was.jy) : 0.0;
+        double j0 = s->col.sheared[q] ? shear_length(s->col.jx[q], s->col.jy[q]) : 0.0;
         tau0 = j0 > 0 ? tmax * janosi(j0, K) : 0.0;
       }
       // (a column another wheel already moved this step keeps that step's displacement)
@@ -1426,11 +1806,11 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {slips_base,   pow_base,    loads_base,      cells_base,
-                                  normals_base, extent_base, slope_sums_base, box_base};
+static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base, tread_base,
+                                  extent_base, slope_sums_base, box_base,   sums_base,  dist_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {slips_avx2,   pow_avx2,    loads_avx2,      cells_avx2,
-                                  normals_avx2, extent_avx2, slope_sums_avx2, box_avx2};
+static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2, tread_avx2,
+                                  extent_avx2, slope_sums_avx2, box_avx2,   sums_avx2,  dist_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
@@ -1528,7 +1908,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     reuse = gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols);
   }
   if (!reuse) {
-    if (!contact_normal(t, m, cols, ncols, N)) return TV_OK;
+    if (!contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N))
+      return TV_OK;
     kinematics(w, R, N, mo, &fp, &kin);
   }
   double length, width, b;
@@ -1541,8 +1922,10 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   } else {
     tvForceParams soilp = fp;
     soilp.model = TV_FORCE_HYPERVOLUME;
-    rc = gather(t, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b, NULL,
-                err);
+    tvSoilState st;
+    tv_soil_state(t, &st);
+    rc = gather(t, &st, tab, w, pose, mo, cols, ncols, &soilp, s, &kin, R, &length, &width, &b,
+                NULL, err);
     if (rc != TV_OK) return rc;
   }
   s->last.valid = 0; /* the commit changes the state it was gathered from */
@@ -1732,7 +2115,9 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
-  if (!normal_of_gather(s, t, cols, ncols, N) && !contact_normal(t, m, cols, ncols, N)) return 0;
+  if (!normal_of_gather(s, t, cols, ncols, N) &&
+      !contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N))
+    return 0;
   tvForceParams p = fp ? *fp : tv_force_params_default();
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
