@@ -1838,7 +1838,7 @@ static size_t box_cells(const int32_t* b) {
  * past the repose and the slides have little left to do */
 static double ridge_slope(const tvForceScratch* s) {
   for (size_t r = 0; r < s->nrun; r++) {
-    const tvSoilParams* soil = s->col[s->run[r]].soil;
+    const tvSoilParams* soil = s->set[r].soil;
     if (!soil->rigid) return 0.8 * tan(soil->repose);
   }
   return 0.0;
