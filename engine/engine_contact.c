@@ -57,7 +57,6 @@ void tv_contact_scratch_destroy(tvContactScratch* s) {
   free(s->lane_group);
   free(s->lane_sums);
   free(s->tmpl);
-  free(s->batch_off);
   free(s);
 }
 
@@ -283,203 +282,139 @@ static void add_acc(tvAcc* t, const tvAcc* a) {
   t->nodata += a->nodata;
 }
 
-/* one work item of the query set up in s: a row (mesh wheels) or a row group (analytic) */
-static void run_item(tvContactScratch* s, int32_t r, int worker) {
-  const tvQueryState* q = &s->qs;
-  if (q->kind == 0) {
-    tv_rows_analytic(q->t, &q->f, s, r, 1, worker);
+typedef struct RowJob {
+  const tvTerrain* t;
+  const tvWheel* w;
+  const tvFrame* f;
+  tvContactScratch* s;
+  int kind; /* 0 analytic, 1 rays, 2 slice */
+  int rays;
+  int along_x;
+  tvMeshMode mode;
+} RowJob;
+
+static void run_row(const RowJob* j, int32_t r, int worker) {
+  if (j->kind == 0) {
+    tv_rows_analytic(j->t, j->f, j->s, r, 1, worker);
     return;
   }
   // each item clears its own sums: one wide memset of them all costs more
-  memset(&s->acc[r], 0, sizeof(tvAcc));
-  if (q->kind == 1)
-    tv_rows_rays(q->t, q->w, &q->f, s, r, q->rays);
+  memset(&j->s->acc[r], 0, sizeof(tvAcc));
+  if (j->kind == 1)
+    tv_rows_rays(j->t, j->w, j->f, j->s, r, j->rays);
   else
-    tv_slice_row(q->t, &q->f, s, q->along_x, r, q->mode, worker);
+    tv_slice_row(j->t, j->f, j->s, j->along_x, r, j->mode, worker);
 }
 
 /* columns below this many stay on one thread: a team costs more than it saves */
 #define TV_PARALLEL_MIN_COLUMNS 20000
 
-/* A query's set-up into s->qs: its frame, footprint and work items, the scratch grown for up
- * to `workers` threads on its items. */
-static int query_begin(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
-                       const tvContactOptions* o, tvContactScratch* s, int workers, tvError* err) {
-  tvQueryState* q = &s->qs;
-  q->empty = 1;
-  q->items = 0;
-  s->nout = 0;
-  int rc = make_frame(t, w, pose, o, &q->f, err);
-  if (rc != TV_OK) return rc;
-  tvFrame* f = &q->f;
-  if (!footprint(t, f)) return TV_OK;
-  q->t = t;
-  q->w = w;
-  q->kind = 0;
-  q->rays = o->rays_per_cell;
-  q->along_x = 1;
-  q->mode = TV_MESH_ENVELOPE;
-  q->nrows = f->j1 - f->j0 + 1;
-  q->row_len = f->i1 - f->i0 + 1;
-  if (tv_wheel_kind(w) != TV_WHEEL_MESH) tv_analytic_frame(t, w, o->method, f);
-  if (tv_wheel_kind(w) == TV_WHEEL_MESH) {
-    tvMeshInfo info;
-    tv_wheel_mesh_info(w, &info);
-    q->mode = info.mode;
-    if (o->method == TV_METHOD_RAYS) {
-      q->kind = 1;
-    } else {
-      q->kind = 2;
-      rc = tv_slice_prepare(t, w, f, s, &q->along_x, &q->nrows, workers, err);
-      if (rc != TV_OK) return rc;
-      q->row_len = q->along_x ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
-    }
-  }
-  if (q->nrows <= 0) return TV_OK;
-  // analytic wheels: work items of TV_ROW_GROUP rows, one accumulator each
-  int32_t nrows = q->nrows;
-  q->items = q->kind == 0 ? (nrows + TV_ROW_GROUP - 1) / TV_ROW_GROUP : nrows;
-  size_t ncols = (size_t)nrows * (size_t)q->row_len;
-  if (tv_grow((void**)&s->acc, &s->acc_cap, (size_t)q->items, sizeof(tvAcc)) ||
-      tv_grow((void**)&s->col_count, &s->count_cap, (size_t)nrows, sizeof(int32_t)) ||
-      (o->want_columns && tv_grow((void**)&s->cols, &s->cols_cap, ncols, sizeof(tvContactColumn))))
-    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow scratch to %zu columns", ncols);
-  if (q->kind == 0 && f->an.lanes) {
-    // the lane kernel's outputs: one row group's per worker
-    size_t stride = tv_lane_stride(f), need = stride * (size_t)workers;
-    if (tv_grow((void**)&s->lane_z0, &s->lane_z0_cap, need, sizeof(double)) ||
-        tv_grow((void**)&s->lane_z1, &s->lane_z1_cap, need, sizeof(double)) ||
-        tv_grow((void**)&s->lane_flag, &s->lane_flag_cap, need, sizeof(int64_t)) ||
-        tv_grow((void**)&s->lane_group, &s->lane_group_cap, (size_t)q->items,
-                sizeof(tvLaneGroup)) ||
-        tv_grow((void**)&s->lane_sums, &s->lane_sums_cap, (size_t)q->items, sizeof(tvLaneSums)))
-      return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the lane buffers to %zu", need);
-    s->lane_stride = stride;
-  }
-  memset(s->col_count, 0, sizeof(int32_t) * (size_t)nrows);
-  q->empty = 0;
-  return TV_OK;
-}
-
-/* A query's result from its items' sums, combined in item order (the same bits for any thread
- * count), and its columns compacted in row order. */
-static int query_end(tvContactScratch* s, tvVolumeMetrics* out, tvError* err) {
-  const tvQueryState* q = &s->qs;
-  tvAcc total;
-  memset(&total, 0, sizeof total);
-  for (int32_t r = 0; r < q->items; r++) add_acc(&total, &s->acc[r]);
-  finish(&q->f, &total, out);
-  if (q->empty || !q->f.want_columns) return TV_OK;
-  size_t n = 0;
-  for (int32_t r = 0; r < q->nrows; r++) n += (size_t)s->col_count[r];
-  if (tv_grow((void**)&s->out_cols, &s->out_cap, n ? n : 1, sizeof(tvContactColumn)))
-    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the column buffer to %zu", n);
-  n = 0;
-  for (int32_t r = 0; r < q->nrows; r++) {
-    memcpy(s->out_cols + n, s->cols + (size_t)r * (size_t)q->row_len,
-           sizeof(tvContactColumn) * (size_t)s->col_count[r]);
-    n += (size_t)s->col_count[r];
-  }
-  s->nout = n;
-  return TV_OK;
-}
-
 int tv_contact_query(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
                      const tvContactOptions* opt, tvContactScratch* s, tvVolumeMetrics* out,
                      tvError* err) {
   tvContactOptions o = opt ? *opt : tv_contact_options_default();
-  int threads = o.threads > 1 ? o.threads : 1;
-  int rc = query_begin(t, w, pose, &o, s, threads, err);
+  tvFrame f;
+  int rc = make_frame(t, w, pose, &o, &f, err);
   if (rc != TV_OK) return rc;
-  const tvQueryState* q = &s->qs;
-  int32_t items = q->empty ? 0 : q->items;
-  int parallel =
-      threads > 1 && (size_t)q->nrows * (size_t)q->row_len >= TV_PARALLEL_MIN_COLUMNS && items;
-  if (parallel) {
-#pragma omp parallel for schedule(dynamic, q->kind == 0 ? 1 : 4) num_threads(threads)
-    for (int32_t r = 0; r < items; r++) run_item(s, r, omp_get_thread_num());
-  } else if (items && q->kind == 0) {
-    // (one call: the lane kernel may take the items at once)
-    tv_rows_analytic(t, &q->f, s, 0, items, 0);
-  } else {
-    for (int32_t r = 0; r < items; r++) run_item(s, r, 0);
+  s->nout = 0;
+  tvAcc total;
+  memset(&total, 0, sizeof total);
+  if (!footprint(t, &f)) {
+    finish(&f, &total, out);
+    return TV_OK;
   }
-  return query_end(s, out, err);
-}
-
-/* the first error of a batch, by query */
-static void batch_error(int k, int rc, const tvError* e, int* first_k, int* rc_all,
-                        tvError* first) {
-#pragma omp critical(tv_batch_error)
-  {
-    if (k < *first_k) {
-      *first_k = k;
-      *rc_all = rc;
-      tv_error_set(first, rc, "wheel %d: %s", k, e->msg);
+  int threads = o.threads > 1 ? o.threads : 1;
+  RowJob job = {t, w, &f, s, 0, o.rays_per_cell, 1, TV_MESH_ENVELOPE};
+  int32_t nrows = f.j1 - f.j0 + 1, row_len = f.i1 - f.i0 + 1;
+  if (tv_wheel_kind(w) != TV_WHEEL_MESH) tv_analytic_frame(t, w, o.method, &f);
+  if (tv_wheel_kind(w) == TV_WHEEL_MESH) {
+    tvMeshInfo info;
+    tv_wheel_mesh_info(w, &info);
+    job.mode = info.mode;
+    if (o.method == TV_METHOD_RAYS) {
+      job.kind = 1;
+    } else {
+      job.kind = 2;
+      rc = tv_slice_prepare(t, w, &f, s, &job.along_x, &nrows, threads, err);
+      if (rc != TV_OK) return rc;
+      row_len = job.along_x ? f.i1 - f.i0 + 1 : f.j1 - f.j0 + 1;
     }
   }
+  if (nrows <= 0) {
+    finish(&f, &total, out);
+    return TV_OK;
+  }
+  // analytic wheels: work items of TV_ROW_GROUP rows, one accumulator each
+  int32_t items = job.kind == 0 ? (nrows + TV_ROW_GROUP - 1) / TV_ROW_GROUP : nrows;
+  size_t ncols = (size_t)nrows * (size_t)row_len;
+  if (tv_grow((void**)&s->acc, &s->acc_cap, (size_t)items, sizeof(tvAcc)) ||
+      tv_grow((void**)&s->col_count, &s->count_cap, (size_t)nrows, sizeof(int32_t)) ||
+      (o.want_columns && tv_grow((void**)&s->cols, &s->cols_cap, ncols, sizeof(tvContactColumn))))
+    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow scratch to %zu columns", ncols);
+  int parallel = threads > 1 && ncols >= TV_PARALLEL_MIN_COLUMNS;
+  if (job.kind == 0 && f.an.lanes) {
+    // the lane kernel's outputs: one row group's per worker
+    size_t stride = tv_lane_stride(&f), need = stride * (size_t)(parallel ? threads : 1);
+    if (tv_grow((void**)&s->lane_z0, &s->lane_z0_cap, need, sizeof(double)) ||
+        tv_grow((void**)&s->lane_z1, &s->lane_z1_cap, need, sizeof(double)) ||
+        tv_grow((void**)&s->lane_flag, &s->lane_flag_cap, need, sizeof(int64_t)) ||
+        tv_grow((void**)&s->lane_group, &s->lane_group_cap, (size_t)items, sizeof(tvLaneGroup)) ||
+        tv_grow((void**)&s->lane_sums, &s->lane_sums_cap, (size_t)items, sizeof(tvLaneSums)))
+      return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the lane buffers to %zu", need);
+    s->lane_stride = stride;
+  }
+  memset(s->col_count, 0, sizeof(int32_t) * (size_t)nrows);
+  if (parallel) {
+#pragma omp parallel for schedule(dynamic, job.kind == 0 ? 1 : 4) num_threads(threads)
+    for (int32_t r = 0; r < items; r++) run_row(&job, r, omp_get_thread_num());
+  } else if (job.kind == 0) {
+    // (one call: the lane kernel may take the items at once)
+    tv_rows_analytic(t, &f, s, 0, items, 0);
+  } else {
+    for (int32_t r = 0; r < items; r++) run_row(&job, r, 0);
+  }
+  // combine in row order: the same bits for any thread count
+  for (int32_t r = 0; r < items; r++) add_acc(&total, &s->acc[r]);
+  finish(&f, &total, out);
+  if (o.want_columns) {
+    size_t n = 0;
+    for (int32_t r = 0; r < nrows; r++) n += (size_t)s->col_count[r];
+    if (tv_grow((void**)&s->out_cols, &s->out_cap, n ? n : 1, sizeof(tvContactColumn)))
+      return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the column buffer to %zu", n);
+    n = 0;
+    for (int32_t r = 0; r < nrows; r++) {
+      memcpy(s->out_cols + n, s->cols + (size_t)r * (size_t)row_len,
+             sizeof(tvContactColumn) * (size_t)s->col_count[r]);
+      n += (size_t)s->col_count[r];
+    }
+    s->nout = n;
+  }
+  return TV_OK;
 }
 
 int tv_contact_batch(const tvTerrain* t, int n, const tvWheel* const* wheels, const tvPose* poses,
                      const tvContactOptions* opt, tvContactScratch* const* scratch, int threads,
                      tvVolumeMetrics* out, tvError* err) {
   tvContactOptions o = opt ? *opt : tv_contact_options_default();
-  o.threads = 1;
+  o.threads = 1; /* each query serial: the wheels are the parallel work */
   int rc_all = TV_OK, first_k = n;
   tvError first;
   tv_error_clear(&first);
   if (threads < 1) threads = 1;
-  if (n <= 0) return TV_OK;
-  if (threads == 1 || n == 1) {
-    // one thread: the queries one by one; one query: its own rows over the threads
-    for (int k = 0; k < n; k++) {
-      tvError e;
-      tv_error_clear(&e);
-      o.threads = n == 1 ? threads : 1;
-      int rc = tv_contact_query(t, wheels[k], &poses[k], &o, scratch[k], &out[k], &e);
-      if (rc != TV_OK) batch_error(k, rc, &e, &first_k, &rc_all, &first);
-    }
-    if (rc_all != TV_OK && err) *err = first;
-    return rc_all;
-  }
-  // the queries' rows as one list of work items over the threads, so that they share out
-  // evenly (whole queries leave a thread idle for up to one query at the end); every item
-  // keeps its own sums, so each result is the single query's to the bit
-  if (tv_grow((void**)&scratch[0]->batch_off, &scratch[0]->batch_off_cap, (size_t)n + 1,
-              sizeof(int32_t)))
-    return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow the batch's list to %d", n);
-  int32_t* off = scratch[0]->batch_off;
-#pragma omp parallel num_threads(threads)
-  {
-#pragma omp for schedule(dynamic, 1)
-    for (int k = 0; k < n; k++) {
-      tvError e;
-      tv_error_clear(&e);
-      int rc = query_begin(t, wheels[k], &poses[k], &o, scratch[k], threads, &e);
-      if (rc != TV_OK) {
-        scratch[k]->qs.empty = 1;
-        batch_error(k, rc, &e, &first_k, &rc_all, &first);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1 && n > 1)
+  for (int k = 0; k < n; k++) {
+    tvError e;
+    tv_error_clear(&e);
+    int rc = tv_contact_query(t, wheels[k], &poses[k], &o, scratch[k], &out[k], &e);
+    if (rc != TV_OK) {
+#pragma omp critical(tv_batch_error)
+      {
+        if (k < first_k) {
+          first_k = k;
+          rc_all = rc;
+          tv_error_set(&first, rc, "wheel %d: %s", k, e.msg);
+        }
       }
-    }
-#pragma omp single
-    {
-      off[0] = 0;
-      for (int k = 0; k < n; k++)
-        off[k + 1] = off[k] + (scratch[k]->qs.empty ? 0 : scratch[k]->qs.items);
-    }
-#pragma omp for schedule(dynamic, 2)
-    for (int32_t item = 0; item < off[n]; item++) {
-      int k = 0;
-      while (off[k + 1] <= item) k++;
-      run_item(scratch[k], item - off[k], omp_get_thread_num());
-    }
-#pragma omp for schedule(dynamic, 1)
-    for (int k = 0; k < n; k++) {
-      if (k >= first_k) continue;
-      tvError e;
-      tv_error_clear(&e);
-      int rc = query_end(scratch[k], &out[k], &e);
-      if (rc != TV_OK) batch_error(k, rc, &e, &first_k, &rc_all, &first);
     }
   }
   if (rc_all != TV_OK && err) *err = first;

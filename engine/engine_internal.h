@@ -109,23 +109,7 @@ typedef struct tvFrame {
   tvAnalytic an; /* cylinder and torus wheels: tv_analytic_frame */
 } tvFrame;
 
-/* a query between its set-up and its rows' sums (engine_contact.c): what its rows need */
-typedef struct tvQueryState {
-  tvFrame f;
-  const tvTerrain* t;
-  const tvWheel* w;
-  int kind; /* 0 analytic, 1 rays, 2 slice */
-  int rays;
-  int along_x;
-  tvMeshMode mode;
-  int32_t nrows, items, row_len; /* items: rows, or analytic row groups */
-  int empty;                     /* nothing to integrate: the sums stay zero */
-} tvQueryState;
-
 struct tvContactScratch {
-  tvQueryState qs;
-  int32_t* batch_off; /* tv_contact_batch (the first scratch): each query's first work item */
-  size_t batch_off_cap;
   /* per-row sums and columns */
   tvAcc* acc;
   size_t acc_cap;

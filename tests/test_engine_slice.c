@@ -600,8 +600,8 @@ static void envelope_over_the_border(void** state) {
 
 /* a batch of mixed wheels (grousered mesh in both modes, cylinder, torus), one of them above
  * the ground, on rough ground with columns and the hypervolume asked for: on 1, 2 and 3 threads
- * (the rows of all the queries shared out as one list) every result and every column equals
- * the single query's, to the bit; a bad pose fails the batch naming its wheel */
+ * every result and every column equals the single query's, to the bit; a bad pose fails the
+ * batch naming its wheel */
 static void batch_of_mixed_wheels(void** state) {
   (void)state;
   tvGrid g = {400, 400, 0.005, -1.0, -1.0};

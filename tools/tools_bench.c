@@ -17,9 +17,8 @@
  * call, spread over the T threads; its "query" is the whole step.
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
  * the hypervolume wrench and the commit of the soil's deformation (each thread stream on its own
- * copy of the terrain); the six-wheel step does the six queries in one tv_contact_batch (their
- * rows shared out over the T threads), the six wrenches over the threads, and commits the wheels
- * whose footprints are apart in parallel too (tv_wheel_commit_batch). */
+ * copy of the terrain); the six-wheel step does the six queries and wrenches over the T threads
+ * and commits the wheels whose footprints are apart in parallel too (tv_wheel_commit_batch). */
 #include <math.h>
 #include <omp.h>
 #include <stdio.h>
@@ -153,29 +152,18 @@ static int wheel_step(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   return 0;
 }
 
-/* six wheels of a rover step: the queries in one batch (their rows shared out over the
- * threads), the wrenches in parallel, then the commits as in wheel order (they write the
- * terrain), those of wheels far apart at once */
+/* six wheels of a rover step: queries and wrenches in parallel, then the commits as in wheel
+ * order (they write the terrain), those of wheels far apart at once */
 static int rover_step(Bench* b, int k, tvError* err) {
   tvPose six[6];
   WheelEval e[6];
   for (int q = 0; q < 6; q++) six[q] = b->poses[(k + 11 * q) % NPOSES];
-  tvTerrain* t = b->tt[0];
-  const tvWheel* wheels[6] = {b->w, b->w, b->w, b->w, b->w, b->w};
-  tvVolumeMetrics mq[6];
-  tvContactOptions o = tv_contact_options_default();
-  o.want_columns = 1;
-  if (tv_contact_batch(t, 6, wheels, six, &o, b->sc, b->threads, mq, err) != TV_OK) return -1;
   int bad = 0;
-  tvForceParams fp0 = tv_force_params_default();
+  tvTerrain* t = b->tt[0];
 #pragma omp parallel for schedule(dynamic, 1) num_threads(b->threads) reduction(+ : bad)
   for (int q = 0; q < 6; q++) {
     tvError ee;
-    e[q].m = mq[q];
-    e[q].cols = tv_contact_columns(b->sc[q], &e[q].n);
-    if (tv_wheel_wrench(t, &b->tab, b->w, &six[q], &bench_motion, &e[q].m, e[q].cols, e[q].n,
-                        &fp0, b->fs[q], &e[q].wr, &ee) != TV_OK)
-      bad++;
+    if (wheel_eval(t, &b->tab, b->w, &six[q], b->sc[q], b->fs[q], &e[q], &ee)) bad++;
   }
   if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: a rover step failed");
   const tvWheel* ws[6];

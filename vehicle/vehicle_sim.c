@@ -448,13 +448,9 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
     }
     order[j] = wi;
   }
-  // the wheels' poses, then their queries in one batch (the rows of all of them shared out
-  // over the threads: each result is the single query's to the bit), then the wrenches
-  tvPose poses[TV_MAX_WHEELS];
-  const tvWheel* shapes[TV_MAX_WHEELS];
-  tvVolumeMetrics ms[TV_MAX_WHEELS];
-  double hub[TV_MAX_WHEELS][3];
-  for (int wi = 0; wi < s->nw; wi++) {
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
+  for (int oi = 0; oi < s->nw; oi++) {
+    int wi = order[oi];
     Query* Q = &qr[wi];
     int b = m->wheel[wi].body;
     body_motion(&k, b, Q->mo.vel, Q->mo.omega);
@@ -489,51 +485,37 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
     Q->pose.quat[1] = qx;
     Q->pose.quat[2] = qy;
     Q->pose.quat[3] = qz;
-    poses[wi] = Q->pose;
-    shapes[wi] = m->wheel[wi].shape;
-    memcpy(hub[wi], c, sizeof c);
-  }
-  tvError be;
-  tv_error_clear(&be);
-  int brc = tv_contact_batch(s->t, s->nw, shapes, poses, &o, s->cs, threads, ms, &be);
-  if (brc != TV_OK) {
-    if (err) *err = be;
-    return brc;
-  }
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
-  for (int oi = 0; oi < s->nw; oi++) {
-    int wi = order[oi];
-    Query* Q = &qr[wi];
-    const double* c = hub[wi];
     tv_error_clear(&Q->err);
-    Q->m = ms[wi];
-    Q->cols = tv_contact_columns(s->cs[wi], &Q->ncols);
-    Snap* sn = &s->snap[wi];
-    Q->rc = tv_wheel_wrench(s->t, &s->tab, m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols,
-                            Q->ncols, &s->fp, s->fs[wi], &sn->w, &Q->err);
-    sn->contact = Q->rc == TV_OK && Q->ncols > 0 && sn->w.normal > 0;
-    memcpy(sn->c0, c, 3 * sizeof(double));
-    memcpy(sn->N, sn->w.frame + 6, 3 * sizeof(double));
-    sn->fn0 = sn->w.normal;
-    sn->kload = sn->w.stiffness;
-    sn->kunload = sn->w.unload_stiffness;
-    memcpy(sn->ncp, sn->w.cop_normal, sizeof sn->ncp);
-    for (int d = 0; d < 3; d++) sn->rcop[d] = sn->w.cop[d] - c[d];
-    sn->cohesion = sn->w.cohesion_force;
-    sn->tanphi = sn->w.tan_phi;
-    sn->K = sn->w.shear_modulus;
-    sn->L = sn->w.length;
-    // sinkage as terramechanics measures it: the carcass bottom below the undisturbed
-    // surface (height0) under the hub, so a wheel in its own rut still reports the rut
-    sn->sinkage = 0;
-    int32_t ci, cj;
-    if (sn->contact && s->h0 && tv_terrain_cell_of(s->t, c[0], c[1], &ci, &cj) == 0) {
-      const tvGrid* g = tv_terrain_grid(s->t);
-      double z0 = s->h0[(size_t)cj * (size_t)g->nx + (size_t)ci];
-      double bottom = c[2] - tv_wheel_radius(m->wheel[wi].shape);
-      sn->sinkage = z0 > bottom ? z0 - bottom : 0.0;
+    Q->rc = tv_contact_query(s->t, m->wheel[wi].shape, &Q->pose, &o, s->cs[wi], &Q->m, &Q->err);
+    if (Q->rc == TV_OK) {
+      Q->cols = tv_contact_columns(s->cs[wi], &Q->ncols);
+      Snap* sn = &s->snap[wi];
+      Q->rc = tv_wheel_wrench(s->t, &s->tab, m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols,
+                              Q->ncols, &s->fp, s->fs[wi], &sn->w, &Q->err);
+      sn->contact = Q->rc == TV_OK && Q->ncols > 0 && sn->w.normal > 0;
+      memcpy(sn->c0, c, sizeof c);
+      memcpy(sn->N, sn->w.frame + 6, 3 * sizeof(double));
+      sn->fn0 = sn->w.normal;
+      sn->kload = sn->w.stiffness;
+      sn->kunload = sn->w.unload_stiffness;
+      memcpy(sn->ncp, sn->w.cop_normal, sizeof sn->ncp);
+      for (int d = 0; d < 3; d++) sn->rcop[d] = sn->w.cop[d] - c[d];
+      sn->cohesion = sn->w.cohesion_force;
+      sn->tanphi = sn->w.tan_phi;
+      sn->K = sn->w.shear_modulus;
+      sn->L = sn->w.length;
+      // sinkage as terramechanics measures it: the carcass bottom below the undisturbed
+      // surface (height0) under the hub, so a wheel in its own rut still reports the rut
+      sn->sinkage = 0;
+      int32_t ci, cj;
+      if (sn->contact && s->h0 && tv_terrain_cell_of(s->t, c[0], c[1], &ci, &cj) == 0) {
+        const tvGrid* g = tv_terrain_grid(s->t);
+        double z0 = s->h0[(size_t)cj * (size_t)g->nx + (size_t)ci];
+        double bottom = c[2] - tv_wheel_radius(m->wheel[wi].shape);
+        sn->sinkage = z0 > bottom ? z0 - bottom : 0.0;
+      }
+      if (!sn->contact) sn->fn0 = 0;
     }
-    if (!sn->contact) sn->fn0 = 0;
   }
   for (int wi = 0; wi < s->nw; wi++)
     if (qr[wi].rc != TV_OK) {
