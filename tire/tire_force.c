@@ -1626,12 +1626,10 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
  * soil's layer, up to about that thick, stays clear of the tread that threw it: riding on it
  * would carry part of the load and lengthen the patch), and at least 0.6 R back; it is 0.08 R
  * deep, at least two cells: a length of the wheel, not of the grid, so the pile converges as the
- * cells shrink. The sinkage comes from the columns and the undisturbed surface, which no commit
- * changes. */
-static void band_extent(const tvTerrain* t, const tvWheel* w, const tvContactColumn* cols,
-                        size_t ncols, double* d) {
-  const tvGrid* g = tv_terrain_grid(t);
-  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+ * cells shrink. The sinkage comes from the columns and the undisturbed surface h0 (the
+ * "height0" layer; none: 0.6 R), which no commit changes. */
+static void band_extent(const tvGrid* g, const float* h0, const tvWheel* w,
+                        const tvContactColumn* cols, size_t ncols, double* d) {
   double R = w->radius, sink = 0.0;
   for (size_t q = 0; h0 && q < ncols; q++) {
     double z = (double)h0[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] - cols[q].z_low;
@@ -1900,16 +1898,15 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   // the contact normal depends only on the columns and the undisturbed surface, which no commit
   // changes: when the wrench's gather took these very columns (checked below with everything
   // else it was made from), its normal is this one
-  int reuse = s->last.valid && s->last.t == t && s->last.ncols == ncols &&
-              tv_terrain_layer_const(t, "height0", NULL) != NULL;
+  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+  int reuse = s->last.valid && s->last.t == t && s->last.ncols == ncols && h0 != NULL;
   if (reuse) {
     memcpy(N, s->last.kin.z, sizeof N);
     kinematics(w, R, N, mo, &fp, &kin);
     reuse = gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols);
   }
   if (!reuse) {
-    if (!contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N))
-      return TV_OK;
+    if (!contact_normal(t, h0, m, cols, ncols, N)) return TV_OK;
     kinematics(w, R, N, mo, &fp, &kin);
   }
   double length, width, b;
@@ -2014,7 +2011,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     // braking), where the tread clears it (band_extent)
     if (transported > 0) {
       double d[3];
-      band_extent(t, w, cols, ncols, d);
+      band_extent(g, h0, w, cols, ncols, d);
       double d0 = d[0], d1 = d[1];
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
@@ -2115,15 +2112,15 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
-  if (!normal_of_gather(s, t, cols, ncols, N) &&
-      !contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N))
+  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
+  if (!normal_of_gather(s, t, cols, ncols, N) && !contact_normal(t, h0, m, cols, ncols, N))
     return 0;
   tvForceParams p = fp ? *fp : tv_force_params_default();
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
   int32_t box[4];
   double d[3];
-  band_extent(t, w, cols, ncols, d);
+  band_extent(g, h0, w, cols, ncols, d);
   band_box(g, pose->pos, &kin, d[0] - d[2], d[1] + d[2], w->halfw, box);
   for (size_t q = 0; q < ncols; q++) {
     if (cols[q].i < box[0]) box[0] = cols[q].i;
