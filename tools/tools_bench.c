@@ -64,11 +64,6 @@ static void usage(FILE* f) {
           "  the median over those rounds of the first count's time over this one's\n");
 }
 
-static int cmp_d(const void* a, const void* b) {
-  double x = *(const double*)a, y = *(const double*)b;
-  return (x > y) - (x < y);
-}
-
 /* poses 2 cm deep at 64 places on the terrain */
 static void make_poses(const tvTerrain* t, const tvWheel* w, const Workload* wl, tvPose* poses) {
   tvRng rng;
@@ -280,11 +275,6 @@ static void bench_close(Bench* b) {
   }
 }
 
-static double median(double* v, int n) {
-  qsort(v, (size_t)n, sizeof(double), cmp_d);
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 /* A workload at every thread count, in rounds: each round times one run of each count in
  * turn, so that a run and the one it is compared with see the same load on a shared machine.
  * Per count: the median and the fastest run, and the median over the rounds of the first
@@ -312,10 +302,10 @@ static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl
   for (int q = 0; q < nthreads && !rc; q++) {
     double* u = us + (size_t)q * repeat;
     for (int r = 0; r < repeat; r++) ratio[r] = us[r] / u[r];
-    speedup[q] = median(ratio, repeat);
+    speedup[q] = tv_quantile(ratio, (size_t)repeat, 0.5);
     double fastest = u[0];
     for (int r = 1; r < repeat; r++) fastest = u[r] < fastest ? u[r] : fastest;
-    res[q].us = median(u, repeat);
+    res[q].us = tv_quantile(u, (size_t)repeat, 0.5);
     res[q].us_min = fastest;
     res[q].qps = 1e6 / res[q].us;
     res[q].cps = res[q].qps * (double)cols[q] / NPOSES;

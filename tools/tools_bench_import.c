@@ -116,11 +116,6 @@ static int write_ply(const char* path, int64_t n, tvError* err) {
   return tv_file_commit(f, tmp, path, err);
 }
 
-static int cmp_d(const void* a, const void* b) {
-  double x = *(const double*)a, y = *(const double*)b;
-  return (x > y) - (x < y);
-}
-
 static uint64_t terrain_hash(const tvTerrain* t) {
   const tvGrid* g = tv_terrain_grid(t);
   const float* h = tv_terrain_heights_const(t);
@@ -220,8 +215,7 @@ int tv_cmd_bench_import(int argc, char** argv) {
         free(secs);
         break;
       }
-      qsort(secs, (size_t)repeat, sizeof *secs, cmp_d);
-      double med = secs[repeat / 2];
+      double med = tv_quantile(secs, (size_t)repeat, 0.5); /* (sorts secs) */
       json_t* j = json_object();
       json_object_set_new(j, "format", json_string(fmts[f]));
       json_object_set_new(j, "threads", json_integer((json_int_t)threads[ti]));

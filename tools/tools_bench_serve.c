@@ -31,18 +31,6 @@ static void usage(FILE* f) {
           "  the CPUs)\n");
 }
 
-static int cmp_d(const void* a, const void* b) {
-  double x = *(const double*)a, y = *(const double*)b;
-  return (x > y) - (x < y);
-}
-
-static double quantile(double* v, size_t n, double q) {
-  if (!n) return NAN;
-  qsort(v, n, sizeof *v, cmp_d);
-  size_t k = (size_t)floor(q * (double)(n - 1) + 0.5);
-  return v[k < n ? k : n - 1];
-}
-
 typedef struct Load {
   const char* url;
   const tvClientBatch* batches;
@@ -187,7 +175,7 @@ int tv_cmd_bench_serve(int argc, char** argv) {
     tin[nin++] = tv_now() - t0;
     if (k < NPLACES) until = tv_now() + seconds; /* time only once every batch has a reference */
   }
-  double in_us = 1e6 * quantile(tin, nin, 0.5);
+  double in_us = 1e6 * tv_quantile(tin, nin, 0.5);
   free(tin);
   tv_contact_scratch_destroy(cs);
   tv_force_scratch_destroy(fs);
@@ -233,8 +221,8 @@ int tv_cmd_bench_serve(int argc, char** argv) {
       rc = tv_client_contact(c, &batches[k % NPLACES], res, &err);
       lat[n++] = tv_now() - t0;
     }
-    rt99 = 1e6 * quantile(lat, n, 0.99);
-    rt50 = 1e6 * quantile(lat, n, 0.5);
+    rt99 = 1e6 * tv_quantile(lat, n, 0.99);
+    rt50 = 1e6 * tv_quantile(lat, n, 0.5);
     free(lat);
   }
   double rps[16], p50[16], p99[16];
@@ -268,8 +256,8 @@ int tv_cmd_bench_serve(int argc, char** argv) {
       free(L[q].lat);
     }
     rps[k] = (double)total / wall;
-    p50[k] = 1e6 * quantile(all, m, 0.5);
-    p99[k] = 1e6 * quantile(all, m, 0.99);
+    p50[k] = 1e6 * tv_quantile(all, m, 0.5);
+    p99[k] = 1e6 * tv_quantile(all, m, 0.99);
     free(all);
     free(L);
     free(th);

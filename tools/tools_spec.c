@@ -184,3 +184,16 @@ int tv_fail(const char* cmd, const tvError* err) {
   fprintf(stderr, "terravol %s: %s\n", cmd, err->msg[0] ? err->msg : tv_strerror(err->code));
   return 1;
 }
+
+static int cmp_doubles(const void* a, const void* b) {
+  double x = *(const double*)a, y = *(const double*)b;
+  return (x > y) - (x < y);
+}
+
+double tv_quantile(double* v, size_t n, double q) {
+  if (!n) return NAN;
+  qsort(v, n, sizeof *v, cmp_doubles);
+  if (q == 0.5 && n % 2 == 0) return 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  size_t k = (size_t)floor(q * (double)(n - 1) + 0.5);
+  return v[k < n ? k : n - 1];
+}

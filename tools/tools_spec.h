@@ -35,6 +35,10 @@ int tv_spec_pose(const char* text, tvPose* pose, tvError* err);
 json_t* tv_json_vec(const double* v, int n);
 int tv_json_print(json_t* obj);
 
+/* Sorts v (n values) in place and returns its q-quantile, the nearest rank (q 0.5 and n even:
+ * the mean of the two middle values, the median); NaN for n 0. The benchmarks' figures. */
+double tv_quantile(double* v, size_t n, double q);
+
 /* Report a failure of a subcommand on stderr: "terravol <cmd>: <message>". */
 int tv_fail(const char* cmd, const tvError* err);
 
