@@ -1963,7 +1963,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     for (int e = 0; e < 2; e++) box[e] = box[e] - 2 < 0 ? 0 : box[e] - 2;
     box[2] = box[2] + 2 > g->nx - 1 ? g->nx - 1 : box[2] + 2;
     box[3] = box[3] + 2 > g->ny - 1 ? g->ny - 1 : box[3] + 2;
-    size_t nb = (size_t)(box[2] - box[0] + 1) * (size_t)(box[3] - box[1] + 1);
+    size_t nb = box_cells(box);
     if (grow((void**)&s->mark, &s->mark_cap, nb, 1) ||
         grow((void**)&s->rim, &s->rim_cap, nb, sizeof(int64_t)) ||
         grow((void**)&s->rimw, &s->rimw_cap, nb, sizeof(double)))
