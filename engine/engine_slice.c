@@ -20,6 +20,11 @@
 
 #include "engine_internal.h"
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define TV_SLICE_AVX2 1
+#include <immintrin.h>
+#endif
+
 /* per segment: u0, z0, u1, z1 (u0 < u1), the sign of its contribution, its slope dz/du */
 #define SEG_STRIDE 6
 #define SUBPLANES 2
@@ -1307,6 +1312,59 @@ static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_p
   return ne;
 }
 
+/* a row's cells from their ground heights (cell k's at hk[k * hstride]): empty sums, the ground
+ * less the centre's height cz; returns the cells without data, and the highest ground in *zcut
+ * (-inf when there is none) */
+static int64_t row_cells(double* cells, const float* hk, size_t hstride, int32_t len, double cz,
+                         double* zcut) {
+  double top = -INFINITY;
+  int64_t nodata = 0;
+  for (int32_t k = 0; k < len; k++, hk += hstride) {
+    double* cv = cells + CELL_STRIDE * (size_t)k;
+    float hz = *hk;
+    double hr = (double)hz - cz;
+    cv[C_V] = cv[C_LEN] = 0.0;
+    cv[C_ZLOW] = INFINITY;
+    cv[C_H] = hr;
+    if (hz != hz)
+      nodata++;
+    else if (hr > top)
+      top = hr;
+  }
+  *zcut = top;
+  return nodata;
+}
+
+#ifdef TV_SLICE_AVX2
+/* row_cells for consecutive heights, four cells at a time: each cell's four doubles are one
+ * store; the highest ground the same (a maximum in any order, no data passed over) */
+__attribute__((target("avx2"))) static int64_t row_cells_avx2(double* cells, const float* hk,
+                                                              int32_t len, double cz,
+                                                              double* zcut) {
+  const __m256d empty = _mm256_set_pd(0.0, INFINITY, 0.0, 0.0); /* C_H, C_ZLOW, C_LEN, C_V */
+  const __m256d czv = _mm256_set1_pd(cz);
+  __m256d top = _mm256_set1_pd(-INFINITY);
+  int64_t nodata = 0;
+  int32_t k = 0;
+  for (; k + 4 <= len; k += 4) {
+    __m256d hr = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(hk + k)), czv);
+    nodata += __builtin_popcount((unsigned)_mm256_movemask_pd(_mm256_cmp_pd(hr, hr, _CMP_UNORD_Q)));
+    // (a NaN in the first operand gives the second)
+    top = _mm256_max_pd(hr, top);
+    double* cv = cells + CELL_STRIDE * (size_t)k;
+    _mm256_storeu_pd(cv, _mm256_blend_pd(empty, _mm256_permute4x64_pd(hr, 0x00), 8));
+    _mm256_storeu_pd(cv + 4, _mm256_blend_pd(empty, _mm256_permute4x64_pd(hr, 0x55), 8));
+    _mm256_storeu_pd(cv + 8, _mm256_blend_pd(empty, _mm256_permute4x64_pd(hr, 0xaa), 8));
+    _mm256_storeu_pd(cv + 12, _mm256_blend_pd(empty, _mm256_permute4x64_pd(hr, 0xff), 8));
+  }
+  __m128d t2 = _mm_max_pd(_mm256_castpd256_pd128(top), _mm256_extractf128_pd(top, 1));
+  double t = _mm_cvtsd_f64(_mm_max_sd(t2, _mm_unpackhi_pd(t2, t2))), rest;
+  nodata += row_cells(cells + CELL_STRIDE * (size_t)k, hk + k, 1, len - k, cz, &rest);
+  *zcut = rest > t ? rest : t;
+  return nodata;
+}
+#endif
+
 /* the template's segments (solid mode) as plane W sees them, without those wholly at or above
  * zcut, into out; returns how many */
 static int32_t shift_template(const tvContactScratch* s, double W, double zcut, double* out) {
@@ -1349,21 +1407,15 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // the row's cells: empty sums and the ground (relative to the centre); zcut, the row's
   // highest ground
   // (the centre's height and the no-data count in locals: the cells' stores might alias them)
-  double zcut = -INFINITY, cz = f->c[2];
-  int64_t nodata = 0;
+  double zcut, cz = f->c[2];
   const float* hk = hrow + (size_t)k0 * hstride; /* cell k's ground */
-  for (int32_t k = 0; k < c.len; k++, hk += hstride) {
-    double* cv = c.cells + CELL_STRIDE * (size_t)k;
-    float hz = *hk;
-    double hr = (double)hz - cz;
-    cv[C_V] = cv[C_LEN] = 0.0;
-    cv[C_ZLOW] = INFINITY;
-    cv[C_H] = hr;
-    if (hz != hz)
-      nodata++;
-    else if (hr > zcut)
-      zcut = hr;
-  }
+  int64_t nodata;
+#ifdef TV_SLICE_AVX2
+  if (hstride == 1 && __builtin_cpu_supports("avx2"))
+    nodata = row_cells_avx2(c.cells, hk, c.len, cz, &zcut);
+  else
+#endif
+    nodata = row_cells(c.cells, hk, hstride, c.len, cz, &zcut);
   a->nodata += nodata;
   double wc = g->cell;
   int32_t p0 = s->plane_start[r], p1 = s->plane_start[r + 1];
@@ -1442,8 +1494,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     }
     a->sxy += UW;
   }
-  // per cell: contact, area, normal, depth, hypervolume and the column record; the
-  // hypervolume takes each cell's mean depth at the cell's centre
+  // per cell: contact, area, normal, depth and the column record; then the hypervolume, which
+  // takes each cell's mean depth at the cell's centre
   double wmid = (along_x ? g->y0 - f->c[1] : g->x0 - f->c[0]) + ((double)across + 0.5) * g->cell;
   double maxd = a->maxd, inv2h = f->inv2h;
   // a row inside the grid: its cells' neighbours across it are there, along it but at its ends
@@ -1495,19 +1547,10 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     sgy += gy * len * wc;
     double dmax = hr - cv[C_ZLOW];
     maxd = dmax > maxd ? dmax : maxd;
-    double depth = vol / wc; /* mean over the cell */
-    if (exponent > 0.0) {
-      double p = (exponent == 1.0 ? depth : pow(depth, exponent)) * wc * wc;
-      double uc = c.ubase + ((double)k + 0.5) * wc;
-      a->hv += p;
-      a->hx += (along_x ? uc : wmid) * p;
-      a->hy += (along_x ? wmid : uc) * p;
-      a->hz += (hr - 0.5 * depth) * p;
-    }
     if (want_columns) {
       col->i = along_x ? idx : across;
       col->j = along_x ? across : idx;
-      col->depth = (float)depth;
+      col->depth = (float)(vol / wc); /* the mean depth over the cell */
       col->z_low = (float)(cz + cv[C_ZLOW]);
       col->area = (float)(len * wc);
       col++;
@@ -1519,4 +1562,25 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   a->gy = sgy;
   if (want_columns) s->col_count[r] += (int32_t)contact;
   a->maxd = maxd;
+  // the hypervolume over the same cells in the same order, in a loop of its own: the power's
+  // call would otherwise spill the loop above's sums at every cell
+  if (exponent > 0.0) {
+    double hv = a->hv, hx = a->hx, hy = a->hy, hz = a->hz;
+    for (int32_t k = 0; k < c.len; k++) {
+      const double* cv = c.cells + CELL_STRIDE * (size_t)k;
+      double vol = frac * cv[C_V];
+      if (!(vol > tiny)) continue;
+      double depth = vol / wc, hr = cv[C_H];
+      double p = (exponent == 1.0 ? depth : pow(depth, exponent)) * wc * wc;
+      double uc = c.ubase + ((double)k + 0.5) * wc;
+      hv += p;
+      hx += (along_x ? uc : wmid) * p;
+      hy += (along_x ? wmid : uc) * p;
+      hz += (hr - 0.5 * depth) * p;
+    }
+    a->hv = hv;
+    a->hx = hx;
+    a->hy = hy;
+    a->hz = hz;
+  }
 }
