@@ -1336,18 +1336,21 @@ static int64_t row_cells(double* cells, const float* hk, size_t hstride, int32_t
 }
 
 #ifdef TV_SLICE_AVX2
-/* row_cells for consecutive heights, four cells at a time: each cell's four doubles are one
- * store; the highest ground the same (a maximum in any order, no data passed over) */
+/* row_cells four cells at a time: each cell's four doubles are one store; the highest ground
+ * the same (a maximum in any order, no data passed over) */
 __attribute__((target("avx2"))) static int64_t row_cells_avx2(double* cells, const float* hk,
-                                                              int32_t len, double cz,
-                                                              double* zcut) {
+                                                              size_t hstride, int32_t len,
+                                                              double cz, double* zcut) {
   const __m256d empty = _mm256_set_pd(0.0, INFINITY, 0.0, 0.0); /* C_H, C_ZLOW, C_LEN, C_V */
   const __m256d czv = _mm256_set1_pd(cz);
   __m256d top = _mm256_set1_pd(-INFINITY);
   int64_t nodata = 0;
   int32_t k = 0;
   for (; k + 4 <= len; k += 4) {
-    __m256d hr = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(hk + k)), czv);
+    const float* hq = hk + (size_t)k * hstride;
+    __m128 hz = hstride == 1 ? _mm_loadu_ps(hq)
+                             : _mm_set_ps(hq[3 * hstride], hq[2 * hstride], hq[hstride], hq[0]);
+    __m256d hr = _mm256_sub_pd(_mm256_cvtps_pd(hz), czv);
     nodata += __builtin_popcount((unsigned)_mm256_movemask_pd(_mm256_cmp_pd(hr, hr, _CMP_UNORD_Q)));
     // (a NaN in the first operand gives the second)
     top = _mm256_max_pd(hr, top);
@@ -1359,7 +1362,8 @@ __attribute__((target("avx2"))) static int64_t row_cells_avx2(double* cells, con
   }
   __m128d t2 = _mm_max_pd(_mm256_castpd256_pd128(top), _mm256_extractf128_pd(top, 1));
   double t = _mm_cvtsd_f64(_mm_max_sd(t2, _mm_unpackhi_pd(t2, t2))), rest;
-  nodata += row_cells(cells + CELL_STRIDE * (size_t)k, hk + k, 1, len - k, cz, &rest);
+  nodata += row_cells(cells + CELL_STRIDE * (size_t)k, hk + (size_t)k * hstride, hstride, len - k,
+                      cz, &rest);
   *zcut = rest > t ? rest : t;
   return nodata;
 }
@@ -1411,8 +1415,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   const float* hk = hrow + (size_t)k0 * hstride; /* cell k's ground */
   int64_t nodata;
 #ifdef TV_SLICE_AVX2
-  if (hstride == 1 && __builtin_cpu_supports("avx2"))
-    nodata = row_cells_avx2(c.cells, hk, c.len, cz, &zcut);
+  if (__builtin_cpu_supports("avx2"))
+    nodata = row_cells_avx2(c.cells, hk, hstride, c.len, cz, &zcut);
   else
 #endif
     nodata = row_cells(c.cells, hk, hstride, c.len, cz, &zcut);

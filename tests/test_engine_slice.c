@@ -561,6 +561,56 @@ static void normal_on_tilted_plane(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* no-data cells under a mesh wheel, rows along x and along y: each is counted, and the volume
+ * is the full one less the depth times the area of those cells in the full query's columns */
+static void nodata_in_both_row_directions(void** state) {
+  (void)state;
+  tvWheel* w = mesh(TORUS, TV_MESH_ENVELOPE);
+  tvTerrain* t = flat(0.002, 0.6, 0.0);
+  tvTerrain* holes = flat(0.002, 0.6, 0.0);
+  const tvGrid* g = tv_terrain_grid(t);
+  float* h = tv_terrain_heights(holes);
+  // every third cell of a block inside the patch (2 cm by 1.4 cm), so they fall at every place
+  // of a row's groups of four
+  int n = 0;
+  for (int32_t j = g->ny / 2 - 5; j < g->ny / 2 + 2; j++)
+    for (int32_t i = g->nx / 2 - 5; i < g->nx / 2 + 5; i++)
+      if ((i + 2 * j) % 3 == 0) {
+        h[(size_t)j * (size_t)g->nx + (size_t)i] = NAN;
+        n++;
+      }
+  tvError err;
+  assert_int_equal(tv_terrain_commit(holes, &err), TV_OK);
+  tvContactOptions o = tv_contact_options_default();
+  o.method = TV_METHOD_SLICE;
+  o.want_columns = 1;
+  tvContactScratch* s = tv_contact_scratch_create();
+  for (int y = 0; y < 2; y++) {
+    tvPose p = tv_pose_from_euler(0.0007, -0.0011, 0.115, 0, 0.2, y ? 0.5 * M_PI + 0.03 : 0.03);
+    tvVolumeMetrics full, m;
+    assert_int_equal(tv_contact_query(t, w, &p, &o, s, &full, &err), TV_OK);
+    size_t nc = 0;
+    const tvContactColumn* cols = tv_contact_columns(s, &nc);
+    double lost = 0.0;
+    int under = 0;
+    for (size_t q = 0; q < nc; q++)
+      if (isnan(h[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i])) {
+        lost += (double)cols[q].depth * (double)cols[q].area;
+        under++;
+      }
+    assert_int_equal(under, n); /* (the block lies inside the patch) */
+    assert_int_equal(full.columns_nodata, 0);
+    assert_int_equal(tv_contact_query(holes, w, &p, &o, s, &m, &err), TV_OK);
+    assert_int_equal(m.columns_nodata, n);
+    assert_int_equal(full.columns_in_contact - m.columns_in_contact, n);
+    assert_rel(m.volume, full.volume - lost, 1e-6); /* (the columns hold floats) */
+  }
+  tv_contact_scratch_destroy(s);
+  tv_terrain_destroy(holes);
+  tv_terrain_destroy(t);
+  tv_wheel_destroy(w);
+}
+
 /* a wheel over the terrain's border, rolling across it: the rows start inside the wheel, so each
  * plane's envelope begins before them (the template's first piece at the rows' start is searched
  * in a narrowed range); the fast path matches the part-by-part reference */
@@ -618,8 +668,8 @@ static void batch_of_mixed_wheels(void** state) {
   const tvWheel* ws[6] = {env, cyl, sol, tor, env, env};
   tvPose poses[6];
   for (int k = 0; k < 6; k++)
-    poses[k] = tv_pose_from_euler(-0.6 + 0.24 * k, 0.1 * (k % 3) - 0.1, 0.23, 0.02 * k, 0.3 * k,
-                                  0.05 * k);
+    poses[k] =
+        tv_pose_from_euler(-0.6 + 0.24 * k, 0.1 * (k % 3) - 0.1, 0.23, 0.02 * k, 0.3 * k, 0.05 * k);
   poses[4].pos[2] = 0.4; /* above the ground */
   tvContactOptions o = tv_contact_options_default();
   o.want_columns = 1;
@@ -673,6 +723,7 @@ int main(void) {
       cmocka_unit_test(envelope_over_the_border),
       cmocka_unit_test(envelope_ends_on_cell_edges),
       cmocka_unit_test(normal_on_tilted_plane),
+      cmocka_unit_test(nodata_in_both_row_directions),
       cmocka_unit_test(batch_of_mixed_wheels),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
