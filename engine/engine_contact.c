@@ -11,6 +11,7 @@ tvContactOptions tv_contact_options_default(void) {
   tvContactOptions o;
   o.exponent = 0.0;
   o.want_columns = 0;
+  o.want_moments = 1;
   o.method = TV_METHOD_AUTO;
   o.rays_per_cell = 1;
   o.threads = 1;
@@ -128,6 +129,7 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   f->inv2h = 0.5 / f->cell;
   f->exponent = o->exponent;
   f->want_columns = o->want_columns;
+  f->want_moments = o->want_moments != 0;
   return TV_OK;
 }
 
@@ -234,16 +236,18 @@ static void finish(const tvFrame* f, const tvAcc* a, tvVolumeMetrics* out) {
   out->columns_in_contact = a->contact;
   out->columns_nodata = a->nodata;
   if (!(a->v > 0.0)) return;
-  double m[3] = {a->sx / a->v, a->sy / a->v, a->sz / a->v};
   out->volume = a->v;
-  for (int k = 0; k < 3; k++) out->centroid[k] = f->c[k] + m[k];
-  // second moments about the centroid, then J = tr(S) I - S
-  double S[9] = {a->sxx, a->sxy, a->sxz, a->sxy, a->syy, a->syz, a->sxz, a->syz, a->szz};
-  for (int r = 0; r < 3; r++)
-    for (int c = 0; c < 3; c++) S[3 * r + c] -= a->v * m[r] * m[c];
-  double tr = S[0] + S[4] + S[8];
-  for (int k = 0; k < 9; k++) out->inertia[k] = -S[k];
-  for (int k = 0; k < 3; k++) out->inertia[4 * k] += tr;
+  if (f->want_moments) {
+    double m[3] = {a->sx / a->v, a->sy / a->v, a->sz / a->v};
+    for (int k = 0; k < 3; k++) out->centroid[k] = f->c[k] + m[k];
+    // second moments about the centroid, then J = tr(S) I - S
+    double S[9] = {a->sxx, a->sxy, a->sxz, a->sxy, a->syy, a->syz, a->sxz, a->syz, a->szz};
+    for (int r = 0; r < 3; r++)
+      for (int c = 0; c < 3; c++) S[3 * r + c] -= a->v * m[r] * m[c];
+    double tr = S[0] + S[4] + S[8];
+    for (int k = 0; k < 9; k++) out->inertia[k] = -S[k];
+    for (int k = 0; k < 3; k++) out->inertia[4 * k] += tr;
+  }
   out->area = a->area;
   double n[3] = {-a->gx, -a->gy, a->area};
   double nn = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);

@@ -106,7 +106,8 @@ typedef struct tvFrame {
   double exponent;        /* hypervolume exponent, 0 when off */
   int32_t i0, i1, j0, j1; /* footprint box, cells (inclusive) */
   int want_columns;
-  tvAnalytic an; /* cylinder and torus wheels: tv_analytic_frame */
+  int want_moments; /* 0: the centroid and inertia are not asked for (finish leaves them zero) */
+  tvAnalytic an;    /* cylinder and torus wheels: tv_analytic_frame */
 } tvFrame;
 
 struct tvContactScratch {
@@ -163,10 +164,10 @@ struct tvContactScratch {
   int32_t tmpl_n;     /* its segments or pieces; 0: no template this query */
   int32_t tmpl_count; /* the planes of the last query taken from it (tests read it) */
   double tmpl_w, tmpl_lo, tmpl_hi, tmpl_su, tmpl_sz;
-  double tmpl_zc;      /* envelope mode: the template's lowest z; its sums follow its pieces */
+  double tmpl_zc;           /* envelope mode: the template's lowest z; its sums follow its pieces */
   int32_t tmpl_j0, tmpl_j1; /* envelope mode: its pieces [j0, j1] hold every plane's first one
                                ending past the rows' start */
-  int slice_reference; /* tests: 1 cuts every plane itself (no template), part by part */
+  int slice_reference;      /* tests: 1 cuts every plane itself (no template), part by part */
 };
 
 /* Grow a buffer to hold n elements of size sz; 0 on success. */

@@ -641,7 +641,7 @@ typedef struct PlaneSums {
 /* the part [p, q] in cell k of a piece that is not wholly below the cell's ground: what of it
  * lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
 static inline void part_crossing(const RowCtx* c, int32_t k, double p, double q, double zp,
-                                 double zq, double sign, PlaneSums* ps) {
+                                 double zq, double sign, PlaneSums* ps, const int moments) {
   double* cv = c->cells + CELL_STRIDE * (size_t)k;
   double h = cv[C_H];
   double dp = h - zp, dq = h - zq;
@@ -658,6 +658,7 @@ static inline void part_crossing(const RowCtx* c, int32_t k, double p, double q,
   LinMoments d = linear_moments(p, q, dp, dq);
   cv[C_V] += sign * d.f;
   if (sign > 0) cv[C_LEN] += q - p;
+  if (!moments) return;
   double* m = ps->cross;
   m[M_V] += sign * d.f;
   m[M_U] += sign * d.uf;
@@ -755,7 +756,7 @@ static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int 
         if (!other) memset(o, 0, sizeof o);
         add_surface(o, z);
         other = 1;
-        part_crossing(c, k, p, q, zp, zq, sign, ps);
+        part_crossing(c, k, p, q, zp, zq, sign, ps, 1);
       }
       if (last) break;
       // on to the next cell
@@ -938,9 +939,12 @@ static void run_surface(const Walk* wk, const Profile* pf, int32_t ja, double A,
 
 /* cell k's parts from w up to b (its upper edge), one by one: the cell is not wholly below its
  * ground (the rim of the patch, grouser tips, no data); what of each part lies below goes to the
- * cell, the plane's ground sums g and surface sums sf, or (crossing) its cross sums */
-static void slow_cell(const RowCtx* c, const Walk* wk, int32_t k, Cursor w, double b, double* g,
-                      double* sf, PlaneSums* ps) {
+ * cell and (moments) the plane's ground sums g and surface sums sf, or (crossing) its cross
+ * sums */
+static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, const Walk* wk,
+                                                            int32_t k, Cursor w, double b,
+                                                            double* g, double* sf, PlaneSums* ps,
+                                                            const int moments) {
   double* cv = c->cells + CELL_STRIDE * (size_t)k;
   double h = cv[C_H];
   double a0 = 0, a1 = 0, a2 = 0, a3 = 0;
@@ -959,15 +963,22 @@ static void slow_cell(const RowCtx* c, const Walk* wk, int32_t k, Cursor w, doub
       a2 += q3 - p3;
       a3 += L * (w.zp + zq);
       held = 1;
-      add_surface(sf, linear_moments(w.p, q, w.zp, zq));
+      if (moments) add_surface(sf, linear_moments(w.p, q, w.zp, zq));
     } else {
-      part_crossing(c, k, w.p, q, w.zp, zq, 1.0, ps);
+      part_crossing(c, k, w.p, q, w.zp, zq, 1.0, ps, moments);
     }
     if (w.end > b || !cursor_next(wk, &w) || w.p >= b) break;
     p2 = w.p * w.p;
     p3 = p2 * w.p;
   }
-  if (held) flush_cell(cv, a0, a1, a2, a3, a0, g);
+  if (held) {
+    if (moments) {
+      flush_cell(cv, a0, a1, a2, a3, a0, g);
+    } else {
+      cv[C_V] += h * a0 - 0.5 * a3;
+      cv[C_LEN] += a0;
+    }
+  }
 }
 
 /* add_pieces for solid mode's segments, out of line: inlined into tv_slice_row it shares the
@@ -982,16 +993,17 @@ __attribute__((noinline)) static void add_segments(const RowCtx* c, const double
  * A covered cell whose surface lies wholly below its ground (the rule inside the patch) takes
  * its depth from the prefix integrals at its edges and its ground part in closed form, and a run
  * of such cells its surface integrals once, from the prefix moments; the other cells that reach
- * below go part by part (slow_cell). */
-__attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profile* pf,
-                                                   PlaneSums* ps) {
+ * below go part by part (slow_cell). Without moments only the cells' sums are kept: the same
+ * bits in them, without the plane's sums, the runs and the parts' moments. */
+static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c, const Profile* pf,
+                                                                PlaneSums* ps, const int moments) {
   const double* pre = pf->pre;
   int32_t n = pf->n, len = c->len;
   double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase;
   const double* edge = c->edge;
   double* cells = c->cells;
   Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
-  double *g = ps->ground, *sf = ps->surf; /* (zero when it starts) */
+  double *g = moments ? ps->ground : NULL, *sf = moments ? ps->surf : NULL; /* (zero at first) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
   int32_t j = first_past(pre, pf->j0, pf->j1, du, ubase);
   if (j == n) return;
@@ -1060,31 +1072,34 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
     double h = cv[C_H], hr = h - zc;
     if (cov && on && zmax <= hr) {
       // the whole cell lies below its ground
-      if (!run) {
-        run = 1;
-        ra = r0;
-        A = a;
-      }
-      rb = r;
-      B = b;
-      double zl = zc + zmin, L = b - a, a2 = a * a, b2 = b * b, d1 = b2 - a2, hL = h * L;
+      double zl = zc + zmin, L = b - a;
       if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
       cv[C_V] += hr * L - (Sb - Sa);
       cv[C_LEN] += L;
-      g0 += hL;
-      g1 += h * d1;
-      g2 += h * (b2 * b - a2 * a);
-      g3 += h * hL;
-      g4 += h * h * hL;
-      g5 += h * (h * d1);
+      if (moments) {
+        if (!run) {
+          run = 1;
+          ra = r0;
+          A = a;
+        }
+        rb = r;
+        B = b;
+        double a2 = a * a, b2 = b * b, d1 = b2 - a2, hL = h * L;
+        g0 += hL;
+        g1 += h * d1;
+        g2 += h * (b2 * b - a2 * a);
+        g3 += h * hL;
+        g4 += h * h * hL;
+        g5 += h * (h * d1);
+      }
     } else {
-      if (run)
+      if (moments && run)
         run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
       run = 0;
       if (zmin < hr) {
         int32_t j0 = (int32_t)((r0 - pre) / R_N);
         Cursor w = cursor_at(&wk, j0, in ? a : r0[R_U0] + du);
-        slow_cell(c, &wk, k, w, b, g, sf, ps);
+        slow_cell(c, &wk, k, w, b, g, sf, ps, moments);
       }
     }
     if (!more || k + 1 == len) break;
@@ -1116,6 +1131,7 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
     k = cell_of(c, k + 1, s);
     a = edge[k];
   }
+  if (!moments) return;
   if (run) run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
   g[M_V] += g0;
   g[M_U] += g1;
@@ -1123,6 +1139,17 @@ __attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profil
   g[M_Z] += g3;
   g[M_ZZ] += g4;
   g[M_UZ] += g5;
+}
+
+/* the walk with the plane's moments, and with the cells' sums only (out of line each: inlined
+ * into tv_slice_row they would share its registers) */
+__attribute__((noinline)) static void add_envelope(const RowCtx* c, const Profile* pf,
+                                                   PlaneSums* ps) {
+  envelope_walk(c, pf, ps, 1);
+}
+
+__attribute__((noinline)) static void add_envelope_cells(const RowCtx* c, const Profile* pf) {
+  envelope_walk(c, pf, NULL, 0);
 }
 
 /* a plane's moments (per unit width, times its share frac) from its sums */
@@ -1427,6 +1454,8 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   double frac = s->row_share[r];
   c.frac = frac;
   double* seg = s->seg + s->seg_stride * (size_t)worker;
+  // without moments an envelope's planes fill the cells alone: the volume is then their sum
+  int cells_only = !f->want_moments && mode != TV_MESH_SOLID && !s->slice_reference;
   for (int32_t q = p0; q < p1; q++) {
     double W = s->plane_w[q];
     int tmpl = s->tmpl_n > 0 && W > s->tmpl_lo && W < s->tmpl_hi;
@@ -1464,6 +1493,10 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
       }
       // (the reference integrates part by part, pieces that continue one another on one line
       // one by one: the same sums)
+      if (cells_only) {
+        add_envelope_cells(&c, &pf);
+        continue;
+      }
       memset(&ps, 0, sizeof ps);
       if (s->slice_reference)
         add_pieces(&c, pf.pc, pf.n, 0, &ps);
@@ -1512,7 +1545,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   int want_columns = f->want_columns;
   // (the row's sums and its columns' place in locals too: the loop's stores might alias them)
   int64_t contact = 0;
-  double area = a->area, sgx = a->gx, sgy = a->gy;
+  double area = a->area, sgx = a->gx, sgy = a->gy, vsum = a->v;
   tvContactColumn* col =
       want_columns ? s->cols + (size_t)r * (size_t)c.len + s->col_count[r] : NULL;
   hk = hrow + (size_t)k0 * hstride;
@@ -1523,6 +1556,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     int32_t idx = k0 + k;
     double hr = cv[C_H];
     contact++;
+    if (cells_only) vsum += vol * wc;
     double len = frac * cv[C_LEN];
     len = len < wc ? len : wc;
     area += len * wc;
@@ -1561,6 +1595,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     }
   }
   a->contact += contact;
+  a->v = vsum;
   a->area = area;
   a->gx = sgx;
   a->gy = sgy;

@@ -33,11 +33,14 @@ typedef enum tvMeshMethod {
 } tvMeshMethod;
 
 typedef struct tvContactOptions {
-  double exponent;    /* sinkage exponent n of the hypervolume; 0 skips it */
-  int want_columns;   /* 1: keep the per-column buffer (tv_contact_columns) */
+  double exponent;  /* sinkage exponent n of the hypervolume; 0 skips it */
+  int want_columns; /* 1: keep the per-column buffer (tv_contact_columns) */
+  int want_moments; /* 1 (default): the centroid and the inertia tensor; 0: they stay zero,
+                       which spares mesh wheels most of the integration (the force laws read
+                       only the volume, the columns and the depth) */
   tvMeshMethod method;
-  int rays_per_cell;  /* for TV_METHOD_RAYS, 1..16 */
-  int threads;        /* OpenMP threads for one large footprint; 0 or 1: serial */
+  int rays_per_cell; /* for TV_METHOD_RAYS, 1..16 */
+  int threads;       /* OpenMP threads for one large footprint; 0 or 1: serial */
 } tvContactOptions;
 
 tvContactOptions tv_contact_options_default(void);
@@ -63,10 +66,9 @@ const tvContactColumn* tv_contact_columns(const tvContactScratch* s, size_t* n);
 
 /* n queries at once (e.g. the wheels of a vehicle), spread over `threads` OpenMP threads, one
  * scratch each (scratch[k] for query k). Each result equals the single query's, bit for bit. */
-int tv_contact_batch(const tvTerrain* t, int n, const tvWheel* const* wheels,
-                     const tvPose* poses, const tvContactOptions* opt,
-                     tvContactScratch* const* scratch, int threads, tvVolumeMetrics* out,
-                     tvError* err);
+int tv_contact_batch(const tvTerrain* t, int n, const tvWheel* const* wheels, const tvPose* poses,
+                     const tvContactOptions* opt, tvContactScratch* const* scratch, int threads,
+                     tvVolumeMetrics* out, tvError* err);
 
 #ifdef __cplusplus
 }

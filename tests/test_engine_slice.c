@@ -611,6 +611,68 @@ static void nodata_in_both_row_directions(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* without moments (what the force laws ask): the same columns to the bit, the same area,
+ * normal, depth, hypervolume and counts, the volume as the sum of the columns' to rounding, the
+ * centroid and inertia zero. Mesh wheels in envelope mode (rows along x and y, shallow ones
+ * with most cells at the patch's rim, deep ones, cambered), in solid mode, and a cylinder */
+static void moments_off_keeps_the_columns(void** state) {
+  (void)state;
+  double cells[2] = {0.01, 0.005};
+  double yaw[3] = {0.05, -0.4, 1.6}, sink[2] = {0.004, 0.03};
+  tvError err;
+  tvWheel* wheels[4] = {mesh(GROUSER, TV_MESH_ENVELOPE), mesh(TORUS, TV_MESH_ENVELOPE),
+                        mesh(TORUS, TV_MESH_SOLID), tv_wheel_create_cylinder(0.25, 0.4, &err)};
+  assert_non_null(wheels[3]);
+  double low[4] = {0.25, 0.125, 0.125, 0.25};
+  tvContactScratch* s = tv_contact_scratch_create();
+  tvContactScratch* sl = tv_contact_scratch_create();
+  int compared = 0;
+  for (int c = 0; c < 2; c++) {
+    int32_t n = (int32_t)ceil(1.2 / cells[c]);
+    tvGrid g = {n, n, cells[c], -0.6, -0.6};
+    tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, 21 + (uint64_t)c};
+    tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+    assert_non_null(t);
+    for (int wi = 0; wi < 4; wi++)
+      for (int a = 0; a < 3; a++)
+        for (int d = 0; d < 2; d++) {
+          double x = 0.011 * a, y = -0.007 * d, roll = a == 1 ? 0.12 : 0.0;
+          tvPose p = tv_pose_from_euler(x, y, tv_terrain_height_at(t, x, y) + low[wi] - sink[d],
+                                        roll, 0.3 + a + d, yaw[a]);
+          tvContactOptions o = tv_contact_options_default();
+          o.want_columns = 1;
+          o.exponent = 1.1;
+          tvVolumeMetrics m, ml;
+          assert_int_equal(tv_contact_query(t, wheels[wi], &p, &o, s, &m, &err), TV_OK);
+          o.want_moments = 0;
+          assert_int_equal(tv_contact_query(t, wheels[wi], &p, &o, sl, &ml, &err), TV_OK);
+          assert_true(m.volume > 0);
+          assert_rel(ml.volume, m.volume, 1e-12);
+          for (int k = 0; k < 3; k++) {
+            assert_true(ml.centroid[k] == 0.0);
+            assert_true(ml.normal[k] == m.normal[k]);
+            assert_true(ml.hyper_centroid[k] == m.hyper_centroid[k]);
+          }
+          for (int k = 0; k < 9; k++) assert_true(ml.inertia[k] == 0.0);
+          assert_true(ml.area == m.area && ml.max_depth == m.max_depth);
+          assert_true(ml.hypervolume == m.hypervolume);
+          assert_int_equal(ml.columns_in_contact, m.columns_in_contact);
+          assert_int_equal(ml.columns_visited, m.columns_visited);
+          size_t nc = 0, nl = 0;
+          const tvContactColumn* cc = tv_contact_columns(s, &nc);
+          const tvContactColumn* cl = tv_contact_columns(sl, &nl);
+          assert_int_equal(nc, nl);
+          assert_memory_equal(cc, cl, nc * sizeof *cc);
+          compared++;
+        }
+    tv_terrain_destroy(t);
+  }
+  assert_int_equal(compared, 48);
+  tv_contact_scratch_destroy(sl);
+  tv_contact_scratch_destroy(s);
+  for (int k = 0; k < 4; k++) tv_wheel_destroy(wheels[k]);
+}
+
 /* a wheel over the terrain's border, rolling across it: the rows start inside the wheel, so each
  * plane's envelope begins before them (the template's first piece at the rows' start is searched
  * in a narrowed range); the fast path matches the part-by-part reference */
@@ -724,6 +786,7 @@ int main(void) {
       cmocka_unit_test(envelope_ends_on_cell_edges),
       cmocka_unit_test(normal_on_tilted_plane),
       cmocka_unit_test(nodata_in_both_row_directions),
+      cmocka_unit_test(moments_off_keeps_the_columns),
       cmocka_unit_test(batch_of_mixed_wheels),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -113,7 +113,8 @@ static int equilibrium(Rig* r, double x, double spin, double omega, double zgues
 /* the power the shear of a closed-form model dissipates: its tangential force against the
  * sliding of the tread at the centre of pressure */
 static double closed_form_shear_power(const Eval* e) {
-  double r[3] = {e->w.cop[0] - e->pose.pos[0], e->w.cop[1] - e->pose.pos[1], e->w.cop[2] - e->pose.pos[2]};
+  double r[3] = {e->w.cop[0] - e->pose.pos[0], e->w.cop[1] - e->pose.pos[1],
+                 e->w.cop[2] - e->pose.pos[2]};
   const double* w = e->mo.omega;
   double v[3] = {e->mo.vel[0] + w[1] * r[2] - w[2] * r[1], e->mo.vel[1] + w[2] * r[0] - w[0] * r[2],
                  e->mo.vel[2] + w[0] * r[1] - w[1] * r[0]};
@@ -173,6 +174,7 @@ int tv_rig_run(const tvRigSpec* spec, tvRigResult* out, tvTerrain** bin, tvError
   r.fs = tv_force_scratch_create();
   r.opt = tv_contact_options_default();
   r.opt.want_columns = 1;
+  r.opt.want_moments = 0; /* (the force laws read the columns, the volume and the depth) */
   r.opt.threads = spec->threads;
   double R = spec->force.radius > 0 ? spec->force.radius : r.R;
   double v = spec->speed, s = spec->slip;
@@ -250,7 +252,8 @@ int tv_rig_run(const tvRigSpec* spec, tvRigResult* out, tvTerrain** bin, tvError
     out->power_shear = col[8];
     // the rut left behind: heights along the centre line over the middle of the travel
     const float* h = tv_terrain_heights_const(r.t);
-    double xa = spec->is_static ? -0.25 * r.R : 0.3 * travel, xb = spec->is_static ? 0.25 * r.R : 0.6 * travel;
+    double xa = spec->is_static ? -0.25 * r.R : 0.3 * travel,
+           xb = spec->is_static ? 0.25 * r.R : 0.6 * travel;
     if (spec->is_static) {
       xa += 0.5 * travel;
       xb += 0.5 * travel;
@@ -280,7 +283,9 @@ int tv_rig_run(const tvRigSpec* spec, tvRigResult* out, tvTerrain** bin, tvError
   out->seconds = tv_now() - t0;
   tv_contact_scratch_destroy(r.cs);
   tv_force_scratch_destroy(r.fs);
-  if (bin && rc == TV_OK) *bin = r.t;
-  else tv_terrain_destroy(r.t);
+  if (bin && rc == TV_OK)
+    *bin = r.t;
+  else
+    tv_terrain_destroy(r.t);
   return rc;
 }
