@@ -255,14 +255,14 @@ static int32_t first_past(const double* pre, int32_t j, int32_t hi, double du, d
 static int32_t cut_plane(const tvContactScratch* s, int32_t r, double W, double zcut, double* seg);
 static void sort_segments(double* seg, int32_t n);
 static int32_t envelope(const double* seg, int32_t n, double* env, int32_t max_pieces);
-static int template_sums(tvContactScratch* s);
+static int template_sums(tvContactScratch* s, int moments);
 
 /* the template (see tvContactScratch): the plane of the middle row, cut without a height limit
  * (a plane shifted down by camber may reach ground the template's plane does not), if every
  * face it cuts is a tread face cut along the axle; the planes it stands for are those that cut
  * these faces the same way and no other face */
 static int build_template(tvContactScratch* s, const double* R, int ax, int32_t nrows,
-                          tvMeshMode mode, tvError* err) {
+                          tvMeshMode mode, int moments, tvError* err) {
   s->tmpl_n = 0;
   s->tmpl_count = 0;
   s->tmpl_lo = s->tmpl_hi = 0.0;
@@ -298,7 +298,7 @@ static int build_template(tvContactScratch* s, const double* R, int ax, int32_t 
     memmove(s->tmpl, env, sizeof(double) * PIECE * (size_t)n);
   }
   s->tmpl_n = n;
-  if (mode != TV_MESH_SOLID && template_sums(s))
+  if (mode != TV_MESH_SOLID && template_sums(s, moments))
     return tv_error_set(err, TV_ERR_NOMEM, "contact: cannot grow slice scratch");
   s->tmpl_w = wt;
   s->tmpl_lo = lo;
@@ -509,7 +509,7 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
   int32_t k0 = ax ? f->i0 : f->j0;
   double ubase = (ax ? g->x0 - f->c[0] : g->y0 - f->c[1]) + (double)k0 * g->cell;
   for (int32_t k = 0; k <= row_len; k++) s->cell_u[k] = ubase + (double)k * g->cell;
-  return build_template(s, R, ax, *nrows, mv.mode, err);
+  return build_template(s, R, ax, *nrows, mv.mode, f->want_moments, err);
 }
 
 /* the segment in which plane W cuts face F, appended at seg[n] unless there is none or it lies
@@ -852,8 +852,9 @@ static inline Cursor cursor_at(const Walk* wk, int32_t j, double p) {
   return w;
 }
 
-/* an envelope's sums (R_N per boundary, n + 1 of them) into pre; returns its lowest z */
-static double profile_sums(const double* pc, int32_t n, double* pre) {
+/* an envelope's sums (R_N per boundary, n + 1 of them) into pre, the prefix moments only where
+ * the moments are asked for; returns its lowest z */
+static double profile_sums(const double* pc, int32_t n, double* pre, int moments) {
   double zc = INFINITY;
   for (int32_t j = 0; j < n; j++) {
     const double* q = pc + PIECE * j;
@@ -864,9 +865,7 @@ static double profile_sums(const double* pc, int32_t n, double* pre) {
   memset(pre, 0, sizeof(double) * R_N);
   for (int32_t j = 0; j < n; j++) {
     const double* q = pc + PIECE * j;
-    double u0 = q[0], z0 = q[1], u1 = q[2], L = u1 - u0, u02 = u0 * u0, u12 = u1 * u1;
-    double z1 = z0 + q[4] * L;
-    LinMoments m = linear_moments(u0, u1, z0, z1);
+    double u0 = q[0], z0 = q[1], u1 = q[2], L = u1 - u0;
     double* a = pre + R_N * (size_t)j;
     double* b = a + R_N;
     a[R_U0] = u0;
@@ -884,6 +883,9 @@ static double profile_sums(const double* pc, int32_t n, double* pre) {
       a[R_JMAX] = zn > a[R_ZR1] ? zn : a[R_ZR1];
     }
     b[R_S] = a[R_S] + L * (a[R_ZR0] + 0.5 * q[4] * L);
+    if (!moments) continue;
+    double z1 = z0 + q[4] * L, u02 = u0 * u0, u12 = u1 * u1;
+    LinMoments m = linear_moments(u0, u1, z0, z1);
     b[P_L] = a[P_L] + L;
     b[P_U] = a[P_U] + 0.5 * (u12 - u02);
     b[P_UU] = a[P_UU] + (1.0 / 3.0) * (u12 * u1 - u02 * u0);
@@ -898,10 +900,10 @@ static double profile_sums(const double* pc, int32_t n, double* pre) {
 }
 
 /* the template's sums after its pieces in s->tmpl (grown to hold them) */
-static int template_sums(tvContactScratch* s) {
+static int template_sums(tvContactScratch* s, int moments) {
   size_t n = (size_t)s->tmpl_n;
   if (tv_grow((void**)&s->tmpl, &s->tmpl_cap, PIECE * n + R_N * (n + 1), sizeof(double))) return -1;
-  s->tmpl_zc = profile_sums(s->tmpl, s->tmpl_n, s->tmpl + PIECE * n);
+  s->tmpl_zc = profile_sums(s->tmpl, s->tmpl_n, s->tmpl + PIECE * n, moments);
   return 0;
 }
 
@@ -1489,7 +1491,9 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
         pf.j1 = pf.n;
         pf.du = pf.dz = 0.0;
         pf.pre = env + PIECE * (size_t)pf.n;
-        pf.zc = s->slice_reference ? 0.0 : profile_sums(env, pf.n, env + PIECE * (size_t)pf.n);
+        pf.zc = s->slice_reference
+                    ? 0.0
+                    : profile_sums(env, pf.n, env + PIECE * (size_t)pf.n, !cells_only);
       }
       // (the reference integrates part by part, pieces that continue one another on one line
       // one by one: the same sums)
