@@ -695,6 +695,9 @@ typedef struct GeoLoops {
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
                  double* gx, double* gy);
   void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
+  /* the columns' deepest point below the undisturbed surface (band_extent's sinkage) */
+  void (*sink)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t n,
+               double* sink);
   /* the wrench's sums over the run [q, n) (sum_lanes') */
   void (*sums)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls);
   /* the distributed wrench's per-column terms and their sums s (dist_lanes', dist_sums') */
@@ -1619,6 +1622,49 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
     }
 }
 
+/* the largest depth of the columns' lowest points below the undisturbed surface h0, from *sink
+ * (no data or none below: *sink as it was) */
+static inline void sink_lanes(const float* h0, const tvGrid* g, const tvContactColumn* cols,
+                              size_t q, size_t n, double* sink) {
+  double s = *sink;
+  for (; q < n; q++) {
+    double z = (double)h0[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] - cols[q].z_low;
+    s = z > s ? z : s;
+  }
+  *sink = s;
+}
+
+#ifdef TV_GEO_AVX2
+/* sink_lanes four columns at a time (cell indices as int32: the caller checks the grid's size);
+ * max_pd keeps its second operand on NaN and on ties, as the compare does, and the lanes' maxima
+ * (never -0 nor NaN) met in any order give the same bits */
+__attribute__((target("avx2"))) static void sink_avx2(const float* h0, const tvGrid* g,
+                                                      const tvContactColumn* cols, size_t n,
+                                                      double* sink) {
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15), nx = _mm_set1_epi32(g->nx);
+  __m256d s = _mm256_set1_pd(*sink);
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    const int* w = (const int*)(const void*)&cols[q];
+    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
+    __m128 zl = _mm_i32gather_ps((const float*)(const void*)(w + 3), rec, 4);
+    __m128 h = _mm_i32gather_ps(h0, _mm_add_epi32(_mm_mullo_epi32(j, nx), i), 4);
+    s = _mm256_max_pd(_mm256_sub_pd(_mm256_cvtps_pd(h), _mm256_cvtps_pd(zl)), s);
+  }
+  double l[4];
+  _mm256_storeu_pd(l, s);
+  double m = *sink;
+  for (int k = 0; k < 4; k++) m = l[k] > m ? l[k] : m;
+  *sink = m;
+  sink_lanes(h0, g, cols, q, n, sink);
+}
+#endif
+
+static void sink_base(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t n,
+                      double* sink) {
+  sink_lanes(h0, g, cols, 0, n, sink);
+}
+
 /* Where a wheel's slip transport goes: a band across the track behind the axle (ahead when
  * braking), as wide as the wheel, from d[0] to d[1] along the track, and the farthest past
  * either end of it that the flanks of a tall deposit's ridge reach, d[2]. The band starts where
@@ -1631,10 +1677,10 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
 static void band_extent(const tvGrid* g, const float* h0, const tvWheel* w,
                         const tvContactColumn* cols, size_t ncols, double* d) {
   double R = w->radius, sink = 0.0;
-  for (size_t q = 0; h0 && q < ncols; q++) {
-    double z = (double)h0[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] - cols[q].z_low;
-    sink = z > sink ? z : sink;
-  }
+  if (h0 && (int64_t)g->nx * g->ny > INT32_MAX)
+    sink_base(h0, g, cols, ncols, &sink);
+  else if (h0)
+    geo_loops()->sink(h0, g, cols, ncols, &sink);
   double rise = fmin(2.0 * sink, R);
   d[0] = fmax(0.6 * R, sqrt(rise * (2.0 * R - rise)));
   d[1] = d[0] + fmax(2.0 * g->cell, 0.08 * R);
@@ -1804,11 +1850,13 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base, tread_base,
-                                  extent_base, slope_sums_base, box_base,   sums_base,  dist_base};
+static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base,
+                                  tread_base,  extent_base,     slope_sums_base, box_base,
+                                  sink_base,   sums_base,       dist_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2, tread_avx2,
-                                  extent_avx2, slope_sums_avx2, box_avx2,   sums_avx2,  dist_avx2};
+static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2,
+                                  tread_avx2,  extent_avx2,     slope_sums_avx2, box_avx2,
+                                  sink_avx2,   sums_avx2,       dist_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
