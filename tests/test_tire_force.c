@@ -918,33 +918,51 @@ static void distributed_on_the_axle(void** state) {
 }
 
 /* A commit without a balance changes the soil exactly as one with a balance (the balance's
- * shear stresses are left out, nothing else) */
+ * shear stresses are left out, nothing else; without one the columns go four at a time where
+ * their cells lie four in a row, with one the column's code takes each): upright and yawed
+ * (rows whose columns start and end anywhere), with and without bulldozing, over steps that
+ * shear the same cells again (the first step's are fresh) */
 static void commit_without_balance(void** state) {
   (void)state;
-  Setup a, b;
-  setup(&a, "dry_sand", 0.05);
-  setup(&b, "dry_sand", 0.05);
-  tvWheelMotion mo = slipping_motion();
-  tvForceParams fp = tv_force_params_default();
-  tvSoilBalance bal;
-  memset(&bal, 0, sizeof bal);
-  for (int step = 0; step < 4; step++) {
-    tvPose p = tv_pose_from_euler(0.003 * step, 0, 0.112 - 0.001 * step, 0, 0, 0);
-    tvWrench wa, wb;
-    const tvContactColumn* c;
-    size_t nc;
-    wheel_step(&a, p, mo, fp, 0.05, &bal, &wa, &c, &nc);
-    wheel_step(&b, p, mo, fp, 0.05, NULL, &wb, &c, &nc);
-    tv_soil_step_end(a.t);
-    tv_soil_step_end(b.t);
-    assert_memory_equal(&wa, &wb, sizeof wa);
+  for (int v = 0; v < 4; v++) {
+    int bulldozing = v & 1;
+    double yaw = v & 2 ? 0.3 : 0.0;
+    Setup a, b;
+    setup(&a, "dry_sand", 0.05);
+    setup(&b, "dry_sand", 0.05);
+    tvWheelMotion mo = slipping_motion();
+    tvForceParams fp = tv_force_params_default();
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvSoilBalance bal;
+    memset(&bal, 0, sizeof bal);
+    tvError err;
+    for (int step = 0; step < 4; step++) {
+      tvPose p = tv_pose_from_euler(0.003 * step, 0, 0.112 - 0.001 * step, 0, 0, yaw);
+      Setup* ab[2] = {&a, &b};
+      tvWrench wr[2];
+      for (int e = 0; e < 2; e++) {
+        tvVolumeMetrics m;
+        assert_int_equal(tv_contact_query(ab[e]->t, ab[e]->w, &p, &o, ab[e]->cs, &m, &err), TV_OK);
+        size_t nc;
+        const tvContactColumn* c = tv_contact_columns(ab[e]->cs, &nc);
+        assert_int_equal(tv_wheel_wrench(ab[e]->t, &ab[e]->tab, ab[e]->w, &p, &mo, &m, c, nc, &fp,
+                                         ab[e]->fs, &wr[e], &err),
+                         TV_OK);
+        assert_int_equal(tv_wheel_commit(ab[e]->t, &ab[e]->tab, ab[e]->w, &p, &mo, &m, c, nc, &fp,
+                                         0.05, bulldozing, ab[e]->fs, e ? NULL : &bal, &err),
+                         TV_OK);
+        tv_soil_step_end(ab[e]->t);
+      }
+      assert_memory_equal(&wr[0], &wr[1], sizeof wr[0]);
+    }
+    assert_true(bal.shear_work > 0 && bal.plastic_work > 0);
+    const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
+                            "shear_x", "shear_y",         "shear_step"};
+    assert_same_layers(a.t, b.t, layers, 6);
+    teardown_setup(&a);
+    teardown_setup(&b);
   }
-  assert_true(bal.shear_work > 0 && bal.plastic_work > 0);
-  const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
-                          "shear_x", "shear_y",         "shear_step"};
-  assert_same_layers(a.t, b.t, layers, 6);
-  teardown_setup(&a);
-  teardown_setup(&b);
 }
 
 /* A commit handed other columns than its wrench's (the same count, one column deeper) takes

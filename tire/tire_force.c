@@ -675,6 +675,18 @@ static double load_stiffness(const SoilRun* sr, double depth, double pressure, d
         if (kl[e] != kl[e]) kl[e] = load_stiffness(sr, d[e], pr[e], np[e], ny[e]);                \
   }
 
+/* the soil layers a commit writes */
+typedef struct SoilLayers {
+  float *h, *plastic, *yield, *jx, *jy;
+  uint32_t* mark;
+} SoilLayers;
+
+/* what a commit's pass over its columns adds up */
+typedef struct ColumnSums {
+  tvSoilBalance b;
+  double displaced, transported;
+} ColumnSums;
+
 typedef struct GeoLoops {
   void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
                 const Kin* kin);
@@ -703,6 +715,9 @@ typedef struct GeoLoops {
   /* the distributed wrench's per-column terms and their sums s (dist_lanes', dist_sums') */
   void (*dist)(size_t n, const ColGeo* g, const double* c, const double* x, double dA, double eps2,
                const DistCols* o, double* s);
+  /* the commit's pass over its columns without a tally (commit_columns') */
+  void (*commit)(const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt,
+                 double dA, double slip, int bulldozing, ColumnSums* out);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -1723,21 +1738,75 @@ static void band_box(const tvGrid* g, const double* c, const Kin* kin, double d0
   bb[3] = b1 > g->ny - 1 ? g->ny - 1 : b1;
 }
 
-/* the soil layers a commit writes */
-typedef struct SoilLayers {
-  float *h, *plastic, *yield, *jx, *jy;
-  uint32_t* mark;
-} SoilLayers;
+/* a run's soil constants in the commit's pass: the share of the plastic flow that slip
+ * transports out of the rut (tv_soil_slip_factor), cohesion, shear modulus, the share of the
+ * rest bulldozed aside, tan phi */
+typedef struct CommitSoil {
+  double slip_share, coh, K, bulldoze, tp;
+} CommitSoil;
 
-/* what a commit's pass over its columns adds up */
-typedef struct ColumnSums {
-  tvSoilBalance b;
-  double displaced, transported;
-} ColumnSums;
+static inline CommitSoil commit_soil(const tvForceScratch* s, size_t r, double slip) {
+  const tvSoilParams* soil = s->set[r].soil;
+  return (CommitSoil){1.0 - 1.0 / tv_soil_slip_factor(soil, slip), soil->c, soil->K,
+                      soil->bulldoze, s->set[r].tanphi};
+}
 
-/* One commit's pass over its columns: their plastic sinkage, yield pressure and shear
- * displacement, the volumes moved, and (tally) the work done. Inlined into a loop for each
- * tally and bulldozing. */
+/* One column's commit (q, pressed or not): its plastic sinkage, yield pressure and shear
+ * displacement, the volumes moved into the sums, and (tally) the work done. */
+static inline __attribute__((always_inline)) void commit_column(
+    const tvForceScratch* s, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
+    uint32_t* mark, uint32_t step, double dt, double dA, const CommitSoil* cs, int bulldozing,
+    int tally, tvSoilBalance* sb, double* displaced, double* transported) {
+  const ColGeo* geo = &s->geo;
+  double pr = geo->pr[q];
+  if (!(pr > 0)) return;
+  size_t k = s->col.idx[q];
+  // plastic sinkage: the column's surface follows the wheel down, less its elastic part
+  double np = geo->np[q], ny = geo->ny[q];
+  double old_p = plastic[k], old_y = yield[k];
+  double dp = np - old_p;
+  // shear displacement: accumulated while the column stays in contact (the stress before
+  // and after, for the shear work, only when a balance is asked for)
+  double tmax = 0.0, tau0 = 0.0;
+  if (tally) {
+    // (no shear yet: 1 - e^0 is exactly 0)
+    tmax = cs->coh + pr * cs->tp;
+    double j0 = s->col.sheared[q] ? shear_length(s->col.jx[q], s->col.jy[q]) : 0.0;
+    tau0 = j0 > 0 ? tmax * janosi(j0, cs->K) : 0.0;
+  }
+  // (a column another wheel already moved this step keeps that step's displacement)
+  if (mark[k] != step + 1) {
+    if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
+    jx[k] += (float)(geo->vt[0][q] * dt);
+    jy[k] += (float)(geo->vt[1][q] * dt);
+    mark[k] = step + 1;
+  }
+  double moved = dp * cs->slip_share;
+  h[k] = (float)(h[k] - dp);
+  plastic[k] = (float)np;
+  yield[k] = (float)ny;
+  sb->removed += dp * dA;
+  *transported += moved * dA;
+  if (bulldozing) {
+    double pushed = cs->bulldoze * (dp - moved);
+    sb->compacted += (dp - moved - pushed) * dA;
+    *displaced += pushed * dA;
+  } else {
+    sb->compacted += (dp - moved) * dA;
+  }
+  sb->columns++;
+  if (tally) {
+    double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+    double dj = sqrt(dot(vt, vt)) * dt;
+    double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), cs->K);
+    sb->plastic_work += 0.5 * (old_y + ny) * dp * dA;
+    sb->shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
+  }
+}
+
+/* One commit's pass over its columns (commit_column's), run by run of one soil set (the
+ * gather's): a rigid set's columns never deform. Inlined into a loop for each tally and
+ * bulldozing. */
 static inline __attribute__((always_inline)) void commit_columns(const tvForceScratch* s,
                                                                  const SoilLayers* L, uint32_t step,
                                                                  double dt, double dA, double slip,
@@ -1746,69 +1815,124 @@ static inline __attribute__((always_inline)) void commit_columns(const tvForceSc
   // (the layers and the sums as locals, in registers over the loop)
   float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
   uint32_t* mark = L->mark;
-  const ColGeo* geo = &s->geo;
-  const size_t* idx = s->col.idx;
   tvSoilBalance sb = out->b;
   double displaced = out->displaced, transported = out->transported;
-  // run by run of one soil set (the gather's): a rigid set's columns never deform
   for (size_t r = 0; r < s->nrun; r++) {
-    const size_t q0 = s->run[r], q1 = s->run[r + 1];
-    const tvSoilParams* soil = s->set[r].soil;
-    if (soil->rigid) continue;
-    // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
-    const double slip_share = 1.0 - 1.0 / tv_soil_slip_factor(soil, slip);
-    const double coh = soil->c, K = soil->K, bulldoze = soil->bulldoze, tp = s->set[r].tanphi;
-    for (size_t q = q0; q < q1; q++) {
-      double pr = geo->pr[q];
-      if (!(pr > 0)) continue;
-      size_t k = idx[q];
-      // plastic sinkage: the column's surface follows the wheel down, less its elastic part
-      double np = geo->np[q], ny = geo->ny[q];
-      double old_p = plastic[k], old_y = yield[k];
-      double dp = np - old_p;
-      // shear displacement: accumulated while the column stays in contact (the stress before
-      // and after, for the shear work, only when a balance is asked for)
-      double tmax = 0.0, tau0 = 0.0;
-      if (tally) {
-        // (no shear yet: 1 - e^0 is exactly 0)
-        tmax = coh + pr * tp;
-        double j0 = s->col.sheared[q] ? shear_length(s->col.jx[q], s->col.jy[q]) : 0.0;
-        tau0 = j0 > 0 ? tmax * janosi(j0, K) : 0.0;
+    if (s->set[r].soil->rigid) continue;
+    const CommitSoil cs = commit_soil(s, r, slip);
+    for (size_t q = s->run[r]; q < s->run[r + 1]; q++)
+      commit_column(s, q, h, plastic, yield, jx, jy, mark, step, dt, dA, &cs, bulldozing, tally,
+                    &sb, &displaced, &transported);
+  }
+  out->b = sb;
+  out->displaced = displaced;
+  out->transported = transported;
+}
+
+static void commit_base(const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt,
+                        double dA, double slip, int bulldozing, ColumnSums* out) {
+  if (bulldozing)
+    commit_columns(s, L, step, dt, dA, slip, 1, 0, out);
+  else
+    commit_columns(s, L, step, dt, dA, slip, 0, 0, out);
+}
+
+#ifdef TV_GEO_AVX2
+/* commit_column without a tally for the four columns from q at once, where their cells are four
+ * in a row and all four are pressed (returns 0, having done nothing, otherwise): each lane
+ * column_commit's operations, the sums added column by column */
+__attribute__((target("avx2"), always_inline)) static inline int commit_four(
+    const tvForceScratch* s, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
+    uint32_t* mark, uint32_t step, double dt, double dA, const CommitSoil* cs, int bulldozing,
+    tvSoilBalance* sb, double* displaced, double* transported) {
+  const ColGeo* geo = &s->geo;
+  const size_t* idx = s->col.idx + q;
+  size_t k = idx[0];
+  __m256i row = _mm256_add_epi64(_mm256_set1_epi64x((long long)k), _mm256_setr_epi64x(0, 1, 2, 3));
+  __m256i same = _mm256_cmpeq_epi64(_mm256_loadu_si256((const __m256i*)(const void*)idx), row);
+  __m256d pr = _mm256_loadu_pd(geo->pr + q);
+  if (_mm256_movemask_epi8(same) != -1 ||
+      _mm256_movemask_pd(_mm256_cmp_pd(pr, _mm256_setzero_pd(), _CMP_GT_OQ)) != 15)
+    return 0;
+  __m256d np = _mm256_loadu_pd(geo->np + q), ny = _mm256_loadu_pd(geo->ny + q);
+  __m256d dp = _mm256_sub_pd(np, _mm256_cvtps_pd(_mm_loadu_ps(plastic + k)));
+  // the shear: left alone where already this step's, from the last step's (not at step 0)
+  // or else from +0 (0.0f + x, as the column's code adds it)
+  __m128i m = _mm_loadu_si128((const __m128i*)(void*)(mark + k));
+  __m128i now = _mm_set1_epi32((int)(step + 1));
+  __m128 done = _mm_castsi128_ps(_mm_cmpeq_epi32(m, now));
+  __m128 keep = step == 0 ? _mm_setzero_ps()
+                          : _mm_castsi128_ps(_mm_cmpeq_epi32(m, _mm_set1_epi32((int)step)));
+  __m256d dtv = _mm256_set1_pd(dt);
+  __m128 fx = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(geo->vt[0] + q), dtv));
+  __m128 fy = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(geo->vt[1] + q), dtv));
+  __m128 jxo = _mm_loadu_ps(jx + k), jyo = _mm_loadu_ps(jy + k);
+  _mm_storeu_ps(jx + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jxo), fx), jxo, done));
+  _mm_storeu_ps(jy + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jyo), fy), jyo, done));
+  _mm_storeu_si128((__m128i*)(void*)(mark + k), _mm_blendv_epi8(now, m, _mm_castps_si128(done)));
+  __m256d moved = _mm256_mul_pd(dp, _mm256_set1_pd(cs->slip_share));
+  __m256d hk = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(h + k)), dp);
+  _mm_storeu_ps(h + k, _mm256_cvtpd_ps(hk));
+  _mm_storeu_ps(plastic + k, _mm256_cvtpd_ps(np));
+  _mm_storeu_ps(yield + k, _mm256_cvtpd_ps(ny));
+  __m256d area = _mm256_set1_pd(dA), rest = _mm256_sub_pd(dp, moved);
+  double tr[4], tt[4], tc[4], td[4];
+  _mm256_storeu_pd(tr, _mm256_mul_pd(dp, area));
+  _mm256_storeu_pd(tt, _mm256_mul_pd(moved, area));
+  if (bulldozing) {
+    __m256d pushed = _mm256_mul_pd(_mm256_set1_pd(cs->bulldoze), rest);
+    _mm256_storeu_pd(tc, _mm256_mul_pd(_mm256_sub_pd(rest, pushed), area));
+    _mm256_storeu_pd(td, _mm256_mul_pd(pushed, area));
+  } else {
+    _mm256_storeu_pd(tc, _mm256_mul_pd(rest, area));
+  }
+  for (int e = 0; e < 4; e++) {
+    sb->removed += tr[e];
+    *transported += tt[e];
+    sb->compacted += tc[e];
+    if (bulldozing) *displaced += td[e];
+  }
+  sb->columns += 4;
+  return 1;
+}
+
+/* commit_columns without a tally, four columns at a time where commit_four takes them */
+__attribute__((target("avx2"), always_inline)) static inline void commit_lanes(
+    const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt, double dA, double slip,
+    int bulldozing, ColumnSums* out) {
+  float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
+  uint32_t* mark = L->mark;
+  tvSoilBalance sb = out->b;
+  double displaced = out->displaced, transported = out->transported;
+  for (size_t r = 0; r < s->nrun; r++) {
+    if (s->set[r].soil->rigid) continue;
+    const CommitSoil cs = commit_soil(s, r, slip);
+    const size_t q1 = s->run[r + 1];
+    for (size_t q = s->run[r]; q < q1;) {
+      if (q + 4 <= q1 && commit_four(s, q, h, plastic, yield, jx, jy, mark, step, dt, dA, &cs,
+                                     bulldozing, &sb, &displaced, &transported)) {
+        q += 4;
+        continue;
       }
-      // (a column another wheel already moved this step keeps that step's displacement)
-      if (mark[k] != step + 1) {
-        if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
-        jx[k] += (float)(geo->vt[0][q] * dt);
-        jy[k] += (float)(geo->vt[1][q] * dt);
-        mark[k] = step + 1;
-      }
-      double moved = dp * slip_share;
-      h[k] = (float)(h[k] - dp);
-      plastic[k] = (float)np;
-      yield[k] = (float)ny;
-      sb.removed += dp * dA;
-      transported += moved * dA;
-      if (bulldozing) {
-        double pushed = bulldoze * (dp - moved);
-        sb.compacted += (dp - moved - pushed) * dA;
-        displaced += pushed * dA;
-      } else {
-        sb.compacted += (dp - moved) * dA;
-      }
-      sb.columns++;
-      if (tally) {
-        double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
-        double dj = sqrt(dot(vt, vt)) * dt;
-        double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), K);
-        sb.plastic_work += 0.5 * (old_y + ny) * dp * dA;
-        sb.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
-      }
+      commit_column(s, q++, h, plastic, yield, jx, jy, mark, step, dt, dA, &cs, bulldozing, 0, &sb,
+                    &displaced, &transported);
     }
   }
   out->b = sb;
   out->displaced = displaced;
   out->transported = transported;
 }
+
+__attribute__((target("avx2"))) static void commit_avx2(const tvForceScratch* s,
+                                                        const SoilLayers* L, uint32_t step,
+                                                        double dt, double dA, double slip,
+                                                        int bulldozing, ColumnSums* out) {
+  if (bulldozing)
+    commit_lanes(s, L, step, dt, dA, slip, 1, out);
+  else
+    commit_lanes(s, L, step, dt, dA, slip, 0, out);
+}
+#endif
 
 /* the columns' cells' box (i0, j0, i1, j1) grown from box */
 static inline void box_lanes(const tvContactColumn* cols, size_t q, size_t n, int32_t* box) {
@@ -1852,11 +1976,13 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
 
 static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base,
                                   tread_base,  extent_base,     slope_sums_base, box_base,
-                                  sink_base,   sums_base,       dist_base};
+                                  sink_base,   sums_base,       dist_base,
+                                  commit_base};
 #ifdef TV_GEO_AVX2
 static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2,
                                   tread_avx2,  extent_avx2,     slope_sums_avx2, box_avx2,
-                                  sink_avx2,   sums_avx2,       dist_avx2};
+                                  sink_avx2,   sums_avx2,       dist_avx2,
+                                  commit_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
@@ -1996,10 +2122,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     commit_columns(s, &layers, step, dt, dA, kin.slip, 1, 1, &sums);
   else if (bal)
     commit_columns(s, &layers, step, dt, dA, kin.slip, 0, 1, &sums);
-  else if (bulldozing)
-    commit_columns(s, &layers, step, dt, dA, kin.slip, 1, 0, &sums);
   else
-    commit_columns(s, &layers, step, dt, dA, kin.slip, 0, 0, &sums);
+    geo_loops()->commit(s, &layers, step, dt, dA, kin.slip, bulldozing, &sums);
   b0 = sums.b;
   displaced = sums.displaced;
   transported = sums.transported;
