@@ -354,6 +354,122 @@ static void tall_transport_ridge(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* One commit's slip transport on flat sand against its cells written out here from their
+ * definitions: the band across the track behind the axle (ahead when braking) as wide as the
+ * wheel, from d0 = max(0.6 R, the chord where the tread has risen twice the sinkage) to d0 plus
+ * 0.08 R, each cell of weight 1; a deposit taller than the ridge's slope over a cell laid as a
+ * ridge, its flanks out to reach = min(0.2 R, H / slope) of weight 1 - u slope / H. A wide
+ * cylinder at yaws all round, driving and braking: deep in sand that keeps any step (no slides:
+ * every cell's height is its share), and shallow in sand of a low repose (a ridge; the cells
+ * 20 from the band's sides and the rut, beyond the slides' reach, checked); and a band across
+ * the grid's last column. A missed or extra cell anywhere changes every share by about 1/400. */
+static void transport_cells_by_hand(void** state) {
+  (void)state;
+  tvError err;
+  const double cell = 0.005, R = 0.25, hw = 0.2, area = cell * cell;
+  const double yaws[] = {0.0, 0.37, 0.5 * TV_PI, 2.2, 3.3, 4.9, -0.8};
+  tvGrid g = {240, 240, cell, -0.6, -0.6};
+  for (int v = 0; v < 30; v++) {
+    // (the last two: the band across the grid's last column, driving and braking)
+    double yaw = v < 28 ? yaws[v % 7] : v == 28 ? TV_PI : 0.0, x = v < 28 ? 0.0013 : 0.41;
+    int braking = v < 28 ? v / 7 & 1 : v == 29, ridge = v < 28 && v / 14;
+    tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+    assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+    assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+    tvSoilTable tab;
+    memset(&tab, 0, sizeof tab);
+    tab.count = 1;
+    assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+    tab.soil[0].repose = (ridge ? 20.0 : 89.0) * TV_PI / 180;
+    tvWheel* w = tv_wheel_create_cylinder(R, 2 * hw, &err);
+    tvContactScratch* cs = tv_contact_scratch_create();
+    tvForceScratch* fs = tv_force_scratch_create();
+    tvForceParams fp = tv_force_params_default();
+    tvPose p = tv_pose_from_euler(x, -0.0021, R - (ridge ? 0.005 : 0.035), 0, 0, yaw);
+    double M[9];
+    tv_quat_to_mat(p.quat, M);
+    // heading x = axle x up, lateral y = up x heading (flat ground: the normal is up)
+    double ax = M[1], ay = M[4], len = sqrt(ax * ax + ay * ay);
+    double hx = ay / len, hy = -ax / len, yx = -hy, yy = hx;
+    tvWheelMotion mo;
+    memset(&mo, 0, sizeof mo);
+    mo.vel[0] = 0.05 * hx, mo.vel[1] = 0.05 * hy;
+    double wy = 0.05 / R / (braking ? 1.4 : 0.7);
+    mo.omega[0] = wy * ax / len, mo.omega[1] = wy * ay / len;
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvVolumeMetrics m;
+    assert_int_equal(tv_contact_query(t, w, &p, &o, cs, &m, &err), TV_OK);
+    size_t nc;
+    const tvContactColumn* c = tv_contact_columns(cs, &nc);
+    tvWrench wr;
+    assert_int_equal(tv_wheel_wrench(t, &tab, w, &p, &mo, &m, c, nc, &fp, fs, &wr, &err), TV_OK);
+    double sink = 0.0;
+    uint8_t* col = calloc((size_t)g.nx * (size_t)g.ny, 1);
+    for (size_t q = 0; q < nc; q++) {
+      sink = fmax(sink, -(double)c[q].z_low);
+      col[(size_t)c[q].j * (size_t)g.nx + (size_t)c[q].i] = 1;
+    }
+    tvSoilBalance bal;
+    memset(&bal, 0, sizeof bal);
+    assert_int_equal(tv_wheel_commit(t, &tab, w, &p, &mo, &m, c, nc, &fp, 0.01, 0, fs, &bal, &err),
+                     TV_OK);
+    double V = bal.transported, rise = fmin(2 * sink, R);
+    double d0 = fmax(0.6 * R, sqrt(rise * (2 * R - rise))), d1 = d0 + 0.08 * R;
+    assert_true(V > 0);
+    assert_rel(bal.deposited, V, 1e-9);
+    // the cells' places along the track (behind the axle, or ahead when braking) and across it
+    size_t nk = (size_t)g.nx * (size_t)g.ny;
+    double* lx = malloc(nk * sizeof *lx);
+    double* ly = malloc(nk * sizeof *ly);
+    int n = 0, near_edge = 0;
+    for (int32_t j = 0; j < g.ny; j++)
+      for (int32_t i = 0; i < g.nx; i++) {
+        size_t k = (size_t)j * (size_t)g.nx + (size_t)i;
+        double px = g.x0 + (i + 0.5) * cell - p.pos[0], py = g.y0 + (j + 0.5) * cell - p.pos[1];
+        lx[k] = (braking ? 1 : -1) * (px * hx + py * hy), ly[k] = px * yx + py * yy;
+        near_edge += fabs(fabs(ly[k]) - hw) < 1e-9 || fabs(lx[k] - d0) < 1e-9 ||
+                     fabs(lx[k] - d1) < 1e-9;
+        n += !col[k] && fabs(ly[k]) <= hw && lx[k] >= d0 && lx[k] <= d1;
+      }
+    assert_int_equal(near_edge, 0);
+    assert_true(n > (v < 28 ? 300 : 100));
+    double slope = 0.8 * tan(tab.soil[0].repose), H = 0.0, reach = 0.0;
+    assert_int_equal(V / (n * area) > slope * cell, ridge);
+    if (ridge) {
+      double a = V / (2 * hw), depth = n * area / (2 * hw);
+      H = 0.5 * slope * (sqrt(depth * depth + 4 * a / slope) - depth);
+      reach = fmin(0.2 * R, H / slope);
+    }
+    // each cell's weight, their sum, and the heights that follow
+    double* wt = calloc(nk, sizeof *wt);
+    double wsum = 0.0;
+    for (size_t k = 0; k < nk; k++) {
+      if (col[k] || fabs(ly[k]) > hw) continue;
+      double u = lx[k] < d0 ? d0 - lx[k] : lx[k] > d1 ? lx[k] - d1 : 0.0;
+      wt[k] = u == 0.0 ? 1.0 : ridge && u <= reach ? fmax(0.0, 1.0 - u * slope / H) : 0.0;
+      wsum += wt[k];
+    }
+    const float* h = tv_terrain_heights_const(t);
+    int checked = 0;
+    for (size_t k = 0; k < nk; k++) {
+      if (col[k]) continue;
+      if (ridge && !(fabs(ly[k]) < hw - 0.1 && lx[k] >= d0)) continue;
+      assert_abs(h[k], V * wt[k] / wsum / area, 1e-6 * V / n / area);
+      checked += wt[k] > 0;
+    }
+    assert_true(checked > (ridge ? 200 : 100));
+    free(wt);
+    free(lx);
+    free(ly);
+    free(col);
+    tv_contact_scratch_destroy(cs);
+    tv_force_scratch_destroy(fs);
+    tv_wheel_destroy(w);
+    tv_terrain_destroy(t);
+  }
+}
+
 /* tiles not at their cells' maximum: below it the footprint's pruning would miss ground; above
  * it a commit left a lowered cell's tile as it was, which a fresh build of the tiles would not */
 static int stale_tiles(const tvTerrain* t) {
@@ -1154,6 +1270,7 @@ int main(void) {
       cmocka_unit_test(batch_commit_equals_serial),
       cmocka_unit_test(bulldozed_tiles),
       cmocka_unit_test(tall_transport_ridge),
+      cmocka_unit_test(transport_cells_by_hand),
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(load_sums_by_hand),

@@ -718,6 +718,10 @@ typedef struct GeoLoops {
   /* the commit's pass over its columns without a tally (commit_columns') */
   void (*commit)(const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt,
                  double dA, double slip, int bulldozing, ColumnSums* out);
+  /* the cells that take slip transport (transport_base's) */
+  int (*transport)(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin, double d0,
+                   double d1, double hw, const int32_t* bb, const int32_t* box, double reach,
+                   double fall, int n, int32_t* dbox);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -1974,15 +1978,109 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
+/* cell (i, j) appended to the scratch's lists of transport cells at n with weight wt, dbox
+ * grown to it, unless it is one of the wheel's columns (1 in the marks over box); returns the
+ * new count */
+static inline __attribute__((always_inline)) int take_cell(tvForceScratch* s, const tvGrid* g,
+                                                           const int32_t* box, int32_t i,
+                                                           int32_t j, double wt, int n,
+                                                           int32_t* dbox) {
+  if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
+      s->mark[box_index(box, i, j)] == 1)
+    return n;
+  s->rim[n] = (int64_t)j * g->nx + i;
+  s->rimw[n] = wt;
+  if (i < dbox[0]) dbox[0] = i;
+  if (j < dbox[1]) dbox[1] = j;
+  if (i > dbox[2]) dbox[2] = i;
+  if (j > dbox[3]) dbox[3] = j;
+  return n + 1;
+}
+
+/* The cells over box bb that take slip transport, but the wheel's columns (take_cell), appended
+ * in order to the scratch's lists from n, dbox grown to them; returns the new count. With reach
+ * 0 the band's cells (lx from d0 to d1 behind the axle, as wide as the wheel), each of weight 1;
+ * otherwise its ridge's flanks' out to reach past it, u past it of weight 1 - u fall, those of a
+ * positive weight. */
+static int transport_base(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin,
+                          double d0, double d1, double hw, const int32_t* bb, const int32_t* box,
+                          double reach, double fall, int n, int32_t* dbox) {
+  // (the frame as locals: the stores to the cell lists could alias it otherwise)
+  const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
+  const double kx0 = kin->x[0], kx1 = kin->x[1], ky0 = kin->y[0], ky1 = kin->y[1];
+  const double sgn = kin->slip >= 0 ? -1.0 : 1.0;
+  const int flank = reach > 0;
+  for (int32_t j = bb[1]; j <= bb[3]; j++)
+    for (int32_t i = bb[0]; i <= bb[2]; i++) {
+      double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
+      double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
+      if (fabs(ly) > hw) continue;
+      double u = lx < d0 ? d0 - lx : lx > d1 ? lx - d1 : 0.0, wt = flank ? 1.0 - u * fall : 1.0;
+      if (flank ? !(u > 0.0 && u <= reach && wt > 0.0) : u != 0.0) continue;
+      n = take_cell(s, g, box, i, j, wt, n, dbox);
+    }
+  return n;
+}
+
+#ifdef TV_GEO_AVX2
+/* transport_base's tests four cells of a row at a time (each lane its cell's operations, the
+ * ordered compares as C's; the lanes past the row's end left out), the cells taken in order */
+__attribute__((target("avx2"))) static int transport_avx2(tvForceScratch* s, const tvGrid* g,
+                                                          const double* c, const Kin* kin,
+                                                          double d0, double d1, double hw,
+                                                          const int32_t* bb, const int32_t* box,
+                                                          double reach, double fall, int n,
+                                                          int32_t* dbox) {
+  const double gy0 = g->y0, cell = g->cell, cy = c[1], kx1 = kin->x[1], ky1 = kin->y[1];
+  const __m256d gx0 = _mm256_set1_pd(g->x0), vcell = _mm256_set1_pd(cell);
+  const __m256d cx = _mm256_set1_pd(c[0]), kx0 = _mm256_set1_pd(kin->x[0]);
+  const __m256d ky0 = _mm256_set1_pd(kin->y[0]), sgn = _mm256_set1_pd(kin->slip >= 0 ? -1.0 : 1.0);
+  const __m256d vd0 = _mm256_set1_pd(d0), vd1 = _mm256_set1_pd(d1), vhw = _mm256_set1_pd(hw);
+  const __m256d vreach = _mm256_set1_pd(reach), vfall = _mm256_set1_pd(fall);
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), sign = _mm256_set1_pd(-0.0);
+  const __m256d half = _mm256_setr_pd(0.5, 1.5, 2.5, 3.5);
+  const int flank = reach > 0;
+  for (int32_t j = bb[1]; j <= bb[3]; j++) {
+    double py = gy0 + (j + 0.5) * cell - cy;
+    const __m256d pyx = _mm256_set1_pd(py * kx1), pyy = _mm256_set1_pd(py * ky1);
+    for (int32_t i = bb[0]; i <= bb[2]; i += 4) {
+      __m256d ih = _mm256_add_pd(_mm256_set1_pd((double)i), half);
+      __m256d px = _mm256_sub_pd(_mm256_add_pd(gx0, _mm256_mul_pd(ih, vcell)), cx);
+      __m256d lx = _mm256_mul_pd(sgn, _mm256_add_pd(_mm256_mul_pd(px, kx0), pyx));
+      __m256d ly = _mm256_add_pd(_mm256_mul_pd(px, ky0), pyy);
+      __m256d wide = _mm256_cmp_pd(_mm256_andnot_pd(sign, ly), vhw, _CMP_GT_OQ);
+      __m256d lt = _mm256_cmp_pd(lx, vd0, _CMP_LT_OQ), gt = _mm256_cmp_pd(lx, vd1, _CMP_GT_OQ);
+      __m256d u = _mm256_blendv_pd(_mm256_and_pd(gt, _mm256_sub_pd(lx, vd1)),
+                                   _mm256_sub_pd(vd0, lx), lt);
+      __m256d wt = flank ? _mm256_sub_pd(one, _mm256_mul_pd(u, vfall)) : one;
+      __m256d ok = flank ? _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(u, zero, _CMP_GT_OQ),
+                                                       _mm256_cmp_pd(u, vreach, _CMP_LE_OQ)),
+                                         _mm256_cmp_pd(wt, zero, _CMP_GT_OQ))
+                         : _mm256_cmp_pd(u, zero, _CMP_EQ_OQ);
+      int take = _mm256_movemask_pd(_mm256_andnot_pd(wide, ok));
+      if (bb[2] - i < 3) take &= (1 << (bb[2] - i + 1)) - 1;
+      if (!take) continue;
+      double w[4];
+      _mm256_storeu_pd(w, wt);
+      for (; take; take &= take - 1) {
+        int e = __builtin_ctz((unsigned)take);
+        n = take_cell(s, g, box, i + e, j, w[e], n, dbox);
+      }
+    }
+  }
+  return n;
+}
+#endif
+
 static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base,
                                   tread_base,  extent_base,     slope_sums_base, box_base,
                                   sink_base,   sums_base,       dist_base,
-                                  commit_base};
+                                  commit_base, transport_base};
 #ifdef TV_GEO_AVX2
 static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2,
                                   tread_avx2,  extent_avx2,     slope_sums_avx2, box_avx2,
                                   sink_avx2,   sums_avx2,       dist_avx2,
-                                  commit_avx2};
+                                  commit_avx2, transport_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
@@ -2014,40 +2112,6 @@ static double ridge_slope(const tvForceScratch* s) {
     if (!soil->rigid) return 0.8 * tan(soil->repose);
   }
   return 0.0;
-}
-
-/* The cells over box bb that take slip transport, but the wheel's columns (1 in the marks over
- * box), appended in order to the scratch's lists from n, dbox grown to them; returns the new
- * count. With reach 0 the band's cells (lx from d0 to d1 behind the axle, as wide as the
- * wheel), each of weight 1; otherwise its ridge's flanks' out to reach past it, u past it of
- * weight 1 - u fall, those of a positive weight. */
-static int transport_cells(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin,
-                           double d0, double d1, double hw, const int32_t* bb, const int32_t* box,
-                           double reach, double fall, int n, int32_t* dbox) {
-  // (the frame as locals: the stores to the cell lists could alias it otherwise)
-  const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
-  const double kx0 = kin->x[0], kx1 = kin->x[1], ky0 = kin->y[0], ky1 = kin->y[1];
-  const double sgn = kin->slip >= 0 ? -1.0 : 1.0;
-  const int flank = reach > 0;
-  for (int32_t j = bb[1]; j <= bb[3]; j++)
-    for (int32_t i = bb[0]; i <= bb[2]; i++) {
-      double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
-      double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
-      if (fabs(ly) > hw) continue;
-      double u = lx < d0 ? d0 - lx : lx > d1 ? lx - d1 : 0.0, wt = flank ? 1.0 - u * fall : 1.0;
-      if (flank ? !(u > 0.0 && u <= reach && wt > 0.0) : u != 0.0) continue;
-      if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
-          s->mark[box_index(box, i, j)] == 1)
-        continue;
-      s->rim[n] = (int64_t)j * g->nx + i;
-      s->rimw[n] = wt;
-      n++;
-      if (i < dbox[0]) dbox[0] = i;
-      if (j < dbox[1]) dbox[1] = j;
-      if (i > dbox[2]) dbox[2] = i;
-      if (j > dbox[3]) dbox[3] = j;
-    }
-  return n;
 }
 
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
@@ -2202,7 +2266,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu",
                             need);
       int32_t dbox[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
-      int n = transport_cells(s, g, c, &kin, d0, d1, hw, bb, box, 0.0, 0.0, 0, dbox);
+      int n = geo_loops()->transport(s, g, c, &kin, d0, d1, hw, bb, box, 0.0, 0.0, 0, dbox);
       // a deposit taller than a cell's step at the ridge's slope is laid as a ridge across the
       // track: flat on the band at height H, its flanks falling at the slope on either side, H
       // from the cross-section that holds it, V / 2hw = H D + H^2 / slope (D the band's area
@@ -2219,7 +2283,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
             grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
           return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu",
                               need);
-        n = transport_cells(s, g, c, &kin, d0, d1, hw, fb, box, reach, slope / H, n, dbox);
+        n = geo_loops()->transport(s, g, c, &kin, d0, d1, hw, fb, box, reach, slope / H, n, dbox);
       }
       if (n == 0) {
         // no room behind (the bin's edge): the rim then takes it
