@@ -1842,49 +1842,54 @@ static void commit_base(const tvForceScratch* s, const SoilLayers* L, uint32_t s
 }
 
 #ifdef TV_GEO_AVX2
+/* the columns' arrays commit_four reads, as locals (its stores could alias the scratch's
+ * pointers otherwise), and the shear's step constants */
+typedef struct FourCols {
+  const size_t* idx;
+  const double *pr, *np, *ny, *vx, *vy;
+} FourCols;
+
 /* commit_column without a tally for the four columns from q at once, where their cells are four
  * in a row and all four are pressed (returns 0, having done nothing, otherwise): each lane
- * column_commit's operations, the sums added column by column */
+ * column_commit's operations, the sums added column by column. now: step + 1 in each lane;
+ * last: step, kept: all ones but at step 0 (no shear is kept from before the first). */
 __attribute__((target("avx2"), always_inline)) static inline int commit_four(
-    const tvForceScratch* s, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
-    uint32_t* mark, uint32_t step, double dt, double dA, const CommitSoil* cs, int bulldozing,
-    tvSoilBalance* sb, double* displaced, double* transported) {
-  const ColGeo* geo = &s->geo;
-  const size_t* idx = s->col.idx + q;
+    FourCols fc, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
+    uint32_t* mark, __m128i now, __m128i last, __m128i kept, __m256d dtv, __m256d area,
+    __m256d share, __m256d bulldoze, int bulldozing, tvSoilBalance* sb, double* displaced,
+    double* transported) {
+  const size_t* idx = fc.idx + q;
   size_t k = idx[0];
   __m256i row = _mm256_add_epi64(_mm256_set1_epi64x((long long)k), _mm256_setr_epi64x(0, 1, 2, 3));
   __m256i same = _mm256_cmpeq_epi64(_mm256_loadu_si256((const __m256i*)(const void*)idx), row);
-  __m256d pr = _mm256_loadu_pd(geo->pr + q);
+  __m256d pr = _mm256_loadu_pd(fc.pr + q);
   if (_mm256_movemask_epi8(same) != -1 ||
       _mm256_movemask_pd(_mm256_cmp_pd(pr, _mm256_setzero_pd(), _CMP_GT_OQ)) != 15)
     return 0;
-  __m256d np = _mm256_loadu_pd(geo->np + q), ny = _mm256_loadu_pd(geo->ny + q);
+  __m256d np = _mm256_loadu_pd(fc.np + q), ny = _mm256_loadu_pd(fc.ny + q);
   __m256d dp = _mm256_sub_pd(np, _mm256_cvtps_pd(_mm_loadu_ps(plastic + k)));
   // the shear: left alone where already this step's, from the last step's (not at step 0)
   // or else from +0 (0.0f + x, as the column's code adds it)
   __m128i m = _mm_loadu_si128((const __m128i*)(void*)(mark + k));
-  __m128i now = _mm_set1_epi32((int)(step + 1));
   __m128 done = _mm_castsi128_ps(_mm_cmpeq_epi32(m, now));
-  __m128 keep = step == 0 ? _mm_setzero_ps()
-                          : _mm_castsi128_ps(_mm_cmpeq_epi32(m, _mm_set1_epi32((int)step)));
-  __m256d dtv = _mm256_set1_pd(dt);
-  __m128 fx = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(geo->vt[0] + q), dtv));
-  __m128 fy = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(geo->vt[1] + q), dtv));
+  __m128 keep = _mm_castsi128_ps(_mm_and_si128(_mm_cmpeq_epi32(m, last), kept));
+  __m128 fx = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(fc.vx + q), dtv));
+  __m128 fy = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(fc.vy + q), dtv));
   __m128 jxo = _mm_loadu_ps(jx + k), jyo = _mm_loadu_ps(jy + k);
   _mm_storeu_ps(jx + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jxo), fx), jxo, done));
   _mm_storeu_ps(jy + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jyo), fy), jyo, done));
   _mm_storeu_si128((__m128i*)(void*)(mark + k), _mm_blendv_epi8(now, m, _mm_castps_si128(done)));
-  __m256d moved = _mm256_mul_pd(dp, _mm256_set1_pd(cs->slip_share));
+  __m256d moved = _mm256_mul_pd(dp, share);
   __m256d hk = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(h + k)), dp);
   _mm_storeu_ps(h + k, _mm256_cvtpd_ps(hk));
   _mm_storeu_ps(plastic + k, _mm256_cvtpd_ps(np));
   _mm_storeu_ps(yield + k, _mm256_cvtpd_ps(ny));
-  __m256d area = _mm256_set1_pd(dA), rest = _mm256_sub_pd(dp, moved);
+  __m256d rest = _mm256_sub_pd(dp, moved);
   double tr[4], tt[4], tc[4], td[4];
   _mm256_storeu_pd(tr, _mm256_mul_pd(dp, area));
   _mm256_storeu_pd(tt, _mm256_mul_pd(moved, area));
   if (bulldozing) {
-    __m256d pushed = _mm256_mul_pd(_mm256_set1_pd(cs->bulldoze), rest);
+    __m256d pushed = _mm256_mul_pd(bulldoze, rest);
     _mm256_storeu_pd(tc, _mm256_mul_pd(_mm256_sub_pd(rest, pushed), area));
     _mm256_storeu_pd(td, _mm256_mul_pd(pushed, area));
   } else {
@@ -1908,13 +1913,19 @@ __attribute__((target("avx2"), always_inline)) static inline void commit_lanes(
   uint32_t* mark = L->mark;
   tvSoilBalance sb = out->b;
   double displaced = out->displaced, transported = out->transported;
+  const FourCols fc = {s->col.idx, s->geo.pr, s->geo.np, s->geo.ny, s->geo.vt[0], s->geo.vt[1]};
+  const __m128i now = _mm_set1_epi32((int)(step + 1)), last = _mm_set1_epi32((int)step);
+  const __m128i kept = _mm_set1_epi32(step == 0 ? 0 : -1);
+  const __m256d dtv = _mm256_set1_pd(dt), area = _mm256_set1_pd(dA);
   for (size_t r = 0; r < s->nrun; r++) {
     if (s->set[r].soil->rigid) continue;
     const CommitSoil cs = commit_soil(s, r, slip);
+    const __m256d share = _mm256_set1_pd(cs.slip_share), bulldoze = _mm256_set1_pd(cs.bulldoze);
     const size_t q1 = s->run[r + 1];
     for (size_t q = s->run[r]; q < q1;) {
-      if (q + 4 <= q1 && commit_four(s, q, h, plastic, yield, jx, jy, mark, step, dt, dA, &cs,
-                                     bulldozing, &sb, &displaced, &transported)) {
+      if (q + 4 <= q1 && commit_four(fc, q, h, plastic, yield, jx, jy, mark, now, last, kept, dtv,
+                                     area, share, bulldoze, bulldozing, &sb, &displaced,
+                                     &transported)) {
         q += 4;
         continue;
       }
