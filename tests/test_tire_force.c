@@ -470,6 +470,78 @@ static void transport_cells_by_hand(void** state) {
   }
 }
 
+/* A rolling wheel's bulldozed soil against its cells written out here: each of its columns'
+ * cells lowered by its own plastic sinkage and nothing more (held), the soil pushed aside
+ * shared evenly over the rim (the cells beside a column's, not one, but those behind the axle
+ * within the wheel's width), nothing elsewhere; in sand that keeps any step (no slides), at
+ * yaws all round */
+static void bulldozed_rim_by_hand(void** state) {
+  (void)state;
+  const double yaws[] = {0.0, 0.4, 2.0, -1.1, 0.5 * TV_PI};
+  for (int v = 0; v < 5; v++) {
+    Setup s;
+    setup(&s, "dry_sand", 0.0);
+    s.tab.soil[0].repose = 89.0 * TV_PI / 180;
+    tvPose p = tv_pose_from_euler(0.0011, 0.0007, 0.112, 0, 0, yaws[v]);
+    double M[9];
+    tv_quat_to_mat(p.quat, M);
+    double ax = M[1], ay = M[4], len = sqrt(ax * ax + ay * ay);
+    double hx = ay / len, hy = -ax / len;
+    tvWheelMotion mo;
+    memset(&mo, 0, sizeof mo);
+    mo.vel[0] = 0.05 * hx, mo.vel[1] = 0.05 * hy;
+    mo.omega[0] = 0.4 * ax / len, mo.omega[1] = 0.4 * ay / len;
+    tvForceParams fp = tv_force_params_default();
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvVolumeMetrics m;
+    tvError err;
+    assert_int_equal(tv_contact_query(s.t, s.w, &p, &o, s.cs, &m, &err), TV_OK);
+    size_t nc;
+    const tvContactColumn* c = tv_contact_columns(s.cs, &nc);
+    tvWrench wr;
+    assert_int_equal(tv_wheel_wrench(s.t, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, s.fs, &wr, &err),
+                     TV_OK);
+    const tvGrid* g = tv_terrain_grid(s.t);
+    size_t nk = (size_t)g->nx * (size_t)g->ny;
+    uint8_t* col = calloc(nk, 1);
+    for (size_t q = 0; q < nc; q++) col[(size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i] = 1;
+    tvSoilBalance bal;
+    memset(&bal, 0, sizeof bal);
+    assert_int_equal(tv_wheel_commit(s.t, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, 0.01, 1, s.fs, &bal,
+                                     &err),
+                     TV_OK);
+    assert_true(bal.transported == 0 && bal.deposited > 0);
+    // the rim's cells
+    uint8_t* rim = calloc(nk, 1);
+    int nrim = 0;
+    for (int32_t j = 1; j + 1 < g->ny; j++)
+      for (int32_t i = 1; i + 1 < g->nx; i++) {
+        size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
+        if (col[k] || !(col[k - 1] || col[k + 1] || col[k - g->nx] || col[k + g->nx])) continue;
+        double px = g->x0 + (i + 0.5) * g->cell - p.pos[0], py = g->y0 + (j + 0.5) * g->cell - p.pos[1];
+        double lx = px * hx + py * hy, ly = -px * hy + py * hx;
+        if (lx < 0 && fabs(ly) <= 0.08) continue;
+        assert_true(fabs(fabs(ly) - 0.08) > 1e-9 && fabs(lx) > 1e-9);
+        rim[k] = 1;
+        nrim++;
+      }
+    assert_true(nrim > 50);
+    const float* h = tv_terrain_heights_const(s.t);
+    const float* pl = tv_terrain_layer_const(s.t, "plastic_sinkage", NULL);
+    double share = bal.deposited / nrim / (g->cell * g->cell);
+    for (size_t k = 0; k < nk; k++) {
+      if (col[k])
+        assert_true(h[k] == -pl[k]);
+      else
+        assert_abs(h[k], rim[k] ? share : 0.0, 1e-6 * share);
+    }
+    free(rim);
+    free(col);
+    teardown_setup(&s);
+  }
+}
+
 /* tiles not at their cells' maximum: below it the footprint's pruning would miss ground; above
  * it a commit left a lowered cell's tile as it was, which a fresh build of the tiles would not */
 static int stale_tiles(const tvTerrain* t) {
@@ -1271,6 +1343,7 @@ int main(void) {
       cmocka_unit_test(bulldozed_tiles),
       cmocka_unit_test(tall_transport_ridge),
       cmocka_unit_test(transport_cells_by_hand),
+      cmocka_unit_test(bulldozed_rim_by_hand),
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(load_sums_by_hand),

@@ -722,6 +722,8 @@ typedef struct GeoLoops {
   int (*transport)(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin, double d0,
                    double d1, double hw, const int32_t* bb, const int32_t* box, double reach,
                    double fall, int n, int32_t* dbox);
+  /* the columns' cells marked in the commit's marks over a box (marks_lanes') */
+  void (*marks)(const tvContactColumn* cols, size_t n, const int32_t* box, uint8_t* mk);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -1989,6 +1991,39 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
+/* a 1 in the marks over box (a byte a cell, row by row) on each column's cell, from column q
+ * (the box's cells counted in int32: the caller checks) */
+static inline void marks_lanes(const tvContactColumn* cols, size_t q, size_t n, const int32_t* box,
+                               uint8_t* mk) {
+  const int32_t i0 = box[0], j0 = box[1], bw = box[2] - box[0] + 1;
+  for (; q < n; q++) mk[(cols[q].j - j0) * bw + (cols[q].i - i0)] = 1;
+}
+
+#ifdef TV_GEO_AVX2
+/* marks_lanes' places four columns at a time (gathered i and j), set one by one */
+__attribute__((target("avx2"))) static void marks_avx2(const tvContactColumn* cols, size_t n,
+                                                       const int32_t* box, uint8_t* mk) {
+  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15);
+  const __m128i i0 = _mm_set1_epi32(box[0]), j0 = _mm_set1_epi32(box[1]);
+  const __m128i bw = _mm_set1_epi32(box[2] - box[0] + 1);
+  size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    const int* w = (const int*)(const void*)&cols[q];
+    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
+    __m128i at = _mm_add_epi32(_mm_mullo_epi32(_mm_sub_epi32(j, j0), bw), _mm_sub_epi32(i, i0));
+    mk[_mm_cvtsi128_si32(at)] = 1;
+    mk[_mm_extract_epi32(at, 1)] = 1;
+    mk[_mm_extract_epi32(at, 2)] = 1;
+    mk[_mm_extract_epi32(at, 3)] = 1;
+  }
+  marks_lanes(cols, q, n, box, mk);
+}
+#endif
+
+static void marks_base(const tvContactColumn* cols, size_t n, const int32_t* box, uint8_t* mk) {
+  marks_lanes(cols, 0, n, box, mk);
+}
+
 /* cell (i, j) appended to the scratch's lists of transport cells at n with weight wt, dbox
  * grown to it, unless it is one of the wheel's columns (1 in the marks over box); returns the
  * new count */
@@ -2086,12 +2121,12 @@ __attribute__((target("avx2"))) static int transport_avx2(tvForceScratch* s, con
 static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base,
                                   tread_base,  extent_base,     slope_sums_base, box_base,
                                   sink_base,   sums_base,       dist_base,
-                                  commit_base, transport_base};
+                                  commit_base, transport_base,  marks_base};
 #ifdef TV_GEO_AVX2
 static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2,
                                   tread_avx2,  extent_avx2,     slope_sums_avx2, box_avx2,
                                   sink_avx2,   sums_avx2,       dist_avx2,
-                                  commit_avx2, transport_avx2};
+                                  commit_avx2, transport_avx2,  marks_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
@@ -2216,12 +2251,16 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         grow((void**)&s->rimw, &s->rimw_cap, nb, sizeof(double)))
       return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
     memset(s->mark, 0, nb);
-    // (the box and the mask as locals: the byte stores could alias them otherwise)
-    uint8_t* mk = s->mark;
-    const size_t bw = (size_t)(box[2] - box[0] + 1);
-    // (the box's corner taken off once: unsigned sums wrap back into the box)
-    const size_t corner = (size_t)box[1] * bw + (size_t)box[0];
-    for (size_t q = 0; q < ncols; q++) mk[(size_t)cols[q].j * bw + (size_t)cols[q].i - corner] = 1;
+    // the columns' cells (in the lanes, the box's cells counted in int32)
+    if (nb <= INT32_MAX) {
+      geo_loops()->marks(cols, ncols, box, s->mark);
+    } else {
+      // (the box and the mask as locals: the byte stores could alias them otherwise; the box's
+      // corner taken off once: unsigned sums wrap back into the box)
+      uint8_t* mk = s->mark;
+      const size_t bw = (size_t)(box[2] - box[0] + 1), corner = (size_t)box[1] * bw + (size_t)box[0];
+      for (size_t q = 0; q < ncols; q++) mk[(size_t)cols[q].j * bw + (size_t)cols[q].i - corner] = 1;
+    }
     // what the deposits and their slides change, for the tiles (box stays the marks' frame)
     for (int e = 0; e < 4; e++) changed[e] = box[e];
     // (the rim, 2, only where a deposit goes there)
