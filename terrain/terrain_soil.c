@@ -463,9 +463,9 @@ __attribute__((always_inline)) static inline int visit_open(float* hp, uint8_t* 
                                                             const ptrdiff_t* dh,
                                                             const ptrdiff_t* dm,
                                                             const SlideSoil* ss, double calm,
-                                                            int edge) {
+                                                            int edge, int tested) {
   float hk = hp[0];
-  if (!edge) {
+  if (!edge && !tested) {
     float lo = hp[dh[0]];
     for (int e = 1; e < 4; e++) lo = hp[dh[e]] < lo ? hp[dh[e]] : lo;
     if ((double)hk - (double)lo <= calm) {
@@ -555,23 +555,64 @@ static inline uint32_t pass_over(const uint8_t* sr, uint32_t o) {
 #endif
 }
 
+#if defined(__SSE2__) && defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+#include <emmintrin.h>
+#define CALM_FOUR 1
+/* visit_open's first test for the four cells from hp at once (their states from sc, the first
+ * open; not on the grid's first or last row): the open ones that pass it before the first that
+ * does not are settled, as their visits one by one would leave them (they change no height).
+ * Returns that first one's offset, 4 when there is none. (min_ps keeps its second operand on
+ * NaN and ties, as the visit's compare does; the steps compared in double as there; the open
+ * states' low bits, a bit a cell, read lowest byte first.) */
+static inline uint32_t calm_four(const float* hp, uint8_t* sc, ptrdiff_t nx, double calm) {
+  __m128 hk = _mm_loadu_ps(hp);
+  __m128 lo = _mm_min_ps(_mm_loadu_ps(hp - 1), _mm_loadu_ps(hp + 1));
+  lo = _mm_min_ps(_mm_loadu_ps(hp + nx), lo);
+  lo = _mm_min_ps(_mm_loadu_ps(hp - nx), lo);
+  __m128d c = _mm_set1_pd(calm);
+  __m128d d01 = _mm_sub_pd(_mm_cvtps_pd(hk), _mm_cvtps_pd(lo));
+  __m128d d23 = _mm_sub_pd(_mm_cvtps_pd(_mm_movehl_ps(hk, hk)), _mm_cvtps_pd(_mm_movehl_ps(lo, lo)));
+  int quiet = _mm_movemask_pd(_mm_cmple_pd(d01, c)) | _mm_movemask_pd(_mm_cmple_pd(d23, c)) << 2;
+  uint32_t w;
+  memcpy(&w, sc, sizeof w);
+  uint32_t x = w & 0x01010101u;
+  int give = (int)((x | x >> 7 | x >> 14 | x >> 21) & 15u) & ~quiet;
+  uint32_t e = give ? (uint32_t)__builtin_ctz((unsigned)give) : 4;
+  w &= ~(e == 4 ? 0x01010101u : 0x01010101u & ((1u << (8 * e)) - 1));
+  memcpy(sc, &w, sizeof w);
+  return e;
+}
+#endif
+
 /* One row's visits in a sweep with the work mask: the open cells of the span a0 to a1 (mask
  * offsets; its states sr, its heights hr and soil ids ir at offset 0), in order (a cell a visit
- * opens ahead of the next is visited too); *xlo, *xhi grown to the takers' columns. Returns
- * the neighbours that took, a bit each, over the row. */
+ * opens ahead of the next is visited too); *xlo, *xhi grown to the takers' columns; first: the
+ * deposit's first sweep. Returns the neighbours that took, a bit each, over the row. */
 __attribute__((always_inline)) static inline int sweep_row(float* hr, uint8_t* sr,
                                                            const uint8_t* ir, uint32_t a0,
                                                            uint32_t a1, const ptrdiff_t* dh,
                                                            const ptrdiff_t* dm,
                                                            const SlideSoil* ss, double calm,
-                                                           int32_t* xlo, int32_t* xhi, int edge) {
+                                                           int32_t* xlo, int32_t* xhi, int edge,
+                                                           int first) {
   int row_took = 0;
   for (uint32_t o = a0; o <= a1;) {
     if (sr[o] != MASK_OPEN) {
       o += pass_over(sr, o);
       continue;
     }
-    int took = visit_open(hr + o, sr + o, ir ? ir + o : NULL, dh, dm, ss, calm, edge);
+    int tested = 0;
+#ifdef CALM_FOUR
+    // the first sweep, where most cells are open: four cells' first tests at once, up to the
+    // first that fails it (visited without it)
+    if (!edge && first && o + 3 <= a1) {
+      uint32_t e = calm_four(hr + o, sr + o, dh[2], calm);
+      o += e;
+      if (e == 4) continue;
+      tested = 1;
+    }
+#endif
+    int took = visit_open(hr + o, sr + o, ir ? ir + o : NULL, dh, dm, ss, calm, edge, tested);
     int32_t x = (int32_t)o++;
     if (!took) continue;
     row_took |= took;
@@ -587,10 +628,10 @@ __attribute__((always_inline)) static inline int sweep_row(float* hr, uint8_t* s
 }
 
 /* One sweep's visits with the work mask, rows b0 to b1: the cells of the span that it leaves
- * open, in order. Returns whether any gave. */
+ * open, in order (first: the deposit's first sweep). Returns whether any gave. */
 __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const uint8_t* ids,
                                                               SweepSpan sp, int32_t b0,
-                                                              int32_t b1) {
+                                                              int32_t b1, int first) {
   const SlideMask* mk = sl->mk;
   const SlideSoil* ss = &sl->ss;
   ptrdiff_t nx = sl->nx, rw = (ptrdiff_t)mk->row;
@@ -614,8 +655,8 @@ __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const 
     float* hr = sl->h + row;
     const uint8_t* ir = ids ? ids + row : NULL;
     int row_took = j > 0 && j < last
-                       ? sweep_row(hr, sr, ir, a0, a1, dh, dm, ss, calm, &xlo, &xhi, 0)
-                       : sweep_row(hr, sr, ir, a0, a1, dh, dm, ss, calm, &xlo, &xhi, 1);
+                       ? sweep_row(hr, sr, ir, a0, a1, dh, dm, ss, calm, &xlo, &xhi, 0, first)
+                       : sweep_row(hr, sr, ir, a0, a1, dh, dm, ss, calm, &xlo, &xhi, 1, 0);
     if (!row_took) continue;
     fl[-1] = fl[0] = fl[1] = 1;
     moved = 1;
@@ -721,10 +762,13 @@ double tv_soil_deposit(tvTerrain* t, const tvSoilTable* tab, const int64_t* cell
     // columns whose cells may be open, every row then flagged again
     if (sl.mk && (a0 != was[0] || a1 != was[1])) memset(sl.mk->open, 1, sl.mk->rows);
     was[0] = a0, was[1] = a1;
-    // (the masked sweep made twice: with the soil ids, and for a terrain without them)
+    // (the masked sweep made four times: with the soil ids and for a terrain without them, the
+    // first sweep and the others)
     int moved = !sl.mk ? sweep(&sl, sp, b0, b1)
-                : ids  ? sweep_masked(&sl, ids, sp, b0, b1)
-                       : sweep_masked(&sl, NULL, sp, b0, b1);
+                : s == 0 && ids ? sweep_masked(&sl, ids, sp, b0, b1, 1)
+                : s == 0        ? sweep_masked(&sl, NULL, sp, b0, b1, 1)
+                : ids           ? sweep_masked(&sl, ids, sp, b0, b1, 0)
+                                : sweep_masked(&sl, NULL, sp, b0, b1, 0);
     if (!moved) break;
   }
   memcpy(box, sl.box, sizeof sl.box);
