@@ -672,6 +672,28 @@ __attribute__((always_inline)) static inline int sweep_masked(Slides* sl, const 
   return moved;
 }
 
+/* the states of n cells from their held marks: fixed where 1, open elsewhere; eight at a time
+ * where there are eight (a word's bytes equal to 1 found exactly, no carry crossing a byte; the
+ * last eight overlapping the ones before) */
+_Static_assert(MASK_FIXED == MASK_OPEN + 1, "held_states adds 1 to the open state");
+static void held_states(uint8_t* sr, const uint8_t* hrow, size_t n) {
+  const uint64_t ones = 0x0101010101010101ull, low7 = 0x7f7f7f7f7f7f7f7full;
+  if (n < 8) {
+    for (size_t e = 0; e < n; e++) sr[e] = hrow[e] == 1 ? MASK_FIXED : MASK_OPEN;
+    return;
+  }
+  for (size_t e = 0;; e += 8) {
+    if (e + 8 > n) e = n - 8;
+    uint64_t x;
+    memcpy(&x, hrow + e, sizeof x);
+    x ^= ones;
+    uint64_t zero = ~(((x & low7) + low7) | x) & ~low7;
+    uint64_t st = MASK_OPEN * ones + (zero >> 7);
+    memcpy(sr + e, &st, sizeof st);
+    if (e + 8 == n) break;
+  }
+}
+
 /* the work mask over region rg in the caller's work bytes: every cell open but the held ones,
  * fixed from the start, as is the ring around */
 static void mask_init(SlideMask* mk, uint8_t* work, const int32_t* rg, const uint8_t* held,
@@ -694,10 +716,11 @@ static void mask_init(SlideMask* mk, uint8_t* work, const int32_t* rg, const uin
   int32_t i0 = hb[0] > rg[0] ? hb[0] : rg[0], i1 = hb[2] < rg[2] ? hb[2] : rg[2];
   int32_t j0 = hb[1] > rg[1] ? hb[1] : rg[1], j1 = hb[3] < rg[3] ? hb[3] : rg[3];
   size_t hw = (size_t)(hb[2] - hb[0] + 1);
+  if (i1 < i0) return;
   for (int32_t j = j0; j <= j1; j++) {
     const uint8_t* hrow = held + (size_t)(j - hb[1]) * hw + (i0 - hb[0]);
     uint8_t* sr = work + (size_t)(j - rg[1] + 1) * r + 1 + (i0 - rg[0]);
-    for (int32_t e = 0; e <= i1 - i0; e++) sr[e] = hrow[e] == 1 ? MASK_FIXED : MASK_OPEN;
+    held_states(sr, hrow, (size_t)(i1 - i0 + 1));
   }
 }
 
