@@ -1858,8 +1858,7 @@ typedef struct FourCols {
 __attribute__((target("avx2"), always_inline)) static inline int commit_four(
     FourCols fc, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
     uint32_t* mark, __m128i now, __m128i last, __m128i kept, __m256d dtv, __m256d area,
-    __m256d share, __m256d bulldoze, int bulldozing, tvSoilBalance* sb, double* displaced,
-    double* transported) {
+    __m256d share, __m256d bulldoze, int bulldozing, __m256d* sums, int64_t* columns) {
   const size_t* idx = fc.idx + q;
   size_t k = idx[0];
   __m256i row = _mm256_add_epi64(_mm256_set1_epi64x((long long)k), _mm256_setr_epi64x(0, 1, 2, 3));
@@ -1886,24 +1885,25 @@ __attribute__((target("avx2"), always_inline)) static inline int commit_four(
   _mm_storeu_ps(h + k, _mm256_cvtpd_ps(hk));
   _mm_storeu_ps(plastic + k, _mm256_cvtpd_ps(np));
   _mm_storeu_ps(yield + k, _mm256_cvtpd_ps(ny));
-  __m256d rest = _mm256_sub_pd(dp, moved);
-  double tr[4], tt[4], tc[4], td[4];
-  _mm256_storeu_pd(tr, _mm256_mul_pd(dp, area));
-  _mm256_storeu_pd(tt, _mm256_mul_pd(moved, area));
+  // the terms of the sums (removed, transported, compacted, displaced: +0 without bulldozing,
+  // which leaves the sum from +0 as it is), turned column by column and added in order
+  __m256d rest = _mm256_sub_pd(dp, moved), tr = _mm256_mul_pd(dp, area);
+  __m256d tt = _mm256_mul_pd(moved, area), tc, td = _mm256_setzero_pd();
   if (bulldozing) {
     __m256d pushed = _mm256_mul_pd(bulldoze, rest);
-    _mm256_storeu_pd(tc, _mm256_mul_pd(_mm256_sub_pd(rest, pushed), area));
-    _mm256_storeu_pd(td, _mm256_mul_pd(pushed, area));
+    tc = _mm256_mul_pd(_mm256_sub_pd(rest, pushed), area);
+    td = _mm256_mul_pd(pushed, area);
   } else {
-    _mm256_storeu_pd(tc, _mm256_mul_pd(rest, area));
+    tc = _mm256_mul_pd(rest, area);
   }
-  for (int e = 0; e < 4; e++) {
-    sb->removed += tr[e];
-    *transported += tt[e];
-    sb->compacted += tc[e];
-    if (bulldozing) *displaced += td[e];
-  }
-  sb->columns += 4;
+  __m256d a = _mm256_unpacklo_pd(tr, tt), b = _mm256_unpackhi_pd(tr, tt);
+  __m256d c = _mm256_unpacklo_pd(tc, td), d = _mm256_unpackhi_pd(tc, td);
+  __m256d acc = *sums;
+  acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(a, c, 0x20));
+  acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(b, d, 0x20));
+  acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(a, c, 0x31));
+  *sums = _mm256_add_pd(acc, _mm256_permute2f128_pd(b, d, 0x31));
+  *columns += 4;
   return 1;
 }
 
@@ -1924,16 +1924,24 @@ __attribute__((target("avx2"), always_inline)) static inline void commit_lanes(
     const CommitSoil cs = commit_soil(s, r, slip);
     const __m256d share = _mm256_set1_pd(cs.slip_share), bulldoze = _mm256_set1_pd(cs.bulldoze);
     const size_t q1 = s->run[r + 1];
+    // (the sums in lanes over the four-column steps, in the scalars over a column's)
+    __m256d sums = _mm256_setr_pd(sb.removed, transported, sb.compacted, displaced);
     for (size_t q = s->run[r]; q < q1;) {
       if (q + 4 <= q1 && commit_four(fc, q, h, plastic, yield, jx, jy, mark, now, last, kept, dtv,
-                                     area, share, bulldoze, bulldozing, &sb, &displaced,
-                                     &transported)) {
+                                     area, share, bulldoze, bulldozing, &sums, &sb.columns)) {
         q += 4;
         continue;
       }
+      double v[4];
+      _mm256_storeu_pd(v, sums);
+      sb.removed = v[0], transported = v[1], sb.compacted = v[2], displaced = v[3];
       commit_column(s, q++, h, plastic, yield, jx, jy, mark, step, dt, dA, &cs, bulldozing, 0, &sb,
                     &displaced, &transported);
+      sums = _mm256_setr_pd(sb.removed, transported, sb.compacted, displaced);
     }
+    double v[4];
+    _mm256_storeu_pd(v, sums);
+    sb.removed = v[0], transported = v[1], sb.compacted = v[2], displaced = v[3];
   }
   out->b = sb;
   out->displaced = displaced;
