@@ -195,7 +195,8 @@ static void references(void** state) {
 }
 
 /* a step of six wheels, two of them close enough to share soil: the batch commit on one and
- * two threads leaves the bytes the commits one after another leave */
+ * two threads, with a balance and without (its work terms then left out, its bands those its
+ * reaches found), leaves the bytes the commits one after another leave */
 static void batch_commit_equals_serial(void** state) {
   (void)state;
   tvError err;
@@ -209,10 +210,11 @@ static void batch_commit_equals_serial(void** state) {
   assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
   tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   const double xy[6][2] = {{-1, -1}, {-0.9, -0.95}, {0, 0}, {1, 1}, {-1, 1}, {1, -1}};
-  tvTerrain* t[3];
-  tvSoilBalance bal[3];
+  // (runs: serial, the batch on 1 and 2 threads, and on 1 and 2 threads without a balance)
+  tvTerrain* t[5];
+  tvSoilBalance bal[5];
   memset(bal, 0, sizeof bal);
-  for (int run = 0; run < 3; run++) {
+  for (int run = 0; run < 5; run++) {
     t[run] = tv_terrain_clone(base, &err);
     tvContactScratch* cs[6];
     tvForceScratch* fs[6];
@@ -255,7 +257,8 @@ static void batch_commit_equals_serial(void** state) {
                            TV_OK);
       } else {
         assert_int_equal(tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp,
-                                               0.05, 1, fs, &bal[run], run, &err),
+                                               0.05, 1, fs, run < 3 ? &bal[run] : NULL,
+                                               run < 3 ? run : run - 2, &err),
                          TV_OK);
       }
       tv_soil_step_end(t[run]);
@@ -269,15 +272,15 @@ static void batch_commit_equals_serial(void** state) {
   size_t cells = (size_t)g.nx * (size_t)g.ny;
   const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
                           "shear_x", "shear_y",         "shear_step"};
-  for (int run = 1; run < 3; run++) {
+  for (int run = 1; run < 5; run++) {
     for (int l = 0; l < 6; l++)
       assert_memory_equal(tv_terrain_layer_const(t[0], layers[l], NULL),
                           tv_terrain_layer_const(t[run], layers[l], NULL), cells * 4);
-    assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
+    if (run < 3) assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
     assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) ==
                 tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
   }
-  for (int run = 0; run < 3; run++) tv_terrain_destroy(t[run]);
+  for (int run = 0; run < 5; run++) tv_terrain_destroy(t[run]);
   tv_terrain_destroy(base);
   tv_wheel_destroy(w);
 }

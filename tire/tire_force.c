@@ -2175,7 +2175,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
                       const tvWheelMotion* mo, const tvVolumeMetrics* m,
                       const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
                       double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal, int shared,
-                      int* touched, tvError* err) {
+                      const double* band, int* touched, tvError* err) {
   tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
   *touched = 0;
   if (!(dt >= 0) || !isfinite(dt))
@@ -2305,7 +2305,10 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     // braking), where the tread clears it (band_extent)
     if (transported > 0) {
       double d[3];
-      band_extent(g, h0, w, cols, ncols, d);
+      if (band)
+        memcpy(d, band, sizeof d);
+      else
+        band_extent(g, h0, w, cols, ncols, d);
       double d0 = d[0], d1 = d[1];
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
@@ -2390,18 +2393,20 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
                     size_t ncols, const tvForceParams* fp, double dt, int bulldozing,
                     tvForceScratch* s, tvSoilBalance* bal, tvError* err) {
   int touched;
-  return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, &touched,
-                    err);
+  return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, NULL,
+                    &touched, err);
 }
 
 /* The tiles a commit can read or write: its columns, their rim, the band behind (or ahead of)
  * the wheel that takes slip transport (from the contact frame the commit itself will find),
  * and how far slides carry soil from those (two cells a sweep, eight sweeps), with the tile
- * refresh around them. tb: first and last tile in x, y; 0 when the commit writes nothing. */
+ * refresh around them. tb: first and last tile in x, y; d: the band (band_extent's, which the
+ * commit takes as it is: nothing a commit writes changes it); 0 when the commit writes nothing
+ * (tb and d then unset). */
 static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
                         const tvWheelMotion* mo, const tvVolumeMetrics* m,
                         const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
-                        const tvForceScratch* s, int32_t* tb) {
+                        const tvForceScratch* s, int32_t* tb, double* d) {
   const tvGrid* g = tv_terrain_grid(t);
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
@@ -2413,7 +2418,6 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
   int32_t box[4];
-  double d[3];
   band_extent(g, h0, w, cols, ncols, d);
   band_box(g, pose->pos, &kin, d[0] - d[2], d[1] + d[2], w->halfw, box);
   for (size_t q = 0; q < ncols; q++) {
@@ -2462,13 +2466,15 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
                        .fp = fp,
                        .dt = dt,
                        .bulldozing = bulldozing,
-                       .s = s};
+                       .s = s,
+                       .tally = 1};
   // a wheel waits for the earlier wheels whose reach meets its own: every pair that could
   // interact keeps its order and the result is the serial one; the others commit at once
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
-  int reach[TV_COMMIT_BATCH_MAX];
+  int* reach = b->banded;
   for (int k = 0; k < n; k++) {
-    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k]);
+    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k],
+                            b->band[k]);
     for (int j = 0; j < k && reach[k]; j++)
       if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] &&
           tb[k][1] <= tb[j][3])
@@ -2497,7 +2503,8 @@ void tv_commit_batch_work(tvCommitBatch* b) {
     }
     tv_error_clear(&b->errs[k]);
     b->rcs[k] = commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],
-                           b->ncols[k], b->fp, b->dt, b->bulldozing, b->s[k], &b->part[k], 1,
+                           b->ncols[k], b->fp, b->dt, b->bulldozing, b->s[k],
+                           b->tally ? &b->part[k] : NULL, 1, b->banded[k] ? b->band[k] : NULL,
                            &b->touched[k], &b->errs[k]);
 #pragma omp atomic write seq_cst
     b->done[k] = 1;
@@ -2538,6 +2545,8 @@ int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvW
   int rc = tv_commit_batch_begin(&b, t, tab, n, w, poses, mo, m, cols, ncols, fp, dt, bulldozing, s,
                                  err);
   if (rc != TV_OK) return rc;
+  // (no balance asked for: the commits leave the work done out)
+  b.tally = bal != NULL;
   if (threads < 1) threads = 1;
 #pragma omp parallel num_threads(threads) if (threads > 1 && b.n > 1)
   tv_commit_batch_work(&b);

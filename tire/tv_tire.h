@@ -319,6 +319,9 @@ typedef struct tvCommitBatch {
   int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX];
   tvSoilBalance part[TV_COMMIT_BATCH_MAX];
   tvError errs[TV_COMMIT_BATCH_MAX];
+  double band[TV_COMMIT_BATCH_MAX][3]; /* each wheel's slip-transport band, found with its reach */
+  int banded[TV_COMMIT_BATCH_MAX];     /* whether it was */
+  int tally; /* 1 (begin's): the balances' work terms too; 0 where no balance is wanted */
 } tvCommitBatch;
 int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
                           const tvWheel* const* w, const tvPose* poses, const tvWheelMotion* mo,
