@@ -1156,6 +1156,62 @@ static void commit_without_balance(void** state) {
   }
 }
 
+/* A commit after another wheel's commit since its wrench: where that changed the soil under some
+ * of its columns (their states no longer the gathered ones) the soil as it is now is gathered
+ * again, where it changed none the wrench's gather stands; either way the soil ends as a commit
+ * from a fresh scratch leaves it */
+static void commit_after_another(void** state) {
+  (void)state;
+  for (int v = 0; v < 2; v++) {
+    Setup a, b;
+    setup(&a, "dry_sand", 0.05);
+    setup(&b, "dry_sand", 0.05);
+    tvWheelMotion mo = slipping_motion();
+    tvForceParams fp = tv_force_params_default();
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvError err;
+    // (the second wheel's patch over the front half of the first's, or well away from it)
+    tvPose p1 = tv_pose_from_euler(0, 0, 0.112, 0, 0, 0);
+    tvPose p2 = tv_pose_from_euler(v ? 0.2 : -0.04, 0, 0.112, 0, 0, 0);
+    Setup* ab[2] = {&a, &b};
+    for (int e = 0; e < 2; e++) {
+      Setup* x = ab[e];
+      tvContactScratch* cs2 = tv_contact_scratch_create();
+      tvForceScratch* fs2 = tv_force_scratch_create();
+      tvVolumeMetrics m1, m2;
+      tvWrench wr;
+      assert_int_equal(tv_contact_query(x->t, x->w, &p1, &o, x->cs, &m1, &err), TV_OK);
+      size_t n1, n2;
+      const tvContactColumn* c1 = tv_contact_columns(x->cs, &n1);
+      assert_int_equal(tv_wheel_wrench(x->t, &x->tab, x->w, &p1, &mo, &m1, c1, n1, &fp, x->fs, &wr,
+                                       &err),
+                       TV_OK);
+      assert_int_equal(tv_contact_query(x->t, x->w, &p2, &o, cs2, &m2, &err), TV_OK);
+      const tvContactColumn* c2 = tv_contact_columns(cs2, &n2);
+      assert_int_equal(tv_wheel_wrench(x->t, &x->tab, x->w, &p2, &mo, &m2, c2, n2, &fp, fs2, &wr,
+                                       &err),
+                       TV_OK);
+      assert_int_equal(
+          tv_wheel_commit(x->t, &x->tab, x->w, &p2, &mo, &m2, c2, n2, &fp, 0.05, 0, fs2, NULL, &err),
+          TV_OK);
+      // the first wheel's commit: from its wrench's scratch, or from a fresh one
+      tvForceScratch* fresh = tv_force_scratch_create();
+      assert_int_equal(tv_wheel_commit(x->t, &x->tab, x->w, &p1, &mo, &m1, c1, n1, &fp, 0.05, 0,
+                                       e ? fresh : x->fs, NULL, &err),
+                       TV_OK);
+      tv_force_scratch_destroy(fresh);
+      tv_force_scratch_destroy(fs2);
+      tv_contact_scratch_destroy(cs2);
+    }
+    const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
+                            "shear_x", "shear_y",         "shear_step"};
+    assert_same_layers(a.t, b.t, layers, 6);
+    teardown_setup(&a);
+    teardown_setup(&b);
+  }
+}
+
 /* A commit handed other columns than its wrench's (the same count, one column deeper) takes
  * them, not the wrench's gather: the soil as a fresh scratch leaves it */
 static void commit_of_other_columns(void** state) {
@@ -1355,6 +1411,7 @@ int main(void) {
       cmocka_unit_test(distributed_on_the_axle),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
+      cmocka_unit_test(commit_after_another),
       cmocka_unit_test(patch_extent_by_hand),
       cmocka_unit_test(column_power_against_pow),
       cmocka_unit_test(contact_normal_same_as_plain),

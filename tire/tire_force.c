@@ -724,6 +724,8 @@ typedef struct GeoLoops {
                    double fall, int n, int32_t* dbox);
   /* the columns' cells marked in the commit's marks over a box (marks_lanes') */
   void (*marks)(const tvContactColumn* cols, size_t n, const int32_t* box, uint8_t* mk);
+  /* whether the columns' states are those they were gathered from (unchanged_lanes') */
+  int (*unchanged)(const ColWas* col, const tvSoilState* st, const float* h, size_t n);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -1469,12 +1471,7 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   tvSoilState st;
   tv_soil_state(t, &st);
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
-  const float* h = tv_terrain_heights_const(t);
-  for (size_t q = 0; q < ncols; q++) {
-    ColState was = was_state(&s->col, q), now = col_state(&st, h, s->col.idx[q]);
-    if (!same_state(&was, &now)) return 0;
-  }
-  return 1;
+  return geo_loops()->unchanged(&s->col, &st, tv_terrain_heights_const(t), ncols);
 }
 
 /* The contact normal of the scratch's last gather when it took these very columns from the
@@ -1999,6 +1996,59 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
+/* whether each of the columns from q has the state it was gathered from (col) in the soil
+ * state st and heights h now */
+static inline int unchanged_lanes(const ColWas* col, const tvSoilState* st, const float* h,
+                                  size_t q, size_t n) {
+  for (; q < n; q++) {
+    ColState was = was_state(col, q), now = col_state(st, h, col->idx[q]);
+    if (!same_state(&was, &now)) return 0;
+  }
+  return 1;
+}
+
+#ifdef TV_GEO_AVX2
+/* unchanged_lanes four columns at a time where their cells are four in a row and the soil has
+ * every layer (== on the floats as same_state's: NaN never matches, -0 matches +0) */
+__attribute__((target("avx2"))) static int unchanged_avx2(const ColWas* col, const tvSoilState* st,
+                                                          const float* h, size_t n) {
+  if (!(st->plastic && st->yield && st->shear_x && st->shear_y && st->shear_step && st->soil))
+    return unchanged_lanes(col, st, h, 0, n);
+  const __m256i step = _mm256_setr_epi64x(0, 1, 2, 3);
+  for (size_t q = 0; q < n;) {
+    size_t k = col->idx[q];
+    __m256i row = _mm256_add_epi64(_mm256_set1_epi64x((long long)k), step);
+    if (q + 4 > n ||
+        _mm256_movemask_epi8(_mm256_cmpeq_epi64(
+            _mm256_loadu_si256((const __m256i*)(const void*)(col->idx + q)), row)) != -1) {
+      if (!unchanged_lanes(col, st, h, q, q + 1)) return 0;
+      q++;
+      continue;
+    }
+    __m128 same = _mm_cmpeq_ps(_mm_loadu_ps(col->h + q), _mm_loadu_ps(h + k));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->plastic + q), _mm_loadu_ps(st->plastic + k)));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->yield + q), _mm_loadu_ps(st->yield + k)));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->jx + q), _mm_loadu_ps(st->shear_x + k)));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->jy + q), _mm_loadu_ps(st->shear_y + k)));
+    __m128i ids;
+    int32_t w4;
+    memcpy(&w4, st->soil + k, sizeof w4);
+    ids = _mm_cvtepu8_epi32(_mm_cvtsi32_si128(w4));
+    __m128i ints = _mm_and_si128(
+        _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i*)(const void*)(col->jstep + q)),
+                        _mm_loadu_si128((const __m128i*)(const void*)(st->shear_step + k))),
+        _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i*)(const void*)(col->soil + q)), ids));
+    if (_mm_movemask_ps(_mm_and_ps(same, _mm_castsi128_ps(ints))) != 15) return 0;
+    q += 4;
+  }
+  return 1;
+}
+#endif
+
+static int unchanged_base(const ColWas* col, const tvSoilState* st, const float* h, size_t n) {
+  return unchanged_lanes(col, st, h, 0, n);
+}
+
 /* a 1 in the marks over box (a byte a cell, row by row) on each column's cell, from column q
  * (the box's cells counted in int32: the caller checks) */
 static inline void marks_lanes(const tvContactColumn* cols, size_t q, size_t n, const int32_t* box,
@@ -2129,12 +2179,14 @@ __attribute__((target("avx2"))) static int transport_avx2(tvForceScratch* s, con
 static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base,
                                   tread_base,  extent_base,     slope_sums_base, box_base,
                                   sink_base,   sums_base,       dist_base,
-                                  commit_base, transport_base,  marks_base};
+                                  commit_base, transport_base,  marks_base,
+                                  unchanged_base};
 #ifdef TV_GEO_AVX2
 static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2,
                                   tread_avx2,  extent_avx2,     slope_sums_avx2, box_avx2,
                                   sink_avx2,   sums_avx2,       dist_avx2,
-                                  commit_avx2, transport_avx2,  marks_avx2};
+                                  commit_avx2, transport_avx2,  marks_avx2,
+                                  unchanged_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
