@@ -2472,12 +2472,7 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   int32_t box[4];
   band_extent(g, h0, w, cols, ncols, d);
   band_box(g, pose->pos, &kin, d[0] - d[2], d[1] + d[2], w->halfw, box);
-  for (size_t q = 0; q < ncols; q++) {
-    if (cols[q].i < box[0]) box[0] = cols[q].i;
-    if (cols[q].j < box[1]) box[1] = cols[q].j;
-    if (cols[q].i > box[2]) box[2] = cols[q].i;
-    if (cols[q].j > box[3]) box[3] = cols[q].j;
-  }
+  geo_loops()->box(cols, ncols, box);
   const int32_t margin = 2 + 2 * 8 + 2 + 2 + 1; /* rim, slides, their neighbours, tile refresh */
   for (int k = 0; k < 4; k++) {
     int64_t v = k < 2 ? (int64_t)box[k] - margin : (int64_t)box[k] + margin;
