@@ -1848,42 +1848,49 @@ typedef struct FourCols {
   const double *pr, *np, *ny, *vx, *vy;
 } FourCols;
 
-/* commit_column without a tally for the four columns from q at once, where their cells are four
- * in a row and all four are pressed (returns 0, having done nothing, otherwise): each lane
- * column_commit's operations, the sums added column by column. now: step + 1 in each lane;
- * last: step, kept: all ones but at step 0 (no shear is kept from before the first). */
-__attribute__((target("avx2"), always_inline)) static inline int commit_four(
+/* commit_column without a tally for the first e of the four columns from q at once (e = 4, or
+ * with part, 2 or 3: the lanes past them masked off, read and written nowhere, adding +0 to the
+ * sums): each lane column_commit's operations, the sums added column by column. now: step + 1
+ * in each lane; last: step, kept: all ones but at step 0 (no shear is kept from before the
+ * first). */
+__attribute__((target("avx2"), always_inline)) static inline void commit_lanes4(
     FourCols fc, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
     uint32_t* mark, __m128i now, __m128i last, __m128i kept, __m256d dtv, __m256d area,
-    __m256d share, __m256d bulldoze, int bulldozing, __m256d* sums, int64_t* columns) {
-  const size_t* idx = fc.idx + q;
-  size_t k = idx[0];
-  __m256i row = _mm256_add_epi64(_mm256_set1_epi64x((long long)k), _mm256_setr_epi64x(0, 1, 2, 3));
-  __m256i same = _mm256_cmpeq_epi64(_mm256_loadu_si256((const __m256i*)(const void*)idx), row);
-  __m256d pr = _mm256_loadu_pd(fc.pr + q);
-  if (_mm256_movemask_epi8(same) != -1 ||
-      _mm256_movemask_pd(_mm256_cmp_pd(pr, _mm256_setzero_pd(), _CMP_GT_OQ)) != 15)
-    return 0;
+    __m256d share, __m256d bulldoze, int bulldozing, int part, int e, __m256d* sums) {
+  size_t k = fc.idx[q];
+  const __m128i lane = _mm_setr_epi32(0, 1, 2, 3);
+  const __m128i m32 = _mm_cmpgt_epi32(_mm_set1_epi32(e), lane);
+  const __m256d m64 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(m32));
+#define LOAD4(p) (part ? _mm_maskload_ps((p), m32) : _mm_loadu_ps(p))
+#define STORE4(p, v) (part ? _mm_maskstore_ps((p), m32, (v)) : _mm_storeu_ps((p), (v)))
   __m256d np = _mm256_loadu_pd(fc.np + q), ny = _mm256_loadu_pd(fc.ny + q);
-  __m256d dp = _mm256_sub_pd(np, _mm256_cvtps_pd(_mm_loadu_ps(plastic + k)));
+  __m256d dp = _mm256_sub_pd(np, _mm256_cvtps_pd(LOAD4(plastic + k)));
   // the shear: left alone where already this step's, from the last step's (not at step 0)
   // or else from +0 (0.0f + x, as the column's code adds it)
-  __m128i m = _mm_loadu_si128((const __m128i*)(void*)(mark + k));
+  int* mk = (int*)(void*)(mark + k);
+  __m128i m = part ? _mm_maskload_epi32(mk, m32) : _mm_loadu_si128((const __m128i*)(void*)mk);
   __m128 done = _mm_castsi128_ps(_mm_cmpeq_epi32(m, now));
   __m128 keep = _mm_castsi128_ps(_mm_and_si128(_mm_cmpeq_epi32(m, last), kept));
   __m128 fx = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(fc.vx + q), dtv));
   __m128 fy = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(fc.vy + q), dtv));
-  __m128 jxo = _mm_loadu_ps(jx + k), jyo = _mm_loadu_ps(jy + k);
-  _mm_storeu_ps(jx + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jxo), fx), jxo, done));
-  _mm_storeu_ps(jy + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jyo), fy), jyo, done));
-  _mm_storeu_si128((__m128i*)(void*)(mark + k), _mm_blendv_epi8(now, m, _mm_castps_si128(done)));
+  __m128 jxo = LOAD4(jx + k), jyo = LOAD4(jy + k);
+  STORE4(jx + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jxo), fx), jxo, done));
+  STORE4(jy + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jyo), fy), jyo, done));
+  __m128i mn = _mm_blendv_epi8(now, m, _mm_castps_si128(done));
+  if (part)
+    _mm_maskstore_epi32(mk, m32, mn);
+  else
+    _mm_storeu_si128((__m128i*)(void*)mk, mn);
   __m256d moved = _mm256_mul_pd(dp, share);
-  __m256d hk = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(h + k)), dp);
-  _mm_storeu_ps(h + k, _mm256_cvtpd_ps(hk));
-  _mm_storeu_ps(plastic + k, _mm256_cvtpd_ps(np));
-  _mm_storeu_ps(yield + k, _mm256_cvtpd_ps(ny));
-  // the terms of the sums (removed, transported, compacted, displaced: +0 without bulldozing,
-  // which leaves the sum from +0 as it is), turned column by column and added in order
+  __m256d hk = _mm256_sub_pd(_mm256_cvtps_pd(LOAD4(h + k)), dp);
+  STORE4(h + k, _mm256_cvtpd_ps(hk));
+  STORE4(plastic + k, _mm256_cvtpd_ps(np));
+  STORE4(yield + k, _mm256_cvtpd_ps(ny));
+#undef LOAD4
+#undef STORE4
+  // the terms of the sums (removed, transported, compacted, displaced: +0 without bulldozing
+  // and in the lanes masked off, which leaves a sum from +0 as it is), turned column by column
+  // and added in order
   __m256d rest = _mm256_sub_pd(dp, moved), tr = _mm256_mul_pd(dp, area);
   __m256d tt = _mm256_mul_pd(moved, area), tc, td = _mm256_setzero_pd();
   if (bulldozing) {
@@ -1893,6 +1900,10 @@ __attribute__((target("avx2"), always_inline)) static inline int commit_four(
   } else {
     tc = _mm256_mul_pd(rest, area);
   }
+  if (part) {
+    tr = _mm256_and_pd(tr, m64), tt = _mm256_and_pd(tt, m64);
+    tc = _mm256_and_pd(tc, m64), td = _mm256_and_pd(td, m64);
+  }
   __m256d a = _mm256_unpacklo_pd(tr, tt), b = _mm256_unpackhi_pd(tr, tt);
   __m256d c = _mm256_unpacklo_pd(tc, td), d = _mm256_unpackhi_pd(tc, td);
   __m256d acc = *sums;
@@ -1900,11 +1911,37 @@ __attribute__((target("avx2"), always_inline)) static inline int commit_four(
   acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(b, d, 0x20));
   acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(a, c, 0x31));
   *sums = _mm256_add_pd(acc, _mm256_permute2f128_pd(b, d, 0x31));
-  *columns += 4;
-  return 1;
 }
 
-/* commit_columns without a tally, four columns at a time where commit_four takes them */
+/* the columns from q (four of them there) commit_lanes4 takes at once: those before the first
+ * whose cell does not follow the one before it in a row or that is not pressed; all four, or
+ * at least two where the rest are masked off. Returns how many it committed (0: none, the
+ * first left to the column's code). */
+__attribute__((target("avx2"), always_inline)) static inline int commit_four(
+    FourCols fc, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
+    uint32_t* mark, __m128i now, __m128i last, __m128i kept, __m256d dtv, __m256d area,
+    __m256d share, __m256d bulldoze, int bulldozing, __m256d* sums, int64_t* columns) {
+  const size_t* idx = fc.idx + q;
+  __m256i row =
+      _mm256_add_epi64(_mm256_set1_epi64x((long long)idx[0]), _mm256_setr_epi64x(0, 1, 2, 3));
+  __m256i same = _mm256_cmpeq_epi64(_mm256_loadu_si256((const __m256i*)(const void*)idx), row);
+  __m256d pr = _mm256_loadu_pd(fc.pr + q);
+  int ok = _mm256_movemask_pd(_mm256_castsi256_pd(same)) &
+           _mm256_movemask_pd(_mm256_cmp_pd(pr, _mm256_setzero_pd(), _CMP_GT_OQ));
+  int e = __builtin_ctz((unsigned)~ok);
+  if (e == 4)
+    commit_lanes4(fc, q, h, plastic, yield, jx, jy, mark, now, last, kept, dtv, area, share,
+                  bulldoze, bulldozing, 0, 4, sums);
+  else if (e >= 2)
+    commit_lanes4(fc, q, h, plastic, yield, jx, jy, mark, now, last, kept, dtv, area, share,
+                  bulldoze, bulldozing, 1, e, sums);
+  else
+    return 0;
+  *columns += e;
+  return e;
+}
+
+/* commit_columns without a tally, up to four columns at a time where commit_four takes them */
 __attribute__((target("avx2"), always_inline)) static inline void commit_lanes(
     const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt, double dA, double slip,
     int bulldozing, ColumnSums* out) {
@@ -1924,9 +1961,12 @@ __attribute__((target("avx2"), always_inline)) static inline void commit_lanes(
     // (the sums in lanes over the four-column steps, in the scalars over a column's)
     __m256d sums = _mm256_setr_pd(sb.removed, transported, sb.compacted, displaced);
     for (size_t q = s->run[r]; q < q1;) {
-      if (q + 4 <= q1 && commit_four(fc, q, h, plastic, yield, jx, jy, mark, now, last, kept, dtv,
-                                     area, share, bulldoze, bulldozing, &sums, &sb.columns)) {
-        q += 4;
+      int took = q + 4 <= q1 ? commit_four(fc, q, h, plastic, yield, jx, jy, mark, now, last,
+                                           kept, dtv, area, share, bulldoze, bulldozing, &sums,
+                                           &sb.columns)
+                             : 0;
+      if (took) {
+        q += (size_t)took;
         continue;
       }
       double v[4];
