@@ -707,9 +707,6 @@ typedef struct GeoLoops {
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
                  double* gx, double* gy);
   void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
-  /* the columns' deepest point below the undisturbed surface (band_extent's sinkage) */
-  void (*sink)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t n,
-               double* sink);
   /* the wrench's sums over the run [q, n) (sum_lanes') */
   void (*sums)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls);
   /* the distributed wrench's per-column terms and their sums s (dist_lanes', dist_sums') */
@@ -722,8 +719,6 @@ typedef struct GeoLoops {
   int (*transport)(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin, double d0,
                    double d1, double hw, const int32_t* bb, const int32_t* box, double reach,
                    double fall, int n, int32_t* dbox);
-  /* the columns' cells marked in the commit's marks over a box (marks_lanes') */
-  void (*marks)(const tvContactColumn* cols, size_t n, const int32_t* box, uint8_t* mk);
   /* whether the columns' states are those they were gathered from (unchanged_lanes') */
   int (*unchanged)(const ColWas* col, const tvSoilState* st, const float* h, size_t n);
 } GeoLoops;
@@ -1640,47 +1635,18 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
     }
 }
 
-/* the largest depth of the columns' lowest points below the undisturbed surface h0, from *sink
- * (no data or none below: *sink as it was) */
-static inline void sink_lanes(const float* h0, const tvGrid* g, const tvContactColumn* cols,
-                              size_t q, size_t n, double* sink) {
-  double s = *sink;
-  for (; q < n; q++) {
-    double z = (double)h0[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] - cols[q].z_low;
-    s = z > s ? z : s;
+/* the largest depth of the columns' lowest points below the undisturbed surface h0 (0 where
+ * none is below or h0 is NULL): the columns' cells from their i and j, or (idx not NULL) their
+ * indices as the gather found them */
+static double columns_sink(const float* h0, const tvGrid* g, const tvContactColumn* cols,
+                           const size_t* idx, size_t ncols) {
+  double sink = 0.0;
+  for (size_t q = 0; h0 && q < ncols; q++) {
+    size_t k = idx ? idx[q] : (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    double z = (double)h0[k] - cols[q].z_low;
+    sink = z > sink ? z : sink;
   }
-  *sink = s;
-}
-
-#ifdef TV_GEO_AVX2
-/* sink_lanes four columns at a time (cell indices as int32: the caller checks the grid's size);
- * max_pd keeps its second operand on NaN and on ties, as the compare does, and the lanes' maxima
- * (never -0 nor NaN) met in any order give the same bits */
-__attribute__((target("avx2"))) static void sink_avx2(const float* h0, const tvGrid* g,
-                                                      const tvContactColumn* cols, size_t n,
-                                                      double* sink) {
-  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15), nx = _mm_set1_epi32(g->nx);
-  __m256d s = _mm256_set1_pd(*sink);
-  size_t q = 0;
-  for (; q + 4 <= n; q += 4) {
-    const int* w = (const int*)(const void*)&cols[q];
-    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
-    __m128 zl = _mm_i32gather_ps((const float*)(const void*)(w + 3), rec, 4);
-    __m128 h = _mm_i32gather_ps(h0, _mm_add_epi32(_mm_mullo_epi32(j, nx), i), 4);
-    s = _mm256_max_pd(_mm256_sub_pd(_mm256_cvtps_pd(h), _mm256_cvtps_pd(zl)), s);
-  }
-  double l[4];
-  _mm256_storeu_pd(l, s);
-  double m = *sink;
-  for (int k = 0; k < 4; k++) m = l[k] > m ? l[k] : m;
-  *sink = m;
-  sink_lanes(h0, g, cols, q, n, sink);
-}
-#endif
-
-static void sink_base(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t n,
-                      double* sink) {
-  sink_lanes(h0, g, cols, 0, n, sink);
+  return sink;
 }
 
 /* Where a wheel's slip transport goes: a band across the track behind the axle (ahead when
@@ -1690,15 +1656,10 @@ static void sink_base(const float* h0, const tvGrid* g, const tvContactColumn* c
  * soil's layer, up to about that thick, stays clear of the tread that threw it: riding on it
  * would carry part of the load and lengthen the patch), and at least 0.6 R back; it is 0.08 R
  * deep, at least two cells: a length of the wheel, not of the grid, so the pile converges as the
- * cells shrink. The sinkage comes from the columns and the undisturbed surface h0 (the
- * "height0" layer; none: 0.6 R), which no commit changes. */
-static void band_extent(const tvGrid* g, const float* h0, const tvWheel* w,
-                        const tvContactColumn* cols, size_t ncols, double* d) {
-  double R = w->radius, sink = 0.0;
-  if (h0 && (int64_t)g->nx * g->ny > INT32_MAX)
-    sink_base(h0, g, cols, ncols, &sink);
-  else if (h0)
-    geo_loops()->sink(h0, g, cols, ncols, &sink);
+ * cells shrink. The sinkage (columns_sink) comes from the columns and the undisturbed surface
+ * (the "height0" layer; none: 0.6 R), which no commit changes. */
+static void band_extent(const tvGrid* g, const tvWheel* w, double sink, double* d) {
+  double R = w->radius;
   double rise = fmin(2.0 * sink, R);
   d[0] = fmax(0.6 * R, sqrt(rise * (2.0 * R - rise)));
   d[1] = d[0] + fmax(2.0 * g->cell, 0.08 * R);
@@ -2089,38 +2050,6 @@ static int unchanged_base(const ColWas* col, const tvSoilState* st, const float*
   return unchanged_lanes(col, st, h, 0, n);
 }
 
-/* a 1 in the marks over box (a byte a cell, row by row) on each column's cell, from column q
- * (the box's cells counted in int32: the caller checks) */
-static inline void marks_lanes(const tvContactColumn* cols, size_t q, size_t n, const int32_t* box,
-                               uint8_t* mk) {
-  const int32_t i0 = box[0], j0 = box[1], bw = box[2] - box[0] + 1;
-  for (; q < n; q++) mk[(cols[q].j - j0) * bw + (cols[q].i - i0)] = 1;
-}
-
-#ifdef TV_GEO_AVX2
-/* marks_lanes' places four columns at a time (gathered i and j), set one by one */
-__attribute__((target("avx2"))) static void marks_avx2(const tvContactColumn* cols, size_t n,
-                                                       const int32_t* box, uint8_t* mk) {
-  const __m128i rec = _mm_setr_epi32(0, 5, 10, 15);
-  const __m128i i0 = _mm_set1_epi32(box[0]), j0 = _mm_set1_epi32(box[1]);
-  const __m128i bw = _mm_set1_epi32(box[2] - box[0] + 1);
-  size_t q = 0;
-  for (; q + 4 <= n; q += 4) {
-    const int* w = (const int*)(const void*)&cols[q];
-    __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
-    __m128i at = _mm_add_epi32(_mm_mullo_epi32(_mm_sub_epi32(j, j0), bw), _mm_sub_epi32(i, i0));
-    mk[_mm_cvtsi128_si32(at)] = 1;
-    mk[_mm_extract_epi32(at, 1)] = 1;
-    mk[_mm_extract_epi32(at, 2)] = 1;
-    mk[_mm_extract_epi32(at, 3)] = 1;
-  }
-  marks_lanes(cols, q, n, box, mk);
-}
-#endif
-
-static void marks_base(const tvContactColumn* cols, size_t n, const int32_t* box, uint8_t* mk) {
-  marks_lanes(cols, 0, n, box, mk);
-}
 
 /* cell (i, j) appended to the scratch's lists of transport cells at n with weight wt, dbox
  * grown to it, unless it is one of the wheel's columns (1 in the marks over box); returns the
@@ -2216,16 +2145,14 @@ __attribute__((target("avx2"))) static int transport_avx2(tvForceScratch* s, con
 }
 #endif
 
-static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base,
-                                  tread_base,  extent_base,     slope_sums_base, box_base,
-                                  sink_base,   sums_base,       dist_base,
-                                  commit_base, transport_base,  marks_base,
+static const GeoLoops geo_base = {slips_base,  pow_base,    loads_base,     cells_base,
+                                  tread_base,  extent_base, slope_sums_base, box_base,
+                                  sums_base,   dist_base,   commit_base,    transport_base,
                                   unchanged_base};
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2,
-                                  tread_avx2,  extent_avx2,     slope_sums_avx2, box_avx2,
-                                  sink_avx2,   sums_avx2,       dist_avx2,
-                                  commit_avx2, transport_avx2,  marks_avx2,
+static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,    loads_avx2,     cells_avx2,
+                                  tread_avx2,  extent_avx2, slope_sums_avx2, box_avx2,
+                                  sums_avx2,   dist_avx2,   commit_avx2,    transport_avx2,
                                   unchanged_avx2};
 #endif
 
@@ -2351,16 +2278,12 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         grow((void**)&s->rimw, &s->rimw_cap, nb, sizeof(double)))
       return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the rim scratch to %zu", nb);
     memset(s->mark, 0, nb);
-    // the columns' cells (in the lanes, the box's cells counted in int32)
-    if (nb <= INT32_MAX) {
-      geo_loops()->marks(cols, ncols, box, s->mark);
-    } else {
-      // (the box and the mask as locals: the byte stores could alias them otherwise; the box's
-      // corner taken off once: unsigned sums wrap back into the box)
-      uint8_t* mk = s->mark;
-      const size_t bw = (size_t)(box[2] - box[0] + 1), corner = (size_t)box[1] * bw + (size_t)box[0];
-      for (size_t q = 0; q < ncols; q++) mk[(size_t)cols[q].j * bw + (size_t)cols[q].i - corner] = 1;
-    }
+    // (the box and the mask as locals: the byte stores could alias them otherwise)
+    uint8_t* mk = s->mark;
+    const size_t bw = (size_t)(box[2] - box[0] + 1);
+    // (the box's corner taken off once: unsigned sums wrap back into the box)
+    const size_t corner = (size_t)box[1] * bw + (size_t)box[0];
+    for (size_t q = 0; q < ncols; q++) mk[(size_t)cols[q].j * bw + (size_t)cols[q].i - corner] = 1;
     // what the deposits and their slides change, for the tiles (box stays the marks' frame)
     for (int e = 0; e < 4; e++) changed[e] = box[e];
     // (the rim, 2, only where a deposit goes there)
@@ -2400,7 +2323,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       if (band)
         memcpy(d, band, sizeof d);
       else
-        band_extent(g, h0, w, cols, ncols, d);
+        band_extent(g, w, columns_sink(h0, g, cols, s->col.idx, ncols), d);
       double d0 = d[0], d1 = d[1];
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
@@ -2510,7 +2433,7 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
   int32_t box[4];
-  band_extent(g, h0, w, cols, ncols, d);
+  band_extent(g, w, columns_sink(h0, g, cols, NULL, ncols), d);
   band_box(g, pose->pos, &kin, d[0] - d[2], d[1] + d[2], w->halfw, box);
   geo_loops()->box(cols, ncols, box);
   const int32_t margin = 2 + 2 * 8 + 2 + 2 + 1; /* rim, slides, their neighbours, tile refresh */
