@@ -596,6 +596,7 @@ __attribute__((always_inline)) static inline int sweep_row(float* hr, uint8_t* s
                                                            int32_t* xlo, int32_t* xhi, int edge,
                                                            int first) {
   int row_took = 0;
+  uint32_t fresh = a0; /* the first cell whose four lanes hold no height a give just stored */
   for (uint32_t o = a0; o <= a1;) {
     if (sr[o] != MASK_OPEN) {
       o += pass_over(sr, o);
@@ -604,8 +605,9 @@ __attribute__((always_inline)) static inline int sweep_row(float* hr, uint8_t* s
     int tested = 0;
 #ifdef CALM_FOUR
     // the first sweep, where most cells are open: four cells' first tests at once, up to the
-    // first that fails it (visited without it)
-    if (!edge && first && o + 3 <= a1) {
+    // first that fails it (visited without it); not over the two cells after a give, whose
+    // heights it has just stored one by one (a wide load of them would wait for the stores)
+    if (!edge && first && o + 3 <= a1 && o >= fresh) {
       uint32_t e = calm_four(hr + o, sr + o, dh[2], calm);
       o += e;
       if (e == 4) continue;
@@ -616,6 +618,7 @@ __attribute__((always_inline)) static inline int sweep_row(float* hr, uint8_t* s
     int32_t x = (int32_t)o++;
     if (!took) continue;
     row_took |= took;
+    fresh = o + 2;
     // the takers lie a column at most from the giver: only a giver within two columns of the
     // span's ends can reach past the box (which starts a column inside them)
     if (x > (int32_t)a0 + 1 && x + 1 < (int32_t)a1) continue;
