@@ -195,7 +195,8 @@ static void references(void** state) {
 }
 
 /* a step of six wheels, two of them close enough to share soil: the batch commit on one and
- * two threads leaves the bytes the commits one after another leave */
+ * two threads, with a balance and without (its work terms then left out, its bands those its
+ * reaches found), leaves the bytes the commits one after another leave */
 static void batch_commit_equals_serial(void** state) {
   (void)state;
   tvError err;
@@ -209,10 +210,11 @@ static void batch_commit_equals_serial(void** state) {
   assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
   tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   const double xy[6][2] = {{-1, -1}, {-0.9, -0.95}, {0, 0}, {1, 1}, {-1, 1}, {1, -1}};
-  tvTerrain* t[3];
-  tvSoilBalance bal[3];
+  // (runs: serial, the batch on 1 and 2 threads, and on 1 and 2 threads without a balance)
+  tvTerrain* t[5];
+  tvSoilBalance bal[5];
   memset(bal, 0, sizeof bal);
-  for (int run = 0; run < 3; run++) {
+  for (int run = 0; run < 5; run++) {
     t[run] = tv_terrain_clone(base, &err);
     tvContactScratch* cs[6];
     tvForceScratch* fs[6];
@@ -255,7 +257,8 @@ static void batch_commit_equals_serial(void** state) {
                            TV_OK);
       } else {
         assert_int_equal(tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp,
-                                               0.05, 1, fs, &bal[run], run, &err),
+                                               0.05, 1, fs, run < 3 ? &bal[run] : NULL,
+                                               run < 3 ? run : run - 2, &err),
                          TV_OK);
       }
       tv_soil_step_end(t[run]);
@@ -269,15 +272,15 @@ static void batch_commit_equals_serial(void** state) {
   size_t cells = (size_t)g.nx * (size_t)g.ny;
   const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
                           "shear_x", "shear_y",         "shear_step"};
-  for (int run = 1; run < 3; run++) {
+  for (int run = 1; run < 5; run++) {
     for (int l = 0; l < 6; l++)
       assert_memory_equal(tv_terrain_layer_const(t[0], layers[l], NULL),
                           tv_terrain_layer_const(t[run], layers[l], NULL), cells * 4);
-    assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
+    if (run < 3) assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
     assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) ==
                 tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
   }
-  for (int run = 0; run < 3; run++) tv_terrain_destroy(t[run]);
+  for (int run = 0; run < 5; run++) tv_terrain_destroy(t[run]);
   tv_terrain_destroy(base);
   tv_wheel_destroy(w);
 }
@@ -352,6 +355,194 @@ static void tall_transport_ridge(void** state) {
   tv_force_scratch_destroy(fs);
   tv_wheel_destroy(w);
   tv_terrain_destroy(t);
+}
+
+/* One commit's slip transport on flat sand against its cells written out here from their
+ * definitions: the band across the track behind the axle (ahead when braking) as wide as the
+ * wheel, from d0 = max(0.6 R, the chord where the tread has risen twice the sinkage) to d0 plus
+ * 0.08 R, each cell of weight 1; a deposit taller than the ridge's slope over a cell laid as a
+ * ridge, its flanks out to reach = min(0.2 R, H / slope) of weight 1 - u slope / H. A wide
+ * cylinder at yaws all round, driving and braking: deep in sand that keeps any step (no slides:
+ * every cell's height is its share), and shallow in sand of a low repose (a ridge; the cells
+ * 20 from the band's sides and the rut, beyond the slides' reach, checked); and a band across
+ * the grid's last column. A missed or extra cell anywhere changes every share by about 1/400. */
+static void transport_cells_by_hand(void** state) {
+  (void)state;
+  tvError err;
+  const double cell = 0.005, R = 0.25, hw = 0.2, area = cell * cell;
+  const double yaws[] = {0.0, 0.37, 0.5 * TV_PI, 2.2, 3.3, 4.9, -0.8};
+  tvGrid g = {240, 240, cell, -0.6, -0.6};
+  for (int v = 0; v < 30; v++) {
+    // (the last two: the band across the grid's last column, driving and braking)
+    double yaw = v < 28 ? yaws[v % 7] : v == 28 ? TV_PI : 0.0, x = v < 28 ? 0.0013 : 0.41;
+    int braking = v < 28 ? v / 7 & 1 : v == 29, ridge = v < 28 && v / 14;
+    tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
+    assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+    assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+    tvSoilTable tab;
+    memset(&tab, 0, sizeof tab);
+    tab.count = 1;
+    assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+    tab.soil[0].repose = (ridge ? 20.0 : 89.0) * TV_PI / 180;
+    tvWheel* w = tv_wheel_create_cylinder(R, 2 * hw, &err);
+    tvContactScratch* cs = tv_contact_scratch_create();
+    tvForceScratch* fs = tv_force_scratch_create();
+    tvForceParams fp = tv_force_params_default();
+    tvPose p = tv_pose_from_euler(x, -0.0021, R - (ridge ? 0.005 : 0.035), 0, 0, yaw);
+    double M[9];
+    tv_quat_to_mat(p.quat, M);
+    // heading x = axle x up, lateral y = up x heading (flat ground: the normal is up)
+    double ax = M[1], ay = M[4], len = sqrt(ax * ax + ay * ay);
+    double hx = ay / len, hy = -ax / len, yx = -hy, yy = hx;
+    tvWheelMotion mo;
+    memset(&mo, 0, sizeof mo);
+    mo.vel[0] = 0.05 * hx, mo.vel[1] = 0.05 * hy;
+    double wy = 0.05 / R / (braking ? 1.4 : 0.7);
+    mo.omega[0] = wy * ax / len, mo.omega[1] = wy * ay / len;
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvVolumeMetrics m;
+    assert_int_equal(tv_contact_query(t, w, &p, &o, cs, &m, &err), TV_OK);
+    size_t nc;
+    const tvContactColumn* c = tv_contact_columns(cs, &nc);
+    tvWrench wr;
+    assert_int_equal(tv_wheel_wrench(t, &tab, w, &p, &mo, &m, c, nc, &fp, fs, &wr, &err), TV_OK);
+    double sink = 0.0;
+    uint8_t* col = calloc((size_t)g.nx * (size_t)g.ny, 1);
+    for (size_t q = 0; q < nc; q++) {
+      sink = fmax(sink, -(double)c[q].z_low);
+      col[(size_t)c[q].j * (size_t)g.nx + (size_t)c[q].i] = 1;
+    }
+    tvSoilBalance bal;
+    memset(&bal, 0, sizeof bal);
+    assert_int_equal(tv_wheel_commit(t, &tab, w, &p, &mo, &m, c, nc, &fp, 0.01, 0, fs, &bal, &err),
+                     TV_OK);
+    double V = bal.transported, rise = fmin(2 * sink, R);
+    double d0 = fmax(0.6 * R, sqrt(rise * (2 * R - rise))), d1 = d0 + 0.08 * R;
+    assert_true(V > 0);
+    assert_rel(bal.deposited, V, 1e-9);
+    // the cells' places along the track (behind the axle, or ahead when braking) and across it
+    size_t nk = (size_t)g.nx * (size_t)g.ny;
+    double* lx = malloc(nk * sizeof *lx);
+    double* ly = malloc(nk * sizeof *ly);
+    int n = 0, near_edge = 0;
+    for (int32_t j = 0; j < g.ny; j++)
+      for (int32_t i = 0; i < g.nx; i++) {
+        size_t k = (size_t)j * (size_t)g.nx + (size_t)i;
+        double px = g.x0 + (i + 0.5) * cell - p.pos[0], py = g.y0 + (j + 0.5) * cell - p.pos[1];
+        lx[k] = (braking ? 1 : -1) * (px * hx + py * hy), ly[k] = px * yx + py * yy;
+        near_edge += fabs(fabs(ly[k]) - hw) < 1e-9 || fabs(lx[k] - d0) < 1e-9 ||
+                     fabs(lx[k] - d1) < 1e-9;
+        n += !col[k] && fabs(ly[k]) <= hw && lx[k] >= d0 && lx[k] <= d1;
+      }
+    assert_int_equal(near_edge, 0);
+    assert_true(n > (v < 28 ? 300 : 100));
+    double slope = 0.8 * tan(tab.soil[0].repose), H = 0.0, reach = 0.0;
+    assert_int_equal(V / (n * area) > slope * cell, ridge);
+    if (ridge) {
+      double a = V / (2 * hw), depth = n * area / (2 * hw);
+      H = 0.5 * slope * (sqrt(depth * depth + 4 * a / slope) - depth);
+      reach = fmin(0.2 * R, H / slope);
+    }
+    // each cell's weight, their sum, and the heights that follow
+    double* wt = calloc(nk, sizeof *wt);
+    double wsum = 0.0;
+    for (size_t k = 0; k < nk; k++) {
+      if (col[k] || fabs(ly[k]) > hw) continue;
+      double u = lx[k] < d0 ? d0 - lx[k] : lx[k] > d1 ? lx[k] - d1 : 0.0;
+      wt[k] = u == 0.0 ? 1.0 : ridge && u <= reach ? fmax(0.0, 1.0 - u * slope / H) : 0.0;
+      wsum += wt[k];
+    }
+    const float* h = tv_terrain_heights_const(t);
+    int checked = 0;
+    for (size_t k = 0; k < nk; k++) {
+      if (col[k]) continue;
+      if (ridge && !(fabs(ly[k]) < hw - 0.1 && lx[k] >= d0)) continue;
+      assert_abs(h[k], V * wt[k] / wsum / area, 1e-6 * V / n / area);
+      checked += wt[k] > 0;
+    }
+    assert_true(checked > (ridge ? 200 : 100));
+    free(wt);
+    free(lx);
+    free(ly);
+    free(col);
+    tv_contact_scratch_destroy(cs);
+    tv_force_scratch_destroy(fs);
+    tv_wheel_destroy(w);
+    tv_terrain_destroy(t);
+  }
+}
+
+/* A rolling wheel's bulldozed soil against its cells written out here: each of its columns'
+ * cells lowered by its own plastic sinkage and nothing more (held), the soil pushed aside
+ * shared evenly over the rim (the cells beside a column's, not one, but those behind the axle
+ * within the wheel's width), nothing elsewhere; in sand that keeps any step (no slides), at
+ * yaws all round */
+static void bulldozed_rim_by_hand(void** state) {
+  (void)state;
+  const double yaws[] = {0.0, 0.4, 2.0, -1.1, 0.5 * TV_PI};
+  for (int v = 0; v < 5; v++) {
+    Setup s;
+    setup(&s, "dry_sand", 0.0);
+    s.tab.soil[0].repose = 89.0 * TV_PI / 180;
+    tvPose p = tv_pose_from_euler(0.0011, 0.0007, 0.112, 0, 0, yaws[v]);
+    double M[9];
+    tv_quat_to_mat(p.quat, M);
+    double ax = M[1], ay = M[4], len = sqrt(ax * ax + ay * ay);
+    double hx = ay / len, hy = -ax / len;
+    tvWheelMotion mo;
+    memset(&mo, 0, sizeof mo);
+    mo.vel[0] = 0.05 * hx, mo.vel[1] = 0.05 * hy;
+    mo.omega[0] = 0.4 * ax / len, mo.omega[1] = 0.4 * ay / len;
+    tvForceParams fp = tv_force_params_default();
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvVolumeMetrics m;
+    tvError err;
+    assert_int_equal(tv_contact_query(s.t, s.w, &p, &o, s.cs, &m, &err), TV_OK);
+    size_t nc;
+    const tvContactColumn* c = tv_contact_columns(s.cs, &nc);
+    tvWrench wr;
+    assert_int_equal(tv_wheel_wrench(s.t, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, s.fs, &wr, &err),
+                     TV_OK);
+    const tvGrid* g = tv_terrain_grid(s.t);
+    size_t nk = (size_t)g->nx * (size_t)g->ny;
+    uint8_t* col = calloc(nk, 1);
+    for (size_t q = 0; q < nc; q++) col[(size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i] = 1;
+    tvSoilBalance bal;
+    memset(&bal, 0, sizeof bal);
+    assert_int_equal(tv_wheel_commit(s.t, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, 0.01, 1, s.fs, &bal,
+                                     &err),
+                     TV_OK);
+    assert_true(bal.transported == 0 && bal.deposited > 0);
+    // the rim's cells
+    uint8_t* rim = calloc(nk, 1);
+    int nrim = 0;
+    for (int32_t j = 1; j + 1 < g->ny; j++)
+      for (int32_t i = 1; i + 1 < g->nx; i++) {
+        size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
+        if (col[k] || !(col[k - 1] || col[k + 1] || col[k - g->nx] || col[k + g->nx])) continue;
+        double px = g->x0 + (i + 0.5) * g->cell - p.pos[0], py = g->y0 + (j + 0.5) * g->cell - p.pos[1];
+        double lx = px * hx + py * hy, ly = -px * hy + py * hx;
+        if (lx < 0 && fabs(ly) <= 0.08) continue;
+        assert_true(fabs(fabs(ly) - 0.08) > 1e-9 && fabs(lx) > 1e-9);
+        rim[k] = 1;
+        nrim++;
+      }
+    assert_true(nrim > 50);
+    const float* h = tv_terrain_heights_const(s.t);
+    const float* pl = tv_terrain_layer_const(s.t, "plastic_sinkage", NULL);
+    double share = bal.deposited / nrim / (g->cell * g->cell);
+    for (size_t k = 0; k < nk; k++) {
+      if (col[k])
+        assert_true(h[k] == -pl[k]);
+      else
+        assert_abs(h[k], rim[k] ? share : 0.0, 1e-6 * share);
+    }
+    free(rim);
+    free(col);
+    teardown_setup(&s);
+  }
 }
 
 /* tiles not at their cells' maximum: below it the footprint's pruning would miss ground; above
@@ -918,33 +1109,107 @@ static void distributed_on_the_axle(void** state) {
 }
 
 /* A commit without a balance changes the soil exactly as one with a balance (the balance's
- * shear stresses are left out, nothing else) */
+ * shear stresses are left out, nothing else; without one the columns go four at a time where
+ * their cells lie four in a row, with one the column's code takes each): upright and yawed
+ * (rows whose columns start and end anywhere), with and without bulldozing, over steps that
+ * shear the same cells again (the first step's are fresh) */
 static void commit_without_balance(void** state) {
   (void)state;
-  Setup a, b;
-  setup(&a, "dry_sand", 0.05);
-  setup(&b, "dry_sand", 0.05);
-  tvWheelMotion mo = slipping_motion();
-  tvForceParams fp = tv_force_params_default();
-  tvSoilBalance bal;
-  memset(&bal, 0, sizeof bal);
-  for (int step = 0; step < 4; step++) {
-    tvPose p = tv_pose_from_euler(0.003 * step, 0, 0.112 - 0.001 * step, 0, 0, 0);
-    tvWrench wa, wb;
-    const tvContactColumn* c;
-    size_t nc;
-    wheel_step(&a, p, mo, fp, 0.05, &bal, &wa, &c, &nc);
-    wheel_step(&b, p, mo, fp, 0.05, NULL, &wb, &c, &nc);
-    tv_soil_step_end(a.t);
-    tv_soil_step_end(b.t);
-    assert_memory_equal(&wa, &wb, sizeof wa);
+  for (int v = 0; v < 4; v++) {
+    int bulldozing = v & 1;
+    double yaw = v & 2 ? 0.3 : 0.0;
+    Setup a, b;
+    setup(&a, "dry_sand", 0.05);
+    setup(&b, "dry_sand", 0.05);
+    tvWheelMotion mo = slipping_motion();
+    tvForceParams fp = tv_force_params_default();
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvSoilBalance bal;
+    memset(&bal, 0, sizeof bal);
+    tvError err;
+    for (int step = 0; step < 4; step++) {
+      tvPose p = tv_pose_from_euler(0.003 * step, 0, 0.112 - 0.001 * step, 0, 0, yaw);
+      Setup* ab[2] = {&a, &b};
+      tvWrench wr[2];
+      for (int e = 0; e < 2; e++) {
+        tvVolumeMetrics m;
+        assert_int_equal(tv_contact_query(ab[e]->t, ab[e]->w, &p, &o, ab[e]->cs, &m, &err), TV_OK);
+        size_t nc;
+        const tvContactColumn* c = tv_contact_columns(ab[e]->cs, &nc);
+        assert_int_equal(tv_wheel_wrench(ab[e]->t, &ab[e]->tab, ab[e]->w, &p, &mo, &m, c, nc, &fp,
+                                         ab[e]->fs, &wr[e], &err),
+                         TV_OK);
+        assert_int_equal(tv_wheel_commit(ab[e]->t, &ab[e]->tab, ab[e]->w, &p, &mo, &m, c, nc, &fp,
+                                         0.05, bulldozing, ab[e]->fs, e ? NULL : &bal, &err),
+                         TV_OK);
+        tv_soil_step_end(ab[e]->t);
+      }
+      assert_memory_equal(&wr[0], &wr[1], sizeof wr[0]);
+    }
+    assert_true(bal.shear_work > 0 && bal.plastic_work > 0);
+    const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
+                            "shear_x", "shear_y",         "shear_step"};
+    assert_same_layers(a.t, b.t, layers, 6);
+    teardown_setup(&a);
+    teardown_setup(&b);
   }
-  assert_true(bal.shear_work > 0 && bal.plastic_work > 0);
-  const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
-                          "shear_x", "shear_y",         "shear_step"};
-  assert_same_layers(a.t, b.t, layers, 6);
-  teardown_setup(&a);
-  teardown_setup(&b);
+}
+
+/* A commit after another wheel's commit since its wrench: where that changed the soil under some
+ * of its columns (their states no longer the gathered ones) the soil as it is now is gathered
+ * again, where it changed none the wrench's gather stands; either way the soil ends as a commit
+ * from a fresh scratch leaves it */
+static void commit_after_another(void** state) {
+  (void)state;
+  for (int v = 0; v < 2; v++) {
+    Setup a, b;
+    setup(&a, "dry_sand", 0.05);
+    setup(&b, "dry_sand", 0.05);
+    tvWheelMotion mo = slipping_motion();
+    tvForceParams fp = tv_force_params_default();
+    tvContactOptions o = tv_contact_options_default();
+    o.want_columns = 1;
+    tvError err;
+    // (the second wheel's patch over the front half of the first's, or well away from it)
+    tvPose p1 = tv_pose_from_euler(0, 0, 0.112, 0, 0, 0);
+    tvPose p2 = tv_pose_from_euler(v ? 0.2 : -0.04, 0, 0.112, 0, 0, 0);
+    Setup* ab[2] = {&a, &b};
+    for (int e = 0; e < 2; e++) {
+      Setup* x = ab[e];
+      tvContactScratch* cs2 = tv_contact_scratch_create();
+      tvForceScratch* fs2 = tv_force_scratch_create();
+      tvVolumeMetrics m1, m2;
+      tvWrench wr;
+      assert_int_equal(tv_contact_query(x->t, x->w, &p1, &o, x->cs, &m1, &err), TV_OK);
+      size_t n1, n2;
+      const tvContactColumn* c1 = tv_contact_columns(x->cs, &n1);
+      assert_int_equal(tv_wheel_wrench(x->t, &x->tab, x->w, &p1, &mo, &m1, c1, n1, &fp, x->fs, &wr,
+                                       &err),
+                       TV_OK);
+      assert_int_equal(tv_contact_query(x->t, x->w, &p2, &o, cs2, &m2, &err), TV_OK);
+      const tvContactColumn* c2 = tv_contact_columns(cs2, &n2);
+      assert_int_equal(tv_wheel_wrench(x->t, &x->tab, x->w, &p2, &mo, &m2, c2, n2, &fp, fs2, &wr,
+                                       &err),
+                       TV_OK);
+      assert_int_equal(
+          tv_wheel_commit(x->t, &x->tab, x->w, &p2, &mo, &m2, c2, n2, &fp, 0.05, 0, fs2, NULL, &err),
+          TV_OK);
+      // the first wheel's commit: from its wrench's scratch, or from a fresh one
+      tvForceScratch* fresh = tv_force_scratch_create();
+      assert_int_equal(tv_wheel_commit(x->t, &x->tab, x->w, &p1, &mo, &m1, c1, n1, &fp, 0.05, 0,
+                                       e ? fresh : x->fs, NULL, &err),
+                       TV_OK);
+      tv_force_scratch_destroy(fresh);
+      tv_force_scratch_destroy(fs2);
+      tv_contact_scratch_destroy(cs2);
+    }
+    const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
+                            "shear_x", "shear_y",         "shear_step"};
+    assert_same_layers(a.t, b.t, layers, 6);
+    teardown_setup(&a);
+    teardown_setup(&b);
+  }
 }
 
 /* A commit handed other columns than its wrench's (the same count, one column deeper) takes
@@ -1136,6 +1401,8 @@ int main(void) {
       cmocka_unit_test(batch_commit_equals_serial),
       cmocka_unit_test(bulldozed_tiles),
       cmocka_unit_test(tall_transport_ridge),
+      cmocka_unit_test(transport_cells_by_hand),
+      cmocka_unit_test(bulldozed_rim_by_hand),
       cmocka_unit_test(column_areas_and_cohesion),
       cmocka_unit_test(distributed_by_hand),
       cmocka_unit_test(load_sums_by_hand),
@@ -1144,6 +1411,7 @@ int main(void) {
       cmocka_unit_test(distributed_on_the_axle),
       cmocka_unit_test(commit_without_balance),
       cmocka_unit_test(commit_of_other_columns),
+      cmocka_unit_test(commit_after_another),
       cmocka_unit_test(patch_extent_by_hand),
       cmocka_unit_test(column_power_against_pow),
       cmocka_unit_test(contact_normal_same_as_plain),

@@ -675,6 +675,18 @@ static double load_stiffness(const SoilRun* sr, double depth, double pressure, d
         if (kl[e] != kl[e]) kl[e] = load_stiffness(sr, d[e], pr[e], np[e], ny[e]);                \
   }
 
+/* the soil layers a commit writes */
+typedef struct SoilLayers {
+  float *h, *plastic, *yield, *jx, *jy;
+  uint32_t* mark;
+} SoilLayers;
+
+/* what a commit's pass over its columns adds up */
+typedef struct ColumnSums {
+  tvSoilBalance b;
+  double displaced, transported;
+} ColumnSums;
+
 typedef struct GeoLoops {
   void (*slips)(size_t n, const ColGeo* g, const double* c, const double* om, const double* vel,
                 const Kin* kin);
@@ -700,6 +712,15 @@ typedef struct GeoLoops {
   /* the distributed wrench's per-column terms and their sums s (dist_lanes', dist_sums') */
   void (*dist)(size_t n, const ColGeo* g, const double* c, const double* x, double dA, double eps2,
                const DistCols* o, double* s);
+  /* the commit's pass over its columns without a tally (commit_columns') */
+  void (*commit)(const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt,
+                 double dA, double slip, int bulldozing, ColumnSums* out);
+  /* the cells that take slip transport (transport_base's) */
+  int (*transport)(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin, double d0,
+                   double d1, double hw, const int32_t* bb, const int32_t* box, double reach,
+                   double fall, int n, int32_t* dbox);
+  /* whether the columns' states are those they were gathered from (unchanged_lanes') */
+  int (*unchanged)(const ColWas* col, const tvSoilState* st, const float* h, size_t n);
 } GeoLoops;
 
 /* the table for this machine (defined below, once every loop is) */
@@ -1445,12 +1466,7 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   tvSoilState st;
   tv_soil_state(t, &st);
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
-  const float* h = tv_terrain_heights_const(t);
-  for (size_t q = 0; q < ncols; q++) {
-    ColState was = was_state(&s->col, q), now = col_state(&st, h, s->col.idx[q]);
-    if (!same_state(&was, &now)) return 0;
-  }
-  return 1;
+  return geo_loops()->unchanged(&s->col, &st, tv_terrain_heights_const(t), ncols);
 }
 
 /* The contact normal of the scratch's last gather when it took these very columns from the
@@ -1619,6 +1635,20 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
     }
 }
 
+/* the largest depth of the columns' lowest points below the undisturbed surface h0 (0 where
+ * none is below or h0 is NULL): the columns' cells from their i and j, or (idx not NULL) their
+ * indices as the gather found them */
+static double columns_sink(const float* h0, const tvGrid* g, const tvContactColumn* cols,
+                           const size_t* idx, size_t ncols) {
+  double sink = 0.0;
+  for (size_t q = 0; h0 && q < ncols; q++) {
+    size_t k = idx ? idx[q] : (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
+    double z = (double)h0[k] - cols[q].z_low;
+    sink = z > sink ? z : sink;
+  }
+  return sink;
+}
+
 /* Where a wheel's slip transport goes: a band across the track behind the axle (ahead when
  * braking), as wide as the wheel, from d[0] to d[1] along the track, and the farthest past
  * either end of it that the flanks of a tall deposit's ridge reach, d[2]. The band starts where
@@ -1626,15 +1656,10 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
  * soil's layer, up to about that thick, stays clear of the tread that threw it: riding on it
  * would carry part of the load and lengthen the patch), and at least 0.6 R back; it is 0.08 R
  * deep, at least two cells: a length of the wheel, not of the grid, so the pile converges as the
- * cells shrink. The sinkage comes from the columns and the undisturbed surface h0 (the
- * "height0" layer; none: 0.6 R), which no commit changes. */
-static void band_extent(const tvGrid* g, const float* h0, const tvWheel* w,
-                        const tvContactColumn* cols, size_t ncols, double* d) {
-  double R = w->radius, sink = 0.0;
-  for (size_t q = 0; h0 && q < ncols; q++) {
-    double z = (double)h0[(size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i] - cols[q].z_low;
-    sink = z > sink ? z : sink;
-  }
+ * cells shrink. The sinkage (columns_sink) comes from the columns and the undisturbed surface
+ * (the "height0" layer; none: 0.6 R), which no commit changes. */
+static void band_extent(const tvGrid* g, const tvWheel* w, double sink, double* d) {
+  double R = w->radius;
   double rise = fmin(2.0 * sink, R);
   d[0] = fmax(0.6 * R, sqrt(rise * (2.0 * R - rise)));
   d[1] = d[0] + fmax(2.0 * g->cell, 0.08 * R);
@@ -1677,21 +1702,75 @@ static void band_box(const tvGrid* g, const double* c, const Kin* kin, double d0
   bb[3] = b1 > g->ny - 1 ? g->ny - 1 : b1;
 }
 
-/* the soil layers a commit writes */
-typedef struct SoilLayers {
-  float *h, *plastic, *yield, *jx, *jy;
-  uint32_t* mark;
-} SoilLayers;
+/* a run's soil constants in the commit's pass: the share of the plastic flow that slip
+ * transports out of the rut (tv_soil_slip_factor), cohesion, shear modulus, the share of the
+ * rest bulldozed aside, tan phi */
+typedef struct CommitSoil {
+  double slip_share, coh, K, bulldoze, tp;
+} CommitSoil;
 
-/* what a commit's pass over its columns adds up */
-typedef struct ColumnSums {
-  tvSoilBalance b;
-  double displaced, transported;
-} ColumnSums;
+static inline CommitSoil commit_soil(const tvForceScratch* s, size_t r, double slip) {
+  const tvSoilParams* soil = s->set[r].soil;
+  return (CommitSoil){1.0 - 1.0 / tv_soil_slip_factor(soil, slip), soil->c, soil->K,
+                      soil->bulldoze, s->set[r].tanphi};
+}
 
-/* One commit's pass over its columns: their plastic sinkage, yield pressure and shear
- * displacement, the volumes moved, and (tally) the work done. Inlined into a loop for each
- * tally and bulldozing. */
+/* One column's commit (q, pressed or not): its plastic sinkage, yield pressure and shear
+ * displacement, the volumes moved into the sums, and (tally) the work done. */
+static inline __attribute__((always_inline)) void commit_column(
+    const tvForceScratch* s, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
+    uint32_t* mark, uint32_t step, double dt, double dA, const CommitSoil* cs, int bulldozing,
+    int tally, tvSoilBalance* sb, double* displaced, double* transported) {
+  const ColGeo* geo = &s->geo;
+  double pr = geo->pr[q];
+  if (!(pr > 0)) return;
+  size_t k = s->col.idx[q];
+  // plastic sinkage: the column's surface follows the wheel down, less its elastic part
+  double np = geo->np[q], ny = geo->ny[q];
+  double old_p = plastic[k], old_y = yield[k];
+  double dp = np - old_p;
+  // shear displacement: accumulated while the column stays in contact (the stress before
+  // and after, for the shear work, only when a balance is asked for)
+  double tmax = 0.0, tau0 = 0.0;
+  if (tally) {
+    // (no shear yet: 1 - e^0 is exactly 0)
+    tmax = cs->coh + pr * cs->tp;
+    double j0 = s->col.sheared[q] ? shear_length(s->col.jx[q], s->col.jy[q]) : 0.0;
+    tau0 = j0 > 0 ? tmax * janosi(j0, cs->K) : 0.0;
+  }
+  // (a column another wheel already moved this step keeps that step's displacement)
+  if (mark[k] != step + 1) {
+    if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
+    jx[k] += (float)(geo->vt[0][q] * dt);
+    jy[k] += (float)(geo->vt[1][q] * dt);
+    mark[k] = step + 1;
+  }
+  double moved = dp * cs->slip_share;
+  h[k] = (float)(h[k] - dp);
+  plastic[k] = (float)np;
+  yield[k] = (float)ny;
+  sb->removed += dp * dA;
+  *transported += moved * dA;
+  if (bulldozing) {
+    double pushed = cs->bulldoze * (dp - moved);
+    sb->compacted += (dp - moved - pushed) * dA;
+    *displaced += pushed * dA;
+  } else {
+    sb->compacted += (dp - moved) * dA;
+  }
+  sb->columns++;
+  if (tally) {
+    double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
+    double dj = sqrt(dot(vt, vt)) * dt;
+    double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), cs->K);
+    sb->plastic_work += 0.5 * (old_y + ny) * dp * dA;
+    sb->shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
+  }
+}
+
+/* One commit's pass over its columns (commit_column's), run by run of one soil set (the
+ * gather's): a rigid set's columns never deform. Inlined into a loop for each tally and
+ * bulldozing. */
 static inline __attribute__((always_inline)) void commit_columns(const tvForceScratch* s,
                                                                  const SoilLayers* L, uint32_t step,
                                                                  double dt, double dA, double slip,
@@ -1700,69 +1779,183 @@ static inline __attribute__((always_inline)) void commit_columns(const tvForceSc
   // (the layers and the sums as locals, in registers over the loop)
   float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
   uint32_t* mark = L->mark;
-  const ColGeo* geo = &s->geo;
-  const size_t* idx = s->col.idx;
   tvSoilBalance sb = out->b;
   double displaced = out->displaced, transported = out->transported;
-  // run by run of one soil set (the gather's): a rigid set's columns never deform
   for (size_t r = 0; r < s->nrun; r++) {
-    const size_t q0 = s->run[r], q1 = s->run[r + 1];
-    const tvSoilParams* soil = s->set[r].soil;
-    if (soil->rigid) continue;
-    // the share of the plastic flow that slip transports out of the rut (tv_soil_slip_factor)
-    const double slip_share = 1.0 - 1.0 / tv_soil_slip_factor(soil, slip);
-    const double coh = soil->c, K = soil->K, bulldoze = soil->bulldoze, tp = s->set[r].tanphi;
-    for (size_t q = q0; q < q1; q++) {
-      double pr = geo->pr[q];
-      if (!(pr > 0)) continue;
-      size_t k = idx[q];
-      // plastic sinkage: the column's surface follows the wheel down, less its elastic part
-      double np = geo->np[q], ny = geo->ny[q];
-      double old_p = plastic[k], old_y = yield[k];
-      double dp = np - old_p;
-      // shear displacement: accumulated while the column stays in contact (the stress before
-      // and after, for the shear work, only when a balance is asked for)
-      double tmax = 0.0, tau0 = 0.0;
-      if (tally) {
-        // (no shear yet: 1 - e^0 is exactly 0)
-        tmax = coh + pr * tp;
-        double j0 = s->col.sheared[q] ? shear_length(s->col.jx[q], s->col.jy[q]) : 0.0;
-        tau0 = j0 > 0 ? tmax * janosi(j0, K) : 0.0;
-      }
-      // (a column another wheel already moved this step keeps that step's displacement)
-      if (mark[k] != step + 1) {
-        if (mark[k] != step || step == 0) jx[k] = jy[k] = 0.0f;
-        jx[k] += (float)(geo->vt[0][q] * dt);
-        jy[k] += (float)(geo->vt[1][q] * dt);
-        mark[k] = step + 1;
-      }
-      double moved = dp * slip_share;
-      h[k] = (float)(h[k] - dp);
-      plastic[k] = (float)np;
-      yield[k] = (float)ny;
-      sb.removed += dp * dA;
-      transported += moved * dA;
-      if (bulldozing) {
-        double pushed = bulldoze * (dp - moved);
-        sb.compacted += (dp - moved - pushed) * dA;
-        displaced += pushed * dA;
-      } else {
-        sb.compacted += (dp - moved) * dA;
-      }
-      sb.columns++;
-      if (tally) {
-        double vt[3] = {geo->vt[0][q], geo->vt[1][q], geo->vt[2][q]};
-        double dj = sqrt(dot(vt, vt)) * dt;
-        double tau1 = tmax * janosi(shear_length(jx[k], jy[k]), K);
-        sb.plastic_work += 0.5 * (old_y + ny) * dp * dA;
-        sb.shear_work += 0.5 * (tau0 + tau1) * (dA / geo->cosn[q]) * dj;
-      }
-    }
+    if (s->set[r].soil->rigid) continue;
+    const CommitSoil cs = commit_soil(s, r, slip);
+    for (size_t q = s->run[r]; q < s->run[r + 1]; q++)
+      commit_column(s, q, h, plastic, yield, jx, jy, mark, step, dt, dA, &cs, bulldozing, tally,
+                    &sb, &displaced, &transported);
   }
   out->b = sb;
   out->displaced = displaced;
   out->transported = transported;
 }
+
+static void commit_base(const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt,
+                        double dA, double slip, int bulldozing, ColumnSums* out) {
+  if (bulldozing)
+    commit_columns(s, L, step, dt, dA, slip, 1, 0, out);
+  else
+    commit_columns(s, L, step, dt, dA, slip, 0, 0, out);
+}
+
+#ifdef TV_GEO_AVX2
+/* the columns' arrays commit_four reads, as locals (its stores could alias the scratch's
+ * pointers otherwise), and the shear's step constants */
+typedef struct FourCols {
+  const size_t* idx;
+  const double *pr, *np, *ny, *vx, *vy;
+} FourCols;
+
+/* commit_column without a tally for the first e of the four columns from q at once (e = 4, or
+ * with part, 2 or 3: the lanes past them masked off, read and written nowhere, adding +0 to the
+ * sums): each lane column_commit's operations, the sums added column by column. now: step + 1
+ * in each lane; last: step, kept: all ones but at step 0 (no shear is kept from before the
+ * first). */
+__attribute__((target("avx2"), always_inline)) static inline void commit_lanes4(
+    FourCols fc, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
+    uint32_t* mark, __m128i now, __m128i last, __m128i kept, __m256d dtv, __m256d area,
+    __m256d share, __m256d bulldoze, int bulldozing, int part, int e, __m256d* sums) {
+  size_t k = fc.idx[q];
+  const __m128i lane = _mm_setr_epi32(0, 1, 2, 3);
+  const __m128i m32 = _mm_cmpgt_epi32(_mm_set1_epi32(e), lane);
+  const __m256d m64 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(m32));
+#define LOAD4(p) (part ? _mm_maskload_ps((p), m32) : _mm_loadu_ps(p))
+#define STORE4(p, v) (part ? _mm_maskstore_ps((p), m32, (v)) : _mm_storeu_ps((p), (v)))
+  __m256d np = _mm256_loadu_pd(fc.np + q), ny = _mm256_loadu_pd(fc.ny + q);
+  __m256d dp = _mm256_sub_pd(np, _mm256_cvtps_pd(LOAD4(plastic + k)));
+  // the shear: left alone where already this step's, from the last step's (not at step 0)
+  // or else from +0 (0.0f + x, as the column's code adds it)
+  int* mk = (int*)(void*)(mark + k);
+  __m128i m = part ? _mm_maskload_epi32(mk, m32) : _mm_loadu_si128((const __m128i*)(void*)mk);
+  __m128 done = _mm_castsi128_ps(_mm_cmpeq_epi32(m, now));
+  __m128 keep = _mm_castsi128_ps(_mm_and_si128(_mm_cmpeq_epi32(m, last), kept));
+  __m128 fx = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(fc.vx + q), dtv));
+  __m128 fy = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_loadu_pd(fc.vy + q), dtv));
+  __m128 jxo = LOAD4(jx + k), jyo = LOAD4(jy + k);
+  STORE4(jx + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jxo), fx), jxo, done));
+  STORE4(jy + k, _mm_blendv_ps(_mm_add_ps(_mm_and_ps(keep, jyo), fy), jyo, done));
+  __m128i mn = _mm_blendv_epi8(now, m, _mm_castps_si128(done));
+  if (part)
+    _mm_maskstore_epi32(mk, m32, mn);
+  else
+    _mm_storeu_si128((__m128i*)(void*)mk, mn);
+  __m256d moved = _mm256_mul_pd(dp, share);
+  __m256d hk = _mm256_sub_pd(_mm256_cvtps_pd(LOAD4(h + k)), dp);
+  STORE4(h + k, _mm256_cvtpd_ps(hk));
+  STORE4(plastic + k, _mm256_cvtpd_ps(np));
+  STORE4(yield + k, _mm256_cvtpd_ps(ny));
+#undef LOAD4
+#undef STORE4
+  // the terms of the sums (removed, transported, compacted, displaced: +0 without bulldozing
+  // and in the lanes masked off, which leaves a sum from +0 as it is), turned column by column
+  // and added in order
+  __m256d rest = _mm256_sub_pd(dp, moved), tr = _mm256_mul_pd(dp, area);
+  __m256d tt = _mm256_mul_pd(moved, area), tc, td = _mm256_setzero_pd();
+  if (bulldozing) {
+    __m256d pushed = _mm256_mul_pd(bulldoze, rest);
+    tc = _mm256_mul_pd(_mm256_sub_pd(rest, pushed), area);
+    td = _mm256_mul_pd(pushed, area);
+  } else {
+    tc = _mm256_mul_pd(rest, area);
+  }
+  if (part) {
+    tr = _mm256_and_pd(tr, m64), tt = _mm256_and_pd(tt, m64);
+    tc = _mm256_and_pd(tc, m64), td = _mm256_and_pd(td, m64);
+  }
+  __m256d a = _mm256_unpacklo_pd(tr, tt), b = _mm256_unpackhi_pd(tr, tt);
+  __m256d c = _mm256_unpacklo_pd(tc, td), d = _mm256_unpackhi_pd(tc, td);
+  __m256d acc = *sums;
+  acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(a, c, 0x20));
+  acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(b, d, 0x20));
+  acc = _mm256_add_pd(acc, _mm256_permute2f128_pd(a, c, 0x31));
+  *sums = _mm256_add_pd(acc, _mm256_permute2f128_pd(b, d, 0x31));
+}
+
+/* the columns from q (four of them there) commit_lanes4 takes at once: those before the first
+ * whose cell does not follow the one before it in a row or that is not pressed; all four, or
+ * at least two where the rest are masked off. Returns how many it committed (0: none, the
+ * first left to the column's code). */
+__attribute__((target("avx2"), always_inline)) static inline int commit_four(
+    FourCols fc, size_t q, float* h, float* plastic, float* yield, float* jx, float* jy,
+    uint32_t* mark, __m128i now, __m128i last, __m128i kept, __m256d dtv, __m256d area,
+    __m256d share, __m256d bulldoze, int bulldozing, __m256d* sums, int64_t* columns) {
+  const size_t* idx = fc.idx + q;
+  __m256i row =
+      _mm256_add_epi64(_mm256_set1_epi64x((long long)idx[0]), _mm256_setr_epi64x(0, 1, 2, 3));
+  __m256i same = _mm256_cmpeq_epi64(_mm256_loadu_si256((const __m256i*)(const void*)idx), row);
+  __m256d pr = _mm256_loadu_pd(fc.pr + q);
+  int ok = _mm256_movemask_pd(_mm256_castsi256_pd(same)) &
+           _mm256_movemask_pd(_mm256_cmp_pd(pr, _mm256_setzero_pd(), _CMP_GT_OQ));
+  int e = __builtin_ctz((unsigned)~ok);
+  if (e == 4)
+    commit_lanes4(fc, q, h, plastic, yield, jx, jy, mark, now, last, kept, dtv, area, share,
+                  bulldoze, bulldozing, 0, 4, sums);
+  else if (e >= 2)
+    commit_lanes4(fc, q, h, plastic, yield, jx, jy, mark, now, last, kept, dtv, area, share,
+                  bulldoze, bulldozing, 1, e, sums);
+  else
+    return 0;
+  *columns += e;
+  return e;
+}
+
+/* commit_columns without a tally, up to four columns at a time where commit_four takes them */
+__attribute__((target("avx2"), always_inline)) static inline void commit_lanes(
+    const tvForceScratch* s, const SoilLayers* L, uint32_t step, double dt, double dA, double slip,
+    int bulldozing, ColumnSums* out) {
+  float *h = L->h, *plastic = L->plastic, *yield = L->yield, *jx = L->jx, *jy = L->jy;
+  uint32_t* mark = L->mark;
+  tvSoilBalance sb = out->b;
+  double displaced = out->displaced, transported = out->transported;
+  const FourCols fc = {s->col.idx, s->geo.pr, s->geo.np, s->geo.ny, s->geo.vt[0], s->geo.vt[1]};
+  const __m128i now = _mm_set1_epi32((int)(step + 1)), last = _mm_set1_epi32((int)step);
+  const __m128i kept = _mm_set1_epi32(step == 0 ? 0 : -1);
+  const __m256d dtv = _mm256_set1_pd(dt), area = _mm256_set1_pd(dA);
+  for (size_t r = 0; r < s->nrun; r++) {
+    if (s->set[r].soil->rigid) continue;
+    const CommitSoil cs = commit_soil(s, r, slip);
+    const __m256d share = _mm256_set1_pd(cs.slip_share), bulldoze = _mm256_set1_pd(cs.bulldoze);
+    const size_t q1 = s->run[r + 1];
+    // (the sums in lanes over the four-column steps, in the scalars over a column's)
+    __m256d sums = _mm256_setr_pd(sb.removed, transported, sb.compacted, displaced);
+    for (size_t q = s->run[r]; q < q1;) {
+      int took = q + 4 <= q1 ? commit_four(fc, q, h, plastic, yield, jx, jy, mark, now, last,
+                                           kept, dtv, area, share, bulldoze, bulldozing, &sums,
+                                           &sb.columns)
+                             : 0;
+      if (took) {
+        q += (size_t)took;
+        continue;
+      }
+      double v[4];
+      _mm256_storeu_pd(v, sums);
+      sb.removed = v[0], transported = v[1], sb.compacted = v[2], displaced = v[3];
+      commit_column(s, q++, h, plastic, yield, jx, jy, mark, step, dt, dA, &cs, bulldozing, 0, &sb,
+                    &displaced, &transported);
+      sums = _mm256_setr_pd(sb.removed, transported, sb.compacted, displaced);
+    }
+    double v[4];
+    _mm256_storeu_pd(v, sums);
+    sb.removed = v[0], transported = v[1], sb.compacted = v[2], displaced = v[3];
+  }
+  out->b = sb;
+  out->displaced = displaced;
+  out->transported = transported;
+}
+
+__attribute__((target("avx2"))) static void commit_avx2(const tvForceScratch* s,
+                                                        const SoilLayers* L, uint32_t step,
+                                                        double dt, double dA, double slip,
+                                                        int bulldozing, ColumnSums* out) {
+  if (bulldozing)
+    commit_lanes(s, L, step, dt, dA, slip, 1, out);
+  else
+    commit_lanes(s, L, step, dt, dA, slip, 0, out);
+}
+#endif
 
 /* the columns' cells' box (i0, j0, i1, j1) grown from box */
 static inline void box_lanes(const tvContactColumn* cols, size_t q, size_t n, int32_t* box) {
@@ -1804,11 +1997,163 @@ static void box_base(const tvContactColumn* cols, size_t n, int32_t* box) {
   box_lanes(cols, 0, n, box);
 }
 
-static const GeoLoops geo_base = {slips_base,  pow_base,        loads_base, cells_base, tread_base,
-                                  extent_base, slope_sums_base, box_base,   sums_base,  dist_base};
+/* whether each of the columns from q has the state it was gathered from (col) in the soil
+ * state st and heights h now */
+static inline int unchanged_lanes(const ColWas* col, const tvSoilState* st, const float* h,
+                                  size_t q, size_t n) {
+  for (; q < n; q++) {
+    ColState was = was_state(col, q), now = col_state(st, h, col->idx[q]);
+    if (!same_state(&was, &now)) return 0;
+  }
+  return 1;
+}
+
 #ifdef TV_GEO_AVX2
-static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,        loads_avx2, cells_avx2, tread_avx2,
-                                  extent_avx2, slope_sums_avx2, box_avx2,   sums_avx2,  dist_avx2};
+/* unchanged_lanes four columns at a time where their cells are four in a row and the soil has
+ * every layer (== on the floats as same_state's: NaN never matches, -0 matches +0) */
+__attribute__((target("avx2"))) static int unchanged_avx2(const ColWas* col, const tvSoilState* st,
+                                                          const float* h, size_t n) {
+  if (!(st->plastic && st->yield && st->shear_x && st->shear_y && st->shear_step && st->soil))
+    return unchanged_lanes(col, st, h, 0, n);
+  const __m256i step = _mm256_setr_epi64x(0, 1, 2, 3);
+  for (size_t q = 0; q < n;) {
+    size_t k = col->idx[q];
+    __m256i row = _mm256_add_epi64(_mm256_set1_epi64x((long long)k), step);
+    if (q + 4 > n ||
+        _mm256_movemask_epi8(_mm256_cmpeq_epi64(
+            _mm256_loadu_si256((const __m256i*)(const void*)(col->idx + q)), row)) != -1) {
+      if (!unchanged_lanes(col, st, h, q, q + 1)) return 0;
+      q++;
+      continue;
+    }
+    __m128 same = _mm_cmpeq_ps(_mm_loadu_ps(col->h + q), _mm_loadu_ps(h + k));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->plastic + q), _mm_loadu_ps(st->plastic + k)));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->yield + q), _mm_loadu_ps(st->yield + k)));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->jx + q), _mm_loadu_ps(st->shear_x + k)));
+    same = _mm_and_ps(same, _mm_cmpeq_ps(_mm_loadu_ps(col->jy + q), _mm_loadu_ps(st->shear_y + k)));
+    __m128i ids;
+    int32_t w4;
+    memcpy(&w4, st->soil + k, sizeof w4);
+    ids = _mm_cvtepu8_epi32(_mm_cvtsi32_si128(w4));
+    __m128i ints = _mm_and_si128(
+        _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i*)(const void*)(col->jstep + q)),
+                        _mm_loadu_si128((const __m128i*)(const void*)(st->shear_step + k))),
+        _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i*)(const void*)(col->soil + q)), ids));
+    if (_mm_movemask_ps(_mm_and_ps(same, _mm_castsi128_ps(ints))) != 15) return 0;
+    q += 4;
+  }
+  return 1;
+}
+#endif
+
+static int unchanged_base(const ColWas* col, const tvSoilState* st, const float* h, size_t n) {
+  return unchanged_lanes(col, st, h, 0, n);
+}
+
+
+/* cell (i, j) appended to the scratch's lists of transport cells at n with weight wt, dbox
+ * grown to it, unless it is one of the wheel's columns (1 in the marks over box); returns the
+ * new count */
+static inline __attribute__((always_inline)) int take_cell(tvForceScratch* s, const tvGrid* g,
+                                                           const int32_t* box, int32_t i,
+                                                           int32_t j, double wt, int n,
+                                                           int32_t* dbox) {
+  if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
+      s->mark[box_index(box, i, j)] == 1)
+    return n;
+  s->rim[n] = (int64_t)j * g->nx + i;
+  s->rimw[n] = wt;
+  if (i < dbox[0]) dbox[0] = i;
+  if (j < dbox[1]) dbox[1] = j;
+  if (i > dbox[2]) dbox[2] = i;
+  if (j > dbox[3]) dbox[3] = j;
+  return n + 1;
+}
+
+/* The cells over box bb that take slip transport, but the wheel's columns (take_cell), appended
+ * in order to the scratch's lists from n, dbox grown to them; returns the new count. With reach
+ * 0 the band's cells (lx from d0 to d1 behind the axle, as wide as the wheel), each of weight 1;
+ * otherwise its ridge's flanks' out to reach past it, u past it of weight 1 - u fall, those of a
+ * positive weight. */
+static int transport_base(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin,
+                          double d0, double d1, double hw, const int32_t* bb, const int32_t* box,
+                          double reach, double fall, int n, int32_t* dbox) {
+  // (the frame as locals: the stores to the cell lists could alias it otherwise)
+  const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
+  const double kx0 = kin->x[0], kx1 = kin->x[1], ky0 = kin->y[0], ky1 = kin->y[1];
+  const double sgn = kin->slip >= 0 ? -1.0 : 1.0;
+  const int flank = reach > 0;
+  for (int32_t j = bb[1]; j <= bb[3]; j++)
+    for (int32_t i = bb[0]; i <= bb[2]; i++) {
+      double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
+      double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
+      if (fabs(ly) > hw) continue;
+      double u = lx < d0 ? d0 - lx : lx > d1 ? lx - d1 : 0.0, wt = flank ? 1.0 - u * fall : 1.0;
+      if (flank ? !(u > 0.0 && u <= reach && wt > 0.0) : u != 0.0) continue;
+      n = take_cell(s, g, box, i, j, wt, n, dbox);
+    }
+  return n;
+}
+
+#ifdef TV_GEO_AVX2
+/* transport_base's tests four cells of a row at a time (each lane its cell's operations, the
+ * ordered compares as C's; the lanes past the row's end left out), the cells taken in order */
+__attribute__((target("avx2"))) static int transport_avx2(tvForceScratch* s, const tvGrid* g,
+                                                          const double* c, const Kin* kin,
+                                                          double d0, double d1, double hw,
+                                                          const int32_t* bb, const int32_t* box,
+                                                          double reach, double fall, int n,
+                                                          int32_t* dbox) {
+  const double gy0 = g->y0, cell = g->cell, cy = c[1], kx1 = kin->x[1], ky1 = kin->y[1];
+  const __m256d gx0 = _mm256_set1_pd(g->x0), vcell = _mm256_set1_pd(cell);
+  const __m256d cx = _mm256_set1_pd(c[0]), kx0 = _mm256_set1_pd(kin->x[0]);
+  const __m256d ky0 = _mm256_set1_pd(kin->y[0]), sgn = _mm256_set1_pd(kin->slip >= 0 ? -1.0 : 1.0);
+  const __m256d vd0 = _mm256_set1_pd(d0), vd1 = _mm256_set1_pd(d1), vhw = _mm256_set1_pd(hw);
+  const __m256d vreach = _mm256_set1_pd(reach), vfall = _mm256_set1_pd(fall);
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), sign = _mm256_set1_pd(-0.0);
+  const __m256d half = _mm256_setr_pd(0.5, 1.5, 2.5, 3.5);
+  const int flank = reach > 0;
+  for (int32_t j = bb[1]; j <= bb[3]; j++) {
+    double py = gy0 + (j + 0.5) * cell - cy;
+    const __m256d pyx = _mm256_set1_pd(py * kx1), pyy = _mm256_set1_pd(py * ky1);
+    for (int32_t i = bb[0]; i <= bb[2]; i += 4) {
+      __m256d ih = _mm256_add_pd(_mm256_set1_pd((double)i), half);
+      __m256d px = _mm256_sub_pd(_mm256_add_pd(gx0, _mm256_mul_pd(ih, vcell)), cx);
+      __m256d lx = _mm256_mul_pd(sgn, _mm256_add_pd(_mm256_mul_pd(px, kx0), pyx));
+      __m256d ly = _mm256_add_pd(_mm256_mul_pd(px, ky0), pyy);
+      __m256d wide = _mm256_cmp_pd(_mm256_andnot_pd(sign, ly), vhw, _CMP_GT_OQ);
+      __m256d lt = _mm256_cmp_pd(lx, vd0, _CMP_LT_OQ), gt = _mm256_cmp_pd(lx, vd1, _CMP_GT_OQ);
+      __m256d u = _mm256_blendv_pd(_mm256_and_pd(gt, _mm256_sub_pd(lx, vd1)),
+                                   _mm256_sub_pd(vd0, lx), lt);
+      __m256d wt = flank ? _mm256_sub_pd(one, _mm256_mul_pd(u, vfall)) : one;
+      __m256d ok = flank ? _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(u, zero, _CMP_GT_OQ),
+                                                       _mm256_cmp_pd(u, vreach, _CMP_LE_OQ)),
+                                         _mm256_cmp_pd(wt, zero, _CMP_GT_OQ))
+                         : _mm256_cmp_pd(u, zero, _CMP_EQ_OQ);
+      int take = _mm256_movemask_pd(_mm256_andnot_pd(wide, ok));
+      if (bb[2] - i < 3) take &= (1 << (bb[2] - i + 1)) - 1;
+      if (!take) continue;
+      double w[4];
+      _mm256_storeu_pd(w, wt);
+      for (; take; take &= take - 1) {
+        int e = __builtin_ctz((unsigned)take);
+        n = take_cell(s, g, box, i + e, j, w[e], n, dbox);
+      }
+    }
+  }
+  return n;
+}
+#endif
+
+static const GeoLoops geo_base = {slips_base,  pow_base,    loads_base,     cells_base,
+                                  tread_base,  extent_base, slope_sums_base, box_base,
+                                  sums_base,   dist_base,   commit_base,    transport_base,
+                                  unchanged_base};
+#ifdef TV_GEO_AVX2
+static const GeoLoops geo_avx2 = {slips_avx2,  pow_avx2,    loads_avx2,     cells_avx2,
+                                  tread_avx2,  extent_avx2, slope_sums_avx2, box_avx2,
+                                  sums_avx2,   dist_avx2,   commit_avx2,    transport_avx2,
+                                  unchanged_avx2};
 #endif
 
 static const GeoLoops* geo_loops(void) {
@@ -1842,40 +2187,6 @@ static double ridge_slope(const tvForceScratch* s) {
   return 0.0;
 }
 
-/* The cells over box bb that take slip transport, but the wheel's columns (1 in the marks over
- * box), appended in order to the scratch's lists from n, dbox grown to them; returns the new
- * count. With reach 0 the band's cells (lx from d0 to d1 behind the axle, as wide as the
- * wheel), each of weight 1; otherwise its ridge's flanks' out to reach past it, u past it of
- * weight 1 - u fall, those of a positive weight. */
-static int transport_cells(tvForceScratch* s, const tvGrid* g, const double* c, const Kin* kin,
-                           double d0, double d1, double hw, const int32_t* bb, const int32_t* box,
-                           double reach, double fall, int n, int32_t* dbox) {
-  // (the frame as locals: the stores to the cell lists could alias it otherwise)
-  const double gx0 = g->x0, gy0 = g->y0, cell = g->cell, cx = c[0], cy = c[1];
-  const double kx0 = kin->x[0], kx1 = kin->x[1], ky0 = kin->y[0], ky1 = kin->y[1];
-  const double sgn = kin->slip >= 0 ? -1.0 : 1.0;
-  const int flank = reach > 0;
-  for (int32_t j = bb[1]; j <= bb[3]; j++)
-    for (int32_t i = bb[0]; i <= bb[2]; i++) {
-      double px = gx0 + (i + 0.5) * cell - cx, py = gy0 + (j + 0.5) * cell - cy;
-      double lx = sgn * (px * kx0 + py * kx1), ly = px * ky0 + py * ky1;
-      if (fabs(ly) > hw) continue;
-      double u = lx < d0 ? d0 - lx : lx > d1 ? lx - d1 : 0.0, wt = flank ? 1.0 - u * fall : 1.0;
-      if (flank ? !(u > 0.0 && u <= reach && wt > 0.0) : u != 0.0) continue;
-      if (i >= box[0] && i <= box[2] && j >= box[1] && j <= box[3] &&
-          s->mark[box_index(box, i, j)] == 1)
-        continue;
-      s->rim[n] = (int64_t)j * g->nx + i;
-      s->rimw[n] = wt;
-      n++;
-      if (i < dbox[0]) dbox[0] = i;
-      if (j < dbox[1]) dbox[1] = j;
-      if (i > dbox[2]) dbox[2] = i;
-      if (j > dbox[3]) dbox[3] = j;
-    }
-  return n;
-}
-
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
  * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
@@ -1883,7 +2194,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
                       const tvWheelMotion* mo, const tvVolumeMetrics* m,
                       const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
                       double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal, int shared,
-                      int* touched, tvError* err) {
+                      const double* band, int* touched, tvError* err) {
   tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
   *touched = 0;
   if (!(dt >= 0) || !isfinite(dt))
@@ -1948,10 +2259,8 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     commit_columns(s, &layers, step, dt, dA, kin.slip, 1, 1, &sums);
   else if (bal)
     commit_columns(s, &layers, step, dt, dA, kin.slip, 0, 1, &sums);
-  else if (bulldozing)
-    commit_columns(s, &layers, step, dt, dA, kin.slip, 1, 0, &sums);
   else
-    commit_columns(s, &layers, step, dt, dA, kin.slip, 0, 0, &sums);
+    geo_loops()->commit(s, &layers, step, dt, dA, kin.slip, bulldozing, &sums);
   b0 = sums.b;
   displaced = sums.displaced;
   transported = sums.transported;
@@ -2011,7 +2320,10 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
     // braking), where the tread clears it (band_extent)
     if (transported > 0) {
       double d[3];
-      band_extent(g, h0, w, cols, ncols, d);
+      if (band)
+        memcpy(d, band, sizeof d);
+      else
+        band_extent(g, w, columns_sink(h0, g, cols, s->col.idx, ncols), d);
       double d0 = d[0], d1 = d[1];
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
@@ -2030,7 +2342,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
         return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu",
                             need);
       int32_t dbox[4] = {INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN};
-      int n = transport_cells(s, g, c, &kin, d0, d1, hw, bb, box, 0.0, 0.0, 0, dbox);
+      int n = geo_loops()->transport(s, g, c, &kin, d0, d1, hw, bb, box, 0.0, 0.0, 0, dbox);
       // a deposit taller than a cell's step at the ridge's slope is laid as a ridge across the
       // track: flat on the band at height H, its flanks falling at the slope on either side, H
       // from the cross-section that holds it, V / 2hw = H D + H^2 / slope (D the band's area
@@ -2047,7 +2359,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
             grow((void**)&s->rimw, &s->rimw_cap, need, sizeof(double)))
           return tv_error_set(err, TV_ERR_NOMEM, "commit: cannot grow the deposit scratch to %zu",
                               need);
-        n = transport_cells(s, g, c, &kin, d0, d1, hw, fb, box, reach, slope / H, n, dbox);
+        n = geo_loops()->transport(s, g, c, &kin, d0, d1, hw, fb, box, reach, slope / H, n, dbox);
       }
       if (n == 0) {
         // no room behind (the bin's edge): the rim then takes it
@@ -2096,18 +2408,20 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
                     size_t ncols, const tvForceParams* fp, double dt, int bulldozing,
                     tvForceScratch* s, tvSoilBalance* bal, tvError* err) {
   int touched;
-  return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, &touched,
-                    err);
+  return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, NULL,
+                    &touched, err);
 }
 
 /* The tiles a commit can read or write: its columns, their rim, the band behind (or ahead of)
  * the wheel that takes slip transport (from the contact frame the commit itself will find),
  * and how far slides carry soil from those (two cells a sweep, eight sweeps), with the tile
- * refresh around them. tb: first and last tile in x, y; 0 when the commit writes nothing. */
+ * refresh around them. tb: first and last tile in x, y; d: the band (band_extent's, which the
+ * commit takes as it is: nothing a commit writes changes it); 0 when the commit writes nothing
+ * (tb and d then unset). */
 static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
                         const tvWheelMotion* mo, const tvVolumeMetrics* m,
                         const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
-                        const tvForceScratch* s, int32_t* tb) {
+                        const tvForceScratch* s, int32_t* tb, double* d) {
   const tvGrid* g = tv_terrain_grid(t);
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
@@ -2119,15 +2433,9 @@ static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
   int32_t box[4];
-  double d[3];
-  band_extent(g, h0, w, cols, ncols, d);
+  band_extent(g, w, columns_sink(h0, g, cols, NULL, ncols), d);
   band_box(g, pose->pos, &kin, d[0] - d[2], d[1] + d[2], w->halfw, box);
-  for (size_t q = 0; q < ncols; q++) {
-    if (cols[q].i < box[0]) box[0] = cols[q].i;
-    if (cols[q].j < box[1]) box[1] = cols[q].j;
-    if (cols[q].i > box[2]) box[2] = cols[q].i;
-    if (cols[q].j > box[3]) box[3] = cols[q].j;
-  }
+  geo_loops()->box(cols, ncols, box);
   const int32_t margin = 2 + 2 * 8 + 2 + 2 + 1; /* rim, slides, their neighbours, tile refresh */
   for (int k = 0; k < 4; k++) {
     int64_t v = k < 2 ? (int64_t)box[k] - margin : (int64_t)box[k] + margin;
@@ -2168,13 +2476,15 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
                        .fp = fp,
                        .dt = dt,
                        .bulldozing = bulldozing,
-                       .s = s};
+                       .s = s,
+                       .tally = 1};
   // a wheel waits for the earlier wheels whose reach meets its own: every pair that could
   // interact keeps its order and the result is the serial one; the others commit at once
   int32_t tb[TV_COMMIT_BATCH_MAX][4];
-  int reach[TV_COMMIT_BATCH_MAX];
+  int* reach = b->banded;
   for (int k = 0; k < n; k++) {
-    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k]);
+    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k],
+                            b->band[k]);
     for (int j = 0; j < k && reach[k]; j++)
       if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] &&
           tb[k][1] <= tb[j][3])
@@ -2203,7 +2513,8 @@ void tv_commit_batch_work(tvCommitBatch* b) {
     }
     tv_error_clear(&b->errs[k]);
     b->rcs[k] = commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],
-                           b->ncols[k], b->fp, b->dt, b->bulldozing, b->s[k], &b->part[k], 1,
+                           b->ncols[k], b->fp, b->dt, b->bulldozing, b->s[k],
+                           b->tally ? &b->part[k] : NULL, 1, b->banded[k] ? b->band[k] : NULL,
                            &b->touched[k], &b->errs[k]);
 #pragma omp atomic write seq_cst
     b->done[k] = 1;
@@ -2244,6 +2555,8 @@ int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvW
   int rc = tv_commit_batch_begin(&b, t, tab, n, w, poses, mo, m, cols, ncols, fp, dt, bulldozing, s,
                                  err);
   if (rc != TV_OK) return rc;
+  // (no balance asked for: the commits leave the work done out)
+  b.tally = bal != NULL;
   if (threads < 1) threads = 1;
 #pragma omp parallel num_threads(threads) if (threads > 1 && b.n > 1)
   tv_commit_batch_work(&b);
