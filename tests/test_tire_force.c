@@ -53,6 +53,26 @@ static void assert_same_layers(const tvTerrain* a, const tvTerrain* b, const cha
                         tv_terrain_layer_const(b, layers[k], NULL), cells * 4);
 }
 
+/* the soil layers a commit writes */
+static const char* const soil_layers[6] = {"height",  "plastic_sinkage", "yield_pressure",
+                                           "shear_x", "shear_y",         "shear_step"};
+
+/* wheel w's query at p on t with its columns (scratch cs) and its wrench (scratch fs); returns
+ * the columns, their count in nc */
+static const tvContactColumn* query_wrench(const tvTerrain* t, const tvSoilTable* tab,
+                                           const tvWheel* w, const tvPose* p,
+                                           const tvWheelMotion* mo, const tvForceParams* fp,
+                                           tvContactScratch* cs, tvForceScratch* fs,
+                                           tvVolumeMetrics* m, size_t* nc, tvWrench* wr) {
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  tvError err;
+  assert_int_equal(tv_contact_query(t, w, p, &o, cs, m, &err), TV_OK);
+  const tvContactColumn* c = tv_contact_columns(cs, nc);
+  assert_int_equal(tv_wheel_wrench(t, tab, w, p, mo, m, c, *nc, fp, fs, wr, &err), TV_OK);
+  return c;
+}
+
 static tvWrench wrench(Setup* s, tvPose p, tvWheelMotion mo, tvForceParams fp, double n,
                        tvVolumeMetrics* mo_out) {
   tvContactOptions o = tv_contact_options_default();
@@ -239,15 +259,10 @@ static void batch_commit_equals_serial(void** state) {
         mo[k].vel[1] = 0.1 * sin(0.2 * k);
         mo[k].omega[0] = -0.1 / 0.125 * 1.3 * sin(0.2 * k);
         mo[k].omega[1] = 0.1 / 0.125 * 1.3 * cos(0.2 * k);
-        tvContactOptions o = tv_contact_options_default();
-        o.want_columns = 1;
-        assert_int_equal(tv_contact_query(t[run], w, &poses[k], &o, cs[k], &m[k], &err), TV_OK);
-        cols[k] = tv_contact_columns(cs[k], &nc[k]);
-        ws[k] = w;
         tvWrench wr;
-        assert_int_equal(tv_wheel_wrench(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k], nc[k],
-                                         &fp, fs[k], &wr, &err),
-                         TV_OK);
+        cols[k] =
+            query_wrench(t[run], &tab, w, &poses[k], &mo[k], &fp, cs[k], fs[k], &m[k], &nc[k], &wr);
+        ws[k] = w;
         assert_true(nc[k] > 0);
       }
       if (run == 0) {
@@ -256,10 +271,10 @@ static void batch_commit_equals_serial(void** state) {
                                            nc[k], &fp, 0.05, 1, fs[k], &bal[run], &err),
                            TV_OK);
       } else {
-        assert_int_equal(tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp,
-                                               0.05, 1, fs, run < 3 ? &bal[run] : NULL,
-                                               run < 3 ? run : run - 2, &err),
-                         TV_OK);
+        assert_int_equal(
+            tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp, 0.05, 1, fs,
+                                  run < 3 ? &bal[run] : NULL, run < 3 ? run : run - 2, &err),
+            TV_OK);
       }
       tv_soil_step_end(t[run]);
     }
@@ -269,13 +284,8 @@ static void batch_commit_equals_serial(void** state) {
     }
   }
   assert_true(bal[0].transported > 0 && bal[0].deposited > 0);
-  size_t cells = (size_t)g.nx * (size_t)g.ny;
-  const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
-                          "shear_x", "shear_y",         "shear_step"};
   for (int run = 1; run < 5; run++) {
-    for (int l = 0; l < 6; l++)
-      assert_memory_equal(tv_terrain_layer_const(t[0], layers[l], NULL),
-                          tv_terrain_layer_const(t[run], layers[l], NULL), cells * 4);
+    assert_same_layers(t[0], t[run], soil_layers, 6);
     if (run < 3) assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
     assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) ==
                 tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
@@ -311,14 +321,10 @@ static void tall_transport_ridge(void** state) {
   memset(&mo, 0, sizeof mo);
   mo.vel[0] = 0.05;
   mo.omega[1] = 0.05 / R / 0.7;
-  tvContactOptions o = tv_contact_options_default();
-  o.want_columns = 1;
   tvVolumeMetrics m;
-  assert_int_equal(tv_contact_query(t, w, &p, &o, cs, &m, &err), TV_OK);
   size_t nc;
-  const tvContactColumn* c = tv_contact_columns(cs, &nc);
   tvWrench wr;
-  assert_int_equal(tv_wheel_wrench(t, &tab, w, &p, &mo, &m, c, nc, &fp, fs, &wr, &err), TV_OK);
+  const tvContactColumn* c = query_wrench(t, &tab, w, &p, &mo, &fp, cs, fs, &m, &nc, &wr);
   tvSoilBalance bal;
   memset(&bal, 0, sizeof bal);
   assert_int_equal(tv_wheel_commit(t, &tab, w, &p, &mo, &m, c, nc, &fp, 0.01, 0, fs, &bal, &err),
@@ -399,14 +405,10 @@ static void transport_cells_by_hand(void** state) {
     mo.vel[0] = 0.05 * hx, mo.vel[1] = 0.05 * hy;
     double wy = 0.05 / R / (braking ? 1.4 : 0.7);
     mo.omega[0] = wy * ax / len, mo.omega[1] = wy * ay / len;
-    tvContactOptions o = tv_contact_options_default();
-    o.want_columns = 1;
     tvVolumeMetrics m;
-    assert_int_equal(tv_contact_query(t, w, &p, &o, cs, &m, &err), TV_OK);
     size_t nc;
-    const tvContactColumn* c = tv_contact_columns(cs, &nc);
     tvWrench wr;
-    assert_int_equal(tv_wheel_wrench(t, &tab, w, &p, &mo, &m, c, nc, &fp, fs, &wr, &err), TV_OK);
+    const tvContactColumn* c = query_wrench(t, &tab, w, &p, &mo, &fp, cs, fs, &m, &nc, &wr);
     double sink = 0.0;
     uint8_t* col = calloc((size_t)g.nx * (size_t)g.ny, 1);
     for (size_t q = 0; q < nc; q++) {
@@ -431,8 +433,8 @@ static void transport_cells_by_hand(void** state) {
         size_t k = (size_t)j * (size_t)g.nx + (size_t)i;
         double px = g.x0 + (i + 0.5) * cell - p.pos[0], py = g.y0 + (j + 0.5) * cell - p.pos[1];
         lx[k] = (braking ? 1 : -1) * (px * hx + py * hy), ly[k] = px * yx + py * yy;
-        near_edge += fabs(fabs(ly[k]) - hw) < 1e-9 || fabs(lx[k] - d0) < 1e-9 ||
-                     fabs(lx[k] - d1) < 1e-9;
+        near_edge +=
+            fabs(fabs(ly[k]) - hw) < 1e-9 || fabs(lx[k] - d0) < 1e-9 || fabs(lx[k] - d1) < 1e-9;
         n += !col[k] && fabs(ly[k]) <= hw && lx[k] >= d0 && lx[k] <= d1;
       }
     assert_int_equal(near_edge, 0);
@@ -495,25 +497,21 @@ static void bulldozed_rim_by_hand(void** state) {
     mo.vel[0] = 0.05 * hx, mo.vel[1] = 0.05 * hy;
     mo.omega[0] = 0.4 * ax / len, mo.omega[1] = 0.4 * ay / len;
     tvForceParams fp = tv_force_params_default();
-    tvContactOptions o = tv_contact_options_default();
-    o.want_columns = 1;
     tvVolumeMetrics m;
     tvError err;
-    assert_int_equal(tv_contact_query(s.t, s.w, &p, &o, s.cs, &m, &err), TV_OK);
     size_t nc;
-    const tvContactColumn* c = tv_contact_columns(s.cs, &nc);
     tvWrench wr;
-    assert_int_equal(tv_wheel_wrench(s.t, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, s.fs, &wr, &err),
-                     TV_OK);
+    const tvContactColumn* c =
+        query_wrench(s.t, &s.tab, s.w, &p, &mo, &fp, s.cs, s.fs, &m, &nc, &wr);
     const tvGrid* g = tv_terrain_grid(s.t);
     size_t nk = (size_t)g->nx * (size_t)g->ny;
     uint8_t* col = calloc(nk, 1);
     for (size_t q = 0; q < nc; q++) col[(size_t)c[q].j * (size_t)g->nx + (size_t)c[q].i] = 1;
     tvSoilBalance bal;
     memset(&bal, 0, sizeof bal);
-    assert_int_equal(tv_wheel_commit(s.t, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, 0.01, 1, s.fs, &bal,
-                                     &err),
-                     TV_OK);
+    assert_int_equal(
+        tv_wheel_commit(s.t, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, 0.01, 1, s.fs, &bal, &err),
+        TV_OK);
     assert_true(bal.transported == 0 && bal.deposited > 0);
     // the rim's cells
     uint8_t* rim = calloc(nk, 1);
@@ -522,7 +520,8 @@ static void bulldozed_rim_by_hand(void** state) {
       for (int32_t i = 1; i + 1 < g->nx; i++) {
         size_t k = (size_t)j * (size_t)g->nx + (size_t)i;
         if (col[k] || !(col[k - 1] || col[k + 1] || col[k - g->nx] || col[k + g->nx])) continue;
-        double px = g->x0 + (i + 0.5) * g->cell - p.pos[0], py = g->y0 + (j + 0.5) * g->cell - p.pos[1];
+        double px = g->x0 + (i + 0.5) * g->cell - p.pos[0],
+               py = g->y0 + (j + 0.5) * g->cell - p.pos[1];
         double lx = px * hx + py * hy, ly = -px * hy + py * hx;
         if (lx < 0 && fabs(ly) <= 0.08) continue;
         assert_true(fabs(fabs(ly) - 0.08) > 1e-9 && fabs(lx) > 1e-9);
@@ -592,14 +591,10 @@ static void bulldozed_tiles(void** state) {
     memset(&mo, 0, sizeof mo);
     mo.vel[0] = 0.1;
     mo.omega[1] = 0.1 / 0.125 / 0.4;
-    tvContactOptions o = tv_contact_options_default();
-    o.want_columns = 1;
     tvVolumeMetrics m;
-    assert_int_equal(tv_contact_query(t, w, &p, &o, cs, &m, &err), TV_OK);
     size_t nc;
-    const tvContactColumn* c = tv_contact_columns(cs, &nc);
     tvWrench wr;
-    assert_int_equal(tv_wheel_wrench(t, &tab, w, &p, &mo, &m, c, nc, &fp, fs, &wr, &err), TV_OK);
+    const tvContactColumn* c = query_wrench(t, &tab, w, &p, &mo, &fp, cs, fs, &m, &nc, &wr);
     assert_int_equal(tv_wheel_commit(t, &tab, w, &p, &mo, &m, c, nc, &fp, 0.2, 1, fs, &bal, &err),
                      TV_OK);
     tv_soil_step_end(t);
@@ -652,14 +647,9 @@ static void column_areas_and_cohesion(void** state) {
 /* one wheel's query, wrench and (dt > 0) commit on s */
 static void wheel_step(Setup* s, tvPose p, tvWheelMotion mo, tvForceParams fp, double dt,
                        tvSoilBalance* bal, tvWrench* wr, const tvContactColumn** c, size_t* nc) {
-  tvContactOptions o = tv_contact_options_default();
-  o.want_columns = 1;
   tvVolumeMetrics m;
   tvError err;
-  assert_int_equal(tv_contact_query(s->t, s->w, &p, &o, s->cs, &m, &err), TV_OK);
-  *c = tv_contact_columns(s->cs, nc);
-  assert_int_equal(tv_wheel_wrench(s->t, &s->tab, s->w, &p, &mo, &m, *c, *nc, &fp, s->fs, wr, &err),
-                   TV_OK);
+  *c = query_wrench(s->t, &s->tab, s->w, &p, &mo, &fp, s->cs, s->fs, &m, nc, wr);
   if (dt > 0)
     assert_int_equal(
         tv_wheel_commit(s->t, &s->tab, s->w, &p, &mo, &m, *c, *nc, &fp, dt, 0, s->fs, bal, &err),
@@ -1123,8 +1113,6 @@ static void commit_without_balance(void** state) {
     setup(&b, "dry_sand", 0.05);
     tvWheelMotion mo = slipping_motion();
     tvForceParams fp = tv_force_params_default();
-    tvContactOptions o = tv_contact_options_default();
-    o.want_columns = 1;
     tvSoilBalance bal;
     memset(&bal, 0, sizeof bal);
     tvError err;
@@ -1134,12 +1122,9 @@ static void commit_without_balance(void** state) {
       tvWrench wr[2];
       for (int e = 0; e < 2; e++) {
         tvVolumeMetrics m;
-        assert_int_equal(tv_contact_query(ab[e]->t, ab[e]->w, &p, &o, ab[e]->cs, &m, &err), TV_OK);
         size_t nc;
-        const tvContactColumn* c = tv_contact_columns(ab[e]->cs, &nc);
-        assert_int_equal(tv_wheel_wrench(ab[e]->t, &ab[e]->tab, ab[e]->w, &p, &mo, &m, c, nc, &fp,
-                                         ab[e]->fs, &wr[e], &err),
-                         TV_OK);
+        const tvContactColumn* c = query_wrench(ab[e]->t, &ab[e]->tab, ab[e]->w, &p, &mo, &fp,
+                                                ab[e]->cs, ab[e]->fs, &m, &nc, &wr[e]);
         assert_int_equal(tv_wheel_commit(ab[e]->t, &ab[e]->tab, ab[e]->w, &p, &mo, &m, c, nc, &fp,
                                          0.05, bulldozing, ab[e]->fs, e ? NULL : &bal, &err),
                          TV_OK);
@@ -1148,9 +1133,7 @@ static void commit_without_balance(void** state) {
       assert_memory_equal(&wr[0], &wr[1], sizeof wr[0]);
     }
     assert_true(bal.shear_work > 0 && bal.plastic_work > 0);
-    const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
-                            "shear_x", "shear_y",         "shear_step"};
-    assert_same_layers(a.t, b.t, layers, 6);
+    assert_same_layers(a.t, b.t, soil_layers, 6);
     teardown_setup(&a);
     teardown_setup(&b);
   }
@@ -1168,8 +1151,6 @@ static void commit_after_another(void** state) {
     setup(&b, "dry_sand", 0.05);
     tvWheelMotion mo = slipping_motion();
     tvForceParams fp = tv_force_params_default();
-    tvContactOptions o = tv_contact_options_default();
-    o.want_columns = 1;
     tvError err;
     // (the second wheel's patch over the front half of the first's, or well away from it)
     tvPose p1 = tv_pose_from_euler(0, 0, 0.112, 0, 0, 0);
@@ -1181,20 +1162,14 @@ static void commit_after_another(void** state) {
       tvForceScratch* fs2 = tv_force_scratch_create();
       tvVolumeMetrics m1, m2;
       tvWrench wr;
-      assert_int_equal(tv_contact_query(x->t, x->w, &p1, &o, x->cs, &m1, &err), TV_OK);
       size_t n1, n2;
-      const tvContactColumn* c1 = tv_contact_columns(x->cs, &n1);
-      assert_int_equal(tv_wheel_wrench(x->t, &x->tab, x->w, &p1, &mo, &m1, c1, n1, &fp, x->fs, &wr,
-                                       &err),
+      const tvContactColumn* c1 =
+          query_wrench(x->t, &x->tab, x->w, &p1, &mo, &fp, x->cs, x->fs, &m1, &n1, &wr);
+      const tvContactColumn* c2 =
+          query_wrench(x->t, &x->tab, x->w, &p2, &mo, &fp, cs2, fs2, &m2, &n2, &wr);
+      assert_int_equal(tv_wheel_commit(x->t, &x->tab, x->w, &p2, &mo, &m2, c2, n2, &fp, 0.05, 0,
+                                       fs2, NULL, &err),
                        TV_OK);
-      assert_int_equal(tv_contact_query(x->t, x->w, &p2, &o, cs2, &m2, &err), TV_OK);
-      const tvContactColumn* c2 = tv_contact_columns(cs2, &n2);
-      assert_int_equal(tv_wheel_wrench(x->t, &x->tab, x->w, &p2, &mo, &m2, c2, n2, &fp, fs2, &wr,
-                                       &err),
-                       TV_OK);
-      assert_int_equal(
-          tv_wheel_commit(x->t, &x->tab, x->w, &p2, &mo, &m2, c2, n2, &fp, 0.05, 0, fs2, NULL, &err),
-          TV_OK);
       // the first wheel's commit: from its wrench's scratch, or from a fresh one
       tvForceScratch* fresh = tv_force_scratch_create();
       assert_int_equal(tv_wheel_commit(x->t, &x->tab, x->w, &p1, &mo, &m1, c1, n1, &fp, 0.05, 0,
@@ -1204,9 +1179,7 @@ static void commit_after_another(void** state) {
       tv_force_scratch_destroy(fs2);
       tv_contact_scratch_destroy(cs2);
     }
-    const char* layers[] = {"height",  "plastic_sinkage", "yield_pressure",
-                            "shear_x", "shear_y",         "shear_step"};
-    assert_same_layers(a.t, b.t, layers, 6);
+    assert_same_layers(a.t, b.t, soil_layers, 6);
     teardown_setup(&a);
     teardown_setup(&b);
   }
