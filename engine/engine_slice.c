@@ -670,12 +670,13 @@ static inline void part_crossing(const RowCtx* c, int32_t k, double p, double q,
 
 /* a cell's parts wholly below its ground, summed with their signs (their length a0, q^2 - p^2,
  * q^3 - p^3, L (zp + zq)) and the length of the entries among them: the cell gets its depth
- * h L - the integral of z, the plane the ground part */
+ * h L - the integral of z, the plane the ground part (g; NULL without moments) */
 static inline void flush_cell(double* cv, double a0, double a1, double a2, double a3, double len,
                               double* g) {
   double h = cv[C_H], ha0 = h * a0, ha1 = h * a1;
   cv[C_V] += ha0 - 0.5 * a3;
   cv[C_LEN] += len;
+  if (!g) return;
   g[M_V] += ha0;
   g[M_U] += ha1;
   g[M_UU] += h * a2;
@@ -973,14 +974,7 @@ static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, con
     p2 = w.p * w.p;
     p3 = p2 * w.p;
   }
-  if (held) {
-    if (moments) {
-      flush_cell(cv, a0, a1, a2, a3, a0, g);
-    } else {
-      cv[C_V] += h * a0 - 0.5 * a3;
-      cv[C_LEN] += a0;
-    }
-  }
+  if (held) flush_cell(cv, a0, a1, a2, a3, a0, moments ? g : NULL);
 }
 
 /* add_pieces for solid mode's segments, out of line: inlined into tv_slice_row it shares the
