@@ -18,7 +18,16 @@
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
  * the hypervolume wrench and the commit of the soil's deformation (each thread stream on its own
  * copy of the terrain); the six-wheel step does the six queries and wrenches over the T threads
- * and commits the wheels whose footprints are apart in parallel too (tv_wheel_commit_batch). */
+ * and commits the wheels whose footprints are apart in parallel too (tv_wheel_commit_batch).
+ * Their wheels roll, as in a traverse: 64 wheels, each on a lane of its own (8 lanes 0.45 m
+ * apart, 8 starts 0.45 m apart on each), at 0.1 m/s with slip 0.2, 20 ms a step (2 mm), their
+ * lowest points 2 cm below the undisturbed ground. A lap is LAP_STEPS steps from the starts on
+ * fresh soil; its first WARM_STEPS steps are made untimed (until the wheel has rolled 0.1 m its
+ * rut behind it is still growing), then every step is timed; then the soil is put back as it was
+ * and the next lap starts. So the figure is a rolling wheel's step in its steady state: soil
+ * loaded ahead, its own rut unloading behind; it does not drift with the number of passes. (A
+ * wheel standing in its rut, stepped again and again, costs up to half as much again: every
+ * column grazes the surface it left.) */
 #include <math.h>
 #include <omp.h>
 #include <stdio.h>
@@ -29,6 +38,11 @@
 #include "tools_spec.h"
 
 #define NPOSES 64
+/* a rolling step: its time, the steps of a lap (0.25 m: the next start's rut lies 0.45 m ahead,
+ * less the two half contacts) and of those the first, untimed */
+#define ROLL_DT 0.02
+#define LAP_STEPS 125
+#define WARM_STEPS 50
 
 typedef struct Workload {
   const char* name;
@@ -64,6 +78,19 @@ static void usage(FILE* f) {
           "  the median over those rounds of the first count's time over this one's\n");
 }
 
+/* the height of a wheel's lowest point below its centre in pose p (its spin aside) */
+static double lowest_below_centre(const tvWheel* w, const tvPose* p) {
+  double m[9];
+  tv_quat_to_mat(p->quat, m);
+  double az = m[7];
+  if (tv_wheel_kind(w) == TV_WHEEL_TORUS) {
+    double o, r;
+    tv_wheel_torus_params(w, &o, &r);
+    return (o - r) * sqrt(fmax(0.0, 1 - az * az)) + r;
+  }
+  return tv_wheel_radius(w) * sqrt(fmax(0.0, 1 - az * az)) + tv_wheel_half_width(w) * fabs(az);
+}
+
 /* poses 2 cm deep at 64 places on the terrain */
 static void make_poses(const tvTerrain* t, const tvWheel* w, const Workload* wl, tvPose* poses) {
   tvRng rng;
@@ -73,21 +100,31 @@ static void make_poses(const tvTerrain* t, const tvWheel* w, const Workload* wl,
     double yaw = wl->yaw + 0.2 * (tv_rng_uniform(&rng) - 0.5);
     double spin = 2 * TV_PI * tv_rng_uniform(&rng);
     double ground = tv_terrain_height_at(t, x, y);
-    // the wheel's lowest point below its centre in this attitude
     tvPose p = tv_pose_from_euler(x, y, 0.0, wl->camber, spin, yaw);
-    double R = tv_wheel_radius(w);
-    double hw = tv_wheel_half_width(w);
-    double az = 0, m[9];
-    tv_quat_to_mat(p.quat, m);
-    az = m[7];
-    double low = R * sqrt(fmax(0.0, 1 - az * az)) + hw * fabs(az);
-    if (tv_wheel_kind(w) == TV_WHEEL_TORUS) {
-      double o, r;
-      tv_wheel_torus_params(w, &o, &r);
-      low = (o - r) * sqrt(fmax(0.0, 1 - az * az)) + r;
-    }
-    p.pos[2] = ground + low - 0.02;
+    p.pos[2] = ground + lowest_below_centre(w, &p) - 0.02;
     poses[k] = p;
+  }
+}
+
+/* where a rolling wheel starts (its yaw and spin there) and how far below the undisturbed
+ * ground its centre stays above its lowest point's 2 cm */
+typedef struct Track {
+  double x, y, yaw, spin, lift;
+} Track;
+
+/* the step workloads' 64 tracks: lane k / 8, start k % 8, each with its own yaw jitter and
+ * spin */
+static void make_tracks(const tvWheel* w, const Workload* wl, Track* tracks) {
+  tvRng rng;
+  tv_rng_seed(&rng, 20261214);
+  for (int k = 0; k < NPOSES; k++) {
+    Track* tr = &tracks[k];
+    tr->x = -1.575 + 0.45 * (k % 8);
+    tr->y = -1.575 + 0.45 * (k / 8);
+    tr->yaw = wl->yaw + 0.2 * (tv_rng_uniform(&rng) - 0.5);
+    tr->spin = 2 * TV_PI * tv_rng_uniform(&rng);
+    tvPose p = tv_pose_from_euler(0, 0, 0, wl->camber, tr->spin, tr->yaw);
+    tr->lift = lowest_below_centre(w, &p) - 0.02;
   }
 }
 
@@ -103,6 +140,8 @@ typedef struct Bench {
   const tvWheel* w;
   const Workload* wl;
   const tvPose* poses;
+  const Track* tracks;
+  int32_t steps[NPOSES]; /* the steps each track's wheel has made on this lap */
   int threads;
   tvContactScratch* sc[16];
   tvForceScratch* fs[16];
@@ -118,7 +157,20 @@ typedef struct WheelEval {
   size_t n;
 } WheelEval;
 
-static const tvWheelMotion bench_motion = {{0.05, 0, 0}, {0, 0.05 / 0.25 / 0.8, 0}};
+/* the step workloads' motion: 0.1 m/s along x, the wheel (R = 0.25 m) turning for slip 0.2 */
+static const tvWheelMotion bench_motion = {{0.1, 0, 0}, {0, 0.1 / 0.25 / 0.8, 0}};
+
+/* track k's wheel where its steps on this lap have rolled it: on along x at the motion's speed,
+ * turned by its spin, 2 cm deep below the undisturbed ground there */
+static tvPose track_pose(const Bench* b, int k) {
+  const Track* tr = &b->tracks[k];
+  double s = (double)b->steps[k] * ROLL_DT;
+  double x = tr->x + bench_motion.vel[0] * s;
+  tvPose p = tv_pose_from_euler(x, tr->y, 0.0, b->wl->camber, tr->spin + bench_motion.omega[1] * s,
+                                tr->yaw);
+  p.pos[2] = tv_terrain_height_at(b->t, x, tr->y) + tr->lift;
+  return p;
+}
 
 static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
                       tvContactScratch* sc, tvForceScratch* fs, WheelEval* e, tvError* err) {
@@ -136,8 +188,8 @@ static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel*
 static int wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
                         tvForceScratch* fs, const WheelEval* e, tvError* err) {
   tvForceParams fp = tv_force_params_default();
-  return tv_wheel_commit(t, tab, w, p, &bench_motion, &e->m, e->cols, e->n, &fp, 0.01, 0, fs, NULL,
-                         err) != TV_OK;
+  return tv_wheel_commit(t, tab, w, p, &bench_motion, &e->m, e->cols, e->n, &fp, ROLL_DT, 0, fs,
+                         NULL, err) != TV_OK;
 }
 
 static int wheel_step(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
@@ -154,7 +206,11 @@ static int wheel_step(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
 static int rover_step(Bench* b, int k, tvError* err) {
   tvPose six[6];
   WheelEval e[6];
-  for (int q = 0; q < 6; q++) six[q] = b->poses[(k + 11 * q) % NPOSES];
+  int tk[6];
+  for (int q = 0; q < 6; q++) {
+    tk[q] = (k + 11 * q) % NPOSES;
+    six[q] = track_pose(b, tk[q]);
+  }
   int bad = 0;
   tvTerrain* t = b->tt[0];
 #pragma omp parallel for schedule(dynamic, 1) num_threads(b->threads) reduction(+ : bad)
@@ -177,10 +233,11 @@ static int rover_step(Bench* b, int k, tvError* err) {
     b->columns += e[q].m.columns_visited;
   }
   tvForceParams fp = tv_force_params_default();
-  if (tv_wheel_commit_batch(t, &b->tab, 6, ws, six, mo, m, cols, ncols, &fp, 0.01, 0, b->fs, NULL,
-                            b->threads, err) != TV_OK)
+  if (tv_wheel_commit_batch(t, &b->tab, 6, ws, six, mo, m, cols, ncols, &fp, ROLL_DT, 0, b->fs,
+                            NULL, b->threads, err) != TV_OK)
     return -1;
   tv_soil_step_end(t);
+  for (int q = 0; q < 6; q++) b->steps[tk[q]]++;
   return 0;
 }
 
@@ -212,7 +269,9 @@ static int one_pass(Bench* b, tvError* err) {
     tvError e;
     if (wl->step) {
       int64_t c = 0;
-      if (wheel_step(b->tt[th], &b->tab, b->w, &b->poses[k], b->sc[th], b->fs[th], &c, &e)) bad++;
+      tvPose p = track_pose(b, k);
+      if (wheel_step(b->tt[th], &b->tab, b->w, &p, b->sc[th], b->fs[th], &c, &e)) bad++;
+      b->steps[k]++;
       cols += c;
     } else {
       tvVolumeMetrics mm;
@@ -225,16 +284,56 @@ static int one_pass(Bench* b, tvError* err) {
   return 0;
 }
 
+/* the step workloads' soil as it was, on every stream's copy: a lap's start */
+static int fresh_soil(Bench* b, tvError* err) {
+  for (int k = 0; k < (b->wl->batch ? 1 : b->threads); k++) {
+    tv_terrain_destroy(b->tt[k]);
+    b->tt[k] = tv_terrain_clone(b->t, err);
+    if (!b->tt[k] || tv_soil_prepare(b->tt[k], err) != TV_OK) return -1;
+  }
+  memset(b->steps, 0, sizeof b->steps);
+  return 0;
+}
+
+/* before a timed pass of a step workload: a new lap where this one has no pass left, and the
+ * lap's untimed first steps (a pass steps every track once, the six-wheel step's six times) */
+static int lap_ready(Bench* b, tvError* err) {
+  int per_pass = b->wl->batch ? 6 : 1;
+  if (b->steps[0] + per_pass > LAP_STEPS && fresh_soil(b, err)) return -1;
+  while (b->steps[0] < WARM_STEPS)
+    if (one_pass(b, err)) return -1;
+  return 0;
+}
+
+/* a timed pass: its seconds added to *spent (out of line, so that a profiler can count the timed
+ * passes alone: valgrind --tool=callgrind --toggle-collect=timed_pass) */
+__attribute__((noinline)) static int timed_pass(Bench* b, double* spent, tvError* err) {
+  double a = tv_now();
+  int rc = one_pass(b, err);
+  *spent += tv_now() - a;
+  return rc;
+}
+
+/* one timed run of `passes` passes: microseconds per query (0 on failure); a step workload's
+ * passes timed one by one, its laps' first steps and fresh soil between them untimed */
+static double bench_run(Bench* b, int passes, tvError* err) {
+  double spent = 0;
+  for (int p = 0; p < passes; p++)
+    if ((b->wl->step && lap_ready(b, err)) || timed_pass(b, &spent, err)) return 0;
+  return spent * 1e6 / ((double)passes * NPOSES);
+}
+
 /* a workload's state for one thread count: its scratch (and the step workloads' terrain
  * copies), warmed up, with the passes per timed run that make a run last about `seconds` */
 static int bench_open(Bench* b, const tvTerrain* t, const tvWheel* w, const Workload* wl,
-                      const tvPose* poses, int threads, double seconds, int* passes,
-                      int64_t* cols_per_pass, tvError* err) {
+                      const tvPose* poses, const Track* tracks, int threads, double seconds,
+                      int* passes, int64_t* cols_per_pass, tvError* err) {
   memset(b, 0, sizeof *b);
   b->t = t;
   b->w = w;
   b->wl = wl;
   b->poses = poses;
+  b->tracks = tracks;
   b->threads = threads;
   b->tab.count = 1;
   int rc = tv_soil_named("dry_sand", &b->tab.soil[0], err) != TV_OK;
@@ -243,30 +342,18 @@ static int bench_open(Bench* b, const tvTerrain* t, const tvWheel* w, const Work
     b->fs[k] = tv_force_scratch_create();
     if (!b->sc[k] || !b->fs[k]) rc = tv_error_set(err, TV_ERR_NOMEM, "bench: out of memory");
   }
-  if (wl->step)
-    for (int k = 0; k < (wl->batch ? 1 : threads) && !rc; k++) {
-      b->tt[k] = tv_terrain_clone(t, err);
-      if (!b->tt[k] || tv_soil_prepare(b->tt[k], err) != TV_OK) rc = -1;
-    }
-  // warm-up: grow every scratch; then passes per run so one run lasts about `seconds`
+  if (wl->step && !rc) rc = fresh_soil(b, err);
+  // warm-up: grow every scratch; then passes per run so one timed run lasts about `seconds`
   if (!rc) rc = one_pass(b, err);
-  *cols_per_pass = b->columns;
   *passes = 1;
   while (!rc) {
-    double a = tv_now();
-    for (int p = 0; p < *passes && !rc; p++) rc = one_pass(b, err);
-    if (tv_now() - a >= seconds || *passes >= (1 << 20)) break;
+    double us = bench_run(b, *passes, err);
+    if (!(us > 0)) rc = -1;
+    if (rc || us * 1e-6 * NPOSES * *passes >= seconds || *passes >= (1 << 20)) break;
     *passes *= 2;
   }
+  *cols_per_pass = b->columns;
   return rc;
-}
-
-/* one timed run of `passes` passes: microseconds per query (0 on failure) */
-static double bench_run(Bench* b, int passes, tvError* err) {
-  double a = tv_now();
-  for (int p = 0; p < passes; p++)
-    if (one_pass(b, err)) return 0;
-  return (tv_now() - a) * 1e6 / ((double)passes * NPOSES);
 }
 
 static void bench_close(Bench* b) {
@@ -282,8 +369,8 @@ static void bench_close(Bench* b) {
  * Per count: the median and the fastest run, and the median over the rounds of the first
  * count's time over this one's (the speedup, paired round by round). */
 static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl,
-                        const tvPose* poses, const int* threads, int nthreads, int repeat,
-                        double seconds, Result* res, double* speedup, tvError* err) {
+                        const tvPose* poses, const Track* tracks, const int* threads, int nthreads,
+                        int repeat, double seconds, Result* res, double* speedup, tvError* err) {
   Bench* b = calloc((size_t)nthreads, sizeof(Bench));
   int* passes = calloc((size_t)nthreads, sizeof(int));
   int64_t* cols = calloc((size_t)nthreads, sizeof(int64_t));
@@ -294,7 +381,7 @@ static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl
                : 0;
   int opened = 0;
   for (; opened < nthreads && !rc; opened++)
-    rc = bench_open(&b[opened], t, w, wl, poses, threads[opened], seconds, &passes[opened],
+    rc = bench_open(&b[opened], t, w, wl, poses, tracks, threads[opened], seconds, &passes[opened],
                     &cols[opened], err);
   for (int r = 0; r < repeat && !rc; r++)
     for (int q = 0; q < nthreads && !rc; q++) {
@@ -401,11 +488,13 @@ int tv_cmd_bench(int argc, char** argv) {
     tvWheel* w = tv_spec_wheel(wspec, &err);
     if (!w) return tv_fail("bench", &err);
     tvPose poses[NPOSES];
+    Track tracks[NPOSES];
     make_poses(terr[ti], w, wl, poses);
+    make_tracks(w, wl, tracks);
     Result res[8];
     double speedup[8];
-    if (run_workload(terr[ti], w, wl, poses, threads, nthreads, (int)repeat, seconds, res, speedup,
-                     &err)) {
+    if (run_workload(terr[ti], w, wl, poses, tracks, threads, nthreads, (int)repeat, seconds, res,
+                     speedup, &err)) {
       tv_wheel_destroy(w);
       return tv_fail("bench", &err);
     }
