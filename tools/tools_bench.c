@@ -26,8 +26,8 @@
  * rut behind it is still growing), then every step is timed; then the soil is put back as it was
  * and the next lap starts. So the figure is a rolling wheel's step in its steady state: soil
  * loaded ahead, its own rut unloading behind; it does not drift with the number of passes. (A
- * wheel standing in its rut, stepped again and again, costs up to half as much again: every
- * column grazes the surface it left.) */
+ * wheel stepped again and again where it stands costs 1.3 to 1.4 times as much, and more the
+ * longer it stands: every column grazes the surface it left.) */
 #include <math.h>
 #include <omp.h>
 #include <stdio.h>
