@@ -12,6 +12,7 @@ tvContactOptions tv_contact_options_default(void) {
   o.exponent = 0.0;
   o.want_columns = 0;
   o.want_moments = 1;
+  o.want_normal = 1;
   o.method = TV_METHOD_AUTO;
   o.rays_per_cell = 1;
   o.threads = 1;
@@ -130,6 +131,7 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   f->exponent = o->exponent;
   f->want_columns = o->want_columns;
   f->want_moments = o->want_moments != 0;
+  f->want_normal = o->want_normal != 0;
   return TV_OK;
 }
 
@@ -251,7 +253,7 @@ static void finish(const tvFrame* f, const tvAcc* a, tvVolumeMetrics* out) {
   out->area = a->area;
   double n[3] = {-a->gx, -a->gy, a->area};
   double nn = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  if (nn > 0)
+  if (nn > 0 && f->want_normal)
     for (int k = 0; k < 3; k++) out->normal[k] = n[k] / nn;
   out->max_depth = a->maxd;
   if (f->exponent > 0.0 && a->hv > 0.0) {

@@ -107,6 +107,7 @@ typedef struct tvFrame {
   int32_t i0, i1, j0, j1; /* footprint box, cells (inclusive) */
   int want_columns;
   int want_moments; /* 0: the centroid and inertia are not asked for (finish leaves them zero) */
+  int want_normal;  /* 0: nor is the normal (mesh rows leave out the slopes; finish, the normal) */
   tvAnalytic an;    /* cylinder and torus wheels: tv_analytic_frame */
 } tvFrame;
 

@@ -1540,7 +1540,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   ptrdiff_t up = (ptrdiff_t)g->nx; /* the next row of the grid */
   // (what the loop reads of f and g in locals: the row's sums written in it might alias them)
   double tiny = 1e-15 * wc, exponent = f->exponent;
-  int want_columns = f->want_columns;
+  int want_columns = f->want_columns, want_normal = f->want_normal;
   // (the row's sums and its columns' place in locals too: the loop's stores might alias them)
   int64_t contact = 0;
   double area = a->area, sgx = a->gx, sgy = a->gy, vsum = a->v;
@@ -1558,29 +1558,31 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
     double len = frac * cv[C_LEN];
     len = len < wc ? len : wc;
     area += len * wc;
-    // central differences where the four neighbours are known (the row's side checked once),
-    // else the careful version
-    double gx, gy;
-    // (differences of floats are finite in double unless a neighbour is not: one test)
-    int inner = (uint32_t)(idx - 1) < nin;
-    double dx = 0.0, dy = 0.0;
-    if (inner) {
-      dx = (double)hk[1] - (double)hk[-1];
-      dy = (double)hk[up] - (double)hk[-up];
-      inner = isfinite(dx + dy);
+    if (want_normal) {
+      // central differences where the four neighbours are known (the row's side checked once),
+      // else the careful version
+      double gx, gy;
+      // (differences of floats are finite in double unless a neighbour is not: one test)
+      int inner = (uint32_t)(idx - 1) < nin;
+      double dx = 0.0, dy = 0.0;
+      if (inner) {
+        dx = (double)hk[1] - (double)hk[-1];
+        dy = (double)hk[up] - (double)hk[-up];
+        inner = isfinite(dx + dy);
+      }
+      if (inner) {
+        gx = dx * inv2h;
+        gy = dy * inv2h;
+      } else {
+        // (through locals of its own: gx, gy then stay in registers)
+        double tx, ty;
+        tv_gradient_fast(h, g, inv2h, along_x ? idx : across, along_x ? across : idx, &tx, &ty);
+        gx = tx;
+        gy = ty;
+      }
+      sgx += gx * len * wc;
+      sgy += gy * len * wc;
     }
-    if (inner) {
-      gx = dx * inv2h;
-      gy = dy * inv2h;
-    } else {
-      // (through locals of its own: gx, gy then stay in registers)
-      double tx, ty;
-      tv_gradient_fast(h, g, inv2h, along_x ? idx : across, along_x ? across : idx, &tx, &ty);
-      gx = tx;
-      gy = ty;
-    }
-    sgx += gx * len * wc;
-    sgy += gy * len * wc;
     double dmax = hr - cv[C_ZLOW];
     maxd = dmax > maxd ? dmax : maxd;
     if (want_columns) {

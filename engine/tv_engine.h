@@ -38,6 +38,9 @@ typedef struct tvContactOptions {
   int want_moments; /* 1 (default): the centroid and the inertia tensor; 0: they stay zero,
                        which spares mesh wheels most of the integration (the force laws read
                        only the volume, the columns and the depth) */
+  int want_normal;  /* 1 (default): the contact normal; 0: it stays zero, which spares mesh
+                       wheels a slope per column (the force model takes the normal from the
+                       undisturbed surface under the columns, the soil's height0 layer) */
   tvMeshMethod method;
   int rays_per_cell; /* for TV_METHOD_RAYS, 1..16 */
   int threads;       /* OpenMP threads for one large footprint; 0 or 1: serial */

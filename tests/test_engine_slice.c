@@ -613,8 +613,9 @@ static void nodata_in_both_row_directions(void** state) {
 
 /* without moments (what the force laws ask): the same columns to the bit, the same area,
  * normal, depth, hypervolume and counts, the volume as the sum of the columns' to rounding, the
- * centroid and inertia zero. Mesh wheels in envelope mode (rows along x and y, shallow ones
- * with most cells at the patch's rim, deep ones, cambered), in solid mode, and a cylinder */
+ * centroid and inertia zero; without the normal besides, the normal zero and the rest the same
+ * bits. Mesh wheels in envelope mode (rows along x and y, shallow ones with most cells at the
+ * patch's rim, deep ones, cambered), in solid mode, and a cylinder */
 static void moments_off_keeps_the_columns(void** state) {
   (void)state;
   double cells[2] = {0.01, 0.005};
@@ -642,10 +643,25 @@ static void moments_off_keeps_the_columns(void** state) {
           tvContactOptions o = tv_contact_options_default();
           o.want_columns = 1;
           o.exponent = 1.1;
-          tvVolumeMetrics m, ml;
+          tvVolumeMetrics m, ml, mn;
           assert_int_equal(tv_contact_query(t, wheels[wi], &p, &o, s, &m, &err), TV_OK);
           o.want_moments = 0;
           assert_int_equal(tv_contact_query(t, wheels[wi], &p, &o, sl, &ml, &err), TV_OK);
+          size_t nc = 0, nl = 0;
+          const tvContactColumn* cc = tv_contact_columns(s, &nc);
+          const tvContactColumn* cl = tv_contact_columns(sl, &nl);
+          assert_int_equal(nc, nl);
+          assert_memory_equal(cc, cl, nc * sizeof *cc);
+          // without the normal besides (the force path's query): the normal zero, every other
+          // output the same bits as with it
+          o.want_normal = 0;
+          assert_int_equal(tv_contact_query(t, wheels[wi], &p, &o, sl, &mn, &err), TV_OK);
+          for (int k = 0; k < 3; k++) assert_true(mn.normal[k] == 0.0);
+          memcpy(mn.normal, ml.normal, sizeof mn.normal);
+          assert_memory_equal(&mn, &ml, sizeof mn);
+          cl = tv_contact_columns(sl, &nl);
+          assert_int_equal(nc, nl);
+          assert_memory_equal(cc, cl, nc * sizeof *cc);
           assert_true(m.volume > 0);
           assert_rel(ml.volume, m.volume, 1e-12);
           for (int k = 0; k < 3; k++) {
@@ -658,11 +674,6 @@ static void moments_off_keeps_the_columns(void** state) {
           assert_true(ml.hypervolume == m.hypervolume);
           assert_int_equal(ml.columns_in_contact, m.columns_in_contact);
           assert_int_equal(ml.columns_visited, m.columns_visited);
-          size_t nc = 0, nl = 0;
-          const tvContactColumn* cc = tv_contact_columns(s, &nc);
-          const tvContactColumn* cl = tv_contact_columns(sl, &nl);
-          assert_int_equal(nc, nl);
-          assert_memory_equal(cc, cl, nc * sizeof *cc);
           compared++;
         }
     tv_terrain_destroy(t);

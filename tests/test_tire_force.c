@@ -1365,6 +1365,79 @@ static void contact_normal_same_as_plain(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* the wrench of a query without the normal (the force path's: the force model takes the normal
+ * from the undisturbed surface under the columns) is the same bits as with it, for a cylinder and
+ * the grousered mesh on a tilted plane; on a terrain without that surface (no soil prepared) the
+ * wrench refuses such a query with a message that names the option, and takes one with it */
+static void wrench_without_the_query_normal(void** state) {
+  (void)state;
+  Setup s;
+  setup(&s, "dry_sand", 0.1);
+  tvError err;
+  tvMeshOptions mo_mesh = tv_mesh_options_default();
+  mo_mesh.mode = TV_MESH_ENVELOPE;
+  tvWheel* mesh = tv_wheel_load_mesh(TV_MESH_DIR "/grouser_wheel.obj", &mo_mesh, &err);
+  assert_non_null(mesh);
+  tvWheel* wheels[2] = {s.w, mesh};
+  double low[2] = {0.125, 0.25};
+  tvWheelMotion mo = slipping_motion();
+  tvForceParams fp = tv_force_params_default();
+  tvForceScratch* fs2 = tv_force_scratch_create();
+  tvContactScratch* cs2 = tv_contact_scratch_create();
+  for (int wi = 0; wi < 2; wi++)
+    for (int a = 0; a < 3; a++) {
+      double x = 0.013 * a - 0.01, y = 0.004 * a;
+      tvPose p = tv_pose_from_euler(x, y, 0.1 * x + low[wi] - 0.012, 0.0, 0.4 * a, 0.2 * a - 0.1);
+      tvContactOptions o = tv_contact_options_default();
+      o.want_columns = 1;
+      o.want_moments = 0;
+      tvVolumeMetrics m, mn;
+      tvWrench with, without;
+      size_t nc, nn;
+      assert_int_equal(tv_contact_query(s.t, wheels[wi], &p, &o, s.cs, &m, &err), TV_OK);
+      const tvContactColumn* c = tv_contact_columns(s.cs, &nc);
+      assert_true(m.volume > 0 && m.normal[2] > 0.99);
+      assert_int_equal(
+          tv_wheel_wrench(s.t, &s.tab, wheels[wi], &p, &mo, &m, c, nc, &fp, s.fs, &with, &err),
+          TV_OK);
+      o.want_normal = 0;
+      assert_int_equal(tv_contact_query(s.t, wheels[wi], &p, &o, cs2, &mn, &err), TV_OK);
+      const tvContactColumn* cn = tv_contact_columns(cs2, &nn);
+      assert_true(mn.normal[2] == 0.0);
+      assert_int_equal(
+          tv_wheel_wrench(s.t, &s.tab, wheels[wi], &p, &mo, &mn, cn, nn, &fp, fs2, &without, &err),
+          TV_OK);
+      assert_true(with.normal > 0);
+      assert_memory_equal(&with, &without, sizeof with);
+    }
+  // a terrain without the undisturbed surface: the query's normal or a clear refusal
+  tvGrid g = {300, 300, 0.002, -0.3, -0.3};
+  tvTerrain* bare = tv_terrain_make_plane(&g, 0.0, 0.1, 0.0, &err);
+  tvPose p = tv_pose_from_euler(0, 0, 0.125 - 0.012, 0, 0, 0);
+  tvContactOptions o = tv_contact_options_default();
+  o.want_columns = 1;
+  o.want_normal = 0;
+  tvVolumeMetrics m;
+  tvWrench wr;
+  size_t nc;
+  assert_int_equal(tv_contact_query(bare, s.w, &p, &o, s.cs, &m, &err), TV_OK);
+  const tvContactColumn* c = tv_contact_columns(s.cs, &nc);
+  assert_int_equal(tv_wheel_wrench(bare, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, fs2, &wr, &err),
+                   TV_ERR_INVALID);
+  assert_non_null(strstr(err.msg, "want_normal"));
+  o.want_normal = 1;
+  assert_int_equal(tv_contact_query(bare, s.w, &p, &o, s.cs, &m, &err), TV_OK);
+  c = tv_contact_columns(s.cs, &nc);
+  assert_int_equal(tv_wheel_wrench(bare, &s.tab, s.w, &p, &mo, &m, c, nc, &fp, fs2, &wr, &err),
+                   TV_OK);
+  assert_true(wr.normal > 0);
+  tv_terrain_destroy(bare);
+  tv_contact_scratch_destroy(cs2);
+  tv_force_scratch_destroy(fs2);
+  tv_wheel_destroy(mesh);
+  teardown_setup(&s);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(formulations_agree),
@@ -1388,6 +1461,7 @@ int main(void) {
       cmocka_unit_test(patch_extent_by_hand),
       cmocka_unit_test(column_power_against_pow),
       cmocka_unit_test(contact_normal_same_as_plain),
+      cmocka_unit_test(wrench_without_the_query_normal),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

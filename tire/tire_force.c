@@ -1497,6 +1497,12 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   // gather)
   tvSoilState st;
   tv_soil_state(t, &st);
+  // without the undisturbed surface the normal is the query's, which it may have left out
+  if (!st.height0 && ncols > 0 && m->volume > 0 && !(m->normal[2] > 0))
+    return tv_error_set(err, TV_ERR_INVALID,
+                        "wrench: the contact query left the normal out (want_normal = 0) and the "
+                        "terrain has no undisturbed surface (height0) to take it from; prepare "
+                        "the soil first (tv_soil_prepare) or ask the query for the normal");
   if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, st.height0, m, cols, ncols, N)) {
     // no contact: an identity frame about the heading
     Kin k0;

@@ -176,8 +176,9 @@ static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel*
                       tvContactScratch* sc, tvForceScratch* fs, WheelEval* e, tvError* err) {
   tvContactOptions o = tv_contact_options_default();
   o.want_columns = 1;
-  // what the force laws read, as the rover simulation asks: no centroid or inertia
+  // what the force laws read, as the rover simulation asks: no centroid, inertia or normal
   o.want_moments = 0;
+  o.want_normal = 0;
   if (tv_contact_query(t, w, p, &o, sc, &e->m, err) != TV_OK) return -1;
   e->cols = tv_contact_columns(sc, &e->n);
   tvForceParams fp = tv_force_params_default();

@@ -175,6 +175,7 @@ int tv_rig_run(const tvRigSpec* spec, tvRigResult* out, tvTerrain** bin, tvError
   r.opt = tv_contact_options_default();
   r.opt.want_columns = 1;
   r.opt.want_moments = 0; /* (the force laws read the columns, the volume and the depth) */
+  r.opt.want_normal = 0;  /* (and the undisturbed surface's normal under the columns) */
   r.opt.threads = spec->threads;
   double R = spec->force.radius > 0 ? spec->force.radius : r.R;
   double v = spec->speed, s = spec->slip;

@@ -434,9 +434,11 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
   tvContactOptions o = tv_contact_options_default();
   o.want_columns = 1;
   // the hypervolume wrench sums each column's own pressure (its soil, its state): the engine's
-  // V_n (a pow per column) is not needed, nor the penetration's centroid and inertia
+  // V_n (a pow per column) is not needed, nor the penetration's centroid and inertia, nor its
+  // normal (the force model's is the undisturbed surface's under the columns)
   o.exponent = 0.0;
   o.want_moments = 0;
+  o.want_normal = 0;
   int threads = s->spec->threads > 1 ? s->spec->threads : 1;
   // the costliest wheels first (by the columns each visited last step): the threads then end
   // together; each wheel's result is its own whatever the order
