@@ -415,13 +415,18 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
       umin = P[v][0] < umin ? P[v][0] : umin;
       umax = P[v][0] > umax ? P[v][0] : umax;
     }
-    // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors
-    double nz = 0.0;
-    for (int v = 1; v + 1 < n; v++)
-      nz += (P[v][0] - P[0][0]) * (P[v + 1][1] - P[0][1]) -
-            (P[v][1] - P[0][1]) * (P[v + 1][0] - P[0][0]);
+    // which way the face looks decides entry or exit (solid mode); swapping u and w mirrors.
+    // A face vertical but for rounding (a side wall or a grouser's end seen from a yawed axle:
+    // its plan area a billionth of its edges' squares) has no extent along any column: its
+    // cuts would be pieces of zero length
+    double nz = 0.0, size = 0.0;
+    for (int v = 1; v < n; v++) {
+      double eu = P[v][0] - P[0][0], ew = P[v][1] - P[0][1], ez = P[v][2] - P[0][2];
+      size += eu * eu + ew * ew + ez * ez;
+      if (v + 1 < n) nz += eu * (P[v + 1][1] - P[0][1]) - ew * (P[v + 1][0] - P[0][0]);
+    }
     if (!ax) nz = -nz;
-    if (nz == 0.0) continue; /* vertical: no extent along any column */
+    if (!(fabs(nz) > 1e-9 * size)) continue;
     tvSliceFace* F = &s->face[nt++];
     face_slabs(P, n, F);
     // the face's w range: its first and last vertex in the w order
