@@ -780,6 +780,87 @@ static void batch_of_mixed_wheels(void** state) {
   tv_terrain_destroy(t);
 }
 
+/* a face vertical but for rounding (here a wheel's flat sides seen from a yawed, upright axle)
+ * adds nothing: a polygonal wheel with its two side fans and the same wheel's tread alone give
+ * the same columns to the bit and the same volume, at yaws that put the sides at every angle to
+ * the rows, on rough ground at 1 cm and 5 mm (envelope mode: the tread alone is open) */
+static void vertical_faces_add_nothing(void** state) {
+  (void)state;
+  enum { NA = 90, NV = 2 * NA + 2 };
+  const double rad = 0.2, half = 0.1;
+  double v[3 * NV];
+  for (int side = 0; side < 2; side++) {
+    for (int q = 0; q < NA; q++) {
+      double a = 2 * M_PI * q / NA;
+      double* p = v + 3 * (side * NA + q);
+      p[0] = rad * cos(a), p[1] = side ? half : -half, p[2] = rad * sin(a);
+    }
+    double* c = v + 3 * (2 * NA + side);
+    c[0] = 0.0, c[1] = side ? half : -half, c[2] = 0.0;
+  }
+  uint32_t tri[3 * 4 * NA];
+  uint32_t nt = 0;
+  // the tread first, then the two fans (left out of the second wheel)
+  for (int q = 0; q < NA; q++) {
+    uint32_t a = (uint32_t)q, b = (uint32_t)((q + 1) % NA);
+    uint32_t t2[6] = {a, b, NA + b, a, NA + b, NA + a};
+    memcpy(tri + 3 * nt, t2, sizeof t2);
+    nt += 2;
+  }
+  uint32_t ntread = nt;
+  for (int q = 0; q < NA; q++) {
+    uint32_t a = (uint32_t)q, b = (uint32_t)((q + 1) % NA);
+    uint32_t t2[6] = {2 * NA, b, a, 2 * NA + 1, NA + a, NA + b};
+    memcpy(tri + 3 * nt, t2, sizeof t2);
+    nt += 2;
+  }
+  tvMeshOptions mo = tv_mesh_options_default();
+  mo.mode = TV_MESH_ENVELOPE;
+  mo.keep_origin = 1;
+  tvError err;
+  tvWheel* whole = tv_wheel_create_mesh("sided", v, NV, tri, nt, &mo, &err);
+  tvWheel* tread = tv_wheel_create_mesh("tread", v, NV, tri, ntread, &mo, &err);
+  assert_non_null(whole);
+  assert_non_null(tread);
+  tvContactOptions o = tv_contact_options_default();
+  o.method = TV_METHOD_SLICE;
+  o.want_columns = 1;
+  o.exponent = 1.3;
+  tvContactScratch* sa = tv_contact_scratch_create();
+  tvContactScratch* sb = tv_contact_scratch_create();
+  double cells[2] = {0.01, 0.005}, yaws[5] = {0.0, 0.1, 0.37, 1.2, -0.8};
+  int compared = 0;
+  for (int c = 0; c < 2; c++) {
+    int32_t n = (int32_t)ceil(1.0 / cells[c]);
+    tvGrid g = {n, n, cells[c], -0.5, -0.5};
+    tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, 5 + (uint64_t)c};
+    tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+    assert_non_null(t);
+    for (int y = 0; y < 5; y++) {
+      double x0 = 0.013 * y - 0.02, y0 = 0.007 * y;
+      tvPose p = tv_pose_from_euler(x0, y0, tv_terrain_height_at(t, x0, y0) + rad - 0.015, 0.0,
+                                    0.3 * y, yaws[y]);
+      tvVolumeMetrics ma, mb;
+      assert_int_equal(tv_contact_query(t, whole, &p, &o, sa, &ma, &err), TV_OK);
+      assert_int_equal(tv_contact_query(t, tread, &p, &o, sb, &mb, &err), TV_OK);
+      assert_true(ma.volume > 0);
+      assert_true(ma.volume == mb.volume && ma.hypervolume == mb.hypervolume);
+      size_t na = 0, nb = 0;
+      const tvContactColumn* ca = tv_contact_columns(sa, &na);
+      const tvContactColumn* cb = tv_contact_columns(sb, &nb);
+      assert_int_equal(na, nb);
+      assert_memory_equal(ca, cb, na * sizeof *ca);
+      compared++;
+    }
+    tv_terrain_destroy(t);
+  }
+  assert_int_equal(compared, 10);
+  tv_contact_scratch_destroy(sb);
+  tv_contact_scratch_destroy(sa);
+  tv_wheel_destroy(tread);
+  tv_wheel_destroy(whole);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(torus_mesh_matches_analytic),
@@ -799,6 +880,7 @@ int main(void) {
       cmocka_unit_test(nodata_in_both_row_directions),
       cmocka_unit_test(moments_off_keeps_the_columns),
       cmocka_unit_test(batch_of_mixed_wheels),
+      cmocka_unit_test(vertical_faces_add_nothing),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
