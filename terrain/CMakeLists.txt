@@ -30,4 +30,4 @@ target_include_directories(tv_terrain PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_compile_definitions(tv_terrain PRIVATE TV_OCTOMAP_VERSION="${OCTOMAP_VERSION}"
   TV_VERSION="${PROJECT_VERSION}")
 target_link_libraries(tv_terrain PUBLIC m PRIVATE PkgConfig::JANSSON tv_warnings OpenMP::OpenMP_C ${OCTOMAP_LIBRARIES}
-  embree assimp::assimp GDAL::GDAL PNG::PNG)
+  embree assimp::assimp GDAL::GDAL PNG::PNG Threads::Threads)

@@ -2,6 +2,7 @@
  * the deposit of displaced soil with its angle of repose. */
 #include <jansson.h>
 #include <math.h>
+#include <pthread.h>
 #include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
@@ -287,16 +288,19 @@ void tv_soil_step_end(tvTerrain* t) {
   t->soil_step++;
 }
 
+/* the named rock, for tables without a rock of their own: set once, whichever thread asks
+ * first (a commit batch's threads may ask at once) */
+static tvSoilParams named_rock;
+static pthread_once_t named_rock_once = PTHREAD_ONCE_INIT;
+static void make_named_rock(void) {
+  tv_soil_named("rock", &named_rock, NULL);
+}
+
 const tvSoilParams* tv_soil_lookup(const tvSoilTable* tab, int id) {
-  static tvSoilParams rock;
-  static int have_rock;
   if (id == TV_SOIL_ROCK) {
     if (tab->has_rock) return &tab->rock;
-    if (!have_rock) {
-      tv_soil_named("rock", &rock, NULL);
-      have_rock = 1;
-    }
-    return &rock;
+    pthread_once(&named_rock_once, make_named_rock);
+    return &named_rock;
   }
   return &tab->soil[id < tab->count ? id : 0];
 }
