@@ -30,15 +30,17 @@
 #define SUBPLANES 2
 
 /* an envelope's prepared sums, per piece boundary j (the start of piece j; j = n its end): the
- * piece's ends, slope and half slope, its z at its ends less the profile's lowest z, whether the
- * next piece starts where it ends (1 or 0) and then the lower and the higher of its z there and the
- * next one's, the integral of z less the lowest z over the pieces before j, and the prefix moments
- * over them: the length and the integrals of u, u^2, z, u z, u^2 z, z^2, z^3, u z^2 */
+ * piece's ends, slope and half slope, its z at its start, its z at its ends less the profile's
+ * lowest z, whether the next piece starts where it ends (1 or 0) and then the lower and the higher
+ * of its z there and the next one's, the integral of z less the lowest z over the pieces before
+ * j, and the prefix moments over them: the length and the integrals of u, u^2, z, u z, u^2 z,
+ * z^2, z^3, u z^2 */
 enum {
   R_U0,
   R_U1,
   R_SL,
   R_HSL,
+  R_Z0,
   R_ZR0,
   R_ZR1,
   R_TIGHT,
@@ -805,52 +807,18 @@ typedef struct Profile {
   double du, dz, zc;
 } Profile;
 
-/* what a walk along a profile reads: the pieces, their shift, the row's extent */
-typedef struct Walk {
-  const double* pc;
-  int32_t n;
-  double du, dz, ubase, uend;
-} Walk;
+/* a piece's line as a walk sees it: from its row of sums, shifted by (du, dz) */
+typedef struct Line {
+  double u0, z0, sl;
+} Line;
 
-/* where a walk stands: piece j, its line z0 + s (u - u0) up to end (clipped to the row), at p,
- * where the line is at zp */
-typedef struct Cursor {
-  int32_t j;
-  double u0, z0, sl, end, p, zp;
-} Cursor;
-
-/* on to the next piece with length in the row; 0 when there is none */
-static inline int cursor_next(const Walk* wk, Cursor* w) {
-  for (w->j++; w->j < wk->n; w->j++) {
-    const double* q = wk->pc + PIECE * w->j;
-    double u0 = q[0] + wk->du, u1 = q[2] + wk->du;
-    if (u0 >= wk->uend) return 0;
-    double p = u0 > wk->ubase ? u0 : wk->ubase, end = u1 < wk->uend ? u1 : wk->uend;
-    if (!(end > p)) continue;
-    w->u0 = u0;
-    w->z0 = q[1] + wk->dz;
-    w->sl = q[4];
-    w->end = end;
-    w->p = p;
-    w->zp = w->z0 + w->sl * (p - u0);
-    return 1;
-  }
-  return 0;
+static inline Line line_of(const double* r, double du, double dz) {
+  Line l = {r[R_U0] + du, r[R_Z0] + dz, r[R_SL]};
+  return l;
 }
 
-/* the walk standing at p (inside the row) on piece j */
-static inline Cursor cursor_at(const Walk* wk, int32_t j, double p) {
-  const double* q = wk->pc + PIECE * j;
-  Cursor w;
-  w.j = j;
-  w.u0 = q[0] + wk->du;
-  w.z0 = q[1] + wk->dz;
-  w.sl = q[4];
-  double u1 = q[2] + wk->du;
-  w.end = u1 < wk->uend ? u1 : wk->uend;
-  w.p = p;
-  w.zp = w.z0 + w.sl * (p - w.u0);
-  return w;
+static inline double line_z(Line l, double u) {
+  return l.z0 + l.sl * (u - l.u0);
 }
 
 /* an envelope's sums (R_N per boundary, n + 1 of them) into pre, the prefix moments only where
@@ -873,6 +841,7 @@ static double profile_sums(const double* pc, int32_t n, double* pre, int moments
     a[R_U1] = u1;
     a[R_SL] = q[4];
     a[R_HSL] = 0.5 * q[4];
+    a[R_Z0] = z0;
     a[R_ZR0] = z0 - zc;
     a[R_ZR1] = a[R_ZR0] + q[4] * L;
     // the joint with the next piece, where they meet (a walk steps over it without a check)
@@ -908,11 +877,11 @@ static int template_sums(tvContactScratch* s, int moments) {
   return 0;
 }
 
-/* the surface integrals of the profile's whole pieces ja < j < jb, from their prefix moments
- * moved by (du, dz) (u -> u + du, z -> z + dz) */
-static void middle_surface(const Profile* pf, int32_t ja, int32_t jb, double* sf) {
+/* the surface integrals of the profile's whole pieces between the rows ra and rb, from their
+ * prefix moments moved by (du, dz) (u -> u + du, z -> z + dz) */
+static void middle_surface(const Profile* pf, const double* ra, const double* rb, double* sf) {
   double du = pf->du, dz = pf->dz;
-  const double *lo = pf->pre + R_N * (ja + 1), *hi = pf->pre + R_N * jb;
+  const double *lo = ra + R_N, *hi = rb;
   double d[R_N];
   for (int i = P_L; i < R_N; i++) d[i] = hi[i] - lo[i];
   double f = d[P_Z] + dz * d[P_L], ff = d[P_ZZ] + dz * (2.0 * d[P_Z] + dz * d[P_L]);
@@ -925,55 +894,71 @@ static void middle_surface(const Profile* pf, int32_t ja, int32_t jb, double* sf
   sf[M_UZ] += d[P_UZZ] + dz * (2.0 * d[P_UZ] + dz * d[P_U]) + du * ff;
 }
 
-/* the surface integrals over a run [A, B] of whole cells below the ground, A on piece ja, B on
- * piece jb; the pieces between are whole */
-static void run_surface(const Walk* wk, const Profile* pf, int32_t ja, double A, int32_t jb,
-                        double B, double* sf) {
-  Cursor a = cursor_at(wk, ja, A), b = cursor_at(wk, jb, B);
-  if (ja == jb) {
-    add_surface(sf, linear_moments(A, B, a.zp, b.zp));
+/* the surface integrals over a run [A, B] of whole cells below the ground, A on the piece of row
+ * ra, B on that of row rb; the pieces between are whole */
+static void run_surface(const Profile* pf, const double* ra, double A, const double* rb, double B,
+                        double* sf) {
+  Line la = line_of(ra, pf->du, pf->dz), lb = line_of(rb, pf->du, pf->dz);
+  double za = line_z(la, A), zb = line_z(lb, B);
+  if (ra == rb) {
+    add_surface(sf, linear_moments(A, B, za, zb));
     return;
   }
-  double ua1 = wk->pc[PIECE * ja + 2] + wk->du;
-  add_surface(sf, linear_moments(A, ua1, a.zp, a.z0 + a.sl * (ua1 - a.u0)));
-  add_surface(sf, linear_moments(b.u0, B, b.z0, b.zp));
-  middle_surface(pf, ja, jb, sf);
+  double ua1 = ra[R_U1] + pf->du;
+  add_surface(sf, linear_moments(A, ua1, za, line_z(la, ua1)));
+  add_surface(sf, linear_moments(lb.u0, B, lb.z0, zb));
+  middle_surface(pf, ra, rb, sf);
 }
 
-/* cell k's parts from w up to b (its upper edge), one by one: the cell is not wholly below its
- * ground (the rim of the patch, grouser tips, no data); what of each part lies below goes to the
- * cell and (moments) the plane's ground sums g and surface sums sf, or (crossing) its cross
- * sums */
-static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, const Walk* wk,
-                                                            int32_t k, Cursor w, double b,
+/* cell k's parts from p (on the piece of row r) up to b (its upper edge), over the pieces of the
+ * rows r to rl, one by one: the cell is not wholly below its ground (the rim of the patch, grouser
+ * tips, no data); what of each part lies below goes to the cell and (moments) the plane's ground
+ * sums g and surface sums sf, or (crossing) its cross sums */
+static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, const Profile* pf,
+                                                            int32_t k, const double* r,
+                                                            const double* rl, double p, double b,
                                                             double* g, double* sf, PlaneSums* ps,
                                                             const int moments) {
   double* cv = c->cells + CELL_STRIDE * (size_t)k;
-  double h = cv[C_H];
+  double h = cv[C_H], du = pf->du;
   double a0 = 0, a1 = 0, a2 = 0, a3 = 0;
   int held = 0;
-  double p2 = w.p * w.p, p3 = p2 * w.p;
+  Line l = line_of(r, du, pf->dz);
+  double zp = line_z(l, p), u1 = r[R_U1] + du, end = u1 < c->uend ? u1 : c->uend;
+  double p2 = p * p, p3 = p2 * p;
   for (;;) {
-    double q = w.end < b ? w.end : b;
-    double zq = w.z0 + w.sl * (q - w.u0);
-    double zl = w.zp < zq ? w.zp : zq, zlow = cv[C_ZLOW];
+    double q = end < b ? end : b;
+    double zq = line_z(l, q);
+    double zl = zp < zq ? zp : zq, zlow = cv[C_ZLOW];
     cv[C_ZLOW] = zl < h && zl < zlow ? zl : zlow;
     double q2 = q * q, q3 = q2 * q;
-    if (w.zp <= h && zq <= h) {
-      double L = q - w.p;
+    if (zp <= h && zq <= h) {
+      double L = q - p;
       a0 += L;
       a1 += q2 - p2;
       a2 += q3 - p3;
-      a3 += L * (w.zp + zq);
+      a3 += L * (zp + zq);
       held = 1;
-      if (moments) add_surface(sf, linear_moments(w.p, q, w.zp, zq));
+      if (moments) add_surface(sf, linear_moments(p, q, zp, zq));
     } else {
-      part_crossing(c, k, w.p, q, w.zp, zq, 1.0, ps, moments);
+      part_crossing(c, k, p, q, zp, zq, 1.0, ps, moments);
     }
-    if (w.end > b || !cursor_next(wk, &w) || w.p >= b) break;
-    p2 = w.p * w.p;
-    p3 = p2 * w.p;
+    if (end > b) break;
+    // on to the next piece with length in the row (the rows past rl start at b or later)
+    do {
+      if (r == rl) goto done;
+      r += R_N;
+      l = line_of(r, du, pf->dz);
+      p = l.u0 > c->ubase ? l.u0 : c->ubase;
+      if (p >= b) goto done;
+      u1 = r[R_U1] + du;
+      end = u1 < c->uend ? u1 : c->uend;
+    } while (!(end > p));
+    zp = line_z(l, p);
+    p2 = p * p;
+    p3 = p2 * p;
   }
+done:
   if (held) flush_cell(cv, a0, a1, a2, a3, a0, moments ? g : NULL);
 }
 
@@ -998,7 +983,6 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase;
   const double* edge = c->edge;
   double* cells = c->cells;
-  Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
   double *g = moments ? ps->ground : NULL, *sf = moments ? ps->surf : NULL; /* (zero at first) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
   int32_t j = first_past(pre, pf->j0, pf->j1, du, ubase);
@@ -1090,13 +1074,9 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       }
     } else {
       if (moments && run)
-        run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
+        run_surface(pf, ra, A, rb, B, sf);
       run = 0;
-      if (zmin < hr) {
-        int32_t j0 = (int32_t)((r0 - pre) / R_N);
-        Cursor w = cursor_at(&wk, j0, in ? a : r0[R_U0] + du);
-        slow_cell(c, &wk, k, w, b, g, sf, ps, moments);
-      }
+      if (zmin < hr) slow_cell(c, pf, k, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
     }
     if (!more || k + 1 == len) break;
     // on to the next cell, on piece j or the next one where j ends on b; else past the pause to
@@ -1128,7 +1108,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     a = edge[k];
   }
   if (!moments) return;
-  if (run) run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
+  if (run) run_surface(pf, ra, A, rb, B, sf);
   g[M_V] += g0;
   g[M_U] += g1;
   g[M_UU] += g2;
