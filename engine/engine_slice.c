@@ -992,15 +992,11 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   double s = r[R_U0] + du;
   if (!(s < c->uend)) return;
   // the walk stands at the lower edge a of cell k, on piece j, the first ending past a; in: a
-  // lies on it (z - zc there za, the prefix integral of z - zc Sa), else it starts in cell k
+  // lies on it (z - zc there za), else it starts in cell k
   int in = s <= ubase;
   int32_t k = in ? 0 : cell_of(c, 0, s);
-  double a = edge[k], za = 0, Sa = 0;
-  if (in) {
-    double x = a - s;
-    za = r[R_ZR0] + r[R_SL] * x;
-    Sa = r[R_S] + x * (r[R_ZR0] + r[R_HSL] * x);
-  }
+  double a = edge[k], za = 0;
+  if (in) za = r[R_ZR0] + r[R_SL] * (a - s);
   // the plane's ground sums over whole cells
   double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, g5 = 0;
   // the open run of whole cells below: from A on piece ra to B on piece rb (their rows)
@@ -1040,11 +1036,10 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     }
     // b on piece j: the surface there and the prefix integral
     int on = more && !gap;
-    double zb = 0, Sb = 0;
+    double zb = 0, xb = 0;
     if (on) {
-      double x = b - (r[R_U0] + du);
-      zb = r[R_ZR0] + r[R_SL] * x;
-      Sb = r[R_S] + x * (r[R_ZR0] + r[R_HSL] * x);
+      xb = b - (r[R_U0] + du);
+      zb = r[R_ZR0] + r[R_SL] * xb;
       zmin = zb < zmin ? zb : zmin;
       zmax = zb > zmax ? zb : zmax;
     }
@@ -1052,6 +1047,10 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     double h = cv[C_H], hr = h - zc;
     if (cov && on && zmax <= hr) {
       // the whole cell lies below its ground
+      // the prefix integrals of z - zc at the cell's edges (only whole cells need them)
+      double xa = a - (r0[R_U0] + du);
+      double Sa = r0[R_S] + xa * (r0[R_ZR0] + r0[R_HSL] * xa);
+      double Sb = r[R_S] + xb * (r[R_ZR0] + r[R_HSL] * xb);
       double zl = zc + zmin, L = b - a;
       if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
       cv[C_V] += hr * L - (Sb - Sa);
@@ -1084,7 +1083,6 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     if (on && e > b) {
       in = 1;
       za = zb;
-      Sa = Sb;
       k++;
       a = b;
       continue;
@@ -1096,7 +1094,6 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       if (s == b) {
         in = 1;
         za = r[R_ZR0];
-        Sa = r[R_S];
         k++;
         a = b;
         continue;
