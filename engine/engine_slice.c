@@ -821,6 +821,14 @@ static inline double line_z(Line l, double u) {
   return l.z0 + l.sl * (u - l.u0);
 }
 
+/* whether a row's piece ends where the next one starts: its flag (0.0 or 1.0) read as bits, one
+ * integer test */
+static inline int tight(const double* r) {
+  uint64_t t;
+  memcpy(&t, r + R_TIGHT, sizeof t);
+  return t != 0;
+}
+
 /* an envelope's sums (R_N per boundary, n + 1 of them) into pre, the prefix moments only where
  * the moments are asked for; returns its lowest z */
 static double profile_sums(const double* pc, int32_t n, double* pre, int moments) {
@@ -1010,13 +1018,14 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     // the pieces ending inside the cell; more: the profile goes on past it; gap: it pauses
     int cov = in, more = 1, gap = 0;
     double e;
-    while ((e = r[R_U1] + du) < b) {
-      if (r[R_TIGHT] != 0.0) {
+    for (;;) {
+      // the joints where the next piece starts where this one ends
+      while ((e = r[R_U1] + du) < b && tight(r)) {
         zmin = r[R_JMIN] < zmin ? r[R_JMIN] : zmin;
         zmax = r[R_JMAX] > zmax ? r[R_JMAX] : zmax;
         r += R_N;
-        continue;
       }
+      if (!(e < b)) break;
       zmin = r[R_ZR1] < zmin ? r[R_ZR1] : zmin;
       zmax = r[R_ZR1] > zmax ? r[R_ZR1] : zmax;
       if (r == rend) {
@@ -1034,7 +1043,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       zmin = r[R_ZR0] < zmin ? r[R_ZR0] : zmin;
       zmax = r[R_ZR0] > zmax ? r[R_ZR0] : zmax;
     }
-    // b on piece j: the surface there and the prefix integral
+    // b on piece j: the surface there
     int on = more && !gap;
     double zb = 0, xb = 0;
     if (on) {
