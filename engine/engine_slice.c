@@ -1000,10 +1000,10 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   double s = r[R_U0] + du;
   if (!(s < c->uend)) return;
   // the walk stands at the lower edge a of cell k, on piece j, the first ending past a; in: a
-  // lies on it (z - zc there za), else it starts in cell k
+  // lies on it, else it starts in cell k; za: z - zc where the walk enters the cell
   int in = s <= ubase;
   int32_t k = in ? 0 : cell_of(c, 0, s);
-  double a = edge[k], za = 0;
+  double a = edge[k], za = r[R_ZR0];
   if (in) za = r[R_ZR0] + r[R_SL] * (a - s);
   // the plane's ground sums over whole cells
   double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, g5 = 0;
@@ -1014,7 +1014,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   for (;;) {
     double b = edge[k + 1];
     const double* r0 = r;
-    double zmin = in ? za : r[R_ZR0], zmax = zmin;
+    double zmin = za, zmax = zmin;
     // the pieces ending inside the cell; more: the profile goes on past it; gap: it pauses
     int cov = in, more = 1, gap = 0;
     double e;
@@ -1112,6 +1112,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     in = 0;
     k = cell_of(c, k + 1, s);
     a = edge[k];
+    za = r[R_ZR0];
   }
   if (!moments) return;
   if (run) run_surface(pf, ra, A, rb, B, sf);
