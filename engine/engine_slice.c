@@ -1015,9 +1015,9 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     double b = edge[k + 1];
     const double* r0 = r;
     double zmin = za, zmax = zmin;
-    // the pieces ending inside the cell; more: the profile goes on past it; gap: it pauses
-    int cov = in, more = 1, gap = 0;
-    double e;
+    // the pieces ending inside the cell; cov: they cover it so far
+    int cov = in, ends;
+    double e, h, hr;
     for (;;) {
       // the joints where the next piece starts where this one ends
       while ((e = r[R_U1] + du) < b && tight(r)) {
@@ -1028,33 +1028,24 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       if (!(e < b)) break;
       zmin = r[R_ZR1] < zmin ? r[R_ZR1] : zmin;
       zmax = r[R_ZR1] > zmax ? r[R_ZR1] : zmax;
-      if (r == rend) {
-        cov = more = 0;
-        break;
-      }
+      // the profile ends or pauses inside the cell (ends: it does not go on)
+      ends = r == rend;
+      if (ends) goto partial;
       r += R_N;
       s = r[R_U0] + du;
       cov = cov && s == e;
-      if (!(s < b)) {
-        cov = 0;
-        gap = 1;
-        break;
-      }
+      if (!(s < b)) goto partial;
       zmin = r[R_ZR0] < zmin ? r[R_ZR0] : zmin;
       zmax = r[R_ZR0] > zmax ? r[R_ZR0] : zmax;
     }
     // b on piece j: the surface there
-    int on = more && !gap;
-    double zb = 0, xb = 0;
-    if (on) {
-      xb = b - (r[R_U0] + du);
-      zb = r[R_ZR0] + r[R_SL] * xb;
-      zmin = zb < zmin ? zb : zmin;
-      zmax = zb > zmax ? zb : zmax;
-    }
+    double xb = b - (r[R_U0] + du), zb = r[R_ZR0] + r[R_SL] * xb;
+    zmin = zb < zmin ? zb : zmin;
+    zmax = zb > zmax ? zb : zmax;
     double* cv = cells + CELL_STRIDE * (size_t)k;
-    double h = cv[C_H], hr = h - zc;
-    if (cov && on && zmax <= hr) {
+    h = cv[C_H];
+    hr = h - zc;
+    if (cov && zmax <= hr) {
       // the whole cell lies below its ground
       // the prefix integrals of z - zc at the cell's edges (only whole cells need them)
       double xa = a - (r0[R_U0] + du);
@@ -1086,28 +1077,37 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       run = 0;
       if (zmin < hr) slow_cell(c, pf, k, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
     }
-    if (!more || k + 1 == len) break;
+    if (k + 1 == len) break;
     // on to the next cell, on piece j or the next one where j ends on b; else past the pause to
     // the cell where the next piece starts
-    if (on && e > b) {
+    if (e > b) {
       in = 1;
       za = zb;
       k++;
       a = b;
       continue;
     }
-    if (on) {
-      if (r == rend) break;
-      r += R_N;
-      s = r[R_U0] + du;
-      if (s == b) {
-        in = 1;
-        za = r[R_ZR0];
-        k++;
-        a = b;
-        continue;
-      }
+    if (r == rend) break;
+    r += R_N;
+    s = r[R_U0] + du;
+    if (s == b) {
+      in = 1;
+      za = r[R_ZR0];
+      k++;
+      a = b;
+      continue;
     }
+    goto jump;
+  partial:
+    // a cell the pieces do not cover
+    if (moments && run)
+      run_surface(pf, ra, A, rb, B, sf);
+    run = 0;
+    h = cells[CELL_STRIDE * (size_t)k + C_H];
+    hr = h - zc;
+    if (zmin < hr) slow_cell(c, pf, k, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
+    if (ends || k + 1 == len) break;
+  jump:
     if (!(s < c->uend)) break;
     in = 0;
     k = cell_of(c, k + 1, s);
