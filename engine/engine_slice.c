@@ -640,11 +640,10 @@ typedef struct PlaneSums {
   double cross[M_N];
 } PlaneSums;
 
-/* the part [p, q] in cell k of a piece that is not wholly below the cell's ground: what of it
- * lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
-static inline void part_crossing(const RowCtx* c, int32_t k, double p, double q, double zp,
-                                 double zq, double sign, PlaneSums* ps, const int moments) {
-  double* cv = c->cells + CELL_STRIDE * (size_t)k;
+/* the part [p, q] in the cell cv of a piece that is not wholly below the cell's ground: what of
+ * it lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
+static inline void part_crossing(double* cv, double p, double q, double zp, double zq, double sign,
+                                 PlaneSums* ps, const int moments) {
   double h = cv[C_H];
   double dp = h - zp, dq = h - zq;
   if (!(dp > 0 || dq > 0)) return;
@@ -759,7 +758,7 @@ static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int 
         if (!other) memset(o, 0, sizeof o);
         add_surface(o, z);
         other = 1;
-        part_crossing(c, k, p, q, zp, zq, sign, ps, 1);
+        part_crossing(cv, p, q, zp, zq, sign, ps, 1);
       }
       if (last) break;
       // on to the next cell
@@ -918,16 +917,15 @@ static void run_surface(const Profile* pf, const double* ra, double A, const dou
   middle_surface(pf, ra, rb, sf);
 }
 
-/* cell k's parts from p (on the piece of row r) up to b (its upper edge), over the pieces of the
+/* the cell cv's parts from p (on the piece of row r) up to b (its upper edge), over the pieces of the
  * rows r to rl, one by one: the cell is not wholly below its ground (the rim of the patch, grouser
  * tips, no data); what of each part lies below goes to the cell and (moments) the plane's ground
  * sums g and surface sums sf, or (crossing) its cross sums */
 static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, const Profile* pf,
-                                                            int32_t k, const double* r,
+                                                            double* cv, const double* r,
                                                             const double* rl, double p, double b,
                                                             double* g, double* sf, PlaneSums* ps,
                                                             const int moments) {
-  double* cv = c->cells + CELL_STRIDE * (size_t)k;
   double h = cv[C_H], du = pf->du;
   double a0 = 0, a1 = 0, a2 = 0, a3 = 0;
   int held = 0;
@@ -949,7 +947,7 @@ static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, con
       held = 1;
       if (moments) add_surface(sf, linear_moments(p, q, zp, zq));
     } else {
-      part_crossing(c, k, p, q, zp, zq, 1.0, ps, moments);
+      part_crossing(cv, p, q, zp, zq, 1.0, ps, moments);
     }
     if (end > b) break;
     // on to the next piece with length in the row (the rows past rl start at b or later)
@@ -1005,6 +1003,9 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   int32_t k = in ? 0 : cell_of(c, 0, s);
   double a = edge[k], za = r[R_ZR0];
   if (in) za = r[R_ZR0] + r[R_SL] * (a - s);
+  // cell k's sums and its upper edge, and the row's last edge
+  double* cv = cells + CELL_STRIDE * (size_t)k;
+  const double *eb = edge + k + 1, *elast = edge + len;
   // the plane's ground sums over whole cells
   double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, g5 = 0;
   // the open run of whole cells below: from A on piece ra to B on piece rb (their rows)
@@ -1012,7 +1013,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   const double *ra = r, *rb = r;
   double A = 0, B = 0;
   for (;;) {
-    double b = edge[k + 1];
+    double b = *eb;
     const double* r0 = r;
     double zmin = za, zmax = zmin;
     // the pieces ending inside the cell; cov: they cover it so far
@@ -1042,7 +1043,6 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     double xb = b - (r[R_U0] + du), zb = r[R_ZR0] + r[R_SL] * xb;
     zmin = zb < zmin ? zb : zmin;
     zmax = zb > zmax ? zb : zmax;
-    double* cv = cells + CELL_STRIDE * (size_t)k;
     h = cv[C_H];
     hr = h - zc;
     if (cov && zmax <= hr) {
@@ -1075,15 +1075,16 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       if (moments && run)
         run_surface(pf, ra, A, rb, B, sf);
       run = 0;
-      if (zmin < hr) slow_cell(c, pf, k, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
+      if (zmin < hr) slow_cell(c, pf, cv, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
     }
-    if (k + 1 == len) break;
+    if (eb == elast) break;
     // on to the next cell, on piece j or the next one where j ends on b; else past the pause to
     // the cell where the next piece starts
     if (e > b) {
       in = 1;
       za = zb;
-      k++;
+      eb++;
+      cv += CELL_STRIDE;
       a = b;
       continue;
     }
@@ -1093,7 +1094,8 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     if (s == b) {
       in = 1;
       za = r[R_ZR0];
-      k++;
+      eb++;
+      cv += CELL_STRIDE;
       a = b;
       continue;
     }
@@ -1103,16 +1105,18 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     if (moments && run)
       run_surface(pf, ra, A, rb, B, sf);
     run = 0;
-    h = cells[CELL_STRIDE * (size_t)k + C_H];
+    h = cv[C_H];
     hr = h - zc;
-    if (zmin < hr) slow_cell(c, pf, k, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
-    if (ends || k + 1 == len) break;
+    if (zmin < hr) slow_cell(c, pf, cv, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
+    if (ends || eb == elast) break;
   jump:
     if (!(s < c->uend)) break;
     in = 0;
-    k = cell_of(c, k + 1, s);
+    k = cell_of(c, (int32_t)(eb - edge), s);
     a = edge[k];
     za = r[R_ZR0];
+    cv = cells + CELL_STRIDE * (size_t)k;
+    eb = edge + k + 1;
   }
   if (!moments) return;
   if (run) run_surface(pf, ra, A, rb, B, sf);
