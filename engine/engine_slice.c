@@ -1020,12 +1020,15 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     int cov = in, ends;
     double e, h, hr;
     for (;;) {
-      // the joints where the next piece starts where this one ends
-      while ((e = r[R_U1] + du) < b && tight(r)) {
-        zmin = r[R_JMIN] < zmin ? r[R_JMIN] : zmin;
-        zmax = r[R_JMAX] > zmax ? r[R_JMAX] : zmax;
-        r += R_N;
+      // the joints where the next piece starts where this one ends (stepped on a pointer of
+      // their own: gcc then steps one register, not three)
+      const double* t = r;
+      while ((e = t[R_U1] + du) < b && tight(t)) {
+        zmin = t[R_JMIN] < zmin ? t[R_JMIN] : zmin;
+        zmax = t[R_JMAX] > zmax ? t[R_JMAX] : zmax;
+        t += R_N;
       }
+      r = t;
       if (!(e < b)) break;
       zmin = r[R_ZR1] < zmin ? r[R_ZR1] : zmin;
       zmax = r[R_ZR1] > zmax ? r[R_ZR1] : zmax;
