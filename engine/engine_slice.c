@@ -1008,10 +1008,11 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   const double *eb = edge + k + 1, *elast = edge + len;
   // the plane's ground sums over whole cells
   double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, g5 = 0;
-  // the open run of whole cells below: from A on piece ra to B on piece rb (their rows)
+  // the open run of whole cells below: from A on piece ra to B on piece rb (their rows); in a
+  // run, the prefix integral of z - zc at the cell's lower edge Sa
   int run = 0;
   const double *ra = r, *rb = r;
-  double A = 0, B = 0;
+  double A = 0, B = 0, Sa = 0;
   for (;;) {
     double b = *eb;
     const double* r0 = r;
@@ -1050,9 +1051,12 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     hr = h - zc;
     if (cov && zmax <= hr) {
       // the whole cell lies below its ground
-      // the prefix integrals of z - zc at the cell's edges (only whole cells need them)
-      double xa = a - (r0[R_U0] + du);
-      double Sa = r0[R_S] + xa * (r0[R_ZR0] + r0[R_HSL] * xa);
+      // the prefix integrals of z - zc at the cell's edges (only whole cells need them; with
+      // moments, a run's next cell takes the last one's)
+      if (!(moments && run)) {
+        double xa = a - (r0[R_U0] + du);
+        Sa = r0[R_S] + xa * (r0[R_ZR0] + r0[R_HSL] * xa);
+      }
       double Sb = r[R_S] + xb * (r[R_ZR0] + r[R_HSL] * xb);
       double zl = zc + zmin, L = b - a;
       if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
@@ -1073,6 +1077,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
         g3 += h * hL;
         g4 += h * h * hL;
         g5 += h * (h * d1);
+        Sa = Sb;
       }
     } else {
       if (moments && run)
@@ -1097,6 +1102,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     if (s == b) {
       in = 1;
       za = r[R_ZR0];
+      Sa = r[R_S];
       eb++;
       cv += CELL_STRIDE;
       a = b;
