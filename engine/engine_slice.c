@@ -997,12 +997,12 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   const double* rend = pre + R_N * (n - 1);
   double s = r[R_U0] + du;
   if (!(s < c->uend)) return;
-  // the walk stands at the lower edge a of cell k, on piece j, the first ending past a; in: a
-  // lies on it, else it starts in cell k; za: z - zc where the walk enters the cell
-  int in = s <= ubase;
-  int32_t k = in ? 0 : cell_of(c, 0, s);
-  double a = edge[k], za = r[R_ZR0];
-  if (in) za = r[R_ZR0] + r[R_SL] * (a - s);
+  // the walk enters cell k at a, on piece j, the first ending past a: at the cell's lower edge
+  // (cov: so far the pieces cover the cell), else where the piece starts in it; za: z - zc at a
+  int cov = s <= ubase;
+  int32_t k = cov ? 0 : cell_of(c, 0, s);
+  double a = cov ? edge[0] : s, za = r[R_ZR0];
+  if (cov) za = r[R_ZR0] + r[R_SL] * (a - s);
   // cell k's sums and its upper edge, and the row's last edge
   double* cv = cells + CELL_STRIDE * (size_t)k;
   const double *eb = edge + k + 1, *elast = edge + len;
@@ -1017,8 +1017,8 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     double b = *eb;
     const double* r0 = r;
     double zmin = za, zmax = zmin;
-    // the pieces ending inside the cell; cov: they cover it so far
-    int cov = in, ends;
+    // the pieces ending inside the cell: the lowest and highest z - zc over it
+    int ends;
     double e, h, hr;
     for (;;) {
       // the joints where the next piece starts where this one ends (stepped on a pointer of
@@ -1043,7 +1043,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       zmin = r[R_ZR0] < zmin ? r[R_ZR0] : zmin;
       zmax = r[R_ZR0] > zmax ? r[R_ZR0] : zmax;
     }
-    // b on piece j: the surface there
+    // b on the piece of row r: the surface there
     double xb = b - (r[R_U0] + du), zb = r[R_ZR0] + r[R_SL] * xb;
     zmin = zb < zmin ? zb : zmin;
     zmax = zb > zmax ? zb : zmax;
@@ -1083,13 +1083,13 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       if (moments && run)
         run_surface(pf, ra, A, rb, B, sf);
       run = 0;
-      if (zmin < hr) slow_cell(c, pf, cv, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
+      if (zmin < hr) slow_cell(c, pf, cv, r0, r, a, b, g, sf, ps, moments);
     }
     if (eb == elast) break;
     // on to the next cell, on piece j or the next one where j ends on b; else past the pause to
     // the cell where the next piece starts
     if (e > b) {
-      in = 1;
+      cov = 1;
       za = zb;
       eb++;
       cv += CELL_STRIDE;
@@ -1100,7 +1100,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     r += R_N;
     s = r[R_U0] + du;
     if (s == b) {
-      in = 1;
+      cov = 1;
       za = r[R_ZR0];
       Sa = r[R_S];
       eb++;
@@ -1110,19 +1110,19 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     }
     goto jump;
   partial:
-    // a cell the pieces do not cover
+    // a cell the pieces do not cover (not whole)
     if (moments && run)
       run_surface(pf, ra, A, rb, B, sf);
     run = 0;
     h = cv[C_H];
     hr = h - zc;
-    if (zmin < hr) slow_cell(c, pf, cv, r0, r, in ? a : r0[R_U0] + du, b, g, sf, ps, moments);
+    if (zmin < hr) slow_cell(c, pf, cv, r0, r, a, b, g, sf, ps, moments);
     if (ends || eb == elast) break;
   jump:
     if (!(s < c->uend)) break;
-    in = 0;
+    cov = 0;
     k = cell_of(c, (int32_t)(eb - edge), s);
-    a = edge[k];
+    a = s;
     za = r[R_ZR0];
     cv = cells + CELL_STRIDE * (size_t)k;
     eb = edge + k + 1;
