@@ -935,8 +935,8 @@ static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, con
   for (;;) {
     double q = end < b ? end : b;
     double zq = line_z(l, q);
-    double zl = zp < zq ? zp : zq, zlow = cv[C_ZLOW];
-    cv[C_ZLOW] = zl < h && zl < zlow ? zl : zlow;
+    double zl = zp < zq ? zp : zq;
+    if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
     double q2 = q * q, q3 = q2 * q;
     if (zp <= h && zq <= h) {
       double L = q - p;
