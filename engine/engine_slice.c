@@ -1013,21 +1013,24 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   int run = 0;
   const double *ra = r, *rb = r;
   double A = 0, B = 0, Sa = 0;
+  // where the piece of row r ends
+  double e = r[R_U1] + du;
   for (;;) {
     double b = *eb;
     const double* r0 = r;
     double zmin = za, zmax = zmin;
     // the pieces ending inside the cell: the lowest and highest z - zc over it
     int ends;
-    double e, h, hr;
+    double h, hr;
     for (;;) {
       // the joints where the next piece starts where this one ends (stepped on a pointer of
       // their own: gcc then steps one register, not three)
       const double* t = r;
-      while ((e = t[R_U1] + du) < b && tight(t)) {
+      while (e < b && tight(t)) {
         zmin = t[R_JMIN] < zmin ? t[R_JMIN] : zmin;
         zmax = t[R_JMAX] > zmax ? t[R_JMAX] : zmax;
         t += R_N;
+        e = t[R_U1] + du;
       }
       r = t;
       if (!(e < b)) break;
@@ -1039,6 +1042,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       r += R_N;
       s = r[R_U0] + du;
       cov = cov && s == e;
+      e = r[R_U1] + du;
       if (!(s < b)) goto partial;
       zmin = r[R_ZR0] < zmin ? r[R_ZR0] : zmin;
       zmax = r[R_ZR0] > zmax ? r[R_ZR0] : zmax;
@@ -1099,6 +1103,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     if (r == rend) break;
     r += R_N;
     s = r[R_U0] + du;
+    e = r[R_U1] + du;
     if (s == b) {
       cov = 1;
       za = r[R_ZR0];
