@@ -1013,7 +1013,8 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   int run = 0;
   const double *ra = r, *rb = r;
   double A = 0, B = 0, Sa = 0;
-  // where the piece of row r ends
+  // where the piece of row r starts (s) and ends (e), shifted (where a piece starts at the last
+  // one's end, the two agree to the bit)
   double e = r[R_U1] + du;
   for (;;) {
     double b = *eb;
@@ -1030,6 +1031,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
         zmin = t[R_JMIN] < zmin ? t[R_JMIN] : zmin;
         zmax = t[R_JMAX] > zmax ? t[R_JMAX] : zmax;
         t += R_N;
+        s = e;
         e = t[R_U1] + du;
       }
       r = t;
@@ -1048,7 +1050,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
       zmax = r[R_ZR0] > zmax ? r[R_ZR0] : zmax;
     }
     // b on the piece of row r: the surface there
-    double xb = b - (r[R_U0] + du), zb = r[R_ZR0] + r[R_SL] * xb;
+    double xb = b - s, zb = r[R_ZR0] + r[R_SL] * xb;
     zmin = zb < zmin ? zb : zmin;
     zmax = zb > zmax ? zb : zmax;
     h = cv[C_H];
