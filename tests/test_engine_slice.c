@@ -461,7 +461,9 @@ static void envelope_cells_match_parts(void** state) {
 
 /* A prism wheel whose lower outline has its corners on the cell edges (all binary fractions, so
  * exactly): the envelope's pieces end on the edges, where a cell's walk hands over to the next
- * piece; it must agree with the part-by-part reference column by column, flat and rough */
+ * piece; it must agree with the part-by-part reference column by column, flat and rough, and
+ * without moments give the same columns to the bit (a run's cell after an edge where a piece
+ * starts takes the prefix integral there from the piece's row, as the walk without runs does) */
 static void envelope_ends_on_cell_edges(void** state) {
   (void)state;
   enum { NA = 21, NV = 2 * (NA + 2) + 2 };
@@ -516,7 +518,11 @@ static void envelope_ends_on_cell_edges(void** state) {
   tvContactOptions o = tv_contact_options_default();
   o.method = TV_METHOD_SLICE;
   o.want_columns = 1;
+  o.exponent = 1.1; /* (the hypervolume sums the cells' depths in double) */
+  tvContactOptions ol = o;
+  ol.want_moments = 0;
   tvContactScratch* s = tv_contact_scratch_create();
+  tvContactScratch* sl = tv_contact_scratch_create();
   tvContactScratch* ref = tv_contact_scratch_create();
   ref->slice_reference = 1;
   for (int k = 0; k < 2; k++) {
@@ -524,10 +530,21 @@ static void envelope_ends_on_cell_edges(void** state) {
     for (int q = 0; q < 4; q++) {
       tvPose p = tv_pose_from_euler(q * h, 0.25 * q * h, 0.2 - 0.004 * (q + 1), 0.0, 0.0, 0.0);
       matches_reference(ts[k], w, &p, &o, s, ref);
+      tvVolumeMetrics ml;
+      assert_int_equal(tv_contact_query(ts[k], w, &p, &ol, sl, &ml, &err), TV_OK);
+      tvVolumeMetrics mf;
+      assert_int_equal(tv_contact_query(ts[k], w, &p, &o, s, &mf, &err), TV_OK);
+      assert_true(ml.hypervolume == mf.hypervolume);
+      size_t nc = 0, nl = 0;
+      const tvContactColumn* cc = tv_contact_columns(s, &nc);
+      const tvContactColumn* cl = tv_contact_columns(sl, &nl);
+      assert_int_equal(nc, nl);
+      assert_memory_equal(cc, cl, nc * sizeof *cc);
     }
     tv_terrain_destroy(ts[k]);
   }
   tv_contact_scratch_destroy(ref);
+  tv_contact_scratch_destroy(sl);
   tv_contact_scratch_destroy(s);
   tv_wheel_destroy(w);
 }
