@@ -917,10 +917,10 @@ static void run_surface(const Profile* pf, const double* ra, double A, const dou
   middle_surface(pf, ra, rb, sf);
 }
 
-/* the cell cv's parts from p (on the piece of row r) up to b (its upper edge), over the pieces of the
- * rows r to rl, one by one: the cell is not wholly below its ground (the rim of the patch, grouser
- * tips, no data); what of each part lies below goes to the cell and (moments) the plane's ground
- * sums g and surface sums sf, or (crossing) its cross sums */
+/* the cell cv's parts from p (on the piece of row r) up to b (its upper edge), over the pieces
+ * of the rows r to rl, one by one: the cell is not wholly below its ground (the rim of the patch,
+ * grouser tips, no data); what of each part lies below goes to the cell and (moments) the plane's
+ * ground sums g and surface sums sf, or (crossing) its cross sums */
 static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, const Profile* pf,
                                                             double* cv, const double* r,
                                                             const double* rl, double p, double b,
@@ -1086,14 +1086,13 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
         Sa = Sb;
       }
     } else {
-      if (moments && run)
-        run_surface(pf, ra, A, rb, B, sf);
+      if (moments && run) run_surface(pf, ra, A, rb, B, sf);
       run = 0;
       if (zmin < hr) slow_cell(c, pf, cv, r0, r, a, b, g, sf, ps, moments);
     }
     if (eb == elast) break;
-    // on to the next cell, on piece j or the next one where j ends on b; else past the pause to
-    // the cell where the next piece starts
+    // on to the next cell, on the same piece or the next one where this one ends on b; else
+    // past the pause to the cell where the next piece starts
     if (e > b) {
       cov = 1;
       za = zb;
@@ -1118,8 +1117,7 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
     goto jump;
   partial:
     // a cell the pieces do not cover (not whole)
-    if (moments && run)
-      run_surface(pf, ra, A, rb, B, sf);
+    if (moments && run) run_surface(pf, ra, A, rb, B, sf);
     run = 0;
     h = cv[C_H];
     hr = h - zc;
