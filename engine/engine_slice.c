@@ -30,15 +30,17 @@
 #define SUBPLANES 2
 
 /* an envelope's prepared sums, per piece boundary j (the start of piece j; j = n its end): the
- * piece's ends, slope and half slope, its z at its ends less the profile's lowest z, whether the
- * next piece starts where it ends (1 or 0) and then the lower and the higher of its z there and the
- * next one's, the integral of z less the lowest z over the pieces before j, and the prefix moments
- * over them: the length and the integrals of u, u^2, z, u z, u^2 z, z^2, z^3, u z^2 */
+ * piece's ends, slope and half slope, its z at its start, its z at its ends less the profile's
+ * lowest z, whether the next piece starts where it ends (1 or 0) and then the lower and the higher
+ * of its z there and the next one's, the integral of z less the lowest z over the pieces before
+ * j, and the prefix moments over them: the length and the integrals of u, u^2, z, u z, u^2 z,
+ * z^2, z^3, u z^2 */
 enum {
   R_U0,
   R_U1,
   R_SL,
   R_HSL,
+  R_Z0,
   R_ZR0,
   R_ZR1,
   R_TIGHT,
@@ -643,11 +645,10 @@ typedef struct PlaneSums {
   double cross[M_N];
 } PlaneSums;
 
-/* the part [p, q] in cell k of a piece that is not wholly below the cell's ground: what of it
- * lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
-static inline void part_crossing(const RowCtx* c, int32_t k, double p, double q, double zp,
-                                 double zq, double sign, PlaneSums* ps, const int moments) {
-  double* cv = c->cells + CELL_STRIDE * (size_t)k;
+/* the part [p, q] in the cell cv of a piece that is not wholly below the cell's ground: what of
+ * it lies below (clipped where it crosses; nothing over no data) goes to the cell and the plane */
+static inline void part_crossing(double* cv, double p, double q, double zp, double zq, double sign,
+                                 PlaneSums* ps, const int moments) {
   double h = cv[C_H];
   double dp = h - zp, dq = h - zq;
   if (!(dp > 0 || dq > 0)) return;
@@ -762,7 +763,7 @@ static inline void add_pieces(const RowCtx* c, const double* pc, int32_t n, int 
         if (!other) memset(o, 0, sizeof o);
         add_surface(o, z);
         other = 1;
-        part_crossing(c, k, p, q, zp, zq, sign, ps, 1);
+        part_crossing(cv, p, q, zp, zq, sign, ps, 1);
       }
       if (last) break;
       // on to the next cell
@@ -810,52 +811,26 @@ typedef struct Profile {
   double du, dz, zc;
 } Profile;
 
-/* what a walk along a profile reads: the pieces, their shift, the row's extent */
-typedef struct Walk {
-  const double* pc;
-  int32_t n;
-  double du, dz, ubase, uend;
-} Walk;
+/* a piece's line as a walk sees it: from its row of sums, shifted by (du, dz) */
+typedef struct Line {
+  double u0, z0, sl;
+} Line;
 
-/* where a walk stands: piece j, its line z0 + s (u - u0) up to end (clipped to the row), at p,
- * where the line is at zp */
-typedef struct Cursor {
-  int32_t j;
-  double u0, z0, sl, end, p, zp;
-} Cursor;
-
-/* on to the next piece with length in the row; 0 when there is none */
-static inline int cursor_next(const Walk* wk, Cursor* w) {
-  for (w->j++; w->j < wk->n; w->j++) {
-    const double* q = wk->pc + PIECE * w->j;
-    double u0 = q[0] + wk->du, u1 = q[2] + wk->du;
-    if (u0 >= wk->uend) return 0;
-    double p = u0 > wk->ubase ? u0 : wk->ubase, end = u1 < wk->uend ? u1 : wk->uend;
-    if (!(end > p)) continue;
-    w->u0 = u0;
-    w->z0 = q[1] + wk->dz;
-    w->sl = q[4];
-    w->end = end;
-    w->p = p;
-    w->zp = w->z0 + w->sl * (p - u0);
-    return 1;
-  }
-  return 0;
+static inline Line line_of(const double* r, double du, double dz) {
+  Line l = {r[R_U0] + du, r[R_Z0] + dz, r[R_SL]};
+  return l;
 }
 
-/* the walk standing at p (inside the row) on piece j */
-static inline Cursor cursor_at(const Walk* wk, int32_t j, double p) {
-  const double* q = wk->pc + PIECE * j;
-  Cursor w;
-  w.j = j;
-  w.u0 = q[0] + wk->du;
-  w.z0 = q[1] + wk->dz;
-  w.sl = q[4];
-  double u1 = q[2] + wk->du;
-  w.end = u1 < wk->uend ? u1 : wk->uend;
-  w.p = p;
-  w.zp = w.z0 + w.sl * (p - w.u0);
-  return w;
+static inline double line_z(Line l, double u) {
+  return l.z0 + l.sl * (u - l.u0);
+}
+
+/* whether a row's piece ends where the next one starts: its flag (0.0 or 1.0) read as bits, one
+ * integer test */
+static inline int tight(const double* r) {
+  uint64_t t;
+  memcpy(&t, r + R_TIGHT, sizeof t);
+  return t != 0;
 }
 
 /* an envelope's sums (R_N per boundary, n + 1 of them) into pre, the prefix moments only where
@@ -878,6 +853,7 @@ static double profile_sums(const double* pc, int32_t n, double* pre, int moments
     a[R_U1] = u1;
     a[R_SL] = q[4];
     a[R_HSL] = 0.5 * q[4];
+    a[R_Z0] = z0;
     a[R_ZR0] = z0 - zc;
     a[R_ZR1] = a[R_ZR0] + q[4] * L;
     // the joint with the next piece, where they meet (a walk steps over it without a check)
@@ -913,11 +889,11 @@ static int template_sums(tvContactScratch* s, int moments) {
   return 0;
 }
 
-/* the surface integrals of the profile's whole pieces ja < j < jb, from their prefix moments
- * moved by (du, dz) (u -> u + du, z -> z + dz) */
-static void middle_surface(const Profile* pf, int32_t ja, int32_t jb, double* sf) {
+/* the surface integrals of the profile's whole pieces between the rows ra and rb, from their
+ * prefix moments moved by (du, dz) (u -> u + du, z -> z + dz) */
+static void middle_surface(const Profile* pf, const double* ra, const double* rb, double* sf) {
   double du = pf->du, dz = pf->dz;
-  const double *lo = pf->pre + R_N * (ja + 1), *hi = pf->pre + R_N * jb;
+  const double *lo = ra + R_N, *hi = rb;
   double d[R_N];
   for (int i = P_L; i < R_N; i++) d[i] = hi[i] - lo[i];
   double f = d[P_Z] + dz * d[P_L], ff = d[P_ZZ] + dz * (2.0 * d[P_Z] + dz * d[P_L]);
@@ -930,55 +906,70 @@ static void middle_surface(const Profile* pf, int32_t ja, int32_t jb, double* sf
   sf[M_UZ] += d[P_UZZ] + dz * (2.0 * d[P_UZ] + dz * d[P_U]) + du * ff;
 }
 
-/* the surface integrals over a run [A, B] of whole cells below the ground, A on piece ja, B on
- * piece jb; the pieces between are whole */
-static void run_surface(const Walk* wk, const Profile* pf, int32_t ja, double A, int32_t jb,
-                        double B, double* sf) {
-  Cursor a = cursor_at(wk, ja, A), b = cursor_at(wk, jb, B);
-  if (ja == jb) {
-    add_surface(sf, linear_moments(A, B, a.zp, b.zp));
+/* the surface integrals over a run [A, B] of whole cells below the ground, A on the piece of row
+ * ra, B on that of row rb; the pieces between are whole */
+static void run_surface(const Profile* pf, const double* ra, double A, const double* rb, double B,
+                        double* sf) {
+  Line la = line_of(ra, pf->du, pf->dz), lb = line_of(rb, pf->du, pf->dz);
+  double za = line_z(la, A), zb = line_z(lb, B);
+  if (ra == rb) {
+    add_surface(sf, linear_moments(A, B, za, zb));
     return;
   }
-  double ua1 = wk->pc[PIECE * ja + 2] + wk->du;
-  add_surface(sf, linear_moments(A, ua1, a.zp, a.z0 + a.sl * (ua1 - a.u0)));
-  add_surface(sf, linear_moments(b.u0, B, b.z0, b.zp));
-  middle_surface(pf, ja, jb, sf);
+  double ua1 = ra[R_U1] + pf->du;
+  add_surface(sf, linear_moments(A, ua1, za, line_z(la, ua1)));
+  add_surface(sf, linear_moments(lb.u0, B, lb.z0, zb));
+  middle_surface(pf, ra, rb, sf);
 }
 
-/* cell k's parts from w up to b (its upper edge), one by one: the cell is not wholly below its
- * ground (the rim of the patch, grouser tips, no data); what of each part lies below goes to the
- * cell and (moments) the plane's ground sums g and surface sums sf, or (crossing) its cross
- * sums */
-static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, const Walk* wk,
-                                                            int32_t k, Cursor w, double b,
+/* the cell cv's parts from p (on the piece of row r) up to b (its upper edge), over the pieces
+ * of the rows r to rl, one by one: the cell is not wholly below its ground (the rim of the patch,
+ * grouser tips, no data); what of each part lies below goes to the cell and (moments) the plane's
+ * ground sums g and surface sums sf, or (crossing) its cross sums */
+static inline __attribute__((always_inline)) void slow_cell(const RowCtx* c, const Profile* pf,
+                                                            double* cv, const double* r,
+                                                            const double* rl, double p, double b,
                                                             double* g, double* sf, PlaneSums* ps,
                                                             const int moments) {
-  double* cv = c->cells + CELL_STRIDE * (size_t)k;
-  double h = cv[C_H];
+  double h = cv[C_H], du = pf->du;
   double a0 = 0, a1 = 0, a2 = 0, a3 = 0;
   int held = 0;
-  double p2 = w.p * w.p, p3 = p2 * w.p;
+  Line l = line_of(r, du, pf->dz);
+  double zp = line_z(l, p), u1 = r[R_U1] + du, end = u1 < c->uend ? u1 : c->uend;
+  double p2 = p * p, p3 = p2 * p;
   for (;;) {
-    double q = w.end < b ? w.end : b;
-    double zq = w.z0 + w.sl * (q - w.u0);
-    double zl = w.zp < zq ? w.zp : zq, zlow = cv[C_ZLOW];
-    cv[C_ZLOW] = zl < h && zl < zlow ? zl : zlow;
+    double q = end < b ? end : b;
+    double zq = line_z(l, q);
+    double zl = zp < zq ? zp : zq;
+    if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
     double q2 = q * q, q3 = q2 * q;
-    if (w.zp <= h && zq <= h) {
-      double L = q - w.p;
+    if (zp <= h && zq <= h) {
+      double L = q - p;
       a0 += L;
       a1 += q2 - p2;
       a2 += q3 - p3;
-      a3 += L * (w.zp + zq);
+      a3 += L * (zp + zq);
       held = 1;
-      if (moments) add_surface(sf, linear_moments(w.p, q, w.zp, zq));
+      if (moments) add_surface(sf, linear_moments(p, q, zp, zq));
     } else {
-      part_crossing(c, k, w.p, q, w.zp, zq, 1.0, ps, moments);
+      part_crossing(cv, p, q, zp, zq, 1.0, ps, moments);
     }
-    if (w.end > b || !cursor_next(wk, &w) || w.p >= b) break;
-    p2 = w.p * w.p;
-    p3 = p2 * w.p;
+    if (end > b) break;
+    // on to the next piece with length in the row (the rows past rl start at b or later)
+    do {
+      if (r == rl) goto done;
+      r += R_N;
+      l = line_of(r, du, pf->dz);
+      p = l.u0 > c->ubase ? l.u0 : c->ubase;
+      if (p >= b) goto done;
+      u1 = r[R_U1] + du;
+      end = u1 < c->uend ? u1 : c->uend;
+    } while (!(end > p));
+    zp = line_z(l, p);
+    p2 = p * p;
+    p3 = p2 * p;
   }
+done:
   if (held) flush_cell(cv, a0, a1, a2, a3, a0, moments ? g : NULL);
 }
 
@@ -1003,7 +994,6 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   double du = pf->du, zc = pf->zc + pf->dz, ubase = c->ubase;
   const double* edge = c->edge;
   double* cells = c->cells;
-  Walk wk = {pf->pc, n, du, pf->dz, ubase, c->uend};
   double *g = moments ? ps->ground : NULL, *sf = moments ? ps->surf : NULL; /* (zero at first) */
   // the first piece ending past the row's start (the pieces' ends ascend with their starts)
   int32_t j = first_past(pre, pf->j0, pf->j1, du, ubase);
@@ -1012,67 +1002,73 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
   const double* rend = pre + R_N * (n - 1);
   double s = r[R_U0] + du;
   if (!(s < c->uend)) return;
-  // the walk stands at the lower edge a of cell k, on piece j, the first ending past a; in: a
-  // lies on it (z - zc there za, the prefix integral of z - zc Sa), else it starts in cell k
-  int in = s <= ubase;
-  int32_t k = in ? 0 : cell_of(c, 0, s);
-  double a = edge[k], za = 0, Sa = 0;
-  if (in) {
-    double x = a - s;
-    za = r[R_ZR0] + r[R_SL] * x;
-    Sa = r[R_S] + x * (r[R_ZR0] + r[R_HSL] * x);
-  }
+  // the walk enters cell k at a, on piece j, the first ending past a: at the cell's lower edge
+  // (cov: so far the pieces cover the cell), else where the piece starts in it; za: z - zc at a
+  int cov = s <= ubase;
+  int32_t k = cov ? 0 : cell_of(c, 0, s);
+  double a = cov ? edge[0] : s, za = r[R_ZR0];
+  if (cov) za = r[R_ZR0] + r[R_SL] * (a - s);
+  // cell k's sums and its upper edge, and the row's last edge
+  double* cv = cells + CELL_STRIDE * (size_t)k;
+  const double *eb = edge + k + 1, *elast = edge + len;
   // the plane's ground sums over whole cells
   double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, g5 = 0;
-  // the open run of whole cells below: from A on piece ra to B on piece rb (their rows)
+  // the open run of whole cells below: from A on piece ra to B on piece rb (their rows); in a
+  // run, the prefix integral of z - zc at the cell's lower edge Sa
   int run = 0;
   const double *ra = r, *rb = r;
-  double A = 0, B = 0;
+  double A = 0, B = 0, Sa = 0;
+  // where the piece of row r starts (s) and ends (e), shifted (where a piece starts at the last
+  // one's end, the two agree to the bit)
+  double e = r[R_U1] + du;
   for (;;) {
-    double b = edge[k + 1];
+    double b = *eb;
     const double* r0 = r;
-    double zmin = in ? za : r[R_ZR0], zmax = zmin;
-    // the pieces ending inside the cell; more: the profile goes on past it; gap: it pauses
-    int cov = in, more = 1, gap = 0;
-    double e;
-    while ((e = r[R_U1] + du) < b) {
-      if (r[R_TIGHT] != 0.0) {
-        zmin = r[R_JMIN] < zmin ? r[R_JMIN] : zmin;
-        zmax = r[R_JMAX] > zmax ? r[R_JMAX] : zmax;
-        r += R_N;
-        continue;
+    double zmin = za, zmax = zmin;
+    // the pieces ending inside the cell: the lowest and highest z - zc over it
+    int ends;
+    double h, hr;
+    for (;;) {
+      // the joints where the next piece starts where this one ends (stepped on a pointer of
+      // their own: gcc then steps one register, not three)
+      const double* t = r;
+      while (e < b && tight(t)) {
+        zmin = t[R_JMIN] < zmin ? t[R_JMIN] : zmin;
+        zmax = t[R_JMAX] > zmax ? t[R_JMAX] : zmax;
+        t += R_N;
+        s = e;
+        e = t[R_U1] + du;
       }
+      r = t;
+      if (!(e < b)) break;
       zmin = r[R_ZR1] < zmin ? r[R_ZR1] : zmin;
       zmax = r[R_ZR1] > zmax ? r[R_ZR1] : zmax;
-      if (r == rend) {
-        cov = more = 0;
-        break;
-      }
+      // the profile ends or pauses inside the cell (ends: it does not go on)
+      ends = r == rend;
+      if (ends) goto partial;
       r += R_N;
       s = r[R_U0] + du;
       cov = cov && s == e;
-      if (!(s < b)) {
-        cov = 0;
-        gap = 1;
-        break;
-      }
+      e = r[R_U1] + du;
+      if (!(s < b)) goto partial;
       zmin = r[R_ZR0] < zmin ? r[R_ZR0] : zmin;
       zmax = r[R_ZR0] > zmax ? r[R_ZR0] : zmax;
     }
-    // b on piece j: the surface there and the prefix integral
-    int on = more && !gap;
-    double zb = 0, Sb = 0;
-    if (on) {
-      double x = b - (r[R_U0] + du);
-      zb = r[R_ZR0] + r[R_SL] * x;
-      Sb = r[R_S] + x * (r[R_ZR0] + r[R_HSL] * x);
-      zmin = zb < zmin ? zb : zmin;
-      zmax = zb > zmax ? zb : zmax;
-    }
-    double* cv = cells + CELL_STRIDE * (size_t)k;
-    double h = cv[C_H], hr = h - zc;
-    if (cov && on && zmax <= hr) {
+    // b on the piece of row r: the surface there
+    double xb = b - s, zb = r[R_ZR0] + r[R_SL] * xb;
+    zmin = zb < zmin ? zb : zmin;
+    zmax = zb > zmax ? zb : zmax;
+    h = cv[C_H];
+    hr = h - zc;
+    if (cov && zmax <= hr) {
       // the whole cell lies below its ground
+      // the prefix integrals of z - zc at the cell's edges (only whole cells need them; with
+      // moments, a run's next cell takes the last one's)
+      if (!(moments && run)) {
+        double xa = a - (r0[R_U0] + du);
+        Sa = r0[R_S] + xa * (r0[R_ZR0] + r0[R_HSL] * xa);
+      }
+      double Sb = r[R_S] + xb * (r[R_ZR0] + r[R_HSL] * xb);
       double zl = zc + zmin, L = b - a;
       if (zl < h && zl < cv[C_ZLOW]) cv[C_ZLOW] = zl;
       cv[C_V] += hr * L - (Sb - Sa);
@@ -1092,48 +1088,57 @@ static inline __attribute__((always_inline)) void envelope_walk(const RowCtx* c,
         g3 += h * hL;
         g4 += h * h * hL;
         g5 += h * (h * d1);
+        Sa = Sb;
       }
     } else {
-      if (moments && run)
-        run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
+      if (moments && run) run_surface(pf, ra, A, rb, B, sf);
       run = 0;
-      if (zmin < hr) {
-        int32_t j0 = (int32_t)((r0 - pre) / R_N);
-        Cursor w = cursor_at(&wk, j0, in ? a : r0[R_U0] + du);
-        slow_cell(c, &wk, k, w, b, g, sf, ps, moments);
-      }
+      if (zmin < hr) slow_cell(c, pf, cv, r0, r, a, b, g, sf, ps, moments);
     }
-    if (!more || k + 1 == len) break;
-    // on to the next cell, on piece j or the next one where j ends on b; else past the pause to
-    // the cell where the next piece starts
-    if (on && e > b) {
-      in = 1;
+    if (eb == elast) break;
+    // on to the next cell, on the same piece or the next one where this one ends on b; else
+    // past the pause to the cell where the next piece starts
+    if (e > b) {
+      cov = 1;
       za = zb;
-      Sa = Sb;
-      k++;
+      eb++;
+      cv += CELL_STRIDE;
       a = b;
       continue;
     }
-    if (on) {
-      if (r == rend) break;
-      r += R_N;
-      s = r[R_U0] + du;
-      if (s == b) {
-        in = 1;
-        za = r[R_ZR0];
-        Sa = r[R_S];
-        k++;
-        a = b;
-        continue;
-      }
+    if (r == rend) break;
+    r += R_N;
+    s = r[R_U0] + du;
+    e = r[R_U1] + du;
+    if (s == b) {
+      cov = 1;
+      za = r[R_ZR0];
+      Sa = r[R_S];
+      eb++;
+      cv += CELL_STRIDE;
+      a = b;
+      continue;
     }
+    goto jump;
+  partial:
+    // a cell the pieces do not cover (not whole)
+    if (moments && run) run_surface(pf, ra, A, rb, B, sf);
+    run = 0;
+    h = cv[C_H];
+    hr = h - zc;
+    if (zmin < hr) slow_cell(c, pf, cv, r0, r, a, b, g, sf, ps, moments);
+    if (ends || eb == elast) break;
+  jump:
     if (!(s < c->uend)) break;
-    in = 0;
-    k = cell_of(c, k + 1, s);
-    a = edge[k];
+    cov = 0;
+    k = cell_of(c, (int32_t)(eb - edge), s);
+    a = s;
+    za = r[R_ZR0];
+    cv = cells + CELL_STRIDE * (size_t)k;
+    eb = edge + k + 1;
   }
   if (!moments) return;
-  if (run) run_surface(&wk, pf, (int32_t)((ra - pre) / R_N), A, (int32_t)((rb - pre) / R_N), B, sf);
+  if (run) run_surface(pf, ra, A, rb, B, sf);
   g[M_V] += g0;
   g[M_U] += g1;
   g[M_UU] += g2;
