@@ -14,14 +14,30 @@ typedef struct Setup {
   tvForceScratch* fs;
 } Setup;
 
+/* a table of the one named soil */
+static void one_soil(tvSoilTable* tab, const char* name) {
+  tvError err;
+  memset(tab, 0, sizeof *tab);
+  tab->count = 1;
+  assert_int_equal(tv_soil_named(name, &tab->soil[0], &err), TV_OK);
+}
+
+/* a flat soil bin on grid g, its soil prepared and its state committed as the undisturbed one */
+static tvTerrain* flat_bin(const tvGrid* g) {
+  tvError err;
+  tvTerrain* t = tv_terrain_make_flat(g, 0.0, &err);
+  assert_non_null(t);
+  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
+  assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+  return t;
+}
+
 static void setup(Setup* s, const char* soil, double sx) {
   tvError err;
   tvGrid g = {300, 300, 0.002, -0.3, -0.3};
   s->t = tv_terrain_make_plane(&g, 0.0, sx, 0.0, &err);
   assert_int_equal(tv_soil_prepare(s->t, &err), TV_OK);
-  memset(&s->tab, 0, sizeof s->tab);
-  s->tab.count = 1;
-  assert_int_equal(tv_soil_named(soil, &s->tab.soil[0], &err), TV_OK);
+  one_soil(&s->tab, soil);
   s->w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   s->cs = tv_contact_scratch_create();
   s->fs = tv_force_scratch_create();
@@ -225,9 +241,7 @@ static void batch_commit_equals_serial(void** state) {
   tvTerrain* base = tv_terrain_make_rough(&g, &rs, &err);
   assert_non_null(base);
   tvSoilTable tab;
-  memset(&tab, 0, sizeof tab);
-  tab.count = 1;
-  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  one_soil(&tab, "dry_sand");
   tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   const double xy[6][2] = {{-1, -1}, {-0.9, -0.95}, {0, 0}, {1, 1}, {-1, 1}, {1, -1}};
   // (runs: serial, the batch on 1 and 2 threads, and on 1 and 2 threads without a balance)
@@ -305,13 +319,9 @@ static void tall_transport_ridge(void** state) {
   tvError err;
   const double cell = 0.005, R = 0.25, hw = 0.1;
   tvGrid g = {240, 160, cell, -0.6, -0.4};
-  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
-  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
-  assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+  tvTerrain* t = flat_bin(&g);
   tvSoilTable tab;
-  memset(&tab, 0, sizeof tab);
-  tab.count = 1;
-  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  one_soil(&tab, "dry_sand");
   tvWheel* w = tv_wheel_create_cylinder(R, 2 * hw, &err);
   tvContactScratch* cs = tv_contact_scratch_create();
   tvForceScratch* fs = tv_force_scratch_create();
@@ -382,13 +392,9 @@ static void transport_cells_by_hand(void** state) {
     // (the last two: the band across the grid's last column, driving and braking)
     double yaw = v < 28 ? yaws[v % 7] : v == 28 ? TV_PI : 0.0, x = v < 28 ? 0.0013 : 0.41;
     int braking = v < 28 ? v / 7 & 1 : v == 29, ridge = v < 28 && v / 14;
-    tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
-    assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
-    assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+    tvTerrain* t = flat_bin(&g);
     tvSoilTable tab;
-    memset(&tab, 0, sizeof tab);
-    tab.count = 1;
-    assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+    one_soil(&tab, "dry_sand");
     tab.soil[0].repose = (ridge ? 20.0 : 89.0) * TV_PI / 180;
     tvWheel* w = tv_wheel_create_cylinder(R, 2 * hw, &err);
     tvContactScratch* cs = tv_contact_scratch_create();
@@ -571,13 +577,9 @@ static void bulldozed_tiles(void** state) {
   (void)state;
   tvError err;
   tvGrid g = {200, 200, 0.01, -1.0, -1.0};
-  tvTerrain* t = tv_terrain_make_flat(&g, 0.0, &err);
-  assert_int_equal(tv_soil_prepare(t, &err), TV_OK);
-  assert_int_equal(tv_terrain_commit(t, &err), TV_OK);
+  tvTerrain* t = flat_bin(&g);
   tvSoilTable tab;
-  memset(&tab, 0, sizeof tab);
-  tab.count = 1;
-  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  one_soil(&tab, "dry_sand");
   tab.soil[0].bulldoze = 1.0;
   tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   tvContactScratch* cs = tv_contact_scratch_create();
@@ -952,9 +954,7 @@ static void gather_without_layers(void** state) {
   assert_non_null(soil);
   assert_int_equal(tv_soil_prepare(soil, &err), TV_OK);
   tvSoilTable tab;
-  memset(&tab, 0, sizeof tab);
-  tab.count = 1;
-  assert_int_equal(tv_soil_named("dry_sand", &tab.soil[0], &err), TV_OK);
+  one_soil(&tab, "dry_sand");
   tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   tvContactScratch* cs = tv_contact_scratch_create();
   tvForceScratch* fa = tv_force_scratch_create();
