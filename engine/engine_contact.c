@@ -118,14 +118,7 @@ static int make_frame(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
   for (int k = 0; k < 3; k++) f->d[k] = f->R[6 + k];
   f->rout = tv_wheel_radius(w);
   f->halfw = tv_wheel_half_width(w);
-  double az = f->R[7]; /* world z of the axle direction */
-  double cg = tv_sqrt_pos(1.0 - az * az);
-  f->zlow = -(f->rout * cg + f->halfw * fabs(az));
-  if (tv_wheel_kind(w) == TV_WHEEL_TORUS) {
-    double outer, tube;
-    tv_wheel_torus_params(w, &outer, &tube);
-    f->zlow = -((outer - tube) * cg + tube);
-  }
+  f->zlow = -tv_wheel_reach_below(w, f->R[7]); /* (R[7]: the world z of the axle) */
   f->cell = tv_terrain_grid(t)->cell;
   f->inv2h = 0.5 / f->cell;
   f->exponent = o->exponent;

@@ -97,6 +97,12 @@ double tv_wheel_half_width(const tvWheel* w) {
   return w->halfw;
 }
 
+double tv_wheel_reach_below(const tvWheel* w, double az) {
+  double c = 1.0 - az * az, cg = sqrt(c > 0.0 ? c : 0.0); /* the cosine of the camber */
+  if (w->kind == TV_WHEEL_TORUS) return (w->p0 - w->p1) * cg + w->p1;
+  return w->radius * cg + w->halfw * fabs(az);
+}
+
 void tv_wheel_cylinder_params(const tvWheel* w, double* radius, double* width) {
   *radius = w->kind == TV_WHEEL_CYLINDER ? w->p0 : NAN;
   *width = w->kind == TV_WHEEL_CYLINDER ? w->p1 : NAN;

@@ -75,6 +75,11 @@ double tv_wheel_width(const tvWheel* w);
 /* Largest distance of the wheel from its mid-plane (y = 0), m: width / 2 for centred wheels. */
 double tv_wheel_half_width(const tvWheel* w);
 
+/* How far below its centre a wheel reaches when its axle's world z component is az (spin
+ * aside): a torus its inner circle's depth plus its tube, other wheels their bounding radius
+ * and half width. */
+double tv_wheel_reach_below(const tvWheel* w, double az);
+
 /* Analytic parameters: cylinder (radius, width); torus (outer, tube). */
 void tv_wheel_cylinder_params(const tvWheel* w, double* radius, double* width);
 void tv_wheel_torus_params(const tvWheel* w, double* outer, double* tube);

@@ -82,13 +82,7 @@ static void usage(FILE* f) {
 static double lowest_below_centre(const tvWheel* w, const tvPose* p) {
   double m[9];
   tv_quat_to_mat(p->quat, m);
-  double az = m[7];
-  if (tv_wheel_kind(w) == TV_WHEEL_TORUS) {
-    double o, r;
-    tv_wheel_torus_params(w, &o, &r);
-    return (o - r) * sqrt(fmax(0.0, 1 - az * az)) + r;
-  }
-  return tv_wheel_radius(w) * sqrt(fmax(0.0, 1 - az * az)) + tv_wheel_half_width(w) * fabs(az);
+  return tv_wheel_reach_below(w, m[7]);
 }
 
 /* poses 2 cm deep at 64 places on the terrain */
