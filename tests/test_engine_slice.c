@@ -27,6 +27,18 @@ static tvWheel* mesh(const char* path, tvMeshMode mode) {
   return w;
 }
 
+/* a square of rough ground side across at cell, centred on the origin: RMS 4 mm, longest
+ * wavelength 0.4 m, 5 octaves, seeded */
+static tvTerrain* rough_square(double side, double cell, uint64_t seed) {
+  int32_t n = (int32_t)ceil(side / cell);
+  tvGrid g = {n, n, cell, -0.5 * side, -0.5 * side};
+  tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, seed};
+  tvError err;
+  tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(t);
+  return t;
+}
+
 static tvVolumeMetrics query(const tvTerrain* t, const tvWheel* w, tvPose p, tvMeshMethod method,
                              int rays, double n) {
   tvContactOptions o = tv_contact_options_default();
@@ -427,14 +439,11 @@ static void envelope_cells_match_parts(void** state) {
     double radius = wi == 0 ? 0.25 : 0.125;
     for (int c = 0; c < 3; c++)
       for (int holes = 0; holes < 2; holes++) {
-        int32_t n = (int32_t)ceil(1.2 / cells[c]);
-        tvGrid g = {n, n, cells[c], -0.6, -0.6};
-        tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, 5 + (uint64_t)c};
-        tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
-        assert_non_null(t);
+        tvTerrain* t = rough_square(1.2, cells[c], 5 + (uint64_t)c);
         if (holes) {
           // a few cells without data under the wheel
           float* h = tv_terrain_heights(t);
+          int32_t n = tv_terrain_grid(t)->nx;
           for (int q = 0; q < 12; q++) {
             int32_t i = n / 2 - 6 + q, j = n / 2 - 3 + (q * 5) % 7;
             h[(size_t)j * (size_t)n + (size_t)i] = NAN;
@@ -646,11 +655,7 @@ static void moments_off_keeps_the_columns(void** state) {
   tvContactScratch* sl = tv_contact_scratch_create();
   int compared = 0;
   for (int c = 0; c < 2; c++) {
-    int32_t n = (int32_t)ceil(1.2 / cells[c]);
-    tvGrid g = {n, n, cells[c], -0.6, -0.6};
-    tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, 21 + (uint64_t)c};
-    tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
-    assert_non_null(t);
+    tvTerrain* t = rough_square(1.2, cells[c], 21 + (uint64_t)c);
     for (int wi = 0; wi < 4; wi++)
       for (int a = 0; a < 3; a++)
         for (int d = 0; d < 2; d++) {
@@ -848,11 +853,7 @@ static void vertical_faces_add_nothing(void** state) {
   double cells[2] = {0.01, 0.005}, yaws[5] = {0.0, 0.1, 0.37, 1.2, -0.8};
   int compared = 0;
   for (int c = 0; c < 2; c++) {
-    int32_t n = (int32_t)ceil(1.0 / cells[c]);
-    tvGrid g = {n, n, cells[c], -0.5, -0.5};
-    tvRoughSpec rs = {0.0, 0.004, 0.4, 5, 0.5, 5 + (uint64_t)c};
-    tvTerrain* t = tv_terrain_make_rough(&g, &rs, &err);
-    assert_non_null(t);
+    tvTerrain* t = rough_square(1.0, cells[c], 5 + (uint64_t)c);
     for (int y = 0; y < 5; y++) {
       double x0 = 0.013 * y - 0.02, y0 = 0.007 * y;
       tvPose p = tv_pose_from_euler(x0, y0, tv_terrain_height_at(t, x0, y0) + rad - 0.015, 0.0,
