@@ -1470,13 +1470,14 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
 }
 
 /* The contact normal of the scratch's last gather when it took these very columns from the
- * undisturbed surface as it is now (nothing written since): contact_normal's, without its pass
- * over the columns. Returns 0 otherwise. */
-static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t,
+ * undisturbed surface as it was when the terrain's count of writes stood at `edits` (nothing
+ * written since then): contact_normal's, without its pass over the columns. Returns 0
+ * otherwise. */
+static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t, uint64_t edits,
                             const tvContactColumn* cols, size_t ncols, double* N) {
   const Gathered* last = &s->last;
   if (!last->valid || last->t != t || last->ncols != ncols || !last->st.height0 ||
-      tv_terrain_edits(t) != last->edits)
+      edits != last->edits)
     return 0;
   if (ncols && memcmp(s->given, cols, ncols * sizeof *cols) != 0) return 0;
   memcpy(N, last->kin.z, 3 * sizeof(double));
@@ -2423,17 +2424,17 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
  * and how far slides carry soil from those (two cells a sweep, eight sweeps), with the tile
  * refresh around them. tb: first and last tile in x, y; d: the band (band_extent's, which the
  * commit takes as it is: nothing a commit writes changes it); 0 when the commit writes nothing
- * (tb and d then unset). */
-static int commit_reach(const tvTerrain* t, const tvWheel* w, const tvPose* pose,
-                        const tvWheelMotion* mo, const tvVolumeMetrics* m,
+ * (tb and d then unset). The terrain as the batch found it: its undisturbed surface h0 and its
+ * count of writes then, `edits` (other wheels of the batch may be writing already). */
+static int commit_reach(const tvTerrain* t, const float* h0, uint64_t edits, const tvWheel* w,
+                        const tvPose* pose, const tvWheelMotion* mo, const tvVolumeMetrics* m,
                         const tvContactColumn* cols, size_t ncols, const tvForceParams* fp,
                         const tvForceScratch* s, int32_t* tb, double* d) {
   const tvGrid* g = tv_terrain_grid(t);
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
-  const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
-  if (!normal_of_gather(s, t, cols, ncols, N) && !contact_normal(t, h0, m, cols, ncols, N))
+  if (!normal_of_gather(s, t, edits, cols, ncols, N) && !contact_normal(t, h0, m, cols, ncols, N))
     return 0;
   tvForceParams p = fp ? *fp : tv_force_params_default();
   Kin kin;
@@ -2457,7 +2458,20 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
                           const tvVolumeMetrics* m, const tvContactColumn* const* cols,
                           const size_t* ncols, const tvForceParams* fp, double dt, int bulldozing,
                           tvForceScratch* const* s, tvError* err) {
-  memset(b, 0, sizeof *b);
+  // (no wheels to hand out until the batch is planned)
+  *b = (tvCommitBatch){.t = t,
+                       .tab = tab,
+                       .w = w,
+                       .poses = poses,
+                       .mo = mo,
+                       .m = m,
+                       .cols = cols,
+                       .ncols = ncols,
+                       .fp = fp,
+                       .dt = dt,
+                       .bulldozing = bulldozing,
+                       .s = s,
+                       .tally = 1};
   if (n > TV_COMMIT_BATCH_MAX)
     return tv_error_set(err, TV_ERR_INVALID, "commit: %d wheels, at most %d in one batch", n,
                         TV_COMMIT_BATCH_MAX);
@@ -2470,52 +2484,43 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   if (!any) return TV_OK;
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
-  *b = (tvCommitBatch){.t = t,
-                       .tab = tab,
-                       .n = n,
-                       .w = w,
-                       .poses = poses,
-                       .mo = mo,
-                       .m = m,
-                       .cols = cols,
-                       .ncols = ncols,
-                       .fp = fp,
-                       .dt = dt,
-                       .bulldozing = bulldozing,
-                       .s = s,
-                       .tally = 1};
-  // a wheel waits for the earlier wheels whose reach meets its own: every pair that could
-  // interact keeps its order and the result is the serial one; the others commit at once
-  int32_t tb[TV_COMMIT_BATCH_MAX][4];
-  int* reach = b->banded;
-  for (int k = 0; k < n; k++) {
-    reach[k] = commit_reach(t, w[k], &poses[k], &mo[k], &m[k], cols[k], ncols[k], fp, s[k], tb[k],
-                            b->band[k]);
-    for (int j = 0; j < k && reach[k]; j++)
-      if (reach[j] && tb[j][0] <= tb[k][2] && tb[k][0] <= tb[j][2] && tb[j][1] <= tb[k][3] &&
-          tb[k][1] <= tb[j][3])
-        b->after[k] |= 1u << j;
-  }
+  // the terrain as the reaches see it, whichever wheel's worker finds them and when
+  b->h0 = tv_terrain_layer_const(t, "height0", NULL);
+  b->edits = tv_terrain_edits(t);
+  b->n = n;
   return TV_OK;
+}
+
+/* wait until another worker has set the flag */
+static void wait_for(const int* flag) {
+  for (;;) {
+    int d;
+#pragma omp atomic read seq_cst
+    d = *flag;
+    if (d) return;
+    sched_yield();
+  }
 }
 
 void tv_commit_batch_work(tvCommitBatch* b) {
   // wheels are handed out in order, so a wheel waited for is already a working thread's and
-  // never waits for a later one
+  // never waits for a later one. Each worker finds its wheel's reach first; the wheel then waits
+  // for the earlier wheels whose reach meets its own: every pair that could interact keeps its
+  // order and the result is the serial one; the others commit at once
   for (;;) {
     int k;
 #pragma omp atomic capture seq_cst
     k = b->next++;
     if (k >= b->n) return;
-    for (int j = 0; j < k; j++) {
-      if (!(b->after[k] >> j & 1u)) continue;
-      for (;;) {
-        int d;
-#pragma omp atomic read seq_cst
-        d = b->done[j];
-        if (d) break;
-        sched_yield();
-      }
+    b->banded[k] = commit_reach(b->t, b->h0, b->edits, b->w[k], &b->poses[k], &b->mo[k], &b->m[k],
+                                b->cols[k], b->ncols[k], b->fp, b->s[k], b->tb[k], b->band[k]);
+#pragma omp atomic write seq_cst
+    b->planned[k] = 1;
+    for (int j = 0; j < k && b->banded[k]; j++) {
+      wait_for(&b->planned[j]);
+      const int32_t *p = b->tb[j], *q = b->tb[k];
+      if (b->banded[j] && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])
+        wait_for(&b->done[j]);
     }
     tv_error_clear(&b->errs[k]);
     b->rcs[k] = commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],

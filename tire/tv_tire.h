@@ -299,11 +299,12 @@ int tv_wheel_commit_batch(tvTerrain* t, const tvSoilTable* tab, int n, const tvW
                           tvForceScratch* const* s, tvSoilBalance* bal, int threads, tvError* err);
 
 /* The same batch for threads that join it one by one (one may have other work first, as the
- * simulation's integration): tv_commit_batch_begin plans it (reaches, which wheel waits for
- * which), tv_commit_batch_work takes the wheels in order until none are left (call it from any
- * number of threads, each when it is free; the bits are those of the serial commits), and
- * tv_commit_batch_end, once every worker has returned, adds the balances in wheel order and
- * gives the first error. The inputs must stay valid until the end. */
+ * simulation's integration): tv_commit_batch_begin checks it and readies the soil;
+ * tv_commit_batch_work takes the wheels in order until none are left, finding each one's reach
+ * and the earlier wheels it must wait for (call it from any number of threads, each when it is
+ * free; the bits are those of the serial commits); tv_commit_batch_end, once every worker has
+ * returned, adds the balances in wheel order and gives the first error. The inputs must stay
+ * valid until the end. */
 typedef struct tvCommitBatch {
   tvTerrain* t;
   const tvSoilTable* tab;
@@ -318,14 +319,17 @@ typedef struct tvCommitBatch {
   double dt;
   int bulldozing;
   tvForceScratch* const* s;
+  const float* h0;                     /* the undisturbed surface */
+  uint64_t edits;                      /* the terrain's count of writes when the batch began */
   int next;                            /* the next wheel to hand out */
-  uint32_t after[TV_COMMIT_BATCH_MAX]; /* bit j: wheel j goes first */
+  int planned[TV_COMMIT_BATCH_MAX];    /* its reach found (by the worker that took it) */
+  int32_t tb[TV_COMMIT_BATCH_MAX][4];  /* the reach: first and last tile in x, y */
   int done[TV_COMMIT_BATCH_MAX];
   int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX];
   tvSoilBalance part[TV_COMMIT_BATCH_MAX];
   tvError errs[TV_COMMIT_BATCH_MAX];
   double band[TV_COMMIT_BATCH_MAX][3]; /* each wheel's slip-transport band, found with its reach */
-  int banded[TV_COMMIT_BATCH_MAX];     /* whether it was */
+  int banded[TV_COMMIT_BATCH_MAX];     /* whether it has one (a commit that writes) */
   int tally; /* 1 (begin's): the balances' work terms too; 0 where no balance is wanted */
 } tvCommitBatch;
 int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
