@@ -18,6 +18,7 @@
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
  * the hypervolume wrench and the commit of the soil's deformation (each thread stream on its own
  * copy of the terrain); the six-wheel step does the six queries and wrenches over the T threads
+ * (the costliest first, by the columns each visited last step, as the simulation takes them)
  * and commits the wheels whose footprints are apart in parallel too (tv_wheel_commit_batch).
  * Their wheels roll, as in a traverse: 64 wheels, each on a lane of its own (8 lanes 0.45 m
  * apart, 8 starts 0.45 m apart on each), at 0.1 m/s with slip 0.2, 20 ms a step (2 mm), their
@@ -136,6 +137,7 @@ typedef struct Bench {
   const tvPose* poses;
   const Track* tracks;
   int32_t steps[NPOSES]; /* the steps each track's wheel has made on this lap */
+  int64_t visited[NPOSES]; /* the columns its last step visited (0 before any) */
   int threads;
   tvContactScratch* sc[16];
   tvForceScratch* fs[16];
@@ -206,10 +208,19 @@ static int rover_step(Bench* b, int k, tvError* err) {
     tk[q] = (k + 11 * q) % NPOSES;
     six[q] = track_pose(b, tk[q]);
   }
+  // the costliest wheels first, as the simulation takes them (by the columns each visited last
+  // step): the threads then end together
+  int order[6];
+  for (int q = 0; q < 6; q++) {
+    int j = q;
+    for (; j > 0 && b->visited[tk[order[j - 1]]] < b->visited[tk[q]]; j--) order[j] = order[j - 1];
+    order[j] = q;
+  }
   int bad = 0;
   tvTerrain* t = b->tt[0];
 #pragma omp parallel for schedule(dynamic, 1) num_threads(b->threads) reduction(+ : bad)
-  for (int q = 0; q < 6; q++) {
+  for (int oq = 0; oq < 6; oq++) {
+    int q = order[oq];
     tvError ee;
     if (wheel_eval(t, &b->tab, b->w, &six[q], b->sc[q], b->fs[q], &e[q], &ee)) bad++;
   }
@@ -226,6 +237,7 @@ static int rover_step(Bench* b, int k, tvError* err) {
     cols[q] = e[q].cols;
     ncols[q] = e[q].n;
     b->columns += e[q].m.columns_visited;
+    b->visited[tk[q]] = e[q].m.columns_visited;
   }
   tvForceParams fp = tv_force_params_default();
   if (tv_wheel_commit_batch(t, &b->tab, 6, ws, six, mo, m, cols, ncols, &fp, ROLL_DT, 0, b->fs,
