@@ -124,6 +124,8 @@ typedef struct Gathered {
   uint64_t edits; /* the terrain's count of possible writes then (tv_terrain_edits) */
   size_t ncols;
   double length, width, b;
+  double sink; /* the columns' sinkage below the undisturbed surface (the wrench's, with its
+                  normal: contact_normal's) */
 } Gathered;
 
 struct tvForceScratch {
@@ -705,7 +707,7 @@ typedef struct GeoLoops {
                 const double* vel, const Kin* kin, double* ext);
   void (*extent)(size_t n, const ColGeo* g, double* xlo, double* xhi, double* ylo, double* yhi);
   void (*slopes)(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
-                 double* gx, double* gy);
+                 double* gx, double* gy, double* sink);
   void (*box)(const tvContactColumn* cols, size_t n, int32_t* box);
   /* the wrench's sums over the run [q, n) (sum_lanes') */
   void (*sums)(size_t q, size_t n, const ColGeo* g, const SoilRun* sr, LoadSums* ls);
@@ -895,6 +897,14 @@ static inline void wheel_normal(const tvWheel* w, const double* R, const double*
 
 /* one column's part of the undisturbed surface's slope sums: central differences inside the
  * grid, one-sided at its edges; a difference that is not finite left out */
+/* the larger of sink and the depth of the column's lowest point below the undisturbed surface
+ * h0 (sink where that is not a number) */
+static inline double column_sink(const float* h0, const tvGrid* g, const tvContactColumn* c,
+                                 double sink) {
+  double z = (double)h0[(size_t)c->j * (size_t)g->nx + (size_t)c->i] - c->z_low;
+  return z > sink ? z : sink;
+}
+
 static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int32_t j, double* gx,
                                 double* gy) {
   const size_t nx = (size_t)g->nx;
@@ -924,15 +934,19 @@ static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int
 /* column_slope's sums four columns at a time where all four are inside the grid (the cell
  * indices as int32: the caller checks the grid's size): the differences and quotients in
  * lanes, then added in the columns' order; a left-out difference adds +0, which leaves the
- * sums' bits alone (a sum from +0 is never -0) */
+ * sums' bits alone (a sum from +0 is never -0). The sinkage as column_sink's, by lanes (a
+ * largest value: the same whatever the order; max_pd keeps its second operand on NaN, as the
+ * compare does). */
 __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, const tvGrid* g,
                                                             const tvContactColumn* cols,
-                                                            size_t ncols, double* gx, double* gy) {
+                                                            size_t ncols, double* gx, double* gy,
+                                                            double* sink) {
   __m128d sum = _mm_setr_pd(*gx, *gy);
+  __m256d most = _mm256_set1_pd(*sink);
   const __m128i one = _mm_set1_epi32(1), nx = _mm_set1_epi32(g->nx);
   const __m128i ihi = _mm_set1_epi32(g->nx - 1), jhi = _mm_set1_epi32(g->ny - 1);
   const __m128i zero = _mm_setzero_si128();
-  // (a column as five int32 words, i then j first)
+  // (a column as five int32 words: i, j, depth, z_low, area)
   const __m128i rec = _mm_setr_epi32(0, 5, 10, 15);
   const __m256d w2 = _mm256_set1_pd(2 * g->cell), inf = _mm256_set1_pd(INFINITY);
   const __m256d sign = _mm256_set1_pd(-0.0);
@@ -942,6 +956,10 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
     __m128i i = _mm_i32gather_epi32(w, rec, 4), j = _mm_i32gather_epi32(w + 1, rec, 4);
     __m128i in = _mm_and_si128(_mm_and_si128(_mm_cmpgt_epi32(i, zero), _mm_cmpgt_epi32(ihi, i)),
                                _mm_and_si128(_mm_cmpgt_epi32(j, zero), _mm_cmpgt_epi32(jhi, j)));
+    __m128i k = _mm_add_epi32(_mm_mullo_epi32(j, nx), i);
+    __m256d zl = _mm256_cvtps_pd(_mm_i32gather_ps((const float*)(const void*)(w + 3), rec, 4));
+    __m256d hk = _mm256_cvtps_pd(_mm_i32gather_ps(h0, k, 4));
+    most = _mm256_max_pd(_mm256_sub_pd(hk, zl), most);
     if (_mm_movemask_epi8(in) != 0xffff) {
       double sxy[2];
       _mm_storeu_pd(sxy, sum);
@@ -950,7 +968,6 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
       sum = _mm_loadu_pd(sxy);
       continue;
     }
-    __m128i k = _mm_add_epi32(_mm_mullo_epi32(j, nx), i);
     __m256d l = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_sub_epi32(k, one), 4));
     __m256d r = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_add_epi32(k, one), 4));
     __m256d d = _mm256_cvtps_pd(_mm_i32gather_ps(h0, _mm_sub_epi32(k, nx), 4));
@@ -967,43 +984,58 @@ __attribute__((target("avx2"))) static void slope_sums_avx2(const float* h0, con
     sum = _mm_add_pd(sum, _mm256_extractf128_pd(u0, 1));
     sum = _mm_add_pd(sum, _mm256_extractf128_pd(u1, 1));
   }
-  double sxy[2];
+  double sxy[2], m4[4];
   _mm_storeu_pd(sxy, sum);
-  for (; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, &sxy[0], &sxy[1]);
+  _mm256_storeu_pd(m4, most);
+  double m = *sink;
+  for (int l = 0; l < 4; l++) m = m4[l] > m ? m4[l] : m;
+  for (; q < ncols; q++) {
+    column_slope(h0, g, cols[q].i, cols[q].j, &sxy[0], &sxy[1]);
+    m = column_sink(h0, g, &cols[q], m);
+  }
   *gx = sxy[0], *gy = sxy[1];
+  *sink = m;
 }
 #endif
 
 static void slope_sums_base(const float* h0, const tvGrid* g, const tvContactColumn* cols,
-                            size_t ncols, double* gx, double* gy) {
-  for (size_t q = 0; q < ncols; q++) column_slope(h0, g, cols[q].i, cols[q].j, gx, gy);
+                            size_t ncols, double* gx, double* gy, double* sink) {
+  for (size_t q = 0; q < ncols; q++) {
+    column_slope(h0, g, cols[q].i, cols[q].j, gx, gy);
+    *sink = column_sink(h0, g, &cols[q], *sink);
+  }
 }
 
-/* the slope sums over the columns (column_slope's, in their order); the lanes index cells by
- * int32, so larger grids take the plain loop */
+/* the slope sums over the columns (column_slope's, in their order) and, on the way, the columns'
+ * sinkage: the largest depth of their lowest points below h0 (column_sink's, from 0); the lanes
+ * index cells by int32, so larger grids take the plain loop */
 static void slope_sums(const float* h0, const tvGrid* g, const tvContactColumn* cols, size_t ncols,
-                       double* gx, double* gy) {
+                       double* gx, double* gy, double* sink) {
+  *sink = 0.0;
   if ((int64_t)g->nx * g->ny > INT32_MAX)
-    slope_sums_base(h0, g, cols, ncols, gx, gy);
+    slope_sums_base(h0, g, cols, ncols, gx, gy, sink);
   else
-    geo_loops()->slopes(h0, g, cols, ncols, gx, gy);
+    geo_loops()->slopes(h0, g, cols, ncols, gx, gy, sink);
 }
 
 /* The contact normal: the area-weighted normal of the undisturbed surface h0 (the terrain's
  * "height0" layer) under the columns (the rut a wheel sits in must not tilt its own frame); the
  * engine's normal of the current surface when the soil has no undisturbed layer (h0 NULL).
- * Returns 0 when there is none. */
+ * Returns 0 when there is none. *sink (sink not NULL): the columns' sinkage below h0 (slope_sums';
+ * 0 without h0). */
 static int contact_normal(const tvTerrain* t, const float* h0, const tvVolumeMetrics* m,
-                          const tvContactColumn* cols, size_t ncols, double* N) {
+                          const tvContactColumn* cols, size_t ncols, double* N, double* sink) {
+  double sk = 0.0;
   if (h0 && ncols > 0) {
     double gx = 0, gy = 0;
-    slope_sums(h0, tv_terrain_grid(t), cols, ncols, &gx, &gy);
+    slope_sums(h0, tv_terrain_grid(t), cols, ncols, &gx, &gy, &sk);
     N[0] = -gx / (double)ncols;
     N[1] = -gy / (double)ncols;
     N[2] = 1.0;
   } else {
     memcpy(N, m->normal, 3 * sizeof(double));
   }
+  if (sink) *sink = sk;
   double n = sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]);
   if (!(n > 0)) return 0;
   for (int k = 0; k < 3; k++) N[k] /= n;
@@ -1012,7 +1044,7 @@ static int contact_normal(const tvTerrain* t, const float* h0, const tvVolumeMet
 
 int tv_force_contact_normal(const tvTerrain* t, const tvVolumeMetrics* m,
                             const tvContactColumn* cols, size_t ncols, double N[3]) {
-  return contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N);
+  return contact_normal(t, tv_terrain_layer_const(t, "height0", NULL), m, cols, ncols, N, NULL);
 }
 
 void tv_tire_slip(const double axle[3], const double N[3], const double v[3], const double w[3],
@@ -1504,7 +1536,8 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
                         "wrench: the contact query left the normal out (want_normal = 0) and the "
                         "terrain has no undisturbed surface (height0) to take it from; prepare "
                         "the soil first (tv_soil_prepare) or ask the query for the normal");
-  if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, st.height0, m, cols, ncols, N)) {
+  double sink;
+  if (ncols == 0 || !(m->volume > 0) || !contact_normal(t, st.height0, m, cols, ncols, N, &sink)) {
     // no contact: an identity frame about the heading
     Kin k0;
     double up[3] = {0, 0, 1};
@@ -1523,6 +1556,7 @@ int tv_wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w
   int rc =
       gather(t, &st, tab, w, pose, mo, cols, ncols, &fp, s, &kin, R, &length, &width, &b, &ls, err);
   if (rc != TV_OK) return rc;
+  s->last.sink = sink;
   const tvGrid* g = tv_terrain_grid(t);
   double dA = g->cell * g->cell, c0[3] = {pose->pos[0], pose->pos[1], pose->pos[2]};
   const ColGeo* geo = &s->geo;
@@ -1642,20 +1676,6 @@ static void mark_rim(uint8_t* mark, const int32_t* box) {
     }
 }
 
-/* the largest depth of the columns' lowest points below the undisturbed surface h0 (0 where
- * none is below or h0 is NULL): the columns' cells from their i and j, or (idx not NULL) their
- * indices as the gather found them */
-static double columns_sink(const float* h0, const tvGrid* g, const tvContactColumn* cols,
-                           const size_t* idx, size_t ncols) {
-  double sink = 0.0;
-  for (size_t q = 0; h0 && q < ncols; q++) {
-    size_t k = idx ? idx[q] : (size_t)cols[q].j * (size_t)g->nx + (size_t)cols[q].i;
-    double z = (double)h0[k] - cols[q].z_low;
-    sink = z > sink ? z : sink;
-  }
-  return sink;
-}
-
 /* Where a wheel's slip transport goes: a band across the track behind the axle (ahead when
  * braking), as wide as the wheel, from d[0] to d[1] along the track, and the farthest past
  * either end of it that the flanks of a tall deposit's ridge reach, d[2]. The band starts where
@@ -1663,8 +1683,8 @@ static double columns_sink(const float* h0, const tvGrid* g, const tvContactColu
  * soil's layer, up to about that thick, stays clear of the tread that threw it: riding on it
  * would carry part of the load and lengthen the patch), and at least 0.6 R back; it is 0.08 R
  * deep, at least two cells: a length of the wheel, not of the grid, so the pile converges as the
- * cells shrink. The sinkage (columns_sink) comes from the columns and the undisturbed surface
- * (the "height0" layer; none: 0.6 R), which no commit changes. */
+ * cells shrink. The sinkage comes from the columns and the undisturbed surface (the "height0"
+ * layer; none: 0.6 R), which no commit changes (contact_normal finds it). */
 static void band_extent(const tvGrid* g, const tvWheel* w, double sink, double* d) {
   double R = w->radius;
   double rise = fmin(2.0 * sink, R);
@@ -2218,13 +2238,15 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   // else it was made from), its normal is this one
   const float* h0 = tv_terrain_layer_const(t, "height0", NULL);
   int reuse = s->last.valid && s->last.t == t && s->last.ncols == ncols && h0 != NULL;
+  double sink = 0.0; /* the columns' sinkage below h0, found with the normal */
   if (reuse) {
     memcpy(N, s->last.kin.z, sizeof N);
     kinematics(w, R, N, mo, &fp, &kin);
     reuse = gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols);
+    sink = s->last.sink;
   }
   if (!reuse) {
-    if (!contact_normal(t, h0, m, cols, ncols, N)) return TV_OK;
+    if (!contact_normal(t, h0, m, cols, ncols, N, &sink)) return TV_OK;
     kinematics(w, R, N, mo, &fp, &kin);
   }
   double length, width, b;
@@ -2330,7 +2352,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
       if (band)
         memcpy(d, band, sizeof d);
       else
-        band_extent(g, w, columns_sink(h0, g, cols, s->col.idx, ncols), d);
+        band_extent(g, w, sink, d);
       double d0 = d[0], d1 = d[1];
       double ext = d1 + hw + g->cell;
       int32_t a0 = (int32_t)floor((c[0] - ext - g->x0) / g->cell),
@@ -2434,13 +2456,16 @@ static int commit_reach(const tvTerrain* t, const float* h0, uint64_t edits, con
   double R[9], N[3];
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
-  if (!normal_of_gather(s, t, edits, cols, ncols, N) && !contact_normal(t, h0, m, cols, ncols, N))
+  double sink;
+  if (normal_of_gather(s, t, edits, cols, ncols, N))
+    sink = s->last.sink;
+  else if (!contact_normal(t, h0, m, cols, ncols, N, &sink))
     return 0;
   tvForceParams p = fp ? *fp : tv_force_params_default();
   Kin kin;
   kinematics(w, R, N, mo, &p, &kin);
   int32_t box[4];
-  band_extent(g, w, columns_sink(h0, g, cols, NULL, ncols), d);
+  band_extent(g, w, sink, d);
   band_box(g, pose->pos, &kin, d[0] - d[2], d[1] + d[2], w->halfw, box);
   geo_loops()->box(cols, ncols, box);
   const int32_t margin = 2 + 2 * 8 + 2 + 2 + 1; /* rim, slides, their neighbours, tile refresh */
