@@ -143,7 +143,7 @@ struct tvContactScratch {
   int32_t nplanes;
   double* seg; /* per worker: the segments of one plane (u0, z0, u1, z1, sign, slope) */
   size_t seg_cap, seg_stride;
-  double* cellbuf; /* per cell of the footprint: slice sums */
+  double* cellbuf; /* per cell of a row, per worker: slice sums */
   size_t cellbuf_cap;
   double* cell_u; /* the cells' edges along the rows (the same for every row), relative to the
                      centre */

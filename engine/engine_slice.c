@@ -500,9 +500,10 @@ int tv_slice_prepare(const tvTerrain* t, const tvWheel* w, tvFrame* f, tvContact
       rfs[0] = 0;
     }
   }
-  // per-cell sums for every row; segments and envelope pieces of one plane per worker
+  // per-cell sums of one row, segments and envelope pieces of one plane, per worker (a row's
+  // sums are done with when its columns are: one row's worth stays in the nearest cache)
   int32_t row_len = ax ? f->i1 - f->i0 + 1 : f->j1 - f->j0 + 1;
-  size_t cells = (size_t)*nrows * (size_t)row_len;
+  size_t cells = (size_t)workers * (size_t)row_len;
   size_t per_worker = SEG_STRIDE * (nt ? nt : 1);
   size_t env_per_worker = ENV_PER_SEG * nt + ENV_PER_ROW;
   s->seg_stride = per_worker;
@@ -1439,7 +1440,7 @@ void tv_slice_row(const tvTerrain* t, const tvFrame* f, tvContactScratch* s, int
   // heights along the row: a base pointer and a stride
   const float* hrow = along_x ? h + (size_t)across * (size_t)g->nx : h + (size_t)across;
   size_t hstride = along_x ? 1 : (size_t)g->nx;
-  c.cells = s->cellbuf + CELL_STRIDE * (size_t)r * (size_t)c.len;
+  c.cells = s->cellbuf + CELL_STRIDE * (size_t)worker * (size_t)c.len;
   a->visited += c.len;
   // the row's cells: empty sums and the ground (relative to the centre); zcut, the row's
   // highest ground
