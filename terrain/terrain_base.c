@@ -6,6 +6,7 @@
 #include <errno.h>
 #include <stdlib.h>
 #include <math.h>
+#include <sched.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
@@ -184,6 +185,16 @@ double tv_now(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int tv_wait_flag(const int* flag) {
+  for (;;) {
+    int d;
+#pragma omp atomic read seq_cst
+    d = *flag;
+    if (d) return d;
+    sched_yield();
+  }
 }
 
 int tv_spec_split(const char* text, const char* what, tvSpec* s, tvError* err) {

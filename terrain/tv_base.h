@@ -127,6 +127,11 @@ void tv_file_abort(FILE* fp, const char* tmp);
 /* Monotonic wall clock in seconds. */
 double tv_now(void);
 
+/* Wait, yielding the processor, until another thread sets *flag nonzero (with an OpenMP
+ * atomic write, sequentially consistent); returns that value. What the setter wrote before it
+ * is then visible. */
+int tv_wait_flag(const int* flag);
+
 #ifdef __cplusplus
 }
 #endif

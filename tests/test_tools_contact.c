@@ -190,10 +190,42 @@ static void bench_json(void** state) {
   assert_non_null(b);
   double s2 = strtod(b + strlen("\"speedup_vs_first\":"), NULL);
   assert_true(s2 > 0.0 && s2 < 100.0);
+  assert_null(strstr(out, "\"thread_busy\""));
   rc = run("bench --threads 0", out, sizeof out, err, sizeof err);
   assert_true(rc != 0);
   assert_int_equal(lines(err), 1);
   assert_non_null(strstr(err, "--threads"));
+}
+
+/* the number after key in s, past position *at (moved past it); NAN where there is none */
+static double number_after(const char* s, const char* key, const char** at) {
+  const char* p = strstr(*at ? *at : s, key);
+  if (!p) return NAN;
+  *at = p + strlen(key);
+  return strtod(*at, NULL);
+}
+
+/* the six-wheel step's share of the threads' time on wheels and its time per wheel, at 1 and
+ * 2 threads: each thread's work lies inside the timed passes, so a share is in (0, 1]; with one
+ * thread only the serial glue between the parts is not work (under 1 % here, well under half
+ * on any machine); a wheel's step is positive and, at one thread, at most the step's time over
+ * its six wheels */
+static void bench_six_wheel_busy(void** state) {
+  (void)state;
+  char out[8192], err[4096];
+  int rc = run("bench --only step_rover_6_wheels_5mm --threads 1,2 --repeat 1 --seconds 0.001 --json",
+               out, sizeof out, err, sizeof err);
+  assert_int_equal(rc, 0);
+  const char* at = NULL;
+  double us1 = number_after(out, "\"us_per_query\":", &at);
+  double busy1 = number_after(out, "\"thread_busy\":", &at);
+  double wheel1 = number_after(out, "\"us_per_wheel\":", &at);
+  double busy2 = number_after(out, "\"thread_busy\":", &at);
+  double wheel2 = number_after(out, "\"us_per_wheel\":", &at);
+  assert_true(busy1 > 0.5 && busy1 <= 1.0);
+  assert_true(busy2 > 0.0 && busy2 <= 1.0);
+  assert_true(wheel1 > 0.0 && wheel1 <= us1 / 6.0);
+  assert_true(wheel2 > 0.0);
 }
 
 int main(void) {
@@ -203,6 +235,7 @@ int main(void) {
       cmocka_unit_test(depth_buffer_csv),
       cmocka_unit_test(bad_input),
       cmocka_unit_test(bench_json),
+      cmocka_unit_test(bench_six_wheel_busy),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,7 +1,6 @@
 /* tire_force.c: the wheel's wrench from its volume metrics, its penetrated columns and the
  * soil state; the commit of an accepted step's deformation. */
 #include <math.h>
-#include <sched.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -2516,17 +2515,6 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   return TV_OK;
 }
 
-/* wait until another worker has set the flag */
-static void wait_for(const int* flag) {
-  for (;;) {
-    int d;
-#pragma omp atomic read seq_cst
-    d = *flag;
-    if (d) return;
-    sched_yield();
-  }
-}
-
 void tv_commit_batch_work(tvCommitBatch* b) {
   // wheels are handed out in order, so a wheel waited for is already a working thread's and
   // never waits for a later one. Each worker finds its wheel's reach first; the wheel then waits
@@ -2542,10 +2530,10 @@ void tv_commit_batch_work(tvCommitBatch* b) {
 #pragma omp atomic write seq_cst
     b->planned[k] = 1;
     for (int j = 0; j < k && b->banded[k]; j++) {
-      wait_for(&b->planned[j]);
+      tv_wait_flag(&b->planned[j]);
       const int32_t *p = b->tb[j], *q = b->tb[k];
       if (b->banded[j] && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])
-        wait_for(&b->done[j]);
+        tv_wait_flag(&b->done[j]);
     }
     tv_error_clear(&b->errs[k]);
     b->rcs[k] = commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],

@@ -18,8 +18,16 @@
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
  * the hypervolume wrench and the commit of the soil's deformation (each thread stream on its own
  * copy of the terrain); the six-wheel step does the six queries and wrenches over the T threads
- * (the costliest first, by the columns each visited last step, as the simulation takes them)
- * and commits the wheels whose footprints are apart in parallel too (tv_wheel_commit_batch).
+ * as the simulation does (the queries costliest first, by the columns each visited last step,
+ * then the wrenches, each after its query) and commits the wheels whose footprints are apart in
+ * parallel too (tv_commit_batch_work, as tv_wheel_commit_batch). Each thread times its work on
+ * wheels, so the six-wheel step also gives
+ *   thread_busy   the share of the T threads' time spent on wheels (the rest: waiting for a
+ *                 wheel's query or an earlier commit, the ends of the parallel parts, the serial
+ *                 glue between them)
+ *   us_per_wheel  a wheel's query, wrench and commit as the thread that made them timed them
+ * and the speedup over one thread is about T x (the busy shares' ratio) x (the per-wheel times'
+ * ratio): how well the work is shared, and how much slower each thread runs beside the other.
  * Their wheels roll, as in a traverse: 64 wheels, each on a lane of its own (8 lanes 0.45 m
  * apart, 8 starts 0.45 m apart on each), at 0.1 m/s with slip 0.2, 20 ms a step (2 mm), their
  * lowest points 2 cm below the undisturbed ground. A lap is LAP_STEPS steps from the starts on
@@ -126,6 +134,9 @@ static void make_tracks(const tvWheel* w, const Workload* wl, Track* tracks) {
 typedef struct Result {
   double qps, cps, us;
   double us_min; /* the fastest timed run: the least disturbed on a shared machine */
+  /* the six-wheel step's (else 0): the share of the threads' time spent on wheels, and a
+   * wheel's query, wrench and commit as timed by the thread doing them (medians of the runs) */
+  double busy, us_wheel;
 } Result;
 
 /* everything a pass of queries needs, per thread stream */
@@ -143,6 +154,8 @@ typedef struct Bench {
   tvForceScratch* fs[16];
   tvSoilTable tab;
   int64_t columns; /* of the last pass */
+  double busy;     /* seconds the threads spent on wheels (the six-wheel step), since cleared */
+  int64_t wheels;  /* the wheel steps those were */
 } Bench;
 
 /* one wheel's contact and wrench; its columns stay in the scratch for the commit */
@@ -168,8 +181,9 @@ static tvPose track_pose(const Bench* b, int k) {
   return p;
 }
 
-static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
-                      tvContactScratch* sc, tvForceScratch* fs, WheelEval* e, tvError* err) {
+/* a wheel's contact query with its columns, then its wrench */
+static int wheel_query(const tvTerrain* t, const tvWheel* w, const tvPose* p, tvContactScratch* sc,
+                       WheelEval* e, tvError* err) {
   tvContactOptions o = tv_contact_options_default();
   o.want_columns = 1;
   // what the force laws read, as the rover simulation asks: no centroid, inertia or normal
@@ -177,9 +191,19 @@ static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel*
   o.want_normal = 0;
   if (tv_contact_query(t, w, p, &o, sc, &e->m, err) != TV_OK) return -1;
   e->cols = tv_contact_columns(sc, &e->n);
+  return 0;
+}
+
+static int wheel_wrench(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w,
+                        const tvPose* p, tvForceScratch* fs, WheelEval* e, tvError* err) {
   tvForceParams fp = tv_force_params_default();
   return tv_wheel_wrench(t, tab, w, p, &bench_motion, &e->m, e->cols, e->n, &fp, fs, &e->wr, err) !=
          TV_OK;
+}
+
+static int wheel_eval(const tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
+                      tvContactScratch* sc, tvForceScratch* fs, WheelEval* e, tvError* err) {
+  return wheel_query(t, w, p, sc, e, err) || wheel_wrench(t, tab, w, p, fs, e, err);
 }
 
 static int wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* p,
@@ -216,13 +240,31 @@ static int rover_step(Bench* b, int k, tvError* err) {
     for (; j > 0 && b->visited[tk[order[j - 1]]] < b->visited[tk[q]]; j--) order[j] = order[j - 1];
     order[j] = q;
   }
-  int bad = 0;
+  // twelve tasks handed out in turn: the queries in that order, then their wrenches (a wrench
+  // waits for its query: 1 done, 2 failed): the shorter tasks last, so the threads end closer
+  // together
+  int bad = 0, next = 0, queried[6] = {0};
+  double busy = 0.0;
   tvTerrain* t = b->tt[0];
-#pragma omp parallel for schedule(dynamic, 1) num_threads(b->threads) reduction(+ : bad)
-  for (int oq = 0; oq < 6; oq++) {
-    int q = order[oq];
+#pragma omp parallel num_threads(b->threads) reduction(+ : bad, busy)
+  for (;;) {
+    int task;
+#pragma omp atomic capture seq_cst
+    task = next++;
+    if (task >= 12) break;
+    int q = order[task % 6];
     tvError ee;
-    if (wheel_eval(t, &b->tab, b->w, &six[q], b->sc[q], b->fs[q], &e[q], &ee)) bad++;
+    if (task >= 6 && tv_wait_flag(&queried[q]) != 1) continue;
+    double t0 = tv_now();
+    if (task < 6) {
+      int failed = wheel_query(t, b->w, &six[q], b->sc[q], &e[q], &ee);
+      bad += failed;
+#pragma omp atomic write seq_cst
+      queried[q] = failed ? 2 : 1;
+    } else {
+      bad += wheel_wrench(t, &b->tab, b->w, &six[q], b->fs[q], &e[q], &ee);
+    }
+    busy += tv_now() - t0;
   }
   if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: a rover step failed");
   const tvWheel* ws[6];
@@ -240,9 +282,21 @@ static int rover_step(Bench* b, int k, tvError* err) {
     b->visited[tk[q]] = e[q].m.columns_visited;
   }
   tvForceParams fp = tv_force_params_default();
-  if (tv_wheel_commit_batch(t, &b->tab, 6, ws, six, mo, m, cols, ncols, &fp, ROLL_DT, 0, b->fs,
-                            NULL, b->threads, err) != TV_OK)
+  // the commits as tv_wheel_commit_batch makes them, each thread's time in them timed
+  tvCommitBatch cb;
+  if (tv_commit_batch_begin(&cb, t, &b->tab, 6, ws, six, mo, m, cols, ncols, &fp, ROLL_DT, 0, b->fs,
+                            err) != TV_OK)
     return -1;
+  cb.tally = 0;
+#pragma omp parallel num_threads(b->threads) reduction(+ : busy)
+  {
+    double t0 = tv_now();
+    tv_commit_batch_work(&cb);
+    busy += tv_now() - t0;
+  }
+  if (tv_commit_batch_end(&cb, NULL, err) != TV_OK) return -1;
+  b->busy += busy;
+  b->wheels += 6;
   tv_soil_step_end(t);
   for (int q = 0; q < 6; q++) b->steps[tk[q]]++;
   return 0;
@@ -322,11 +376,21 @@ __attribute__((noinline)) static int timed_pass(Bench* b, double* spent, tvError
 }
 
 /* one timed run of `passes` passes: microseconds per query (0 on failure); a step workload's
- * passes timed one by one, its laps' first steps and fresh soil between them untimed */
-static double bench_run(Bench* b, int passes, tvError* err) {
-  double spent = 0;
-  for (int p = 0; p < passes; p++)
-    if ((b->wl->step && lap_ready(b, err)) || timed_pass(b, &spent, err)) return 0;
+ * passes timed one by one, its laps' first steps and fresh soil between them untimed. The
+ * six-wheel step's busy share and time per wheel in *busy and *us_wheel. */
+static double bench_run(Bench* b, int passes, double* busy, double* us_wheel, tvError* err) {
+  double spent = 0, wheel_s = 0;
+  int64_t wheels = 0;
+  for (int p = 0; p < passes; p++) {
+    if (b->wl->step && lap_ready(b, err)) return 0;
+    b->busy = 0;
+    b->wheels = 0;
+    if (timed_pass(b, &spent, err)) return 0;
+    wheel_s += b->busy;
+    wheels += b->wheels;
+  }
+  *busy = spent > 0 ? wheel_s / (spent * b->threads) : 0;
+  *us_wheel = wheels ? wheel_s * 1e6 / (double)wheels : 0;
   return spent * 1e6 / ((double)passes * NPOSES);
 }
 
@@ -354,7 +418,8 @@ static int bench_open(Bench* b, const tvTerrain* t, const tvWheel* w, const Work
   if (!rc) rc = one_pass(b, err);
   *passes = 1;
   while (!rc) {
-    double us = bench_run(b, *passes, err);
+    double busy, us_wheel;
+    double us = bench_run(b, *passes, &busy, &us_wheel, err);
     if (!(us > 0)) rc = -1;
     if (rc || us * 1e-6 * NPOSES * *passes >= seconds || *passes >= (1 << 20)) break;
     *passes *= 2;
@@ -382,8 +447,10 @@ static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl
   int* passes = calloc((size_t)nthreads, sizeof(int));
   int64_t* cols = calloc((size_t)nthreads, sizeof(int64_t));
   double* us = calloc((size_t)nthreads * (size_t)repeat, sizeof(double));
+  double* busy = calloc((size_t)nthreads * (size_t)repeat, sizeof(double));
+  double* us_wheel = calloc((size_t)nthreads * (size_t)repeat, sizeof(double));
   double* ratio = calloc((size_t)repeat, sizeof(double));
-  int rc = !b || !passes || !cols || !us || !ratio
+  int rc = !b || !passes || !cols || !us || !busy || !us_wheel || !ratio
                ? tv_error_set(err, TV_ERR_NOMEM, "bench: out of memory")
                : 0;
   int opened = 0;
@@ -392,7 +459,8 @@ static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl
                     &cols[opened], err);
   for (int r = 0; r < repeat && !rc; r++)
     for (int q = 0; q < nthreads && !rc; q++) {
-      us[(size_t)q * repeat + r] = bench_run(&b[q], passes[q], err);
+      size_t at = (size_t)q * repeat + r;
+      us[at] = bench_run(&b[q], passes[q], &busy[at], &us_wheel[at], err);
       if (!(us[(size_t)q * repeat + r] > 0)) rc = -1;
     }
   for (int q = 0; q < nthreads && !rc; q++) {
@@ -403,6 +471,8 @@ static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl
     for (int r = 1; r < repeat; r++) fastest = u[r] < fastest ? u[r] : fastest;
     res[q].us = tv_quantile(u, (size_t)repeat, 0.5);
     res[q].us_min = fastest;
+    res[q].busy = tv_quantile(busy + (size_t)q * repeat, (size_t)repeat, 0.5);
+    res[q].us_wheel = tv_quantile(us_wheel + (size_t)q * repeat, (size_t)repeat, 0.5);
     res[q].qps = 1e6 / res[q].us;
     res[q].cps = res[q].qps * (double)cols[q] / NPOSES;
   }
@@ -411,6 +481,8 @@ static int run_workload(const tvTerrain* t, const tvWheel* w, const Workload* wl
   free(passes);
   free(cols);
   free(us);
+  free(busy);
+  free(us_wheel);
   free(ratio);
   return rc;
 }
@@ -515,10 +587,18 @@ int tv_cmd_bench(int argc, char** argv) {
       json_object_set_new(o, "us_per_query", json_real(r->us));
       json_object_set_new(o, "us_per_query_min", json_real(r->us_min));
       json_object_set_new(o, "speedup_vs_first", json_real(speedup[q]));
+      if (r->us_wheel > 0) {
+        json_object_set_new(o, "thread_busy", json_real(r->busy));
+        json_object_set_new(o, "us_per_wheel", json_real(r->us_wheel));
+      }
       json_array_append_new(list, o);
-      if (!as_json)
+      if (!as_json) {
         printf("%-28s %7d %12.0f %14.4g %12.3f %12.3f %9.2f\n", wl->name, threads[q], r->qps,
                r->cps, r->us, r->us_min, speedup[q]);
+        if (r->us_wheel > 0)
+          printf("%-28s %7s   (threads busy %.1f %% of the time, a wheel's step %.1f us)\n", "",
+                 "", 100.0 * r->busy, r->us_wheel);
+      }
       fflush(stdout);
     }
     tv_wheel_destroy(w);

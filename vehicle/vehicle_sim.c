@@ -423,6 +423,38 @@ typedef struct Query {
   tvError err;
 } Query;
 
+/* wheel wi's wrench from its query Q (hub, or carcass, centre c) and what the integration
+ * keeps of it (its snapshot) */
+static void wheel_wrench_of(Sim* s, Query* Q, int wi, const double* c) {
+  const tvModel* m = s->m;
+  Snap* sn = &s->snap[wi];
+  Q->rc = tv_wheel_wrench(s->t, &s->tab, m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols,
+                          Q->ncols, &s->fp, s->fs[wi], &sn->w, &Q->err);
+  sn->contact = Q->rc == TV_OK && Q->ncols > 0 && sn->w.normal > 0;
+  memcpy(sn->c0, c, sizeof sn->c0);
+  memcpy(sn->N, sn->w.frame + 6, 3 * sizeof(double));
+  sn->fn0 = sn->w.normal;
+  sn->kload = sn->w.stiffness;
+  sn->kunload = sn->w.unload_stiffness;
+  memcpy(sn->ncp, sn->w.cop_normal, sizeof sn->ncp);
+  for (int d = 0; d < 3; d++) sn->rcop[d] = sn->w.cop[d] - c[d];
+  sn->cohesion = sn->w.cohesion_force;
+  sn->tanphi = sn->w.tan_phi;
+  sn->K = sn->w.shear_modulus;
+  sn->L = sn->w.length;
+  // sinkage as terramechanics measures it: the carcass bottom below the undisturbed surface
+  // (height0) under the hub, so a wheel in its own rut still reports the rut
+  sn->sinkage = 0;
+  int32_t ci, cj;
+  if (sn->contact && s->h0 && tv_terrain_cell_of(s->t, c[0], c[1], &ci, &cj) == 0) {
+    const tvGrid* g = tv_terrain_grid(s->t);
+    double z0 = s->h0[(size_t)cj * (size_t)g->nx + (size_t)ci];
+    double bottom = c[2] - tv_wheel_radius(m->wheel[wi].shape);
+    sn->sinkage = z0 > bottom ? z0 - bottom : 0.0;
+  }
+  if (!sn->contact) sn->fn0 = 0;
+}
+
 static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_out, tvError* err) {
   const tvModel* m = s->m;
   double quat[4], q[TV_MAX_COORDS], u[TV_MAX_COORDS], qp[TV_MAX_COORDS];
@@ -451,14 +483,27 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
     }
     order[j] = wi;
   }
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1)
-  for (int oi = 0; oi < s->nw; oi++) {
-    int wi = order[oi];
+  // the queries in that order, then their wrenches, as tasks handed out in turn (a wrench waits
+  // for its query: 1 done, 2 failed): the shorter tasks last, so the threads end closer together
+  int next = 0, queried[TV_MAX_WHEELS] = {0};
+  double c_of[TV_MAX_WHEELS][3];
+#pragma omp parallel num_threads(threads) if (threads > 1)
+  for (;;) {
+    int task;
+#pragma omp atomic capture seq_cst
+    task = next++;
+    if (task >= 2 * s->nw) break;
+    int wi = order[task % s->nw];
     Query* Q = &qr[wi];
+    if (task >= s->nw) {
+      if (tv_wait_flag(&queried[wi]) == 1) wheel_wrench_of(s, Q, wi, c_of[wi]);
+      continue;
+    }
+    double* c = c_of[wi];
     int b = m->wheel[wi].body;
     body_motion(&k, b, Q->mo.vel, Q->mo.omega);
     int ts = s->tyre_state[wi];
-    double c[3] = {k.p[b][0], k.p[b][1], k.p[b][2]};
+    for (int d = 0; d < 3; d++) c[d] = k.p[b][d];
     // the carcass of a tyre: its deflection above the hub along the last contact normal (or
     // straight up before any contact)
     if (ts >= 0) {
@@ -490,35 +535,9 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
     Q->pose.quat[3] = qz;
     tv_error_clear(&Q->err);
     Q->rc = tv_contact_query(s->t, m->wheel[wi].shape, &Q->pose, &o, s->cs[wi], &Q->m, &Q->err);
-    if (Q->rc == TV_OK) {
-      Q->cols = tv_contact_columns(s->cs[wi], &Q->ncols);
-      Snap* sn = &s->snap[wi];
-      Q->rc = tv_wheel_wrench(s->t, &s->tab, m->wheel[wi].shape, &Q->pose, &Q->mo, &Q->m, Q->cols,
-                              Q->ncols, &s->fp, s->fs[wi], &sn->w, &Q->err);
-      sn->contact = Q->rc == TV_OK && Q->ncols > 0 && sn->w.normal > 0;
-      memcpy(sn->c0, c, sizeof c);
-      memcpy(sn->N, sn->w.frame + 6, 3 * sizeof(double));
-      sn->fn0 = sn->w.normal;
-      sn->kload = sn->w.stiffness;
-      sn->kunload = sn->w.unload_stiffness;
-      memcpy(sn->ncp, sn->w.cop_normal, sizeof sn->ncp);
-      for (int d = 0; d < 3; d++) sn->rcop[d] = sn->w.cop[d] - c[d];
-      sn->cohesion = sn->w.cohesion_force;
-      sn->tanphi = sn->w.tan_phi;
-      sn->K = sn->w.shear_modulus;
-      sn->L = sn->w.length;
-      // sinkage as terramechanics measures it: the carcass bottom below the undisturbed
-      // surface (height0) under the hub, so a wheel in its own rut still reports the rut
-      sn->sinkage = 0;
-      int32_t ci, cj;
-      if (sn->contact && s->h0 && tv_terrain_cell_of(s->t, c[0], c[1], &ci, &cj) == 0) {
-        const tvGrid* g = tv_terrain_grid(s->t);
-        double z0 = s->h0[(size_t)cj * (size_t)g->nx + (size_t)ci];
-        double bottom = c[2] - tv_wheel_radius(m->wheel[wi].shape);
-        sn->sinkage = z0 > bottom ? z0 - bottom : 0.0;
-      }
-      if (!sn->contact) sn->fn0 = 0;
-    }
+    if (Q->rc == TV_OK) Q->cols = tv_contact_columns(s->cs[wi], &Q->ncols);
+#pragma omp atomic write seq_cst
+    queried[wi] = Q->rc == TV_OK ? 1 : 2;
   }
   for (int wi = 0; wi < s->nw; wi++)
     if (qr[wi].rc != TV_OK) {
