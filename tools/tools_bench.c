@@ -368,7 +368,7 @@ static int lap_ready(Bench* b, tvError* err) {
 
 /* a timed pass: its seconds added to *spent (out of line, so that a profiler can count the timed
  * passes alone: valgrind --tool=callgrind --toggle-collect=timed_pass) */
-__attribute__((noinline)) static int timed_pass(Bench* b, double* spent, tvError* err) {
+__attribute__((noinline, noclone)) static int timed_pass(Bench* b, double* spent, tvError* err) {
   double a = tv_now();
   int rc = one_pass(b, err);
   *spent += tv_now() - a;
