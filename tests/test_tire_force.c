@@ -232,7 +232,9 @@ static void references(void** state) {
 
 /* a step of six wheels, two of them close enough to share soil: the batch commit on one and
  * two threads, with a balance and without (its work terms then left out, its bands those its
- * reaches found), leaves the bytes the commits one after another leave */
+ * reaches found), and begun ahead of the wheels' evaluations (each commit once its wheel and
+ * the wheels reading where it writes are evaluated, beside the other evaluations), leaves the
+ * bytes the commits one after another leave */
 static void batch_commit_equals_serial(void** state) {
   (void)state;
   tvError err;
@@ -244,11 +246,12 @@ static void batch_commit_equals_serial(void** state) {
   one_soil(&tab, "dry_sand");
   tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   const double xy[6][2] = {{-1, -1}, {-0.9, -0.95}, {0, 0}, {1, 1}, {-1, 1}, {1, -1}};
-  // (runs: serial, the batch on 1 and 2 threads, and on 1 and 2 threads without a balance)
-  tvTerrain* t[5];
-  tvSoilBalance bal[5];
+  // (runs: serial, the batch on 1 and 2 threads, on 1 and 2 threads without a balance, and
+  // begun ahead on 1 and 2 threads, the wheels evaluated beside the commits)
+  tvTerrain* t[7];
+  tvSoilBalance bal[7];
   memset(bal, 0, sizeof bal);
-  for (int run = 0; run < 5; run++) {
+  for (int run = 0; run < 7; run++) {
     t[run] = tv_terrain_clone(base, &err);
     tvContactScratch* cs[6];
     tvForceScratch* fs[6];
@@ -264,6 +267,9 @@ static void batch_commit_equals_serial(void** state) {
       size_t nc[6];
       const tvWheel* ws[6];
       tvForceParams fp = tv_force_params_default();
+      int ahead = run >= 5, ready[6] = {0}, bad = 0;
+      int32_t reads[6 * 4];
+      tvCommitBatch cb;
       for (int k = 0; k < 6; k++) {
         double x = xy[k][0] + 0.01 * step;
         poses[k] = tv_pose_from_euler(x, xy[k][1], tv_terrain_height_at(base, x, xy[k][1]) + 0.11,
@@ -273,18 +279,63 @@ static void batch_commit_equals_serial(void** state) {
         mo[k].vel[1] = 0.1 * sin(0.2 * k);
         mo[k].omega[0] = -0.1 / 0.125 * 1.3 * sin(0.2 * k);
         mo[k].omega[1] = 0.1 / 0.125 * 1.3 * cos(0.2 * k);
+        ws[k] = w;
+        tv_wheel_read_tiles(t[run], w, &poses[k], reads + 4 * k);
+        if (ahead) continue;
         tvWrench wr;
         cols[k] =
             query_wrench(t[run], &tab, w, &poses[k], &mo[k], &fp, cs[k], fs[k], &m[k], &nc[k], &wr);
-        ws[k] = w;
         assert_true(nc[k] > 0);
+      }
+      if (ahead) {
+        // each thread evaluates wheels while there are any, then commits: a commit may start
+        // while the other thread still evaluates (not where that one reads). Of the close pair
+        // wheel 0 goes first and wheel 1 last, and on two threads wheel 1's evaluation waits up
+        // to 50 ms for wheel 0's commit, which the other thread takes meanwhile: a commit that
+        // did not wait for the evaluations reading where it writes would be done by then, and
+        // wheel 1 would read the soil it left
+        const int order[6] = {0, 2, 3, 4, 5, 1};
+        assert_int_equal(tv_commit_batch_begin_ahead(&cb, t[run], &tab, 6, ws, poses, mo, m, cols,
+                                                     nc, &fp, 0.05, 1, fs, ready, reads, &err),
+                         TV_OK);
+        int next = 0;
+#pragma omp parallel num_threads(run - 4) reduction(+ : bad)
+        {
+          for (;;) {
+            int k;
+#pragma omp atomic capture seq_cst
+            k = next++;
+            if (k >= 6) break;
+            k = order[k];
+            for (double t0 = tv_now(); k == 1 && run == 6 && tv_now() - t0 < 0.05;) {
+              int d;
+#pragma omp atomic read seq_cst
+              d = cb.done[0];
+              if (d) break;
+            }
+            tvError e;
+            tvWrench wr;
+            tvContactOptions o = tv_contact_options_default();
+            o.want_columns = 1;
+            bad += tv_contact_query(t[run], w, &poses[k], &o, cs[k], &m[k], &e) != TV_OK;
+            cols[k] = tv_contact_columns(cs[k], &nc[k]);
+            bad += tv_wheel_wrench(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k], nc[k], &fp,
+                                   fs[k], &wr, &e) != TV_OK;
+            bad += nc[k] == 0;
+#pragma omp atomic write seq_cst
+            ready[k] = 1;
+          }
+          tv_commit_batch_work(&cb);
+        }
+        assert_int_equal(bad, 0);
+        assert_int_equal(tv_commit_batch_end(&cb, &bal[run], &err), TV_OK);
       }
       if (run == 0) {
         for (int k = 0; k < 6; k++)
           assert_int_equal(tv_wheel_commit(t[run], &tab, w, &poses[k], &mo[k], &m[k], cols[k],
                                            nc[k], &fp, 0.05, 1, fs[k], &bal[run], &err),
                            TV_OK);
-      } else {
+      } else if (!ahead) {
         assert_int_equal(
             tv_wheel_commit_batch(t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp, 0.05, 1, fs,
                                   run < 3 ? &bal[run] : NULL, run < 3 ? run : run - 2, &err),
@@ -298,13 +349,13 @@ static void batch_commit_equals_serial(void** state) {
     }
   }
   assert_true(bal[0].transported > 0 && bal[0].deposited > 0);
-  for (int run = 1; run < 5; run++) {
+  for (int run = 1; run < 7; run++) {
     assert_same_layers(t[0], t[run], soil_layers, 6);
-    if (run < 3) assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
+    if (run < 3 || run >= 5) assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
     assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) ==
                 tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
   }
-  for (int run = 0; run < 5; run++) tv_terrain_destroy(t[run]);
+  for (int run = 0; run < 7; run++) tv_terrain_destroy(t[run]);
   tv_terrain_destroy(base);
   tv_wheel_destroy(w);
 }

@@ -2477,11 +2477,12 @@ static int commit_reach(const tvTerrain* t, const float* h0, uint64_t edits, con
   return 1;
 }
 
-int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
-                          const tvWheel* const* w, const tvPose* poses, const tvWheelMotion* mo,
-                          const tvVolumeMetrics* m, const tvContactColumn* const* cols,
-                          const size_t* ncols, const tvForceParams* fp, double dt, int bulldozing,
-                          tvForceScratch* const* s, tvError* err) {
+/* begin's and begin_ahead's checks and set-up; the soil readied where `any` */
+static int batch_open(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
+                      const tvWheel* const* w, const tvPose* poses, const tvWheelMotion* mo,
+                      const tvVolumeMetrics* m, const tvContactColumn* const* cols,
+                      const size_t* ncols, const tvForceParams* fp, double dt, int bulldozing,
+                      tvForceScratch* const* s, int any, tvError* err) {
   // (no wheels to hand out until the batch is planned)
   *b = (tvCommitBatch){.t = t,
                        .tab = tab,
@@ -2501,10 +2502,6 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
                         TV_COMMIT_BATCH_MAX);
   if (!(dt >= 0) || !isfinite(dt))
     return tv_error_set(err, TV_ERR_INVALID, "commit: dt=%g s, expected >= 0", dt);
-  // the layers first (what the first committing wheel would do), so that commits only read
-  // the terrain's layer table; nothing to hand out when no wheel has anything to commit
-  int any = 0;
-  for (int k = 0; k < n; k++) any |= ncols[k] > 0 && m[k].volume > 0;
   if (!any) return TV_OK;
   int rc = tv_soil_prepare(t, err);
   if (rc != TV_OK) return rc;
@@ -2513,6 +2510,62 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
   b->edits = tv_terrain_edits(t);
   b->n = n;
   return TV_OK;
+}
+
+int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
+                          const tvWheel* const* w, const tvPose* poses, const tvWheelMotion* mo,
+                          const tvVolumeMetrics* m, const tvContactColumn* const* cols,
+                          const size_t* ncols, const tvForceParams* fp, double dt, int bulldozing,
+                          tvForceScratch* const* s, tvError* err) {
+  // the layers first (what the first committing wheel would do), so that commits only read
+  // the terrain's layer table; nothing to hand out when no wheel has anything to commit
+  int any = 0;
+  for (int k = 0; k < n; k++) any |= ncols[k] > 0 && m[k].volume > 0;
+  return batch_open(b, t, tab, n, w, poses, mo, m, cols, ncols, fp, dt, bulldozing, s, any, err);
+}
+
+int tv_commit_batch_begin_ahead(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
+                                const tvWheel* const* w, const tvPose* poses,
+                                const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                                const tvContactColumn* const* cols, const size_t* ncols,
+                                const tvForceParams* fp, double dt, int bulldozing,
+                                tvForceScratch* const* s, const int* ready, const int32_t* reads,
+                                tvError* err) {
+  int rc =
+      batch_open(b, t, tab, n, w, poses, mo, m, cols, ncols, fp, dt, bulldozing, s, n > 0, err);
+  b->ready = ready;
+  b->reads = reads;
+  return rc;
+}
+
+void tv_wheel_read_tiles(const tvTerrain* t, const tvWheel* w, const tvPose* p, int32_t tiles[4]) {
+  const tvGrid* g = tv_terrain_grid(t);
+  // (every point of the wheel lies within its radius of the axle and its half width along it)
+  double e = tv_wheel_radius(w) + tv_wheel_half_width(w);
+  double lo[2] = {(p->pos[0] - e - g->x0) / g->cell - 2, (p->pos[1] - e - g->y0) / g->cell - 2};
+  double hi[2] = {(p->pos[0] + e - g->x0) / g->cell + 2, (p->pos[1] + e - g->y0) / g->cell + 2};
+  for (int k = 0; k < 2; k++) {
+    double lim = k ? g->ny - 1 : g->nx - 1;
+    double a = floor(lo[k]), b = floor(hi[k]);
+    a = a > 0 ? a : 0, b = b < lim ? b : lim;
+    // (a pose off the grid, or not a number: every tile, the safe side)
+    if (!(a <= b)) a = 0, b = lim;
+    tiles[k] = (int32_t)a / TV_TILE;
+    tiles[2 + k] = (int32_t)b / TV_TILE;
+  }
+}
+
+/* wait for a flag another worker (or the evaluations) sets, the time it takes added up */
+static void batch_wait(tvCommitBatch* b, const int* flag) {
+  int d;
+#pragma omp atomic read seq_cst
+  d = *flag;
+  if (d) return;
+  double t0 = tv_now();
+  tv_wait_flag(flag);
+  double dt = tv_now() - t0;
+#pragma omp atomic
+  b->waited += dt;
 }
 
 void tv_commit_batch_work(tvCommitBatch* b) {
@@ -2525,15 +2578,22 @@ void tv_commit_batch_work(tvCommitBatch* b) {
 #pragma omp atomic capture seq_cst
     k = b->next++;
     if (k >= b->n) return;
+    if (b->ready) batch_wait(b, &b->ready[k]);
     b->banded[k] = commit_reach(b->t, b->h0, b->edits, b->w[k], &b->poses[k], &b->mo[k], &b->m[k],
                                 b->cols[k], b->ncols[k], b->fp, b->s[k], b->tb[k], b->band[k]);
 #pragma omp atomic write seq_cst
     b->planned[k] = 1;
     for (int j = 0; j < k && b->banded[k]; j++) {
-      tv_wait_flag(&b->planned[j]);
+      batch_wait(b, &b->planned[j]);
       const int32_t *p = b->tb[j], *q = b->tb[k];
       if (b->banded[j] && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])
-        tv_wait_flag(&b->done[j]);
+        batch_wait(b, &b->done[j]);
+    }
+    // (begun ahead) the evaluations still reading where this commit writes go first
+    for (int j = 0; b->ready && j < b->n && b->banded[k]; j++) {
+      const int32_t *p = b->reads + 4 * (size_t)j, *q = b->tb[k];
+      if (j != k && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])
+        batch_wait(b, &b->ready[j]);
     }
     tv_error_clear(&b->errs[k]);
     b->rcs[k] = commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],

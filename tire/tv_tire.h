@@ -328,9 +328,13 @@ typedef struct tvCommitBatch {
   int rcs[TV_COMMIT_BATCH_MAX], touched[TV_COMMIT_BATCH_MAX];
   tvSoilBalance part[TV_COMMIT_BATCH_MAX];
   tvError errs[TV_COMMIT_BATCH_MAX];
+  const int* ready;     /* tv_commit_batch_begin_ahead's: per wheel, set once its inputs are */
+  const int32_t* reads; /* and the tiles its evaluation reads, 4 a wheel (tv_wheel_read_tiles) */
   double band[TV_COMMIT_BATCH_MAX][3]; /* each wheel's slip-transport band, found with its reach */
   int banded[TV_COMMIT_BATCH_MAX];     /* whether it has one (a commit that writes) */
   int tally; /* 1 (begin's): the balances' work terms too; 0 where no balance is wanted */
+  double waited; /* seconds the workers spent waiting for other wheels (their evaluations, or
+                    the commits before theirs) */
 } tvCommitBatch;
 int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
                           const tvWheel* const* w, const tvPose* poses, const tvWheelMotion* mo,
@@ -339,6 +343,26 @@ int tv_commit_batch_begin(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab
                           tvForceScratch* const* s, tvError* err);
 void tv_commit_batch_work(tvCommitBatch* b);
 int tv_commit_batch_end(tvCommitBatch* b, tvSoilBalance* bal, tvError* err);
+
+/* The batch begun before its wheels are evaluated, so that the commits of the wheels done can
+ * run while others are still evaluated (the same bits): the queries and wrenches fill m[k],
+ * cols[k] and ncols[k] and then set ready[k] nonzero (an OpenMP atomic write); a wheel's commit
+ * waits for its own, and for every evaluation whose tiles, reads[4 j] to reads[4 j + 3]
+ * (tv_wheel_read_tiles of its pose), meet the tiles it writes. The soil is readied here, whether or
+ * not a wheel commits. Every evaluation must be under way or done, and none may wait for a commit,
+ * before a thread calls tv_commit_batch_work. */
+int tv_commit_batch_begin_ahead(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
+                                const tvWheel* const* w, const tvPose* poses,
+                                const tvWheelMotion* mo, const tvVolumeMetrics* m,
+                                const tvContactColumn* const* cols, const size_t* ncols,
+                                const tvForceParams* fp, double dt, int bulldozing,
+                                tvForceScratch* const* s, const int* ready, const int32_t* reads,
+                                tvError* err);
+
+/* The tiles (first and last in x, then in y) that a contact query of wheel w at pose p and its
+ * wrench may read: the wheel's box in plan and two cells around (the ground's slopes), in whole
+ * tiles of the terrain, clamped to the grid. */
+void tv_wheel_read_tiles(const tvTerrain* t, const tvWheel* w, const tvPose* p, int32_t tiles[4]);
 
 /* ---- reference closed forms (seed eq. 3.17, 3.18; Wong's compaction resistance) ---- */
 

@@ -240,61 +240,80 @@ static int rover_step(Bench* b, int k, tvError* err) {
     for (; j > 0 && b->visited[tk[order[j - 1]]] < b->visited[tk[q]]; j--) order[j] = order[j - 1];
     order[j] = q;
   }
-  // twelve tasks handed out in turn: the queries in that order, then their wrenches (a wrench
-  // waits for its query: 1 done, 2 failed): the shorter tasks last, so the threads end closer
-  // together
-  int bad = 0, next = 0, queried[6] = {0};
-  double busy = 0.0;
-  tvTerrain* t = b->tt[0];
-#pragma omp parallel num_threads(b->threads) reduction(+ : bad, busy)
-  for (;;) {
-    int task;
-#pragma omp atomic capture seq_cst
-    task = next++;
-    if (task >= 12) break;
-    int q = order[task % 6];
-    tvError ee;
-    if (task >= 6 && tv_wait_flag(&queried[q]) != 1) continue;
-    double t0 = tv_now();
-    if (task < 6) {
-      int failed = wheel_query(t, b->w, &six[q], b->sc[q], &e[q], &ee);
-      bad += failed;
-#pragma omp atomic write seq_cst
-      queried[q] = failed ? 2 : 1;
-    } else {
-      bad += wheel_wrench(t, &b->tab, b->w, &six[q], b->fs[q], &e[q], &ee);
-    }
-    busy += tv_now() - t0;
-  }
-  if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: a rover step failed");
+  // the commits begun ahead (tv_commit_batch_begin_ahead), in the order the wheels are
+  // evaluated (commit i is wheel order[i]'s): a wheel's commit may start once it and the wheels
+  // that read where it writes are evaluated
   const tvWheel* ws[6];
+  tvPose cp[6];
   tvWheelMotion mo[6];
   tvVolumeMetrics m[6];
   const tvContactColumn* cols[6];
   size_t ncols[6];
-  for (int q = 0; q < 6; q++) {
-    ws[q] = b->w;
-    mo[q] = bench_motion;
-    m[q] = e[q].m;
-    cols[q] = e[q].cols;
-    ncols[q] = e[q].n;
-    b->columns += e[q].m.columns_visited;
-    b->visited[tk[q]] = e[q].m.columns_visited;
+  tvForceScratch* cf[6];
+  int32_t reads[6 * 4];
+  int ready[6] = {0}, at[6];
+  tvTerrain* t = b->tt[0];
+  for (int i = 0; i < 6; i++) {
+    int q = order[i];
+    at[q] = i;
+    ws[i] = b->w;
+    cp[i] = six[q];
+    mo[i] = bench_motion;
+    ncols[i] = 0;
+    cf[i] = b->fs[q];
+    tv_wheel_read_tiles(t, b->w, &six[q], reads + 4 * i);
   }
   tvForceParams fp = tv_force_params_default();
-  // the commits as tv_wheel_commit_batch makes them, each thread's time in them timed
   tvCommitBatch cb;
-  if (tv_commit_batch_begin(&cb, t, &b->tab, 6, ws, six, mo, m, cols, ncols, &fp, ROLL_DT, 0, b->fs,
-                            err) != TV_OK)
+  if (tv_commit_batch_begin_ahead(&cb, t, &b->tab, 6, ws, cp, mo, m, cols, ncols, &fp, ROLL_DT, 0,
+                                  cf, ready, reads, err) != TV_OK)
     return -1;
   cb.tally = 0;
-#pragma omp parallel num_threads(b->threads) reduction(+ : busy)
+  // twelve tasks handed out in turn, the queries in that order, then their wrenches (a wrench
+  // waits for its query: 1 done, 2 failed), the shorter tasks last; then each thread commits.
+  // A wheel is ready for its commit once its wrench is done (a failed one commits nothing)
+  int bad = 0, next = 0, queried[6] = {0};
+  double busy = 0.0;
+#pragma omp parallel num_threads(b->threads) reduction(+ : bad, busy)
   {
+    for (;;) {
+      int task;
+#pragma omp atomic capture seq_cst
+      task = next++;
+      if (task >= 12) break;
+      int q = order[task % 6];
+      tvError ee;
+      int got = task >= 6 ? tv_wait_flag(&queried[q]) : 0;
+      double t0 = tv_now();
+      if (task < 6) {
+        int failed = wheel_query(t, b->w, &six[q], b->sc[q], &e[q], &ee);
+        bad += failed;
+#pragma omp atomic write seq_cst
+        queried[q] = failed ? 2 : 1;
+      } else {
+        int failed = got != 1 || wheel_wrench(t, &b->tab, b->w, &six[q], b->fs[q], &e[q], &ee);
+        bad += got == 1 && failed;
+        int i = at[q];
+        m[i] = e[q].m;
+        cols[i] = e[q].cols;
+        ncols[i] = failed ? 0 : e[q].n;
+#pragma omp atomic write seq_cst
+        ready[i] = 1;
+      }
+      busy += tv_now() - t0;
+    }
     double t0 = tv_now();
     tv_commit_batch_work(&cb);
     busy += tv_now() - t0;
   }
-  if (tv_commit_batch_end(&cb, NULL, err) != TV_OK) return -1;
+  busy -= cb.waited;
+  int crc = tv_commit_batch_end(&cb, NULL, err);
+  if (bad) return tv_error_set(err, TV_ERR_NUMERIC, "bench: a rover step failed");
+  if (crc != TV_OK) return -1;
+  for (int q = 0; q < 6; q++) {
+    b->columns += e[q].m.columns_visited;
+    b->visited[tk[q]] = e[q].m.columns_visited;
+  }
   b->busy += busy;
   b->wheels += 6;
   tv_soil_step_end(t);
