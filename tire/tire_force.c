@@ -894,8 +894,6 @@ static inline void wheel_normal(const tvWheel* w, const double* R, const double*
     n[0] = 0, n[1] = 0, n[2] = 1;
 }
 
-/* one column's part of the undisturbed surface's slope sums: central differences inside the
- * grid, one-sided at its edges; a difference that is not finite left out */
 /* the larger of sink and the depth of the column's lowest point below the undisturbed surface
  * h0 (sink where that is not a number) */
 static inline double column_sink(const float* h0, const tvGrid* g, const tvContactColumn* c,
@@ -904,6 +902,8 @@ static inline double column_sink(const float* h0, const tvGrid* g, const tvConta
   return z > sink ? z : sink;
 }
 
+/* one column's part of the undisturbed surface's slope sums: central differences inside the
+ * grid, one-sided at its edges; a difference that is not finite left out */
 static inline void column_slope(const float* h0, const tvGrid* g, int32_t i, int32_t j, double* gx,
                                 double* gy) {
   const size_t nx = (size_t)g->nx;
