@@ -20,11 +20,12 @@
  * copy of the terrain); the six-wheel step does the six queries and wrenches over the T threads
  * as the simulation does (the queries costliest first, by the columns each visited last step,
  * then the wrenches, each after its query) and commits the wheels whose footprints are apart in
- * parallel too (tv_commit_batch_work, as tv_wheel_commit_batch). Each thread times its work on
- * wheels, so the six-wheel step also gives
+ * parallel too, begun ahead (tv_commit_batch_begin_ahead: a wheel's commit may start once it and
+ * the wheels that read where it writes are evaluated). Each thread times its work on wheels, so
+ * the six-wheel step also gives
  *   thread_busy   the share of the T threads' time spent on wheels (the rest: waiting for a
- *                 wheel's query or an earlier commit, the ends of the parallel parts, the serial
- *                 glue between them)
+ *                 wheel's query, evaluation or an earlier commit, the end of the parallel part,
+ *                 the serial glue around it)
  *   us_per_wheel  a wheel's query, wrench and commit as the thread that made them timed them
  * and the speedup over one thread is about T x (the busy shares' ratio) x (the per-wheel times'
  * ratio): how well the work is shared, and how much slower each thread runs beside the other.
