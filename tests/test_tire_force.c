@@ -233,8 +233,9 @@ static void references(void** state) {
 /* a step of six wheels, two of them close enough to share soil: the batch commit on one and
  * two threads, with a balance and without (its work terms then left out, its bands those its
  * reaches found), and begun ahead of the wheels' evaluations (each commit once its wheel and
- * the wheels reading where it writes are evaluated, beside the other evaluations), leaves the
- * bytes the commits one after another leave */
+ * the wheels reading where it writes are evaluated, beside the other evaluations; without the
+ * evaluations' tiles, once every wheel is), leaves the bytes the commits one after another
+ * leave */
 static void batch_commit_equals_serial(void** state) {
   (void)state;
   tvError err;
@@ -247,11 +248,12 @@ static void batch_commit_equals_serial(void** state) {
   tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
   const double xy[6][2] = {{-1, -1}, {-0.9, -0.95}, {0, 0}, {1, 1}, {-1, 1}, {1, -1}};
   // (runs: serial, the batch on 1 and 2 threads, on 1 and 2 threads without a balance, and
-  // begun ahead on 1 and 2 threads, the wheels evaluated beside the commits)
-  tvTerrain* t[7];
-  tvSoilBalance bal[7];
+  // begun ahead on 1 and 2 threads, the wheels evaluated beside the commits, and on 2 threads
+  // without the evaluations' tiles)
+  tvTerrain* t[8];
+  tvSoilBalance bal[8];
   memset(bal, 0, sizeof bal);
-  for (int run = 0; run < 7; run++) {
+  for (int run = 0; run < 8; run++) {
     t[run] = tv_terrain_clone(base, &err);
     tvContactScratch* cs[6];
     tvForceScratch* fs[6];
@@ -295,11 +297,12 @@ static void batch_commit_equals_serial(void** state) {
         // did not wait for the evaluations reading where it writes would be done by then, and
         // wheel 1 would read the soil it left
         const int order[6] = {0, 2, 3, 4, 5, 1};
-        assert_int_equal(tv_commit_batch_begin_ahead(&cb, t[run], &tab, 6, ws, poses, mo, m, cols,
-                                                     nc, &fp, 0.05, 1, fs, ready, reads, &err),
-                         TV_OK);
+        assert_int_equal(
+            tv_commit_batch_begin_ahead(&cb, t[run], &tab, 6, ws, poses, mo, m, cols, nc, &fp, 0.05,
+                                        1, fs, ready, run == 7 ? NULL : reads, &err),
+            TV_OK);
         int next = 0;
-#pragma omp parallel num_threads(run - 4) reduction(+ : bad)
+#pragma omp parallel num_threads(run == 5 ? 1 : 2) reduction(+ : bad)
         {
           for (;;) {
             int k;
@@ -307,7 +310,7 @@ static void batch_commit_equals_serial(void** state) {
             k = next++;
             if (k >= 6) break;
             k = order[k];
-            for (double t0 = tv_now(); k == 1 && run == 6 && tv_now() - t0 < 0.05;) {
+            for (double t0 = tv_now(); k == 1 && run >= 6 && tv_now() - t0 < 0.05;) {
               int d;
 #pragma omp atomic read seq_cst
               d = cb.done[0];
@@ -349,13 +352,13 @@ static void batch_commit_equals_serial(void** state) {
     }
   }
   assert_true(bal[0].transported > 0 && bal[0].deposited > 0);
-  for (int run = 1; run < 7; run++) {
+  for (int run = 1; run < 8; run++) {
     assert_same_layers(t[0], t[run], soil_layers, 6);
     if (run < 3 || run >= 5) assert_memory_equal(&bal[0], &bal[run], sizeof bal[0]);
     assert_true(tv_terrain_max_over(t[run], 0, 0, g.nx - 1, g.ny - 1) ==
                 tv_terrain_max_over(t[0], 0, 0, g.nx - 1, g.ny - 1));
   }
-  for (int run = 0; run < 7; run++) tv_terrain_destroy(t[run]);
+  for (int run = 0; run < 8; run++) tv_terrain_destroy(t[run]);
   tv_terrain_destroy(base);
   tv_wheel_destroy(w);
 }

@@ -2590,9 +2590,10 @@ void tv_commit_batch_work(tvCommitBatch* b) {
         batch_wait(b, &b->done[j]);
     }
     // (begun ahead) the evaluations still reading where this commit writes go first
+    // (no tiles given: every evaluation may read anywhere)
     for (int j = 0; b->ready && j < b->n && b->banded[k]; j++) {
-      const int32_t *p = b->reads + 4 * (size_t)j, *q = b->tb[k];
-      if (j != k && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])
+      const int32_t *p = b->reads ? b->reads + 4 * (size_t)j : NULL, *q = b->tb[k];
+      if (j != k && (!p || (p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])))
         batch_wait(b, &b->ready[j]);
     }
     tv_error_clear(&b->errs[k]);

@@ -348,9 +348,10 @@ int tv_commit_batch_end(tvCommitBatch* b, tvSoilBalance* bal, tvError* err);
  * run while others are still evaluated (the same bits): the queries and wrenches fill m[k],
  * cols[k] and ncols[k] and then set ready[k] nonzero (an OpenMP atomic write); a wheel's commit
  * waits for its own, and for every evaluation whose tiles, reads[4 j] to reads[4 j + 3]
- * (tv_wheel_read_tiles of its pose), meet the tiles it writes. The soil is readied here, whether or
- * not a wheel commits. Every evaluation must be under way or done, and none may wait for a commit,
- * before a thread calls tv_commit_batch_work. */
+ * (tv_wheel_read_tiles of its pose), meet the tiles it writes (reads NULL: for every
+ * evaluation). The soil is readied here, whether or not a wheel commits. Every evaluation must
+ * be under way or done, and none may wait for a commit, before a thread calls
+ * tv_commit_batch_work. */
 int tv_commit_batch_begin_ahead(tvCommitBatch* b, tvTerrain* t, const tvSoilTable* tab, int n,
                                 const tvWheel* const* w, const tvPose* poses,
                                 const tvWheelMotion* mo, const tvVolumeMetrics* m,
