@@ -187,6 +187,14 @@ double tv_now(void) {
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+void tv_order_by_cost(int n, const int64_t* cost, int* order) {
+  for (int k = 0; k < n; k++) {
+    int j = k;
+    for (; j > 0 && cost[order[j - 1]] < cost[k]; j--) order[j] = order[j - 1];
+    order[j] = k;
+  }
+}
+
 int tv_wait_flag(const int* flag) {
   for (;;) {
     int d;

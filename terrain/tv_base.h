@@ -127,6 +127,10 @@ void tv_file_abort(FILE* fp, const char* tmp);
 /* Monotonic wall clock in seconds. */
 double tv_now(void);
 
+/* order[0..n) the indices 0..n-1 by cost, the largest first, ties in index order (for handing
+ * out work costliest first, so that threads end together). */
+void tv_order_by_cost(int n, const int64_t* cost, int* order);
+
 /* Wait, yielding the processor, until another thread sets *flag nonzero (with an OpenMP
  * atomic write, sequentially consistent); returns that value. What the setter wrote before it
  * is then visible. */

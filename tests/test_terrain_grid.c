@@ -289,6 +289,19 @@ static void base_helpers(void** state) {
   remove(path);
 }
 
+/* tv_order_by_cost against its definition: costs non-increasing along the order, ties in index
+ * order, every index once */
+static void order_by_cost(void** state) {
+  (void)state;
+  const int64_t cost[7] = {3, 9, 3, 0, 9, 12, 3};
+  const int want[7] = {5, 1, 4, 0, 2, 6, 3};
+  int order[7];
+  tv_order_by_cost(7, cost, order);
+  assert_memory_equal(order, want, sizeof want);
+  tv_order_by_cost(1, cost, order);
+  assert_int_equal(order[0], 0);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(grid_checks),
@@ -300,6 +313,7 @@ int main(void) {
       cmocka_unit_test(tiles_keep_the_first_zero),
       cmocka_unit_test(base_helpers),
       cmocka_unit_test(edits_count_writers),
+      cmocka_unit_test(order_by_cost),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -156,7 +156,6 @@ typedef struct Bench {
   tvSoilTable tab;
   int64_t columns; /* of the last pass */
   double busy;     /* seconds the threads spent on wheels (the six-wheel step), since cleared */
-  int64_t wheels;  /* the wheel steps those were */
 } Bench;
 
 /* one wheel's contact and wrench; its columns stay in the scratch for the commit */
@@ -236,11 +235,9 @@ static int rover_step(Bench* b, int k, tvError* err) {
   // the costliest wheels first, as the simulation takes them (by the columns each visited last
   // step): the threads then end together
   int order[6];
-  for (int q = 0; q < 6; q++) {
-    int j = q;
-    for (; j > 0 && b->visited[tk[order[j - 1]]] < b->visited[tk[q]]; j--) order[j] = order[j - 1];
-    order[j] = q;
-  }
+  int64_t cost[6];
+  for (int q = 0; q < 6; q++) cost[q] = b->visited[tk[q]];
+  tv_order_by_cost(6, cost, order);
   // the commits begun ahead (tv_commit_batch_begin_ahead), in the order the wheels are
   // evaluated (commit i is wheel order[i]'s): a wheel's commit may start once it and the wheels
   // that read where it writes are evaluated
@@ -316,7 +313,6 @@ static int rover_step(Bench* b, int k, tvError* err) {
     b->visited[tk[q]] = e[q].m.columns_visited;
   }
   b->busy += busy;
-  b->wheels += 6;
   tv_soil_step_end(t);
   for (int q = 0; q < 6; q++) b->steps[tk[q]]++;
   return 0;
@@ -400,17 +396,17 @@ __attribute__((noinline, noclone)) static int timed_pass(Bench* b, double* spent
  * six-wheel step's busy share and time per wheel in *busy and *us_wheel. */
 static double bench_run(Bench* b, int passes, double* busy, double* us_wheel, tvError* err) {
   double spent = 0, wheel_s = 0;
-  int64_t wheels = 0;
   for (int p = 0; p < passes; p++) {
     if (b->wl->step && lap_ready(b, err)) return 0;
     b->busy = 0;
-    b->wheels = 0;
     if (timed_pass(b, &spent, err)) return 0;
     wheel_s += b->busy;
-    wheels += b->wheels;
   }
+  // (a pass of the six-wheel step is a step of each track: six wheels a step; other workloads
+  // time no wheels)
+  double wheels = b->wl->batch && b->wl->step ? 6.0 * NPOSES * passes : 0.0;
   *busy = spent > 0 ? wheel_s / (spent * b->threads) : 0;
-  *us_wheel = wheels ? wheel_s * 1e6 / (double)wheels : 0;
+  *us_wheel = wheels > 0 ? wheel_s * 1e6 / wheels : 0;
   return spent * 1e6 / ((double)passes * NPOSES);
 }
 

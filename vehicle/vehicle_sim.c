@@ -475,14 +475,9 @@ static int query_all(Sim* s, double t, const double* y, Query* qr, tvKin* kin_ou
   // the costliest wheels first (by the columns each visited last step): the threads then end
   // together; each wheel's result is its own whatever the order
   int order[TV_MAX_WHEELS];
-  for (int wi = 0; wi < s->nw; wi++) {
-    int j = wi;
-    while (j > 0 && qr[order[j - 1]].m.columns_visited < qr[wi].m.columns_visited) {
-      order[j] = order[j - 1];
-      j--;
-    }
-    order[j] = wi;
-  }
+  int64_t cost[TV_MAX_WHEELS];
+  for (int wi = 0; wi < s->nw; wi++) cost[wi] = qr[wi].m.columns_visited;
+  tv_order_by_cost(s->nw, cost, order);
   // the queries in that order, then their wrenches, as tasks handed out in turn (a wrench waits
   // for its query: 1 done, 2 failed): the shorter tasks last, so the threads end closer together
   int next = 0, queried[TV_MAX_WHEELS] = {0};
