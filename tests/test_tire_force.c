@@ -363,6 +363,80 @@ static void batch_commit_equals_serial(void** state) {
   tv_wheel_destroy(w);
 }
 
+/* A commit batch takes a wheel's gather without comparing its columns' states only where
+ * nothing can have written them since: here wheel 1's wrench is made, then wheel 0 (its reach
+ * meeting wheel 1's) commits outside any batch, then wheel 1 commits in a batch of its own. The
+ * soil must be what the serial commits leave (wheel 1 gathered again over wheel 0's rut), on
+ * one and two threads, begun or begun ahead; a batch that trusted the gather would leave wheel
+ * 1's commit made on the soil as it was before wheel 0's. */
+static void batch_commit_after_outside_write(void** state) {
+  (void)state;
+  tvError err;
+  tvGrid g = {200, 200, 0.01, -1.0, -1.0};
+  tvRoughSpec rs = {0.0, 0.004, 0.4, 4, 0.5, 5};
+  tvTerrain* base = tv_terrain_make_rough(&g, &rs, &err);
+  assert_non_null(base);
+  tvSoilTable tab;
+  one_soil(&tab, "dry_sand");
+  tvWheel* w = tv_wheel_create_cylinder(0.125, 0.16, &err);
+  tvForceParams fp = tv_force_params_default();
+  // (runs: serial; the batch on 1 and 2 threads; begun ahead)
+  tvTerrain* t[4];
+  for (int run = 0; run < 4; run++) {
+    t[run] = tv_terrain_clone(base, &err);
+    assert_int_equal(tv_soil_prepare(t[run], &err), TV_OK);
+    tvContactScratch* cs[2] = {tv_contact_scratch_create(), tv_contact_scratch_create()};
+    tvForceScratch* fs[2] = {tv_force_scratch_create(), tv_force_scratch_create()};
+    tvPose poses[2];
+    tvWheelMotion mo[2];
+    tvVolumeMetrics m[2];
+    const tvContactColumn* cols[2];
+    size_t nc[2];
+    tvWrench wr;
+    for (int k = 0; k < 2; k++) {
+      double x = -0.05 + 0.1 * k, y = 0.02 * k;
+      poses[k] = tv_pose_from_euler(x, y, tv_terrain_height_at(base, x, y) + 0.11, 0, 0, 0);
+      memset(&mo[k], 0, sizeof mo[k]);
+      mo[k].vel[0] = 0.1;
+      mo[k].omega[1] = 0.1 / 0.125 * 1.3;
+      cols[k] =
+          query_wrench(t[run], &tab, w, &poses[k], &mo[k], &fp, cs[k], fs[k], &m[k], &nc[k], &wr);
+      assert_true(nc[k] > 0);
+    }
+    assert_int_equal(tv_wheel_commit(t[run], &tab, w, &poses[0], &mo[0], &m[0], cols[0], nc[0], &fp,
+                                     0.05, 1, fs[0], NULL, &err),
+                     TV_OK);
+    const tvWheel* ws[1] = {w};
+    if (run == 0) {
+      assert_int_equal(tv_wheel_commit(t[run], &tab, w, &poses[1], &mo[1], &m[1], cols[1], nc[1],
+                                       &fp, 0.05, 1, fs[1], NULL, &err),
+                       TV_OK);
+    } else if (run < 3) {
+      assert_int_equal(
+          tv_wheel_commit_batch(t[run], &tab, 1, ws, &poses[1], &mo[1], &m[1], &cols[1], &nc[1],
+                                &fp, 0.05, 1, &fs[1], NULL, run, &err),
+          TV_OK);
+    } else {
+      int ready[1] = {1};
+      tvCommitBatch cb;
+      assert_int_equal(
+          tv_commit_batch_begin_ahead(&cb, t[run], &tab, 1, ws, &poses[1], &mo[1], &m[1], &cols[1],
+                                      &nc[1], &fp, 0.05, 1, &fs[1], ready, NULL, &err),
+          TV_OK);
+      tv_commit_batch_work(&cb);
+      assert_int_equal(tv_commit_batch_end(&cb, NULL, &err), TV_OK);
+    }
+    for (int k = 0; k < 2; k++) {
+      tv_contact_scratch_destroy(cs[k]);
+      tv_force_scratch_destroy(fs[k]);
+    }
+  }
+  for (int run = 1; run < 4; run++) assert_same_layers(t[0], t[run], soil_layers, 6);
+  for (int run = 0; run < 4; run++) tv_terrain_destroy(t[run]);
+  tv_terrain_destroy(base);
+  tv_wheel_destroy(w);
+}
+
 /* a tall slip deposit (a cylinder R 0.25 m pressed 2 cm at slip 0.3 on 5 mm cells) is laid as a
  * ridge across the track: flat on the band 0.6 R behind the axle and falling on both sides at
  * 0.8 of the angle of repose, with the height of the continuous trapezoid that holds the
@@ -1499,6 +1573,7 @@ int main(void) {
       cmocka_unit_test(slope_frame),
       cmocka_unit_test(references),
       cmocka_unit_test(batch_commit_equals_serial),
+      cmocka_unit_test(batch_commit_after_outside_write),
       cmocka_unit_test(bulldozed_tiles),
       cmocka_unit_test(tall_transport_ridge),
       cmocka_unit_test(transport_cells_by_hand),

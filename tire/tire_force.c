@@ -1480,10 +1480,12 @@ static int gather(const tvTerrain* t, const tvSoilState* st_in, const tvSoilTabl
 
 /* whether the scratch's last gather (a wrench's, as a rule) was made from these inputs and the
  * same soil state in every column, so that a commit may take its columns as they are; another
- * wheel's commit in between changes the state of the columns it shares */
+ * wheel's commit in between changes the state of the columns it shares. clean: the caller knows
+ * that nothing has written these columns since the gather (tv_commit_batch_work does), so
+ * the states need no comparing */
 static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvSoilTable* tab,
                           const tvWheel* w, const tvPose* pose, const tvWheelMotion* mo,
-                          const Kin* kin, const tvContactColumn* cols, size_t ncols) {
+                          const Kin* kin, const tvContactColumn* cols, size_t ncols, int clean) {
   const Gathered* last = &s->last;
   if (!last->valid || last->t != t || last->tab != tab || last->w != w || last->ncols != ncols ||
       last->step != tv_soil_step(t) || memcmp(&last->pose, pose, sizeof *pose) != 0 ||
@@ -1497,6 +1499,7 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
   tvSoilState st;
   tv_soil_state(t, &st);
   if (memcmp(&st, &last->st, sizeof st) != 0) return 0;
+  if (clean) return 1;
   return geo_loops()->unchanged(&s->col, &st, tv_terrain_heights_const(t), ncols);
 }
 
@@ -2215,12 +2218,13 @@ static double ridge_slope(const tvForceScratch* s) {
 
 /* One wheel's commit. Alone (shared 0) it marks the terrain's tiles stale while it writes and
  * valid again after; beside other commits of disjoint regions (shared 1) it leaves that flag to
- * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. */
+ * its caller and only refreshes its own tiles, and *touched says whether it wrote at all. clean:
+ * nothing has written its columns since its wrench gathered them (gathered_again's). */
 static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, const tvPose* pose,
                       const tvWheelMotion* mo, const tvVolumeMetrics* m,
                       const tvContactColumn* cols, size_t ncols, const tvForceParams* fp_in,
                       double dt, int bulldozing, tvForceScratch* s, tvSoilBalance* bal, int shared,
-                      const double* band, int* touched, tvError* err) {
+                      const double* band, int clean, int* touched, tvError* err) {
   tvForceParams fp = fp_in ? *fp_in : tv_force_params_default();
   *touched = 0;
   if (!(dt >= 0) || !isfinite(dt))
@@ -2241,7 +2245,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   if (reuse) {
     memcpy(N, s->last.kin.z, sizeof N);
     kinematics(w, R, N, mo, &fp, &kin);
-    reuse = gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols);
+    reuse = gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols, clean);
     sink = s->last.sink;
   }
   if (!reuse) {
@@ -2251,7 +2255,7 @@ static int commit_one(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, co
   double length, width, b;
   // pressures follow the soil's own law whatever the force model: the commit is soil physics;
   // the wrench of this step has mostly gathered them already
-  if (reuse || gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols)) {
+  if (reuse || gathered_again(s, t, tab, w, pose, mo, &kin, cols, ncols, clean)) {
     length = s->last.length;
     width = s->last.width;
     b = s->last.b;
@@ -2436,7 +2440,7 @@ int tv_wheel_commit(tvTerrain* t, const tvSoilTable* tab, const tvWheel* w, cons
                     size_t ncols, const tvForceParams* fp, double dt, int bulldozing,
                     tvForceScratch* s, tvSoilBalance* bal, tvError* err) {
   int touched;
-  return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, NULL,
+  return commit_one(t, tab, w, pose, mo, m, cols, ncols, fp, dt, bulldozing, s, bal, 0, NULL, 0,
                     &touched, err);
 }
 
@@ -2583,11 +2587,19 @@ void tv_commit_batch_work(tvCommitBatch* b) {
                                 b->cols[k], b->ncols[k], b->fp, b->s[k], b->tb[k], b->band[k]);
 #pragma omp atomic write seq_cst
     b->planned[k] = 1;
+    // clean: no earlier wheel writes where this one does, so nothing has written its columns
+    // since its wrench gathered them, if the gather came after the batch began or nothing was
+    // written in between (the later wheels that write there wait for this one, the others
+    // write elsewhere): the commit takes the gather without comparing the columns' states
+    const Gathered* gat = &b->s[k]->last;
+    int clean = b->banded[k] && gat->valid && gat->edits >= b->edits;
     for (int j = 0; j < k && b->banded[k]; j++) {
       batch_wait(b, &b->planned[j]);
       const int32_t *p = b->tb[j], *q = b->tb[k];
-      if (b->banded[j] && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])
+      if (b->banded[j] && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3]) {
         batch_wait(b, &b->done[j]);
+        clean = 0;
+      }
     }
     // (begun ahead) the evaluations still reading where this commit writes go first
     // (no tiles given: every evaluation may read anywhere)
@@ -2597,10 +2609,10 @@ void tv_commit_batch_work(tvCommitBatch* b) {
         batch_wait(b, &b->ready[j]);
     }
     tv_error_clear(&b->errs[k]);
-    b->rcs[k] = commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],
-                           b->ncols[k], b->fp, b->dt, b->bulldozing, b->s[k],
-                           b->tally ? &b->part[k] : NULL, 1, b->banded[k] ? b->band[k] : NULL,
-                           &b->touched[k], &b->errs[k]);
+    b->rcs[k] =
+        commit_one(b->t, b->tab, b->w[k], &b->poses[k], &b->mo[k], &b->m[k], b->cols[k],
+                   b->ncols[k], b->fp, b->dt, b->bulldozing, b->s[k], b->tally ? &b->part[k] : NULL,
+                   1, b->banded[k] ? b->band[k] : NULL, clean, &b->touched[k], &b->errs[k]);
 #pragma omp atomic write seq_cst
     b->done[k] = 1;
   }
