@@ -1504,14 +1504,16 @@ static int gathered_again(const tvForceScratch* s, const tvTerrain* t, const tvS
 }
 
 /* The contact normal of the scratch's last gather when it took these very columns from the
- * undisturbed surface as it was when the terrain's count of writes stood at `edits` (nothing
- * written since then): contact_normal's, without its pass over the columns. Returns 0
- * otherwise. */
-static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t, uint64_t edits,
-                            const tvContactColumn* cols, size_t ncols, double* N) {
+ * undisturbed surface h0 after the terrain's count of writes stood at `edits`, in a commit batch
+ * that began then: contact_normal's, without its pass over the columns. Only the batch's commits
+ * write after it begins, and no commit writes the undisturbed surface, so the gather's normal
+ * holds whichever of them came before it. Returns 0 otherwise (a gather before the batch with
+ * writes between). */
+static int normal_of_gather(const tvForceScratch* s, const tvTerrain* t, const float* h0,
+                            uint64_t edits, const tvContactColumn* cols, size_t ncols, double* N) {
   const Gathered* last = &s->last;
-  if (!last->valid || last->t != t || last->ncols != ncols || !last->st.height0 ||
-      edits != last->edits)
+  if (!last->valid || last->t != t || last->ncols != ncols || !h0 || last->st.height0 != h0 ||
+      last->edits < edits)
     return 0;
   if (ncols && memcmp(s->given, cols, ncols * sizeof *cols) != 0) return 0;
   memcpy(N, last->kin.z, 3 * sizeof(double));
@@ -2460,7 +2462,7 @@ static int commit_reach(const tvTerrain* t, const float* h0, uint64_t edits, con
   if (ncols == 0 || !(m->volume > 0)) return 0;
   tv_quat_to_mat(pose->quat, R);
   double sink;
-  if (normal_of_gather(s, t, edits, cols, ncols, N))
+  if (normal_of_gather(s, t, h0, edits, cols, ncols, N))
     sink = s->last.sink;
   else if (!contact_normal(t, h0, m, cols, ncols, N, &sink))
     return 0;
