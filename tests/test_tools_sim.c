@@ -3,10 +3,13 @@
  * shape of figure 3.11 (rigid above deformable by about the tyre's deflection), the same bytes
  * for 1 and 2 threads, and one-line errors for a wrong field and a failed integration; the rover
  * with its electric drivetrain: energy closes, and soft soil and more slip cost more per metre;
- * a blended step that CVODE cannot go on from is done again cold. */
+ * a blended step that CVODE cannot go on from is done again cold; on a busy machine a run given
+ * no thread count takes one. */
 #define _POSIX_C_SOURCE 200809L
 #include <jansson.h>
+#include <signal.h>
 #include <string.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "test_util.h"
@@ -205,6 +208,40 @@ static json_t* sim_summary(const char* args, const char* dir) {
   return root;
 }
 
+/* Beside other work that keeps all cores but one busy (spinning children), a run given no
+ * --threads takes one thread, and its summary says so: two lock-step threads beside a busy core
+ * run slower than one. */
+static void busy_machine_takes_one_thread(void** state) {
+  (void)state;
+  long cores = sysconf(_SC_NPROCESSORS_ONLN);
+  if (cores < 2) skip();
+  if (cores > 64) cores = 64;
+  pid_t kids[64];
+  for (long k = 0; k + 1 < cores; k++) {
+    kids[k] = fork();
+    assert_true(kids[k] >= 0);
+    if (kids[k] == 0) {
+      alarm(60); /* (never outlives a stuck test) */
+      for (volatile unsigned long x = 0;; x++) {
+      }
+    }
+  }
+  char dir[128], sc[160];
+  snprintf(dir, sizeof dir, "/tmp/tv_sim_busy_%d", (int)getpid());
+  snprintf(sc, sizeof sc, "/tmp/tv_sim_busy_%d.json", (int)getpid());
+  scenario(sc, 0.2, "");
+  json_t* root = sim_summary(sc, dir);
+  for (long k = 0; k + 1 < cores; k++) {
+    kill(kids[k], SIGKILL);
+    waitpid(kids[k], NULL, 0);
+  }
+  assert_true(num(root, "threads") == 1);
+  json_decref(root);
+  char cmd[512];
+  snprintf(cmd, sizeof cmd, "rm -rf '%s' '%s'", dir, sc);
+  assert_int_equal(system(cmd), 0);
+}
+
 /* rover_energy.json shortened to 8 s: the drivetrain's energy flows close, its wheel work is
  * the vehicle's, and the motors spend more per metre on sand than on rock, more on looser sand
  * (higher slip) than on dry sand */
@@ -310,6 +347,7 @@ static void blended_step_retried_cold(void** state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(settling_outputs_and_shape), cmocka_unit_test(errors_are_one_line),
-      cmocka_unit_test(rover_drivetrain_energy), cmocka_unit_test(blended_step_retried_cold)};
+      cmocka_unit_test(rover_drivetrain_energy), cmocka_unit_test(blended_step_retried_cold),
+      cmocka_unit_test(busy_machine_takes_one_thread)};
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -13,6 +13,10 @@
  *                     counts take turns, one timed run each a round, and this is the median
  *                     over the rounds (a pair of runs sees about the same load on a shared
  *                     machine; the ratio of two medians taken minutes apart need not)
+ *   host_busy_cores  the cores other work kept busy in the tenth of a second before the
+ *                    workload began (from /proc/stat, less this process's own): beside such
+ *                    work the figures read slow, the two-thread ones most (a warning on stderr
+ *                    above 0.3)
  * The batch workload is one rover step: six grousered wheels at 5 mm in one tv_contact_batch
  * call, spread over the T threads; its "query" is the whole step.
  * The step workloads time a wheel's whole step on dry sand: the contact query with its columns,
@@ -586,6 +590,12 @@ int tv_cmd_bench(int argc, char** argv) {
     Track tracks[NPOSES];
     make_poses(terr[ti], w, wl, poses);
     make_tracks(w, wl, tracks);
+    // what else the machine is doing as the workload starts (figures read slow beside it)
+    int cores;
+    double other = tv_busy_cores(0.1, &cores);
+    if (other > 0.3)
+      fprintf(stderr, "terravol bench: %s: %.1f of %d cores busy with other work: slow figures\n",
+              wl->name, other, cores);
     Result res[8];
     double speedup[8];
     if (run_workload(terr[ti], w, wl, poses, tracks, threads, nthreads, (int)repeat, seconds, res,
@@ -603,6 +613,7 @@ int tv_cmd_bench(int argc, char** argv) {
       json_object_set_new(o, "us_per_query", json_real(r->us));
       json_object_set_new(o, "us_per_query_min", json_real(r->us_min));
       json_object_set_new(o, "speedup_vs_first", json_real(speedup[q]));
+      if (other >= 0) json_object_set_new(o, "host_busy_cores", json_real(other));
       if (r->us_wheel > 0) {
         json_object_set_new(o, "thread_busy", json_real(r->busy));
         json_object_set_new(o, "us_per_wheel", json_real(r->us_wheel));

@@ -24,7 +24,8 @@ static void usage(FILE* f) {
       "                    [--tolerance-scale F] [--json]\n"
       "  default scenario: %s/scenarios/rover_traverse.json\n"
       "  outputs in DIR (default sim_out): <variant>/timeseries.csv, summary.json, height.png,\n"
-      "  speed.png, trajectory.png, sinkage.png, and the deformed terrain\n",
+      "  speed.png, trajectory.png, sinkage.png, and the deformed terrain\n"
+      "  --threads: default 2, or 1 where other work keeps a core busy (the same results)\n",
       TV_MESH_DIR);
 }
 
@@ -244,7 +245,7 @@ int tv_cmd_sim(int argc, char** argv) {
   const char* scenario = TV_MESH_DIR "/scenarios/rover_traverse.json";
   const char* outdir = "sim_out";
   int as_json = 0;
-  long threads = 2;
+  long threads = 0; /* none given: up to 2, as the machine's other work allows */
   double duration = 0, tol_scale = 1;
   tvError err;
   tv_error_clear(&err);
@@ -284,6 +285,7 @@ int tv_cmd_sim(int argc, char** argv) {
     tv_error_set(&err, TV_ERR_INVALID, "--tolerance-scale: %g, expected > 0", tol_scale);
     return tv_fail("sim", &err);
   }
+  threads = tv_threads_for("sim", 2, threads);
   FILE* sf = fopen(scenario, "rb");
   if (!sf) {
     tv_error_set(&err, TV_ERR_IO, "%s: cannot open: %s", scenario, strerror(errno));
@@ -463,6 +465,7 @@ int tv_cmd_sim(int argc, char** argv) {
   // the summary: the first variant's figures at the top, every variant listed
   json_t* top = nv > 0 ? json_deep_copy(json_array_get(variants, 0)) : json_object();
   json_object_set_new(top, "scenario", json_string(scenario));
+  json_object_set_new(top, "threads", json_integer(threads));
   json_object_set_new(top, "variants", variants);
   char* text = json_dumps(top, JSON_INDENT(1) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(12));
   char path[4096];
@@ -476,15 +479,14 @@ int tv_cmd_sim(int argc, char** argv) {
     for (int vi = 0; vi < nv; vi++) {
       const tvSimSummary* s = &sums[vi];
       printf(
-          "%s: %.2f s simulated in %.2f s (%.1fx real time), %.3f m travelled, final position "
-          "(%.3f, %.3f, "
-          "%.3f) m, peak sinkage %.1f mm, mean slip %.3f, wheel energy %.1f J, %ld steps; ruts to "
-          "%.1f mm over "
-          "%ld cells, %ld of %ld rock cells moved\n",
-          labels[vi], s->sim_time, s->wall_time, s->real_time_factor, s->distance,
-          s->final_position[0], s->final_position[1], s->final_position[2], 1000 * s->peak_sinkage,
-          s->mean_slip, s->wheel_energy, s->steps, 1000 * ruts[vi].deepest, ruts[vi].cells_cut,
-          ruts[vi].rock_moved, ruts[vi].rock_cells);
+          "%s: %.2f s simulated in %.2f s (%.1fx real time, %ld thread%s), %.3f m travelled, "
+          "final position (%.3f, %.3f, %.3f) m, peak sinkage %.1f mm, mean slip %.3f, wheel "
+          "energy %.1f J, %ld steps; ruts to %.1f mm over %ld cells, %ld of %ld rock cells "
+          "moved\n",
+          labels[vi], s->sim_time, s->wall_time, s->real_time_factor, threads,
+          threads == 1 ? "" : "s", s->distance, s->final_position[0], s->final_position[1],
+          s->final_position[2], 1000 * s->peak_sinkage, s->mean_slip, s->wheel_energy, s->steps,
+          1000 * ruts[vi].deepest, ruts[vi].cells_cut, ruts[vi].rock_moved, ruts[vi].rock_cells);
       if (s->has_drivetrain)
         printf(
             "%s: motors %.1f J (%.1f J/m), battery %.1f J net of %.1f J solar (%.1f J/m), copper "

@@ -6,6 +6,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
+#include <unistd.h>
 
 int tv_parse_number(const char* text, const char* what, int angle, double* out, tvError* err) {
   if (!text || !*text) return tv_error_set(err, TV_ERR_INVALID, "%s: empty value, expected a number", what);
@@ -178,6 +180,70 @@ int tv_json_print(json_t* obj) {
   puts(s);
   free(s);
   return 0;
+}
+
+int tv_cpu_sample(const char* path, unsigned long long* busy, unsigned long long* total) {
+  FILE* f = fopen(path, "r");
+  if (!f) return -1;
+  // user nice system idle iowait irq softirq steal (guest time is in user already)
+  unsigned long long v[8] = {0};
+  int n = fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2], &v[3],
+                 &v[4], &v[5], &v[6], &v[7]);
+  fclose(f);
+  if (n < 4) return -1;
+  unsigned long long all = 0;
+  for (int k = 0; k < 8; k++) all += v[k];
+  *total = all;
+  *busy = all - v[3] - v[4];
+  return 0;
+}
+
+double tv_busy_cores(double window, int* cores) {
+  long online = sysconf(_SC_NPROCESSORS_ONLN);
+  *cores = online > 0 ? (int)online : 1;
+  unsigned long long b0, t0, b1, t1;
+  struct timespec c0, c1, w0, w1;
+  if (tv_cpu_sample("/proc/stat", &b0, &t0) != 0) return -1;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
+  clock_gettime(CLOCK_MONOTONIC, &w0);
+  struct timespec ts = {(time_t)window, (long)((window - floor(window)) * 1e9)};
+  nanosleep(&ts, NULL);
+  if (tv_cpu_sample("/proc/stat", &b1, &t1) != 0 || t1 <= t0 || b1 < b0) return -1;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
+  clock_gettime(CLOCK_MONOTONIC, &w1);
+  // less this process's own (its idle OpenMP threads may still spin a while)
+  double own = ((double)(c1.tv_sec - c0.tv_sec) + 1e-9 * (double)(c1.tv_nsec - c0.tv_nsec)) /
+               ((double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec));
+  double busy = *cores * (double)(b1 - b0) / (double)(t1 - t0) - own;
+  return busy > 0 ? busy : 0.0;
+}
+
+int tv_threads_for(const char* cmd, int max, long asked) {
+  if (asked == 1 || (asked <= 0 && max <= 1)) return 1;
+  int cores;
+  // (a tenth of a second: ten of the kernel's ticks on each core)
+  double busy = tv_busy_cores(0.1, &cores);
+  if (busy < 0) return asked > 0 ? (int)asked : max;
+  double left = cores - busy;
+  // (notes for a person at a terminal: a script reads the count in the command's output)
+  int tell = isatty(STDERR_FILENO);
+  if (asked > 0) {
+    if (tell && asked > left + 0.5)
+      fprintf(stderr,
+              "terravol %s: %.1f of %d cores busy with other work: %ld threads may run slower "
+              "than 1\n",
+              cmd, busy, cores, asked);
+    return (int)asked;
+  }
+  int want = max < cores ? max : cores;
+  int n = (int)floor(left + 0.5);
+  n = n < 1 ? 1 : n > want ? want : n;
+  if (tell && n < want)
+    fprintf(stderr,
+            "terravol %s: %.1f of %d cores busy with other work: %d thread%s (--threads %d "
+            "to use %d)\n",
+            cmd, busy, cores, n, n == 1 ? "" : "s", want, want);
+  return n;
 }
 
 int tv_fail(const char* cmd, const tvError* err) {

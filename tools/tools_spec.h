@@ -39,6 +39,23 @@ int tv_json_print(json_t* obj);
  * the mean of the two middle values, the median); NaN for n 0. The benchmarks' figures. */
 double tv_quantile(double* v, size_t n, double q);
 
+/* The machine's CPU time from a /proc/stat text (its first line, "cpu ..."): *busy the jiffies
+ * spent on anything but idling and waiting for I/O, *total all of them. Returns 0, or -1 when
+ * the file cannot be read or that line is not there. */
+int tv_cpu_sample(const char* path, unsigned long long* busy, unsigned long long* total);
+
+/* The cores busy with work other than this process's: the machine's non-idle share of CPU time
+ * over `window` seconds (this process sleeps through it), times its online cores (*cores).
+ * Returns -1 where /proc/stat cannot be read. */
+double tv_busy_cores(double window, int* cores);
+
+/* The threads a subcommand runs on. asked > 0 (the user's --threads): that many, with a warning
+ * on a terminal's stderr when other work keeps busy the cores they need (two lock-step threads
+ * on two cores beside one busy core run some 3x slower than one thread). asked 0 (none given):
+ * up to max, as many as the cores left free by other work, at least 1, with a note on a
+ * terminal when that is fewer than max. The results are the same bits for any count. */
+int tv_threads_for(const char* cmd, int max, long asked);
+
 /* Report a failure of a subcommand on stderr: "terravol <cmd>: <message>". */
 int tv_fail(const char* cmd, const tvError* err);
 
