@@ -219,16 +219,17 @@ double tv_busy_cores(double window, int* cores) {
 }
 
 int tv_threads_for(const char* cmd, int max, long asked) {
-  if (asked == 1 || (asked <= 0 && max <= 1)) return 1;
+  // (notes for a person at a terminal: a script reads the count in the command's output)
+  int tell = isatty(STDERR_FILENO);
+  if (asked == 1 || (asked <= 0 && max <= 1) || (asked > 1 && !tell))
+    return asked > 1 ? (int)asked : 1;
   int cores;
   // (a tenth of a second: ten of the kernel's ticks on each core)
   double busy = tv_busy_cores(0.1, &cores);
   if (busy < 0) return asked > 0 ? (int)asked : max;
   double left = cores - busy;
-  // (notes for a person at a terminal: a script reads the count in the command's output)
-  int tell = isatty(STDERR_FILENO);
   if (asked > 0) {
-    if (tell && asked > left + 0.5)
+    if (asked > left + 0.5)
       fprintf(stderr,
               "terravol %s: %.1f of %d cores busy with other work: %ld threads may run slower "
               "than 1\n",
