@@ -5,8 +5,9 @@
  * with its electric drivetrain: energy closes, and soft soil and more slip cost more per metre;
  * a blended step that CVODE cannot go on from is done again cold; on a busy machine a run given
  * no thread count takes one. */
-#define _POSIX_C_SOURCE 200809L
+#define _GNU_SOURCE /* sched_setaffinity */
 #include <jansson.h>
+#include <sched.h>
 #include <signal.h>
 #include <string.h>
 #include <sys/wait.h>
@@ -208,22 +209,24 @@ static json_t* sim_summary(const char* args, const char* dir) {
   return root;
 }
 
-/* Beside other work that keeps all cores but one busy (spinning children), a run given no
- * --threads takes one thread, and its summary says so: two lock-step threads beside a busy core
- * run slower than one. */
+/* Beside other work that keeps one of its two cores busy (a spinning child; the test and what it
+ * runs pinned to two of the cores it may use, so that the machine's size and its other work do
+ * not matter), a run given no --threads takes one thread, and its summary says so: two
+ * lock-step threads beside a busy core run slower than one. */
 static void busy_machine_takes_one_thread(void** state) {
   (void)state;
-  long cores = sysconf(_SC_NPROCESSORS_ONLN);
-  if (cores < 2) skip();
-  if (cores > 64) cores = 64;
-  pid_t kids[64];
-  for (long k = 0; k + 1 < cores; k++) {
-    kids[k] = fork();
-    assert_true(kids[k] >= 0);
-    if (kids[k] == 0) {
-      alarm(60); /* (never outlives a stuck test) */
-      for (volatile unsigned long x = 0;; x++) {
-      }
+  cpu_set_t all, two;
+  assert_int_equal(sched_getaffinity(0, sizeof all, &all), 0);
+  if (CPU_COUNT(&all) < 2) skip();
+  CPU_ZERO(&two);
+  for (int c = 0, n = 0; c < CPU_SETSIZE && n < 2; c++)
+    if (CPU_ISSET(c, &all)) CPU_SET(c, &two), n++;
+  assert_int_equal(sched_setaffinity(0, sizeof two, &two), 0);
+  pid_t kid = fork();
+  assert_true(kid >= 0);
+  if (kid == 0) {
+    alarm(60); /* (never outlives a stuck test) */
+    for (volatile unsigned long x = 0;; x++) {
     }
   }
   char dir[128], sc[160];
@@ -231,10 +234,9 @@ static void busy_machine_takes_one_thread(void** state) {
   snprintf(sc, sizeof sc, "/tmp/tv_sim_busy_%d.json", (int)getpid());
   scenario(sc, 0.2, "");
   json_t* root = sim_summary(sc, dir);
-  for (long k = 0; k + 1 < cores; k++) {
-    kill(kids[k], SIGKILL);
-    waitpid(kids[k], NULL, 0);
-  }
+  kill(kid, SIGKILL);
+  waitpid(kid, NULL, 0);
+  assert_int_equal(sched_setaffinity(0, sizeof all, &all), 0);
   assert_true(num(root, "threads") == 1);
   json_decref(root);
   char cmd[512];

@@ -1,8 +1,10 @@
 /* tools_spec.c: parsing of option values and of wheel and terrain specs. */
+#define _GNU_SOURCE /* sched_getaffinity: the cores this process may run on */
 #include "tools_spec.h"
 
 #include <errno.h>
 #include <math.h>
+#include <sched.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -182,33 +184,57 @@ int tv_json_print(json_t* obj) {
   return 0;
 }
 
-int tv_cpu_sample(const char* path, unsigned long long* busy, unsigned long long* total) {
+int tv_cpu_sample(const char* path, const cpu_set_t* cpus, unsigned long long* busy,
+                  unsigned long long* total) {
   FILE* f = fopen(path, "r");
   if (!f) return -1;
-  // user nice system idle iowait irq softirq steal (guest time is in user already)
-  unsigned long long v[8] = {0};
-  int n = fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2], &v[3],
-                 &v[4], &v[5], &v[6], &v[7]);
+  // per line: user nice system idle iowait irq softirq steal (guest time is in user already)
+  char line[512];
+  int found = 0;
+  *busy = *total = 0;
+  while (fgets(line, sizeof line, f)) {
+    if (strncmp(line, "cpu", 3) != 0) break; /* the cpu lines come first */
+    char* p = line + 3;
+    int all = *p == ' ';
+    if (all != (cpus == NULL)) continue;
+    if (!all) {
+      char* end;
+      long id = strtol(p, &end, 10);
+      if (end == p || id < 0 || id >= CPU_SETSIZE || !CPU_ISSET((int)id, cpus)) continue;
+      p = end;
+    }
+    unsigned long long v[8] = {0};
+    int n = sscanf(p, "%llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2], &v[3], &v[4],
+                   &v[5], &v[6], &v[7]);
+    if (n < 4) continue;
+    unsigned long long sum = 0;
+    for (int k = 0; k < 8; k++) sum += v[k];
+    *total += sum;
+    *busy += sum - v[3] - v[4];
+    found++;
+  }
   fclose(f);
-  if (n < 4) return -1;
-  unsigned long long all = 0;
-  for (int k = 0; k < 8; k++) all += v[k];
-  *total = all;
-  *busy = all - v[3] - v[4];
-  return 0;
+  return found ? 0 : -1;
 }
 
 double tv_busy_cores(double window, int* cores) {
-  long online = sysconf(_SC_NPROCESSORS_ONLN);
-  *cores = online > 0 ? (int)online : 1;
+  // the cores this process may run on (a container's or taskset's), else every online one
+  cpu_set_t set, *cpus = &set;
+  if (sched_getaffinity(0, sizeof set, &set) == 0 && CPU_COUNT(&set) > 0) {
+    *cores = CPU_COUNT(&set);
+  } else {
+    long online = sysconf(_SC_NPROCESSORS_ONLN);
+    *cores = online > 0 ? (int)online : 1;
+    cpus = NULL;
+  }
   unsigned long long b0, t0, b1, t1;
   struct timespec c0, c1, w0, w1;
-  if (tv_cpu_sample("/proc/stat", &b0, &t0) != 0) return -1;
+  if (tv_cpu_sample("/proc/stat", cpus, &b0, &t0) != 0) return -1;
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
   clock_gettime(CLOCK_MONOTONIC, &w0);
   struct timespec ts = {(time_t)window, (long)((window - floor(window)) * 1e9)};
   nanosleep(&ts, NULL);
-  if (tv_cpu_sample("/proc/stat", &b1, &t1) != 0 || t1 <= t0 || b1 < b0) return -1;
+  if (tv_cpu_sample("/proc/stat", cpus, &b1, &t1) != 0 || t1 <= t0 || b1 < b0) return -1;
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
   clock_gettime(CLOCK_MONOTONIC, &w1);
   // less this process's own (its idle OpenMP threads may still spin a while)

@@ -39,14 +39,19 @@ int tv_json_print(json_t* obj);
  * the mean of the two middle values, the median); NaN for n 0. The benchmarks' figures. */
 double tv_quantile(double* v, size_t n, double q);
 
-/* The machine's CPU time from a /proc/stat text (its first line, "cpu ..."): *busy the jiffies
- * spent on anything but idling and waiting for I/O, *total all of them. Returns 0, or -1 when
- * the file cannot be read or that line is not there. */
-int tv_cpu_sample(const char* path, unsigned long long* busy, unsigned long long* total);
+/* CPU time from a /proc/stat text: of the cores in cpus (its "cpuN" lines), or of the whole
+ * machine (cpus NULL: its "cpu" line), *busy the ticks spent on anything but idling and waiting
+ * for I/O, *total all of them. Returns 0, or -1 when the file cannot be read or has no such
+ * line. (cpu_set_t: <sched.h> with _GNU_SOURCE.) */
+#ifdef CPU_SETSIZE
+int tv_cpu_sample(const char* path, const cpu_set_t* cpus, unsigned long long* busy,
+                  unsigned long long* total);
+#endif
 
-/* The cores busy with work other than this process's: the machine's non-idle share of CPU time
- * over `window` seconds (this process sleeps through it), times its online cores (*cores).
- * Returns -1 where /proc/stat cannot be read. */
+/* The cores busy with work other than this process's: the non-idle share of CPU time over
+ * `window` seconds (this process sleeps through it) of the cores it may run on (its affinity:
+ * a container's or taskset's; else every online core), times their count (*cores). Returns -1
+ * where /proc/stat cannot be read. */
 double tv_busy_cores(double window, int* cores);
 
 /* The threads a subcommand runs on. asked > 0 (the user's --threads): that many, with a warning
