@@ -2574,6 +2574,11 @@ static void batch_wait(tvCommitBatch* b, const int* flag) {
   b->waited += dt;
 }
 
+/* whether two tile boxes (first and last tile in x, y) share a tile */
+static inline int tiles_meet(const int32_t* p, const int32_t* q) {
+  return p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3];
+}
+
 void tv_commit_batch_work(tvCommitBatch* b) {
   // wheels are handed out in order, so a wheel waited for is already a working thread's and
   // never waits for a later one. Each worker finds its wheel's reach first; the wheel then waits
@@ -2597,8 +2602,7 @@ void tv_commit_batch_work(tvCommitBatch* b) {
     int clean = b->banded[k] && gat->valid && gat->edits >= b->edits;
     for (int j = 0; j < k && b->banded[k]; j++) {
       batch_wait(b, &b->planned[j]);
-      const int32_t *p = b->tb[j], *q = b->tb[k];
-      if (b->banded[j] && p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3]) {
+      if (b->banded[j] && tiles_meet(b->tb[j], b->tb[k])) {
         batch_wait(b, &b->done[j]);
         clean = 0;
       }
@@ -2606,9 +2610,8 @@ void tv_commit_batch_work(tvCommitBatch* b) {
     // (begun ahead) the evaluations still reading where this commit writes go first
     // (no tiles given: every evaluation may read anywhere)
     for (int j = 0; b->ready && j < b->n && b->banded[k]; j++) {
-      const int32_t *p = b->reads ? b->reads + 4 * (size_t)j : NULL, *q = b->tb[k];
-      if (j != k && (!p || (p[0] <= q[2] && q[0] <= p[2] && p[1] <= q[3] && q[1] <= p[3])))
-        batch_wait(b, &b->ready[j]);
+      const int32_t* p = b->reads ? b->reads + 4 * (size_t)j : NULL;
+      if (j != k && (!p || tiles_meet(p, b->tb[k]))) batch_wait(b, &b->ready[j]);
     }
     tv_error_clear(&b->errs[k]);
     b->rcs[k] =

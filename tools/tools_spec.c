@@ -217,6 +217,13 @@ int tv_cpu_sample(const char* path, const cpu_set_t* cpus, unsigned long long* b
   return found ? 0 : -1;
 }
 
+/* the CPU time of this process's threads so far, s */
+static double process_seconds(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 double tv_busy_cores(double window, int* cores) {
   // the cores this process may run on (a container's or taskset's), else every online one
   cpu_set_t set, *cpus = &set;
@@ -228,18 +235,13 @@ double tv_busy_cores(double window, int* cores) {
     cpus = NULL;
   }
   unsigned long long b0, t0, b1, t1;
-  struct timespec c0, c1, w0, w1;
   if (tv_cpu_sample("/proc/stat", cpus, &b0, &t0) != 0) return -1;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
-  clock_gettime(CLOCK_MONOTONIC, &w0);
+  double c0 = process_seconds(), w0 = tv_now();
   struct timespec ts = {(time_t)window, (long)((window - floor(window)) * 1e9)};
   nanosleep(&ts, NULL);
   if (tv_cpu_sample("/proc/stat", cpus, &b1, &t1) != 0 || t1 <= t0 || b1 < b0) return -1;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
-  clock_gettime(CLOCK_MONOTONIC, &w1);
   // less this process's own (its idle OpenMP threads may still spin a while)
-  double own = ((double)(c1.tv_sec - c0.tv_sec) + 1e-9 * (double)(c1.tv_nsec - c0.tv_nsec)) /
-               ((double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec));
+  double own = (process_seconds() - c0) / (tv_now() - w0);
   double busy = *cores * (double)(b1 - b0) / (double)(t1 - t0) - own;
   return busy > 0 ? busy : 0.0;
 }
